@@ -1,0 +1,650 @@
+"""Refinement machinery shared by every subdivision scheme (cgdsl.kernel.refine).
+
+Two topology splits, each computed once and vectorized over all faces:
+
+* :func:`quad_split` -- the Catmull-Clark split: every face of degree n becomes n quads.
+* :func:`dual_split` -- the Doo-Sabin / affine-frame split: one fine vertex per coarse
+  face corner; faces from faces (F), from interior edges (E, quads) and from vertices (V).
+
+A scheme is a *weight rule*: a function of the coarse topology and its tags returning the
+fine topology, the sparse subdivision matrix S (V_fine x V_coarse, rows sum to 1) and the
+fine tags. :func:`refine` dispatches to the registered rule and caches the result keyed by
+the topology's content, the scheme, its tags and its options, so that refining moved
+vertices again costs only ``S @ X``. :func:`refine_levels` chains levels and caches the
+chain (a stencil table when composed).
+
+Pure numpy/scipy; imports nothing but :mod:`cgdsl.errors` and the topology module.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import weakref
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from cgdsl.errors import BudgetError, ParameterError, TopologyError
+from cgdsl.kernel.topology import Topology, topology_from_faces
+
+__all__ = [
+    "QuadSplitMaps",
+    "DualSplitMaps",
+    "Tags",
+    "RefineResult",
+    "quad_split",
+    "dual_split",
+    "vertex_rings",
+    "face_corner_pairs",
+    "register_rule",
+    "refine",
+    "refine_levels",
+    "subdivide_points",
+    "predict_size",
+    "MAX_OUTPUT_VERTICES",
+    "clear_cache",
+]
+
+#: Refuse refinements whose output would exceed this many vertices (about 2.4 GB of
+#: positions, topology and matrices at the rates this module uses).
+MAX_OUTPUT_VERTICES = 12_000_000
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+# --------------------------------------------------------------------------------------
+# Topology helpers
+# --------------------------------------------------------------------------------------
+
+
+def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
+    """The corners around every vertex, in rotation order.
+
+    The successor of corner h (at vertex v) is ``twin(prev(h))``: the corner of v in the
+    face across the edge entering h. For a boundary vertex the ring starts at the corner
+    whose outgoing edge is the boundary edge and ends at the corner whose incoming edge
+    is the other boundary edge, so every ring is one fan with no gap inside.
+
+    In ring order the outgoing neighbour of corner c_i is ``face_vertices[next(c_i)]`` and
+    face(c_i) lies between the neighbours of c_i and c_{i+1}.
+
+    Returns:
+        (offsets (V+1,), corners (H,)): ring of vertex v is corners[offsets[v]:offsets[v+1]].
+    """
+    t = topology
+    H = t.n_corners
+    V = t.n_vertices
+    nf = t.vertex_face_count
+    offsets = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(nf, out=offsets[1:])
+    start = np.empty(V, dtype=np.int64)
+    start[t.face_vertices] = np.arange(H, dtype=np.int64)
+    bnd = np.flatnonzero(t.corner_twin < 0)
+    start[t.face_vertices[bnd]] = bnd
+    # Walk all rings at once, one step per ring position; vertices sorted by decreasing
+    # face count so the still-active ones are a prefix (total work H, not V * max valence).
+    order = np.argsort(-nf, kind="stable")
+    counts = nf[order]
+    succ = t.corner_twin[t.corner_prev]
+    ring = np.empty(H, dtype=np.int64)
+    cur = start[order]
+    base = offsets[order]
+    for k in range(int(counts[0]) if V else 0):
+        active = int(np.searchsorted(-counts, -k, side="left"))  # counts > k
+        cur = cur[:active]
+        ring[base[:active] + k] = cur
+        cur = succ[cur]
+    return _ro(offsets), _ro(ring)
+
+
+def face_corner_pairs(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
+    """All ordered pairs (h, g) of corners of the same face, h-major.
+
+    Length sum(n_f^2). Used to spread a face-point (face average) weight over the face's
+    vertices without forming an intermediate matrix.
+    """
+    t = topology
+    n_of_h = t.face_sizes[t.corner_face]
+    h = np.repeat(np.arange(t.n_corners, dtype=np.int64), n_of_h)
+    block_start = np.repeat(np.cumsum(n_of_h) - n_of_h, n_of_h)
+    local = np.arange(len(h), dtype=np.int64) - block_start
+    g = t.face_offsets[t.corner_face[h]] + local
+    return h, g
+
+
+# --------------------------------------------------------------------------------------
+# Catmull-Clark split
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class QuadSplitMaps:
+    """Where the fine vertices and faces of :func:`quad_split` come from.
+
+    Fine vertex order: F face points (fine vertex f is the point of coarse face f), then
+    E edge points (fine vertex F + e for coarse edge e), then V vertex points (fine vertex
+    F + E + v for coarse vertex v).
+    Fine face h (one per coarse corner h) is the quad
+    ``[vertex point of v_h, edge point of edge(h), face point of face(h), edge point of
+    edge(prev(h))]``, counter-clockwise like its parent.
+
+    Attributes:
+        face_point: (F,) first fine index of the face points (= arange(F)).
+        edge_point: (E,) fine index of each coarse edge's point.
+        vertex_point: (V,) fine index of each coarse vertex's point.
+        fine_face_parent: (H,) coarse face of each fine face.
+        fine_face_corner: (H,) coarse corner of each fine face (= arange(H)).
+        fine_vertex_kind: (V_fine,) int8, 0 = face point, 1 = edge point, 2 = vertex point.
+        fine_vertex_parent: (V_fine,) index of the coarse face/edge/vertex it comes from.
+        fine_edge_parent: (E_fine,) coarse edge of each fine edge (split halves), or -1
+            for the fine edges inside a coarse face.
+    """
+
+    face_point: np.ndarray
+    edge_point: np.ndarray
+    vertex_point: np.ndarray
+    fine_face_parent: np.ndarray
+    fine_face_corner: np.ndarray
+    fine_vertex_kind: np.ndarray
+    fine_vertex_parent: np.ndarray
+    fine_edge_parent: np.ndarray
+
+
+def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
+    """Split every face of degree n into n quads (Catmull-Clark topology).
+
+    The fine :class:`Topology` is written directly from the coarse arrays (valid by
+    construction, no re-validation), including twins and the sorted edge list:
+
+    * fine edges 0..H-1 join a face point to an edge point (one per coarse corner h:
+      face(h) -- edge(h)), sorted by (face, edge);
+    * fine edges H + 2e + s are the halves of coarse edge e, from its point to the point
+      of its end vertex edges[e, s].
+
+    Returns:
+        (fine_topology, maps); see :class:`QuadSplitMaps` for the vertex/face order.
+    """
+    t = topology
+    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    Vf = F + E + V
+    if 4 * H > np.iinfo(np.int64).max // 4:  # pragma: no cover - impossible sizes
+        raise BudgetError("quad_split: mesh too large")
+    fv = t.face_vertices
+    cf = t.corner_face
+    ce = t.corner_edge
+    nxt = t.corner_next
+    prv = t.corner_prev
+    twin = t.corner_twin
+    edges = t.edges
+    h = np.arange(H, dtype=np.int64)
+
+    e_prev = ce[prv]
+    fine_fv = np.empty((H, 4), dtype=np.int64)
+    fine_fv[:, 0] = F + E + fv
+    fine_fv[:, 1] = F + ce
+    fine_fv[:, 2] = cf
+    fine_fv[:, 3] = F + e_prev
+    fine_fv = fine_fv.ravel()
+    fine_offsets = np.arange(0, 4 * H + 1, 4, dtype=np.int64)
+    fine_cf = np.repeat(h, 4)
+    k4 = np.arange(4 * H, dtype=np.int64)
+    fine_next = (k4 & ~np.int64(3)) | ((k4 + 1) & 3)
+    fine_prev = (k4 & ~np.int64(3)) | ((k4 + 3) & 3)
+
+    # Twins (see the module docstring of the derivation in QuadSplitMaps' quad layout):
+    #   4h+0 (v -> e(h))      twin 4*next(twin h)+3       (neighbour face, or boundary)
+    #   4h+1 (e(h) -> face)   twin 4*next(h)+2
+    #   4h+2 (face -> e(prev))twin 4*prev(h)+1
+    #   4h+3 (e(prev) -> v)   twin 4*twin(prev h)+0
+    fine_twin = np.empty((H, 4), dtype=np.int64)
+    has_t = twin >= 0
+    fine_twin[:, 0] = np.where(has_t, 4 * nxt[np.where(has_t, twin, 0)] + 3, -1)
+    fine_twin[:, 1] = 4 * nxt + 2
+    fine_twin[:, 2] = 4 * prv + 1
+    tp = twin[prv]
+    fine_twin[:, 3] = np.where(tp >= 0, 4 * tp, -1)
+    fine_twin = fine_twin.ravel()
+
+    # Interior fine edges (face point, edge point), sorted by (face, edge).
+    order = np.lexsort((ce, cf))
+    rank = np.empty(H, dtype=np.int64)
+    rank[order] = h
+    is_hi = (fv == edges[ce, 1]).astype(np.int64)  # v_h is the larger end of edge(h)
+    is_hi_prev = (fv == edges[e_prev, 1]).astype(np.int64)
+    fine_ce = np.empty((H, 4), dtype=np.int64)
+    fine_ce[:, 0] = H + 2 * ce + is_hi
+    fine_ce[:, 1] = rank
+    fine_ce[:, 2] = rank[prv]
+    fine_ce[:, 3] = H + 2 * e_prev + is_hi_prev
+    fine_ce = fine_ce.ravel()
+
+    fine_edges = np.empty((H + 2 * E, 2), dtype=np.int64)
+    fine_edges[:H, 0] = cf[order]
+    fine_edges[:H, 1] = F + ce[order]
+    fine_edges[H:, 0] = np.repeat(F + np.arange(E, dtype=np.int64), 2)
+    fine_edges[H:, 1] = F + E + edges.ravel()
+
+    fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
+    # face -> edge point half-edge of corner h is 4*next(h)+2; the other is 4h+1.
+    fine_ec[:H, 0] = (4 * nxt + 2)[order]
+    fine_ec[:H, 1] = (4 * h + 1)[order]
+    c0 = t.edge_corners[:, 0]
+    c1 = t.edge_corners[:, 1]
+    d0 = fv[c0] == edges[:, 0]
+    a = np.where(d0, c0, c1)  # half-edge lo -> hi, or -1
+    b = np.where(d0, c1, c0)  # half-edge hi -> lo, or -1
+    a_ok, b_ok = a >= 0, b >= 0
+    a_s, b_s = np.where(a_ok, a, 0), np.where(b_ok, b, 0)
+    # half s=0 (to edges[e,0]): lo->hi half-edge (edge pt -> vertex pt) is 4*next(b)+3,
+    # the other 4a+0. Half s=1 (to edges[e,1]): 4*next(a)+3 and 4b+0.
+    x0 = np.where(b_ok, 4 * nxt[b_s] + 3, -1)
+    y0 = np.where(a_ok, 4 * a_s, -1)
+    x1 = np.where(a_ok, 4 * nxt[a_s] + 3, -1)
+    y1 = np.where(b_ok, 4 * b_s, -1)
+    first0 = np.where(x0 >= 0, x0, y0)
+    second0 = np.where(x0 >= 0, y0, -1)
+    first1 = np.where(x1 >= 0, x1, y1)
+    second1 = np.where(x1 >= 0, y1, -1)
+    fine_ec[H::2, 0] = first0
+    fine_ec[H::2, 1] = second0
+    fine_ec[H + 1 :: 2, 0] = first1
+    fine_ec[H + 1 :: 2, 1] = second1
+
+    fine = Topology(
+        n_vertices=int(Vf),
+        face_offsets=_ro(fine_offsets),
+        face_vertices=_ro(fine_fv),
+        corner_face=_ro(fine_cf),
+        corner_next=_ro(fine_next),
+        corner_prev=_ro(fine_prev),
+        corner_twin=_ro(fine_twin),
+        corner_edge=_ro(fine_ce),
+        edges=_ro(fine_edges),
+        edge_corners=_ro(fine_ec),
+    )
+    kind = np.concatenate(
+        [np.zeros(F, np.int8), np.ones(E, np.int8), np.full(V, 2, np.int8)]
+    )
+    parent = np.concatenate(
+        [np.arange(F, dtype=np.int64), np.arange(E, dtype=np.int64), np.arange(V, dtype=np.int64)]
+    )
+    edge_parent = np.concatenate([np.full(H, -1, np.int64), np.repeat(np.arange(E), 2)])
+    maps = QuadSplitMaps(
+        face_point=_ro(np.arange(F, dtype=np.int64)),
+        edge_point=_ro(F + np.arange(E, dtype=np.int64)),
+        vertex_point=_ro(F + E + np.arange(V, dtype=np.int64)),
+        fine_face_parent=_ro(cf.copy()),
+        fine_face_corner=_ro(h),
+        fine_vertex_kind=_ro(kind),
+        fine_vertex_parent=_ro(parent),
+        fine_edge_parent=_ro(edge_parent),
+    )
+    return fine, maps
+
+
+# --------------------------------------------------------------------------------------
+# Doo-Sabin split
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DualSplitMaps:
+    """Where the fine vertices and faces of :func:`dual_split` come from.
+
+    Fine vertex h is the point of coarse corner h (n_fine_vertices = H). Fine faces come
+    in three blocks, in this order:
+
+    * F-faces: one per coarse face f, the fine vertices of its corners in the same order;
+    * E-faces: one per *interior* coarse edge e with half-edges a (v -> w) and b (w -> v):
+      the quad ``[next(a), a, next(b), b]``;
+    * V-faces: one per vertex with at least 3 faces around it, its corners in
+      :func:`vertex_rings` order. Interior vertices give a closed n-gon; a boundary
+      vertex with k >= 3 faces gives a k-gon whose closing edge lies on the new boundary.
+      Boundary vertices with 1 or 2 faces give no V-face (the fine boundary runs through
+      their corners directly).
+
+    Attributes:
+        corner_vertex: (H,) coarse vertex of each fine vertex.
+        corner_face: (H,) coarse face of each fine vertex.
+        n_face_faces, n_edge_faces, n_vertex_faces: block sizes.
+        edge_face_edge: (n_edge_faces,) coarse edge of each E-face.
+        vertex_face_vertex: (n_vertex_faces,) coarse vertex of each V-face.
+        fine_face_kind: (F_fine,) int8, 0 = F-face, 1 = E-face, 2 = V-face.
+        fine_face_parent: (F_fine,) coarse face / edge / vertex each fine face comes from.
+    """
+
+    corner_vertex: np.ndarray
+    corner_face: np.ndarray
+    n_face_faces: int
+    n_edge_faces: int
+    n_vertex_faces: int
+    edge_face_edge: np.ndarray
+    vertex_face_vertex: np.ndarray
+    fine_face_kind: np.ndarray
+    fine_face_parent: np.ndarray
+
+
+def dual_split(topology: Topology) -> tuple[Topology, DualSplitMaps]:
+    """Doo-Sabin topology: one fine vertex per coarse corner; F-, E- and V-faces.
+
+    Orientation: the F-face of f runs its corners as f does; an E-face runs each F-face
+    edge it shares backwards; a V-face runs corner h to ``twin(prev(h))``, the reverse of
+    the E-face edges it shares. So a consistently oriented cage gives a consistently
+    oriented fine mesh, and a closed cage a closed one.
+
+    Returns:
+        (fine_topology, maps); see :class:`DualSplitMaps`.
+    """
+    t = topology
+    F, H = t.n_faces, t.n_corners
+    nxt = t.corner_next
+    interior = np.flatnonzero(~t.edge_is_boundary)
+    a = t.edge_corners[interior, 0]
+    b = t.edge_corners[interior, 1]
+    eface = np.stack([nxt[a], a, nxt[b], b], axis=1).ravel()
+    offsets, ring = vertex_rings(t)
+    nf = np.diff(offsets)
+    vsel = np.flatnonzero(nf >= 3)
+    # ring corners of the selected vertices, concatenated
+    sizes_v = nf[vsel]
+    starts = np.repeat(offsets[vsel], sizes_v)
+    local = np.arange(int(sizes_v.sum()), dtype=np.int64) - np.repeat(
+        np.cumsum(sizes_v) - sizes_v, sizes_v
+    )
+    vface = ring[starts + local]
+    face_vertices = np.concatenate([np.arange(H, dtype=np.int64), eface, vface])
+    sizes = np.concatenate([t.face_sizes, np.full(len(interior), 4, np.int64), sizes_v])
+    face_offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=face_offsets[1:])
+    fine = topology_from_faces(face_offsets, face_vertices, n_vertices=H)
+    kind = np.concatenate(
+        [np.zeros(F, np.int8), np.ones(len(interior), np.int8), np.full(len(vsel), 2, np.int8)]
+    )
+    parent = np.concatenate([np.arange(F, dtype=np.int64), interior, vsel])
+    maps = DualSplitMaps(
+        corner_vertex=_ro(t.face_vertices.copy()),
+        corner_face=_ro(t.corner_face.copy()),
+        n_face_faces=F,
+        n_edge_faces=len(interior),
+        n_vertex_faces=len(vsel),
+        edge_face_edge=_ro(interior),
+        vertex_face_vertex=_ro(vsel),
+        fine_face_kind=_ro(kind),
+        fine_face_parent=_ro(parent),
+    )
+    return fine, maps
+
+
+# --------------------------------------------------------------------------------------
+# Tags, rules, refine and its cache
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Tags:
+    """Per-component subdivision tags aligned with a topology.
+
+    Attributes:
+        edge_sharpness: (E,) float >= 0 aligned with ``topology.edges`` (inf = sharp
+            crease), or None for all smooth.
+        vertex_sharpness: (V,) float >= 0 (corner sharpness, inf = sharp corner), or None.
+        extra: scheme-specific per-component data (knot intervals, cutting parameters),
+            arrays only; rules that do not know a key ignore it.
+    """
+
+    edge_sharpness: np.ndarray | None = None
+    vertex_sharpness: np.ndarray | None = None
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def digest(self) -> str:
+        h = hashlib.blake2b(digest_size=16)
+        for name, arr in (("e", self.edge_sharpness), ("v", self.vertex_sharpness)):
+            h.update(name.encode())
+            if arr is not None and np.any(arr != 0):
+                h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+        for key in sorted(self.extra):
+            h.update(key.encode())
+            h.update(np.ascontiguousarray(self.extra[key]).tobytes())
+        return h.hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class RefineResult:
+    """One refinement step: fine topology, S (CSR, V_fine x V_coarse), fine tags, maps."""
+
+    topology: Topology
+    matrix: sp.csr_matrix
+    tags: Tags
+    maps: Any = None
+
+
+#: A weight rule: (topology, tags, options) -> RefineResult.
+Rule = Callable[[Topology, Tags, dict[str, Any]], RefineResult]
+#: (vertices, faces, corners) of one refinement, for the budget check before allocation.
+SizeRule = Callable[[int, int, int, int], tuple[int, int, int, int]]
+
+_RULES: dict[str, tuple[Rule, SizeRule]] = {}
+
+
+def register_rule(name: str, rule: Rule, size_rule: SizeRule) -> None:
+    """Register a scheme's weight rule under ``name`` (additive; later names override).
+
+    ``size_rule(V, E, F, H) -> (V', E', F', H')`` predicts the fine counts so budgets are
+    checked before anything is allocated.
+    """
+    _RULES[name] = (rule, size_rule)
+
+
+def _quad_size(V: int, E: int, F: int, H: int) -> tuple[int, int, int, int]:
+    return F + E + V, 2 * E + H, H, 4 * H
+
+
+def _dual_size(V: int, E: int, F: int, H: int) -> tuple[int, int, int, int]:
+    # Upper bounds (closed mesh): H vertices, F + E + V faces, 2H + ... corners.
+    return H, 2 * E + H, F + E + V, H + 4 * E + H
+
+
+QUAD_SIZE: SizeRule = _quad_size
+DUAL_SIZE: SizeRule = _dual_size
+
+
+def predict_size(topology: Topology, scheme: str, levels: int) -> list[int]:
+    """Predicted fine vertex counts after 1..levels steps (no allocation)."""
+    if scheme not in _RULES:
+        raise ParameterError(f"unknown subdivision scheme {scheme!r}; known: {sorted(_RULES)}")
+    size_rule = _RULES[scheme][1]
+    counts = (topology.n_vertices, topology.n_edges, topology.n_faces, topology.n_corners)
+    out = []
+    for _ in range(levels):
+        counts = size_rule(*counts)
+        out.append(counts[0])
+    return out
+
+
+def check_budget(topology: Topology, scheme: str, levels: int) -> None:
+    """Raise BudgetError if ``levels`` steps would exceed :data:`MAX_OUTPUT_VERTICES`."""
+    if levels < 0:
+        raise ParameterError(f"levels must be >= 0, got {levels}")
+    if levels > 64:
+        raise BudgetError(f"{levels} subdivision levels is absurd: the output would not fit")
+    counts = predict_size(topology, scheme, levels)
+    for k, n in enumerate(counts, start=1):
+        if n > MAX_OUTPUT_VERTICES:
+            raise BudgetError(
+                f"{scheme}: level {k} would have {n:,} vertices, over the budget of "
+                f"{MAX_OUTPUT_VERTICES:,} (ask for at most {k - 1} levels)"
+            )
+
+
+_TOPO_DIGESTS: weakref.WeakKeyDictionary[Topology, str] = weakref.WeakKeyDictionary()
+
+
+def topology_digest(topology: Topology) -> str:
+    """A content hash of the face lists (two equal meshes share cached matrices)."""
+    d = _TOPO_DIGESTS.get(topology)
+    if d is None:
+        h = hashlib.blake2b(digest_size=16)
+        h.update(np.int64(topology.n_vertices).tobytes())
+        h.update(topology.face_offsets.tobytes())
+        h.update(topology.face_vertices.tobytes())
+        d = h.hexdigest()
+        _TOPO_DIGESTS[topology] = d
+    return d
+
+
+class _LRU:
+    """A small LRU of refinement results, bounded by entries and by stored nnz."""
+
+    def __init__(self, max_entries: int = 32, max_nnz: int = 60_000_000):
+        self.data: OrderedDict[tuple, Any] = OrderedDict()
+        self.max_entries = max_entries
+        self.max_nnz = max_nnz
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def _nnz(value: Any) -> int:
+        if isinstance(value, RefineResult):
+            return int(value.matrix.nnz) + value.topology.n_corners
+        if isinstance(value, tuple):
+            return sum(_LRU._nnz(v) for v in value)
+        return 0
+
+    def get(self, key: tuple) -> Any:
+        v = self.data.get(key)
+        if v is None:
+            self.misses += 1
+            return None
+        self.hits += 1
+        self.data.move_to_end(key)
+        return v
+
+    def put(self, key: tuple, value: Any) -> None:
+        self.data[key] = value
+        self.data.move_to_end(key)
+        while len(self.data) > self.max_entries or (
+            len(self.data) > 1 and sum(self._nnz(v) for v in self.data.values()) > self.max_nnz
+        ):
+            self.data.popitem(last=False)
+
+    def clear(self) -> None:
+        self.data.clear()
+        self.hits = self.misses = 0
+
+
+_CACHE = _LRU()
+
+
+def clear_cache() -> None:
+    """Forget every cached refinement (benchmarks use it for cold runs)."""
+    _CACHE.clear()
+
+
+def _options_key(options: dict[str, Any]) -> tuple:
+    return tuple(sorted((k, repr(v)) for k, v in options.items()))
+
+
+def _ensure_rules() -> None:
+    # The scheme modules register themselves on import; import lazily to avoid a cycle.
+    if "catmull-clark" not in _RULES:
+        import cgdsl.kernel.catmull_clark  # noqa: F401
+    if "doo-sabin" not in _RULES:
+        import cgdsl.kernel.doo_sabin  # noqa: F401
+
+
+def refine(
+    topology: Topology, scheme: str = "catmull-clark", tags: Tags | None = None, **options: Any
+) -> RefineResult:
+    """One refinement step with the named scheme's weight rule (cached).
+
+    Args:
+        topology: the coarse topology.
+        scheme: a registered rule name ("catmull-clark", "doo-sabin", ...).
+        tags: sharpness and scheme data aligned with ``topology``.
+        **options: scheme options (e.g. ``boundary="edge-and-corner"``).
+
+    Returns:
+        :class:`RefineResult` with S in CSR form (rows sum to 1).
+    """
+    _ensure_rules()
+    if scheme not in _RULES:
+        raise ParameterError(f"unknown subdivision scheme {scheme!r}; known: {sorted(_RULES)}")
+    tags = tags or Tags()
+    check_budget(topology, scheme, 1)
+    key = ("step", topology_digest(topology), scheme, tags.digest(), _options_key(options))
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    result = _RULES[scheme][0](topology, tags, options)
+    _CACHE.put(key, result)
+    return result
+
+
+def refine_levels(
+    topology: Topology,
+    scheme: str = "catmull-clark",
+    levels: int = 1,
+    tags: Tags | None = None,
+    **options: Any,
+) -> tuple[RefineResult, ...]:
+    """``levels`` refinement steps; the chain is cached as a whole.
+
+    Returns:
+        One :class:`RefineResult` per level (the last one holds the final topology).
+        Apply them with :func:`subdivide_points`, or compose the matrices for a stencil
+        table (``S_k @ ... @ S_1``).
+    """
+    _ensure_rules()
+    tags = tags or Tags()
+    check_budget(topology, scheme, levels)
+    key = (
+        "chain",
+        topology_digest(topology),
+        scheme,
+        levels,
+        tags.digest(),
+        _options_key(options),
+    )
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    steps = []
+    topo, cur_tags = topology, tags
+    for _ in range(levels):
+        # Intermediate levels are not cached one by one: the chain entry holds them.
+        step = _RULES[scheme][0](topo, cur_tags, options)
+        steps.append(step)
+        topo, cur_tags = step.topology, step.tags
+    out = tuple(steps)
+    _CACHE.put(key, out)
+    return out
+
+
+def subdivide_points(steps: tuple[RefineResult, ...], points: np.ndarray) -> np.ndarray:
+    """Apply a chain of refinement matrices to per-vertex data (V, d) in sequence."""
+    x = np.asarray(points, dtype=np.float64)
+    if steps and x.shape[0] != steps[0].matrix.shape[1]:
+        raise TopologyError(
+            f"{x.shape[0]} points given for a mesh of {steps[0].matrix.shape[1]} vertices"
+        )
+    for s in steps:
+        x = s.matrix @ x
+    return x
+
+
+def coo_to_csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, shape: tuple[int, int]):
+    """Assemble a CSR matrix from COO triplets, summing duplicates, int32 where safe."""
+    idx_dtype = np.int32 if max(shape) < 2**31 - 1 and len(rows) < 2**31 - 1 else np.int64
+    m = sp.csr_matrix(
+        (vals, (rows.astype(idx_dtype, copy=False), cols.astype(idx_dtype, copy=False))),
+        shape=shape,
+    )
+    m.sum_duplicates()
+    return m

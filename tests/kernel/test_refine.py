@@ -1,0 +1,118 @@
+"""Refinement machinery (cgdsl.kernel.refine): the two topology splits and the cache."""
+
+import numpy as np
+import pytest
+
+from cgdsl.kernel.refine import dual_split, quad_split, vertex_rings
+from cgdsl.kernel.topology import topology_from_faces
+
+CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def grid_faces(nx: int, ny: int) -> list[list[int]]:
+    return [
+        [j * (nx + 1) + i, j * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i]
+        for j in range(ny)
+        for i in range(nx)
+    ]
+
+
+def torus_faces(nu: int, nv: int) -> list[list[int]]:
+    return [
+        [i * nv + j, ((i + 1) % nu) * nv + j, ((i + 1) % nu) * nv + (j + 1) % nv, i * nv + (j + 1) % nv]
+        for i in range(nu)
+        for j in range(nv)
+    ]
+
+
+# a mixed mesh: quads, a triangle, a pentagon, a boundary, an extraordinary vertex
+MIXED = [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8], [4, 8, 9, 10, 7], [5, 11, 8]]
+
+MESHES = {
+    "cube": CUBE,
+    "grid": grid_faces(3, 2),
+    "torus": torus_faces(4, 3),
+    "mixed": MIXED,
+    "tetra": [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]],
+}
+
+
+def same_topology(a, b) -> None:
+    """Every array of two Topology objects is equal (b built and validated from faces)."""
+    for name in (
+        "face_offsets",
+        "face_vertices",
+        "corner_face",
+        "corner_next",
+        "corner_prev",
+        "corner_twin",
+        "corner_edge",
+        "edges",
+        "edge_corners",
+    ):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.n_vertices == b.n_vertices
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_quad_split_equals_validated_topology(name):
+    t = topology_from_faces(faces=MESHES[name])
+    fine, maps = quad_split(t)
+    ref = topology_from_faces(fine.face_offsets, fine.face_vertices, n_vertices=fine.n_vertices)
+    same_topology(fine, ref)
+    assert fine.n_faces == t.n_corners
+    assert (fine.face_sizes == 4).all()
+    assert fine.euler_characteristic() == t.euler_characteristic()
+    assert fine.is_closed == t.is_closed
+    # edge halves come from the right coarse edges
+    half = maps.fine_edge_parent >= 0
+    assert np.array_equal(fine.edges[half, 0] - t.n_faces, maps.fine_edge_parent[half])
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_quad_split_twice(name):
+    t = topology_from_faces(faces=MESHES[name])
+    f1, _ = quad_split(t)
+    f2, _ = quad_split(f1)
+    ref = topology_from_faces(f2.face_offsets, f2.face_vertices, n_vertices=f2.n_vertices)
+    same_topology(f2, ref)
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_dual_split_counts_and_euler(name):
+    t = topology_from_faces(faces=MESHES[name])
+    fine, maps = dual_split(t)
+    assert fine.n_vertices == t.n_corners
+    assert fine.euler_characteristic() == t.euler_characteristic()
+    assert fine.is_closed == t.is_closed
+    if t.is_closed:
+        assert fine.n_faces == t.n_faces + t.n_edges + t.n_vertices
+    # every F-face lists the corners of its parent face
+    assert np.array_equal(fine.face_vertices[: t.n_corners], np.arange(t.n_corners))
+
+
+def test_dual_split_boundary_runs_along_coarse_boundary():
+    t = topology_from_faces(faces=grid_faces(3, 2))
+    fine, maps = dual_split(t)
+    # each fine boundary edge joins corners at coarse vertices that are equal or joined by
+    # a coarse boundary edge
+    be = fine.edges[fine.edge_is_boundary]
+    va, vb = maps.corner_vertex[be[:, 0]], maps.corner_vertex[be[:, 1]]
+    same = va == vb
+    coarse_b = t.edge_index(np.stack([va[~same], vb[~same]], 1))
+    assert (coarse_b >= 0).all()
+    assert t.edge_is_boundary[coarse_b].all()
+
+
+def test_vertex_rings_are_fans():
+    t = topology_from_faces(faces=MIXED)
+    off, ring = vertex_rings(t)
+    fv = t.face_vertices
+    assert np.array_equal(np.diff(off), t.vertex_face_count)
+    for v in range(t.n_vertices):
+        r = ring[off[v] : off[v + 1]]
+        assert (fv[r] == v).all()
+        # consecutive ring corners share an edge: outgoing neighbour of r[i+1] equals the
+        # incoming neighbour (prev vertex) of r[i]
+        for i in range(len(r) - 1):
+            assert fv[t.corner_prev[r[i]]] == fv[t.corner_next[r[i + 1]]]
