@@ -1,0 +1,184 @@
+"""Heights, flatness tests and a-priori depths (11.3-11.5, 11.9) against measured heights."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import ParameterError
+from cgdsl.kernel.bspline import (
+    bernstein_matrix,
+    eval_bezier_patches,
+    split_curves,
+    split_patches,
+)
+from cgdsl.kernel.flatness import (
+    curve_depth,
+    flat_curve,
+    optimal_flatness_factor,
+    point_line_distance,
+    point_segment_distance,
+    rational_curve_depth,
+    rational_height_bound,
+    related_quadrilateral,
+    surface_depth,
+)
+
+
+def subdivide_curves(ctrl: np.ndarray, levels: int) -> np.ndarray:
+    for _ in range(levels):
+        left, right = split_curves(ctrl)
+        ctrl = np.concatenate([left, right])
+    return ctrl
+
+
+def measured_curve_heights(ctrl: np.ndarray, samples: int = 200) -> np.ndarray:
+    """Height (11.3.1) by dense sampling: max distance of the curve to its chord segment."""
+    b = bernstein_matrix(ctrl.shape[1] - 1, np.linspace(0, 1, samples))
+    h = np.einsum("si,nid->nsd", b, ctrl)
+    pts = h[..., :-1] / h[..., -1:]
+    return point_segment_distance(pts, pts[:, :1], pts[:, -1:]).max(axis=1)
+
+
+def test_curve_depth_never_too_small() -> None:
+    rng = np.random.default_rng(0)
+    for n in range(2, 6):
+        for _ in range(20):
+            pts = rng.normal(size=(1, n + 1, 3))
+            eps = 10 ** rng.uniform(-3, -1)
+            r = int(curve_depth(pts, eps)[0])
+            hom = np.concatenate([pts, np.ones((1, n + 1, 1))], axis=2)
+            assert measured_curve_heights(subdivide_curves(hom, r)).max() <= eps
+
+
+def test_curve_depth_is_sharp_on_a_parabola() -> None:
+    # A parabola has constant P'' so (11.3.11) is an equality: the formula's depth is the
+    # smallest depth that works. A natural log, a missing /2 or a missing 8 would all fail.
+    for h, eps in [(1.0, 1e-3), (3.0, 2e-4), (0.5, 0.07)]:
+        pts = np.array([[[0.0, 0.0], [1.0, h], [2.0, 0.0]]])
+        r = int(curve_depth(pts, eps)[0])
+        hom = np.concatenate([pts, np.ones((1, 3, 1))], axis=2)
+        assert measured_curve_heights(subdivide_curves(hom, r), 401).max() <= eps
+        assert r == 0 or measured_curve_heights(subdivide_curves(hom, r - 1), 401).max() > eps
+
+
+def measured_patch_deviation(ctrl: np.ndarray, samples: int = 11) -> np.ndarray:
+    """max |r(u,v) - I2 r(u,v)|: distance to the related quadrilateral's affine map."""
+    s = np.linspace(0, 1, samples)
+    uu, vv = [x.ravel() for x in np.meshgrid(s, s, indexing="ij")]
+    n = ctrl.shape[0]
+    pts = eval_bezier_patches(np.repeat(ctrl, uu.size, 0), np.tile(uu, n), np.tile(vv, n))
+    pts = (pts[:, :-1] / pts[:, -1:]).reshape(n, uu.size, -1)
+    corners = ctrl[:, [0, -1, -1, 0], [0, 0, -1, -1]]
+    corners = corners[..., :-1] / corners[..., -1:]
+    a, b, c, d = related_quadrilateral(*(corners[:, k] for k in range(4)))
+    wa, wb = ((1 - uu) * (1 - vv))[None, :, None], (uu * (1 - vv))[None, :, None]
+    wc, wd = (uu * vv)[None, :, None], ((1 - uu) * vv)[None, :, None]
+    flat = a[:, None] * wa + b[:, None] * wb + c[:, None] * wc + d[:, None] * wd
+    return np.linalg.norm(pts - flat, axis=-1).max(axis=1)
+
+
+def test_related_quadrilateral_is_planar_parallelogram() -> None:
+    rng = np.random.default_rng(1)
+    a, b, c, d = rng.normal(size=(4, 10, 3))
+    a2, b2, c2, d2 = related_quadrilateral(a, b, c, d)
+    assert np.allclose(a2 + c2, b2 + d2)  # diagonals bisect each other
+    mid = [(a + b) / 2, (b + c) / 2, (c + d) / 2, (d + a) / 2]
+    nrm = np.cross(b2 - a2, d2 - a2)
+    for m in mid:  # the plane of the edge midpoints of ABCD
+        assert np.allclose(np.einsum("nd,nd->n", m - a2, nrm), 0, atol=1e-12)
+
+
+def test_surface_depth_never_too_small_and_sharp() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(12):
+        m, n = rng.integers(1, 4, 2)
+        pts = rng.normal(size=(1, m + 1, n + 1, 3))
+        eps = 10 ** rng.uniform(-1.8, -0.5)
+        r = int(surface_depth(pts, eps)[0])
+        ctrl = np.concatenate([pts, np.ones((1, m + 1, n + 1, 1))], axis=3)
+        for _ in range(r):
+            ctrl = split_patches(ctrl).reshape(-1, *ctrl.shape[1:])
+        assert measured_patch_deviation(ctrl).max() <= eps
+    # Paraboloid z = c (u(1-u) + v(1-v)): every bound in (11.4.4) is attained at the centre.
+    c, eps = 1.0, 1e-3
+    g = np.array([0.0, 0.5, 1.0])
+    uu, vv = np.meshgrid(g, g, indexing="ij")
+    zb = np.array([0.0, 0.5, 0.0])
+    z = c * (zb[:, None] + zb[None, :])
+    pts = np.stack([uu, vv, z], axis=-1)[None]
+    r = int(surface_depth(pts, eps)[0])
+    ctrl = np.concatenate([pts, np.ones((1, 3, 3, 1))], axis=3)
+    prev = ctrl
+    for _ in range(r):
+        prev, ctrl = ctrl, split_patches(ctrl).reshape(-1, 3, 3, 4)
+    assert measured_patch_deviation(ctrl).max() <= eps
+    assert measured_patch_deviation(prev).max() > eps
+
+
+def test_optimal_flatness_is_attained() -> None:
+    # Extremal curve of the proof of (11.5.4): P1..P_{n-1} collinear, parallel to P0 Pn,
+    # equally spaced: the height at t = 1/2 equals (1 - 2^-(n-1)) d exactly.
+    for n in range(2, 7):
+        d = 0.7
+        xs = np.linspace(0, n, n + 1)
+        ys = np.r_[0.0, np.full(n - 1, d), 0.0]
+        ctrl = np.stack([xs, ys, np.ones(n + 1)], axis=1)[None]
+        b = bernstein_matrix(n, np.array([0.5]))
+        top = np.einsum("si,nid->nsd", b, ctrl)[0, 0, 1]
+        assert top == pytest.approx(optimal_flatness_factor(n) * d, rel=1e-12)
+        assert flat_curve(ctrl[..., :2], top * 1.0001)[0]
+        assert not flat_curve(ctrl[..., :2], top * 0.9999)[0]
+
+
+def test_optimal_flatness_bounds_random_curves() -> None:
+    rng = np.random.default_rng(3)
+    for n in range(2, 6):
+        pts = rng.normal(size=(50, n + 1, 3))
+        hom = np.concatenate([pts, np.ones((50, n + 1, 1))], axis=2)
+        b = bernstein_matrix(n, np.linspace(0, 1, 300))
+        curve = np.einsum("si,nid->nsd", b, hom)[..., :3]
+        h = point_line_distance(curve, pts[:, :1], pts[:, -1:]).max(axis=1)
+        dmax = point_line_distance(pts[:, 1:-1], pts[:, :1], pts[:, -1:]).max(axis=1)
+        assert np.all(h <= optimal_flatness_factor(n) * dmax + 1e-12)
+
+
+def test_rational_height_bound_holds_and_reduces_to_polynomial() -> None:
+    rng = np.random.default_rng(4)
+    for n in range(2, 6):
+        pts = rng.normal(size=(100, n + 1, 3))
+        w = rng.uniform(0.2, 5.0, (100, n + 1))
+        b = bernstein_matrix(n, np.linspace(0, 1, 400))
+        hom = np.concatenate([pts * w[..., None], w[..., None]], axis=2)
+        ch = np.einsum("si,nid->nsd", b, hom)
+        curve = ch[..., :3] / ch[..., 3:]
+        h = point_line_distance(curve, pts[:, :1], pts[:, -1:]).max(axis=1)
+        assert np.all(h <= rational_height_bound(pts, w) + 1e-12)
+        ones = np.ones((100, n + 1))
+        dmax = point_line_distance(pts[:, 1:-1], pts[:, :1], pts[:, -1:]).max(axis=1)
+        assert np.allclose(rational_height_bound(pts, ones), optimal_flatness_factor(n) * dmax)
+
+
+def test_rational_depth_never_too_small() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        n = int(rng.integers(2, 5))
+        pts = rng.normal(size=(1, n + 1, 2))
+        w = rng.uniform(0.3, 3.0, (1, n + 1))
+        eps = 10 ** rng.uniform(-3, -1)
+        r = int(rational_curve_depth(pts, w, eps)[0])
+        hom = np.concatenate([pts * w[..., None], w[..., None]], axis=2)
+        pieces = subdivide_curves(hom, r)
+        # distance of R(t) to the rational chord L(t) of (11.9.12) at the same t
+        s = np.linspace(0, 1, 100)
+        b = bernstein_matrix(n, s)
+        ch = np.einsum("si,nid->nsd", b, pieces)
+        lin = pieces[:, :1] * (1 - s)[None, :, None] + pieces[:, -1:] * s[None, :, None]
+        dev = np.linalg.norm(ch[..., :2] / ch[..., 2:] - lin[..., :2] / lin[..., 2:], axis=-1)
+        assert dev.max() < eps
+
+
+@pytest.mark.parametrize("eps", [0.0, -1.0, float("nan")])
+def test_bad_tolerance(eps: float) -> None:
+    with pytest.raises(ParameterError):
+        curve_depth(np.zeros((1, 3, 2)), eps)
