@@ -1,0 +1,197 @@
+"""Script values as Python objects, and how they are named in messages.
+
+Script values are: numbers (``float``), booleans (``bool``), strings (``str``),
+``undef`` (``None``), lists/vectors (``tuple``), functions (:class:`Function`),
+records (:class:`Record`, e.g. returned by builtins as dicts), imported namespaces
+(:class:`Namespace`), the geometry values of :mod:`cgdsl.model`, and any other
+immutable Python object a builtin returns (a kernel curve, a plane...).
+
+Everything here is immutable: an operation always makes a new value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import Span
+
+__all__ = [
+    "Function",
+    "Record",
+    "Namespace",
+    "type_name",
+    "show",
+    "to_value",
+    "is_number",
+]
+
+
+class Function:
+    """Base of every callable script value (script functions, lambdas, builtins).
+
+    Builtins receive a script function for a parameter annotated ``Function`` and call
+    it with ``ctx.call(fn, *args)``.
+    """
+
+    name: str = "<function>"
+
+    def describe(self) -> str:
+        """Short description for messages, e.g. ``function f(a, b)``."""
+        return f"function {self.name}"
+
+    def __repr__(self) -> str:
+        return f"<{self.describe()}>"
+
+
+class Record(Mapping[str, Any]):
+    """An immutable named-field value (what a builtin's ``dict`` result becomes).
+
+    Fields are read from scripts with member access: ``r.count``.
+    """
+
+    __slots__ = ("_fields",)
+
+    def __init__(self, fields: Mapping[str, Any]):
+        self._fields = {str(k): to_value(v) for k, v in fields.items()}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._fields[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._fields)
+
+    def __len__(self) -> int:
+        return len(self._fields)
+
+    def __repr__(self) -> str:
+        return "{" + ", ".join(f"{k}: {show(v)}" for k, v in self._fields.items()) + "}"
+
+
+@dataclass(frozen=True, eq=False)
+class Namespace:
+    """The names of an imported .cg file (``import "lib.cg" as lib;`` then ``lib.f(1)``)."""
+
+    alias: str
+    path: Path
+    names: Mapping[str, Any]
+    span: Span | None = None
+
+
+def is_number(value: Any) -> bool:
+    """True for script numbers (and numpy scalars), False for booleans."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def type_name(value: Any) -> str:
+    """The script-level type name of ``value`` ("number", "list", "Polygon"...)."""
+    if value is None:
+        return "undef"
+    if isinstance(value, (bool, np.bool_)):
+        return "bool"
+    if is_number(value):
+        return "number"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, tuple):
+        return "list"
+    if isinstance(value, Function):
+        return "function"
+    if isinstance(value, Record):
+        return "record"
+    if isinstance(value, Namespace):
+        return "namespace"
+    return type(value).__name__
+
+
+def _show_number(x: float) -> str:
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if float(x).is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    return repr(float(x))
+
+
+def show(value: Any, limit: int = 200) -> str:
+    """Render a value as the script would write it (used by echo, str and messages)."""
+    text = _show(value)
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return text
+
+
+def _show(value: Any) -> str:
+    if value is None:
+        return "undef"
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if is_number(value):
+        return _show_number(float(value))
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, Function):
+        return f"<{value.describe()}>"
+    if isinstance(value, Record):
+        return repr(value)
+    if isinstance(value, Namespace):
+        return f"<namespace {value.alias}>"
+    name = type(value).__name__
+    shape = _geometry_summary(value)
+    return f"<{name}{shape}>"
+
+
+def _geometry_summary(value: Any) -> str:
+    # A short size summary for geometry values so echo(part) says something useful.
+    for attr, label in (("triangles", "triangles"), ("points", "points")):
+        arr = getattr(value, attr, None)
+        if isinstance(arr, np.ndarray):
+            return f" {len(arr)} {label}"
+    verts = getattr(value, "vertices", None)
+    if isinstance(verts, np.ndarray):
+        return f" {len(verts)} vertices"
+    mesh = getattr(value, "mesh", None)
+    if mesh is not None and isinstance(getattr(mesh, "vertices", None), np.ndarray):
+        return f" {len(mesh.vertices)} vertices"
+    return ""
+
+
+def to_value(obj: Any) -> Any:
+    """Normalize a Python result into a script value.
+
+    ints and numpy scalars become ``float``, lists and numpy arrays become (nested)
+    tuples, dicts become :class:`Record`; anything else is kept as it is.
+    """
+    if obj is None or isinstance(obj, (str, Function, Record, Namespace)):
+        return obj
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, float, np.integer, np.floating)):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        if obj.dtype == bool:
+            return _nested(obj.tolist(), bool)
+        if obj.dtype.kind in "iuf":
+            return _nested(obj.astype(np.float64).tolist(), float)
+        return tuple(to_value(v) for v in obj)
+    if isinstance(obj, (tuple, list)):
+        return tuple(to_value(v) for v in obj)
+    if isinstance(obj, dict):
+        return Record(obj)
+    return obj
+
+
+def _nested(data: Any, cast: type) -> Any:
+    if isinstance(data, list):
+        return tuple(_nested(v, cast) for v in data)
+    return cast(data)

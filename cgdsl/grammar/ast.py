@@ -1,0 +1,255 @@
+"""The .cg abstract syntax tree: frozen dataclasses, one per construct.
+
+Every node's last field is ``span`` (a :class:`cgdsl.errors.Span`), excluded from
+equality and repr so that tests compare structure only. Nodes hold no behaviour; the
+evaluator (cgdsl.eval) interprets them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from cgdsl.errors import Span
+
+__all__ = [
+    "Node", "Expr", "Stmt", "Program",
+    "Number", "String", "Bool", "Undef", "Name", "ListLit", "Range", "Comprehension",
+    "CompFor", "CompIf", "Binding", "Call", "Arg", "Index", "Member", "Unary", "Binary",
+    "Logical", "Compare", "Conditional", "Lambda", "Let",
+    "Assign", "ParamDecl", "FunctionDef", "FParam", "Import", "ExprStmt",
+]
+
+
+def _span() -> Span | None:
+    return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Node:
+    """Base of every AST node."""
+
+
+@dataclass(frozen=True)
+class Expr(Node):
+    """Base of expressions."""
+
+
+@dataclass(frozen=True)
+class Stmt(Node):
+    """Base of statements."""
+
+
+@dataclass(frozen=True)
+class Number(Expr):
+    value: float
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class String(Expr):
+    value: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Bool(Expr):
+    value: bool
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Undef(Expr):
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Name(Expr):
+    id: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class ListLit(Expr):
+    items: tuple[Expr, ...]
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Range(Expr):
+    """``[start : stop]`` or ``[start : step : stop]``, both ends inclusive."""
+
+    start: Expr
+    step: Expr | None
+    stop: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Binding(Node):
+    """``name = value`` inside ``let(...)`` or ``for(...)``."""
+
+    name: str
+    value: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class CompFor(Node):
+    """``for (a = xs, b = ys) body``: nested loops, ``a`` outermost."""
+
+    bindings: tuple[Binding, ...]
+    body: CompFor | CompIf | Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class CompIf(Node):
+    cond: Expr
+    body: CompFor | CompIf | Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Comprehension(Expr):
+    clause: CompFor
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Arg(Node):
+    """A call argument; ``name`` is None for positional ones."""
+
+    name: str | None
+    value: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Call(Expr):
+    """``func(args)``; ``chained`` when the last argument came from ``f(a) g(b)``."""
+
+    func: Expr
+    args: tuple[Arg, ...]
+    chained: bool = False
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Index(Expr):
+    target: Expr
+    index: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Member(Expr):
+    target: Expr
+    name: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Unary(Expr):
+    """``-x``, ``+x`` or ``!x``."""
+
+    op: str
+    operand: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Binary(Expr):
+    """Arithmetic and solid operators: ``+ - * / % ^ &``."""
+
+    op: str
+    left: Expr
+    right: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Logical(Expr):
+    """Short-circuit ``&&`` and ``||``."""
+
+    op: str
+    left: Expr
+    right: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Compare(Expr):
+    op: str
+    left: Expr
+    right: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Conditional(Expr):
+    cond: Expr
+    then: Expr
+    otherwise: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Lambda(Expr):
+    params: tuple[str, ...]
+    body: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Let(Expr):
+    bindings: tuple[Binding, ...]
+    body: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Assign(Stmt):
+    name: str
+    value: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class ParamDecl(Stmt):
+    name: str
+    default: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class FParam(Node):
+    name: str
+    default: Expr | None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class FunctionDef(Stmt):
+    name: str
+    params: tuple[FParam, ...]
+    body: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Import(Stmt):
+    path: str
+    alias: str
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class ExprStmt(Stmt):
+    expr: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Program(Node):
+    statements: tuple[Stmt, ...]
+    span: Span | None = _span()

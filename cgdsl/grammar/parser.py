@@ -1,0 +1,426 @@
+"""Parse .cg source text into the AST of :mod:`cgdsl.grammar.ast`.
+
+One LALR parser (lark, ``propagate_positions=True``) built once from ``cg.lark``,
+with start rules for whole programs (``start``), single expressions (``expr``) and
+single statements (``statement``) so tests and ``-D`` values can parse fragments.
+Lark's exceptions are translated into :class:`cgdsl.errors.SyntaxError_` with
+readable token names and the span of the offending token.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from lark import Lark, Token, Transformer, v_args
+from lark.exceptions import (
+    UnexpectedCharacters,
+    UnexpectedEOF,
+    UnexpectedInput,
+    UnexpectedToken,
+    VisitError,
+)
+from lark.lexer import PatternStr
+
+from cgdsl.errors import Span, SyntaxError_
+from cgdsl.grammar import ast
+
+__all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
+
+_GRAMMAR_PATH = Path(__file__).with_name("cg.lark")
+
+# Named terminals as a user should read them in "expected ..." lists.
+_READABLE = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "LAMBDA_PARAMS": "`(params) ->`",
+    "LAMBDA_NAME": "`name ->`",
+    "COMP_OP": "a comparison (`==`, `<`, ...)",
+    "ADD_OP": "`+` or `-`",
+    "MUL_OP": "`*`, `/`, `%` or `&`",
+    "$END": "end of file",
+}
+
+# Tokens that can start an expression: when most of them are expected we say
+# "an expression" instead of listing them all.
+_EXPR_START = {"NAME", "NUMBER", "STRING", "LSQB", "LPAR", "TRUE", "FALSE", "UNDEF", "BANG"}
+
+
+def grammar_text() -> str:
+    """The grammar source (cg.lark)."""
+    return _GRAMMAR_PATH.read_text(encoding="utf-8")
+
+
+@functools.lru_cache(maxsize=1)
+def _parser() -> Lark:
+    return Lark(
+        grammar_text(),
+        parser="lalr",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        start=["start", "expr", "statement"],
+    )
+
+
+def _readable(name: str) -> str:
+    if name in _READABLE:
+        return _READABLE[name]
+    try:
+        term = _parser().get_terminal(name)
+    except KeyError:
+        return name.lower()
+    if isinstance(term.pattern, PatternStr):
+        return f"`{term.pattern.value}`"
+    return name.lower()
+
+
+def _describe_token(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of file"
+    text = str(tok)
+    if tok.type == "NAME":
+        return f"name `{text}`"
+    if tok.type == "NUMBER":
+        return f"number `{text}`"
+    if tok.type == "STRING":
+        return f"string {text}"
+    return f"`{text}`"
+
+
+def _expected_text(expected: set[str]) -> str:
+    names = set(expected)
+    parts: list[str] = []
+    if len(names & _EXPR_START) >= 4:
+        names -= _EXPR_START | {"LAMBDA_PARAMS", "LAMBDA_NAME", "ADD_OP", "LET"}
+        parts.append("an expression")
+    readable = sorted({_readable(n) for n in names})
+    parts.extend(readable)
+    if len(parts) > 8:
+        parts = parts[:8] + ["..."]
+    if len(parts) == 1:
+        return parts[0]
+    return ", ".join(parts[:-1]) + " or " + parts[-1]
+
+
+def _previous_code_end(text: str, pos: int) -> tuple[int, int] | None:
+    """(line, column) just after the last non-blank character before ``pos``."""
+    i = pos - 1
+    while i >= 0 and text[i] in " \t\r\n":
+        i -= 1
+    if i < 0:
+        return None
+    line = text.count("\n", 0, i + 1) + 1
+    col = i - (text.rfind("\n", 0, i + 1) + 1) + 2
+    return line, col
+
+
+def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
+    if isinstance(exc, UnexpectedCharacters):
+        ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
+        what = "unterminated string" if ch == '"' else f"unexpected character `{ch}`"
+        span = Span(file, exc.line, exc.column, exc.line, exc.column + 1)
+        return SyntaxError_(what, span)
+    if isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
+        tok = exc.token
+        expected = set(exc.expected) if exc.expected else set()
+        at_end = tok is None or tok.type == "$END"
+        if at_end:
+            pos = len(text)
+            prev = _previous_code_end(text, pos) or (1, 1)
+            span = Span(file, prev[0], prev[1], prev[0], prev[1] + 1)
+            return SyntaxError_(
+                f"unexpected end of file, expected {_expected_text(expected)}", span)
+        start = tok.start_pos if tok.start_pos is not None else 0
+        span = Span(file, tok.line, tok.column, tok.end_line or tok.line,
+                    tok.end_column or tok.column + 1)
+        if "SEMICOLON" in expected:
+            prev = _previous_code_end(text, start)
+            if prev is not None and prev[0] < tok.line:
+                # A missing `;` shows up on the next line; point at where it belongs.
+                return SyntaxError_(
+                    "expected `;` at the end of this line",
+                    Span(file, prev[0], prev[1], prev[0], prev[1] + 1),
+                    f"the next statement starts with {_describe_token(tok)}",
+                )
+        hint = None
+        if tok.type == "EQUAL" and "SEMICOLON" not in expected:
+            hint = "to compare use `==`; names are defined by statements `name = value;`"
+        return SyntaxError_(
+            f"unexpected {_describe_token(tok)}, expected {_expected_text(expected)}",
+            span, hint)
+    return SyntaxError_(str(exc).splitlines()[0], Span(file, 1, 1, 1, 2))
+
+
+_ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
+
+
+class _ToAst(Transformer):
+    """Turns lark trees into AST nodes, attaching spans from lark's meta."""
+
+    def __init__(self, file: str):
+        super().__init__(visit_tokens=False)
+        self.file = file
+
+    def _span(self, meta: Any) -> Span | None:
+        if getattr(meta, "empty", True):
+            return None
+        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+
+    def _tok_span(self, tok: Token) -> Span:
+        return Span(self.file, tok.line, tok.column, tok.end_line, tok.end_column)
+
+    # -- statements -----------------------------------------------------------------
+    @v_args(meta=True)
+    def start(self, meta: Any, children: list[Any]) -> ast.Program:
+        return ast.Program(tuple(children), self._span(meta))
+
+    @v_args(meta=True)
+    def assignment(self, meta: Any, c: list[Any]) -> ast.Assign:
+        return ast.Assign(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def param_decl(self, meta: Any, c: list[Any]) -> ast.ParamDecl:
+        return ast.ParamDecl(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def function_def(self, meta: Any, c: list[Any]) -> ast.FunctionDef:
+        params = c[1] if c[1] is not None else ()
+        seen: set[str] = set()
+        for p in params:
+            if p.name in seen:
+                raise SyntaxError_(f"parameter `{p.name}` appears twice", p.span)
+            seen.add(p.name)
+        return ast.FunctionDef(str(c[0]), tuple(params), c[2], self._span(meta))
+
+    def fparams(self, c: list[Any]) -> tuple[ast.FParam, ...]:
+        return tuple(c)
+
+    @v_args(meta=True)
+    def fparam(self, meta: Any, c: list[Any]) -> ast.FParam:
+        return ast.FParam(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def import_stmt(self, meta: Any, c: list[Any]) -> ast.Import:
+        return ast.Import(self._string(c[0]), str(c[1]), self._span(meta))
+
+    @v_args(meta=True)
+    def expr_stmt(self, meta: Any, c: list[Any]) -> ast.ExprStmt:
+        return ast.ExprStmt(c[0], self._span(meta))
+
+    # -- expressions ------------------------------------------------------------------
+    @v_args(meta=True)
+    def lambda_expr(self, meta: Any, c: list[Any]) -> ast.Lambda:
+        tok: Token = c[0]
+        if tok.type == "LAMBDA_NAME":
+            params: tuple[str, ...] = (str(tok),)
+        else:
+            inner = str(tok)[1:-1].strip()
+            params = tuple(p.strip() for p in inner.split(",")) if inner else ()
+        if len(set(params)) != len(params):
+            raise SyntaxError_("a lambda parameter appears twice", self._tok_span(tok))
+        return ast.Lambda(params, c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def let_expr(self, meta: Any, c: list[Any]) -> ast.Let:
+        return ast.Let(c[0], c[1], self._span(meta))
+
+    def bindings(self, c: list[Any]) -> tuple[ast.Binding, ...]:
+        return tuple(c)
+
+    @v_args(meta=True)
+    def binding(self, meta: Any, c: list[Any]) -> ast.Binding:
+        return ast.Binding(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def conditional(self, meta: Any, c: list[Any]) -> ast.Conditional:
+        return ast.Conditional(c[0], c[1], c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def or_op(self, meta: Any, c: list[Any]) -> ast.Logical:
+        return ast.Logical("||", c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def and_op(self, meta: Any, c: list[Any]) -> ast.Logical:
+        return ast.Logical("&&", c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def not_op(self, meta: Any, c: list[Any]) -> ast.Unary:
+        return ast.Unary("!", c[0], self._span(meta))
+
+    @v_args(meta=True)
+    def compare(self, meta: Any, c: list[Any]) -> ast.Compare:
+        return ast.Compare(str(c[1]), c[0], c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def binop(self, meta: Any, c: list[Any]) -> ast.Binary:
+        return ast.Binary(str(c[1]), c[0], c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def pow_op(self, meta: Any, c: list[Any]) -> ast.Binary:
+        return ast.Binary("^", c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def neg(self, meta: Any, c: list[Any]) -> ast.Unary:
+        return ast.Unary(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def chain(self, meta: Any, c: list[Any]) -> ast.Call:
+        head: ast.Call = c[0]
+        target: ast.Expr = c[1]
+        arg = ast.Arg(None, target, target.span)
+        return ast.Call(head.func, head.args + (arg,), True, self._span(meta))
+
+    @v_args(meta=True)
+    def call(self, meta: Any, c: list[Any]) -> ast.Call:
+        args: tuple[ast.Arg, ...] = c[1] if c[1] is not None else ()
+        return ast.Call(c[0], args, False, self._span(meta))
+
+    def args(self, c: list[Any]) -> tuple[ast.Arg, ...]:
+        out: list[ast.Arg] = []
+        seen_named = False
+        for item in c:
+            if isinstance(item, ast.Arg):
+                seen_named = True
+                out.append(item)
+            else:
+                if seen_named:
+                    raise SyntaxError_(
+                        "positional argument after a named argument", item.span,
+                        "put positional arguments first: f(a, b, name = value)")
+                out.append(ast.Arg(None, item, item.span))
+        return tuple(out)
+
+    @v_args(meta=True)
+    def named_arg(self, meta: Any, c: list[Any]) -> ast.Arg:
+        return ast.Arg(str(c[0]), c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def index(self, meta: Any, c: list[Any]) -> ast.Index:
+        return ast.Index(c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def member(self, meta: Any, c: list[Any]) -> ast.Member:
+        return ast.Member(c[0], str(c[1]), self._span(meta))
+
+    @v_args(meta=True)
+    def var(self, meta: Any, c: list[Any]) -> ast.Name:
+        return ast.Name(str(c[0]), self._span(meta))
+
+    @v_args(meta=True)
+    def number(self, meta: Any, c: list[Any]) -> ast.Number:
+        value = float(str(c[0]))
+        if not math.isfinite(value):
+            raise SyntaxError_(f"number `{c[0]}` is too large", self._tok_span(c[0]))
+        return ast.Number(value, self._span(meta))
+
+    def _string(self, tok: Token) -> str:
+        body = str(tok)[1:-1]
+        out: list[str] = []
+        i = 0
+        while i < len(body):
+            ch = body[i]
+            if ch == "\\":
+                nxt = body[i + 1]
+                if nxt not in _ESCAPES:
+                    col = tok.column + 1 + i
+                    raise SyntaxError_(
+                        f"unknown escape `\\{nxt}` in string",
+                        Span(self.file, tok.line, col, tok.line, col + 2),
+                        "known escapes: \\n \\t \\r \\\\ \\\" \\0")
+                out.append(_ESCAPES[nxt])
+                i += 2
+            else:
+                out.append(ch)
+                i += 1
+        return "".join(out)
+
+    @v_args(meta=True)
+    def string(self, meta: Any, c: list[Any]) -> ast.String:
+        return ast.String(self._string(c[0]), self._span(meta))
+
+    @v_args(meta=True)
+    def true(self, meta: Any, c: list[Any]) -> ast.Bool:
+        return ast.Bool(True, self._span(meta))
+
+    @v_args(meta=True)
+    def false(self, meta: Any, c: list[Any]) -> ast.Bool:
+        return ast.Bool(False, self._span(meta))
+
+    @v_args(meta=True)
+    def undef(self, meta: Any, c: list[Any]) -> ast.Undef:
+        return ast.Undef(self._span(meta))
+
+    @v_args(meta=True)
+    def list_lit(self, meta: Any, c: list[Any]) -> ast.ListLit:
+        items = c[0] if c and c[0] is not None else ()
+        return ast.ListLit(tuple(items), self._span(meta))
+
+    def items(self, c: list[Any]) -> tuple[ast.Expr, ...]:
+        return tuple(c)
+
+    @v_args(meta=True)
+    def range2(self, meta: Any, c: list[Any]) -> ast.Range:
+        return ast.Range(c[0], None, c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def range3(self, meta: Any, c: list[Any]) -> ast.Range:
+        return ast.Range(c[0], c[1], c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def comprehension(self, meta: Any, c: list[Any]) -> ast.Comprehension:
+        return ast.Comprehension(c[0], self._span(meta))
+
+    @v_args(meta=True)
+    def comp_for(self, meta: Any, c: list[Any]) -> ast.CompFor:
+        return ast.CompFor(c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
+    def comp_if(self, meta: Any, c: list[Any]) -> ast.CompIf:
+        return ast.CompIf(c[0], c[1], self._span(meta))
+
+
+_NESTING_LIMIT_MESSAGE = "the script is nested too deeply to parse"
+
+
+def _parse(text: str, file: str, start: str) -> Any:
+    if "\r" in text:
+        text = re.sub(r"\r\n?", "\n", text)
+    try:
+        tree = _parser().parse(text, start=start)
+    except UnexpectedInput as exc:
+        raise _translate(exc, text, file) from None
+    except RecursionError:
+        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+    try:
+        return _ToAst(file).transform(tree)
+    except VisitError as exc:
+        if isinstance(exc.orig_exc, SyntaxError_):
+            raise exc.orig_exc from None
+        if isinstance(exc.orig_exc, RecursionError):
+            raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+        raise
+    except RecursionError:
+        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+
+
+def parse(text: str, file: str = "<input>") -> ast.Program:
+    """Parse a whole .cg program.
+
+    Raises:
+        SyntaxError_: at the span of the first offending token.
+    """
+    return _parse(text, file, "start")
+
+
+def parse_expression(text: str, file: str = "<expr>") -> ast.Expr:
+    """Parse a single expression (used for ``-D name=value`` and tests)."""
+    return _parse(text, file, "expr")
+
+
+def parse_statement(text: str, file: str = "<stmt>") -> ast.Stmt:
+    """Parse a single statement."""
+    return _parse(text, file, "statement")
