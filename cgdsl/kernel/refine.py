@@ -269,9 +269,7 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
         edges=_ro(fine_edges),
         edge_corners=_ro(fine_ec),
     )
-    kind = np.concatenate(
-        [np.zeros(F, np.int8), np.ones(E, np.int8), np.full(V, 2, np.int8)]
-    )
+    kind = np.concatenate([np.zeros(F, np.int8), np.ones(E, np.int8), np.full(V, 2, np.int8)])
     parent = np.concatenate(
         [np.arange(F, dtype=np.int64), np.arange(E, dtype=np.int64), np.arange(V, dtype=np.int64)]
     )

@@ -2,39 +2,10 @@
 
 import numpy as np
 import pytest
+from subd_meshes import MESHES, MIXED, grid_faces  # noqa: E402
 
 from cgdsl.kernel.refine import dual_split, quad_split, vertex_rings
 from cgdsl.kernel.topology import topology_from_faces
-
-CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
-
-
-def grid_faces(nx: int, ny: int) -> list[list[int]]:
-    return [
-        [j * (nx + 1) + i, j * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i]
-        for j in range(ny)
-        for i in range(nx)
-    ]
-
-
-def torus_faces(nu: int, nv: int) -> list[list[int]]:
-    return [
-        [i * nv + j, ((i + 1) % nu) * nv + j, ((i + 1) % nu) * nv + (j + 1) % nv, i * nv + (j + 1) % nv]
-        for i in range(nu)
-        for j in range(nv)
-    ]
-
-
-# a mixed mesh: quads, a triangle, a pentagon, a boundary, an extraordinary vertex
-MIXED = [[0, 1, 4, 3], [1, 2, 5, 4], [3, 4, 7, 6], [4, 5, 8], [4, 8, 9, 10, 7], [5, 11, 8]]
-
-MESHES = {
-    "cube": CUBE,
-    "grid": grid_faces(3, 2),
-    "torus": torus_faces(4, 3),
-    "mixed": MIXED,
-    "tetra": [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]],
-}
 
 
 def same_topology(a, b) -> None:

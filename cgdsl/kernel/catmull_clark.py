@@ -1,0 +1,214 @@
+"""Catmull-Clark subdivision as a weight rule, with OpenSubdiv Sdc semantics.
+
+Rules (Sdc "Catmark", uniform creasing method, triangles by the ordinary rules):
+
+* face point: the average of the face's vertices (any degree);
+* edge point: smooth ``(v0 + v1 + F0 + F1) / 4`` (F = new face points); sharp (boundary
+  edge, or sharpness >= 1) the midpoint; fractional sharpness s in (0, 1) blends
+  ``s * midpoint + (1 - s) * smooth``;
+* vertex point, chosen by the vertex rule from the vertex sharpness and the number of
+  incident sharp edges (Sdc ``DetermineVertexVertexRule``): corner (vertex sharpness > 0
+  or more than two sharp edges) keeps the vertex; crease (two sharp edges)
+  ``3/4 v + 1/8 (a + b)`` with a, b the ends of the two sharp edges; smooth and dart the
+  standard rule ``(n-2)/n v + 1/n^2 sum(e_j) + 1/n^2 sum(F_j)``. This is the rule
+  KERNEL.md prescribes: the seed's sentence read literally ("average of the new edge
+  points") gives another scheme. When the rule of the child (computed from sharpness
+  decremented by one) differs from the parent's, both masks are blended with the
+  parent weight = mean of the sharpness values that decay to zero in this step, clamped
+  to 1 (Sdc ``ComputeFractionalWeightAtVertex``).
+
+Sharpness: per edge and per vertex, decremented by 1 per level (values <= 1 become 0);
+values >= 10 (Sdc ``SHARPNESS_INFINITE``) or ``inf`` are infinitely sharp and stay so.
+Boundary interpolation ``edge-only`` makes boundary edges infinitely sharp;
+``edge-and-corner`` also makes boundary vertices with a single face sharp corners.
+
+The subdivision matrix is assembled directly as COO triplets over all faces at once.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import ParameterError
+from cgdsl.kernel.refine import (
+    QUAD_SIZE,
+    RefineResult,
+    Tags,
+    coo_to_csr,
+    face_corner_pairs,
+    quad_split,
+    register_rule,
+)
+from cgdsl.kernel.topology import Topology
+
+__all__ = ["BOUNDARY_OPTIONS", "SHARPNESS_INFINITE", "catmull_clark_step", "effective_sharpness"]
+
+#: Sdc's threshold: sharpness at or above it is infinite.
+SHARPNESS_INFINITE = 10.0
+BOUNDARY_OPTIONS = ("edge-only", "edge-and-corner")
+
+_SMOOTH, _CREASE, _CORNER = 0, 2, 3
+
+
+def _decrement(s: np.ndarray) -> np.ndarray:
+    """Sdc uniform creasing: infinite stays, > 1 loses 1, the rest becomes smooth."""
+    return np.where(np.isinf(s), np.inf, np.where(s > 1.0, s - 1.0, 0.0))
+
+
+def _check_sharpness(arr: np.ndarray | None, n: int, what: str) -> np.ndarray:
+    if arr is None:
+        return np.zeros(n)
+    a = np.asarray(arr, dtype=np.float64)
+    if a.shape != (n,):
+        raise ParameterError(
+            f"{what} sharpness must have one value per {what} ({n}), got {a.shape}"
+        )
+    bad = np.flatnonzero(np.isnan(a) | (a < 0))
+    if len(bad):
+        raise ParameterError(f"{what} {int(bad[0])}: sharpness must be >= 0, got {a[bad[0]]}")
+    return np.where(a >= SHARPNESS_INFINITE, np.inf, a)
+
+
+def effective_sharpness(
+    topology: Topology, tags: Tags, boundary: str = "edge-only"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Edge and vertex sharpness after the boundary option (inf where sharp).
+
+    Returns:
+        (edge_sharpness (E,), vertex_sharpness (V,)).
+    """
+    if boundary not in BOUNDARY_OPTIONS:
+        raise ParameterError(
+            f"boundary must be one of {', '.join(BOUNDARY_OPTIONS)}, got {boundary!r}"
+        )
+    t = topology
+    se = _check_sharpness(tags.edge_sharpness, t.n_edges, "edge")
+    sv = _check_sharpness(tags.vertex_sharpness, t.n_vertices, "vertex")
+    se = np.where(t.edge_is_boundary, np.inf, se)
+    if boundary == "edge-and-corner":
+        sv = np.where(t.vertex_is_boundary & (t.vertex_face_count == 1), np.inf, sv)
+    return se, sv
+
+
+def _vertex_rule(sv: np.ndarray, sharp_count: np.ndarray) -> np.ndarray:
+    return np.where(
+        (sv > 0) | (sharp_count > 2), _CORNER, np.where(sharp_count == 2, _CREASE, _SMOOTH)
+    )
+
+
+def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> RefineResult:
+    """One Catmull-Clark step: fine topology (:func:`quad_split`), S and fine tags.
+
+    Options:
+        boundary: "edge-only" (default) or "edge-and-corner".
+    """
+    unknown = set(options) - {"boundary"}
+    if unknown:
+        raise ParameterError(f"catmull-clark: unknown option(s) {', '.join(sorted(unknown))}")
+    boundary = options.get("boundary", "edge-only")
+    t = topology
+    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    se, sv = effective_sharpness(t, tags, boundary)
+    fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
+    nface = t.face_sizes.astype(np.float64)
+    ph, pg = face_corner_pairs(t)  # pairs of corners in one face
+    inv_nf_pair = 1.0 / nface[cf[ph]]
+
+    rows, cols, vals = [], [], []
+    # Face points.
+    rows.append(cf)
+    cols.append(fv)
+    vals.append(1.0 / nface[cf])
+
+    # Edge points: alpha = weight of the midpoint (crease) mask.
+    alpha = np.where(se >= 1.0, 1.0, se)
+    ends_w = alpha * 0.5 + (1.0 - alpha) * 0.25
+    erow = F + np.arange(E, dtype=np.int64)
+    rows += [erow, erow]
+    cols += [t.edges[:, 0], t.edges[:, 1]]
+    vals += [ends_w, ends_w]
+    smooth_part = alpha[ce[ph]] < 1.0  # boundary edges have alpha 1
+    rows.append(F + ce[ph[smooth_part]])
+    cols.append(fv[pg[smooth_part]])
+    vals.append(((1.0 - alpha[ce[ph]]) * 0.25 * inv_nf_pair)[smooth_part])
+
+    # Vertex points.
+    inc_v = t.edges.ravel()  # incidence i: vertex inc_v[i] on edge i // 2
+    inc_e = np.repeat(np.arange(E, dtype=np.int64), 2)
+    inc_other = t.edges[:, ::-1].ravel()
+    se_c = _decrement(se)
+    sv_c = _decrement(sv)
+    p_sharp = se[inc_e] > 0
+    c_sharp = se_c[inc_e] > 0
+    cnt_p = np.bincount(inc_v, weights=p_sharp, minlength=V)
+    cnt_c = np.bincount(inc_v, weights=c_sharp, minlength=V)
+    rule_p = _vertex_rule(sv, cnt_p)
+    rule_c = _vertex_rule(sv_c, cnt_c)
+    # Transitional weight (only meaningful where the rules differ).
+    edge_decays = (se[inc_e] > 0) & (se_c[inc_e] <= 0)
+    t_sum = np.bincount(inc_v, weights=np.where(edge_decays, se[inc_e], 0.0), minlength=V)
+    t_cnt = np.bincount(inc_v, weights=edge_decays, minlength=V)
+    v_decays = (sv > 0) & (sv_c <= 0)
+    t_sum += np.where(v_decays, sv, 0.0)
+    t_cnt += v_decays
+    w_parent = np.where(rule_p == rule_c, 1.0, np.minimum(t_sum / np.maximum(t_cnt, 1.0), 1.0))
+    w_parent = np.where(rule_p == _SMOOTH, 1.0, w_parent)
+    w_child = 1.0 - w_parent
+    w_corner = np.where(rule_p == _CORNER, w_parent, 0.0) + np.where(
+        rule_c == _CORNER, w_child, 0.0
+    )
+    w_crease = np.where(rule_p == _CREASE, w_parent, 0.0) + np.where(
+        rule_c == _CREASE, w_child, 0.0
+    )
+    w_smooth = np.where(rule_p == _SMOOTH, w_parent, 0.0) + np.where(
+        (rule_c == _SMOOTH) & (rule_p != _SMOOTH), w_child, 0.0
+    )
+    # Crease edges of the crease mask: the parent's sharp edges when the parent is a
+    # crease, else (a corner becoming a crease) the child's.
+    crease_edge = np.where(rule_p[inc_v] == _CREASE, p_sharp, c_sharp)
+    n = t.vertex_valence.astype(np.float64)
+    n_safe = np.maximum(n, 1.0)
+    vrow = F + E + np.arange(V, dtype=np.int64)
+    rows.append(vrow)
+    cols.append(np.arange(V, dtype=np.int64))
+    vals.append(w_corner + 0.75 * w_crease + w_smooth * (n - 2.0) / n_safe)
+    rows.append(F + E + inc_v)
+    cols.append(inc_other)
+    vals.append(
+        w_smooth[inc_v] / n_safe[inc_v] ** 2 + np.where(crease_edge, 0.125, 0.0) * w_crease[inc_v]
+    )
+    sm = w_smooth[fv[ph]] > 0
+    vh = fv[ph[sm]]
+    rows.append(F + E + vh)
+    cols.append(fv[pg[sm]])
+    vals.append(w_smooth[vh] / n_safe[vh] ** 2 * inv_nf_pair[sm])
+
+    S = coo_to_csr(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (F + E + V, V))
+    fine, maps = quad_split(t)
+
+    # Fine tags: halves of coarse edge e inherit its decremented (user) sharpness.
+    user_se = _check_sharpness(tags.edge_sharpness, E, "edge")
+    user_sv = _check_sharpness(tags.vertex_sharpness, V, "vertex")
+    fine_se = None
+    if user_se.any():
+        fine_se = np.zeros(fine.n_edges)
+        fine_se[H:] = np.repeat(_decrement(user_se), 2)
+        if not fine_se.any():
+            fine_se = None
+    fine_sv = None
+    if user_sv.any():
+        fine_sv = np.zeros(fine.n_vertices)
+        fine_sv[F + E :] = _decrement(user_sv)
+        if not fine_sv.any():
+            fine_sv = None
+    return RefineResult(
+        topology=fine,
+        matrix=S,
+        tags=Tags(edge_sharpness=fine_se, vertex_sharpness=fine_sv),
+        maps=maps,
+    )
+
+
+register_rule("catmull-clark", catmull_clark_step, QUAD_SIZE)
