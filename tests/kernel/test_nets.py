@@ -1,0 +1,408 @@
+"""Rectangular-net cutting (seed 18.3, 18.4) against independent facts.
+
+References written here, not imported from the program: a one-dimensional corner-cutting
+loop, scipy's B-spline evaluator, cross products of the cells, convergence of many levels.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
+from cgdsl.kernel.nets import (
+    NET_METHODS,
+    cell_planarity,
+    check_net_smoothness,
+    cross_cut_matrix,
+    cut_net,
+    make_net,
+    net_limit_normals,
+    net_limit_points,
+    net_refinement_matrix,
+    net_topology,
+    parallel_line_level,
+)
+
+RNG = np.random.default_rng(20261212)
+
+
+def cut_polygon_1d(P: np.ndarray, back: np.ndarray, fwd: np.ndarray, closed: bool) -> np.ndarray:
+    """(18.1.1) by a plain loop: vertex k makes P_k + back_k (P_k-1 - P_k) and
+    P_k + fwd_k (P_k+1 - P_k); open polygons repeat their end points."""
+    n = len(P)
+    out = []
+    for k in range(n):
+        prev = P[(k - 1) % n] if closed else P[max(k - 1, 0)]
+        nxt = P[(k + 1) % n] if closed else P[min(k + 1, n - 1)]
+        out.append(P[k] + back[k] * (prev - P[k]))
+        out.append(P[k] + fwd[k] * (nxt - P[k]))
+    return np.array(out)
+
+
+def cut_rows_then_columns(P, lam_j, mu_j, sig_i, tau_i, closed_i=False, closed_j=False):
+    """Tensor product reference: every polygon along j, then every polygon along i."""
+    N, M = P.shape[:2]
+    A = np.array([cut_polygon_1d(P[i], lam_j, mu_j, closed_j) for i in range(N)])
+    B = np.array([cut_polygon_1d(A[:, j], tau_i, sig_i, closed_i) for j in range(2 * M)])
+    return B.transpose(1, 0, 2)
+
+
+def cut_columns_then_rows(P, lam_j, mu_j, sig_i, tau_i, closed_i=False, closed_j=False):
+    N, M = P.shape[:2]
+    A = np.array([cut_polygon_1d(P[:, j], tau_i, sig_i, closed_i) for j in range(M)])
+    A = A.transpose(1, 0, 2)
+    return np.array([cut_polygon_1d(A[i], lam_j, mu_j, closed_j) for i in range(2 * N)])
+
+
+def uniform_params(N, M):
+    lam = RNG.uniform(0.1, 0.3, M)
+    mu = RNG.uniform(0.1, 0.3, M)
+    sig = RNG.uniform(0.1, 0.3, N)
+    tau = RNG.uniform(0.1, 0.3, N)
+    return lam, mu, sig, tau
+
+
+@pytest.mark.parametrize("closed", [(False, False), (True, False), (True, True)])
+def test_cross_uniform_is_tensor_product_of_curve_rule(closed):
+    N, M = 5, 6
+    P = RNG.normal(size=(N, M, 3))
+    lam, mu, sig, tau = uniform_params(N, M)
+    ref = cut_rows_then_columns(P, lam, mu, sig, tau, *closed)
+    ref2 = cut_columns_then_rows(P, lam, mu, sig, tau, *closed)
+    # Uniform per row/column: the order of the two half-steps does not matter (18.3.2).
+    np.testing.assert_allclose(ref, ref2, atol=1e-13)
+    shape = (N, M)
+    grid = lambda a, axis: np.broadcast_to(a[None, :] if axis else a[:, None], shape)  # noqa: E731
+    net = make_net(P, *closed)
+    got = cut_net(net, "cross", lam=grid(lam, 1), mu=grid(mu, 1), sigma=grid(sig, 0),
+                  tau=grid(tau, 0), levels=1, check=False)
+    np.testing.assert_allclose(got.points, ref, atol=1e-13)
+    S = cross_cut_matrix(lam, mu, sig, tau, *closed)
+    np.testing.assert_allclose((S @ P.reshape(-1, 3)).reshape(2 * N, 2 * M, 3), ref, atol=1e-13)
+
+
+def test_cross_nonuniform_order_matters_and_we_cut_along_j_first():
+    N, M = 4, 5
+    P = RNG.normal(size=(N, M, 3))
+    lam, mu, sig, tau = (RNG.uniform(0.1, 0.3, (N, M)) for _ in range(4))
+    got = cut_net(make_net(P), "cross", lam, mu, sig, tau, levels=1, check=False).points
+    # Reference: along j with each vertex's own ratios, then along i with the ratios of the
+    # vertex each intermediate point came from.
+    A = np.array([cut_polygon_1d(P[i], lam[i], mu[i], False) for i in range(N)])
+    sig2, tau2 = np.repeat(sig, 2, axis=1), np.repeat(tau, 2, axis=1)
+    B = np.array([cut_polygon_1d(A[:, j], tau2[:, j], sig2[:, j], False) for j in range(2 * M)])
+    np.testing.assert_allclose(got, B.transpose(1, 0, 2), atol=1e-13)
+    C = np.array([cut_polygon_1d(P[:, j], tau[:, j], sig[:, j], False) for j in range(M)])
+    C = C.transpose(1, 0, 2)
+    lam2, mu2 = np.repeat(lam, 2, axis=0), np.repeat(mu, 2, axis=0)
+    D = np.array([cut_polygon_1d(C[i], lam2[i], mu2[i], False) for i in range(2 * N)])
+    assert np.abs(D - got).max() > 1e-3
+
+
+def test_printed_cross_matrix_18_3_2():
+    """The 4x4 block of (18.3.2) for cell (i, j), in the seed's names: tau_i (from row i
+    towards i+1) is our sigma_i, sigma_i+1 (from row i+1 towards i) our tau_i+1.
+    The printed third and fourth rows say lambda_i+1; lambda is uniform per column j, so
+    it must read lambda_j+1 (a misprint: with lambda_i+1 this test fails)."""
+    N, M = 4, 5
+    lam, mu, sig, tau = uniform_params(N, M)
+    S = cross_cut_matrix(lam, mu, sig, tau).toarray()
+    i, j = 1, 2
+    t_i, s_i1, m_j, l_j1 = sig[i], tau[i + 1], mu[j], lam[j + 1]
+    printed = np.array([
+        [(1 - m_j) * (1 - t_i), (1 - m_j) * t_i, m_j * (1 - t_i), m_j * t_i],
+        [(1 - m_j) * s_i1, (1 - m_j) * (1 - s_i1), m_j * s_i1, m_j * (1 - s_i1)],
+        [l_j1 * (1 - t_i), l_j1 * t_i, (1 - l_j1) * (1 - t_i), (1 - l_j1) * t_i],
+        [l_j1 * s_i1, l_j1 * (1 - s_i1), (1 - l_j1) * s_i1, (1 - l_j1) * (1 - s_i1)],
+    ])
+    M2 = 2 * M
+    # Seed's P_2i,2j / P_2i+1,2j / P_2i,2j+1 / P_2i+1,2j+1 of the cell are our fine points
+    # (2i+1, 2j+1), (2i+2, 2j+1), (2i+1, 2j+2), (2i+2, 2j+2).
+    rows = [(2 * i + 1) * M2 + 2 * j + 1, (2 * i + 2) * M2 + 2 * j + 1,
+            (2 * i + 1) * M2 + 2 * j + 2, (2 * i + 2) * M2 + 2 * j + 2]
+    cols = [i * M + j, (i + 1) * M + j, i * M + j + 1, (i + 1) * M + j + 1]
+    block = S[np.ix_(rows, cols)]
+    np.testing.assert_allclose(block, printed, atol=1e-15)
+    assert np.allclose(S[rows].sum(axis=1), 1) and np.allclose(block.sum(axis=1), 1)
+
+
+def periodic_quadratic(c: np.ndarray, h: float, o: float) -> BSpline:
+    """Uniform periodic quadratic B-spline: control point k spans [o + k h, o + (k+3) h]."""
+    n = len(c)
+    ext = c[np.arange(n + 2) % n]
+    return BSpline(o + h * np.arange(n + 5), ext, 2)
+
+
+def eval_tensor(P: np.ndarray, h: float, o: float, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Biquadratic periodic tensor-product B-spline surface at the grid u x v."""
+    N, M, d = P.shape
+    along_j = np.array([periodic_quadratic(P[i], h, o)(v) for i in range(N)])  # (N, len v, d)
+    out = np.array([periodic_quadratic(along_j[:, k], h, o)(u) for k in range(len(v))])
+    return out.transpose(1, 0, 2)
+
+
+def test_chaikin_cross_cutting_is_biquadratic_bspline():
+    N, M = 5, 6
+    P = RNG.normal(size=(N, M, 3))
+    net = make_net(P, closed_i=True, closed_j=True)
+    fine = cut_net(net, "cross", 0.25, 0.25, 0.25, 0.25, levels=2).points
+    u = np.linspace(2.0, N + 1.5, 11)
+    v = np.linspace(2.0, M + 1.5, 13)
+    coarse_s = eval_tensor(P, 1.0, 0.0, u, v)
+    # Two midpoint knot insertions: spacing 1/4, offset 0.5 + 0.25 (one shift per level).
+    fine_s = eval_tensor(fine, 0.25, 0.75, u, v)
+    np.testing.assert_allclose(fine_s, coarse_s, atol=1e-12)
+    # (18.4.7) with Chaikin ratios: the cell limit point is the surface at the knot (i+2, j+2).
+    star = net_limit_points(net, 0.25, 0.25, 0.25, 0.25)
+    knots = eval_tensor(P, 1.0, 0.0, np.arange(N) + 2.0, np.arange(M) + 2.0)
+    np.testing.assert_allclose(star, knots, atol=1e-12)
+
+
+def test_chaikin_normals_match_bspline_derivatives():
+    N, M = 5, 5
+    P = RNG.normal(size=(N, M, 3))
+    net = make_net(P, closed_i=True, closed_j=True)
+    n = net_limit_normals(net, 0.25, 0.25, 0.25, 0.25)
+    u, v = np.arange(N) + 2.0, np.arange(M) + 2.0
+    e = 1e-5
+    Su = (eval_tensor(P, 1, 0, u + e, v) - eval_tensor(P, 1, 0, u - e, v)) / (2 * e)
+    Sv = (eval_tensor(P, 1, 0, u, v + e) - eval_tensor(P, 1, 0, u, v - e)) / (2 * e)
+    ref = np.cross(Sv, Su)  # T1 along j (v), T2 along i (u)
+    ref /= np.linalg.norm(ref, axis=-1, keepdims=True)
+    assert np.abs(np.einsum("ijk,ijk->ij", n, ref) - 1).max() < 1e-8
+
+
+def chain(cell: np.ndarray, method: str, prm, levels: int) -> np.ndarray:
+    """Refine a single cell and keep its new face (fine cell (1, 1)) each level: the cell's
+    successor depends only on its four points, so this is the full refinement, locally."""
+    X = cell
+    for _ in range(levels):
+        X = cut_net(make_net(X), method, *prm, levels=1, check=False).points[1:3, 1:3]
+    return X
+
+
+@pytest.mark.parametrize("method", ["affine-frame", "cross"])
+def test_limit_point_18_4_7_vs_many_levels(method):
+    prm = (0.2, 0.3, 0.15, 0.25)  # lam, mu, sigma, tau: all different, in the G1 region
+    for _ in range(3):
+        cell = RNG.normal(size=(2, 2, 3))
+        X = chain(cell, method, prm, 45)
+        star = net_limit_points(make_net(cell), *prm)[0, 0]
+        assert np.abs(X - star).max() < 1e-9
+        # Swapping the roles of sigma and tau (a plausible misprint) is far off.
+        wrong = net_limit_points(make_net(cell), prm[0], prm[1], prm[3], prm[2])[0, 0]
+        assert np.abs(wrong - star).max() > 1e-3
+
+
+@pytest.mark.parametrize("method", ["affine-frame", "cross"])
+def test_limit_normal_theorem_18_4_4_vs_refined_cells(method):
+    prm = (0.2, 0.3, 0.15, 0.25)
+    for _ in range(3):
+        cell = RNG.normal(size=(2, 2, 3))
+        X = chain(cell, method, prm, 40)
+        # Finite differences of the refined net: the diagonals of the tiny cell, whose
+        # corners run cyclically (P00, P01, P11, P10).
+        fd = np.cross(X[1, 1] - X[0, 0], X[1, 0] - X[0, 1])
+        fd /= np.linalg.norm(fd)
+        n = net_limit_normals(make_net(cell), *prm)[0, 0]
+        assert abs(fd @ n - 1) < 1e-7
+        # The same with a neighbourhood: a 4x4 net refined 5 levels; the limit normal of
+        # cell (1, 1) against the cell that descends from it.
+    P = RNG.normal(size=(4, 4, 3)) * 0.2 + np.stack(np.meshgrid(
+        np.arange(4.0), np.arange(4.0), [0.0], indexing="ij"), -1)[:, :, 0, :]
+    fine = cut_net(make_net(P), method, *prm, levels=6, check=False).points
+    c = 1
+    for _ in range(6):
+        c = 2 * c + 1
+    q = fine[c:c + 2, c:c + 2]
+    fd = np.cross(q[1, 1] - q[0, 0], q[1, 0] - q[0, 1])
+    fd /= np.linalg.norm(fd)
+    n = net_limit_normals(make_net(P), *prm)[1, 1]
+    assert abs(fd @ n - 1) < 1e-5
+
+
+def planar_net(N: int, M: int) -> np.ndarray:
+    """A generic net of planar quads (a discrete conjugate net): first row and column
+    free, then each P_i+1,j+1 = P_ij + alpha (P_i,j+1 - P_ij) + beta (P_i+1,j - P_ij) in
+    the plane of the other three, alpha and beta random, so the cells are neither
+    parallelograms nor trapezoids."""
+    P = np.zeros((N, M, 3))
+    P[0] = np.cumsum(0.3 * RNG.normal(size=(M, 3)) + [1.0, 0, 0], axis=0)
+    P[1:, 0] = P[0, 0] + np.cumsum(0.3 * RNG.normal(size=(N - 1, 3)) + [0, 1.0, 0.5], axis=0)
+    for i in range(N - 1):
+        for j in range(M - 1):
+            al, be = RNG.uniform(0.9, 1.15, 2)
+            P[i + 1, j + 1] = P[i, j] + al * (P[i, j + 1] - P[i, j]) + be * (P[i + 1, j] - P[i, j])
+    return P
+
+
+def revolution_net(N: int, M: int) -> np.ndarray:
+    r = np.linspace(1.0, 2.5, N) + RNG.uniform(0, 0.2, N)
+    z = np.cumsum(RNG.uniform(0.3, 0.8, N))
+    th = np.linspace(0, 2.0, M)
+    return np.stack([r[:, None] * np.cos(th), r[:, None] * np.sin(th),
+                     np.broadcast_to(z[:, None], (N, M))], axis=-1)
+
+
+@pytest.mark.parametrize("maker", [planar_net, revolution_net])
+def test_parallel_line_keeps_planar_cells_planar(maker):
+    P = maker(4, 5)
+    assert cell_planarity(P).max() < 1e-12
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CgdslWarning)
+        fine = cut_net(make_net(P), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=3).points
+    assert fine.shape == (32, 40, 3)
+    # Independent planarity measure: determinant of the three edge vectors over size^3.
+    p00, p01, p10, p11 = fine[:-1, :-1], fine[:-1, 1:], fine[1:, :-1], fine[1:, 1:]
+    vol = np.abs(np.einsum("...k,...k->...", np.cross(p01 - p00, p10 - p00), p11 - p00))
+    size = np.linalg.norm(p11 - p00, axis=-1)
+    assert (vol / size**3).max() < 1e-12
+    if maker is planar_net:
+        # Cross cutting of a generic planar-quad net does not keep it planar.
+        other = cut_net(make_net(P), "cross", 0.2, 0.25, 0.2, 0.25, levels=1).points
+        assert cell_planarity(other).max() > 1e-4
+
+
+def test_parallel_line_ratios_are_the_corrected_18_3_5():
+    P = planar_net(3, 4)
+    S, r = parallel_line_level(P, 0.2, 0.25, 0.2, 0.25)
+    i, j = 0, 1
+    a = P[i, j + 1] - P[i, j]
+    a2 = P[i + 1, j + 1] - P[i + 1, j]
+    b = P[i + 1, j] - P[i, j]
+    c = P[i + 1, j + 1] - P[i, j + 1]
+    tau_ratio = np.linalg.norm(np.cross(b, a)) / np.linalg.norm(np.cross(c, a))
+    sig_ratio = np.linalg.norm(np.cross(b, a2)) / np.linalg.norm(np.cross(c, a2))
+    # Our sigma[i] (near i on edge i..i+1) is the seed's tau_ij; our tau[i+1] its sigma_i+1,j.
+    assert r["sigma"][i, j + 1] / r["sigma"][i, j] == pytest.approx(tau_ratio, rel=1e-12)
+    assert r["tau"][i + 1, j + 1] / r["tau"][i + 1, j] == pytest.approx(sig_ratio, rel=1e-12)
+    assert abs(tau_ratio - 1) > 0.01 and abs(sig_ratio - 1) > 0.01  # the test is not vacuous
+    # The printed (18.3.5): the first line divides by |a' x a| (small: a and a' are nearly
+    # parallel), the second multiplies by |a' x a'| = 0.
+    printed_tau = np.linalg.norm(np.cross(b, a)) / np.linalg.norm(np.cross(a2, a))
+    printed_sig = np.linalg.norm(np.cross(a2, a2)) / np.linalg.norm(np.cross(b, a2))
+    assert printed_tau > 3 * tau_ratio and printed_sig == 0.0
+    # On a trapezoid (surface of revolution) a is parallel to a': the printed tau blows up.
+    T = revolution_net(2, 3)
+    ta, ta2 = T[0, 1] - T[0, 0], T[1, 1] - T[1, 0]
+    assert np.linalg.norm(np.cross(ta2, ta)) < 1e-6 * np.linalg.norm(
+        np.cross(T[1, 0] - T[0, 0], ta))
+    # The corrected ratios make the cut lines parallel to the net's edges.
+    Q = (parallel_line_level(P, 0.2, 0.25, 0.2, 0.25)[0] @ P.reshape(-1, 3)).reshape(6, 8, 3)
+    e_fine = Q[2 * i + 1, 2 * j + 2] - Q[2 * i + 1, 2 * j + 1]
+    assert np.linalg.norm(np.cross(e_fine, a)) < 1e-12 * np.linalg.norm(a) * np.linalg.norm(e_fine)
+
+
+def test_parallel_line_warns_on_non_planar_and_refuses_closed():
+    P = planar_net(3, 4)
+    P[1, 1] += [0.0, 0.3, 0.1]
+    with pytest.warns(CgdslWarning, match="planar"):
+        cut_net(make_net(P), "parallel-line", 0.2, 0.2, 0.2, 0.2, levels=1)
+    with pytest.raises(ParameterError, match="open net"):
+        cut_net(make_net(planar_net(3, 4), closed_j=True), "parallel-line", levels=1)
+
+
+def test_parallel_line_propagated_ratio_violation_names_level_and_edge():
+    # A cell narrowing along j: the cut lines keep their distance from the edges, so the
+    # propagated ratios grow (0.3 / 0.3 = 1 at column 1) and the cuts cross.
+    P = np.array([[[0, 0, 0], [1, 0, 0], [2, 0, 0]],
+                  [[0, 1, 0], [1, 0.3, 0], [2, 0.1, 0]]], dtype=float)
+    with pytest.raises(ParameterError, match=r"parallel-line cutting, level 0: .*\(0, 1\)"):
+        cut_net(make_net(P), "parallel-line", 0.2, 0.2, 0.3, 0.3, levels=1)
+
+
+def test_edge_constraint_violation_names_level_edge_values():
+    net = make_net(RNG.normal(size=(3, 4, 3)))
+    with pytest.raises(ParameterError, match=r"level 0.*\(0, 0\) and \(0, 1\).*mu = 0\.6.*0\.5"):
+        cut_net(net, "affine-frame", lam=0.5, mu=0.6, levels=1)
+    with pytest.raises(ParameterError, match=r"level 1.*sigma = 0\.7"):
+        cut_net(net, "cross", sigma=[0.2, 0.7], tau=[0.2, 0.4], levels=2)
+    tau = np.full((3, 4), 0.2)
+    tau[2, 3] = 0.9
+    with pytest.raises(ParameterError, match=r"\(1, 3\) and \(2, 3\)"):
+        cut_net(net, "affine-frame", tau=tau, levels=1)
+
+
+def test_bad_input_refused():
+    net = make_net(RNG.normal(size=(3, 3, 3)))
+    with pytest.raises(ParameterError, match="not finite"):
+        cut_net(net, "cross", lam=float("nan"), levels=1)
+    bad = np.zeros((3, 3, 3))
+    bad[1, 2, 0] = np.nan
+    with pytest.raises(GeometryError, match=r"\(1, 2\)"):
+        make_net(bad)
+    with pytest.raises(BudgetError):
+        cut_net(net, "affine-frame", levels=40)
+    with pytest.raises(BudgetError):
+        cut_net(net, "parallel-line", levels=40)
+    for lv in (-1, 2.5):
+        with pytest.raises(ParameterError):
+            cut_net(net, "cross", levels=lv)
+    with pytest.raises(ParameterError, match="unknown"):
+        cut_net(net, "zigzag")
+    with pytest.raises(GeometryError):
+        make_net(np.zeros((1, 4, 3)))
+
+
+@pytest.mark.parametrize("method", ["affine-frame", "cross", "one-way"])
+def test_open_boundary_is_the_curve_cut_of_the_boundary_polygon(method):
+    N, M = 4, 5
+    P = RNG.normal(size=(N, M, 3))
+    lam, mu, sig, tau = 0.2, 0.3, 0.15, 0.25
+    fine = cut_net(make_net(P), method, lam, mu, sig, tau, levels=1, check=False).points
+    ref_row = cut_polygon_1d(P[0], np.full(M, lam), np.full(M, mu), False)
+    np.testing.assert_allclose(fine[0], ref_row, atol=1e-14)
+    if method != "one-way":
+        ref_col = cut_polygon_1d(P[:, -1], np.full(N, tau), np.full(N, sig), False)
+        np.testing.assert_allclose(fine[:, -1], ref_col, atol=1e-14)
+        for a, b in ((0, 0), (0, -1), (-1, 0), (-1, -1)):
+            np.testing.assert_allclose(fine[a, b], P[a, b], atol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["affine-frame", "cross", "one-way"])
+def test_rows_sum_to_one_and_topology(method):
+    shape, mats = net_refinement_matrix((3, 4), method, 0.2, 0.3, 0.1, 0.25, levels=2,
+                                        closed_j=True)
+    for S in mats:
+        np.testing.assert_allclose(np.asarray(S.sum(axis=1)).ravel(), 1.0, atol=1e-14)
+    assert net_topology((5, 6)).euler_characteristic() == 1
+    assert net_topology((5, 6), True, True).euler_characteristic() == 0
+    assert net_topology((5, 6), True, True).is_closed
+
+
+def test_quasi_g1_region_warnings_are_sharp():
+    def warns(*prm, method="affine-frame"):
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            check_net_smoothness(*prm, method=method)
+        return any(issubclass(w.category, CgdslWarning) for w in rec)
+
+    third = 1 / 3
+    assert not warns(0.25, 0.25, 0.25, 0.25)
+    # Omega_1 is closed: lam + 2 mu = 1 is inside, a hair beyond is outside.
+    assert not warns(third, third, 0.2, 0.2)
+    assert warns(third, third + 1e-9, 0.2, 0.2)
+    assert not warns(0.2, 0.4, 0.2, 0.2)
+    assert warns(0.2, 0.4 + 1e-9, 0.2, 0.2)
+    # Omega_2 is open: all four 1/3 gives R = r = 2/3 on the line R = 2(1 - r).
+    assert warns(third, third, third, third)
+    e = 1e-9
+    assert not warns(third - e, third - e, third - e, third - e)
+    # The tensor-product methods only need the curve region in each direction.
+    assert not warns(third, third, third, third, method="cross")
+
+
+def test_per_vertex_arrays_are_inherited_by_fine_points():
+    N, M = 3, 3
+    P = RNG.normal(size=(N, M, 3))
+    mu = RNG.uniform(0.1, 0.3, (N, M))
+    two = cut_net(make_net(P), "affine-frame", mu=mu, levels=2, check=False).points
+    one = cut_net(make_net(P), "affine-frame", mu=mu, levels=1, check=False)
+    again = cut_net(one, "affine-frame", mu=np.repeat(np.repeat(mu, 2, 0), 2, 1), levels=1,
+                    check=False).points
+    np.testing.assert_allclose(two, again, atol=1e-14)
+    assert set(NET_METHODS) == {"one-way", "cross", "parallel-line", "affine-frame"}
