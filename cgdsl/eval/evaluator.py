@@ -223,6 +223,8 @@ class Interpreter:
         limits: evaluation bounds.
         root: folder that confines imports and file reads (default: the main
             script's folder).
+        strict_params: raise ParamError for an override the script does not declare
+            (multi-script builds check that across all scripts instead).
     """
 
     def __init__(
@@ -230,8 +232,11 @@ class Interpreter:
         params: Mapping[str, Any] | None = None,
         limits: Limits | None = None,
         root: Path | None = None,
+        strict_params: bool = True,
     ):
         from cgdsl.eval import builtins as _builtins  # noqa: F401  (registers builtins)
+
+        self.strict_params = strict_params
 
         self.overrides = dict(params or {})
         self.used_overrides: set[str] = set()
@@ -316,7 +321,7 @@ class Interpreter:
         finally:
             sys.setrecursionlimit(old_limit)
         unused = set(self.overrides) - self.used_overrides
-        if unused:
+        if unused and self.strict_params:
             name = sorted(unused)[0]
             raise ParamError(
                 f"-D {name}: the script has no parameter `{name}`", None,
@@ -887,15 +892,21 @@ class Interpreter:
         return guarded_call(self, fn_name, span, lambda: fn(left, right))
 
 
-def guarded_call(interp: Interpreter, name: str, span: Span | None, thunk: Callable[[], Any]
-                 ) -> Any:
-    """Run Python code for a script operation: attach ``span`` to its errors and warnings."""
+def guarded_call(
+    interp: Any, name: str, span: Span | None, thunk: Callable[[], Any], convert: bool = True
+) -> Any:
+    """Run Python code for a script operation: attach ``span`` to its errors and warnings.
+
+    ``interp`` only needs a ``warn(message, span)`` method. With ``convert`` the result
+    is normalized into a script value.
+    """
     import warnings
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            return to_value(thunk())
+            result = thunk()
+            return to_value(result) if convert else result
         except CgdslError as exc:
             if exc.span is None and not exc.message.startswith(name):
                 exc.message = f"{name}: {exc.message}"

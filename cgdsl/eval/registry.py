@@ -441,6 +441,13 @@ class BuiltinFunction(Function):
         spans: dict[str, Span] = {}
         extra_pos: list[Any] = []
         n_pos = len(self.positional)
+        if len(args) > n_pos and self.var_positional is None:
+            raise EvalError(
+                f"{self.name}() takes at most {n_pos} positional argument"
+                f"{'s' if n_pos != 1 else ''} ({len(args)} given)",
+                args[n_pos][1],
+                f"usage: {self.signature_text()}",
+            )
         for i, (value, span) in enumerate(args):
             if i < n_pos:
                 p = self.positional[i]

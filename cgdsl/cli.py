@@ -1,0 +1,387 @@
+"""The ``cgdsl`` command line: build, check, subdivide.
+
+Exit codes: 0 success, 1 the model is wrong (syntax, evaluation, failed assertion,
+invalid geometry, export failure), 2 usage (bad options, unknown ``-D`` parameter or
+wrong ``-D`` type, unknown scheme). User errors print ``FILE:LINE:COL: error: ...``
+with the source line and a caret, never a Python traceback; an unexpected exception
+prints ``internal error: ...`` (with a traceback only when ``CGDSL_DEBUG=1``).
+A progress display (rich) appears only when stderr is a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import cgdsl
+from cgdsl.errors import CgdslError
+
+EXIT_OK = 0
+EXIT_MODEL = 1
+EXIT_USAGE = 2
+
+__all__ = ["main", "EXIT_OK", "EXIT_MODEL", "EXIT_USAGE"]
+
+
+class _Usage(Exception):
+    """A command-line mistake (exit code 2)."""
+
+
+def _parse_defines(items: Sequence[str]) -> dict[str, str]:
+    defines: dict[str, str] = {}
+    for item in items or ():
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise _Usage(f"-D needs name=value, got {item!r}")
+        if not (name[0].isalpha() or name[0] == "_") or not name.replace("_", "a").isalnum():
+            raise _Usage(f"-D {name}: not a valid parameter name")
+        defines[name] = value
+    return defines
+
+
+def _scheme_listing() -> str:
+    try:
+        from cgdsl.eval import surfaces
+    except ImportError:
+        return "no schemes available"
+    schemes = getattr(surfaces, "SCHEMES", {})
+    if not schemes:
+        return "no schemes available"
+    lines = ["schemes:"]
+    for name in sorted(schemes):
+        handler = schemes[name]
+        doc = getattr(handler, "options_doc", None) or getattr(handler, "doc", None) or ""
+        if not isinstance(doc, str):
+            doc = str(doc)
+        lines.append(f"  {name}" + (f"  {doc.strip().splitlines()[0]}" if doc.strip() else ""))
+    return "\n".join(lines)
+
+
+class _SchemesHelp(argparse.Action):
+    """``-h`` for ``subdivide``: lists the registered schemes (imported only then)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS,
+                 default: Any = argparse.SUPPRESS, help: str | None = None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: Any, values: Any,
+                 option_string: str | None = None) -> None:
+        parser.epilog = _scheme_listing()
+        parser.print_help()
+        parser.exit()
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cgdsl",
+        description="cgdsl: a declarative modelling language for freeform parts.",
+    )
+    parser.add_argument("--version", action="version", version=f"cgdsl {cgdsl.__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    build = sub.add_parser("build", help="evaluate scripts and write what they export")
+    build.add_argument("files", nargs="+", metavar="FILE")
+    build.add_argument("-o", "--out", default=".", metavar="DIR",
+                       help="output folder (default: current folder)")
+    build.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
+                       help="override a `param` (type-checked against its default)")
+    build.add_argument("--report", metavar="REPORT.json", help="write a JSON build report")
+    build.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+
+    check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
+    check.add_argument("files", nargs="+", metavar="FILE")
+    check.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE")
+    check.add_argument("-q", "--quiet", action="store_true")
+
+    subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
+                          add_help=False,
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    subd.add_argument("-h", "--help", action=_SchemesHelp,
+                      help="show this help (with the available schemes) and exit")
+    subd.add_argument("input", metavar="IN", help="cage file (.obj, .off, .stl)")
+    subd.add_argument("--scheme", required=True, metavar="NAME")
+    subd.add_argument("--levels", required=True, type=int, metavar="N")
+    subd.add_argument("--boundary", choices=["edge-only", "edge-and-corner"],
+                      default="edge-only")
+    subd.add_argument("--limit", action="store_true", help="push vertices to the limit surface")
+    subd.add_argument("--mu", type=float, metavar="M", help="cutting parameter (affine frame)")
+    subd.add_argument("--knots", metavar="KNOTS.json", help="knot intervals (non-uniform)")
+    subd.add_argument("--tol", type=float, metavar="T", help="tolerance")
+    subd.add_argument("-o", "--out", required=True, metavar="OUT",
+                      help="output file (.obj, .off, .stl, .step)")
+    return parser
+
+
+# ---------------------------------------------------------------------------------------
+# Output helpers
+
+
+def _err(text: str) -> None:
+    print(text, file=sys.stderr)
+
+
+def _print_warnings(result: Any) -> None:
+    from cgdsl.eval.diagnostics import render_warning
+
+    for w in result.warnings:
+        text = render_warning(w.message, w.span, result.sources)
+        if w.count > 1:
+            text += f"\n      (repeated {w.count} times)"
+        _err(text)
+
+
+def _print_echo(echo: Any) -> None:
+    where = f"{echo.span.file}:{echo.span.line}: " if echo.span else ""
+    print(f"{where}echo: {echo.text}", flush=True)
+
+
+@contextmanager
+def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
+    """A rich progress bar on a terminal; a no-op otherwise."""
+    if not sys.stderr.isatty() or total <= 1:
+        yield lambda _desc: None
+        return
+    try:
+        from rich.progress import Progress
+    except ImportError:
+        yield lambda _desc: None
+        return
+    with Progress(transient=True, console=None) as progress:
+        task = progress.add_task(label, total=total)
+
+        def advance(desc: str) -> None:
+            progress.update(task, advance=1, description=f"{label} {desc}")
+
+        yield advance
+
+
+# ---------------------------------------------------------------------------------------
+# Commands
+
+
+def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
+              advance: Callable[[str], None]) -> tuple[list[Any], int]:
+    """Evaluate every file; returns the results and the exit code."""
+    from cgdsl.eval.diagnostics import render_error, render_warning
+    from cgdsl.eval.evaluator import Interpreter, ParamError
+    from cgdsl.eval.registry import did_you_mean
+
+    results: list[Any] = []
+    code = EXIT_OK
+    used: set[str] = set()
+    declared: set[str] = set()
+    for file in files:
+        # -D names are checked across all scripts below: one script need not declare all
+        interp = Interpreter(defines, strict_params=False)
+        if not quiet:
+            interp.on_echo = _print_echo
+        try:
+            result = interp.run_file(file)
+        except CgdslError as exc:
+            for w in interp.warnings:
+                _err(render_warning(w.message, w.span, interp.sources))
+            _err(render_error(exc, interp.sources))
+            code = max(code, EXIT_USAGE if isinstance(exc, ParamError) else EXIT_MODEL)
+            advance(file)
+            continue
+        finally:
+            used |= interp.used_overrides
+            declared |= set(interp.param_values)
+        _print_warnings(result)
+        results.append(result)
+        advance(file)
+    unknown = sorted(set(defines) - used)
+    if unknown and code == EXIT_OK:
+        for name in unknown:
+            hint = did_you_mean(name, sorted(declared))
+            who = "the script has" if len(files) == 1 else "none of the scripts has"
+            _err(f"error: -D {name}: {who} a parameter `{name}`")
+            if hint:
+                _err(f"  = hint: {hint}")
+        code = EXIT_USAGE
+    return results, code
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    defines = _parse_defines(args.defines)
+    with _progress(len(args.files), "checking") as advance:
+        results, code = _evaluate(args.files, defines, args.quiet, advance)
+    if not args.quiet and code == EXIT_OK:
+        for r in results:
+            passed = sum(1 for a in r.assertions if a.passed)
+            print(f"ok: {r.file} ({passed} assertion{'s' if passed != 1 else ''} passed, "
+                  f"{len(r.exports)} export{'s' if len(r.exports) != 1 else ''})")
+    return code
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from cgdsl.eval.build import write_all
+    from cgdsl.eval.diagnostics import render_error
+
+    defines = _parse_defines(args.defines)
+    with _progress(len(args.files), "evaluating") as advance:
+        results, code = _evaluate(args.files, defines, args.quiet, advance)
+    if code != EXIT_OK:
+        _err("nothing written: fix the errors above")
+        return code
+    n_exports = sum(len(r.exports) for r in results)
+    try:
+        with _progress(n_exports, "writing") as advance:
+            reports = write_all(results, Path(args.out), on_file=advance)
+    except CgdslError as exc:
+        sources: dict[str, str] = {}
+        for r in results:
+            sources.update(r.sources)
+        _err(render_error(exc, sources))
+        _err("nothing written")
+        return EXIT_MODEL
+    for r in results:
+        # exporter warnings were appended after evaluation
+        for w in r.warnings:
+            if w.span is not None and w.message.startswith("export:"):
+                from cgdsl.eval.diagnostics import render_warning
+
+                _err(render_warning(w.message, w.span, r.sources))
+    if not args.quiet:
+        for rep in reports:
+            print(f"wrote {rep['path']}")
+        if not reports:
+            print("nothing to write: the scripts export nothing")
+    if args.report:
+        _write_report(Path(args.report), results)
+    return EXIT_OK
+
+
+def _plain(value: Any) -> Any:
+    """A JSON-friendly form of a script value or report entry."""
+    from cgdsl.eval.values import show, to_value
+
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    converted = to_value(value)
+    if converted is not value:
+        return _plain(converted)
+    return show(value)
+
+
+def _span_json(span: Any) -> Any:
+    if span is None:
+        return None
+    return {"file": span.file, "line": span.line, "column": span.column}
+
+
+def _write_report(path: Path, results: Sequence[Any]) -> None:
+    report = {
+        "cgdsl": cgdsl.__version__,
+        "scripts": [
+            {
+                "file": r.file,
+                "params": _plain(r.params),
+                "exports": [_plain(w) for w in r.written],
+                "echoes": [{"text": e.text, "at": _span_json(e.span)} for e in r.echoes],
+                "assertions": [{"passed": a.passed, "message": a.message,
+                                "at": _span_json(a.span)} for a in r.assertions],
+                "warnings": [{"message": w.message, "count": w.count,
+                              "at": _span_json(w.span)} for w in r.warnings],
+                "stats": _plain(r.stats),
+            }
+            for r in results
+        ],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _cmd_subdivide(args: argparse.Namespace) -> int:
+    from cgdsl.eval.registry import did_you_mean
+
+    try:
+        from cgdsl.eval import surfaces
+    except ImportError:
+        raise _Usage("no schemes available (cgdsl.eval.surfaces is not installed)") from None
+    schemes = getattr(surfaces, "SCHEMES", {})
+    if args.scheme not in schemes:
+        hint = did_you_mean(args.scheme, list(schemes))
+        known = ", ".join(sorted(schemes)) or "none"
+        raise _Usage(f"unknown scheme `{args.scheme}` (available: {known})"
+                     + (f"; {hint}" if hint else ""))
+    if args.levels < 0:
+        raise _Usage("--levels must be >= 0")
+    from cgdsl.geometry.mesh_io import read_mesh, write_mesh
+
+    out = Path(args.out)
+    options: dict[str, Any] = {"boundary": args.boundary}
+    if args.limit:
+        options["limit"] = True
+    if args.mu is not None:
+        options["mu"] = args.mu
+    if args.tol is not None:
+        options["tol"] = args.tol
+    if args.knots is not None:
+        try:
+            options["knots"] = json.loads(Path(args.knots).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise _Usage(f"--knots: no such file: {args.knots}") from None
+        except (OSError, ValueError) as exc:
+            raise _Usage(f"--knots: cannot read {args.knots}: {exc}") from None
+    cage = read_mesh(Path(args.input))
+    surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
+    if out.suffix.lower() in (".step", ".stp"):
+        from cgdsl.geometry.export import write_export
+
+        write_export(surface, out, {})
+    else:
+        write_mesh(surface, out)
+    print(f"wrote {out}")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help/--version exit 0, usage errors exit 2
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    try:
+        return commands[args.command](args)
+    except _Usage as exc:
+        _err(f"cgdsl {args.command}: error: {exc}")
+        return EXIT_USAGE
+    except CgdslError as exc:
+        from cgdsl.eval.diagnostics import render_error
+
+        _err(render_error(exc, {}))
+        return EXIT_MODEL
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 130
+    except Exception as exc:  # last resort: never a traceback for users
+        if os.environ.get("CGDSL_DEBUG") == "1":
+            traceback.print_exc()
+        _err(f"internal error: {type(exc).__name__}: {exc}")
+        if os.environ.get("CGDSL_DEBUG") != "1":
+            _err("(this is a bug in cgdsl; rerun with CGDSL_DEBUG=1 for a traceback)")
+        return EXIT_MODEL
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
