@@ -1,0 +1,531 @@
+"""Exact STEP: subdivision limit surfaces as B-spline faces, sewn solids, BRep booleans.
+
+The kernel (:mod:`cgdsl.kernel.patches`) gives clamped B-spline patches: exact ones for
+the regular regions (packed into few large faces) and fitted ones, within ``tol`` of the
+true limit, for the faces next to extraordinary vertices. This adapter turns them into
+``Geom_BSplineSurface`` faces, sews them into one shell (a closed cage gives a closed,
+outward-oriented solid, checked with ``BRepCheck_Analyzer``), replays a Solid's
+construction tree (:class:`cgdsl.model.Node`) with OCCT booleans on those exact faces and
+analytic primitives, and writes deterministic AP214 files (mm, fixed header, the part's
+name) through :func:`cgdsl.geometry.step_faceted.write_step_shape`.
+
+Entry point for the exporter: :func:`export_step` (``value``: a Surface, a Solid whose
+tree holds surfaces/primitives, a Polygon with an exact curve, or a list of those).
+
+Must not import cgdsl.grammar or cgdsl.eval.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import CgdslError, ExportError, GeometryError, KernelError
+from cgdsl.kernel.patches import BSplinePatch, LimitPatches, catmull_clark_limit_patches
+from cgdsl.model import ControlMesh, Polygon, Solid, Surface
+
+__all__ = [
+    "ExactShape",
+    "patch_to_occ",
+    "sew_patches",
+    "surface_to_brep",
+    "solid_to_brep",
+    "curve_to_occ",
+    "export_step",
+    "DEFAULT_REL_TOL",
+]
+
+#: Default export tolerance as a fraction of the bounding-box diagonal of the cage.
+DEFAULT_REL_TOL = 1e-3
+
+CC_SCHEMES = ("catmull-clark", "catmull_clark", "cc")
+
+
+@dataclass
+class ExactShape:
+    """An OCCT shape with what the build report needs.
+
+    Attributes:
+        shape: the TopoDS_Shape (solid, shell or compound).
+        faces_exact: B-spline faces that are exactly the limit surface.
+        faces_fitted: fitted faces (within ``max_deviation`` of the limit).
+        max_deviation: measured maximum distance to the true limit (0 if all exact).
+        max_normal_gap_deg: measured G1 gap along fitted faces' boundaries.
+        tol: the tolerance that was asked for.
+        closed: True when the shape is a closed solid.
+        notes: human-readable remarks (fallbacks, approximations).
+    """
+
+    shape: Any
+    faces_exact: int = 0
+    faces_fitted: int = 0
+    max_deviation: float = 0.0
+    max_normal_gap_deg: float = 0.0
+    tol: float = 0.0
+    closed: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    def merge_stats(self, other: ExactShape) -> None:
+        self.faces_exact += other.faces_exact
+        self.faces_fitted += other.faces_fitted
+        self.max_deviation = max(self.max_deviation, other.max_deviation)
+        self.max_normal_gap_deg = max(self.max_normal_gap_deg, other.max_normal_gap_deg)
+        self.tol = max(self.tol, other.tol)
+        self.notes.extend(other.notes)
+
+
+# --------------------------------------------------------------------------------------
+# Patches -> OCCT
+
+
+def _knots_mults(T: np.ndarray):
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+
+    values, counts = np.unique(np.asarray(T, dtype=float), return_counts=True)
+    knots = TColStd_Array1OfReal(1, len(values))
+    mults = TColStd_Array1OfInteger(1, len(values))
+    for i, (x, m) in enumerate(zip(values.tolist(), counts.tolist()), start=1):
+        knots.SetValue(i, x)
+        mults.SetValue(i, int(m))
+    return knots, mults
+
+
+def patch_to_occ(patch: BSplinePatch) -> Any:
+    """A ``Geom_BSplineSurface`` with the patch's poles, knots, weights and degrees."""
+    from OCP.Geom import Geom_BSplineSurface
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array2OfPnt
+    from OCP.TColStd import TColStd_Array2OfReal
+
+    nu, nv, _ = patch.poles.shape
+    poles = TColgp_Array2OfPnt(1, nu, 1, nv)
+    # OCP has no array interface for TColgp arrays: one call per pole.
+    for i, row in enumerate(patch.poles.tolist(), start=1):
+        for j, (x, y, z) in enumerate(row, start=1):
+            poles.SetValue(i, j, gp_Pnt(x, y, z))
+    ku, mu = _knots_mults(patch.knots_u)
+    kv, mv = _knots_mults(patch.knots_v)
+    p, q = patch.degree
+    if patch.weights is None:
+        return Geom_BSplineSurface(poles, ku, kv, mu, mv, p, q)
+    w = TColStd_Array2OfReal(1, nu, 1, nv)
+    for i, row in enumerate(patch.weights.tolist(), start=1):
+        for j, x in enumerate(row, start=1):
+            w.SetValue(i, j, x)
+    return Geom_BSplineSurface(poles, w, ku, kv, mu, mv, p, q)
+
+
+def _face(surface: Any, tol: float) -> Any:
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+
+    maker = BRepBuilderAPI_MakeFace(surface, tol)
+    if not maker.IsDone():
+        raise ExportError("OCCT could not make a face from a B-spline patch")
+    return maker.Face()
+
+
+def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -> tuple[Any, bool]:
+    """Sew B-spline patches into one shell; make an outward solid if it closes.
+
+    Returns (shape, closed). The shell is closed when sewing left no free edge; then
+    the solid is oriented so that its volume is positive and checked for validity.
+
+    Raises:
+        ExportError: OCCT failed, or a closed solid was expected and did not result.
+    """
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.TopAbs import TopAbs_SHELL
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from cgdsl.geometry.step_faceted import _init_occt, shape_is_valid, shape_volume
+
+    _init_occt()
+    sewing = BRepBuilderAPI_Sewing(sew_tol)
+    for p in patches:
+        sewing.Add(_face(patch_to_occ(p), sew_tol * 1e-2))
+    sewing.Perform()
+    sewed = sewing.SewedShape()
+    free = sewing.NbFreeEdges()
+    shells = []
+    explorer = TopExp_Explorer(sewed, TopAbs_SHELL)
+    while explorer.More():
+        shells.append(TopoDS.Shell_s(explorer.Current()))
+        explorer.Next()
+    if not want_solid:
+        return sewed, False
+    if free or len(shells) != 1:
+        raise ExportError(
+            f"sewing the {len(patches)} B-spline faces left {free} free edges and "
+            f"{len(shells)} shells; the cage is closed, so this is a bug or a degenerate cage"
+        )
+    maker = BRepBuilderAPI_MakeSolid(shells[0])
+    if not maker.IsDone():
+        raise ExportError("OCCT could not make a solid from the sewn shell")
+    solid = maker.Solid()
+    if shape_volume(solid) < 0:
+        solid.Reverse()
+    if not shape_is_valid(solid):
+        from OCP.ShapeFix import ShapeFix_Solid
+
+        fixer = ShapeFix_Solid(solid)
+        fixer.Perform()
+        solid = fixer.Solid()
+        if not shape_is_valid(solid):
+            raise ExportError("OCCT reports the sewn B-spline solid as invalid (BRepCheck)")
+    return solid, True
+
+
+# --------------------------------------------------------------------------------------
+# Surfaces
+
+
+def _cage_size(cage: ControlMesh) -> float:
+    v = np.asarray(cage.vertices, dtype=float)
+    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+
+
+def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
+    """Exact and fitted patches of a Surface value's limit (Catmull-Clark family)."""
+    scheme = surface.scheme.lower()
+    cage = surface.cage
+    if scheme not in CC_SCHEMES:
+        raise ExportError(
+            f"exact STEP supports Catmull-Clark surfaces; {surface.scheme!r} is not "
+            "supported yet (export it with faceted_fallback=true, or as STL/3MF)"
+        )
+    boundary = surface.options.get("boundary", "edge-only") if surface.options else "edge-only"
+    return catmull_clark_limit_patches(
+        cage.topology,
+        cage.vertices,
+        crease_edges=cage.crease_edges,
+        crease_sharpness=cage.crease_sharpness,
+        corner_vertices=cage.corner_vertices,
+        corner_sharpness=cage.corner_sharpness,
+        weights=cage.weights,
+        boundary=str(boundary),
+        tol=tol,
+    )
+
+
+def surface_to_brep(
+    surface: Surface, tol: float | None = None, rel_tol: float | None = None
+) -> ExactShape:
+    """Sewn B-spline faces of a Surface: a solid when the cage is closed, else a shell.
+
+    Args:
+        surface: a Catmull-Clark Surface value.
+        tol: absolute tolerance for the fitted faces; default ``rel_tol`` times the
+            cage's bounding-box diagonal (``rel_tol`` default :data:`DEFAULT_REL_TOL`).
+    """
+    size = _cage_size(surface.cage)
+    if tol is None:
+        tol = (DEFAULT_REL_TOL if rel_tol is None else float(rel_tol)) * size
+    lp = surface_patches(surface, tol)
+    patches = list(lp.exact) + list(lp.fitted)
+    closed_cage = bool(surface.cage.topology.is_closed)
+    # Exact faces meet to rounding; fitted ones share their boundary curves exactly.
+    sew_tol = max(1e-7 * size, min(tol, 1e-4 * size) * 0.1)
+    shape, closed = sew_patches(patches, sew_tol, want_solid=closed_cage)
+    out = ExactShape(
+        shape=shape,
+        faces_exact=len(lp.exact),
+        faces_fitted=len(lp.fitted),
+        max_deviation=lp.max_deviation,
+        max_normal_gap_deg=lp.max_normal_gap_deg,
+        tol=float(tol),
+        closed=closed,
+    )
+    if lp.fitted:
+        out.notes.append(
+            f"{len(lp.fitted)} faces next to extraordinary vertices fitted with "
+            f"{lp.segments}x{lp.segments} bicubic spans (max deviation {lp.max_deviation:.3g} "
+            f"<= tol {tol:.3g}, G1 gap {lp.max_normal_gap_deg:.3g} deg)"
+        )
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Construction trees (BRep booleans)
+
+
+def _primitive_brep(params: dict[str, Any]) -> Any:
+    """Analytic OCCT solid of a primitive Node, in the conventions of geometry.primitives."""
+    from OCP.BRepPrimAPI import (
+        BRepPrimAPI_MakeBox,
+        BRepPrimAPI_MakeCone,
+        BRepPrimAPI_MakeCylinder,
+        BRepPrimAPI_MakeSphere,
+        BRepPrimAPI_MakeTorus,
+    )
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+    shape = params.get("shape")
+    if shape == "box":
+        sx, sy, sz = (float(s) for s in params["size"])
+        o = (-sx / 2, -sy / 2, -sz / 2) if params.get("center") else (0.0, 0.0, 0.0)
+        return BRepPrimAPI_MakeBox(gp_Pnt(*o), sx, sy, sz).Shape()
+    if shape == "sphere":
+        return BRepPrimAPI_MakeSphere(float(params["r"])).Shape()
+    if shape in ("cylinder", "cone"):
+        h = float(params["h"])
+        z0 = -h / 2 if params.get("center") else 0.0
+        ax = gp_Ax2(gp_Pnt(0, 0, z0), gp_Dir(0, 0, 1))
+        r1, r2 = float(params["r1"]), float(params["r2"])
+        if r1 == r2:
+            return BRepPrimAPI_MakeCylinder(ax, r1, h).Shape()
+        return BRepPrimAPI_MakeCone(ax, r1, r2, h).Shape()
+    if shape == "torus":
+        return BRepPrimAPI_MakeTorus(float(params["R"]), float(params["r"])).Shape()
+    raise ExportError(f"exact STEP: unknown primitive shape {shape!r}")
+
+
+def _transform(shape: Any, matrix: np.ndarray) -> Any:
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform, BRepBuilderAPI_Transform
+    from OCP.gp import gp_GTrsf, gp_Mat, gp_Trsf, gp_XYZ
+
+    M = np.asarray(matrix, dtype=float)
+    A, t = M[:3, :3], M[:3, 3]
+    if not np.allclose(M[3], [0, 0, 0, 1]):
+        raise ExportError("exact STEP: projective transforms are not supported")
+    # A similarity (rotation times uniform scale) keeps analytic surfaces analytic.
+    s = abs(np.linalg.det(A)) ** (1 / 3)
+    if s > 0 and np.allclose(A.T @ A, s * s * np.eye(3), atol=1e-12 * max(1.0, s * s)):
+        trsf = gp_Trsf()
+        R = A / s
+        trsf.SetValues(*R[0], t[0], *R[1], t[1], *R[2], t[2])
+        if not math.isclose(s, 1.0):
+            scale = gp_Trsf()
+            scale.SetScaleFactor(s)
+            trsf.Multiply(scale)
+        return BRepBuilderAPI_Transform(shape, trsf, True).Shape()
+    g = gp_GTrsf(gp_Mat(*A.ravel()), gp_XYZ(*t))
+    return BRepBuilderAPI_GTransform(shape, g, True).Shape()
+
+
+def _boolean(kind: str, a: Any, b: Any) -> Any:
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Common, BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+
+    op = {
+        "union": BRepAlgoAPI_Fuse,
+        "difference": BRepAlgoAPI_Cut,
+        "intersection": BRepAlgoAPI_Common,
+    }[kind]
+    algo = op(a, b)
+    if not algo.IsDone() or algo.HasErrors():
+        raise ExportError(f"OCCT {kind} failed")
+    return algo.Shape()
+
+
+def _replay(solid: Solid, options: dict[str, Any], out: ExactShape) -> Any:
+    """OCCT shape of a Solid's construction tree (recursive over Nodes)."""
+    from cgdsl.geometry.step_faceted import mesh_to_occ_solid, shape_is_valid
+
+    node = solid.node
+    fallback = bool(options.get("faceted_fallback", False))
+
+    def faceted(reason: str) -> Any:
+        if not fallback:
+            raise ExportError(
+                f"exact STEP: {reason}; pass faceted_fallback=true to export that part as triangles"
+            ).at(node.span if node is not None else None)
+        out.notes.append(f"faceted fallback: {reason}")
+        return mesh_to_occ_solid(solid.vertices, solid.triangles)
+
+    if node is None:
+        return faceted(f"solid '{solid.name}' has no construction tree")
+    try:
+        if node.kind == "primitive":
+            return _primitive_brep(node.params)
+        if node.kind == "surface":
+            ex = surface_to_brep(node.params["surface"], options.get("tol"), options.get("rel_tol"))
+            if not ex.closed:
+                return faceted("the subdivision surface is open (not a solid)")
+            out.merge_stats(ex)
+            return ex.shape
+        if node.kind == "transform":
+            (child,) = node.children
+            return _transform(_replay(child, options, out), node.params["matrix"])
+        if node.kind in ("union", "difference", "intersection"):
+            shapes = [_replay(c, options, out) for c in node.children]
+            acc = shapes[0]
+            for s in shapes[1:]:
+                acc = _boolean(node.kind, acc, s)
+            if not shape_is_valid(acc):
+                raise ExportError(f"OCCT {node.kind} gave an invalid solid")
+            return acc
+        if node.kind == "mesh":
+            return faceted("the solid is a plain mesh")
+        return faceted(f"construction step {node.kind!r} has no exact form yet")
+    except ExportError as err:
+        if err.span is None and node.span is not None:
+            err.at(node.span)
+        if fallback and "faceted fallback" not in err.message and node.kind != "mesh":
+            out.notes.append(f"faceted fallback after: {err.message}")
+            return mesh_to_occ_solid(solid.vertices, solid.triangles)
+        raise
+    except KernelError as err:
+        raise ExportError(f"exact STEP: {err.message}").at(node.span) from err
+
+
+def solid_to_brep(solid: Solid, options: dict[str, Any] | None = None) -> ExactShape:
+    """Replay a Solid's construction tree with exact faces and OCCT booleans."""
+    from cgdsl.geometry.step_faceted import shape_is_valid
+
+    options = dict(options or {})
+    out = ExactShape(shape=None)
+    out.shape = _replay(solid, options, out)
+    out.closed = True
+    if not shape_is_valid(out.shape):
+        raise ExportError("OCCT reports the exact solid as invalid (BRepCheck)").at(
+            solid.node.span if solid.node is not None else None
+        )
+    return out
+
+
+def tree_has_exact_parts(solid: Solid) -> bool:
+    """True when a Solid's tree holds a subdivision surface (worth an exact STEP)."""
+    node = solid.node
+    if node is None:
+        return False
+    if node.kind == "surface":
+        return True
+    return any(tree_has_exact_parts(c) for c in node.children)
+
+
+# --------------------------------------------------------------------------------------
+# Curves
+
+
+def curve_to_occ(curve: Any) -> Any:
+    """An OCCT edge of a kernel B-spline curve (attributes knots, degree, control points,
+    optional weights), as a ``Geom_BSplineCurve``."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
+    from OCP.Geom import Geom_BSplineCurve
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array1OfPnt
+    from OCP.TColStd import TColStd_Array1OfReal
+
+    pts = np.asarray(_attr(curve, ("control_points", "points", "poles", "ctrl")), dtype=float)
+    if pts.shape[1] == 2:
+        pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
+    knots = np.asarray(_attr(curve, ("knots", "knot_vector")), dtype=float)
+    degree = int(_attr(curve, ("degree", "p")))
+    weights = getattr(curve, "weights", None)
+    arr = TColgp_Array1OfPnt(1, len(pts))
+    for i, (x, y, z) in enumerate(pts[:, :3].tolist(), start=1):
+        arr.SetValue(i, gp_Pnt(x, y, z))
+    k, m = _knots_mults(knots)
+    if weights is None:
+        c = Geom_BSplineCurve(arr, k, m, degree)
+    else:
+        w = TColStd_Array1OfReal(1, len(pts))
+        for i, x in enumerate(np.asarray(weights, dtype=float).tolist(), start=1):
+            w.SetValue(i, x)
+        c = Geom_BSplineCurve(arr, w, k, m, degree)
+    return BRepBuilderAPI_MakeEdge(c).Edge()
+
+
+def _attr(obj: Any, names: tuple[str, ...]) -> Any:
+    for n in names:
+        if hasattr(obj, n):
+            return getattr(obj, n)
+    raise ExportError(f"exact STEP: curve object {type(obj).__name__} has none of {names}")
+
+
+# --------------------------------------------------------------------------------------
+# Export
+
+
+def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
+    if isinstance(value, Surface):
+        ex = surface_to_brep(value, options.get("tol"), options.get("rel_tol"))
+        out.merge_stats(ex)
+        out.closed = ex.closed
+        return ex.shape
+    if isinstance(value, Solid):
+        ex = solid_to_brep(value, options)
+        out.merge_stats(ex)
+        out.closed = True
+        return ex.shape
+    if isinstance(value, Polygon):
+        if value.exact is None:
+            from cgdsl.geometry.step_faceted import polylines_to_occ
+
+            return polylines_to_occ([(value.points, value.closed)])
+        out.faces_exact += 0
+        return curve_to_occ(value.exact)
+    if isinstance(value, (list, tuple)):
+        from OCP.BRep import BRep_Builder
+        from OCP.TopoDS import TopoDS_Compound
+
+        builder = BRep_Builder()
+        comp = TopoDS_Compound()
+        builder.MakeCompound(comp)
+        for v in value:
+            builder.Add(comp, _to_exact(v, options, out))
+        return comp
+    raise ExportError(f"exact STEP cannot write a {type(value).__name__}")
+
+
+def _count_faces(shape: Any) -> int:
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+
+    n = 0
+    explorer = TopExp_Explorer(shape, TopAbs_FACE)
+    while explorer.More():
+        n += 1
+        explorer.Next()
+    return n
+
+
+def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None = None) -> dict:
+    """Write ``value`` as an exact STEP file; returns report data for the build report.
+
+    Options: ``tol`` (absolute) or ``rel_tol`` (fraction of the cage size, default
+    1e-3) for the faces fitted near extraordinary vertices; ``faceted_fallback``
+    (default false) allows triangles where OCCT cannot do a construction step;
+    ``name`` the product name (default: the Solid's name, else the file stem).
+
+    Report keys: format, kind ("exact"), faces, faces_exact, faces_fitted,
+    max_deviation, max_normal_gap_deg, tol, valid, closed, volume (solids), bytes,
+    notes.
+    """
+    from cgdsl.geometry.step_faceted import shape_is_valid, shape_volume, write_step_shape
+
+    options = dict(options or {})
+    path = pathlib.Path(path)
+    name = options.get("name") or (value.name if isinstance(value, Solid) else path.stem)
+    out = ExactShape(shape=None)
+    try:
+        shape = _to_exact(value, options, out)
+    except CgdslError:
+        raise
+    except GeometryError as err:  # pragma: no cover - KernelError subclasses are CgdslError
+        raise ExportError(str(err)) from err
+    valid = shape_is_valid(shape)
+    if not valid:
+        raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")
+    report = write_step_shape(shape, path, str(name))
+    report.update(
+        {
+            "kind": "exact",
+            "faces": _count_faces(shape),
+            "faces_exact": out.faces_exact,
+            "faces_fitted": out.faces_fitted,
+            "max_deviation": out.max_deviation,
+            "max_normal_gap_deg": out.max_normal_gap_deg,
+            "tol": out.tol,
+            "valid": valid,
+            "closed": out.closed,
+            "notes": list(out.notes),
+        }
+    )
+    if out.closed:
+        report["volume"] = shape_volume(shape)
+    return report

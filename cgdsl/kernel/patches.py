@@ -1,0 +1,1165 @@
+"""Exact B-spline patches of subdivision limit surfaces, and their packing into big faces.
+
+Away from extraordinary vertices a Catmull-Clark limit surface *is* a uniform bicubic
+B-spline: every face whose one-ring is a regular 4x4 grid of quads is the patch of that
+16-point control net (and Doo-Sabin: every valence-4 vertex whose four faces are quads is
+the centre of a 3x3 biquadratic net). This module finds those nets, fills in the *phantom*
+points that boundary and infinitely sharp crease edges imply (reflection ``2 A - B``
+across the sharp edge, the corner points only after the edge points: OpenSubdiv issue
+#1079/#1195 shows what goes wrong otherwise), packs neighbouring regular faces that form a
+rectangular grid into one B-spline (C2 joins: their nets overlap, one knot structure),
+and converts the uniform (unclamped) B-splines to clamped form by knot insertion, which
+is what CAD exchange formats expect.
+
+Parametrisation: a packed patch covering a W x H block of cage faces has the domain
+[0, W] x [0, H], one unit per face; face (a, b) of the block is [a, a+1] x [b, b+1], its
+corner 0 (``rotation``) at (a, b) and the corners following counter-clockwise.
+
+Pure numpy/scipy (no OCP, no I/O). Positions may be Cartesian (V, 3) or homogeneous
+(V, 4) (x w, y w, z w, w): all the operations are linear, so rational cages go through
+unchanged and are projected at the end.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from cgdsl.errors import GeometryError, ParameterError, TopologyError
+
+__all__ = [
+    "BSplinePatch",
+    "PatchLayout",
+    "sharp_edge_mask",
+    "catmull_clark_regular_faces",
+    "catmull_clark_face_nets",
+    "pack_regular_faces",
+    "catmull_clark_patches",
+    "doo_sabin_regular_vertices",
+    "doo_sabin_vertex_nets",
+    "doo_sabin_patches",
+    "insert_knot",
+    "clamp_uniform",
+    "uniform_knots",
+    "limit_positions_cc",
+    "limit_positions_sharp",
+    "graded_knots",
+    "LimitPatches",
+    "catmull_clark_limit_patches",
+]
+
+# Grid position of face corner k in the 4x4 net, and the outward normal of edge k
+# (edge k runs from corner k to corner k+1, counter-clockwise).
+_CORNER = np.array([[1, 1], [2, 1], [2, 2], [1, 2]])
+_OUT = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]])
+
+
+@dataclass(frozen=True, eq=False)
+class BSplinePatch:
+    """A tensor-product B-spline surface piece (clamped, possibly rational).
+
+    Attributes:
+        degree: (p, q) degrees in u and v.
+        knots_u: flat knot vector in u, (nu + p + 1,), clamped (end multiplicity p + 1).
+        knots_v: flat knot vector in v, (nv + q + 1,).
+        poles: (nu, nv, 3) Cartesian control points.
+        weights: (nu, nv) positive weights, or None for a polynomial patch.
+        faces: (W, H) cage faces the patch covers (block position -> face id), or an
+            empty array for a fitted patch.
+        exact: True when the patch *is* the limit surface (no approximation).
+    """
+
+    degree: tuple[int, int]
+    knots_u: np.ndarray
+    knots_v: np.ndarray
+    poles: np.ndarray
+    weights: np.ndarray | None = None
+    faces: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    exact: bool = True
+
+    @property
+    def domain(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        p, q = self.degree
+        return (
+            (float(self.knots_u[p]), float(self.knots_u[-p - 1])),
+            (float(self.knots_v[q]), float(self.knots_v[-q - 1])),
+        )
+
+    def evaluate(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Points at parameter pairs (u[i], v[i]): (k, 3). Independent of OCCT."""
+        u = np.atleast_1d(np.asarray(u, dtype=float))
+        v = np.atleast_1d(np.asarray(v, dtype=float))
+        (u0, u1), (v0, v1) = self.domain
+        p, q = self.degree
+        bu = BSpline.design_matrix(np.clip(u, u0, u1), self.knots_u, p).toarray()
+        bv = BSpline.design_matrix(np.clip(v, v0, v1), self.knots_v, q).toarray()
+        hom = self.homogeneous_poles()
+        out = np.einsum("ki,ijd,kj->kd", bu, hom, bv)
+        return out[:, :3] / out[:, 3:4]
+
+    def homogeneous_poles(self) -> np.ndarray:
+        """(nu, nv, 4) poles times weights, with the weights as last coordinate."""
+        w = np.ones(self.poles.shape[:2]) if self.weights is None else self.weights
+        return np.concatenate([self.poles * w[..., None], w[..., None]], axis=2)
+
+
+@dataclass(frozen=True, eq=False)
+class PatchLayout:
+    """The exact part of a limit surface and what is left to approximate.
+
+    Attributes:
+        patches: the exact patches (packed), each covering a block of cage faces.
+        irregular_faces: (k,) cage faces with no exact patch (extraordinary vertex in
+            their one-ring, non-quad, semi-sharp crease, dart...).
+        face_patch: (F,) index into ``patches`` per cage face, -1 if irregular.
+    """
+
+    patches: tuple[BSplinePatch, ...]
+    irregular_faces: np.ndarray
+    face_patch: np.ndarray
+
+
+# --------------------------------------------------------------------------------------
+# Knot vectors
+
+
+def uniform_knots(n_poles: int, degree: int) -> np.ndarray:
+    """Flat uniform (unclamped) knots ``k - degree``: domain [0, n_poles - degree]."""
+    return np.arange(n_poles + degree + 1, dtype=float) - degree
+
+
+def insert_knot(knots: np.ndarray, poles: np.ndarray, degree: int, t: float):
+    """Boehm's knot insertion of ``t`` once, along axis 0 of ``poles``.
+
+    Returns (new_knots, new_poles); the curve (or each column of a net) is unchanged.
+    """
+    p = degree
+    n = len(knots) - p - 1
+    if not (knots[p] <= t <= knots[n]):
+        raise ParameterError(f"knot {t} outside the domain [{knots[p]}, {knots[n]}]")
+    # Span k with knots[k] <= t <= knots[k+1]; at t == knots[k+1] both neighbouring spans
+    # give the same poles, so clipping to the last span is safe.
+    k = int(np.clip(np.searchsorted(knots, t, side="right") - 1, p, n - 1))
+    i = np.arange(k - p + 1, k + 1)
+    denom = knots[i + p] - knots[i]
+    alpha = np.where(denom > 0, (t - knots[i]) / np.where(denom > 0, denom, 1.0), 0.0)
+    shape = (-1,) + (1,) * (poles.ndim - 1)
+    alpha = alpha.reshape(shape)
+    mid = (1 - alpha) * poles[i - 1] + alpha * poles[i]
+    new_poles = np.concatenate([poles[: k - p + 1], mid, poles[k:]], axis=0)
+    new_knots = np.concatenate([knots[: k + 1], [t], knots[k + 1 :]])
+    return new_knots, new_poles
+
+
+def clamp_uniform(poles: np.ndarray, degree: int, axis: int = 0):
+    """Clamp a uniform B-spline (knots ``uniform_knots``) along ``axis``.
+
+    Inserts the domain ends until they have multiplicity ``degree`` and drops the poles
+    that no longer influence the domain. Returns (clamped flat knots, poles), the knots
+    spanning [0, n - degree] with end multiplicity degree + 1.
+    """
+    P = np.moveaxis(np.asarray(poles, dtype=float), axis, 0)
+    n = P.shape[0]
+    p = degree
+    if n <= p:
+        raise ParameterError(f"a degree-{p} B-spline needs more than {p} poles, got {n}")
+    T = uniform_knots(n, p)
+    lo, hi = 0.0, float(n - p)
+    for _ in range(p - 1):
+        T, P = insert_knot(T, P, p, lo)
+    for _ in range(p - 1):
+        T, P = insert_knot(T, P, p, hi)
+    # Now lo and hi have multiplicity p: the first and last p - 1 poles lie outside.
+    P = P[p - 1 : P.shape[0] - (p - 1)]
+    T = T[p - 1 : len(T) - (p - 1)]
+    T = T.copy()
+    T[0] = lo
+    T[-1] = hi
+    return T, np.moveaxis(P, 0, axis)
+
+
+def _to_patch(net_h: np.ndarray, degree: int, faces: np.ndarray, exact: bool) -> BSplinePatch:
+    """Uniform homogeneous net (nu, nv, 4) -> clamped :class:`BSplinePatch`."""
+    ku, net = clamp_uniform(net_h, degree, axis=0)
+    kv, net = clamp_uniform(net, degree, axis=1)
+    w = net[..., 3]
+    if not (w > 0).all():
+        raise GeometryError("rational patch with a non-positive weight")
+    rational = not np.allclose(w, 1.0, rtol=0, atol=1e-14)
+    poles = net[..., :3] / w[..., None]
+    return BSplinePatch(
+        degree=(degree, degree),
+        knots_u=ku,
+        knots_v=kv,
+        poles=poles,
+        weights=w.copy() if rational else None,
+        faces=np.asarray(faces, dtype=np.int64),
+        exact=exact,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Tags
+
+
+def sharp_edge_mask(topology, crease_edges=None, crease_sharpness=None):
+    """(E,) bool: edges the limit surface treats as boundaries.
+
+    Boundary edges and infinitely sharp creases. Also returns (E,) bool of *semi*-sharp
+    creases (finite positive sharpness), whose faces get no exact patch.
+    """
+    sharp = topology.edge_is_boundary.copy()
+    semi = np.zeros(topology.n_edges, dtype=bool)
+    if crease_edges is not None and len(crease_edges):
+        ce = np.asarray(crease_edges, dtype=np.int64).reshape(-1, 2)
+        cs = np.asarray(crease_sharpness, dtype=float).reshape(-1)
+        if len(cs) != len(ce):
+            raise ParameterError(f"{len(ce)} crease edges but {len(cs)} sharpness values")
+        eid = topology.edge_index(ce)
+        if (eid < 0).any():
+            i = int(np.flatnonzero(eid < 0)[0])
+            raise TopologyError(f"crease edge {tuple(ce[i])} is not an edge of the mesh")
+        sharp[eid[np.isinf(cs)]] = True
+        semi[eid[np.isfinite(cs) & (cs > 0)]] = True
+    return sharp, semi
+
+
+def _corner_arrays(topology):
+    t = topology
+    return t.face_vertices, t.corner_next, t.corner_prev, t.corner_twin, t.corner_edge
+
+
+def catmull_clark_regular_faces(
+    topology,
+    sharp: np.ndarray,
+    semi: np.ndarray | None = None,
+    corner_vertices: np.ndarray | None = None,
+    boundary: str = "edge-only",
+) -> np.ndarray:
+    """(F,) bool: faces whose Catmull-Clark limit is exactly one bicubic B-spline patch.
+
+    A face qualifies when it is a quad, none of its edges is semi-sharp, and at each of
+    its four corners (v, the corner's vertex) one of these holds:
+      * v is smooth (no sharp edge): valence 4, every face at v a quad;
+      * v lies on a regular sharp line (exactly two sharp edges at v, boundary or crease)
+        and the sector of faces between them that holds this face has two quads;
+      * v is a sharp corner (an explicit infinitely sharp corner, >= 3 sharp edges, or a
+        boundary vertex with one face) and both face edges at v are sharp.
+    Darts (one sharp edge) and every other configuration are irregular.
+    """
+    t = topology
+    fv, nxt, prv, twin, cedge = _corner_arrays(t)
+    F = t.n_faces
+    quad = t.face_sizes == 4
+    if semi is None:
+        semi = np.zeros(t.n_edges, dtype=bool)
+    # Per-vertex facts.
+    n_sharp = np.bincount(t.edges[sharp].ravel(), minlength=t.n_vertices)
+    face_quad_at_corner = quad[t.corner_face]
+    all_quads_at_v = np.bincount(fv, weights=~face_quad_at_corner, minlength=t.n_vertices) == 0
+    is_corner_v = n_sharp >= 3
+    if corner_vertices is not None and len(corner_vertices):
+        is_corner_v = is_corner_v.copy()
+        is_corner_v[np.asarray(corner_vertices, dtype=np.int64)] = True
+    if boundary == "edge-and-corner":
+        # One face at a boundary vertex = a corner (both its edges are boundary edges);
+        # under "edge-only" it is a crease vertex whose sector has one face: irregular.
+        is_corner_v = is_corner_v | ((t.vertex_face_count == 1) & t.vertex_is_boundary)
+
+    # Per corner h (vertex fv[h] of face corner_face[h]): its two face edges.
+    e_out = sharp[cedge]  # edge from v to next
+    e_in = sharp[cedge[prv]]  # edge from prev to v
+    v = fv
+    smooth_ok = (n_sharp[v] == 0) & (t.vertex_valence[v] == 4) & all_quads_at_v[v]
+    # Regular sharp line: exactly one of this face's edges at v is sharp, and across
+    # the other edge lies one quad whose other edge at v is sharp.
+    one_sharp = e_out ^ e_in
+    # Across the non-sharp edge: if e_out is sharp, cross e_in (edge of prev(h)):
+    # twin(prev(h)) leaves v in the neighbour; its "in" edge at v is prev(twin(prev h)).
+    tp = twin[prv]
+    nb_in = np.where(tp >= 0, cedge[prv[np.maximum(tp, 0)]], 0)
+    # If e_in is sharp, cross e_out (edge of h): twin(h) ends at v; the neighbour's
+    # corner at v is next(twin(h)), whose out edge is cedge[next(twin(h))].
+    th = twin
+    nb_out = np.where(th >= 0, cedge[nxt[np.maximum(th, 0)]], 0)
+    nb_face_in = np.where(tp >= 0, t.corner_face[np.maximum(tp, 0)], 0)
+    nb_face_out = np.where(th >= 0, t.corner_face[nxt[np.maximum(th, 0)]], 0)
+    line_ok = (n_sharp[v] == 2) & ~is_corner_v[v] & one_sharp & np.where(
+        e_out, (tp >= 0) & sharp[nb_in] & quad[nb_face_in], False
+    ) | (
+        (n_sharp[v] == 2)
+        & ~is_corner_v[v]
+        & one_sharp
+        & np.where(e_in, (th >= 0) & sharp[nb_out] & quad[nb_face_out], False)
+    )
+    corner_ok = is_corner_v[v] & e_out & e_in
+    ok = smooth_ok | line_ok | corner_ok
+    ok &= ~semi[cedge]
+    # A corner explicitly tagged sharp is never "smooth".
+    if corner_vertices is not None and len(corner_vertices):
+        ok &= ~(is_corner_v[v] & ~(e_out & e_in))
+    bad_per_face = np.bincount(t.corner_face, weights=~ok, minlength=F)
+    return quad & (bad_per_face == 0)
+
+
+def catmull_clark_face_nets(
+    topology,
+    points: np.ndarray,
+    faces: np.ndarray,
+    rotation: np.ndarray,
+    sharp: np.ndarray,
+) -> np.ndarray:
+    """The 4x4 bicubic B-spline nets of regular faces: (k, 4, 4, d).
+
+    Args:
+        topology: the quad-dominant cage topology.
+        points: (V, d) positions (d = 3, or 4 for homogeneous).
+        faces: (k,) regular face ids (see :func:`catmull_clark_regular_faces`).
+        rotation: (k,) which corner (0..3) of each face sits at the patch's (0, 0).
+        sharp: (E,) bool sharp edges (boundary or infinitely sharp crease).
+
+    Net index [i, j]: i along u (corner 0 -> corner 1), j along v; the face occupies
+    the cell between [1, 1] and [2, 2]. Points across sharp edges are phantoms: first
+    the edge points ``2 A - B`` (A on the sharp edge, B the next one inwards), then the
+    diagonal corner points from those (the order OpenSubdiv #1079 is about).
+    """
+    t = topology
+    fv, nxt, prv, twin, cedge = _corner_arrays(t)
+    faces = np.asarray(faces, dtype=np.int64)
+    k = len(faces)
+    P = np.asarray(points, dtype=float)
+    d = P.shape[1]
+    G = np.full((k, 4, 4, d), np.nan)
+    h = np.empty((k, 4), dtype=np.int64)
+    h[:, 0] = t.face_offsets[faces] + np.asarray(rotation, dtype=np.int64)
+    for c in range(1, 4):
+        h[:, c] = nxt[h[:, c - 1]]
+    for c in range(4):
+        i, j = _CORNER[c]
+        G[:, i, j] = P[fv[h[:, c]]]
+    edge_sharp = sharp[cedge[h]]  # (k, 4)
+    # Points across each non-sharp edge c.
+    for c in range(4):
+        c1 = (c + 1) % 4
+        tw = twin[h[:, c]]
+        has = (tw >= 0) & ~edge_sharp[:, c]
+        tws = np.maximum(tw, 0)
+        near_c = P[fv[nxt[nxt[tws]]]]
+        near_c1 = P[fv[prv[tws]]]
+        a = _CORNER[c] + _OUT[c]
+        b = _CORNER[c1] + _OUT[c]
+        G[has, a[0], a[1]] = near_c[has]
+        G[has, b[0], b[1]] = near_c1[has]
+    # Diagonal points at corners whose two edges are both non-sharp.
+    for c in range(4):
+        cp = (c - 1) % 4
+        has = ~edge_sharp[:, c] & ~edge_sharp[:, cp]
+        tw = np.maximum(twin[h[:, c]], 0)
+        s = np.maximum(twin[nxt[tw]], 0)
+        dpos = _CORNER[c] + _OUT[c] + _OUT[cp]
+        G[has, dpos[0], dpos[1]] = P[fv[prv[s]]][has]
+    # Phantom edge points: reflect the inner row across each sharp edge.
+    for c in range(4):
+        c1 = (c + 1) % 4
+        m = edge_sharp[:, c]
+        for corner in (c, c1):
+            a = _CORNER[corner]
+            outside = a + _OUT[c]
+            inside = a - _OUT[c]
+            G[m, outside[0], outside[1]] = 2 * G[m, a[0], a[1]] - G[m, inside[0], inside[1]]
+    # Phantom corner points, only now that every edge point exists.
+    for c in range(4):
+        cp = (c - 1) % 4
+        dpos = _CORNER[c] + _OUT[c] + _OUT[cp]
+        m_c = edge_sharp[:, c]
+        m_p = edge_sharp[:, cp] & ~m_c
+        # Edge c sharp: reflect across it, in the column/row beyond edge cp's side.
+        a = _CORNER[c] + _OUT[cp]
+        G[m_c, dpos[0], dpos[1]] = (
+            2 * G[m_c, a[0], a[1]] - G[m_c, (a - _OUT[c])[0], (a - _OUT[c])[1]]
+        )
+        a = _CORNER[c] + _OUT[c]
+        G[m_p, dpos[0], dpos[1]] = (
+            2 * G[m_p, a[0], a[1]] - G[m_p, (a - _OUT[cp])[0], (a - _OUT[cp])[1]]
+        )
+    if np.isnan(G).any():
+        bad = int(faces[np.flatnonzero(np.isnan(G).any(axis=(1, 2, 3)))[0]])
+        raise TopologyError(f"face {bad} has no complete regular one-ring")
+    return G
+
+
+# --------------------------------------------------------------------------------------
+# Packing
+
+
+def _face_neighbours(topology, sharp: np.ndarray):
+    """For each corner h: the face across its edge and that face's aligned corner.
+
+    Returns (nb_face (H,), nb_corner (H,)), -1 where the edge is sharp or a boundary.
+    ``nb_corner`` is the corner of the neighbour that plays the role of ``h`` in the
+    neighbour's own frame when the grid continues straight across the edge.
+    """
+    t = topology
+    tw = t.corner_twin
+    ok = (tw >= 0) & ~sharp[t.corner_edge]
+    tws = np.maximum(tw, 0)
+    nb_face = np.where(ok, t.corner_face[tws], -1)
+    # Crossing edge c (corner h) of face f into g via twin t: in g's aligned frame t is
+    # the edge opposite to c, i.e. g's corner c + 2 is t.
+    nb_corner = np.where(ok, tws, -1)
+    return nb_face, nb_corner
+
+
+def pack_regular_faces(
+    topology,
+    regular: np.ndarray,
+    sharp: np.ndarray,
+    max_span: int | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Group regular faces into rectangular blocks: [(face_grid (W, H), rotation (W, H))].
+
+    Greedy: from the lowest unused regular face, grow a row along u while the next face
+    (across a non-sharp edge) is regular, unused and in the row, then add rows along v
+    while the whole next row is. Rows that would close on themselves (a ring around a
+    torus) stop at half the ring, so no face is bounded by its own seam. The loop runs
+    per block row/column, each step vectorized over a row, not per face.
+    """
+    t = topology
+    F = t.n_faces
+    nb_face, nb_corner = _face_neighbours(t, sharp)
+    used = ~np.asarray(regular, dtype=bool).copy()
+    off = t.face_offsets
+    blocks: list[tuple[np.ndarray, np.ndarray]] = []
+    cap = max_span if max_span is not None else F
+
+    def step(faces_row: np.ndarray, rot_row: np.ndarray, c: int):
+        """Neighbours of a row of faces across their edge c (0..3 in their own frame)."""
+        h = off[faces_row] + (rot_row + c) % 4
+        g = nb_face[h]
+        tw = nb_corner[h]
+        # In g, tw is the corner at position c + 2 (opposite edge): rotation of g.
+        rot = np.where(g >= 0, (tw - off[np.maximum(g, 0)] - (c + 2)) % 4, 0)
+        return g, rot
+
+    def ring_length(f0: int, r0: int, c: int) -> int | None:
+        """Length of the closed strip of faces through f0 along direction c, if any."""
+        f, r = np.array([f0]), np.array([r0])
+        for n in range(1, F + 1):
+            f, r = step(f, r, c)
+            if f[0] < 0:
+                return None
+            if f[0] == f0:
+                return n
+        return None
+
+    for seed in range(F):
+        if used[seed]:
+            continue
+        rot0 = 0
+        # Row along u (direction: edge 1 of the face, towards +u).
+        row_f = [seed]
+        row_r = [rot0]
+        lim_u = cap
+        ring = ring_length(seed, rot0, 1)
+        if ring is not None:
+            lim_u = min(lim_u, (ring + 1) // 2)
+        while len(row_f) < lim_u:
+            g, r = step(np.array([row_f[-1]]), np.array([row_r[-1]]), 1)
+            gi = int(g[0])
+            if gi < 0 or used[gi] or gi in row_f:
+                break
+            row_f.append(gi)
+            row_r.append(int(r[0]))
+        rows_f = [np.array(row_f)]
+        rows_r = [np.array(row_r)]
+        used[rows_f[0]] = True
+        lim_v = cap
+        ring = ring_length(seed, rot0, 2)
+        if ring is not None:
+            lim_v = min(lim_v, (ring + 1) // 2)
+        while len(rows_f) < lim_v:
+            g, r = step(rows_f[-1], rows_r[-1], 2)
+            if (g < 0).any() or used[g].any() or len(np.unique(g)) < len(g):
+                break
+            # The new row must itself run straight along u: each face's +u neighbour
+            # is the next face of the row.
+            if len(g) > 1:
+                g2, r2 = step(g[:-1], r[:-1], 1)
+                if not (np.array_equal(g2, g[1:]) and np.array_equal(r2, r[1:])):
+                    break
+            rows_f.append(g)
+            rows_r.append(r)
+            used[g] = True
+        blocks.append((np.stack(rows_f, axis=1), np.stack(rows_r, axis=1)))
+    return blocks
+
+
+def _block_net(nets: np.ndarray, W: int, H: int) -> np.ndarray:
+    """Assemble per-face 4x4 nets (W*H, 4, 4, d) laid out (a, b) into a (W+3, H+3) net."""
+    d = nets.shape[-1]
+    g = nets.reshape(W, H, 4, 4, d)
+    out = np.empty((W + 3, H + 3, d))
+    # Each face contributes its full net; overlapping entries agree for a valid block.
+    for i in range(4):
+        for j in range(4):
+            out[i : i + W, j : j + H] = g[:, :, i, j]
+    return out
+
+
+def catmull_clark_patches(
+    topology,
+    points: np.ndarray,
+    crease_edges: np.ndarray | None = None,
+    crease_sharpness: np.ndarray | None = None,
+    corner_vertices: np.ndarray | None = None,
+    corner_sharpness: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    max_span: int | None = None,
+    boundary: str = "edge-only",
+) -> PatchLayout:
+    """The exact bicubic patches of a Catmull-Clark limit surface, packed.
+
+    Args:
+        topology: cage topology (any face degrees; non-quads are irregular).
+        points: (V, 3) cage positions.
+        crease_edges, crease_sharpness: tagged creases (inf = sharp; finite = semi-sharp,
+            whose faces are left to approximation).
+        corner_vertices, corner_sharpness: tagged corners (inf sharp ones are corners).
+        weights: (V,) rational weights or None.
+        max_span: largest block side in faces (None: unlimited).
+        boundary: Catmull-Clark boundary option, "edge-only" (one-face boundary
+            vertices are crease vertices: their faces are irregular) or
+            "edge-and-corner" (they are sharp corners: corner patches).
+
+    Returns:
+        :class:`PatchLayout` with clamped patches and the irregular faces.
+    """
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] != topology.n_vertices:
+        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
+    if not np.isfinite(P).all():
+        raise GeometryError(
+            f"vertex {int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])} is not finite"
+        )
+    w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (len(P),) or not np.isfinite(w).all() or (w <= 0).any():
+        raise ParameterError("weights must be one positive finite number per vertex")
+    Ph = np.concatenate([P * w[:, None], w[:, None]], axis=1)
+    sharp, semi = sharp_edge_mask(topology, crease_edges, crease_sharpness)
+    cv = None
+    if corner_vertices is not None and len(corner_vertices):
+        cvs = np.asarray(corner_sharpness, dtype=float)
+        cv = np.asarray(corner_vertices, dtype=np.int64)[np.isinf(cvs)]
+        # Semi-sharp corners: their faces are approximated.
+        semi_v = np.asarray(corner_vertices, dtype=np.int64)[np.isfinite(cvs) & (cvs > 0)]
+    else:
+        semi_v = np.zeros(0, np.int64)
+    regular = catmull_clark_regular_faces(topology, sharp, semi, cv, boundary)
+    if len(semi_v):
+        touch = np.isin(topology.face_vertices, semi_v)
+        regular &= np.bincount(topology.corner_face, weights=touch, minlength=topology.n_faces) == 0
+    blocks = pack_regular_faces(topology, regular, sharp, max_span)
+    patches = []
+    face_patch = np.full(topology.n_faces, -1, dtype=np.int64)
+    for bi, (fgrid, rgrid) in enumerate(blocks):
+        W, H = fgrid.shape
+        nets = catmull_clark_face_nets(topology, Ph, fgrid.ravel(), rgrid.ravel(), sharp)
+        net = _block_net(nets, W, H)
+        patches.append(_to_patch(net, 3, fgrid, exact=True))
+        face_patch[fgrid.ravel()] = bi
+    return PatchLayout(
+        patches=tuple(patches),
+        irregular_faces=np.flatnonzero(~regular),
+        face_patch=face_patch,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Doo-Sabin
+
+
+def doo_sabin_regular_vertices(topology) -> np.ndarray:
+    """(V,) bool: interior vertices of valence 4 whose four faces are quads.
+
+    Around such a vertex the Doo-Sabin limit is one biquadratic B-spline patch with the
+    3x3 net of the vertex and its eight neighbours in the four quads.
+    """
+    t = topology
+    quad_corner = (t.face_sizes == 4)[t.corner_face]
+    all_quads = np.bincount(t.face_vertices, weights=~quad_corner, minlength=t.n_vertices) == 0
+    return (~t.vertex_is_boundary) & (t.vertex_valence == 4) & all_quads
+
+
+def doo_sabin_vertex_nets(topology, points: np.ndarray, vertices: np.ndarray):
+    """3x3 nets around regular vertices: (k, 3, 3, d), vertex at [1, 1].
+
+    Net [i, j]: the vertex's first corner h (its face) is the cell [1..2] x [1..2] in
+    the sense that face(h) holds net points [1,1], [2,1], [2,2], [1,2].
+    """
+    t = topology
+    fv, nxt, prv, twin, _ = _corner_arrays(t)
+    P = np.asarray(points, dtype=float)
+    vertices = np.asarray(vertices, dtype=np.int64)
+    # One corner per vertex: the first corner at v.
+    first = np.full(t.n_vertices, -1, dtype=np.int64)
+    first[fv[::-1]] = np.arange(len(fv))[::-1]
+    h = first[vertices]
+    G = np.empty((len(vertices), 3, 3, P.shape[1]))
+    # Walk the four faces around v counter-clockwise: next face corner = twin(prev(h)).
+    pos = [((1, 1), (2, 1), (2, 2), (1, 2))]
+    del pos
+    # In face k around v (k = 0..3) the corner at v and its next / opposite / previous
+    # vertices map to net cells rotating by 90 degrees each step.
+    cells = [
+        ((2, 1), (2, 2), (1, 2)),
+        ((1, 2), (0, 2), (0, 1)),
+        ((0, 1), (0, 0), (1, 0)),
+        ((1, 0), (2, 0), (2, 1)),
+    ]
+    G[:, 1, 1] = P[vertices]
+    cur = h
+    for k in range(4):
+        a, b, c = cells[k]
+        G[:, a[0], a[1]] = P[fv[nxt[cur]]]
+        G[:, b[0], b[1]] = P[fv[nxt[nxt[cur]]]]
+        G[:, c[0], c[1]] = P[fv[prv[cur]]]
+        cur = twin[prv[cur]]
+    return G
+
+
+def doo_sabin_patches(topology, points: np.ndarray) -> PatchLayout:
+    """Exact biquadratic patches of a Doo-Sabin limit surface (one per regular vertex).
+
+    The patch of vertex v covers the limit region around v (it is not aligned with cage
+    faces, so ``faces`` holds the vertex id and ``face_patch`` is per *vertex*).
+    """
+    P = np.asarray(points, dtype=float)
+    if not np.isfinite(P).all():
+        raise GeometryError("cage has non-finite vertices")
+    reg = doo_sabin_regular_vertices(topology)
+    vids = np.flatnonzero(reg)
+    Ph = np.concatenate([P, np.ones((len(P), 1))], axis=1)
+    nets = doo_sabin_vertex_nets(topology, Ph, vids)
+    patches = tuple(_to_patch(net, 2, np.array([[v]]), exact=True) for v, net in zip(vids, nets))
+    vp = np.full(topology.n_vertices, -1, dtype=np.int64)
+    vp[vids] = np.arange(len(vids))
+    return PatchLayout(patches=patches, irregular_faces=np.flatnonzero(~reg), face_patch=vp)
+
+
+# --------------------------------------------------------------------------------------
+# Limit positions
+
+
+def limit_positions_cc(topology, points: np.ndarray) -> np.ndarray:
+    """Catmull-Clark limit positions of the vertices of an all-quad closed mesh.
+
+    (18.6.12): c1 = (n^2 v + 4 sum e_j + sum f_j) / (n (n + 5)), e_j the neighbours,
+    f_j the diagonal vertices of the quads at v. Vectorized over corners.
+    """
+    t = topology
+    if not (t.face_sizes == 4).all():
+        raise TopologyError("limit_positions_cc needs an all-quad mesh (refine once first)")
+    if not t.is_closed:
+        raise TopologyError("limit_positions_cc handles closed meshes only")
+    P = np.asarray(points, dtype=float)
+    fv, nxt, prv, _, _ = _corner_arrays(t)
+    n = t.vertex_valence.astype(float)
+    acc = (n**2)[:, None] * P
+    # Each corner contributes its next vertex (an edge neighbour, once per edge since the
+    # mesh is closed) and its diagonal vertex.
+    np.add.at(acc, fv, 4 * P[fv[nxt]] + P[fv[nxt[nxt]]])
+    return acc / (n * (n + 5))[:, None]
+
+
+# --------------------------------------------------------------------------------------
+# Limit positions with sharp features, and the approximation of irregular regions
+
+
+def limit_positions_sharp(
+    topology, points: np.ndarray, edge_sharp: np.ndarray, vertex_corner: np.ndarray
+) -> np.ndarray:
+    """Catmull-Clark limit positions of an all-quad mesh with infinitely sharp features.
+
+    Smooth vertices and darts (fewer than two sharp edges): (18.6.12). Crease vertices
+    (exactly two sharp edges, boundary edges included): the cubic B-spline curve limit
+    (a + 4 v + b) / 6 along the two sharp edges. Corners (tagged, or three or more sharp
+    edges): the vertex itself.
+    """
+    t = topology
+    if not (t.face_sizes == 4).all():
+        raise TopologyError("limit positions need an all-quad mesh (refine once first)")
+    P = np.asarray(points, dtype=float)
+    fv, nxt, _, _, _ = _corner_arrays(t)
+    n = t.vertex_valence.astype(float)
+    smooth = (n**2)[:, None] * P
+    np.add.at(smooth, fv, 4 * P[fv[nxt]] + P[fv[nxt[nxt]]])
+    # On a boundary the corner walk misses the edge whose only face is on the other side;
+    # those vertices use the crease/corner rules below, so the smooth value is unused.
+    smooth /= (n * (n + 5))[:, None]
+    se = t.edges[edge_sharp]
+    n_sharp = np.bincount(se.ravel(), minlength=t.n_vertices)
+    crease_sum = np.zeros_like(P)
+    np.add.at(crease_sum, se[:, 0], P[se[:, 1]])
+    np.add.at(crease_sum, se[:, 1], P[se[:, 0]])
+    crease = (crease_sum + 4 * P) / 6
+    out = np.where((n_sharp == 2)[:, None], crease, smooth)
+    corner = vertex_corner | (n_sharp >= 3)
+    return np.where(corner[:, None], P, out)
+
+
+def _basis(knots: np.ndarray, degree: int, x: np.ndarray, nu: int = 0) -> np.ndarray:
+    """Dense B-spline basis (len(x), n) (or its nu-th derivative) at x."""
+    n = len(knots) - degree - 1
+    return BSpline(knots, np.eye(n), degree, extrapolate=False)(x, nu)
+
+
+def graded_knots(segments: int, grading: float = 2.0) -> np.ndarray:
+    """Clamped cubic knots on [0, 1], symmetric, denser towards both ends.
+
+    Near an extraordinary vertex the limit surface, as a function of the Catmull-Clark
+    parameter, behaves like r^(log2(1/lambda)) (lambda the subdominant eigenvalue), which
+    a polynomial matches badly; grading the knots like x^grading near the ends makes
+    the cells there small. Symmetric, so neighbouring patches sharing an edge (in either
+    direction) have the same knots and their boundary curves can be identical.
+    """
+    s = np.linspace(0.0, 1.0, segments + 1)
+    g = np.where(s <= 0.5, 0.5 * (2 * s) ** grading, 1 - 0.5 * (2 * (1 - s)) ** grading)
+    g[0], g[-1] = 0.0, 1.0
+    return np.concatenate([[0.0] * 3, g, [1.0] * 3])
+
+
+@dataclass(frozen=True, eq=False)
+class LimitPatches:
+    """Exact and fitted B-spline patches covering a Catmull-Clark limit surface.
+
+    Attributes:
+        exact: packed exact patches (parameter domain: faces of the *base* mesh).
+        fitted: one fitted bicubic patch per irregular base face, domain [0, 1]^2.
+        fitted_faces: (k,) the base face of each fitted patch.
+        base_levels: Catmull-Clark steps from the cage to the base mesh (0, or 1 when the
+            cage has non-quad faces).
+        sample_levels: further steps used to sample the true limit over irregular faces.
+        segments: knot spans per direction of each fitted patch.
+        max_deviation: largest distance between a fitted patch and the true limit over
+            the check points (exact limit positions at dyadic parameters and exact
+            evaluations of the regular sub-patches); 0 when nothing is fitted.
+        max_normal_gap_deg: largest angle between a fitted patch's normal and the true
+            limit normal along its boundary (bounds the G1 gap to its neighbour).
+        check_points: how many points the deviation was measured at.
+    """
+
+    exact: tuple[BSplinePatch, ...]
+    fitted: tuple[BSplinePatch, ...]
+    fitted_faces: np.ndarray
+    base_levels: int
+    sample_levels: int
+    segments: int
+    max_deviation: float
+    max_normal_gap_deg: float
+    check_points: int
+
+
+def _tags_for(topology, crease_edges, crease_sharpness, corner_vertices, corner_sharpness):
+    from cgdsl.kernel.refine import Tags
+
+    es = None
+    if crease_edges is not None and len(crease_edges):
+        es = np.zeros(topology.n_edges)
+        eid = topology.edge_index(np.asarray(crease_edges, dtype=np.int64))
+        if (eid < 0).any():
+            raise TopologyError("a crease edge is not an edge of the mesh")
+        es[eid] = np.asarray(crease_sharpness, dtype=float)
+    vs = None
+    if corner_vertices is not None and len(corner_vertices):
+        vs = np.zeros(topology.n_vertices)
+        vs[np.asarray(corner_vertices, dtype=np.int64)] = np.asarray(corner_sharpness, dtype=float)
+    return Tags(edge_sharpness=es, vertex_sharpness=vs)
+
+
+def _crease_lists(topology, tags):
+    """Tags -> (crease_edges, crease_sharpness, corner_vertices, corner_sharpness)."""
+    ce = cs = cv = cvs = None
+    if tags.edge_sharpness is not None:
+        m = tags.edge_sharpness > 0
+        ce, cs = (
+            topology.edges[m],
+            np.where(tags.edge_sharpness[m] >= 10, np.inf, tags.edge_sharpness[m]),
+        )
+    if tags.vertex_sharpness is not None:
+        m = tags.vertex_sharpness > 0
+        cv = np.flatnonzero(m)
+        cvs = np.where(tags.vertex_sharpness[m] >= 10, np.inf, tags.vertex_sharpness[m])
+    return ce, cs, cv, cvs
+
+
+def _track_grids(steps, base_topology, faces: np.ndarray):
+    """Follow base faces through refinement steps.
+
+    Returns (vertex grid (k, n+1, n+1) of fine vertex ids, cell faces (k, n, n), cell
+    rotations (k, n, n)) at the last level, n = 2^levels; grid [a, b] is the point at
+    parameter (a / n, b / n) of the base face (corner 0 at (0, 0), counter-clockwise).
+    """
+    t = base_topology
+    k = len(faces)
+    off = t.face_offsets
+    fv = t.face_vertices
+    G = np.empty((k, 2, 2), dtype=np.int64)
+    h0 = off[faces]
+    G[:, 0, 0] = fv[h0]
+    G[:, 1, 0] = fv[h0 + 1]
+    G[:, 1, 1] = fv[h0 + 2]
+    G[:, 0, 1] = fv[h0 + 3]
+    cell = faces.reshape(k, 1, 1).astype(np.int64)
+    rot = np.zeros((k, 1, 1), dtype=np.int64)
+    topo = t
+    # Sub-cell (i, j) of a cell with rotation r is the child of corner r + c, and its own
+    # corner 0 sits at the sub-cell's grid position given by child_rot (quad_split order:
+    # child of corner h = [vertex, edge(h), face, edge(prev h)]).
+    sub = [((0, 0), 0, 0), ((1, 0), 1, 3), ((1, 1), 2, 2), ((0, 1), 3, 1)]
+    for step in steps:
+        m = step.maps
+        n = G.shape[1] - 1
+        N = 2 * n
+        G2 = np.empty((k, N + 1, N + 1), dtype=np.int64)
+        G2[:, ::2, ::2] = m.vertex_point[G]
+        a = np.stack([G[:, :-1, :], G[:, 1:, :]], axis=-1).reshape(-1, 2)
+        G2[:, 1::2, ::2] = m.edge_point[topo.edge_index(a)].reshape(k, n, n + 1)
+        b = np.stack([G[:, :, :-1], G[:, :, 1:]], axis=-1).reshape(-1, 2)
+        G2[:, ::2, 1::2] = m.edge_point[topo.edge_index(b)].reshape(k, n + 1, n)
+        G2[:, 1::2, 1::2] = m.face_point[cell]
+        cell2 = np.empty((k, N, N), dtype=np.int64)
+        rot2 = np.empty((k, N, N), dtype=np.int64)
+        o = topo.face_offsets[cell]
+        for (i, j), c, cr in sub:
+            cell2[:, i::2, j::2] = o + (rot + c) % 4
+            rot2[:, i::2, j::2] = cr
+        G, cell, rot = G2, cell2, rot2
+        topo = step.topology
+    return G, cell, rot
+
+
+def catmull_clark_limit_patches(
+    topology,
+    points: np.ndarray,
+    crease_edges: np.ndarray | None = None,
+    crease_sharpness: np.ndarray | None = None,
+    corner_vertices: np.ndarray | None = None,
+    corner_sharpness: np.ndarray | None = None,
+    weights: np.ndarray | None = None,
+    boundary: str = "edge-only",
+    tol: float | None = None,
+    max_span: int | None = None,
+    sample_levels: int | None = None,
+    max_segments: int = 32,
+) -> LimitPatches:
+    """B-spline patches for the whole Catmull-Clark limit surface of a cage.
+
+    Regular faces give exact packed patches (:func:`catmull_clark_patches`). Irregular
+    faces (next to extraordinary vertices, semi-sharp creases, darts) are each fitted
+    with one clamped bicubic patch, by least squares to exact samples of the limit
+    (limit positions of the refined vertices at dyadic parameters, and exact
+    evaluations of the regular sub-patches after ``sample_levels`` further steps):
+    first the boundary curves (shared between neighbours, so the faces meet without
+    gaps; where the true curve is one cubic, as along every edge between two
+    valence-4 vertices, the fit reproduces it to rounding), then the interior poles
+    with the boundary fixed. The number of knot spans doubles until the deviation
+    measured at the check points is at most ``tol`` (default 1e-3 of the cage's
+    bounding-box diagonal).
+
+    When the cage has non-quad faces, one Catmull-Clark step makes the base mesh.
+
+    Raises:
+        ParameterError: bad arguments; GeometryError: tolerance not reached with
+            ``max_segments`` spans (the message says what was reached).
+    """
+    from cgdsl.kernel.refine import refine_levels
+
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) != topology.n_vertices:
+        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
+    if not np.isfinite(P).all():
+        bad = int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])
+        raise GeometryError(f"vertex {bad} is not finite")
+    if weights is not None:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != (len(P),) or not np.isfinite(w).all() or (w <= 0).any():
+            raise ParameterError("weights must be one positive finite number per vertex")
+    size = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0)))
+    if tol is None:
+        tol = 1e-3 * size
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a positive number, got {tol}")
+    if max_segments < 1 or max_segments > 256:
+        raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
+    tags = _tags_for(topology, crease_edges, crease_sharpness, corner_vertices, corner_sharpness)
+    base_t, base_tags, base_levels = topology, tags, 0
+    Ph = P if weights is None else np.concatenate([P * w[:, None], w[:, None]], axis=1)
+    if not (topology.face_sizes == 4).all():
+        (step0,) = refine_levels(topology, "catmull-clark", 1, tags, boundary=boundary)
+        base_t, base_tags, base_levels = step0.topology, step0.tags, 1
+        Ph = step0.matrix @ Ph
+    ce, cs, cv, cvs = _crease_lists(base_t, base_tags)
+    Pb = Ph[:, :3] / Ph[:, 3:4] if Ph.shape[1] == 4 else Ph
+    bw = None if Ph.shape[1] == 3 else Ph[:, 3]
+    layout = catmull_clark_patches(
+        base_t, Pb, ce, cs, cv, cvs, weights=bw, max_span=max_span, boundary=boundary
+    )
+    irr = layout.irregular_faces
+    if len(irr) == 0:
+        return LimitPatches(
+            layout.patches, (), np.zeros(0, np.int64), base_levels, 0, 0, 0.0, 0.0, 0
+        )
+    if weights is not None:
+        raise ParameterError(
+            "rational cages with extraordinary vertices are not supported yet: only "
+            "all-regular rational cages export exactly"
+        )
+    # Sharpness decays by one per level: sample deeper than the largest finite one.
+    finite = cs[np.isfinite(cs)] if cs is not None else np.zeros(0)
+    if sample_levels is None:
+        # 16 x 16 sample cells per irregular face unless the mesh is large.
+        L = 4 if base_t.n_faces * 256 <= 1_000_000 else 3
+        if len(finite):
+            L = max(L, int(np.ceil(finite.max())) + 1)
+    else:
+        L = int(sample_levels)
+        if not 1 <= L <= 8:
+            raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
+    steps = refine_levels(base_t, "catmull-clark", L, base_tags, boundary=boundary)
+    fine_t = steps[-1].topology
+    X = Pb
+    for s in steps:
+        X = s.matrix @ X
+    from cgdsl.kernel.catmull_clark import effective_sharpness
+
+    fse, fsv = effective_sharpness(fine_t, steps[-1].tags, boundary)
+    f_sharp = np.isinf(fse)
+    f_corner = np.isinf(fsv)
+    limit = limit_positions_sharp(fine_t, X, f_sharp, f_corner)
+    G, cell, rot = _track_grids(steps, base_t, irr)
+    k, N = len(irr), G.shape[1] - 1
+    # Regular fine cells: exact bicubic sub-patches for samples between the grid points.
+    semi_f = np.isfinite(fse) & (fse > 0)
+    reg_f = catmull_clark_regular_faces(
+        fine_t, f_sharp, semi_f, np.flatnonzero(f_corner), boundary=boundary
+    )
+    cflat, rflat = cell.ravel(), rot.ravel()
+    creg = reg_f[cflat]
+    nets = catmull_clark_face_nets(fine_t, X, cflat[creg], rflat[creg], f_sharp)
+    ci, cj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
+    ci = np.broadcast_to(ci, (k, N, N)).ravel()[creg]
+    cj = np.broadcast_to(cj, (k, N, N)).ravel()[creg]
+    dom = np.repeat(np.arange(k), N * N)[creg]
+    grid_par = np.arange(N + 1) / N
+    gu, gv = np.meshgrid(grid_par, grid_par, indexing="ij")
+    grid_pts = limit[G]  # (k, N+1, N+1, 3)
+
+    def cell_samples(offsets: np.ndarray):
+        uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
+        pts = np.einsum(
+            "si,kijd,sj->ksd",
+            _uniform_cubic_basis(uu.ravel()),
+            nets,
+            _uniform_cubic_basis(vv.ravel()),
+        )
+        su = (ci[:, None] + uu.ravel()[None]) / N
+        sv = (cj[:, None] + vv.ravel()[None]) / N
+        return su, sv, pts
+
+    # Fit samples: the grid (exact limit positions at dyadic parameters) and a 4x4 set
+    # per regular cell, its edges included (so boundary curves get dense samples too).
+    fu, fvv, fpts = cell_samples(np.linspace(0.0, 1.0, 4))
+    # Check points: other parameters than the fitted ones.
+    hu, hv, hpts = cell_samples(np.array([1 / 6, 1 / 2, 5 / 6]))
+    samples, checks = [], []
+    for d in range(k):
+        m = dom == d
+        samples.append(
+            (
+                np.concatenate([gu.ravel(), fu[m].ravel()]),
+                np.concatenate([gv.ravel(), fvv[m].ravel()]),
+                np.concatenate([grid_pts[d].reshape(-1, 3), fpts[m].reshape(-1, 3)]),
+            )
+        )
+        checks.append((hu[m].ravel(), hv[m].ravel(), hpts[m].reshape(-1, 3)))
+    # Exact normals along each domain's boundary, from regular cells touching it.
+    edge_checks = _boundary_normal_samples(nets, ci, cj, dom, N, k)
+
+    segments = 2
+    while True:
+        fitted, dev = _fit_domains(base_t, irr, samples, checks, segments)
+        if dev <= tol or 2 * segments > min(max_segments, N):
+            break
+        segments *= 2
+    if dev > tol:
+        raise GeometryError(
+            f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
+            f"{segments} knot spans reach {dev:.3g}; raise tol or sample_levels"
+        )
+    gap = _normal_gap(fitted, edge_checks)
+    return LimitPatches(
+        exact=layout.patches,
+        fitted=tuple(fitted),
+        fitted_faces=irr,
+        base_levels=base_levels,
+        sample_levels=L,
+        segments=segments,
+        max_deviation=float(dev),
+        max_normal_gap_deg=float(gap),
+        check_points=int(sum(len(s[0]) + len(c[0]) for s, c in zip(samples, checks))),
+    )
+
+
+def _uniform_cubic_basis(s: np.ndarray) -> np.ndarray:
+    """The four uniform cubic B-spline basis functions on [0, 1]: (len(s), 4)."""
+    s = np.asarray(s, dtype=float)
+    r = 1 - s
+    return np.stack([r**3, 3 * s**3 - 6 * s**2 + 4, -3 * s**3 + 3 * s**2 + 3 * s + 1, s**3], 1) / 6
+
+
+def _uniform_cubic_deriv(s: np.ndarray) -> np.ndarray:
+    s = np.asarray(s, dtype=float)
+    return np.stack([-3 * (1 - s) ** 2, 9 * s**2 - 12 * s, -9 * s**2 + 6 * s + 3, 3 * s**2], 1) / 6
+
+
+def _boundary_normal_samples(nets, ci, cj, dom, N, k):
+    """(domain, u, v, exact unit normal) on the domain boundary from regular cells."""
+    out = []
+    s = np.array([0.25, 0.5, 0.75])
+    for side in range(4):
+        if side == 0:
+            m = cj == 0
+            cu, cv = s, np.zeros(3)
+        elif side == 1:
+            m = ci == N - 1
+            cu, cv = np.ones(3), s
+        elif side == 2:
+            m = cj == N - 1
+            cu, cv = s, np.ones(3)
+        else:
+            m = ci == 0
+            cu, cv = np.zeros(3), s
+        if not m.any():
+            continue
+        du = np.einsum(
+            "si,kijd,sj->ksd", _uniform_cubic_deriv(cu), nets[m], _uniform_cubic_basis(cv)
+        )
+        dv = np.einsum(
+            "si,kijd,sj->ksd", _uniform_cubic_basis(cu), nets[m], _uniform_cubic_deriv(cv)
+        )
+        nrm = np.cross(du, dv)
+        nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+        U = (ci[m][:, None] + cu[None]) / N
+        V = (cj[m][:, None] + cv[None]) / N
+        out.append((np.repeat(dom[m], 3), U.ravel(), V.ravel(), nrm.reshape(-1, 3)))
+    if not out:
+        return None
+    return tuple(np.concatenate([o[i] for o in out]) for i in range(4))
+
+
+def _normal_gap(fitted, checks) -> float:
+    if checks is None:
+        return 0.0
+    dom, U, V, nrm = checks
+    worst = 0.0
+    for d in np.unique(dom):
+        m = dom == d
+        p = fitted[d]
+        bu = _basis(p.knots_u, 3, U[m])
+        bv = _basis(p.knots_v, 3, V[m])
+        du = np.einsum("ki,ijd,kj->kd", _basis(p.knots_u, 3, U[m], 1), p.poles, bv)
+        dv = np.einsum("ki,ijd,kj->kd", bu, p.poles, _basis(p.knots_v, 3, V[m], 1))
+        n = np.cross(du, dv)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        c = np.clip(np.abs(np.einsum("kd,kd->k", n, nrm[m])), -1, 1)
+        worst = max(worst, float(np.degrees(np.arccos(c)).max()))
+    return worst
+
+
+def _fit_domains(base_t, irr, samples, checks, segments):
+    """Fit every irregular base face with shared boundary curves; returns (patches, dev).
+
+    ``dev`` is the largest distance to the exact samples and check points.
+    """
+    T = graded_knots(segments, 1.0)
+    n = len(T) - 4
+    k = len(irr)
+    fv = base_t.face_vertices
+    off = base_t.face_offsets
+    # Sides v=0, u=1, v=1, u=0 of a face: (corner at s=0, corner at s=1), s the side's
+    # own parameter (u on the v sides, v on the u sides).
+    corners = [(0, 1), (1, 2), (3, 2), (0, 3)]
+    sides = []
+    for c0, c1 in corners:
+        a = fv[off[irr] + c0]
+        b = fv[off[irr] + c1]
+        e = base_t.edge_index(np.stack([a, b], 1))
+        sides.append((e, a != base_t.edges[e, 0]))
+    curves: dict[int, np.ndarray] = {}
+    for d in range(k):
+        U, V, Y = samples[d]
+        on_side = [V == 0.0, U == 1.0, V == 1.0, U == 0.0]
+        par = [U, V, U, V]
+        for side in range(4):
+            ed = int(sides[side][0][d])
+            if ed in curves:
+                continue
+            m = on_side[side]
+            s = par[side][m]
+            if sides[side][1][d]:
+                s = 1.0 - s  # parametrise from edges[e, 0] to edges[e, 1]
+            curves[ed] = _fit_curve_fixed_ends(_basis(T, 3, s), s, Y[m])
+    patches = []
+    dev = 0.0
+    for d in range(k):
+        poles = np.full((n, n, 3), np.nan)
+        for side in range(4):
+            ed, rv = int(sides[side][0][d]), bool(sides[side][1][d])
+            c = curves[ed][::-1] if rv else curves[ed]
+            if side == 0:
+                poles[:, 0] = c
+            elif side == 1:
+                poles[-1, :] = c
+            elif side == 2:
+                poles[:, -1] = c
+            else:
+                poles[0, :] = c
+        U, V, Y = samples[d]
+        A = _tensor_design(T, U, V)
+        fixed = ~np.isnan(poles[..., 0]).ravel()
+        pf = poles.reshape(n * n, 3).copy()
+        if (~fixed).any():
+            rhs = Y - A[:, fixed] @ pf[fixed]
+            sol, *_ = np.linalg.lstsq(A[:, ~fixed], rhs, rcond=None)
+            pf[~fixed] = sol
+        dev = max(dev, float(np.linalg.norm(A @ pf - Y, axis=1).max()))
+        cu, cv, cy = checks[d]
+        if len(cu):
+            dev = max(dev, float(np.linalg.norm(_tensor_design(T, cu, cv) @ pf - cy, axis=1).max()))
+        patches.append(
+            BSplinePatch(
+                degree=(3, 3), knots_u=T, knots_v=T, poles=pf.reshape(n, n, 3), exact=False
+            )
+        )
+    return patches, dev
+
+
+def _tensor_design(T: np.ndarray, U: np.ndarray, V: np.ndarray) -> np.ndarray:
+    n = len(T) - 4
+    bu = _basis(T, 3, U)
+    bv = _basis(T, 3, V)
+    return (bu[:, :, None] * bv[:, None, :]).reshape(len(U), n * n)
+
+
+def _fit_curve_fixed_ends(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares cubic B-spline poles whose end poles are the samples at s = 0, 1."""
+    n = B.shape[1]
+    c = np.empty((n, y.shape[1]))
+    c[0] = y[np.argmin(s)]
+    c[-1] = y[np.argmax(s)]
+    rhs = y - np.outer(B[:, 0], c[0]) - np.outer(B[:, -1], c[-1])
+    sol, *_ = np.linalg.lstsq(B[:, 1:-1], rhs, rcond=None)
+    c[1:-1] = sol
+    return c
