@@ -1,0 +1,113 @@
+"""Mesh booleans through manifold3d: union, difference, intersection of closed Solids.
+
+Inputs are checked first (closed and consistently oriented, finite) so a user gets
+"boolean on an open mesh" with the operand named, not manifold3d's empty result. Results
+carry ``Node("union" | "difference" | "intersection", children=operands)`` so the exact STEP
+back end can redo the operation on exact faces.
+
+Conversion to manifold3d is the main fixed cost of a chain of booleans (``a - b - c``), so
+the Manifold built for each Solid is remembered in a weak cache keyed by the Solid: a chain
+converts each intermediate result only once.
+"""
+
+from __future__ import annotations
+
+import weakref
+from collections.abc import Sequence
+
+import manifold3d
+import numpy as np
+
+from cgdsl.errors import GeometryError
+from cgdsl.geometry.meshes import is_closed_oriented, make_solid
+from cgdsl.model import Node, Solid
+
+__all__ = ["to_manifold", "from_manifold", "union", "difference", "intersection", "boolean"]
+
+_MANIFOLDS: weakref.WeakKeyDictionary[Solid, manifold3d.Manifold] = weakref.WeakKeyDictionary()
+
+
+def _check_operand(s: object, op: str, which: str) -> Solid:
+    if not isinstance(s, Solid):
+        raise GeometryError(f"{op}: the {which} operand is a {type(s).__name__}, not a solid")
+    if not s.closed or not is_closed_oriented(s.triangles, len(s.vertices)):
+        raise GeometryError(
+            f"boolean on an open mesh: the {which} operand of {op} ('{s.name}') is not "
+            "closed and consistently oriented"
+        )
+    return s
+
+
+def to_manifold(s: Solid) -> manifold3d.Manifold:
+    """The manifold3d object of a closed Solid (cached per Solid).
+
+    Raises:
+        GeometryError: manifold3d rejects the mesh (its status is named).
+    """
+    cached = _MANIFOLDS.get(s)
+    if cached is not None:
+        return cached
+    mesh = manifold3d.Mesh64(
+        vert_properties=np.array(
+            s.vertices, dtype=np.float64, order="C"
+        ),  # writable copy: nanobind refuses read-only
+        tri_verts=np.array(s.triangles, dtype=np.uint64, order="C"),
+    )
+    m = manifold3d.Manifold(mesh)
+    status = m.status()
+    if status != manifold3d.Error.NoError:
+        raise GeometryError(f"manifold3d rejects solid '{s.name}': {status.name}")
+    _MANIFOLDS[s] = m
+    return m
+
+
+def from_manifold(m: manifold3d.Manifold, node: Node, name: str = "part") -> Solid:
+    """A Solid from a manifold3d result (positions only)."""
+    status = m.status()
+    if status != manifold3d.Error.NoError:
+        raise GeometryError(f"boolean failed in manifold3d: {status.name}")
+    mesh = m.to_mesh64()
+    v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
+    # An empty result (disjoint intersection) is a valid, empty solid; manifold's output is
+    # closed by construction otherwise.
+    s = make_solid(v.reshape(-1, 3), t, node, closed=len(t) > 0, name=name)
+    _MANIFOLDS[s] = m
+    return s
+
+
+_OPS = {
+    "union": manifold3d.OpType.Add,
+    "difference": manifold3d.OpType.Subtract,
+    "intersection": manifold3d.OpType.Intersect,
+}
+
+
+def boolean(op: str, operands: Sequence[Solid]) -> Solid:
+    """``op`` folded left over ``operands`` (at least two): a - b - c, a + b + c, a & b & c.
+
+    manifold3d's batch boolean does the n-ary case in one call (it unions the subtracted
+    operands first), which is much faster than n separate operations.
+    """
+    if op not in _OPS:
+        raise GeometryError(f"unknown boolean '{op}'")
+    if len(operands) < 2:
+        raise GeometryError(f"{op} needs at least two solids, got {len(operands)}")
+    names = ["first", "second"] + [f"{i + 1}th" for i in range(2, len(operands))]
+    solids = [_check_operand(s, op, w) for s, w in zip(operands, names)]
+    ms = [to_manifold(s) for s in solids]
+    result = ms[0] if len(ms) == 1 else manifold3d.Manifold.batch_boolean(ms, _OPS[op])
+    node = Node(op, {}, children=tuple(solids))
+    return from_manifold(result, node, name=solids[0].name)
+
+
+def union(a: Solid, b: Solid, *more: Solid) -> Solid:
+    return boolean("union", [a, b, *more])
+
+
+def difference(a: Solid, b: Solid, *more: Solid) -> Solid:
+    return boolean("difference", [a, b, *more])
+
+
+def intersection(a: Solid, b: Solid, *more: Solid) -> Solid:
+    return boolean("intersection", [a, b, *more])

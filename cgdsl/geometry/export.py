@@ -1,0 +1,473 @@
+"""Every exporter, behind one entry point: ``write_export(value, path, options) -> dict``.
+
+The format is picked by the file extension:
+
+==========  =====================================================================
+``.stl``    binary STL of a Solid (or a surface's / cage's faces, fan-triangulated);
+            reports whether it is watertight.
+``.3mf``    3MF written by our own small writer (XML text formatted in one C-level
+            ``%`` call, zip with fixed time stamps); chosen over trimesh's writer (needs
+            networkx + lxml) and lib3mf after measuring all three on a 1 M-triangle
+            mesh: see bench/bench_boolean.py.
+``.obj``    OBJ (n-gons, weights, crease tags kept for cages and surfaces).
+``.off``    OFF.
+``.glb``    binary glTF through trimesh.
+``.step``   STEP AP214 in mm: exact faces through ``cgdsl.geometry.step_exact`` for
+            surfaces (and solids built from them) when that module is present, else a
+            faceted solid through OCP for closed Solids; polylines as wires.
+``.svg``    2D polygons / polylines as SVG paths (y up, units mm).
+``.dxf``    2D/3D polygons / polylines through ezdxf (exact B-spline curves as SPLINE).
+``.json``   query results: points, polylines, numbers, nested lists.
+==========  =====================================================================
+
+Every file is written atomically (temporary file + rename) and deterministically: the
+same value and options give the same bytes (no time stamps, fixed zip dates, fixed
+STEP/DXF header fields).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import pathlib
+import zipfile
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import CgdslError, ExportError
+from cgdsl.geometry.files import atomic_temp_path, atomic_write_bytes
+from cgdsl.geometry.mesh_io import stl_bytes, write_mesh
+from cgdsl.geometry.meshes import as_triangles, is_closed_oriented, signed_volume
+from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface
+
+__all__ = ["write_export", "FORMATS", "threemf_bytes", "polylines_of"]
+
+# Options every format accepts: ``tol`` is the tolerance of exact/refined output (used by
+# STEP of surfaces; recorded elsewhere), ``name`` the part name written into the file.
+_COMMON = {"tol", "name"}
+
+
+def _mesh_value(value: Any, fmt: str) -> tuple[np.ndarray, np.ndarray, str]:
+    if isinstance(value, (Solid, Surface, ControlMesh)):
+        return as_triangles(value)
+    raise ExportError(
+        f"cannot write {type(value).__name__} as {fmt}: expected a solid, surface or mesh"
+    )
+
+
+def _mesh_report(v: np.ndarray, t: np.ndarray, fmt: str) -> dict[str, Any]:
+    watertight = is_closed_oriented(t, len(v))
+    report: dict[str, Any] = {
+        "format": fmt,
+        "vertices": int(len(v)),
+        "triangles": int(len(t)),
+        "watertight": watertight,
+    }
+    if watertight:
+        report["volume"] = signed_volume(v, t)
+    return report
+
+
+def _write_stl(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    v, t, name = _mesh_value(value, "STL")
+    name = str(options.get("name", name))
+    report = _mesh_report(v, t, "stl")
+    if isinstance(value, Solid) and value.closed and not report["watertight"]:
+        raise ExportError(f"solid '{name}' claims to be closed but its STL is not watertight")
+    atomic_write_bytes(path, stl_bytes(v, t, name))
+    return report
+
+
+# ----------------------------------------------------------------------------- 3MF
+
+_CONTENT_TYPES = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n'
+    '<Types xmlns="http://schemas.openxmlformats.org/package/2006/content-types">'
+    '<Default Extension="rels" ContentType="application/vnd.openxmlformats-package.relationships+xml"/>'  # noqa: E501
+    '<Default Extension="model" ContentType="application/vnd.ms-package.3dmanufacturing-3dmodel+xml"/>'  # noqa: E501
+    "</Types>\n"
+)
+_RELS = (
+    '<?xml version="1.0" encoding="UTF-8"?>\n'
+    '<Relationships xmlns="http://schemas.openxmlformats.org/package/2006/relationships">'
+    '<Relationship Target="/3D/3dmodel.model" Id="rel0" '
+    'Type="http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel"/>'
+    "</Relationships>\n"
+)
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def _xml_attr(text: str) -> str:
+    return (
+        text.replace("&", "&amp;").replace('"', "&quot;").replace("<", "&lt;").replace(">", "&gt;")
+    )
+
+
+def threemf_model_xml(parts: list[tuple[np.ndarray, np.ndarray, str]]) -> bytes:
+    """The 3D/3dmodel.model document for one or more (vertices, triangles, name) parts."""
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        '<model unit="millimeter" xml:lang="en-US" '
+        'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">\n'
+        "<resources>\n"
+    ]
+    for k, (v, t, name) in enumerate(parts, start=1):
+        out.append(f'<object id="{k}" type="model" name="{_xml_attr(name)}">\n<mesh>\n<vertices>\n')
+        # One %-format over the whole array: C speed, and %.9g round-trips float32,
+        # the precision every 3MF consumer uses.
+        out.append(
+            ('<vertex x="%.9g" y="%.9g" z="%.9g"/>\n' * len(v))
+            % tuple(np.asarray(v, dtype=float).ravel().tolist())
+        )
+        out.append("</vertices>\n<triangles>\n")
+        out.append(
+            ('<triangle v1="%d" v2="%d" v3="%d"/>\n' * len(t))
+            % tuple(np.asarray(t, dtype=np.int64).ravel().tolist())
+        )
+        out.append("</triangles>\n</mesh>\n</object>\n")
+    out.append("</resources>\n<build>\n")
+    out.extend(f'<item objectid="{k}"/>\n' for k in range(1, len(parts) + 1))
+    out.append("</build>\n</model>\n")
+    return "".join(out).encode("utf-8")
+
+
+def threemf_bytes(parts: list[tuple[np.ndarray, np.ndarray, str]], compresslevel: int = 6) -> bytes:
+    """A complete 3MF package (zip) with fixed member dates: deterministic bytes."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        for member, data in (
+            ("[Content_Types].xml", _CONTENT_TYPES.encode()),
+            ("_rels/.rels", _RELS.encode()),
+            ("3D/3dmodel.model", threemf_model_xml(parts)),
+        ):
+            info = zipfile.ZipInfo(member, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            info.create_system = 0
+            z.writestr(info, data, compresslevel=compresslevel)
+    return buf.getvalue()
+
+
+def _solids_of(value: Any, fmt: str) -> list[tuple[np.ndarray, np.ndarray, str]]:
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    if not items:
+        raise ExportError(f"nothing to write as {fmt} (empty list)")
+    return [_mesh_value(x, fmt) for x in items]
+
+
+def _write_3mf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    parts = _solids_of(value, "3MF")
+    if "name" in options and len(parts) == 1:
+        parts = [(parts[0][0], parts[0][1], str(options["name"]))]
+    atomic_write_bytes(path, threemf_bytes(parts))
+    reports = [_mesh_report(v, t, "3mf") for v, t, _ in parts]
+    report = dict(reports[0])
+    if len(parts) > 1:
+        report.update(
+            {
+                "objects": len(parts),
+                "triangles": sum(r["triangles"] for r in reports),
+                "watertight": all(r["watertight"] for r in reports),
+            }
+        )
+    return report
+
+
+# ----------------------------------------------------------------------------- OBJ / GLB
+
+
+def _write_meshfile(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    if not isinstance(value, (Solid, Surface, ControlMesh)):
+        raise ExportError(f"cannot write {type(value).__name__} as {path.suffix}")
+    try:
+        return write_mesh(value, path)
+    except CgdslError as exc:
+        raise ExportError(exc.message) from None
+
+
+def _write_glb(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    import trimesh
+
+    v, t, name = _mesh_value(value, "GLB")
+    mesh = trimesh.Trimesh(np.asarray(v), np.asarray(t), process=False)
+    data = trimesh.exchange.gltf.export_glb(trimesh.Scene({name: mesh}), include_normals=False)
+    atomic_write_bytes(path, data)
+    return _mesh_report(v, t, "glb")
+
+
+# ----------------------------------------------------------------------------- STEP
+
+
+def _tree_has_surface(node: Node | None) -> bool:
+    if node is None:
+        return False
+    if node.kind == "surface":
+        return True
+    return any(_tree_has_surface(c.node) for c in node.children)
+
+
+def _step_exact() -> Any:
+    try:
+        from cgdsl.geometry import step_exact
+    except ImportError:
+        return None
+    return step_exact if hasattr(step_exact, "export_step") else None
+
+
+def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    from cgdsl.geometry import step_faceted
+
+    faceted_only = bool(options.get("faceted", False))
+    wants_exact = isinstance(value, (Surface, ControlMesh)) or (
+        isinstance(value, Solid) and _tree_has_surface(value.node)
+    )
+    exact = _step_exact()
+    if wants_exact and exact is not None and not faceted_only:
+        return dict(exact.export_step(value, path, dict(options)))
+    if isinstance(value, Solid):
+        if not value.closed:
+            raise ExportError(
+                f"STEP needs a closed solid; '{value.name}' is an open mesh (export STL/OBJ)"
+            )
+        if "name" in options:
+            import dataclasses
+
+            value = dataclasses.replace(value, name=str(options["name"]))
+        return step_faceted.solid_to_step(value, path)
+    if isinstance(value, (Surface, ControlMesh)):
+        v, t, name = as_triangles(value)
+        if not is_closed_oriented(t, len(v)):
+            raise ExportError(
+                "STEP of an open surface needs the exact STEP back end "
+                "(cgdsl.geometry.step_exact), which is not available"
+            )
+        from cgdsl.geometry.meshes import make_solid
+
+        return step_faceted.solid_to_step(make_solid(v, t, Node("mesh", {}), name=name), path)
+    lines = polylines_of(value, "STEP")
+    shape = step_faceted.polylines_to_occ(lines)
+    report = step_faceted.write_step_shape(shape, path, str(options.get("name", "curves")))
+    report.update({"kind": "wires", "polylines": len(lines)})
+    return report
+
+
+# ----------------------------------------------------------------------------- 2D / JSON
+
+
+def polylines_of(value: Any, fmt: str) -> list[tuple[np.ndarray, bool]]:
+    """Flatten a Polygon, a list of Polygons, an (N, d) array or a list of point lists
+    into (points, closed) pairs."""
+    out: list[tuple[np.ndarray, bool]] = []
+
+    def visit(x: Any) -> None:
+        if isinstance(x, Polygon):
+            out.append((np.asarray(x.points, dtype=float), bool(x.closed)))
+            return
+        if isinstance(x, np.ndarray) and x.ndim == 2 and x.shape[1] in (2, 3):
+            out.append((x.astype(float), False))
+            return
+        pts = getattr(x, "points", None)
+        if isinstance(pts, np.ndarray) and pts.ndim == 2:
+            out.append((pts.astype(float), bool(getattr(x, "closed", False))))
+            return
+        if isinstance(x, (list, tuple)) and x:
+            if all(
+                isinstance(p, (list, tuple))
+                and p
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in p)
+                for p in x
+            ):
+                arr = np.asarray(x, dtype=float)
+                if arr.ndim == 2 and arr.shape[1] in (2, 3):
+                    out.append((arr, False))
+                    return
+            for item in x:
+                visit(item)
+            return
+        raise ExportError(f"cannot write {type(x).__name__} as {fmt}: expected polygons/polylines")
+
+    visit(value)
+    if not out:
+        raise ExportError(f"nothing to write as {fmt}")
+    for pts, _ in out:
+        if not np.isfinite(pts).all():
+            raise ExportError(f"{fmt}: a polyline has non-finite points")
+    return out
+
+
+def _fmt_num(x: float) -> str:
+    s = f"{x:.6f}".rstrip("0").rstrip(".")
+    return "0" if s in ("-0", "") else s
+
+
+def _write_svg(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    lines = polylines_of(value, "SVG")
+    if any(p.shape[1] != 2 for p, _ in lines):
+        raise ExportError("SVG export needs 2D polygons (project 3D curves first)")
+    stroke = float(options.get("stroke", 0.2))
+    allp = np.concatenate([p for p, _ in lines])
+    lo, hi = allp.min(axis=0), allp.max(axis=0)
+    margin = max(float((hi - lo).max()) * 0.02, stroke)
+    width, height = hi - lo + 2 * margin
+    paths = []
+    for p, closed in lines:
+        # SVG's y axis points down: flip so the drawing looks as it does in the script.
+        x = p[:, 0] - lo[0] + margin
+        y = hi[1] - p[:, 1] + margin
+        coords = " L ".join(f"{_fmt_num(a)} {_fmt_num(b)}" for a, b in zip(x.tolist(), y.tolist()))
+        paths.append(f'<path d="M {coords}{" Z" if closed else ""}"/>')
+    svg = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{_fmt_num(width)}mm" '
+        f'height="{_fmt_num(height)}mm" viewBox="0 0 {_fmt_num(width)} {_fmt_num(height)}">\n'
+        f'<g fill="none" stroke="black" stroke-width="{_fmt_num(stroke)}">\n'
+        + "\n".join(paths)
+        + "\n</g>\n</svg>\n"
+    )
+    atomic_write_bytes(path, svg.encode("utf-8"))
+    return {"format": "svg", "polylines": len(lines), "points": int(len(allp))}
+
+
+def _exact_spline(poly: Any) -> tuple[int, np.ndarray, np.ndarray, np.ndarray | None] | None:
+    """(degree, knots, control points, weights) of a polygon's exact B-spline, if any."""
+    exact = getattr(poly, "exact", None)
+    if exact is None:
+        return None
+    degree = getattr(exact, "degree", None)
+    knots = getattr(exact, "knots", None)
+    ctrl = getattr(exact, "control_points", getattr(exact, "points", None))
+    if degree is None or knots is None or ctrl is None:
+        return None
+    ctrl = np.asarray(ctrl, dtype=float)
+    weights = getattr(exact, "weights", None)
+    if ctrl.ndim == 2 and ctrl.shape[1] == 4 and weights is None:
+        weights, ctrl = ctrl[:, 3], ctrl[:, :3] / ctrl[:, 3:4]
+    return int(degree), np.asarray(knots, dtype=float), ctrl, weights
+
+
+def _write_dxf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    import ezdxf
+
+    items = (
+        list(value)
+        if isinstance(value, (list, tuple)) and value and all(isinstance(v, Polygon) for v in value)
+        else None
+    )
+    lines = polylines_of(value, "DXF")
+    # ezdxf stamps creation/save times and random GUIDs unless its fixed-metadata option
+    # is on (both at new() and at save).
+    previous = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        return _dxf_document(ezdxf, items, lines, path)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = previous
+
+
+def _dxf_document(
+    ezdxf: Any, items: list | None, lines: list, path: pathlib.Path
+) -> dict[str, Any]:
+    doc = ezdxf.new("R2010", setup=False)
+    doc.header["$INSUNITS"] = 4  # millimetres
+    msp = doc.modelspace()
+    splines = 0
+    polys = items if items is not None else [None] * len(lines)
+    for (p, closed), poly in zip(lines, polys):
+        spline = _exact_spline(poly) if poly is not None else None
+        if spline is not None:
+            degree, knots, ctrl, weights = spline
+            if ctrl.shape[1] == 2:
+                ctrl = np.column_stack([ctrl, np.zeros(len(ctrl))])
+            e = msp.add_open_spline(ctrl.tolist(), degree=degree, knots=knots.tolist())
+            if weights is not None:
+                e.weights = list(np.asarray(weights, dtype=float))
+            splines += 1
+        elif p.shape[1] == 2:
+            msp.add_lwpolyline(p.tolist(), close=closed)
+        else:
+            msp.add_polyline3d(p.tolist(), close=closed)
+    with atomic_temp_path(path) as tmp:
+        doc.saveas(tmp)
+    return {"format": "dxf", "polylines": len(lines) - splines, "splines": splines}
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, Polygon):
+        return {"points": _jsonable(x.points), "closed": bool(x.closed)}
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(i) for i in x]
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if hasattr(x, "items") and callable(x.items):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (bool, str)) or x is None:
+        return x
+    if isinstance(x, (int, float, np.integer, np.floating)):
+        f = float(x)
+        if not math.isfinite(f):
+            raise ExportError(f"JSON export: non-finite number {f}")
+        return int(x) if isinstance(x, (int, np.integer)) else f
+    pts = getattr(x, "points", None)
+    if pts is not None:
+        return {"points": _jsonable(np.asarray(pts)), "closed": bool(getattr(x, "closed", False))}
+    raise ExportError(f"cannot write {type(x).__name__} as JSON")
+
+
+def _write_json(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    if isinstance(value, (Solid, Surface, ControlMesh)):
+        raise ExportError("JSON export is for query results (points, polylines, numbers)")
+    data = json.dumps(_jsonable(value), indent=1, sort_keys=True, allow_nan=False)
+    atomic_write_bytes(path, (data + "\n").encode("utf-8"))
+    return {"format": "json", "bytes": len(data) + 1}
+
+
+Writer = Callable[[Any, pathlib.Path, dict[str, Any]], dict[str, Any]]
+
+FORMATS: dict[str, tuple[Writer, set[str]]] = {
+    ".stl": (_write_stl, set()),
+    ".3mf": (_write_3mf, set()),
+    ".obj": (_write_meshfile, set()),
+    ".off": (_write_meshfile, set()),
+    ".glb": (_write_glb, set()),
+    ".step": (_write_step, {"faceted", "exact"}),
+    ".stp": (_write_step, {"faceted", "exact"}),
+    ".svg": (_write_svg, {"stroke"}),
+    ".dxf": (_write_dxf, set()),
+    ".json": (_write_json, set()),
+}
+
+
+def write_export(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    """Write ``value`` to ``path`` in the format its extension names; return report data.
+
+    Raises:
+        ExportError: unknown extension or option, a value the format cannot hold, or a
+            failed write (nothing is left at ``path`` then).
+    """
+    path = pathlib.Path(path)
+    ext = path.suffix.lower()
+    if ext not in FORMATS:
+        raise ExportError(
+            f"unknown export format '{path.suffix}' (use {', '.join(sorted(FORMATS))})"
+        )
+    writer, allowed = FORMATS[ext]
+    unknown = sorted(set(options) - allowed - _COMMON)
+    if unknown:
+        raise ExportError(
+            f"export to {ext}: unknown option '{unknown[0]}' "
+            f"(accepted: {', '.join(sorted(allowed | _COMMON))})"
+        )
+    try:
+        report = writer(value, path, dict(options))
+    except ExportError:
+        raise
+    except CgdslError as exc:
+        raise ExportError(exc.message, hint=exc.hint) from None
+    if "tol" in options:
+        report.setdefault("tol", options["tol"])
+    return report

@@ -1,0 +1,227 @@
+"""linear_extrude and rotate_extrude of closed 2D profiles, through manifold3d.
+
+Profiles are validated first (2D, closed, at least 3 finite points, non-zero area, simple:
+no two non-adjacent edges touch), so a self-crossing cut curve is reported with the two
+edges that cross instead of a silently repaired solid. A list of polygons is a profile
+with holes (even-odd fill: every polygon inside another is a hole).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import manifold3d
+import numpy as np
+
+from cgdsl.errors import GeometryError
+from cgdsl.geometry.booleans import from_manifold
+from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
+from cgdsl.model import Node, Polygon
+
+__all__ = ["check_profile", "linear_extrude", "rotate_extrude", "signed_area"]
+
+# Beyond this many edges the O(N^2) pairwise crossing test is replaced by an area test.
+_PAIRWISE_LIMIT = 20_000
+
+
+def signed_area(points: np.ndarray) -> float:
+    """Shoelace area: positive for counter-clockwise polygons."""
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges (i, j) of closed polygon ``p`` that touch,
+    or None. Vectorized in row chunks (edges i against all j > i + 1)."""
+    n = len(p)
+    a, b = p, np.roll(p, -1, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    idx = np.arange(n)
+
+    def orient(p1: np.ndarray, p2: np.ndarray, q: np.ndarray) -> np.ndarray:
+        return np.sign(
+            (p2[..., 0] - p1[..., 0]) * (q[..., 1] - p1[..., 1])
+            - (p2[..., 1] - p1[..., 1]) * (q[..., 0] - p1[..., 0])
+        )
+
+    chunk = max(1, 4_000_000 // n)
+    for start in range(0, n, chunk):
+        i = idx[start : start + chunk, None]
+        j = idx[None, :]
+        # Non-adjacent pairs only, each once (j > i + 1, and not the closing pair 0, n-1).
+        cand = (j > i + 1) & ~((i == 0) & (j == n - 1))
+        box = (
+            (lo[i, 0] <= hi[j, 0])
+            & (lo[j, 0] <= hi[i, 0])
+            & (lo[i, 1] <= hi[j, 1])
+            & (lo[j, 1] <= hi[i, 1])
+        )
+        ii, jj = np.nonzero(cand & box)
+        if len(ii) == 0:
+            continue
+        ii = ii + start
+        a1, b1, a2, b2 = a[ii], b[ii], a[jj], b[jj]
+        d1, d2 = orient(a2, b2, a1), orient(a2, b2, b1)
+        d3, d4 = orient(a1, b1, a2), orient(a1, b1, b2)
+        proper = (d1 * d2 < 0) & (d3 * d4 < 0)
+        # Touching or collinear overlap: an end point on the other segment (boxes overlap).
+        touch = (d1 == 0) | (d2 == 0) | (d3 == 0) | (d4 == 0)
+        if touch.any():
+            t = np.flatnonzero(touch)
+
+            def on_seg(s0: np.ndarray, s1: np.ndarray, q: np.ndarray) -> np.ndarray:
+                return (
+                    (orient(s0, s1, q) == 0)
+                    & (np.minimum(s0, s1) <= q).all(-1)
+                    & (q <= np.maximum(s0, s1)).all(-1)
+                )
+
+            hit_t = (
+                on_seg(a2[t], b2[t], a1[t])
+                | on_seg(a2[t], b2[t], b1[t])
+                | on_seg(a1[t], b1[t], a2[t])
+                | on_seg(a1[t], b1[t], b2[t])
+            )
+            touch_hit = np.zeros(len(ii), dtype=bool)
+            touch_hit[t] = hit_t
+            proper = proper | touch_hit
+        hit = np.flatnonzero(proper)
+        if len(hit):
+            return int(ii[hit[0]]), int(jj[hit[0]])
+    return None
+
+
+def check_profile(poly: object, what: str) -> np.ndarray:
+    """Validated (N, 2) points of a closed simple 2D polygon, counter-clockwise.
+
+    Raises:
+        GeometryError: naming what is wrong (open, 3D, too few points, non-finite vertex,
+            zero area, the two edges that cross).
+    """
+    if not isinstance(poly, Polygon):
+        raise GeometryError(f"{what}: the profile must be a polygon, got {type(poly).__name__}")
+    p = np.asarray(poly.points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2:
+        raise GeometryError(
+            f"{what}: the profile must be 2D, got points of dimension {p.shape[-1]}"
+        )
+    if not poly.closed:
+        raise GeometryError(f"{what}: the profile must be a closed polygon (it is open)")
+    bad = np.flatnonzero(~np.isfinite(p).all(axis=1))
+    if len(bad):
+        raise GeometryError(
+            f"{what}: profile vertex {int(bad[0])} is not finite: {p[bad[0]].tolist()}"
+        )
+    # A repeated closing point (last == first) is a common way of writing a closed polygon.
+    if len(p) > 1 and np.array_equal(p[0], p[-1]):
+        p = p[:-1]
+    if len(p) < 3:
+        raise GeometryError(f"{what}: the profile needs at least 3 points, got {len(p)}")
+    same = np.flatnonzero((p == np.roll(p, -1, axis=0)).all(axis=1))
+    if len(same):
+        raise GeometryError(
+            f"{what}: profile vertices {int(same[0])} and {int((same[0] + 1) % len(p))} coincide"
+        )
+    area = signed_area(p)
+    if len(p) <= _PAIRWISE_LIMIT:
+        crossing = _first_crossing(p)
+        if crossing is not None:
+            i, j = crossing
+            raise GeometryError(
+                f"{what}: the profile is not simple: edge {i} ({i}-{(i + 1) % len(p)}) "
+                f"touches edge {j} ({j}-{(j + 1) % len(p)})"
+            )
+    else:
+        # Area test: manifold3d's positive-fill union equals the shoelace area only for a
+        # simple polygon (a figure-eight or a loop changes one and not the other).
+        cs = manifold3d.CrossSection([p if area > 0 else p[::-1]])
+        if not math.isclose(cs.area(), abs(area), rel_tol=1e-9):
+            raise GeometryError(f"{what}: the profile is not simple (it crosses itself)")
+    scale = float(np.ptp(p, axis=0).max())
+    if abs(area) <= 1e-12 * scale * scale:
+        raise GeometryError(f"{what}: the profile has zero area")
+    return p if area > 0 else p[::-1].copy()
+
+
+def _profile_set(profile: Polygon | Sequence[Polygon], what: str) -> tuple[list[np.ndarray], tuple]:
+    polys = list(profile) if isinstance(profile, (list, tuple)) else [profile]
+    if not polys:
+        raise GeometryError(f"{what}: no profile given")
+    return [check_profile(q, what) for q in polys], tuple(polys)
+
+
+def linear_extrude(
+    profile: Polygon | Sequence[Polygon],
+    height: float,
+    center: bool = False,
+    twist: float = 0.0,
+    scale: float | Sequence[float] = 1.0,
+    slices: int = 0,
+) -> object:
+    """Extrude a closed 2D profile along +z (z in [0, height], or centred).
+
+    ``twist`` (degrees) turns the top relative to the bottom, ``scale`` scales the top,
+    ``slices`` inserts intermediate copies (default: one per 5 degrees of twist).
+    """
+    h = float(height)
+    if not math.isfinite(h) or h <= 0:
+        raise GeometryError(f"linear_extrude: height must be a finite number > 0, got {height}")
+    sc = np.broadcast_to(np.asarray(scale, dtype=np.float64), (2,))
+    if not np.isfinite(sc).all() or (sc < 0).any():
+        raise GeometryError(f"linear_extrude: scale must be >= 0, got {sc.tolist()}")
+    if not math.isfinite(twist):
+        raise GeometryError(f"linear_extrude: twist must be finite, got {twist}")
+    if slices < 0 or slices > 100_000:
+        raise GeometryError(f"linear_extrude: slices must be in 0..100000, got {slices}")
+    if slices == 0 and twist:
+        slices = max(1, math.ceil(abs(twist) / 5.0))
+    pts, polys = _profile_set(profile, "linear_extrude")
+    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
+    m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
+    if center:
+        m = m.translate((0.0, 0.0, -h / 2.0))
+    node = Node(
+        "extrude",
+        {
+            "profile": polys[0] if len(polys) == 1 else polys,
+            "height": h,
+            "center": bool(center),
+            "twist": float(twist),
+            "scale": (float(sc[0]), float(sc[1])),
+        },
+    )
+    return from_manifold(m, node)
+
+
+def rotate_extrude(
+    profile: Polygon | Sequence[Polygon],
+    angle: float = 360.0,
+    fn: float = 0,
+    fa: float = DEFAULT_FA,
+    fs: float = DEFAULT_FS,
+) -> object:
+    """Revolve a closed 2D profile in the half-plane x >= 0 about the z axis: the profile's
+    x becomes the radius and its y the height (OpenSCAD's convention)."""
+    a = float(angle)
+    if not math.isfinite(a) or a <= 0 or a > 360:
+        raise GeometryError(f"rotate_extrude: angle must be in (0, 360] degrees, got {angle}")
+    pts, polys = _profile_set(profile, "rotate_extrude")
+    for k, p in enumerate(pts):
+        neg = np.flatnonzero(p[:, 0] < 0)
+        if len(neg):
+            which = "" if len(pts) == 1 else f" {k}"
+            raise GeometryError(
+                f"rotate_extrude: profile{which} crosses the axis: a vertex has x = "
+                f"{p[neg[0], 0]} < 0 (the profile must lie in x >= 0)"
+            )
+    rmax = max(float(p[:, 0].max()) for p in pts)
+    n = fragments(rmax, fn, fa, fs)
+    # manifold3d counts segments over the full circle.
+    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
+    m = manifold3d.Manifold.revolve(cs, int(n), a)
+    node = Node(
+        "revolve",
+        {"profile": polys[0] if len(polys) == 1 else polys, "angle": a, "segments": n},
+    )
+    return from_manifold(m, node)

@@ -1,0 +1,154 @@
+"""Triangle-mesh helpers shared by the geometry adapters: building Solids, edge checks,
+volumes, and turning the other geometry values (ControlMesh, Surface) into triangles.
+
+Pure numpy; no I/O. Every function returns new arrays (inputs are never modified).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import BudgetError, GeometryError, TopologyError
+from cgdsl.model import ControlMesh, Node, Solid, Surface, frozen_array
+
+__all__ = [
+    "MAX_TRIANGLES",
+    "check_triangle_budget",
+    "make_solid",
+    "edge_use_counts",
+    "is_closed_oriented",
+    "signed_volume",
+    "surface_area",
+    "polygon_faces_to_triangles",
+    "as_triangles",
+]
+
+# A triangle costs ~100 bytes through the whole chain (positions, indices, manifold3d's
+# halfedges, file buffers): 20 M triangles is ~2 GB, the most a build may ask for.
+MAX_TRIANGLES = 20_000_000
+
+
+def check_triangle_budget(n_triangles: int, what: str) -> None:
+    """Refuse meshes that would exhaust memory, before allocating them."""
+    if n_triangles > MAX_TRIANGLES:
+        raise BudgetError(
+            f"{what} would have {n_triangles:,} triangles, more than the budget of "
+            f"{MAX_TRIANGLES:,}; lower the resolution (fn, fa, fs)"
+        )
+
+
+def edge_use_counts(triangles: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Directed-edge statistics of a triangle list.
+
+    Returns:
+        (undirected_counts, directed_duplicates): the number of triangles using each
+        undirected edge (one entry per distinct edge), and the number of directed edges
+        that occur more than once (0 for a consistently oriented mesh).
+    """
+    t = np.asarray(triangles, dtype=np.int64)
+    a = t.ravel()
+    b = t[:, [1, 2, 0]].ravel()
+    directed = a * n_vertices + b
+    undirected = np.minimum(a, b) * n_vertices + np.maximum(a, b)
+    _, counts = np.unique(undirected, return_counts=True)
+    ds = np.sort(directed)
+    dup = int(np.count_nonzero(ds[1:] == ds[:-1]))
+    return counts, np.asarray(dup)
+
+
+def is_closed_oriented(triangles: np.ndarray, n_vertices: int) -> bool:
+    """True when every edge has exactly two triangles running it in opposite directions."""
+    if len(triangles) == 0:
+        return False
+    counts, dup = edge_use_counts(triangles, n_vertices)
+    return bool((counts == 2).all() and int(dup) == 0)
+
+
+def signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:
+    """Enclosed volume by the divergence theorem (positive for outward CCW triangles)."""
+    p = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
+    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0)
+
+
+def surface_area(vertices: np.ndarray, triangles: np.ndarray) -> float:
+    p = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
+    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+
+
+def make_solid(
+    vertices: Any,
+    triangles: Any,
+    node: Node | None,
+    *,
+    closed: bool | None = None,
+    name: str = "part",
+) -> Solid:
+    """A :class:`Solid` with read-only arrays; ``closed`` is computed when not given.
+
+    Raises:
+        GeometryError: non-finite coordinates or wrong array shapes.
+        TopologyError: a triangle index out of range.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise GeometryError(f"solid vertices must have shape (N, 3), got {v.shape}")
+    if t.ndim != 2 or t.shape[1] != 3:
+        raise GeometryError(f"solid triangles must have shape (T, 3), got {t.shape}")
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    if len(bad):
+        raise GeometryError(
+            f"vertex {int(bad[0])} has a non-finite coordinate {v[bad[0]].tolist()}"
+        )
+    if len(t) and (t.min() < 0 or t.max() >= len(v)):
+        i = int(np.flatnonzero((t < 0).any(axis=1) | (t >= len(v)).any(axis=1))[0])
+        raise TopologyError(
+            f"triangle {i} uses vertex index out of range 0..{len(v) - 1}: {t[i].tolist()}"
+        )
+    if closed is None:
+        closed = is_closed_oriented(t, len(v))
+    return Solid(
+        vertices=frozen_array(v),
+        triangles=frozen_array(t, np.int64),
+        closed=bool(closed),
+        node=node,
+        name=name,
+    )
+
+
+def polygon_faces_to_triangles(face_offsets: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
+    """Fan-triangulate CSR polygon faces (vectorized): face (v0..vk) -> (v0, vi, vi+1).
+
+    Fans are exact for the convex faces that subdivision produces; a non-convex n-gon from
+    a file may fold, which only matters for display.
+    """
+    offsets = np.asarray(face_offsets, dtype=np.int64)
+    fv = np.asarray(face_vertices, dtype=np.int64)
+    sizes = np.diff(offsets)
+    n_tri = sizes - 2
+    first = np.repeat(offsets[:-1], n_tri)
+    # Position of each triangle inside its face: 0..n_tri-1.
+    local = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    return np.stack([fv[first], fv[first + local + 1], fv[first + local + 2]], axis=1)
+
+
+def as_triangles(value: Any) -> tuple[np.ndarray, np.ndarray, str]:
+    """(vertices, triangles, name) of a Solid, Surface (its refined mesh) or ControlMesh.
+
+    Raises:
+        GeometryError: for values that are not 3D geometry.
+    """
+    if isinstance(value, Solid):
+        return value.vertices, value.triangles, value.name
+    if isinstance(value, Surface):
+        value = value.mesh
+        name = "surface"
+    else:
+        name = "mesh"
+    if isinstance(value, ControlMesh):
+        topo = value.topology
+        tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
+        return value.vertices, tris, name
+    raise GeometryError(f"expected a solid, surface or mesh, got {type(value).__name__}")

@@ -1,0 +1,189 @@
+"""Affine transforms of geometry values: translate, rotate (degrees), scale, mirror,
+multmatrix.
+
+Each transform is a 4x4 matrix applied to a copy of the value; nothing is modified in
+place. Solids gain ``Node("transform", {"matrix": M}, children=(solid,))`` so the exact STEP
+back end can replay the tree; a matrix with negative determinant (a mirror) reverses the
+triangles so they stay counter-clockwise seen from outside. Polygons (2D or 3D), control
+meshes and surfaces are transformed too (a 2D polygon stays 2D when the matrix keeps z = 0
+in the plane, else it becomes 3D).
+
+Angles are in degrees, and ``rotate([ax, ay, az])`` turns about x, then y, then z
+(M = Rz Ry Rx), as in OpenSCAD.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import GeometryError
+from cgdsl.geometry.meshes import make_solid
+from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface, frozen_array
+
+__all__ = [
+    "translation_matrix",
+    "rotation_matrix",
+    "scale_matrix",
+    "mirror_matrix",
+    "as_matrix",
+    "transform",
+    "translate",
+    "rotate",
+    "scale",
+    "mirror",
+    "multmatrix",
+]
+
+
+def _vec(v: Any, name: str, n: int = 3, fill: float = 0.0) -> np.ndarray:
+    a = np.asarray(v, dtype=np.float64).ravel()
+    if a.size == 1 and n > 1 and name == "scale":
+        a = np.repeat(a, n)
+    if a.size == 2 and n == 3:
+        a = np.append(a, fill)
+    if a.size != n or not np.isfinite(a).all():
+        raise GeometryError(f"{name} expects a finite {n}-vector, got {np.asarray(v).tolist()}")
+    return a
+
+
+def translation_matrix(v: Any) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = _vec(v, "translate")
+    return m
+
+
+def _axis_rotation(deg: float, axis: np.ndarray) -> np.ndarray:
+    """Rodrigues' rotation by ``deg`` degrees about the unit ``axis`` (right-handed)."""
+    # Exact values at multiples of 90 degrees keep boxes axis-aligned to the last bit.
+    q = deg / 90.0
+    if q == round(q):
+        k = int(round(q)) % 4
+        c, s = (1.0, 0.0, -1.0, 0.0)[k], (0.0, 1.0, 0.0, -1.0)[k]
+    else:
+        t = math.radians(deg)
+        c, s = math.cos(t), math.sin(t)
+    x, y, z = axis
+    K = np.array([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    return np.eye(3) * c + s * K + (1 - c) * np.outer(axis, axis)
+
+
+def rotation_matrix(angles: Any, axis: Any = None) -> np.ndarray:
+    """OpenSCAD's rotate: ``angles`` = [ax, ay, az] (x, then y, then z) or a number about
+    ``axis`` (default z)."""
+    m = np.eye(4)
+    a = np.asarray(angles, dtype=np.float64).ravel()
+    if axis is not None or a.size == 1:
+        if a.size != 1 or not np.isfinite(a).all():
+            raise GeometryError(f"rotate about an axis expects one angle, got {a.tolist()}")
+        ax = np.array([0.0, 0.0, 1.0]) if axis is None else _vec(axis, "rotate axis")
+        norm = np.linalg.norm(ax)
+        if norm == 0:
+            raise GeometryError("rotate axis must not be the zero vector")
+        m[:3, :3] = _axis_rotation(float(a[0]), ax / norm)
+        return m
+    a = _vec(a, "rotate")
+    e = np.eye(3)
+    rx, ry, rz = (_axis_rotation(float(a[i]), e[i]) for i in range(3))
+    m[:3, :3] = rz @ ry @ rx
+    return m
+
+
+def scale_matrix(v: Any) -> np.ndarray:
+    s = _vec(v, "scale", fill=1.0)
+    if (s == 0).any():
+        raise GeometryError(f"scale factor 0 flattens the geometry: {s.tolist()}")
+    return np.diag(np.append(s, 1.0))
+
+
+def mirror_matrix(normal: Any) -> np.ndarray:
+    """Reflection in the plane through the origin with normal ``normal``."""
+    n = _vec(normal, "mirror")
+    norm = np.linalg.norm(n)
+    if norm == 0:
+        raise GeometryError("mirror normal must not be the zero vector")
+    n = n / norm
+    m = np.eye(4)
+    m[:3, :3] -= 2.0 * np.outer(n, n)
+    return m
+
+
+def as_matrix(m: Any) -> np.ndarray:
+    """A 4x4 float matrix from a 4x4 or 3x4 nested list (OpenSCAD's multmatrix)."""
+    a = np.asarray(m, dtype=np.float64)
+    if a.shape == (3, 4):
+        a = np.vstack([a, [0.0, 0.0, 0.0, 1.0]])
+    if a.shape != (4, 4) or not np.isfinite(a).all():
+        raise GeometryError(f"multmatrix expects a finite 4x4 or 3x4 matrix, got shape {a.shape}")
+    if not np.allclose(a[3], [0, 0, 0, 1]):
+        raise GeometryError(f"multmatrix: last row must be [0, 0, 0, 1], got {a[3].tolist()}")
+    if abs(np.linalg.det(a[:3, :3])) < 1e-300:
+        raise GeometryError("multmatrix: the matrix is singular (it flattens the geometry)")
+    return a
+
+
+def _apply(m: np.ndarray, p: np.ndarray) -> np.ndarray:
+    return p @ m[:3, :3].T + m[:3, 3]
+
+
+def transform(value: Any, m: np.ndarray) -> Any:
+    """Apply the 4x4 matrix ``m`` to a Solid, Polygon, ControlMesh or Surface (a new value).
+
+    Lists/tuples of values are transformed element by element.
+    """
+    m = as_matrix(m)
+    if isinstance(value, (list, tuple)):
+        return tuple(transform(v, m) for v in value)
+    if isinstance(value, Solid):
+        tris = value.triangles
+        if np.linalg.det(m[:3, :3]) < 0:
+            tris = tris[:, ::-1]
+        node = Node("transform", {"matrix": frozen_array(m)}, children=(value,))
+        return make_solid(
+            _apply(m, value.vertices), tris, node, closed=value.closed, name=value.name
+        )
+    if isinstance(value, Polygon):
+        p = value.points
+        if p.shape[1] == 2:
+            p3 = _apply(m, np.column_stack([p, np.zeros(len(p))]))
+            planar = np.allclose(m[2, :2], 0) and m[2, 3] == 0
+            out = p3[:, :2] if planar else p3
+        else:
+            out = _apply(m, p)
+        # The exact curve (if any) is not transformed here: drop it rather than lie.
+        return dataclasses.replace(value, points=frozen_array(out), exact=None)
+    if isinstance(value, ControlMesh):
+        flip = np.linalg.det(m[:3, :3]) < 0
+        if flip:
+            raise GeometryError(
+                "mirroring a control mesh would reverse its faces; mirror the built solid"
+            )
+        return dataclasses.replace(value, vertices=frozen_array(_apply(m, value.vertices)))
+    if isinstance(value, Surface):
+        return dataclasses.replace(
+            value, cage=transform(value.cage, m), mesh=transform(value.mesh, m)
+        )
+    raise GeometryError(f"cannot transform a {type(value).__name__}")
+
+
+def translate(v: Any, value: Any) -> Any:
+    return transform(value, translation_matrix(v))
+
+
+def rotate(angles: Any, value: Any, axis: Any = None) -> Any:
+    return transform(value, rotation_matrix(angles, axis))
+
+
+def scale(v: Any, value: Any) -> Any:
+    return transform(value, scale_matrix(v))
+
+
+def mirror(normal: Any, value: Any) -> Any:
+    return transform(value, mirror_matrix(normal))
+
+
+def multmatrix(m: Any, value: Any) -> Any:
+    return transform(value, as_matrix(m))
