@@ -99,7 +99,8 @@ def limit_frames(
     bad = np.flatnonzero(t.face_sizes != 4)
     if len(bad):
         raise ParameterError(
-            f"limit masks need an all-quad mesh; face {int(bad[0])} has {int(t.face_sizes[bad[0]])} "
+            f"limit masks need an all-quad mesh; face {int(bad[0])} has "
+            f"{int(t.face_sizes[bad[0]])} "
             "sides (refine at least one level first)"
         )
     se, sv = effective_sharpness(t, tags or Tags(), boundary)

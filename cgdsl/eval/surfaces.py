@@ -1,0 +1,292 @@
+"""The subdivision scheme registry shared by the language and ``cgdsl subdivide``.
+
+``SCHEMES`` maps a scheme name to a :class:`SchemeHandler`; :func:`subdivide` looks the
+scheme up, checks the options it accepts and runs it on a :class:`ControlMesh`, returning
+a :class:`Surface`. Areas add their schemes with :func:`register_scheme` (additively)::
+
+    def run(cage: ControlMesh, levels: int, **options) -> Surface: ...
+    register_scheme("affine-frame", run, "mu: cutting parameter in (0, 1/2)",
+                    options=("mu", "limit"))
+
+Options common to every scheme: ``limit`` (push the output vertices onto the limit
+surface, where the scheme knows its limit). ``boundary="edge-only"`` (the CLI default)
+is dropped for schemes without boundary options; other values are an error for them.
+
+This module also converts a cage's tags (crease edges as vertex pairs, corner vertices)
+into the kernel's per-edge / per-vertex :class:`cgdsl.kernel.refine.Tags`, naming the
+pair that is not an edge of the cage.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import CgdslWarning, GeometryError, ParameterError
+from cgdsl.kernel.catmull_clark import BOUNDARY_OPTIONS
+from cgdsl.kernel.limit import limit_frames
+from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
+from cgdsl.model import ControlMesh, Surface, frozen_array
+
+__all__ = [
+    "SCHEMES",
+    "SchemeHandler",
+    "register_scheme",
+    "subdivide",
+    "cage_tags",
+    "mesh_from_refined",
+]
+
+
+@dataclass(frozen=True)
+class SchemeHandler:
+    """A registered scheme.
+
+    Attributes:
+        name: script/CLI name ("catmull-clark").
+        run: ``run(cage, levels, **options) -> Surface``.
+        options_doc: one-line description of the options (shown by ``cgdsl subdivide -h``).
+        options: names of the options ``run`` accepts; None = any.
+    """
+
+    name: str
+    run: Callable[..., Surface]
+    options_doc: str
+    options: tuple[str, ...] | None = None
+
+
+SCHEMES: dict[str, SchemeHandler] = {}
+
+
+def register_scheme(
+    name: str,
+    handler: Callable[..., Surface],
+    options_doc: str = "",
+    options: tuple[str, ...] | None = None,
+) -> None:
+    """Register (or replace) the scheme ``name``; see the module docstring."""
+    SCHEMES[name] = SchemeHandler(name, handler, options_doc, options)
+
+
+def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Surface:
+    """Subdivide ``cage`` ``levels`` times with ``scheme``.
+
+    Raises:
+        ParameterError: unknown scheme or option, bad levels.
+        BudgetError: the output would exceed the memory budget (before allocating).
+    """
+    if scheme not in SCHEMES:
+        import difflib
+
+        close = difflib.get_close_matches(scheme, list(SCHEMES), n=1)
+        raise ParameterError(
+            f"unknown subdivision scheme {scheme!r} (known: {', '.join(sorted(SCHEMES))})",
+            hint=f"did you mean `{close[0]}`?" if close else None,
+        )
+    if isinstance(levels, bool) or int(levels) != levels:
+        raise ParameterError(f"levels must be a whole number, got {levels!r}")
+    levels = int(levels)
+    if levels < 0:
+        raise ParameterError(f"levels must be >= 0, got {levels}")
+    handler = SCHEMES[scheme]
+    opts = {k: v for k, v in options.items() if v is not None}
+    if handler.options is not None:
+        if opts.get("boundary") == "edge-only" and "boundary" not in handler.options:
+            opts.pop("boundary")
+        unknown = sorted(set(opts) - set(handler.options))
+        if unknown:
+            raise ParameterError(
+                f"{scheme}: unknown option(s) {', '.join(unknown)} "
+                f"(accepted: {', '.join(handler.options) or 'none'})"
+            )
+    return handler.run(cage, levels, **opts)
+
+
+# --------------------------------------------------------------------------------------
+# Cage tags and output meshes
+# --------------------------------------------------------------------------------------
+
+
+def cage_tags(cage: ControlMesh) -> Tags:
+    """Per-edge and per-vertex sharpness of a cage (inf for sharp)."""
+    t = cage.topology
+    es = None
+    vs = None
+    ce = np.asarray(cage.crease_edges, dtype=np.int64).reshape(-1, 2)
+    if len(ce):
+        cs = np.asarray(cage.crease_sharpness, dtype=np.float64)
+        if cs.shape != (len(ce),):
+            raise ParameterError(f"{len(ce)} crease edges but {cs.shape} sharpness values")
+        ids = t.edge_index(ce)
+        bad = np.flatnonzero(ids < 0)
+        if len(bad):
+            i, j = (int(v) for v in ce[bad[0]])
+            raise ParameterError(
+                f"crease ({i}, {j}): vertices {i} and {j} are not joined by an edge"
+            )
+        badv = np.flatnonzero(np.isnan(cs) | (cs < 0))
+        if len(badv):
+            raise ParameterError(f"crease {tuple(ce[badv[0]].tolist())}: sharpness must be >= 0")
+        es = np.zeros(t.n_edges)
+        np.maximum.at(es, ids, cs)
+    cv = np.asarray(cage.corner_vertices, dtype=np.int64).reshape(-1)
+    if len(cv):
+        cs = np.asarray(cage.corner_sharpness, dtype=np.float64)
+        bad = np.flatnonzero((cv < 0) | (cv >= t.n_vertices))
+        if len(bad):
+            raise ParameterError(
+                f"corner vertex {int(cv[bad[0]])} does not exist (the cage has {t.n_vertices})"
+            )
+        badv = np.flatnonzero(np.isnan(cs) | (cs < 0))
+        if len(badv):
+            raise ParameterError(f"corner {int(cv[badv[0]])}: sharpness must be >= 0")
+        vs = np.zeros(t.n_vertices)
+        np.maximum.at(vs, cv, cs)
+    return Tags(edge_sharpness=es, vertex_sharpness=vs)
+
+
+def _check_cage(cage: ControlMesh, scheme: str) -> np.ndarray:
+    x = np.asarray(cage.vertices, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] != cage.topology.n_vertices:
+        raise GeometryError(
+            f"{scheme}: cage vertices must be ({cage.topology.n_vertices}, 3), got {x.shape}"
+        )
+    bad = np.flatnonzero(~np.isfinite(x).all(axis=1))
+    if len(bad):
+        raise GeometryError(f"{scheme}: cage vertex {int(bad[0])} is not finite ({x[bad[0]]})")
+    return x
+
+
+def _homogeneous(cage: ControlMesh, x: np.ndarray) -> np.ndarray:
+    if cage.weights is None:
+        return x
+    w = np.asarray(cage.weights, dtype=np.float64)
+    if w.shape != (len(x),) or not np.isfinite(w).all() or (w <= 0).any():
+        raise GeometryError("rational weights must be one finite positive value per vertex")
+    return np.concatenate([x * w[:, None], w[:, None]], axis=1)
+
+
+def _project(xh: np.ndarray, rational: bool) -> np.ndarray:
+    return xh[:, :3] / xh[:, 3:4] if rational else xh
+
+
+def mesh_from_refined(topology: Any, points: np.ndarray, tags: Tags | None) -> ControlMesh:
+    """A ControlMesh of a refined level, carrying its remaining crease/corner tags."""
+    kw: dict[str, Any] = {}
+    if tags is not None and tags.edge_sharpness is not None:
+        m = tags.edge_sharpness > 0
+        if m.any():
+            kw["crease_edges"] = frozen_array(topology.edges[m], np.int64)
+            kw["crease_sharpness"] = frozen_array(tags.edge_sharpness[m])
+    if tags is not None and tags.vertex_sharpness is not None:
+        m = tags.vertex_sharpness > 0
+        if m.any():
+            kw["corner_vertices"] = frozen_array(np.flatnonzero(m), np.int64)
+            kw["corner_sharpness"] = frozen_array(tags.vertex_sharpness[m])
+    return ControlMesh(vertices=frozen_array(points), topology=topology, **kw)
+
+
+# --------------------------------------------------------------------------------------
+# Catmull-Clark and Doo-Sabin handlers
+# --------------------------------------------------------------------------------------
+
+#: Levels tried at most when a tolerance chooses the depth.
+MAX_TOL_LEVELS = 10
+
+
+def _cc_run(
+    cage: ControlMesh,
+    levels: int,
+    boundary: str = "edge-only",
+    limit: bool = False,
+    tol: float | None = None,
+) -> Surface:
+    if boundary not in BOUNDARY_OPTIONS:
+        raise ParameterError(
+            f"catmull-clark: boundary must be one of {', '.join(BOUNDARY_OPTIONS)}, "
+            f"got {boundary!r}"
+        )
+    x = _check_cage(cage, "catmull-clark")
+    tags = cage_tags(cage)
+    rational = cage.weights is not None
+    xh = _homogeneous(cage, x)
+    options: dict[str, Any] = {"boundary": boundary}
+    topo, cur_tags, pts = cage.topology, tags, xh
+    if tol is not None:
+        if not (tol > 0 and np.isfinite(tol)):
+            raise ParameterError(f"catmull-clark: tol must be > 0, got {tol}")
+        # Measured stopping rule: refine until every control vertex is within tol of its
+        # own limit point (the limit masks), starting at the requested level count.
+        cap = max(levels, MAX_TOL_LEVELS)
+        steps = refine_levels(topo, "catmull-clark", max(levels, 1), tags, boundary=boundary)
+        pts = subdivide_points(steps, xh)
+        topo, cur_tags, done = steps[-1].topology, steps[-1].tags, len(steps)
+        while True:
+            lim = limit_frames(topo, pts, cur_tags, boundary).positions
+            err = float(np.abs(_project(lim, rational) - _project(pts, rational)).max())
+            if err <= tol or done >= cap:
+                break
+            step = refine_levels(topo, "catmull-clark", 1, cur_tags, boundary=boundary)[0]
+            pts = step.matrix @ pts
+            topo, cur_tags, done = step.topology, step.tags, done + 1
+        if err > tol:
+            warnings.warn(
+                f"catmull-clark: tolerance {tol} not reached after {done} levels "
+                f"(max distance to the limit {err:.3g})",
+                CgdslWarning,
+                stacklevel=2,
+            )
+        levels = done
+        options.update(tol=float(tol), deviation=err)
+    elif levels:
+        steps = refine_levels(topo, "catmull-clark", levels, tags, boundary=boundary)
+        pts = subdivide_points(steps, xh)
+        topo, cur_tags = steps[-1].topology, steps[-1].tags
+    if limit:
+        pts = limit_frames(topo, pts, cur_tags, boundary).positions
+    mesh = mesh_from_refined(topo, _project(pts, rational), cur_tags)
+    return Surface(
+        cage=cage, scheme="catmull-clark", levels=levels, options=options, mesh=mesh, limit=limit
+    )
+
+
+def _ds_run(cage: ControlMesh, levels: int, limit: bool = False) -> Surface:
+    x = _check_cage(cage, "doo-sabin")
+    tags = cage_tags(cage)
+    if tags.edge_sharpness is not None or tags.vertex_sharpness is not None:
+        raise ParameterError(
+            "doo-sabin has no crease or corner rules; remove the tags or use catmull-clark"
+        )
+    if limit:
+        raise ParameterError(
+            "doo-sabin: limit positions are known only at face centroids, not at the "
+            "output vertices; raise `levels` instead"
+        )
+    rational = cage.weights is not None
+    xh = _homogeneous(cage, x)
+    topo, pts = cage.topology, xh
+    if levels:
+        steps = refine_levels(topo, "doo-sabin", levels, Tags())
+        pts = subdivide_points(steps, xh)
+        topo = steps[-1].topology
+    mesh = mesh_from_refined(topo, _project(pts, rational), None)
+    return Surface(cage=cage, scheme="doo-sabin", levels=levels, options={}, mesh=mesh)
+
+
+register_scheme(
+    "catmull-clark",
+    _cc_run,
+    "boundary=edge-only|edge-and-corner, limit, tol (levels until vertices are within tol "
+    "of the limit); creases/corners from the cage tags (OpenSubdiv semantics)",
+    options=("boundary", "limit", "tol"),
+)
+register_scheme(
+    "doo-sabin",
+    _ds_run,
+    "Doo-Sabin (18.6.17); boundaries follow the Chaikin curve of the boundary polygon",
+    options=("limit",),
+)
