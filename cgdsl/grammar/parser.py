@@ -155,6 +155,11 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
     return SyntaxError_(str(exc).splitlines()[0], Span(file, 1, 1, 1, 2))
 
 
+# Reserved words: the contextual lexer would otherwise accept them as names where the
+# keyword cannot appear, making `for` a name in one place and a keyword in another.
+RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "true",
+                      "false", "undef"})
+
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
 
@@ -173,6 +178,13 @@ class _ToAst(Transformer):
     def _tok_span(self, tok: Token) -> Span:
         return Span(self.file, tok.line, tok.column, tok.end_line, tok.end_column)
 
+    def _name(self, tok: Token) -> str:
+        text = str(tok)
+        if text in RESERVED:
+            raise SyntaxError_(f"`{text}` is a reserved word and cannot be used as a name",
+                               self._tok_span(tok))
+        return text
+
     # -- statements -----------------------------------------------------------------
     @v_args(meta=True)
     def start(self, meta: Any, children: list[Any]) -> ast.Program:
@@ -180,11 +192,11 @@ class _ToAst(Transformer):
 
     @v_args(meta=True)
     def assignment(self, meta: Any, c: list[Any]) -> ast.Assign:
-        return ast.Assign(str(c[0]), c[1], self._span(meta))
+        return ast.Assign(self._name(c[0]), c[1], self._span(meta))
 
     @v_args(meta=True)
     def param_decl(self, meta: Any, c: list[Any]) -> ast.ParamDecl:
-        return ast.ParamDecl(str(c[0]), c[1], self._span(meta))
+        return ast.ParamDecl(self._name(c[0]), c[1], self._span(meta))
 
     @v_args(meta=True)
     def function_def(self, meta: Any, c: list[Any]) -> ast.FunctionDef:
@@ -194,18 +206,18 @@ class _ToAst(Transformer):
             if p.name in seen:
                 raise SyntaxError_(f"parameter `{p.name}` appears twice", p.span)
             seen.add(p.name)
-        return ast.FunctionDef(str(c[0]), tuple(params), c[2], self._span(meta))
+        return ast.FunctionDef(self._name(c[0]), tuple(params), c[2], self._span(meta))
 
     def fparams(self, c: list[Any]) -> tuple[ast.FParam, ...]:
         return tuple(c)
 
     @v_args(meta=True)
     def fparam(self, meta: Any, c: list[Any]) -> ast.FParam:
-        return ast.FParam(str(c[0]), c[1], self._span(meta))
+        return ast.FParam(self._name(c[0]), c[1], self._span(meta))
 
     @v_args(meta=True)
     def import_stmt(self, meta: Any, c: list[Any]) -> ast.Import:
-        return ast.Import(self._string(c[0]), str(c[1]), self._span(meta))
+        return ast.Import(self._string(c[0]), self._name(c[1]), self._span(meta))
 
     @v_args(meta=True)
     def expr_stmt(self, meta: Any, c: list[Any]) -> ast.ExprStmt:
@@ -220,6 +232,10 @@ class _ToAst(Transformer):
         else:
             inner = str(tok)[1:-1].strip()
             params = tuple(p.strip() for p in inner.split(",")) if inner else ()
+        for p in params:
+            if p in RESERVED:
+                raise SyntaxError_(f"`{p}` is a reserved word and cannot be used as a name",
+                                   self._tok_span(tok))
         if len(set(params)) != len(params):
             raise SyntaxError_("a lambda parameter appears twice", self._tok_span(tok))
         return ast.Lambda(params, c[1], self._span(meta))
@@ -233,7 +249,7 @@ class _ToAst(Transformer):
 
     @v_args(meta=True)
     def binding(self, meta: Any, c: list[Any]) -> ast.Binding:
-        return ast.Binding(str(c[0]), c[1], self._span(meta))
+        return ast.Binding(self._name(c[0]), c[1], self._span(meta))
 
     @v_args(meta=True)
     def conditional(self, meta: Any, c: list[Any]) -> ast.Conditional:
@@ -296,7 +312,7 @@ class _ToAst(Transformer):
 
     @v_args(meta=True)
     def named_arg(self, meta: Any, c: list[Any]) -> ast.Arg:
-        return ast.Arg(str(c[0]), c[1], self._span(meta))
+        return ast.Arg(self._name(c[0]), c[1], self._span(meta))
 
     @v_args(meta=True)
     def index(self, meta: Any, c: list[Any]) -> ast.Index:
@@ -308,7 +324,7 @@ class _ToAst(Transformer):
 
     @v_args(meta=True)
     def var(self, meta: Any, c: list[Any]) -> ast.Name:
-        return ast.Name(str(c[0]), self._span(meta))
+        return ast.Name(self._name(c[0]), self._span(meta))
 
     @v_args(meta=True)
     def number(self, meta: Any, c: list[Any]) -> ast.Number:

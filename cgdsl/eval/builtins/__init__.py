@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from collections.abc import Sequence
 
+from cgdsl.eval import members  # noqa: F401  (member access on model values)
 from cgdsl.eval.builtins import core  # noqa: F401  (registers the core builtins)
 
 _DOMAINS = (
@@ -20,11 +22,17 @@ _DOMAINS = (
     "intersect",
 )
 
-loaded: list[str] = ["core"]
 
-for _domain in _DOMAINS:
-    _name = f"{__name__}.{_domain}"
-    if importlib.util.find_spec(_name) is None:
-        continue  # that area has not written its builtins yet
-    importlib.import_module(_name)
-    loaded.append(_domain)
+def load_domains(package: str, domains: Sequence[str]) -> list[str]:
+    """Import ``package.<domain>`` for each domain that exists; returns those loaded."""
+    done: list[str] = []
+    for domain in domains:
+        name = f"{package}.{domain}"
+        if importlib.util.find_spec(name) is None:
+            continue  # that area has not written its builtins yet
+        importlib.import_module(name)  # errors inside an existing module propagate
+        done.append(domain)
+    return done
+
+
+loaded: list[str] = ["core", *load_domains(__name__, _DOMAINS)]
