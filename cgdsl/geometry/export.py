@@ -218,15 +218,27 @@ def _step_exact() -> Any:
 
 
 def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    """Exact STEP (cgdsl.geometry.step_exact) for surfaces, solids built from surfaces,
+    curves with an exact B-spline, and any solid when ``exact=true``; faceted otherwise
+    (or always with ``faceted=true``)."""
     from cgdsl.geometry import step_faceted
 
-    faceted_only = bool(options.get("faceted", False))
-    wants_exact = isinstance(value, (Surface, ControlMesh)) or (
-        isinstance(value, Solid) and _tree_has_surface(value.node)
+    faceted_only = bool(options.pop("faceted", False))
+    force_exact = bool(options.pop("exact", False))
+    if faceted_only and force_exact:
+        raise ExportError("STEP export: give only one of faceted=true and exact=true")
+    wants_exact = force_exact or (
+        isinstance(value, Surface)
+        or (isinstance(value, Solid) and _tree_has_surface(value.node))
+        or (isinstance(value, Polygon) and value.exact is not None)
     )
     exact = _step_exact()
-    if wants_exact and exact is not None and not faceted_only:
-        return dict(exact.export_step(value, path, dict(options)))
+    if wants_exact and not faceted_only:
+        if exact is None:
+            if force_exact:
+                raise ExportError("exact STEP is not available (cgdsl.geometry.step_exact)")
+        else:
+            return dict(exact.export_step(value, path, dict(options)))
     if isinstance(value, Solid):
         if not value.closed:
             raise ExportError(
@@ -426,6 +438,9 @@ def _write_json(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
     return {"format": "json", "bytes": len(data) + 1}
 
 
+# faceted/exact choose the back end; rel_tol and faceted_fallback go to step_exact.
+_STEP_OPTIONS = {"faceted", "exact", "rel_tol", "faceted_fallback"}
+
 Writer = Callable[[Any, pathlib.Path, dict[str, Any]], dict[str, Any]]
 
 FORMATS: dict[str, tuple[Writer, set[str]]] = {
@@ -434,8 +449,8 @@ FORMATS: dict[str, tuple[Writer, set[str]]] = {
     ".obj": (_write_meshfile, set()),
     ".off": (_write_meshfile, set()),
     ".glb": (_write_glb, set()),
-    ".step": (_write_step, {"faceted", "exact"}),
-    ".stp": (_write_step, {"faceted", "exact"}),
+    ".step": (_write_step, _STEP_OPTIONS),
+    ".stp": (_write_step, _STEP_OPTIONS),
     ".svg": (_write_svg, {"stroke"}),
     ".dxf": (_write_dxf, set()),
     ".json": (_write_json, set()),
