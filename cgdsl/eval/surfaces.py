@@ -290,3 +290,48 @@ register_scheme(
     "Doo-Sabin (18.6.17); boundaries follow the Chaikin curve of the boundary polygon",
     options=("limit",),
 )
+
+
+# --------------------------------------------------------------------------------------
+# Affine-frame cutting (section 18.5; kernel: cgdsl.kernel.affine_frame, nets area)
+# --------------------------------------------------------------------------------------
+
+
+def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
+            lam: float | None = None, limit: bool = False) -> Surface:
+    from cgdsl.kernel.affine_frame import affine_frame
+
+    x = _check_cage(cage, "affine-frame")
+    tags = cage_tags(cage)
+    if tags.edge_sharpness is not None or tags.vertex_sharpness is not None:
+        raise ParameterError(
+            "affine-frame cutting has no crease or corner rules; remove the tags or use "
+            "catmull-clark"
+        )
+    if limit:
+        raise ParameterError(
+            "affine-frame: limit positions are known only at face centres (Theorem 18.5.1), "
+            "not at the output vertices; raise `levels` instead"
+        )
+    # Per-corner ratios attached to the cage (face_params) win over the option.
+    fp = cage.face_params or {}
+    mu_v: Any = fp.get("mu", 0.25 if mu is None else mu)
+    lam_v: Any = fp.get("lam", lam)
+    rational = cage.weights is not None
+    xh = _homogeneous(cage, x)
+    topo, pts, _ = affine_frame(cage.topology, xh, mu=mu_v, lam=lam_v, levels=levels)
+    mesh = mesh_from_refined(topo, _project(pts, rational), None)
+    opts: dict[str, Any] = {"mu": float(mu) if mu is not None else 0.25}
+    if lam is not None:
+        opts["lam"] = float(lam)
+    return Surface(cage=cage, scheme="affine-frame", levels=levels, options=opts, mesh=mesh)
+
+
+register_scheme(
+    "affine-frame",
+    _af_run,
+    "mu (cutting ratio, default 1/4; quasi-G1 for mu < 1/3, <= 1/4 with triangles or "
+    "valence 3), lam (ratio towards the previous corner, default mu); boundaries follow "
+    "the corner-cutting curve of the boundary polygon",
+    options=("mu", "lam", "limit"),
+)
