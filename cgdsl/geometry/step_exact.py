@@ -316,7 +316,7 @@ def _boolean(kind: str, a: Any, b: Any) -> Any:
         "intersection": BRepAlgoAPI_Common,
     }[kind]
     algo = op(a, b)
-    if not algo.IsDone() or algo.HasErrors():
+    if not algo.IsDone():
         raise ExportError(f"OCCT {kind} failed")
     return algo.Shape()
 

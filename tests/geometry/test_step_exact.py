@@ -1,0 +1,281 @@
+"""Exact STEP export of subdivision surfaces (cgdsl.geometry.step_exact).
+
+Files are read back with OCCT (and FreeCAD when installed) and compared with facts
+computed here independently: the Catmull-Clark limit-position formula (18.6.12) applied
+to the subdivision engineer's refinement, polyhedral volumes, manifold3d's booleans.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import ExportError
+from cgdsl.geometry.step_exact import export_step
+from cgdsl.kernel.refine import refine_levels
+from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.model import ControlMesh, Node, Solid, Surface
+
+pytest.importorskip("OCP")
+
+
+def torus_cage(nu=16, nv=8, R=3.0, r=1.0):
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
+    P = np.stack(
+        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
+    ).reshape(-1, 3)
+
+    def idx(i, j):
+        return (i % nu) * nv + (j % nv)
+
+    faces = [
+        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
+        for i in range(nu)
+        for j in range(nv)
+    ]
+    return P, faces
+
+
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+PYR_V = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [0, 0, 1.5]], float) * 10
+PYR_F = [[0, 3, 2, 1], [0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+_a = 2 * np.pi * np.arange(5) / 5
+PRISM_V = (
+    np.concatenate(
+        [
+            np.stack([np.cos(_a), np.sin(_a), -0.7 * np.ones(5)], 1),
+            np.stack([np.cos(_a), np.sin(_a), 0.7 * np.ones(5)], 1),
+        ]
+    )
+    * 10
+)
+PRISM_F = [[4, 3, 2, 1, 0], [5, 6, 7, 8, 9]] + [
+    [i, (i + 1) % 5, (i + 1) % 5 + 5, i + 5] for i in range(5)
+]
+
+
+def surface(P, faces):
+    cage = ControlMesh(vertices=np.asarray(P, float), topology=topology_from_faces(faces=faces))
+    return Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
+
+
+def cc_limit(P, faces):
+    """(18.6.12) on a closed quad mesh, written here with plain loops."""
+    nbrs = {v: set() for v in range(len(P))}
+    diag = {v: [] for v in range(len(P))}
+    for f in faces:
+        for k in range(4):
+            nbrs[f[k]].update((f[(k + 1) % 4], f[(k - 1) % 4]))
+            diag[f[k]].append(f[(k + 2) % 4])
+    out = np.empty_like(P)
+    for v in range(len(P)):
+        n = len(nbrs[v])
+        out[v] = (n * n * P[v] + 4 * sum(P[w] for w in nbrs[v]) + sum(P[w] for w in diag[v])) / (
+            n * (n + 5)
+        )
+    return out
+
+
+def refined_limit(P, faces, levels):
+    t = topology_from_faces(faces=faces)
+    steps = refine_levels(t, "catmull-clark", levels)
+    X = np.asarray(P, float)
+    for s in steps:
+        X = s.matrix @ X
+    fine = steps[-1].topology.faces()
+    return cc_limit(X, fine), fine
+
+
+def read_faces(path):
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.GeomAbs import GeomAbs_BSplineSurface
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    assert BRepCheck_Analyzer(shape).IsValid()
+    solids = 0
+    ex = TopExp_Explorer(shape, TopAbs_SOLID)
+    while ex.More():
+        solids += 1
+        ex.Next()
+    surfaces, kinds = [], []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        face = TopoDS.Face_s(ex.Current())
+        kinds.append(BRepAdaptor_Surface(face).GetType() == GeomAbs_BSplineSurface)
+        surfaces.append(BRep_Tool.Surface_s(face))
+        ex.Next()
+    return shape, solids, surfaces, kinds
+
+
+def distances(surfaces, points):
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    out = []
+    for p in points:
+        best = np.inf
+        for s in surfaces:
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
+            if proj.NbPoints():
+                best = min(best, proj.LowerDistance())
+        out.append(best)
+    return np.array(out)
+
+
+def volume(shape):
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    g = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, g)
+    return g.Mass()
+
+
+def mesh_volume_area(X, faces):
+    vol, area = 0.0, 0.0
+    for f in faces:
+        for k in range(1, len(f) - 1):
+            a, b, c = X[f[0]], X[f[k]], X[f[k + 1]]
+            vol += np.dot(a, np.cross(b, c)) / 6
+            area += np.linalg.norm(np.cross(b - a, c - a)) / 2
+    return vol, area
+
+
+def test_torus_exports_few_bspline_faces_through_the_limit_points(tmp_path):
+    P, faces = torus_cage()
+    rep = export_step(surface(P, faces), tmp_path / "torus.step", {})
+    assert rep["faces"] == 4 and rep["faces_fitted"] == 0 and rep["closed"]
+    shape, solids, surfaces, kinds = read_faces(tmp_path / "torus.step")
+    assert solids == 1 and all(kinds) and len(surfaces) == 4
+    assert distances(surfaces, cc_limit(P, faces)).max() < 1e-9
+    # Denser independent samples: two levels of refinement pushed to the limit.
+    X, _ = refined_limit(P, faces, 2)
+    assert distances(surfaces, X[::7]).max() < 1e-9
+    assert volume(shape) > 0
+
+
+@pytest.mark.parametrize(
+    "name,P,faces",
+    [("cube", CUBE_V, CUBE_F), ("pyramid", PYR_V, PYR_F), ("prism", PRISM_V, PRISM_F)],
+)
+def test_extraordinary_cages_give_valid_solids_within_tol(tmp_path, name, P, faces):
+    path = tmp_path / f"{name}.step"
+    rep = export_step(surface(P, faces), path, {})
+    tol = rep["tol"]
+    assert rep["closed"] and rep["valid"] and rep["max_deviation"] <= tol
+    shape, solids, surfaces, kinds = read_faces(path)
+    assert solids == 1 and all(kinds)
+    # Limit points at dyadic parameters from three levels of refinement.
+    X, fine = refined_limit(P, faces, 3)
+    d = distances(surfaces, X)
+    assert d.max() <= tol, (d.max(), tol)
+    # Volume against the polyhedron of the limit points of a fine refinement.
+    Xf, finef = refined_limit(P, faces, 5)
+    vol, area = mesh_volume_area(Xf, finef)
+    assert abs(volume(shape) - vol) <= tol * area
+
+
+def test_bytes_are_deterministic(tmp_path):
+    s = surface(CUBE_V, CUBE_F)
+    export_step(s, tmp_path / "a.step", {"name": "cube"})
+    export_step(s, tmp_path / "b.step", {"name": "cube"})
+    a, b = (tmp_path / "a.step").read_bytes(), (tmp_path / "b.step").read_bytes()
+    assert a == b
+    assert b"AUTOMOTIVE_DESIGN" in a and b"PRODUCT('cube','cube'" in a
+    assert b"SI_UNIT(.MILLI.,.METRE.)" in a
+
+
+def test_shell_minus_cylinder_matches_manifold_volume(tmp_path):
+    manifold3d = pytest.importorskip("manifold3d")
+    from cgdsl.geometry.primitives import cylinder
+
+    P, faces = torus_cage(16, 8, R=30, r=10)
+    s = surface(P, faces)
+    X, fine = refined_limit(P, faces, 4)
+    tris = np.array([[f[0], f[1], f[2]] for f in fine] + [[f[0], f[2], f[3]] for f in fine])
+    shell = Solid(X, tris, True, node=Node("surface", {"surface": s}), name="shell")
+    cyl = cylinder(h=40, r=4, center=True, fn=256)
+    moved = Solid(
+        cyl.vertices + np.array([30.0, 0, 0]),
+        cyl.triangles,
+        True,
+        node=Node(
+            "transform",
+            {"matrix": np.array([[1, 0, 0, 30.0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])},
+            children=(cyl,),
+        ),
+    )
+    part = Solid(X, tris, True, node=Node("difference", {}, children=(shell, moved)), name="part")
+    rep = export_step(part, tmp_path / "part.step", {})
+    assert rep["valid"] and rep["closed"]
+    shape, solids, surfaces, _ = read_faces(tmp_path / "part.step")
+    assert solids == 1
+    m = manifold3d.Manifold(
+        manifold3d.Mesh(vert_properties=X.astype(np.float32), tri_verts=tris.astype(np.uint32))
+    ) - manifold3d.Manifold(
+        manifold3d.Mesh(
+            vert_properties=moved.vertices.astype(np.float32),
+            tri_verts=np.asarray(moved.triangles, np.uint32),
+        )
+    )
+    mv = m.volume()
+    # Tolerance: the mesh sits on the limit points (chords inside), the cylinder has 256
+    # segments; both differ from the exact solid by far less than 0.5 %.
+    assert abs(rep["volume"] - mv) < 5e-3 * abs(mv)
+    assert abs(volume(shape) - rep["volume"]) < 1e-6 * abs(mv)
+
+
+def test_failing_construction_step_is_an_error_unless_fallback(tmp_path):
+    P, faces = torus_cage()
+    s = surface(P, faces)
+    node = Node("extrude-something", {}, span=None)
+    X, fine = refined_limit(P, faces, 1)
+    tris = np.array([[f[0], f[1], f[2]] for f in fine] + [[f[0], f[2], f[3]] for f in fine])
+    odd = Solid(X, tris, True, node=node)
+    with pytest.raises(ExportError, match="faceted_fallback"):
+        export_step(odd, tmp_path / "x.step", {})
+    rep = export_step(odd, tmp_path / "x.step", {"faceted_fallback": True})
+    assert rep["valid"] and any("faceted fallback" in n for n in rep["notes"])
+    del s
+
+
+@pytest.mark.skipif(shutil.which("freecadcmd") is None, reason="FreeCAD not installed")
+def test_freecad_reads_a_valid_solid(tmp_path):
+    path = tmp_path / "pyr.step"
+    export_step(surface(PYR_V, PYR_F), path, {})
+    script = tmp_path / "check.py"
+    out = tmp_path / "out.txt"
+    script.write_text(
+        "import Part\n"
+        f"s = Part.Shape(); s.read({str(path)!r})\n"
+        f"open({str(out)!r}, 'w').write('%d %d %.9g' % (s.isValid(), len(s.Solids), s.Volume))\n"
+    )
+    subprocess.run(["freecadcmd", str(script)], capture_output=True, timeout=120, check=False)
+    valid, n_solids, vol = out.read_text().split()
+    assert valid == "1" and n_solids == "1"
+    _, fine = refined_limit(PYR_V, PYR_F, 1)
+    shape, *_ = read_faces(path)
+    assert abs(float(vol) - volume(shape)) < 1e-6 * abs(volume(shape))
+
+
+def test_reports_are_plain_data(tmp_path):
+    rep = export_step(surface(CUBE_V, CUBE_F), pathlib.Path(tmp_path) / "c.step", {"rel_tol": 1e-2})
+    assert rep["faces"] == rep["faces_exact"] + rep["faces_fitted"]
+    assert rep["max_deviation"] <= rep["tol"]
+    assert rep["max_normal_gap_deg"] >= 0

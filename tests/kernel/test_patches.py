@@ -1,0 +1,288 @@
+"""Exact B-spline patches of subdivision limits (cgdsl.kernel.patches).
+
+Independent facts only: the Catmull-Clark limit-position formula (18.6.12) written here
+from the text, the cubic B-spline limit of boundary/crease curves, scipy's B-spline
+evaluator and OCCT's Geom_BSplineSurface for the patches, and the subdivision engineer's
+refinement (a different code path) for dense limit samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import BSpline
+
+from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.kernel.patches import (
+    catmull_clark_limit_patches,
+    catmull_clark_patches,
+    clamp_uniform,
+    doo_sabin_patches,
+    insert_knot,
+    uniform_knots,
+)
+from cgdsl.kernel.topology import topology_from_faces
+
+
+def torus_cage(nu=16, nv=8, R=3.0, r=1.0, noise=0.0, seed=0):
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
+    P = np.stack(
+        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
+    ).reshape(-1, 3)
+    P = P + np.random.default_rng(seed).normal(scale=noise, size=P.shape)
+
+    def idx(i, j):
+        return (i % nu) * nv + (j % nv)
+
+    faces = [
+        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
+        for i in range(nu)
+        for j in range(nv)
+    ]
+    return P, faces
+
+
+def grid_cage(nx=6, ny=5, seed=1):
+    """An open quad grid with random heights; vertex (i, j) = i * (ny + 1) + j."""
+    rng = np.random.default_rng(seed)
+    P = np.array(
+        [[i, j, rng.normal(scale=0.3)] for i in range(nx + 1) for j in range(ny + 1)], float
+    )
+    faces = [
+        [i * (ny + 1) + j, (i + 1) * (ny + 1) + j, (i + 1) * (ny + 1) + j + 1, i * (ny + 1) + j + 1]
+        for i in range(nx)
+        for j in range(ny)
+    ]
+    return P, faces
+
+
+def cc_limit_formula(P, faces):
+    """(18.6.12) at every vertex of a closed quad mesh, written independently (loops)."""
+    nbrs = {v: set() for v in range(len(P))}
+    diag = {v: [] for v in range(len(P))}
+    for f in faces:
+        for k in range(4):
+            v = f[k]
+            nbrs[v].add(f[(k + 1) % 4])
+            nbrs[v].add(f[(k - 1) % 4])
+            diag[v].append(f[(k + 2) % 4])
+    out = np.empty_like(P)
+    for v in range(len(P)):
+        n = len(nbrs[v])
+        e = sum(P[w] for w in nbrs[v])
+        fs = sum(P[w] for w in diag[v])
+        out[v] = (n * n * P[v] + 4 * e + fs) / (n * (n + 5))
+    return out
+
+
+def occ_surface(patch):
+    from OCP.Geom import Geom_BSplineSurface
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array2OfPnt
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+
+    nu, nv, _ = patch.poles.shape
+    arr = TColgp_Array2OfPnt(1, nu, 1, nv)
+    for i in range(nu):
+        for j in range(nv):
+            arr.SetValue(i + 1, j + 1, gp_Pnt(*map(float, patch.poles[i, j])))
+
+    def km(T):
+        u, m = np.unique(T, return_counts=True)
+        a, b = TColStd_Array1OfReal(1, len(u)), TColStd_Array1OfInteger(1, len(u))
+        for i, (x, y) in enumerate(zip(u, m)):
+            a.SetValue(i + 1, float(x))
+            b.SetValue(i + 1, int(y))
+        return a, b
+
+    ku, mu = km(patch.knots_u)
+    kv, mv = km(patch.knots_v)
+    return Geom_BSplineSurface(arr, ku, kv, mu, mv, *patch.degree)
+
+
+def occ_distance(surfaces, points):
+    """Distance from each point to the nearest of the OCCT surfaces."""
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    out = []
+    for p in points:
+        best = np.inf
+        for s in surfaces:
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
+            if proj.NbPoints():
+                best = min(best, proj.LowerDistance())
+        out.append(best)
+    return np.array(out)
+
+
+# --------------------------------------------------------------------------------------
+
+
+def test_insert_knot_and_clamp_keep_the_curve():
+    rng = np.random.default_rng(3)
+    Q = rng.normal(size=(8, 3))
+    T = uniform_knots(8, 3)
+    x = np.linspace(0, 5, 41)
+    ref = BSpline(T, Q, 3)(x)
+    T2, Q2 = insert_knot(T, Q, 3, 1.7)
+    assert len(T2) == len(T) + 1 and len(Q2) == 9
+    assert np.abs(BSpline(T2, Q2, 3)(x) - ref).max() < 1e-13
+    for p in (2, 3):
+        Tc, Qc = clamp_uniform(Q, p)
+        xs = np.linspace(0, 8 - p, 33)
+        assert np.abs(BSpline(Tc, Qc, p)(xs) - BSpline(uniform_knots(8, p), Q, p)(xs)).max() < 1e-13
+        # Clamped: end multiplicity p + 1, and the curve interpolates its end poles.
+        assert (Tc[: p + 1] == 0).all() and (Tc[-p - 1 :] == 8 - p).all()
+    with pytest.raises(ParameterError):
+        insert_knot(T, Q, 3, 99.0)
+
+
+def test_torus_patches_are_packed_and_hold_the_limit_points():
+    P, faces = torus_cage(noise=0.08)
+    t = topology_from_faces(faces=faces)
+    lay = catmull_clark_patches(t, P)
+    assert len(lay.irregular_faces) == 0
+    assert len(lay.patches) == 4  # 16 x 8 faces in four 8 x 4 blocks
+    assert sorted(p.faces.size for p in lay.patches) == [32] * 4
+    limits = cc_limit_formula(P, faces)
+    surfaces = [occ_surface(p) for p in lay.patches]
+    assert occ_distance(surfaces, limits).max() < 1e-9
+    # The packed patch's corners of each face are those limit points (by parameter).
+    for p in lay.patches:
+        W, H = p.faces.shape
+        a, b = np.meshgrid(np.arange(W + 1), np.arange(H + 1), indexing="ij")
+        pts = p.evaluate(a.ravel().astype(float), b.ravel().astype(float))
+        d = np.linalg.norm(pts[:, None] - limits[None], axis=2).min(axis=1)
+        assert d.max() < 1e-12
+
+
+def test_occt_and_kernel_evaluation_agree_inside_patches():
+    P, faces = torus_cage(noise=0.1, seed=4)
+    lay = catmull_clark_patches(topology_from_faces(faces=faces), P)
+    p = lay.patches[0]
+    s = occ_surface(p)
+    rng = np.random.default_rng(0)
+    (u0, u1), (v0, v1) = p.domain
+    u, v = rng.uniform(u0, u1, 30), rng.uniform(v0, v1, 30)
+    mine = p.evaluate(u, v)
+    occ = np.array(
+        [[s.Value(a, b).X(), s.Value(a, b).Y(), s.Value(a, b).Z()] for a, b in zip(u, v)]
+    )
+    assert np.abs(mine - occ).max() < 1e-12
+
+
+def _boundary_limit(P, chain):
+    """Cubic B-spline limit (a + 4 v + b) / 6 at the interior points of a vertex chain."""
+    c = P[chain]
+    return (c[:-2] + 4 * c[1:-1] + c[2:]) / 6
+
+
+def test_boundary_faces_use_phantom_points_edge_only():
+    nx, ny = 6, 5
+    P, faces = grid_cage(nx, ny)
+    t = topology_from_faces(faces=faces)
+    lay = catmull_clark_patches(t, P, boundary="edge-only")
+    # Edge-only: the four corner faces (one-face boundary vertices) are irregular; every
+    # other face is regular, boundary faces included (phantom points).
+    assert len(lay.irregular_faces) == 4
+    surfaces = [occ_surface(p) for p in lay.patches]
+    # Boundary limit points: cubic B-spline of the boundary vertices (away from corners).
+    bottom = [i * (ny + 1) for i in range(nx + 1)]
+    left = list(range(ny + 1))
+    pts = np.concatenate([_boundary_limit(P, bottom)[1:-1], _boundary_limit(P, left)[1:-1]])
+    assert occ_distance(surfaces, pts).max() < 1e-9
+    # And the whole boundary curve of the bottom strip is that B-spline: sample it.
+    knots = uniform_knots(nx + 1, 3)
+    curve = BSpline(knots, P[bottom], 3)
+    xs = np.linspace(1.0, nx - 3.0, 13)  # spans away from the corner faces
+    assert occ_distance(surfaces, curve(xs)).max() < 1e-9
+
+
+def test_corner_patches_edge_and_corner():
+    nx, ny = 4, 3
+    P, faces = grid_cage(nx, ny, seed=5)
+    t = topology_from_faces(faces=faces)
+    lay = catmull_clark_patches(t, P, boundary="edge-and-corner")
+    assert len(lay.irregular_faces) == 0
+    assert len(lay.patches) == 1
+    surfaces = [occ_surface(p) for p in lay.patches]
+    corners = P[[0, ny, nx * (ny + 1), nx * (ny + 1) + ny]]
+    # Sharp corners are interpolated (corner phantom points built after the edge ones).
+    assert occ_distance(surfaces, corners).max() < 1e-9
+    bottom = [i * (ny + 1) for i in range(nx + 1)]
+    pts = _boundary_limit(P, bottom)
+    assert occ_distance(surfaces, pts).max() < 1e-9
+
+
+def test_sharp_crease_faces_are_exact_and_hold_the_crease_curve():
+    P, faces = torus_cage(16, 8, noise=0.05, seed=7)
+    t = topology_from_faces(faces=faces)
+    ring = [i * 8 + 0 for i in range(16)]  # the outer equator j = 0
+    edges = np.array([[ring[i], ring[(i + 1) % 16]] for i in range(16)])
+    lay = catmull_clark_patches(t, P, crease_edges=edges, crease_sharpness=np.full(16, np.inf))
+    assert len(lay.irregular_faces) == 0
+    # Blocks never straddle the crease: no two neighbours inside a block lie on the two
+    # sides of the crease (faces j = 7 and j = 0 of the tube).
+    for p in lay.patches:
+        for g in (p.faces, p.faces.T):
+            pairs = {(int(a) % 8, int(b) % 8) for a, b in zip(g[:-1].ravel(), g[1:].ravel())}
+            assert (7, 0) not in pairs and (0, 7) not in pairs
+    surfaces = [occ_surface(p) for p in lay.patches]
+    # On an infinitely sharp crease the limit is the cubic B-spline of its vertices.
+    closed = ring + ring[:2]
+    assert occ_distance(surfaces, _boundary_limit(P, closed)).max() < 1e-9
+
+
+def test_semi_sharp_crease_faces_are_left_to_approximation():
+    P, faces = torus_cage(noise=0.0)
+    t = topology_from_faces(faces=faces)
+    lay = catmull_clark_patches(t, P, crease_edges=np.array([[0, 8]]), crease_sharpness=[1.5])
+    assert len(lay.irregular_faces) == 2
+
+
+def test_doo_sabin_regular_grid_is_the_biquadratic_bspline():
+    nx, ny = 6, 5
+    P, faces = torus_cage(nx * 2, ny * 2, noise=0.1, seed=2)
+    nu, nv = nx * 2, ny * 2
+    lay = doo_sabin_patches(topology_from_faces(faces=faces), P)
+    assert len(lay.patches) == nu * nv  # every vertex is regular on a torus
+    # Independent: the periodic biquadratic B-spline of the whole net, by scipy.
+    net = P.reshape(nu, nv, 3)
+    ext = np.concatenate([net[-1:], net, net[:2]], axis=0)
+    ext = np.concatenate([ext[:, -1:], ext, ext[:, :2]], axis=1)
+    Tu, Tv = uniform_knots(nu + 3, 2), uniform_knots(nv + 3, 2)
+    rng = np.random.default_rng(0)
+    u, v = rng.uniform(0, nu, 40), rng.uniform(0, nv, 40)
+    bu = BSpline.design_matrix(u, Tu, 2).toarray()
+    bv = BSpline.design_matrix(v, Tv, 2).toarray()
+    ref = np.einsum("ki,ijd,kj->kd", bu, ext, bv)
+    surfaces = [occ_surface(p) for p in lay.patches]
+    assert occ_distance(surfaces, ref).max() < 1e-9
+
+
+@pytest.mark.parametrize("boundary", ["edge-only", "edge-and-corner"])
+def test_irregular_open_grid_fit_meets_tolerance(boundary):
+    P, faces = grid_cage(4, 4, seed=9)
+    # Under edge-only the corner faces are irregular (crease vertex with one face).
+    t = topology_from_faces(faces=faces)
+    res = catmull_clark_limit_patches(t, P, boundary=boundary, tol=1e-3)
+    assert res.max_deviation <= 1e-3
+    if boundary == "edge-and-corner":
+        assert len(res.fitted) == 0
+    else:
+        assert len(res.fitted) == 4
+
+
+def test_bad_input_is_a_typed_error():
+    P, faces = torus_cage()
+    t = topology_from_faces(faces=faces)
+    bad = P.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(GeometryError, match="vertex 3"):
+        catmull_clark_patches(t, bad)
+    with pytest.raises(ParameterError):
+        catmull_clark_patches(t, P[:, :2])
+    with pytest.raises(ParameterError, match="tol"):
+        catmull_clark_limit_patches(t, P, tol=-1.0)
