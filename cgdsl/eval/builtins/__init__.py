@@ -20,6 +20,7 @@ _DOMAINS = (
     "curves",
     "surfaces",
     "intersect",
+    "nets",
 )
 
 

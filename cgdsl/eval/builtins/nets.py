@@ -1,0 +1,282 @@
+"""Language builtins of the nets / affine-frame area (seed 18.3-18.5).
+
+Script functions::
+
+    net(points, closed_i=false, closed_j=false)        -> a rectangular control net
+    cut_net(net, method="affine-frame", lam=1/4, mu=1/4, sigma=1/4, tau=1/4,
+            levels=3, levels_i=undef, check=true)      -> a Surface (the refined net)
+    refine_net(net, ...same...)                        -> the refined net itself
+    net_mesh(net)                                      -> the net as a quad cage
+    net_limit_points(net, lam, mu, sigma, tau)         -> exact cell limit points (18.4.7)
+    net_limit_normals(net, lam, mu, sigma, tau)        -> their unit normals (Thm 18.4.4)
+    affine_frame(cage, mu=1/4, lam=undef, levels=3)    -> a Surface (18.5, any topology)
+    affine_frame_limits(cage, mu=1/4, lam=undef)       -> exact face limit points (Thm 18.5.1)
+
+``points`` is a list of rows (index i) of 2D or 3D points (index j). Methods:
+"one-way", "cross", "parallel-line", "affine-frame". Directions of the ratios at vertex
+(i, j): ``lam`` towards (i, j-1), ``mu`` towards (i, j+1), ``tau`` towards (i-1, j),
+``sigma`` towards (i+1, j). A ratio is a number, a list with one number per level, a
+grid (list of rows) of numbers for the net's vertices (fine points inherit them), or a
+function ``(k, i, j) -> number`` of the level and the vertex (called once per vertex and
+level: keep it for moderate nets). For "parallel-line" only numbers (or one per level):
+they are the ratios of the first row/column, the others are propagated so planar cells
+stay planar. For ``affine_frame`` a ratio is a number or one number per face corner
+(in the cage's face order).
+
+Members of a net: ``rows``, ``columns``, ``dim``, ``closed_i``, ``closed_j``, ``grid``
+(the points as rows), ``mesh`` (the quad cage).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cgdsl.eval import surfaces as registry_surfaces
+from cgdsl.eval.registry import Ctx, Function, builtin, member
+from cgdsl.eval.values import is_number
+from cgdsl.kernel.affine_frame import face_limit_points
+from cgdsl.kernel.nets import (
+    NET_METHODS,
+    RectNet,
+    cut_net,
+    make_net,
+    net_limit_normals,
+    net_limit_points,
+    net_topology,
+)
+from cgdsl.model import ControlMesh, Surface, frozen_array
+
+#: Refuse control nets with more points than this (they are inputs, not outputs).
+MAX_NET_INPUT_POINTS = 1_000_000
+
+
+def _grid(ctx: Ctx, value: Any, name: str) -> np.ndarray:
+    """A list of rows of points as an (N, M, d) array, errors at the argument."""
+    if isinstance(value, RectNet):
+        return np.asarray(value.points)
+    if not isinstance(value, tuple) or len(value) < 2:
+        raise ctx.error(f"`{name}` must be a list of at least 2 rows of points", arg=name)
+    rows = [ctx.points(r, name, dims=(2, 3)) for r in value]
+    m, d = rows[0].shape
+    for k, r in enumerate(rows):
+        if r.shape != (m, d):
+            raise ctx.error(
+                f"`{name}`: row {k} has {r.shape[0]} points of dimension {r.shape[1]}, row 0 "
+                f"has {m} of dimension {d}; a net needs equal rows",
+                arg=name,
+            )
+    if len(rows) * m > MAX_NET_INPUT_POINTS:
+        raise ctx.error(f"`{name}`: {len(rows) * m:,} points is over the net budget", arg=name)
+    return np.stack(rows)
+
+
+def _as_net(ctx: Ctx, value: Any, name: str = "net") -> RectNet:
+    if isinstance(value, RectNet):
+        return value
+    return make_net(_grid(ctx, value, name))
+
+
+def _number_grid(value: tuple) -> np.ndarray | None:
+    """A list of rows of numbers as a 2D array, or None if it is not one."""
+    if value and all(isinstance(r, tuple) and r and all(is_number(v) for v in r) for r in value):
+        lens = {len(r) for r in value}
+        if len(lens) == 1:
+            return np.array(value, dtype=np.float64)
+    return None
+
+
+def _ratio(ctx: Ctx, value: Any, name: str) -> Any:
+    """A script ratio as a kernel ParamSpec (see the module docstring)."""
+    if is_number(value):
+        return float(value)
+    if isinstance(value, Function):
+
+        def call(level: int, I: np.ndarray, J: np.ndarray) -> np.ndarray:
+            out = np.empty(I.shape)
+            for idx in np.ndindex(I.shape):
+                r = ctx.call(value, float(level), float(I[idx]), float(J[idx]))
+                if not is_number(r):
+                    raise ctx.error(
+                        f"`{name}` function must return a number, got {r!r} for "
+                        f"(k, i, j) = ({level}, {int(I[idx])}, {int(J[idx])})",
+                        arg=name,
+                    )
+                out[idx] = float(r)
+            return out
+
+        return call
+    if isinstance(value, tuple) and value:
+        g = _number_grid(value)
+        if g is not None:
+            return g
+        items = []
+        for k, v in enumerate(value):
+            if is_number(v):
+                items.append(float(v))
+            elif isinstance(v, tuple) and (g := _number_grid(v)) is not None:
+                items.append(g)
+            else:
+                raise ctx.error(
+                    f"`{name}`: level {k} must be a number or a grid of numbers, got {v!r}",
+                    arg=name,
+                )
+        return items
+    raise ctx.error(
+        f"`{name}` must be a number, a list (one per level), a grid of numbers or a "
+        f"function (k, i, j), got {value!r}",
+        arg=name,
+    )
+
+
+def _scalar_option(spec: Any) -> Any:
+    """Plain values for Surface.options (numbers; lists of numbers; else a label)."""
+    if isinstance(spec, float):
+        return spec
+    if isinstance(spec, list) and all(isinstance(v, float) for v in spec):
+        return tuple(spec)
+    return "per-vertex" if isinstance(spec, (list, np.ndarray)) else "function"
+
+
+def net_to_mesh(net: RectNet) -> ControlMesh:
+    """A net as a quad ControlMesh (2D nets at z = 0), faces (P_ij, P_i,j+1, P_i+1,j+1,
+    P_i+1,j)."""
+    P = net.flat()
+    if P.shape[1] == 2:
+        P = np.concatenate([P, np.zeros((len(P), 1))], axis=1)
+    return ControlMesh(vertices=frozen_array(P),
+                       topology=net_topology(net.shape, net.closed_i, net.closed_j))
+
+
+@builtin("net")
+def net(ctx: Ctx, points: Any, closed_i: bool = False, closed_j: bool = False) -> RectNet:
+    """A rectangular control net from a list of rows of 2D/3D points (periodic
+    directions with ``closed_i`` / ``closed_j``)."""
+    return make_net(_grid(ctx, points, "points"), closed_i, closed_j)
+
+
+def _cut(ctx: Ctx, net_: Any, method: str, lam: Any, mu: Any, sigma: Any, tau: Any,
+         levels: int, levels_i: int | None, check: bool) -> tuple[RectNet, RectNet, dict]:
+    if method not in NET_METHODS:
+        import difflib
+
+        close = difflib.get_close_matches(method, NET_METHODS, n=1)
+        raise ctx.error(
+            f"unknown method {method!r} (use one of {', '.join(NET_METHODS)})",
+            hint=f"did you mean `{close[0]}`?" if close else None,
+            arg="method",
+        )
+    coarse = _as_net(ctx, net_)
+    specs = {k: _ratio(ctx, v, k) for k, v in
+             (("lam", lam), ("mu", mu), ("sigma", sigma), ("tau", tau))}
+    fine = cut_net(coarse, method, levels=levels, levels_i=levels_i, check=check, **specs)
+    options = {"method": method, **{k: _scalar_option(v) for k, v in specs.items()}}
+    if levels_i is not None:
+        options["levels_i"] = levels_i
+    options.update(rows=fine.rows, columns=fine.columns)
+    return coarse, fine, options
+
+
+@builtin("cut_net")
+def cut_net_builtin(
+    ctx: Ctx,
+    net: Any,
+    method: str = "affine-frame",
+    lam: Any = 0.25,
+    mu: Any = 0.25,
+    sigma: Any = 0.25,
+    tau: Any = 0.25,
+    levels: int = 3,
+    levels_i: int | None = None,
+    check: bool = True,
+) -> Surface:
+    """Cut a rectangular net (18.3): the refined net as a Surface (quad mesh) for export,
+    booleans and queries. Warns outside the convergence / quasi-G1 regions of 18.4 and,
+    for "parallel-line", on non-planar cells."""
+    coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check)
+    return Surface(cage=net_to_mesh(coarse), scheme=method, levels=levels, options=options,
+                   mesh=net_to_mesh(fine))
+
+
+@builtin("refine_net")
+def refine_net(
+    ctx: Ctx,
+    net: Any,
+    method: str = "affine-frame",
+    lam: Any = 0.25,
+    mu: Any = 0.25,
+    sigma: Any = 0.25,
+    tau: Any = 0.25,
+    levels: int = 1,
+    levels_i: int | None = None,
+    check: bool = True,
+) -> RectNet:
+    """Like ``cut_net`` but returns the refined net (to cut again or evaluate limits)."""
+    return _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check)[1]
+
+
+@builtin("net_mesh")
+def net_mesh(ctx: Ctx, net: Any) -> ControlMesh:
+    """The net as a quad cage (for the subdivision schemes, export, booleans)."""
+    return net_to_mesh(_as_net(ctx, net))
+
+
+@member(RectNet, "mesh", property=True)
+def _net_mesh_member(ctx: Ctx, net: RectNet) -> ControlMesh:
+    return net_to_mesh(net)
+
+
+@builtin("net_limit_points")
+def net_limit_points_builtin(ctx: Ctx, net: Any, lam: float = 0.25, mu: float = 0.25,
+                             sigma: float = 0.25, tau: float = 0.25) -> Any:
+    """Exact limit point of every cell for constant ratios (18.4.7): rows of points."""
+    return net_limit_points(_as_net(ctx, net), lam, mu, sigma, tau)
+
+
+@builtin("net_limit_normals")
+def net_limit_normals_builtin(ctx: Ctx, net: Any, lam: float = 0.25, mu: float = 0.25,
+                              sigma: float = 0.25, tau: float = 0.25) -> Any:
+    """Unit normal of the limit surface at each cell's limit point (Theorem 18.4.4)."""
+    return net_limit_normals(_as_net(ctx, net), lam, mu, sigma, tau)
+
+
+def _corner_ratio(ctx: Ctx, value: Any, name: str) -> Any:
+    if value is None or is_number(value):
+        return None if value is None else float(value)
+    if isinstance(value, tuple) and all(is_number(v) for v in value):
+        return np.array(value, dtype=np.float64)
+    raise ctx.error(f"`{name}` must be a number or one number per face corner", arg=name)
+
+
+@builtin("affine_frame")
+def affine_frame_builtin(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = None,
+                         levels: int = 3) -> Surface:
+    """Affine-frame cutting on a cage of any topology (18.5): NFF/NEF/NVF faces, ratios
+    per corner; warns outside the quasi-G1 bound of Theorem 18.5.2."""
+    mu_v = _corner_ratio(ctx, mu, "mu")
+    lam_v = _corner_ratio(ctx, lam, "lam")
+    if isinstance(mu_v, np.ndarray) or isinstance(lam_v, np.ndarray):
+        fp = dict(cage.face_params or {})
+        fp["mu"] = mu_v if mu_v is not None else np.full(cage.topology.n_corners, 0.25)
+        if lam_v is not None:
+            fp["lam"] = lam_v
+        cage = ControlMesh(
+            vertices=cage.vertices, topology=cage.topology, weights=cage.weights,
+            crease_edges=cage.crease_edges, crease_sharpness=cage.crease_sharpness,
+            corner_vertices=cage.corner_vertices, corner_sharpness=cage.corner_sharpness,
+            knot_intervals=cage.knot_intervals, face_params=fp,
+        )
+        return registry_surfaces.subdivide(cage, "affine-frame", levels)
+    return registry_surfaces.subdivide(cage, "affine-frame", levels, mu=mu_v, lam=lam_v)
+
+
+@builtin("affine_frame_limits")
+def affine_frame_limits(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = None) -> Any:
+    """Exact limit point of every face without a boundary edge (Theorem 18.5.1: the
+    centroid for one ratio; per-corner ratios: the face matrix's fixed vector). Faces
+    with a boundary edge are left out."""
+    mu_v = _corner_ratio(ctx, mu, "mu")
+    lam_v = _corner_ratio(ctx, lam, "lam")
+    pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
+    return pts[np.isfinite(pts).all(axis=1)]
