@@ -30,6 +30,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from cgdsl.errors import ParameterError
 from cgdsl.kernel.refine import (
@@ -40,6 +41,7 @@ from cgdsl.kernel.refine import (
     face_corner_pairs,
     quad_split,
     register_rule,
+    vertex_rings,
 )
 from cgdsl.kernel.topology import Topology
 
@@ -98,58 +100,29 @@ def _vertex_rule(sv: np.ndarray, sharp_count: np.ndarray) -> np.ndarray:
     )
 
 
-def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> RefineResult:
-    """One Catmull-Clark step: fine topology (:func:`quad_split`), S and fine tags.
+def _vertex_weights(t: Topology, se: np.ndarray, sv: np.ndarray):
+    """Mask mixture per vertex: (w_corner, w_crease, w_smooth, crease set per edge end).
 
-    Options:
-        boundary: "edge-only" (default) or "edge-and-corner".
+    The crease set of incidence i (vertex edges.ravel()[i] on edge i // 2) tells whether
+    that edge is one of the two crease edges of the vertex's crease mask: the parent's
+    sharp edges when the parent rule is a crease, else (a corner becoming a crease) the
+    child's.
     """
-    unknown = set(options) - {"boundary"}
-    if unknown:
-        raise ParameterError(f"catmull-clark: unknown option(s) {', '.join(sorted(unknown))}")
-    boundary = options.get("boundary", "edge-only")
-    t = topology
-    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
-    se, sv = effective_sharpness(t, tags, boundary)
-    fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
-    nface = t.face_sizes.astype(np.float64)
-    ph, pg = face_corner_pairs(t)  # pairs of corners in one face
-    inv_nf_pair = 1.0 / nface[cf[ph]]
-
-    rows, cols, vals = [], [], []
-    # Face points.
-    rows.append(cf)
-    cols.append(fv)
-    vals.append(1.0 / nface[cf])
-
-    # Edge points: alpha = weight of the midpoint (crease) mask.
-    alpha = np.where(se >= 1.0, 1.0, se)
-    ends_w = alpha * 0.5 + (1.0 - alpha) * 0.25
-    erow = F + np.arange(E, dtype=np.int64)
-    rows += [erow, erow]
-    cols += [t.edges[:, 0], t.edges[:, 1]]
-    vals += [ends_w, ends_w]
-    smooth_part = alpha[ce[ph]] < 1.0  # boundary edges have alpha 1
-    rows.append(F + ce[ph[smooth_part]])
-    cols.append(fv[pg[smooth_part]])
-    vals.append(((1.0 - alpha[ce[ph]]) * 0.25 * inv_nf_pair)[smooth_part])
-
-    # Vertex points.
-    inc_v = t.edges.ravel()  # incidence i: vertex inc_v[i] on edge i // 2
+    V, E = t.n_vertices, t.n_edges
+    inc_v = t.edges.ravel()
     inc_e = np.repeat(np.arange(E, dtype=np.int64), 2)
-    inc_other = t.edges[:, ::-1].ravel()
     se_c = _decrement(se)
     sv_c = _decrement(sv)
-    p_sharp = se[inc_e] > 0
-    c_sharp = se_c[inc_e] > 0
-    cnt_p = np.bincount(inc_v, weights=p_sharp, minlength=V)
-    cnt_c = np.bincount(inc_v, weights=c_sharp, minlength=V)
+    p_sharp = se > 0
+    c_sharp = se_c > 0
+    cnt_p = np.bincount(inc_v, weights=p_sharp[inc_e], minlength=V)
+    cnt_c = np.bincount(inc_v, weights=c_sharp[inc_e], minlength=V)
     rule_p = _vertex_rule(sv, cnt_p)
     rule_c = _vertex_rule(sv_c, cnt_c)
-    # Transitional weight (only meaningful where the rules differ).
-    edge_decays = (se[inc_e] > 0) & (se_c[inc_e] <= 0)
-    t_sum = np.bincount(inc_v, weights=np.where(edge_decays, se[inc_e], 0.0), minlength=V)
-    t_cnt = np.bincount(inc_v, weights=edge_decays, minlength=V)
+    # Transitional weight: mean of the sharpness values that decay to 0, clamped to 1.
+    decays = p_sharp & ~c_sharp
+    t_sum = np.bincount(inc_v, weights=np.where(decays, se, 0.0)[inc_e], minlength=V)
+    t_cnt = np.bincount(inc_v, weights=decays[inc_e], minlength=V)
     v_decays = (sv > 0) & (sv_c <= 0)
     t_sum += np.where(v_decays, sv, 0.0)
     t_cnt += v_decays
@@ -165,17 +138,41 @@ def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) 
     w_smooth = np.where(rule_p == _SMOOTH, w_parent, 0.0) + np.where(
         (rule_c == _SMOOTH) & (rule_p != _SMOOTH), w_child, 0.0
     )
-    # Crease edges of the crease mask: the parent's sharp edges when the parent is a
-    # crease, else (a corner becoming a crease) the child's.
-    crease_edge = np.where(rule_p[inc_v] == _CREASE, p_sharp, c_sharp)
+    use_parent_set = rule_p == _CREASE
+    return w_corner, w_crease, w_smooth, use_parent_set, p_sharp, c_sharp
+
+
+def _general_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
+    """S for any face degrees, assembled from COO triplets (level 0 of mixed cages)."""
+    V, E, F = t.n_vertices, t.n_edges, t.n_faces
+    fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
+    nface = t.face_sizes.astype(np.float64)
+    ph, pg = face_corner_pairs(t)  # pairs of corners in one face
+    inv_nf_pair = 1.0 / nface[cf[ph]]
+    rows, cols, vals = [cf], [fv], [1.0 / nface[cf]]  # face points
+    # Edge points: alpha = weight of the midpoint (crease) mask.
+    alpha = np.where(se >= 1.0, 1.0, se)
+    ends_w = alpha * 0.5 + (1.0 - alpha) * 0.25
+    erow = F + np.arange(E, dtype=np.int64)
+    rows += [erow, erow]
+    cols += [t.edges[:, 0], t.edges[:, 1]]
+    vals += [ends_w, ends_w]
+    smooth_part = alpha[ce[ph]] < 1.0  # boundary edges have alpha 1
+    rows.append(F + ce[ph[smooth_part]])
+    cols.append(fv[pg[smooth_part]])
+    vals.append(((1.0 - alpha[ce[ph]]) * 0.25 * inv_nf_pair)[smooth_part])
+    # Vertex points.
+    w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
+    inc_v = t.edges.ravel()
+    inc_e = np.repeat(np.arange(E, dtype=np.int64), 2)
+    crease_edge = np.where(use_p[inc_v], p_sharp[inc_e], c_sharp[inc_e])
     n = t.vertex_valence.astype(np.float64)
     n_safe = np.maximum(n, 1.0)
-    vrow = F + E + np.arange(V, dtype=np.int64)
-    rows.append(vrow)
+    rows.append(F + E + np.arange(V, dtype=np.int64))
     cols.append(np.arange(V, dtype=np.int64))
     vals.append(w_corner + 0.75 * w_crease + w_smooth * (n - 2.0) / n_safe)
     rows.append(F + E + inc_v)
-    cols.append(inc_other)
+    cols.append(t.edges[:, ::-1].ravel())
     vals.append(
         w_smooth[inc_v] / n_safe[inc_v] ** 2 + np.where(crease_edge, 0.125, 0.0) * w_crease[inc_v]
     )
@@ -184,8 +181,112 @@ def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) 
     rows.append(F + E + vh)
     cols.append(fv[pg[sm]])
     vals.append(w_smooth[vh] / n_safe[vh] ** 2 * inv_nf_pair[sm])
+    return coo_to_csr(
+        np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (F + E + V, V)
+    )
 
-    S = coo_to_csr(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (F + E + V, V))
+
+def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
+    """S for an all-quad mesh, written directly in CSR form (no sort, no COO pass).
+
+    Row layouts: a face point has its 4 corners (1/4 each); an edge point 6 entries,
+    its ends then the two far vertices of each adjacent quad; a vertex point itself, then
+    per ring corner its edge neighbour and its diagonal vertex (a face point spread over
+    its quad: 1/4 to v, 1/4 to each of two edge neighbours, 1/4 to the diagonal), then,
+    on a boundary, the neighbour along the incoming boundary edge. Rows may hold explicit
+    zeros before :meth:`eliminate_zeros` (boundary edges, crease vertices).
+    """
+    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
+    # Face points.
+    f_idx = fv
+    f_val = np.full(H, 0.25)
+    # Edge points.
+    alpha = np.where(se >= 1.0, 1.0, se)
+    a = t.edge_corners[:, 0]
+    b = t.edge_corners[:, 1]
+    inner = b >= 0
+    bs = np.where(inner, b, a)
+    e_idx = np.empty((E, 6), dtype=np.int64)
+    e_idx[:, 0] = fv[a]
+    e_idx[:, 1] = fv[nxt[a]]
+    e_idx[:, 2] = fv[nxt[nxt[a]]]
+    e_idx[:, 3] = fv[prv[a]]
+    e_idx[:, 4] = fv[nxt[nxt[bs]]]
+    e_idx[:, 5] = fv[prv[bs]]
+    q = (1.0 - alpha) / 16.0
+    e_val = np.empty((E, 6))
+    e_val[:, 0] = e_val[:, 1] = 0.5 * alpha + 0.375 * (1.0 - alpha)
+    e_val[:, 2:] = q[:, None]
+    # Vertex points.
+    w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
+    off, ring = vertex_rings(t)
+    k = np.diff(off)
+    kf = k.astype(np.float64)
+    is_b = t.vertex_is_boundary
+    row_len = 1 + 2 * k + is_b
+    v_ptr = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(row_len, out=v_ptr[1:])
+    nnz_v = int(v_ptr[-1])
+    v_idx = np.empty(nnz_v, dtype=np.int64)
+    v_val = np.empty(nnz_v)
+    n2 = np.maximum(kf, 1.0) ** 2
+    v_idx[v_ptr[:-1]] = np.arange(V, dtype=np.int64)
+    v_val[v_ptr[:-1]] = (
+        w_corner
+        + 0.75 * w_crease
+        + w_smooth * ((kf - 2.0) / np.maximum(kf, 1.0) + 0.25 / np.maximum(kf, 1.0))
+    )
+    vr = np.repeat(np.arange(V, dtype=np.int64), k)  # vertex of each ring entry
+    local = np.arange(H, dtype=np.int64) - off[vr]
+    pos = v_ptr[vr] + 1 + 2 * local
+    e_of = t.corner_edge[ring]
+    crease_set = np.where(use_p[vr], p_sharp[e_of], c_sharp[e_of])
+    v_idx[pos] = fv[nxt[ring]]
+    v_val[pos] = w_smooth[vr] * 1.5 / n2[vr] + np.where(crease_set, 0.125, 0.0) * w_crease[vr]
+    v_idx[pos + 1] = fv[nxt[nxt[ring]]]
+    v_val[pos + 1] = w_smooth[vr] * 0.25 / n2[vr]
+    bv = np.flatnonzero(is_b)
+    if len(bv):
+        last = prv[ring[off[bv + 1] - 1]]  # incoming boundary edge of the last ring corner
+        e_last = t.corner_edge[last]
+        cs = np.where(use_p[bv], p_sharp[e_last], c_sharp[e_last])
+        v_idx[v_ptr[bv + 1] - 1] = fv[last]
+        v_val[v_ptr[bv + 1] - 1] = np.where(cs, 0.125, 0.0) * w_crease[bv]
+    indptr = np.concatenate(
+        [
+            4 * np.arange(F, dtype=np.int64),
+            4 * F + 6 * np.arange(E, dtype=np.int64),
+            4 * F + 6 * E + v_ptr,
+        ]
+    )
+    nnz = int(indptr[-1])
+    idx_dtype = np.int32 if nnz < 2**31 - 1 and V < 2**31 - 1 else np.int64
+    indices = np.concatenate([f_idx, e_idx.ravel(), v_idx]).astype(idx_dtype)
+    data = np.concatenate([f_val, e_val.ravel(), v_val])
+    S = sp.csr_matrix((data, indices, indptr.astype(idx_dtype)), shape=(F + E + V, V))
+    if (~inner).any() or (alpha >= 1.0).any() or (w_smooth < 1.0).any():
+        S.eliminate_zeros()
+    return S
+
+
+def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> RefineResult:
+    """One Catmull-Clark step: fine topology (:func:`quad_split`), S and fine tags.
+
+    Options:
+        boundary: "edge-only" (default) or "edge-and-corner".
+    """
+    unknown = set(options) - {"boundary"}
+    if unknown:
+        raise ParameterError(f"catmull-clark: unknown option(s) {', '.join(sorted(unknown))}")
+    boundary = options.get("boundary", "edge-only")
+    t = topology
+    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    se, sv = effective_sharpness(t, tags, boundary)
+    if H == 4 * F:
+        S = _quad_matrix(t, se, sv)
+    else:
+        S = _general_matrix(t, se, sv)
     fine, maps = quad_split(t)
 
     # Fine tags: halves of coarse edge e inherit its decremented (user) sharpness.

@@ -63,6 +63,12 @@ def _ro(a: np.ndarray) -> np.ndarray:
 # Topology helpers
 # --------------------------------------------------------------------------------------
 
+#: Vertex rings per topology object (quad_split derives the fine rings from the coarse
+#: ones in O(H) instead of walking them again).
+_RINGS: weakref.WeakKeyDictionary[Topology, tuple[np.ndarray, np.ndarray]] = (
+    weakref.WeakKeyDictionary()
+)
+
 
 def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
     """The corners around every vertex, in rotation order.
@@ -78,6 +84,9 @@ def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
     Returns:
         (offsets (V+1,), corners (H,)): ring of vertex v is corners[offsets[v]:offsets[v+1]].
     """
+    cached = _RINGS.get(topology)
+    if cached is not None:
+        return cached
     t = topology
     H = t.n_corners
     V = t.n_vertices
@@ -101,7 +110,9 @@ def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
         cur = cur[:active]
         ring[base[:active] + k] = cur
         cur = succ[cur]
-    return _ro(offsets), _ro(ring)
+    out = (_ro(offsets), _ro(ring))
+    _RINGS[topology] = out
+    return out
 
 
 def face_corner_pairs(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
@@ -213,7 +224,12 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     fine_twin = fine_twin.ravel()
 
     # Interior fine edges (face point, edge point), sorted by (face, edge).
-    order = np.lexsort((ce, cf))
+    if H == 4 * F:
+        # all quads: sort the four edges of each face along a short axis (much faster
+        # than a global lexsort); faces are already in order.
+        order = (np.argsort(ce.reshape(F, 4), axis=1) + 4 * np.arange(F)[:, None]).ravel()
+    else:
+        order = np.lexsort((ce, cf))
     rank = np.empty(H, dtype=np.int64)
     rank[order] = h
     is_hi = (fv == edges[ce, 1]).astype(np.int64)  # v_h is the larger end of edge(h)
@@ -285,6 +301,38 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
         fine_edge_parent=_ro(edge_parent),
     )
     return fine, maps
+
+
+def _fine_rings(
+    t: Topology, coarse: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rings of the :func:`quad_split` mesh from the coarse rings (see vertex_rings).
+
+    With the fine corners 4h+k of QuadSplitMaps: the ring of face point f is 4h+2 for the
+    corners h of f in order; of the point of an interior edge with half-edges a, b it is
+    [4a+1, 4 next(b)+3, 4b+1, 4 next(a)+3]; of a boundary edge [4 next(a)+3, 4a+1]; of a
+    vertex point 4 * (the coarse ring), starting at the same (boundary) corner.
+    """
+    c_off, c_ring = coarse
+    F, E, H = t.n_faces, t.n_edges, t.n_corners
+    nxt = t.corner_next
+    a = t.edge_corners[:, 0]
+    b = t.edge_corners[:, 1]
+    inner = b >= 0
+    bs = np.where(inner, b, 0)
+    er = np.empty((E, 4), dtype=np.int64)
+    er[:, 0] = np.where(inner, 4 * a + 1, 4 * nxt[a] + 3)
+    er[:, 1] = np.where(inner, 4 * nxt[bs] + 3, 4 * a + 1)
+    er[:, 2] = 4 * bs + 1
+    er[:, 3] = 4 * nxt[a] + 3
+    ecount = np.where(inner, 4, 2)
+    keep = np.arange(4)[None, :] < ecount[:, None]
+    counts = np.concatenate([t.face_sizes, ecount, np.diff(c_off)])
+    offsets = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    ring = np.concatenate([4 * np.arange(H, dtype=np.int64) + 2, er[keep], 4 * c_ring])
+    assert len(ring) == 4 * H and F + E >= 0
+    return _ro(offsets), _ro(ring)
 
 
 # --------------------------------------------------------------------------------------

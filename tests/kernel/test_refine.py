@@ -87,3 +87,25 @@ def test_vertex_rings_are_fans():
         # incoming neighbour (prev vertex) of r[i]
         for i in range(len(r) - 1):
             assert fv[t.corner_prev[r[i]]] == fv[t.corner_next[r[i + 1]]]
+
+
+def _cyclic_equal(a, b) -> bool:
+    return len(a) == len(b) and any(np.array_equal(np.roll(a, r), b) for r in range(len(a)))
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_propagated_rings_equal_walked_rings(name):
+    t = topology_from_faces(faces=MESHES[name])
+    vertex_rings(t)  # seeds the propagation
+    f1, _ = quad_split(t)
+    f2, _ = quad_split(f1)
+    off_p, ring_p = vertex_rings(f2)
+    fresh = topology_from_faces(f2.face_offsets, f2.face_vertices, n_vertices=f2.n_vertices)
+    off_w, ring_w = vertex_rings(fresh)
+    assert np.array_equal(off_p, off_w)
+    for v in range(f2.n_vertices):
+        rp, rw = ring_p[off_p[v] : off_p[v + 1]], ring_w[off_w[v] : off_w[v + 1]]
+        if f2.vertex_is_boundary[v]:
+            assert np.array_equal(rp, rw)
+        else:
+            assert _cyclic_equal(rp, rw)
