@@ -49,6 +49,7 @@ def _parse_defines(items: Sequence[str]) -> dict[str, str]:
 
 def _scheme_listing() -> str:
     try:
+        import cgdsl.eval.builtins  # noqa: F401  (areas may register schemes there)
         from cgdsl.eval import surfaces
     except ImportError:
         return "no schemes available"
@@ -202,8 +203,8 @@ def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
     if unknown and code == EXIT_OK:
         for name in unknown:
             hint = did_you_mean(name, sorted(declared))
-            who = "the script has" if len(files) == 1 else "none of the scripts has"
-            _err(f"error: -D {name}: {who} a parameter `{name}`")
+            who = "the script has" if len(files) == 1 else "the scripts have"
+            _err(f"error: -D {name}: {who} no parameter `{name}`")
             if hint:
                 _err(f"  = hint: {hint}")
         code = EXIT_USAGE
@@ -310,6 +311,7 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     from cgdsl.eval.registry import did_you_mean
 
     try:
+        import cgdsl.eval.builtins  # noqa: F401  (areas may register schemes there)
         from cgdsl.eval import surfaces
     except ImportError:
         raise _Usage("no schemes available (cgdsl.eval.surfaces is not installed)") from None

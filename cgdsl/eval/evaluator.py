@@ -473,7 +473,7 @@ class Interpreter:
             if value is not None:
                 self.warn(
                     f"the value of this expression ({type_name(value)}) is not used; "
-                    "name it (`x = ...;`) or export it", stmt.expr.span)
+                    "name it or export it", stmt.expr.span)
 
     def _param(self, stmt: ast.ParamDecl, module: _Module) -> Any:
         default = self.eval(stmt.default, module.env)

@@ -209,7 +209,7 @@ class Ctx:
 
 
 def _prefixed(name: str, message: str) -> str:
-    if not name or message.startswith(name + "("):
+    if not name or message.startswith(name + "()"):
         return message
     return f"{name}(): {message}"
 

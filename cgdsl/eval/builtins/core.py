@@ -116,7 +116,7 @@ def tan(ctx: Ctx, degrees: float) -> float:
     """Tangent of an angle in degrees (error at odd multiples of 90)."""
     c = _sin_deg(degrees + 90.0)
     if c == 0:
-        raise ctx.error(f"tan({show(degrees)}) is infinite")
+        raise ctx.error(f"infinite at {show(degrees)} degrees")
     return _sin_deg(degrees) / c
 
 

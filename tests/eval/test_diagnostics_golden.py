@@ -1,0 +1,198 @@
+"""Golden renderings: the whole text a user sees for each kind of error and warning."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from cgdsl.errors import CgdslError
+from cgdsl.eval.diagnostics import Diagnostic, render, render_error, render_warning
+from cgdsl.eval.evaluator import Interpreter
+
+GOLDEN = [
+    (
+        "syntax_missing_semicolon",
+        "width = 3\nheight = 4;\n",
+        """\
+g.cg:1:10: error: expected `;` at the end of this line
+    1 | width = 3
+      |          ^
+      = hint: the next statement starts with name `height`""",
+    ),
+    (
+        "syntax_unexpected_token",
+        "x = [1, 2;\n",
+        """\
+g.cg:1:10: error: unexpected `;`, expected `,` or `]`
+    1 | x = [1, 2;
+      |          ^""",
+    ),
+    (
+        "syntax_bad_character",
+        "x = 2 # 3;\n",
+        """\
+g.cg:1:7: error: unexpected character `#`
+    1 | x = 2 # 3;
+      |       ^""",
+    ),
+    (
+        "unknown_name",
+        "width = 3;\ny = widht * 2;\n",
+        """\
+g.cg:2:5: error: unknown name `widht`
+    2 | y = widht * 2;
+      |     ^^^^^
+      = hint: did you mean `width`?""",
+    ),
+    (
+        "wrong_type",
+        "x = sqrt(\"nine\");\n",
+        """\
+g.cg:1:10: error: sqrt(): argument `x` must be number, got string "nine"
+    1 | x = sqrt("nine");
+      |          ^^^^^^""",
+    ),
+    (
+        "unknown_argument_name",
+        "x = log(100, bse = 10);\n",
+        """\
+g.cg:1:14: error: log() has no parameter `bse`
+    1 | x = log(100, bse = 10);
+      |              ^^^^^^^^
+      = hint: did you mean `base`?""",
+    ),
+    (
+        "missing_argument",
+        "function area(w, h) = w * h;\na = area(2);\n",
+        """\
+g.cg:2:5: error: area() missing argument `h`
+    2 | a = area(2);
+      |     ^^^^^^^
+      = hint: defined as function area(w, h)""",
+    ),
+    (
+        "too_many_arguments",
+        "x = atan2(1, 2, 3);\n",
+        """\
+g.cg:1:17: error: atan2() takes at most 2 positional arguments (3 given)
+    1 | x = atan2(1, 2, 3);
+      |                 ^
+      = hint: usage: atan2(y, x)""",
+    ),
+    (
+        "division_by_zero",
+        "n = 0;\nx = 10 / n;\n",
+        """\
+g.cg:2:5: error: division by zero
+    2 | x = 10 / n;
+      |     ^^^^^^""",
+    ),
+    (
+        "recursion_too_deep",
+        "function down(n) = down(n - 1);\nx = down(3);\n",
+        """\
+g.cg:1:20: error: recursion too deep: more than 1000 nested calls (in down)
+    1 | function down(n) = down(n - 1);
+      |                    ^^^^^^^^^^^
+      = hint: check that the recursion reaches its base case""",
+    ),
+    (
+        "assertion_failed",
+        "walls = 1;\nassert(walls >= 2, \"walls must be at least 2 mm\");\n",
+        """\
+g.cg:2:1: error: assertion failed: walls must be at least 2 mm
+    2 | assert(walls >= 2, "walls must be at least 2 mm");
+      | ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "assertion_failed_without_message",
+        "assert(1 + 1 == 3);\n",
+        """\
+g.cg:1:1: error: assertion failed: `1 + 1 == 3`
+    1 | assert(1 + 1 == 3);
+      | ^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "redefinition",
+        "r = 1;\nr = 2;\n",
+        """\
+g.cg:2:1: error: `r` is already defined at line 1; names cannot be redefined
+    2 | r = 2;
+      | ^^^^^^
+      = hint: values are immutable: give the new value a new name""",
+    ),
+    (
+        "missing_import",
+        "import \"nothere.cg\" as lib;\n",
+        None,  # message contains the temp folder: checked separately below
+    ),
+    (
+        "import_outside_tree",
+        "import \"../secret.cg\" as lib;\n",
+        None,
+    ),
+    (
+        "export_escapes_output_folder",
+        "export([1], \"../part.stl\");\n",
+        """\
+g.cg:1:13: error: export name "../part.stl" leaves the output folder (`..`)
+    1 | export([1], "../part.stl");
+      |             ^^^^^^^^^^^^^""",
+    ),
+    (
+        "not_a_function",
+        "size = 3;\nx = size(2);\n",
+        """\
+g.cg:2:5: error: `size` is not a function (it is a number)
+    2 | x = size(2);
+      |     ^^^^^^^""",
+    ),
+    (
+        "tab_indented_caret",
+        "x = [\n\t1,\n\tqqq];\n",
+        "g.cg:3:2: error: unknown name `qqq`\n    3 | \tqqq];\n      | \t^^^",
+    ),
+]
+
+
+@pytest.mark.parametrize("name, source, expected", GOLDEN, ids=[g[0] for g in GOLDEN])
+def test_golden_error_rendering(name: str, source: str, expected: str | None,
+                                tmp_path: Path) -> None:
+    interp = Interpreter(root=tmp_path)
+    with pytest.raises(CgdslError) as info:
+        interp.run_source(source, "g.cg", tmp_path / "g.cg")
+    text = render_error(info.value, interp.sources)
+    if expected is None:
+        first = text.splitlines()[0]
+        if name == "missing_import":
+            assert first == (f"g.cg:1:1: error: no such file: nothere.cg (looked in {tmp_path})")
+        else:
+            assert first == (f"g.cg:1:1: error: ../secret.cg is outside the script's folder "
+                             f"tree ({tmp_path.resolve()})")
+        assert text.splitlines()[1] == f"    1 | {source.rstrip()}"
+        return
+    assert text == expected
+
+
+def test_golden_warning_rendering() -> None:
+    interp = Interpreter()
+    result = interp.run_source("x = 1;\nx + 1;\n", "w.cg")
+    [w] = result.warnings
+    assert render_warning(w.message, w.span, result.sources) == """\
+w.cg:2:1: warning: the value of this expression (number) is not used; name it or export it
+    2 | x + 1;
+      | ^^^^^"""
+
+
+def test_multiline_span_underlines_to_end_of_first_line() -> None:
+    from cgdsl.errors import Span
+
+    sources = {"m.cg": "x = foo(1,\n  2);\n"}
+    text = render(Diagnostic("error", "boom", Span("m.cg", 1, 5, 2, 5)), sources)
+    assert text == "m.cg:1:5: error: boom\n    1 | x = foo(1,\n      |     ^^^^^^"
+
+
+def test_error_without_span_or_source() -> None:
+    assert render(Diagnostic("error", "no span", None, "try this"), {}) == (
+        "error: no span\n  = hint: try this")

@@ -1,0 +1,242 @@
+"""The cgdsl command line: exit codes, messages, -D, all-or-nothing builds, determinism."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import cgdsl
+from cgdsl import cli
+
+PART = """\
+param size = 10;
+b = cube([size, size, 4], center = true);
+hole = translate([0, 0, -5]) cylinder(r = 2, h = 10);
+part = b - hole;
+echo("size", size);
+assert(part.closed, "the part must be watertight");
+export(part, "part.stl");
+export(part, "part.3mf");
+export(part, "part.step");
+"""
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ)
+    env.pop("CGDSL_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "cgdsl", *args], capture_output=True,
+                          text=True, cwd=cwd, env=env, timeout=300)
+
+
+@pytest.fixture
+def part(tmp_path: Path) -> Path:
+    path = tmp_path / "part.cg"
+    path.write_text(PART)
+    return path
+
+
+def test_version_and_usage_exit_codes() -> None:
+    proc = run_cli("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"cgdsl {cgdsl.__version__}"
+    assert run_cli().returncode == 2
+    proc = run_cli("build")  # missing FILE
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_build_writes_exports_and_report(part: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = run_cli("build", str(part), "-o", str(out), "--report", str(out / "report.json"),
+                   "-D", "size=12")
+    assert proc.returncode == 0, proc.stderr
+    assert f"{part}:5: echo: size 12" in proc.stdout
+    assert sorted(p.name for p in out.iterdir()) == [
+        "part.3mf", "part.step", "part.stl", "report.json"]
+    report = json.loads((out / "report.json").read_text())
+    [script] = report["scripts"]
+    assert script["params"] == {"size": 12.0}
+    assert [e["name"] for e in script["exports"]] == ["part.stl", "part.3mf", "part.step"]
+    assert script["assertions"][0]["passed"] is True
+    # the STL is a watertight solid of the expected size (independent reader: trimesh)
+    import trimesh
+
+    mesh = trimesh.load(out / "part.stl")
+    assert mesh.is_watertight
+    assert mesh.bounds[1][0] - mesh.bounds[0][0] == pytest.approx(12.0)
+
+
+def test_build_is_byte_deterministic(part: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert cli.main(["build", str(part), "-o", str(a), "-q"]) == 0
+    assert cli.main(["build", str(part), "-o", str(b), "-q"]) == 0
+    for name in ("part.stl", "part.3mf", "part.step"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_syntax_error_exit_1_with_caret_and_no_traceback(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.cg"
+    bad.write_text("x = 1;\ny = (2;\n")
+    proc = run_cli("check", str(bad))
+    assert proc.returncode == 1
+    assert proc.stderr == (f"{bad}:2:7: error: unexpected `;`, expected `)`\n"
+                           "    2 | y = (2;\n"
+                           "      |       ^\n")
+
+
+def test_failed_assertion_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "a.cg"
+    f.write_text('assert(1 > 2, "nope");\n')
+    assert cli.main(["check", str(f)]) == 1
+    assert "error: assertion failed: nope" in capsys.readouterr().err
+
+
+def test_check_reports_ok(part: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["check", str(part)]) == 0
+    out = capsys.readouterr().out
+    assert f"ok: {part} (1 assertion passed, 3 exports)" in out
+    assert not list(part.parent.glob("*.stl"))  # check writes nothing
+
+
+@pytest.mark.parametrize(
+    "define, code, message",
+    [
+        ("size=12", 0, None),
+        ("siz=12", 2, "error: -D siz: the script has no parameter `siz`"),
+        ('size="big"', 2, "error: -D size: expected number like the default 10"),
+        ("size", 2, "-D needs name=value"),
+        ("9x=1", 2, "not a valid parameter name"),
+        ("size=(", 2, "-D size=(: unexpected end of file"),
+    ],
+)
+def test_define_overrides(part: Path, define: str, code: int, message: str | None,
+                          capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["check", str(part), "-q", "-D", define]) == code
+    if message:
+        assert message in capsys.readouterr().err
+
+
+def test_nothing_written_when_evaluation_fails(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    good = tmp_path / "good.cg"
+    good.write_text('export(cube(1), "good.stl");\n')
+    bad = tmp_path / "bad.cg"
+    bad.write_text('export(cube(1), "bad.stl");\nx = 1 / 0;\n')
+    out = tmp_path / "out"
+    assert cli.main(["build", str(good), str(bad), "-o", str(out)]) == 1
+    assert not out.exists() or not any(out.iterdir())
+    assert "nothing written" in capsys.readouterr().err
+
+
+def test_nothing_written_when_an_export_fails(tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "x.cg"
+    # the first export is fine; the second cannot be written (a number is no mesh)
+    f.write_text('export(cube(1), "a.stl");\nexport(3, "b.stl");\n')
+    out = tmp_path / "out"
+    assert cli.main(["build", str(f), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"{f}:2:1: error:" in err and "nothing written" in err
+    assert list(out.iterdir()) == []  # no partial files, no staging folder left behind
+
+
+def test_two_scripts_exporting_the_same_name(tmp_path: Path) -> None:
+    for n in ("a", "b"):
+        (tmp_path / f"{n}.cg").write_text('export(cube(1), "same.stl");\n')
+    out = tmp_path / "out"
+    assert cli.main(["build", str(tmp_path / "a.cg"), str(tmp_path / "b.cg"), "-o",
+                     str(out), "-q"]) == 1
+    assert not (out / "same.stl").exists()
+
+
+def test_define_shared_by_several_scripts(tmp_path: Path) -> None:
+    (tmp_path / "a.cg").write_text('param w = 1;\nexport(cube(w), "a.stl");\n')
+    (tmp_path / "b.cg").write_text('export(cube(2), "b.stl");\n')
+    out = tmp_path / "out"
+    args = ["build", str(tmp_path / "a.cg"), str(tmp_path / "b.cg"), "-o", str(out), "-q"]
+    assert cli.main([*args, "-D", "w=3"]) == 0  # b.cg need not declare w
+    assert cli.main([*args, "-D", "nobody=3"]) == 2
+
+
+def test_internal_error_is_reported_without_traceback(
+    monkeypatch: pytest.MonkeyPatch, part: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.delenv("CGDSL_DEBUG", raising=False)
+
+    def explode(*args: object, **kw: object) -> None:
+        raise RuntimeError("simulated bug")
+
+    monkeypatch.setattr(cli, "_cmd_check", explode)
+    assert cli.main(["check", str(part)]) == 1
+    err = capsys.readouterr().err
+    assert "internal error: RuntimeError: simulated bug" in err and "Traceback" not in err
+
+
+CUBE_OBJ = """\
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 0 0 1
+v 1 0 1
+v 1 1 1
+v 0 1 1
+f 1 4 3 2
+f 5 6 7 8
+f 1 2 6 5
+f 2 3 7 6
+f 3 4 8 7
+f 4 1 5 8
+"""
+
+
+def test_subdivide_command(tmp_path: Path) -> None:
+    pytest.importorskip("cgdsl.eval.surfaces")
+    from cgdsl.eval.surfaces import SCHEMES
+
+    if "catmull-clark" not in SCHEMES:
+        pytest.skip("catmull-clark not registered yet")
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = tmp_path / "cube_l1.obj"
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "1",
+                     "-o", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    n_v = sum(1 for s in lines if s.startswith("v "))
+    n_f = sum(1 for s in lines if s.startswith("f "))
+    # one Catmull-Clark step on a cube: V + E + F = 8 + 12 + 6 vertices, 4 quads per face
+    assert (n_v, n_f) == (26, 24)
+
+
+def test_subdivide_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    code = cli.main(["subdivide", str(cage), "--scheme", "catmul-clark", "--levels", "1",
+                     "-o", str(tmp_path / "o.obj")])
+    assert code == 2
+    assert "unknown scheme `catmul-clark`" in capsys.readouterr().err
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "1",
+                     "--boundary", "sideways", "-o", str(tmp_path / "o.obj")]) == 2
+    assert cli.main(["subdivide", str(tmp_path / "none.obj"), "--scheme", "catmull-clark",
+                     "--levels", "1", "-o", str(tmp_path / "o.obj")]) in (1, 2)
+
+
+def test_subdivide_help_lists_schemes() -> None:
+    proc = run_cli("subdivide", "--help")
+    assert proc.returncode == 0
+    assert "schemes:" in proc.stdout or "no schemes available" in proc.stdout
+
+
+def test_python_api_run(part: Path, tmp_path: Path) -> None:
+    result = cgdsl.run(part, params={"size": 8})
+    assert [e.name for e in result.exports] == ["part.stl", "part.3mf", "part.step"]
+    assert result.params == {"size": 8.0} and result.written == []
+    assert [e.text for e in result.echoes] == ["size 8"]
+    assert not list(tmp_path.glob("**/*.stl"))
+    out = tmp_path / "api_out"
+    result = cgdsl.run(part, out_dir=out)
+    assert sorted(w["name"] for w in result.written) == ["part.3mf", "part.step", "part.stl"]
+    assert (out / "part.stl").is_file()
