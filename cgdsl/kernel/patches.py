@@ -50,6 +50,9 @@ __all__ = [
     "catmull_clark_limit_patches",
 ]
 
+#: Sharpness at or above this is infinite (OpenSubdiv Sdc, as in catmull_clark.py).
+SHARPNESS_INFINITE = 10.0
+
 # Grid position of face corner k in the 4x4 net, and the outward normal of edge k
 # (edge k runs from corner k to corner k+1, counter-clockwise).
 _CORNER = np.array([[1, 1], [2, 1], [2, 2], [1, 2]])
@@ -221,8 +224,10 @@ def sharp_edge_mask(topology, crease_edges=None, crease_sharpness=None):
         if (eid < 0).any():
             i = int(np.flatnonzero(eid < 0)[0])
             raise TopologyError(f"crease edge {tuple(ce[i])} is not an edge of the mesh")
-        sharp[eid[np.isinf(cs)]] = True
-        semi[eid[np.isfinite(cs) & (cs > 0)]] = True
+        # OpenSubdiv's convention: sharpness >= 10 is infinitely sharp.
+        inf = cs >= SHARPNESS_INFINITE
+        sharp[eid[inf]] = True
+        semi[eid[~inf & (cs > 0)]] = True
     return sharp, semi
 
 
@@ -551,9 +556,10 @@ def catmull_clark_patches(
     cv = None
     if corner_vertices is not None and len(corner_vertices):
         cvs = np.asarray(corner_sharpness, dtype=float)
-        cv = np.asarray(corner_vertices, dtype=np.int64)[np.isinf(cvs)]
+        inf_v = cvs >= SHARPNESS_INFINITE
+        cv = np.asarray(corner_vertices, dtype=np.int64)[inf_v]
         # Semi-sharp corners: their faces are approximated.
-        semi_v = np.asarray(corner_vertices, dtype=np.int64)[np.isfinite(cvs) & (cvs > 0)]
+        semi_v = np.asarray(corner_vertices, dtype=np.int64)[~inf_v & (cvs > 0)]
     else:
         semi_v = np.zeros(0, np.int64)
     regular = catmull_clark_regular_faces(topology, sharp, semi, cv, boundary)
