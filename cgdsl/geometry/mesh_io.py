@@ -96,27 +96,27 @@ def _build(
             f"{path}:{faces.lines[f]}: face {f} uses vertex {int(fv[out[0]])}, "
             f"out of range (the file has {nv} vertices)"
         )
+    # Validate with the file's own vertex numbering (messages match the file), then drop
+    # vertices no face uses.
+    try:
+        topology_from_faces(offsets, fv, n_vertices=nv, allow_isolated=True)
+    except TopologyError as exc:
+        line, more = _face_lines(exc.message, faces.lines)
+        raise TopologyError(f"{path}{line}: {exc.message}{more}") from None
     used = np.zeros(nv, dtype=bool)
     used[fv] = True
     remap = np.cumsum(used) - 1
     if not used.all():
         warnings.warn(
             f"{path}: {int((~used).sum())} vertices are used by no face and were dropped "
-            f"(first: vertex {int(np.flatnonzero(~used)[0])})",
+            f"(first: vertex {int(np.flatnonzero(~used)[0])}); later vertices are renumbered",
             CgdslWarning,
             stacklevel=3,
         )
         fv = remap[fv]
         vertices = vertices[used]
         weights = None if weights is None else weights[used]
-    try:
-        topo = topology_from_faces(offsets, fv, n_vertices=len(vertices))
-    except TopologyError as exc:
-        m = re.search(r"faces? (\d+)", exc.message)
-        line = (
-            f":{faces.lines[int(m.group(1))]}" if m and int(m.group(1)) < len(faces.lines) else ""
-        )
-        raise TopologyError(f"{path}{line}: {exc.message}") from None
+    topo = topology_from_faces(offsets, fv, n_vertices=len(vertices))
 
     def vid(i: int, line: int) -> int:
         if not (0 <= i < nv) or not used[i]:
@@ -144,6 +144,18 @@ def _build(
         corner_vertices=frozen_array(corner_ids, np.int64),
         corner_sharpness=frozen_array(corner_sharp),
     )
+
+
+def _face_lines(message: str, lines: list[int]) -> tuple[str, str]:
+    """(':LINE' of the first face a topology message names, ' [lines ...]' of all of
+    them when it names several)."""
+    m = re.search(r"faces? \(?((?:\d+(?:, | and )?)+)", message)
+    ids = [int(x) for x in re.findall(r"\d+", m.group(1))] if m else []
+    ids = [i for i in ids if i < len(lines)]
+    if not ids:
+        return "", ""
+    more = f" [lines {', '.join(str(lines[i]) for i in ids)}]" if len(ids) > 1 else ""
+    return f":{lines[ids[0]]}", more
 
 
 def _sharpness(path: pathlib.Path, line: int, s: float) -> float:

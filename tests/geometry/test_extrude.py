@@ -1,0 +1,106 @@
+"""linear_extrude / rotate_extrude: volumes by prism, frustum and Pappus formulas; profile
+validation errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from cgdsl.errors import GeometryError
+from cgdsl.geometry.extrude import check_profile, linear_extrude, rotate_extrude, signed_area
+from cgdsl.model import Polygon, frozen_array
+
+
+def poly(pts, closed=True):
+    return Polygon(frozen_array(pts), closed)
+
+
+L_SHAPE = [[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]]  # area 6, centroid x = 1.5
+
+
+def _vol(s):
+    m = trimesh.Trimesh(s.vertices, s.triangles, process=False)
+    assert m.is_watertight and m.is_winding_consistent
+    return m.volume
+
+
+def test_linear_extrude_volume_is_area_times_height():
+    assert _vol(linear_extrude(poly(L_SHAPE), 2.5)) == pytest.approx(15.0, rel=1e-12)
+    # Clockwise input is accepted (reversed).
+    assert _vol(linear_extrude(poly(L_SHAPE[::-1]), 1)) == pytest.approx(6.0, rel=1e-12)
+
+
+def test_twist_keeps_volume_and_scale_gives_frustum():
+    sq = poly([[-1, -1], [1, -1], [1, 1], [-1, 1]])
+    # Every horizontal section of a twisted extrusion is the turned square, so its volume
+    # is A h; the triangulated side faces cut each twisted layer along a diagonal, an error
+    # of first order in the slice angle: it must shrink ten-fold with ten times the slices.
+    err90 = _vol(linear_extrude(sq, 3, twist=90, slices=90)) - 12.0
+    err900 = _vol(linear_extrude(sq, 3, twist=90, slices=900)) - 12.0
+    assert abs(err900) < 0.01
+    assert abs(err900) == pytest.approx(abs(err90) / 10, rel=0.05)
+    # Top scaled by s: frustum of similar sections, V = h/3 (A1 + A2 + sqrt(A1 A2)).
+    s, h, a1 = 0.5, 2.0, 4.0
+    a2 = a1 * s * s
+    assert _vol(linear_extrude(sq, h, scale=s)) == pytest.approx(
+        h / 3 * (a1 + a2 + math.sqrt(a1 * a2)), rel=1e-12)
+
+
+def test_center_and_holes():
+    outer = poly([[0, 0], [10, 0], [10, 10], [0, 10]])
+    hole = poly([[3, 3], [7, 3], [7, 7], [3, 7]])
+    s = linear_extrude([outer, hole], 2, center=True)
+    assert _vol(s) == pytest.approx((100 - 16) * 2, rel=1e-12)
+    assert s.vertices[:, 2].min() == pytest.approx(-1)
+
+
+def test_rotate_extrude_volume_is_pappus():
+    # Pappus: V = 2 pi x_c A for the revolved polygon; the n-gon revolution gives
+    # n/2 sin(2 pi/n) / pi of that (every radius is scaled by the same chord factor).
+    n = 360
+    factor = n / 2 * math.sin(2 * math.pi / n) / math.pi
+    moved = (np.array(L_SHAPE) + [2, 0]).tolist()
+    v = _vol(rotate_extrude(poly(moved), fn=n))
+    assert v == pytest.approx(2 * math.pi * 3.5 * 6 * factor, rel=1e-9)
+    quarter = _vol(rotate_extrude(poly(moved), angle=90, fn=n))
+    assert quarter == pytest.approx(v / 4, rel=1e-3)
+
+
+def test_profile_touching_the_axis_is_fine():
+    tri = poly([[0, 0], [2, 0], [0, 3]])  # a cone of radius 2, height 3
+    assert _vol(rotate_extrude(tri, fn=400)) == pytest.approx(math.pi * 4 * 3 / 3, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "profile, message",
+    [
+        (poly(L_SHAPE, closed=False), "closed"),
+        (poly([[0, 0, 0], [1, 0, 0], [0, 1, 0]]), "2D"),
+        (poly([[0, 0], [1, 0]]), "at least 3"),
+        (poly([[0, 0], [2, 0], [2, 2], [0, 2], [3, 1]]), "not simple"),
+        (poly([[0, 0], [1, 1], [1, 0], [0, 1]]), "not simple: edge 0 .* edge 2"),
+        (poly([[0, 0], [1, 0], [2, 0]]), "not simple|zero area"),
+        (poly([[0, 0], [1, 0], [1, 0], [0, 1]]), "coincide"),
+        (poly([[0, 0], [float("nan"), 0], [0, 1]]), "not finite"),
+    ],
+)
+def test_bad_profiles(profile, message):
+    with pytest.raises(GeometryError, match=message):
+        check_profile(profile, "linear_extrude")
+
+
+def test_rotate_extrude_refuses_crossing_the_axis_and_bad_angles():
+    with pytest.raises(GeometryError, match="x = -1"):
+        rotate_extrude(poly([[-1, 0], [2, 0], [2, 1]]))
+    with pytest.raises(GeometryError, match="angle"):
+        rotate_extrude(poly(L_SHAPE), angle=400)
+    with pytest.raises(GeometryError, match="height"):
+        linear_extrude(poly(L_SHAPE), -1)
+
+
+def test_signed_area_orientation():
+    assert signed_area(np.array(L_SHAPE, float)) == pytest.approx(6)
+    assert signed_area(np.array(L_SHAPE[::-1], float)) == pytest.approx(-6)
