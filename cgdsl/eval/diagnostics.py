@@ -20,6 +20,9 @@ from cgdsl.errors import CgdslError, Span
 
 __all__ = ["Diagnostic", "render", "render_error", "render_warning"]
 
+_MAX_LINE = 160  # longer source lines are shown as a window around the span
+_WINDOW_BEFORE = 60
+
 
 @dataclass(frozen=True)
 class Diagnostic:
@@ -50,6 +53,14 @@ def render(diag: Diagnostic, sources: Mapping[str, str]) -> str:
                 end = max(span.end_column - 1, start + 1)
             else:
                 end = max(len(src), start + 1)
+            if len(src) > _MAX_LINE:
+                # show a window around the span so a huge generated line stays readable
+                lo = max(0, start - _WINDOW_BEFORE)
+                hi = min(len(src), lo + _MAX_LINE)
+                end = min(end, hi)
+                src = ("..." if lo else "") + src[lo:hi] + ("..." if hi < len(src) else "")
+                shift = lo - (3 if lo else 0)
+                start, end = start - shift, end - shift
             # keep tabs so the caret lines up under tab-indented code
             pad = "".join("\t" if ch == "\t" else " " for ch in src[:start])
             lines.append(f"    {number} | {src}")

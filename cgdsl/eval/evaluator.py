@@ -597,10 +597,13 @@ class Interpreter:
             step = self._number_of(self.eval(node.step, env), node.step.span, "range step")
             if step == 0:
                 raise EvalError("range step must not be 0", node.step.span)
-        count = math.floor((stop - start) / step + 1e-9) + 1
-        if count <= 0:
+        span_steps = (stop - start) / step  # may be inf for a denormal step
+        if span_steps < 0:
             return ()
-        self._check_size(count, node.span, "this range")
+        if span_steps >= self.limits.max_list:
+            raise BudgetError(
+                f"this range would have more than {self.limits.max_list:,} elements", node.span)
+        count = math.floor(span_steps + 1e-9) + 1
         self.steps += count
         return tuple((start + np.arange(count) * step).tolist())
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import math
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -402,7 +403,22 @@ class _ToAst(Transformer):
 _NESTING_LIMIT_MESSAGE = "the script is nested too deeply to parse"
 
 
+# Parsing and tree transformation recurse through C code (generators), so they run under
+# a modest Python recursion limit even when the evaluator has raised it for deep scripts:
+# a too-deep nesting becomes a SyntaxError_ instead of overflowing the C stack.
+_PARSE_RECURSION_LIMIT = 4000
+
+
 def _parse(text: str, file: str, start: str) -> Any:
+    old_limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(min(old_limit, _PARSE_RECURSION_LIMIT))
+    try:
+        return _parse_limited(text, file, start)
+    finally:
+        sys.setrecursionlimit(old_limit)
+
+
+def _parse_limited(text: str, file: str, start: str) -> Any:
     if "\r" in text:
         text = re.sub(r"\r\n?", "\n", text)
     try:

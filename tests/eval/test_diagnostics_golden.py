@@ -196,3 +196,17 @@ def test_multiline_span_underlines_to_end_of_first_line() -> None:
 def test_error_without_span_or_source() -> None:
     assert render(Diagnostic("error", "no span", None, "try this"), {}) == (
         "error: no span\n  = hint: try this")
+
+
+def test_long_lines_are_windowed_around_the_span() -> None:
+    from cgdsl.errors import Span
+
+    line = "x = " + "1 + " * 100 + "qqq;"
+    col = line.index("qqq") + 1
+    text = render(Diagnostic("error", "unknown name `qqq`", Span("l.cg", 1, col, 1, col + 3)),
+                  {"l.cg": line})
+    src_line, caret_line = text.splitlines()[1:3]
+    shown = src_line.split(" | ", 1)[1]
+    assert shown.startswith("...") and len(shown) <= 170
+    caret_col = caret_line.split(" | ", 1)[1].index("^")
+    assert shown[caret_col:caret_col + 3] == "qqq"

@@ -204,8 +204,10 @@ def test_step_budget_stops_runaway_evaluation() -> None:
 
 
 def test_size_limits() -> None:
-    with pytest.raises(BudgetError, match="this range would have"):
+    with pytest.raises(BudgetError, match="this range would have more than"):
         evaluate_source("x = [0 : 1e12];")
+    with pytest.raises(BudgetError, match="this range would have more than"):
+        evaluate_source("x = [0 : 5e-324 : 1];")  # (stop - start) / step overflows to inf
     with pytest.raises(BudgetError, match="comprehension"):
         evaluate_source("x = [for (i = [0:999], j = [0:999]) i];", limits=Limits(max_list=10_000))
 
