@@ -453,8 +453,11 @@ class Tags:
         h = hashlib.blake2b(digest_size=16)
         for name, arr in (("e", self.edge_sharpness), ("v", self.vertex_sharpness)):
             h.update(name.encode())
-            if arr is not None and np.any(arr != 0):
-                h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+            if arr is not None:
+                a = np.asarray(arr)
+                h.update(repr(a.shape).encode())
+                if a.size and np.any(a != 0):
+                    h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
         for key in sorted(self.extra):
             h.update(key.encode())
             h.update(np.ascontiguousarray(self.extra[key]).tobytes())
