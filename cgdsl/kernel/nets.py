@@ -78,6 +78,7 @@ __all__ = [
     "in_omega1",
     "in_omega2",
     "cell_planarity",
+    "planar_quad_net",
 ]
 
 #: Largest number of fine net points any call may produce (about 400 MB at 3D doubles
@@ -417,6 +418,48 @@ def cell_planarity(points: np.ndarray, closed_i: bool = False,
     size = np.maximum(np.linalg.norm(p11 - p00, axis=-1), np.linalg.norm(p01 - p10, axis=-1))
     dist = np.abs(np.einsum("...k,...k->...", p11 - p00, nrm)) / np.where(nn > 0, nn, 1.0)
     return np.where((nn > 0) & (size > 0), dist / np.where(size > 0, size, 1.0), 0.0)
+
+
+def planar_quad_net(first_row: Any, first_column: Any, alpha: Any = 1.0,
+                    beta: Any = 1.0) -> RectNet:
+    """A net of planar quads from its first row, its first column and affine coordinates.
+
+    Each new point is put in the plane of the other three corners of its cell:
+    P_i+1,j+1 = P_ij + alpha_ij (P_i,j+1 - P_ij) + beta_ij (P_i+1,j - P_ij), so every
+    cell is flat (a discrete conjugate net; alpha = beta = 1 gives parallelograms). Built
+    one anti-diagonal at a time (N + M vectorized steps).
+
+    Args:
+        first_row: (M, 3) points P_0j. first_column: (N, 3) points P_i0 (P_00 shared; the
+            row's wins).
+        alpha, beta: numbers or (N-1, M-1) arrays.
+    """
+    row = np.asarray(first_row, dtype=np.float64)
+    col = np.asarray(first_column, dtype=np.float64)
+    if row.ndim != 2 or col.ndim != 2 or row.shape[1] != 3 or col.shape[1] != 3:
+        raise GeometryError("planar_quad_net needs a first row and a first column of 3D points")
+    N, M = len(col), len(row)
+    if N < 2 or M < 2:
+        raise GeometryError(f"a net needs at least 2 x 2 points, got {N} x {M}")
+    al = np.broadcast_to(np.asarray(alpha, dtype=np.float64), (N - 1, M - 1))
+    be = np.broadcast_to(np.asarray(beta, dtype=np.float64), (N - 1, M - 1))
+    if not (np.isfinite(al).all() and np.isfinite(be).all()):
+        raise ParameterError("planar_quad_net: alpha and beta must be finite")
+    P = np.empty((N, M, 3))
+    P[0] = row
+    P[1:, 0] = col[1:]
+    I, J = np.meshgrid(np.arange(N - 1), np.arange(M - 1), indexing="ij")
+    diag = (I + J).ravel()
+    order = np.argsort(diag, kind="stable")
+    Is, Js, ds = I.ravel()[order], J.ravel()[order], diag[order]
+    bounds = np.searchsorted(ds, np.arange(N + M - 1))
+    for d in range(N + M - 3):  # cells (i, j) with i + j = d only need earlier diagonals
+        sl = slice(bounds[d], bounds[d + 1])
+        i, j = Is[sl], Js[sl]
+        p = P[i, j]
+        P[i + 1, j + 1] = (p + al[i, j, None] * (P[i, j + 1] - p)
+                           + be[i, j, None] * (P[i + 1, j] - p))
+    return make_net(P)
 
 
 def _as3(P: np.ndarray) -> np.ndarray:

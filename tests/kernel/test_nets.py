@@ -25,6 +25,7 @@ from cgdsl.kernel.nets import (
     net_refinement_matrix,
     net_topology,
     parallel_line_level,
+    planar_quad_net,
 )
 
 RNG = np.random.default_rng(20261212)
@@ -406,3 +407,18 @@ def test_per_vertex_arrays_are_inherited_by_fine_points():
                     check=False).points
     np.testing.assert_allclose(two, again, atol=1e-14)
     assert set(NET_METHODS) == {"one-way", "cross", "parallel-line", "affine-frame"}
+
+
+def test_planar_quad_net_cells_are_flat_and_cut_flat():
+    row = np.cumsum(0.3 * RNG.normal(size=(5, 3)) + [1, 0, 0], axis=0)
+    col = row[0] + np.cumsum(0.3 * RNG.normal(size=(4, 3)) + [0, 1, 0], axis=0)
+    col = np.concatenate([row[:1], col])
+    net = planar_quad_net(row, col, RNG.uniform(0.95, 1.05, (4, 4)), 1.02)
+    P = net.points
+    np.testing.assert_allclose(P[0], row)
+    np.testing.assert_allclose(P[:, 0], col)
+    p00, p01, p10, p11 = P[:-1, :-1], P[:-1, 1:], P[1:, :-1], P[1:, 1:]
+    vol = np.abs(np.einsum("...k,...k->...", np.cross(p01 - p00, p10 - p00), p11 - p00))
+    assert (vol / np.linalg.norm(p11 - p00, axis=-1) ** 3).max() < 1e-13
+    fine = cut_net(net, "parallel-line", 0.2, 0.2, 0.2, 0.2, levels=2).points
+    assert cell_planarity(fine).max() < 1e-12

@@ -11,6 +11,8 @@ Script functions::
     net_limit_normals(net, lam, mu, sigma, tau)        -> their unit normals (Thm 18.4.4)
     affine_frame(cage, mu=1/4, lam=undef, levels=3)    -> a Surface (18.5, any topology)
     affine_frame_limits(cage, mu=1/4, lam=undef)       -> exact face limit points (Thm 18.5.1)
+    net_planarity(net)                                 -> largest relative non-planarity of a cell
+    planar_quad_net(first_row, first_column, alpha=1, beta=1) -> a net of flat quads
 
 ``points`` is a list of rows (index i) of 2D or 3D points (index j). Methods:
 "one-way", "cross", "parallel-line", "affine-frame". Directions of the ratios at vertex
@@ -40,11 +42,13 @@ from cgdsl.kernel.affine_frame import face_limit_points
 from cgdsl.kernel.nets import (
     NET_METHODS,
     RectNet,
+    cell_planarity,
     cut_net,
     make_net,
     net_limit_normals,
     net_limit_points,
     net_topology,
+    planar_quad_net,
 )
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
@@ -280,3 +284,61 @@ def affine_frame_limits(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = 
     lam_v = _corner_ratio(ctx, lam, "lam")
     pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
     return pts[np.isfinite(pts).all(axis=1)]
+
+
+@builtin("net_planarity")
+def net_planarity(ctx: Ctx, net: Any) -> float:
+    """The largest relative non-planarity of a net's cells (distance of a cell's fourth
+    point from the plane of the other three over the cell size; 0 for flat cells).
+
+    ``net`` is a net, a list of rows of points, or a Surface made by ``cut_net``.
+    """
+    if isinstance(net, Surface):
+        rows, cols = net.options.get("rows"), net.options.get("columns")
+        if net.scheme not in NET_METHODS or rows is None or cols is None:
+            raise ctx.error("`net` must be a net or a surface made by cut_net", arg="net")
+        grid = np.asarray(net.mesh.vertices).reshape(int(rows), int(cols), 3)
+        coarse = make_net(grid)
+    else:
+        coarse = _as_net(ctx, net)
+    pl = cell_planarity(coarse.points, coarse.closed_i, coarse.closed_j)
+    return float(pl.max()) if pl.size else 0.0
+
+
+def _cell_values(ctx: Ctx, value: Any, name: str, shape: tuple[int, int]) -> np.ndarray:
+    """A number, a grid of numbers or a function (i, j) -> number for every cell."""
+    if is_number(value):
+        return np.full(shape, float(value))
+    if isinstance(value, Function):
+        out = np.empty(shape)
+        for i, j in np.ndindex(shape):
+            r = ctx.call(value, float(i), float(j))
+            if not is_number(r):
+                raise ctx.error(f"`{name}` must return a number, got {r!r} at cell ({i}, {j})",
+                                arg=name)
+            out[i, j] = float(r)
+        return out
+    g = _number_grid(value) if isinstance(value, tuple) else None
+    if g is None or g.shape != shape:
+        raise ctx.error(
+            f"`{name}` must be a number, a function (i, j) or a {shape[0]} x {shape[1]} grid "
+            "of numbers (one per cell)",
+            arg=name,
+        )
+    return g
+
+
+@builtin("planar_quad_net")
+def planar_quad_net_builtin(ctx: Ctx, first_row: Any, first_column: Any, alpha: Any = 1.0,
+                            beta: Any = 1.0) -> RectNet:
+    """A net of flat quads: the first row and column are free, and each further point is
+    P[i+1][j+1] = P[i][j] + alpha (P[i][j+1] - P[i][j]) + beta (P[i+1][j] - P[i][j]),
+    in the plane of the cell's other three corners. ``alpha``, ``beta``: numbers, a grid
+    with one number per cell, or functions (i, j) -> number."""
+    row = ctx.points(first_row, "first_row", dims=3)
+    col = ctx.points(first_column, "first_column", dims=3)
+    if len(row) * len(col) > MAX_NET_INPUT_POINTS:
+        raise ctx.error("the net is over the net budget", arg="first_row")
+    shape = (max(len(col) - 1, 1), max(len(row) - 1, 1))
+    return planar_quad_net(row, col, _cell_values(ctx, alpha, "alpha", shape),
+                           _cell_values(ctx, beta, "beta", shape))
