@@ -363,11 +363,13 @@ def _exact_spline(poly: Any) -> tuple[int, np.ndarray, np.ndarray, np.ndarray | 
 def _write_dxf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
     import ezdxf
 
-    items = (
-        list(value)
-        if isinstance(value, (list, tuple)) and value and all(isinstance(v, Polygon) for v in value)
-        else None
-    )
+    # Polygons (alone or in a flat list) may carry an exact B-spline: keep them aligned
+    # with their polylines so the writer can emit a SPLINE instead.
+    items: list | None = None
+    if isinstance(value, Polygon):
+        items = [value]
+    elif isinstance(value, (list, tuple)) and value and all(isinstance(v, Polygon) for v in value):
+        items = list(value)
     lines = polylines_of(value, "DXF")
     # ezdxf stamps creation/save times and random GUIDs unless its fixed-metadata option
     # is on (both at new() and at save).

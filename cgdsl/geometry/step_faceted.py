@@ -65,6 +65,8 @@ def _init_occt() -> None:
     Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
     Interface_Static.SetCVal_s("write.step.unit", "MM")
     Interface_Static.SetIVal_s("write.surfacecurve.mode", 0)
+    # No assembly structure for compounds: its sub-products carry per-process counters.
+    Interface_Static.SetIVal_s("write.step.assembly", 0)
     _initialised = True
 
 

@@ -1,0 +1,166 @@
+"""The geometry builtins through the language: each builtin, the transform chain form,
+booleans as operators and functions, import_mesh, and errors at the call position."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from cgdsl.errors import CgdslError
+from cgdsl.eval.diagnostics import render_error
+from cgdsl.eval.evaluator import evaluate_source
+from cgdsl.model import ControlMesh, Polygon, Solid
+
+
+def run(text: str, root=None):
+    return evaluate_source(text, "t.cg", root=root) if root else evaluate_source(text, "t.cg")
+
+
+def names(text: str, root=None) -> dict:
+    return run(text, root).names
+
+
+def volume(s: Solid) -> float:
+    m = trimesh.Trimesh(s.vertices, s.triangles, process=False)
+    assert m.is_watertight and m.is_winding_consistent
+    return m.volume
+
+
+def error(text: str, root=None) -> str:
+    with pytest.raises(CgdslError) as info:
+        run(text, root)
+    err = info.value
+    assert err.span is not None, "errors must point at the script"
+    return render_error(err, {"t.cg": text})
+
+
+def test_primitives_and_options():
+    n = names(
+        "a = cube(2); b = box([1, 2, 3], center = true); c = sphere(d = 4, fn = 64);"
+        "d = cylinder(h = 2, d = 2, fn = 6); e = cone(h = 3, r1 = 1, fn = 12);"
+        "f = torus(R = 3, r = 1, fn = 32); g = cylinder(h = 1, r1 = 1, r2 = 0.5, fn = 8);"
+    )
+    assert volume(n["a"]) == pytest.approx(8)
+    np.testing.assert_allclose(n["b"].vertices.min(axis=0), [-0.5, -1, -1.5])
+    assert np.linalg.norm(n["c"].vertices, axis=1).max() == pytest.approx(2)
+    assert volume(n["d"]) == pytest.approx(2 * 6 / 2 * math.sin(2 * math.pi / 6))  # hexagon
+    assert volume(n["e"]) == pytest.approx(3 / 3 * 6 * math.sin(math.pi / 6))
+    assert all(isinstance(v, Solid) for v in n.values())
+
+
+def test_transform_chains_and_function_form():
+    n = names(
+        "a = translate([1, 2, 3]) cube(1);"
+        "b = translate([1, 2, 3], cube(1));"
+        "c = rotate([0, 0, 90]) translate([1, 0, 0]) cube(1);"
+        "d = rotate(90, [1, 0, 0], cube(1));"
+        "e = scale(2) cube(1); f = mirror([1, 0, 0]) cube(1);"
+        "g = multmatrix([[1, 0, 0, 5], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]) cube(1);"
+        "h = rotate(90, cube(1), v = [0, 1, 0]);"
+    )
+    np.testing.assert_allclose(n["a"].vertices, n["b"].vertices)
+    np.testing.assert_allclose(n["a"].vertices.min(axis=0), [1, 2, 3])
+    np.testing.assert_allclose(n["c"].vertices.min(axis=0), [-1, 1, 0], atol=1e-15)
+    np.testing.assert_allclose(n["d"].vertices.min(axis=0), [0, -1, 0], atol=1e-15)
+    assert volume(n["e"]) == pytest.approx(8) and volume(n["f"]) == pytest.approx(1)
+    np.testing.assert_allclose(n["g"].vertices.min(axis=0), [5, 0, 0])
+    np.testing.assert_allclose(n["h"].vertices.min(axis=0), [0, 0, -1], atol=1e-15)
+
+
+def test_booleans_operators_and_lists():
+    n = names(
+        "plate = cube([20, 10, 2]);"
+        "holes = [for (x = [5, 15]) translate([x, 5, -1]) cylinder(h = 4, r = 1, fn = 16)];"
+        "a = difference(plate, holes);"
+        "b = plate - holes[0] - holes[1];"
+        "c = cube(2) + translate([1, 0, 0]) cube(2);"
+        "d = cube(2) & translate([1, 1, 1]) cube(2);"
+        "e = union(cube(1), [translate([2, 0, 0]) cube(1), translate([4, 0, 0]) cube(1)]);"
+    )
+    prism = 16 / 2 * math.sin(2 * math.pi / 16)
+    assert volume(n["a"]) == pytest.approx(400 - 2 * 2 * prism)
+    assert volume(n["b"]) == pytest.approx(volume(n["a"]))
+    assert volume(n["c"]) == pytest.approx(12) and volume(n["d"]) == pytest.approx(1)
+    assert volume(n["e"]) == pytest.approx(3)
+
+
+def test_polygon_extrudes_and_members():
+    n = names(
+        "p = polygon([[0, 0], [4, 0], [4, 3]]);"
+        "q = polygon([[0, 0, 0], [1, 1, 1]], closed = false);"
+        "a = linear_extrude(height = 2) p; b = linear_extrude(2, p);"
+        "c = rotate_extrude(polygon([[1, 0], [2, 0], [2, 1], [1, 1]]), fn = 200);"
+        "area = p.area; v = a.volume; s = cube(1).area;"
+    )
+    assert isinstance(n["p"], Polygon) and n["p"].closed and not n["q"].closed
+    assert volume(n["a"]) == pytest.approx(12) and volume(n["b"]) == pytest.approx(12)
+    assert volume(n["c"]) == pytest.approx(2 * math.pi * 1.5 * 1, rel=1e-3)
+    assert n["area"] == 6 and n["v"] == pytest.approx(12) and n["s"] == pytest.approx(6)
+
+
+def test_polyhedron_validation_and_clockwise_faces():
+    pts = "[[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]"
+    ccw = "[[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]"
+    cw = "[[0, 1, 2], [0, 3, 1], [1, 3, 2], [0, 2, 3]]"
+    n = names(f"a = polyhedron({pts}, {ccw});")
+    assert volume(n["a"]) == pytest.approx(1 / 6)
+    result = run(f"b = polyhedron({pts}, {cw});")
+    assert volume(result.names["b"]) == pytest.approx(1 / 6)
+    assert any("clockwise" in w.message for w in result.warnings)
+
+
+@pytest.mark.parametrize(
+    "faces, message",
+    [
+        ("[[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 7]]", "face 3 uses vertex index 7"),
+        ("[[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 3]]", "face 3 is degenerate"),
+        ("[[0, 2, 1], [0, 3, 1], [1, 2, 3], [0, 3, 2]]", "inconsistent orientation"),
+        ("[[0, 1]]", "face 0 has 2 vertices"),
+        ("[[0, 2, 1.5]]", "non-integer"),
+    ],
+)
+def test_polyhedron_errors_point_at_the_call(faces, message):
+    text = f"a = polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], {faces});"
+    rendered = error(text)
+    assert message in rendered and "t.cg:1:" in rendered
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("a = cube(1) - polyhedron([[0,0,0],[1,0,0],[0,1,0]], [[0,1,2]]);",
+         "boolean on an open mesh"),
+        ("a = sphere(r = -1);", "sphere radius r must be a finite number > 0"),
+        ("a = translate([1, 2], 5);", "must be a solid, polygon, mesh or surface"),
+        ("a = linear_extrude(height = 1) polygon([[0,0],[1,1],[1,0],[0,1]]);", "not simple"),
+        ("a = rotate_extrude(polygon([[-1, 0], [1, 0], [1, 1]]));", "crosses the axis"),
+        ("a = cylinder(h = 1, r = 1, d = 2);", "either r or d"),
+        ("a = multmatrix([[1, 0], [0, 1]], cube(1));", "4x4 or 3x4"),
+        ('a = import_mesh("missing.obj");', "missing.obj"),
+    ],
+)
+def test_errors_at_the_call(text, message):
+    rendered = error(text)
+    assert message in rendered and "t.cg:1:" in rendered
+
+
+def test_import_mesh_relative_to_the_script(tmp_path):
+    (tmp_path / "parts").mkdir()
+    (tmp_path / "parts" / "tet.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n"
+        "t crease 2/1/0 0 1 10\n")
+    script = tmp_path / "m.cg"
+    script.write_text('cage = import_mesh("parts/tet.obj"); s = solid(cage);\n')
+    import cgdsl
+
+    result = cgdsl.run(script)
+    cage = result.names["cage"]
+    assert isinstance(cage, ControlMesh) and cage.topology.n_faces == 4
+    assert cage.crease_sharpness[0] == math.inf
+    assert volume(result.names["s"]) == pytest.approx(1 / 6)
+    (tmp_path / "bad.cg").write_text('c = import_mesh("../../etc/passwd.obj");\n')
+    with pytest.raises(CgdslError):
+        cgdsl.run(tmp_path / "bad.cg")
