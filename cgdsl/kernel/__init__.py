@@ -7,3 +7,25 @@ Public names are re-exported here as the modules land.
 """
 
 __all__: list[str] = []
+
+# Rectangular nets (18.3, 18.4) and affine-frame cutting (18.5).
+from cgdsl.kernel.affine_frame import affine_frame, face_limit_points  # noqa: E402
+from cgdsl.kernel.nets import (  # noqa: E402
+    RectNet,
+    cut_net,
+    make_net,
+    net_limit_normals,
+    net_limit_points,
+    planar_quad_net,
+)
+
+__all__ += [
+    "RectNet",
+    "make_net",
+    "cut_net",
+    "net_limit_points",
+    "net_limit_normals",
+    "planar_quad_net",
+    "affine_frame",
+    "face_limit_points",
+]
