@@ -1,0 +1,150 @@
+"""Language builtins of the subdivision area (cgdsl/eval/builtins/surfaces.py) and the
+scheme registry (cgdsl/eval/surfaces.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import BudgetError, CgdslError, GeometryError, ParameterError
+from cgdsl.eval import surfaces
+from cgdsl.eval.evaluator import evaluate_source
+from cgdsl.model import ControlMesh, Surface
+
+
+def run(text: str) -> dict:
+    return evaluate_source(text, "t.cg").names
+
+
+def signed_volume(P: np.ndarray, faces_offsets: np.ndarray, fv: np.ndarray) -> float:
+    vol = 0.0
+    for f in range(len(faces_offsets) - 1):
+        idx = fv[faces_offsets[f] : faces_offsets[f + 1]]
+        for k in range(1, len(idx) - 1):
+            a, b, c = P[idx[0]], P[idx[k]], P[idx[k + 1]]
+            vol += np.dot(a, np.cross(b, c)) / 6
+    return vol
+
+
+@pytest.mark.parametrize("div", [(1, 1, 1), (4, 3, 2), (2, 5, 3)])
+def test_box_cage_is_closed_outward_with_the_right_counts(div):
+    a, b, c = div
+    n = run(f"c = box_cage(size=[3, 2, 1], divisions=[{a}, {b}, {c}]);")
+    cage = n["c"]
+    assert isinstance(cage, ControlMesh)
+    t = cage.topology
+    assert t.is_closed and t.euler_characteristic() == 2
+    assert t.n_faces == 2 * (a * b + b * c + a * c)
+    assert (
+        abs(signed_volume(np.asarray(cage.vertices), t.face_offsets, t.face_vertices) - 6) < 1e-12
+    )
+
+
+def test_catmull_clark_of_a_creased_box_and_the_members():
+    n = run(
+        """
+        c = box_cage(size=[4, 4, 2], divisions=[2, 2, 1]);
+        rim = select_edges(c, (p, q) -> p[2] < 0 && q[2] < 0 && (abs(p[0]) == 2 || abs(p[1]) == 2)
+                                         && (abs(q[0]) == 2 || abs(q[1]) == 2));
+        s = catmull_clark(c.crease(rim), levels=2);
+        nf = s.mesh.n_faces;
+        lv = s.levels;
+        """
+    )
+    s = n["s"]
+    assert isinstance(s, Surface) and s.scheme == "catmull-clark"
+    assert len(n["rim"]) == 8  # the bottom rim of a 2 x 2 x 1 box
+    assert n["nf"] == 16 * 16 and n["lv"] == 2
+    # the infinitely sharp rim stays in the plane z = -1 (a planar crease polygon)
+    mesh = s.mesh
+    rim_v = np.unique(np.asarray(mesh.crease_edges))
+    assert np.abs(np.asarray(mesh.vertices)[rim_v, 2] + 1).max() < 1e-12
+
+
+def test_limit_and_tol_options():
+    n = run(
+        """
+        c = box_cage(size=[2, 2, 2]);
+        a = catmull_clark(c, levels=2, limit=true);
+        b = catmull_clark(c, levels=1, tol=0.001);
+        """
+    )
+    assert n["a"].limit
+    assert n["b"].levels >= 2 and n["b"].options["deviation"] <= 0.001
+
+
+def test_doo_sabin_and_subdivide_by_name():
+    n = run(
+        """
+        c = box_cage(size=[2, 2, 2]);
+        d = doo_sabin(c, levels=2);
+        e = subdivide(c, "doo-sabin", levels=2);
+        """
+    )
+    assert n["d"].mesh.topology.n_faces == n["e"].mesh.topology.n_faces
+    assert n["d"].mesh.topology.is_closed
+
+
+def test_grid_cage_and_cage():
+    n = run(
+        """
+        g = grid_cage([[[0,0,0],[1,0,0],[2,0,0]], [[0,1,0],[1,1,1],[2,1,0]]]);
+        t = cage([[0,0,0],[1,0,0],[0,1,0],[0,0,1]], [[0,2,1],[0,1,3],[1,2,3],[2,0,3]]);
+        s = catmull_clark(t, levels=1);
+        b = boundary_edges(g);
+        """
+    )
+    assert n["g"].topology.n_faces == 2 and len(n["b"]) == 6
+    assert n["s"].mesh.topology.n_faces == 12
+
+
+@pytest.mark.parametrize(
+    "src, kind, text",
+    [
+        ("c = box_cage(); s = c.crease([[0, 7]]);", CgdslError, "no edge between vertices 0 and 7"),
+        ("c = box_cage(); s = c.corner([99]);", CgdslError, "no such vertex"),
+        ("c = box_cage(); s = crease(c, [[0, 1]], -1);", CgdslError, "must be >= 0"),
+        ('c = box_cage(); s = subdivide(c, "dooo-sabin");', CgdslError, "did you mean"),
+        ("c = box_cage(); s = catmull_clark(c, levels=40);", BudgetError, "budget"),
+        ('c = box_cage(); s = catmull_clark(c, boundary="none");', CgdslError, "boundary"),
+        ("c = box_cage(size=[1, -1, 1]);", CgdslError, "positive"),
+        ("c = box_cage(divisions=[1, 0.5, 1]);", CgdslError, "whole numbers"),
+        ("c = box_cage(); d = doo_sabin(c.crease([[0, 1]]));", CgdslError, "no crease"),
+    ],
+)
+def test_errors_are_clear_and_located(src, kind, text):
+    with pytest.raises(kind) as info:
+        evaluate_source(src, "t.cg")
+    err = info.value
+    assert text in (err.message + (err.hint or ""))
+    assert err.span is not None and err.span.line == 1
+
+
+def test_registry_nan_vertices_and_unknown_options():
+    cage = run("c = box_cage();")["c"]
+    bad = ControlMesh(vertices=np.full((8, 3), np.nan), topology=cage.topology)
+    with pytest.raises(GeometryError, match="not finite"):
+        surfaces.subdivide(bad, "catmull-clark", 1)
+    with pytest.raises(ParameterError, match="unknown option"):
+        surfaces.subdivide(cage, "doo-sabin", 1, mu=0.2)
+    # the CLI passes boundary="edge-only" to every scheme: dropped where meaningless
+    assert surfaces.subdivide(cage, "doo-sabin", 1, boundary="edge-only").levels == 1
+    with pytest.raises(ParameterError, match="levels"):
+        surfaces.subdivide(cage, "catmull-clark", -1)
+    assert {"catmull-clark", "doo-sabin"} <= set(surfaces.SCHEMES)
+
+
+def test_rational_weights_refine_homogeneously():
+    cage = run("c = box_cage();")["c"]
+    w = np.linspace(1, 2, 8)
+    rc = ControlMesh(vertices=cage.vertices, topology=cage.topology, weights=w)
+    s = surfaces.subdivide(rc, "catmull-clark", 1)
+    plain = surfaces.subdivide(cage, "catmull-clark", 1)
+    assert not np.allclose(s.mesh.vertices, plain.mesh.vertices)
+    # equal weights give the polynomial result
+    eq = ControlMesh(vertices=cage.vertices, topology=cage.topology, weights=np.full(8, 3.0))
+    assert np.allclose(
+        surfaces.subdivide(eq, "catmull-clark", 2).mesh.vertices,
+        surfaces.subdivide(cage, "catmull-clark", 2).mesh.vertices,
+        atol=1e-14,
+    )
