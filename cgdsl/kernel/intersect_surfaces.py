@@ -33,7 +33,7 @@ import warnings
 
 import numpy as np
 
-from cgdsl.errors import BudgetError, CgdslWarning, GeometryError
+from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
 from cgdsl.kernel.bspline import (
     BSplineSurface,
     control_boxes,
@@ -49,6 +49,7 @@ from cgdsl.kernel.intersect import (
 )
 
 __all__ = [
+    "intersect_surfaces",
     "intersect_surfaces_subdivision",
     "intersect_surface_plane",
     "refine_pairs",
@@ -966,3 +967,38 @@ def _plane_critical(surface, uv, o, n, iters: int = 30):
     g = surface.derivatives(uv[:, 0], uv[:, 1], 1)
     grad = np.linalg.norm(np.stack([g[(1, 0)] @ n, g[(0, 1)] @ n], 1), axis=1)
     return uv, g[(0, 0)], (g[(0, 0)] - o) @ n, grad
+
+
+METHODS = ("subdivision", "affine-frame", "difference")
+
+
+def intersect_surfaces(
+    s1: BSplineSurface,
+    s2: BSplineSurface,
+    tol: float = 1e-6,
+    method: str = "subdivision",
+    flatness: float | None = None,
+) -> SurfaceIntersection:
+    """Intersection curves of two B-spline surfaces.
+
+    Args:
+        s1, s2: 3D B-spline surfaces (polynomial or rational).
+        tol: every returned point is within tol of both surfaces.
+        method: "subdivision" (algorithm 11.7.1), "affine-frame" (11.11 with the loop
+            detection of 11.12) or "difference" (the difference-matrix tracer of 11.10).
+        flatness: leaf flatness of the subdivision / seed search (default
+            max(tol, 0.002 * size)).
+    """
+    if not isinstance(s1, BSplineSurface) or not isinstance(s2, BSplineSurface):
+        raise GeometryError("intersect_surfaces needs two BSplineSurface values")
+    if method == "subdivision":
+        return intersect_surfaces_subdivision(s1, s2, tol, flatness)
+    if method == "affine-frame":
+        from cgdsl.kernel.intersect_march import intersect_surfaces_marching
+
+        return intersect_surfaces_marching(s1, s2, tol, flatness)
+    if method == "difference":
+        from cgdsl.kernel.intersect_difference import intersect_surfaces_difference
+
+        return intersect_surfaces_difference(s1, s2, tol, flatness)
+    raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")

@@ -1,0 +1,486 @@
+"""Marching intersection of B-spline surfaces: moving affine frame tracer (11.11) with the
+loop detection of 11.12, and the sphere transform used to converge point pairs.
+
+Strategy ("affine-frame"):
+
+1. Loop detection (Theorem 11.12.1). Pairs of Bezier patches whose boxes meet are
+   quartered until, for every remaining pair, the normal cones of the two patches (and
+   the mirrored cone) share no direction; such a pair has no closed intersection loop, so
+   each piece of intersection inside it reaches the pair's boundary ("closed to open").
+   Pairs still undecided at the depth limit are kept and reported in the stats.
+2. Seeds: every intersection curve inside a loop-free pair crosses a boundary curve of
+   one of its two patches. Those boundary curves are iso-parameter lines, so the seeds
+   are found by subdividing each boundary curve against the partner patch (chords
+   against the two triangles of each leaf cell) and refining with Newton steps in which
+   the boundary parameter is held fixed.
+3. Tracing (algorithm 11.11.1): from each seed, step along T = n1 x n2 by delta (Step 2),
+   map the predicted point back to parameters of both surfaces through their tangent
+   frames (11.11.6)-(11.11.8) (Step 3), and converge the point pair with the sphere
+   transform (11.11.2)-(11.11.9) (Step 1) until |P1 - P2| < tol. The step adapts to the
+   turning of T. A trace stops at a surface border (the last point is put on the border
+   with that parameter held) or when it returns to its start (a closed curve). Seeds that
+   lie on an already traced curve are skipped.
+
+Pure numpy; no lark, trimesh, OCP, no I/O.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cgdsl.errors import BudgetError
+from cgdsl.kernel.bspline import (
+    BSplineSurface,
+    cones_may_share_direction,
+    control_boxes,
+    patch_normal_cones,
+)
+from cgdsl.kernel.intersect import (
+    MAX_PAIRS,
+    IntersectionCurve,
+    SurfaceIntersection,
+    check_tolerance,
+)
+from cgdsl.kernel.intersect_surfaces import (
+    PatchStack,
+    _diag,
+    _flatness,
+    _overlap,
+    refine_pairs,
+    surface_stack,
+)
+
+__all__ = [
+    "sphere_transform",
+    "loop_free_pairs",
+    "intersect_surfaces_marching",
+]
+
+# Depth limit of the loop-detection subdivision (4^6 sub-patches per Bezier piece).
+MAX_LOOP_DEPTH = 6
+# Largest turn of the tangent per step (radians) before the step is halved.
+MAX_TURN = 0.15
+MAX_STEPS = 100_000
+
+
+def _frames(s: BSplineSurface, uv: np.ndarray):
+    d = s.derivatives(uv[:, 0], uv[:, 1], 1)
+    return d[(0, 0)], d[(1, 0)], d[(0, 1)]
+
+
+def _to_params(x: np.ndarray, p: np.ndarray, ru: np.ndarray, rv: np.ndarray) -> np.ndarray:
+    """(11.11.7)/(11.11.8): x - p = ru du + rv dv in the tangent frame (mixed products)."""
+    n = np.cross(ru, rv)
+    nn = np.einsum("kd,kd->k", n, n)
+    rel = x - p
+    du = np.einsum("kd,kd->k", rel, np.cross(rv, n)) / nn
+    dv = -np.einsum("kd,kd->k", rel, np.cross(ru, n)) / nn
+    return np.stack([du, dv], 1)
+
+
+def _clip(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
+    (a, b), (c, d) = s.domain
+    return np.clip(uv, [a, c], [b, d])
+
+
+def sphere_transform(
+    s1: BSplineSurface,
+    s2: BSplineSurface,
+    uv1: np.ndarray,
+    uv2: np.ndarray,
+    tol: float,
+    iters: int = 30,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Iterate the sphere transform (11.11.2)-(11.11.9) on point pairs (batched).
+
+    For P_i = r_i(u_i, v_i) with normals n_i and T = n1 x n2:
+    d1 = n2.(P1 - P2) / (n1, n2, T), d2 = n1.(P1 - P2) / (n1, n2, T) (as printed, checked),
+    Q_i = P_i + d_i (n_i x T) are the feet on the line of the two tangent planes,
+    Q = (Q1 + Q2) / 2, and the new pair is r_i(u_i + du_i, v_i + dv_i) with du_i, dv_i
+    from (11.11.7)/(11.11.8).
+
+    Returns:
+        uv1, uv2, the distances |P1 - P2| (K,), and the number of iterations used (K,).
+    """
+    uv1, uv2 = uv1.astype(float).copy(), uv2.astype(float).copy()
+    used = np.zeros(len(uv1), dtype=np.int64)
+    active = np.ones(len(uv1), bool)
+    dist = np.full(len(uv1), np.inf)
+    for _ in range(iters):
+        if not active.any():
+            break
+        k = np.flatnonzero(active)
+        p1, u1, v1 = _frames(s1, uv1[k])
+        p2, u2, v2 = _frames(s2, uv2[k])
+        dist[k] = np.linalg.norm(p1 - p2, axis=1)
+        done = dist[k] < tol
+        active[k[done]] = False
+        k, keep = k[~done], ~done
+        if k.size == 0:
+            break
+        p1, u1, v1, p2, u2, v2 = p1[keep], u1[keep], v1[keep], p2[keep], u2[keep], v2[keep]
+        n1, n2 = np.cross(u1, v1), np.cross(u2, v2)
+        t = np.cross(n1, n2)
+        triple = np.einsum("kd,kd->k", np.cross(n1, n2), t)
+        ok = np.abs(triple) > 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d1 = np.einsum("kd,kd->k", n2, p1 - p2) / triple
+            d2 = np.einsum("kd,kd->k", n1, p1 - p2) / triple
+        q1 = p1 + d1[:, None] * np.cross(n1, t)
+        q2 = p2 + d2[:, None] * np.cross(n2, t)
+        q = 0.5 * (q1 + q2)
+        step1 = _to_params(q, p1, u1, v1)
+        step2 = _to_params(q, p2, u2, v2)
+        good = ok & np.all(np.isfinite(step1), 1) & np.all(np.isfinite(step2), 1)
+        uv1[k[good]] = _clip(s1, uv1[k[good]] + step1[good])
+        uv2[k[good]] = _clip(s2, uv2[k[good]] + step2[good])
+        active[k[~good]] = False  # parallel normals: the transform is undefined here
+        used[k] += 1
+    p1 = s1.evaluate(uv1[:, 0], uv1[:, 1]).reshape(-1, 3)
+    p2 = s2.evaluate(uv2[:, 0], uv2[:, 1]).reshape(-1, 3)
+    return uv1, uv2, np.linalg.norm(p1 - p2, axis=1), used
+
+
+# ---------------------------------------------------------------- loop detection (11.12)
+
+
+def _stack(surface: BSplineSurface, depth: int) -> PatchStack:
+    st = surface_stack(surface, 1.0)  # depth is set below, only the pieces are needed
+    size = 2**depth
+    ku = st.grid[0] // st.size if st.size else 1
+    kv = st.grid[1] // st.size if st.size else 1
+    cell = (st.cell // st.size) * size
+    return PatchStack(st.ctrl, st.box, cell, size, depth, (ku * size, kv * size))
+
+
+def loop_free_pairs(
+    s1: BSplineSurface, s2: BSplineSurface, pad: float, max_depth: int = MAX_LOOP_DEPTH
+) -> tuple[PatchStack, PatchStack, np.ndarray, int]:
+    """Sub-patch pairs with disjoint normal cones (Theorem 11.12.1), box-pruned.
+
+    Returns:
+        The two patch stacks, the (K, 2) pairs, and how many pairs were still undecided
+        at ``max_depth`` (kept, included in the pairs).
+    """
+    st1, st2 = _stack(s1, max_depth), _stack(s2, max_depth)
+    pairs = np.stack(
+        np.meshgrid(np.arange(len(st1.ctrl)), np.arange(len(st2.ctrl)), indexing="ij"), -1
+    ).reshape(-1, 2)
+    done_1, done_2, done_pairs = [], [], []
+    undecided = 0
+    for level in range(max_depth + 1):
+        b1, b2 = control_boxes(st1.ctrl), control_boxes(st2.ctrl)
+        pairs = pairs[_overlap(b1[pairs[:, 0]], b2[pairs[:, 1]], pad)]
+        if pairs.size == 0:
+            break
+        a1, h1 = patch_normal_cones(st1.ctrl)
+        a2, h2 = patch_normal_cones(st2.ctrl)
+        may = cones_may_share_direction(
+            a1[pairs[:, 0]], h1[pairs[:, 0]], a2[pairs[:, 1]], h2[pairs[:, 1]]
+        )
+        if level == max_depth:
+            undecided = int(may.sum())
+            may[:] = False
+        free = pairs[~may]
+        if free.size:
+            done_1.append((st1, free[:, 0]))
+            done_2.append((st2, free[:, 1]))
+            done_pairs.append(len(free))
+        pairs = pairs[may]
+        if pairs.size == 0:
+            break
+        if len(pairs) * 16 > MAX_PAIRS:
+            raise BudgetError("loop detection needs too many patch pairs (surfaces coincide?)")
+        used1, inv1 = np.unique(pairs[:, 0], return_inverse=True)
+        used2, inv2 = np.unique(pairs[:, 1], return_inverse=True)
+        st1, st2 = st1.split(used1), st2.split(used2)
+        c = np.arange(4)
+        pairs = np.stack(
+            [
+                np.repeat(inv1 * 4, 16) + np.tile(np.repeat(c, 4), len(inv1)),
+                np.repeat(inv2 * 4, 16) + np.tile(np.tile(c, 4), len(inv2)),
+            ],
+            1,
+        )
+    # Gather the decided pairs into one pair of stacks.
+    if not done_pairs:
+        empty = PatchStack(st1.ctrl[:0], st1.box[:0], st1.cell[:0], 1, max_depth, st1.grid)
+        return empty, empty, np.zeros((0, 2), dtype=np.int64), undecided
+    out1 = _concat(
+        [s.__class__(s.ctrl[i], s.box[i], s.cell[i], s.size, s.depth, s.grid) for s, i in done_1]
+    )
+    out2 = _concat(
+        [s.__class__(s.ctrl[i], s.box[i], s.cell[i], s.size, s.depth, s.grid) for s, i in done_2]
+    )
+    n = len(out1.ctrl)
+    return out1, out2, np.stack([np.arange(n), np.arange(n)], 1), undecided
+
+
+def _concat(stacks: list[PatchStack]) -> PatchStack:
+    s0 = stacks[0]
+    return PatchStack(
+        np.concatenate([s.ctrl for s in stacks]),
+        np.concatenate([s.box for s in stacks]),
+        np.concatenate([s.cell for s in stacks]),
+        s0.size,
+        s0.depth,
+        s0.grid,
+    )
+
+
+# ----------------------------------------------------------------------------- seeds
+
+
+def _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels: int):
+    """Intersections of the four border iso-lines of each patch with its partner patch.
+
+    Returns parameter pairs (K, 2) + (K, 2) on the true intersection.
+    """
+    seeds1, seeds2 = [], []
+    for own, other, s_own, flip in ((st1, st2, s1, False), (st2, st1, s2, True)):
+        ia, ib = (pairs[:, 0], pairs[:, 1]) if not flip else (pairs[:, 1], pairs[:, 0])
+        box = own.box[ia]
+        # Four iso-lines per patch: (fixed column, fixed value, running range).
+        lines = []
+        for col, val_idx, run in ((0, 0, (2, 3)), (0, 1, (2, 3)), (1, 2, (0, 1)), (1, 3, (0, 1))):
+            lines.append((col, box[:, val_idx], box[:, run[0]], box[:, run[1]]))
+        for col, val, r0, r1 in lines:
+            n = len(val)
+            # Sample each iso-line, cut it into chords, test chords against the partner's
+            # sub-patches after subdividing those to the leaf level.
+            m = 2**levels
+            ts = np.linspace(0, 1, m + 1)
+            run = r0[:, None] + (r1 - r0)[:, None] * ts[None]
+            fixed = np.repeat(val[:, None], m + 1, 1)
+            uv = np.stack([fixed, run], -1) if col == 0 else np.stack([run, fixed], -1)
+            pts = s_own.evaluate(uv[..., 0].ravel(), uv[..., 1].ravel()).reshape(n, m + 1, 3)
+            # Candidate partner points: nearest approach of each chord to the partner patch,
+            # found by projecting chord midpoints with distance minimisation (Newton).
+            a, b = pts[:, :-1], pts[:, 1:]
+            other_ctrl = other.ctrl[ib]
+            ob = control_boxes(other_ctrl)
+            lo = np.minimum(a, b) - (eps + tol)
+            hi = np.maximum(a, b) + (eps + tol)
+            near = np.all((lo <= ob[:, None, 1]) & (ob[:, None, 0] <= hi), axis=-1)
+            rows, segs = np.nonzero(near)
+            if rows.size == 0:
+                continue
+            uv_own = 0.5 * (uv[rows, segs] + uv[rows, segs + 1])
+            obox = other.box[ib[rows]]
+            uv_oth = np.stack([(obox[:, 0] + obox[:, 1]) / 2, (obox[:, 2] + obox[:, 3]) / 2], 1)
+            free = np.ones((rows.size, 4), bool)
+            free[:, col] = False  # stay on the iso-line
+            if flip:
+                u1s, u2s = uv_oth, uv_own
+                free = free[:, [2, 3, 0, 1]]
+            else:
+                u1s, u2s = uv_own, uv_oth
+            r1_, r2_, _, res = refine_pairs(s1, s2, u1s, u2s, free, iters=15)
+            own_uv = r2_ if flip else r1_
+            # Keep hits that stayed on this chord's stretch of the iso-line.
+            lo_run = np.minimum(uv[rows, segs, 1 - col], uv[rows, segs + 1, 1 - col])
+            hi_run = np.maximum(uv[rows, segs, 1 - col], uv[rows, segs + 1, 1 - col])
+            span = hi_run - lo_run
+            on = (own_uv[:, 1 - col] >= lo_run - 0.5 * span) & (
+                own_uv[:, 1 - col] <= hi_run + 0.5 * span
+            )
+            ok = (res <= tol) & on
+            seeds1.append(r1_[ok])
+            seeds2.append(r2_[ok])
+    if not seeds1:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    return np.concatenate(seeds1), np.concatenate(seeds2)
+
+
+# --------------------------------------------------------------------------- tracing
+
+
+def _tangent(s1, s2, uv1, uv2):
+    _, u1, v1 = _frames(s1, uv1[None])
+    _, u2, v2 = _frames(s2, uv2[None])
+    t = np.cross(np.cross(u1, v1)[0], np.cross(u2, v2)[0])
+    ln = np.linalg.norm(t)
+    return t / ln if ln > 0 else t, ln
+
+
+def _outside(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
+    (a, b), (c, d) = s.domain
+    return np.array([uv[0] < a, uv[0] > b, uv[1] < c, uv[1] > d])
+
+
+def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
+    """One direction of algorithm 11.11.1 from a converged pair; returns points and params."""
+    pts, par1, par2 = [], [], []
+    delta = step
+    p = 0.5 * (s1.evaluate(uv1[0], uv1[1]) + s2.evaluate(uv2[0], uv2[1]))
+    t_prev, _ = _tangent(s1, s2, uv1, uv2)
+    t_prev = sign * t_prev
+    closed = False
+    for _ in range(MAX_STEPS):
+        t_dir, t_len = _tangent(s1, s2, uv1, uv2)
+        if t_len == 0:
+            break  # tangential contact: the direction is undefined
+        t_dir = t_dir if np.dot(t_dir, t_prev) >= 0 else -t_dir
+        h = p + delta * t_dir  # Step 2
+        # Step 3: parameters of H on both surfaces through their tangent frames.
+        q1, ru1, rv1 = _frames(s1, uv1[None])
+        q2, ru2, rv2 = _frames(s2, uv2[None])
+        n1 = uv1 + _to_params(h[None], q1, ru1, rv1)[0]
+        n2 = uv2 + _to_params(h[None], q2, ru2, rv2)[0]
+        out1, out2 = _outside(s1, n1), _outside(s2, n2)
+        c1, c2 = _clip(s1, n1[None])[0], _clip(s2, n2[None])[0]
+        a1, a2, dist, _ = sphere_transform(s1, s2, c1[None], c2[None], tol * 0.5)
+        stats["sphere_iterations"] = stats.get("sphere_iterations", 0) + 1
+        if dist[0] >= tol * 0.5 or out1.any() or out2.any():
+            if out1.any() or out2.any():
+                # Put the last point on the border: hold the crossed parameter there.
+                free = np.ones((1, 4), bool)
+                free[0, :2] &= ~(out1[[0, 2]] | out1[[1, 3]])
+                free[0, 2:] &= ~(out2[[0, 2]] | out2[[1, 3]])
+                b1, b2, bp, res = refine_pairs(s1, s2, c1[None], c2[None], free, iters=15)
+                if res[0] <= tol and np.linalg.norm(bp[0] - p) <= 2 * delta:
+                    pts.append(bp[0])
+                    par1.append(b1[0])
+                    par2.append(b2[0])
+                    break
+            delta *= 0.5
+            if delta < 1e-7 * step:
+                break
+            continue
+        new_uv1, new_uv2 = a1[0], a2[0]
+        new_p = 0.5 * (s1.evaluate(*new_uv1) + s2.evaluate(*new_uv2))
+        t_new, t_new_len = _tangent(s1, s2, new_uv1, new_uv2)
+        turn = np.arccos(np.clip(abs(np.dot(t_new, t_dir)), -1, 1)) if t_new_len > 0 else 0.0
+        if turn > MAX_TURN and delta > 1e-4 * step:
+            delta *= 0.5
+            continue
+        # Closed curve: back next to the start after having left it.
+        if len(pts) > 3 and np.linalg.norm(new_p - start_point) <= 1.01 * delta:
+            closed = True
+            break
+        uv1, uv2, p, t_prev = new_uv1, new_uv2, new_p, t_dir
+        pts.append(p)
+        par1.append(uv1)
+        par2.append(uv2)
+        if turn < MAX_TURN / 3:
+            delta = min(delta * 1.5, step)
+    return pts, par1, par2, closed
+
+
+def _near_polyline(x: np.ndarray, poly: np.ndarray, radius: float) -> np.ndarray:
+    if len(poly) == 0:
+        return np.zeros(len(x), bool)
+    if len(poly) == 1:
+        return np.linalg.norm(x - poly[0], axis=1) <= radius
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    den = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ksd,sd->ks", x[:, None] - a[None], ab) / den, 0, 1)
+    d = np.linalg.norm(x[:, None] - a[None] - t[..., None] * ab[None], axis=2)
+    return d.min(1) <= radius
+
+
+def intersect_surfaces_marching(
+    s1: BSplineSurface,
+    s2: BSplineSurface,
+    tol: float = 1e-6,
+    flatness: float | None = None,
+    step: float | None = None,
+) -> SurfaceIntersection:
+    """Intersection curves by the moving affine frame tracer (see the module docstring).
+
+    Args:
+        s1, s2: 3D surfaces.
+        tol: every returned point is within tol of both surfaces.
+        flatness: tolerance for the seed search (default as for subdivision).
+        step: largest tracing step (default 1/64 of the pair's size).
+    """
+    tol = check_tolerance(tol)
+    diag = _diag(s1, s2)
+    eps = _flatness(tol, diag, flatness)
+    step = float(step) if step is not None else diag / 64
+    stats: dict[str, int] = {}
+    st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
+    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), undecided
+    seeds1, seeds2 = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=3)
+    stats["seeds"] = len(seeds1)
+    curves: list[IntersectionCurve] = []
+    if len(seeds1):
+        sp = 0.5 * (
+            s1.evaluate(seeds1[:, 0], seeds1[:, 1]).reshape(-1, 3)
+            + s2.evaluate(seeds2[:, 0], seeds2[:, 1]).reshape(-1, 3)
+        )
+        todo = np.ones(len(seeds1), bool)
+        for k in range(len(seeds1)):
+            if not todo[k]:
+                continue
+            start = sp[k]
+            fw, f1, f2, closed = _trace(s1, s2, seeds1[k], seeds2[k], 1.0, step, tol, start, stats)
+            if closed:
+                pts, p1, p2 = [start] + fw, [seeds1[k]] + f1, [seeds2[k]] + f2
+            else:
+                bw, b1, b2, _ = _trace(s1, s2, seeds1[k], seeds2[k], -1.0, step, tol, start, stats)
+                pts = bw[::-1] + [start] + fw
+                p1 = b1[::-1] + [seeds1[k]] + f1
+                p2 = b2[::-1] + [seeds2[k]] + f2
+            poly = np.array(pts)
+            if closed:
+                poly_c = np.vstack([poly, poly[:1]])
+            else:
+                poly_c = poly
+            todo &= ~_near_polyline(sp, poly_c, max(20 * tol, step * 0.05))
+            todo[k] = False
+            if len(poly) >= 2:
+                curves.append(
+                    IntersectionCurve(_ro(poly), _ro(np.array(p1)), _ro(np.array(p2)), bool(closed))
+                )
+    curves, joins = join_polylines(curves, 10 * tol)
+    stats["seam_joins"] = joins
+    stats["curves"] = len(curves)
+    empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
+    return SurfaceIntersection(
+        tuple(curves), _ro(empty3), _ro(empty2), _ro(empty2), (), "affine-frame", stats
+    )
+
+
+def join_polylines(
+    curves: list[IntersectionCurve], radius: float
+) -> tuple[list[IntersectionCurve], int]:
+    """Join open curves whose end points meet (traces stopped at seams of closed surfaces)."""
+    items = [[c.points, c.params1, c.params2, c.closed] for c in curves]
+    joins = 0
+    while True:
+        ends = [(k, e) for k, it in enumerate(items) if not it[3] for e in (0, -1)]
+        best = None
+        for a in range(len(ends)):
+            ka, ea = ends[a]
+            pa = items[ka][0][ea]
+            for b in range(a + 1, len(ends)):
+                kb, eb = ends[b]
+                if ka == kb and len(items[ka][0]) < 3:
+                    continue
+                d = np.linalg.norm(items[kb][0][eb] - pa)
+                if d <= radius and (best is None or d < best[0]):
+                    best = (d, a, b)
+        if best is None:
+            break
+        _, a, b = best
+        (ka, ea), (kb, eb) = ends[a], ends[b]
+        joins += 1
+        if ka == kb:
+            it = items[ka]
+            items[ka] = [it[0][:-1], it[1][:-1], it[2][:-1], True]
+            continue
+        first = [x[::-1] for x in items[ka][:3]] if ea == 0 else items[ka][:3]
+        second = items[kb][:3] if eb == 0 else [x[::-1] for x in items[kb][:3]]
+        merged = [np.concatenate([f, s_[1:]]) for f, s_ in zip(first, second)]
+        items[ka] = merged + [False]
+        del items[kb]
+    out = [IntersectionCurve(_ro(p), _ro(q), _ro(r), bool(c)) for p, q, r, c in items]
+    return out, joins
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
