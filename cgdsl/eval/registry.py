@@ -417,11 +417,13 @@ class BuiltinFunction(Function):
 
     def signature_text(self) -> str:
         """``chaikin(poly, levels=3, tol=undef)`` style summary."""
-        parts = []
-        for p in self.positional + self.keyword_only:
-            parts.append(p.name if p.required else f"{p.name}={show(to_value(p.default), 30)}")
+        def text(p: _Param) -> str:
+            return p.name if p.required else f"{p.name}={show(to_value(p.default), 30)}"
+
+        parts = [text(p) for p in self.positional]
         if self.var_positional is not None:
             parts.append(f"...{self.var_positional.name}")
+        parts.extend(text(p) for p in self.keyword_only)
         if self.var_keyword is not None:
             parts.append(f"{self.var_keyword.name}=...")
         return f"{self.name}({', '.join(parts)})"

@@ -418,8 +418,17 @@ def error(ctx: Ctx, message: str) -> None:
     raise EvalError(message, ctx.span)
 
 
-_EXPORT_SUFFIXES = {".stl", ".3mf", ".obj", ".off", ".glb", ".gltf", ".step", ".stp", ".svg",
-                    ".dxf", ".ply", ".json"}
+# Used only when the exporters (cgdsl.geometry.export.FORMATS) cannot be imported.
+_FALLBACK_SUFFIXES = {".stl", ".3mf", ".obj", ".off", ".glb", ".step", ".stp", ".svg", ".dxf",
+                      ".json"}
+
+
+def _export_suffixes() -> set[str]:
+    try:
+        from cgdsl.geometry.export import FORMATS
+    except ImportError:
+        return _FALLBACK_SUFFIXES
+    return set(FORMATS)
 
 
 def check_export_name(name: str) -> str:
@@ -437,8 +446,9 @@ def check_export_name(name: str) -> str:
                           "the output folder, give a relative name")
     if any(part == ".." for part in path.parts):
         raise ExportError(f"export name {show(name)} leaves the output folder (`..`)")
-    if path.suffix.lower() not in _EXPORT_SUFFIXES:
-        known = ", ".join(sorted(_EXPORT_SUFFIXES))
+    suffixes = _export_suffixes()
+    if path.suffix.lower() not in suffixes:
+        known = ", ".join(sorted(suffixes))
         raise ExportError(f"export name {show(name)} has no known file type (one of {known})")
     return str(path)
 
