@@ -146,8 +146,8 @@ def _print_echo(echo: Any) -> None:
 
 @contextmanager
 def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
-    """A rich progress bar on a terminal; a no-op otherwise."""
-    if not sys.stderr.isatty() or total <= 1:
+    """A rich progress bar (with a spinner) when stderr is a terminal; silent otherwise."""
+    if not sys.stderr.isatty() or total < 1:
         yield lambda _desc: None
         return
     try:
@@ -155,7 +155,12 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
     except ImportError:
         yield lambda _desc: None
         return
-    with Progress(transient=True, console=None) as progress:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, SpinnerColumn, TextColumn
+
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+               MofNCompleteColumn())
+    with Progress(*columns, transient=True, console=Console(stderr=True)) as progress:
         task = progress.add_task(label, total=total)
 
         def advance(desc: str) -> None:

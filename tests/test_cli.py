@@ -240,3 +240,37 @@ def test_python_api_run(part: Path, tmp_path: Path) -> None:
     result = cgdsl.run(part, out_dir=out)
     assert sorted(w["name"] for w in result.written) == ["part.3mf", "part.step", "part.stl"]
     assert (out / "part.stl").is_file()
+
+
+def test_silent_on_stderr_when_not_a_terminal(part: Path, tmp_path: Path) -> None:
+    proc = run_cli("build", str(part), "-o", str(tmp_path / "o"))
+    assert proc.returncode == 0 and proc.stderr == ""
+
+
+def test_progress_display_on_a_terminal(part: Path, tmp_path: Path) -> None:
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        env = dict(os.environ, COLUMNS="80", TERM="xterm")
+        proc = subprocess.run(
+            [sys.executable, "-m", "cgdsl", "build", str(part), "-o", str(tmp_path / "t")],
+            stdout=subprocess.PIPE, stderr=slave, env=env, timeout=300)
+        os.close(slave)
+        slave = -1
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        if slave >= 0:
+            os.close(slave)
+        os.close(master)
+    assert proc.returncode == 0
+    shown = b"".join(chunks).decode("utf-8", "replace")
+    assert "evaluating" in shown or "writing" in shown
