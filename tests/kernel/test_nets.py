@@ -422,3 +422,60 @@ def test_planar_quad_net_cells_are_flat_and_cut_flat():
     assert (vol / np.linalg.norm(p11 - p00, axis=-1) ** 3).max() < 1e-13
     fine = cut_net(net, "parallel-line", 0.2, 0.2, 0.2, 0.2, levels=2).points
     assert cell_planarity(fine).max() < 1e-12
+
+
+def test_printed_matrices_18_4_12_to_18_4_15_with_cyclic_F():
+    """One affine-frame step maps the cell F = (P_ij, P_i,j+1, P_i+1,j+1, P_i+1,j) (the
+    corrected cyclic (18.4.8)) to F + A dF = (I + A C) F with A, C as printed (18.4.12);
+    B = I + C A is (18.4.13) and T D T^-1 (18.4.15). With the printed order of (18.4.8)
+    the relation fails."""
+    lam, mu, sig, tau = 0.2, 0.3, 0.15, 0.25
+    C = np.array([[-1, 1, 0, 0], [0, -1, 1, 0], [0, 0, -1, 1], [1, 0, 0, -1]], float)
+    A = np.array([[mu, 0, 0, -sig], [-lam, sig, 0, 0], [0, -tau, lam, 0], [0, 0, -mu, tau]])
+    cell = RNG.normal(size=(2, 2, 3))
+    fine = cut_net(make_net(cell), "affine-frame", lam, mu, sig, tau, levels=1,
+                   check=False).points[1:3, 1:3]
+    cyc = lambda Q: np.stack([Q[0, 0], Q[0, 1], Q[1, 1], Q[1, 0]])  # noqa: E731
+    np.testing.assert_allclose(cyc(fine), (np.eye(4) + A @ C) @ cyc(cell), atol=1e-14)
+    printed_order = np.stack([cell[0, 0], cell[0, 1], cell[1, 0], cell[1, 1]])
+    fine_printed = np.stack([fine[0, 0], fine[0, 1], fine[1, 0], fine[1, 1]])
+    assert np.abs(fine_printed - (np.eye(4) + A @ C) @ printed_order).max() > 1e-2
+    B = np.array([[1 - mu - lam, sig, 0, sig], [lam, 1 - sig - tau, lam, 0],
+                  [0, tau, 1 - mu - lam, tau], [mu, 0, mu, 1 - sig - tau]])
+    np.testing.assert_allclose(np.eye(4) + C @ A, B, atol=1e-15)
+    R = lam + mu
+    T = np.array([[sig / tau, -sig * R / (mu * (sig + tau)), -1, 0],
+                  [lam / tau, lam / mu, 0, -1],
+                  [1, -tau * R / (mu * (sig + tau)), 1, 0],
+                  [mu / tau, 1, 0, 1]])
+    D = np.diag([1, 1 - R - sig - tau, 1 - R, 1 - sig - tau])
+    np.testing.assert_allclose(B @ T, T @ D, atol=1e-14)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(B).real), np.sort(np.diag(D)),
+                               atol=1e-14)
+
+
+def edge_face_misalignment(prm, levels: int) -> np.ndarray:
+    """1 - |cos| between the normal of a cell's successor and of the edge face above it,
+    after 1..levels steps of a 3 x 2 block (closed under refinement: the fine rows 2..4,
+    columns 1..2 only use the block's points)."""
+    X = RNG.normal(size=(3, 2, 3))
+    out = []
+    for _ in range(levels):
+        Y = cut_net(make_net(X), "affine-frame", *prm, levels=1, check=False).points
+        X = Y[2:5, 1:3]
+        X = (X - X[1, 0]) / np.abs(X - X[1, 0]).max()  # rescale: only directions matter
+        n1 = np.cross(X[1, 1] - X[1, 0], X[2, 0] - X[1, 0])
+        n3 = np.cross(X[1, 1] - X[1, 0], X[0, 0] - X[1, 0])
+        out.append(1 - abs(n1 @ n3) / np.linalg.norm(n1) / np.linalg.norm(n3))
+    return np.array(out)
+
+
+def test_quasi_g1_theorem_18_4_3_inside_and_outside():
+    # Inside Omega_1 / Omega_2: the cell and its edge face tend to one tangent plane.
+    assert edge_face_misalignment((0.2, 0.3, 0.15, 0.25), 40)[-10:].max() < 1e-9
+    assert edge_face_misalignment((0.1, 0.45, 0.2, 0.2), 40)[-10:].max() < 1e-9  # on x+2y=1
+    # (tau, sigma) = (0.34, 0.34) is outside Omega_1: the kink does not go away.
+    with pytest.warns(CgdslWarning, match="Omega_1"):
+        check_net_smoothness(0.2, 0.2, 0.34, 0.34)
+    for _ in range(3):
+        assert edge_face_misalignment((0.2, 0.2, 0.34, 0.34), 45)[-15:].max() > 1e-3
