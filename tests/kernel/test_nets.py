@@ -454,11 +454,11 @@ def test_printed_matrices_18_4_12_to_18_4_15_with_cyclic_F():
                                atol=1e-14)
 
 
-def edge_face_misalignment(prm, levels: int) -> np.ndarray:
+def edge_face_misalignment(prm, levels: int, seed: int = 7) -> np.ndarray:
     """1 - |cos| between the normal of a cell's successor and of the edge face above it,
     after 1..levels steps of a 3 x 2 block (closed under refinement: the fine rows 2..4,
     columns 1..2 only use the block's points)."""
-    X = RNG.normal(size=(3, 2, 3))
+    X = np.random.default_rng(seed).normal(size=(3, 2, 3))
     out = []
     for _ in range(levels):
         Y = cut_net(make_net(X), "affine-frame", *prm, levels=1, check=False).points
@@ -474,8 +474,11 @@ def test_quasi_g1_theorem_18_4_3_inside_and_outside():
     # Inside Omega_1 / Omega_2: the cell and its edge face tend to one tangent plane.
     assert edge_face_misalignment((0.2, 0.3, 0.15, 0.25), 40)[-10:].max() < 1e-9
     assert edge_face_misalignment((0.1, 0.45, 0.2, 0.2), 40)[-10:].max() < 1e-9  # on x+2y=1
-    # (tau, sigma) = (0.34, 0.34) is outside Omega_1: the kink does not go away.
+    # (tau, sigma) = (0.34, 0.34) is outside Omega_1 (tau > 1 - sigma - tau): the edge
+    # face's own edge decays as tau^k, slower than the cell's (1 - r)^k, and keeps the
+    # direction of its start: the kink tends to a non-zero limit instead of to 0.
     with pytest.warns(CgdslWarning, match="Omega_1"):
         check_net_smoothness(0.2, 0.2, 0.34, 0.34)
-    for _ in range(3):
-        assert edge_face_misalignment((0.2, 0.2, 0.34, 0.34), 45)[-15:].max() > 1e-3
+    for seed in range(3):
+        m = edge_face_misalignment((0.2, 0.2, 0.34, 0.34), 45, seed)
+        assert m[-1] > 1e-5 and m[-1] > 0.5 * m[-15]
