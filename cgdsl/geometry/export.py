@@ -166,13 +166,15 @@ def _write_3mf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
     reports = [_mesh_report(v, t, "3mf") for v, t, _ in parts]
     report = dict(reports[0])
     if len(parts) > 1:
-        report.update(
-            {
-                "objects": len(parts),
-                "triangles": sum(r["triangles"] for r in reports),
-                "watertight": all(r["watertight"] for r in reports),
-            }
-        )
+        report = {
+            "format": "3mf",
+            "objects": len(parts),
+            "vertices": sum(r["vertices"] for r in reports),
+            "triangles": sum(r["triangles"] for r in reports),
+            "watertight": all(r["watertight"] for r in reports),
+        }
+        if report["watertight"]:
+            report["volume"] = sum(r["volume"] for r in reports)
     return report
 
 
