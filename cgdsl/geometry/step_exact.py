@@ -36,6 +36,7 @@ __all__ = [
     "solid_to_brep",
     "curve_to_occ",
     "export_step",
+    "exact_volume",
     "DEFAULT_REL_TOL",
 ]
 
@@ -43,6 +44,7 @@ __all__ = [
 DEFAULT_REL_TOL = 1e-3
 
 CC_SCHEMES = ("catmull-clark", "catmull_clark", "cc")
+NU_CC_SCHEMES = ("nu-catmull-clark", "nurss-catmull-clark", "nu_catmull_clark")
 
 
 @dataclass
@@ -193,6 +195,8 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
     """Exact and fitted patches of a Surface value's limit (Catmull-Clark family)."""
     scheme = surface.scheme.lower()
     cage = surface.cage
+    if scheme in NU_CC_SCHEMES:
+        return _nu_patches(surface)
     if scheme not in CC_SCHEMES:
         raise ExportError(
             f"exact STEP supports Catmull-Clark surfaces; {surface.scheme!r} is not "
@@ -210,6 +214,41 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
         boundary=str(boundary),
         tol=tol,
     )
+
+
+def _nu_patches(surface: Surface) -> LimitPatches:
+    """Exact patches of a non-uniform (possibly rational) Catmull-Clark surface.
+
+    Only tensor-product regions are exact; anything else is refused (no fitting for the
+    non-uniform schemes yet).
+    """
+    from cgdsl.kernel.patches import catmull_clark_patches
+
+    cage = surface.cage
+    intervals = (cage.knot_intervals or {}).get("edge")
+    if intervals is None:
+        intervals = np.ones(cage.topology.n_edges)
+    boundary = (surface.options or {}).get("boundary", "edge-only")
+    layout = catmull_clark_patches(
+        cage.topology,
+        cage.vertices,
+        crease_edges=cage.crease_edges,
+        crease_sharpness=cage.crease_sharpness,
+        corner_vertices=cage.corner_vertices,
+        corner_sharpness=cage.corner_sharpness,
+        weights=cage.weights,
+        boundary=str(boundary),
+        edge_intervals=intervals,
+    )
+    if len(layout.irregular_faces):
+        f = int(layout.irregular_faces[0])
+        raise ExportError(
+            f"exact STEP of {surface.scheme}: {len(layout.irregular_faces)} faces (first: "
+            f"face {f}) are not in a closed tensor-product region of valence-4 vertices with "
+            "consistent knot intervals; only such regions are written exactly so far "
+            "(export with faceted=true, or STL/3MF)"
+        )
+    return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
 
 
 def surface_to_brep(
@@ -472,6 +511,20 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
     raise ExportError(f"exact STEP cannot write a {type(value).__name__}")
 
 
+def exact_volume(shape: Any, eps: float = 1e-9) -> float:
+    """Enclosed volume by OCCT's adaptive integration.
+
+    The default (fixed-order) ``BRepGProp`` integration is off by ~0.1 % on rational
+    faces with triple knots (an exact NURBS torus); the adaptive one reaches 1e-10.
+    """
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, props, eps)
+    return float(props.Mass())
+
+
 def _count_faces(shape: Any) -> int:
     from OCP.TopAbs import TopAbs_FACE
     from OCP.TopExp import TopExp_Explorer
@@ -496,7 +549,7 @@ def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None =
     max_deviation, max_normal_gap_deg, tol, valid, closed, volume (solids), bytes,
     notes.
     """
-    from cgdsl.geometry.step_faceted import shape_is_valid, shape_volume, write_step_shape
+    from cgdsl.geometry.step_faceted import shape_is_valid, write_step_shape
 
     options = dict(options or {})
     path = pathlib.Path(path)
@@ -527,5 +580,5 @@ def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None =
         }
     )
     if out.closed:
-        report["volume"] = shape_volume(shape)
+        report["volume"] = exact_volume(shape)
     return report

@@ -42,6 +42,7 @@ __all__ = [
     "doo_sabin_patches",
     "insert_knot",
     "clamp_uniform",
+    "clamp_knots",
     "uniform_knots",
     "limit_positions_cc",
     "limit_positions_sharp",
@@ -183,10 +184,54 @@ def clamp_uniform(poles: np.ndarray, degree: int, axis: int = 0):
     return T, np.moveaxis(P, 0, axis)
 
 
-def _to_patch(net_h: np.ndarray, degree: int, faces: np.ndarray, exact: bool) -> BSplinePatch:
-    """Uniform homogeneous net (nu, nv, 4) -> clamped :class:`BSplinePatch`."""
-    ku, net = clamp_uniform(net_h, degree, axis=0)
-    kv, net = clamp_uniform(net, degree, axis=1)
+def clamp_knots(knots: np.ndarray, poles: np.ndarray, degree: int, axis: int = 0):
+    """Clamp any B-spline along ``axis``: domain ends to multiplicity ``degree`` + 1.
+
+    Knot insertion at the domain ends (knots[p] and knots[n]) until each has
+    multiplicity ``degree``, then the poles and knots outside the domain are dropped.
+    The surface/curve over the domain is unchanged.
+    """
+    P = np.moveaxis(np.asarray(poles, dtype=float), axis, 0)
+    T = np.asarray(knots, dtype=float).copy()
+    p = degree
+    n = P.shape[0]
+    if len(T) != n + p + 1:
+        raise ParameterError(f"{n} poles of degree {p} need {n + p + 1} knots, got {len(T)}")
+    lo, hi = float(T[p]), float(T[n])
+    if not hi > lo:
+        raise GeometryError("B-spline with an empty parameter domain (all knot intervals 0)")
+    while int(np.sum(T == lo)) < p:
+        T, P = insert_knot(T, P, p, lo)
+    while int(np.sum(T == hi)) < p:
+        T, P = insert_knot(T, P, p, hi)
+    j = int(np.flatnonzero(T == lo)[-1])  # first span of the domain is [T[j], T[j+1]]
+    P = P[j - p :]
+    T = T[j - p :].copy()
+    j2 = int(np.flatnonzero(T == hi)[0])  # last span is [T[j2-1], T[j2]]
+    P = P[: j2]
+    T = T[: j2 + p + 1].copy()
+    T[: p + 1] = lo
+    T[-p - 1 :] = hi
+    return T, np.moveaxis(P, 0, axis)
+
+
+def _to_patch(
+    net_h: np.ndarray,
+    degree: int,
+    faces: np.ndarray,
+    exact: bool,
+    knots_u: np.ndarray | None = None,
+    knots_v: np.ndarray | None = None,
+) -> BSplinePatch:
+    """Homogeneous net (nu, nv, 4) with flat knots (default uniform) -> clamped patch."""
+    if knots_u is None:
+        ku, net = clamp_uniform(net_h, degree, axis=0)
+    else:
+        ku, net = clamp_knots(knots_u, net_h, degree, axis=0)
+    if knots_v is None:
+        kv, net = clamp_uniform(net, degree, axis=1)
+    else:
+        kv, net = clamp_knots(knots_v, net, degree, axis=1)
     w = net[..., 3]
     if not (w > 0).all():
         raise GeometryError("rational patch with a non-positive weight")
@@ -201,6 +246,44 @@ def _to_patch(net_h: np.ndarray, degree: int, faces: np.ndarray, exact: bool) ->
         faces=np.asarray(faces, dtype=np.int64),
         exact=exact,
     )
+
+
+def _straight_edges(topology, h: np.ndarray, before: int, after: int) -> np.ndarray | None:
+    """Edges of the straight line through half-edges h (k,): ``before`` edges before h's
+    start and ``after`` past its end, across valence-4 vertices. (k, before+1+after)
+    edge ids, or None if the line leaves the mesh or crosses a vertex of another valence.
+    """
+    t = topology
+    nxt, prv, tw, ce = t.corner_next, t.corner_prev, t.corner_twin, t.corner_edge
+    val = t.vertex_valence
+    fv = t.face_vertices
+    cols = [ce[h]]
+    cur = h
+    for _ in range(before):
+        # Straight predecessor of A -> B: X -> A with A of valence 4: prev(twin(prev h)).
+        if (val[fv[cur]] != 4).any() or (tw[prv[cur]] < 0).any():
+            return None
+        cur = prv[tw[prv[cur]]]
+        cols.insert(0, ce[cur])
+    cur = h
+    for _ in range(after):
+        # Straight successor: next(twin(next h)), B of valence 4.
+        if (val[fv[nxt[cur]]] != 4).any() or (tw[nxt[cur]] < 0).any():
+            return None
+        cur = nxt[tw[nxt[cur]]]
+        cols.append(ce[cur])
+    return np.stack(cols, axis=1)
+
+
+def _nu_knots(intervals: np.ndarray) -> np.ndarray:
+    """Flat cubic knots from the intervals of the edges -2 .. W+1 of a block row.
+
+    Convention (Sederberg et al. 1998, as in :mod:`cgdsl.kernel.nonuniform`): the edge
+    between poles j and j+1 has interval t[j+3] - t[j+2]; the outermost knots do not
+    affect the domain and are set one unit further out.
+    """
+    spans = np.concatenate([[1.0], intervals, [1.0]])
+    return np.concatenate([[0.0], np.cumsum(spans)])
 
 
 # --------------------------------------------------------------------------------------
@@ -523,6 +606,7 @@ def catmull_clark_patches(
     weights: np.ndarray | None = None,
     max_span: int | None = None,
     boundary: str = "edge-only",
+    edge_intervals: np.ndarray | None = None,
 ) -> PatchLayout:
     """The exact bicubic patches of a Catmull-Clark limit surface, packed.
 
@@ -537,6 +621,11 @@ def catmull_clark_patches(
         boundary: Catmull-Clark boundary option, "edge-only" (one-face boundary
             vertices are crease vertices: their faces are irregular) or
             "edge-and-corner" (they are sharp corners: corner patches).
+        edge_intervals: (E,) knot intervals of non-uniform Catmull-Clark, or None. Exact
+            non-uniform patches need tensor-product intervals (every quad's opposite
+            edges equal, so intervals are constant along each strip) and a closed,
+            crease-free region around each block (two rings of valence-4 vertices):
+            faces where that fails are reported irregular.
 
     Returns:
         :class:`PatchLayout` with clamped patches and the irregular faces.
@@ -566,15 +655,55 @@ def catmull_clark_patches(
     if len(semi_v):
         touch = np.isin(topology.face_vertices, semi_v)
         regular &= np.bincount(topology.corner_face, weights=touch, minlength=topology.n_faces) == 0
+    d = None
+    if edge_intervals is not None:
+        d = np.asarray(edge_intervals, dtype=float)
+        if d.shape != (topology.n_edges,) or not np.isfinite(d).all() or (d < 0).any():
+            raise ParameterError(
+                f"edge_intervals must be {topology.n_edges} finite numbers >= 0, got shape "
+                f"{d.shape}"
+            )
+        # Tensor-product intervals: a quad's opposite edges carry the same interval.
+        quad = topology.face_sizes == 4
+        ce = topology.corner_edge
+        o = topology.face_offsets[:-1]
+        opp_ok = np.zeros(topology.n_faces, dtype=bool)
+        q = np.flatnonzero(quad)
+        opp_ok[q] = (d[ce[o[q]]] == d[ce[o[q] + 2]]) & (d[ce[o[q] + 1]] == d[ce[o[q] + 3]])
+        if not opp_ok[quad].all():
+            regular = np.zeros_like(regular)  # not a tensor product anywhere: no exact patch
+        if sharp.any():
+            regular = np.zeros_like(regular)  # NU boundaries/creases: not handled exactly
     blocks = pack_regular_faces(topology, regular, sharp, max_span)
     patches = []
     face_patch = np.full(topology.n_faces, -1, dtype=np.int64)
-    for bi, (fgrid, rgrid) in enumerate(blocks):
+    dropped = []
+    for fgrid, rgrid in blocks:
         W, H = fgrid.shape
         nets = catmull_clark_face_nets(topology, Ph, fgrid.ravel(), rgrid.ravel(), sharp)
         net = _block_net(nets, W, H)
-        patches.append(_to_patch(net, 3, fgrid, exact=True))
-        face_patch[fgrid.ravel()] = bi
+        ku = kv = None
+        if d is not None:
+            off = topology.face_offsets
+            hu = off[fgrid[:, 0]] + rgrid[:, 0] % 4  # bottom edges of the first row
+            hv = off[fgrid[0, :]] + (rgrid[0, :] + 1) % 4  # right edges, first column
+            eu = _straight_edges(topology, hu[:1], 2, 0)
+            eu2 = _straight_edges(topology, hu[-1:], 0, 2)
+            ev = _straight_edges(topology, hv[:1], 2, 0)
+            ev2 = _straight_edges(topology, hv[-1:], 0, 2)
+            if eu is None or eu2 is None or ev is None or ev2 is None:
+                dropped.append(fgrid.ravel())
+                continue
+            iu = np.concatenate([d[eu[0, :2]], d[topology.corner_edge[hu]], d[eu2[0, 1:]]])
+            iv = np.concatenate([d[ev[0, :2]], d[topology.corner_edge[hv]], d[ev2[0, 1:]]])
+            if iu[2:-2].sum() == 0 or iv[2:-2].sum() == 0:
+                continue  # a degenerate block (zero width): no surface area to write
+            ku, kv = _nu_knots(iu), _nu_knots(iv)
+        face_patch[fgrid.ravel()] = len(patches)
+        patches.append(_to_patch(net, 3, fgrid, exact=True, knots_u=ku, knots_v=kv))
+    if dropped:
+        regular = regular.copy()
+        regular[np.concatenate(dropped)] = False
     return PatchLayout(
         patches=tuple(patches),
         irregular_faces=np.flatnonzero(~regular),

@@ -143,7 +143,7 @@ def volume(shape):
     from OCP.GProp import GProp_GProps
 
     g = GProp_GProps()
-    BRepGProp.VolumeProperties_s(shape, g)
+    BRepGProp.VolumeProperties_s(shape, g, 1e-9)  # adaptive: the default is ~0.1 % off
     return g.Mass()
 
 
@@ -279,3 +279,31 @@ def test_reports_are_plain_data(tmp_path):
     assert rep["faces"] == rep["faces_exact"] + rep["faces_fitted"]
     assert rep["max_deviation"] <= rep["tol"]
     assert rep["max_normal_gap_deg"] >= 0
+
+
+def test_rational_torus_step_faces_lie_on_the_torus(tmp_path):
+    from cgdsl.geometry.step_exact import exact_volume
+    from cgdsl.kernel.nonuniform_shapes import nurbs_torus_cage
+
+    R, r = 30.0, 10.0
+    c = nurbs_torus_cage(R, r)
+    cage = ControlMesh(
+        vertices=c.points,
+        topology=c.topology,
+        weights=c.weights,
+        knot_intervals={"edge": c.intervals},
+    )
+    s = Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+    rep = export_step(s, tmp_path / "torus.step", {})
+    assert rep["faces"] == 4 and rep["faces_fitted"] == 0
+    shape, solids, surfaces, kinds = read_faces(tmp_path / "torus.step")
+    assert solids == 1 and all(kinds)
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for srf in surfaces:
+        u0, u1, v0, v1 = srf.Bounds()
+        for u, v in zip(rng.uniform(u0, u1, 50), rng.uniform(v0, v1, 50)):
+            p = srf.Value(u, v)
+            worst = max(worst, abs(np.hypot(np.hypot(p.X(), p.Y()) - R, p.Z()) - r))
+    assert worst < 1e-9
+    assert abs(exact_volume(shape) - 2 * np.pi**2 * R * r * r) < 1e-7 * 2 * np.pi**2 * R * r * r

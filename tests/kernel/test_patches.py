@@ -286,3 +286,70 @@ def test_bad_input_is_a_typed_error():
         catmull_clark_patches(t, P[:, :2])
     with pytest.raises(ParameterError, match="tol"):
         catmull_clark_limit_patches(t, P, tol=-1.0)
+
+
+# --------------------------------------------------------------------------------------
+# Non-uniform and rational
+
+
+def _tensor_intervals(t, nu, nv, du, dv):
+    """Edge intervals of the torus grid: du[i] on edges (i, j)-(i+1, j), dv[j] likewise."""
+    e = t.edges
+    i0, j0 = e[:, 0] // nv, e[:, 0] % nv
+    i1, j1 = e[:, 1] // nv, e[:, 1] % nv
+    along_u = j0 == j1
+    first_i = np.where((i0 + 1) % nu == i1, i0, i1)
+    first_j = np.where((j0 + 1) % nv == j1, j0, j1)
+    return np.where(along_u, du[first_i], dv[first_j])
+
+
+def test_nurbs_torus_cage_gives_exact_torus_patches():
+    from cgdsl.kernel.nonuniform_shapes import nurbs_torus_cage
+
+    R, r = 3.0, 1.0
+    c = nurbs_torus_cage(R, r)
+    lay = catmull_clark_patches(c.topology, c.points, weights=c.weights, edge_intervals=c.intervals)
+    assert len(lay.irregular_faces) == 0 and len(lay.patches) == 4
+    assert all(p.weights is not None for p in lay.patches)
+    rng = np.random.default_rng(0)
+    for p in lay.patches:
+        (u0, u1), (v0, v1) = p.domain
+        X = p.evaluate(rng.uniform(u0, u1, 100), rng.uniform(v0, v1, 100))
+        # Independent: the implicit torus (sqrt(x^2 + y^2) - R)^2 + z^2 = r^2.
+        assert np.abs(np.hypot(np.hypot(X[:, 0], X[:, 1]) - R, X[:, 2]) - r).max() < 1e-12
+
+
+def test_nonuniform_patches_survive_a_refinement_step():
+    """The limit does not change under refinement: the patches of the cage and those of
+    its NU Catmull-Clark refinement (the non-uniform engineer's rules and interval
+    update) describe the same surface."""
+    from cgdsl.kernel.nonuniform import nu_subdivide
+
+    nu, nv = 12, 8
+    P, faces = torus_cage(nu, nv, noise=0.1, seed=11)
+    t = topology_from_faces(faces=faces)
+    rng = np.random.default_rng(5)
+    d = _tensor_intervals(t, nu, nv, rng.uniform(0.3, 2.0, nu), rng.uniform(0.3, 2.0, nv))
+    lay = catmull_clark_patches(t, P, edge_intervals=d)
+    assert len(lay.irregular_faces) == 0
+    X1, t1, d1, _ = nu_subdivide(P, t, "nu-catmull-clark", d, levels=1)
+    lay1 = catmull_clark_patches(t1, X1, edge_intervals=d1)
+    assert len(lay1.irregular_faces) == 0
+    fine = [occ_surface(p) for p in lay1.patches]
+    pts = []
+    for p in lay.patches:
+        (u0, u1), (v0, v1) = p.domain
+        pts.append(p.evaluate(rng.uniform(u0, u1, 8), rng.uniform(v0, v1, 8)))
+    assert occ_distance(fine, np.concatenate(pts)).max() < 1e-9
+    # Unequal intervals really change the surface (the test is not vacuous).
+    uni = [occ_surface(p) for p in catmull_clark_patches(t, P).patches]
+    assert occ_distance(uni, np.concatenate(pts)).max() > 1e-3
+
+
+def test_non_tensor_intervals_are_not_exact():
+    P, faces = torus_cage(8, 6)
+    t = topology_from_faces(faces=faces)
+    d = np.ones(t.n_edges)
+    d[0] = 2.0  # one edge differs from its opposite edge
+    lay = catmull_clark_patches(t, P, edge_intervals=d)
+    assert len(lay.patches) == 0 and len(lay.irregular_faces) == t.n_faces
