@@ -406,6 +406,7 @@ def nu_catmull_clark_step(
     intervals: Any | None = None,
     boundary: str = "edge-only",
     corners: Any | None = None,
+    strict: bool = True,
 ) -> NUStep:
     """One NU Catmull-Clark step (18.7.11)-(18.7.18) on the :func:`quad_split` topology.
 
@@ -415,6 +416,9 @@ def nu_catmull_clark_step(
         boundary: "edge-only" (boundary loops are periodic curves) or "edge-and-corner"
             (boundary vertices with one face are kept and end the boundary curves).
         corners: optional (V,) bool or vertex indices of extra fixed boundary vertices.
+        strict: refuse zero patterns whose printed rules divide 0 by 0 (the user's input,
+            see the module docstring); :func:`nu_refine` passes False for the levels
+            after the first, whose halved zero intervals legitimately cluster.
 
     Returns:
         :class:`NUStep` (fine topology in quad_split order: F face points, E edge points,
@@ -457,7 +461,7 @@ def nu_catmull_clark_step(
     B = (T0[c_s] + T0[e_s], T1[c_s] + T1[e_s])
     w0, w1, w2 = _mul(A, B)
     face_sum0 = np.bincount(cf, weights=w0, minlength=F)
-    bad = np.flatnonzero(face_sum0 <= 0)
+    bad = np.flatnonzero(face_sum0 <= 0) if strict else ()
     if len(bad):
         f = int(bad[0])
         raise ParameterError(
@@ -465,18 +469,19 @@ def nu_catmull_clark_step(
             "zero knot intervals on too many edges around it: every weight of (18.7.12) is 0 "
             "(a knot of multiplicity 4 would tear the surface there)"
         )
-    S_face = coo_to_csr(cf, fv, w0 / face_sum0[cf], (F, V))
+    wl = _lead(cf, F, w0, w1, w2)
+    S_face = coo_to_csr(cf, fv, wl / np.bincount(cf, weights=wl, minlength=F)[cf], (F, V))
 
     # ---- edge midpoints M (18.7.15); boundary edges by the curve rule (18.7.2) ----
     s0 = 2 * np.arange(E, dtype=np.int64)
     s1 = s0 + 1
-    wt_p0 = T0[s1]  # P at edges[e,0] weighted by the intervals at the other end
-    wt_p1 = T0[s0]
-    is_b = t.edge_is_boundary
-    if is_b.any():
+    # P at edges[e,0] weighted by the intervals at the other end (value, zero count)
+    wt_p0 = (T0[s1], T1[s1])
+    wt_p1 = (T0[s0], T1[s0])
+    if t.edge_is_boundary.any():
         wt_p0, wt_p1 = _boundary_edge_weights(t, rot, d, corner_flag, wt_p0, wt_p1)
-    msum = wt_p0 + wt_p1
-    bad = np.flatnonzero(msum <= 0)
+    msum = wt_p0[0] + wt_p1[0]
+    bad = np.flatnonzero(msum <= 0) if strict else ()
     if len(bad):
         e = int(bad[0])
         a, b = (int(x) for x in t.edges[e])
@@ -486,10 +491,12 @@ def nu_catmull_clark_step(
             "would tear the surface)"
         )
     er = np.arange(E, dtype=np.int64)
+    er2 = np.concatenate([er, er])
+    mw = _lead(er2, E, *(np.concatenate([wt_p0[k], wt_p1[k]]) for k in range(2)))
     M = coo_to_csr(
-        np.concatenate([er, er]),
+        er2,
         np.concatenate([t.edges[:, 0], t.edges[:, 1]]),
-        np.concatenate([wt_p0 / msum, wt_p1 / msum]),
+        mw / np.bincount(er2, weights=mw, minlength=E)[er2],
         (E, V),
     )
 
@@ -497,12 +504,21 @@ def nu_catmull_clark_step(
     ca, cb = t.edge_corners[:, 0], t.edge_corners[:, 1]
     inner = np.flatnonzero(cb >= 0)
     ha, hb = ca[inner], cb[inner]
-    side_a = d[ce[prv[ha]]] + d[ce[nxt[ha]]]  # face(a)'s edges next to e
-    side_b = d[ce[prv[hb]]] + d[ce[nxt[hb]]]
-    tot = side_a + side_b
-    safe = np.where(tot > 0, tot, 1.0)
-    alpha_a = np.where(tot > 0, side_b / (2 * safe), 0.0)  # face a weighted by b's side
-    alpha_b = np.where(tot > 0, side_a / (2 * safe), 0.0)
+    dz = (d == 0).astype(np.float64)
+    ea, eb = (ce[prv[ha]], ce[nxt[ha]]), (ce[prv[hb]], ce[nxt[hb]])
+    # Face a is weighted by the intervals of face b's edges next to e and vice versa;
+    # where all four vanish (18.7.14 says alpha = 0) we take the epsilon limit.
+    ni = len(inner)
+    gi = np.concatenate([np.arange(ni), np.arange(ni)])
+    side = _lead(
+        gi,
+        ni,
+        np.concatenate([d[eb[0]] + d[eb[1]], d[ea[0]] + d[ea[1]]]),
+        np.concatenate([dz[eb[0]] + dz[eb[1]], dz[ea[0]] + dz[ea[1]]]),
+    )
+    tot = np.bincount(gi, weights=side, minlength=ni)
+    alpha_a = side[:ni] / (2 * tot)
+    alpha_b = side[ni:] / (2 * tot)
     keep = np.ones(E)
     keep[inner] = 1.0 - alpha_a - alpha_b
     AF = coo_to_csr(
@@ -555,10 +571,11 @@ def _boundary_edge_weights(
     rot: _Rotation,
     d: np.ndarray,
     corner_flag: np.ndarray,
-    wt_p0: np.ndarray,
-    wt_p1: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Curve rule (18.7.2) Q_{2i+1} for boundary edges: weights of edges[e,0] and [e,1]."""
+    wt_p0: tuple[np.ndarray, np.ndarray],
+    wt_p1: tuple[np.ndarray, np.ndarray],
+) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Curve rule (18.7.2) Q_{2i+1} for boundary edges: weights of edges[e,0] and [e,1]
+    as (value, zero count) pairs."""
     V = t.n_vertices
     out_edge = np.full(V, -1, dtype=np.int64)
     in_edge = np.full(V, -1, dtype=np.int64)
@@ -568,19 +585,23 @@ def _boundary_edge_weights(
     h = t.edge_corners[be, 0]  # the one half-edge, v -> w
     v = t.face_vertices[h]
     w = t.face_vertices[t.corner_next[h]]
-    d0 = d[be]
+    e_before = np.where(corner_flag[v], be, in_edge[v])
+    e_after = np.where(corner_flag[w], be, out_edge[w])
     # The curve continues before v along v's incoming boundary edge and after w along
     # w's outgoing one; at a corner it ends, with the edge's own interval mirrored.
-    d_before = np.where(corner_flag[v], d0, d[in_edge[v]])
-    d_after = np.where(corner_flag[w], d0, d[out_edge[w]])
-    wv = d0 + 2 * d_after
-    ww = d0 + 2 * d_before
+    dz = (d == 0).astype(np.float64)
     v_is_0 = v == t.edges[be, 0]
-    wt_p0 = wt_p0.copy()
-    wt_p1 = wt_p1.copy()
-    wt_p0[be] = np.where(v_is_0, wv, ww)
-    wt_p1[be] = np.where(v_is_0, ww, wv)
-    return wt_p0, wt_p1
+    out0, out1 = [], []
+    for arr in (d, dz):
+        wv = arr[be] + 2 * arr[e_after]
+        ww = arr[be] + 2 * arr[e_before]
+        a0 = wt_p0[len(out0)].copy()
+        a1 = wt_p1[len(out1)].copy()
+        a0[be] = np.where(v_is_0, wv, ww)
+        a1[be] = np.where(v_is_0, ww, wv)
+        out0.append(a0)
+        out1.append(a1)
+    return (out0[0], out0[1]), (out1[0], out1[1])
 
 
 def _nucc_vertex_rows(
@@ -640,12 +661,15 @@ def _nucc_vertex_rows(
     if len(bv):
         e_in = _edge_of_slot(rot.bnd_in_slot)
         e_out = _edge_of_slot(rot.bnd_out_slot)
-        d_m, d_p = d[e_in], d[e_out]
-        s = d_m + d_p
-        fixed = corner_flag[bv] | (s <= 0)
-        ss = np.where(s > 0, 2 * s, 1.0)
-        w_in = np.where(fixed, 0.0, d_p / ss)  # the edge point before weighted by d after
-        w_out = np.where(fixed, 0.0, d_m / ss)
+        nb = len(bv)
+        gb = np.concatenate([np.arange(nb), np.arange(nb)])
+        # The edge point before is weighted by the interval after and vice versa.
+        lw = _lead(gb, nb, np.concatenate([d[e_out], d[e_in]]),
+                   np.concatenate([dz[e_out], dz[e_in]]))
+        s = 2 * np.bincount(gb, weights=lw, minlength=nb)
+        fixed = corner_flag[bv]
+        w_in = np.where(fixed, 0.0, lw[:nb] / s)
+        w_out = np.where(fixed, 0.0, lw[nb:] / s)
         w_self = np.where(fixed, 1.0, 0.5)
         BE = coo_to_csr(
             np.concatenate([bv, bv]), np.concatenate([e_in, e_out]), np.concatenate([w_in, w_out]),
@@ -661,7 +685,10 @@ def _nucc_vertex_rows(
 
 
 def nu_doo_sabin_step(
-    topology: Topology, intervals: Any | None = None, boundary: str = "chaikin"
+    topology: Topology,
+    intervals: Any | None = None,
+    boundary: str = "chaikin",
+    strict: bool = True,
 ) -> NUStep:
     """One NU Doo-Sabin step (18.7.9) with interval update (18.7.10), dual_split topology.
 
@@ -675,6 +702,8 @@ def nu_doo_sabin_step(
             the uniform scheme's boundary rule. "none": the interior rule everywhere,
             which on an open regular grid is exact knot insertion of the biquadratic
             B-spline on its domain.
+        strict: refuse zero patterns whose printed rules divide 0 by 0 (user input);
+            False (levels after the first) takes the epsilon limit instead.
 
     Returns:
         :class:`NUStep`: fine vertex h is the point of coarse corner h.
@@ -691,9 +720,9 @@ def nu_doo_sabin_step(
     nxt, prv, cf = t.corner_next, t.corner_prev, t.corner_face
     # w_h = d_{h-1,h} d_{h+1,h}: the intervals at both face neighbours along the edges
     # towards P_h.
-    w = dsl[out[prv]] * dsl[inn]
-    wsum = np.bincount(cf, weights=w, minlength=F)
-    bad = np.flatnonzero(wsum <= 0)
+    dsz = (dsl == 0).astype(np.float64)
+    wpoly = _mul((dsl[out[prv]], dsz[out[prv]]), (dsl[inn], dsz[inn]))
+    bad = np.flatnonzero(np.bincount(cf, weights=wpoly[0], minlength=F) <= 0) if strict else ()
     if len(bad):
         f = int(bad[0])
         raise ParameterError(
@@ -701,6 +730,8 @@ def nu_doo_sabin_step(
             "product d_(h-1,h) d_(h+1,h) of (18.7.9) is 0 (two zero intervals in a row make a "
             "quadratic triple knot that tears the surface)"
         )
+    w = _lead(cf, F, *wpoly)
+    wsum = np.bincount(cf, weights=w, minlength=F)
     beta = (w[nxt[nxt]] + w[prv[prv]]) / (8.0 * wsum[cf])
     ph, pg = face_corner_pairs(t)
     n = t.face_sizes[cf[ph]].astype(np.float64)
@@ -718,7 +749,7 @@ def nu_doo_sabin_step(
             f"boundary must be one of {', '.join(DS_BOUNDARY_OPTIONS)}, got {boundary!r}"
         )
     if boundary == "chaikin" and not t.is_closed:
-        rows, cols, vals = _ds_boundary(t, dsl, rows, cols, vals)
+        rows, cols, vals = _ds_boundary(t, dsl, rows, cols, vals, strict)
     S = coo_to_csr(rows, cols, vals, (H, t.n_vertices))
     fine, _maps = dual_split(t)
 
@@ -743,7 +774,12 @@ def nu_doo_sabin_step(
 
 
 def _ds_boundary(
-    t: Topology, dsl: np.ndarray, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray
+    t: Topology,
+    dsl: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    vals: np.ndarray,
+    strict: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Replace the rows of boundary corners by the NU Chaikin points (18.7.1)."""
     H = t.n_corners
@@ -763,7 +799,7 @@ def _ds_boundary(
     pu = prv[only_in]
     du, dv2 = dsl[out[pu]], dsl[inn[pu]]
     for s_, hs in ((dv + dw, only_out), (du + dv2, only_in)):
-        bad = np.flatnonzero(s_ <= 0)
+        bad = np.flatnonzero(s_ <= 0) if strict else ()
         if len(bad):
             h0 = int(hs[bad[0]])
             raise ParameterError(
@@ -771,6 +807,12 @@ def _ds_boundary(
                 f"{int(t.corner_face[h0])}: both knot intervals of its boundary edge are 0 "
                 "(a quadratic triple knot tears the boundary curve)"
             )
+    # Both intervals of a boundary edge zero (possible only when not strict): the limit
+    # of equal vanishing intervals.
+    both0 = (dv + dw) <= 0
+    dv, dw = np.where(both0, 1.0, dv), np.where(both0, 1.0, dw)
+    both0 = (du + dv2) <= 0
+    du, dv2 = np.where(both0, 1.0, du), np.where(both0, 1.0, dv2)
     r = [rows[keep], both, only_out, only_out, only_in, only_in]
     c = [cols[keep], fv[both], fv[only_out], fv[nxt[only_out]], fv[only_in], fv[pu]]
     v = [
@@ -909,10 +951,12 @@ def nu_refine(
     topo, cur, cor = topology, d, cflag
     for _ in range(levels):
         if scheme == NU_CC:
-            st = nu_catmull_clark_step(topo, cur, boundary=boundary, corners=cor)
+            st = nu_catmull_clark_step(
+                topo, cur, boundary=boundary, corners=cor, strict=not steps
+            )
             cor = st.corners if st.corners is not None and st.corners.any() else None
         else:
-            st = nu_doo_sabin_step(topo, cur, boundary=boundary)
+            st = nu_doo_sabin_step(topo, cur, boundary=boundary, strict=not steps)
         steps.append(st)
         topo, cur = st.topology, st.intervals
     out = tuple(steps)

@@ -148,16 +148,19 @@ def grid_edge_intervals(topo: Topology, ids: np.ndarray, du: np.ndarray, dv: np.
     return d
 
 
-def quad_split_ids(coarse: Topology, ids: np.ndarray, periodic: bool) -> np.ndarray:
-    """Grid positions of the fine vertices after one quad_split (F, E, V order)."""
+def quad_split_ids(coarse: Topology, ids: np.ndarray, periodic) -> np.ndarray:
+    """Grid positions of the fine vertices after one quad_split (F, E, V order).
+
+    ``periodic``: a bool for both grid axes, or a pair (axis 0, axis 1)."""
+    pa, pb = (periodic, periodic) if isinstance(periodic, bool) else periodic
     m, n = ids.shape
     F, E = coarse.n_faces, coarse.n_edges
-    he = {}
+    by_diagonal = {}  # a quad is found from either pair of opposite corners
     for f, face in enumerate(coarse.faces()):
-        for i, v in enumerate(face):
-            he[(v, face[(i + 1) % len(face)])] = f
-    M = 2 * m if periodic else 2 * m - 1
-    N = 2 * n if periodic else 2 * n - 1
+        by_diagonal[frozenset((face[0], face[2]))] = f
+        by_diagonal[frozenset((face[1], face[3]))] = f
+    M = 2 * m if pa else 2 * m - 1
+    N = 2 * n if pb else 2 * n - 1
     out = np.full((M, N), -1, dtype=np.int64)
     for a in range(M):
         for b in range(N):
@@ -170,7 +173,55 @@ def quad_split_ids(coarse: Topology, ids: np.ndarray, periodic: bool) -> np.ndar
             elif a % 2 == 0:
                 out[a, b] = F + coarse.edge_index(np.array([[ids[a0, b0], ids[a0, b1]]]))[0]
             else:
-                out[a, b] = he[(ids[a0, b0], ids[a1, b0])]
+                out[a, b] = by_diagonal[frozenset((int(ids[a0, b0]), int(ids[a1, b1])))]
+    return out
+
+
+def cubic_limit_periodic(P: np.ndarray, d: np.ndarray, eps: float = 1e-100) -> np.ndarray:
+    """Points of a periodic cubic B-spline at the knots of its vertices (B-spline to
+    Bezier in knot-interval form); d[i] = interval of edge (P_i, P_i+1). Zero intervals
+    are taken as ``eps`` (the value is continuous in the knots)."""
+    d = np.where(d == 0, eps, d)
+    dm1, dm2, dp1 = np.roll(d, 1), np.roll(d, 2), np.roll(d, -1)
+    Pm, Pp = np.roll(P, 1, axis=0), np.roll(P, -1, axis=0)
+    ex = (slice(None),) + (None,) * (P.ndim - 1)
+    R = (d[ex] * Pm + (dm2 + dm1)[ex] * P) / (dm2 + dm1 + d)[ex]
+    L = ((d + dp1)[ex] * P + dm1[ex] * Pp) / (dm1 + d + dp1)[ex]
+    return (d[ex] * R + dm1[ex] * L) / (dm1 + d)[ex]
+
+
+def quadratic_knot_points_periodic(P: np.ndarray, d: np.ndarray, eps: float = 1e-100):
+    """Points of a periodic quadratic B-spline at the knot between P_a's and P_a+1's
+    spans: (d_a+1 P_a + d_a P_a+1) / (d_a + d_a+1); d[a] = interval of vertex a."""
+    d = np.where(d == 0, eps, d)
+    dp = np.roll(d, -1)
+    ex = (slice(None),) + (None,) * (P.ndim - 1)
+    return (dp[ex] * P + d[ex] * np.roll(P, -1, axis=0)) / (d + dp)[ex]
+
+
+def ds_split_ids(topo: Topology, ids: np.ndarray, periodic) -> np.ndarray:
+    """Grid positions of the fine vertices (= coarse corners) after one dual split.
+
+    Fine position (2 a0 + da, 2 b0 + db): the corner at grid vertex (a0 + da, b0 + db) of
+    the cell whose lowest corner is (a0, b0)."""
+    pa, pb = (periodic, periodic) if isinstance(periodic, bool) else periodic
+    m, n = ids.shape
+    pos = {int(ids[a, b]): (a, b) for a in range(m) for b in range(n)}
+    M = 2 * m if pa else 2 * (m - 1)
+    N = 2 * n if pb else 2 * (n - 1)
+    out = np.full((M, N), -1, dtype=np.int64)
+
+    def low(values, size):  # the first of two cyclically consecutive grid indices
+        x, y = sorted(set(values))
+        return x if (x + 1) % size == y else y
+
+    for f, face in enumerate(topo.faces()):
+        a0 = low([pos[v][0] for v in face], m)
+        b0 = low([pos[v][1] for v in face], n)
+        for i, v in enumerate(face):
+            a, b = pos[v]
+            out[2 * a0 + (a != a0), 2 * b0 + (b != b0)] = topo.face_offsets[f] + i
+    assert (out >= 0).all()
     return out
 
 
