@@ -288,7 +288,7 @@ class Interpreter:
         path = Path(path)
         label = str(path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")
         except FileNotFoundError:
             raise ImportFailed(f"no such file: {path}") from None
         except (OSError, UnicodeDecodeError) as exc:
@@ -517,7 +517,7 @@ class Interpreter:
         if cached is not None:
             return Namespace(stmt.alias, path, cached.names, stmt.span)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")
         except (OSError, UnicodeDecodeError) as exc:
             raise ImportFailed(f"cannot read {stmt.path}: {exc}", stmt.span) from None
         try:
@@ -999,6 +999,8 @@ def _arith(op: str, a: float, b: float, span: Span | None, right_span: Span | No
     else:  # `&` between numbers
         raise EvalError("`&` intersects two solids, got two numbers", span,
                         "for a logical and use `&&`")
+    if math.isnan(r):
+        raise EvalError(f"{show(a)} {op} {show(b)} is not a number", span)
     if not math.isfinite(r) and math.isfinite(a) and math.isfinite(b):
         raise EvalError(f"number overflow: {show(a)} {op} {show(b)} is too large", span)
     return r

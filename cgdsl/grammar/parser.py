@@ -92,14 +92,33 @@ def _describe_token(tok: Token) -> str:
     return f"`{text}`"
 
 
+# Tokens that continue an expression; listed together as "an operator".
+_OPERATORS = {"COMP_OP", "ADD_OP", "MUL_OP", "CIRCUMFLEX", "OROR", "ANDAND", "QMARK", "DOT",
+              "LPAR", "LSQB"}
+
+
+def _is_operator(name: str) -> bool:
+    if name in _OPERATORS:
+        return True
+    readable = _readable(name)
+    return readable in ("`||`", "`&&`", "`^`", "`?`", "`.`")
+
+
 def _expected_text(expected: set[str]) -> str:
     names = set(expected)
     parts: list[str] = []
     if len(names & _EXPR_START) >= 4:
         names -= _EXPR_START | {"LAMBDA_PARAMS", "LAMBDA_NAME", "ADD_OP", "LET"}
         parts.append("an expression")
+    operators = {n for n in names if _is_operator(n)}
+    if len(operators) >= 3:
+        names -= operators
+    else:
+        operators = set()
     readable = sorted({_readable(n) for n in names})
     parts.extend(readable)
+    if operators:
+        parts.append("an operator")
     if len(parts) > 8:
         parts = parts[:8] + ["..."]
     if len(parts) == 1:
@@ -128,6 +147,16 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
     if isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
         tok = exc.token
         expected = set(exc.expected) if exc.expected else set()
+        interactive = getattr(exc, "interactive_parser", None)
+        if interactive is not None:
+            # LALR merges lookahead sets of similar states; ask the parser which tokens
+            # really continue this input so "expected ..." lists only those.
+            try:
+                accepted = set(interactive.accepts())
+            except Exception:  # pragma: no cover - best effort, keep lark's own set
+                accepted = set()
+            if accepted:
+                expected = accepted
         at_end = tok is None or tok.type == "$END"
         if at_end:
             pos = len(text)
