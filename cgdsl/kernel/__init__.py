@@ -29,3 +29,31 @@ __all__ += [
     "affine_frame",
     "face_limit_points",
 ]
+
+# Corner-cutting curves (18.1, 18.2) and knot-interval B-spline curve subdivision
+# (18.6.1, 18.7.1).
+from cgdsl.kernel.curves import (  # noqa: E402
+    CutResult,
+    chaikin,
+    corner_cut,
+    corner_cut_result,
+)
+from cgdsl.kernel.curves import limit_points as curve_limit_points  # noqa: E402
+from cgdsl.kernel.knot_curves import (  # noqa: E402
+    KnotCurve,
+    knot_curve,
+    subdivide_knot_curve,
+)
+from cgdsl.kernel.knot_curves import to_bspline as knot_curve_to_bspline  # noqa: E402
+
+__all__ += [
+    "CutResult",
+    "chaikin",
+    "corner_cut",
+    "corner_cut_result",
+    "curve_limit_points",
+    "KnotCurve",
+    "knot_curve",
+    "subdivide_knot_curve",
+    "knot_curve_to_bspline",
+]

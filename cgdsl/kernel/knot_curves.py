@@ -1,0 +1,475 @@
+"""B-spline curve subdivision by knot intervals: seed 18.6.1 (uniform cubic) and 18.7.1.
+
+A :class:`KnotCurve` is a control polygon plus *knot intervals* (Sederberg et al. 1998):
+
+* quadratic: one interval per **vertex**, d_i = the parameter length of the curve piece
+  that P_i controls most (the segment whose middle control point is P_i);
+* cubic: one interval per **edge**, d_i = the parameter length of the piece in the
+  middle of edge P_i P_{i+1}.
+
+One subdivision step inserts a knot at the middle of every interval:
+
+* quadratic, (18.7.1): a corner cut with mu_i = d_i / (2 (d_i + d_{i+1})) and
+  lam_{i+1} = d_{i+1} / (2 (d_i + d_{i+1})) on edge P_i P_{i+1} (Chaikin when all d are
+  equal); both new points of vertex i get the interval d_i / 2;
+* cubic, (18.7.2): edge points
+  E_i = [(d_i + 2 d_{i+1}) P_i + (d_i + 2 d_{i-1}) P_{i+1}] / [2 (d_{i-1} + d_i + d_{i+1})]
+  and vertex points V_i = [d_i E_{i-1} + (d_{i-1} + d_i) P_i + d_{i-1} E_i] / [2 (d_{i-1} + d_i)];
+  the new polygon is V_0, E_0, V_1, E_1, ... and both halves of edge i get d_i / 2.
+  With equal intervals this is (18.6.1): E_i = (P_i + P_{i+1}) / 2,
+  V_i = (E_{i-1} + 2 P_i + E_i) / 4.
+
+Zero intervals are repeated knots: a quadratic vertex with d_i = 0 (a double knot) is
+interpolated with a corner (the cut points coincide with P_i: Corollary 18.2.2); for a
+cubic, one zero edge interval is a double knot (C1, curvature jump) and two adjacent zero
+intervals a triple knot: the curve passes through the vertex with a corner. Runs that
+would make a knot of multiplicity degree + 1 (two adjacent zero vertex intervals,
+quadratic; three adjacent zero edge intervals, cubic) break the curve and are refused.
+
+Open polygons use the seed's convention of 18.1 (repeated end points, P_{-1} = P_0,
+P_N = P_{N-1}) with zero intervals beyond the ends. The curve is then the clamped B-spline
+whose control points are the polygon with both end points doubled: it starts at P_0 and
+ends at P_{N-1}, tangent to the end edges, and every given interval is the length of one
+curve piece (N for quadratic, N - 1 for cubic). The end points stay fixed under
+subdivision. With ``d = 0`` at an open end the doubled end point drops out and the
+curve becomes the usual clamped B-spline of the polygon there.
+
+:func:`to_bspline` gives the explicit B-spline (degree, clamped knot vector, control
+points) as a :class:`cgdsl.kernel.bspline.BSplineCurve`. :func:`polygon_error_bound` gives
+a guaranteed bound on the distance between the polygon and the curve: with the Greville
+abscissae xi_j (control polygon L with L(xi_j) = P_j), C(t) - L(t) =
+sum_j N_j(t) (P_j - l(xi_j)) for the affine l that equals L on the piece of t (linear
+precision), so |C - L| <= max |P_j - l(xi_j)| over the control points active there.
+
+Pure numpy; no lark, OCP, trimesh, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import BudgetError, ParameterError
+from cgdsl.kernel.bspline import BSplineCurve
+from cgdsl.kernel.curves import MAX_CURVE_POINTS, check_polygon
+
+__all__ = [
+    "KnotCurve",
+    "knot_curve",
+    "quadratic_step",
+    "cubic_step",
+    "uniform_cubic_step",
+    "subdivide_knot_curve",
+    "subdivide_to_tolerance",
+    "to_bspline",
+    "polygon_error_bound",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class KnotCurve:
+    """A control polygon with knot intervals (read-only arrays).
+
+    Attributes:
+        degree: 2 (interval per vertex) or 3 (interval per edge).
+        points: (N, d) control points.
+        intervals: (N,) for degree 2; (N,) closed or (N - 1,) open for degree 3.
+        closed: closed (periodic) or open (ends interpolated).
+        levels: subdivision levels applied since the user's polygon.
+    """
+
+    degree: int
+    points: np.ndarray
+    intervals: np.ndarray
+    closed: bool
+    levels: int = 0
+
+    def __post_init__(self) -> None:
+        self.points.setflags(write=False)
+        self.intervals.setflags(write=False)
+
+
+def _interval_count(degree: int, n: int, closed: bool) -> int:
+    return n if (degree == 2 or closed) else n - 1
+
+
+def _check_runs(degree: int, d: np.ndarray, closed: bool) -> None:
+    """Refuse runs of zero intervals that make a knot of multiplicity degree + 1."""
+    z = d == 0
+    if z.all():
+        raise ParameterError("all knot intervals are 0: the curve has no extent")
+    run = degree  # zeros in a row that give multiplicity degree + 1 (interior)
+    m = z.size
+    if m < run:
+        return
+    if closed:
+        zz = np.concatenate([z, z[: run - 1]])
+        starts = np.arange(m)
+    else:
+        zz = z
+        starts = np.arange(m - run + 1)
+    ok = np.ones(starts.size, dtype=bool)
+    for o in range(run):
+        ok &= zz[starts + o]
+    bad = np.flatnonzero(ok)
+    if bad.size:
+        s = int(starts[bad[0]])
+        what = "vertices" if degree == 2 else "edges"
+        ids = ", ".join(str((s + o) % m) for o in range(run))
+        raise ParameterError(
+            f"knot intervals of {what} {ids} are all 0: a knot of multiplicity "
+            f"{degree + 1} > degree {degree} would break the curve"
+        )
+
+
+def knot_curve(
+    points: Any, *, degree: int, closed: bool, intervals: Any = None
+) -> KnotCurve:
+    """Validate a control polygon and its knot intervals (default: all 1 = uniform).
+
+    Raises:
+        GeometryError: bad points. ParameterError: degree not 2 or 3, wrong interval
+        count, negative or non-finite intervals, a zero run that breaks the curve.
+    """
+    if degree not in (2, 3) or isinstance(degree, bool):
+        raise ParameterError(f"degree must be 2 or 3, got {degree!r}")
+    p = check_polygon(points, closed)
+    if degree == 3 and not closed and p.shape[0] < 2:
+        raise ParameterError("an open cubic needs at least 2 points")
+    m = _interval_count(degree, p.shape[0], closed)
+    if intervals is None:
+        d = np.ones(m)
+    else:
+        try:
+            d = np.array(intervals, dtype=np.float64).ravel()
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"knot intervals must be numbers ({exc})") from None
+        if d.size != m:
+            per = "vertex" if degree == 2 else "edge"
+            raise ParameterError(
+                f"degree {degree} {'closed' if closed else 'open'} polygon of {p.shape[0]} "
+                f"points needs {m} knot intervals (one per {per}), got {d.size}"
+            )
+        if not np.all(np.isfinite(d)):
+            i = int(np.flatnonzero(~np.isfinite(d))[0])
+            raise ParameterError(f"knot interval {i} is not finite ({d[i]})")
+        if np.any(d < 0):
+            i = int(np.flatnonzero(d < 0)[0])
+            raise ParameterError(f"knot interval {i} = {d[i]:g} is negative")
+    _check_runs(degree, d, closed)
+    return KnotCurve(degree, p, d, closed)
+
+
+# --------------------------------------------------------------------------------------
+# One step
+
+
+def quadratic_step(
+    points: np.ndarray, intervals: np.ndarray, closed: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """(18.7.1): midpoint knot insertion for a quadratic, intervals per vertex.
+
+    Returns the 2N new points (A_0, B_0, A_1, B_1, ... as in corner cutting) and their
+    2N intervals.
+    """
+    p, d = points, intervals
+    n, dim = p.shape
+    d_next = np.roll(d, -1)
+    den = d + d_next  # per edge i = (P_i, P_{i+1})
+    if not closed:
+        den[-1] = 1.0  # no edge after the last vertex
+    safe = np.where(den > 0, den, 1.0)
+    mu = d / (2.0 * safe)  # cut on edge i from P_i
+    lam_next = d_next / (2.0 * safe)  # cut on edge i from P_{i+1}
+    lam = np.roll(lam_next, 1)  # lam_i belongs to edge i-1
+    out = np.empty((2 * n, dim))
+    edge = np.roll(p, -1, axis=0) - p
+    if not closed:
+        edge[-1] = 0.0
+    out[1::2] = p + mu[:, None] * edge
+    out[0::2] = p - lam[:, None] * np.roll(edge, 1, axis=0)
+    if not closed:
+        out[0] = p[0]
+    return out, np.repeat(d / 2.0, 2)
+
+
+def _cubic_points(
+    x: np.ndarray, d: np.ndarray, d_before: np.ndarray, d_after: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Edge points of edges (x_i, x_{i+1}) and vertex points of x_1 .. x_{M-1} (inner).
+
+    ``d`` (M - 1,) are the edge intervals, ``d_before``/``d_after`` the intervals of the
+    edge before the first / after the last (arrays of one value).
+    """
+    dm = np.concatenate([d_before, d[:-1]])  # d_{i-1}
+    dp = np.concatenate([d[1:], d_after])  # d_{i+1}
+    den = 2.0 * (dm + d + dp)
+    w0 = d + 2.0 * dp
+    w1 = d + 2.0 * dm
+    deg = den == 0  # only on degenerate (zero-length) phantom edges: any weights do
+    w0 = np.where(deg, 1.0, w0)
+    w1 = np.where(deg, 1.0, w1)
+    den = np.where(deg, 2.0, den)
+    e = (w0[:, None] * x[:-1] + w1[:, None] * x[1:]) / den[:, None]
+    # vertex points of x_1..x_{M-2}: between edges i-1 and i
+    da, db = d[:-1], d[1:]  # d_{i-1}, d_i for vertex i = 1..M-2
+    vden = 2.0 * (da + db)
+    triple = vden == 0  # two zero intervals: a triple knot, V_i = P_i (then E = P_i too)
+    vden_s = np.where(triple, 1.0, vden)
+    v = (db[:, None] * e[:-1] + (da + db)[:, None] * x[1:-1] + da[:, None] * e[1:]) / vden_s[
+        :, None
+    ]
+    v = np.where(triple[:, None], x[1:-1], v)
+    return e, v
+
+
+def cubic_step(
+    points: np.ndarray, intervals: np.ndarray, closed: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """(18.7.2): midpoint knot insertion for a cubic, intervals per edge.
+
+    Returns the new points V_0, E_0, V_1, E_1, ... (closed: 2N; open: 2N - 1, ending
+    with V_{N-1} = P_{N-1}) and the new intervals (two halves per edge).
+    """
+    p, d = points, intervals
+    n, dim = p.shape
+    if closed:
+        # Wrap one vertex either side so every real vertex is inner.
+        x = np.concatenate([p[-1:], p, p[:1], p[1:2]])
+        dd = np.concatenate([d[-1:], d, d[:1]])
+        e, v = _cubic_points(x, dd, d[-2:-1], d[1:2])
+        # x = P_{-1}, P_0 .. P_{N-1}, P_0, P_1; edges of x: (P_{-1},P_0), (P_0,P_1), ...
+        out = np.empty((2 * n, dim))
+        out[0::2] = v[:n]
+        out[1::2] = e[1 : n + 1]
+    else:
+        # Doubled end points with zero intervals beyond (module docstring).
+        x = np.concatenate([p[:1], p, p[-1:]])
+        dd = np.concatenate([[0.0], d, [0.0]])
+        e, v = _cubic_points(x, dd, np.zeros(1), np.zeros(1))
+        out = np.empty((2 * n - 1, dim))
+        out[0::2] = v  # V of P_0 .. P_{N-1}: the first and last equal the end points
+        out[1::2] = e[1:-1]
+        out[0] = p[0]
+        out[-1] = p[-1]
+    return out, np.repeat(d / 2.0, 2)
+
+
+def uniform_cubic_step(points: np.ndarray, closed: bool) -> np.ndarray:
+    """(18.6.1): Q_{2i+1} = (P_i + P_{i+1}) / 2, Q_{2i} = (Q_{2i-1} + 2 P_i + Q_{2i+1}) / 4.
+
+    Closed polygons only have the plain rule; open ones use (18.7.2) with unit intervals
+    and the module's end convention.
+    """
+    if not closed:
+        return cubic_step(points, np.ones(points.shape[0] - 1), False)[0]
+    p = points
+    e = 0.5 * (p + np.roll(p, -1, axis=0))
+    out = np.empty((2 * p.shape[0], p.shape[1]))
+    out[1::2] = e
+    out[0::2] = 0.25 * (np.roll(e, 1, axis=0) + 2.0 * p + e)
+    return out
+
+
+def _step(c: KnotCurve) -> KnotCurve:
+    if c.degree == 2:
+        pts, d = quadratic_step(c.points, c.intervals, c.closed)
+    elif c.closed and np.all(c.intervals == c.intervals[0]):
+        pts, d = uniform_cubic_step(c.points, True), np.repeat(c.intervals / 2.0, 2)
+    else:
+        pts, d = cubic_step(c.points, c.intervals, c.closed)
+    return KnotCurve(c.degree, pts, d, c.closed, c.levels + 1)
+
+
+def _budget(c: KnotCurve, levels: int) -> None:
+    n = c.points.shape[0]
+    if levels > 62 or n * 2**levels > MAX_CURVE_POINTS:
+        raise BudgetError(
+            f"{levels} subdivision levels of a {n}-point polygon exceed the budget of "
+            f"{MAX_CURVE_POINTS:,} points; use fewer levels or a tol"
+        )
+
+
+def subdivide_knot_curve(curve: KnotCurve, levels: int = 1) -> KnotCurve:
+    """``levels`` steps of midpoint knot insertion (the curve is unchanged, the polygon
+    converges to it).
+
+    Raises:
+        ParameterError: bad levels. BudgetError: output beyond the point budget.
+    """
+    if isinstance(levels, bool) or not float(levels).is_integer() or levels < 0:
+        raise ParameterError(f"levels must be an integer >= 0, got {levels!r}")
+    levels = int(levels)
+    _budget(curve, levels)
+    c = curve
+    for _ in range(levels):
+        c = _step(c)
+    return c
+
+
+def subdivide_to_tolerance(curve: KnotCurve, tol: float) -> tuple[KnotCurve, float]:
+    """Subdivide until :func:`polygon_error_bound` <= tol; returns (curve, bound)."""
+    if isinstance(tol, bool) or not (isinstance(tol, (int, float)) and math.isfinite(tol)) or (
+        tol <= 0
+    ):
+        raise ParameterError(f"tol must be a number > 0, got {tol!r}")
+    c = curve
+    bound = polygon_error_bound(c)
+    while bound > tol:
+        _budget(curve, c.levels - curve.levels + 1)
+        c = _step(c)
+        bound = polygon_error_bound(c)
+    return c, bound
+
+
+# --------------------------------------------------------------------------------------
+# Explicit B-spline and the polygon-to-curve bound
+
+
+def _representation(c: KnotCurve, wrap: int) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Control points X and knots T of the curve (unclamped for closed curves).
+
+    Closed: the periodic B-spline unrolled with ``wrap`` extra control points on each
+    side beyond the p needed. Returns (X, T, a, b) with the domain [a, b].
+    """
+    p = c.degree
+    pts, d = c.points, c.intervals
+    n = pts.shape[0]
+    if c.closed:
+        # Control j (j = 0..n+p-1) is P_{(j-1) mod n}, so that the domain [t_p, t_{n+p}]
+        # starts with the piece of P_0 (quadratic) or of edge P_0 P_1 (cubic): a
+        # subdivided polygon then keeps the parametrization. Knot interval q (t_{q+1} -
+        # t_q) belongs to control q - 1 (quadratic) or to edge (q - 2, q - 1) (cubic).
+        shift = p
+        lo, hi = -wrap, n + p + wrap
+        j = np.arange(lo, hi)
+        x = pts[(j - 1) % n]
+        m = x.shape[0]
+        # knot intervals idx 0 .. m + p - 1 (relative to control lo)
+        k_idx = np.arange(lo, lo + m + p)
+        gaps = d[(k_idx - shift) % n]
+        t = np.concatenate([[0.0], np.cumsum(gaps)])
+        a, b = t[p + wrap], t[n + p + wrap]
+        return x, t, float(a), float(b)
+    x = np.concatenate([pts[:1], pts, pts[-1:]])
+    if p == 2:
+        gaps = np.concatenate([[0.0, 0.0], d, [0.0, 0.0]])
+    else:
+        gaps = np.concatenate([[0.0, 0.0, 0.0], d, [0.0, 0.0, 0.0]])
+    t = np.concatenate([[0.0], np.cumsum(gaps)])
+    return x, t, float(t[p]), float(t[x.shape[0]])
+
+
+def _compress_zero_runs(curve: KnotCurve) -> KnotCurve:
+    """Drop the duplicate vertices that subdividing a zero interval creates.
+
+    Midpoint insertion into a zero interval raises that knot's multiplicity at every
+    level (the curve is unchanged; the new control points coincide). A B-spline needs
+    interior multiplicity <= degree, so runs longer than degree - 1 zero intervals are cut
+    back by removing the coincident vertices inside them (knot removal is exact there).
+    """
+    p = curve.degree
+    pts, d = curve.points, curve.intervals
+    n = pts.shape[0]
+    keep_run = p - 1  # zero intervals in a row that a B-spline can carry
+    z = d == 0
+    if not z.any() or z.all():
+        return curve
+    # Rotate a closed curve so that it starts with a non-zero interval (runs do not wrap).
+    rot = int(np.flatnonzero(~z)[0]) if curve.closed else 0
+    if rot:
+        pts, d, z = np.roll(pts, -rot, axis=0), np.roll(d, -rot), np.roll(z, -rot)
+    drop_vertex = np.zeros(n, dtype=bool)
+    drop_interval = np.zeros(d.size, dtype=bool)
+    edges = np.concatenate([[0], np.diff(z.astype(np.int8))])
+    starts = np.flatnonzero(z & (edges == 1) | (z & (np.arange(z.size) == 0)))
+    for s in starts.tolist():
+        e = s
+        while e < z.size and z[e]:
+            e += 1
+        length = e - s
+        if length <= keep_run:
+            continue
+        # quadratic: vertices s..e-1 coincide, keep s; cubic: edges s..e-1, the
+        # vertices s+1..e-1 coincide, keep s+1.
+        first = s if p == 2 else s + 1
+        extra = np.arange(first + 1, first + 1 + length - keep_run)
+        ref = pts[first % n]
+        scale = 1e-9 * max(1.0, float(np.abs(pts).max()))
+        if np.any(np.linalg.norm(pts[extra % n] - ref, axis=1) > scale):
+            raise ParameterError(
+                f"knot intervals {s}..{e - 1} are 0 but their vertices differ: a knot of "
+                f"multiplicity {length + p - 1} > degree {p}"
+            )
+        drop_vertex[extra % n] = True
+        drop_interval[np.arange(s + keep_run, e)] = True
+    pts = pts[~drop_vertex]
+    d = d[~drop_interval]
+    return KnotCurve(p, np.ascontiguousarray(pts), np.ascontiguousarray(d), curve.closed,
+                     curve.levels)
+
+
+def to_bspline(curve: KnotCurve) -> BSplineCurve:
+    """The explicit B-spline: degree, clamped knot vector (multiplicity p + 1 at the
+    ends), control points. Same curve as the polygon's limit.
+    """
+    p = curve.degree
+    curve = _compress_zero_runs(curve)
+    x, t, a, b = _representation(curve, 0)
+    if curve.closed:
+        # Clamp: raise the domain ends to multiplicity p, keep what lies between.
+        x, t, a, b = _representation(curve, 1)
+        c = BSplineCurve(p, t, x)
+        for end in (a, b):
+            have = int(np.sum(c.knots == end))
+            if have < p:
+                c = c.insert_knot(end, p - have)
+        kn = c.knots
+        # With knot a of multiplicity p starting at index s, C(a) is control s - 1.
+        first_a = int(np.flatnonzero(kn == a)[0])
+        first_b = int(np.flatnonzero(kn == b)[0])
+        pts = c.points[first_a - 1 : first_b]
+        inner = kn[(kn > a) & (kn < b)]
+        knots = np.concatenate([[a] * (p + 1), inner, [b] * (p + 1)])
+        return BSplineCurve(p, knots - a, pts)
+    # Open: drop controls whose basis vanishes (end knots of multiplicity > p + 1).
+    while t[p + 1] == t[0] and x.shape[0] > p + 1:
+        x, t = x[1:], t[1:]
+    while t[-p - 2] == t[-1] and x.shape[0] > p + 1:
+        x, t = x[:-1], t[:-1]
+    return BSplineCurve(p, t, x)
+
+
+def polygon_error_bound(curve: KnotCurve) -> float:
+    """A guaranteed bound on the distance between the polygon and the curve (module doc)."""
+    p = curve.degree
+    x, t, a, b = _representation(curve, p + 2)
+    m = x.shape[0]
+    # Greville abscissae, vectorized: mean of knots j+1 .. j+p.
+    cs = np.concatenate([[0.0], np.cumsum(t)])
+    j = np.arange(m)
+    xi = (cs[j + p + 1] - cs[j + 1]) / p
+    bound = 0.0
+    i = np.arange(m - 1)
+    width = xi[i + 1] - xi[i]
+    live = (width > 0) & (xi[i + 1] > a) & (xi[i] < b)
+    i = i[live]
+    if i.size == 0:
+        return 0.0
+    width = width[live]
+    p0, p1 = x[i], x[i + 1]
+    slope = (p1 - p0) / width[:, None]
+    for o in range(-p, p + 2):
+        jj = i + o
+        ok = (jj >= 0) & (jj < m)
+        jc = np.clip(jj, 0, m - 1)
+        # Active: the support (t_j, t_{j+p+1}) of N_j meets the piece (xi_i, xi_{i+1}).
+        ok &= (t[jc] < xi[i + 1]) & (t[np.clip(jc + p + 1, 0, t.size - 1)] > xi[i])
+        line = p0 + (xi[jc] - xi[i])[:, None] * slope
+        dev = np.linalg.norm(x[jc] - line, axis=1)
+        if np.any(ok):
+            bound = max(bound, float(dev[ok].max()))
+    return bound
