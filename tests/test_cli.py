@@ -274,3 +274,14 @@ def test_progress_display_on_a_terminal(part: Path, tmp_path: Path) -> None:
     assert proc.returncode == 0
     shown = b"".join(chunks).decode("utf-8", "replace")
     assert "evaluating" in shown or "writing" in shown
+
+
+def test_exporter_errors_point_at_the_export_call(tmp_path: Path) -> None:
+    from cgdsl.errors import ExportError
+
+    f = tmp_path / "opt.cg"
+    f.write_text('p = cube(1);\nexport(p, "p.stl", colour = "red");\n')
+    with pytest.raises(ExportError) as info:
+        cgdsl.run(f, out_dir=tmp_path / "o")
+    assert info.value.span is not None and info.value.span.line == 2
+    assert not (tmp_path / "o" / "p.stl").exists()

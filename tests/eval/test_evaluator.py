@@ -159,6 +159,7 @@ def test_conditions_must_be_bool() -> None:
         ("(-8) ^ (1 / 3)", "cannot raise a negative number"),
         ("10 ^ 400", "number overflow"),
         ("1e300 * 1e300", "number overflow"),
+        ("INF - INF", "inf - inf is not a number"),
         ('"a" + 1', "cannot add a string and a number"),
         ("[1, 2] + [1, 2, 3]", "different lengths"),
         ("[1, 2][2]", "index 2 is out of range"),
@@ -225,3 +226,11 @@ def test_stats_and_names() -> None:
     assert result.stats["calls"] == 6
     assert result.names["x"] == 0.0
     assert math.isfinite(result.stats["seconds"])
+
+
+def test_script_file_with_byte_order_mark(tmp_path) -> None:
+    from cgdsl.eval.evaluator import evaluate_file
+
+    path = tmp_path / "bom.cg"
+    path.write_bytes("\ufeffx = 1;\n".encode())
+    assert evaluate_file(path).names["x"] == 1.0

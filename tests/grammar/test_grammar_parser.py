@@ -127,6 +127,12 @@ def test_keywords_are_not_names() -> None:
         ("f(a = 1, 2);", "positional argument after a named argument", 1, 10),
         ('x = "\\q";', "unknown escape `\\q` in string", 1, 6),
         ("function f(a, a) = 1;", "parameter `a` appears twice", 1, 15),
+        # only tokens that really continue the input are listed (not LALR-merged sets)
+        ("x = a b;", "unexpected name `b`, expected `;` or an operator", 1, 7),
+        ("x = f(1 2);", "unexpected number `2`, expected `)`, `,` or an operator", 1, 9),
+        ("function f(a b) = 1;", "unexpected name `b`, expected `)`, `,` or `=`", 1, 14),
+        ("x = [for (i = [0:3]) if i i];", "unexpected name `i`, expected `(`", 1, 25),
+        ("for = 1;", "`for` is a reserved word and cannot be used as a name", 1, 1),
     ],
 )
 def test_syntax_errors(text: str, message: str, line: int, column: int) -> None:
