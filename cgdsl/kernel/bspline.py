@@ -143,6 +143,68 @@ def _params(t: Any, knots: np.ndarray, degree: int, n: int, name: str) -> np.nda
     return np.clip(t, lo, hi)
 
 
+def _spans(knots: np.ndarray, degree: int, t: np.ndarray) -> np.ndarray:
+    """Span k with knots[k] <= t < knots[k+1]; the right end joins the last non-empty span."""
+    n = knots.size - degree - 1
+    nonempty = np.flatnonzero(knots[:-1] < knots[1:])
+    nonempty = nonempty[(nonempty >= degree) & (nonempty <= n - 1)]
+    span = np.searchsorted(knots, t, side="right") - 1
+    return np.clip(span, nonempty[0], nonempty[-1])
+
+
+def local_basis(
+    knots: np.ndarray, degree: int, t: np.ndarray, order: int = 0
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The degree + 1 non-zero basis functions (and derivatives) at each parameter.
+
+    Returns:
+        span (m,) and a list over k = 0..order of (m, degree+1) arrays: entry r of row q
+        is d^k N_{span[q] - degree + r, degree}(t[q]).
+    """
+    knots = np.asarray(knots, dtype=np.float64)
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    p = degree
+    span = _spans(knots, p, t)
+    m = t.size
+    j = np.arange(1, p + 1)
+    left = t[:, None] - knots[span[:, None] + 1 - j]  # left[:, j-1] = t - u_{s+1-j}
+    right = knots[span[:, None] + j] - t[:, None]  # right[:, j-1] = u_{s+j} - t
+    values = [np.ones((m, 1))]
+    for d in range(1, p + 1):
+        prev = values[-1]
+        new = np.zeros((m, d + 1))
+        saved = np.zeros(m)
+        for r in range(d):
+            den = right[:, r] + left[:, d - 1 - r]
+            temp = np.divide(prev[:, r], den, out=np.zeros(m), where=den > 0)
+            new[:, r] = saved + right[:, r] * temp
+            saved = left[:, d - 1 - r] * temp
+        new[:, d] = saved
+        values.append(new)
+
+    def deriv(d: int, k: int) -> np.ndarray:
+        # d/dt N_{i,d} = d (N_{i,d-1} / (u_{i+d} - u_i) - N_{i+1,d-1} / (u_{i+d+1} - u_{i+1}))
+        if k == 0:
+            return values[d]
+        if k > d:
+            return np.zeros((m, d + 1))
+        low = deriv(d - 1, k - 1)  # local index r' = r - 1 for N_{i,d-1}
+        i = span[:, None] - d + np.arange(d + 1)[None, :]
+        den_a = knots[np.clip(i + d, 0, knots.size - 1)] - knots[np.clip(i, 0, knots.size - 1)]
+        den_b = (
+            knots[np.clip(i + d + 1, 0, knots.size - 1)] - knots[np.clip(i + 1, 0, knots.size - 1)]
+        )
+        a = np.zeros((m, d + 1))
+        b = np.zeros((m, d + 1))
+        a[:, 1:] = low
+        b[:, :-1] = low
+        ta = np.divide(a, den_a, out=np.zeros_like(a), where=den_a > 0)
+        tb = np.divide(b, den_b, out=np.zeros_like(b), where=den_b > 0)
+        return d * (ta - tb)
+
+    return span, [deriv(p, k) for k in range(order + 1)]
+
+
 def basis_matrix(knots: np.ndarray, degree: int, t: np.ndarray, deriv: int = 0) -> np.ndarray:
     """Values (or derivatives) of all B-spline basis functions at parameters ``t``.
 
@@ -158,44 +220,11 @@ def basis_matrix(knots: np.ndarray, degree: int, t: np.ndarray, deriv: int = 0) 
     knots = np.asarray(knots, dtype=np.float64)
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
     n = knots.size - degree - 1
-    nonempty = np.flatnonzero(knots[:-1] < knots[1:])
-    nonempty = nonempty[(nonempty >= degree) & (nonempty <= n - 1)]
-    # span k with knots[k] <= t < knots[k+1]; the right end belongs to the last non-empty span.
-    span = np.searchsorted(knots, t, side="right") - 1
-    span = np.clip(span, nonempty[0], nonempty[-1])
-    m, L = t.size, knots.size
-    levels = [np.zeros((m, L - 1))]
-    levels[0][np.arange(m), span] = 1.0
-    for d in range(1, degree + 1):
-        prev = levels[-1]
-        cnt = L - d - 1
-        left_den = knots[d : d + cnt] - knots[:cnt]
-        right_den = knots[d + 1 : d + 1 + cnt] - knots[1 : 1 + cnt]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = np.where(left_den > 0, (t[:, None] - knots[None, :cnt]) / left_den, 0.0)
-            b = np.where(
-                right_den > 0, (knots[None, d + 1 : d + 1 + cnt] - t[:, None]) / right_den, 0.0
-            )
-        levels.append(a * prev[:, :cnt] + b * prev[:, 1 : 1 + cnt])
-    if deriv == 0:
-        return levels[degree][:, :n]
-    if deriv > degree:
-        return np.zeros((m, n))
-
-    def dn(d: int, k: int) -> np.ndarray:
-        # k-th derivative of the degree-d basis: d * (N'_{i,d-1}/(u_{i+d}-u_i) - ...).
-        if k == 0:
-            return levels[d]
-        low = dn(d - 1, k - 1)
-        cnt = L - d - 1
-        left_den = knots[d : d + cnt] - knots[:cnt]
-        right_den = knots[d + 1 : d + 1 + cnt] - knots[1 : 1 + cnt]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            lf = np.where(left_den > 0, d / left_den, 0.0)
-            rf = np.where(right_den > 0, d / right_den, 0.0)
-        return lf * low[:, :cnt] - rf * low[:, 1 : 1 + cnt]
-
-    return dn(degree, deriv)[:, :n]
+    span, vals = local_basis(knots, degree, t, deriv)
+    out = np.zeros((t.size, n))
+    cols = span[:, None] - degree + np.arange(degree + 1)[None, :]
+    np.put_along_axis(out, cols, vals[deriv], axis=1)
+    return out
 
 
 def _rational_derivatives(h: list[np.ndarray]) -> list[np.ndarray]:
@@ -320,7 +349,9 @@ class BSplineCurve:
         """Point and derivatives up to ``order``: (order+1, m, d) (m = number of params)."""
         ts = np.atleast_1d(_params(t, self.knots, self.degree, len(self.points), "curve"))
         hom = self.homogeneous
-        h = [basis_matrix(self.knots, self.degree, ts, k) @ hom for k in range(order + 1)]
+        span, vals = local_basis(self.knots, self.degree, ts, order)
+        local = hom[span[:, None] - self.degree + np.arange(self.degree + 1)[None, :]]
+        h = [np.einsum("mr,mrd->md", v, local) for v in vals]
         return np.stack(_rational_derivatives(h))
 
     def evaluate(self, t: Any) -> np.ndarray:
@@ -450,13 +481,17 @@ class BSplineSurface:
         uu = _params(uu.ravel(), self.knots_u, self.degree_u, nu, "surface u")
         vv = _params(vv.ravel(), self.knots_v, self.degree_v, nv, "surface v")
         hom = self.homogeneous
-        bu = [basis_matrix(self.knots_u, self.degree_u, uu, k) for k in range(order + 1)]
-        bv = [basis_matrix(self.knots_v, self.degree_v, vv, k) for k in range(order + 1)]
-        h = {
-            (a, b): np.einsum("mi,mj,ijd->md", bu[a], bv[b], hom)
-            for a in range(order + 1)
-            for b in range(order + 1 - a)
-        }
+        p, q = self.degree_u, self.degree_v
+        su, bu = local_basis(self.knots_u, p, uu, order)
+        sv, bv = local_basis(self.knots_v, q, vv, order)
+        iu = su[:, None, None] - p + np.arange(p + 1)[None, :, None]
+        iv = sv[:, None, None] - q + np.arange(q + 1)[None, None, :]
+        local = hom[iu, iv]  # (m, p+1, q+1, D): the poles that act at each point
+        h = {}
+        for a in range(order + 1):
+            rows = np.einsum("mr,mrsd->msd", bu[a], local)
+            for b in range(order + 1 - a):
+                h[(a, b)] = np.einsum("ms,msd->md", bv[b], rows)
         w = {key: val[:, -1:] for key, val in h.items()}
         out: dict[tuple[int, int], np.ndarray] = {}
         for total in range(order + 1):
@@ -594,8 +629,9 @@ def bezier_surface(points: Any, weights: Any = None) -> BSplineSurface:
     if pts.ndim != 3 or pts.shape[0] < 2 or pts.shape[1] < 2:
         raise GeometryError(f"a Bezier patch needs an (m+1, n+1, d) net, got shape {pts.shape}")
     p, q = pts.shape[0] - 1, pts.shape[1] - 1
-    return BSplineSurface(p, q, [0.0] * (p + 1) + [1.0] * (p + 1),
-                          [0.0] * (q + 1) + [1.0] * (q + 1), pts, weights)
+    return BSplineSurface(
+        p, q, [0.0] * (p + 1) + [1.0] * (p + 1), [0.0] * (q + 1) + [1.0] * (q + 1), pts, weights
+    )
 
 
 # ---------------------------------------------------------------- batch Bezier helpers

@@ -729,8 +729,25 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     cand = np.flatnonzero(~has_seg)
     if cand.size == 0:
         return empty
-    if cand.size > 50_000:  # many near misses: sample evenly, contacts are found from several
-        cand = cand[np.linspace(0, cand.size - 1, 50_000).astype(np.int64)]
+
+    # Two leaves can only touch (or coincide) where their normals are nearly parallel:
+    # transversal near misses are dropped before any Newton work.
+    def leaf_normals(stack: PatchStack, idx: np.ndarray) -> np.ndarray:
+        c = stack.cartesian()[idx]
+        nrm = np.cross(c[:, -1, -1] - c[:, 0, 0], c[:, 0, -1] - c[:, -1, 0])
+        return nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+
+    n1 = leaf_normals(l1, pairs[cand, 0])
+    n2 = leaf_normals(l2, pairs[cand, 1])
+    cand = cand[np.linalg.norm(np.cross(n1, n2), axis=1) < 0.2]
+    if cand.size == 0:
+        return empty
+    # Neighbouring candidates lead to the same contact: keep one per 4 x 4 block of cells.
+    block = np.concatenate([l1.cell[pairs[cand, 0]] // 4, l2.cell[pairs[cand, 1]] // 4], 1)
+    _, first = np.unique(block, axis=0, return_index=True)
+    cand = cand[np.sort(first)]
+    if cand.size > 20_000:  # many near misses: sample evenly, contacts are found from several
+        cand = cand[np.linspace(0, cand.size - 1, 20_000).astype(np.int64)]
     b1, b2 = l1.box[pairs[cand, 0]], l2.box[pairs[cand, 1]]
     c1 = np.stack([(b1[:, 0] + b1[:, 1]) / 2, (b1[:, 2] + b1[:, 3]) / 2], 1)
     c2 = np.stack([(b2[:, 0] + b2[:, 1]) / 2, (b2[:, 2] + b2[:, 3]) / 2], 1)

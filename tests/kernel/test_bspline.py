@@ -19,54 +19,9 @@ from cgdsl.kernel.bspline import (
     split_patches,
 )
 
-occ = pytest.importorskip("OCP.Geom")
+pytest.importorskip("OCP.Geom")
+from isect_shapes import occ_curve, occ_surface  # noqa: E402  (sibling helper)
 from OCP.gp import gp_Pnt, gp_Vec  # noqa: E402
-from OCP.TColgp import TColgp_Array1OfPnt, TColgp_Array2OfPnt  # noqa: E402
-from OCP.TColStd import (  # noqa: E402
-    TColStd_Array1OfInteger,
-    TColStd_Array1OfReal,
-    TColStd_Array2OfReal,
-)
-
-
-def _occ_knots(knots: np.ndarray) -> tuple[TColStd_Array1OfReal, TColStd_Array1OfInteger]:
-    vals, mult = np.unique(knots, return_counts=True)
-    kv = TColStd_Array1OfReal(1, len(vals))
-    km = TColStd_Array1OfInteger(1, len(vals))
-    for i, (v, m) in enumerate(zip(vals, mult)):
-        kv.SetValue(i + 1, float(v))
-        km.SetValue(i + 1, int(m))
-    return kv, km
-
-
-def occ_curve(c: BSplineCurve) -> occ.Geom_BSplineCurve:
-    poles = TColgp_Array1OfPnt(1, len(c.points))
-    for i, p in enumerate(c.points):
-        poles.SetValue(i + 1, gp_Pnt(*[float(x) for x in p]))
-    kv, km = _occ_knots(c.knots)
-    if c.weights is None:
-        return occ.Geom_BSplineCurve(poles, kv, km, c.degree)
-    w = TColStd_Array1OfReal(1, len(c.points))
-    for i, x in enumerate(c.weights):
-        w.SetValue(i + 1, float(x))
-    return occ.Geom_BSplineCurve(poles, w, kv, km, c.degree)
-
-
-def occ_surface(s: BSplineSurface) -> occ.Geom_BSplineSurface:
-    nu, nv = s.points.shape[:2]
-    poles = TColgp_Array2OfPnt(1, nu, 1, nv)
-    for i in range(nu):
-        for j in range(nv):
-            poles.SetValue(i + 1, j + 1, gp_Pnt(*[float(x) for x in s.points[i, j]]))
-    ku, mu = _occ_knots(s.knots_u)
-    kv, mv = _occ_knots(s.knots_v)
-    if s.weights is None:
-        return occ.Geom_BSplineSurface(poles, ku, kv, mu, mv, s.degree_u, s.degree_v)
-    w = TColStd_Array2OfReal(1, nu, 1, nv)
-    for i in range(nu):
-        for j in range(nv):
-            w.SetValue(i + 1, j + 1, float(s.weights[i, j]))
-    return occ.Geom_BSplineSurface(poles, w, ku, kv, mu, mv, s.degree_u, s.degree_v)
 
 
 def random_curve(rng: np.random.Generator, rational: bool, dim: int = 3) -> BSplineCurve:
