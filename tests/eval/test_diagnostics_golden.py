@@ -210,3 +210,63 @@ def test_long_lines_are_windowed_around_the_span() -> None:
     assert shown.startswith("...") and len(shown) <= 170
     caret_col = caret_line.split(" | ", 1)[1].index("^")
     assert shown[caret_col:caret_col + 3] == "qqq"
+
+
+GEOMETRY_GOLDEN = [
+    (
+        "invalid_polyhedron_index",
+        "pts = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]];\n"
+        "bad = polyhedron(pts, [[0,2,1],[0,1,3],[1,2,3],[0,3,5]]);\n",
+        """\
+g.cg:2:23: error: polyhedron(): invalid polyhedron: face 3 uses vertex index 5, out of range 0..3
+    2 | bad = polyhedron(pts, [[0,2,1],[0,1,3],[1,2,3],[0,3,5]]);
+      |                       ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "invalid_polyhedron_orientation",
+        "pts = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]];\n"
+        "t = polyhedron(pts, [[0,1,2],[0,1,3],[1,2,3],[0,3,2]]);\n",
+        """\
+g.cg:2:21: error: polyhedron(): invalid polyhedron: inconsistent orientation: faces 0 and 1 both run edge 0 -> 1 in the same direction
+    2 | t = polyhedron(pts, [[0,1,2],[0,1,3],[1,2,3],[0,3,2]]);
+      |                     ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^""",  # noqa: E501
+    ),
+    (
+        "boolean_on_open_mesh",
+        "pts = [[0,0,0],[1,0,0],[0,1,0],[0,0,1]];\n"
+        "lid = polyhedron(pts, [[0,2,1],[0,1,3],[1,2,3]]);\n"
+        "x = cube(1) - lid;\n",
+        """\
+g.cg:3:5: error: difference: boolean on an open mesh: the second operand of difference ('part') is not closed and consistently oriented
+    3 | x = cube(1) - lid;
+      |     ^^^^^^^^^^^^^""",  # noqa: E501
+    ),
+]
+
+
+@pytest.mark.parametrize("name, source, expected", GEOMETRY_GOLDEN,
+                         ids=[g[0] for g in GEOMETRY_GOLDEN])
+def test_golden_geometry_error_rendering(name: str, source: str, expected: str,
+                                         tmp_path: Path) -> None:
+    from cgdsl.eval.builtins import loaded
+
+    if "geometry" not in loaded:
+        pytest.skip("geometry builtins not available")
+    interp = Interpreter(root=tmp_path)
+    with pytest.raises(CgdslError) as info:
+        interp.run_source(source, "g.cg", tmp_path / "g.cg")
+    assert render_error(info.value, interp.sources) == expected
+
+
+def test_golden_missing_mesh_file(tmp_path: Path) -> None:
+    from cgdsl.eval.builtins import loaded
+
+    if "geometry" not in loaded:
+        pytest.skip("geometry builtins not available")
+    interp = Interpreter(root=tmp_path)
+    with pytest.raises(CgdslError) as info:
+        interp.run_source('cage = import_mesh("cages/missing.obj");\n', "g.cg", tmp_path / "g.cg")
+    assert render_error(info.value, interp.sources) == f"""\
+g.cg:1:8: error: no such file: cages/missing.obj (looked in {tmp_path})
+    1 | cage = import_mesh("cages/missing.obj");
+      |        ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^^"""
