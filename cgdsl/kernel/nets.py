@@ -174,6 +174,13 @@ def make_net(points: Any, closed_i: bool = False, closed_j: bool = False) -> Rec
     return RectNet(arr, bool(closed_i), bool(closed_j))
 
 
+def _frozen_net(P: np.ndarray, closed_i: bool = False, closed_j: bool = False) -> RectNet:
+    """A net from refined points (convex combinations of checked points: no re-check)."""
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    P.setflags(write=False)
+    return RectNet(P, closed_i, closed_j)
+
+
 def net_topology(
     shape: tuple[int, int], closed_i: bool = False, closed_j: bool = False
 ) -> Topology:
@@ -301,6 +308,21 @@ def _neighbours(k: np.ndarray, n: int, closed: bool) -> tuple[np.ndarray, np.nda
     return np.maximum(k - 1, 0), np.minimum(k + 1, n - 1)
 
 
+def _rows_csr(cols: np.ndarray, vals: np.ndarray, n_cols: int) -> sp.csr_matrix:
+    """CSR from per-row entry blocks already in fine-row order: cols, vals (R, k).
+
+    Built directly (no COO sort). Clamped neighbours may repeat a column inside a row;
+    they are summed so the matrix is canonical.
+    """
+    R, k = cols.shape
+    m = sp.csr_matrix(
+        (vals.ravel(), cols.ravel(), np.arange(0, R * k + 1, k, dtype=np.int64)),
+        shape=(R, n_cols),
+    )
+    m.sum_duplicates()
+    return m
+
+
 def axis_cut_matrix(shape: tuple[int, int], axis: int, back: Any, fwd: Any,
                     closed: bool = False) -> sp.csr_matrix:
     """One corner cut of every polygon of an (N, M) net along ``axis`` (the curve rule
@@ -319,28 +341,19 @@ def axis_cut_matrix(shape: tuple[int, int], axis: int, back: Any, fwd: Any,
         CSR matrix (fine points x N*M), fine grid (2N, M) or (N, 2M) in row-major order.
     """
     N, M = shape
-    back = np.broadcast_to(np.asarray(back, dtype=np.float64), shape).ravel()
-    fwd = np.broadcast_to(np.asarray(fwd, dtype=np.float64), shape).ravel()
-    I, J = (a.ravel() for a in np.indices(shape))
+    back = np.broadcast_to(np.asarray(back, dtype=np.float64), shape)
+    fwd = np.broadcast_to(np.asarray(fwd, dtype=np.float64), shape)
+    I, J = np.indices(shape)
     n = shape[axis]
-    K = I if axis == 0 else J
-    km, kp = _neighbours(K, n, closed)
-    if axis == 0:
-        fine_m = M
-        row_b, row_f = (2 * I) * M + J, (2 * I + 1) * M + J
-        col_m, col_p = km * M + J, kp * M + J
-        fine_n = 2 * N * M
-    else:
-        fine_m = 2 * M
-        row_b, row_f = I * fine_m + 2 * J, I * fine_m + 2 * J + 1
-        col_m, col_p = I * M + km, I * M + kp
-        fine_n = 2 * N * M
-    col_0 = I * M + J
-    rows = np.concatenate([row_b, row_b, row_f, row_f])
-    cols = np.concatenate([col_0, col_m, col_0, col_p])
-    vals = np.concatenate([1.0 - back, back, 1.0 - fwd, fwd])
-    # Clamped neighbours coincide with the vertex: COO -> CSR sums the duplicates.
-    return sp.csr_matrix((vals, (rows, cols)), shape=(fine_n, N * M))
+    km, kp = _neighbours(I if axis == 0 else J, n, closed)
+    c0 = I * M + J
+    cm, cp = (km * M + J, kp * M + J) if axis == 0 else (I * M + km, I * M + kp)
+    # Entries per fine point, shaped (N, M, 2 points, 2 entries).
+    cols = np.stack([np.stack([c0, cm], -1), np.stack([c0, cp], -1)], -2)
+    vals = np.stack([np.stack([1.0 - back, back], -1), np.stack([1.0 - fwd, fwd], -1)], -2)
+    if axis == 0:  # fine row-major order is (i, point, j)
+        cols, vals = cols.transpose(0, 2, 1, 3), vals.transpose(0, 2, 1, 3)
+    return _rows_csr(cols.reshape(-1, 2), vals.reshape(-1, 2), N * M)
 
 
 def affine_frame_net_matrix(shape: tuple[int, int], lam: Any, mu: Any, sigma: Any, tau: Any,
@@ -353,25 +366,19 @@ def affine_frame_net_matrix(shape: tuple[int, int], lam: Any, mu: Any, sigma: An
     Returns a CSR matrix (4*N*M x N*M), fine grid (2N, 2M) row-major.
     """
     N, M = shape
-    prm = [np.broadcast_to(np.asarray(p, dtype=np.float64), shape).ravel()
-           for p in (lam, mu, sigma, tau)]
-    lam_, mu_, sig_, tau_ = prm
-    I, J = (a.ravel() for a in np.indices(shape))
+    lam_, mu_, sig_, tau_ = (np.broadcast_to(np.asarray(p, dtype=np.float64), shape)
+                             for p in (lam, mu, sigma, tau))
+    I, J = np.indices(shape)
     im, ip = _neighbours(I, N, closed_i)
     jm, jp = _neighbours(J, M, closed_j)
     c0 = I * M + J
-    rows, cols, vals = [], [], []
-    M2 = 2 * M
+    cols = np.empty((N, 2, M, 2, 3), dtype=np.int64)  # (i, a, j, b, entry): fine order
+    vals = np.empty((N, 2, M, 2, 3))
     for a, beta, inb in ((0, tau_, im), (1, sig_, ip)):
         for b, alpha, jnb in ((0, lam_, jm), (1, mu_, jp)):
-            r = (2 * I + a) * M2 + 2 * J + b
-            rows += [r, r, r]
-            cols += [c0, I * M + jnb, inb * M + J]
-            vals += [1.0 - alpha - beta, alpha, beta]
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-        shape=(4 * N * M, N * M),
-    )
+            cols[:, a, :, b] = np.stack([c0, I * M + jnb, inb * M + J], -1)
+            vals[:, a, :, b] = np.stack([1.0 - alpha - beta, alpha, beta], -1)
+    return _rows_csr(cols.reshape(-1, 3), vals.reshape(-1, 3), N * M)
 
 
 def cross_cut_matrix(lam: Any, mu: Any, sigma: Any, tau: Any,
@@ -413,7 +420,7 @@ def cell_planarity(points: np.ndarray, closed_i: bool = False,
     p11 = P[(I + 1) % N, (J + 1) % M]
     if d == 2:
         return np.zeros(I.shape)
-    nrm = np.cross(p01 - p00, p10 - p00)
+    nrm = _cross(p01 - p00, p10 - p00)
     nn = np.linalg.norm(nrm, axis=-1)
     size = np.maximum(np.linalg.norm(p11 - p00, axis=-1), np.linalg.norm(p01 - p10, axis=-1))
     dist = np.abs(np.einsum("...k,...k->...", p11 - p00, nrm)) / np.where(nn > 0, nn, 1.0)
@@ -468,11 +475,19 @@ def _as3(P: np.ndarray) -> np.ndarray:
     return np.concatenate([P, np.zeros(P.shape[:-1] + (1,))], axis=-1)
 
 
-def _ratio(b: np.ndarray, c: np.ndarray, a: np.ndarray) -> np.ndarray:
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Cross product of (..., 3) arrays (componentwise: np.cross is slow on big arrays)."""
+    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0], axis=-1)
+
+
+def _ratio(b: np.ndarray, c: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """t such that t c - b is parallel to a, in the least-squares sense:
-    t = (b x a).(c x a) / |c x a|^2, which is |b x a| / |c x a| for a planar convex cell."""
-    bxa = np.cross(b, a)
-    cxa = np.cross(c, a)
+    t = (b x a).(c x a) / |c x a|^2, which is |b x a| / |c x a| for a planar convex cell.
+    Returns (numerator, denominator)."""
+    bxa = _cross(b, a)
+    cxa = _cross(c, a)
     den = np.einsum("...k,...k->...", cxa, cxa)
     num = np.einsum("...k,...k->...", bxa, cxa)
     return num, den
@@ -499,6 +514,15 @@ def _propagate(first: np.ndarray, num: np.ndarray, den: np.ndarray, level: int,
 
 def parallel_line_level(P: np.ndarray, lam: float, mu: float, sigma: float, tau: float,
                         level: int = 0) -> tuple[sp.csr_matrix, dict[str, np.ndarray]]:
+    """One level of parallel-line cutting as one matrix; see :func:`_parallel_line_steps`
+    (which documents the recurrences) for the two half-steps."""
+    Si, Sj, _, ratios = _parallel_line_steps(P, lam, mu, sigma, tau, level)
+    return (Sj @ Si).tocsr(), ratios
+
+
+def _parallel_line_steps(
+    P: np.ndarray, lam: float, mu: float, sigma: float, tau: float, level: int = 0
+) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray, dict[str, np.ndarray]]:
     """One level of parallel-line cutting (Algorithm 18.3.3) of an open (N, M) net.
 
     Step 1 cuts along i: on the edge (i, i+1) of column j the point near i is at ratio
@@ -516,8 +540,10 @@ def parallel_line_level(P: np.ndarray, lam: float, mu: float, sigma: float, tau:
     planar convex cells.
 
     Returns:
-        (S, ratios): S the CSR matrix (4NM x NM) of this level for this geometry, and the
-        per-vertex ratio arrays used ("sigma", "tau" on the coarse grid, "mu", "lam" on Q).
+        (Si, Sj, Q, ratios): the two half-step CSR matrices of this level for this
+        geometry (fine = Sj @ Si @ coarse), the intermediate net Q = Si @ coarse (2N, M, 3)
+        and the per-vertex ratio arrays used ("sigma", "tau" on the coarse grid, "mu",
+        "lam" on Q).
 
     Raises:
         ParameterError: a propagated ratio leaves (0, 1) or two cuts of an edge cross
@@ -556,7 +582,7 @@ def parallel_line_level(P: np.ndarray, lam: float, mu: float, sigma: float, tau:
     lam_v[:, 1:] = lq
     _check_axis(lam_v, mu_v, 1, False, level, ("lam", "mu"), "parallel-line")
     Sj = axis_cut_matrix((2 * N, M), 1, lam_v, mu_v, False)
-    return (Sj @ Si).tocsr(), {"sigma": sig_v, "tau": tau_v, "mu": mu_v, "lam": lam_v}
+    return Si, Sj, Q, {"sigma": sig_v, "tau": tau_v, "mu": mu_v, "lam": lam_v}
 
 
 # ----------------------------------------------------------------------------- driver
@@ -598,7 +624,9 @@ def net_refinement_matrix(
     leave the regions of :func:`check_net_smoothness`.
 
     Returns:
-        (fine_shape, matrices) with ``fine = matrices[-1] @ ... @ matrices[0] @ coarse``.
+        (fine_shape, matrices) with ``fine = matrices[-1] @ ... @ matrices[0] @ coarse``:
+        one matrix per level for "affine-frame", one per cut for "one-way", and two per
+        level (along j, then along i) for "cross".
 
     Raises:
         ParameterError: unknown method, bad levels, ratios outside (0, 1), crossing cuts.
@@ -649,10 +677,12 @@ def net_refinement_matrix(
         else:
             # Cross cutting: along j (lam, mu), then along i with the ratios of the vertex
             # each intermediate point came from.
-            Sj = axis_cut_matrix(cur, 1, lam_a, mu_a, closed_j)
+            # (Two half-step matrices: cheaper to apply in turn than to multiply out.)
+            mats.append(axis_cut_matrix(cur, 1, lam_a, mu_a, closed_j))
             mid = (cur[0], 2 * cur[1])
-            Si = axis_cut_matrix(mid, 0, _inherit(tau_a, (1,)), _inherit(sig_a, (1,)), closed_i)
-            mats.append((Si @ Sj).tocsr())
+            mats.append(
+                axis_cut_matrix(mid, 0, _inherit(tau_a, (1,)), _inherit(sig_a, (1,)), closed_i)
+            )
         cur = (2 * cur[0], 2 * cur[1])
     return cur, mats
 
@@ -720,10 +750,11 @@ def cut_net(
                     ((lam, "lam"), (mu, "mu"), (sigma, "sigma"), (tau, "tau"))]
             if check:
                 check_net_smoothness(*vals, method=method, level=lv)
-            S, _ = parallel_line_level(X, *vals, level=lv)
+            _, Sj, Q, _ = _parallel_line_steps(X, *vals, level=lv)
             n, m = X.shape[:2]
-            X = (S @ X.reshape(-1, X.shape[2])).reshape(2 * n, 2 * m, X.shape[2])
-        return make_net(X)
+            d = X.shape[2]
+            X = (Sj @ Q[..., :d].reshape(-1, d)).reshape(2 * n, 2 * m, d)
+        return _frozen_net(X)
     shape, mats = net_refinement_matrix(
         (N, M), method, lam, mu, sigma, tau, levels, levels_i, net.closed_i, net.closed_j,
         check=check,
@@ -731,7 +762,7 @@ def cut_net(
     X = net.flat()
     for S in mats:
         X = S @ X
-    return make_net(X.reshape(shape[0], shape[1], net.dim), net.closed_i, net.closed_j)
+    return _frozen_net(X.reshape(shape[0], shape[1], net.dim), net.closed_i, net.closed_j)
 
 
 def _scalar_level(spec: Any, name: str, level: int) -> float:
@@ -906,7 +937,7 @@ def net_limit_normals(net: RectNet, lam: float = 0.25, mu: float = 0.25, sigma: 
     p00, p01, p10, p11 = _cells(net)
     T1 = tau * (p01 - p00) - sigma * (p10 - p11)
     T2 = mu * (p11 - p01) - lam * (p00 - p10)
-    n = np.cross(T1, T2)
+    n = _cross(T1, T2)
     ln = np.linalg.norm(n, axis=-1)
     bad = np.argwhere(ln <= 1e-300)
     if len(bad):
