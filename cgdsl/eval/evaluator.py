@@ -259,6 +259,7 @@ class Interpreter:
         self.builtin_env = Env({**CONSTANTS, **BUILTINS}, None)
         self.on_echo: Callable[[Echo], None] | None = None
         self._last_call_span: Span | None = None
+        self._label_dirs: dict[str, Path] = {}  # file label -> folder, for relative paths
         self._dispatch: dict[type, Callable[[Any, Env], Any]] = {
             ast.Number: self._number,
             ast.String: self._string,
@@ -303,6 +304,8 @@ class Interpreter:
             self.root = (path.resolve().parent if path else Path.cwd().resolve())
         self.main_label = file
         self.sources[file] = text
+        if path is not None:
+            self._label_dirs[file] = path.resolve().parent
         started = time.perf_counter()
         program = parse(text, file)
         module = _Module(file, path.resolve() if path else None,
@@ -368,7 +371,11 @@ class Interpreter:
     def resolve_path(self, path: str, span: Span | None, must_exist: bool = True) -> Path:
         if not isinstance(path, str) or not path or "\0" in path:
             raise ImportFailed(f"invalid file name {show(path)}", span)
-        base = self._current_dir()
+        # relative to the file that contains the call (a library function reading
+        # "cage.obj" reads it beside the library, wherever it is called from)
+        base = self._label_dirs.get(span.file) if span is not None else None
+        if base is None:
+            base = self._current_dir()
         p = Path(path)
         if p.is_absolute():
             raise ImportFailed(
@@ -527,6 +534,7 @@ class Interpreter:
         if label.startswith(".."):
             label = str(path)
         self.sources[label] = text
+        self._label_dirs[label] = path.parent
         program = parse(text, label)
         module = _Module(label, path, Env({}, self.builtin_env), False)
         self._import_stack.append(path)

@@ -151,3 +151,29 @@ def test_import_confined_to_the_script_tree(project: Path, tmp_path: Path) -> No
 def test_missing_main_file() -> None:
     with pytest.raises(ImportFailed, match="no such file"):
         evaluate_file("/nonexistent/dir/x.cg")
+
+
+def test_paths_in_a_library_are_relative_to_the_library(tmp_path: Path) -> None:
+    from cgdsl.eval.registry import Ctx, builtin
+
+    @builtin("_t_where")
+    def _t_where(ctx: Ctx, path: str) -> str:
+        return str(ctx.resolve(path))
+
+    (tmp_path / "lib").mkdir()
+    (tmp_path / "lib" / "data.txt").write_text("x")
+    (tmp_path / "lib" / "reader.cg").write_text('function read() = _t_where("data.txt");\n')
+    (tmp_path / "main.cg").write_text('import "lib/reader.cg" as r;\nwhere = r.read();\n')
+    result = evaluate_file(tmp_path / "main.cg")
+    assert result.names["where"] == str((tmp_path / "lib" / "data.txt").resolve())
+
+
+def test_no_python_escape_hatches() -> None:
+    from cgdsl.eval.registry import BUILTINS
+
+    for name in ("eval", "exec", "system", "open", "compile", "__import__", "getattr", "run"):
+        assert name not in BUILTINS
+    for src in ("x = sin.__globals__;", 'x = "a".format;', "x = [1].__class__;",
+                "x = cube(1).__class__;", "x = (a -> a).__code__;"):
+        with pytest.raises(EvalError, match="has no member"):
+            evaluate_source(src)
