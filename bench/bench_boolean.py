@@ -1,0 +1,155 @@
+"""Benchmark: a 1 M-triangle sphere minus 50 cylinders, and 3MF writers.
+
+Prints three tables (a benchmark, never a test; no figure here fails anything):
+
+1. The full chain (a .cg script -> cgdsl.run -> evaluation, primitives, manifold3d boolean,
+   binary STL written) against calling manifold3d directly on the same meshes (Mesh64 in,
+   batch difference, mesh out), and the ratio.
+2. The tessellation effect: manifold3d on the same sphere minus 50 cylinders whose sides
+   are plain slivers (split_sides=False) or split into near-equilateral strips.
+3. 3MF writers on the ~1 M-triangle result: cgdsl's own zip writer, lib3mf, trimesh
+   (trimesh needs networkx and lxml; reported as unavailable when they are missing).
+
+Run: .venv/bin/python bench/bench_boolean.py [--quick]   (--quick: a 250 k sphere)
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+import tempfile
+import time
+
+import manifold3d
+import numpy as np
+
+import cgdsl
+from cgdsl.geometry import primitives as P
+from cgdsl.geometry import transforms as T
+from cgdsl.geometry.export import threemf_bytes
+
+QUICK = "--quick" in sys.argv
+SPHERE_FN = 500 if QUICK else 1000  # 1000 segments x 500 bands = 998,000 triangles
+N_CYL = 50
+
+SCRIPT = f"""
+ball = sphere(r = 10, fn = {SPHERE_FN});
+// 50 rods through the ball in a spread of directions (a deterministic 'random').
+rods = [for (i = [0 : {N_CYL - 1}])
+        rotate([(i * 137.5) % 360, (i * 61.8) % 180, (i * 23.0) % 360])
+        cylinder(h = 30, r = 0.8, center = true, fn = 32)];
+part = difference(ball, rods);
+export(part, "part.stl");
+"""
+
+
+def _rods(split: bool) -> list:
+    out = []
+    for i in range(N_CYL):
+        angles = [(i * 137.5) % 360, (i * 61.8) % 180, (i * 23.0) % 360]
+        c = P.cylinder(h=30, r=0.8, center=True, fn=32, split_sides=split)
+        out.append(T.rotate(angles, c))
+    return out
+
+
+def _manifold(s) -> manifold3d.Manifold:
+    mesh = manifold3d.Mesh64(
+        vert_properties=np.array(s.vertices, dtype=np.float64),
+        tri_verts=np.array(s.triangles, dtype=np.uint64),
+    )
+    return manifold3d.Manifold(mesh)
+
+
+def _direct(ball, rods) -> tuple[float, int]:
+    """Seconds for manifold3d alone: meshes in, batch difference, mesh out."""
+    t0 = time.perf_counter()
+    ms = [_manifold(ball)] + [_manifold(r) for r in rods]
+    result = manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Subtract)
+    mesh = result.to_mesh64()
+    n = len(mesh.tri_verts)
+    return time.perf_counter() - t0, n
+
+
+def bench_chain() -> object:
+    with tempfile.TemporaryDirectory() as tmp:
+        script = pathlib.Path(tmp) / "bench.cg"
+        script.write_text(SCRIPT)
+        out = pathlib.Path(tmp) / "out"
+        t0 = time.perf_counter()
+        result = cgdsl.run(script, out_dir=out)
+        chain = time.perf_counter() - t0
+    part = result.names["part"]
+    ball = result.names["ball"]
+    rods = list(result.names["rods"])
+    direct, n_tri = _direct(ball, rods)
+    print(f"## Full chain vs manifold3d (sphere {len(ball.triangles):,} triangles - {N_CYL} rods)")
+    print("| run | seconds | triangles out |")
+    print("| --- | ---: | ---: |")
+    print(f"| cgdsl.run (script -> STL file) | {chain:.2f} | {len(part.triangles):,} |")
+    print(f"| manifold3d direct, same meshes | {direct:.2f} | {n_tri:,} |")
+    print(f"ratio chain / direct: {chain / direct:.2f}\n")
+    return part
+
+
+def bench_tessellation() -> None:
+    ball = P.sphere(10, fn=SPHERE_FN)
+    print("## Rod tessellation (manifold3d direct, same sphere)")
+    print("| rod sides | triangles per rod | seconds |")
+    print("| --- | ---: | ---: |")
+    times = {}
+    for split in (False, True):
+        rods = _rods(split)
+        seconds, _ = _direct(ball, rods)
+        times[split] = seconds
+        label = "split into strips" if split else "plain slivers"
+        print(f"| {label} | {len(rods[0].triangles):,} | {seconds:.2f} |")
+    print(f"ratio plain / split: {times[False] / times[True]:.2f}\n")
+
+
+def bench_3mf(part) -> None:
+    v, t = np.asarray(part.vertices), np.asarray(part.triangles)
+    rows = []
+    t0 = time.perf_counter()
+    ours = threemf_bytes([(v, t, "part")])
+    rows.append(("cgdsl zip writer", time.perf_counter() - t0, len(ours)))
+
+    import lib3mf
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        wrapper = lib3mf.get_wrapper()
+        model = wrapper.CreateModel()
+        obj = model.AddMeshObject()
+        positions = [lib3mf.Position((x, y, z)) for x, y, z in v.tolist()]
+        triangles = [lib3mf.Triangle((a, b, c)) for a, b, c in t.tolist()]
+        obj.SetGeometry(positions, triangles)
+        model.AddBuildItem(obj, wrapper.GetIdentityTransform())
+        path = pathlib.Path(tmp) / "lib3mf.3mf"
+        model.QueryWriter("3mf").WriteToFile(str(path))
+        rows.append(("lib3mf", time.perf_counter() - t0, path.stat().st_size))
+
+        try:
+            import trimesh
+
+            mesh = trimesh.Trimesh(v, t, process=False)
+            t0 = time.perf_counter()
+            data = trimesh.exchange.threemf.export_3MF(mesh)
+            rows.append(("trimesh", time.perf_counter() - t0, len(data)))
+        except ImportError as exc:
+            rows.append((f"trimesh (unavailable: {exc.name} missing)", float("nan"), 0))
+
+    print(f"## 3MF writers ({len(t):,} triangles)")
+    print("| writer | seconds | bytes |")
+    print("| --- | ---: | ---: |")
+    for name, seconds, size in rows:
+        print(f"| {name} | {seconds:.2f} | {size:,} |")
+    base = rows[0][1]
+    for name, seconds, _ in rows[1:]:
+        if seconds == seconds:
+            print(f"ratio {name} / cgdsl: {seconds / base:.2f}")
+
+
+if __name__ == "__main__":
+    part = bench_chain()
+    bench_tessellation()
+    bench_3mf(part)
