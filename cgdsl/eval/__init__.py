@@ -2,4 +2,15 @@
 
 Turns an AST into an evaluated model by calling the kernel and the geometry
 adapters. Must not import lark directly (only through cgdsl.grammar).
+
+Modules:
+    registry     the builtin contract: ``@builtin``, ``Ctx``, ``Function``, ``@member``.
+    values       script values in Python (Record, Namespace), ``show``/``type_name``.
+    evaluator    the eager evaluator (``Interpreter``, ``EvalResult``, limits).
+    diagnostics  ``FILE:LINE:COL: error: ...`` rendering with source line and caret.
+    build        writing a result's exports (all or nothing, confined to the folder).
+    members      ``poly.points``, ``mesh.faces``, ``solid.volume``... on model values.
+    reference    the Markdown builtin reference (docs/language.md).
+    builtins/    core builtins here; one module per domain area beside it.
+    surfaces     the subdivision scheme registry (subdivision area).
 """
