@@ -21,6 +21,7 @@ _DOMAINS = (
     "surfaces",
     "intersect",
     "nets",
+    "nonuniform",
 )
 
 

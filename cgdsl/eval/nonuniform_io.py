@@ -1,0 +1,228 @@
+"""Knot intervals for the non-uniform schemes: JSON files, cage data, scheme handlers.
+
+``cgdsl subdivide --scheme nu-catmull-clark | nu-doo-sabin --knots KNOTS.json``: the JSON
+object maps ``"i,j"`` (0-based vertex indices) to an interval. For NU Catmull-Clark it
+is the interval of edge (i, j), given in either order (giving both orders with different
+values is an error); for NU Doo-Sabin it is the interval at vertex i along edge (i, j).
+Edges not named get 1. Errors name the key: an edge that does not exist, a malformed key,
+a value that is not a finite number >= 0.
+
+Cages carry intervals in ``ControlMesh.knot_intervals``: ``{"edge": (E,)}`` for NU
+Catmull-Clark; ``{"slot": (E, 2)}`` (at vertex ``edges[e, k]`` along edge e) or
+``{"corner": (H,)}`` (at each corner's vertex along its outgoing edge) for NU Doo-Sabin.
+Rational weights come from ``ControlMesh.weights`` (OBJ ``v x y z w``) and the refined
+mesh carries its weights and fine intervals, so rational output is written the same way.
+
+This module registers the schemes "nu-catmull-clark" and "nu-doo-sabin" in
+:data:`cgdsl.eval.surfaces.SCHEMES` when imported (the non-uniform builtins import it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import GeometryError, ImportFailed, ParameterError
+from cgdsl.eval.surfaces import register_scheme
+from cgdsl.kernel import nonuniform as nu
+from cgdsl.kernel.topology import Topology
+from cgdsl.model import ControlMesh, Surface, frozen_array
+
+__all__ = [
+    "read_knots_json",
+    "knots_from_mapping",
+    "cage_intervals",
+    "nu_surface",
+]
+
+_KEY = re.compile(r"^\s*(-?\d+)\s*,\s*(-?\d+)\s*$")
+
+
+def read_knots_json(path: str | Path, topology: Topology, scheme: str) -> np.ndarray:
+    """Read a ``--knots`` file into the intervals of ``scheme`` on ``topology``.
+
+    Returns:
+        (E,) edge intervals (NU Catmull-Clark) or (E, 2) slot intervals (NU Doo-Sabin).
+
+    Raises:
+        ImportFailed: the file is missing, unreadable or not JSON.
+        ParameterError: a bad key or value, or an edge that does not exist.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ImportFailed(f"--knots: cannot read {p}: {exc.strerror or exc}") from None
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise ImportFailed(f"--knots: {p} is not valid JSON ({exc})") from None
+    return knots_from_mapping(data, topology, scheme, source=str(p))
+
+
+def knots_from_mapping(
+    data: Any, topology: Topology, scheme: str, source: str = "knots"
+) -> np.ndarray:
+    """Intervals from a mapping ``{"i,j": interval}`` (see the module docstring)."""
+    if scheme not in (nu.NU_CC, nu.NU_DS):
+        raise ParameterError(f"{source}: knot intervals are for {nu.NU_CC} or {nu.NU_DS}")
+    if not isinstance(data, dict):
+        raise ParameterError(
+            f'{source}: expected a JSON object mapping "i,j" to an interval, got '
+            f"{type(data).__name__}"
+        )
+    t = topology
+    cc = scheme == nu.NU_CC
+    out = np.ones(t.n_edges) if cc else np.ones((t.n_edges, 2))
+    seen: dict[int, tuple[str, float]] = {}
+    for key, value in data.items():
+        m = _KEY.match(str(key))
+        if m is None:
+            raise ParameterError(f'{source}: key {key!r} must be "i,j" (two vertex indices)')
+        i, j = int(m.group(1)), int(m.group(2))
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ParameterError(f"{source}: interval of {key!r} must be a number, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v) or v < 0:
+            raise ParameterError(
+                f"{source}: interval of {key!r} is {v}; intervals must be finite and >= 0"
+            )
+        e = int(t.edge_index(np.array([[i, j]]))[0]) if i != j else -1
+        if e < 0:
+            raise ParameterError(
+                f"{source}: {key!r} names no edge: vertices {i} and {j} are not joined "
+                f"(the mesh has {t.n_vertices} vertices)"
+            )
+        if cc:
+            if e in seen and seen[e][1] != v:
+                raise ParameterError(
+                    f"{source}: edge ({i}, {j}) is given twice with different intervals "
+                    f"({seen[e][0]!r}: {seen[e][1]}, {key!r}: {v})"
+                )
+            seen[e] = (str(key), v)
+            out[e] = v
+        else:
+            out[e, 0 if t.edges[e, 0] == i else 1] = v
+    return out
+
+
+def cage_intervals(cage: ControlMesh, scheme: str) -> np.ndarray | None:
+    """The intervals a cage carries for ``scheme`` (None: all 1), validated."""
+    ki = cage.knot_intervals or {}
+    t = cage.topology
+    if scheme == nu.NU_CC:
+        d = ki.get("edge")
+        return None if d is None else nu.check_edge_intervals(t, d)
+    if "slot" in ki:
+        return nu.check_slot_intervals(t, ki["slot"])
+    if "corner" in ki:
+        return nu.check_slot_intervals(t, nu.corner_slot_intervals(t, ki["corner"]))
+    if "edge" in ki:  # per-edge intervals used at both ends
+        d = nu.check_edge_intervals(t, ki["edge"])
+        return np.stack([d, d], axis=1)
+    return None
+
+
+def _intervals_for(cage: ControlMesh, scheme: str, knots: Any) -> np.ndarray | None:
+    if knots is None:
+        return cage_intervals(cage, scheme)
+    if isinstance(knots, str | Path):
+        return read_knots_json(knots, cage.topology, scheme)
+    if isinstance(knots, dict):
+        return knots_from_mapping(knots, cage.topology, scheme)
+    arr = np.asarray(knots, dtype=np.float64)
+    if scheme == nu.NU_CC:
+        return nu.check_edge_intervals(cage.topology, arr)
+    return nu.check_slot_intervals(cage.topology, arr)
+
+
+def nu_surface(
+    cage: ControlMesh,
+    scheme: str,
+    levels: int,
+    boundary: str | None = None,
+    knots: Any = None,
+    limit: bool = False,
+) -> Surface:
+    """Subdivide ``cage`` with a non-uniform scheme (rationally if it has weights).
+
+    Args:
+        boundary: NU CC "edge-only" (default) / "edge-and-corner"; NU DS "chaikin"
+            (default; "edge-only" means the same) / "none".
+        knots: a ``{"i,j": d}`` mapping, a JSON path or an interval array; None uses the
+            cage's ``knot_intervals`` (or all 1).
+    """
+    if limit:
+        raise ParameterError(
+            f"{scheme}: exact limit positions are not available for the non-uniform schemes; "
+            "raise `levels` instead"
+        )
+    x = np.asarray(cage.vertices, dtype=np.float64)
+    t = cage.topology
+    if x.ndim != 2 or x.shape != (t.n_vertices, 3):
+        raise GeometryError(f"{scheme}: cage vertices must be ({t.n_vertices}, 3), got {x.shape}")
+    if len(np.asarray(cage.crease_edges).reshape(-1, 2)):
+        raise ParameterError(
+            f"{scheme}: crease tags are not part of the non-uniform schemes; set zero knot "
+            "intervals on the edges across the crease instead (or use catmull-clark)"
+        )
+    corners = np.asarray(cage.corner_vertices, dtype=np.int64).reshape(-1)
+    if scheme == nu.NU_DS:
+        if len(corners):
+            raise ParameterError(f"{scheme}: corner tags are not part of Doo-Sabin")
+        boundary = "chaikin" if boundary in (None, "edge-only") else boundary
+        corners_arg = None
+    else:
+        boundary = boundary or "edge-only"
+        if len(corners) and not t.vertex_is_boundary[corners[(corners >= 0)
+                                                             & (corners < t.n_vertices)]].all():
+            raise ParameterError(
+                f"{scheme}: corner tags are honoured on boundary vertices only (an interior "
+                "point is made sharp by zero knot intervals on its edges)"
+            )
+        corners_arg = corners if len(corners) else None
+    d = _intervals_for(cage, scheme, knots)
+    pts, topo, fine_d, fine_w = nu.nu_subdivide(
+        x, t, scheme, d, levels, weights=cage.weights, boundary=boundary, corners=corners_arg
+    )
+    key = "edge" if scheme == nu.NU_CC else "slot"
+    mesh = ControlMesh(
+        vertices=frozen_array(pts),
+        topology=topo,
+        weights=None if fine_w is None else frozen_array(fine_w),
+        knot_intervals={key: frozen_array(fine_d)},
+    )
+    return Surface(
+        cage=cage, scheme=scheme, levels=int(levels), options={"boundary": boundary}, mesh=mesh
+    )
+
+
+def _cc_run(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
+            limit: bool = False) -> Surface:
+    return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit)
+
+
+def _ds_run(cage: ControlMesh, levels: int, boundary: str = "chaikin", knots: Any = None,
+            limit: bool = False) -> Surface:
+    return nu_surface(cage, nu.NU_DS, levels, boundary=boundary, knots=knots, limit=limit)
+
+
+register_scheme(
+    nu.NU_CC,
+    _cc_run,
+    "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
+    "edge-and-corner; zero intervals make creases; OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "limit"),
+)
+register_scheme(
+    nu.NU_DS,
+    _ds_run,
+    "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
+    "boundary=chaikin|none; OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "limit"),
+)

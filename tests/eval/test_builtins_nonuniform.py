@@ -1,0 +1,233 @@
+"""Language builtins of the non-uniform area (cgdsl/eval/builtins/nonuniform.py), the
+scheme handlers and the --knots JSON reader (cgdsl/eval/nonuniform_io.py), and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import CgdslError, ImportFailed, ParameterError
+from cgdsl.eval import nonuniform_io as nio
+from cgdsl.eval import surfaces
+from cgdsl.eval.evaluator import evaluate_source
+from cgdsl.kernel import nonuniform as nu
+from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.model import ControlMesh, Surface
+
+CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def run(text: str) -> dict:
+    return evaluate_source(text, "t.cg").names
+
+
+def test_schemes_are_registered():
+    assert {nu.NU_CC, nu.NU_DS} <= set(surfaces.SCHEMES)
+
+
+def test_knots_on_selected_edges_drive_the_kernel():
+    n = run(
+        """
+        c = box_cage(size=[2, 2, 2], divisions=[2, 2, 2]);
+        vert = select_edges(c, (p, q) -> p[2] != q[2]);
+        k = c.knots(edges=vert, interval=0.25, default=2);
+        s = nu_catmull_clark(k, levels=2);
+        t = subdivide(k, "nu-catmull-clark", levels=2);
+        """
+    )
+    k, s = n["k"], n["s"]
+    d = np.asarray(k.knot_intervals["edge"])
+    x = np.asarray(k.vertices)
+    vert = x[k.topology.edges[:, 0], 2] != x[k.topology.edges[:, 1], 2]
+    assert np.all(d[vert] == 0.25) and np.all(d[~vert] == 2.0)
+    assert isinstance(s, Surface) and s.scheme == nu.NU_CC and s.levels == 2
+    X, topo, _, _ = nu.nu_subdivide(x, k.topology, nu.NU_CC, d, 2)
+    np.testing.assert_array_equal(np.asarray(s.mesh.vertices), X)
+    np.testing.assert_array_equal(np.asarray(n["t"].mesh.vertices), X)
+
+
+def test_edge_loop_and_edges_across_make_a_crease_ring():
+    n = run(
+        """
+        c = box_cage(size=[2, 2, 2], divisions=[2, 2, 2]);
+        ring = [for (p = select_edges(c, (p, q) -> p[2] == 0 && q[2] == 0)) p];
+        loop = edge_loop(c, ring[0]);
+        across = edges_across(c, loop);
+        k = c.knots(edges=across, interval=0);
+        s = nu_catmull_clark(k, levels=3);
+        """
+    )
+    loop, across = n["loop"], n["across"]
+    assert len(loop) == 8  # the equator of a 2 x 2 x 2 box cage
+    assert len(across) == 16  # one edge up and one down at each loop vertex
+    X = np.asarray(n["s"].mesh.vertices)
+    # The equator stays in z = 0 (symmetry) and, being a triple knot, is the NU cubic
+    # curve of the equator loop: its fine points are that loop's own refinement.
+    k = n["k"]
+    loop = np.array(loop, dtype=int)
+    d = np.asarray(k.knot_intervals["edge"])
+    curve = np.asarray(k.vertices)[loop]
+    X1, _, _, _ = nu.nu_subdivide(np.asarray(k.vertices), k.topology, nu.NU_CC, d, 3)
+    np.testing.assert_array_equal(X, X1)
+    eq = np.abs(X[:, 2]) < 1e-12
+    # 64 fine points on the crease curve, plus the rows that the zero intervals fold
+    # onto it (repeated knots make coincident control points)
+    assert eq.sum() >= 8 * 8
+    assert np.allclose(np.abs(curve[:, 2]), 0)
+
+
+def test_nurbs_torus_and_sphere_builtins_are_rational():
+    n = run(
+        """
+        t = nurbs_torus(3, 1);
+        s = nu_catmull_clark(t, levels=2);
+        d = nu_doo_sabin(nurbs_torus(3, 1, scheme="nu-doo-sabin"), levels=2);
+        b = nu_catmull_clark(nurbs_sphere(2), levels=2);
+        """
+    )
+    for key in ("s", "d", "b"):
+        mesh = n[key].mesh
+        assert mesh.weights is not None and len(mesh.weights) == len(mesh.vertices)
+    Xs = np.asarray(n["s"].mesh.vertices)
+    dist = np.abs(np.hypot(np.hypot(Xs[:, 0], Xs[:, 1]) - 3, Xs[:, 2]) - 1)
+    assert dist.max() < 0.2  # control points near the exact torus after two levels
+    Xb = np.asarray(n["b"].mesh.vertices)
+    assert np.abs(np.linalg.norm(Xb, axis=1) - 2).max() < 0.2
+
+
+def test_with_weights_and_knots_at():
+    n = run(
+        """
+        c = box_cage();
+        w = c.with_weights((i, p) -> 1 + i / 10);
+        k = c.knots_at([[0, 1]], 0.5);
+        """
+    )
+    np.testing.assert_allclose(n["w"].weights, 1 + np.arange(8) / 10)
+    k = n["k"]
+    t = k.topology
+    e = t.edge_index(np.array([[0, 1]]))[0]
+    slot = np.asarray(k.knot_intervals["slot"])
+    assert slot[e, 0 if t.edges[e, 0] == 0 else 1] == 0.5
+    assert slot[e, 1 if t.edges[e, 0] == 0 else 0] == 1.0
+
+
+@pytest.mark.parametrize(
+    "src, text",
+    [
+        ("c = box_cage(); k = c.knots(interval=-1);", "must be a finite number >= 0"),
+        ("c = box_cage(); k = c.knots(edges=[[0, 6]], interval=0);", "no edge between"),
+        ("c = box_cage(); k = c.knots(edges=[99], interval=0);", "edge index 99"),
+        ("c = box_cage(); w = c.with_weights(0);", "weight of vertex 0 is 0.0"),
+        ("c = box_cage(); w = c.with_weights((i, p) -> i - 3);", "weight of vertex 0"),
+        ("t = nurbs_torus(1, 2);", "0 < r < R"),
+        ('t = nurbs_sphere(1, scheme="loop");', "scheme"),
+        ("s = nu_catmull_clark(box_cage().crease([[0, 1]]));", "zero knot"),
+        ('s = nu_catmull_clark(box_cage(), boundary="x");', "boundary"),
+    ],
+)
+def test_errors_are_clear_and_located(src, text):
+    with pytest.raises(CgdslError) as info:
+        evaluate_source(src, "t.cg")
+    err = info.value
+    assert text in err.message
+    assert err.span is not None and err.span.line == 1
+
+
+# ---------------------------------------------------------------- --knots JSON
+
+
+@pytest.fixture()
+def cube():
+    return topology_from_faces(faces=CUBE)
+
+
+def test_read_knots_json_catmull_clark(tmp_path, cube):
+    p = tmp_path / "k.json"
+    p.write_text(json.dumps({"0,1": 0.5, "5, 1": 0, "3,0": 2.5}))
+    d = nio.read_knots_json(p, cube, nu.NU_CC)
+    assert d.shape == (cube.n_edges,)
+    for (i, j), v in (((0, 1), 0.5), ((1, 5), 0.0), ((0, 3), 2.5)):
+        assert d[cube.edge_index(np.array([[i, j]]))[0]] == v
+    assert np.count_nonzero(d != 1) == 3
+
+
+def test_read_knots_json_doo_sabin_is_directional(tmp_path, cube):
+    p = tmp_path / "k.json"
+    p.write_text(json.dumps({"1,0": 0.25}))
+    s = nio.read_knots_json(p, cube, nu.NU_DS)
+    e = cube.edge_index(np.array([[0, 1]]))[0]
+    assert s.shape == (cube.n_edges, 2)
+    assert s[e, 1] == 0.25 and s[e, 0] == 1.0  # at vertex 1 (edges[e] = (0, 1))
+
+
+@pytest.mark.parametrize(
+    "content, kind, text",
+    [
+        ('{"0,6": 1}', ParameterError, "names no edge"),
+        ('{"0,1": NaN}', ParameterError, "finite"),
+        ('{"0,1": -2}', ParameterError, ">= 0"),
+        ('{"0-1": 1}', ParameterError, "must be \"i,j\""),
+        ('{"0,1": "x"}', ParameterError, "must be a number"),
+        ('{"0,1": 1, "1,0": 2}', ParameterError, "given twice"),
+        ("[1, 2]", ParameterError, "JSON object"),
+        ("{not json", ImportFailed, "not valid JSON"),
+    ],
+)
+def test_read_knots_json_errors(tmp_path, cube, content, kind, text):
+    p = tmp_path / "k.json"
+    p.write_text(content)
+    with pytest.raises(kind, match=text):
+        nio.read_knots_json(p, cube, nu.NU_CC)
+
+
+def test_read_knots_json_missing_file(tmp_path, cube):
+    with pytest.raises(ImportFailed, match="cannot read"):
+        nio.read_knots_json(tmp_path / "none.json", cube, nu.NU_CC)
+
+
+def test_cli_subdivide_with_knots_and_weights(tmp_path):
+    from cgdsl.cli import main
+
+    obj = tmp_path / "cube.obj"
+    verts = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]
+    # vertex order of CUBE: 0..3 bottom ring, 4..7 top ring
+    ring = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    verts = [(x, y, z) for z in (0.0, 1.0) for (x, y) in ring]
+    lines = [f"v {x} {y} {z} {2.0 if i == 6 else 1.0}" for i, (x, y, z) in enumerate(verts)]
+    lines += ["f " + " ".join(str(i + 1) for i in f) for f in CUBE]
+    obj.write_text("\n".join(lines) + "\n")
+    knots = tmp_path / "k.json"
+    knots.write_text(json.dumps({"0,1": 0.0, "4,5": 0.0}))
+    out = tmp_path / "out.obj"
+    rc = main(["subdivide", str(obj), "--scheme", nu.NU_CC, "--levels", "2",
+               "--knots", str(knots), "-o", str(out)])
+    assert rc == 0
+    text = out.read_text()
+    vlines = [ln.split() for ln in text.splitlines() if ln.startswith("v ")]
+    assert len(vlines) == 98 and all(len(v) == 5 for v in vlines)  # x y z w
+    # same as the kernel run
+    from cgdsl.geometry.mesh_io import read_mesh
+
+    cage = read_mesh(obj)
+    d = nio.read_knots_json(knots, cage.topology, nu.NU_CC)
+    X, _, _, W = nu.nu_subdivide(np.asarray(cage.vertices), cage.topology, nu.NU_CC, d, 2,
+                                 weights=cage.weights)
+    got = np.array([[float(c) for c in v[1:]] for v in vlines])
+    np.testing.assert_allclose(got[:, :3], X, atol=1e-9)
+    np.testing.assert_allclose(got[:, 3], W, atol=1e-9)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"0,6": 1}))
+    rc = main(["subdivide", str(obj), "--scheme", nu.NU_CC, "--levels", "1",
+               "--knots", str(bad), "-o", str(out)])
+    assert rc != 0
+
+
+def test_handler_options(cube):
+    cage = ControlMesh(vertices=np.random.default_rng(0).normal(size=(8, 3)), topology=cube)
+    with pytest.raises(ParameterError, match="limit"):
+        surfaces.subdivide(cage, nu.NU_CC, 1, limit=True)
+    s = surfaces.subdivide(cage, nu.NU_DS, 1, boundary="edge-only", knots={"0,1": 0.5})
+    assert s.mesh.topology.n_vertices == cube.n_corners
