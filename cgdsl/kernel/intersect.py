@@ -331,21 +331,35 @@ def _cluster_curve_hits(c1, c2, s, t, pts, d1, d2, tol, dim) -> CurveIntersectio
     starts = np.r_[0, np.flatnonzero(~joined) + 1]
     ends = np.r_[starts[1:], s.size]
     out_pts, out_par, out_tan, overlaps = [], [], [], []
+    lo_dom, hi_dom = c1.domain
+    probe_step = 0.05 * (hi_dom - lo_dom)
+    covered_to = -np.inf
     for a, b in zip(starts, ends):
         cs, ct = s[a:b], t[a:b]
-        span_pts = pts[a:b]
-        extent = np.linalg.norm(span_pts.max(0) - span_pts.min(0))
-        if b - a >= 3 and extent > 4 * tol:
-            # Long cluster: an overlap if the curves coincide over its middle half.
-            probe = np.linspace(cs[0], cs[-1], 10)[3:7]
-            tp = np.interp(probe, cs, ct)
-            if np.all(_project_distance(c1, c2, probe, tp, dim) <= tol / 8):
-                s_lo = s[a - 1] if a > 0 else c1.domain[0]
-                s_hi = s[b] if b < s.size else c1.domain[1]
-                lo = _extend_overlap(c1, c2, cs[0], ct[0], s_lo, tol, dim)
-                hi = _extend_overlap(c1, c2, cs[-1], ct[-1], s_hi, tol, dim)
-                overlaps.append(((lo[0], hi[0]), (min(lo[1], hi[1]), max(lo[1], hi[1]))))
-                continue
+        if cs[-1] <= covered_to:
+            continue  # inside an overlap already reported
+        # Overlap test: the curves coincide (within tol / 8) a little beyond both ends of
+        # the cluster; a tangential contact separates quadratically and fails it.
+        probes = np.array([cs[0] - probe_step, 0.5 * (cs[0] + cs[-1]), cs[-1] + probe_step])
+        probes = np.clip(probes, lo_dom, hi_dom)
+        guess = np.array([ct[0], 0.5 * (ct[0] + ct[-1]), ct[-1]])
+        near = _project_distance(c1, c2, probes, guess, dim) <= tol / 8
+        near[0] &= probes[0] < cs[0]  # a probe clipped onto the hit itself proves nothing
+        near[2] &= probes[2] > cs[-1]
+        if near[1] and (near[0] or near[2]):
+            lo = (
+                _extend_overlap(c1, c2, cs[0], ct[0], lo_dom, tol, dim)
+                if near[0]
+                else (float(cs[0]), float(ct[0]))
+            )
+            hi = (
+                _extend_overlap(c1, c2, cs[-1], ct[-1], hi_dom, tol, dim)
+                if near[2]
+                else (float(cs[-1]), float(ct[-1]))
+            )
+            overlaps.append(((lo[0], hi[0]), (min(lo[1], hi[1]), max(lo[1], hi[1]))))
+            covered_to = hi[0]
+            continue
         # One point for the cluster: its middle hit (for a tangential contact the hits
         # straddle the contact point).
         k = a + (b - a) // 2
@@ -355,6 +369,13 @@ def _cluster_curve_hits(c1, c2, s, t, pts, d1, d2, tol, dim) -> CurveIntersectio
         out_pts.append(pts[k])
         out_par.append((s[k], t[k]))
         out_tan.append(bool(sin < 1e-3))
+    if overlaps:  # drop points that fall inside an overlap interval
+        keep = [
+            not any(o[0][0] - 1e-12 <= q[0] <= o[0][1] + 1e-12 for o in overlaps) for q in out_par
+        ]
+        out_pts = [x for x, k in zip(out_pts, keep) if k]
+        out_par = [x for x, k in zip(out_par, keep) if k]
+        out_tan = [x for x, k in zip(out_tan, keep) if k]
     d = c1.dim if c1.dim == c2.dim else dim
     p = np.array(out_pts).reshape(-1, dim)[:, :d] if out_pts else np.zeros((0, d))
     return CurveIntersection(
