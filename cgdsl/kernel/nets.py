@@ -79,6 +79,7 @@ __all__ = [
     "in_omega2",
     "cell_planarity",
     "planar_quad_net",
+    "net_signed_volume",
 ]
 
 #: Largest number of fine net points any call may produce (about 400 MB at 3D doubles
@@ -182,21 +183,36 @@ def _frozen_net(P: np.ndarray, closed_i: bool = False, closed_j: bool = False) -
 
 
 def net_topology(
-    shape: tuple[int, int], closed_i: bool = False, closed_j: bool = False
+    shape: tuple[int, int], closed_i: bool = False, closed_j: bool = False, flip: bool = False
 ) -> Topology:
     """Quad topology of an (N, M) net, vertex i*M + j.
 
     Faces are listed cyclically (P_ij, P_i,j+1, P_i+1,j+1, P_i+1,j), the order of the
-    corrected (18.4.8); their normals point along T1 x T2 of (18.4.25).
+    corrected (18.4.8); their normals point along T1 x T2 of (18.4.25). ``flip`` lists
+    them the other way round (for closed nets whose T1 x T2 points inwards).
     """
     N, M = shape
     ci = np.arange(N if closed_i else N - 1)
     cj = np.arange(M if closed_j else M - 1)
     I, J = np.meshgrid(ci, cj, indexing="ij")
     I1, J1 = (I + 1) % N, (J + 1) % M
-    quads = np.stack([I * M + J, I * M + J1, I1 * M + J1, I1 * M + J], axis=-1).reshape(-1)
+    corners = [I * M + J, I * M + J1, I1 * M + J1, I1 * M + J]
+    if flip:
+        corners = corners[::-1]
+    quads = np.stack(corners, axis=-1).reshape(-1)
     offsets = np.arange(0, len(quads) + 1, 4, dtype=np.int64)
     return topology_from_faces(offsets, quads.astype(np.int64), n_vertices=N * M)
+
+
+def net_signed_volume(net: RectNet) -> float:
+    """Signed volume enclosed by a net's quads (each split into two triangles) in the
+    orientation of :func:`net_topology`; meaningful for nets closed in both directions."""
+    if net.dim != 3:
+        return 0.0
+    p00, p01, p10, p11 = _cells(net)
+    tri = np.einsum("...k,...k->...", p00, _cross(p01, p11)) + np.einsum(
+        "...k,...k->...", p00, _cross(p11, p10))
+    return float(tri.sum() / 6.0)
 
 
 # ----------------------------------------------------------------------------- parameters

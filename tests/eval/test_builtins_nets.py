@@ -139,3 +139,23 @@ def test_panel_model_checks_its_flat_cells():
     r = run_file(ROOT / "models" / "panel_parallel.cg")
     assert r.assertions and all(a.passed for a in r.assertions)
     assert [e.name for e in r.exports] == ["panel_parallel.stl", "panel_parallel.obj"]
+
+
+def test_closed_net_surface_is_oriented_outwards():
+    src = ("n = 8; m = 6;"
+           "pts = [for (i = [0:n-1]) [for (j = [0:m-1]) [(20 + 6 * cos(360 * j / m)) *"
+           " cos(360 * i / n), (20 + 6 * cos(360 * j / m)) * sin(360 * i / n),"
+           " 6 * sin(360 * j / m)]]];"
+           "a = cut_net(net(pts, closed_i=true, closed_j=true), method=\"cross\", levels=2);"
+           "b = cut_net(net([for (r = pts) [for (k = [len(r)-1:-1:0]) r[k]]], closed_i=true,"
+           " closed_j=true), method=\"cross\", levels=2);")
+    r = evaluate_source(src)
+    for name in ("a", "b"):  # both parametrisations give outward normals
+        mesh = r.names[name].mesh
+        V = np.asarray(mesh.vertices)
+        vol = 0.0
+        for f in mesh.topology.faces():  # independent: fan triangulation, divergence theorem
+            for k in range(1, len(f) - 1):
+                vol += np.dot(V[f[0]], np.cross(V[f[k]], V[f[k + 1]])) / 6
+        assert vol > 0.5 * 2 * np.pi**2 * 20 * 36
+        assert mesh.topology.is_closed and mesh.topology.euler_characteristic() == 0

@@ -47,6 +47,7 @@ from cgdsl.kernel.nets import (
     make_net,
     net_limit_normals,
     net_limit_points,
+    net_signed_volume,
     net_topology,
     planar_quad_net,
 )
@@ -143,14 +144,18 @@ def _scalar_option(spec: Any) -> Any:
     return "per-vertex" if isinstance(spec, (list, np.ndarray)) else "function"
 
 
-def net_to_mesh(net: RectNet) -> ControlMesh:
+def net_to_mesh(net: RectNet, flip: bool | None = None) -> ControlMesh:
     """A net as a quad ControlMesh (2D nets at z = 0), faces (P_ij, P_i,j+1, P_i+1,j+1,
-    P_i+1,j)."""
+    P_i+1,j). A net closed in both directions is a closed surface: its faces are turned
+    (``flip`` None: decided here) so that the enclosed volume is positive, i.e. the
+    normals point outwards, as solids and booleans expect."""
     P = net.flat()
     if P.shape[1] == 2:
         P = np.concatenate([P, np.zeros((len(P), 1))], axis=1)
+    if flip is None:
+        flip = net.closed_i and net.closed_j and net_signed_volume(net) < 0
     return ControlMesh(vertices=frozen_array(P),
-                       topology=net_topology(net.shape, net.closed_i, net.closed_j))
+                       topology=net_topology(net.shape, net.closed_i, net.closed_j, flip))
 
 
 @builtin("net")
@@ -199,8 +204,10 @@ def cut_net_builtin(
     booleans and queries. Warns outside the convergence / quasi-G1 regions of 18.4 and,
     for "parallel-line", on non-planar cells."""
     coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check)
-    return Surface(cage=net_to_mesh(coarse), scheme=method, levels=levels, options=options,
-                   mesh=net_to_mesh(fine))
+    # Cage and result share one orientation, decided on the refined (closer) surface.
+    flip = fine.closed_i and fine.closed_j and net_signed_volume(fine) < 0
+    return Surface(cage=net_to_mesh(coarse, flip), scheme=method, levels=levels,
+                   options=options, mesh=net_to_mesh(fine, flip))
 
 
 @builtin("refine_net")
