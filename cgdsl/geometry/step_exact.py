@@ -44,6 +44,7 @@ __all__ = [
 DEFAULT_REL_TOL = 1e-3
 
 CC_SCHEMES = ("catmull-clark", "catmull_clark", "cc")
+DS_SCHEMES = ("doo-sabin", "doo_sabin", "ds")
 NU_CC_SCHEMES = ("nu-catmull-clark", "nurss-catmull-clark", "nu_catmull_clark")
 
 
@@ -197,6 +198,8 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
     cage = surface.cage
     if scheme in NU_CC_SCHEMES:
         return _nu_patches(surface)
+    if scheme in DS_SCHEMES:
+        return _ds_patches(surface)
     if scheme not in CC_SCHEMES:
         raise ExportError(
             f"exact STEP supports Catmull-Clark surfaces; {surface.scheme!r} is not "
@@ -251,6 +254,25 @@ def _nu_patches(surface: Surface) -> LimitPatches:
     return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
 
 
+def _ds_patches(surface: Surface) -> LimitPatches:
+    """Exact biquadratic patches of a Doo-Sabin surface whose vertices are all regular."""
+    from cgdsl.kernel.patches import doo_sabin_patches
+
+    cage = surface.cage
+    if cage.weights is not None:
+        raise ExportError("exact STEP of rational Doo-Sabin surfaces is not supported yet")
+    layout = doo_sabin_patches(cage.topology, cage.vertices)
+    if len(layout.irregular_faces):
+        v = int(layout.irregular_faces[0])
+        raise ExportError(
+            f"exact STEP of Doo-Sabin: {len(layout.irregular_faces)} cage vertices (first: "
+            f"vertex {v}) are not interior valence-4 vertices of four quads; only fully "
+            "regular Doo-Sabin cages are written exactly so far (export with faceted=true, "
+            "or use Catmull-Clark)"
+        )
+    return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
+
+
 def surface_to_brep(
     surface: Surface, tol: float | None = None, rel_tol: float | None = None
 ) -> ExactShape:
@@ -281,7 +303,8 @@ def surface_to_brep(
     )
     if lp.fitted:
         out.notes.append(
-            f"{len(lp.fitted)} faces next to extraordinary vertices fitted with "
+            f"{len(lp.fitted)} faces without an exact patch (extraordinary vertices, darts, "
+            f"semi-sharp creases, edge-only corners) fitted with "
             f"{lp.segments}x{lp.segments} bicubic spans (max deviation {lp.max_deviation:.3g} "
             f"<= tol {tol:.3g}, G1 gap {lp.max_normal_gap_deg:.3g} deg)"
         )
@@ -441,31 +464,41 @@ def tree_has_exact_parts(solid: Solid) -> bool:
 
 
 def curve_to_occ(curve: Any) -> Any:
-    """An OCCT edge of a kernel B-spline curve (attributes knots, degree, control points,
-    optional weights), as a ``Geom_BSplineCurve``."""
+    """An OCCT edge of a kernel B-spline curve (attributes ``degree``, ``knots``,
+    ``points``, optional ``weights``), clamped first: OCCT evaluates a non-periodic
+    B-spline over its whole knot range, so an unclamped (e.g. Chaikin, uniform) curve
+    must be converted to its clamped form on [knots[p], knots[n]]."""
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
     from OCP.Geom import Geom_BSplineCurve
     from OCP.gp import gp_Pnt
     from OCP.TColgp import TColgp_Array1OfPnt
     from OCP.TColStd import TColStd_Array1OfReal
 
-    pts = np.asarray(_attr(curve, ("control_points", "points", "poles", "ctrl")), dtype=float)
+    from cgdsl.kernel.patches import clamp_knots
+
+    pts = np.asarray(_attr(curve, ("points", "control_points", "poles")), dtype=float)
+    if pts.ndim != 2 or pts.shape[1] not in (2, 3):
+        raise ExportError(f"exact STEP: curve control points must be (n, 2|3), got {pts.shape}")
     if pts.shape[1] == 2:
         pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
     knots = np.asarray(_attr(curve, ("knots", "knot_vector")), dtype=float)
-    degree = int(_attr(curve, ("degree", "p")))
+    degree = int(_attr(curve, ("degree",)))
     weights = getattr(curve, "weights", None)
+    w = np.ones(len(pts)) if weights is None else np.asarray(weights, dtype=float)
+    T, hom = clamp_knots(knots, np.concatenate([pts * w[:, None], w[:, None]], 1), degree)
+    w = hom[:, 3]
+    pts = hom[:, :3] / w[:, None]
     arr = TColgp_Array1OfPnt(1, len(pts))
-    for i, (x, y, z) in enumerate(pts[:, :3].tolist(), start=1):
+    for i, (x, y, z) in enumerate(pts.tolist(), start=1):
         arr.SetValue(i, gp_Pnt(x, y, z))
-    k, m = _knots_mults(knots)
+    k, m = _knots_mults(T)
     if weights is None:
         c = Geom_BSplineCurve(arr, k, m, degree)
     else:
-        w = TColStd_Array1OfReal(1, len(pts))
-        for i, x in enumerate(np.asarray(weights, dtype=float).tolist(), start=1):
-            w.SetValue(i, x)
-        c = Geom_BSplineCurve(arr, w, k, m, degree)
+        wa = TColStd_Array1OfReal(1, len(pts))
+        for i, x in enumerate(w.tolist(), start=1):
+            wa.SetValue(i, x)
+        c = Geom_BSplineCurve(arr, wa, k, m, degree)
     return BRepBuilderAPI_MakeEdge(c).Edge()
 
 

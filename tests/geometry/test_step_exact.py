@@ -307,3 +307,102 @@ def test_rational_torus_step_faces_lie_on_the_torus(tmp_path):
             worst = max(worst, abs(np.hypot(np.hypot(p.X(), p.Y()) - R, p.Z()) - r))
     assert worst < 1e-9
     assert abs(exact_volume(shape) - 2 * np.pi**2 * R * r * r) < 1e-7 * 2 * np.pi**2 * R * r * r
+
+
+def test_deviation_holds_next_to_extraordinary_points(tmp_path):
+    """The fit is checked at sample points; check it again, independently, at level-5
+    limit points within 3 % of the size of each extraordinary point of the cube."""
+    path = tmp_path / "cube.step"
+    rep = export_step(surface(CUBE_V, CUBE_F), path, {})
+    _, _, surfaces, _ = read_faces(path)
+    X, _ = refined_limit(CUBE_V, CUBE_F, 5)
+    corners = cc_limit(CUBE_V, CUBE_F)  # the 8 extraordinary points
+    size = np.linalg.norm(CUBE_V.max(0) - CUBE_V.min(0))
+    near = np.linalg.norm(X[:, None] - corners[None], axis=2).min(axis=1) < 0.03 * size
+    assert near.sum() > 100
+    assert distances(surfaces, X[near]).max() <= rep["tol"]
+
+
+def test_polygon_with_exact_curve_becomes_a_bspline_edge(tmp_path):
+    from scipy.interpolate import BSpline as SciBSpline
+
+    from cgdsl.kernel.bspline import BSplineCurve
+    from cgdsl.model import Polygon
+
+    rng = np.random.default_rng(2)
+    ctrl = rng.normal(size=(7, 3))
+    knots = np.arange(7 + 3, dtype=float)  # uniform, unclamped quadratic (Chaikin's limit)
+    curve = BSplineCurve(2, knots, ctrl)
+    poly = Polygon(points=ctrl, closed=False, exact=curve)
+    path = tmp_path / "curve.step"
+    export_step(poly, path, {"name": "curve"})
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GeomAbs import GeomAbs_BSplineCurve
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from cgdsl.geometry.step_faceted import read_step
+
+    shape = read_step(path)
+    ex = TopExp_Explorer(shape, TopAbs_EDGE)
+    edge = TopoDS.Edge_s(ex.Current())
+    adaptor = BRepAdaptor_Curve(edge)
+    assert adaptor.GetType() == GeomAbs_BSplineCurve
+    a, b = adaptor.FirstParameter(), adaptor.LastParameter()
+    # Independent evaluator: scipy on the original (unclamped) curve over [t_p, t_n].
+    ref = SciBSpline(knots, ctrl, 2)
+    xs = np.linspace(2.0, 7.0, 11)
+    vals = [adaptor.Value(a + (b - a) * (x - 2) / 5) for x in xs]
+    got = np.array([[v.X(), v.Y(), v.Z()] for v in vals])
+    assert np.abs(got - ref(xs)).max() < 1e-9
+
+
+def test_open_cage_gives_a_valid_shell_with_the_boundary_curve(tmp_path):
+    from cgdsl.geometry.step_faceted import read_step, shape_is_valid
+
+    nx, ny = 5, 4
+    rng = np.random.default_rng(1)
+    P = np.array([[i, j, rng.normal(scale=0.3)] for i in range(nx + 1) for j in range(ny + 1)])
+    F = [
+        [i * (ny + 1) + j, (i + 1) * (ny + 1) + j, (i + 1) * (ny + 1) + j + 1, i * (ny + 1) + j + 1]
+        for i in range(nx)
+        for j in range(ny)
+    ]
+    cage = ControlMesh(vertices=P, topology=topology_from_faces(faces=F))
+    s = Surface(
+        cage=cage, scheme="catmull-clark", levels=0, options={"boundary": "edge-only"}, mesh=cage
+    )
+    rep = export_step(s, tmp_path / "grid.step", {})
+    assert rep["valid"] and not rep["closed"] and rep["max_deviation"] <= rep["tol"]
+    shape = read_step(tmp_path / "grid.step")
+    assert shape_is_valid(shape)
+    _, _, surfaces, _ = read_faces(tmp_path / "grid.step")
+    # Edge-only boundary: the limit boundary is the cubic B-spline of the boundary
+    # polygon (points (a + 4 v + b) / 6 at the boundary vertices away from the corners).
+    bottom = P[[i * (ny + 1) for i in range(nx + 1)]]
+    pts = (bottom[:-2] + 4 * bottom[1:-1] + bottom[2:]) / 6
+    assert distances(surfaces, pts[1:-1]).max() < 1e-9
+
+
+def test_regular_doo_sabin_torus_is_exact_biquadratic(tmp_path):
+    from scipy.interpolate import BSpline as SciBSpline
+
+    nu, nv = 12, 8
+    P, faces = torus_cage(nu, nv)
+    P = P + np.random.default_rng(3).normal(scale=0.05, size=P.shape)
+    cage = ControlMesh(vertices=P, topology=topology_from_faces(faces=faces))
+    s = Surface(cage=cage, scheme="doo-sabin", levels=0, options={}, mesh=cage)
+    rep = export_step(s, tmp_path / "ds.step", {})
+    assert rep["closed"] and rep["faces"] == nu * nv
+    _, solids, surfaces, kinds = read_faces(tmp_path / "ds.step")
+    assert solids == 1 and all(kinds)
+    net = P.reshape(nu, nv, 3)
+    ext = np.concatenate([net[-1:], net, net[:2]], axis=0)
+    ext = np.concatenate([ext[:, -1:], ext, ext[:, :2]], axis=1)
+    Tu, Tv = np.arange(nu + 6) - 2.0, np.arange(nv + 6) - 2.0
+    rng = np.random.default_rng(0)
+    u, v = rng.uniform(0, nu, 25), rng.uniform(0, nv, 25)
+    bu = SciBSpline.design_matrix(u, Tu, 2).toarray()
+    bv = SciBSpline.design_matrix(v, Tv, 2).toarray()
+    assert distances(surfaces, np.einsum("ki,ijd,kj->kd", bu, ext, bv)).max() < 1e-9
