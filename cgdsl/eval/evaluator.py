@@ -86,7 +86,7 @@ class Limits:
         max_string: characters in one string.
     """
 
-    max_steps: int = 20_000_000
+    max_steps: int = 5_000_000
     max_depth: int = 1000
     max_list: int = 2_000_000
     max_string: int = 10_000_000
@@ -698,6 +698,10 @@ class Interpreter:
         span: Span | None,
     ) -> Any:
         params = fn.params
+        if not named and len(args) == len(params):
+            # fast path: every parameter given by position
+            frame = Env({p.name: a[0] for p, a in zip(params, args)}, fn.env)
+            return self._run_body(fn, frame, span)
         if len(args) > len(params):
             raise EvalError(
                 f"{fn.name}() takes {len(params)} argument{'s' if len(params) != 1 else ''} "
@@ -721,6 +725,9 @@ class Interpreter:
                     raise EvalError(f"{fn.name}() missing argument `{p.name}`", span,
                                     f"defined as {fn.describe()}")
                 local[p.name] = self.eval(p.default, frame)
+        return self._run_body(fn, frame, span)
+
+    def _run_body(self, fn: Closure, frame: Env, span: Span | None) -> Any:
         self.depth += 1
         if self.depth > self.max_depth_seen:
             self.max_depth_seen = self.depth
@@ -832,6 +839,18 @@ class Interpreter:
         left = self.eval(node.left, env)
         right = self.eval(node.right, env)
         op = node.op
+        if type(left) is float and type(right) is float:
+            if op == "==":
+                return left == right
+            if op == "!=":
+                return left != right
+            if op == "<":
+                return left < right
+            if op == "<=":
+                return left <= right
+            if op == ">":
+                return left > right
+            return left >= right
         if op == "==":
             return _equal(left, right)
         if op == "!=":
@@ -855,6 +874,20 @@ class Interpreter:
     def _binary(self, node: ast.Binary, env: Env) -> Any:
         left = self.eval(node.left, env)
         right = self.eval(node.right, env)
+        if type(left) is float and type(right) is float:
+            # fast path for the overwhelmingly common number-number case
+            op = node.op
+            if op == "+":
+                r = left + right
+            elif op == "-":
+                r = left - right
+            elif op == "*":
+                r = left * right
+            else:
+                return _arith(op, left, right, node.span, node.right.span)
+            if r - r == 0.0:  # finite (inf - inf and nan - nan are nan)
+                return r
+            return _arith(op, left, right, node.span, node.right.span)
         return self.binary(node.op, left, right, node.span, node.right.span)
 
     def binary(

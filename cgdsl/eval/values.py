@@ -85,6 +85,11 @@ class Namespace:
 
 def is_number(value: Any) -> bool:
     """True for script numbers (and numpy scalars), False for booleans."""
+    kind = type(value)
+    if kind is float:  # the common case first: every script number is a float
+        return True
+    if kind is bool or kind is tuple or kind is str:
+        return False
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_)
     )
