@@ -277,3 +277,35 @@ def test_bad_input_refused():
         affine_frame(t, X, mu=mu, lam=lam)
     with pytest.raises(ParameterError, match="face corners"):
         affine_frame(t, X, mu=np.full(5, 0.2))
+
+
+def nff_nef_misalignment(t, X, mu: float, levels: int) -> np.ndarray:
+    """Per level: 1 - |cos| between the plane of face 0's successor (a triangle, planar)
+    and the worst of the edge faces (NEF quads) around it."""
+    out = []
+    for _ in range(levels):
+        t, X, _ = affine_frame(t, X, mu=mu, levels=1, check=False)
+        o = t.face_offsets
+        P = X[t.face_vertices[o[0]:o[1]]]
+        nf = np.cross(P[1] - P[0], P[2] - P[0])
+        nf /= np.linalg.norm(nf)
+        worst = 0.0
+        for h in range(o[0], o[1]):
+            g = t.corner_face[t.corner_twin[h]]
+            q = X[t.face_vertices[o[g]:o[g + 1]]]
+            ng = np.cross(q[2] - q[0], q[3] - q[1])
+            worst = max(worst, 1 - abs(ng @ nf) / np.linalg.norm(ng))
+        out.append(worst)
+    return np.array(out)
+
+
+def test_theorem_18_5_2_triangles_g1_iff_mu_at_most_a_quarter():
+    t, X = tetra()
+    X = X + 0.1 * np.random.default_rng(1).normal(size=X.shape)
+    inside = nff_nef_misalignment(t, X, 0.15, 8)
+    assert inside[-1] < 1e-7 and inside[-1] < 0.2 * inside[-3]
+    edge = nff_nef_misalignment(t, X, 0.25, 8)  # the closed end: slow (1/k) but converging
+    assert np.all(np.diff(edge) < 0) and edge[-1] < 0.05
+    outside = nff_nef_misalignment(t, X, 0.3, 8)  # the kink at the face centre stays
+    assert outside[-1] > 0.1 and outside[-1] > 0.95 * outside[-3]
+    assert not warns(check_affine_frame_g1, t, 0.25) and warns(check_affine_frame_g1, t, 0.3)
