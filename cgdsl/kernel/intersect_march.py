@@ -419,10 +419,22 @@ def intersect_surfaces_marching(
             if closed:
                 pts, p1, p2 = [start] + fw, [seeds1[k]] + f1, [seeds2[k]] + f2
             else:
-                bw, b1, b2, _ = _trace(s1, s2, seeds1[k], seeds2[k], -1.0, step, tol, start, stats)
-                pts = bw[::-1] + [start] + fw
-                p1 = b1[::-1] + [seeds1[k]] + f1
-                p2 = b2[::-1] + [seeds2[k]] + f2
+                bw, b1, b2, closed = _trace(
+                    s1, s2, seeds1[k], seeds2[k], -1.0, step, tol, start, stats
+                )
+                if closed:  # the backward trace went all the way round
+                    pts, p1, p2 = [start] + bw, [seeds1[k]] + b1, [seeds2[k]] + b2
+                else:
+                    pts = bw[::-1] + [start] + fw
+                    p1 = b1[::-1] + [seeds1[k]] + f1
+                    p2 = b2[::-1] + [seeds2[k]] + f2
+            # Drop repeated points (a step that landed exactly on a border, then the
+            # border point itself).
+            arr = np.array(pts)
+            keep = np.r_[True, np.linalg.norm(np.diff(arr, axis=0), axis=1) > tol]
+            pts = [x for x, kk in zip(pts, keep) if kk]
+            p1 = [x for x, kk in zip(p1, keep) if kk]
+            p2 = [x for x, kk in zip(p2, keep) if kk]
             poly = np.array(pts)
             if closed:
                 poly_c = np.vstack([poly, poly[:1]])

@@ -1008,6 +1008,10 @@ def intersect_surfaces(
     """
     if not isinstance(s1, BSplineSurface) or not isinstance(s2, BSplineSurface):
         raise GeometryError("intersect_surfaces needs two BSplineSurface values")
+    for k, s in enumerate((s1, s2), 1):
+        if s.dim != 3:
+            raise GeometryError(f"surface {k} is {s.dim}D; intersection needs 3D surfaces")
+    check_tolerance(tol)
     if method == "subdivision":
         return intersect_surfaces_subdivision(s1, s2, tol, flatness)
     if method == "affine-frame":

@@ -139,8 +139,10 @@ def test_de_casteljau_halves_and_boxes() -> None:
     left, right = split_curves(ctrl)
     t = rng.uniform(0, 1, 5)
     whole = eval_bezier_curves(ctrl, t / 2)
-    assert np.allclose(eval_bezier_curves(left, t)[:, :3] / eval_bezier_curves(left, t)[:, 3:],
-                       whole[:, :3] / whole[:, 3:])
+    assert np.allclose(
+        eval_bezier_curves(left, t)[:, :3] / eval_bezier_curves(left, t)[:, 3:],
+        whole[:, :3] / whole[:, 3:],
+    )
     whole = eval_bezier_curves(ctrl, 0.5 + t / 2)
     hr = eval_bezier_curves(right, t)
     assert np.allclose(hr[:, :3] / hr[:, 3:], whole[:, :3] / whole[:, 3:])
@@ -149,8 +151,9 @@ def test_de_casteljau_halves_and_boxes() -> None:
     u, v = rng.uniform(0, 1, 3), rng.uniform(0, 1, 3)
     for c in range(4):
         ou, ov = (c % 2) / 2, (c // 2) / 2
-        assert np.allclose(eval_bezier_patches(kids[:, c], u, v),
-                           eval_bezier_patches(net, ou + u / 2, ov + v / 2))
+        assert np.allclose(
+            eval_bezier_patches(kids[:, c], u, v), eval_bezier_patches(net, ou + u / 2, ov + v / 2)
+        )
     # Boxes contain sampled points (convex hull property).
     box = control_boxes(net)
     pts = eval_bezier_patches(net, u, v)[:, :3]
@@ -161,9 +164,10 @@ def test_normal_cone_contains_normals() -> None:
     rng = np.random.default_rng(10)
     for rational in (False, True):
         for _ in range(5):
-            pts = rng.normal(size=(4, 4, 3)) * [1, 1, 0.2] + np.stack(
-                np.meshgrid(np.arange(4), np.arange(4), [0], indexing="ij"), -1
-            )[:, :, 0]
+            pts = (
+                rng.normal(size=(4, 4, 3)) * [1, 1, 0.2]
+                + np.stack(np.meshgrid(np.arange(4), np.arange(4), [0], indexing="ij"), -1)[:, :, 0]
+            )
             w = rng.uniform(0.5, 2, (4, 4)) if rational else None
             s = bezier_surface(pts, w)
             hom = s.homogeneous[None]
@@ -180,18 +184,16 @@ def test_normal_cone_contains_normals() -> None:
     [
         (lambda: BSplineCurve(3, [0, 0, 0, 0, 1, 1, 1], np.zeros((4, 3))), ParameterError),
         (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], np.zeros((3, 4))), GeometryError),
-        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0, 0], [np.nan, 1], [2, 0]]),
-         GeometryError),
-        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], np.zeros((3, 2)), [1, 0, 1]),
-         ParameterError),
-        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], np.zeros((3, 2)), [1, -2, 1]),
-         ParameterError),
+        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], [[0, 0], [np.nan, 1], [2, 0]]), GeometryError),
+        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], np.zeros((3, 2)), [1, 0, 1]), ParameterError),
+        (lambda: BSplineCurve(2, [0, 0, 0, 1, 1, 1], np.zeros((3, 2)), [1, -2, 1]), ParameterError),
         (lambda: BSplineCurve(2, [0, 0, 1, 0, 1, 1], np.zeros((3, 2))), ParameterError),
         (lambda: BSplineCurve(0, [0, 1], np.zeros((1, 2))), ParameterError),
-        (lambda: BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1], np.zeros((2, 2, 3))),
-         ParameterError),
-        (lambda: BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], np.zeros((2, 3))),
-         GeometryError),
+        (
+            lambda: BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1], np.zeros((2, 2, 3))),
+            ParameterError,
+        ),
+        (lambda: BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], np.zeros((2, 3))), GeometryError),
     ],
 )
 def test_bad_input(call, err) -> None:

@@ -33,8 +33,10 @@ def test_curve_and_mirror_cross_exactly_at_the_zeros() -> None:
         y = BSpline(c.knots, c.points[:, 1], 3)
         ts = np.linspace(0, 1, 4001)
         sv = y(ts)
-        roots = [brentq(y, ts[k], ts[k + 1], xtol=1e-14)
-                 for k in np.flatnonzero(np.sign(sv[:-1]) * np.sign(sv[1:]) < 0)]
+        roots = [
+            brentq(y, ts[k], ts[k + 1], xtol=1e-14)
+            for k in np.flatnonzero(np.sign(sv[:-1]) * np.sign(sv[1:]) < 0)
+        ]
         res = intersect_curves(c, mirror(c), tol=1e-9)
         assert res.count == len(roots)
         assert np.allclose(np.sort(res.params[:, 0]), roots, atol=1e-7)

@@ -1,0 +1,209 @@
+"""Surface/surface and surface/plane intersection: analytic shapes, OCCT, loops, tangency."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from isect_shapes import (  # sibling helper
+    bump,
+    cylinder,
+    height_field,
+    plane_patch,
+    sphere,
+)
+
+from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.kernel.bspline import BSplineSurface
+from cgdsl.kernel.intersect_march import loop_free_pairs, sphere_transform
+from cgdsl.kernel.intersect_surfaces import (
+    intersect_surface_plane,
+    intersect_surfaces,
+    refine_pairs,
+)
+
+METHODS = ["subdivision", "affine-frame"]
+
+
+def seg_distance(x: np.ndarray, poly: np.ndarray, closed: bool) -> np.ndarray:
+    """Distance of points x (k, 3) to a polyline."""
+    if closed:
+        poly = np.vstack([poly, poly[:1]])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    den = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ksd,sd->ks", x[:, None] - a[None], ab) / den, 0, 1)
+    return np.linalg.norm(x[:, None] - a[None] - t[..., None] * ab[None], axis=2).min(1)
+
+
+def on_both(s1: BSplineSurface, s2: BSplineSurface, curve) -> float:
+    p1 = s1.evaluate(curve.params1[:, 0], curve.params1[:, 1])
+    p2 = s2.evaluate(curve.params2[:, 0], curve.params2[:, 1])
+    return float(
+        max(
+            np.linalg.norm(p1 - curve.points, axis=1).max(),
+            np.linalg.norm(p2 - curve.points, axis=1).max(),
+        )
+    )
+
+
+def densify(s1, s2, curve, rounds: int = 3) -> np.ndarray:
+    """Insert refined midpoints (true intersection points) between polyline vertices."""
+    u1, u2, pts = curve.params1, curve.params2, curve.points
+    for _ in range(rounds):
+        m1, m2 = 0.5 * (u1[1:] + u1[:-1]), 0.5 * (u2[1:] + u2[:-1])
+        m1, m2, mp, _ = refine_pairs(s1, s2, m1, m2)
+        k = len(pts)
+        order = np.argsort(np.r_[np.arange(k) * 2, np.arange(k - 1) * 2 + 1])
+        u1 = np.vstack([u1, m1])[order]
+        u2 = np.vstack([u2, m2])[order]
+        pts = np.vstack([pts, mp])[order]
+    return pts
+
+
+@pytest.mark.parametrize("z", [0.3, -0.55, 0.95])
+def test_sphere_sections_are_circles(z: float) -> None:
+    r, centre = 1.5, np.array([0.2, -0.1, 0.3])
+    s = sphere(r, centre)
+    res = intersect_surface_plane(s, centre + [0, 0, z], [0, 0, 1], tol=1e-9)
+    assert res.count == 1 and res.curves[0].closed
+    p = res.curves[0].points
+    assert np.abs(p[:, 2] - centre[2] - z).max() <= 1e-9
+    rad = np.linalg.norm(p[:, :2] - centre[:2], axis=1)
+    assert np.abs(rad - np.sqrt(r * r - z * z)).max() <= 1e-9
+    # tilted plane: the circle has radius sqrt(r^2 - d^2) around the foot of the centre
+    n = np.array([0.3, -0.4, 1.0]) / np.linalg.norm([0.3, -0.4, 1.0])
+    res = intersect_surface_plane(s, centre + z * n, n, tol=1e-9)
+    assert res.count == 1 and res.curves[0].closed
+    q = res.curves[0].points
+    assert np.abs((q - centre) @ n - z).max() <= 1e-9
+    assert (
+        np.abs(np.linalg.norm(q - (centre + z * n), axis=1) - np.sqrt(r * r - z * z)).max() <= 1e-8
+    )
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_sphere_and_plane_patch(method: str) -> None:
+    s = sphere(1.0)
+    res = intersect_surfaces(s, plane_patch(0.3), tol=1e-8, method=method)
+    assert res.count == 1 and res.curves[0].closed
+    c = res.curves[0]
+    assert on_both(s, plane_patch(0.3), c) <= 1e-8
+    assert np.abs(np.linalg.norm(c.points[:, :2], axis=1) - np.sqrt(1 - 0.09)).max() <= 1e-8
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_steinmetz_curves(method: str) -> None:
+    a, b = cylinder(1.0, -2, 2, "z"), cylinder(1.0, -2, 2, "x")
+    res = intersect_surfaces(a, b, tol=1e-7, method=method)
+    assert res.count >= 1
+    for c in res.curves:
+        p = c.points
+        assert np.abs(p[:, 0] ** 2 + p[:, 1] ** 2 - 1).max() <= 1e-6
+        assert np.abs(p[:, 1] ** 2 + p[:, 2] ** 2 - 1).max() <= 1e-6
+        assert on_both(a, b, c) <= 1e-7
+    # Both ellipses x = +-z are covered: every sample of them is near our curves.
+    th = np.linspace(0, 2 * np.pi, 73)
+    for sgn in (1, -1):
+        ell = np.c_[np.cos(th), np.sin(th), sgn * np.cos(th)]
+        d = np.min([seg_distance(ell, c.points, c.closed) for c in res.curves], axis=0)
+        assert d.max() <= 0.02
+
+
+def test_unequal_cylinders_give_two_closed_loops() -> None:
+    a, b = cylinder(1.0, -2, 2, "z"), cylinder(0.7, -2, 2, "x")
+    for method in METHODS:
+        res = intersect_surfaces(a, b, tol=1e-7, method=method)
+        assert res.count == 2 and all(c.closed for c in res.curves)
+        xs = sorted(float(np.sign(c.points[:, 0].mean())) for c in res.curves)
+        assert xs == [-1.0, 1.0]
+
+
+def test_sphere_touching_plane_is_one_tangent_point() -> None:
+    s = sphere(1.0)
+    res = intersect_surface_plane(s, [0, 0, 1], [0, 0, 1], tol=1e-8)
+    assert res.count == 0 and len(res.tangent_points) == 1
+    assert np.allclose(res.tangent_points[0], [0, 0, 1], atol=1e-4)
+    res = intersect_surfaces(s, plane_patch(1.0), tol=1e-8)
+    assert res.count == 0 and len(res.tangent_points) == 1
+    assert np.allclose(res.tangent_points[0], [0, 0, 1], atol=1e-3)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_small_closed_loop_inside_both_patches(method: str) -> None:
+    b = bump(0.2)
+    flat = BSplineSurface(
+        1,
+        1,
+        [0, 0, 1, 1],
+        [0, 0, 1, 1],
+        np.array([[[-0.1, -0.1, 0.05], [-0.1, 1.1, 0.05]], [[1.1, -0.1, 0.05], [1.1, 1.1, 0.05]]]),
+    )
+    res = intersect_surfaces(b, flat, tol=1e-8, method=method)
+    assert res.count == 1 and res.curves[0].closed
+    c = res.curves[0]
+    assert on_both(b, flat, c) <= 1e-8
+    assert np.all((c.params1 > 0.05) & (c.params1 < 0.95))  # strictly inside both
+    assert np.all((c.params2 > 0.05) & (c.params2 < 0.95))
+
+
+def test_loop_detection_separates_normal_cones() -> None:
+    st1, st2, pairs, undecided = loop_free_pairs(bump(0.2), plane_patch(0.05), pad=1e-3)
+    assert undecided == 0 and len(pairs) > 1  # the whole bump pair could hold a loop
+
+
+def test_sphere_transform_converges_quadratically() -> None:
+    # (11.11.2)-(11.11.9) as printed: a misprinted d1/d2 or sign would stall or diverge.
+    rng = np.random.default_rng(4)
+    a = height_field(rng, 6, 0.1)
+    b = height_field(rng, 6, 0.1, tilt=(0.5, -0.3), offset=-0.1)
+    res = intersect_surfaces(a, b, tol=1e-10)
+    c = res.curves[0]
+    k = len(c.points) // 2
+    uv1 = c.params1[k][None] + [[0.02, -0.015]]
+    uv2 = c.params2[k][None] + [[-0.01, 0.02]]
+    dists = []
+    for _ in range(4):
+        uv1, uv2, d, _ = sphere_transform(a, b, uv1, uv2, tol=1e-300, iters=1)
+        dists.append(d[0])
+    assert dists[-1] < 1e-10
+    assert dists[1] <= 20 * dists[0] ** 2 + 1e-14
+    assert dists[2] <= 20 * dists[1] ** 2 + 1e-14
+
+
+def test_against_occt_intss() -> None:
+    pytest.importorskip("OCP.GeomAPI")
+    from isect_shapes import occ_distance_to_surface, occ_intss_points
+
+    rng = np.random.default_rng(7)
+    disagreements = []
+    for trial in range(3):
+        a = height_field(rng, 7, 0.15)
+        b = height_field(rng, 7, 0.15, tilt=(0.3, -0.2), offset=-0.05)
+        tol = 1e-6
+        res = intersect_surfaces(a, b, tol=tol)
+        occ_pts, _ = occ_intss_points(a, b, 1e-7)
+        ours = np.vstack([c.points for c in res.curves])[::3]
+        # every point of ours within tol of both surfaces (measured by OCCT)
+        assert occ_distance_to_surface(a, ours).max() <= tol
+        assert occ_distance_to_surface(b, ours).max() <= tol
+        # every OCCT point within 1e-4 of our curves (densified with true points)
+        dense = [(densify(a, b, c), c.closed) for c in res.curves]
+        d = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense], axis=0)
+        if d.max() > 1e-4:
+            disagreements.append((trial, float(d.max())))
+    assert not disagreements, disagreements
+
+
+def test_bad_input() -> None:
+    s = sphere(1.0)
+    with pytest.raises(ParameterError):
+        intersect_surfaces(s, s, tol=0)
+    with pytest.raises(ParameterError):
+        intersect_surfaces(s, s, tol=1e-6, method="nope")
+    with pytest.raises(GeometryError):
+        intersect_surface_plane(s, [0, 0, 0], [0, 0, 0], tol=1e-6)
+    with pytest.raises(GeometryError):
+        intersect_surface_plane(s, [0, 0, np.nan], [0, 0, 1], tol=1e-6)
+    flat2d = BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], np.zeros((2, 2, 2)))
+    with pytest.raises(GeometryError):
+        intersect_surfaces(flat2d, s, tol=1e-6)
