@@ -345,14 +345,35 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
             raise _Usage(f"--knots: no such file: {args.knots}") from None
         except (OSError, ValueError) as exc:
             raise _Usage(f"--knots: cannot read {args.knots}: {exc}") from None
-    cage = read_mesh(Path(args.input))
-    surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
-    if out.suffix.lower() in (".step", ".stp"):
-        from cgdsl.geometry.export import write_export
+    accepted = getattr(schemes[args.scheme], "options", None)
+    if accepted is not None:
+        # `boundary` has a default for every scheme; the registry drops it where unused
+        wrong = [k for k in options if k != "boundary" and k not in accepted]
+        if wrong:
+            flags = ", ".join(f"--{k}" for k in wrong)
+            allowed = ", ".join(f"--{k}" for k in accepted) or "none"
+            raise _Usage(f"scheme `{args.scheme}` does not take {flags} (it takes: {allowed})")
+    import warnings
 
-        write_export(surface, out, {})
-    else:
-        write_mesh(surface, out)
+    from cgdsl.errors import CgdslWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CgdslWarning)
+        try:
+            cage = read_mesh(Path(args.input))
+            surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
+            if out.suffix.lower() in (".step", ".stp"):
+                from cgdsl.geometry.export import write_export
+
+                write_export(surface, out, {})
+            else:
+                write_mesh(surface, out)
+        finally:
+            for w in caught:
+                if issubclass(w.category, CgdslWarning):
+                    _err(f"{args.input}: warning: {w.message}")
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     print(f"wrote {out}")
     return EXIT_OK
 

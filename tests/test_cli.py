@@ -285,3 +285,30 @@ def test_exporter_errors_point_at_the_export_call(tmp_path: Path) -> None:
         cgdsl.run(f, out_dir=tmp_path / "o")
     assert info.value.span is not None and info.value.span.line == 2
     assert not (tmp_path / "o" / "p.stl").exists()
+
+
+def test_subdivide_option_checks_warnings_and_budget(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from cgdsl.eval.surfaces import SCHEMES
+
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = str(tmp_path / "o.obj")
+    if "doo-sabin" in SCHEMES and SCHEMES["doo-sabin"].options is not None:
+        assert cli.main(["subdivide", str(cage), "--scheme", "doo-sabin", "--levels", "1",
+                         "--mu", "0.3", "-o", out]) == 2
+        assert "does not take --mu" in capsys.readouterr().err
+    if "affine-frame" in SCHEMES:
+        # mu = 0.3 is outside the quasi-G1 region for a cube (valence 3): a warning, not
+        # an error, rendered as `IN: warning: ...` (no Python warning line)
+        assert cli.main(["subdivide", str(cage), "--scheme", "affine-frame", "--levels", "1",
+                         "--mu", "0.3", "-o", out]) == 0
+        err = capsys.readouterr().err
+        assert f"{cage}: warning:" in err and "CgdslWarning" not in err
+    if "catmull-clark" in SCHEMES:
+        # an absurd level count is refused before allocating (exit 1, no traceback)
+        assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "40",
+                         "-o", out]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and "Traceback" not in err
