@@ -280,14 +280,15 @@ def test_bad_input_refused():
 
 
 def nff_nef_misalignment(t, X, mu: float, levels: int) -> np.ndarray:
-    """Per level: 1 - |cos| between the plane of face 0's successor (a triangle, planar)
-    and the worst of the edge faces (NEF quads) around it."""
+    """Per level: 1 - |cos| between the normal of face 0's successor (a triangle: its
+    plane; a quad: its diagonals) and the worst of the edge faces (NEF quads) around it."""
     out = []
     for _ in range(levels):
         t, X, _ = affine_frame(t, X, mu=mu, levels=1, check=False)
         o = t.face_offsets
         P = X[t.face_vertices[o[0]:o[1]]]
-        nf = np.cross(P[1] - P[0], P[2] - P[0])
+        nf = np.cross(P[1] - P[0], P[2] - P[0]) if len(P) == 3 else np.cross(
+            P[2] - P[0], P[3] - P[1])
         nf /= np.linalg.norm(nf)
         worst = 0.0
         for h in range(o[0], o[1]):
@@ -309,3 +310,17 @@ def test_theorem_18_5_2_triangles_g1_iff_mu_at_most_a_quarter():
     outside = nff_nef_misalignment(t, X, 0.3, 8)  # the kink at the face centre stays
     assert outside[-1] > 0.1 and outside[-1] > 0.95 * outside[-3]
     assert not warns(check_affine_frame_g1, t, 0.25) and warns(check_affine_frame_g1, t, 0.3)
+
+
+def test_quads_mu_one_third_is_not_quasi_g1():
+    """KERNEL.md's correction of the closing remark: for n = 4 the end point mu = 1/3 is
+    excluded (the twist eigenvalue 1 - 4 mu = -1/3 matches the subdominant 1 - 2 mu)."""
+    t, X = torus()
+    X = X + 0.3 * np.random.default_rng(2).normal(size=X.shape)
+    inside = nff_nef_misalignment(t, X, 0.3, 6)
+    assert inside[-1] < 5e-3 and np.all(np.diff(inside) < 0)
+    at_end = nff_nef_misalignment(t, X, 1 / 3, 6)
+    assert at_end[-3:].max() > 0.05  # oscillates instead of converging
+    ev = nff_eigenvalues(4, 1 / 3)
+    assert ev[1] == pytest.approx(1 / 3) and ev[2] == pytest.approx(-1 / 3)
+    assert warns(check_affine_frame_g1, t, 1 / 3) and not warns(check_affine_frame_g1, t, 0.3)
