@@ -164,7 +164,12 @@ def test_paths_in_a_library_are_relative_to_the_library(tmp_path: Path) -> None:
     (tmp_path / "lib" / "data.txt").write_text("x")
     (tmp_path / "lib" / "reader.cg").write_text('function read() = _t_where("data.txt");\n')
     (tmp_path / "main.cg").write_text('import "lib/reader.cg" as r;\nwhere = r.read();\n')
-    result = evaluate_file(tmp_path / "main.cg")
+    from cgdsl.eval.registry import BUILTINS
+
+    try:
+        result = evaluate_file(tmp_path / "main.cg")
+    finally:
+        del BUILTINS["_t_where"]
     assert result.names["where"] == str((tmp_path / "lib" / "data.txt").resolve())
 
 

@@ -100,6 +100,18 @@ def _poly_shifted(ctx: Ctx, poly: Polygon, dx: float = 0.0) -> Polygon:
     return Polygon(poly.points + np.array([dx, 0.0]), poly.closed)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _unregister_test_builtins():
+    """Leave the registry as other test modules expect it."""
+    yield
+    for name in [n for n in BUILTINS if n.startswith("_t_")]:
+        del BUILTINS[name]
+    from cgdsl.eval.registry import MEMBERS
+
+    for name in ("count", "shifted"):
+        MEMBERS.get(Polygon, {}).pop(name, None)
+
+
 def run(src: str) -> dict:
     return evaluate_source(src, "r.cg").names
 
