@@ -57,3 +57,35 @@ __all__ += [
     "subdivide_knot_curve",
     "knot_curve_to_bspline",
 ]
+
+# B-spline / Bezier curves and surfaces (11.1, 11.2), flatness (11.3-11.5, 11.9) and
+# intersection (11.6-11.8, 11.10-11.12).
+from cgdsl.kernel.bspline import (  # noqa: E402
+    BSplineCurve,
+    BSplineSurface,
+    bezier_curve,
+    bezier_surface,
+)
+from cgdsl.kernel.intersect import (  # noqa: E402
+    CurveIntersection,
+    IntersectionCurve,
+    SurfaceIntersection,
+    intersect_curves,
+)
+from cgdsl.kernel.intersect_surfaces import (  # noqa: E402
+    intersect_surface_plane,
+    intersect_surfaces,
+)
+
+__all__ += [
+    "BSplineCurve",
+    "BSplineSurface",
+    "bezier_curve",
+    "bezier_surface",
+    "CurveIntersection",
+    "IntersectionCurve",
+    "SurfaceIntersection",
+    "intersect_curves",
+    "intersect_surfaces",
+    "intersect_surface_plane",
+]
