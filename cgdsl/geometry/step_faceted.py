@@ -91,6 +91,8 @@ def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool =
             f"a faceted STEP of {n_tri:,} triangles would be ~{n_tri // 1000} MB; the limit is "
             f"{MAX_FACETED_TRIANGLES:,} (export STL/3MF for fine meshes, or lower fn)"
         )
+    vertices, triangles = weld_coincident(vertices, triangles)
+    n_tri = len(triangles)
     tri = Poly_Triangulation(len(vertices), n_tri, False)
     # OCP has no array interface for Poly_Triangulation: one call per node and triangle.
     for i, (x, y, z) in enumerate(np.asarray(vertices, dtype=float).tolist(), start=1):
@@ -98,9 +100,13 @@ def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool =
     for i, (a, b, c) in enumerate((np.asarray(triangles, dtype=np.int64) + 1).tolist(), start=1):
         tri.SetTriangle(i, Poly_Triangle(a, b, c))
     maker = BRepBuilderAPI_MakeShapeOnMesh(tri)
-    maker.Build()
-    if not maker.IsDone():
-        raise ExportError("OCCT could not build faces from the mesh")
+    try:
+        maker.Build()
+        ok = maker.IsDone()
+    except Exception:  # OCCT signals failures as Standard_Failure subclasses
+        ok = False
+    if not ok:
+        raise ExportError("OCCT could not build planar faces from the mesh (degenerate triangles?)")
     builder = BRep_Builder()
     shell = TopoDS_Shell()
     builder.MakeShell(shell)
@@ -121,6 +127,33 @@ def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool =
         if shape_is_valid(merged):
             solid = merged
     return solid
+
+
+def weld_coincident(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge vertices closer than 1e-9 of the mesh size and drop the triangles that collapse.
+
+    Subdivision of rational cages (poles of a NURBS sphere) yields rings of coincident
+    vertices; their zero-length edges make OCCT's face builder fail. Merging them keeps the
+    mesh closed: each collapsed triangle's two remaining edges are glued together.
+
+    Raises:
+        ExportError: the welded mesh is not closed and consistently oriented.
+    """
+    from cgdsl.geometry.meshes import is_closed_oriented
+
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    size = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
+    key = np.round(v / max(size * 1e-9, 1e-300)).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(v):
+        return v, t
+    t = inverse.reshape(-1)[t]
+    keep = (t[:, 0] != t[:, 1]) & (t[:, 1] != t[:, 2]) & (t[:, 0] != t[:, 2])
+    t = t[keep]
+    if not is_closed_oriented(t, len(first)):
+        raise ExportError("the mesh has coincident vertices whose merging leaves it open")
+    return v[first], t
 
 
 def polylines_to_occ(polylines: list[tuple[np.ndarray, bool]]) -> Any:

@@ -175,3 +175,20 @@ def test_unknown_format_and_option(tmp_path, part):
     with pytest.raises(ExportError, match="cannot write Polygon as STL"):
         write_export(SQUARE, tmp_path / "p.stl", {})
     assert list(tmp_path.iterdir()) == []  # nothing half-written
+
+
+def test_faceted_step_welds_coincident_pole_vertices(tmp_path):
+    # A pyramid whose apex is a collapsed ring of 4 vertices plus a pole (as subdivided
+    # NURBS spheres have): closed by indices, with zero-length edges OCCT cannot face.
+    base = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    v = np.array(base + [[0, 0, 1]] * 5, dtype=float)
+    tris = [[0, 2, 1], [0, 3, 2]]
+    for i in range(4):
+        j = (i + 1) % 4
+        tris += [[i, j, 4 + j], [i, 4 + j, 4 + i], [8, 4 + i, 4 + j]]
+    solid = make_solid(v, tris, Node("mesh", {}))
+    assert solid.closed
+    path, report = _twice(solid, tmp_path, "pyr.step")
+    shape = read_step(path)
+    assert shape_is_valid(shape)
+    assert shape_volume(shape) == pytest.approx(4 / 3, rel=1e-12)
