@@ -19,6 +19,7 @@ Must not import lark (only cgdsl.grammar does).
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import sys
@@ -667,6 +668,15 @@ class Interpreter:
                 args.append((value, arg.span))
             else:
                 named.append((arg.name, value, arg.span))
+        if node.chained:
+            # `translate(v = [1, 0, 0]) cube(1)`: the chained value fills the first
+            # parameter after the positional ones that was not given by name
+            child = args.pop()
+            target = _chain_parameter(fn, len(args), {n for n, _, _ in named})
+            if target is None:
+                args.append(child)
+            else:
+                named.append((target, child[0], child[1]))
         return self.apply(fn, args, named, node.span, node)
 
     def apply(
@@ -970,6 +980,25 @@ def guarded_call(
             for w in caught:
                 if issubclass(w.category, CgdslWarning):
                     interp.warn(f"{name}: {w.message}", span)
+
+
+def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
+    """The parameter a transform chain's right side binds to, or None for positional."""
+    if isinstance(fn, BuiltinFunction):
+        names = [p.name for p in fn.positional
+                 if p.kind is not inspect.Parameter.POSITIONAL_ONLY]
+        if len(names) != len(fn.positional):
+            return None
+    elif isinstance(fn, Closure):
+        names = [p.name for p in fn.params]
+    else:
+        return None
+    if not named:
+        return None  # plain positional: the usual case, and errors read naturally
+    for name in names[n_positional:]:
+        if name not in named:
+            return name
+    return None
 
 
 def _article(what: str) -> str:

@@ -50,7 +50,9 @@ call's span. Other exceptions escaping a builtin are bugs: they become an
 
 Transform chains: a call followed directly by a name-led expression,
 ``translate([1, 0, 0]) cube(2)``, calls ``translate([1, 0, 0], cube(2))``: the
-right-hand side becomes the next positional argument.
+right-hand side becomes the next positional argument (or, if some parameters were given
+by name, the first parameter after the positional ones not given by name), so a
+transform builtin takes the object to transform as its last positional parameter.
 
 Domain modules ``cgdsl/eval/builtins/<domain>.py`` are imported by
 ``cgdsl/eval/builtins/__init__.py`` so that their decorators run.

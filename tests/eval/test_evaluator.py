@@ -234,3 +234,19 @@ def test_script_file_with_byte_order_mark(tmp_path) -> None:
     path = tmp_path / "bom.cg"
     path.write_bytes("\ufeffx = 1;\n".encode())
     assert evaluate_file(path).names["x"] == 1.0
+
+
+def test_transform_chain_binding() -> None:
+    got = names(
+        """
+        x = 5;
+        function pair(a, b) = [a, b];
+        function place(obj, at = 0) = [obj, at];
+        p = pair(1) x;                 // next positional argument
+        q = place(at = 2) x;           // first parameter not given by name
+        r = pair(1) pair(2) x;         // chains nest to the right
+        """
+    )
+    assert got["p"] == (1.0, 5.0)
+    assert got["q"] == (5.0, 2.0)
+    assert got["r"] == (1.0, (2.0, 5.0))
