@@ -59,6 +59,12 @@ def test_inverse_trig_in_degrees() -> None:
         ("filter(x -> x > 1, [1, 2, 3])", (2.0, 3.0)),
         ("reduce((a, b) -> a + b, [1, 2, 3], 10)", 16.0),
         ('str("w=", 60, " ", [1, 2.5], true)', "w=60 [1, 2.5]true"),
+        ("zip([1, 2], [3, 4])", ((1.0, 3.0), (2.0, 4.0))),
+        ('enumerate(["a", "b"])', ((0.0, "a"), (1.0, "b"))),
+        ("sort([3, 1, 2])", (1.0, 2.0, 3.0)), ('sort(["b", "a"])', ("a", "b")),
+        ("all([true, 1 < 2])", True), ("all([])", True), ("any([false, false])", False),
+        ("lerp(2, 4, 0.25)", 2.5), ("lerp([0, 0], [2, 4], 0.5)", (1.0, 2.0)),
+        ("clamp(5, 0, 3)", 3.0), ("clamp(-1, 0, 3)", 0.0),
         ("is_num(1)", True), ("is_num(true)", False), ('is_string("a")', True),
         ("is_list([])", True), ("is_bool(false)", True), ("is_function(x -> x)", True),
         ("is_function(sin)", True), ("is_undef(undef)", True), ('type([1])', "list"),
@@ -99,6 +105,10 @@ def test_cross_is_orthogonal_and_matches_numpy() -> None:
         ("filter(x -> 1, [1])", "filter(): the function must return a bool, got number"),
         ("flatten([1])", "flatten(): item 0 is number, not a list"),
         ('error("custom failure")', "custom failure"),
+        ("zip([1], [1, 2])", "zip(): lists of different lengths (1, 2)"),
+        ('sort([1, "a"])', "sort(): sorts a list of numbers or a list of strings"),
+        ("all([1])", "all(): item 0 is number 1, not a bool"),
+        ("clamp(1, 3, 0)", "clamp(): empty interval: lo = 3 > hi = 0"),
     ],
 )
 def test_core_errors(expr: str, message: str) -> None:

@@ -338,6 +338,71 @@ def reduce_(ctx: Ctx, fn: Function, values: list, initial: Any) -> Any:
     return acc
 
 
+@builtin("zip")
+def zip_(ctx: Ctx, *lists: list) -> tuple[Any, ...]:
+    """Pair up items: zip([1, 2], [3, 4]) = [[1, 3], [2, 4]] (lists of one length)."""
+    if not lists:
+        return ()
+    lengths = {len(lst) for lst in lists}
+    if len(lengths) > 1:
+        raise ctx.error(f"lists of different lengths ({', '.join(map(str, sorted(lengths)))})")
+    return tuple(zip(*lists))
+
+
+@builtin("enumerate")
+def enumerate_(ctx: Ctx, values: list) -> tuple[Any, ...]:
+    """[[0, x0], [1, x1], ...]."""
+    return tuple((float(i), v) for i, v in enumerate(values))
+
+
+@builtin("sort")
+def sort(ctx: Ctx, values: list) -> tuple[Any, ...]:
+    """Numbers or strings in ascending order."""
+    if all(is_number(v) for v in values) or all(isinstance(v, str) for v in values):
+        return tuple(sorted(values))
+    raise ctx.error("sorts a list of numbers or a list of strings")
+
+
+def _bools(ctx: Ctx, values: tuple[Any, ...]) -> list[bool]:
+    for i, v in enumerate(values):
+        if not isinstance(v, bool):
+            raise ctx.error(f"item {i} is {type_name(v)} {show(v, 40)}, not a bool")
+    return list(values)
+
+
+@builtin("all")
+def all_(ctx: Ctx, values: list) -> bool:
+    """True when every item is true (true for an empty list)."""
+    return all(_bools(ctx, values))
+
+
+@builtin("any")
+def any_(ctx: Ctx, values: list) -> bool:
+    """True when some item is true."""
+    return any(_bools(ctx, values))
+
+
+@builtin("lerp")
+def lerp(ctx: Ctx, a: Any, b: Any, t: float) -> Any:
+    """``a + t * (b - a)`` for numbers or vectors of one length."""
+    if is_number(a) and is_number(b):
+        return float(a) + t * (float(b) - float(a))
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        va, vb = _vector(ctx, a, "a"), _vector(ctx, b, "b")
+        if len(va) != len(vb):
+            raise ctx.error(f"vectors of different lengths ({len(va)} and {len(vb)})")
+        return va + t * (vb - va)
+    raise ctx.error("interpolates two numbers or two vectors")
+
+
+@builtin("clamp")
+def clamp(ctx: Ctx, x: float, lo: float, hi: float) -> float:
+    """``x`` limited to [lo, hi]."""
+    if lo > hi:
+        raise ctx.error(f"empty interval: lo = {show(lo)} > hi = {show(hi)}")
+    return min(max(x, lo), hi)
+
+
 @builtin("str")
 def str_(ctx: Ctx, *values: Any) -> str:
     """Concatenate values as text: str("w=", 60) = "w=60"."""
