@@ -177,7 +177,12 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
                     f"the next statement starts with {_describe_token(tok)}",
                 )
         hint = None
-        if tok.type == "EQUAL" and "SEMICOLON" not in expected:
+        statement_start = text[: start].rsplit(";", 1)[-1]
+        keyword = re.match(r"\s*(?:\/\/[^\n]*\n\s*)*(if|for)\s*\(", statement_start)
+        if keyword:
+            hint = (f"there is no `{keyword.group(1)}` statement: use `cond ? a : b` for "
+                    "a choice and `[for (i = list) ...]` for a list")
+        elif tok.type == "EQUAL" and "SEMICOLON" not in expected:
             hint = "to compare use `==`; names are defined by statements `name = value;`"
         return SyntaxError_(
             f"unexpected {_describe_token(tok)}, expected {_expected_text(expected)}",
@@ -211,8 +216,12 @@ class _ToAst(Transformer):
     def _name(self, tok: Token) -> str:
         text = str(tok)
         if text in RESERVED:
+            hint = None
+            if text in ("if", "for"):
+                hint = (f"there is no `{text}` statement: use `cond ? a : b` for a choice "
+                        "and `[for (i = list) ...]` for a list")
             raise SyntaxError_(f"`{text}` is a reserved word and cannot be used as a name",
-                               self._tok_span(tok))
+                               self._tok_span(tok), hint)
         return text
 
     # -- statements -----------------------------------------------------------------

@@ -150,3 +150,10 @@ def test_deep_nesting_is_a_syntax_error_not_a_crash() -> None:
         assert "nested too deeply" in exc.message
     else:
         assert prog.statements[0].value == N(1)
+
+
+def test_openscad_statement_habits_get_a_hint() -> None:
+    for text in ("if (x) y = 3;", "x = 1;\nfor (i = [0:3]) echo(i);"):
+        with pytest.raises(SyntaxError_) as info:
+            parse(text)
+        assert "statement: use `cond ? a : b`" in info.value.hint
