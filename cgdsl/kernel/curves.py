@@ -368,67 +368,72 @@ def _resolve(lam: Any, mu: Any, n0: int) -> tuple[_Param, _Param]:
     return _Param(lam, "lam", n0), _Param(mu, "mu", n0)
 
 
-def _check_cut(k: int, lam: np.ndarray, mu: np.ndarray, closed: bool) -> None:
-    """lam, mu > 0 on used vertices and mu_i + lam_{i+1} < 1 on every edge (error names it)."""
+def _check_cut(k: int, lam: np.ndarray, mu: np.ndarray, closed: bool) -> float:
+    """lam, mu > 0 on used vertices and mu_i + lam_{i+1} < 1 on every edge (error names it).
+
+    Returns B^(k) = max(lam_max + mu_max, 1 - lam_min - mu_min) over the used entries.
+    Reductions first (one pass each); the offending index is only searched on failure.
+    """
     n = lam.size
-    lam_used = lam if closed else lam[1:]
+    off = 0 if closed else 1
+    lam_used = lam[off:]
     mu_used = mu if closed else mu[:-1]
-    off = 1 if not closed else 0
+    extremes = []
     for name, arr, shift in (("lam", lam_used, off), ("mu", mu_used, 0)):
-        bad = np.flatnonzero(arr <= 0)
-        if bad.size:
-            i = int(bad[0]) + shift
-            raise ParameterError(f"level {k}, vertex {i}: {name}_{i} = {arr[bad[0]]:g} must be > 0")
-    if closed:
-        s = mu + np.roll(lam, -1)
-        m = n
-    else:
-        s = mu[:-1] + lam[1:]
-        m = n - 1
-    bad = np.flatnonzero(s >= 1.0)
-    if bad.size:
-        e = int(bad[0])
+        lo = float(arr.min())
+        if not lo > 0:
+            j = int(np.flatnonzero(~(arr > 0))[0])
+            i = j + shift
+            raise ParameterError(f"level {k}, vertex {i}: {name}_{i} = {arr[j]:g} must be > 0")
+        extremes.append((lo, float(arr.max())))
+    s = mu[:-1] + lam[1:]
+    wrap = float(mu[-1] + lam[0]) if closed else -np.inf
+    if (s.size and not s.max() < 1.0) or not wrap < 1.0:
+        bad = np.flatnonzero(~(s < 1.0))
+        e = int(bad[0]) if bad.size else n - 1
         nxt = (e + 1) % n
-        lam_next = lam[nxt]
+        m = n if closed else n - 1
         raise ParameterError(
-            f"level {k}, edge {e}: mu_{e} + lam_{nxt} = {mu[e]:g} + {lam_next:g} >= 1 "
+            f"level {k}, edge {e}: mu_{e} + lam_{nxt} = {mu[e]:g} + {lam[nxt]:g} >= 1 "
             f"(the two cuts of edge {e} of {m} would cross)"
         )
-
-
-def _contraction_of(lam: np.ndarray, mu: np.ndarray, closed: bool) -> float:
-    """B = max(lam_max + mu_max, 1 - lam_min - mu_min) over the used entries of a level."""
-    lu = lam if closed else lam[1:]
-    mu_ = mu if closed else mu[:-1]
-    return float(max(lu.max() + mu_.max(), 1.0 - lu.min() - mu_.min()))
+    (lmin, lmax), (mmin, mmax) = extremes
+    return max(lmax + mmax, 1.0 - lmin - mmin)
 
 
 # --------------------------------------------------------------------------------------
 # The iteration
 
 
-def _cut_once(p: np.ndarray, closed: bool, lam: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """One level of (18.1.2): (N, d) -> (2N, d) as A_0, B_0, A_1, B_1, ..."""
-    n, d = p.shape
-    out = np.empty((2 * n, d))
-    a = out[0::2]
-    b = out[1::2]
-    # A_i = P_i + lam_i (P_{i-1} - P_i); B_i = P_i + mu_i (P_{i+1} - P_i); edge vectors
-    # once: e_i = P_{i+1} - P_i, so A_{i+1} = P_{i+1} - lam_{i+1} e_i.
-    edge = np.empty_like(p)
-    np.subtract(p[1:], p[:-1], out=edge[:-1])
+def _cut_once(x: np.ndarray, closed: bool, lam: Any, mu: Any) -> np.ndarray:
+    """One level of (18.1.2) on coordinates stored as rows: (d, N) -> (d, 2N), the
+    columns ordered A_0, B_0, A_1, B_1, ...
+
+    ``lam``/``mu`` are numbers or (N,) arrays. Coordinates as rows keep every operation a
+    long 1-D loop (with (N, d) rows numpy runs an inner loop of d = 2 or 3 per vertex,
+    5-10x slower); A_i = P_i - lam_i e_{i-1} and B_i = P_i + mu_i e_i, with the edge
+    vectors e_i = P_{i+1} - P_i, are written by in-place multiply-adds straight into the
+    interleaved output (no temporaries of the output's size).
+    """
+    d, n = x.shape
+    out = np.empty((d, n, 2))
+    a = out[:, :, 0]
+    b = out[:, :, 1]
+    edge = np.empty_like(x)
+    np.subtract(x[:, 1:], x[:, :-1], out=edge[:, :-1])
     if closed:
-        np.subtract(p[0], p[-1], out=edge[-1])
+        np.subtract(x[:, 0], x[:, -1], out=edge[:, -1])
     else:
-        edge[-1] = 0.0  # P_N = P_{N-1}: the end point is kept
-    np.multiply(edge, mu[:, None], out=b)
-    b += p
-    # previous edge of vertex i is edge[i-1]
-    np.multiply(np.roll(edge, 1, axis=0), lam[:, None], out=a)
-    np.subtract(p, a, out=a)
+        edge[:, -1] = 0.0  # P_N = P_{N-1}: the end point is kept
+    lam_s = np.ndim(lam) == 0
+    np.multiply(edge, mu, out=b)
+    b += x
+    np.multiply(edge[:, :-1], -lam if lam_s else -lam[1:], out=a[:, 1:])
+    np.multiply(edge[:, -1], -lam if lam_s else -lam[0], out=a[:, 0])
+    a += x
     if not closed:
-        a[0] = p[0]  # P_{-1} = P_0
-    return out
+        a[:, 0] = x[:, 0]  # P_{-1} = P_0
+    return out.reshape(d, 2 * n)
 
 
 def corner_heights(
@@ -601,6 +606,7 @@ def corner_cut_result(
         _check_budget(n0, levels, dim)
 
     measured = stop_rule.startswith("measured")
+    x = np.ascontiguousarray(p.T)  # coordinates as rows while cutting (see _cut_once)
     heights: list[float] = []
     seen_m = 0.0
     k = 0
@@ -608,15 +614,22 @@ def corner_cut_result(
     while True:
         if levels is not None and k >= levels:
             break
-        idx = np.arange(p.shape[0], dtype=np.int64)
-        lv_arr = lam_p.values(k + 1, idx)
-        mv_arr = mu_p.values(k + 1, idx)
-        _check_cut(k + 1, lv_arr, mv_arr, closed)
-        level_m = _contraction_of(lv_arr, mv_arr, closed)
+        if varies or measured:
+            idx = np.arange(x.shape[1], dtype=np.int64)
+            lv_arr = lam_p.values(k + 1, idx)
+            mv_arr = mu_p.values(k + 1, idx)
+            level_m = _check_cut(k + 1, lv_arr, mv_arr, closed)
+        else:
+            # Constant parameters: one check (on a 2-vertex stand-in) serves every level.
+            if k == 0:
+                two = np.ones(min(x.shape[1], 4))
+                _check_cut(1, two * lam_p.constant, two * mu_p.constant, closed)
+            lv_arr, mv_arr = lam_p.constant, mu_p.constant
+            level_m = known_m  # type: ignore[assignment]
         if measured:
             # d(G^(k), C) <= sum_{j >= k} h^(j) (18.2.7): h^(k) is measured on the current
             # polygon, the tail is extrapolated with the last measured ratio.
-            h = float(corner_heights(p, closed, lv_arr, mv_arr).max())
+            h = float(corner_heights(x.T, closed, lv_arr, mv_arr).max())
             rho = heights[-1] and h / heights[-1] if heights else level_m
             rho = min(max(rho, 0.0), 0.95)
             heights.append(h)
@@ -625,8 +638,9 @@ def corner_cut_result(
                 break
             _check_budget(n0, k + 1, dim)
         seen_m = max(seen_m, level_m)
-        p = _cut_once(p, closed, lv_arr, mv_arr)
+        x = _cut_once(x, closed, lv_arr, mv_arr)
         k += 1
+    p = np.ascontiguousarray(x.T)
 
     guaranteed = known_m is not None
     m_used = known_m if known_m is not None else seen_m

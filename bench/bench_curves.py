@@ -1,0 +1,113 @@
+"""Benchmark: corner cutting of a closed 1,000-vertex polygon to >= 1 M points.
+
+Prints output points per second for cgdsl.kernel.curves.corner_cut with constant
+parameters (Chaikin), with a vectorized per-vertex callable schedule (k, i) -> array, and
+with a scalar-only callable (the per-vertex fallback), and for two peers measured in the
+same run on the same number of output points:
+
+* a straightforward per-point Python loop of the same iteration (18.1.2);
+* scipy.interpolate.BSpline evaluating the same limit curve (Chaikin = the periodic
+  uniform quadratic B-spline) at as many parameters.
+
+Each figure is the best of ``--repeat`` runs. Usage::
+
+    .venv/bin/python bench/bench_curves.py [--vertices 1000] [--levels 10] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from cgdsl.kernel.curves import corner_cut
+
+
+def best_time(fn: Callable[[], object], repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def python_loop(points: np.ndarray, levels: int, lam: float, mu: float) -> list:
+    """The iteration written plainly: one Python step per output point."""
+    p = [tuple(map(float, q)) for q in points]
+    for _ in range(levels):
+        n = len(p)
+        out = []
+        for i in range(n):
+            x, y = p[i]
+            px, py = p[i - 1]
+            nx, ny = p[(i + 1) % n]
+            out.append((x + lam * (px - x), y + lam * (py - y)))
+            out.append((x + mu * (nx - x), y + mu * (ny - y)))
+        p = out
+    return p
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--vertices", type=int, default=1000)
+    ap.add_argument("--levels", type=int, default=10)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    n, levels = args.vertices, args.levels
+    out_points = n * 2**levels
+
+    rng = np.random.default_rng(0)
+    ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+    poly = np.c_[np.cos(ang), np.sin(ang)] * rng.uniform(0.8, 1.2, (n, 1))
+
+    def vec_schedule(k: int, i: np.ndarray) -> np.ndarray:
+        return 0.2 + 0.05 * (i % 2)  # per vertex, alternating
+
+    def scalar_schedule(k: int, i: int) -> float:
+        if isinstance(i, np.ndarray):
+            raise TypeError("scalar only")  # forces the documented per-vertex fallback
+        return 0.25 if i % 2 else 0.2
+
+    rows = []
+    t = best_time(lambda: corner_cut(poly, closed=True, lam=0.25, mu=0.25, levels=levels),
+                  args.repeat)
+    rows.append(("corner_cut, constant 1/4", t))
+    t = best_time(lambda: corner_cut(poly, closed=True, lam=vec_schedule, mu=0.25,
+                                     levels=levels), args.repeat)
+    rows.append(("corner_cut, callable (k, i) per vertex", t))
+    t = best_time(lambda: corner_cut(poly, closed=True, lam=scalar_schedule, mu=0.25,
+                                     levels=levels), 1)
+    rows.append(("corner_cut, scalar-only callable (fallback)", t))
+
+    t_loop = best_time(lambda: python_loop(poly, levels, 0.25, 0.25), 1)
+    rows.append(("peer: per-point Python loop", t_loop))
+
+    ctrl = np.concatenate([poly, poly[:2]])
+    spline = BSpline(np.arange(n + 5, dtype=float), ctrl, 2)
+    ts = np.linspace(2.0, 2.0 + n, out_points, endpoint=False)
+    t_scipy = best_time(lambda: spline(ts), args.repeat)
+    rows.append(("peer: scipy BSpline evaluation", t_scipy))
+
+    # sanity: the fast path and the loop agree
+    a = corner_cut(poly[:20], closed=True, lam=0.25, mu=0.25, levels=4)
+    b = np.array(python_loop(poly[:20], 4, 0.25, 0.25))
+    assert np.abs(a - b).max() < 1e-12
+
+    print(f"closed polygon of {n} vertices, {levels} levels -> {out_points:,} points")
+    print(f"{'method':48s} {'seconds':>9s} {'M points/s':>11s}")
+    for name, t in rows:
+        print(f"{name:48s} {t:9.4f} {out_points / t / 1e6:11.2f}")
+    t_const = rows[0][1]
+    t_call = rows[1][1]
+    print(f"ratio constant   vs Python loop : {t_loop / t_const:8.1f}x faster")
+    print(f"ratio callable   vs Python loop : {t_loop / t_call:8.1f}x faster")
+    print(f"ratio constant   vs scipy BSpline: {t_scipy / t_const:8.2f}x faster")
+    print(f"ratio callable   vs scipy BSpline: {t_scipy / t_call:8.2f}x faster")
+
+
+if __name__ == "__main__":
+    main()
