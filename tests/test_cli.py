@@ -312,3 +312,18 @@ def test_subdivide_option_checks_warnings_and_budget(
                          "-o", out]) == 1
         err = capsys.readouterr().err
         assert err.startswith("error: ") and "Traceback" not in err
+
+
+def test_exports_into_subfolders_and_unwritable_output(tmp_path: Path) -> None:
+    from cgdsl.errors import ExportError
+
+    f = tmp_path / "sub.cg"
+    f.write_text('export(cube(1), "parts/a/cube.stl");\n')
+    result = cgdsl.run(f, out_dir=tmp_path / "o")
+    assert (tmp_path / "o" / "parts" / "a" / "cube.stl").is_file()
+    assert [p.name for p in (tmp_path / "o").iterdir()] == ["parts"]  # no staging left
+    assert result.written[0]["name"] == "parts/a/cube.stl"
+    blocker = tmp_path / "file_not_dir"
+    blocker.write_text("x")
+    with pytest.raises(ExportError, match="cannot create the output folder"):
+        cgdsl.run(f, out_dir=blocker)

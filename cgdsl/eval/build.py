@@ -72,7 +72,10 @@ def write_all(
     if not claimed:
         return []
     write_export = _load_writer()
-    staging = Path(tempfile.mkdtemp(prefix=".cgdsl-staging-", dir=root))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=".cgdsl-staging-", dir=root))
+    except OSError as exc:
+        raise ExportError(f"cannot write into {out_dir}: {exc.strerror or exc}") from None
     reports: list[dict[str, Any]] = []
     staged: list[tuple[Path, Path]] = []
     try:
@@ -100,8 +103,11 @@ def write_all(
             for message, span in sink.records:
                 result.warnings.append(WarningRecord(message, span))
         for tmp, target in staged:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp, target)
+            try:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp, target)
+            except OSError as exc:
+                raise ExportError(f"cannot write {target}: {exc.strerror or exc}") from None
     except BaseException:
         for result in results:
             result.written.clear()
