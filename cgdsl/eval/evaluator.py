@@ -42,7 +42,7 @@ from cgdsl.errors import (
     SyntaxError_,
 )
 from cgdsl.eval import registry
-from cgdsl.eval.registry import BUILTINS, BuiltinFunction, did_you_mean
+from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
 from cgdsl.grammar import ast
 from cgdsl.grammar.parser import parse, parse_expression
@@ -67,13 +67,6 @@ class ParamError(EvalError):
     """A ``-D name=value`` override is wrong (unknown name, wrong type): a usage error."""
 
 
-# Script-level constants, visible everywhere unless shadowed. Domain modules may add
-# their own with :func:`cgdsl.eval.registry`-style registration via this dict.
-CONSTANTS: dict[str, Any] = {
-    "PI": math.pi,
-    "E": math.e,
-    "INF": math.inf,
-}
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,9 @@ same argument checking; a method whose first parameter is named ``ctx`` receives
     @member(Polygon, "length", property=True)   # script: poly.length
     def poly_length(ctx: Ctx, poly: Polygon) -> float: ...
 
+Constants: ``constant("NAME", value)`` defines a script constant (``PI``, ``E`` and
+``INF`` are predefined).
+
 Errors and warnings: any :class:`cgdsl.errors.CgdslError` raised inside a builtin
 without a span gets the call's span (and its message the prefix ``name(): ``); any
 ``warnings.warn(msg, CgdslWarning)`` emitted inside is reported as a warning at the
@@ -62,6 +65,7 @@ from __future__ import annotations
 
 import difflib
 import inspect
+import math
 import os
 import types
 import typing
@@ -79,6 +83,8 @@ from cgdsl.eval.values import Function, is_number, show, to_value, type_name
 __all__ = [
     "builtin",
     "member",
+    "constant",
+    "CONSTANTS",
     "Ctx",
     "Function",
     "BuiltinFunction",
@@ -575,6 +581,25 @@ class BuiltinFunction(Function):
 
 
 BUILTINS: dict[str, BuiltinFunction] = {}
+
+# Script-level constants, visible everywhere unless shadowed (add with `constant`).
+CONSTANTS: dict[str, Any] = {
+    "PI": math.pi,
+    "E": math.e,
+    "INF": math.inf,
+}
+
+
+def constant(name: str, value: Any) -> None:
+    """Define the script constant ``name`` (e.g. ``constant("GOLDEN", 1.618...)``)."""
+    existing = CONSTANTS.get(name, _NO_VALUE)
+    value = to_value(value)
+    if existing is not _NO_VALUE and existing is not value and existing != value:
+        raise ValueError(f"constant `{name}` is already defined as {show(existing)}")
+    CONSTANTS[name] = value
+
+
+_NO_VALUE = object()
 
 
 def builtin(

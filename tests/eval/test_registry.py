@@ -282,3 +282,18 @@ def test_domain_loader_skips_missing_but_surfaces_broken_modules(tmp_path: Path,
         load_domains("fakepkg_registry", ["broken"])
     for name in [m for m in sys.modules if m.startswith("fakepkg_registry")]:
         del sys.modules[name]
+
+
+def test_constants() -> None:
+    from cgdsl.eval.registry import CONSTANTS, constant
+
+    constant("_T_GOLDEN", (1 + 5 ** 0.5) / 2)
+    try:
+        assert run("g = _T_GOLDEN * 2;")["g"] == pytest.approx(1 + 5 ** 0.5)
+        constant("_T_GOLDEN", (1 + 5 ** 0.5) / 2)  # same value again: fine
+        with pytest.raises(ValueError, match="already defined"):
+            constant("_T_GOLDEN", 2)
+        assert run("p = PI; e = E;") == {"p": pytest.approx(3.141592653589793),
+                                         "e": pytest.approx(2.718281828459045)}
+    finally:
+        del CONSTANTS["_T_GOLDEN"]
