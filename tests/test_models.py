@@ -113,3 +113,13 @@ def test_model_builds_and_exports_valid_files(model, tmp_path):
         check = CHECKS.get(path.suffix.lower())
         assert check is not None, f"no check for {path.suffix}"
         check(path, export.value, written[export.name])
+
+
+def test_same_model_same_bytes(tmp_path):
+    model = next(m for m in MODELS if m.stem == "box_lid")
+    first = cgdsl.run(model, out_dir=tmp_path / "a")
+    cgdsl.run(model, out_dir=tmp_path / "b")
+    for export in first.exports:
+        a = (tmp_path / "a" / export.name).read_bytes()
+        b = (tmp_path / "b" / export.name).read_bytes()
+        assert a == b, f"{export.name} differs between two builds"

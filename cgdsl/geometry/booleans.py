@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import weakref
 from collections.abc import Sequence
+from typing import Any
 
 import manifold3d
 import numpy as np
 
 from cgdsl.errors import GeometryError
-from cgdsl.geometry.meshes import is_closed_oriented, make_solid
-from cgdsl.model import Node, Solid
+from cgdsl.geometry.meshes import is_closed_oriented, make_solid, to_solid
+from cgdsl.model import ControlMesh, Node, Solid, Surface
 
 __all__ = ["to_manifold", "from_manifold", "union", "difference", "intersection", "boolean"]
 
@@ -28,6 +29,14 @@ _MANIFOLDS: weakref.WeakKeyDictionary[Solid, manifold3d.Manifold] = weakref.Weak
 
 
 def _check_operand(s: object, op: str, which: str) -> Solid:
+    if isinstance(s, (Surface, ControlMesh)):
+        # A closed subdivision surface or cage takes part as its (refined) mesh.
+        try:
+            s = to_solid(s)
+        except GeometryError as exc:
+            raise GeometryError(
+                f"boolean on an open mesh: the {which} operand of {op} ({exc.message})"
+            ) from None
     if not isinstance(s, Solid):
         raise GeometryError(f"{op}: the {which} operand is a {type(s).__name__}, not a solid")
     if not s.closed or not is_closed_oriented(s.triangles, len(s.vertices)):
@@ -76,6 +85,14 @@ def from_manifold(m: manifold3d.Manifold, node: Node, name: str = "part") -> Sol
     return s
 
 
+def _ordinal(n: int) -> str:
+    words = {1: "first", 2: "second", 3: "third"}
+    if n in words:
+        return words[n]
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
 _OPS = {
     "union": manifold3d.OpType.Add,
     "difference": manifold3d.OpType.Subtract,
@@ -83,8 +100,10 @@ _OPS = {
 }
 
 
-def boolean(op: str, operands: Sequence[Solid]) -> Solid:
+def boolean(op: str, operands: Sequence[Solid | Surface | ControlMesh]) -> Solid:
     """``op`` folded left over ``operands`` (at least two): a - b - c, a + b + c, a & b & c.
+
+    Closed Surfaces and ControlMeshes are accepted and take part as their meshes.
 
     manifold3d's batch boolean does the n-ary case in one call (it unions the subtracted
     operands first), which is much faster than n separate operations.
@@ -93,7 +112,7 @@ def boolean(op: str, operands: Sequence[Solid]) -> Solid:
         raise GeometryError(f"unknown boolean '{op}'")
     if len(operands) < 2:
         raise GeometryError(f"{op} needs at least two solids, got {len(operands)}")
-    names = ["first", "second"] + [f"{i + 1}th" for i in range(2, len(operands))]
+    names = [_ordinal(i + 1) for i in range(len(operands))]
     solids = [_check_operand(s, op, w) for s, w in zip(operands, names)]
     ms = [to_manifold(s) for s in solids]
     result = ms[0] if len(ms) == 1 else manifold3d.Manifold.batch_boolean(ms, _OPS[op])
@@ -101,13 +120,13 @@ def boolean(op: str, operands: Sequence[Solid]) -> Solid:
     return from_manifold(result, node, name=solids[0].name)
 
 
-def union(a: Solid, b: Solid, *more: Solid) -> Solid:
+def union(a: Any, b: Any, *more: Any) -> Solid:
     return boolean("union", [a, b, *more])
 
 
-def difference(a: Solid, b: Solid, *more: Solid) -> Solid:
+def difference(a: Any, b: Any, *more: Any) -> Solid:
     return boolean("difference", [a, b, *more])
 
 
-def intersection(a: Solid, b: Solid, *more: Solid) -> Solid:
+def intersection(a: Any, b: Any, *more: Any) -> Solid:
     return boolean("intersection", [a, b, *more])

@@ -96,10 +96,10 @@ def _build(
             f"{path}:{faces.lines[f]}: face {f} uses vertex {int(fv[out[0]])}, "
             f"out of range (the file has {nv} vertices)"
         )
-    # Validate with the file's own vertex numbering (messages match the file), then drop
-    # vertices no face uses.
+    # Validate with the file's own vertex numbering (messages match the file); vertices
+    # no face uses are dropped afterwards (rare: then the topology is built again).
     try:
-        topology_from_faces(offsets, fv, n_vertices=nv, allow_isolated=True)
+        topo = topology_from_faces(offsets, fv, n_vertices=nv, allow_isolated=True)
     except TopologyError as exc:
         line, more = _face_lines(exc.message, faces.lines)
         raise TopologyError(f"{path}{line}: {exc.message}{more}") from None
@@ -116,7 +116,7 @@ def _build(
         fv = remap[fv]
         vertices = vertices[used]
         weights = None if weights is None else weights[used]
-    topo = topology_from_faces(offsets, fv, n_vertices=len(vertices))
+        topo = topology_from_faces(offsets, fv, n_vertices=len(vertices))
 
     def vid(i: int, line: int) -> int:
         if not (0 <= i < nv) or not used[i]:
@@ -349,6 +349,19 @@ def _stl_triangles(path: pathlib.Path) -> np.ndarray:
         raise _fail(path, None, "bad vertex coordinates") from None
 
 
+def _merge_identical_rows(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unique rows, index of each input row's unique row), by one lexsort: much faster
+    than ``np.unique(axis=0)``, which sorts rows as opaque byte strings."""
+    order = np.lexsort(points.T[::-1])
+    sorted_pts = points[order]
+    new = np.ones(len(points), dtype=bool)
+    new[1:] = (sorted_pts[1:] != sorted_pts[:-1]).any(axis=1)
+    group = np.cumsum(new) - 1
+    inverse = np.empty(len(points), dtype=np.int64)
+    inverse[order] = group
+    return sorted_pts[new], inverse
+
+
 def read_stl(path: pathlib.Path) -> ControlMesh:
     """Read an STL file, merging bit-identical vertex positions."""
     path = pathlib.Path(path)
@@ -358,8 +371,8 @@ def read_stl(path: pathlib.Path) -> ControlMesh:
     if not np.isfinite(tri).all():
         bad = int(np.flatnonzero(~np.isfinite(tri).all(axis=(1, 2)))[0])
         raise _fail(path, None, f"facet {bad} has a non-finite coordinate")
-    vertices, inverse = np.unique(tri.reshape(-1, 3), axis=0, return_inverse=True)
-    faces = inverse.reshape(-1, 3).astype(np.int64)
+    vertices, inverse = _merge_identical_rows(tri.reshape(-1, 3))
+    faces = inverse.reshape(-1, 3)
     degenerate = np.flatnonzero(
         (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
     )

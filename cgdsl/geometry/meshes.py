@@ -23,6 +23,7 @@ __all__ = [
     "surface_area",
     "polygon_faces_to_triangles",
     "as_triangles",
+    "to_solid",
 ]
 
 # A triangle costs ~100 bytes through the whole chain (positions, indices, manifold3d's
@@ -152,3 +153,25 @@ def as_triangles(value: Any) -> tuple[np.ndarray, np.ndarray, str]:
         tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
         return value.vertices, tris, name
     raise GeometryError(f"expected a solid, surface or mesh, got {type(value).__name__}")
+
+
+def to_solid(value: Any, span: Any = None) -> Solid:
+    """The Solid of a Solid (itself), a closed Surface (its refined mesh, with
+    ``Node("surface")`` so the exact STEP back end replays the surface) or a closed
+    ControlMesh (its faces, fan-triangulated).
+
+    Raises:
+        GeometryError: the value is not 3D geometry, or it is open.
+    """
+    if isinstance(value, Solid):
+        return value
+    if not isinstance(value, (Surface, ControlMesh)):
+        raise GeometryError(f"expected a solid, surface or mesh, got {type(value).__name__}")
+    v, t, name = as_triangles(value)
+    if not is_closed_oriented(t, len(v)):
+        raise GeometryError(f"the {name} is open: only a closed {name} makes a solid")
+    if isinstance(value, Surface):
+        node = Node("surface", {"surface": value}, span=span)
+    else:
+        node = Node("mesh", {}, span=span)
+    return make_solid(v, t, node, closed=True, name=name)

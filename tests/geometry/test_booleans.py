@@ -66,3 +66,22 @@ def test_boolean_is_deterministic():
         return B.difference(P.sphere(3, fn=40), T.translate([0, 0, 2], P.box(3, center=True)))
     a, b = make(), make()
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.triangles, b.triangles)
+
+
+def test_surfaces_take_part_as_their_meshes():
+    from cgdsl.eval.builtins.surfaces import box_cage_mesh
+    from cgdsl.eval.surfaces import subdivide
+
+    shell = subdivide(box_cage_mesh((4.0, 4.0, 4.0), (1, 1, 1)), "catmull-clark", 3)
+    rod = P.cylinder(h=10, r=0.5, center=True, fn=24)
+    d = B.difference(shell, rod)
+    first = d.node.children[0]
+    assert first.node.kind == "surface" and first.node.params["surface"] is shell
+    assert 0 < _check(d) < _check(first)
+
+
+def test_open_operands_are_named_by_position():
+    b = P.box(1)
+    open_box = make_solid(b.vertices, b.triangles[:-1], Node("mesh", {}))
+    with pytest.raises(GeometryError, match="the third operand of union"):
+        B.union(P.box(1), T.translate([3, 0, 0], P.box(1)), open_box)

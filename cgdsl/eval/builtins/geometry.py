@@ -15,17 +15,16 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import GeometryError, TopologyError
+from cgdsl.errors import TopologyError
 from cgdsl.eval.registry import Ctx, builtin, member
 from cgdsl.eval.values import is_number
 from cgdsl.geometry import booleans, extrude, primitives, transforms
 from cgdsl.geometry.meshes import (
-    as_triangles,
-    is_closed_oriented,
     make_solid,
     polygon_faces_to_triangles,
     signed_volume,
     surface_area,
+    to_solid,
 )
 from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface, frozen_array
@@ -111,23 +110,7 @@ def solid(ctx: Ctx, value: Any) -> Solid:
     a closed control mesh (its faces, triangulated)."""
     if isinstance(value, Solid):
         return value
-    return to_solid(value, ctx)
-
-
-def to_solid(value: Any, ctx: Ctx | None = None) -> Solid:
-    """Solid of a Solid, Surface or ControlMesh (closed), used by booleans too."""
-    if isinstance(value, Solid):
-        return value
-    if not isinstance(value, (Surface, ControlMesh)):
-        raise GeometryError(f"expected a solid, surface or mesh, got {type(value).__name__}")
-    v, t, name = as_triangles(value)
-    if not is_closed_oriented(t, len(v)):
-        raise GeometryError(f"the {name} is open: only a closed {name} makes a solid")
-    if isinstance(value, Surface):
-        node = Node("surface", {"surface": value}, span=ctx.span if ctx else None)
-    else:
-        node = Node("mesh", {}, span=ctx.span if ctx else None)
-    return make_solid(v, t, node, closed=True, name=name)
+    return to_solid(value, ctx.span)
 
 
 # ----------------------------------------------------------------------------------------
@@ -385,7 +368,7 @@ def _operands(ctx: Ctx, a: Any, rest: tuple[Any, ...]) -> list[Solid]:
     for k, x in enumerate(flat):
         if not isinstance(x, (Solid, Surface, ControlMesh)):
             raise ctx.error(f"operand {k + 1} is {type(x).__name__}, not a solid")
-        out.append(to_solid(x, ctx))
+        out.append(to_solid(x, ctx.span))
     if len(out) < 2:
         raise ctx.error(f"needs at least two solids, got {len(out)}")
     return out
