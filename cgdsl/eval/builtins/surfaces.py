@@ -10,6 +10,7 @@ Script functions::
     select_edges(cage, where)           -> [[i, j], ...] where where(p, q) is true
     select_vertices(cage, where)        -> [i, ...] where where(p) is true
     boundary_edges(cage)                -> the cage's boundary edges as [i, j] pairs
+    map_vertices(cage, fn)              -> the cage with every vertex p moved to fn(p)
     catmull_clark(cage, levels=3, boundary="edge-only", limit=false, tol=undef)
     doo_sabin(cage, levels=3)
     subdivide(cage, scheme="catmull-clark", levels=3, ...options)
@@ -322,6 +323,21 @@ def boundary_edges(ctx: Ctx, cage: ControlMesh) -> tuple:
     """The boundary edges of ``cage`` as [i, j] pairs (empty for a closed cage)."""
     t = cage.topology
     return tuple((float(i), float(j)) for i, j in t.edges[t.edge_is_boundary].tolist())
+
+
+@builtin("map_vertices")
+def map_vertices(ctx: Ctx, cage: ControlMesh, fn: Function) -> ControlMesh:
+    """The cage with every vertex p replaced by ``fn(p)`` (same topology and tags)."""
+    pts = []
+    # One script call per cage vertex: cages are small (this is modelling, not refinement).
+    for i, p in enumerate(np.asarray(cage.vertices).tolist()):
+        q = ctx.call(fn, tuple(p))
+        if not (isinstance(q, tuple) and len(q) == 3 and all(is_number(c) for c in q)):
+            raise ctx.error(f"`fn` must return a 3D point; for vertex {i} it gave {q!r}", arg="fn")
+        if not all(math.isfinite(c) for c in q):
+            raise ctx.error(f"`fn` gave a non-finite point for vertex {i}: {q!r}", arg="fn")
+        pts.append(q)
+    return _with(cage, vertices=frozen_array(np.asarray(pts, dtype=np.float64)))
 
 
 # --------------------------------------------------------------------------------------
