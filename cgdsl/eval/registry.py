@@ -529,12 +529,8 @@ class BuiltinFunction(Function):
             return convert(p.annotation, value)
         except _Mismatch as exc:
             label = label or p.name
-            given = f"{type_name(value)} {show(value, 40)}"
-            if value is None or isinstance(value, (tuple,)) and len(show(value)) > 40:
-                given = type_name(value) if value is None else f"list of {len(value)}"
-            if not (value is None or isinstance(value, (str, tuple, float, int, bool))):
-                given = type_name(value)
-            message = f"{self.name}(): argument `{label}` must be {exc.expected}, got {given}"
+            message = (f"{self.name}(): argument `{label}` must be {exc.expected}, "
+                       f"got {_given(value)}")
             hint = exc.detail
             raise EvalError(message, span, hint) from None
 
@@ -578,6 +574,17 @@ class BuiltinFunction(Function):
                     else:
                         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         return to_value(result)
+
+
+def _given(value: Any) -> str:
+    """How a wrong argument is described: ``number 2.5``, ``list of 12``, ``Polygon``."""
+    if value is None:
+        return "undef"
+    if isinstance(value, tuple) and len(show(value)) > 40:
+        return f"list of {len(value)}"
+    if isinstance(value, (str, tuple, float, int, bool)):
+        return f"{type_name(value)} {show(value, 40)}"
+    return type_name(value)
 
 
 BUILTINS: dict[str, BuiltinFunction] = {}
