@@ -392,10 +392,9 @@ def _check_cut(k: int, lam: np.ndarray, mu: np.ndarray, closed: bool) -> float:
         bad = np.flatnonzero(~(s < 1.0))
         e = int(bad[0]) if bad.size else n - 1
         nxt = (e + 1) % n
-        m = n if closed else n - 1
         raise ParameterError(
             f"level {k}, edge {e}: mu_{e} + lam_{nxt} = {mu[e]:g} + {lam[nxt]:g} >= 1 "
-            f"(the two cuts of edge {e} of {m} would cross)"
+            f"(the two cuts of edge {e} would cross)"
         )
     (lmin, lmax), (mmin, mmax) = extremes
     return max(lmax + mmax, 1.0 - lmin - mmin)
@@ -562,6 +561,10 @@ def corner_cut_result(
     lam_p, mu_p = _resolve(lam, mu, n0)
     _g1_warning(lam_p, mu_p)
     varies = lam_p.varies or mu_p.varies
+    if not varies:
+        # Constant parameters: one check (on a 4-vertex stand-in) serves every level.
+        four = np.ones(4)
+        _check_cut(1, four * lam_p.constant, four * mu_p.constant, closed)
     if contraction is None:
         contraction = lam_p.known_contraction() or mu_p.known_contraction()
     l0 = _max_edge(p, closed)
@@ -620,10 +623,6 @@ def corner_cut_result(
             mv_arr = mu_p.values(k + 1, idx)
             level_m = _check_cut(k + 1, lv_arr, mv_arr, closed)
         else:
-            # Constant parameters: one check (on a 2-vertex stand-in) serves every level.
-            if k == 0:
-                two = np.ones(min(x.shape[1], 4))
-                _check_cut(1, two * lam_p.constant, two * mu_p.constant, closed)
             lv_arr, mv_arr = lam_p.constant, mu_p.constant
             level_m = known_m  # type: ignore[assignment]
         if measured:

@@ -153,12 +153,17 @@ def test_results_work_as_polygons(tmp_path):
         "holed = linear_extrude(b, height=3) - translate([2, 2, -1]) cylinder(h=5, r=0.5);\n"
         'export(c, "c.svg"); export(c, "c.dxf"); export(b, "b.step"); export(b, "b.dxf");\n'
         'export(holed, "holed.stl");\n'
+        'w = cut(poly, lam=0.2, mu=0.3, levels=3); export(w, "w.step");\n'
+        "s3 = chaikin([[0, 0, 0], [4, 0, 1], [4, 3, 2], [0, 3, 0]], levels=3, closed=false);\n"
+        'export(s3, "s3.step");\n'
     )
     r = evaluate_source(src)
     for name in ("plate", "ring", "holed"):
         s = r.names[name]
         assert isinstance(s, Solid) and s.closed
-    write_exports(r, tmp_path)
+    reports = {rep["name"]: rep for rep in write_exports(r, tmp_path)}
+    assert reports["w.step"].get("polylines") == 1  # not a B-spline: written as a polyline
+    assert "B_SPLINE_CURVE" in (tmp_path / "s3.step").read_text()  # open 3D Chaikin: exact
     doc = ezdxf.readfile(tmp_path / "b.dxf")
     assert len(doc.modelspace().query("SPLINE")) == 1  # the exact curve, not a polyline
     assert "B_SPLINE_CURVE" in (tmp_path / "b.step").read_text()

@@ -197,8 +197,6 @@ def test_corollary_18_2_1_mu_lambda_points_lie_on_the_limit(closed):
             coarse = corner_cut(p, closed=closed, lam=lam, mu=mu, levels=k)
             q = np.concatenate([coarse, coarse[:1]]) if closed else coarse
             pts = (lam * q[:-1] + mu * q[1:]) / (lam + mu)  # (18.2.4)
-            if not closed:
-                pts = pts[1:-1]  # the end edges carry the doubled end points instead
             fine = corner_cut(coarse, closed=closed, lam=lam, mu=mu, levels=10)
             # on every later polygon (the proof's nested segments): distance ~ rounding
             assert point_to_polyline(pts, fine, closed).max() < 1e-12
