@@ -16,6 +16,7 @@ import numpy as np
 
 from cgdsl.errors import GeometryError
 from cgdsl.geometry.booleans import from_manifold
+from cgdsl.geometry.meshes import check_triangle_budget
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
 from cgdsl.model import Node, Polygon
 
@@ -177,6 +178,8 @@ def linear_extrude(
     if slices == 0 and twist:
         slices = max(1, math.ceil(abs(twist) / 5.0))
     pts, polys = _profile_set(profile, "linear_extrude")
+    n_points = sum(len(p) for p in pts)
+    check_triangle_budget(2 * n_points * (int(slices) + 2), "this linear_extrude")
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
     if center:
@@ -217,6 +220,7 @@ def rotate_extrude(
             )
     rmax = max(float(p[:, 0].max()) for p in pts)
     n = fragments(rmax, fn, fa, fs)
+    check_triangle_budget(2 * sum(len(p) for p in pts) * n, "this rotate_extrude")
     # manifold3d counts segments over the full circle.
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.revolve(cs, int(n), a)

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import CgdslWarning, ImportFailed, TopologyError
+from cgdsl.errors import CgdslWarning, ExportError, ImportFailed, TopologyError
 from cgdsl.geometry.files import atomic_writer
 from cgdsl.geometry.meshes import as_triangles, polygon_faces_to_triangles
 from cgdsl.kernel.topology import topology_from_faces
@@ -420,7 +420,7 @@ def _faces_of(value: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, ControlMe
     if isinstance(value, Solid):
         n = len(value.triangles)
         return value.vertices, np.arange(0, 3 * n + 1, 3), value.triangles.ravel(), None
-    raise ImportFailed(f"cannot write a {type(value).__name__} as a mesh")
+    raise ExportError(f"cannot write a {type(value).__name__} as a mesh")
 
 
 def _format_faces(
@@ -485,6 +485,9 @@ def write_mesh(value: ControlMesh | Surface | Solid, path: pathlib.Path | str) -
 
     OBJ keeps n-gon faces, weights (``v x y z w``) and crease/corner tags; STL is binary
     (faces fan-triangulated). Returns a small report (vertices, faces written).
+
+    Raises:
+        ExportError: unknown extension, a value that is not a mesh, or a failed write.
     """
     path = pathlib.Path(path)
     ext = path.suffix.lower()
@@ -500,7 +503,7 @@ def write_mesh(value: ControlMesh | Surface | Solid, path: pathlib.Path | str) -
             t, name = polygon_faces_to_triangles(offsets, fv), "mesh"
         data = stl_bytes(v, t, name)
     else:
-        raise ImportFailed(f"{path}: unknown mesh format '{path.suffix}' (use .obj, .off or .stl)")
+        raise ExportError(f"{path}: unknown mesh format '{path.suffix}' (use .obj, .off or .stl)")
     with atomic_writer(path) as f:
         f.write(data)
     v, offsets, _, _ = _faces_of(value)

@@ -104,3 +104,14 @@ def test_rotate_extrude_refuses_crossing_the_axis_and_bad_angles():
 def test_signed_area_orientation():
     assert signed_area(np.array(L_SHAPE, float)) == pytest.approx(6)
     assert signed_area(np.array(L_SHAPE[::-1], float)) == pytest.approx(-6)
+
+
+def test_absurd_resolutions_are_refused():
+    from cgdsl.errors import BudgetError
+
+    t = np.linspace(0, 2 * np.pi, 20001)[:-1]
+    circle = poly(np.column_stack([np.cos(t) + 2, np.sin(t)]))
+    with pytest.raises(BudgetError, match="budget"):
+        linear_extrude(circle, 1, twist=10, slices=100_000)
+    with pytest.raises(BudgetError, match="budget"):
+        rotate_extrude(circle, fn=100_000)

@@ -152,3 +152,13 @@ def test_missing_file_and_unknown_format(tmp_path):
         read_mesh(tmp_path / "nope.obj")
     with pytest.raises(ImportFailed, match="unknown mesh format"):
         read_mesh(write(tmp_path, "x.ply", "ply"))
+
+
+def test_write_errors_are_export_errors(tmp_path):
+    from cgdsl.errors import ExportError
+
+    with pytest.raises(ExportError, match="unknown mesh format"):
+        write_mesh(P.box(1), tmp_path / "x.ply")
+    with pytest.raises(ExportError, match="cannot write a str"):
+        write_mesh("box", tmp_path / "x.obj")
+    assert list(tmp_path.iterdir()) == []
