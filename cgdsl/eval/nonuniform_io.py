@@ -12,6 +12,9 @@ Catmull-Clark; ``{"slot": (E, 2)}`` (at vertex ``edges[e, k]`` along edge e) or
 ``{"corner": (H,)}`` (at each corner's vertex along its outgoing edge) for NU Doo-Sabin.
 Rational weights come from ``ControlMesh.weights`` (OBJ ``v x y z w``) and the refined
 mesh carries its weights and fine intervals, so rational output is written the same way.
+By default the output merges the vertices joined by zero-length edges (coincident points
+from zero intervals; sphere poles), so it has no faces without area; ``weld=false`` keeps
+the refined control mesh and its fine intervals.
 
 This module registers the schemes "nu-catmull-clark" and "nu-doo-sabin" in
 :data:`cgdsl.eval.surfaces.SCHEMES` when imported (the non-uniform builtins import it).
@@ -30,6 +33,7 @@ import numpy as np
 from cgdsl.errors import GeometryError, ImportFailed, ParameterError
 from cgdsl.eval.surfaces import register_scheme
 from cgdsl.kernel import nonuniform as nu
+from cgdsl.kernel.nonuniform_shapes import weld_zero_edges
 from cgdsl.kernel.topology import Topology
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
@@ -148,6 +152,7 @@ def nu_surface(
     boundary: str | None = None,
     knots: Any = None,
     limit: bool = False,
+    weld: bool = True,
 ) -> Surface:
     """Subdivide ``cage`` with a non-uniform scheme (rationally if it has weights).
 
@@ -156,6 +161,9 @@ def nu_surface(
             (default; "edge-only" means the same) / "none".
         knots: a ``{"i,j": d}`` mapping, a JSON path or an interval array; None uses the
             cage's ``knot_intervals`` (or all 1).
+        weld: merge the vertices joined by zero-length edges in the output (see
+            :func:`cgdsl.kernel.nonuniform_shapes.weld_zero_edges`); False keeps the
+            refined control mesh with its fine intervals (to subdivide it further).
     """
     if limit:
         raise ParameterError(
@@ -191,38 +199,53 @@ def nu_surface(
         x, t, scheme, d, levels, weights=cage.weights, boundary=boundary, corners=corners_arg
     )
     key = "edge" if scheme == nu.NU_CC else "slot"
+    intervals: dict[str, np.ndarray] | None = {key: frozen_array(fine_d)}
+    if weld:
+        # Coincident points from zero intervals and the collapsed poles of nurbs_sphere
+        # make faces without area; merged, a sphere makes a solid. The welded mesh is no
+        # longer the refined control mesh, so it carries no intervals.
+        pts, topo, fine_w, welded = weld_zero_edges(pts, topo, fine_w)
+        if welded:
+            intervals = None
     mesh = ControlMesh(
         vertices=frozen_array(pts),
         topology=topo,
         weights=None if fine_w is None else frozen_array(fine_w),
-        knot_intervals={key: frozen_array(fine_d)},
+        knot_intervals=intervals,
     )
     return Surface(
-        cage=cage, scheme=scheme, levels=int(levels), options={"boundary": boundary}, mesh=mesh
+        cage=cage,
+        scheme=scheme,
+        levels=int(levels),
+        options={"boundary": boundary, "weld": bool(weld)},
+        mesh=mesh,
     )
 
 
 def _cc_run(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
-            limit: bool = False) -> Surface:
-    return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit)
+            limit: bool = False, weld: bool = True) -> Surface:
+    return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
+                      weld=weld)
 
 
 def _ds_run(cage: ControlMesh, levels: int, boundary: str = "chaikin", knots: Any = None,
-            limit: bool = False) -> Surface:
-    return nu_surface(cage, nu.NU_DS, levels, boundary=boundary, knots=knots, limit=limit)
+            limit: bool = False, weld: bool = True) -> Surface:
+    return nu_surface(cage, nu.NU_DS, levels, boundary=boundary, knots=knots, limit=limit,
+                      weld=weld)
 
 
 register_scheme(
     nu.NU_CC,
     _cc_run,
     "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
-    "edge-and-corner; zero intervals make creases; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "limit"),
+    "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
+    "creases; OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "limit", "weld"),
 )
 register_scheme(
     nu.NU_DS,
     _ds_run,
     "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
-    "boundary=chaikin|none; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "limit"),
+    "boundary=chaikin|none, weld (default true); OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "limit", "weld"),
 )

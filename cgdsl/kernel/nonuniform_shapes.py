@@ -17,11 +17,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from cgdsl.errors import ParameterError
 from cgdsl.kernel.topology import Topology, topology_from_faces
 
-__all__ = ["RationalCage", "rational_circle", "nurbs_torus_cage", "nurbs_sphere_cage"]
+__all__ = [
+    "RationalCage",
+    "rational_circle",
+    "nurbs_torus_cage",
+    "nurbs_sphere_cage",
+    "weld_zero_edges",
+]
 
 _S2 = np.sqrt(0.5)
 
@@ -182,3 +190,52 @@ def _cyclic_intervals(topo: Topology, n_cols: int, d_rows: np.ndarray, d_cols: n
     else:
         first_j = np.minimum(j0, j1)
     return np.where(along_row, d_cols[first_k], d_rows[np.minimum(first_j, len(d_rows) - 1)])
+
+
+def weld_zero_edges(
+    points: np.ndarray,
+    topology: Topology,
+    weights: np.ndarray | None = None,
+    rel_tol: float = 1e-9,
+) -> tuple[np.ndarray, Topology, np.ndarray | None, bool]:
+    """Merge the vertices joined by edges of zero length; drop the faces that vanish.
+
+    Zero knot intervals make coincident control points (a repeated knot is a repeated
+    point after refinement) and the sphere cage's poles are boundary loops of coincident
+    vertices: their faces have no area. Merging each group of vertices connected by
+    zero-length edges (not vertices that merely touch elsewhere) removes them: faces drop
+    repeated corners (a pole quad becomes a triangle), faces left with < 3 corners go.
+    If the result would not be a valid manifold mesh the input is returned unchanged.
+
+    Returns:
+        (points, topology, weights, changed).
+    """
+    from cgdsl.errors import TopologyError
+
+    t = topology
+    P = np.asarray(points, dtype=np.float64)
+    scale = float(np.ptp(P, axis=0).max()) if len(P) else 1.0
+    e = t.edges
+    short = np.linalg.norm(P[e[:, 0]] - P[e[:, 1]], axis=1) <= rel_tol * (scale or 1.0)
+    if not short.any():
+        return P, t, weights, False
+    V = t.n_vertices
+    g = sp.coo_matrix((np.ones(int(short.sum())), (e[short, 0], e[short, 1])), shape=(V, V))
+    _, comp = connected_components(g, directed=False)
+    rep = np.full(comp.max() + 1, V, dtype=np.int64)
+    np.minimum.at(rep, comp, np.arange(V, dtype=np.int64))  # smallest vertex of each group
+    fv = rep[comp[t.face_vertices]]
+    keep = fv != fv[t.corner_next]
+    sizes = np.bincount(t.corner_face[keep], minlength=t.n_faces)
+    good = sizes >= 3
+    keep &= good[t.corner_face]
+    used = np.zeros(V, dtype=bool)
+    used[fv[keep]] = True
+    new_id = np.cumsum(used) - 1
+    offsets = np.concatenate([[0], np.cumsum(sizes[good])]).astype(np.int64)
+    try:
+        topo = topology_from_faces(offsets, new_id[fv[keep]], n_vertices=int(used.sum()))
+    except TopologyError:
+        return P, t, weights, False
+    w = None if weights is None else np.asarray(weights)[used]
+    return P[used], topo, w, True

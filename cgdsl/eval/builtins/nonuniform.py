@@ -16,8 +16,9 @@ Script functions::
         function (i, p) -> weight; weights must be > 0
     nurbs_torus(R, r, scheme="nu-catmull-clark"), nurbs_sphere(R, scheme=...)
                                         -> exact rational cages (weights and intervals)
-    nu_catmull_clark(cage, levels=3, boundary="edge-only", knots=undef)
-    nu_doo_sabin(cage, levels=3, boundary="chaikin", knots=undef)
+    nu_catmull_clark(cage, levels=3, boundary="edge-only", knots=undef, weld=true)
+    nu_doo_sabin(cage, levels=3, boundary="chaikin", knots=undef, weld=true)
+        weld merges the coincident points that zero intervals make (faces without area)
 
 Members: ``cage.knots(interval=..., edges=...)``, ``cage.knots_at(pairs, interval)``,
 ``cage.with_weights(w)``. ``subdivide(cage, "nu-catmull-clark", levels=...)`` works too.
@@ -272,9 +273,12 @@ def nu_catmull_clark(
     levels: int = 3,
     boundary: str = "edge-only",
     knots: Any = None,
+    weld: bool = True,
 ) -> Surface:
     """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7)."""
-    return registry_surfaces.subdivide(cage, nu.NU_CC, levels, boundary=boundary, knots=knots)
+    return registry_surfaces.subdivide(
+        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld
+    )
 
 
 @builtin("nu_doo_sabin")
@@ -284,6 +288,9 @@ def nu_doo_sabin(
     levels: int = 3,
     boundary: str = "chaikin",
     knots: Any = None,
+    weld: bool = True,
 ) -> Surface:
     """Non-uniform (rational) Doo-Sabin with the cage's knot intervals (18.7.9)."""
-    return registry_surfaces.subdivide(cage, nu.NU_DS, levels, boundary=boundary, knots=knots)
+    return registry_surfaces.subdivide(
+        cage, nu.NU_DS, levels, boundary=boundary, knots=knots, weld=weld
+    )
