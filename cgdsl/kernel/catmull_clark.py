@@ -238,14 +238,18 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
         + w_smooth * ((kf - 2.0) / np.maximum(kf, 1.0) + 0.25 / np.maximum(kf, 1.0))
     )
     vr = np.repeat(np.arange(V, dtype=np.int64), k)  # vertex of each ring entry
-    local = np.arange(H, dtype=np.int64) - off[vr]
-    pos = v_ptr[vr] + 1 + 2 * local
-    e_of = t.corner_edge[ring]
-    crease_set = np.where(use_p[vr], p_sharp[e_of], c_sharp[e_of])
+    # entry of ring corner h: row start + 1 + 2 * (h - off[v])
+    pos = 2 * np.arange(H, dtype=np.int64) + (v_ptr[:-1] + 1 - 2 * off[:-1])[vr]
     v_idx[pos] = fv[nxt[ring]]
-    v_val[pos] = w_smooth[vr] * 1.5 / n2[vr] + np.where(crease_set, 0.125, 0.0) * w_crease[vr]
     v_idx[pos + 1] = fv[nxt[nxt[ring]]]
-    v_val[pos + 1] = w_smooth[vr] * 0.25 / n2[vr]
+    w_s = w_smooth[vr] / n2[vr]
+    if w_crease.any():
+        e_of = t.corner_edge[ring]
+        crease_set = np.where(use_p[vr], p_sharp[e_of], c_sharp[e_of])
+        v_val[pos] = 1.5 * w_s + np.where(crease_set, 0.125, 0.0) * w_crease[vr]
+    else:
+        v_val[pos] = 1.5 * w_s
+    v_val[pos + 1] = 0.25 * w_s
     bv = np.flatnonzero(is_b)
     if len(bv):
         last = prv[ring[off[bv + 1] - 1]]  # incoming boundary edge of the last ring corner

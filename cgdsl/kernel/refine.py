@@ -23,6 +23,7 @@ import weakref
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -135,7 +136,6 @@ def face_corner_pairs(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
 class QuadSplitMaps:
     """Where the fine vertices and faces of :func:`quad_split` come from.
 
@@ -146,8 +146,10 @@ class QuadSplitMaps:
     ``[vertex point of v_h, edge point of edge(h), face point of face(h), edge point of
     edge(prev(h))]``, counter-clockwise like its parent.
 
+    The index arrays are computed on first use (refinement itself never needs them).
+
     Attributes:
-        face_point: (F,) first fine index of the face points (= arange(F)).
+        face_point: (F,) fine index of each coarse face's point (= arange(F)).
         edge_point: (E,) fine index of each coarse edge's point.
         vertex_point: (V,) fine index of each coarse vertex's point.
         fine_face_parent: (H,) coarse face of each fine face.
@@ -158,14 +160,48 @@ class QuadSplitMaps:
             for the fine edges inside a coarse face.
     """
 
-    face_point: np.ndarray
-    edge_point: np.ndarray
-    vertex_point: np.ndarray
-    fine_face_parent: np.ndarray
-    fine_face_corner: np.ndarray
-    fine_vertex_kind: np.ndarray
-    fine_vertex_parent: np.ndarray
-    fine_edge_parent: np.ndarray
+    def __init__(self, coarse: Topology):
+        self._coarse = coarse
+        self.n_faces = coarse.n_faces
+        self.n_edges = coarse.n_edges
+        self.n_vertices = coarse.n_vertices
+
+    @cached_property
+    def face_point(self) -> np.ndarray:
+        return _ro(np.arange(self.n_faces, dtype=np.int64))
+
+    @cached_property
+    def edge_point(self) -> np.ndarray:
+        return _ro(self.n_faces + np.arange(self.n_edges, dtype=np.int64))
+
+    @cached_property
+    def vertex_point(self) -> np.ndarray:
+        return _ro(self.n_faces + self.n_edges + np.arange(self.n_vertices, dtype=np.int64))
+
+    @cached_property
+    def fine_face_parent(self) -> np.ndarray:
+        return self._coarse.corner_face
+
+    @cached_property
+    def fine_face_corner(self) -> np.ndarray:
+        return _ro(np.arange(self._coarse.n_corners, dtype=np.int64))
+
+    @cached_property
+    def fine_vertex_kind(self) -> np.ndarray:
+        F, E, V = self.n_faces, self.n_edges, self.n_vertices
+        return _ro(np.repeat(np.array([0, 1, 2], np.int8), [F, E, V]))
+
+    @cached_property
+    def fine_vertex_parent(self) -> np.ndarray:
+        F, E, V = self.n_faces, self.n_edges, self.n_vertices
+        return _ro(np.concatenate([np.arange(F), np.arange(E), np.arange(V)]).astype(np.int64))
+
+    @cached_property
+    def fine_edge_parent(self) -> np.ndarray:
+        H = self._coarse.n_corners
+        return _ro(
+            np.concatenate([np.full(H, -1, np.int64), np.repeat(np.arange(self.n_edges), 2)])
+        )
 
 
 def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
@@ -205,9 +241,9 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     fine_fv = fine_fv.ravel()
     fine_offsets = np.arange(0, 4 * H + 1, 4, dtype=np.int64)
     fine_cf = np.repeat(h, 4)
-    k4 = np.arange(4 * H, dtype=np.int64)
-    fine_next = (k4 & ~np.int64(3)) | ((k4 + 1) & 3)
-    fine_prev = (k4 & ~np.int64(3)) | ((k4 + 3) & 3)
+    base4 = (4 * h)[:, None]
+    fine_next = (base4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()
+    fine_prev = (base4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()
 
     # Twins (see the module docstring of the derivation in QuadSplitMaps' quad layout):
     #   4h+0 (v -> e(h))      twin 4*next(twin h)+3       (neighbour face, or boundary)
@@ -215,12 +251,17 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     #   4h+2 (face -> e(prev))twin 4*prev(h)+1
     #   4h+3 (e(prev) -> v)   twin 4*twin(prev h)+0
     fine_twin = np.empty((H, 4), dtype=np.int64)
-    has_t = twin >= 0
-    fine_twin[:, 0] = np.where(has_t, 4 * nxt[np.where(has_t, twin, 0)] + 3, -1)
+    closed = bool((twin >= 0).all())
+    if closed:  # no boundary: skip the masking passes
+        fine_twin[:, 0] = 4 * nxt[twin] + 3
+        fine_twin[:, 3] = 4 * twin[prv]
+    else:
+        has_t = twin >= 0
+        fine_twin[:, 0] = np.where(has_t, 4 * nxt[np.where(has_t, twin, 0)] + 3, -1)
+        tp = twin[prv]
+        fine_twin[:, 3] = np.where(tp >= 0, 4 * tp, -1)
     fine_twin[:, 1] = 4 * nxt + 2
     fine_twin[:, 2] = 4 * prv + 1
-    tp = twin[prv]
-    fine_twin[:, 3] = np.where(tp >= 0, 4 * tp, -1)
     fine_twin = fine_twin.ravel()
 
     # Interior fine edges (face point, edge point), sorted by (face, edge).
@@ -253,25 +294,29 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     fine_ec[:H, 1] = (4 * h + 1)[order]
     c0 = t.edge_corners[:, 0]
     c1 = t.edge_corners[:, 1]
-    d0 = fv[c0] == edges[:, 0]
-    a = np.where(d0, c0, c1)  # half-edge lo -> hi, or -1
-    b = np.where(d0, c1, c0)  # half-edge hi -> lo, or -1
-    a_ok, b_ok = a >= 0, b >= 0
-    a_s, b_s = np.where(a_ok, a, 0), np.where(b_ok, b, 0)
     # half s=0 (to edges[e,0]): lo->hi half-edge (edge pt -> vertex pt) is 4*next(b)+3,
     # the other 4a+0. Half s=1 (to edges[e,1]): 4*next(a)+3 and 4b+0.
-    x0 = np.where(b_ok, 4 * nxt[b_s] + 3, -1)
-    y0 = np.where(a_ok, 4 * a_s, -1)
-    x1 = np.where(a_ok, 4 * nxt[a_s] + 3, -1)
-    y1 = np.where(b_ok, 4 * b_s, -1)
-    first0 = np.where(x0 >= 0, x0, y0)
-    second0 = np.where(x0 >= 0, y0, -1)
-    first1 = np.where(x1 >= 0, x1, y1)
-    second1 = np.where(x1 >= 0, y1, -1)
-    fine_ec[H::2, 0] = first0
-    fine_ec[H::2, 1] = second0
-    fine_ec[H + 1 :: 2, 0] = first1
-    fine_ec[H + 1 :: 2, 1] = second1
+    if closed:
+        # edge_corners[e, 0] runs lo -> hi whenever both half-edges exist
+        a, b = c0, c1
+        fine_ec[H::2, 0] = 4 * nxt[b] + 3
+        fine_ec[H::2, 1] = 4 * a
+        fine_ec[H + 1 :: 2, 0] = 4 * nxt[a] + 3
+        fine_ec[H + 1 :: 2, 1] = 4 * b
+    else:
+        d0 = fv[c0] == edges[:, 0]
+        a = np.where(d0, c0, c1)  # half-edge lo -> hi, or -1
+        b = np.where(d0, c1, c0)  # half-edge hi -> lo, or -1
+        a_ok, b_ok = a >= 0, b >= 0
+        a_s, b_s = np.where(a_ok, a, 0), np.where(b_ok, b, 0)
+        x0 = np.where(b_ok, 4 * nxt[b_s] + 3, -1)
+        y0 = np.where(a_ok, 4 * a_s, -1)
+        x1 = np.where(a_ok, 4 * nxt[a_s] + 3, -1)
+        y1 = np.where(b_ok, 4 * b_s, -1)
+        fine_ec[H::2, 0] = np.where(x0 >= 0, x0, y0)
+        fine_ec[H::2, 1] = np.where(x0 >= 0, y0, -1)
+        fine_ec[H + 1 :: 2, 0] = np.where(x1 >= 0, x1, y1)
+        fine_ec[H + 1 :: 2, 1] = np.where(x1 >= 0, y1, -1)
 
     fine = Topology(
         n_vertices=int(Vf),
@@ -285,21 +330,7 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
         edges=_ro(fine_edges),
         edge_corners=_ro(fine_ec),
     )
-    kind = np.concatenate([np.zeros(F, np.int8), np.ones(E, np.int8), np.full(V, 2, np.int8)])
-    parent = np.concatenate(
-        [np.arange(F, dtype=np.int64), np.arange(E, dtype=np.int64), np.arange(V, dtype=np.int64)]
-    )
-    edge_parent = np.concatenate([np.full(H, -1, np.int64), np.repeat(np.arange(E), 2)])
-    maps = QuadSplitMaps(
-        face_point=_ro(np.arange(F, dtype=np.int64)),
-        edge_point=_ro(F + np.arange(E, dtype=np.int64)),
-        vertex_point=_ro(F + E + np.arange(V, dtype=np.int64)),
-        fine_face_parent=_ro(cf.copy()),
-        fine_face_corner=_ro(h),
-        fine_vertex_kind=_ro(kind),
-        fine_vertex_parent=_ro(parent),
-        fine_edge_parent=_ro(edge_parent),
-    )
+    maps = QuadSplitMaps(t)
     return fine, maps
 
 
@@ -326,11 +357,11 @@ def _fine_rings(
     er[:, 2] = 4 * bs + 1
     er[:, 3] = 4 * nxt[a] + 3
     ecount = np.where(inner, 4, 2)
-    keep = np.arange(4)[None, :] < ecount[:, None]
+    er_flat = er.ravel() if inner.all() else er[np.arange(4)[None, :] < ecount[:, None]]
     counts = np.concatenate([t.face_sizes, ecount, np.diff(c_off)])
     offsets = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
-    ring = np.concatenate([4 * np.arange(H, dtype=np.int64) + 2, er[keep], 4 * c_ring])
+    ring = np.concatenate([4 * np.arange(H, dtype=np.int64) + 2, er_flat, 4 * c_ring])
     assert len(ring) == 4 * H and F + E >= 0
     return _ro(offsets), _ro(ring)
 
