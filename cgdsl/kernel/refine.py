@@ -45,6 +45,7 @@ __all__ = [
     "refine",
     "refine_levels",
     "subdivide_points",
+    "stencil_table",
     "predict_size",
     "MAX_OUTPUT_VERTICES",
     "clear_cache",
@@ -595,6 +596,8 @@ class _LRU:
             return int(value.matrix.nnz) + value.topology.n_corners
         if isinstance(value, tuple):
             return sum(_LRU._nnz(v) for v in value)
+        if sp.issparse(value):
+            return int(value.nnz)
         return 0
 
     def get(self, key: tuple) -> Any:
@@ -705,6 +708,45 @@ def refine_levels(
     out = tuple(steps)
     _CACHE.put(key, out)
     return out
+
+
+def stencil_table(
+    topology: Topology,
+    scheme: str = "catmull-clark",
+    levels: int = 1,
+    tags: Tags | None = None,
+    **options: Any,
+) -> sp.csr_matrix:
+    """The composed matrix S_levels @ ... @ S_1 (V_fine x V_coarse), cached.
+
+    One product maps cage vertices straight to the last level (a stencil table, like
+    OpenSubdiv's Far::StencilTable). Measured on the 16x8 torus (bench/bench_subdivision.py)
+    applying the per-level matrices in sequence is about twice as fast as this composed
+    table, whose rows are denser; the table is for repeated evaluation of a few rows or
+    for callers that want one matrix.
+    """
+    steps = refine_levels(topology, scheme, levels, tags, **options)
+    tags = tags or Tags()
+    key = (
+        "table",
+        topology_digest(topology),
+        scheme,
+        levels,
+        tags.digest(),
+        _options_key(options),
+    )
+    hit = _CACHE.get(key)
+    if hit is not None:
+        return hit
+    if not steps:
+        table = sp.identity(topology.n_vertices, format="csr")
+    else:
+        table = steps[0].matrix
+        for s in steps[1:]:
+            table = s.matrix @ table
+        table = table.tocsr()
+    _CACHE.put(key, table)
+    return table
 
 
 def subdivide_points(steps: tuple[RefineResult, ...], points: np.ndarray) -> np.ndarray:

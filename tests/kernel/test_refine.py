@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from subd_meshes import MESHES, MIXED, grid_faces  # noqa: E402
 
-from cgdsl.kernel.refine import dual_split, quad_split, vertex_rings
+from cgdsl.kernel.refine import (
+    dual_split,
+    quad_split,
+    refine_levels,
+    stencil_table,
+    subdivide_points,
+    vertex_rings,
+)
 from cgdsl.kernel.topology import topology_from_faces
 
 
@@ -109,3 +116,14 @@ def test_propagated_rings_equal_walked_rings(name):
             assert np.array_equal(rp, rw)
         else:
             assert _cyclic_equal(rp, rw)
+
+
+@pytest.mark.parametrize("scheme", ["catmull-clark", "doo-sabin"])
+def test_stencil_table_equals_levels_in_sequence(scheme):
+    t = topology_from_faces(faces=MIXED)
+    X = np.random.default_rng(0).normal(size=(t.n_vertices, 3))
+    steps = refine_levels(t, scheme, 3)
+    table = stencil_table(t, scheme, 3)
+    assert table is stencil_table(t, scheme, 3)  # cached
+    assert np.abs(table @ X - subdivide_points(steps, X)).max() < 1e-13
+    assert np.abs(np.asarray(table.sum(axis=1)).ravel() - 1).max() < 1e-12
