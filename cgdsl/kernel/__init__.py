@@ -89,3 +89,32 @@ __all__ += [
     "intersect_surfaces",
     "intersect_surface_plane",
 ]
+
+# Subdivision machinery (refine), Catmull-Clark, Doo-Sabin and their limits (18.6).
+from cgdsl.kernel.catmull_clark import catmull_clark_step  # noqa: E402
+from cgdsl.kernel.doo_sabin import doo_sabin_limit_points, doo_sabin_step  # noqa: E402
+from cgdsl.kernel.limit import limit_frames, limit_positions  # noqa: E402
+from cgdsl.kernel.refine import (  # noqa: E402
+    Tags,
+    dual_split,
+    quad_split,
+    refine,
+    refine_levels,
+    stencil_table,
+    subdivide_points,
+)
+
+__all__ += [
+    "Tags",
+    "quad_split",
+    "dual_split",
+    "refine",
+    "refine_levels",
+    "stencil_table",
+    "subdivide_points",
+    "catmull_clark_step",
+    "doo_sabin_step",
+    "doo_sabin_limit_points",
+    "limit_frames",
+    "limit_positions",
+]
