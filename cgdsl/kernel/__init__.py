@@ -90,7 +90,8 @@ __all__ += [
     "intersect_surface_plane",
 ]
 
-# Subdivision machinery (refine), Catmull-Clark, Doo-Sabin and their limits (18.6).
+# Subdivision machinery, Catmull-Clark, Doo-Sabin and their limits (18.6). The function
+# refine() is not re-exported here: the name would shadow the module cgdsl.kernel.refine.
 from cgdsl.kernel.catmull_clark import catmull_clark_step  # noqa: E402
 from cgdsl.kernel.doo_sabin import doo_sabin_limit_points, doo_sabin_step  # noqa: E402
 from cgdsl.kernel.limit import limit_frames, limit_positions  # noqa: E402
@@ -98,7 +99,6 @@ from cgdsl.kernel.refine import (  # noqa: E402
     Tags,
     dual_split,
     quad_split,
-    refine,
     refine_levels,
     stencil_table,
     subdivide_points,
@@ -108,7 +108,6 @@ __all__ += [
     "Tags",
     "quad_split",
     "dual_split",
-    "refine",
     "refine_levels",
     "stencil_table",
     "subdivide_points",
