@@ -402,6 +402,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _err("interrupted")
         return 130
+    except BrokenPipeError:
+        # output piped into e.g. `head`, which stopped reading: not an error of ours
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115  (avoid a second error at exit)
+        except OSError:
+            pass
+        return EXIT_OK
     except Exception as exc:  # last resort: never a traceback for users
         if os.environ.get("CGDSL_DEBUG") == "1":
             traceback.print_exc()

@@ -327,3 +327,18 @@ def test_exports_into_subfolders_and_unwritable_output(tmp_path: Path) -> None:
     blocker.write_text("x")
     with pytest.raises(ExportError, match="cannot create the output folder"):
         cgdsl.run(f, out_dir=blocker)
+
+
+def test_output_piped_into_a_closed_reader(tmp_path: Path) -> None:
+    f = tmp_path / "many.cg"
+    f.write_text("x = [for (i = [0:20000]) echo(i)];\n")
+    env = dict(os.environ)
+    env.pop("CGDSL_DEBUG", None)
+    proc = subprocess.Popen([sys.executable, "-m", "cgdsl", "check", str(f)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.read(100)
+    proc.stdout.close()  # like `cgdsl check ... | head -1`
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 0
+    assert "internal error" not in err and "Traceback" not in err

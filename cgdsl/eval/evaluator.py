@@ -961,7 +961,7 @@ def guarded_call(
             raise exc.at(span) from None
         except MemoryError:
             raise BudgetError(f"{name}: out of memory", span) from None
-        except RecursionError:
+        except (RecursionError, BrokenPipeError):
             raise
         except Exception as exc:
             if os.environ.get("CGDSL_DEBUG") == "1":

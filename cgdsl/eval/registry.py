@@ -554,7 +554,7 @@ class BuiltinFunction(Function):
                     exc.message = _prefixed(self.name, exc.message)
                     exc.args = (exc.message,)
                 raise exc.at(span) from None if exc.__cause__ is None else exc.__cause__
-            except RecursionError:
+            except (RecursionError, BrokenPipeError):
                 raise
             except MemoryError:
                 raise BudgetError(
