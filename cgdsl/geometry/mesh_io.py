@@ -80,7 +80,7 @@ def _build(
     corners: list[tuple[int, float, int]],
 ) -> ControlMesh:
     """Validate and assemble a ControlMesh; errors carry the offending line."""
-    if not faces.sizes:
+    if len(faces.sizes) == 0:
         raise _fail(path, None, "the file has no faces")
     bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
     if len(bad):
@@ -212,10 +212,93 @@ def _parse_tag(
         )
 
 
+# A line the vectorized reader does not understand: anything but these statements.
+_OBJ_UNUSUAL = re.compile(r"^(?!(?:v|f|t|vt|vn|vp|g|o|s|usemtl|mtllib|l) |#|$)", re.MULTILINE)
+
+
+class _LazyLines:
+    """Line numbers of the 'f ' lines, computed only when an error message needs one."""
+
+    def __init__(self, text: str, count: int) -> None:
+        self._text = text
+        self._count = count
+        self._lines: list[int] | None = None
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, i: int) -> int:
+        if self._lines is None:
+            self._lines = [
+                n for n, line in enumerate(self._text.splitlines(), start=1)
+                if line.startswith("f ")
+            ]
+        return self._lines[i]
+
+
 def read_obj(path: pathlib.Path) -> ControlMesh:
-    """Read an OBJ cage (see the module docstring for what is understood)."""
+    """Read an OBJ cage (see the module docstring for what is understood).
+
+    Plain files (uniform vertex lines, positive face indices, no trailing comments) take a
+    vectorized path (numpy parses all numbers at once); anything else, and every file
+    with an error, goes through the line-by-line reader, which names the line.
+    """
     path = pathlib.Path(path)
     text = _read_text(path).replace("\\\r\n", " ").replace("\\\n", " ")
+    fast = _read_obj_fast(path, text)
+    return fast if fast is not None else _read_obj_lines(path, text)
+
+
+def _read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
+    """The vectorized OBJ reader, or None when the file needs the line-by-line one."""
+    import io
+
+    if _OBJ_UNUSUAL.search(text):
+        return None  # unusual statements or indentation: let the careful reader warn
+    v_lines = re.findall(r"^v (.*)$", text, flags=re.MULTILINE)
+    f_text = re.findall(r"^f (.*)$", text, flags=re.MULTILINE)
+    if not v_lines or not f_text:
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            values = np.loadtxt(io.StringIO("\n".join(v_lines)), dtype=np.float64, ndmin=2)
+    except ValueError:
+        return None
+    if values.shape[1] not in (3, 4, 6) or not np.isfinite(values).all():
+        return None
+    weights = None
+    if values.shape[1] == 4:
+        weights = values[:, 3].copy()
+        if (weights == 0).any():
+            return None
+    if any("#" in row for row in f_text):
+        return None
+    sizes = np.fromiter((len(row.split()) for row in f_text), dtype=np.int64, count=len(f_text))
+    joined = " ".join(f_text)
+    if "/" in joined:
+        joined = re.sub(r"/\S*", "", joined)
+    try:
+        idx = np.array(joined.split(), dtype=np.int64)
+    except ValueError:
+        return None
+    if len(idx) != int(sizes.sum()) or (sizes < 3).any() or (idx <= 0).any():
+        return None
+    faces = _Faces()
+    faces.sizes = sizes  # type: ignore[assignment]
+    faces.indices = idx - 1  # type: ignore[assignment]
+    faces.lines = _LazyLines(text, len(f_text))  # type: ignore[assignment]
+    creases: list[tuple[int, int, float, int]] = []
+    corners: list[tuple[int, float, int]] = []
+    if re.search(r"^t ", text, flags=re.MULTILINE):
+        for n, line in enumerate(text.splitlines(), start=1):
+            if line.startswith("t "):
+                _parse_tag(path, n, line.split("#", 1)[0].split(), creases, corners)
+    return _build(path, np.ascontiguousarray(values[:, :3]), faces, weights, creases, corners)
+
+
+def _read_obj_lines(path: pathlib.Path, text: str) -> ControlMesh:
+    """The line-by-line OBJ reader: every statement form, errors with the line."""
     coords: list[float] = []
     weights: list[float] = []
     has_w = False

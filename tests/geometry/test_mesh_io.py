@@ -162,3 +162,25 @@ def test_write_errors_are_export_errors(tmp_path):
     with pytest.raises(ExportError, match="cannot write a str"):
         write_mesh("box", tmp_path / "x.obj")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_vectorized_and_line_readers_agree(tmp_path):
+    from cgdsl.geometry.mesh_io import _read_obj_fast, _read_obj_lines
+
+    text = (
+        "# header\nv 0 0 0 1\nv 1 0 0 2\nv 1 1 0 1\nv 0 1 0 1\nv 2 0 0 0.5\nv 2 1 0 1\n"
+        "vt 0 0\nf 1/1 2/1 3/1 4/1\nf 2//1 5//1 6//1\nf 2 6 3\nt crease 2/1/0 0 1 3\n"
+        "t corner 1/1/0 4 10\n"
+    )
+    path = write(tmp_path, "m.obj", text)
+    fast = _read_obj_fast(path, text)
+    slow = _read_obj_lines(path, text)
+    assert fast is not None
+    np.testing.assert_array_equal(fast.vertices, slow.vertices)
+    np.testing.assert_array_equal(fast.weights, slow.weights)
+    assert fast.topology.faces() == slow.topology.faces() == [[0, 1, 2, 3], [1, 4, 5], [1, 5, 2]]
+    np.testing.assert_array_equal(fast.crease_edges, slow.crease_edges)
+    np.testing.assert_array_equal(fast.corner_sharpness, [math.inf])
+    # Files the vectorized reader leaves to the line reader.
+    for odd in ("  v 0 0 0\n", "v 0 0 0\nf -1 -2 -3\n", "v 0 0 0 # c\nf 1 2 3 # c\n", "x 1\n"):
+        assert _read_obj_fast(path, odd) is None
