@@ -80,6 +80,8 @@ __all__ = [
     "cell_planarity",
     "planar_quad_net",
     "net_signed_volume",
+    "net_differences",
+    "net_error_bound",
 ]
 
 #: Largest number of fine net points any call may produce (about 400 MB at 3D doubles
@@ -713,6 +715,7 @@ def cut_net(
     levels: int = 3,
     levels_i: int | None = None,
     check: bool = True,
+    tol: float | None = None,
 ) -> RectNet:
     """Refine a net ``levels`` times with one of :data:`NET_METHODS`.
 
@@ -726,6 +729,10 @@ def cut_net(
         levels_i: "one-way" only: cuts along i (default ``levels``).
         check: warn (CgdslWarning) outside the convergence / quasi-G1 conditions and, for
             parallel-line cutting, when the net's cells are not planar.
+        tol: affine-frame with constant ratios only: refine (at least ``levels`` times)
+            until :func:`net_error_bound` of the fine net is <= tol, so every limit point
+            is within tol of a vertex of the result; BudgetError if the budget is reached
+            first.
 
     Returns:
         The fine net (same periodicity).
@@ -739,6 +746,8 @@ def cut_net(
         raise ParameterError(f"unknown net cutting method {method!r}; use one of {NET_METHODS}")
     levels = _check_levels(levels)
     N, M = net.shape
+    if tol is not None:
+        return _cut_to_tolerance(net, method, lam, mu, sigma, tau, levels, float(tol), check)
     if method == "parallel-line":
         if net.closed_i or net.closed_j:
             raise ParameterError(
@@ -779,6 +788,30 @@ def cut_net(
     for S in mats:
         X = S @ X
     return _frozen_net(X.reshape(shape[0], shape[1], net.dim), net.closed_i, net.closed_j)
+
+
+def _cut_to_tolerance(net: RectNet, method: str, lam: Any, mu: Any, sigma: Any, tau: Any,
+                      levels: int, tol: float, check: bool) -> RectNet:
+    if method != "affine-frame" or not all(
+        np.ndim(v) == 0 and not callable(v) for v in (lam, mu, sigma, tau)
+    ):
+        raise ParameterError(
+            "`tol` needs affine-frame cutting with constant ratios (the bound of Theorem "
+            "18.4.1); give `levels` for the other methods"
+        )
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"`tol` must be a positive number, got {tol}")
+    prm = tuple(float(v) for v in (lam, mu, sigma, tau))
+    out = cut_net(net, method, *prm, levels=levels, check=check)
+    while net_error_bound(out, *prm) > tol:
+        if out.rows * out.columns * 4 > MAX_NET_POINTS:
+            raise BudgetError(
+                f"affine-frame cutting: tolerance {tol:g} not reached within the budget of "
+                f"{MAX_NET_POINTS:,} points (bound {net_error_bound(out, *prm):.3g} at "
+                f"{out.rows} x {out.columns} points); ask for a larger tol"
+            )
+        out = cut_net(out, method, *prm, levels=1, check=False)
+    return out
 
 
 def _scalar_level(spec: Any, name: str, level: int) -> float:
@@ -960,3 +993,47 @@ def net_limit_normals(net: RectNet, lam: float = 0.25, mu: float = 0.25, sigma: 
         i, j = (int(v) for v in bad[0])
         raise GeometryError(f"cell ({i}, {j}) is degenerate: its limit tangents are parallel")
     return n / ln[..., None]
+
+
+# ----------------------------------------------------------------------------- error bound
+
+
+def net_differences(net: RectNet) -> tuple[float, float]:
+    """(Delta, nabla) of (18.4.4)/(18.4.5): the longest net edge and the largest twist
+    |P_i+1,j+1 - P_i+1,j - P_i,j+1 + P_ij| (periodic directions wrap)."""
+    P = net.points
+    d1 = np.diff(P, axis=0)
+    d2 = np.diff(P, axis=1)
+    if net.closed_i:
+        d1 = np.concatenate([d1, P[:1] - P[-1:]], axis=0)
+    if net.closed_j:
+        d2 = np.concatenate([d2, P[:, :1] - P[:, -1:]], axis=1)
+    delta = max(float(np.linalg.norm(d1, axis=-1).max()), float(np.linalg.norm(d2, axis=-1).max()))
+    p00, p01, p10, p11 = _cells(net)
+    nabla = float(np.linalg.norm(p11 - p10 - p01 + p00, axis=-1).max())
+    return delta, nabla
+
+
+def net_error_bound(net: RectNet, lam: float = 0.25, mu: float = 0.25, sigma: float = 0.25,
+                    tau: float = 0.25) -> float:
+    """A guaranteed bound on how far affine-frame cutting with constant ratios moves any
+    point from the vertex of ``net`` it descends from: every point of every finer net, and
+    so every point of the limit surface, lies within this distance of its ancestor vertex.
+
+    From the recurrences of Theorem 18.4.1's proof, Delta_k+1 <= B (Delta_k + nabla_k) and
+    nabla_k+1 <= C nabla_k with B = max(lam+mu, sigma+tau, 1-lam-mu, 1-sigma-tau) and
+    C = max(lam+mu, sigma+tau, |1-lam-mu-sigma-tau|), and a step of at most
+    s Delta_k, s = max(lam, mu) + max(sigma, tau) (the new point P + a (P' - P) + b (P'' - P)),
+    summing the geometric series:
+
+        E = s / (1 - B) * (Delta + B nabla / (1 - C)).
+
+    (The seed's own statement, 4 Delta_k in (18.4.6), rests on a sloppy convex-hull step;
+    this one follows the ancestor chain.) The recurrences are checked in the tests.
+    """
+    _const(lam, mu, sigma, tau)
+    B = max(lam + mu, sigma + tau, 1 - lam - mu, 1 - sigma - tau)
+    C = max(lam + mu, sigma + tau, abs(1 - lam - mu - sigma - tau))
+    step = max(lam, mu) + max(sigma, tau)
+    delta, nabla = net_differences(net)
+    return step / (1 - B) * (delta + B * nabla / (1 - C))

@@ -159,3 +159,13 @@ def test_closed_net_surface_is_oriented_outwards():
                 vol += np.dot(V[f[0]], np.cross(V[f[k]], V[f[k + 1]])) / 6
         assert vol > 0.5 * 2 * np.pi**2 * 20 * 36
         assert mesh.topology.is_closed and mesh.topology.euler_characteristic() == 0
+
+
+def test_cut_net_to_a_tolerance():
+    r = names("s = cut_net(pts, lam=0.2, mu=0.3, sigma=0.15, tau=0.25, tol=0.02);"
+              "l = s.levels;")
+    s = r["s"]
+    assert s.options["error_bound"] <= 0.02 and s.options["tol"] == 0.02
+    assert r["l"] == s.levels == int(np.log2(s.options["rows"] / 4)) and s.levels >= 2
+    with pytest.raises(CgdslError, match="tol"):
+        run('s = cut_net(pts, method="cross", tol=0.1);')

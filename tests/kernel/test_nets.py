@@ -20,6 +20,8 @@ from cgdsl.kernel.nets import (
     cross_cut_matrix,
     cut_net,
     make_net,
+    net_differences,
+    net_error_bound,
     net_limit_normals,
     net_limit_points,
     net_refinement_matrix,
@@ -482,3 +484,58 @@ def test_quasi_g1_theorem_18_4_3_inside_and_outside():
     for seed in range(3):
         m = edge_face_misalignment((0.2, 0.2, 0.34, 0.34), 45, seed)
         assert m[-1] > 1e-5 and m[-1] > 0.5 * m[-15]
+
+
+def differences(P: np.ndarray, closed: bool) -> tuple[float, float]:
+    """Delta (18.4.4) and nabla (18.4.5), written out again for the test."""
+    Pi = np.concatenate([P, P[:1]], 0) if closed else P
+    Pij = np.concatenate([Pi, Pi[:, :1]], 1) if closed else Pi
+    d1 = np.linalg.norm(np.diff(Pij[:, : P.shape[1]], axis=0), axis=-1).max()
+    d2 = np.linalg.norm(np.diff(Pij[: P.shape[0]], axis=1), axis=-1).max()
+    tw = Pij[1:, 1:] - Pij[1:, :-1] - Pij[:-1, 1:] + Pij[:-1, :-1]
+    return max(d1, d2), np.linalg.norm(tw, axis=-1).max()
+
+
+def test_theorem_18_4_1_recurrences_and_error_bound():
+    rng = np.random.default_rng(1841)
+    worst_d = worst_n = 0.0
+    for trial in range(60):
+        lam, mu, sig, tau = rng.uniform(0.05, 0.45, 4)
+        closed = bool(trial % 2)
+        net = make_net(rng.normal(size=(5, 6, 3)), closed, closed)
+        B = max(mu + lam, tau + sig, 1 - lam - mu, 1 - tau - sig)
+        C = max(mu + lam, tau + sig, abs(1 - lam - mu - tau - sig))
+        D0, N0 = differences(net.points, closed)
+        assert (D0, N0) == pytest.approx(net_differences(net))
+        for _ in range(4):
+            net = cut_net(net, "affine-frame", lam, mu, sig, tau, levels=1, check=False)
+            D1, N1 = differences(net.points, closed)
+            worst_d = max(worst_d, D1 / (B * D0 + B * N0))
+            worst_n = max(worst_n, N1 / (C * N0))
+            D0, N0 = D1, N1
+    assert worst_d <= 1 + 1e-12 and worst_n <= 1 + 1e-12
+    # The bound: every point of a much finer net is within E of its ancestor vertex.
+    prm = (0.2, 0.3, 0.15, 0.25)
+    for closed in (False, True):
+        coarse = cut_net(make_net(RNG.normal(size=(4, 5, 3)), closed, closed), "affine-frame",
+                         *prm, levels=1, check=False)
+        E = net_error_bound(coarse, *prm)
+        h = 6
+        fine = cut_net(coarse, "affine-frame", *prm, levels=h, check=False).points
+        I, J = np.indices(fine.shape[:2])
+        dist = np.linalg.norm(fine - coarse.points[I >> h, J >> h], axis=-1).max()
+        assert dist <= E and dist > 0.05 * E  # valid, and not absurdly loose
+
+
+def test_cut_to_tolerance():
+    net = make_net(RNG.normal(size=(4, 4, 3)))
+    prm = (0.2, 0.3, 0.15, 0.25)
+    out = cut_net(net, "affine-frame", *prm, levels=1, tol=0.05)
+    assert net_error_bound(out, *prm) <= 0.05
+    k = int(np.log2(out.rows // 4))  # levels it took; one fewer does not reach tol
+    prev = cut_net(net, "affine-frame", *prm, levels=k - 1, check=False)
+    assert k > 1 and net_error_bound(prev, *prm) > 0.05
+    with pytest.raises(ParameterError, match="tol"):
+        cut_net(net, "cross", tol=0.1)
+    with pytest.raises(BudgetError, match="tolerance"):
+        cut_net(net, "affine-frame", *prm, tol=1e-12)

@@ -4,7 +4,7 @@ Script functions::
 
     net(points, closed_i=false, closed_j=false)        -> a rectangular control net
     cut_net(net, method="affine-frame", lam=1/4, mu=1/4, sigma=1/4, tau=1/4,
-            levels=3, levels_i=undef, check=true)      -> a Surface (the refined net)
+            levels=3, levels_i=undef, check=true, tol=undef) -> a Surface (the refined net)
     refine_net(net, ...same...)                        -> the refined net itself
     net_mesh(net)                                      -> the net as a quad cage
     net_limit_points(net, lam, mu, sigma, tau)         -> exact cell limit points (18.4.7)
@@ -45,6 +45,7 @@ from cgdsl.kernel.nets import (
     cell_planarity,
     cut_net,
     make_net,
+    net_error_bound,
     net_limit_normals,
     net_limit_points,
     net_signed_volume,
@@ -166,7 +167,8 @@ def net(ctx: Ctx, points: Any, closed_i: bool = False, closed_j: bool = False) -
 
 
 def _cut(ctx: Ctx, net_: Any, method: str, lam: Any, mu: Any, sigma: Any, tau: Any,
-         levels: int, levels_i: int | None, check: bool) -> tuple[RectNet, RectNet, dict]:
+         levels: int, levels_i: int | None, check: bool,
+         tol: float | None = None) -> tuple[RectNet, RectNet, dict]:
     if method not in NET_METHODS:
         import difflib
 
@@ -179,10 +181,17 @@ def _cut(ctx: Ctx, net_: Any, method: str, lam: Any, mu: Any, sigma: Any, tau: A
     coarse = _as_net(ctx, net_)
     specs = {k: _ratio(ctx, v, k) for k, v in
              (("lam", lam), ("mu", mu), ("sigma", sigma), ("tau", tau))}
-    fine = cut_net(coarse, method, levels=levels, levels_i=levels_i, check=check, **specs)
+    fine = cut_net(coarse, method, levels=levels, levels_i=levels_i, check=check, tol=tol,
+                   **specs)
     options = {"method": method, **{k: _scalar_option(v) for k, v in specs.items()}}
     if levels_i is not None:
         options["levels_i"] = levels_i
+    if tol is not None:
+        # Levels actually made, and the guaranteed distance of the limit from the net.
+        options["levels"] = int(round(np.log2(fine.rows / coarse.rows)))
+        options["tol"] = float(tol)
+        options["error_bound"] = net_error_bound(fine, *(specs[k] for k in
+                                                         ("lam", "mu", "sigma", "tau")))
     options.update(rows=fine.rows, columns=fine.columns)
     return coarse, fine, options
 
@@ -199,11 +208,16 @@ def cut_net_builtin(
     levels: int = 3,
     levels_i: int | None = None,
     check: bool = True,
+    tol: float | None = None,
 ) -> Surface:
     """Cut a rectangular net (18.3): the refined net as a Surface (quad mesh) for export,
     booleans and queries. Warns outside the convergence / quasi-G1 regions of 18.4 and,
-    for "parallel-line", on non-planar cells."""
-    coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check)
+    for "parallel-line", on non-planar cells. ``tol`` (affine-frame, constant ratios):
+    refine until every limit point is guaranteed within tol of a vertex of the result
+    (the bound of Theorem 18.4.1's proof; ``options.error_bound`` holds the bound)."""
+    coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check,
+                                 tol)
+    levels = options.get("levels", levels)
     # Cage and result share one orientation, decided on the refined (closer) surface.
     flip = fine.closed_i and fine.closed_j and net_signed_volume(fine) < 0
     return Surface(cage=net_to_mesh(coarse, flip), scheme=method, levels=levels,
@@ -222,9 +236,10 @@ def refine_net(
     levels: int = 1,
     levels_i: int | None = None,
     check: bool = True,
+    tol: float | None = None,
 ) -> RectNet:
     """Like ``cut_net`` but returns the refined net (to cut again or evaluate limits)."""
-    return _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check)[1]
+    return _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check, tol)[1]
 
 
 @builtin("net_mesh")
