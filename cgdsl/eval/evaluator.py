@@ -508,7 +508,14 @@ class Interpreter:
             expr = parse_expression(raw, label)
         except SyntaxError_ as exc:
             raise ParamError(f"-D {name}={raw}: {exc.message}", exc.span) from None
-        return self.eval(expr, self.builtin_env)
+        try:
+            return self.eval(expr, self.builtin_env)
+        except CgdslError as exc:
+            hint = exc.hint
+            if isinstance(expr, ast.Name):
+                hint = ("a -D value is read as a .cg expression: a number, a [list], "
+                        "true/false, or \"text\" in quotes")
+            raise ParamError(f"-D {name}={raw}: {exc.message}", exc.span, hint) from None
 
     def _import(self, stmt: ast.Import) -> Namespace:
         path = self.resolve_path(stmt.path, stmt.span, must_exist=True)

@@ -68,6 +68,14 @@ def test_override_syntax_error_and_unknown_name() -> None:
     assert info.value.hint == "did you mean `width`?"
 
 
+def test_override_that_fails_to_evaluate_is_a_param_error() -> None:
+    with pytest.raises(ParamError) as info:
+        evaluate_source(SCRIPT, params={"width": "abc"})
+    assert info.value.message == "-D width=abc: unknown name `abc`"
+    with pytest.raises(ParamError, match="division by zero"):
+        evaluate_source(SCRIPT, params={"width": "1/0"})
+
+
 def test_param_cannot_be_redefined() -> None:
     with pytest.raises(EvalError, match="already defined"):
         evaluate_source("param w = 1;\nw = 2;")
