@@ -198,51 +198,57 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     """
     V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
     fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
+    w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
+    off, ring = vertex_rings(t)
+    k = np.diff(off)
+    is_b = t.vertex_is_boundary
+    v_ptr = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(1 + 2 * k + is_b, out=v_ptr[1:])
+    # One output buffer per CSR array; each rule writes its block in place (int32
+    # column indices where they fit: half the memory traffic of the matrix products).
+    nnz = 4 * F + 6 * E + int(v_ptr[-1])
+    idx_dtype = np.int32 if nnz < 2**31 - 1 and V < 2**31 - 1 else np.int64
+    indices = np.empty(nnz, dtype=idx_dtype)
+    data = np.empty(nnz)
+    indptr = np.empty(F + E + V + 1, dtype=idx_dtype)
     # Face points.
-    f_idx = fv
-    f_val = np.full(H, 0.25)
+    indices[: 4 * F] = fv
+    data[: 4 * F] = 0.25
+    indptr[:F] = np.arange(0, 4 * F, 4)
     # Edge points.
     alpha = np.where(se >= 1.0, 1.0, se)
     a = t.edge_corners[:, 0]
     b = t.edge_corners[:, 1]
     inner = b >= 0
-    bs = np.where(inner, b, a)
-    e_idx = np.empty((E, 6), dtype=np.int64)
+    bs = b if inner.all() else np.where(inner, b, a)
+    e_idx = indices[4 * F : 4 * F + 6 * E].reshape(E, 6)
+    na, nb = nxt[a], nxt[bs]
     e_idx[:, 0] = fv[a]
-    e_idx[:, 1] = fv[nxt[a]]
-    e_idx[:, 2] = fv[nxt[nxt[a]]]
+    e_idx[:, 1] = fv[na]
+    e_idx[:, 2] = fv[nxt[na]]
     e_idx[:, 3] = fv[prv[a]]
-    e_idx[:, 4] = fv[nxt[nxt[bs]]]
+    e_idx[:, 4] = fv[nxt[nb]]
     e_idx[:, 5] = fv[prv[bs]]
-    q = (1.0 - alpha) / 16.0
-    e_val = np.empty((E, 6))
-    e_val[:, 0] = e_val[:, 1] = 0.5 * alpha + 0.375 * (1.0 - alpha)
-    e_val[:, 2:] = q[:, None]
-    # Vertex points.
-    w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
-    off, ring = vertex_rings(t)
-    k = np.diff(off)
-    kf = k.astype(np.float64)
-    is_b = t.vertex_is_boundary
-    row_len = 1 + 2 * k + is_b
-    v_ptr = np.zeros(V + 1, dtype=np.int64)
-    np.cumsum(row_len, out=v_ptr[1:])
-    nnz_v = int(v_ptr[-1])
-    v_idx = np.empty(nnz_v, dtype=np.int64)
-    v_val = np.empty(nnz_v)
-    n2 = np.maximum(kf, 1.0) ** 2
-    v_idx[v_ptr[:-1]] = np.arange(V, dtype=np.int64)
-    v_val[v_ptr[:-1]] = (
-        w_corner
-        + 0.75 * w_crease
-        + w_smooth * ((kf - 2.0) / np.maximum(kf, 1.0) + 0.25 / np.maximum(kf, 1.0))
-    )
+    e_val = data[4 * F : 4 * F + 6 * E].reshape(E, 6)
+    e_val[:, 0] = 0.5 * alpha + 0.375 * (1.0 - alpha)
+    e_val[:, 1] = e_val[:, 0]
+    e_val[:, 2:] = ((1.0 - alpha) / 16.0)[:, None]
+    indptr[F : F + E] = np.arange(4 * F, 4 * F + 6 * E, 6)
+    # Vertex points: itself, then per ring corner its edge neighbour and diagonal vertex.
+    base = 4 * F + 6 * E
+    v_idx = indices[base:]
+    v_val = data[base:]
+    indptr[F + E :] = base + v_ptr
+    kf = np.maximum(k, 1).astype(np.float64)
+    v_idx[v_ptr[:-1]] = np.arange(V)
+    v_val[v_ptr[:-1]] = w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75) / kf)
     vr = np.repeat(np.arange(V, dtype=np.int64), k)  # vertex of each ring entry
     # entry of ring corner h: row start + 1 + 2 * (h - off[v])
     pos = 2 * np.arange(H, dtype=np.int64) + (v_ptr[:-1] + 1 - 2 * off[:-1])[vr]
-    v_idx[pos] = fv[nxt[ring]]
-    v_idx[pos + 1] = fv[nxt[nxt[ring]]]
-    w_s = w_smooth[vr] / n2[vr]
+    nr = nxt[ring]
+    v_idx[pos] = fv[nr]
+    v_idx[pos + 1] = fv[nxt[nr]]
+    w_s = (w_smooth / (kf * kf))[vr]
     if w_crease.any():
         e_of = t.corner_edge[ring]
         crease_set = np.where(use_p[vr], p_sharp[e_of], c_sharp[e_of])
@@ -257,18 +263,7 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
         cs = np.where(use_p[bv], p_sharp[e_last], c_sharp[e_last])
         v_idx[v_ptr[bv + 1] - 1] = fv[last]
         v_val[v_ptr[bv + 1] - 1] = np.where(cs, 0.125, 0.0) * w_crease[bv]
-    indptr = np.concatenate(
-        [
-            4 * np.arange(F, dtype=np.int64),
-            4 * F + 6 * np.arange(E, dtype=np.int64),
-            4 * F + 6 * E + v_ptr,
-        ]
-    )
-    nnz = int(indptr[-1])
-    idx_dtype = np.int32 if nnz < 2**31 - 1 and V < 2**31 - 1 else np.int64
-    indices = np.concatenate([f_idx, e_idx.ravel(), v_idx]).astype(idx_dtype)
-    data = np.concatenate([f_val, e_val.ravel(), v_val])
-    S = sp.csr_matrix((data, indices, indptr.astype(idx_dtype)), shape=(F + E + V, V))
+    S = sp.csr_matrix((data, indices, indptr), shape=(F + E + V, V))
     if (~inner).any() or (alpha >= 1.0).any() or (w_smooth < 1.0).any():
         S.eliminate_zeros()
     return S
