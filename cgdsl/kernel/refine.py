@@ -51,9 +51,10 @@ __all__ = [
     "clear_cache",
 ]
 
-#: Refuse refinements whose output would exceed this many vertices (about 2.4 GB of
-#: positions, topology and matrices at the rates this module uses).
-MAX_OUTPUT_VERTICES = 12_000_000
+#: Refuse refinements whose output would exceed this many vertices. Measured: a cold
+#: Catmull-Clark chain peaks at about 0.9 kB per output vertex (topology of every level,
+#: matrices, positions; 1.8 GB for the 2.1 M-vertex level-7 torus), so this is ~4.5 GB.
+MAX_OUTPUT_VERTICES = 5_000_000
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
