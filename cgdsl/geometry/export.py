@@ -71,8 +71,20 @@ def _mesh_report(v: np.ndarray, t: np.ndarray, fmt: str) -> dict[str, Any]:
     return report
 
 
+def _concatenated(value: Any, fmt: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """One triangle soup of a solid or of a list of solids (no boolean: STL has no
+    objects, and slicers treat overlapping shells as a union)."""
+    if not isinstance(value, (list, tuple)):
+        return _mesh_value(value, fmt)
+    parts = _solids_of(value, fmt)
+    offsets = np.cumsum([0] + [len(v) for v, _, _ in parts[:-1]])
+    v = np.concatenate([p[0] for p in parts])
+    t = np.concatenate([p[1] + o for p, o in zip(parts, offsets)])
+    return v, t, parts[0][2]
+
+
 def _write_stl(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
-    v, t, name = _mesh_value(value, "STL")
+    v, t, name = _concatenated(value, "STL")
     name = str(options.get("name", name))
     report = _mesh_report(v, t, "stl")
     if isinstance(value, Solid) and value.closed and not report["watertight"]:

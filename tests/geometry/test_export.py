@@ -192,3 +192,11 @@ def test_faceted_step_welds_coincident_pole_vertices(tmp_path):
     shape = read_step(path)
     assert shape_is_valid(shape)
     assert shape_volume(shape) == pytest.approx(4 / 3, rel=1e-12)
+
+
+def test_stl_of_a_list_of_solids_holds_every_shell(tmp_path):
+    parts = [P.box(1), T.translate([3, 0, 0], P.sphere(1, fn=16))]
+    report = write_export(parts, tmp_path / "two.stl", {})
+    tm = trimesh.load(tmp_path / "two.stl")
+    assert report["watertight"] and len(tm.split(only_watertight=False)) == 2
+    assert tm.volume == pytest.approx(sum(signed_volume(p.vertices, p.triangles) for p in parts))
