@@ -452,6 +452,7 @@ class Interpreter:
         module.env.vars[name] = value
         module.defined_at[name] = span
 
+
     def _statement(self, stmt: ast.Stmt, module: _Module) -> None:
         if isinstance(stmt, ast.FunctionDef):
             return
@@ -697,7 +698,17 @@ class Interpreter:
         what = type_name(fn)
         if node is not None and isinstance(node.func, (ast.Name, ast.Member)):
             label = node.func.id if isinstance(node.func, ast.Name) else node.func.name
-            raise EvalError(f"`{label}` is not a function (it is {_article(what)})", span)
+            hint = None
+            if isinstance(node.func, ast.Name) and label in BUILTINS:
+                where = ""
+                for module in reversed(self._module_stack):
+                    defined = module.defined_at.get(label)
+                    if defined is not None:
+                        where = f" on line {defined.line}"
+                        break
+                hint = (f"the name `{label}` defined{where} hides the builtin `{label}`; "
+                        "rename it")
+            raise EvalError(f"`{label}` is not a function (it is {_article(what)})", span, hint)
         raise EvalError(f"cannot call {_article(what)}", span)
 
     def _call_closure(

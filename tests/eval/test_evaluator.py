@@ -250,3 +250,10 @@ def test_transform_chain_binding() -> None:
     assert got["p"] == (1.0, 5.0)
     assert got["q"] == (5.0, 2.0)
     assert got["r"] == (1.0, (2.0, 5.0))
+
+
+def test_calling_a_name_that_hides_a_builtin_explains_why() -> None:
+    with pytest.raises(EvalError) as info:
+        evaluate_source("x = 1;\nlen = 3;\ny = len([1]);", "t.cg")
+    assert info.value.message == "`len` is not a function (it is a number)"
+    assert info.value.hint == "the name `len` defined on line 2 hides the builtin `len`; rename it"
