@@ -1,0 +1,376 @@
+"""Intersection builtins: explicit Bezier/B-spline curves and surfaces, planes, and
+intersection queries for sections, interference checks and CI asserts.
+
+Script functions::
+
+    bezier(points, weights=undef)                 -> curve (list of points) or surface (net)
+    bspline(points, degree=3, knots=undef, weights=undef)            -> B-spline curve
+    bspline_surface(points, degree=[3, 3], knots_u=undef, knots_v=undef, weights=undef)
+    plane(normal=[0, 0, 1], offset=0, origin=undef)                  -> a plane
+    intersect(a, b, tol=1e-6, method="subdivision")
+        curve x curve   -> {points, params, tangential, overlaps, count}
+        surface x surface, surface x plane -> list of polygons (the intersection curves)
+    section(surface, plane, tol=1e-6, frame="world")  -> list of polygons
+        frame="plane" gives 2D polygons in the plane's own axes (for SVG/DXF drawings)
+    tangent_points(a, b, tol=1e-6)                -> points where two surfaces touch
+    interferes(a, b, min_volume=0)                -> bool (solids: boolean volume)
+    min_distance(a, b)                            -> number (solids: manifold3d min_gap)
+
+Curves and surfaces may be the kernel B-splines made here, polygons (cut curves: their
+exact B-spline when the curve builtins attach one, else the polyline itself, with its
+error bound added to the tolerance), and subdivision surfaces: Catmull-Clark surfaces
+through their exact bicubic patches plus fitted patches near extraordinary points
+(cgdsl.kernel.patches.catmull_clark_limit_patches, the STEP engineer's extraction), and
+Doo-Sabin surfaces through their exact biquadratic patches. Results are Polygon values
+(exportable as JSON, SVG/DXF for planar sections, STEP/DXF curves) whose ``error_bound``
+is the distance tolerance the points meet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.eval.registry import Ctx, builtin
+from cgdsl.geometry import queries
+from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
+from cgdsl.kernel.intersect import IntersectionCurve, check_tolerance, intersect_curves
+from cgdsl.kernel.intersect_march import join_polylines
+from cgdsl.kernel.intersect_surfaces import (
+    METHODS,
+    intersect_surface_plane,
+    intersect_surfaces,
+)
+from cgdsl.model import Polygon, Solid, Surface, frozen_array
+
+Method = Literal["subdivision", "affine-frame", "difference"]
+assert set(METHODS) == {"subdivision", "affine-frame", "difference"}
+
+
+@dataclass(frozen=True, eq=False)
+class Plane:
+    """A plane through ``origin`` with unit ``normal``; ``axes`` are its in-plane x, y."""
+
+    origin: np.ndarray
+    normal: np.ndarray
+
+    __cg_members__ = ("origin", "normal", "offset")
+
+    @property
+    def offset(self) -> float:
+        return float(self.origin @ self.normal)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Orthonormal e1, e2 with e1 x e2 = normal; (x, y) when the normal is +z."""
+        n = self.normal
+        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e2 = np.cross(n, helper)
+        e2 /= np.linalg.norm(e2)
+        e1 = np.cross(e2, n)
+        if abs(n[2]) > 1 - 1e-12:  # keep drawings of horizontal sections in x, y
+            e1 = np.array([1.0, 0.0, 0.0])
+            e2 = np.cross(n, e1)
+        return e1, e2
+
+
+def _clamped_knots(n: int, degree: int) -> np.ndarray:
+    inner = np.linspace(0.0, 1.0, n - degree + 1)[1:-1]
+    return np.r_[[0.0] * (degree + 1), inner, [1.0] * (degree + 1)]
+
+
+def _array(ctx: Ctx, value: Any, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ctx.error(f"`{name}` must be a list of numbers or points", arg=name) from None
+    return arr
+
+
+@builtin("bezier")
+def bezier(ctx: Ctx, points: Any, weights: Any = None) -> Any:
+    """A Bezier curve (list of points) or Bezier surface (list of rows of points)."""
+    pts = _array(ctx, points, "points")
+    w = None if weights is None else _array(ctx, weights, "weights")
+    if pts.ndim == 2:
+        p = pts.shape[0] - 1
+        return BSplineCurve(p, [0.0] * (p + 1) + [1.0] * (p + 1), pts, w)
+    if pts.ndim == 3:
+        p, q = pts.shape[0] - 1, pts.shape[1] - 1
+        return BSplineSurface(
+            p, q, [0.0] * (p + 1) + [1.0] * (p + 1), [0.0] * (q + 1) + [1.0] * (q + 1), pts, w
+        )
+    raise ctx.error(
+        "`points` must be a list of points (curve) or of rows of points (surface)", arg="points"
+    )
+
+
+@builtin("bspline")
+def bspline(
+    ctx: Ctx, points: Any, degree: int = 3, knots: Any = None, weights: Any = None
+) -> BSplineCurve:
+    """A B-spline curve; without knots a clamped uniform knot vector on [0, 1]."""
+    pts = _array(ctx, points, "points")
+    if pts.ndim != 2:
+        raise ctx.error("`points` must be a list of 2D or 3D points", arg="points")
+    if degree < 1 or degree >= len(pts):
+        raise ParameterError(
+            f"degree must be in 1..{len(pts) - 1} for {len(pts)} points, got {degree}"
+        )
+    k = _clamped_knots(len(pts), degree) if knots is None else _array(ctx, knots, "knots")
+    w = None if weights is None else _array(ctx, weights, "weights")
+    return BSplineCurve(degree, k, pts, w)
+
+
+@builtin("bspline_surface")
+def bspline_surface(
+    ctx: Ctx,
+    points: Any,
+    degree: Any = 3,
+    knots_u: Any = None,
+    knots_v: Any = None,
+    weights: Any = None,
+) -> BSplineSurface:
+    """A B-spline surface from a net (rows along v); degree is a number or [du, dv]."""
+    pts = _array(ctx, points, "points")
+    if pts.ndim != 3:
+        raise ctx.error("`points` must be a list of rows of 3D points", arg="points")
+    deg = np.atleast_1d(_array(ctx, degree, "degree"))
+    if deg.size not in (1, 2) or not np.all(deg == np.round(deg)):
+        raise ctx.error("`degree` must be an integer or a pair [du, dv]", arg="degree")
+    p, q = (int(deg[0]), int(deg[-1]))
+    nu, nv = pts.shape[:2]
+    if not (1 <= p < nu and 1 <= q < nv):
+        raise ParameterError(
+            f"degrees ({p}, {q}) need more than ({p}, {q}) rows/columns of points, got {nu} x {nv}"
+        )
+    ku = _clamped_knots(nu, p) if knots_u is None else _array(ctx, knots_u, "knots_u")
+    kv = _clamped_knots(nv, q) if knots_v is None else _array(ctx, knots_v, "knots_v")
+    w = None if weights is None else _array(ctx, weights, "weights")
+    return BSplineSurface(p, q, ku, kv, pts, w)
+
+
+@builtin("plane")
+def plane(
+    ctx: Ctx, normal: list = (0.0, 0.0, 1.0), offset: float = 0.0, origin: list | None = None
+) -> Plane:
+    """The plane normal . x = offset (or through ``origin``)."""
+    n = _array(ctx, normal, "normal").reshape(-1)
+    if n.shape != (3,) or not np.all(np.isfinite(n)) or np.linalg.norm(n) == 0:
+        raise ctx.error("`normal` must be a non-zero 3D vector", arg="normal")
+    n = n / np.linalg.norm(n)
+    if origin is not None:
+        o = _array(ctx, origin, "origin").reshape(-1)
+        if o.shape != (3,) or not np.all(np.isfinite(o)):
+            raise ctx.error("`origin` must be a finite 3D point", arg="origin")
+    else:
+        o = n * float(offset)
+    return Plane(frozen_array(o), frozen_array(n))
+
+
+# ------------------------------------------------------------------------ conversions
+
+
+def _as_curve(value: Any) -> tuple[BSplineCurve, float] | None:
+    """A kernel curve and the extra tolerance it carries, or None if not a curve."""
+    if isinstance(value, BSplineCurve):
+        return value, 0.0
+    if isinstance(value, Polygon):
+        exact = value.exact
+        if isinstance(exact, BSplineCurve):
+            return exact, 0.0
+        ctrl = getattr(exact, "control_points", getattr(exact, "points", None))
+        if exact is not None and ctrl is not None and hasattr(exact, "knots"):
+            return BSplineCurve(
+                exact.degree, exact.knots, ctrl, getattr(exact, "weights", None)
+            ), 0.0
+        pts = np.asarray(value.points, dtype=float)
+        if value.closed:
+            pts = np.vstack([pts, pts[:1]])
+        if len(pts) < 2:
+            raise GeometryError("a polygon with fewer than 2 points is not a curve")
+        # The polyline stands for its limit curve: allow its error bound on top of tol.
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+        if s[-1] == 0:
+            raise GeometryError("a polygon whose points all coincide is not a curve")
+        _, keep = np.unique(s, return_index=True)
+        pts, s = pts[np.sort(keep)], s[np.sort(keep)]
+        knots = np.r_[0.0, s / s[-1], 1.0]
+        return BSplineCurve(1, knots, pts), float(value.error_bound or 0.0)
+    return None
+
+
+def _patch_surface(patch: Any) -> BSplineSurface:
+    p, q = patch.degree
+    return BSplineSurface(p, q, patch.knots_u, patch.knots_v, patch.poles, patch.weights)
+
+
+def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface], float] | None:
+    """Kernel surfaces standing for ``value`` and the extra tolerance they carry."""
+    if isinstance(value, BSplineSurface):
+        return [value], 0.0
+    if not isinstance(value, Surface):
+        return None
+    from cgdsl.kernel import patches
+
+    cage = value.cage
+    scheme = value.scheme
+    if scheme == "catmull-clark":
+        layout = patches.catmull_clark_limit_patches(
+            cage.topology,
+            cage.vertices,
+            cage.crease_edges,
+            cage.crease_sharpness,
+            cage.corner_vertices,
+            cage.corner_sharpness,
+            cage.weights,
+            boundary=str(value.options.get("boundary", "edge-only")),
+            tol=max(tol, 1e-9),
+        )
+        surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
+        return surfs, float(layout.max_deviation)
+    if scheme == "doo-sabin":
+        layout = patches.doo_sabin_patches(cage.topology, cage.vertices)
+        if len(layout.irregular_faces):
+            ctx.warn(
+                f"intersect: {len(layout.irregular_faces)} irregular Doo-Sabin regions "
+                "(around extraordinary points) have no exact patch and are left out"
+            )
+        return [_patch_surface(p) for p in layout.patches], 0.0
+    raise ctx.error(
+        f"intersection of a '{scheme}' surface is not supported: only Catmull-Clark and "
+        "Doo-Sabin surfaces have B-spline patches",
+        hint="use section() on a bspline_surface, or a catmull_clark / doo_sabin surface",
+    )
+
+
+def _polygons(curves: list[IntersectionCurve], bound: float, frame: Plane | None) -> tuple:
+    out = []
+    for c in curves:
+        pts = np.asarray(c.points)
+        if frame is not None:
+            e1, e2 = frame.axes()
+            rel = pts - frame.origin
+            pts = np.stack([rel @ e1, rel @ e2], axis=1)
+        out.append(Polygon(frozen_array(pts), bool(c.closed), None, float(bound)))
+    return tuple(out)
+
+
+def _boxes_meet(a: BSplineSurface, b: BSplineSurface, pad: float) -> bool:
+    ba, bb = a.bounding_box(), b.bounding_box()
+    return bool(np.all(ba[0] <= bb[1] + pad) and np.all(bb[0] <= ba[1] + pad))
+
+
+def _surface_curves(ctx, s1s, s2s, tol, method) -> tuple[list[IntersectionCurve], list]:
+    curves: list[IntersectionCurve] = []
+    touch: list[np.ndarray] = []
+    for a in s1s:
+        for b in s2s:
+            if not _boxes_meet(a, b, tol):
+                continue
+            res = intersect_surfaces(a, b, tol, method=method)
+            curves.extend(res.curves)
+            touch.extend(res.tangent_points)
+    # Curves of neighbouring patches meet on the shared borders: join them.
+    joined, _ = join_polylines(curves, 10 * tol)
+    return joined, touch
+
+
+def _section_curves(surfs, pl: Plane, tol) -> tuple[list[IntersectionCurve], list]:
+    curves: list[IntersectionCurve] = []
+    touch: list[np.ndarray] = []
+    for s in surfs:
+        res = intersect_surface_plane(s, pl.origin, pl.normal, tol)
+        curves.extend(res.curves)
+        touch.extend(res.tangent_points)
+    # join_polylines needs params2; sections have none, so give them a placeholder.
+    staged = [IntersectionCurve(c.points, c.params1, c.params1, c.closed) for c in curves]
+    joined, _ = join_polylines(staged, 10 * tol)
+    return joined, touch
+
+
+@builtin("intersect")
+def intersect(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6, method: Method = "subdivision") -> Any:
+    """Intersection of two curves, two surfaces, or a surface and a plane."""
+    tol = check_tolerance(tol)
+    ca, cb = _as_curve(a), _as_curve(b)
+    if ca is not None and cb is not None:
+        res = intersect_curves(ca[0], cb[0], tol + ca[1] + cb[1])
+        return {
+            "points": res.points,
+            "params": res.params,
+            "tangential": tuple(bool(x) for x in res.tangential),
+            "overlaps": tuple(tuple(tuple(iv) for iv in o) for o in res.overlaps),
+            "count": res.count,
+        }
+    if isinstance(a, Plane) or isinstance(b, Plane):
+        surf, pl = (b, a) if isinstance(a, Plane) else (a, b)
+        return section(ctx, surf, pl, tol)
+    sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+    if sa is None or sb is None:
+        bad = a if sa is None else b
+        raise ctx.error(
+            f"cannot intersect {type(bad).__name__}: give two curves, two surfaces, or a "
+            "surface and a plane",
+            hint="for solids use interferes(a, b) or min_distance(a, b)",
+        )
+    curves, _ = _surface_curves(ctx, sa[0], sb[0], tol, method)
+    return _polygons(curves, tol + sa[1] + sb[1], None)
+
+
+@builtin("section")
+def section(
+    ctx: Ctx,
+    surface: Any,
+    plane: Plane,
+    tol: float = 1e-6,
+    frame: Literal["world", "plane"] = "world",
+) -> tuple:
+    """Section curves of a surface by a plane (11.8), as polygons.
+
+    frame="plane" returns 2D polygons in the plane's axes (x, y for horizontal planes).
+    """
+    tol = check_tolerance(tol)
+    surfs = _as_surfaces(ctx, surface, tol)
+    if surfs is None:
+        raise ctx.error(f"section() needs a surface, got {type(surface).__name__}", arg="surface")
+    curves, _ = _section_curves(surfs[0], plane, tol)
+    return _polygons(curves, tol + surfs[1], plane if frame == "plane" else None)
+
+
+@builtin("tangent_points")
+def tangent_points(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6) -> tuple:
+    """Isolated points where two surfaces (or a surface and a plane) touch."""
+    tol = check_tolerance(tol)
+    if isinstance(a, Plane) or isinstance(b, Plane):
+        surf, pl = (b, a) if isinstance(a, Plane) else (a, b)
+        surfs = _as_surfaces(ctx, surf, tol)
+        if surfs is None:
+            raise ctx.error(f"tangent_points() needs surfaces, got {type(surf).__name__}")
+        _, touch = _section_curves(surfs[0], pl, tol)
+    else:
+        sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+        if sa is None or sb is None:
+            raise ctx.error("tangent_points() needs two surfaces or a surface and a plane")
+        _, touch = _surface_curves(ctx, sa[0], sb[0], tol, "subdivision")
+    return tuple(tuple(float(x) for x in p) for p in touch)
+
+
+@builtin("interferes")
+def interferes(ctx: Ctx, a: Any, b: Any, min_volume: float = 0.0, tol: float = 1e-6) -> bool:
+    """True when two solids overlap (boolean volume > min_volume), or two curves or
+    surfaces intersect."""
+    if isinstance(a, Solid) and isinstance(b, Solid):
+        return queries.interferes(a, b, min_volume)
+    res = intersect(ctx, a, b, tol)
+    if isinstance(res, dict):
+        return res["count"] > 0 or len(res["overlaps"]) > 0
+    return len(res) > 0
+
+
+@builtin("min_distance")
+def min_distance(ctx: Ctx, a: Solid, b: Solid) -> float:
+    """Smallest distance between two solids (0 when they touch or overlap)."""
+    return queries.min_distance(a, b)

@@ -1,0 +1,107 @@
+"""Intersection builtins evaluated from script source: curves, surfaces, sections,
+subdivision surfaces, interference and distance of solids, errors at the call."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import CgdslError
+from cgdsl.eval.evaluator import evaluate_source
+from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
+from cgdsl.model import Polygon
+
+
+def names(src: str) -> dict:
+    return evaluate_source(src).names
+
+
+def test_bspline_curves_cross_at_known_points() -> None:
+    # a curve and its mirror image cross on the axis of symmetry at x = 0, 2, 4
+    n = names(
+        "c1 = bspline([[0,0],[1,2],[2,-2],[3,2],[4,0]]);"
+        "c2 = bspline([[0,0],[1,-2],[2,2],[3,-2],[4,0]]);"
+        "r = intersect(c1, c2, tol=1e-9); k = r.count; p = r.points;"
+    )
+    assert isinstance(n["c1"], BSplineCurve) and n["c1"].degree == 3
+    assert n["k"] == 3
+    assert np.allclose(np.array(n["p"], float), [[0, 0], [2, 0], [4, 0]], atol=1e-9)
+
+
+def test_bezier_builds_curves_and_surfaces() -> None:
+    n = names(
+        "c = bezier([[0,0,0],[1,1,0],[2,0,0]]);"
+        "s = bezier([[[0,0,0],[0,1,0]],[[1,0,0],[1,1,1]]], weights=[[1,2],[1,1]]);"
+    )
+    assert isinstance(n["c"], BSplineCurve) and n["c"].degree == 2
+    assert isinstance(n["s"], BSplineSurface) and n["s"].rational
+
+
+def test_section_of_bump_is_one_loop_in_plane_frame() -> None:
+    src = (
+        "net = [for (i=[0:6]) [for (j=[0:6]) [i/6, j/6, 0.3*exp(-((i-3)*(i-3)+(j-3)*(j-3))/3)]]];"
+        "s = bspline_surface(net, degree=3);"
+        'cut = section(s, plane(normal=[0,0,1], offset=0.12), tol=1e-8, frame="plane");'
+        "cut3 = intersect(s, plane(normal=[0,0,1], offset=0.12), tol=1e-8);"
+        'assert(len(cut) == 1 && cut[0].closed, "one closed loop");'
+    )
+    n = names(src)
+    loop, loop3 = n["cut"][0], n["cut3"][0]
+    assert isinstance(loop, Polygon) and loop.points.shape[1] == 2
+    assert np.allclose(loop3.points[:, 2], 0.12, atol=1e-8)
+    assert np.allclose(loop.points, loop3.points[:, :2], atol=1e-12)
+    assert loop.error_bound == pytest.approx(1e-8)
+
+
+def test_sections_of_a_catmull_clark_surface() -> None:
+    n = names(
+        "cage = box_cage(size=[4, 4, 4], divisions=[2, 2, 2]);"
+        "s = catmull_clark(cage, levels=2);"
+        "cut = section(s, plane(normal=[0,0,1], offset=0.3), tol=1e-6);"
+    )
+    cut = n["cut"]
+    assert len(cut) == 1 and cut[0].closed
+    # every point lies in the plane and on the refined limit surface's hull
+    p = cut[0].points
+    assert np.allclose(p[:, 2], 0.3, atol=1e-6)
+    assert 0.5 < np.abs(p[:, :2]).max() < 2.0
+
+
+def test_interferes_and_min_distance_of_solids() -> None:
+    n = names(
+        "a = cube(10); b = translate([15, 0, 0]) cube(10); c = translate([5, 5, 5]) cube(10);"
+        "ab = interferes(a, b); ac = interferes(a, c); d = min_distance(a, b);"
+        "dc = min_distance(a, c);"
+        'assert(!interferes(a, b), "parts apart"); assert(min_distance(a, b) >= 4.9, "gap");'
+    )
+    assert n["ab"] is False and n["ac"] is True
+    assert n["d"] == pytest.approx(5.0, abs=1e-6)
+    assert n["dc"] == 0.0
+
+
+@pytest.mark.parametrize(
+    "src, needle",
+    [
+        (
+            "a = bspline([[0,0],[1,1]], degree=1); b = bspline([[0,1],[1,0]], degree=1);"
+            "x = intersect(a, b, tol=0);",
+            "tol",
+        ),
+        ("x = bspline([[0,0],[1,1]], degree=3);", "degree"),
+        ("x = bspline([[0,0],[1,1],[2,0]], degree=2, knots=[0,0,1,1]);", "knots"),
+        ("x = bspline([[0,0],[1,1],[2,0]], degree=2, weights=[1,0,1]);", "weights"),
+        ("x = plane(normal=[0,0,0]);", "normal"),
+        ("x = intersect(cube(1), cube(2));", "cannot intersect"),
+        ("x = section(cube(1), plane());", "surface"),
+        (
+            "x = intersect(bezier([[[0,0,0],[0,1,0]],[[1,0,0],[1,1,1]]]), "
+            'bezier([[[0,0,1],[0,1,0]],[[1,0,0],[1,1,0]]]), method="nope");',
+            "method",
+        ),
+    ],
+)
+def test_errors_name_the_problem(src: str, needle: str) -> None:
+    with pytest.raises(CgdslError) as info:
+        evaluate_source(src)
+    assert needle in str(info.value.message) + str(info.value.hint or "")
+    assert info.value.span is not None
