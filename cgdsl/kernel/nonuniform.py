@@ -62,6 +62,10 @@ NU quadratic B-spline (the uniform scheme's rule with unit intervals); ``"none"`
 the interior rule, which on an open regular grid is exact knot insertion of the
 biquadratic B-spline on its domain (the outer vertices' spans are not part of it).
 
+Zero intervals on edges that end at an interior vertex without four edges draw a
+:class:`~cgdsl.errors.CgdslWarning`: the rules' crease is exact only where the vertices
+on the zero edges are regular (see :func:`_warn_zero_at_extraordinary`).
+
 Allowed zero patterns: zero intervals anywhere, except where they would make a knot of
 multiplicity above the degree + 1, which disconnects a B-spline and leaves the rules
 0/0: NU CC refuses an edge whose interval and the intervals continuing it at both ends
@@ -78,6 +82,7 @@ over the (small, bounded) rotation depth and vertex valence. Pure numpy/scipy.
 from __future__ import annotations
 
 import hashlib
+import warnings
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -86,7 +91,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from cgdsl.errors import BudgetError, GeometryError, ParameterError, TopologyError
+from cgdsl.errors import (
+    BudgetError,
+    CgdslWarning,
+    GeometryError,
+    ParameterError,
+    TopologyError,
+)
 from cgdsl.kernel.refine import (
     DUAL_SIZE,
     MAX_OUTPUT_VERTICES,
@@ -441,6 +452,8 @@ def nu_catmull_clark_step(
         )
     d = check_edge_intervals(t, intervals)
     corner_flag = _corner_flags(t, corners, boundary)
+    if strict:
+        _warn_zero_at_extraordinary(t, d)
     rot = _rotation(t)
     fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
     nxt, prv = t.corner_next, t.corner_prev
@@ -543,6 +556,36 @@ def nu_catmull_clark_step(
     fine_corner = np.zeros(fine.n_vertices, dtype=bool)
     fine_corner[F + E :] = corner_flag
     return NUStep(fine, S, _ro(fine_d), _ro(fine_corner))
+
+
+def _warn_zero_at_extraordinary(t: Topology, d: np.ndarray) -> None:
+    """Warn when a zero interval ends at an interior vertex without four edges.
+
+    The face rule (18.7.12) weighs a face's corners by interval sums taken at the far
+    vertices; at an extraordinary vertex those sums differ from the regular ones, so the
+    rows that zero intervals fold onto a crease do not land on it: measured on a 2 x 2 x 2
+    box cage with a zero ring, a flat fin of about 1.4 % of the cage size remains at every
+    level (with the extraordinary vertices one ring further away, the crease is clean).
+    """
+    zero = np.flatnonzero(d == 0)
+    if not len(zero):
+        return
+    ev = (t.vertex_valence != 4) & ~t.vertex_is_boundary
+    hit = zero[ev[t.edges[zero, 0]] | ev[t.edges[zero, 1]]]
+    if len(hit):
+        e = int(hit[0])
+        a, b = (int(x) for x in t.edges[e])
+        v = a if ev[a] else b
+        warnings.warn(
+            f"nu-catmull-clark: zero knot interval on edge {e} ({a}, {b}) ends at "
+            f"extraordinary vertex {v} (valence {int(t.vertex_valence[v])}); "
+            f"{len(hit)} such edge(s). Creases from zero intervals are exact where the "
+            "vertices on the zero edges have four edges; here the refined rows do not fold "
+            "exactly onto the crease and a thin flat fin can remain (refine the cage so "
+            "that extraordinary vertices are at least one edge away)",
+            CgdslWarning,
+            stacklevel=3,
+        )
 
 
 def _corner_flags(t: Topology, corners: Any | None, boundary: str) -> np.ndarray:

@@ -51,17 +51,18 @@ def test_knots_on_selected_edges_drive_the_kernel():
 def test_edge_loop_and_edges_across_make_a_crease_ring():
     n = run(
         """
-        c = box_cage(size=[2, 2, 2], divisions=[2, 2, 2]);
+        c = box_cage(size=[2, 2, 2], divisions=[4, 4, 4]);
         ring = [for (p = select_edges(c, (p, q) -> p[2] == 0 && q[2] == 0)) p];
         loop = edge_loop(c, ring[0]);
         across = edges_across(c, loop);
         k = c.knots(edges=across, interval=0);
-        s = nu_catmull_clark(k, levels=3);
+        s = nu_catmull_clark(k, levels=3, weld=false);
+        w = nu_catmull_clark(k, levels=3);
         """
     )
     loop, across = n["loop"], n["across"]
-    assert len(loop) == 8  # the equator of a 2 x 2 x 2 box cage
-    assert len(across) == 16  # one edge up and one down at each loop vertex
+    assert len(loop) == 16  # the equator of a 4 x 4 x 4 box cage
+    assert len(across) == 32  # one edge up and one down at each loop vertex
     X = np.asarray(n["s"].mesh.vertices)
     # The equator stays in z = 0 (symmetry) and, being a triple knot, is the NU cubic
     # curve of the equator loop: its fine points are that loop's own refinement.
@@ -74,8 +75,29 @@ def test_edge_loop_and_edges_across_make_a_crease_ring():
     eq = np.abs(X[:, 2]) < 1e-12
     # 64 fine points on the crease curve, plus the rows that the zero intervals fold
     # onto it (repeated knots make coincident control points)
-    assert eq.sum() >= 8 * 8
+    assert eq.sum() >= 16 * 8
     assert np.allclose(np.abs(curve[:, 2]), 0)
+    # welded (the default): the rows folded onto the crease are merged; no two vertices
+    # coincide and the mesh is still closed
+    from scipy.spatial import cKDTree
+
+    W = n["w"].mesh
+    assert W.topology.is_closed and W.topology.euler_characteristic() == 2
+    assert len(cKDTree(np.asarray(W.vertices)).query_pairs(1e-9)) == 0
+    assert W.knot_intervals is None and n["s"].mesh.knot_intervals is not None
+
+
+def test_zero_intervals_at_an_extraordinary_vertex_warn():
+    res = evaluate_source(
+        """
+        c = box_cage(size=[2, 2, 2], divisions=[2, 2, 2]);
+        ring = [for (p = select_edges(c, (p, q) -> p[2] == 0 && q[2] == 0)) p];
+        k = c.knots(edges=edges_across(c, edge_loop(c, ring[0])), interval=0);
+        s = nu_catmull_clark(k, levels=1);
+        """,
+        "t.cg",
+    )
+    assert any("extraordinary vertex" in w.message for w in res.warnings)
 
 
 def test_nurbs_torus_and_sphere_builtins_are_rational():
