@@ -21,7 +21,8 @@ from __future__ import annotations
 import hashlib
 import weakref
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -71,6 +72,11 @@ def _ro(a: np.ndarray) -> np.ndarray:
 _RINGS: weakref.WeakKeyDictionary[Topology, tuple[np.ndarray, np.ndarray]] = (
     weakref.WeakKeyDictionary()
 )
+#: Fine topologies whose rings can be derived from their parent's on demand (the last
+#: level of a chain usually never needs them).
+_PENDING_RINGS: weakref.WeakKeyDictionary[Topology, tuple[Topology, tuple]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
@@ -90,6 +96,12 @@ def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
     cached = _RINGS.get(topology)
     if cached is not None:
         return cached
+    pending = _PENDING_RINGS.pop(topology, None)
+    if pending is not None:
+        coarse, coarse_rings = pending
+        out = _fine_rings(coarse, coarse_rings)
+        _RINGS[topology] = out
+        return out
     t = topology
     H = t.n_corners
     V = t.n_vertices
@@ -631,6 +643,31 @@ def clear_cache() -> None:
     _CACHE.clear()
 
 
+@contextmanager
+def _no_hugepage_madvise() -> Iterator[None]:
+    """Refine without numpy's transparent-huge-page madvise, restoring it afterwards.
+
+    Refinement allocates many large arrays and touches each once. With the common kernel
+    setting ``defrag=madvise`` every first touch of a hugepage-advised array may stall in
+    direct memory compaction: measured on this machine, one level-7 quad_split took 1.9 s
+    of CPU with the advice and 0.6 s without. Not thread-safe (a process-wide flag), like
+    the numpy switch itself.
+    """
+    try:
+        from numpy._core import multiarray as _ma
+    except ImportError:  # pragma: no cover - numpy 1.x
+        from numpy.core import multiarray as _ma  # type: ignore[no-redef]
+    setter = getattr(_ma, "_set_madvise_hugepage", None)
+    if setter is None:  # pragma: no cover
+        yield
+        return
+    previous = setter(False)
+    try:
+        yield
+    finally:
+        setter(previous)
+
+
 def _options_key(options: dict[str, Any]) -> tuple:
     return tuple(sorted((k, repr(v)) for k, v in options.items()))
 
@@ -666,7 +703,8 @@ def refine(
     hit = _CACHE.get(key)
     if hit is not None:
         return hit
-    result = _RULES[scheme][0](topology, tags, options)
+    with _no_hugepage_madvise():
+        result = _RULES[scheme][0](topology, tags, options)
     _CACHE.put(key, result)
     return result
 
@@ -701,11 +739,12 @@ def refine_levels(
         return hit
     steps = []
     topo, cur_tags = topology, tags
-    for _ in range(levels):
-        # Intermediate levels are not cached one by one: the chain entry holds them.
-        step = _RULES[scheme][0](topo, cur_tags, options)
-        steps.append(step)
-        topo, cur_tags = step.topology, step.tags
+    with _no_hugepage_madvise():
+        for _ in range(levels):
+            # Intermediate levels are not cached one by one: the chain entry holds them.
+            step = _RULES[scheme][0](topo, cur_tags, options)
+            steps.append(step)
+            topo, cur_tags = step.topology, step.tags
     out = tuple(steps)
     _CACHE.put(key, out)
     return out
@@ -757,8 +796,9 @@ def subdivide_points(steps: tuple[RefineResult, ...], points: np.ndarray) -> np.
         raise TopologyError(
             f"{x.shape[0]} points given for a mesh of {steps[0].matrix.shape[1]} vertices"
         )
-    for s in steps:
-        x = s.matrix @ x
+    with _no_hugepage_madvise():
+        for s in steps:
+            x = s.matrix @ x
     return x
 
 
