@@ -511,12 +511,18 @@ class Tags:
 
 @dataclass(frozen=True, eq=False)
 class RefineResult:
-    """One refinement step: fine topology, S (CSR, V_fine x V_coarse), fine tags, maps."""
+    """One refinement step: fine topology, S (CSR, V_fine x V_coarse), fine tags, maps.
+
+    Unpacks as the contract's pair: ``fine_topology, S = refine(topology, scheme, tags)``.
+    """
 
     topology: Topology
     matrix: sp.csr_matrix
     tags: Tags
     maps: Any = None
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.topology, self.matrix))
 
 
 #: A weight rule: (topology, tags, options) -> RefineResult.

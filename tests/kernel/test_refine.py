@@ -127,3 +127,11 @@ def test_stencil_table_equals_levels_in_sequence(scheme):
     assert table is stencil_table(t, scheme, 3)  # cached
     assert np.abs(table @ X - subdivide_points(steps, X)).max() < 1e-13
     assert np.abs(np.asarray(table.sum(axis=1)).ravel() - 1).max() < 1e-12
+
+
+def test_refine_unpacks_as_topology_and_matrix():
+    from cgdsl.kernel.refine import refine
+
+    t = topology_from_faces(faces=MIXED)
+    fine, S = refine(t, "catmull-clark")
+    assert S.shape == (fine.n_vertices, t.n_vertices)
