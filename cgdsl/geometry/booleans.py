@@ -39,6 +39,8 @@ def _check_operand(s: object, op: str, which: str) -> Solid:
             ) from None
     if not isinstance(s, Solid):
         raise GeometryError(f"{op}: the {which} operand is a {type(s).__name__}, not a solid")
+    if len(s.triangles) == 0:
+        return s  # the empty solid (e.g. a disjoint intersection) is a valid operand
     if not s.closed or not is_closed_oriented(s.triangles, len(s.vertices)):
         raise GeometryError(
             f"boolean on an open mesh: the {which} operand of {op} ('{s.name}') is not "
@@ -56,6 +58,8 @@ def to_manifold(s: Solid) -> manifold3d.Manifold:
     cached = _MANIFOLDS.get(s)
     if cached is not None:
         return cached
+    if len(s.triangles) == 0:
+        return manifold3d.Manifold()
     mesh = manifold3d.Mesh64(
         vert_properties=np.array(
             s.vertices, dtype=np.float64, order="C"
@@ -78,9 +82,9 @@ def from_manifold(m: manifold3d.Manifold, node: Node, name: str = "part") -> Sol
     mesh = m.to_mesh64()
     v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
-    # An empty result (disjoint intersection) is a valid, empty solid; manifold's output is
-    # closed by construction otherwise.
-    s = make_solid(v.reshape(-1, 3), t, node, closed=len(t) > 0, name=name)
+    # manifold's output is closed by construction; an empty result (a disjoint
+    # intersection) is the empty solid, vacuously closed.
+    s = make_solid(v.reshape(-1, 3), t, node, closed=True, name=name)
     _MANIFOLDS[s] = m
     return s
 

@@ -87,7 +87,7 @@ def _write_stl(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
     v, t, name = _concatenated(value, "STL")
     name = str(options.get("name", name))
     report = _mesh_report(v, t, "stl")
-    if isinstance(value, Solid) and value.closed and not report["watertight"]:
+    if isinstance(value, Solid) and value.closed and len(t) and not report["watertight"]:
         raise ExportError(f"solid '{name}' claims to be closed but its STL is not watertight")
     atomic_write_bytes(path, stl_bytes(v, t, name))
     return report
@@ -254,6 +254,8 @@ def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
         else:
             return dict(exact.export_step(value, path, dict(options)))
     if isinstance(value, Solid):
+        if len(value.triangles) == 0:
+            raise ExportError(f"solid '{value.name}' is empty (nothing to write as STEP)")
         if not value.closed:
             raise ExportError(
                 f"STEP needs a closed solid; '{value.name}' is an open mesh (export STL/OBJ)"

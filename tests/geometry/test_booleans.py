@@ -40,7 +40,11 @@ def test_union_and_intersection_of_boxes():
     assert _check(B.intersection(a, b)) == pytest.approx(1, rel=1e-12)
     far = T.translate([10, 0, 0], P.box(1))
     empty = B.intersection(a, far)
-    assert len(empty.triangles) == 0
+    assert len(empty.triangles) == 0 and empty.closed
+    # The empty solid is a neutral operand.
+    assert _check(B.union(empty, a)) == pytest.approx(8)
+    assert _check(B.difference(a, empty)) == pytest.approx(8)
+    assert len(B.intersection(a, empty).triangles) == 0
 
 
 def test_chain_reuses_manifolds_and_gives_same_result_as_batch():

@@ -200,3 +200,11 @@ def test_stl_of_a_list_of_solids_holds_every_shell(tmp_path):
     tm = trimesh.load(tmp_path / "two.stl")
     assert report["watertight"] and len(tm.split(only_watertight=False)) == 2
     assert tm.volume == pytest.approx(sum(signed_volume(p.vertices, p.triangles) for p in parts))
+
+
+def test_empty_solid(tmp_path):
+    empty = B.intersection(P.box(1), T.translate([5, 0, 0], P.box(1)))
+    report = write_export(empty, tmp_path / "e.stl", {})
+    assert report["triangles"] == 0
+    with pytest.raises(ExportError, match="empty"):
+        write_export(empty, tmp_path / "e.step", {})
