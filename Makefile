@@ -20,7 +20,7 @@ demo: $(STAMP)
 	$(BIN)/cgdsl build models/*.cg -o out --report out/report.json
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check cgdsl tests bench
