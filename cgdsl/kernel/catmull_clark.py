@@ -109,11 +109,14 @@ def _vertex_weights(t: Topology, se: np.ndarray, sv: np.ndarray):
     child's.
     """
     V, E = t.n_vertices, t.n_edges
+    p_sharp = se > 0
+    if not p_sharp.any() and not (sv > 0).any():  # all smooth: the common deep level
+        zero = np.zeros(V)
+        return zero, zero, np.ones(V), np.zeros(V, bool), p_sharp, p_sharp
     inc_v = t.edges.ravel()
     inc_e = np.repeat(np.arange(E, dtype=np.int64), 2)
     se_c = _decrement(se)
     sv_c = _decrement(sv)
-    p_sharp = se > 0
     c_sharp = se_c > 0
     cnt_p = np.bincount(inc_v, weights=p_sharp[inc_e], minlength=V)
     cnt_c = np.bincount(inc_v, weights=c_sharp[inc_e], minlength=V)
