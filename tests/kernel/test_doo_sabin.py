@@ -132,3 +132,24 @@ def test_creases_are_refused():
     t = topology_from_faces(faces=MIXED)
     with pytest.raises(ParameterError, match="no crease rule"):
         refine(t, "doo-sabin", Tags(edge_sharpness=np.ones(t.n_edges)))
+
+
+@pytest.mark.parametrize("faces", [MIXED, MESHES["grid"]], ids=["mixed", "grid"])
+def test_boundary_is_one_chaikin_step_with_corners_kept(faces):
+    """Fine boundary vertices = Chaikin cuts of every coarse boundary edge, except that
+    the two cuts next to a corner (a boundary vertex of a single face) become the corner."""
+    t = topology_from_faces(faces=faces)
+    X = np.random.default_rng(8).normal(size=(t.n_vertices, 3))
+    r = refine(t, "doo-sabin")
+    Y = r.matrix @ X
+    fine = r.topology
+    got = Y[np.unique(fine.edges[fine.edge_is_boundary])]
+    corner = t.vertex_is_boundary & (t.vertex_face_count == 1)
+    want = []
+    for v, w in t.edges[t.edge_is_boundary]:
+        want.append(X[v] if corner[v] else 0.75 * X[v] + 0.25 * X[w])
+        want.append(X[w] if corner[w] else 0.25 * X[v] + 0.75 * X[w])
+    want = np.unique(np.round(np.array(want), 12), axis=0)
+    got = np.unique(np.round(got, 12), axis=0)
+    assert want.shape == got.shape
+    assert np.abs(want - got).max() < 1e-12
