@@ -22,6 +22,7 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.interpolate import BSpline
+from scipy.spatial import cKDTree
 
 from cgdsl.kernel.curves import corner_cut
 
@@ -107,6 +108,47 @@ def main() -> None:
     print(f"ratio callable   vs Python loop : {t_loop / t_call:8.1f}x faster")
     print(f"ratio constant   vs scipy BSpline: {t_scipy / t_const:8.2f}x faster")
     print(f"ratio callable   vs scipy BSpline: {t_scipy / t_call:8.2f}x faster")
+    levels_table()
+
+
+def sample_closed(p: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along a closed polyline, at most ``spacing`` apart."""
+    a = p
+    ab = np.roll(p, -1, axis=0) - p
+    count = np.maximum(1, np.ceil(np.linalg.norm(ab, axis=1) / spacing)).astype(np.int64)
+    edge = np.repeat(np.arange(len(p)), count)
+    start = np.repeat(np.cumsum(count) - count, count)
+    t = (np.arange(edge.size) - start) / count[edge]
+    return a[edge] + t[:, None] * ab[edge]
+
+
+def levels_table(seed: int = 1, tol: float = 1e-3) -> None:
+    """Levels asked for by (18.2.12), by the measured rule, and actually needed (the
+    smallest level whose distance to a polygon 7 levels finer is <= tol)."""
+    from cgdsl.kernel.curves import corner_cut_result
+
+    rng = np.random.default_rng(seed)
+    poly = rng.normal(size=(8, 2))
+    poly /= np.ptp(poly, axis=0).max()  # about unit size
+    print(f"\nlevels for tol = {tol:g} on a random closed 8-gon of unit size")
+    print(f"{'lam, mu':>10s} {'(18.2.12)':>10s} {'measured':>9s} {'needed':>7s}")
+    for lam, mu in ((0.25, 0.25), (0.1, 0.2), (0.2, 0.3), (0.3, 0.3)):
+        bound = corner_cut_result(poly, closed=True, lam=lam, mu=mu, tol=tol)
+        meas = corner_cut_result(poly, closed=True, lam=lam, mu=mu, tol=tol, stop="measured")
+        needed = None
+        for k in range(min(bound.levels, 14) + 1):
+            q = corner_cut(poly, closed=True, lam=lam, mu=mu, levels=k)
+            extra = max(2, min(8, 20 - k))  # keep the fine polygon <= ~8 M points
+            fine = corner_cut(q, closed=True, lam=lam, mu=mu, levels=extra)
+            # symmetric distance through KD-trees on both polylines sampled at spacing
+            # tol / 10 (over-estimates by at most that)
+            sq, sf = sample_closed(q, tol / 10), sample_closed(fine, tol / 10)
+            there = cKDTree(sf).query(sq)[0].max()
+            back = cKDTree(sq).query(sf)[0].max()
+            if max(there, back) <= tol:
+                needed = k
+                break
+        print(f"{lam:4.2f}, {mu:4.2f} {bound.levels:10d} {meas.levels:9d} {needed!s:>7s}")
 
 
 if __name__ == "__main__":
