@@ -227,9 +227,15 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
             cage.corner_sharpness,
             cage.weights,
             boundary=str(value.options.get("boundary", "edge-only")),
-            tol=max(tol, 1e-9),
         )
         surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
+        if len(layout.fitted):
+            # Extraordinary regions are fitted patches (default 1e-3 of the cage size);
+            # their measured deviation is added to the result's error bound.
+            ctx.warn(
+                f"{len(layout.fitted)} faces near extraordinary points use fitted patches "
+                f"within {layout.max_deviation:.3g} of the limit surface"
+            )
         return surfs, float(layout.max_deviation)
     if scheme == "doo-sabin":
         layout = patches.doo_sabin_patches(cage.topology, cage.vertices)
