@@ -60,14 +60,28 @@ def _manifold(s) -> manifold3d.Manifold:
     return manifold3d.Manifold(mesh)
 
 
-def _direct(ball, rods) -> tuple[float, int]:
-    """Seconds for manifold3d alone: meshes in, batch difference, mesh out."""
-    t0 = time.perf_counter()
-    ms = [_manifold(ball)] + [_manifold(r) for r in rods]
-    result = manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Subtract)
-    mesh = result.to_mesh64()
-    n = len(mesh.tri_verts)
-    return time.perf_counter() - t0, n
+class Clock:
+    """Wall and CPU seconds of a block: on a machine shared with other jobs the wall time
+    is inflated, the process CPU time much less (manifold3d may use several threads, so
+    its CPU time can exceed the wall time on an idle machine)."""
+
+    def __enter__(self) -> Clock:
+        self.wall0, self.cpu0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self.wall0
+        self.cpu = time.process_time() - self.cpu0
+
+
+def _direct(ball, rods) -> tuple[Clock, int]:
+    """manifold3d alone: meshes in, batch difference, mesh out."""
+    with Clock() as clock:
+        ms = [_manifold(ball)] + [_manifold(r) for r in rods]
+        result = manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Subtract)
+        mesh = result.to_mesh64()
+        n = len(mesh.tri_verts)
+    return clock, n
 
 
 def bench_chain() -> object:
@@ -75,78 +89,84 @@ def bench_chain() -> object:
         script = pathlib.Path(tmp) / "bench.cg"
         script.write_text(SCRIPT)
         out = pathlib.Path(tmp) / "out"
-        t0 = time.perf_counter()
-        result = cgdsl.run(script, out_dir=out)
-        chain = time.perf_counter() - t0
+        with Clock() as chain:
+            result = cgdsl.run(script, out_dir=out)
     part = result.names["part"]
     ball = result.names["ball"]
     rods = list(result.names["rods"])
     direct, n_tri = _direct(ball, rods)
     print(f"## Full chain vs manifold3d (sphere {len(ball.triangles):,} triangles - {N_CYL} rods)")
-    print("| run | seconds | triangles out |")
-    print("| --- | ---: | ---: |")
-    print(f"| cgdsl.run (script -> STL file) | {chain:.2f} | {len(part.triangles):,} |")
-    print(f"| manifold3d direct, same meshes | {direct:.2f} | {n_tri:,} |")
-    print(f"ratio chain / direct: {chain / direct:.2f}\n")
+    print("| run | wall s | CPU s | triangles out |")
+    print("| --- | ---: | ---: | ---: |")
+    print(f"| cgdsl.run (script -> STL file) | {chain.wall:.2f} | {chain.cpu:.2f} | "
+          f"{len(part.triangles):,} |")
+    print(f"| manifold3d direct, same meshes | {direct.wall:.2f} | {direct.cpu:.2f} | {n_tri:,} |")
+    print(f"ratio chain / direct: wall {chain.wall / direct.wall:.2f}, "
+          f"CPU {chain.cpu / direct.cpu:.2f}\n")
     return part
 
 
 def bench_tessellation() -> None:
     ball = P.sphere(10, fn=SPHERE_FN)
     print("## Rod tessellation (manifold3d direct, same sphere)")
-    print("| rod sides | triangles per rod | seconds |")
-    print("| --- | ---: | ---: |")
-    times = {}
+    print("| rod sides | triangles per rod | wall s | CPU s |")
+    print("| --- | ---: | ---: | ---: |")
+    clocks = {}
     for split in (False, True):
         rods = _rods(split)
-        seconds, _ = _direct(ball, rods)
-        times[split] = seconds
+        clock, _ = _direct(ball, rods)
+        clocks[split] = clock
         label = "split into strips" if split else "plain slivers"
-        print(f"| {label} | {len(rods[0].triangles):,} | {seconds:.2f} |")
-    print(f"ratio plain / split: {times[False] / times[True]:.2f}\n")
+        print(f"| {label} | {len(rods[0].triangles):,} | {clock.wall:.2f} | {clock.cpu:.2f} |")
+    print(f"ratio plain / split: wall {clocks[False].wall / clocks[True].wall:.2f}, "
+          f"CPU {clocks[False].cpu / clocks[True].cpu:.2f}\n")
 
 
 def bench_3mf(part) -> None:
     v, t = np.asarray(part.vertices), np.asarray(part.triangles)
     rows = []
-    t0 = time.perf_counter()
-    ours = threemf_bytes([(v, t, "part")])
-    rows.append(("cgdsl zip writer", time.perf_counter() - t0, len(ours)))
+    with Clock() as clock:
+        ours = threemf_bytes([(v, t, "part")])
+    rows.append(("cgdsl zip writer", clock, len(ours)))
 
     import lib3mf
 
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        wrapper = lib3mf.get_wrapper()
-        model = wrapper.CreateModel()
-        obj = model.AddMeshObject()
-        positions = [lib3mf.Position((x, y, z)) for x, y, z in v.tolist()]
-        triangles = [lib3mf.Triangle((a, b, c)) for a, b, c in t.tolist()]
-        obj.SetGeometry(positions, triangles)
-        model.AddBuildItem(obj, wrapper.GetIdentityTransform())
         path = pathlib.Path(tmp) / "lib3mf.3mf"
-        model.QueryWriter("3mf").WriteToFile(str(path))
-        rows.append(("lib3mf", time.perf_counter() - t0, path.stat().st_size))
+        with Clock() as clock:
+            wrapper = lib3mf.get_wrapper()
+            model = wrapper.CreateModel()
+            obj = model.AddMeshObject()
+            positions = [lib3mf.Position((x, y, z)) for x, y, z in v.tolist()]
+            triangles = [lib3mf.Triangle((a, b, c)) for a, b, c in t.tolist()]
+            obj.SetGeometry(positions, triangles)
+            model.AddBuildItem(obj, wrapper.GetIdentityTransform())
+            model.QueryWriter("3mf").WriteToFile(str(path))
+        rows.append(("lib3mf", clock, path.stat().st_size))
 
         try:
             import trimesh
 
             mesh = trimesh.Trimesh(v, t, process=False)
-            t0 = time.perf_counter()
-            data = trimesh.exchange.threemf.export_3MF(mesh)
-            rows.append(("trimesh", time.perf_counter() - t0, len(data)))
+            with Clock() as clock:
+                data = trimesh.exchange.threemf.export_3MF(mesh)
+            rows.append(("trimesh", clock, len(data)))
         except ImportError as exc:
-            rows.append((f"trimesh (unavailable: {exc.name} missing)", float("nan"), 0))
+            rows.append((f"trimesh (unavailable: {exc.name} missing)", None, 0))
 
     print(f"## 3MF writers ({len(t):,} triangles)")
-    print("| writer | seconds | bytes |")
-    print("| --- | ---: | ---: |")
-    for name, seconds, size in rows:
-        print(f"| {name} | {seconds:.2f} | {size:,} |")
+    print("| writer | wall s | CPU s | bytes |")
+    print("| --- | ---: | ---: | ---: |")
+    for name, clock, size in rows:
+        if clock is None:
+            print(f"| {name} | - | - | - |")
+        else:
+            print(f"| {name} | {clock.wall:.2f} | {clock.cpu:.2f} | {size:,} |")
     base = rows[0][1]
-    for name, seconds, _ in rows[1:]:
-        if seconds == seconds:
-            print(f"ratio {name} / cgdsl: {seconds / base:.2f}")
+    for name, clock, _ in rows[1:]:
+        if clock is not None:
+            print(f"ratio {name} / cgdsl: wall {clock.wall / base.wall:.2f}, "
+                  f"CPU {clock.cpu / base.cpu:.2f}")
 
 
 if __name__ == "__main__":
