@@ -73,25 +73,28 @@ def main() -> None:
             raise TypeError("scalar only")  # forces the documented per-vertex fallback
         return 0.25 if i % 2 else 0.2
 
-    rows = []
-    t = best_time(lambda: corner_cut(poly, closed=True, lam=0.25, mu=0.25, levels=levels),
-                  args.repeat)
-    rows.append(("corner_cut, constant 1/4", t))
-    t = best_time(lambda: corner_cut(poly, closed=True, lam=vec_schedule, mu=0.25,
-                                     levels=levels), args.repeat)
-    rows.append(("corner_cut, callable (k, i) per vertex", t))
-    t = best_time(lambda: corner_cut(poly, closed=True, lam=scalar_schedule, mu=0.25,
-                                     levels=levels), 1)
-    rows.append(("corner_cut, scalar-only callable (fallback)", t))
-
-    t_loop = best_time(lambda: python_loop(poly, levels, 0.25, 0.25), 1)
-    rows.append(("peer: per-point Python loop", t_loop))
-
     ctrl = np.concatenate([poly, poly[:2]])
     spline = BSpline(np.arange(n + 5, dtype=float), ctrl, 2)
     ts = np.linspace(2.0, 2.0 + n, out_points, endpoint=False)
-    t_scipy = best_time(lambda: spline(ts), args.repeat)
-    rows.append(("peer: scipy BSpline evaluation", t_scipy))
+    methods: list[tuple[str, Callable[[], object]]] = [
+        ("corner_cut, constant 1/4",
+         lambda: corner_cut(poly, closed=True, lam=0.25, mu=0.25, levels=levels)),
+        ("corner_cut, callable (k, i) per vertex",
+         lambda: corner_cut(poly, closed=True, lam=vec_schedule, mu=0.25, levels=levels)),
+        ("corner_cut, scalar-only callable (fallback)",
+         lambda: corner_cut(poly, closed=True, lam=scalar_schedule, mu=0.25, levels=levels)),
+        ("peer: per-point Python loop", lambda: python_loop(poly, levels, 0.25, 0.25)),
+        ("peer: scipy BSpline evaluation", lambda: spline(ts)),
+    ]
+    # Rounds over all methods (best of each), so load changes on a shared machine hit
+    # every method alike.
+    best = {name: float("inf") for name, _ in methods}
+    for _ in range(args.repeat):
+        for name, fn in methods:
+            best[name] = min(best[name], best_time(fn, 1))
+    rows = [(name, best[name]) for name, _ in methods]
+    t_loop = best["peer: per-point Python loop"]
+    t_scipy = best["peer: scipy BSpline evaluation"]
 
     # sanity: the fast path and the loop agree
     a = corner_cut(poly[:20], closed=True, lam=0.25, mu=0.25, levels=4)
@@ -104,10 +107,11 @@ def main() -> None:
         print(f"{name:48s} {t:9.4f} {out_points / t / 1e6:11.2f}")
     t_const = rows[0][1]
     t_call = rows[1][1]
-    print(f"ratio constant   vs Python loop : {t_loop / t_const:8.1f}x faster")
-    print(f"ratio callable   vs Python loop : {t_loop / t_call:8.1f}x faster")
-    print(f"ratio constant   vs scipy BSpline: {t_scipy / t_const:8.2f}x faster")
-    print(f"ratio callable   vs scipy BSpline: {t_scipy / t_call:8.2f}x faster")
+    print("ratios are peer time / corner_cut time (> 1: corner_cut is faster)")
+    print(f"constant vs Python loop   : {t_loop / t_const:8.2f}")
+    print(f"callable vs Python loop   : {t_loop / t_call:8.2f}")
+    print(f"constant vs scipy BSpline : {t_scipy / t_const:8.2f}")
+    print(f"callable vs scipy BSpline : {t_scipy / t_call:8.2f}")
     levels_table()
 
 

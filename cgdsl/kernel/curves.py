@@ -435,15 +435,15 @@ def _cut_once(x: np.ndarray, closed: bool, lam: Any, mu: Any) -> np.ndarray:
     return out.reshape(d, 2 * n)
 
 
-def corner_heights(
-    p: np.ndarray, closed: bool, lam: np.ndarray, mu: np.ndarray
-) -> np.ndarray:
+def corner_heights(p: np.ndarray, closed: bool, lam: Any, mu: Any) -> np.ndarray:
     """h_i: distance from each vertex to its cut segment A_i B_i (Figure 18.2.4)."""
     nxt = np.roll(p, -1, axis=0)
     prv = np.roll(p, 1, axis=0)
     if not closed:
         nxt[-1] = p[-1]
         prv[0] = p[0]
+    lam = np.broadcast_to(lam, (p.shape[0],))
+    mu = np.broadcast_to(mu, (p.shape[0],))
     a = p + lam[:, None] * (prv - p)
     b = p + mu[:, None] * (nxt - p)
     v = b - a
@@ -618,10 +618,14 @@ def corner_cut_result(
         if levels is not None and k >= levels:
             break
         if varies or measured:
-            idx = np.arange(x.shape[1], dtype=np.int64)
-            lv_arr = lam_p.values(k + 1, idx)
-            mv_arr = mu_p.values(k + 1, idx)
-            level_m = _check_cut(k + 1, lv_arr, mv_arr, closed)
+            nk = x.shape[1]
+            idx = np.arange(nk, dtype=np.int64)
+            # A constant one stays a number for the cut; the checks see a stride-0 view.
+            lv_arr = lam_p.constant if lam_p.constant is not None else lam_p.values(k + 1, idx)
+            mv_arr = mu_p.constant if mu_p.constant is not None else mu_p.values(k + 1, idx)
+            level_m = _check_cut(
+                k + 1, np.broadcast_to(lv_arr, (nk,)), np.broadcast_to(mv_arr, (nk,)), closed
+            )
         else:
             lv_arr, mv_arr = lam_p.constant, mu_p.constant
             level_m = known_m  # type: ignore[assignment]
