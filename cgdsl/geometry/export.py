@@ -3,8 +3,8 @@
 The format is picked by the file extension:
 
 ==========  =====================================================================
-``.stl``    binary STL of a Solid (or a surface's / cage's faces, fan-triangulated);
-            reports whether it is watertight.
+``.stl``    binary STL of a Solid, a list of solids (all shells in one file), or a
+            surface's / cage's faces (fan-triangulated); reports whether it is watertight.
 ``.3mf``    3MF written by our own small writer (XML text formatted in one C-level
             ``%`` call, zip with fixed time stamps); chosen over trimesh's writer (needs
             networkx + lxml) and lib3mf after measuring all three on a 1 M-triangle
@@ -13,8 +13,10 @@ The format is picked by the file extension:
 ``.off``    OFF.
 ``.glb``    binary glTF through trimesh.
 ``.step``   STEP AP214 in mm: exact faces through ``cgdsl.geometry.step_exact`` for
-            surfaces (and solids built from them) when that module is present, else a
-            faceted solid through OCP for closed Solids; polylines as wires.
+            surfaces, solids built from surfaces, curves with an exact B-spline and any
+            solid exported with ``exact=true`` (primitives as analytic faces, booleans
+            redone by OCCT); otherwise a faceted solid through OCP (``faceted=true``
+            forces it); polylines as wires.
 ``.svg``    2D polygons / polylines as SVG paths (y up, units mm).
 ``.dxf``    2D/3D polygons / polylines through ezdxf (exact B-spline curves as SPLINE).
 ``.json``   query results: points, polylines, numbers, nested lists.
@@ -268,13 +270,15 @@ def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
     if isinstance(value, (Surface, ControlMesh)):
         v, t, name = as_triangles(value)
         if not is_closed_oriented(t, len(v)):
+            why = "forced faceted" if faceted_only else "the exact back end is not available"
             raise ExportError(
-                "STEP of an open surface needs the exact STEP back end "
-                "(cgdsl.geometry.step_exact), which is not available"
+                f"a faceted STEP needs a closed surface ({why}); this one is open"
             )
         from cgdsl.geometry.meshes import make_solid
 
         return step_faceted.solid_to_step(make_solid(v, t, Node("mesh", {}), name=name), path)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(x, Solid) for x in value):
+        return step_faceted.solids_to_step(list(value), path, str(options.get("name", "parts")))
     lines = polylines_of(value, "STEP")
     shape = step_faceted.polylines_to_occ(lines)
     report = step_faceted.write_step_shape(shape, path, str(options.get("name", "curves")))

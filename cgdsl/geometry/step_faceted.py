@@ -34,6 +34,7 @@ __all__ = [
     "shape_is_valid",
     "shape_volume",
     "solid_to_step",
+    "solids_to_step",
 ]
 
 # ~1 kB of STEP text and ~0.1 ms per triangle: 250 k triangles is a 250 MB file.
@@ -267,4 +268,26 @@ def solid_to_step(solid: Solid, path: pathlib.Path) -> dict[str, Any]:
             "volume": shape_volume(shape),
         }
     )
+    return report
+
+
+def solids_to_step(solids: list[Solid], path: pathlib.Path, name: str = "parts") -> dict[str, Any]:
+    """Several closed Solids as one STEP file (a compound of faceted solids)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.TopoDS import TopoDS_Compound
+
+    builder = BRep_Builder()
+    compound = TopoDS_Compound()
+    builder.MakeCompound(compound)
+    total = 0.0
+    for k, solid in enumerate(solids):
+        if not solid.closed or len(solid.triangles) == 0:
+            raise ExportError(f"STEP needs closed solids; part {k} ('{solid.name}') is not")
+        shape = mesh_to_occ_solid(solid.vertices, solid.triangles)
+        if not shape_is_valid(shape):
+            raise ExportError(f"OCCT reports the faceted solid {k} ('{solid.name}') as invalid")
+        total += shape_volume(shape)
+        builder.Add(compound, shape)
+    report = write_step_shape(compound, path, name)
+    report.update({"kind": "faceted", "solids": len(solids), "volume": total})
     return report

@@ -208,3 +208,18 @@ def test_empty_solid(tmp_path):
     assert report["triangles"] == 0
     with pytest.raises(ExportError, match="empty"):
         write_export(empty, tmp_path / "e.step", {})
+
+
+def test_step_of_several_solids(tmp_path):
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    parts = [P.box(1), T.translate([3, 0, 0], P.box(2))]
+    path, report = _twice(parts, tmp_path, "two.step")
+    shape = read_step(path)
+    assert shape_is_valid(shape)
+    ex, n = TopExp_Explorer(shape, TopAbs_SOLID), 0
+    while ex.More():
+        n += 1
+        ex.Next()
+    assert n == 2 and shape_volume(shape) == pytest.approx(9.0, rel=1e-12)
