@@ -1062,78 +1062,38 @@ def catmull_clark_limit_patches(
         L = int(sample_levels)
         if not 1 <= L <= 8:
             raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
-    steps = refine_levels(base_t, "catmull-clark", L, base_tags, boundary=boundary)
-    fine_t = steps[-1].topology
-    X = Pb
-    for s in steps:
-        X = s.matrix @ X
-    from cgdsl.kernel.catmull_clark import effective_sharpness
-
-    fse, fsv = effective_sharpness(fine_t, steps[-1].tags, boundary)
-    f_sharp = np.isinf(fse)
-    f_corner = np.isinf(fsv)
-    limit = limit_positions_sharp(fine_t, X, f_sharp, f_corner)
-    G, cell, rot = _track_grids(steps, base_t, irr)
-    k, N = len(irr), G.shape[1] - 1
-    # Regular fine cells: exact bicubic sub-patches for samples between the grid points.
-    semi_f = np.isfinite(fse) & (fse > 0)
-    reg_f = catmull_clark_regular_faces(
-        fine_t, f_sharp, semi_f, np.flatnonzero(f_corner), boundary=boundary
-    )
-    cflat, rflat = cell.ravel(), rot.ravel()
-    creg = reg_f[cflat]
-    nets = catmull_clark_face_nets(fine_t, X, cflat[creg], rflat[creg], f_sharp)
-    ci, cj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
-    ci = np.broadcast_to(ci, (k, N, N)).ravel()[creg]
-    cj = np.broadcast_to(cj, (k, N, N)).ravel()[creg]
-    dom = np.repeat(np.arange(k), N * N)[creg]
-    grid_par = np.arange(N + 1) / N
-    gu, gv = np.meshgrid(grid_par, grid_par, indexing="ij")
-    grid_pts = limit[G]  # (k, N+1, N+1, 3)
-
-    def cell_samples(offsets: np.ndarray):
-        uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
-        pts = np.einsum(
-            "si,kijd,sj->ksd",
-            _uniform_cubic_basis(uu.ravel()),
-            nets,
-            _uniform_cubic_basis(vv.ravel()),
-        )
-        su = (ci[:, None] + uu.ravel()[None]) / N
-        sv = (cj[:, None] + vv.ravel()[None]) / N
-        return su, sv, pts
-
-    # Fit samples: the grid (exact limit positions at dyadic parameters) and a 4x4 set
-    # per regular cell, its edges included (so boundary curves get dense samples too).
-    fu, fvv, fpts = cell_samples(np.linspace(0.0, 1.0, 4))
-    # Check points: other parameters than the fitted ones.
-    hu, hv, hpts = cell_samples(np.array([1 / 6, 1 / 2, 5 / 6]))
-    samples, checks = [], []
-    for d in range(k):
-        m = dom == d
-        samples.append(
-            (
-                np.concatenate([gu.ravel(), fu[m].ravel()]),
-                np.concatenate([gv.ravel(), fvv[m].ravel()]),
-                np.concatenate([grid_pts[d].reshape(-1, 3), fpts[m].reshape(-1, 3)]),
-            )
-        )
-        checks.append((hu[m].ravel(), hv[m].ravel(), hpts[m].reshape(-1, 3)))
-    # Exact normals along each domain's boundary, from regular cells touching it.
-    edge_checks = _boundary_normal_samples(nets, ci, cj, dom, N, k)
-
-    segments = 2
+    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(base_t, Pb, base_tags, irr)
+    k = len(irr)
+    max_level = max(L, 6)
     while True:
-        fitted, dev = _fit_domains(base_t, irr, samples, checks, segments)
-        if dev <= tol or 2 * segments > min(max_segments, N):
+        fit_s = _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, L)
+        # Independent check points one level deeper: dyadic limit points of level L + 1
+        # (inside the cells at extraordinary corners too, which have no interior
+        # samples at level L) and exact points of its regular cells at other offsets.
+        chk_s = _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, L + 1)
+        # A few samples per knot span suffice; keep the least-squares systems small on
+        # deep levels (N = 32 cells a side already give 4 cells per span).
+        fit_off = np.linspace(0.0, 1.0, 4) if fit_s.N <= 16 else np.array([0.5])
+        chk_off = np.array([1 / 6, 1 / 2, 5 / 6]) if chk_s.N <= 16 else np.array([0.5])
+        samples, tangents = fit_s.samples(fit_off, with_grid=True)
+        checks, _ = chk_s.samples(chk_off, with_grid=True)
+        segments = 2
+        while True:
+            fitted, dev = _fit_domains(base_t, irr, samples, checks, segments, tangents)
+            # At most half as many spans as sample cells: every span then holds exact
+            # samples of regular cells, also next to an extraordinary corner.
+            if dev <= tol or 2 * segments > min(max_segments, fit_s.N // 2):
+                break
+            segments *= 2
+        if dev <= tol or L >= max_level:
             break
-        segments *= 2
+        L += 1
     if dev > tol:
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
-            f"{segments} knot spans reach {dev:.3g}; raise tol or sample_levels"
+            f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol"
         )
-    gap = _normal_gap(fitted, edge_checks)
+    gap = _normal_gap(fitted, chk_s.boundary_normals())
     return LimitPatches(
         exact=layout.patches,
         fitted=tuple(fitted),
@@ -1143,7 +1103,128 @@ def catmull_clark_limit_patches(
         segments=segments,
         max_deviation=float(dev),
         max_normal_gap_deg=float(gap),
-        check_points=int(sum(len(s[0]) + len(c[0]) for s, c in zip(samples, checks))),
+        check_points=int(sum(len(c[0]) for c in checks)),
+    )
+
+
+def _padded_submesh(topology, points, tags, faces: np.ndarray, rings: int = 2):
+    """The faces plus ``rings`` rings of neighbouring faces, as a mesh of its own.
+
+    The limit over a face depends on its one-ring only; refining a submesh whose
+    artificial boundary lies two rings away keeps the boundary rules' influence (which
+    spreads one fine ring per level, a geometric series) outside the faces. Returns
+    (topology, points, tags, the faces' ids in the submesh); face corner order kept.
+    """
+    from cgdsl.kernel.refine import Tags
+    from cgdsl.kernel.topology import topology_from_faces
+
+    t = topology
+    keep = np.zeros(t.n_faces, dtype=bool)
+    keep[faces] = True
+    for _ in range(rings):
+        vmark = np.zeros(t.n_vertices, dtype=bool)
+        vmark[t.face_vertices[keep[t.corner_face]]] = True
+        keep = np.bincount(t.corner_face, weights=vmark[t.face_vertices], minlength=t.n_faces) > 0
+    if keep.all():
+        return topology, points, tags, np.asarray(faces, dtype=np.int64)
+    kept = np.flatnonzero(keep)
+    corners = keep[t.corner_face]
+    used = np.unique(t.face_vertices[corners])
+    remap = np.full(t.n_vertices, -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    sizes = t.face_sizes[kept]
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    sub = topology_from_faces(offsets, remap[t.face_vertices[corners]])
+    face_new = np.full(t.n_faces, -1, dtype=np.int64)
+    face_new[kept] = np.arange(len(kept))
+    es = vs = None
+    if tags.edge_sharpness is not None:
+        es = np.zeros(sub.n_edges)
+        e_old = np.flatnonzero((tags.edge_sharpness > 0) & (remap[t.edges] >= 0).all(axis=1))
+        e_new = sub.edge_index(remap[t.edges[e_old]])
+        ok = e_new >= 0
+        es[e_new[ok]] = tags.edge_sharpness[e_old[ok]]
+    if tags.vertex_sharpness is not None:
+        vs = tags.vertex_sharpness[used].copy()
+    return sub, points[used], Tags(edge_sharpness=es, vertex_sharpness=vs), face_new[faces]
+
+
+@dataclass(frozen=True, eq=False)
+class _Samples:
+    """Exact limit data over the irregular faces after ``N = 2^levels`` subdivision.
+
+    grid: (k, N+1, N+1, 3) limit positions at the dyadic parameters of each face.
+    nets: (m, 4, 4, 3) bicubic nets of the regular fine cells; ci, cj, dom their cell
+    position and face (0..k-1).
+    """
+
+    N: int
+    grid: np.ndarray
+    nets: np.ndarray
+    ci: np.ndarray
+    cj: np.ndarray
+    dom: np.ndarray
+
+    def samples(self, offsets: np.ndarray, with_grid: bool):
+        """Per face: (U, V, points) and (U, V, d/du, d/dv) at cell offsets."""
+        N = self.N
+        uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
+        bu, bv = _uniform_cubic_basis(uu.ravel()), _uniform_cubic_basis(vv.ravel())
+        pts = np.einsum("si,kijd,sj->ksd", bu, self.nets, bv)
+        du = N * np.einsum("si,kijd,sj->ksd", _uniform_cubic_deriv(uu.ravel()), self.nets, bv)
+        dv = N * np.einsum("si,kijd,sj->ksd", bu, self.nets, _uniform_cubic_deriv(vv.ravel()))
+        su = (self.ci[:, None] + uu.ravel()[None]) / N
+        sv = (self.cj[:, None] + vv.ravel()[None]) / N
+        g = np.arange(N + 1) / N
+        gu, gv = np.meshgrid(g, g, indexing="ij")
+        out, tan = [], []
+        for d in range(len(self.grid)):
+            m = self.dom == d
+            U, V, Y = su[m].ravel(), sv[m].ravel(), pts[m].reshape(-1, 3)
+            tan.append((U, V, du[m].reshape(-1, 3), dv[m].reshape(-1, 3)))
+            if with_grid:
+                U = np.concatenate([gu.ravel(), U])
+                V = np.concatenate([gv.ravel(), V])
+                Y = np.concatenate([self.grid[d].reshape(-1, 3), Y])
+            out.append((U, V, Y))
+        return out, tan
+
+    def boundary_normals(self):
+        return _boundary_normal_samples(self.nets, self.ci, self.cj, self.dom, self.N,
+                                        len(self.grid))
+
+
+def _sample_irregular(topology, points, tags, boundary, faces, levels) -> _Samples:
+    """Refine ``levels`` times and collect exact limit data over ``faces``."""
+    from cgdsl.kernel.catmull_clark import effective_sharpness
+    from cgdsl.kernel.refine import refine_levels
+
+    steps = refine_levels(topology, "catmull-clark", levels, tags, boundary=boundary)
+    fine_t = steps[-1].topology
+    X = np.asarray(points, dtype=float)
+    for st in steps:
+        X = st.matrix @ X
+    fse, fsv = effective_sharpness(fine_t, steps[-1].tags, boundary)
+    f_sharp = np.isinf(fse)
+    f_corner = np.isinf(fsv)
+    limit = limit_positions_sharp(fine_t, X, f_sharp, f_corner)
+    G, cell, rot = _track_grids(steps, topology, faces)
+    k, N = len(faces), G.shape[1] - 1
+    semi_f = np.isfinite(fse) & (fse > 0)
+    reg_f = catmull_clark_regular_faces(
+        fine_t, f_sharp, semi_f, np.flatnonzero(f_corner), boundary=boundary
+    )
+    cflat, rflat = cell.ravel(), rot.ravel()
+    creg = reg_f[cflat]
+    nets = catmull_clark_face_nets(fine_t, X, cflat[creg], rflat[creg], f_sharp)
+    ci, cj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
+    return _Samples(
+        N=N,
+        grid=limit[G],
+        nets=nets,
+        ci=np.broadcast_to(ci, (k, N, N)).ravel()[creg],
+        cj=np.broadcast_to(cj, (k, N, N)).ravel()[creg],
+        dom=np.repeat(np.arange(k), N * N)[creg],
     )
 
 
@@ -1213,11 +1294,13 @@ def _normal_gap(fitted, checks) -> float:
     return worst
 
 
-def _fit_domains(base_t, irr, samples, checks, segments):
+def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
     """Fit every irregular base face with shared boundary curves; returns (patches, dev).
 
     ``dev`` is the largest distance to the exact samples and check points.
     """
+    import scipy.sparse as sp
+
     T = graded_knots(segments, 1.0)
     n = len(T) - 4
     k = len(irr)
@@ -1266,9 +1349,19 @@ def _fit_domains(base_t, irr, samples, checks, segments):
         fixed = ~np.isnan(poles[..., 0]).ravel()
         pf = poles.reshape(n * n, 3).copy()
         if (~fixed).any():
-            rhs = Y - A[:, fixed] @ pf[fixed]
-            sol, *_ = np.linalg.lstsq(A[:, ~fixed], rhs, rcond=None)
-            pf[~fixed] = sol
+            M, rhs_y = A, Y
+            if tangents is not None and len(tangents[d][0]):
+                # Tangent rows, weighted so that a derivative error over one knot span
+                # counts like a position error.
+                tu, tv, du, dv = tangents[d]
+                lam = 0.5 / segments
+                Au = _tensor_design(T, tu, tv, du_order=1)
+                Av = _tensor_design(T, tu, tv, dv_order=1)
+                M = sp.vstack([A, lam * Au, lam * Av]).tocsc()
+                rhs_y = np.concatenate([Y, lam * du, lam * dv])
+            M = sp.csc_matrix(M)
+            rhs = rhs_y - M[:, fixed] @ pf[fixed]
+            pf[~fixed] = _solve_lsq(M[:, ~fixed], rhs)
         dev = max(dev, float(np.linalg.norm(A @ pf - Y, axis=1).max()))
         cu, cv, cy = checks[d]
         if len(cu):
@@ -1281,11 +1374,41 @@ def _fit_domains(base_t, irr, samples, checks, segments):
     return patches, dev
 
 
-def _tensor_design(T: np.ndarray, U: np.ndarray, V: np.ndarray) -> np.ndarray:
+def _tensor_design(
+    T: np.ndarray, U: np.ndarray, V: np.ndarray, du_order: int = 0, dv_order: int = 0
+):
+    """Sparse (len(U), n*n) tensor-product cubic design matrix (16 entries a row)."""
+    import scipy.sparse as sp
+
     n = len(T) - 4
-    bu = _basis(T, 3, U)
-    bv = _basis(T, 3, V)
-    return (bu[:, :, None] * bv[:, None, :]).reshape(len(U), n * n)
+    rows = np.arange(len(U))
+
+    def local(x: np.ndarray, order: int):
+        b = _basis(T, 3, x, order)
+        span = np.clip(np.searchsorted(T, x, side="right") - 1, 3, n - 1)
+        idx = span[:, None] - 3 + np.arange(4)[None]
+        return idx, np.take_along_axis(b, idx, axis=1)
+
+    iu, bu = local(U, du_order)
+    iv, bv = local(V, dv_order)
+    cols = (iu[:, :, None] * n + iv[:, None, :]).reshape(len(U), 16)
+    vals = (bu[:, :, None] * bv[:, None, :]).reshape(len(U), 16)
+    return sp.csr_matrix(
+        (vals.ravel(), (np.repeat(rows, 16), cols.ravel())), shape=(len(U), n * n)
+    )
+
+
+def _solve_lsq(M, rhs: np.ndarray) -> np.ndarray:
+    """Least squares through the (small, sparse) normal equations, lightly regularized
+    so that poles without samples (none with the span limits used) stay defined."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    NtN = (M.T @ M).tocsc()
+    reg = 1e-12 * max(float(NtN.diagonal().max()), 1e-300)
+    NtN = NtN + reg * sp.identity(NtN.shape[0], format="csc")
+    sol = spsolve(NtN, M.T @ rhs)
+    return np.asarray(sol).reshape(NtN.shape[0], -1)
 
 
 def _fit_curve_fixed_ends(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
