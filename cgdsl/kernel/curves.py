@@ -321,9 +321,15 @@ class _Param:
                 out = fn(k, idx)
             except CgdslError:
                 raise
-            except Exception:
+            except Exception as exc:
                 # Written for scalars (e.g. uses `if`): fall back to one call per vertex.
                 self.vectorized = False
+                warnings.warn(
+                    f"schedule {self.name} does not take an array of vertex indices "
+                    f"({type(exc).__name__}: {exc}); calling it once per vertex (slow)",
+                    CgdslWarning,
+                    stacklevel=2,
+                )
         if not self.vectorized:
             vals = []
             for j in idx.tolist():

@@ -400,7 +400,8 @@ def test_schedule_forms_agree():
 
     lists = [0.2 + 0.02 * k + 0.03 * (np.arange(n * 2 ** (k - 1)) % 3) for k in (1, 2, 3)]
     a = corner_cut(p, closed=True, lam=vec, mu=0.25, levels=3)
-    b = corner_cut(p, closed=True, lam=scalar, mu=0.25, levels=3)
+    with pytest.warns(CgdslWarning, match="once per vertex"):
+        b = corner_cut(p, closed=True, lam=scalar, mu=0.25, levels=3)
     c = corner_cut(p, closed=True, lam=lists, mu=0.25, levels=3)
     assert np.abs(a - b).max() == 0 and np.abs(a - c).max() < 1e-15
     # a per-vertex array is inherited by the descendants

@@ -77,11 +77,12 @@ def intervals_for(p: int, n: int, closed: bool, lo: float = 0.2, hi: float = 3.0
 # One step = midpoint knot insertion
 
 
-@pytest.mark.parametrize("p", [2, 3])
-@pytest.mark.parametrize("zeros", [(), (3,), (3, 4)])
+@pytest.mark.parametrize(
+    "p, zeros",
+    # two adjacent zero vertex intervals (quadratic) are refused: multiplicity 3
+    [(2, ()), (2, (3,)), (3, ()), (3, (3,)), (3, (3, 4))],
+)
 def test_open_step_equals_boehm_midpoint_insertion(p, zeros):
-    if p == 2 and len(zeros) == 2:
-        pytest.skip("two adjacent zero vertex intervals are refused (multiplicity 3)")
     for _ in range(5):
         n = 8
         pts = RNG.normal(size=(n, int(RNG.integers(2, 4))))
@@ -120,6 +121,21 @@ def test_uniform_quadratic_is_chaikin():
         pts = RNG.normal(size=(6, 3))
         c = subdivide_knot_curve(knot_curve(pts, degree=2, closed=closed), 4)
         assert np.abs(c.points - corner_cut(pts, closed=closed, levels=4)).max() < 1e-14
+
+
+def test_nonuniform_quadratic_is_corner_cutting_with_interval_ratios():
+    # (18.7.1) is the cut (18.1.1) with mu_i = d_i / (2 (d_i + d_{i+1})) and
+    # lam_{i+1} = d_{i+1} / (2 (d_i + d_{i+1})) on every edge
+    for closed in (True, False):
+        pts = RNG.normal(size=(6, 2))
+        d = RNG.uniform(0.2, 3.0, 6)
+        dn = np.roll(d, -1)
+        mu = d / (2 * (d + dn))
+        lam = np.roll(dn / (2 * (d + dn)), 1)
+        if not closed:
+            mu[-1], lam[0] = 0.25, 0.25  # unused at the ends
+        ref = corner_cut(pts, closed=closed, lam=lam, mu=mu, levels=1)
+        assert np.abs(quadratic_step(pts, d, closed)[0] - ref).max() < 1e-15
 
 
 def test_uniform_cubic_rule_18_6_1_and_limit_points():
