@@ -117,3 +117,25 @@ __all__ += [
     "limit_frames",
     "limit_positions",
 ]
+
+# Non-uniform Catmull-Clark / Doo-Sabin with knot intervals, rational meshes (18.7).
+from cgdsl.kernel.nonuniform import (  # noqa: E402
+    NUStep,
+    nu_catmull_clark_step,
+    nu_doo_sabin_step,
+    nu_refine,
+    nu_subdivide,
+    rational_subdivide,
+)
+from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage  # noqa: E402
+
+__all__ += [
+    "NUStep",
+    "nu_catmull_clark_step",
+    "nu_doo_sabin_step",
+    "nu_refine",
+    "nu_subdivide",
+    "rational_subdivide",
+    "nurbs_torus_cage",
+    "nurbs_sphere_cage",
+]

@@ -297,6 +297,7 @@ def test_constant_intervals_give_uniform_doo_sabin(k):
         np.testing.assert_allclose(row, w, atol=1e-15)
 
 
+@pytest.mark.filterwarnings("ignore::cgdsl.errors.CgdslWarning")  # zeros at extraordinary vertices
 def test_rows_sum_to_one_with_random_intervals_and_zeros():
     for t in _mixed_meshes():
         d = RNG.uniform(0, 2, t.n_edges)
