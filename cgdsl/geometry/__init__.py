@@ -8,6 +8,7 @@ Modules: ``primitives`` (box, sphere, cylinder, cone, torus), ``transforms``,
 ``booleans`` (manifold3d), ``extrude`` (linear/rotate extrude), ``meshes`` (triangle
 helpers, ``to_solid``), ``mesh_io`` (OBJ/OFF/STL cages), ``export`` (``write_export``,
 every format), ``step_faceted`` (OCP solids and the deterministic STEP writer),
-``step_exact`` (exact B-spline STEP), ``cadquery_adapter`` (``to_cadquery``), ``files``
+``step_exact`` (exact B-spline STEP), ``queries`` (section queries), ``cadquery_adapter``
+(``to_cadquery``), ``files``
 (atomic writes). See docs/geometry.md.
 """

@@ -20,7 +20,7 @@ import manifold3d
 import numpy as np
 
 from cgdsl.errors import GeometryError
-from cgdsl.geometry.meshes import is_closed_oriented, make_solid, to_solid
+from cgdsl.geometry.meshes import make_solid, to_solid
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
 __all__ = ["to_manifold", "from_manifold", "union", "difference", "intersection", "boolean"]
@@ -41,7 +41,10 @@ def _check_operand(s: object, op: str, which: str) -> Solid:
         raise GeometryError(f"{op}: the {which} operand is a {type(s).__name__}, not a solid")
     if len(s.triangles) == 0:
         return s  # the empty solid (e.g. a disjoint intersection) is a valid operand
-    if not s.closed or not is_closed_oriented(s.triangles, len(s.vertices)):
+    # ``closed`` is established when a Solid is made (make_solid counts edges unless the
+    # constructor knows, as primitives and manifold3d results do), so it is trusted here;
+    # manifold3d still rejects a mesh that lies about it (see to_manifold).
+    if not s.closed:
         raise GeometryError(
             f"boolean on an open mesh: the {which} operand of {op} ('{s.name}') is not "
             "closed and consistently oriented"
@@ -69,7 +72,10 @@ def to_manifold(s: Solid) -> manifold3d.Manifold:
     m = manifold3d.Manifold(mesh)
     status = m.status()
     if status != manifold3d.Error.NoError:
-        raise GeometryError(f"manifold3d rejects solid '{s.name}': {status.name}")
+        raise GeometryError(
+            f"manifold3d rejects solid '{s.name}': {status.name}"
+            + (" (not closed and consistently oriented)" if status.name == "NotManifold" else "")
+        )
     _MANIFOLDS[s] = m
     return m
 

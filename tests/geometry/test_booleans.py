@@ -89,3 +89,10 @@ def test_open_operands_are_named_by_position():
     open_box = make_solid(b.vertices, b.triangles[:-1], Node("mesh", {}))
     with pytest.raises(GeometryError, match="the third operand of union"):
         B.union(P.box(1), T.translate([3, 0, 0], P.box(1)), open_box)
+
+
+def test_a_solid_that_lies_about_being_closed_is_rejected_by_manifold():
+    b = P.box(1)
+    liar = make_solid(b.vertices, b.triangles[:-1], Node("mesh", {}), closed=True, name="liar")
+    with pytest.raises(GeometryError, match="manifold3d rejects solid 'liar': NotManifold"):
+        B.union(P.box(2), liar)
