@@ -218,55 +218,35 @@ class QuadSplitMaps:
         )
 
 
-def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
-    """Split every face of degree n into n quads (Catmull-Clark topology).
-
-    The fine :class:`Topology` is written directly from the coarse arrays (valid by
-    construction, no re-validation), including twins and the sorted edge list:
-
-    * fine edges 0..H-1 join a face point to an edge point (one per coarse corner h:
-      face(h) -- edge(h)), sorted by (face, edge);
-    * fine edges H + 2e + s are the halves of coarse edge e, from its point to the point
-      of its end vertex edges[e, s].
-
-    Returns:
-        (fine_topology, maps); see :class:`QuadSplitMaps` for the vertex/face order.
-    """
-    t = topology
-    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
-    Vf = F + E + V
-    if 4 * H > np.iinfo(np.int64).max // 4:  # pragma: no cover - impossible sizes
-        raise BudgetError("quad_split: mesh too large")
-    fv = t.face_vertices
-    cf = t.corner_face
-    ce = t.corner_edge
-    nxt = t.corner_next
-    prv = t.corner_prev
-    twin = t.corner_twin
-    edges = t.edges
+def _quad_group_a(t: Topology) -> dict[str, np.ndarray]:
+    """Faces of the split: offsets, corners, corner face / next / prev."""
+    E, F, H = t.n_edges, t.n_faces, t.n_corners
     h = np.arange(H, dtype=np.int64)
-
-    e_prev = ce[prv]
     fine_fv = np.empty((H, 4), dtype=np.int64)
-    fine_fv[:, 0] = F + E + fv
-    fine_fv[:, 1] = F + ce
-    fine_fv[:, 2] = cf
-    fine_fv[:, 3] = F + e_prev
-    fine_fv = fine_fv.ravel()
-    fine_offsets = np.arange(0, 4 * H + 1, 4, dtype=np.int64)
-    fine_cf = np.repeat(h, 4)
+    np.add(t.face_vertices, F + E, out=fine_fv[:, 0])
+    np.add(t.corner_edge, F, out=fine_fv[:, 1])
+    fine_fv[:, 2] = t.corner_face
+    np.add(t.corner_edge[t.corner_prev], F, out=fine_fv[:, 3])
     base4 = (4 * h)[:, None]
-    fine_next = (base4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()
-    fine_prev = (base4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()
+    return {
+        "face_offsets": _ro(np.arange(0, 4 * H + 1, 4, dtype=np.int64)),
+        "face_vertices": _ro(fine_fv.ravel()),
+        "corner_face": _ro(np.repeat(h, 4)),
+        "corner_next": _ro((base4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()),
+        "corner_prev": _ro((base4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()),
+    }
 
-    # Twins (see the module docstring of the derivation in QuadSplitMaps' quad layout):
-    #   4h+0 (v -> e(h))      twin 4*next(twin h)+3       (neighbour face, or boundary)
-    #   4h+1 (e(h) -> face)   twin 4*next(h)+2
-    #   4h+2 (face -> e(prev))twin 4*prev(h)+1
-    #   4h+3 (e(prev) -> v)   twin 4*twin(prev h)+0
+
+def _quad_group_b(t: Topology) -> dict[str, np.ndarray]:
+    """Twins of the split's half-edges.
+
+    4h+0 (v -> e(h)) twin 4*next(twin h)+3; 4h+1 (e(h) -> face) twin 4*next(h)+2;
+    4h+2 (face -> e(prev)) twin 4*prev(h)+1; 4h+3 (e(prev) -> v) twin 4*twin(prev h).
+    """
+    H = t.n_corners
+    nxt, prv, twin = t.corner_next, t.corner_prev, t.corner_twin
     fine_twin = np.empty((H, 4), dtype=np.int64)
-    closed = bool((twin >= 0).all())
-    if closed:  # no boundary: skip the masking passes
+    if t.is_closed:  # no boundary: skip the masking passes
         fine_twin[:, 0] = 4 * nxt[twin] + 3
         fine_twin[:, 3] = 4 * twin[prv]
     else:
@@ -276,8 +256,16 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
         fine_twin[:, 3] = np.where(tp >= 0, 4 * tp, -1)
     fine_twin[:, 1] = 4 * nxt + 2
     fine_twin[:, 2] = 4 * prv + 1
-    fine_twin = fine_twin.ravel()
+    return {"corner_twin": _ro(fine_twin.ravel())}
 
+
+def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
+    """Edges of the split (sorted by key), corner edges and edge corners."""
+    E, F, H = t.n_edges, t.n_faces, t.n_corners
+    fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
+    nxt, prv, edges = t.corner_next, t.corner_prev, t.edges
+    h = np.arange(H, dtype=np.int64)
+    e_prev = ce[prv]
     # Interior fine edges (face point, edge point), sorted by (face, edge).
     if H == 4 * F:
         # all quads: sort the four edges of each face along a short axis (much faster
@@ -294,23 +282,22 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     fine_ce[:, 1] = rank
     fine_ce[:, 2] = rank[prv]
     fine_ce[:, 3] = H + 2 * e_prev + is_hi_prev
-    fine_ce = fine_ce.ravel()
 
     fine_edges = np.empty((H + 2 * E, 2), dtype=np.int64)
     fine_edges[:H, 0] = cf[order]
-    fine_edges[:H, 1] = F + ce[order]
+    np.add(ce[order], F, out=fine_edges[:H, 1])
     fine_edges[H:, 0] = np.repeat(F + np.arange(E, dtype=np.int64), 2)
-    fine_edges[H:, 1] = F + E + edges.ravel()
+    np.add(edges.ravel(), F + E, out=fine_edges[H:, 1])
 
     fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
     # face -> edge point half-edge of corner h is 4*next(h)+2; the other is 4h+1.
     fine_ec[:H, 0] = (4 * nxt + 2)[order]
-    fine_ec[:H, 1] = (4 * h + 1)[order]
+    fine_ec[:H, 1] = 4 * order + 1
     c0 = t.edge_corners[:, 0]
     c1 = t.edge_corners[:, 1]
     # half s=0 (to edges[e,0]): lo->hi half-edge (edge pt -> vertex pt) is 4*next(b)+3,
     # the other 4a+0. Half s=1 (to edges[e,1]): 4*next(a)+3 and 4b+0.
-    if closed:
+    if t.is_closed:
         # edge_corners[e, 0] runs lo -> hi whenever both half-edges exist
         a, b = c0, c1
         fine_ec[H::2, 0] = 4 * nxt[b] + 3
@@ -331,21 +318,105 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
         fine_ec[H::2, 1] = np.where(x0 >= 0, y0, -1)
         fine_ec[H + 1 :: 2, 0] = np.where(x1 >= 0, x1, y1)
         fine_ec[H + 1 :: 2, 1] = np.where(x1 >= 0, y1, -1)
+    return {
+        "corner_edge": _ro(fine_ce.ravel()),
+        "edges": _ro(fine_edges),
+        "edge_corners": _ro(fine_ec),
+    }
 
-    fine = Topology(
-        n_vertices=int(Vf),
-        face_offsets=_ro(fine_offsets),
-        face_vertices=_ro(fine_fv),
-        corner_face=_ro(fine_cf),
-        corner_next=_ro(fine_next),
-        corner_prev=_ro(fine_prev),
-        corner_twin=_ro(fine_twin),
-        corner_edge=_ro(fine_ce),
-        edges=_ro(fine_edges),
-        edge_corners=_ro(fine_ec),
-    )
-    maps = QuadSplitMaps(t)
-    return fine, maps
+
+_QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
+    "face_offsets": _quad_group_a,
+    "face_vertices": _quad_group_a,
+    "corner_face": _quad_group_a,
+    "corner_next": _quad_group_a,
+    "corner_prev": _quad_group_a,
+    "corner_twin": _quad_group_b,
+    "corner_edge": _quad_group_c,
+    "edges": _quad_group_c,
+    "edge_corners": _quad_group_c,
+}
+
+
+def _lazy_field(name: str) -> property:
+    def get(self: _QuadSplitTopology) -> np.ndarray:
+        store = self.__dict__
+        if name not in store:
+            store.update(_QUAD_GROUPS[name](store["_coarse"]))
+            if all(n in store for n in _QUAD_GROUPS):
+                del store["_coarse"]  # every array built: let the coarse level go
+        return store[name]
+
+    return property(get, doc=f"See :class:`Topology` ({name}); computed on first use.")
+
+
+class _QuadSplitTopology(Topology):
+    """The :func:`quad_split` of a coarse topology, its arrays computed on first use.
+
+    A :class:`Topology` in every respect (same fields, same values); the fields are
+    built in three groups (faces; twins; edges) only when read, so the last level of a
+    refinement that only needs its faces never builds its twins and edges. Holds a
+    reference to the coarse topology until every group is built. Counts and
+    closedness are known without building anything.
+    """
+
+    def __init__(self, coarse: Topology):  # noqa: D107 - frozen base: write the dict
+        d = self.__dict__
+        d["n_vertices"] = coarse.n_faces + coarse.n_edges + coarse.n_vertices
+        d["_coarse"] = coarse
+        d["_counts"] = (2 * coarse.n_edges + coarse.n_corners, coarse.n_corners)
+        d["_closed"] = coarse.is_closed
+
+    @property
+    def n_edges(self) -> int:
+        return self.__dict__["_counts"][0]
+
+    @property
+    def n_faces(self) -> int:
+        return self.__dict__["_counts"][1]
+
+    @property
+    def n_corners(self) -> int:
+        return 4 * self.__dict__["_counts"][1]
+
+    @property
+    def is_closed(self) -> bool:
+        return self.__dict__["_closed"]
+
+    face_offsets = _lazy_field("face_offsets")  # type: ignore[assignment]
+    face_vertices = _lazy_field("face_vertices")  # type: ignore[assignment]
+    corner_face = _lazy_field("corner_face")  # type: ignore[assignment]
+    corner_next = _lazy_field("corner_next")  # type: ignore[assignment]
+    corner_prev = _lazy_field("corner_prev")  # type: ignore[assignment]
+    corner_twin = _lazy_field("corner_twin")  # type: ignore[assignment]
+    corner_edge = _lazy_field("corner_edge")  # type: ignore[assignment]
+    edges = _lazy_field("edges")  # type: ignore[assignment]
+    edge_corners = _lazy_field("edge_corners")  # type: ignore[assignment]
+
+
+def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
+    """Split every face of degree n into n quads (Catmull-Clark topology).
+
+    The fine :class:`Topology` is written directly from the coarse arrays (valid by
+    construction, no re-validation), including twins and the sorted edge list, each
+    group of arrays on first use:
+
+    * fine edges 0..H-1 join a face point to an edge point (one per coarse corner h:
+      face(h) -- edge(h)), sorted by (face, edge);
+    * fine edges H + 2e + s are the halves of coarse edge e, from its point to the point
+      of its end vertex edges[e, s].
+
+    Returns:
+        (fine_topology, maps); see :class:`QuadSplitMaps` for the vertex/face order.
+    """
+    t = topology
+    if 4 * t.n_corners > np.iinfo(np.int64).max // 4:  # pragma: no cover - impossible sizes
+        raise BudgetError("quad_split: mesh too large")
+    fine = _QuadSplitTopology(t)
+    coarse_rings = _RINGS.get(t)
+    if coarse_rings is not None:
+        _PENDING_RINGS[fine] = (t, coarse_rings)
+    return fine, QuadSplitMaps(t)
 
 
 def _fine_rings(
