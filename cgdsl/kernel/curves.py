@@ -226,7 +226,7 @@ class _Param:
             isinstance(spec, np.ndarray) and spec.ndim == 0
         ):
             self.kind = "constant"
-            self.constant = self._finite_scalar(float(spec), None, None)
+            self.constant = self._finite_scalar(float(spec), None)
         elif isinstance(spec, np.ndarray):
             self.kind = "array"
             self.array_level, self.array = self._array(spec, None)
@@ -252,7 +252,7 @@ class _Param:
                             f"{name}[{j - 1}] (level {j}) must be a number or a list of "
                             f"numbers, got {type(entry).__name__}"
                         )
-                    self.entries.append((0, self._finite_scalar(float(entry), j, None)))
+                    self.entries.append((0, self._finite_scalar(float(entry), j)))
             if all(lvl == 0 for lvl, _ in self.entries) and len(
                 {float(v) for _, v in self.entries}
             ) == 1:
@@ -267,7 +267,7 @@ class _Param:
                 f"got {type(spec).__name__}"
             )
 
-    def _finite_scalar(self, v: float, level: int | None, vertex: int | None) -> float:
+    def _finite_scalar(self, v: float, level: int | None) -> float:
         if not math.isfinite(v):
             where = "" if level is None else f"level {level}: "
             raise ParameterError(f"{where}{self.name} = {v} is not finite")
@@ -571,8 +571,9 @@ def corner_cut_result(
         # Constant parameters: one check (on a 4-vertex stand-in) serves every level.
         four = np.ones(4)
         _check_cut(1, four * lam_p.constant, four * mu_p.constant, closed)
-    if contraction is None:
-        contraction = lam_p.known_contraction() or mu_p.known_contraction()
+    if contraction is None and lam is mu:
+        # A Schedule's own contraction holds when it gives both parameters.
+        contraction = lam_p.known_contraction()
     l0 = _max_edge(p, closed)
 
     known_m: float | None = None  # an M valid for every level, if we can know it

@@ -497,3 +497,10 @@ def test_levels_tol_and_budget():
     assert res.bound_guaranteed and res.error_bound <= 0.01
     with pytest.raises(BudgetError):
         corner_cut(p, closed=True, tol=1e-300)
+    # a schedule's contraction only counts when it gives both parameters
+    mixed = corner_cut_result(p, closed=True, lam=SQUARE_TO_CIRCLE, mu=lambda k, i: 0.2,
+                              levels=2)
+    assert not mixed.bound_guaranteed
+    both = corner_cut_result(p, closed=True, lam=SQUARE_TO_CIRCLE, mu=SQUARE_TO_CIRCLE,
+                             levels=2)
+    assert both.bound_guaranteed and both.contraction == 0.5
