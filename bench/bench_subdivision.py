@@ -77,6 +77,9 @@ def cgdsl_case(X, faces, level: int, repeat: int) -> dict:
         return subdivide_points(steps, X)
 
     cold_s = best(cold, repeat)
+    c0 = time.process_time()
+    cold()
+    cold_cpu = time.process_time() - c0
     steps = refine_levels(t, "catmull-clark", level)
     P = subdivide_points(steps, X)
     n_out = len(P)
@@ -89,7 +92,9 @@ def cgdsl_case(X, faces, level: int, repeat: int) -> dict:
     compose_s = time.perf_counter() - t0
     stencil_s = best(lambda: table @ X, 5)
     assert np.abs(table @ X - P).max() < 1e-12
-    return dict(n=n_out, cold=cold_s, seq=seq_s, compose=compose_s, stencil=stencil_s)
+    return dict(
+        n=n_out, cold=cold_s, cold_cpu=cold_cpu, seq=seq_s, compose=compose_s, stencil=stencil_s
+    )
 
 
 def osd_binary() -> Path | None:
@@ -172,7 +177,7 @@ def main() -> None:
     cases = [("torus 16x8", torus(), L, ["torus", "16", "8", str(L)]) for L in (5, 6, 7)]
     cases.append(("cube", cube(), 8, ["cube", "8"]))
     print(
-        f"{'mesh':<12}{'lvl':>4}{'out verts':>11} | {'cgdsl cold':>11}{'M/s':>7}"
+        f"{'mesh':<12}{'lvl':>4}{'out verts':>11} | {'cgdsl cold':>11}{'M/s':>7}{'cpu M/s':>8}"
         f" | {'warm seq':>9}{'M/s':>7} | {'stencil':>8}{'M/s':>7}{'(compose)':>10}"
         f" | {'OSD cold':>9}{'M/s':>7}{'ratio':>6} | {'OSD stnc':>9}{'M/s':>7}{'ratio':>6}"
         f" | {'pymeshlab':>9}{'ratio':>7}"
@@ -184,6 +189,7 @@ def main() -> None:
         mv = lambda s, n=n: n / s / 1e6  # noqa: E731
         line = (
             f"{name:<12}{L:>4}{n:>11,} | {r['cold']:>10.3f}s{mv(r['cold']):>7.2f}"
+            f"{mv(r['cold_cpu']):>8.2f}"
             f" | {r['seq']:>8.3f}s{mv(r['seq']):>7.1f} | {r['stencil']:>7.3f}s"
             f"{mv(r['stencil']):>7.1f}{r['compose']:>9.2f}s"
         )
@@ -207,6 +213,8 @@ def main() -> None:
     print(
         "ratios: OSD columns = cgdsl time / OSD time (lower is better; warm uses cgdsl's"
         " sequential apply vs OSD's stencil table); pymeshlab = its time / cgdsl cold."
+        " 'cpu M/s' uses this process's CPU time (robust to a loaded machine); all other"
+        " columns are wall times (best of repeats)."
     )
     print(f"peak RSS of a fresh process refining the level-7 torus cold: {peak_memory_mb():.0f} MB")
 
