@@ -96,6 +96,17 @@ def test_bspline_subdivide_with_knots_and_a_corner():
     assert b.error_bound > 0
 
 
+def test_exact_member_from_script():
+    n = names(
+        "b = bspline_subdivide(poly, degree=3, knots=[1, 2, 0, 0, 1], levels=2);"
+        "d = b.exact.degree; dom = b.exact.domain; at = b.exact.evaluate(3);"
+        "none = cut(poly, lam=0.2, mu=0.3, levels=1).exact;"
+    )
+    assert n["d"] == 3 and tuple(n["dom"]) == (0.0, 4.0) and n["none"] is None
+    # the knot between the two zero intervals (t = 1 + 2 + 0 = 3) is the vertex P_3
+    np.testing.assert_allclose(np.array(n["at"]), PTS[3], atol=1e-14)
+
+
 def test_limit_points_and_bound_from_script():
     n = names("l = cut_limit_points(poly, lam=0.2, mu=0.3); e = cut_bound(poly, 0.2, 0.3, 4);")
     p = np.array(PTS)

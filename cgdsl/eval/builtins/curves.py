@@ -39,7 +39,8 @@ below it.
 Results are polygons usable wherever polygons are (extrusions, booleans, export). Their
 ``error_bound`` is a guaranteed distance to the limit curve, and where the limit is a
 B-spline (Chaikin, ``bspline_subdivide``) ``exact`` holds it, so STEP and DXF export write
-the curve itself.
+the curve itself; scripts read it as ``poly.exact`` (a B-spline value with ``degree``,
+``domain``, ``evaluate(t)``), undef otherwise.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.eval.registry import Ctx, Function, builtin
+from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number
 from cgdsl.kernel import curves as kc
 from cgdsl.kernel import knot_curves as kk
@@ -302,3 +303,10 @@ def cut_bound(
     if not (lam > 0 and mu > 0 and lam + mu < 1):
         raise ctx.error(f"lam = {lam:g}, mu = {mu:g} must be > 0 with lam + mu < 1")
     return kc.error_bound_18_2_11(int(levels), m, longest)
+
+
+@member(Polygon, "exact", property=True)
+def polygon_exact(ctx: Ctx, poly: Polygon) -> Any:
+    """The exact B-spline curve the polygon approximates (``degree``, ``domain``,
+    ``evaluate(t)``, ...), or undef."""
+    return poly.exact
