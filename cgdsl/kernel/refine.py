@@ -31,7 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cgdsl.errors import BudgetError, ParameterError, TopologyError
-from cgdsl.kernel.topology import Topology, topology_from_faces
+from cgdsl.kernel.topology import Topology
 
 __all__ = [
     "QuadSplitMaps",
@@ -451,6 +451,66 @@ def _fine_rings(
     return _ro(offsets), _ro(ring)
 
 
+def topology_unchecked(
+    face_offsets: np.ndarray, face_vertices: np.ndarray, n_vertices: int
+) -> Topology:
+    """A :class:`Topology` from CSR faces that are valid by construction (no checks).
+
+    Same arrays as :func:`topology_from_faces` (tested equal), without its validation
+    passes (repeated vertices, orientation, fans, isolated vertices): one sort of the
+    undirected half-edge keys instead of three sorts and a connected-components pass.
+    Only for meshes a split produced from a validated one.
+    """
+    face_offsets = np.asarray(face_offsets, dtype=np.int64)
+    fv = np.asarray(face_vertices, dtype=np.int64)
+    F = len(face_offsets) - 1
+    H = len(fv)
+    sizes = np.diff(face_offsets)
+    corner_face = np.repeat(np.arange(F, dtype=np.int64), sizes)
+    idx = np.arange(H, dtype=np.int64)
+    end = face_offsets[1:][corner_face]
+    corner_next = idx + 1
+    last = corner_next == end
+    corner_next[last] = face_offsets[:-1][corner_face[last]]
+    corner_prev = np.empty_like(corner_next)
+    corner_prev[corner_next] = idx
+    v1 = fv[corner_next]
+    lo = np.minimum(fv, v1)
+    hi = np.maximum(fv, v1)
+    ukey = lo * n_vertices + hi
+    uorder = np.argsort(ukey, kind="stable")
+    us = ukey[uorder]
+    new = np.empty(H, dtype=bool)
+    new[0] = True
+    np.not_equal(us[1:], us[:-1], out=new[1:])
+    group_start = np.flatnonzero(new)
+    counts = np.diff(np.append(group_start, H))
+    E = len(group_start)
+    corner_edge = np.empty(H, dtype=np.int64)
+    corner_edge[uorder] = np.repeat(np.arange(E, dtype=np.int64), counts)
+    first = uorder[group_start]
+    edges = np.stack([lo[first], hi[first]], axis=1)
+    second = np.where(counts == 2, uorder[np.minimum(group_start + 1, H - 1)], -1)
+    swap = (second >= 0) & (fv[first] != edges[:, 0])
+    edge_corners = np.stack([np.where(swap, second, first), np.where(swap, first, second)], 1)
+    corner_twin = np.full(H, -1, dtype=np.int64)
+    both = second >= 0
+    corner_twin[first[both]] = second[both]
+    corner_twin[second[both]] = first[both]
+    return Topology(
+        n_vertices=int(n_vertices),
+        face_offsets=_ro(face_offsets.copy()),
+        face_vertices=_ro(fv.copy()),
+        corner_face=_ro(corner_face),
+        corner_next=_ro(corner_next),
+        corner_prev=_ro(corner_prev),
+        corner_twin=_ro(corner_twin),
+        corner_edge=_ro(corner_edge),
+        edges=_ro(edges),
+        edge_corners=_ro(edge_corners),
+    )
+
+
 # --------------------------------------------------------------------------------------
 # Doo-Sabin split
 # --------------------------------------------------------------------------------------
@@ -525,7 +585,7 @@ def dual_split(topology: Topology) -> tuple[Topology, DualSplitMaps]:
     sizes = np.concatenate([t.face_sizes, np.full(len(interior), 4, np.int64), sizes_v])
     face_offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
     np.cumsum(sizes, out=face_offsets[1:])
-    fine = topology_from_faces(face_offsets, face_vertices, n_vertices=H)
+    fine = topology_unchecked(face_offsets, face_vertices, H)
     kind = np.concatenate(
         [np.zeros(F, np.int8), np.ones(len(interior), np.int8), np.full(len(vsel), 2, np.int8)]
     )

@@ -10,6 +10,7 @@ from cgdsl.kernel.refine import (
     refine_levels,
     stencil_table,
     subdivide_points,
+    topology_unchecked,
     vertex_rings,
 )
 from cgdsl.kernel.topology import topology_from_faces
@@ -135,3 +136,19 @@ def test_refine_unpacks_as_topology_and_matrix():
     t = topology_from_faces(faces=MIXED)
     fine, S = refine(t, "catmull-clark")
     assert S.shape == (fine.n_vertices, t.n_vertices)
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_dual_split_topology_equals_validated_topology(name):
+    t = topology_from_faces(faces=MESHES[name])
+    for _ in range(2):
+        t, _maps = dual_split(t)
+        ref = topology_from_faces(t.face_offsets, t.face_vertices, n_vertices=t.n_vertices)
+        same_topology(t, ref)
+
+
+@pytest.mark.parametrize("name", sorted(MESHES))
+def test_topology_unchecked_equals_topology_from_faces(name):
+    ref = topology_from_faces(faces=MESHES[name])
+    fast = topology_unchecked(ref.face_offsets, ref.face_vertices, ref.n_vertices)
+    same_topology(fast, ref)
