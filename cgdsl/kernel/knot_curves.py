@@ -54,7 +54,7 @@ import numpy as np
 
 from cgdsl.errors import BudgetError, ParameterError
 from cgdsl.kernel.bspline import BSplineCurve
-from cgdsl.kernel.curves import MAX_CURVE_POINTS, check_polygon
+from cgdsl.kernel.curves import MAX_CURVE_POINTS, _cut_once, check_polygon
 
 __all__ = [
     "KnotCurve",
@@ -176,53 +176,41 @@ def quadratic_step(
     2N intervals.
     """
     p, d = points, intervals
-    n, dim = p.shape
     d_next = np.roll(d, -1)
     den = d + d_next  # per edge i = (P_i, P_{i+1})
     if not closed:
         den[-1] = 1.0  # no edge after the last vertex
     safe = np.where(den > 0, den, 1.0)
     mu = d / (2.0 * safe)  # cut on edge i from P_i
-    lam_next = d_next / (2.0 * safe)  # cut on edge i from P_{i+1}
-    lam = np.roll(lam_next, 1)  # lam_i belongs to edge i-1
-    out = np.empty((2 * n, dim))
-    edge = np.roll(p, -1, axis=0) - p
-    if not closed:
-        edge[-1] = 0.0
-    out[1::2] = p + mu[:, None] * edge
-    out[0::2] = p - lam[:, None] * np.roll(edge, 1, axis=0)
-    if not closed:
-        out[0] = p[0]
-    return out, np.repeat(d / 2.0, 2)
+    lam = np.roll(d_next / (2.0 * safe), 1)  # cut on edge i-1 from P_i
+    # The corner cut itself, on coordinates as rows (long 1-D numpy loops).
+    out = _cut_once(np.ascontiguousarray(p.T), closed, lam, mu)
+    return np.ascontiguousarray(out.T), np.repeat(d / 2.0, 2)
 
 
 def _cubic_points(
     x: np.ndarray, d: np.ndarray, d_before: np.ndarray, d_after: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Edge points of edges (x_i, x_{i+1}) and vertex points of x_1 .. x_{M-1} (inner).
+    """Edge points of edges (x_i, x_{i+1}) and vertex points of x_1 .. x_{M-2}.
 
-    ``d`` (M - 1,) are the edge intervals, ``d_before``/``d_after`` the intervals of the
-    edge before the first / after the last (arrays of one value).
+    ``x`` is (dim, M), coordinates as rows; ``d`` (M - 1,) are the edge intervals,
+    ``d_before``/``d_after`` the intervals of the edge before the first / after the last
+    (arrays of one value). Returns (dim, M - 1) and (dim, M - 2).
     """
     dm = np.concatenate([d_before, d[:-1]])  # d_{i-1}
     dp = np.concatenate([d[1:], d_after])  # d_{i+1}
     den = 2.0 * (dm + d + dp)
-    w0 = d + 2.0 * dp
-    w1 = d + 2.0 * dm
     deg = den == 0  # only on degenerate (zero-length) phantom edges: any weights do
-    w0 = np.where(deg, 1.0, w0)
-    w1 = np.where(deg, 1.0, w1)
-    den = np.where(deg, 2.0, den)
-    e = (w0[:, None] * x[:-1] + w1[:, None] * x[1:]) / den[:, None]
+    w0 = np.where(deg, 0.5, (d + 2.0 * dp) / np.where(deg, 1.0, den))
+    w1 = np.where(deg, 0.5, (d + 2.0 * dm) / np.where(deg, 1.0, den))
+    e = w0 * x[:, :-1] + w1 * x[:, 1:]
     # vertex points of x_1..x_{M-2}: between edges i-1 and i
     da, db = d[:-1], d[1:]  # d_{i-1}, d_i for vertex i = 1..M-2
     vden = 2.0 * (da + db)
     triple = vden == 0  # two zero intervals: a triple knot, V_i = P_i (then E = P_i too)
     vden_s = np.where(triple, 1.0, vden)
-    v = (db[:, None] * e[:-1] + (da + db)[:, None] * x[1:-1] + da[:, None] * e[1:]) / vden_s[
-        :, None
-    ]
-    v = np.where(triple[:, None], x[1:-1], v)
+    v = (db / vden_s) * e[:, :-1] + ((da + db) / vden_s) * x[:, 1:-1] + (da / vden_s) * e[:, 1:]
+    v = np.where(triple, x[:, 1:-1], v)
     return e, v
 
 
@@ -236,26 +224,27 @@ def cubic_step(
     """
     p, d = points, intervals
     n, dim = p.shape
+    r = np.ascontiguousarray(p.T)  # coordinates as rows
     if closed:
         # Wrap one vertex either side so every real vertex is inner.
-        x = np.concatenate([p[-1:], p, p[:1], p[1:2]])
+        x = np.concatenate([r[:, -1:], r, r[:, :1], r[:, 1:2]], axis=1)
         dd = np.concatenate([d[-1:], d, d[:1]])
         e, v = _cubic_points(x, dd, d[-2:-1], d[1:2])
         # x = P_{-1}, P_0 .. P_{N-1}, P_0, P_1; edges of x: (P_{-1},P_0), (P_0,P_1), ...
-        out = np.empty((2 * n, dim))
-        out[0::2] = v[:n]
-        out[1::2] = e[1 : n + 1]
+        out = np.empty((dim, 2 * n))
+        out[:, 0::2] = v[:, :n]
+        out[:, 1::2] = e[:, 1 : n + 1]
     else:
         # Doubled end points with zero intervals beyond (module docstring).
-        x = np.concatenate([p[:1], p, p[-1:]])
+        x = np.concatenate([r[:, :1], r, r[:, -1:]], axis=1)
         dd = np.concatenate([[0.0], d, [0.0]])
         e, v = _cubic_points(x, dd, np.zeros(1), np.zeros(1))
-        out = np.empty((2 * n - 1, dim))
-        out[0::2] = v  # V of P_0 .. P_{N-1}: the first and last equal the end points
-        out[1::2] = e[1:-1]
-        out[0] = p[0]
-        out[-1] = p[-1]
-    return out, np.repeat(d / 2.0, 2)
+        out = np.empty((dim, 2 * n - 1))
+        out[:, 0::2] = v  # V of P_0 .. P_{N-1}: the first and last equal the end points
+        out[:, 1::2] = e[:, 1:-1]
+        out[:, 0] = r[:, 0]
+        out[:, -1] = r[:, -1]
+    return np.ascontiguousarray(out.T), np.repeat(d / 2.0, 2)
 
 
 def uniform_cubic_step(points: np.ndarray, closed: bool) -> np.ndarray:
@@ -266,12 +255,12 @@ def uniform_cubic_step(points: np.ndarray, closed: bool) -> np.ndarray:
     """
     if not closed:
         return cubic_step(points, np.ones(points.shape[0] - 1), False)[0]
-    p = points
-    e = 0.5 * (p + np.roll(p, -1, axis=0))
-    out = np.empty((2 * p.shape[0], p.shape[1]))
-    out[1::2] = e
-    out[0::2] = 0.25 * (np.roll(e, 1, axis=0) + 2.0 * p + e)
-    return out
+    r = np.ascontiguousarray(points.T)
+    e = 0.5 * (r + np.roll(r, -1, axis=1))
+    out = np.empty((r.shape[0], 2 * r.shape[1]))
+    out[:, 1::2] = e
+    out[:, 0::2] = 0.25 * (np.roll(e, 1, axis=1) + 2.0 * r + e)
+    return np.ascontiguousarray(out.T)
 
 
 def _step(c: KnotCurve) -> KnotCurve:
@@ -448,28 +437,34 @@ def polygon_error_bound(curve: KnotCurve) -> float:
     p = curve.degree
     x, t, a, b = _representation(curve, p + 2)
     m = x.shape[0]
-    # Greville abscissae, vectorized: mean of knots j+1 .. j+p.
-    cs = np.concatenate([[0.0], np.cumsum(t)])
-    j = np.arange(m)
-    xi = (cs[j + p + 1] - cs[j + 1]) / p
-    bound = 0.0
+    # Greville abscissae xi_j = (t_{j+1} + ... + t_{j+p}) / p (summed term by term, not
+    # by differences of a cumulative sum, which would lose digits on long knot vectors).
+    xi = t[1 : m + 1].copy()
+    for q in range(2, p + 1):
+        xi += t[q : m + q]
+    xi /= p
     i = np.arange(m - 1)
-    width = xi[i + 1] - xi[i]
-    live = (width > 0) & (xi[i + 1] > a) & (xi[i] < b)
+    width = xi[1:] - xi[:-1]
+    live = (width > 0) & (xi[1:] > a) & (xi[:-1] < b)
     i = i[live]
     if i.size == 0:
         return 0.0
-    width = width[live]
-    p0, p1 = x[i], x[i + 1]
-    slope = (p1 - p0) / width[:, None]
+    rows = np.ascontiguousarray(x.T)  # coordinates as rows: long 1-D loops
+    xi0, xi1 = xi[i], xi[i + 1]
+    p0 = rows[:, i]
+    slope = (rows[:, i + 1] - p0) / width[live]
+    bound = 0.0
     for o in range(-p, p + 2):
-        jj = i + o
-        ok = (jj >= 0) & (jj < m)
-        jc = np.clip(jj, 0, m - 1)
+        jc = np.clip(i + o, 0, m - 1)
         # Active: the support (t_j, t_{j+p+1}) of N_j meets the piece (xi_i, xi_{i+1}).
-        ok &= (t[jc] < xi[i + 1]) & (t[np.clip(jc + p + 1, 0, t.size - 1)] > xi[i])
-        line = p0 + (xi[jc] - xi[i])[:, None] * slope
-        dev = np.linalg.norm(x[jc] - line, axis=1)
-        if np.any(ok):
-            bound = max(bound, float(dev[ok].max()))
+        ok = (i + o >= 0) & (i + o < m)
+        ok &= (t[jc] < xi1) & (t[np.minimum(jc + p + 1, t.size - 1)] > xi0)
+        if not ok.any():
+            continue
+        dev2 = np.zeros(i.size)
+        offset = xi[jc] - xi0
+        for c in range(rows.shape[0]):
+            diff = rows[c, jc] - p0[c] - offset * slope[c]
+            dev2 += diff * diff
+        bound = max(bound, float(np.sqrt(dev2[ok].max())))
     return bound
