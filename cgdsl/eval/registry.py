@@ -63,6 +63,7 @@ Domain modules ``cgdsl/eval/builtins/<domain>.py`` are imported by
 
 from __future__ import annotations
 
+import copy
 import difflib
 import inspect
 import math
@@ -393,8 +394,14 @@ class BuiltinFunction(Function):
         sig = inspect.signature(fn)
         try:
             hints = typing.get_type_hints(fn)
-        except Exception:  # unresolvable annotations: fall back to no checking
-            hints = {}
+        except Exception as exc:
+            # An annotation that cannot be resolved (a name imported only under
+            # TYPE_CHECKING...) would silently disable checking: say so to the developer
+            # and keep the annotations that are real objects.
+            warnings.warn(f"builtin {name}: cannot resolve annotations ({exc}); "
+                          "unresolved ones are not checked", RuntimeWarning, stacklevel=3)
+            hints = {k: v for k, v in getattr(fn, "__annotations__", {}).items()
+                     if not isinstance(v, str)}
         params = list(sig.parameters.values())
         if takes_ctx:
             if not params:
@@ -684,7 +691,7 @@ def lookup_member(interp: Interpreter, value: Any, name: str, span: Span) -> Any
             label = f"{type(value).__name__}.{name}"
             if entry.is_property:
                 return _call_property(interp, span, label, entry.fn, value)
-            return BuiltinFunction(label, entry.fn, entry.doc, bound=(value,), skip=1)
+            return _bound_member(label, entry.fn, value, True)
     allowed = getattr(type(value), "__cg_members__", ())
     if name in allowed:
         attr = getattr(value, name)
@@ -701,8 +708,23 @@ def lookup_member(interp: Interpreter, value: Any, name: str, span: Span) -> Any
     raise EvalError(f"{type_name(value)} has no member `{name}`", span, hint)
 
 
+_MEMBER_SPECS: dict[tuple[str, Any, bool], BuiltinFunction] = {}
+
+
+def _bound_member(label: str, fn: Callable[..., Any], value: Any, takes_ctx: bool
+                  ) -> BuiltinFunction:
+    """``fn`` with ``value`` as its first script-side argument (signature read once)."""
+    key = (label, fn, takes_ctx)
+    proto = _MEMBER_SPECS.get(key)
+    if proto is None:
+        proto = BuiltinFunction(label, fn, takes_ctx=takes_ctx, skip=1)
+        _MEMBER_SPECS[key] = proto
+    bound = copy.copy(proto)
+    bound.bound = (value,)
+    return bound
+
+
 def _call_property(
     interp: Interpreter, span: Span, label: str, fn: Callable[..., Any], value: Any
 ) -> Any:
-    bf = BuiltinFunction(label, fn, bound=(value,), skip=1)
-    return bf.invoke(interp, span, (), ())
+    return _bound_member(label, fn, value, True).invoke(interp, span, (), ())

@@ -297,3 +297,12 @@ def test_constants() -> None:
                                          "e": pytest.approx(2.718281828459045)}
     finally:
         del CONSTANTS["_T_GOLDEN"]
+
+
+def test_unresolvable_annotations_warn_the_developer() -> None:
+    def _t_unres(ctx: Ctx, x: NotDefinedAnywhere) -> None:  # noqa: F821
+        return None
+
+    with pytest.warns(RuntimeWarning, match="cannot resolve annotations"):
+        builtin("_t_unres")(_t_unres)
+    assert run("x = _t_unres(1);")["x"] is None
