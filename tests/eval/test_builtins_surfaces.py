@@ -148,3 +148,63 @@ def test_rational_weights_refine_homogeneously():
         surfaces.subdivide(cage, "catmull-clark", 2).mesh.vertices,
         atol=1e-14,
     )
+
+
+def test_map_vertices_and_cage_validation():
+    n = run("c = map_vertices(box_cage(), (p) -> [2 * p[0], p[1], p[2] + 1]);")
+    v = np.asarray(n["c"].vertices)
+    assert np.isclose(v[:, 0].max(), 1.0) and np.isclose(v[:, 2].min(), 0.5)
+    with pytest.raises(CgdslError, match="3D point"):
+        run("c = map_vertices(box_cage(), (p) -> [p[0], p[1]]);")
+    # a non-manifold edge (three faces on edge 0-1) is a topology error at the call
+    with pytest.raises(CgdslError, match="non-manifold edge") as info:
+        run("c = cage([[0,0,0],[1,0,0],[0,1,0],[0,0,1],[1,1,1]], [[0,1,2],[1,0,3],[0,1,4]]);")
+    assert info.value.span is not None
+
+
+def test_cli_subdivide_reads_opensubdiv_tags(tmp_path):
+    from cgdsl.cli import main
+
+    obj = tmp_path / "cube.obj"
+    obj.write_text(
+        "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+        "t crease 2/1/0 0 1 10\n"
+    )
+    out = tmp_path / "out.obj"
+    assert (
+        main(["subdivide", str(obj), "--scheme", "catmull-clark", "--levels", "2", "-o", str(out)])
+        == 0
+    )
+    verts = np.array(
+        [
+            [float(x) for x in line.split()[1:4]]
+            for line in out.read_text().splitlines()
+            if line.startswith("v ")
+        ]
+    )
+    from cgdsl.geometry.mesh_io import read_mesh
+
+    cage = read_mesh(obj)
+    assert len(cage.crease_edges) == 1
+    tagged = surfaces.subdivide(cage, "catmull-clark", 2).mesh.vertices
+    plain = surfaces.subdivide(
+        ControlMesh(vertices=cage.vertices, topology=cage.topology), "catmull-clark", 2
+    ).mesh.vertices
+    assert np.abs(verts - tagged).max() < 1e-9  # the file holds the tagged result
+    assert np.abs(verts - plain).max() > 1e-3
+    assert (
+        main(
+            [
+                "subdivide",
+                str(obj),
+                "--scheme",
+                "doo-sabin",
+                "--levels",
+                "1",
+                "-o",
+                str(tmp_path / "d.obj"),
+            ]
+        )
+        != 0
+    )  # creases are refused by Doo-Sabin
