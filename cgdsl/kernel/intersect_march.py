@@ -232,11 +232,14 @@ def _concat(stacks: list[PatchStack]) -> PatchStack:
 
 
 def _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels: int):
-    """Intersections of the four border iso-lines of each patch with its partner patch.
+    """Seed candidates: chords of the four border iso-lines of each patch that may cross
+    its partner patch.
 
-    Returns parameter pairs (K, 2) + (K, 2) on the true intersection.
+    Returns None or [uv1 (K, 2), uv2 (K, 2), free (K, 4), chord midpoints (K, 3), chord
+    half lengths (K,), running parameter column (K,), its range lo (K,), hi (K,)]; the
+    candidates are refined lazily (:func:`_refine_seeds`), most never need it.
     """
-    seeds1, seeds2 = [], []
+    pieces = []
     for own, other, s_own, flip in ((st1, st2, s1, False), (st2, st1, s2, True)):
         ia, ib = (pairs[:, 0], pairs[:, 1]) if not flip else (pairs[:, 1], pairs[:, 0])
         box = own.box[ia]
@@ -262,6 +265,20 @@ def _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels: int):
             lo = np.minimum(a, b) - (eps + tol)
             hi = np.maximum(a, b) + (eps + tol)
             near = np.all((lo <= ob[:, None, 1]) & (ob[:, None, 0] <= hi), axis=-1)
+            # ... and whose ends lie on both sides of (or close to) the partner's related
+            # quadrilateral plane: a chord that stays on one side cannot cross it.
+            oc = other_ctrl[..., :3] / other_ctrl[..., 3:]
+            qa, qb, qc, qd = oc[:, 0, 0], oc[:, -1, 0], oc[:, -1, -1], oc[:, 0, -1]
+            nrm = np.cross(qc - qa, qd - qb)
+            nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+            centre = 0.25 * (qa + qb + qc + qd)
+            height = np.abs(
+                np.einsum("kjd,kd->kj", oc.reshape(len(oc), -1, 3) - centre[:, None], nrm)
+            ).max(1)
+            sa_ = np.einsum("ksd,kd->ks", a - centre[:, None], nrm)
+            sb_ = np.einsum("ksd,kd->ks", b - centre[:, None], nrm)
+            slack = (height + eps + tol)[:, None]
+            near &= (np.minimum(sa_, sb_) <= slack) & (np.maximum(sa_, sb_) >= -slack)
             rows, segs = np.nonzero(near)
             if rows.size == 0:
                 continue
@@ -270,26 +287,43 @@ def _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels: int):
             uv_oth = np.stack([(obox[:, 0] + obox[:, 1]) / 2, (obox[:, 2] + obox[:, 3]) / 2], 1)
             free = np.ones((rows.size, 4), bool)
             free[:, col] = False  # stay on the iso-line
+            run_col = 1 - col
             if flip:
                 u1s, u2s = uv_oth, uv_own
                 free = free[:, [2, 3, 0, 1]]
+                run_col += 2
             else:
                 u1s, u2s = uv_own, uv_oth
-            r1_, r2_, _, res = refine_pairs(s1, s2, u1s, u2s, free, iters=15)
-            own_uv = r2_ if flip else r1_
-            # Keep hits that stayed on this chord's stretch of the iso-line.
             lo_run = np.minimum(uv[rows, segs, 1 - col], uv[rows, segs + 1, 1 - col])
             hi_run = np.maximum(uv[rows, segs, 1 - col], uv[rows, segs + 1, 1 - col])
-            span = hi_run - lo_run
-            on = (own_uv[:, 1 - col] >= lo_run - 0.5 * span) & (
-                own_uv[:, 1 - col] <= hi_run + 0.5 * span
+            pieces.append(
+                (
+                    u1s,
+                    u2s,
+                    free,
+                    0.5 * (a[rows, segs] + b[rows, segs]),
+                    0.5 * np.linalg.norm(b[rows, segs] - a[rows, segs], axis=1),
+                    np.full(rows.size, run_col),
+                    lo_run,
+                    hi_run,
+                )
             )
-            ok = (res <= tol) & on
-            seeds1.append(r1_[ok])
-            seeds2.append(r2_[ok])
-    if not seeds1:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    return np.concatenate(seeds1), np.concatenate(seeds2)
+    if not pieces:
+        return None
+    return [np.concatenate([p[k] for p in pieces]) for k in range(8)]
+
+
+def _refine_seeds(s1, s2, cand, idx: np.ndarray, tol: float):
+    """Newton onto the intersection for candidates ``idx``, each on its iso-line."""
+    u1s, u2s, free, _, _, run_col, lo_run, hi_run = cand
+    r1, r2, _, res = refine_pairs(s1, s2, u1s[idx], u2s[idx], free[idx], iters=15)
+    both = np.concatenate([r1, r2], 1)
+    run = both[np.arange(len(idx)), run_col[idx]]
+    span = hi_run[idx] - lo_run[idx]
+    # Keep hits that stayed on (near) their chord's stretch of the iso-line.
+    on = (run >= lo_run[idx] - 0.5 * span) & (run <= hi_run[idx] + 0.5 * span)
+    ok = (res <= tol) & on
+    return r1[ok], r2[ok]
 
 
 # --------------------------------------------------------------------------- tracing
@@ -367,7 +401,10 @@ def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
     return pts, par1, par2, closed
 
 
-def _near_polyline(x: np.ndarray, poly: np.ndarray, radius: float) -> np.ndarray:
+def _near_polyline(x: np.ndarray, poly: np.ndarray, radius: float, per_point=None) -> np.ndarray:
+    """Points within ``radius`` (plus ``per_point`` (k,) if given) of a polyline."""
+    if per_point is not None:
+        radius = radius + per_point
     if len(poly) == 0:
         return np.zeros(len(x), bool)
     if len(poly) == 1:
@@ -402,15 +439,27 @@ def intersect_surfaces_marching(
     stats: dict[str, int] = {}
     st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
     stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), undecided
-    seeds1, seeds2 = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=3)
-    stats["seeds"] = len(seeds1)
+    cand = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1)
     curves: list[IntersectionCurve] = []
-    if len(seeds1):
+    stats["seed_candidates"] = 0 if cand is None else len(cand[0])
+    stats["seeds"] = 0
+    alive = np.zeros(0, bool) if cand is None else np.ones(len(cand[0]), bool)
+    while alive.any():
+        batch = np.flatnonzero(alive)[:4096]
+        alive[batch] = False
+        seeds1, seeds2 = _refine_seeds(s1, s2, cand, batch, tol)
+        stats["seeds"] += len(seeds1)
         sp = 0.5 * (
             s1.evaluate(seeds1[:, 0], seeds1[:, 1]).reshape(-1, 3)
             + s2.evaluate(seeds2[:, 0], seeds2[:, 1]).reshape(-1, 3)
         )
         todo = np.ones(len(seeds1), bool)
+        for c in curves:  # seeds on curves traced from earlier batches
+            todo &= ~_near_polyline(
+                sp,
+                np.vstack([c.points, c.points[:1]]) if c.closed else c.points,
+                max(20 * tol, step * 0.05),
+            )
         for k in range(len(seeds1)):
             if not todo[k]:
                 continue
@@ -436,12 +485,14 @@ def intersect_surfaces_marching(
             p1 = [x for x, kk in zip(p1, keep) if kk]
             p2 = [x for x, kk in zip(p2, keep) if kk]
             poly = np.array(pts)
-            if closed:
-                poly_c = np.vstack([poly, poly[:1]])
-            else:
-                poly_c = poly
+            poly_c = np.vstack([poly, poly[:1]]) if closed else poly
             todo &= ~_near_polyline(sp, poly_c, max(20 * tol, step * 0.05))
             todo[k] = False
+            # Candidates whose chord lies along the new curve need no refinement.
+            if alive.any():
+                rest = np.flatnonzero(alive)
+                near = _near_polyline(cand[3][rest], poly_c, 0.0, cand[4][rest] + eps)
+                alive[rest[near]] = False
             if len(poly) >= 2:
                 curves.append(
                     IntersectionCurve(_ro(poly), _ro(np.array(p1)), _ro(np.array(p2)), bool(closed))
