@@ -988,26 +988,36 @@ def catmull_clark_limit_patches(
     max_span: int | None = None,
     sample_levels: int | None = None,
     max_segments: int = 32,
+    max_angle_deg: float = 1.0,
 ) -> LimitPatches:
     """B-spline patches for the whole Catmull-Clark limit surface of a cage.
 
     Regular faces give exact packed patches (:func:`catmull_clark_patches`). Irregular
-    faces (next to extraordinary vertices, semi-sharp creases, darts) are each fitted
-    with one clamped bicubic patch, by least squares to exact samples of the limit
-    (limit positions of the refined vertices at dyadic parameters, and exact
-    evaluations of the regular sub-patches after ``sample_levels`` further steps):
-    first the boundary curves (shared between neighbours, so the faces meet without
-    gaps; where the true curve is one cubic, as along every edge between two
-    valence-4 vertices, the fit reproduces it to rounding), then the interior poles
-    with the boundary fixed. The number of knot spans doubles until the deviation
-    measured at the check points is at most ``tol`` (default 1e-3 of the cage's
-    bounding-box diagonal).
+    faces (next to extraordinary vertices, semi-sharp creases, darts, edge-only
+    corners) are each fitted with one clamped bicubic patch with uniform knots:
 
-    When the cage has non-quad faces, one Catmull-Clark step makes the base mesh.
+    * samples: a submesh of the irregular faces plus two rings is refined
+      ``sample_levels`` (L) times; the exact limit positions of its vertices (dyadic
+      parameters) and exact points and tangents of its regular sub-patches are the
+      data (``tests`` check that padding does not change them);
+    * boundary curves first, one per cage edge and shared by the faces on both sides
+      (so neighbours meet without gaps; along an edge between two valence-4 vertices
+      the true curve is one cubic and the fit reproduces it to rounding), then the
+      interior poles by least squares to the points and tangents, boundary fixed;
+    * checks: the deviation is measured one level deeper (L + 1), at dyadic limit
+      points and at other offsets in the regular sub-patches, so the cells at the
+      extraordinary corners are measured inside too; the normal angle to the true limit
+      is measured along every fitted face's boundary.
+
+    Knot spans double (at most half the sample cells a side) until the deviation is at
+    most ``tol`` (default 1e-3 of the cage's bounding-box diagonal) and the boundary
+    normal angle at most ``max_angle_deg`` (best effort: only the distance is a hard
+    requirement); if the spans run out, L grows (up to 6). When the cage has non-quad
+    faces, one Catmull-Clark step first makes the base mesh.
 
     Raises:
-        ParameterError: bad arguments; GeometryError: tolerance not reached with
-            ``max_segments`` spans (the message says what was reached).
+        ParameterError: bad arguments (shapes, tol, weights, levels);
+        GeometryError: the tolerance was not reached (the message says what was).
     """
     from cgdsl.kernel.refine import refine_levels
 
@@ -1077,14 +1087,18 @@ def catmull_clark_limit_patches(
         chk_off = np.array([1 / 6, 1 / 2, 5 / 6]) if chk_s.N <= 16 else np.array([0.5])
         samples, tangents = fit_s.samples(fit_off, with_grid=True)
         checks, _ = chk_s.samples(chk_off, with_grid=True)
+        normals = chk_s.boundary_normals()
         segments = 2
         while True:
             fitted, dev = _fit_domains(base_t, irr, samples, checks, segments, tangents)
+            gap = _normal_gap(fitted, normals)
+            good = dev <= tol and gap <= max_angle_deg
             # At most half as many spans as sample cells: every span then holds exact
             # samples of regular cells, also next to an extraordinary corner.
-            if dev <= tol or 2 * segments > min(max_segments, fit_s.N // 2):
+            if good or 2 * segments > min(max_segments, fit_s.N // 2):
                 break
             segments *= 2
+        # More sample levels only for the distance: the angle target is best effort.
         if dev <= tol or L >= max_level:
             break
         L += 1
@@ -1093,7 +1107,6 @@ def catmull_clark_limit_patches(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
             f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol"
         )
-    gap = _normal_gap(fitted, chk_s.boundary_normals())
     return LimitPatches(
         exact=layout.patches,
         fitted=tuple(fitted),

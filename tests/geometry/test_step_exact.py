@@ -406,3 +406,42 @@ def test_regular_doo_sabin_torus_is_exact_biquadratic(tmp_path):
     bu = SciBSpline.design_matrix(u, Tu, 2).toarray()
     bv = SciBSpline.design_matrix(v, Tv, 2).toarray()
     assert distances(surfaces, np.einsum("ki,ijd,kj->kd", bu, ext, bv)).max() < 1e-9
+
+
+def test_semi_sharp_crease_is_fitted_within_tol(tmp_path):
+    from cgdsl.kernel.refine import Tags
+
+    P, faces = torus_cage(12, 6)
+    t = topology_from_faces(faces=faces)
+    ring = np.array([[i * 6, ((i + 1) % 12) * 6] for i in range(12)])  # outer equator
+    sharp = np.full(12, 1.5)
+    cage = ControlMesh(vertices=P, topology=t, crease_edges=ring, crease_sharpness=sharp)
+    s = Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
+    rep = export_step(s, tmp_path / "semi.step", {})
+    assert rep["closed"] and rep["faces_fitted"] > 0 and rep["max_deviation"] <= rep["tol"]
+    _, solids, surfaces, _ = read_faces(tmp_path / "semi.step")
+    assert solids == 1
+    # Independent samples: refine with the crease tags until the sharpness has decayed
+    # (1.5 -> 0.5 -> 0), then the smooth limit formula holds at every vertex.
+    es = np.zeros(t.n_edges)
+    es[t.edge_index(ring)] = 1.5
+    steps = refine_levels(t, "catmull-clark", 4, Tags(edge_sharpness=es))
+    X = P
+    for st in steps:
+        X = st.matrix @ X
+    lim = cc_limit(X, steps[-1].topology.faces())
+    near = np.abs(lim[:, 2]) < 0.3  # the band around the crease
+    assert distances(surfaces, lim[near][::17]).max() <= rep["tol"]
+
+
+def test_boolean_failure_is_reported_at_the_node_span(tmp_path):
+    from cgdsl.errors import Span
+
+    P, faces = torus_cage()
+    X, fine = refined_limit(P, faces, 1)
+    tris = np.array([[f[0], f[1], f[2]] for f in fine] + [[f[0], f[2], f[3]] for f in fine])
+    span = Span("part.cg", 3, 5, 3, 20)
+    odd = Solid(X, tris, True, node=Node("warp", {}, span=span))
+    with pytest.raises(ExportError) as info:
+        export_step(odd, tmp_path / "x.step", {})
+    assert info.value.span == span

@@ -353,3 +353,20 @@ def test_non_tensor_intervals_are_not_exact():
     d[0] = 2.0  # one edge differs from its opposite edge
     lay = catmull_clark_patches(t, P, edge_intervals=d)
     assert len(lay.patches) == 0 and len(lay.irregular_faces) == t.n_faces
+
+
+def test_padded_submesh_gives_the_same_limit_samples():
+    """Refining only the irregular faces plus two rings reproduces the samples that
+    refining the whole mesh gives (the limit over a face depends on its one-ring)."""
+    from cgdsl.kernel.patches import _padded_submesh, _sample_irregular
+    from cgdsl.kernel.refine import Tags
+
+    P, faces = torus_cage(10, 8, noise=0.05, seed=3)
+    t = topology_from_faces(faces=faces)
+    irr = np.array([0, 1, 2, 9])  # pretend these need fitting: any faces work
+    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(t, P, Tags(), irr)
+    assert sub_t.n_faces < t.n_faces
+    a = _sample_irregular(sub_t, sub_P, sub_tags, "edge-only", sub_irr, 3)
+    b = _sample_irregular(t, P, Tags(), "edge-only", irr, 3)
+    assert np.abs(a.grid - b.grid).max() < 1e-12
+    assert a.nets.shape == b.nets.shape and np.abs(a.nets - b.nets).max() < 1e-12
