@@ -352,6 +352,37 @@ def convert(tp: Any, value: Any) -> Any:
 # Builtin functions
 
 
+def _resolve_hints(name: str, fn: Callable[..., Any], ignore: list[str]) -> dict[str, Any]:
+    """Parameter annotations as objects, resolved one by one.
+
+    An annotation that cannot be resolved (a name imported only under TYPE_CHECKING or
+    inside a function) is not checked; the developer is warned, except for the ``ctx``
+    parameter, whose annotation is never used.
+    """
+    try:
+        return typing.get_type_hints(fn)
+    except Exception:
+        pass
+    hints: dict[str, Any] = {}
+    unresolved: list[str] = []
+    namespace = getattr(fn, "__globals__", {})
+    for pname, ann in getattr(fn, "__annotations__", {}).items():
+        if not isinstance(ann, str):
+            hints[pname] = ann
+            continue
+        try:
+            # what typing.get_type_hints does, one annotation at a time
+            hints[pname] = eval(ann, namespace, {})  # noqa: S307 (developer's annotation)
+        except Exception:
+            if pname not in ignore and pname != "return":
+                unresolved.append(pname)
+    if unresolved:
+        warnings.warn(f"builtin {name}: cannot resolve annotations of "
+                      f"{', '.join(unresolved)}; they are not checked",
+                      RuntimeWarning, stacklevel=4)
+    return hints
+
+
 @dataclass(frozen=True)
 class _Param:
     name: str
@@ -392,16 +423,7 @@ class BuiltinFunction(Function):
         self.takes_ctx = takes_ctx
         self.bound = bound
         sig = inspect.signature(fn)
-        try:
-            hints = typing.get_type_hints(fn)
-        except Exception as exc:
-            # An annotation that cannot be resolved (a name imported only under
-            # TYPE_CHECKING...) would silently disable checking: say so to the developer
-            # and keep the annotations that are real objects.
-            warnings.warn(f"builtin {name}: cannot resolve annotations ({exc}); "
-                          "unresolved ones are not checked", RuntimeWarning, stacklevel=3)
-            hints = {k: v for k, v in getattr(fn, "__annotations__", {}).items()
-                     if not isinstance(v, str)}
+        hints = _resolve_hints(name, fn, list(sig.parameters)[:1] if takes_ctx else [])
         params = list(sig.parameters.values())
         if takes_ctx:
             if not params:

@@ -303,6 +303,16 @@ def test_unresolvable_annotations_warn_the_developer() -> None:
     def _t_unres(ctx: Ctx, x: NotDefinedAnywhere) -> None:  # noqa: F821
         return None
 
-    with pytest.warns(RuntimeWarning, match="cannot resolve annotations"):
+    with pytest.warns(RuntimeWarning, match="cannot resolve annotations of x"):
         builtin("_t_unres")(_t_unres)
     assert run("x = _t_unres(1);")["x"] is None
+
+    # a Ctx known only locally does not matter; the other annotations are still checked
+    def _t_local(ctx: LocalCtx, n: int) -> int:  # noqa: F821
+        return n
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        builtin("_t_local")(_t_local)
+    assert err("x = _t_local(1.5);").message == (
+        "_t_local(): argument `n` must be integer, got number 1.5")
