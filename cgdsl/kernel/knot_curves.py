@@ -34,12 +34,18 @@ curve piece (N for quadratic, N - 1 for cubic). The end points stay fixed under
 subdivision. With ``d = 0`` at an open end the doubled end point drops out and the
 curve becomes the usual clamped B-spline of the polygon there.
 
+Rational curves (``weights``): the rules are linear, so they act on the homogeneous
+points (w P, w) exactly as knot insertion does for NURBS; a quadratic with weights
+sqrt(1/2) at square corners and zero intervals at the edge midpoints is an exact circle.
+
 :func:`to_bspline` gives the explicit B-spline (degree, clamped knot vector, control
 points) as a :class:`cgdsl.kernel.bspline.BSplineCurve`. :func:`polygon_error_bound` gives
 a guaranteed bound on the distance between the polygon and the curve: with the Greville
 abscissae xi_j (control polygon L with L(xi_j) = P_j), C(t) - L(t) =
 sum_j N_j(t) (P_j - l(xi_j)) for the affine l that equals L on the piece of t (linear
 precision), so |C - L| <= max |P_j - l(xi_j)| over the control points active there.
+For rational curves the same bound is taken in homogeneous space and carried to the
+plane by the factor (1 + max |P|) / min w (see the function).
 
 Pure numpy; no lark, OCP, trimesh, no I/O.
 """
@@ -79,6 +85,7 @@ class KnotCurve:
         intervals: (N,) for degree 2; (N,) closed or (N - 1,) open for degree 3.
         closed: closed (periodic) or open (ends interpolated).
         levels: subdivision levels applied since the user's polygon.
+        weights: (N,) positive rational weights, or None (a polynomial curve).
     """
 
     degree: int
@@ -86,10 +93,19 @@ class KnotCurve:
     intervals: np.ndarray
     closed: bool
     levels: int = 0
+    weights: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.points.setflags(write=False)
         self.intervals.setflags(write=False)
+        if self.weights is not None:
+            self.weights.setflags(write=False)
+
+    def control(self) -> np.ndarray:
+        """The control points, homogeneous (w P, w) when rational: (N, d) or (N, d + 1)."""
+        if self.weights is None:
+            return self.points
+        return np.concatenate([self.points * self.weights[:, None], self.weights[:, None]], 1)
 
 
 def _interval_count(degree: int, n: int, closed: bool) -> int:
@@ -126,13 +142,18 @@ def _check_runs(degree: int, d: np.ndarray, closed: bool) -> None:
 
 
 def knot_curve(
-    points: Any, *, degree: int, closed: bool, intervals: Any = None
+    points: Any, *, degree: int, closed: bool, intervals: Any = None, weights: Any = None
 ) -> KnotCurve:
     """Validate a control polygon and its knot intervals (default: all 1 = uniform).
 
+    ``weights`` (one per point, > 0) make the curve rational: the rules then act on the
+    homogeneous points (w P, w), exactly as knot insertion does for NURBS, so conics
+    (circles) are exact.
+
     Raises:
         GeometryError: bad points. ParameterError: degree not 2 or 3, wrong interval
-        count, negative or non-finite intervals, a zero run that breaks the curve.
+        count, negative or non-finite intervals, a zero run that breaks the curve, bad
+        weights.
     """
     if degree not in (2, 3) or isinstance(degree, bool):
         raise ParameterError(f"degree must be 2 or 3, got {degree!r}")
@@ -160,7 +181,18 @@ def knot_curve(
             i = int(np.flatnonzero(d < 0)[0])
             raise ParameterError(f"knot interval {i} = {d[i]:g} is negative")
     _check_runs(degree, d, closed)
-    return KnotCurve(degree, p, d, closed)
+    w = None
+    if weights is not None:
+        try:
+            w = np.array(weights, dtype=np.float64).ravel()
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"weights must be numbers ({exc})") from None
+        if w.size != p.shape[0]:
+            raise ParameterError(f"{p.shape[0]} points need {p.shape[0]} weights, got {w.size}")
+        if not np.all(np.isfinite(w)) or np.any(w <= 0):
+            i = int(np.flatnonzero(~(np.isfinite(w) & (w > 0)))[0])
+            raise ParameterError(f"weight {i} = {w[i]:g} must be a finite number > 0")
+    return KnotCurve(degree, p, d, closed, 0, w)
 
 
 # --------------------------------------------------------------------------------------
@@ -264,13 +296,18 @@ def uniform_cubic_step(points: np.ndarray, closed: bool) -> np.ndarray:
 
 
 def _step(c: KnotCurve) -> KnotCurve:
+    h = c.control()  # the rules are linear: rational curves step in homogeneous space
     if c.degree == 2:
-        pts, d = quadratic_step(c.points, c.intervals, c.closed)
+        h, d = quadratic_step(h, c.intervals, c.closed)
     elif c.closed and np.all(c.intervals == c.intervals[0]):
-        pts, d = uniform_cubic_step(c.points, True), np.repeat(c.intervals / 2.0, 2)
+        h, d = uniform_cubic_step(h, True), np.repeat(c.intervals / 2.0, 2)
     else:
-        pts, d = cubic_step(c.points, c.intervals, c.closed)
-    return KnotCurve(c.degree, pts, d, c.closed, c.levels + 1)
+        h, d = cubic_step(h, c.intervals, c.closed)
+    if c.weights is None:
+        return KnotCurve(c.degree, h, d, c.closed, c.levels + 1)
+    w = np.ascontiguousarray(h[:, -1])
+    pts = np.ascontiguousarray(h[:, :-1] / w[:, None])
+    return KnotCurve(c.degree, pts, d, c.closed, c.levels + 1, w)
 
 
 def _budget(c: KnotCurve, levels: int) -> None:
@@ -319,13 +356,14 @@ def subdivide_to_tolerance(curve: KnotCurve, tol: float) -> tuple[KnotCurve, flo
 
 
 def _representation(c: KnotCurve, wrap: int) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Control points X and knots T of the curve (unclamped for closed curves).
+    """Control points X (homogeneous when rational) and knots T of the curve (unclamped
+    for closed curves).
 
     Closed: the periodic B-spline unrolled with ``wrap`` extra control points on each
     side beyond the p needed. Returns (X, T, a, b) with the domain [a, b].
     """
     p = c.degree
-    pts, d = c.points, c.intervals
+    pts, d = c.control(), c.intervals
     n = pts.shape[0]
     if c.closed:
         # Control j (j = 0..n+p-1) is P_{(j-1) mod n}, so that the domain [t_p, t_{n+p}]
@@ -397,21 +435,33 @@ def _compress_zero_runs(curve: KnotCurve) -> KnotCurve:
         drop_interval[np.arange(s + keep_run, e)] = True
     pts = pts[~drop_vertex]
     d = d[~drop_interval]
+    w = None
+    if curve.weights is not None:
+        w = np.ascontiguousarray((np.roll(curve.weights, -rot) if rot else curve.weights)
+                                 [~drop_vertex])
     return KnotCurve(p, np.ascontiguousarray(pts), np.ascontiguousarray(d), curve.closed,
-                     curve.levels)
+                     curve.levels, w)
+
+
+def _curve(p: int, knots: np.ndarray, x: np.ndarray, rational: bool) -> BSplineCurve:
+    """A BSplineCurve from (possibly homogeneous) control points."""
+    if not rational:
+        return BSplineCurve(p, knots, x)
+    w = x[:, -1]
+    return BSplineCurve(p, knots, x[:, :-1] / w[:, None], w)
 
 
 def to_bspline(curve: KnotCurve) -> BSplineCurve:
     """The explicit B-spline: degree, clamped knot vector (multiplicity p + 1 at the
-    ends), control points. Same curve as the polygon's limit.
+    ends), control points (and weights when rational). Same curve as the polygon's limit.
     """
     p = curve.degree
+    rational = curve.weights is not None
     curve = _compress_zero_runs(curve)
-    x, t, a, b = _representation(curve, 0)
     if curve.closed:
         # Clamp: raise the domain ends to multiplicity p, keep what lies between.
         x, t, a, b = _representation(curve, 1)
-        c = BSplineCurve(p, t, x)
+        c = _curve(p, t, x, rational)
         for end in (a, b):
             have = int(np.sum(c.knots == end))
             if have < p:
@@ -420,16 +470,18 @@ def to_bspline(curve: KnotCurve) -> BSplineCurve:
         # With knot a of multiplicity p starting at index s, C(a) is control s - 1.
         first_a = int(np.flatnonzero(kn == a)[0])
         first_b = int(np.flatnonzero(kn == b)[0])
-        pts = c.points[first_a - 1 : first_b]
+        keep = slice(first_a - 1, first_b)
         inner = kn[(kn > a) & (kn < b)]
         knots = np.concatenate([[a] * (p + 1), inner, [b] * (p + 1)])
-        return BSplineCurve(p, knots - a, pts)
+        w = None if c.weights is None else c.weights[keep]
+        return BSplineCurve(p, knots - a, c.points[keep], w)
+    x, t, a, b = _representation(curve, 0)
     # Open: drop controls whose basis vanishes (end knots of multiplicity > p + 1).
     while t[p + 1] == t[0] and x.shape[0] > p + 1:
         x, t = x[1:], t[1:]
     while t[-p - 2] == t[-1] and x.shape[0] > p + 1:
         x, t = x[:-1], t[:-1]
-    return BSplineCurve(p, t, x)
+    return _curve(p, t, x, rational)
 
 
 def polygon_error_bound(curve: KnotCurve) -> float:
@@ -467,4 +519,11 @@ def polygon_error_bound(curve: KnotCurve) -> float:
             diff = rows[c, jc] - p0[c] - offset * slope[c]
             dev2 += diff * diff
         bound = max(bound, float(np.sqrt(dev2[ok].max())))
+    if curve.weights is not None:
+        # The bound above is in homogeneous space, |L_H(t) - C_H(t)| <= delta. Segments
+        # project to segments, so the Cartesian polygon is the projection of L_H, and
+        # |h1/w1 - h2/w2| <= (|h1 - h2| + |h2/w2| |w1 - w2|) / w1 gives
+        # |L(t) - C(t)| <= delta (1 + max |P|) / min w (C lies in the hull of the P).
+        radius = float(np.linalg.norm(curve.points, axis=1).max())
+        bound *= (1.0 + radius) / float(curve.weights.min())
     return bound

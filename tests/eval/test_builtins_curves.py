@@ -107,6 +107,20 @@ def test_exact_member_from_script():
     np.testing.assert_allclose(np.array(n["at"]), PTS[3], atol=1e-14)
 
 
+def test_rational_circle_from_script():
+    n = names(
+        "s = sqrt(0.5);"
+        "c = bspline_subdivide([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1],"
+        " [1, -1]], degree=2, knots=[0, 1, 0, 1, 0, 1, 0, 1],"
+        " weights=[1, s, 1, s, 1, s, 1, s], tol=1e-3);"
+        "r = [for (t = [0 : 0.05 : 4]) norm(c.exact.evaluate(t))];"
+    )
+    assert np.abs(np.array(n["r"]) - 1).max() < 1e-12  # an exact circle
+    c = n["c"]
+    assert c.error_bound <= 1e-3
+    assert np.abs(np.linalg.norm(c.points, axis=1) - 1).max() <= c.error_bound
+
+
 def test_limit_points_and_bound_from_script():
     n = names("l = cut_limit_points(poly, lam=0.2, mu=0.3); e = cut_bound(poly, 0.2, 0.3, 4);")
     p = np.array(PTS)

@@ -324,3 +324,60 @@ def test_bad_input():
         subdivide_knot_curve(knot_curve(pts, degree=2, closed=True), 10**6)
     with pytest.raises(ParameterError):
         subdivide_to_tolerance(knot_curve(pts, degree=2, closed=True), 0.0)
+
+
+# ------------------------------------------------------------------------------------
+# Rational curves: the rules on homogeneous points
+
+
+def _circle() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    s = math.sqrt(0.5)
+    pts = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1.0]])
+    weights = np.array([1, s, 1, s, 1, s, 1, s])
+    # the edge midpoints carry zero intervals: double knots, the curve passes through them
+    intervals = np.array([0, 1, 0, 1, 0, 1, 0, 1.0])
+    return pts, weights, intervals
+
+
+def test_rational_quadratic_circle_is_exact_at_every_level():
+    pts, w, d = _circle()
+    c = knot_curve(pts, degree=2, closed=True, intervals=d, weights=w)
+    ts = np.linspace(0, 4, 1001)
+    for levels in (0, 1, 5):
+        f = subdivide_knot_curve(c, levels)
+        b = to_bspline(f)
+        assert b.rational
+        assert np.abs(np.linalg.norm(b.evaluate(ts), axis=1) - 1).max() < 1e-12
+        # the polygon is within its bound of the circle (vertices and edge midpoints)
+        bound = polygon_error_bound(f)
+        q = f.points
+        mids = 0.5 * (q + np.roll(q, -1, axis=0))
+        dev = np.abs(np.linalg.norm(np.r_[q, mids], axis=1) - 1).max()
+        assert dev <= bound
+        assert bound <= 4.5 * 4.0**-levels  # second order: a quarter per level
+    # independent: homogeneous points through scipy, then divided by the weight
+    ref, _ = reference(np.c_[pts * w[:, None], w], d, 2, True)
+    h = ref(ts[:-1])
+    assert np.abs(h[:, :2] / h[:, 2:] - to_bspline(c).evaluate(ts[:-1])).max() < 1e-12
+
+
+def test_rational_cubic_matches_homogeneous_reference():
+    n = 6
+    pts = RNG.normal(size=(n, 3))
+    w = RNG.uniform(0.5, 2.0, n)
+    for closed in (True, False):
+        d = intervals_for(3, n, closed)
+        c = knot_curve(pts, degree=3, closed=closed, intervals=d, weights=w)
+        ref, length = reference(np.c_[pts * w[:, None], w], d, 3, closed)
+        ts = np.linspace(0, length * (1 - 1e-13), 301)
+        h = ref(ts)
+        for f in (c, subdivide_knot_curve(c, 3)):
+            assert np.abs(to_bspline(f).evaluate(ts) - h[:, :3] / h[:, 3:]).max() < 1e-11
+
+
+def test_bad_weights():
+    pts, w, d = _circle()
+    with pytest.raises(ParameterError, match="weights"):
+        knot_curve(pts, degree=2, closed=True, intervals=d, weights=w[:3])
+    with pytest.raises(ParameterError, match="weight 1"):
+        knot_curve(pts, degree=2, closed=True, intervals=d, weights=[1, 0, 1, 1, 1, 1, 1, 1])

@@ -7,7 +7,7 @@ Script functions::
         contraction=undef, closed=true)                      -> a Polygon
     chaikin(poly, levels=undef, tol=undef, stop="bound", closed=true)   -> a Polygon
     bspline_subdivide(poly, degree=3, knots=undef, levels=undef, tol=undef,
-                      closed=true)                           -> a Polygon
+                      closed=true, weights=undef)            -> a Polygon
     cut_limit_points(poly, lam=1/4, mu=1/4, closed=true)     -> points on the limit curve
     cut_bound(poly, lam=1/4, mu=1/4, levels=..)              -> the (18.2.11) bound
 
@@ -33,8 +33,9 @@ than (18.2.12).
 the intervals (quadratic: one per vertex; cubic: one per edge, N - 1 for an open
 polygon; default all 1 = uniform). A zero interval is a repeated knot: a corner at that
 vertex for degree 2, and for degree 3 two zero intervals in a row make a corner at the
-vertex between them. ``tol`` subdivides until the guaranteed polygon-to-curve bound is
-below it.
+vertex between them. ``weights`` make the curve rational (the rules act on homogeneous
+points), e.g. an exact circle. ``tol`` subdivides until the guaranteed polygon-to-curve
+bound is below it.
 
 Results are polygons usable wherever polygons are (extrusions, booleans, export). Their
 ``error_bound`` is a guaranteed distance to the limit curve, and where the limit is a
@@ -257,13 +258,18 @@ def bspline_subdivide(
     levels: int | None = None,
     tol: float | None = None,
     closed: bool = True,
+    weights: list | None = None,
 ) -> Polygon:
     """Subdivide a B-spline control polygon by midpoint knot insertion (18.6.1, 18.7.1):
-    ``knots`` are knot intervals (degree 2: one per vertex; degree 3: one per edge)."""
+    ``knots`` are knot intervals (degree 2: one per vertex; degree 3: one per edge);
+    ``weights`` (one per point) make it a NURBS curve (exact circles and conics)."""
     pts, is_closed = _polygon(ctx, poly, closed)
-    if knots is not None and not all(is_number(v) for v in knots):
-        raise ctx.error("`knots` must be a list of numbers (knot intervals)", arg="knots")
-    curve = kk.knot_curve(pts, degree=int(degree), closed=is_closed, intervals=knots)
+    for name, values in (("knots", knots), ("weights", weights)):
+        if values is not None and not all(is_number(v) for v in values):
+            raise ctx.error(f"`{name}` must be a list of numbers", arg=name)
+    curve = kk.knot_curve(
+        pts, degree=int(degree), closed=is_closed, intervals=knots, weights=weights
+    )
     exact = kk.to_bspline(curve)
     if levels is not None and tol is not None:
         raise ctx.error("give only one of `levels` and `tol`")
