@@ -148,8 +148,14 @@ def threemf_model_xml(parts: list[tuple[np.ndarray, np.ndarray, str]]) -> bytes:
     return "".join(out).encode("utf-8")
 
 
-def threemf_bytes(parts: list[tuple[np.ndarray, np.ndarray, str]], compresslevel: int = 6) -> bytes:
-    """A complete 3MF package (zip) with fixed member dates: deterministic bytes."""
+def threemf_bytes(
+    parts: list[tuple[np.ndarray, np.ndarray, str]], compresslevel: int = 1
+) -> bytes:
+    """A complete 3MF package (zip) with fixed member dates: deterministic bytes.
+
+    Deflate level 1 by default: on a 1 M-triangle mesh it takes 1.06 s of CPU against
+    1.53 s at level 6, for a file 19 % larger (12.1 MB against 10.2 MB).
+    """
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w") as z:
         for member, data in (
