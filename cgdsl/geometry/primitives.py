@@ -206,7 +206,8 @@ def torus(
 ) -> Solid:
     """A ring torus about the z axis: major radius R (centre of the tube), minor radius r
     (tube), R > r > 0. ``fn`` sets the segments around z; the tube gets ``fn_minor``
-    segments, or by default as many as a circle of radius r would."""
+    segments, else ``fn * r / R`` (same segment length) when ``fn`` is given, else what
+    the ``fa``/``fs`` rule gives a circle of radius r."""
     R = _positive("torus major radius R", R)
     r = _positive("torus minor radius r", r)
     if r >= R:
