@@ -313,6 +313,5 @@ def cut_bound(
 
 @member(Polygon, "exact", property=True)
 def polygon_exact(ctx: Ctx, poly: Polygon) -> Any:
-    """The exact B-spline curve the polygon approximates (degree, domain, evaluate(t)), or
-    undef."""
+    """The exact B-spline curve (degree, domain, evaluate(t)) of the polygon, or undef."""
     return poly.exact
