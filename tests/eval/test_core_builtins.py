@@ -168,3 +168,12 @@ def test_export_twice_to_the_same_name_fails() -> None:
         evaluate_source('export([1], "a.json");\nexport([2], "a.json");')
     with pytest.raises(EvalError, match="nothing to export"):
         evaluate_source('export(undef, "a.json");')
+
+
+def test_str_never_truncates_silently() -> None:
+    from cgdsl.eval.evaluator import Limits
+
+    text = ev("str([for (i = [0 : 4999]) i])")
+    assert text.startswith("[0, 1, 2") and text.endswith("4998, 4999]")
+    with pytest.raises(EvalError, match="more than 100 characters"):
+        evaluate_source("r = str([for (i = [0 : 99]) i]);", limits=Limits(max_string=100))

@@ -406,7 +406,11 @@ def clamp(ctx: Ctx, x: float, lo: float, hi: float) -> float:
 @builtin("str")
 def str_(ctx: Ctx, *values: Any) -> str:
     """Concatenate values as text: str("w=", 60) = "w=60"."""
-    return "".join(v if isinstance(v, str) else show(v, 10_000) for v in values)
+    limit = ctx.interp.limits.max_string  # type: ignore[attr-defined]
+    text = "".join(v if isinstance(v, str) else show(v, limit + 1) for v in values)
+    if len(text) > limit:
+        raise ctx.error(f"the text would have more than {limit:,} characters")
+    return text
 
 
 @builtin("is_num")
