@@ -381,3 +381,56 @@ def test_bad_weights():
         knot_curve(pts, degree=2, closed=True, intervals=d, weights=w[:3])
     with pytest.raises(ParameterError, match="weight 1"):
         knot_curve(pts, degree=2, closed=True, intervals=d, weights=[1, 0, 1, 1, 1, 1, 1, 1])
+
+
+# ------------------------------------------------------------------------------------
+# The explicit B-spline is a valid OCCT curve (what the exact STEP writer hands on)
+
+
+def _occ(b):
+    from OCP.Geom import Geom_BSplineCurve
+    from OCP.gp import gp_Pnt
+    from OCP.TColgp import TColgp_Array1OfPnt
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+
+    pts = np.c_[b.points, np.zeros(len(b.points))] if b.dim == 2 else b.points
+    poles = TColgp_Array1OfPnt(1, len(pts))
+    for i, q in enumerate(pts, start=1):
+        poles.SetValue(i, gp_Pnt(*map(float, q)))
+    values, mults = np.unique(b.knots, return_counts=True)
+    kn = TColStd_Array1OfReal(1, len(values))
+    mu = TColStd_Array1OfInteger(1, len(values))
+    for i, (v, m) in enumerate(zip(values, mults), start=1):
+        kn.SetValue(i, float(v))
+        mu.SetValue(i, int(m))
+    if b.weights is None:
+        return Geom_BSplineCurve(poles, kn, mu, b.degree)
+    w = TColStd_Array1OfReal(1, len(pts))
+    for i, x in enumerate(b.weights, start=1):
+        w.SetValue(i, float(x))
+    return Geom_BSplineCurve(poles, w, kn, mu, b.degree)
+
+
+def test_explicit_bspline_is_a_valid_occt_curve():
+    pytest.importorskip("OCP.Geom")
+    pts, w, d = _circle()
+    curves = [
+        knot_curve(pts, degree=2, closed=True, intervals=d, weights=w),
+        knot_curve(
+            RNG.normal(size=(7, 3)), degree=3, closed=True, intervals=[1, 2, 0, 0, 1, 0.5, 1]
+        ),
+        knot_curve(RNG.normal(size=(6, 2)), degree=2, closed=False, intervals=[1, 0, 1, 2, 0, 1]),
+    ]
+    for curve in curves:
+        # the reference works on homogeneous points when the curve is rational
+        h = curve.control()
+        ref, length = reference(h, curve.intervals, curve.degree, curve.closed)
+        ts = np.linspace(0, length * (1 - 1e-13), 97)
+        want = ref(ts)
+        if curve.weights is not None:
+            want = want[:, :-1] / want[:, -1:]
+        for c in (curve, subdivide_knot_curve(curve, 2)):
+            occ = _occ(to_bspline(c))
+            got = np.array([[occ.Value(float(t)).Coord(k) for k in (1, 2, 3)] for t in ts])
+            assert np.abs(got[:, : want.shape[1]] - want).max() < 1e-11
+            assert occ.IsClosed() == curve.closed
