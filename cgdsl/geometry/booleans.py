@@ -23,7 +23,15 @@ from cgdsl.errors import GeometryError
 from cgdsl.geometry.meshes import make_solid, to_solid
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
-__all__ = ["to_manifold", "from_manifold", "union", "difference", "intersection", "boolean"]
+__all__ = [
+    "to_manifold",
+    "from_manifold",
+    "union",
+    "difference",
+    "intersection",
+    "boolean",
+    "hull",
+]
 
 _MANIFOLDS: weakref.WeakKeyDictionary[Solid, manifold3d.Manifold] = weakref.WeakKeyDictionary()
 
@@ -140,3 +148,30 @@ def difference(a: Any, b: Any, *more: Any) -> Solid:
 
 def intersection(a: Any, b: Any, *more: Any) -> Solid:
     return boolean("intersection", [a, b, *more])
+
+
+def hull(operands: Sequence[Any]) -> Solid:
+    """Convex hull of solids (closed surfaces and cages count as their meshes) and/or
+    (N, 3) point arrays, through manifold3d. The result is faceted (``Node("mesh")`` with
+    the operands as children): no exact form is replayed for it.
+
+    Raises:
+        GeometryError: nothing to hull, or all points coplanar (an empty hull).
+    """
+    points = []
+    solids = []
+    for k, x in enumerate(operands):
+        if isinstance(x, np.ndarray):
+            if x.ndim != 2 or x.shape[1] != 3 or not np.isfinite(x).all():
+                raise GeometryError(f"hull: operand {k + 1} must be finite (N, 3) points")
+            points.append(x)
+        else:
+            solids.append(_check_operand(x, "hull", _ordinal(k + 1)))
+    if not points and not solids:
+        raise GeometryError("hull: nothing to enclose")
+    pts = np.concatenate(points + [s.vertices for s in solids])
+    m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts, dtype=np.float64))
+    size = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
+    if m.is_empty() or m.volume() <= 1e-12 * size**3:
+        raise GeometryError("hull: the points are coplanar or fewer than 4 (the hull is flat)")
+    return from_manifold(m, Node("mesh", {"op": "hull"}, children=tuple(solids)))

@@ -96,3 +96,15 @@ def test_a_solid_that_lies_about_being_closed_is_rejected_by_manifold():
     liar = make_solid(b.vertices, b.triangles[:-1], Node("mesh", {}), closed=True, name="liar")
     with pytest.raises(GeometryError, match="manifold3d rejects solid 'liar': NotManifold"):
         B.union(P.box(2), liar)
+
+
+def test_hull_of_points_and_solids():
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    inner = np.random.default_rng(1).uniform(0.1, 0.9, (50, 3))
+    assert _check(B.hull([np.vstack([corners, inner])])) == pytest.approx(1.0, rel=1e-12)
+    # Two unit spheres 4 apart: a capsule, 4/3 pi + pi * 4 for the exact shape; the
+    # inscribed polyhedra stay just below it.
+    caps = B.hull([P.sphere(1, fn=64), T.translate([4, 0, 0], P.sphere(1, fn=64))])
+    assert _check(caps) == pytest.approx(4 / 3 * math.pi + 4 * math.pi, rel=5e-3)
+    with pytest.raises(GeometryError, match="flat"):
+        B.hull([np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)])

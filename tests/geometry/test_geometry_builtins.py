@@ -164,3 +164,11 @@ def test_import_mesh_relative_to_the_script(tmp_path):
     (tmp_path / "bad.cg").write_text('c = import_mesh("../../etc/passwd.obj");\n')
     with pytest.raises(CgdslError):
         cgdsl.run(tmp_path / "bad.cg")
+
+
+def test_hull_builtin():
+    n = names("a = hull(cube(1), translate([2, 0, 0]) cube(1));"
+              "b = hull([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]);")
+    assert volume(n["a"]) == pytest.approx(3.0)
+    assert volume(n["b"]) == pytest.approx(1 / 6)
+    assert "flat" in error("a = hull([[0, 0, 0], [1, 0, 0], [0, 1, 0]]);")

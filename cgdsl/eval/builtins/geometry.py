@@ -400,6 +400,29 @@ def intersection(ctx: Ctx, a: Any, *more: Any) -> Solid:
     return _boolean(ctx, "intersection", a, more)
 
 
+@builtin("hull")
+def hull(ctx: Ctx, a: Any, *more: Any) -> Solid:
+    """Convex hull of solids and/or lists of 3D points (``hull(sphere(1), translate([5, 0,
+    0]) sphere(1))`` is a capsule); faceted in STEP."""
+    items: list[Any] = []
+    for k, x in enumerate((a, *more)):
+        if isinstance(x, (Solid, Surface, ControlMesh)):
+            items.append(x)
+        elif (
+            isinstance(x, tuple)
+            and x
+            and all(isinstance(i, (Solid, Surface, ControlMesh)) for i in x)
+        ):
+            items.extend(x)
+        else:
+            items.append(ctx.points(x, f"operand {k + 1}", dims=3))
+    result = booleans.hull(items)
+    import dataclasses
+
+    assert result.node is not None
+    return dataclasses.replace(result, node=dataclasses.replace(result.node, span=ctx.span))
+
+
 # ----------------------------------------------------------------------------------------
 # Members
 
