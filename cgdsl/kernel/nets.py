@@ -803,14 +803,27 @@ def _cut_to_tolerance(net: RectNet, method: str, lam: Any, mu: Any, sigma: Any, 
         raise ParameterError(f"`tol` must be a positive number, got {tol}")
     prm = tuple(float(v) for v in (lam, mu, sigma, tau))
     out = cut_net(net, method, *prm, levels=levels, check=check)
-    while net_error_bound(out, *prm) > tol:
-        if out.rows * out.columns * 4 > MAX_NET_POINTS:
+    bound = net_error_bound(out, *prm)
+    B = max(prm[0] + prm[1], prm[2] + prm[3], 1 - prm[0] - prm[1], 1 - prm[2] - prm[3])
+    while bound > tol:
+        # Predict the levels still needed from the bound's observed rate (never slower
+        # than B per level once the twist term has died out) and refuse early, before
+        # refining towards a budget that cannot be met.
+        nxt = cut_net(out, method, *prm, levels=1, check=False) if out.rows * out.columns * 4 \
+            <= MAX_NET_POINTS else None
+        if nxt is None:
+            need = None
+        else:
+            nb = net_error_bound(nxt, *prm)
+            rate = min(max(nb / bound, B), 0.999) if bound > 0 else B
+            need = 0 if nb <= tol else int(np.ceil(np.log(tol / nb) / np.log(rate)))
+        if nxt is None or nxt.rows * nxt.columns * 4**need > MAX_NET_POINTS:
             raise BudgetError(
-                f"affine-frame cutting: tolerance {tol:g} not reached within the budget of "
-                f"{MAX_NET_POINTS:,} points (bound {net_error_bound(out, *prm):.3g} at "
-                f"{out.rows} x {out.columns} points); ask for a larger tol"
+                f"affine-frame cutting: tolerance {tol:g} is out of reach within the budget "
+                f"of {MAX_NET_POINTS:,} points (bound {bound:.3g} at {out.rows} x "
+                f"{out.columns} points); ask for a larger tol"
             )
-        out = cut_net(out, method, *prm, levels=1, check=False)
+        out, bound = nxt, nb
     return out
 
 

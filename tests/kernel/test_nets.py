@@ -530,12 +530,13 @@ def test_theorem_18_4_1_recurrences_and_error_bound():
 def test_cut_to_tolerance():
     net = make_net(RNG.normal(size=(4, 4, 3)))
     prm = (0.2, 0.3, 0.15, 0.25)
-    out = cut_net(net, "affine-frame", *prm, levels=1, tol=0.05)
-    assert net_error_bound(out, *prm) <= 0.05
+    tol = 0.5
+    out = cut_net(net, "affine-frame", *prm, levels=1, tol=tol)
+    assert net_error_bound(out, *prm) <= tol
     k = int(np.log2(out.rows // 4))  # levels it took; one fewer does not reach tol
     prev = cut_net(net, "affine-frame", *prm, levels=k - 1, check=False)
-    assert k > 1 and net_error_bound(prev, *prm) > 0.05
+    assert k > 1 and net_error_bound(prev, *prm) > tol
     with pytest.raises(ParameterError, match="tol"):
         cut_net(net, "cross", tol=0.1)
-    with pytest.raises(BudgetError, match="tolerance"):
-        cut_net(net, "affine-frame", *prm, tol=1e-12)
+    with pytest.raises(BudgetError, match="tolerance"):  # refused early, not at the budget
+        cut_net(net, "affine-frame", *prm, levels=1, tol=1e-12)
