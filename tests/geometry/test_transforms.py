@@ -80,3 +80,19 @@ def test_polygon_2d_stays_2d_under_planar_transforms():
 def test_bad_transforms_raise(call):
     with pytest.raises(GeometryError):
         call()
+
+
+def test_cages_and_surfaces_move_with_their_tags():
+    from cgdsl.eval.builtins.surfaces import box_cage_mesh
+    from cgdsl.eval.surfaces import subdivide
+
+    cage = box_cage_mesh((2.0, 2.0, 2.0), (1, 1, 1))
+    moved = T.translate([1, 0, 0], cage)
+    np.testing.assert_allclose(moved.vertices, cage.vertices + [1, 0, 0])
+    assert moved.topology is cage.topology
+    surf = subdivide(cage, "catmull-clark", 1)
+    turned = T.rotate([0, 0, 90], surf)
+    np.testing.assert_allclose(turned.mesh.vertices[:, 0], -surf.mesh.vertices[:, 1], atol=1e-15)
+    np.testing.assert_allclose(turned.cage.vertices[:, 1], surf.cage.vertices[:, 0], atol=1e-15)
+    with pytest.raises(GeometryError, match="mirror the built solid"):
+        T.mirror([1, 0, 0], cage)
