@@ -128,13 +128,14 @@ def _show_number(x: float) -> str:
 
 def show(value: Any, limit: int = 200) -> str:
     """Render a value as the script would write it (used by echo, str and messages)."""
-    text = _show(value)
+    text = _show(value, limit)
     if len(text) > limit:
         text = text[: limit - 3] + "..."
     return text
 
 
-def _show(value: Any) -> str:
+def _show(value: Any, limit: int = 1 << 62) -> str:
+    """Render ``value``; lists stop growing once past ``limit`` (the caller cuts)."""
     if value is None:
         return "undef"
     if isinstance(value, (bool, np.bool_)):
@@ -144,7 +145,15 @@ def _show(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
     if isinstance(value, tuple):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
+        parts: list[str] = []
+        size = 1
+        for v in value:
+            part = _show(v, limit - size)
+            parts.append(part)
+            size += len(part) + 2
+            if size > limit:  # no need to render the rest of a huge list
+                break
+        return "[" + ", ".join(parts) + "]"
     if isinstance(value, Function):
         return f"<{value.describe()}>"
     if isinstance(value, Record):
