@@ -310,3 +310,52 @@ def test_rows_sum_to_one_with_random_intervals_and_zeros():
         sl = RNG.uniform(0.1, 2, (t.n_edges, 2))
         st = nu.nu_doo_sabin_step(t, sl)
         np.testing.assert_allclose(np.asarray(st.matrix.sum(axis=1)).ravel(), 1.0, atol=1e-13)
+
+
+def _cylinder(rows: int, cols: int):
+    faces = [[j * cols + k, j * cols + (k + 1) % cols, (j + 1) * cols + (k + 1) % cols,
+              (j + 1) * cols + k] for j in range(rows - 1) for k in range(cols)]
+    return topology_from_faces(faces=faces), np.arange(rows * cols).reshape(rows, cols)
+
+
+def test_nuds_boundary_converges_to_the_nu_quadratic_of_the_boundary_loop():
+    """Open cylinder (boundary loops without corners): two steps of the "chaikin" rule
+    make the bottom loop two midpoint insertions of its periodic NU quadratic B-spline
+    (the u-intervals of its vertices), so its limit is that curve."""
+    rows, cols = 4, 7
+    topo, ids = _cylinder(rows, cols)
+    rng = np.random.default_rng(31)
+    du, dv = rng.uniform(0.3, 2.5, cols), rng.uniform(0.3, 2.5, rows)
+    j_of, k_of = np.divmod(topo.edges, cols)  # grid row / column of each slot's vertex
+    along_u = (j_of[:, 0] == j_of[:, 1])[:, None]
+    slots = np.where(along_u, du[k_of], dv[j_of])  # vertex intervals along u / along v
+    P = rng.normal(size=(rows * cols, 3))
+    steps = nu.nu_refine(topo, nu.NU_DS, slots, 2)
+    X1 = steps[0].matrix @ P
+    X2 = steps[1].matrix @ X1
+    ids1 = ref.ds_split_ids(topo, ids, (False, True))
+    ids2 = ref.ds_split_ids(steps[0].topology, ids1, (False, True))
+
+    def halves(d):
+        return np.stack([d / 2, np.roll(d, -1) / 2], axis=1).ravel()
+
+    R1 = ref.refine_periodic(P[ids[0]], du, 2)
+    R2 = ref.refine_periodic(R1, halves(du), 2)
+    np.testing.assert_allclose(X1[ids1[0]], R1, atol=1e-12)
+    np.testing.assert_allclose(X2[ids2[0]], R2, atol=1e-12)
+
+
+def test_nucc_edge_only_boundary_two_levels_on_a_cylinder():
+    rows, cols = 4, 6
+    topo, ids = _cylinder(rows, cols)
+    rng = np.random.default_rng(32)
+    d = rng.uniform(0.3, 2.5, topo.n_edges)
+    P = rng.normal(size=(rows * cols, 3))
+    steps = nu.nu_refine(topo, nu.NU_CC, d, 2)
+    loop = ids[0]
+    ld = d[topo.edge_index(np.stack([loop, np.roll(loop, -1)], axis=1))]
+    R2 = ref.refine_periodic(ref.refine_periodic(P[loop], ld, 3), np.repeat(ld / 2, 2), 3)
+    ids1 = ref.quad_split_ids(topo, ids, (False, True))
+    ids2 = ref.quad_split_ids(steps[0].topology, ids1, (False, True))
+    X2 = steps[1].matrix @ (steps[0].matrix @ P)
+    np.testing.assert_allclose(X2[ids2[0]], R2, atol=1e-12)
