@@ -602,6 +602,15 @@ class BuiltinFunction(Function):
                         interp.warn(_prefixed(self.name, str(w.message)), span)
                     else:
                         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        if isinstance(result, np.ndarray) and result.ndim and result.size:
+            # arrays become tuples of Python floats (~30x the memory): refuse huge ones
+            limits = getattr(interp, "limits", None)
+            most = getattr(limits, "max_list", None)
+            if most is not None and result.shape[0] > most:
+                raise BudgetError(
+                    f"{self.name}: the result has {result.shape[0]:,} items, too many for a "
+                    f"script list (limit {most:,})", span,
+                    "keep the value as geometry; read counts or single items instead")
         return to_value(result)
 
 

@@ -316,3 +316,11 @@ def test_unresolvable_annotations_warn_the_developer() -> None:
         builtin("_t_local")(_t_local)
     assert err("x = _t_local(1.5);").message == (
         "_t_local(): argument `n` must be integer, got number 1.5")
+
+
+def test_huge_array_results_are_refused_not_materialized() -> None:
+    from cgdsl.errors import BudgetError
+    from cgdsl.eval.evaluator import Limits
+
+    with pytest.raises(BudgetError, match="too many for a script list"):
+        evaluate_source("x = _t_floats([for (i = [0:99]) i]);", limits=Limits(max_list=50))
