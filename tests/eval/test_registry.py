@@ -322,5 +322,10 @@ def test_huge_array_results_are_refused_not_materialized() -> None:
     from cgdsl.errors import BudgetError
     from cgdsl.eval.evaluator import Limits
 
-    with pytest.raises(BudgetError, match="too many for a script list"):
-        evaluate_source("x = _t_floats([for (i = [0:99]) i]);", limits=Limits(max_list=50))
+    @builtin("_t_zeros")
+    def _t_zeros(ctx: Ctx, n: int) -> np.ndarray:
+        return np.zeros((n, 3))
+
+    with pytest.raises(BudgetError, match="the result has 100 items, too many for a script"):
+        evaluate_source("x = _t_zeros(100);", limits=Limits(max_list=50))
+    assert len(evaluate_source("x = _t_zeros(50);", limits=Limits(max_list=50)).names["x"]) == 50
