@@ -359,3 +359,24 @@ def test_nucc_edge_only_boundary_two_levels_on_a_cylinder():
     ids2 = ref.quad_split_ids(steps[0].topology, ids1, (False, True))
     X2 = steps[1].matrix @ (steps[0].matrix @ P)
     np.testing.assert_allclose(X2[ids2[0]], R2, atol=1e-12)
+
+
+def test_nuds_quad_rule_is_18_7_3_and_18_7_4():
+    """(18.7.3)/(18.7.4) on one quad A, B, D, C (B, C the neighbours of A, D diagonal):
+    a = A's interval towards B, b = B's, c = A's towards C, d = C's; D has B's column
+    and C's row, as on a tensor grid. F_A = (V + A)/2 + ac (B + C - A - D) / 4(ad+ac+bc+bd),
+    V = (bd A + ad B + bc C + ac D) / (bd + ad + bc + ac)."""
+    rng = np.random.default_rng(187)
+    t = topology_from_faces(faces=[[0, 1, 3, 2]])  # A=0, B=1, D=3, C=2 counter-clockwise
+    A, B, C, D = 0, 1, 2, 3
+    for _ in range(20):
+        a, b, c, d = rng.uniform(0.1, 3, 4)
+        want = {(A, B): a, (B, A): b, (A, C): c, (C, A): d, (B, D): c, (D, B): d,
+                (C, D): a, (D, C): b}
+        slots = np.array([[want[(int(x), int(y))], want[(int(y), int(x))]] for x, y in t.edges])
+        P = rng.normal(size=(4, 3))
+        Q = nu.nu_doo_sabin_step(t, slots, boundary="none").matrix @ P
+        s4 = b * d + a * d + b * c + a * c
+        V = (b * d * P[A] + a * d * P[B] + b * c * P[C] + a * c * P[D]) / s4
+        FA = (V + P[A]) / 2 + a * c * (P[B] + P[C] - P[A] - P[D]) / (4 * s4)
+        np.testing.assert_allclose(Q[0], FA, atol=1e-13)  # fine vertex 0 = corner of A
