@@ -82,6 +82,7 @@ __all__ = [
     "net_signed_volume",
     "net_differences",
     "net_error_bound",
+    "chaikin_net_bspline",
 ]
 
 #: Largest number of fine net points any call may produce (about 400 MB at 3D doubles
@@ -1050,3 +1051,32 @@ def net_error_bound(net: RectNet, lam: float = 0.25, mu: float = 0.25, sigma: fl
     step = max(lam, mu) + max(sigma, tau)
     delta, nabla = net_differences(net)
     return step / (1 - B) * (delta + B * nabla / (1 - C))
+
+
+# ----------------------------------------------------------------------------- exact form
+
+
+def chaikin_net_bspline(net: RectNet) -> Any:
+    """The exact limit of cross (or one-way) cutting with Chaikin ratios (all 1/4): a
+    uniform biquadratic B-spline surface (a kernel ``BSplineSurface``, for exact STEP).
+
+    Each cut is midpoint knot insertion, so the limit is the B-spline of the net with
+    uniform knots. An open direction uses the boundary rule P_-1 = P_0: the polygon with
+    doubled end points (P_0, P_0, P_1, .., P_n-1, P_n-1), whose first and last spans are
+    the straight pieces from P_0 towards (P_0 + P_1) / 2; a closed direction wraps two
+    points. Knots are 0, 1, 2, ...; the domain is [2, n + 2] in each direction (n points).
+    The limit point (18.4.7) of cell (i, j) is at the knots (i + 3, j + 3) of an open net,
+    (i + 2, j + 2) of a closed one.
+    """
+    from cgdsl.kernel.bspline import BSplineSurface
+
+    if net.dim != 3:
+        raise GeometryError("the exact B-spline form needs a 3D net")
+    P = net.points
+    idx = []
+    for n, closed in ((P.shape[0], net.closed_i), (P.shape[1], net.closed_j)):
+        idx.append(np.arange(n + 2) % n if closed else np.r_[0, np.arange(n), n - 1])
+    ctrl = P[idx[0]][:, idx[1]]
+    ku = np.arange(ctrl.shape[0] + 3, dtype=np.float64)
+    kv = np.arange(ctrl.shape[1] + 3, dtype=np.float64)
+    return BSplineSurface(2, 2, ku, kv, ctrl)

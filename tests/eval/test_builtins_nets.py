@@ -169,3 +169,12 @@ def test_cut_net_to_a_tolerance():
     assert r["l"] == s.levels == int(np.log2(s.options["rows"] / 4)) and s.levels >= 2
     with pytest.raises(CgdslError, match="tol"):
         run('s = cut_net(pts, method="cross", tol=0.1);')
+
+
+def test_net_bspline_builtin():
+    r = names("b = net_bspline(pts); d = b.domain; p = b.evaluate(3, 4);"
+              "q = net_limit_points(pts);")
+    assert r["d"] == ((2.0, 6.0), (2.0, 7.0))
+    # At the knots (i + 3, j + 3) (open net: one doubled point first) the surface passes
+    # through the cell limit points (18.4.7).
+    np.testing.assert_allclose(np.array(r["p"]).ravel(), np.array(r["q"])[0][1], atol=1e-12)

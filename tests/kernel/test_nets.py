@@ -16,6 +16,7 @@ from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterErro
 from cgdsl.kernel.nets import (
     NET_METHODS,
     cell_planarity,
+    chaikin_net_bspline,
     check_net_smoothness,
     cross_cut_matrix,
     cut_net,
@@ -540,3 +541,40 @@ def test_cut_to_tolerance():
         cut_net(net, "cross", tol=0.1)
     with pytest.raises(BudgetError, match="tolerance"):  # refused early, not at the budget
         cut_net(net, "affine-frame", *prm, levels=1, tol=1e-12)
+
+
+def tensor_bspline(ctrl: np.ndarray, h: float, o: float, u: np.ndarray, v: np.ndarray):
+    """Uniform biquadratic B-spline, knots o + h k, evaluated by scipy on the grid u x v."""
+    nu, nv = ctrl.shape[:2]
+    ku, kv = o + h * np.arange(nu + 3), o + h * np.arange(nv + 3)
+    along_v = np.array([BSpline(kv, ctrl[i], 2)(v) for i in range(nu)])
+    return np.array([BSpline(ku, along_v[:, k], 2)(u) for k in range(len(v))]).transpose(1, 0, 2)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_chaikin_net_bspline_is_the_limit(closed):
+    """Open directions: P_-1 = P_0 makes the doubled-end polygon, and each Chaikin step is
+    midpoint knot insertion on it: the refined (doubled) net with knots 1 + k/2 (then
+    1.5 + k/4) defines the same surface as the coarse one with knots k."""
+    N, M = 4, 5
+    P = RNG.normal(size=(N, M, 3))
+    net = make_net(P, closed, closed)
+    S = chaikin_net_bspline(net)
+    (u0, u1), (v0, v1) = S.domain
+    assert S.domain == ((2.0, N + 2.0), (2.0, M + 2.0))
+    u = np.linspace(u0, u1, 9)
+    v = np.linspace(v0, v1, 11)
+    coarse = tensor_bspline(np.asarray(S.points), 1.0, 0.0, u, v)
+    np.testing.assert_allclose(S.evaluate_grid(u, v), coarse, atol=1e-12)
+    fine = cut_net(net, "cross", levels=2).points
+    if closed:
+        ext = fine[np.arange(4 * N + 2) % (4 * N)][:, np.arange(4 * M + 2) % (4 * M)]
+        o = 0.75  # the periodic indexing shifts by h/2 per level
+    else:
+        ext = fine[np.r_[0, np.arange(4 * N), 4 * N - 1]][:, np.r_[0, np.arange(4 * M), 4 * M - 1]]
+        o = 1.5  # o' = o + h per level for the doubled-end indexing
+    np.testing.assert_allclose(tensor_bspline(ext, 0.25, o, u, v), coarse, atol=1e-12)
+    # The boundary of an open net is the quadratic B-spline of the boundary polygon alone.
+    if not closed:
+        row = BSpline(np.arange(M + 5.0), P[0][np.r_[0, np.arange(M), M - 1]], 2)(v)
+        np.testing.assert_allclose(coarse[0], row, atol=1e-12)

@@ -13,6 +13,7 @@ Script functions::
     affine_frame_limits(cage, mu=1/4, lam=undef)       -> exact face limit points (Thm 18.5.1)
     net_planarity(net)                                 -> largest relative non-planarity of a cell
     planar_quad_net(first_row, first_column, alpha=1, beta=1) -> a net of flat quads
+    net_bspline(net)                -> exact limit of Chaikin cross cutting (biquadratic B-spline)
 
 ``points`` is a list of rows (index i) of 2D or 3D points (index j). Methods:
 "one-way", "cross", "parallel-line", "affine-frame". Directions of the ratios at vertex
@@ -43,6 +44,7 @@ from cgdsl.kernel.nets import (
     NET_METHODS,
     RectNet,
     cell_planarity,
+    chaikin_net_bspline,
     cut_net,
     make_net,
     net_error_bound,
@@ -364,3 +366,11 @@ def planar_quad_net_builtin(ctx: Ctx, first_row: Any, first_column: Any, alpha: 
     shape = (max(len(col) - 1, 1), max(len(row) - 1, 1))
     return planar_quad_net(row, col, _cell_values(ctx, alpha, "alpha", shape),
                            _cell_values(ctx, beta, "beta", shape))
+
+
+@builtin("net_bspline")
+def net_bspline(ctx: Ctx, net: Any) -> Any:
+    """The exact limit of cross (or one-way) cutting with Chaikin ratios (all 1/4): a
+    uniform biquadratic B-spline surface (domain [2, n + 2] per direction); open
+    boundaries follow the rule P[-1] = P[0]."""
+    return chaikin_net_bspline(_as_net(ctx, net))
