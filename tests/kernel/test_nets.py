@@ -578,3 +578,23 @@ def test_chaikin_net_bspline_is_the_limit(closed):
     if not closed:
         row = BSpline(np.arange(M + 5.0), P[0][np.r_[0, np.arange(M), M - 1]], 2)(v)
         np.testing.assert_allclose(coarse[0], row, atol=1e-12)
+
+
+def test_one_way_two_step_algorithm_18_3_1():
+    N, M = 3, 4
+    P = RNG.normal(size=(N, M, 3))
+    prm = (0.2, 0.3, 0.15, 0.25)
+    one = cut_net(make_net(P), "one-way", *prm, levels=2, levels_i=1, check=False).points
+    assert one.shape == (2 * N, 4 * M, 3)
+    # Reference: k = 2 cuts of every row polygon (along j), then h = 1 of every column.
+    rows = P
+    for _ in range(2):
+        rows = np.array([cut_polygon_1d(r, np.full(len(r), prm[0]), np.full(len(r), prm[1]),
+                                        False) for r in rows])
+    ref = np.array([cut_polygon_1d(rows[:, j], np.full(N, prm[3]), np.full(N, prm[2]), False)
+                    for j in range(rows.shape[1])]).transpose(1, 0, 2)
+    np.testing.assert_allclose(one, ref, atol=1e-14)
+    # Constant ratios: k + k one-way cuts equal k cross cuts (the two directions commute).
+    a = cut_net(make_net(P), "one-way", *prm, levels=2, check=False).points
+    b = cut_net(make_net(P), "cross", *prm, levels=2, check=False).points
+    np.testing.assert_allclose(a, b, atol=1e-14)
