@@ -21,7 +21,7 @@ from cgdsl.kernel.intersect_surfaces import (
     refine_pairs,
 )
 
-METHODS = ["subdivision", "affine-frame"]
+METHODS = ["subdivision", "affine-frame", "difference"]
 
 
 def seg_distance(x: np.ndarray, poly: np.ndarray, closed: bool) -> np.ndarray:
@@ -207,3 +207,21 @@ def test_bad_input() -> None:
     flat2d = BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], np.zeros((2, 2, 2)))
     with pytest.raises(GeometryError):
         intersect_surfaces(flat2d, s, tol=1e-6)
+
+
+def test_difference_matrices_give_exact_cell_corners() -> None:
+    # (11.10.13)/(11.10.14): D = H1 P H2^T; (11.10.10)/(11.10.20): neighbours by E shifts
+    # with E of size (m+1); (11.10.9): corners from d11, d21, d12, d22. Checked against
+    # direct evaluation at the grid parameters, in every piece, walking in all directions.
+    from cgdsl.kernel.intersect_difference import DifferenceGrid, shift_matrix
+
+    assert np.array_equal(shift_matrix(4), np.eye(4) + np.eye(4, k=1))
+    rng = np.random.default_rng(12)
+    for surf in (height_field(rng, 7, 0.2), sphere(1.3)):
+        g = DifferenceGrid(surf, 0.01)
+        walk = [(0, 0), (1, 0), (2, 0), (2, 1), (1, 1), (0, 1), (0, 2)]
+        far = [(g.grid[0] - 1, g.grid[1] - 1), (g.k, g.k - 1), (g.grid[0] // 2, 3)]
+        for ci, cj in walk + far:
+            u0, u1, v0, v1 = g.cell_box(ci, cj)
+            ref = surf.evaluate(np.array([u0, u1, u1, u0]), np.array([v0, v0, v1, v1]))
+            assert np.allclose(g.corners(ci, cj), ref, atol=1e-11)
