@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import argparse
 import time
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
 
+from cgdsl.errors import CgdslWarning
 from cgdsl.kernel.curves import corner_cut
 
 
@@ -58,6 +60,8 @@ def main() -> None:
     ap.add_argument("--levels", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    # the scalar-only schedule warns that it falls back to per-vertex calls: expected here
+    warnings.simplefilter("ignore", CgdslWarning)
     n, levels = args.vertices, args.levels
     out_points = n * 2**levels
 
