@@ -324,3 +324,29 @@ def test_quads_mu_one_third_is_not_quasi_g1():
     ev = nff_eigenvalues(4, 1 / 3)
     assert ev[1] == pytest.approx(1 / 3) and ev[2] == pytest.approx(-1 / 3)
     assert warns(check_affine_frame_g1, t, 1 / 3) and not warns(check_affine_frame_g1, t, 0.3)
+
+
+def test_boundary_rule_with_corners_and_a_three_face_boundary_vertex():
+    """Half-disk fan: boundary vertex 0 has 3 faces (a V-face whose closing edge lies on
+    the boundary), vertices 1 and 4 have one face (corners, kept), 2 and 3 have two."""
+    ang = np.radians([0, 45, 100, 180])
+    X = np.concatenate([[[0, 0, 0]], np.stack([np.cos(ang), np.sin(ang),
+                                                 0.3 * RNG.normal(size=4)], 1)])
+    t = topology_from_faces(faces=[[0, 1, 2], [0, 2, 3], [0, 3, 4]])
+    lam, mu = 0.2, 0.3
+    ft, Y, _ = affine_frame(t, X, mu=mu, lam=lam, levels=1, check=False)
+    coarse, loop = boundary_loop(t, X)
+    n = len(loop)
+    expected = []
+    for k, v in enumerate(loop):
+        u, w = X[loop[k - 1]], X[loop[(k + 1) % n]]
+        if t.vertex_face_count[v] == 1:
+            expected.append(X[v])
+        else:
+            expected += [X[v] + lam * (u - X[v]), X[v] + mu * (w - X[v])]
+    fine, _ = boundary_loop(ft, Y)
+    ref = np.array(expected)
+    assert len(fine) == len(ref)
+    k = int(np.argmin(np.linalg.norm(fine - ref[0], axis=1)))
+    np.testing.assert_allclose(np.roll(fine, -k, axis=0), ref, atol=1e-14)
+    assert ft.euler_characteristic() == 1
