@@ -350,3 +350,19 @@ def test_boundary_rule_with_corners_and_a_three_face_boundary_vertex():
     k = int(np.argmin(np.linalg.norm(fine - ref[0], axis=1)))
     np.testing.assert_allclose(np.roll(fine, -k, axis=0), ref, atol=1e-14)
     assert ft.euler_characteristic() == 1
+
+
+def test_face_normals_of_planar_ngons_and_their_successors():
+    t, X = prism(6)
+    X = X.copy()
+    X[:6, 2] = 0.0  # planar caps (Theorem 18.5.2 asks for planar non-quads)
+    X[6:, 2] = 1.0
+    n = face_limit_normals(t, X, 0.2)
+    np.testing.assert_allclose(n[0], [0, 0, -1], atol=1e-12)  # bottom cap faces down
+    np.testing.assert_allclose(n[1], [0, 0, 1], atol=1e-12)
+    ft, Y, _ = affine_frame(t, X, mu=0.2, levels=5, check=False)
+    for f in range(t.n_faces):
+        q = face_points(ft, Y, f)
+        # Newell normal of the shrunken face (independent of the a x b formula).
+        nw = np.cross(q, np.roll(q, -1, axis=0)).sum(0)
+        assert nw @ n[f] / np.linalg.norm(nw) > 1 - 1e-6
