@@ -133,9 +133,9 @@ def _levels_or_tol(levels: int | None, tol: float | None) -> tuple[int | None, f
     return levels, tol
 
 
-def _chaikin_exact(pts: np.ndarray, closed: bool) -> tuple[Any, float]:
-    curve = kk.knot_curve(pts, degree=2, closed=closed)
-    return kk.to_bspline(curve), kk.polygon_error_bound(curve)
+def _chaikin_exact(pts: np.ndarray, closed: bool) -> Any:
+    """Chaikin's limit: the uniform quadratic B-spline of the polygon (seed ends if open)."""
+    return kk.to_bspline(kk.knot_curve(pts, degree=2, closed=closed))
 
 
 @builtin("cut")
@@ -192,7 +192,7 @@ def _result(
     if isinstance(lam, float) and isinstance(mu, float) and lam == mu == kc.CHAIKIN:
         # Chaikin is the uniform quadratic B-spline: exact curve, and a second guaranteed
         # bound (control polygon vs B-spline) that is usually much tighter.
-        exact, _ = _chaikin_exact(pts, closed)
+        exact = _chaikin_exact(pts, closed)
         fine = kk.KnotCurve(2, np.array(res.points), np.ones(len(res.points)), closed)
         bound = min(bound if bound is not None else np.inf, kk.polygon_error_bound(fine))
     if not res.bound_guaranteed:
