@@ -12,13 +12,12 @@ Run: .venv/bin/python bench/bench_step.py
 from __future__ import annotations
 
 import pathlib
-import sys
 import tempfile
 import time
 
 import numpy as np
 
-from cgdsl.geometry.step_exact import export_step, surface_to_brep
+from cgdsl.geometry.step_exact import export_step, solid_to_brep, surface_to_brep
 from cgdsl.geometry.step_faceted import write_step_shape
 from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
@@ -75,32 +74,43 @@ def surface_of(V, faces) -> Surface:
     return Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
 
 
-def mouse_surface():
+def mouse_value():
+    """The value models/mouse.cg exports as mouse.step (a Solid whose tree holds the
+    Catmull-Clark shell), or None when the model is not in this checkout."""
     path = pathlib.Path(__file__).resolve().parents[1] / "models" / "mouse.cg"
     if not path.exists():
         return None
-    try:
-        from cgdsl import run  # type: ignore[attr-defined]
+    from cgdsl import run
 
-        result = run(path)
-        for value in getattr(result, "exports", {}).values():
-            if isinstance(value, Surface):
-                return value
-    except Exception as exc:  # noqa: BLE001 - the bench reports and skips
-        print(f"mouse: skipped ({exc})", file=sys.stderr)
+    result = run(path)
+    for export in result.exports:
+        if export.name.endswith(".step"):
+            return export.value
     return None
 
 
-def bench(name: str, surf: Surface, tmp: pathlib.Path) -> None:
+def _cage_faces(solid) -> int:
+    node = solid.node
+    if node is not None and node.kind == "surface":
+        return node.params["surface"].cage.topology.n_faces
+    return sum(_cage_faces(c) for c in (node.children if node is not None else ()))
+
+
+def bench(name: str, value, tmp: pathlib.Path) -> None:
     t0 = time.perf_counter()
-    rep = export_step(surf, tmp / f"{name}.step", {"rel_tol": 1e-3})
+    rep = export_step(value, tmp / f"{name}.step", {"rel_tol": 1e-3})
     ours = time.perf_counter() - t0
-    shape = surface_to_brep(surf, rel_tol=1e-3).shape
+    if isinstance(value, Surface):
+        shape = surface_to_brep(value, rel_tol=1e-3).shape
+        cage_faces = value.cage.topology.n_faces
+    else:
+        shape = solid_to_brep(value, {"rel_tol": 1e-3}).shape
+        cage_faces = _cage_faces(value)
     t0 = time.perf_counter()
     write_step_shape(shape, tmp / f"{name}_floor.step", name)
     floor = time.perf_counter() - t0
     print(
-        f"{name:10s} {len(surf.cage.topology.face_sizes):6d} {rep['faces']:6d} "
+        f"{name:10s} {cage_faces:6d} {rep['faces']:6d} "
         f"{rep['faces_fitted']:6d} {rep['max_deviation']:10.3g} {rep['tol']:9.3g} "
         f"{rep['max_normal_gap_deg']:8.3f} {ours:8.3f} {floor:8.3f} {ours / floor:7.1f}"
     )
@@ -115,7 +125,7 @@ def main() -> None:
         tmp = pathlib.Path(d)
         # Warm-up: importing OCP takes seconds; keep it out of the first case's time.
         export_step(surface_of(*torus_cage(8, 6)), tmp / "warm.step", {})
-        mouse = mouse_surface()
+        mouse = mouse_value()
         if mouse is not None:
             bench("mouse", mouse, tmp)
         else:

@@ -208,7 +208,7 @@ def clamp_knots(knots: np.ndarray, poles: np.ndarray, degree: int, axis: int = 0
     P = P[j - p :]
     T = T[j - p :].copy()
     j2 = int(np.flatnonzero(T == hi)[0])  # last span is [T[j2-1], T[j2]]
-    P = P[: j2]
+    P = P[:j2]
     T = T[: j2 + p + 1].copy()
     T[: p + 1] = lo
     T[-p - 1 :] = hi
@@ -1203,8 +1203,9 @@ class _Samples:
         return out, tan
 
     def boundary_normals(self):
-        return _boundary_normal_samples(self.nets, self.ci, self.cj, self.dom, self.N,
-                                        len(self.grid))
+        return _boundary_normal_samples(
+            self.nets, self.ci, self.cj, self.dom, self.N, len(self.grid)
+        )
 
 
 def _sample_irregular(topology, points, tags, boundary, faces, levels) -> _Samples:
@@ -1313,6 +1314,9 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
     ``dev`` is the largest distance to the exact samples and check points.
     """
     import scipy.sparse as sp
+    from scipy.sparse.linalg import splu
+
+    cache: dict = {}
 
     T = graded_knots(segments, 1.0)
     n = len(T) - 4
@@ -1358,27 +1362,41 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
             else:
                 poles[0, :] = c
         U, V, Y = samples[d]
-        A = _tensor_design(T, U, V)
         fixed = ~np.isnan(poles[..., 0]).ravel()
         pf = poles.reshape(n * n, 3).copy()
+        has_t = tangents is not None and len(tangents[d][0]) > 0
+        tu, tv, du, dv = tangents[d] if has_t else (U[:0], V[:0], Y[:0], Y[:0])
+        # Faces whose sample layout is the same (same extraordinary corner, same sharp
+        # features) share their design matrices and factorization: build them once.
+        key = (U.tobytes(), V.tobytes(), tu.tobytes(), tv.tobytes())
+        if key not in cache:
+            A = _tensor_design(T, U, V)
+            lam = 0.5 / segments
+            # Tangent rows, weighted so that a derivative error over one knot span
+            # counts like a position error.
+            M = sp.vstack(
+                [
+                    A,
+                    lam * _tensor_design(T, tu, tv, du_order=1),
+                    lam * _tensor_design(T, tu, tv, dv_order=1),
+                ]
+            ).tocsc()
+            Mf = M[:, ~fixed]
+            NtN = (Mf.T @ Mf).tocsc()
+            reg = 1e-12 * max(float(NtN.diagonal().max()), 1e-300)
+            lu = splu(NtN + reg * sp.identity(NtN.shape[0], format="csc"))
+            cache[key] = (A, M, Mf, lu, lam)
+        A, M, Mf, lu, lam = cache[key]
         if (~fixed).any():
-            M, rhs_y = A, Y
-            if tangents is not None and len(tangents[d][0]):
-                # Tangent rows, weighted so that a derivative error over one knot span
-                # counts like a position error.
-                tu, tv, du, dv = tangents[d]
-                lam = 0.5 / segments
-                Au = _tensor_design(T, tu, tv, du_order=1)
-                Av = _tensor_design(T, tu, tv, dv_order=1)
-                M = sp.vstack([A, lam * Au, lam * Av]).tocsc()
-                rhs_y = np.concatenate([Y, lam * du, lam * dv])
-            M = sp.csc_matrix(M)
-            rhs = rhs_y - M[:, fixed] @ pf[fixed]
-            pf[~fixed] = _solve_lsq(M[:, ~fixed], rhs)
+            rhs = np.concatenate([Y, lam * du, lam * dv]) - M[:, fixed] @ pf[fixed]
+            pf[~fixed] = lu.solve(np.asarray(Mf.T @ rhs))
         dev = max(dev, float(np.linalg.norm(A @ pf - Y, axis=1).max()))
         cu, cv, cy = checks[d]
         if len(cu):
-            dev = max(dev, float(np.linalg.norm(_tensor_design(T, cu, cv) @ pf - cy, axis=1).max()))
+            ck = ("check", cu.tobytes(), cv.tobytes())
+            if ck not in cache:
+                cache[ck] = _tensor_design(T, cu, cv)
+            dev = max(dev, float(np.linalg.norm(cache[ck] @ pf - cy, axis=1).max()))
         patches.append(
             BSplinePatch(
                 degree=(3, 3), knots_u=T, knots_v=T, poles=pf.reshape(n, n, 3), exact=False
@@ -1406,22 +1424,7 @@ def _tensor_design(
     iv, bv = local(V, dv_order)
     cols = (iu[:, :, None] * n + iv[:, None, :]).reshape(len(U), 16)
     vals = (bu[:, :, None] * bv[:, None, :]).reshape(len(U), 16)
-    return sp.csr_matrix(
-        (vals.ravel(), (np.repeat(rows, 16), cols.ravel())), shape=(len(U), n * n)
-    )
-
-
-def _solve_lsq(M, rhs: np.ndarray) -> np.ndarray:
-    """Least squares through the (small, sparse) normal equations, lightly regularized
-    so that poles without samples (none with the span limits used) stay defined."""
-    import scipy.sparse as sp
-    from scipy.sparse.linalg import spsolve
-
-    NtN = (M.T @ M).tocsc()
-    reg = 1e-12 * max(float(NtN.diagonal().max()), 1e-300)
-    NtN = NtN + reg * sp.identity(NtN.shape[0], format="csc")
-    sol = spsolve(NtN, M.T @ rhs)
-    return np.asarray(sol).reshape(NtN.shape[0], -1)
+    return sp.csr_matrix((vals.ravel(), (np.repeat(rows, 16), cols.ravel())), shape=(len(U), n * n))
 
 
 def _fit_curve_fixed_ends(B: np.ndarray, s: np.ndarray, y: np.ndarray) -> np.ndarray:
