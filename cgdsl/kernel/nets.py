@@ -278,7 +278,7 @@ def _inherit(a: np.ndarray, axes: tuple[int, ...]) -> np.ndarray:
 
 
 def _check_axis(back: np.ndarray, fwd: np.ndarray, axis: int, closed: bool, level: int,
-                names: tuple[str, str], method: str) -> None:
+                names: tuple[str, str], method: str, grid: str = "") -> None:
     """Ratios in (0, 1) where used and no crossing cuts on any edge along ``axis``."""
     n = back.shape[axis]
     # At an open end the cut towards the outside is clamped away: that ratio is unused.
@@ -297,7 +297,7 @@ def _check_axis(back: np.ndarray, fwd: np.ndarray, axis: int, closed: bool, leve
             i, j = (int(v) for v in bad[0])
             raise ParameterError(
                 f"{method} cutting, level {level}: `{nm}` = {arr[i, j]:.6g} at vertex "
-                f"({i}, {j}) is outside (0, 1)"
+                f"({i}, {j}){grid} is outside (0, 1)"
             )
     nxt = np.roll(back, -1, axis=axis)  # back ratio of the next vertex along the axis
     s = fwd + nxt
@@ -312,7 +312,7 @@ def _check_axis(back: np.ndarray, fwd: np.ndarray, axis: int, closed: bool, leve
         i2, j2 = ((i + 1) % n, j) if axis == 0 else (i, (j + 1) % n)
         raise ParameterError(
             f"{method} cutting, level {level}: the cuts cross on the edge between vertices "
-            f"({i}, {j}) and ({i2}, {j2}): {names[1]} = {fwd[i, j]:.6g} + {names[0]} = "
+            f"({i}, {j}) and ({i2}, {j2}){grid}: {names[1]} = {fwd[i, j]:.6g} + {names[0]} = "
             f"{back[i2, j2]:.6g} = {s[i, j]:.6g} >= 1 (every edge needs "
             f"{names[1]}[k] + {names[0]}[k+1] < 1)"
         )
@@ -599,7 +599,8 @@ def _parallel_line_steps(
     lam_v = np.full((2 * N, M), float(lam))
     mu_v[:, :-1] = m
     lam_v[:, 1:] = lq
-    _check_axis(lam_v, mu_v, 1, False, level, ("lam", "mu"), "parallel-line")
+    _check_axis(lam_v, mu_v, 1, False, level, ("lam", "mu"), "parallel-line",
+                grid=" of the intermediate 2N x M net (after the cut along i)")
     Sj = axis_cut_matrix((2 * N, M), 1, lam_v, mu_v, False)
     return Si, Sj, Q, {"sigma": sig_v, "tau": tau_v, "mu": mu_v, "lam": lam_v}
 
