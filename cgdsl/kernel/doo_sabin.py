@@ -17,9 +17,11 @@ edge becomes ``3/4 v + 1/4 w``; one whose incoming edge u -> v is a boundary edg
 ``3/4 v + 1/4 u``; one with both edges on the boundary (a vertex of a single face, a
 "corner") stays at v. Every other corner uses the interior rule. The fine boundary
 polygon is then exactly one Chaikin step of the coarse boundary polygon (two points per
-boundary edge, at 1/4 and 3/4), except at corners, which are kept; so each boundary run
-converges to the quadratic B-spline (Chaikin) curve of the boundary polygon, independent
-of the interior, and corner vertices are interpolated.
+boundary edge, at 1/4 and 3/4), independent of the interior, except next to a corner
+vertex, whose two neighbouring cuts are replaced by the corner itself. So a closed
+boundary loop without corners converges to the closed uniform quadratic B-spline
+(Chaikin) curve of the loop, and a run between corners to the Chaikin curve of the run
+with its corner end points interpolated (tested: tests/kernel/test_doo_sabin.py).
 """
 
 from __future__ import annotations
