@@ -99,7 +99,7 @@ def main() -> None:
     print("-" * len(head))
     for name, a, b in cases:
         t_occ, n_occ = occ_time(a, b, args.tol)
-        for method in ("subdivision", "affine-frame"):
+        for method in ("subdivision", "affine-frame", "difference"):
             dt, nc, err = ours(a, b, args.tol, method)
             print(
                 f"{name:24} {t_occ:8.3f} {n_occ:5d} | {method:12} {dt:8.3f} "

@@ -343,6 +343,21 @@ def intersect_surfaces_difference(
             ],
             1,
         )
+        if not closed:
+            # An open trace ends where a candidate cell left a surface: snap each end onto
+            # the nearest border within two cells (held there during Newton).
+            lo = np.array([a1, c1, a2, c2])
+            hi = np.array([b1, d1, b2, d2])
+            cells = np.array([g1.grid[0], g1.grid[1], g2.grid[0], g2.grid[1]], float)
+            width = 2 * (hi - lo) / cells
+            for end in (0, -1):
+                x = np.r_[uv1[end], uv2[end]]
+                gap = np.minimum(x - lo, hi - x)
+                col = int(np.argmin(gap / width))
+                if gap[col] <= width[col]:
+                    x[col] = lo[col] if x[col] - lo[col] < hi[col] - x[col] else hi[col]
+                    uv1[end], uv2[end] = x[:2], x[2:]
+                    free[end, col] = False
         uv1, uv2, pos, res = refine_pairs(s1, s2, uv1, uv2, free)
         ok = res <= tol
         stats["nodes_rejected"] = stats.get("nodes_rejected", 0) + int((~ok).sum())

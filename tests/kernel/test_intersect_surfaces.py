@@ -190,7 +190,17 @@ def test_against_occt_intss() -> None:
         dense = [(densify(a, b, c), c.closed) for c in res.curves]
         d = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense], axis=0)
         if d.max() > 1e-4:
-            disagreements.append((trial, float(d.max())))
+            disagreements.append((trial, "subdivision", float(d.max())))
+        if trial == 0:  # the tracers on one pair (they are slower)
+            for method in ("affine-frame", "difference"):
+                r2 = intersect_surfaces(a, b, tol=tol, method=method)
+                pts2 = np.vstack([c.points for c in r2.curves])[::3]
+                assert occ_distance_to_surface(a, pts2).max() <= tol
+                assert occ_distance_to_surface(b, pts2).max() <= tol
+                dense2 = [(densify(a, b, c), c.closed) for c in r2.curves]
+                d2 = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense2], axis=0)
+                if d2.max() > 1e-4:
+                    disagreements.append((trial, method, float(d2.max())))
     assert not disagreements, disagreements
 
 
