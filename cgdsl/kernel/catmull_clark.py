@@ -22,7 +22,9 @@ values >= 10 (Sdc ``SHARPNESS_INFINITE``) or ``inf`` are infinitely sharp and st
 Boundary interpolation ``edge-only`` makes boundary edges infinitely sharp;
 ``edge-and-corner`` also makes boundary vertices with a single face sharp corners.
 
-The subdivision matrix is assembled directly as COO triplets over all faces at once.
+The subdivision matrix is assembled over all faces at once: from COO triplets for meshes
+with non-quad faces (level 0 of a mixed cage), and written directly in CSR form (fixed row
+layouts, no sort) for all-quad meshes, i.e. every level after the first.
 """
 
 from __future__ import annotations

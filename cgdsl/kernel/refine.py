@@ -11,7 +11,11 @@ fine topology, the sparse subdivision matrix S (V_fine x V_coarse, rows sum to 1
 fine tags. :func:`refine` dispatches to the registered rule and caches the result keyed by
 the topology's content, the scheme, its tags and its options, so that refining moved
 vertices again costs only ``S @ X``. :func:`refine_levels` chains levels and caches the
-chain (a stencil table when composed).
+chain; :func:`stencil_table` composes it into one matrix (cached too).
+
+The fine topology of :func:`quad_split` builds its arrays on first use, and refinement
+runs without numpy's huge-page advice (see :func:`_no_hugepage_madvise`): both measured
+to cut the cold cost of deep levels.
 
 Pure numpy/scipy; imports nothing but :mod:`cgdsl.errors` and the topology module.
 """
