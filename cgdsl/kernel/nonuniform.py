@@ -371,6 +371,9 @@ def _rotation(t: Topology) -> _Rotation:
 
 def _lead(groups: np.ndarray, n_groups: int, *coeffs: np.ndarray) -> np.ndarray:
     """Per item, the coefficient of the lowest order whose sum over its group is > 0."""
+    s0 = np.bincount(groups, weights=coeffs[0], minlength=n_groups)
+    if (s0 > 0).all():  # the usual case: the printed rule is defined everywhere
+        return coeffs[0]
     out = np.zeros_like(coeffs[0])
     done = np.zeros(n_groups, dtype=bool)
     for c in coeffs:
