@@ -380,3 +380,50 @@ def test_nuds_quad_rule_is_18_7_3_and_18_7_4():
         V = (b * d * P[A] + a * d * P[B] + b * c * P[C] + a * c * P[D]) / s4
         FA = (V + P[A]) / 2 + a * c * (P[B] + P[C] - P[A] - P[D]) / (4 * s4)
         np.testing.assert_allclose(Q[0], FA, atol=1e-13)  # fine vertex 0 = corner of A
+
+
+def test_nuds_limit_is_occt_bspline_surface():
+    """Two NU Doo-Sabin steps leave the biquadratic B-spline unchanged: OCCT evaluates the
+    coarse net and the fine net (with the scheme's own fine intervals) alike."""
+    m, n = 6, 5
+    topo, ids, P, _, _ = _grid_case(m, n, True, 41)
+    rng = np.random.default_rng(41)
+    du, dv = rng.uniform(0.3, 2.5, m), rng.uniform(0.3, 2.5, n)
+    steps = nu.nu_refine(topo, nu.NU_DS, _ds_slots(topo, ids, du, dv, True), 2)
+    X = nu.rational_subdivide(steps, P.reshape(-1, 3))[0]
+    g = ids
+    t = topo
+    for st in steps:
+        g = ref.ds_split_ids(t, g, True)
+        t = st.topology
+    G2 = X[g]
+    fs = steps[1].intervals
+    ft = steps[1].topology
+
+    def slot(x, y):  # interval at fine vertex x along the fine edge to y
+        e = ft.edge_index(np.array([[x, y]]))[0]
+        return fs[e, 0 if ft.edges[e, 0] == x else 1]
+
+    M2, N2 = g.shape
+    du2 = np.array([slot(g[a, 0], g[(a + 1) % M2, 0]) for a in range(M2)])
+    dv2 = np.array([slot(g[0, b], g[0, (b + 1) % N2]) for b in range(N2)])
+
+    def unrolled(P, du, dv, L=3):
+        mm, nn = P.shape[:2]
+        ia, ib = np.arange(-L, mm + L) % mm, np.arange(-L, nn + L) % nn
+        su = du[(np.arange(len(ia) + 2) - 1 - L) % mm]  # span k <-> vertex k - 1
+        sv = dv[(np.arange(len(ib) + 2) - 1 - L) % nn]
+        return P[np.ix_(ia, ib)], su, sv
+
+    Pu, su, sv = unrolled(P, du, dv)
+    s0, tu, tv = ref.occ_surface(Pu, None, su, sv, 2, 2)
+    Pf, sfu, sfv = unrolled(G2, du2, dv2)
+    s1, tfu, tfv = ref.occ_surface(Pf, None, sfu, sfv, 2, 2)
+    # fine vertex 0 owns the last quarter of coarse vertex 0's span (two midpoint splits)
+    ou, ov = 0.75 * du[0], 0.75 * dv[0]
+    for _ in range(40):
+        x, y = rng.uniform(0, du.sum()), rng.uniform(0, dv.sum())
+        # coarse vertex 0's span starts at knot L + 1 = 4 of the unrolled net
+        p0 = ref.occ_eval(s0, tu[4] + ou + x, tv[4] + ov + y)
+        p1 = ref.occ_eval(s1, tfu[4] + x, tfv[4] + y)
+        np.testing.assert_allclose(p1, p0, atol=1e-12, rtol=0)
