@@ -427,3 +427,29 @@ def test_nuds_limit_is_occt_bspline_surface():
         p0 = ref.occ_eval(s0, tu[4] + ou + x, tv[4] + ov + y)
         p1 = ref.occ_eval(s1, tfu[4] + x, tfv[4] + y)
         np.testing.assert_allclose(p1, p0, atol=1e-12, rtol=0)
+
+
+def test_boundaries_agree_with_the_curve_area_knot_curves():
+    """Cross-area consistency: a closed boundary loop refines exactly as the curve area's
+    knot-interval curve rules (cgdsl.kernel.knot_curves, 18.7.1 / 18.7.2) refine it."""
+    from cgdsl.kernel.knot_curves import cubic_step, quadratic_step
+
+    rows, cols = 4, 7
+    topo, ids = _cylinder(rows, cols)
+    rng = np.random.default_rng(51)
+    P = rng.normal(size=(rows * cols, 3))
+    loop = ids[0]
+    d = rng.uniform(0.3, 2.5, topo.n_edges)
+    st = nu.nu_catmull_clark_step(topo, d)
+    ld = d[topo.edge_index(np.stack([loop, np.roll(loop, -1)], axis=1))]
+    expect, _ = cubic_step(P[loop], ld, closed=True)
+    got = (st.matrix @ P)[ref.quad_split_ids(topo, ids, (False, True))[0]]
+    np.testing.assert_allclose(got, expect, atol=1e-12)
+    du = rng.uniform(0.3, 2.5, cols)
+    j_of, k_of = np.divmod(topo.edges, cols)
+    slots = np.where((j_of[:, 0] == j_of[:, 1])[:, None], du[k_of], 1.0)
+    sd = nu.nu_doo_sabin_step(topo, slots)
+    got = (sd.matrix @ P)[ref.ds_split_ids(topo, ids, (False, True))[0]]
+    expect, _ = quadratic_step(P[loop], du, closed=True)
+    order = np.lexsort(got.T)
+    np.testing.assert_allclose(got[order], expect[np.lexsort(expect.T)], atol=1e-12)
