@@ -343,8 +343,18 @@ def _fmt_num(x: float) -> str:
 
 def _write_svg(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
     lines = polylines_of(value, "SVG")
-    if any(p.shape[1] != 2 for p, _ in lines):
-        raise ExportError("SVG export needs 2D polygons (project 3D curves first)")
+    # Planar sections (3D curves at one height, e.g. a z = 10 contour) are drawn in x, y.
+    flat = []
+    for p, closed in lines:
+        if p.shape[1] == 3:
+            if np.ptp(p[:, 2]) > 1e-9 * max(float(np.ptp(p, axis=0).max()), 1.0):
+                raise ExportError(
+                    "SVG export needs 2D polygons or curves in a plane z = const "
+                    "(project 3D curves first)"
+                )
+            p = p[:, :2]
+        flat.append((p, closed))
+    lines = flat
     stroke = float(options.get("stroke", 0.2))
     allp = np.concatenate([p for p, _ in lines])
     lo, hi = allp.min(axis=0), allp.max(axis=0)

@@ -123,6 +123,11 @@ def test_svg_paths_flip_y(tmp_path):
     assert first[1] > second[1]
     with pytest.raises(ExportError, match="2D"):
         write_export(ARC, tmp_path / "bad.svg", {})
+    contour = Polygon(frozen_array([[0, 0, 10], [1, 0, 10], [0, 1, 10]]), True)
+    write_export(contour, tmp_path / "z10.svg", {})
+    (d,) = [e.get("d") for e in ET.parse(tmp_path / "z10.svg").getroot().iter(
+        "{http://www.w3.org/2000/svg}path")]
+    assert d.count(" L ") == 2 and d.endswith("Z")
 
 
 def test_dxf_read_by_ezdxf(tmp_path):
