@@ -158,7 +158,7 @@ def nu_surface(
 
     Args:
         boundary: NU CC "edge-only" (default) / "edge-and-corner"; NU DS "chaikin"
-            (default; "edge-only" means the same) / "none".
+            (default; "edge-only" and "edge-and-corner" mean the same) / "none".
         knots: a ``{"i,j": d}`` mapping, a JSON path or an interval array; None uses the
             cage's ``knot_intervals`` (or all 1).
         weld: merge the vertices joined by zero-length edges in the output (see
@@ -183,7 +183,10 @@ def nu_surface(
     if scheme == nu.NU_DS:
         if len(corners):
             raise ParameterError(f"{scheme}: corner tags are not part of Doo-Sabin")
-        boundary = "chaikin" if boundary in (None, "edge-only") else boundary
+        # The CLI's two boundary choices both mean the Chaikin rule here (it keeps the
+        # vertices of a single face, like the uniform scheme); "none" is the knot-insertion
+        # rule on the domain.
+        boundary = "chaikin" if boundary in (None, "edge-only", "edge-and-corner") else boundary
         corners_arg = None
     else:
         boundary = boundary or "edge-only"
