@@ -73,7 +73,7 @@ def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
 
     a = sheet(12, lambda u, v: 0.1 * np.sin(6 * u) * np.cos(5 * v))
     b = sheet(12, lambda u, v: 0.4 * u - 0.2 + 0.05 * np.cos(7 * v))
-    return [(pa, pb) for pa in a for pb in b]
+    return [(pa, pb) for pa in a for pb in b]  # every exact patch of one against the other
 
 
 def main() -> None:
@@ -86,10 +86,9 @@ def main() -> None:
     for k in range(args.pairs):
         a = height_field(rng, 16, 0.08)
         b = height_field(rng, 16, 0.08, tilt=(0.4, -0.25), offset=-0.05)
-        cases.append((f"bicubic 16x16 #{k}", a, b))
+        cases.append((f"bicubic 16x16 #{k}", [(a, b)]))
     cc = cc_pair()
-    if len(cc) == 1:
-        cases.append(("catmull-clark sheets", *cc[0]))
+    cases.append((f"CC sheets ({len(cc)} patch pairs)", cc))
     print(f"tol = {args.tol:g}; times in seconds; ratio = ours / OCCT (lower is better)")
     head = (
         f"{'pair':24} {'OCCT':>8} {'lines':>5} | {'method':12} {'time':>8} {'ratio':>7} "
