@@ -537,18 +537,25 @@ def nu_catmull_clark_step(
     alpha_b = side[ni:] / (2 * tot)
     keep = np.ones(E)
     keep[inner] = 1.0 - alpha_a - alpha_b
-    AF = coo_to_csr(
-        np.concatenate([inner, inner]),
-        np.concatenate([cf[ha], cf[hb]]),
-        np.concatenate([alpha_a, alpha_b]),
-        (E, F),
-    )
-    S_edge = (sp.diags(keep) @ M + AF @ S_face).tocsr()
+    # Every fine point is a combination of face points, edge midpoints M and old points:
+    # S = K @ Z with Z = [S_face; M; I] and K assembled once (one sparse product, the
+    # sums happen inside it).
+    er = np.arange(E, dtype=np.int64)
+    k_rows = [np.arange(F, dtype=np.int64), F + er, F + inner, F + inner]
+    k_cols = [np.arange(F, dtype=np.int64), F + er, cf[ha], cf[hb]]
+    k_vals = [np.ones(F), keep, alpha_a, alpha_b]
 
     # ---- vertex points ----
-    S_vert = _nucc_vertex_rows(t, d, M, S_face, S_edge, corner_flag, rot)
-
-    S = sp.vstack([S_face, S_edge, S_vert], format="csr")
+    for r, c, v in _nucc_vertex_rows(t, d, corner_flag, rot):
+        k_rows.append(r)
+        k_cols.append(c)
+        k_vals.append(v)
+    K = coo_to_csr(
+        np.concatenate(k_rows), np.concatenate(k_cols), np.concatenate(k_vals),
+        (F + E + V, F + E + V),
+    )
+    Z = sp.vstack([S_face, M, sp.identity(V, format="csr")], format="csr")
+    S = (K @ Z).tocsr()
     fine, _maps = quad_split(t)
 
     # ---- fine intervals (the derived Figure 18.7.7) ----
@@ -653,13 +660,13 @@ def _boundary_edge_weights(
 def _nucc_vertex_rows(
     t: Topology,
     d: np.ndarray,
-    M: sp.csr_matrix,
-    S_face: sp.csr_matrix,
-    S_edge: sp.csr_matrix,
     corner_flag: np.ndarray,
     rot: _Rotation,
-) -> sp.csr_matrix:
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Triplets (row, column, value) of the vertex-point rows of K (see the caller):
+    columns [0, F) are face points, [F, F + E) edge midpoints M, [F + E, ...) old points."""
     V, E, F = t.n_vertices, t.n_edges, t.n_faces
+    row0 = F + E
     is_bv = t.vertex_is_boundary
     # Interior vertices: (18.7.16)-(18.7.18), rings in rotation order.
     offsets, ring = vertex_rings(t)
@@ -690,17 +697,23 @@ def _nucc_vertex_rows(
     f = _mul(dm1, dp2)
     nv = len(vert)
     groups = np.concatenate([vert, vert])
-    lead = _lead(groups, V, *(np.concatenate([m[k], f[k]]) for k in range(3)))
+    c0 = np.concatenate([m[0], f[0]])
+    if (np.bincount(groups, weights=c0, minlength=V)[~is_bv] > 0).all():
+        lead = c0  # the printed rule is defined at every interior vertex
+    else:
+        lead = _lead(groups, V, c0, *(np.concatenate([m[k], f[k]]) for k in (1, 2)))
     lm, lf = lead[:nv], lead[nv:]
     tot = np.bincount(vert, weights=lm + lf, minlength=V)
     nn = n.astype(np.float64)
     scale = 3.0 / (nn * tot[vert])
     interior_v = np.flatnonzero(~is_bv)
     n_int = n_at[interior_v].astype(np.float64)
-    C_rows = coo_to_csr(interior_v, interior_v, (n_int - 3.0) / n_int, (V, V))  # c (18.7.18)
-    BM = coo_to_csr(vert, t.corner_edge[ring[pos]], lm * scale, (V, E))
-    BF = coo_to_csr(vert, t.corner_face[ring[pos]], lf * scale, (V, F))
-    rows = C_rows + BM @ M + BF @ S_face
+    corners = ring[pos]
+    out = [
+        (row0 + interior_v, row0 + interior_v, (n_int - 3.0) / n_int),  # c (18.7.18)
+        (row0 + vert, F + t.corner_edge[corners], lm * scale),
+        (row0 + vert, t.corner_face[corners], lf * scale),
+    ]
 
     # Boundary vertices: curve rule (18.7.2) Q_{2i} from the two boundary edge points.
     bv = rot.bnd_vertex
@@ -717,12 +730,13 @@ def _nucc_vertex_rows(
         w_in = np.where(fixed, 0.0, lw[:nb] / s)
         w_out = np.where(fixed, 0.0, lw[nb:] / s)
         w_self = np.where(fixed, 1.0, 0.5)
-        BE = coo_to_csr(
-            np.concatenate([bv, bv]), np.concatenate([e_in, e_out]), np.concatenate([w_in, w_out]),
-            (V, E),
-        )
-        rows = rows + coo_to_csr(bv, bv, w_self, (V, V)) + BE @ S_edge
-    return rows.tocsr()
+        # boundary edge points are their M (no face part), so they are columns of M
+        out += [
+            (row0 + bv, row0 + bv, w_self),
+            (row0 + bv, F + e_in, w_in),
+            (row0 + bv, F + e_out, w_out),
+        ]
+    return out
 
 
 # --------------------------------------------------------------------------------------
