@@ -32,7 +32,8 @@ The rules as implemented (their tests name the seed equation):
   the vertex must follow the crease curve). We use the limit of the rule as the zero
   intervals tend to 0 together instead: each weight is a polynomial in that epsilon
   and the lowest order with a nonzero sum is used; where the printed rule is defined
-  this is exactly the printed rule.
+  this is exactly the printed rule. The same limit replaces alpha = 0 of (18.7.14) when
+  all four intervals next to an edge vanish.
 * Interval update for NU CC (the seed's missing Figure 18.7.7), derived so that
   reproduction holds: each half of an old edge gets half its interval; the new edge
   from an edge point to the face point gets half the mean of the intervals of the two
@@ -66,12 +67,17 @@ Zero intervals on edges that end at an interior vertex without four edges draw a
 :class:`~cgdsl.errors.CgdslWarning`: the rules' crease is exact only where the vertices
 on the zero edges are regular (see :func:`_warn_zero_at_extraordinary`).
 
-Allowed zero patterns: zero intervals anywhere, except where they would make a knot of
-multiplicity above the degree + 1, which disconnects a B-spline and leaves the rules
-0/0: NU CC refuses an edge whose interval and the intervals continuing it at both ends
-are all zero (M of (18.7.15) has a zero denominator; on a boundary, three consecutive
-zero boundary intervals) and a face whose weights (18.7.12) all vanish; NU DS refuses a
-face whose weights d_{h-1,h} d_{h+1,h} all vanish (a quadratic triple knot).
+Allowed zero patterns: zero intervals anywhere in the user's input, except where they
+would make a knot of multiplicity degree + 1, which disconnects a B-spline and leaves the
+printed rules 0/0: NU CC refuses an edge whose interval and the intervals continuing it
+at both ends are all zero (M of (18.7.15) has a zero denominator; on a boundary, three
+consecutive zero boundary intervals) and a face whose weights (18.7.12) all vanish; NU DS
+refuses a face whose weights d_{h-1,h} d_{h+1,h} all vanish (two zero intervals in a row,
+a quadratic triple knot). Halving zero intervals makes such runs on later levels by
+itself (a triple knot's two zero intervals become four): those levels (``strict=False``)
+use the same epsilon limit everywhere (face, M, alpha, vertex and boundary rules), which
+on a tensor grid folds the extra rows exactly onto the repeated-knot row; the tests check
+the result against exact limits (NURBS torus and sphere).
 
 Rational meshes: :func:`rational_subdivide` applies S to (w x, w y, w z, w) and projects.
 
