@@ -238,3 +238,20 @@ def test_double_zero_ring_is_a_crease_on_the_rings_nu_bspline():
     up, down = P[:, b0 + 1] - P[:, b0], P[:, b0] - P[:, b0 - 1]
     cosang = np.sum(up * down, axis=1) / np.linalg.norm(up, axis=1) / np.linalg.norm(down, axis=1)
     assert np.degrees(np.arccos(cosang)).min() > 30.0  # a real crease, not a flat seam
+
+
+def test_welding_the_sphere_poles_closes_it():
+    from cgdsl.kernel.nonuniform_shapes import weld_zero_edges
+
+    cage = nurbs_sphere_cage(1.0, nu.NU_CC)
+    assert not cage.topology.is_closed  # two boundary loops of coincident pole vertices
+    X, topo, _, w = nu.nu_subdivide(cage.points, cage.topology, nu.NU_CC, cage.intervals, 2,
+                                    weights=cage.weights)
+    Xw, tw, ww, changed = weld_zero_edges(X, topo, w)
+    assert changed and tw.is_closed and tw.euler_characteristic() == 2
+    assert len(ww) == len(Xw) == tw.n_vertices
+    # nothing else moved: every welded vertex is one of the refined points
+    assert np.isin(Xw.view([("", Xw.dtype)] * 3), X.view([("", X.dtype)] * 3)).all()
+    # a torus has no zero-length edges at level 0 -> unchanged
+    t = nurbs_torus_cage(3, 1, nu.NU_DS)
+    assert not weld_zero_edges(t.points, t.topology)[3]

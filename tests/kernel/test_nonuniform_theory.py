@@ -147,3 +147,24 @@ def test_corner_vertex_out_of_range():
     t = topology_from_faces(faces=[[0, 1, 2, 3]])
     with pytest.raises(TopologyError, match="corner vertex 9"):
         nu.nu_catmull_clark_step(t, corners=[9])
+
+
+def test_tagged_corner_stays_and_ends_the_boundary_curve():
+    """A tagged boundary vertex is kept; the boundary edge next to it uses the mirrored
+    interval: [(d0 + 2 d1) P_v + 3 d0 P_w] / [2 (2 d0 + d1)] (unit intervals: midpoint)."""
+    rows, cols = 3, 6
+    faces = [[j * cols + k, j * cols + (k + 1) % cols, (j + 1) * cols + (k + 1) % cols,
+              (j + 1) * cols + k] for j in range(rows - 1) for k in range(cols)]
+    t = topology_from_faces(faces=faces)
+    rng = np.random.default_rng(77)
+    X = rng.normal(size=(t.n_vertices, 3))
+    d = rng.uniform(0.5, 2, t.n_edges)
+    st = nu.nu_catmull_clark_step(t, d, corners=[2])
+    Y = st.matrix @ X
+    F, E = t.n_faces, t.n_edges
+    np.testing.assert_allclose(Y[F + E + 2], X[2], atol=1e-15)
+    e = t.edge_index(np.array([[2, 3]]))[0]
+    e_next = t.edge_index(np.array([[3, 4]]))[0]
+    d0, d1 = d[e], d[e_next]
+    want = ((d0 + 2 * d1) * X[2] + 3 * d0 * X[3]) / (2 * (2 * d0 + d1))
+    np.testing.assert_allclose(Y[F + e], want, atol=1e-13)
