@@ -71,6 +71,7 @@ __all__ = [
     "cross_cut_matrix",
     "net_refinement_matrix",
     "parallel_line_level",
+    "PARALLEL_ANCHORS",
     "cut_net",
     "net_limit_points",
     "net_limit_normals",
@@ -512,10 +513,17 @@ def _ratio(b: np.ndarray, c: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.
     return num, den
 
 
+#: Where parallel-line cutting takes the given ratios: "first" (the seed: first row and
+#: column, the rest propagated) or "balanced" (each edge row/column scaled so that its
+#: propagated ratios are centred, geometrically, on the given value; parallelism only fixes
+#: ratios up to one factor per edge row, so this is as flat and reaches more levels).
+PARALLEL_ANCHORS = ("first", "balanced")
+
+
 def _propagate(first: np.ndarray, num: np.ndarray, den: np.ndarray, level: int,
-               what: str, edge_axis: int) -> np.ndarray:
+               what: str, edge_axis: int, anchor: str = "first") -> np.ndarray:
     """Cumulative products of the cell ratios along the propagation axis (axis 1 of the
-    (edges, cells) arrays), starting from ``first``."""
+    (edges, cells) arrays), starting from ``first`` (or centred on it: ``anchor``)."""
     bad = np.argwhere(den <= 0)
     if len(bad):
         e, c = (int(v) for v in bad[0])
@@ -525,22 +533,27 @@ def _propagate(first: np.ndarray, num: np.ndarray, den: np.ndarray, level: int,
             f"parallel to its neighbour or has zero length), the {what} recurrence is undefined"
         )
     r = num / den
-    out = np.empty((first.shape[0], r.shape[1] + 1))
-    out[:, 0] = first
-    out[:, 1:] = first[:, None] * np.cumprod(r, axis=1)
-    return out
+    prod = np.ones((first.shape[0], r.shape[1] + 1))
+    prod[:, 1:] = np.cumprod(r, axis=1)
+    if anchor == "balanced" and np.all(prod > 0):
+        # Geometric centre of each row's range: max / target = target / min.
+        centre = np.sqrt(prod.max(axis=1) * prod.min(axis=1))
+        return first[:, None] * prod / centre[:, None]
+    return first[:, None] * prod
 
 
 def parallel_line_level(P: np.ndarray, lam: float, mu: float, sigma: float, tau: float,
-                        level: int = 0) -> tuple[sp.csr_matrix, dict[str, np.ndarray]]:
+                        level: int = 0, anchor: str = "first"
+                        ) -> tuple[sp.csr_matrix, dict[str, np.ndarray]]:
     """One level of parallel-line cutting as one matrix; see :func:`_parallel_line_steps`
     (which documents the recurrences) for the two half-steps."""
-    Si, Sj, _, ratios = _parallel_line_steps(P, lam, mu, sigma, tau, level)
+    Si, Sj, _, ratios = _parallel_line_steps(P, lam, mu, sigma, tau, level, anchor)
     return (Sj @ Si).tocsr(), ratios
 
 
 def _parallel_line_steps(
-    P: np.ndarray, lam: float, mu: float, sigma: float, tau: float, level: int = 0
+    P: np.ndarray, lam: float, mu: float, sigma: float, tau: float, level: int = 0,
+    anchor: str = "first",
 ) -> tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray, dict[str, np.ndarray]]:
     """One level of parallel-line cutting (Algorithm 18.3.3) of an open (N, M) net.
 
@@ -576,8 +589,8 @@ def _parallel_line_steps(
     a2 = P3[1:, 1:] - P3[1:, :-1]
     b = P3[1:, :-1] - P3[:-1, :-1]
     c = P3[1:, 1:] - P3[:-1, 1:]
-    s = _propagate(np.full(N - 1, float(sigma)), *_ratio(b, c, a), level, "sigma", 0)
-    t = _propagate(np.full(N - 1, float(tau)), *_ratio(b, c, a2), level, "tau", 0)
+    s = _propagate(np.full(N - 1, float(sigma)), *_ratio(b, c, a), level, "sigma", 0, anchor)
+    t = _propagate(np.full(N - 1, float(tau)), *_ratio(b, c, a2), level, "tau", 0, anchor)
     sig_v = np.full((N, M), float(sigma))
     tau_v = np.full((N, M), float(tau))
     sig_v[:-1] = s
@@ -592,9 +605,9 @@ def _parallel_line_steps(
     cq = Q[1:, 1:] - Q[1:, :-1]
     # _propagate wants (edges, cells) with cells along axis 1: transpose.
     m = _propagate(np.full(M - 1, float(mu)), *(x.T for x in _ratio(bq, cq, aq)),
-                   level, "mu", 1).T
+                   level, "mu", 1, anchor).T
     lq = _propagate(np.full(M - 1, float(lam)), *(x.T for x in _ratio(bq, cq, aq2)),
-                    level, "lam", 1).T
+                    level, "lam", 1, anchor).T
     mu_v = np.full((2 * N, M), float(mu))
     lam_v = np.full((2 * N, M), float(lam))
     mu_v[:, :-1] = m
@@ -718,6 +731,7 @@ def cut_net(
     levels_i: int | None = None,
     check: bool = True,
     tol: float | None = None,
+    anchor: str = "first",
 ) -> RectNet:
     """Refine a net ``levels`` times with one of :data:`NET_METHODS`.
 
@@ -735,6 +749,9 @@ def cut_net(
             until :func:`net_error_bound` of the fine net is <= tol, so every limit point
             is within tol of a vertex of the result; BudgetError if the budget is reached
             first.
+        anchor: parallel-line only, one of :data:`PARALLEL_ANCHORS`: "first" (the seed:
+            the given ratios on the first row/column) or "balanced" (each edge row's
+            propagated ratios centred on the given value: as flat, fewer crossing cuts).
 
     Returns:
         The fine net (same periodicity).
@@ -748,6 +765,10 @@ def cut_net(
         raise ParameterError(f"unknown net cutting method {method!r}; use one of {NET_METHODS}")
     levels = _check_levels(levels)
     N, M = net.shape
+    if anchor not in PARALLEL_ANCHORS:
+        raise ParameterError(f"`anchor` must be one of {PARALLEL_ANCHORS}, got {anchor!r}")
+    if anchor != "first" and method != "parallel-line":
+        raise ParameterError("`anchor` applies to parallel-line cutting only")
     if tol is not None:
         return _cut_to_tolerance(net, method, lam, mu, sigma, tau, levels, float(tol), check)
     if method == "parallel-line":
@@ -777,7 +798,15 @@ def cut_net(
                     ((lam, "lam"), (mu, "mu"), (sigma, "sigma"), (tau, "tau"))]
             if check:
                 check_net_smoothness(*vals, method=method, level=lv)
-            _, Sj, Q, _ = _parallel_line_steps(X, *vals, level=lv)
+            try:
+                _, Sj, Q, _ = _parallel_line_steps(X, *vals, level=lv, anchor=anchor)
+            except ParameterError as exc:
+                if exc.hint is None:
+                    exc.hint = ("propagated ratios grow where cells narrow: try "
+                                "anchor=\"balanced\", smaller ratios or fewer levels"
+                                if anchor == "first" else
+                                "try smaller ratios or fewer levels")
+                raise
             n, m = X.shape[:2]
             d = X.shape[2]
             X = (Sj @ Q[..., :d].reshape(-1, d)).reshape(2 * n, 2 * m, d)

@@ -598,3 +598,28 @@ def test_one_way_two_step_algorithm_18_3_1():
     a = cut_net(make_net(P), "one-way", *prm, levels=2, check=False).points
     b = cut_net(make_net(P), "cross", *prm, levels=2, check=False).points
     np.testing.assert_allclose(a, b, atol=1e-14)
+
+
+def test_parallel_line_balanced_anchor_is_flat_and_centred():
+    # A strip whose width halves along j (in the plane z = 0.3 y): the cut lines keep their
+    # distance, the seed's anchoring lets the ratios double and the cuts cross.
+    j = np.arange(6.0)
+    w = 1 - 0.1 * j
+    net = make_net(np.stack([np.stack([j, 0 * j, 0 * j], 1),
+                             np.stack([j, w, 0.3 * w], 1)]))
+    with pytest.raises(ParameterError, match="cuts cross") as e:
+        cut_net(net, "parallel-line", 0.28, 0.28, 0.28, 0.28, levels=1)
+    assert "balanced" in e.value.hint
+    fine = cut_net(net, "parallel-line", 0.28, 0.28, 0.28, 0.28, levels=1, anchor="balanced")
+    assert fine.shape == (4, 12)
+    _, r = parallel_line_level(net.points, 0.28, 0.28, 0.28, 0.28, anchor="balanced")
+    s = r["sigma"][:-1]  # per edge row i: propagated along j, centred on 0.28
+    np.testing.assert_allclose(np.sqrt(s.max(axis=1) * s.min(axis=1)), 0.28, rtol=1e-12)
+    np.testing.assert_allclose(s.max() / s.min(), 2.0, rtol=1e-12)  # the width ratio
+    # On a curved flat-quad net both anchorings keep the cells flat.
+    P = planar_net(4, 5)
+    for anchor in ("first", "balanced"):
+        f = cut_net(make_net(P), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=3, anchor=anchor)
+        assert cell_planarity(f.points).max() < 1e-12
+    with pytest.raises(ParameterError, match="anchor"):
+        cut_net(net, "cross", anchor="balanced")

@@ -4,7 +4,8 @@ Script functions::
 
     net(points, closed_i=false, closed_j=false)        -> a rectangular control net
     cut_net(net, method="affine-frame", lam=1/4, mu=1/4, sigma=1/4, tau=1/4,
-            levels=3, levels_i=undef, check=true, tol=undef) -> a Surface (the refined net)
+            levels=3, levels_i=undef, check=true, tol=undef, anchor="first")
+                                                       -> a Surface (the refined net)
     refine_net(net, ...same...)                        -> the refined net itself
     net_mesh(net)                                      -> the net as a quad cage
     net_limit_points(net, lam, mu, sigma, tau)         -> exact cell limit points (18.4.7)
@@ -170,7 +171,7 @@ def net(ctx: Ctx, points: Any, closed_i: bool = False, closed_j: bool = False) -
 
 def _cut(ctx: Ctx, net_: Any, method: str, lam: Any, mu: Any, sigma: Any, tau: Any,
          levels: int, levels_i: int | None, check: bool,
-         tol: float | None = None) -> tuple[RectNet, RectNet, dict]:
+         tol: float | None = None, anchor: str = "first") -> tuple[RectNet, RectNet, dict]:
     if method not in NET_METHODS:
         import difflib
 
@@ -184,10 +185,12 @@ def _cut(ctx: Ctx, net_: Any, method: str, lam: Any, mu: Any, sigma: Any, tau: A
     specs = {k: _ratio(ctx, v, k) for k, v in
              (("lam", lam), ("mu", mu), ("sigma", sigma), ("tau", tau))}
     fine = cut_net(coarse, method, levels=levels, levels_i=levels_i, check=check, tol=tol,
-                   **specs)
+                   anchor=anchor, **specs)
     options = {"method": method, **{k: _scalar_option(v) for k, v in specs.items()}}
     if levels_i is not None:
         options["levels_i"] = levels_i
+    if method == "parallel-line":
+        options["anchor"] = anchor
     if tol is not None:
         # Levels actually made, and the guaranteed distance of the limit from the net.
         options["levels"] = int(round(np.log2(fine.rows / coarse.rows)))
@@ -211,14 +214,16 @@ def cut_net_builtin(
     levels_i: int | None = None,
     check: bool = True,
     tol: float | None = None,
+    anchor: str = "first",
 ) -> Surface:
     """Cut a rectangular net (18.3): the refined net as a Surface (quad mesh) for export,
     booleans and queries. Warns outside the convergence / quasi-G1 regions of 18.4 and,
     for "parallel-line", on non-planar cells. ``tol`` (affine-frame, constant ratios):
     refine until every limit point is guaranteed within tol of a vertex of the result
-    (the bound of Theorem 18.4.1's proof; ``options.error_bound`` holds the bound)."""
+    (the bound of Theorem 18.4.1's proof; ``options.error_bound`` holds the bound).
+    ``anchor`` (parallel-line): "first" (the seed) or "balanced" (see docs/nets.md)."""
     coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check,
-                                 tol)
+                                 tol, anchor)
     levels = options.get("levels", levels)
     # Cage and result share one orientation, decided on the refined (closer) surface.
     flip = fine.closed_i and fine.closed_j and net_signed_volume(fine) < 0
@@ -239,9 +244,11 @@ def refine_net(
     levels_i: int | None = None,
     check: bool = True,
     tol: float | None = None,
+    anchor: str = "first",
 ) -> RectNet:
     """Like ``cut_net`` but returns the refined net (to cut again or evaluate limits)."""
-    return _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check, tol)[1]
+    return _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check, tol,
+                anchor)[1]
 
 
 @builtin("net_mesh")
