@@ -198,6 +198,13 @@ RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
 
+def _join(a: Span | None, b: Span | None) -> Span | None:
+    """The span from the start of ``a`` to the end of ``b``."""
+    if a is None or b is None:
+        return a or b
+    return Span(a.file, a.line, a.column, b.end_line, b.end_column)
+
+
 class _ToAst(Transformer):
     """Turns lark trees into AST nodes, attaching spans from lark's meta."""
 
@@ -328,6 +335,14 @@ class _ToAst(Transformer):
         target: ast.Expr = c[1]
         arg = ast.Arg(None, target, target.span)
         return ast.Call(head.func, head.args + (arg,), True, self._span(meta))
+
+    @v_args(meta=True)
+    def chain_pow(self, meta: Any, c: list[Any]) -> ast.Binary:
+        head: ast.Call = c[0]
+        target: ast.Expr = c[1]
+        arg = ast.Arg(None, target, target.span)
+        chained = ast.Call(head.func, head.args + (arg,), True, _join(head.span, target.span))
+        return ast.Binary("^", chained, c[2], self._span(meta))
 
     @v_args(meta=True)
     def call(self, meta: Any, c: list[Any]) -> ast.Call:

@@ -63,6 +63,10 @@ def pos(e: A.Expr) -> A.Arg:
              A.Call(V("rotate"), (pos(V("a")), pos(A.Call(V("cube"), (pos(N(1)),)))), True))),
              True)),
         ("f(x)[0]", A.Index(A.Call(V("f"), (pos(V("x")),)), N(0))),
+        ("f(a) x ^ 2", A.Binary("^", A.Call(V("f"), (pos(V("a")), pos(V("x"))), True), N(2))),
+        # `!` is looser than comparisons, tighter than `&&`
+        ("!a == b", A.Unary("!", A.Compare("==", V("a"), V("b")))),
+        ("!a && b", A.Logical("&&", A.Unary("!", V("a")), V("b"))),
     ],
 )
 def test_expression_fragments(text: str, expected: A.Expr | None) -> None:
