@@ -138,12 +138,24 @@ def _previous_code_end(text: str, pos: int) -> tuple[int, int] | None:
     return line, col
 
 
+# Characters people bring from other languages, and what .cg uses instead.
+_CHARACTER_HINTS = {
+    "'": 'strings use double quotes: "text"',
+    "#": "comments are // to the end of the line, or /* ... */",
+    "{": "there are no blocks: a script is a list of `name = value;` statements",
+    "}": "there are no blocks: a script is a list of `name = value;` statements",
+    '"': "close the string with `\"` on the same line (use \\n for a line break)",
+    "$": "names are letters, digits and `_`",
+    "@": "there is no `@` operator: `*` between matrices and vectors is the product",
+}
+
+
 def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
     if isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
         what = "unterminated string" if ch == '"' else f"unexpected character `{ch}`"
         span = Span(file, exc.line, exc.column, exc.line, exc.column + 1)
-        return SyntaxError_(what, span)
+        return SyntaxError_(what, span, _CHARACTER_HINTS.get(ch))
     if isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
         tok = exc.token
         expected = set(exc.expected) if exc.expected else set()

@@ -161,3 +161,20 @@ def test_openscad_statement_habits_get_a_hint() -> None:
         with pytest.raises(SyntaxError_) as info:
             parse(text)
         assert "statement: use `cond ? a : b`" in info.value.hint
+
+
+@pytest.mark.parametrize(
+    "text, hint",
+    [
+        ("x = 'a';", 'strings use double quotes: "text"'),
+        ("x = 1; # note", "comments are // to the end of the line, or /* ... */"),
+        ("union() { cube(1); }", None),  # OpenSCAD block syntax
+    ],
+)
+def test_foreign_characters_get_hints(text: str, hint: str | None) -> None:
+    with pytest.raises(SyntaxError_) as info:
+        parse(text)
+    if hint is not None:
+        assert info.value.hint == hint
+    else:
+        assert info.value.hint and "no blocks" in info.value.hint
