@@ -6,7 +6,7 @@ Prints three tables (a benchmark, never a test; no figure here fails anything):
    binary STL written) against calling manifold3d directly on the same meshes (Mesh64 in,
    batch difference, mesh out), and the ratio.
 2. The tessellation effect: manifold3d on the same sphere minus 50 cylinders whose sides
-   are plain slivers (split_sides=False) or split into near-equilateral strips.
+   are plain slivers (split_sides=False) or split into strips (at most 8 chords long).
 3. 3MF writers on the ~1 M-triangle result: cgdsl's own zip writer, lib3mf, trimesh
    (trimesh needs networkx and lxml; reported as unavailable when they are missing).
 

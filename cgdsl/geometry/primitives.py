@@ -8,8 +8,12 @@ around when given, else ``ceil(max(min(360 / fa, 2 pi r / fs), 5))``.
 Tessellation is chosen so that booleans stay fast: manifold3d's cost grows with how many
 triangles each triangle's bounding box overlaps, so long thin triangles (the side of a
 plain cylinder is n slivers of the full height) are expensive when they pierce a fine
-mesh. Cylinder and cone sides are therefore split along their length into strips of
-near-equilateral triangles (``split_sides=True``, measured in bench/bench_boolean.py).
+mesh. Cylinder and cone sides are therefore split along their length into strips whose
+triangles are at most SIDE_ASPECT chords long (``split_sides=True``). Splitting further
+costs more than it saves, because the strips' own triangle count grows: on a 998 k-triangle
+sphere minus 50 rods (32 segments, 30 mm long, r 0.8) manifold3d took 25.4 s of CPU with
+plain sides (aspect 191), 2.1 s at aspect 8, 1.8-2.3 s for aspects 5-16, 6.2 s with
+near-equilateral triangles (aspect 0.9); see bench/bench_boolean.py.
 
 All construction is vectorized: surfaces of revolution are one profile (r, z) swept around
 the z axis, built as index grids with numpy.
@@ -29,6 +33,8 @@ __all__ = ["fragments", "box", "sphere", "cylinder", "cone", "torus", "revolve_p
 
 DEFAULT_FA = 12.0  # degrees, OpenSCAD's $fa default
 DEFAULT_FS = 2.0  # mm, OpenSCAD's $fs default
+# Longest side triangle of a split cylinder/cone, in chords (module docstring: measured).
+SIDE_ASPECT = 8.0
 MAX_SEGMENTS = 100_000
 
 
@@ -141,8 +147,8 @@ def cylinder(
     """A cylinder or truncated cone along +z (z in [0, h], or centred), radii r1 at the
     bottom and r2 at the top (``r`` sets both); r1 or r2 may be 0 (a cone).
 
-    With ``split_sides`` the side is cut into ``stacks`` rings so that its triangles are
-    near-equilateral (stacks = round(slant / (chord * sqrt(3) / 2)), at least 1).
+    With ``split_sides`` the side is cut into ``stacks`` rings so that no side triangle is
+    longer than SIDE_ASPECT chords (stacks = ceil(slant / (SIDE_ASPECT * chord))).
     """
     h = _positive("cylinder height h", h)
     base = 1.0 if r is None else float(r)
@@ -156,7 +162,7 @@ def cylinder(
     if split_sides:
         chord = 2.0 * rmax * math.sin(math.pi / n)
         slant = math.hypot(r1 - r2, h)
-        stacks = max(1, round(slant / (chord * math.sqrt(3.0) / 2.0)))
+        stacks = max(1, math.ceil(slant / (SIDE_ASPECT * chord) - 1e-9))
         if stacks > MAX_SEGMENTS:
             stacks = MAX_SEGMENTS
     t = np.arange(stacks + 1) / stacks  # 0 at the top, 1 at the bottom

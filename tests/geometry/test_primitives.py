@@ -1,5 +1,5 @@
 """Primitives: closed, outward, Euler characteristic, exact polygonal volumes, OpenSCAD's
-fragment rule, near-equilateral side strips, and refusal of bad sizes."""
+fragment rule, side strips of bounded aspect, and refusal of bad sizes."""
 
 from __future__ import annotations
 
@@ -104,18 +104,24 @@ def _aspect(s, mask):
     return edges.max(axis=1) / edges.min(axis=1)
 
 
-def test_split_sides_are_near_equilateral():
-    # The side triangles of a tall thin cylinder are slivers unless split along z.
+def test_split_sides_have_bounded_aspect():
+    # The side triangles of a tall thin cylinder are slivers unless split along z: then
+    # no side triangle is longer than SIDE_ASPECT chords (its longest edge is the
+    # diagonal: sqrt(aspect^2 + 1) chords at most).
     split = P.cylinder(h=30, r=0.8, fn=32)
     plain = P.cylinder(h=30, r=0.8, fn=32, split_sides=False)
-    for s, bound in ((split, 1.6), (plain, None)):
+    bound = math.hypot(P.SIDE_ASPECT, 1.0)
+    for s, bound in ((split, bound), (plain, None)):
         z = s.vertices[s.triangles][:, :, 2]
         side = np.ptp(z, axis=1) > 0
         worst = _aspect(s, side).max()
         if bound is None:
             assert worst > 100
         else:
-            assert worst < bound
+            assert worst <= bound + 1e-9
+    chord = 2 * 0.8 * math.sin(math.pi / 32)
+    rings = len(np.unique(np.round(split.vertices[:, 2], 9)))
+    assert rings == math.ceil(30 / (P.SIDE_ASPECT * chord)) + 1
 
 
 @pytest.mark.parametrize(
