@@ -110,8 +110,8 @@ def test_split_sides_have_bounded_aspect():
     # diagonal: sqrt(aspect^2 + 1) chords at most).
     split = P.cylinder(h=30, r=0.8, fn=32)
     plain = P.cylinder(h=30, r=0.8, fn=32, split_sides=False)
-    bound = math.hypot(P.SIDE_ASPECT, 1.0)
-    for s, bound in ((split, bound), (plain, None)):
+    longest = math.hypot(P.SIDE_ASPECT, 1.0)
+    for s, bound in ((split, longest), (plain, None)):
         z = s.vertices[s.triangles][:, :, 2]
         side = np.ptp(z, axis=1) > 0
         worst = _aspect(s, side).max()
