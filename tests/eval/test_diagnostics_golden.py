@@ -34,7 +34,8 @@ g.cg:1:10: error: unexpected `;`, expected `,` or `]`
         """\
 g.cg:1:7: error: unexpected character `#`
     1 | x = 2 # 3;
-      |       ^""",
+      |       ^
+      = hint: comments are // to the end of the line, or /* ... */""",
     ),
     (
         "unknown_name",
