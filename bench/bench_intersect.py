@@ -25,33 +25,68 @@ from isect_shapes import (  # noqa: E402  (test helpers: shapes and OCCT convert
     occ_distance_to_surface,
     occ_surface,
 )
+from test_intersect_surfaces import densify  # noqa: E402
 
 from cgdsl.kernel.bspline import BSplineSurface  # noqa: E402
 from cgdsl.kernel.intersect_surfaces import intersect_surfaces  # noqa: E402
 
 
-def occ_time(a: BSplineSurface, b: BSplineSurface, tol: float) -> tuple[float, int]:
+def occ_run(pairs, tol: float) -> tuple[float, int, list[np.ndarray]]:
+    """OCCT GeomAPI_IntSS over all patch pairs: time, lines, sampled points of the lines."""
     from OCP.GeomAPI import GeomAPI_IntSS
 
-    sa, sb = occ_surface(a), occ_surface(b)  # conversion not timed
+    conv = [(occ_surface(a), occ_surface(b)) for a, b in pairs]  # conversion not timed
     t = time.perf_counter()
-    inter = GeomAPI_IntSS(sa, sb, tol)
-    n = inter.NbLines() if inter.IsDone() else -1
-    return time.perf_counter() - t, n
-
-
-def ours(a, b, tol, method):
-    t = time.perf_counter()
-    res = intersect_surfaces(a, b, tol, method=method)
+    inters = [GeomAPI_IntSS(sa, sb, tol) for sa, sb in conv]
     dt = time.perf_counter() - t
-    pts = np.vstack([c.points for c in res.curves]) if res.curves else np.zeros((0, 3))
-    sample = pts[:: max(1, len(pts) // 60)]
+    lines = []
+    for inter in inters:
+        for k in range(1, inter.NbLines() + 1):
+            c = inter.Line(k)
+            ts = np.linspace(c.FirstParameter(), c.LastParameter(), 400)
+            pts = [c.Value(float(x)) for x in ts]
+            lines.append(np.array([[p.X(), p.Y(), p.Z()] for p in pts]))
+    return dt, len(lines), lines
+
+
+def _dist_to_polylines(x: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
+    best = np.full(len(x), np.inf)
+    for poly in lines:
+        a, b = poly[:-1], poly[1:]
+        ab = b - a
+        den = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
+        t = np.clip(np.einsum("ksd,sd->ks", x[:, None] - a[None], ab) / den, 0, 1)
+        d = np.linalg.norm(x[:, None] - a[None] - t[..., None] * ab[None], axis=2).min(1)
+        best = np.minimum(best, d)
+    return best
+
+
+def ours(pairs, tol, method, occ_lines):
+    t = time.perf_counter()
+    results = [intersect_surfaces(a, b, tol, method=method) for a, b in pairs]
+    dt = time.perf_counter() - t
+    curves = [(c, a, b) for r, (a, b) in zip(results, pairs) for c in r.curves]
     err = 0.0
-    if len(sample):
+    for c, a, b in curves:
+        sample = c.points[:: max(1, len(c.points) // 20)]
         err = max(
-            occ_distance_to_surface(a, sample).max(), occ_distance_to_surface(b, sample).max()
+            err,
+            occ_distance_to_surface(a, sample).max(),
+            occ_distance_to_surface(b, sample).max(),
         )
-    return dt, len(res.curves), err
+    # curves of ours that OCCT has not (farther than 1e-3 from every OCCT line), and back
+    extra = sum(
+        1
+        for c, _, _ in curves
+        if not occ_lines or _dist_to_polylines(c.points, occ_lines).max() > 1e-3
+    )
+    # compare with true curve points between our vertices (refined midpoints), not chords
+    dense = [(densify(a, b, c), c.closed) for c, a, b in curves]
+    ours_lines = [np.vstack([p, p[:1]]) if closed else p for p, closed in dense]
+    missed = sum(
+        1 for L in occ_lines if not ours_lines or _dist_to_polylines(L, ours_lines).max() > 1e-3
+    )
+    return dt, len(curves), err, extra, missed
 
 
 def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
@@ -91,19 +126,21 @@ def main() -> None:
     cases.append((f"CC sheets ({len(cc)} patch pairs)", cc))
     print(f"tol = {args.tol:g}; times in seconds; ratio = ours / OCCT (lower is better)")
     head = (
-        f"{'pair':24} {'OCCT':>8} {'lines':>5} | {'method':12} {'time':>8} {'ratio':>7} "
-        f"{'curves':>6} {'max dist':>9}"
+        f"{'pair':26} {'OCCT':>7} {'lines':>5} | {'method':12} {'time':>7} {'ratio':>6} "
+        f"{'curves':>6} {'max dist':>8} {'not in OCCT':>11} {'OCCT not ours':>13}"
     )
     print(head)
     print("-" * len(head))
-    for name, a, b in cases:
-        t_occ, n_occ = occ_time(a, b, args.tol)
+    for name, pairs in cases:
+        t_occ, n_occ, occ_lines = occ_run(pairs, args.tol)
         for method in ("subdivision", "affine-frame", "difference"):
-            dt, nc, err = ours(a, b, args.tol, method)
+            dt, nc, err, extra, missed = ours(pairs, args.tol, method, occ_lines)
             print(
-                f"{name:24} {t_occ:8.3f} {n_occ:5d} | {method:12} {dt:8.3f} "
-                f"{dt / max(t_occ, 1e-9):7.1f} {nc:6d} {err:9.1e}"
+                f"{name:26} {t_occ:7.3f} {n_occ:5d} | {method:12} {dt:7.3f} "
+                f"{dt / max(t_occ, 1e-9):6.1f} {nc:6d} {err:8.1e} {extra:11d} {missed:13d}"
             )
+    print("max dist: largest OCCT-measured distance of our points to either surface;")
+    print("not in OCCT / OCCT not ours: curves farther than 1e-3 from every curve of the other.")
 
 
 if __name__ == "__main__":

@@ -696,6 +696,8 @@ def control_boxes(ctrl_h: np.ndarray) -> np.ndarray:
     ctrl_h: (N, ..., D) homogeneous; returns (N, 2, D-1) min/max corners.
     """
     cart = ctrl_h[..., :-1] / ctrl_h[..., -1:]
+    if cart.shape[0] == 0:
+        return np.zeros((0, 2, cart.shape[-1]))
     flat = cart.reshape(cart.shape[0], -1, cart.shape[-1])
     return np.stack([flat.min(axis=1), flat.max(axis=1)], axis=1)
 

@@ -240,6 +240,8 @@ def _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels: int):
     candidates are refined lazily (:func:`_refine_seeds`), most never need it.
     """
     pieces = []
+    if len(pairs) == 0:
+        return None
     for own, other, s_own, flip in ((st1, st2, s1, False), (st2, st1, s2, True)):
         ia, ib = (pairs[:, 0], pairs[:, 1]) if not flip else (pairs[:, 1], pairs[:, 0])
         box = own.box[ia]
