@@ -18,9 +18,9 @@ from cgdsl.errors import GeometryError
 from cgdsl.geometry.booleans import from_manifold
 from cgdsl.geometry.meshes import check_triangle_budget
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
-from cgdsl.model import Node, Polygon
+from cgdsl.model import Node, Polygon, frozen_array
 
-__all__ = ["check_profile", "linear_extrude", "rotate_extrude", "signed_area"]
+__all__ = ["check_profile", "linear_extrude", "rotate_extrude", "signed_area", "offset"]
 
 # Beyond this many edges the O(N^2) pairwise crossing test is replaced by an area test.
 _PAIRWISE_LIMIT = 20_000
@@ -229,3 +229,39 @@ def rotate_extrude(
         {"profile": polys[0] if len(polys) == 1 else polys, "angle": a, "segments": n},
     )
     return from_manifold(m, node)
+
+
+def offset(
+    profile: Polygon | Sequence[Polygon],
+    r: float | None = None,
+    delta: float | None = None,
+    chamfer: bool = False,
+    fn: float = 0,
+    fa: float = DEFAULT_FA,
+    fs: float = DEFAULT_FS,
+) -> list[Polygon]:
+    """Grow (positive) or shrink (negative) a closed 2D profile, as OpenSCAD's offset:
+    ``r`` rounds the corners (arcs of radius |r|), ``delta`` keeps them sharp (mitred,
+    or cut off with ``chamfer``). Holes (a list of polygons, even-odd) shrink as the
+    outline grows. Returns the resulting contours, counter-clockwise outlines and
+    clockwise holes (possibly none when a shrink removes everything).
+    """
+    if (r is None) == (delta is None):
+        raise GeometryError("offset: give exactly one of r (round corners) and delta (sharp)")
+    amount = float(r if r is not None else delta)  # type: ignore[arg-type]
+    if not math.isfinite(amount):
+        raise GeometryError(f"offset: the distance must be finite, got {amount}")
+    pts, _ = _profile_set(profile, "offset")
+    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
+    if r is not None:
+        join = manifold3d.JoinType.Round
+        segments = fragments(abs(amount), fn, fa, fs)
+    else:
+        join = manifold3d.JoinType.Square if chamfer else manifold3d.JoinType.Miter
+        segments = 0
+    # A miter limit of 1 / cos(45 deg) ~ 1.42 < 2 is not allowed; 2 keeps right angles sharp.
+    grown = cs.offset(amount, join, 2.0, int(segments))
+    return [
+        Polygon(points=frozen_array(np.asarray(c, dtype=np.float64)), closed=True)
+        for c in grown.to_polygons()
+    ]

@@ -115,3 +115,31 @@ def test_absurd_resolutions_are_refused():
         linear_extrude(circle, 1, twist=10, slices=100_000)
     with pytest.raises(BudgetError, match="budget"):
         rotate_extrude(circle, fn=100_000)
+
+
+def test_offset_areas():
+    from cgdsl.geometry.extrude import offset
+
+    sq = poly([[0, 0], [4, 0], [4, 4], [0, 4]])
+
+    def area(kw):
+        (p,) = offset(sq, **kw)
+        return signed_area(np.asarray(p.points))
+
+    assert area({"delta": 1}) == pytest.approx(36, rel=1e-12)  # sharp corners
+    assert area({"delta": -1}) == pytest.approx(4, rel=1e-12)
+    # Round corners: the square, four 4 x 1 strips and a circle of radius 1 (inscribed
+    # polygon of 360 sides at most 1e-4 below).
+    assert area({"r": 1, "fn": 360}) == pytest.approx(32 + math.pi, rel=1e-5)
+    # Chamfer: each corner cut at distance 1 from the corner along the bisector removes a
+    # right triangle with legs 2 - sqrt(2).
+    assert area({"delta": 1, "chamfer": True}) == pytest.approx(
+        36 - 4 * (2 - math.sqrt(2)) ** 2 / 2, rel=1e-9)
+    assert offset(sq, delta=-3) == []
+    with pytest.raises(GeometryError, match="exactly one"):
+        offset(sq, r=1, delta=1)
+    # A frame: the outline grows, the hole shrinks.
+    frame = [poly([[0, 0], [10, 0], [10, 10], [0, 10]]), poly([[3, 3], [7, 3], [7, 7], [3, 7]])]
+    out = offset(frame, delta=1)
+    areas = sorted(signed_area(np.asarray(p.points)) for p in out)
+    assert areas == pytest.approx([-4, 144])

@@ -172,3 +172,12 @@ def test_hull_builtin():
     assert volume(n["a"]) == pytest.approx(3.0)
     assert volume(n["b"]) == pytest.approx(1 / 6)
     assert "flat" in error("a = hull([[0, 0, 0], [1, 0, 0], [0, 1, 0]]);")
+
+
+def test_offset_builtin():
+    n = names("p = offset(polygon([[0, 0], [4, 0], [4, 4], [0, 4]]), delta = 1); a = p.area;"
+              "s = linear_extrude(height = 1) offset(polygon([[0, 0], [4, 0], [4, 4]]), r = 0.5);")
+    assert n["a"] == pytest.approx(36)
+    assert isinstance(n["s"], Solid) and volume(n["s"]) > 8
+    assert "removed the whole profile" in error(
+        "p = offset(polygon([[0, 0], [1, 0], [1, 1]]), delta = -5);")

@@ -333,6 +333,28 @@ def rotate_extrude(
     return _with_span(s, ctx)
 
 
+@builtin("offset")
+def offset(
+    ctx: Ctx,
+    profile: Any,
+    r: float | None = None,
+    delta: float | None = None,
+    chamfer: bool = False,
+    fn: float = 0,
+    fa: float = FA,
+    fs: float = FS,
+) -> Any:
+    """Grow (> 0) or shrink (< 0) a closed 2D profile: ``r`` with round corners,
+    ``delta`` with sharp ones (``chamfer=true`` cuts them). One polygon in, one out when
+    the result is one contour; otherwise a list (outlines and holes)."""
+    out = extrude.offset(
+        _profile(ctx, profile), r=r, delta=delta, chamfer=chamfer, fn=fn, fa=fa, fs=fs
+    )
+    if not out:
+        raise ctx.error("the offset removed the whole profile (shrunk by more than its size)")
+    return out[0] if len(out) == 1 else tuple(out)
+
+
 # ----------------------------------------------------------------------------------------
 # Files
 
