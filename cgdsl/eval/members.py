@@ -14,10 +14,14 @@ from cgdsl.eval.registry import Ctx, member
 from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 
 
-def _faces(topology: Any) -> tuple[tuple[float, ...], ...]:
+def _faces(topology: Any) -> Any:
+    """Faces as index lists; one reshape when all faces have the same degree."""
     offsets = np.asarray(topology.face_offsets)
     verts = np.asarray(topology.face_vertices, dtype=np.float64)
-    return tuple(tuple(verts[a:b].tolist()) for a, b in zip(offsets[:-1], offsets[1:]))
+    sizes = np.diff(offsets)
+    if len(sizes) and (sizes == sizes[0]).all():
+        return verts.reshape(len(sizes), int(sizes[0]))
+    return tuple(tuple(part.tolist()) for part in np.split(verts, offsets[1:-1]))
 
 
 # Polygon -------------------------------------------------------------------------------

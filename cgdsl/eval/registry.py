@@ -66,6 +66,7 @@ from __future__ import annotations
 import copy
 import difflib
 import inspect
+import itertools
 import math
 import os
 import types
@@ -195,19 +196,30 @@ class Ctx:
                               f"got {type_name(value)} {show(value, 60)}"), span)
             if len(value) == 0:
                 raise EvalError(_prefixed(self.name, f"`{name}` is an empty list"), span)
+            arr = _as_point_array(value)
+            if arr is not None and arr.shape[1] in dims:
+                return self._finite_points(arr, name, span)
+            # slow path only to name the offending item
             width = None
             for i, p in enumerate(value):
                 ok = isinstance(p, tuple) and all(is_number(c) for c in p) and len(p) in dims
                 if not ok or (width is not None and len(p) != width):
-                    what = (f"{len(p)} numbers" if isinstance(p, tuple) else type_name(p))
-                    extra = "" if ok else f" ({what})"
                     if ok:
                         extra = f" (point 0 has {width} coordinates)"
+                    elif not isinstance(p, tuple):
+                        extra = f" ({type_name(p)})"
+                    else:
+                        odd = [c for c in p if not is_number(c)]
+                        extra = (f" (it holds {type_name(odd[0])} {show(odd[0], 30)})" if odd
+                                 else f" ({len(p)} numbers)")
                     raise EvalError(
                         _prefixed(self.name, f"`{name}` must be a list of {want} points; "
                                   f"item {i} is {show(p, 60)}{extra}"), span)
                 width = len(p)
             arr = np.array(value, dtype=np.float64)
+        return self._finite_points(arr, name, span)
+
+    def _finite_points(self, arr: np.ndarray, name: str, span: Span) -> np.ndarray:
         bad = ~np.isfinite(arr).all(axis=1)
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
@@ -215,6 +227,20 @@ class Ctx:
                 _prefixed(self.name, f"`{name}`: point {i} is not finite ({arr[i].tolist()})"),
                 span)
         return arr
+
+
+def _as_point_array(value: tuple[Any, ...]) -> np.ndarray | None:
+    """``value`` as an (N, d) float array when it is a rectangular list of numbers."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (ValueError, TypeError):
+        return None
+    if arr.ndim != 2:
+        return None
+    # numpy takes bools for numbers; scripts do not (map(type, ...) runs in C)
+    if bool in set(map(type, itertools.chain.from_iterable(value))):
+        return None
+    return arr
 
 
 def _prefixed(name: str, message: str) -> str:

@@ -242,6 +242,10 @@ def test_ctx_points_checks_shape_and_finiteness() -> None:
                          "[1, 1, 1] (point 0 has 2 coordinates)")
     e = err("p = _t_poly([[0, 0], 5]);")
     assert "item 1 is 5 (number)" in e.message
+    e = err("p = _t_poly([[0, 0], [true, 1]]);")  # numpy would take true for 1
+    assert "item 1 is [true, 1] (it holds bool true)" in e.message
+    e = err("p = _t_poly([[0, 0, 0, 0], [1, 1, 1, 1]]);")
+    assert "item 0 is [0, 0, 0, 0] (4 numbers)" in e.message
     e = err("p = _t_poly([[0, 0], [1, INF]]);")
     assert e.message == "_t_poly(): `points`: point 1 is not finite ([1.0, inf])"
     e = err("p = _t_poly([]);")
@@ -329,3 +333,22 @@ def test_huge_array_results_are_refused_not_materialized() -> None:
     with pytest.raises(BudgetError, match="the result has 100 items, too many for a script"):
         evaluate_source("x = _t_zeros(100);", limits=Limits(max_list=50))
     assert len(evaluate_source("x = _t_zeros(50);", limits=Limits(max_list=50)).names["x"]) == 50
+
+
+def test_model_member_table() -> None:
+    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.model import ControlMesh, frozen_array
+
+    @builtin("_t_mesh")
+    def _t_mesh(ctx: Ctx, mixed: bool) -> ControlMesh:
+        faces = [[0, 1, 2], [0, 2, 3, 4]] if mixed else [[0, 1, 2, 3]]
+        n = 5 if mixed else 4
+        verts = frozen_array(np.arange(3 * n, dtype=float).reshape(n, 3))
+        return ControlMesh(verts, topology_from_faces(faces=faces))
+
+    got = run("a = _t_mesh(true).faces; b = _t_mesh(false).faces;\n"
+              "v = _t_mesh(false).vertices[1]; e = len(_t_mesh(false).edges);\n"
+              "c = _t_mesh(false).closed;")
+    assert got["a"] == ((0.0, 1.0, 2.0), (0.0, 2.0, 3.0, 4.0))
+    assert got["b"] == ((0.0, 1.0, 2.0, 3.0),)
+    assert got["v"] == (3.0, 4.0, 5.0) and got["e"] == 4.0 and got["c"] is False
