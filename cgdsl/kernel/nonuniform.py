@@ -565,9 +565,10 @@ def nu_catmull_clark_step(
     fine, _maps = quad_split(t)
 
     # ---- fine intervals (the derived Figure 18.7.7) ----
-    order = np.lexsort((ce, cf))
     fine_d = np.empty(fine.n_edges)
-    fine_d[:H] = ((d[ce[prv]] + d[ce[nxt]]) / 4.0)[order]
+    # quad_split: fine half-edge 4h + 1 runs from the point of edge(h) to the face point
+    # of face(h), so its fine edge is the one crossing face(h) from edge(h).
+    fine_d[fine.corner_edge[1::4]] = (d[ce[prv]] + d[ce[nxt]]) / 4.0
     fine_d[H:] = np.repeat(d / 2.0, 2)
     fine_corner = np.zeros(fine.n_vertices, dtype=bool)
     fine_corner[F + E :] = corner_flag
