@@ -194,9 +194,10 @@ def to_value(obj: Any) -> Any:
         return float(obj)
     if isinstance(obj, np.ndarray):
         if obj.dtype == bool:
-            return _nested(obj.tolist(), bool)
+            return _nested(obj.tolist())
         if obj.dtype.kind in "iuf":
-            return _nested(obj.astype(np.float64).tolist(), float)
+            # tolist() makes Python floats in C; only the tuple wrapping is left
+            return _nested(obj.astype(np.float64, copy=False).tolist())
         return tuple(to_value(v) for v in obj)
     if isinstance(obj, (tuple, list)):
         return tuple(to_value(v) for v in obj)
@@ -205,7 +206,12 @@ def to_value(obj: Any) -> Any:
     return obj
 
 
-def _nested(data: Any, cast: type) -> Any:
-    if isinstance(data, list):
-        return tuple(_nested(v, cast) for v in data)
-    return cast(data)
+def _nested(data: Any) -> Any:
+    """Nested lists (from ``ndarray.tolist``) as nested tuples."""
+    if not isinstance(data, list):
+        return data  # a 0-d array's scalar
+    if not data or not isinstance(data[0], list):
+        return tuple(data)
+    if not isinstance(data[0][0] if data[0] else None, list):
+        return tuple(map(tuple, data))  # the (N, d) case, the common one, in C
+    return tuple(_nested(v) for v in data)
