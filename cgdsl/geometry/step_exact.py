@@ -136,6 +136,7 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
 
     Returns (shape, closed). The shell is closed when sewing left no free edge; then
     the solid is oriented so that its volume is positive and checked for validity.
+    ``want_solid`` (a closed cage) makes a missing closure an error.
 
     Raises:
         ExportError: OCCT failed, or a closed solid was expected and did not result.
@@ -160,7 +161,10 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
         shells.append(TopoDS.Shell_s(explorer.Current()))
         explorer.Next()
     if not want_solid:
-        return sewed, False
+        # An open cage can still close up (a sphere whose poles are boundary loops of
+        # coincident vertices): make a solid whenever sewing left no free edge.
+        if free or len(shells) != 1:
+            return sewed, False
     if free or len(shells) != 1:
         raise ExportError(
             f"sewing the {len(patches)} B-spline faces left {free} free edges and "

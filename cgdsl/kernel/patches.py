@@ -248,31 +248,107 @@ def _to_patch(
     )
 
 
-def _straight_edges(topology, h: np.ndarray, before: int, after: int) -> np.ndarray | None:
-    """Edges of the straight line through half-edges h (k,): ``before`` edges before h's
-    start and ``after`` past its end, across valence-4 vertices. (k, before+1+after)
-    edge ids, or None if the line leaves the mesh or crosses a vertex of another valence.
+def _straight_edges(
+    topology, h: np.ndarray, before: int, after: int, corners_sharp: bool = False
+) -> np.ndarray | None:
+    """Edges of the straight line through half-edge h[0]: ``before`` edges before its
+    start and ``after`` past its end, across interior valence-4 vertices.
+
+    At a boundary vertex the line is continued by reflection: the edges beyond it mirror
+    the edges on this side of it (nearest first). The non-uniform scheme extends a
+    B-spline past a boundary that way, its phantom edges carrying the intervals of the
+    edges opposite. A line running along the boundary follows the boundary polygon (round
+    a corner too, unless ``corners_sharp``), as the scheme's boundary curve does.
+    Returns (1, before+1+after) edge ids, or None where the line crosses an interior
+    vertex of valence other than 4 or is too short to reflect.
     """
     t = topology
     nxt, prv, tw, ce = t.corner_next, t.corner_prev, t.corner_twin, t.corner_edge
-    val = t.vertex_valence
-    fv = t.face_vertices
-    cols = [ce[h]]
-    cur = h
-    for _ in range(before):
-        # Straight predecessor of A -> B: X -> A with A of valence 4: prev(twin(prev h)).
-        if (val[fv[cur]] != 4).any() or (tw[prv[cur]] < 0).any():
+    val, fv, bnd = t.vertex_valence, t.face_vertices, t.vertex_is_boundary
+    h0 = int(h[0])
+
+    def walk(n: int, forward: bool) -> tuple[list[int], bool] | None:
+        """Up to n edges beyond h0; (edges, stopped at the boundary to reflect)."""
+        out: list[int] = []
+        cur = h0
+        for _ in range(n):
+            v = fv[nxt[cur]] if forward else fv[cur]
+            if bnd[v]:
+                if tw[cur] >= 0:
+                    return out, True  # the line crosses the boundary: reflect
+                # The line runs along the boundary: it follows the boundary polygon,
+                # round corners too unless they are sharp (edge-and-corner).
+                if val[v] == 2:
+                    if corners_sharp:
+                        return out, True
+                    cur = nxt[cur] if forward else prv[cur]
+                elif val[v] == 3:
+                    cur = nxt[tw[nxt[cur]]] if forward else prv[tw[prv[cur]]]
+                else:
+                    return None
+            else:
+                if val[v] != 4:
+                    return None
+                cur = nxt[tw[nxt[cur]]] if forward else prv[tw[prv[cur]]]
+            out.append(int(ce[cur]))
+        return out, False
+
+    extra = before + after + 1
+    back = walk(before + extra, False)
+    ahead = walk(after + extra, True)
+    if back is None or ahead is None:
+        return None
+    (b_edges, b_stop), (a_edges, a_stop) = back, ahead
+    line = b_edges[::-1] + [int(ce[h0])] + a_edges
+    centre = len(b_edges)
+    need_b = before - len(b_edges)
+    need_a = after - len(a_edges)
+    if (need_b > 0 and not b_stop) or (need_a > 0 and not a_stop):
+        return None
+    if need_b > 0:
+        if need_b > len(line):
             return None
-        cur = prv[tw[prv[cur]]]
-        cols.insert(0, ce[cur])
-    cur = h
-    for _ in range(after):
-        # Straight successor: next(twin(next h)), B of valence 4.
-        if (val[fv[nxt[cur]]] != 4).any() or (tw[nxt[cur]] < 0).any():
+        line = line[:need_b][::-1] + line
+        centre += need_b
+    if need_a > 0:
+        if need_a > len(line):
             return None
-        cur = nxt[tw[nxt[cur]]]
-        cols.append(ce[cur])
-    return np.stack(cols, axis=1)
+        line = line + line[-need_a:][::-1]
+    return np.array([line[centre - before : centre + after + 1]])
+
+
+def _block_nu_knots(topology, fgrid, rgrid, d, corners_sharp):
+    """(u knots, v knots) of a block of regular faces under knot intervals ``d``, or
+    None when the block is not one tensor product (the interval lists of its vertex
+    rows, or of its vertex columns, differ, as next to an edge-only corner where the
+    boundary curve turns round the corner) or a line cannot be followed."""
+    off = topology.face_offsets
+    W, H = fgrid.shape
+
+    def he(a, b, k):  # half-edge at frame position k of block face (a, b)
+        return int(off[fgrid[a, b]] + (rgrid[a, b] + k) % 4)
+
+    def line(hs: list[int], reverse: bool):
+        first = _straight_edges(topology, np.array(hs[:1]), 2, 0, corners_sharp)
+        last = _straight_edges(topology, np.array(hs[-1:]), 0, 2, corners_sharp)
+        if first is None or last is None:
+            return None
+        vals = np.concatenate(
+            [d[first[0, :2]], d[topology.corner_edge[np.array(hs)]], d[last[0, 1:]]]
+        )
+        return vals[::-1] if reverse else vals
+
+    rows = [line([he(a, b, 0) for a in range(W)], False) for b in range(H)]
+    rows.append(line([he(a, H - 1, 2) for a in reversed(range(W))], True))
+    cols = [line([he(a, b, 3) for b in reversed(range(H))], True) for a in range(W)]
+    cols.append(line([he(W - 1, b, 1) for b in range(H)], False))
+    if any(x is None for x in rows + cols):
+        return None
+    if any(not np.array_equal(rows[0], x) for x in rows[1:]):
+        return None
+    if any(not np.array_equal(cols[0], x) for x in cols[1:]):
+        return None
+    return _nu_knots(rows[0]), _nu_knots(cols[0])
 
 
 def _nu_knots(intervals: np.ndarray) -> np.ndarray:
@@ -670,40 +746,58 @@ def catmull_clark_patches(
         opp_ok = np.zeros(topology.n_faces, dtype=bool)
         q = np.flatnonzero(quad)
         opp_ok[q] = (d[ce[o[q]]] == d[ce[o[q] + 2]]) & (d[ce[o[q] + 1]] == d[ce[o[q] + 3]])
+        regular = regular.copy()
         if not opp_ok[quad].all():
             regular = np.zeros_like(regular)  # not a tensor product anywhere: no exact patch
-        if sharp.any():
-            regular = np.zeros_like(regular)  # NU boundaries/creases: not handled exactly
-    blocks = pack_regular_faces(topology, regular, sharp, max_span)
-    patches = []
+        if (sharp & ~topology.edge_is_boundary).any():
+            # Tagged creases with knot intervals: not handled exactly (zero intervals are
+            # the non-uniform way to make creases, and those are exact).
+            regular = np.zeros_like(regular)
+    patches: list[BSplinePatch] = []
     face_patch = np.full(topology.n_faces, -1, dtype=np.int64)
-    dropped = []
-    for fgrid, rgrid in blocks:
-        W, H = fgrid.shape
-        nets = catmull_clark_face_nets(topology, Ph, fgrid.ravel(), rgrid.ravel(), sharp)
-        net = _block_net(nets, W, H)
-        ku = kv = None
-        if d is not None:
-            off = topology.face_offsets
-            hu = off[fgrid[:, 0]] + rgrid[:, 0] % 4  # bottom edges of the first row
-            hv = off[fgrid[0, :]] + (rgrid[0, :] + 1) % 4  # right edges, first column
-            eu = _straight_edges(topology, hu[:1], 2, 0)
-            eu2 = _straight_edges(topology, hu[-1:], 0, 2)
-            ev = _straight_edges(topology, hv[:1], 2, 0)
-            ev2 = _straight_edges(topology, hv[-1:], 0, 2)
-            if eu is None or eu2 is None or ev is None or ev2 is None:
-                dropped.append(fgrid.ravel())
-                continue
-            iu = np.concatenate([d[eu[0, :2]], d[topology.corner_edge[hu]], d[eu2[0, 1:]]])
-            iv = np.concatenate([d[ev[0, :2]], d[topology.corner_edge[hv]], d[ev2[0, 1:]]])
-            if iu[2:-2].sum() == 0 or iv[2:-2].sum() == 0:
-                continue  # a degenerate block (zero width): no surface area to write
-            ku, kv = _nu_knots(iu), _nu_knots(iv)
-        face_patch[fgrid.ravel()] = len(patches)
-        patches.append(_to_patch(net, 3, fgrid, exact=True, knots_u=ku, knots_v=kv))
-    if dropped:
-        regular = regular.copy()
-        regular[np.concatenate(dropped)] = False
+    corners_sharp = boundary == "edge-and-corner"
+    todo = regular.copy()
+    # Two rounds for non-uniform cages: a block that is not one tensor product as a
+    # whole is split into its faces; the faces that pass on their own are packed again.
+    for _round in range(2 if d is not None else 1):
+        blocks = pack_regular_faces(topology, todo, sharp, max_span)
+        retry = np.zeros(topology.n_faces, dtype=bool)
+        for fgrid, rgrid in blocks:
+            W, H = fgrid.shape
+            ku = kv = None
+            if d is not None:
+                knots = _block_nu_knots(topology, fgrid, rgrid, d, corners_sharp)
+                if knots is None and fgrid.size > 1:
+                    for a in range(W):
+                        for b in range(H):
+                            one = _block_nu_knots(
+                                topology,
+                                fgrid[a : a + 1, b : b + 1],
+                                rgrid[a : a + 1, b : b + 1],
+                                d,
+                                corners_sharp,
+                            )
+                            if one is not None:
+                                retry[fgrid[a, b]] = True
+                            else:
+                                regular[fgrid[a, b]] = False
+                    continue
+                if knots is None:
+                    regular[fgrid.ravel()] = False
+                    continue
+                ku, kv = knots
+                if ku[W + 3] - ku[3] <= 0 or kv[H + 3] - kv[3] <= 0:
+                    continue  # a degenerate block (zero width): no surface area to write
+            nets = catmull_clark_face_nets(topology, Ph, fgrid.ravel(), rgrid.ravel(), sharp)
+            face_patch[fgrid.ravel()] = len(patches)
+            patches.append(
+                _to_patch(_block_net(nets, W, H), 3, fgrid, exact=True, knots_u=ku, knots_v=kv)
+            )
+        if not retry.any():
+            break
+        todo = retry
+    if d is not None and retry.any():
+        regular[retry & (face_patch < 0)] = False
     return PatchLayout(
         patches=tuple(patches),
         irregular_faces=np.flatnonzero(~regular),

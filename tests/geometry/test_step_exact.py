@@ -445,3 +445,31 @@ def test_boolean_failure_is_reported_at_the_node_span(tmp_path):
     with pytest.raises(ExportError) as info:
         export_step(odd, tmp_path / "x.step", {})
     assert info.value.span == span
+
+
+def test_rational_sphere_step_is_an_exact_solid(tmp_path):
+    from cgdsl.geometry.step_exact import exact_volume
+    from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage
+
+    R = 20.0
+    c = nurbs_sphere_cage(R)
+    cage = ControlMesh(
+        vertices=c.points,
+        topology=c.topology,
+        weights=c.weights,
+        knot_intervals={"edge": c.intervals},
+    )
+    s = Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+    rep = export_step(s, tmp_path / "sphere.step", {})
+    assert rep["closed"] and rep["faces_fitted"] == 0
+    shape, solids, surfaces, kinds = read_faces(tmp_path / "sphere.step")
+    assert solids == 1 and all(kinds)
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for srf in surfaces:
+        u0, u1, v0, v1 = srf.Bounds()
+        for u, v in zip(rng.uniform(u0, u1, 60), rng.uniform(v0, v1, 60)):
+            p = srf.Value(u, v)
+            worst = max(worst, abs(np.sqrt(p.X() ** 2 + p.Y() ** 2 + p.Z() ** 2) - R))
+    assert worst < 1e-9
+    assert abs(exact_volume(shape) - 4 / 3 * np.pi * R**3) < 1e-7 * 4 / 3 * np.pi * R**3

@@ -370,3 +370,47 @@ def test_padded_submesh_gives_the_same_limit_samples():
     b = _sample_irregular(t, P, Tags(), "edge-only", irr, 3)
     assert np.abs(a.grid - b.grid).max() < 1e-12
     assert a.nets.shape == b.nets.shape and np.abs(a.nets - b.nets).max() < 1e-12
+
+
+def test_nurbs_sphere_cage_gives_exact_sphere_patches():
+    """Open cage (the poles are boundary loops of coincident vertices): the knot
+    intervals are continued by reflection across the boundary."""
+    from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage
+
+    c = nurbs_sphere_cage(2.0)
+    lay = catmull_clark_patches(c.topology, c.points, weights=c.weights, edge_intervals=c.intervals)
+    assert len(lay.irregular_faces) == 0 and len(lay.patches) == 2
+    rng = np.random.default_rng(1)
+    for p in lay.patches:
+        (u0, u1), (v0, v1) = p.domain
+        X = p.evaluate(rng.uniform(u0, u1, 100), rng.uniform(v0, v1, 100))
+        assert np.abs(np.linalg.norm(X, axis=1) - 2.0).max() < 1e-12
+
+
+def test_nonuniform_open_grid_survives_a_refinement_step():
+    from cgdsl.kernel.nonuniform import nu_subdivide
+
+    nx, ny = 7, 6
+    P, faces = grid_cage(nx, ny, seed=4)
+    t = topology_from_faces(faces=faces)
+    rng = np.random.default_rng(8)
+    du, dv = rng.uniform(0.5, 2.0, nx), rng.uniform(0.5, 2.0, ny)
+    e = t.edges
+    i0, j0, i1 = e[:, 0] // (ny + 1), e[:, 0] % (ny + 1), e[:, 1] // (ny + 1)
+    along_u = i0 != i1
+    iu = np.minimum(np.minimum(i0, i1), nx - 1)
+    jv = np.minimum(np.minimum(j0, e[:, 1] % (ny + 1)), ny - 1)
+    d = np.where(along_u, du[iu], dv[jv])
+    lay = catmull_clark_patches(t, P, edge_intervals=d)
+    # Not exact: the edge-only corner faces, and beside each the two faces along whose
+    # boundary the boundary curve turns round the corner (its knot intervals there are
+    # those of the other side, so the surface is no tensor product).
+    assert len(lay.patches) and len(lay.irregular_faces) == 12
+    X1, t1, d1, _ = nu_subdivide(P, t, "nu-catmull-clark", d, levels=1)
+    lay1 = catmull_clark_patches(t1, X1, edge_intervals=d1)
+    fine = [occ_surface(p) for p in lay1.patches]
+    pts = []
+    for p in lay.patches:
+        (u0, u1), (v0, v1) = p.domain
+        pts.append(p.evaluate(rng.uniform(u0, u1, 6), rng.uniform(v0, v1, 6)))
+    assert occ_distance(fine, np.concatenate(pts)).max() < 1e-9
