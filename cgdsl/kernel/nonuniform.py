@@ -929,13 +929,23 @@ register_rule(NU_DS, _nuds_rule, DUAL_SIZE)
 
 
 class _Cache:
-    """LRU of refinement chains keyed by topology content, scheme, intervals, options."""
+    """LRU of refinement chains keyed by topology content, scheme, intervals, options.
 
-    def __init__(self, max_entries: int = 16):
+    Bounded by entries and by the stored matrix nonzeros plus fine corners (a level-7
+    chain of a small cage holds ~10^7), so a sweep over many interval sets cannot pile
+    up gigabytes; the newest chain is always kept.
+    """
+
+    def __init__(self, max_entries: int = 16, max_size: int = 60_000_000):
         self.data: OrderedDict[tuple, tuple[NUStep, ...]] = OrderedDict()
         self.max_entries = max_entries
+        self.max_size = max_size
         self.hits = 0
         self.misses = 0
+
+    @staticmethod
+    def _size(chain: tuple[NUStep, ...]) -> int:
+        return sum(int(s.matrix.nnz) + s.topology.n_corners for s in chain)
 
     def get(self, key: tuple) -> tuple[NUStep, ...] | None:
         v = self.data.get(key)
@@ -948,7 +958,11 @@ class _Cache:
 
     def put(self, key: tuple, value: tuple[NUStep, ...]) -> None:
         self.data[key] = value
-        while len(self.data) > self.max_entries:
+        self.data.move_to_end(key)
+        while len(self.data) > 1 and (
+            len(self.data) > self.max_entries
+            or sum(self._size(v) for v in self.data.values()) > self.max_size
+        ):
             self.data.popitem(last=False)
 
 

@@ -168,3 +168,19 @@ def test_tagged_corner_stays_and_ends_the_boundary_curve():
     d0, d1 = d[e], d[e_next]
     want = ((d0 + 2 * d1) * X[2] + 3 * d0 * X[3]) / (2 * (2 * d0 + d1))
     np.testing.assert_allclose(Y[F + e], want, atol=1e-13)
+
+
+def test_cache_is_bounded_by_size():
+    t = topology_from_faces(faces=CUBE)
+    nu.clear_nu_cache()
+    old = nu._CACHE.max_size
+    try:
+        nu._CACHE.max_size = 1  # every chain is "too big": only the newest is kept
+        a = nu.nu_refine(t, nu.NU_CC, None, 2)
+        b = nu.nu_refine(t, nu.NU_CC, np.full(t.n_edges, 2.0), 2)
+        assert len(nu._CACHE.data) == 1
+        assert nu.nu_refine(t, nu.NU_CC, np.full(t.n_edges, 2.0), 2) is b
+        assert nu.nu_refine(t, nu.NU_CC, None, 2) is not a
+    finally:
+        nu._CACHE.max_size = old
+        nu.clear_nu_cache()
