@@ -229,17 +229,17 @@ def test_limit_normal_theorem_18_4_4_vs_refined_cells(method):
     assert abs(fd @ n - 1) < 1e-5
 
 
-def planar_net(N: int, M: int) -> np.ndarray:
+def planar_net(N: int, M: int, rng: np.random.Generator = RNG) -> np.ndarray:
     """A generic net of planar quads (a discrete conjugate net): first row and column
     free, then each P_i+1,j+1 = P_ij + alpha (P_i,j+1 - P_ij) + beta (P_i+1,j - P_ij) in
     the plane of the other three, alpha and beta random, so the cells are neither
     parallelograms nor trapezoids."""
     P = np.zeros((N, M, 3))
-    P[0] = np.cumsum(0.3 * RNG.normal(size=(M, 3)) + [1.0, 0, 0], axis=0)
-    P[1:, 0] = P[0, 0] + np.cumsum(0.3 * RNG.normal(size=(N - 1, 3)) + [0, 1.0, 0.5], axis=0)
+    P[0] = np.cumsum(0.3 * rng.normal(size=(M, 3)) + [1.0, 0, 0], axis=0)
+    P[1:, 0] = P[0, 0] + np.cumsum(0.3 * rng.normal(size=(N - 1, 3)) + [0, 1.0, 0.5], axis=0)
     for i in range(N - 1):
         for j in range(M - 1):
-            al, be = RNG.uniform(0.9, 1.15, 2)
+            al, be = rng.uniform(0.9, 1.15, 2)
             P[i + 1, j + 1] = P[i, j] + al * (P[i, j + 1] - P[i, j]) + be * (P[i + 1, j] - P[i, j])
     return P
 
@@ -617,7 +617,7 @@ def test_parallel_line_balanced_anchor_is_flat_and_centred():
     np.testing.assert_allclose(np.sqrt(s.max(axis=1) * s.min(axis=1)), 0.28, rtol=1e-12)
     np.testing.assert_allclose(s.max() / s.min(), 2.0, rtol=1e-12)  # the width ratio
     # On a curved flat-quad net both anchorings keep the cells flat.
-    P = planar_net(4, 5)
+    P = planar_net(4, 5, np.random.default_rng(1))
     for anchor in ("first", "balanced"):
         f = cut_net(make_net(P), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=3, anchor=anchor)
         assert cell_planarity(f.points).max() < 1e-12
