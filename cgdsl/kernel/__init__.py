@@ -139,3 +139,22 @@ __all__ += [
     "nurbs_torus_cage",
     "nurbs_sphere_cage",
 ]
+
+# Exact B-spline patches of limit surfaces (issue 7: exact STEP).
+from cgdsl.kernel.patches import (  # noqa: E402
+    BSplinePatch,
+    LimitPatches,
+    PatchLayout,
+    catmull_clark_limit_patches,
+    catmull_clark_patches,
+    doo_sabin_patches,
+)
+
+__all__ += [
+    "BSplinePatch",
+    "LimitPatches",
+    "PatchLayout",
+    "catmull_clark_patches",
+    "catmull_clark_limit_patches",
+    "doo_sabin_patches",
+]
