@@ -30,6 +30,7 @@ def run(
     path: str | Path,
     params: Mapping[str, Any] | None = None,
     out_dir: str | Path | None = None,
+    max_steps: int | None = None,
 ) -> EvalResult:
     """Evaluate a .cg script and return the evaluated model.
 
@@ -39,6 +40,7 @@ def run(
             expressions; each is type-checked against the ``param``'s default.
         out_dir: when given, the exports are written there (all or nothing) and
             listed in ``result.written``; otherwise nothing is written.
+        max_steps: evaluation step budget (default 5,000,000).
 
     Returns:
         An :class:`cgdsl.eval.evaluator.EvalResult` with exports, echoes, assertion
@@ -48,9 +50,10 @@ def run(
         cgdsl.errors.CgdslError: syntax, evaluation, assertion or export errors (render
             them with :func:`cgdsl.eval.diagnostics.render_error`).
     """
-    from cgdsl.eval.evaluator import evaluate_file
+    from cgdsl.eval.evaluator import Limits, evaluate_file
 
-    result = evaluate_file(path, params)
+    limits = Limits() if max_steps is None else Limits(max_steps=max_steps)
+    result = evaluate_file(path, params, limits)
     if out_dir is not None:
         from cgdsl.eval.build import write_exports
 

@@ -96,11 +96,15 @@ def _build_parser() -> argparse.ArgumentParser:
                        help="override a `param` (type-checked against its default)")
     build.add_argument("--report", metavar="REPORT.json", help="write a JSON build report")
     build.add_argument("-q", "--quiet", action="store_true", help="print errors only")
+    build.add_argument("--max-steps", type=int, metavar="N",
+                       help="evaluation step budget (default 5,000,000)")
 
     check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
     check.add_argument("files", nargs="+", metavar="FILE")
     check.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE")
     check.add_argument("-q", "--quiet", action="store_true")
+    check.add_argument("--max-steps", type=int, metavar="N",
+                       help="evaluation step budget (default 5,000,000)")
 
     subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
                           add_help=False,
@@ -173,8 +177,18 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
 # Commands
 
 
+def _limits(args: argparse.Namespace) -> Any:
+    from cgdsl.eval.evaluator import Limits
+
+    if args.max_steps is None:
+        return Limits()
+    if args.max_steps < 1:
+        raise _Usage("--max-steps must be at least 1")
+    return Limits(max_steps=args.max_steps)
+
+
 def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
-              advance: Callable[[str], None]) -> tuple[list[Any], int]:
+              advance: Callable[[str], None], limits: Any = None) -> tuple[list[Any], int]:
     """Evaluate every file; returns the results and the exit code."""
     from cgdsl.eval.diagnostics import render_error, render_warning
     from cgdsl.eval.evaluator import Interpreter, ParamError
@@ -186,7 +200,7 @@ def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
     declared: set[str] = set()
     for file in files:
         # -D names are checked across all scripts below: one script need not declare all
-        interp = Interpreter(defines, strict_params=False)
+        interp = Interpreter(defines, limits, strict_params=False)
         if not quiet:
             interp.on_echo = _print_echo
         try:
@@ -218,8 +232,9 @@ def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
 
 def _cmd_check(args: argparse.Namespace) -> int:
     defines = _parse_defines(args.defines)
+    limits = _limits(args)
     with _progress(len(args.files), "checking") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance)
+        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
     if not args.quiet and code == EXIT_OK:
         for r in results:
             passed = sum(1 for a in r.assertions if a.passed)
@@ -233,8 +248,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
     from cgdsl.eval.diagnostics import render_error
 
     defines = _parse_defines(args.defines)
+    limits = _limits(args)
     with _progress(len(args.files), "evaluating") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance)
+        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
     if code != EXIT_OK:
         _err("nothing written: fix the errors above")
         return code

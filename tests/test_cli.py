@@ -342,3 +342,14 @@ def test_output_piped_into_a_closed_reader(tmp_path: Path) -> None:
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=300) == 0
     assert "internal error" not in err and "Traceback" not in err
+
+
+def test_max_steps_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "loop.cg"
+    f.write_text("x = [for (i = [0 : 999]) i * i];\n")
+    assert cli.main(["check", "-q", str(f), "--max-steps", "100"]) == 1
+    assert "evaluation step budget exhausted (100 steps)" in capsys.readouterr().err
+    assert cli.main(["check", "-q", str(f), "--max-steps", "100000"]) == 0
+    assert cli.main(["check", "-q", str(f), "--max-steps", "0"]) == 2
+    with pytest.raises(Exception, match="step budget"):
+        cgdsl.run(f, max_steps=100)

@@ -557,7 +557,8 @@ class Interpreter:
         if self.steps > self.limits.max_steps:
             raise BudgetError(
                 f"evaluation step budget exhausted ({self.limits.max_steps:,} steps)", node.span,
-                "the script runs too long: check loops and recursion")
+                "the script runs too long: check loops and recursion (or raise the budget "
+                "with --max-steps)")
         return self._dispatch[type(node)](node, env)
 
     def _number(self, node: ast.Number, env: Env) -> float:
