@@ -600,34 +600,42 @@ class BuiltinFunction(Function):
         ctx = Ctx(interp, span, self.name)
         pos, kw = self.bind(ctx, args, named)
         lead = (ctx,) if self.takes_ctx else ()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                result = self.fn(*lead, *self.bound, *pos, **kw)
-            except CgdslError as exc:
-                if exc.span is None:
-                    exc.message = _prefixed(self.name, exc.message)
-                    exc.args = (exc.message,)
-                raise exc.at(span) from None if exc.__cause__ is None else exc.__cause__
-            except (RecursionError, BrokenPipeError):
-                raise
-            except MemoryError:
-                raise BudgetError(
-                    f"{self.name}(): out of memory (the result would be too large)", span
-                ) from None
-            except Exception as exc:
-                if os.environ.get("CGDSL_DEBUG") == "1":
+        others: list[warnings.WarningMessage] = []  # re-emitted after recording
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                try:
+                    result = self.fn(*lead, *self.bound, *pos, **kw)
+                except CgdslError as exc:
+                    if exc.span is None:
+                        exc.message = _prefixed(self.name, exc.message)
+                        exc.args = (exc.message,)
+                    raise exc.at(span) from None if exc.__cause__ is None else exc.__cause__
+                except (RecursionError, BrokenPipeError):
                     raise
-                raise InternalError(
-                    f"{self.name}(): internal error: {type(exc).__name__}: {exc}", span,
-                    "this is a bug in cgdsl; rerun with CGDSL_DEBUG=1 for a traceback",
-                ) from exc
-            finally:
-                for w in caught:
-                    if issubclass(w.category, CgdslWarning):
-                        interp.warn(_prefixed(self.name, str(w.message)), span)
-                    else:
-                        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+                except MemoryError:
+                    raise BudgetError(
+                        f"{self.name}(): out of memory (the result would be too large)", span
+                    ) from None
+                except Exception as exc:
+                    if os.environ.get("CGDSL_DEBUG") == "1":
+                        raise
+                    raise InternalError(
+                        f"{self.name}(): internal error: {type(exc).__name__}: {exc}", span,
+                        "this is a bug in cgdsl; rerun with CGDSL_DEBUG=1 for a traceback",
+                    ) from exc
+                finally:
+                    # other warnings are re-emitted after the recording context: inside
+                    # it, warn_explicit appended to `caught` while looping over it (a hang
+                    # on any numpy RuntimeWarning)
+                    for w in caught:
+                        if issubclass(w.category, CgdslWarning):
+                            interp.warn(_prefixed(self.name, str(w.message)), span)
+                        else:
+                            others.append(w)
+        finally:
+            for w in others:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         if isinstance(result, np.ndarray) and result.ndim and result.size:
             # arrays become tuples of Python floats (~30x the memory): refuse huge ones
             limits = getattr(interp, "limits", None)
