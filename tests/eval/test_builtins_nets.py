@@ -178,3 +178,20 @@ def test_net_bspline_builtin():
     # At the knots (i + 3, j + 3) (open net: one doubled point first) the surface passes
     # through the cell limit points (18.4.7).
     np.testing.assert_allclose(np.array(r["p"]).ravel(), np.array(r["q"])[0][1], atol=1e-12)
+
+
+def test_cut_net_limit_vertices_lie_on_the_limit_surface():
+    r = names("s = cut_net(pts, method=\"cross\", levels=2, limit=true);"
+              "f = refine_net(pts, method=\"cross\", levels=2);"
+              "b = net_bspline(pts);")
+    s, f, b = r["s"], r["f"], r["b"]
+    assert s.limit and s.options["rows"] == f.rows - 1 and s.options["columns"] == f.columns - 1
+    V = np.asarray(s.mesh.vertices).reshape(f.rows - 1, f.columns - 1, 3)
+    # Chaikin ratios: the surface is the biquadratic B-spline; fine cell (i, j) lies between
+    # the doubled-end control points i + 1, i + 2 of the level-2 knots 1.5 + k / 4, so its
+    # limit point is at the knot 1.5 + (i + 3) / 4.
+    u = 1.5 + (np.arange(f.rows - 1) + 3) / 4
+    v = 1.5 + (np.arange(f.columns - 1) + 3) / 4
+    np.testing.assert_allclose(V, b.evaluate_grid(u, v), atol=1e-12)
+    with pytest.raises(CgdslError, match="limit=true"):
+        run('s = cut_net(pts, method="parallel-line", levels=1, limit=true);')

@@ -215,20 +215,36 @@ def cut_net_builtin(
     check: bool = True,
     tol: float | None = None,
     anchor: str = "first",
+    limit: bool = False,
 ) -> Surface:
     """Cut a rectangular net (18.3): the refined net as a Surface (quad mesh) for export,
     booleans and queries. Warns outside the convergence / quasi-G1 regions of 18.4 and,
     for "parallel-line", on non-planar cells. ``tol`` (affine-frame, constant ratios):
     refine until every limit point is guaranteed within tol of a vertex of the result
     (the bound of Theorem 18.4.1's proof; ``options.error_bound`` holds the bound).
-    ``anchor`` (parallel-line): "first" (the seed) or "balanced" (see docs/nets.md)."""
+    ``anchor`` (parallel-line): "first" (the seed) or "balanced" (see docs/nets.md).
+    ``limit`` (constant numeric ratios; affine-frame, cross, one-way): the output vertices
+    are the exact limit points (18.4.7) of the last level's cells, so they lie on the limit
+    surface (an open net then has one row and column fewer)."""
     coarse, fine, options = _cut(ctx, net, method, lam, mu, sigma, tau, levels, levels_i, check,
                                  tol, anchor)
     levels = options.get("levels", levels)
+    if limit:
+        prm = [options.get(k) for k in ("lam", "mu", "sigma", "tau")]
+        if method == "parallel-line" or not all(isinstance(v, float) for v in prm):
+            raise ctx.error(
+                "limit=true needs constant numeric ratios and a method with exact limit "
+                "points (affine-frame, cross, one-way)",
+                arg="limit",
+            )
+        pts = net_limit_points(fine, *prm)
+        fine = make_net(pts, fine.closed_i, fine.closed_j)
+        options["limit"] = True
     # Cage and result share one orientation, decided on the refined (closer) surface.
     flip = fine.closed_i and fine.closed_j and net_signed_volume(fine) < 0
+    options.update(rows=fine.rows, columns=fine.columns)
     return Surface(cage=net_to_mesh(coarse, flip), scheme=method, levels=levels,
-                   options=options, mesh=net_to_mesh(fine, flip))
+                   options=options, mesh=net_to_mesh(fine, flip), limit=limit)
 
 
 @builtin("refine_net")
