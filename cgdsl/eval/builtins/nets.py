@@ -4,8 +4,8 @@ Script functions::
 
     net(points, closed_i=false, closed_j=false)        -> a rectangular control net
     cut_net(net, method="affine-frame", lam=1/4, mu=1/4, sigma=1/4, tau=1/4,
-            levels=3, levels_i=undef, check=true, tol=undef, anchor="first")
-                                                       -> a Surface (the refined net)
+            levels=3, levels_i=undef, check=true, tol=undef, anchor="first",
+            limit=false)                               -> a Surface (the refined net)
     refine_net(net, ...same...)                        -> the refined net itself
     net_mesh(net)                                      -> the net as a quad cage
     net_limit_points(net, lam, mu, sigma, tau)         -> exact cell limit points (18.4.7)
