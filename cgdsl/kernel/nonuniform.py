@@ -148,6 +148,11 @@ DS_BOUNDARY_OPTIONS = ("chaikin", "none")
 EDGE_KEY = "knot_intervals"
 SLOT_KEY = "knot_slots"
 CORNER_TAG_KEY = "corner_vertices"
+#: Marks the tags of a refined level: its zero runs come from halving, not from the user,
+#: so the rules take the epsilon limit instead of refusing them (``strict=False``).
+REFINED_KEY = "nu_refined"
+_REFINED = np.ones(1)
+_REFINED.setflags(write=False)
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -907,8 +912,9 @@ def _nucc_rule(topology: Topology, tags: Tags, options: dict[str, Any]) -> Refin
         tags.extra.get(EDGE_KEY),
         boundary=options.get("boundary", "edge-only"),
         corners=tags.extra.get(CORNER_TAG_KEY),
+        strict=REFINED_KEY not in tags.extra,
     )
-    extra = {EDGE_KEY: step.intervals}
+    extra = {EDGE_KEY: step.intervals, REFINED_KEY: _REFINED}
     if step.corners is not None and step.corners.any():
         extra[CORNER_TAG_KEY] = step.corners
     return RefineResult(step.topology, step.matrix, Tags(extra=extra))
@@ -919,9 +925,13 @@ def _nuds_rule(topology: Topology, tags: Tags, options: dict[str, Any]) -> Refin
     if unknown:
         raise ParameterError(f"{NU_DS}: unknown option(s) {', '.join(sorted(unknown))}")
     step = nu_doo_sabin_step(
-        topology, tags.extra.get(SLOT_KEY), boundary=options.get("boundary", "chaikin")
+        topology,
+        tags.extra.get(SLOT_KEY),
+        boundary=options.get("boundary", "chaikin"),
+        strict=REFINED_KEY not in tags.extra,
     )
-    return RefineResult(step.topology, step.matrix, Tags(extra={SLOT_KEY: step.intervals}))
+    extra = {SLOT_KEY: step.intervals, REFINED_KEY: _REFINED}
+    return RefineResult(step.topology, step.matrix, Tags(extra=extra))
 
 
 register_rule(NU_CC, _nucc_rule, QUAD_SIZE)

@@ -184,3 +184,21 @@ def test_cache_is_bounded_by_size():
     finally:
         nu._CACHE.max_size = old
         nu.clear_nu_cache()
+
+
+def test_refine_levels_registry_path_takes_refined_zero_runs():
+    """Through cgdsl.kernel.refine.refine_levels (the registered rule) a triple knot is
+    fine on every level, as through nu_refine."""
+    from cgdsl.kernel.refine import refine_levels
+
+    faces = [[a * 6 + b, ((a + 1) % 6) * 6 + b, ((a + 1) % 6) * 6 + (b + 1) % 6,
+              a * 6 + (b + 1) % 6] for a in range(6) for b in range(6)]
+    t = topology_from_faces(faces=faces)
+    d = np.ones(t.n_edges)
+    for a in range(6):
+        for c in (1, 2):
+            d[t.edge_index(np.array([[c * 6 + a, (c + 1) * 6 + a]]))[0]] = 0.0
+    chain = refine_levels(t, nu.NU_CC, 3, Tags(extra={nu.EDGE_KEY: d}))
+    ours = nu.nu_refine(t, nu.NU_CC, d, 3)
+    for a, b in zip(chain, ours):
+        assert abs(a.matrix - b.matrix).max() == 0
