@@ -253,3 +253,28 @@ def test_handler_options(cube):
         surfaces.subdivide(cage, nu.NU_CC, 1, limit=True)
     s = surfaces.subdivide(cage, nu.NU_DS, 1, boundary="edge-only", knots={"0,1": 0.5})
     assert s.mesh.topology.n_vertices == cube.n_corners
+
+
+def test_cli_subdivide_nu_doo_sabin_with_directional_knots(tmp_path):
+    from cgdsl.cli import main
+    from cgdsl.geometry.mesh_io import read_mesh
+
+    ring = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    verts = [(x, y, z) for z in (0.0, 1.0) for (x, y) in ring]
+    obj = tmp_path / "cube.obj"
+    obj.write_text("\n".join([f"v {x} {y} {z}" for x, y, z in verts]
+                             + ["f " + " ".join(str(i + 1) for i in f) for f in CUBE]) + "\n")
+    knots = tmp_path / "k.json"
+    knots.write_text(json.dumps({"0,1": 0.2, "1,0": 3.0, "5,4": 0.5}))
+    out = tmp_path / "out.obj"
+    assert main(["subdivide", str(obj), "--scheme", nu.NU_DS, "--levels", "1",
+                 "--knots", str(knots), "-o", str(out)]) == 0
+    cage = read_mesh(obj)
+    s = nio.read_knots_json(knots, cage.topology, nu.NU_DS)
+    X, _, _, _ = nu.nu_subdivide(np.asarray(cage.vertices), cage.topology, nu.NU_DS, s, 1)
+    got = np.array([[float(c) for c in ln.split()[1:4]] for ln in out.read_text().splitlines()
+                    if ln.startswith("v ")])
+    np.testing.assert_allclose(got, X, atol=1e-9)
+    # the slot intervals really are per direction
+    e = cage.topology.edge_index(np.array([[0, 1]]))[0]
+    assert sorted(s[e].tolist()) == [0.2, 3.0]
