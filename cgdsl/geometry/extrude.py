@@ -145,6 +145,17 @@ def check_profile(poly: object, what: str) -> np.ndarray:
     return p if area > 0 else p[::-1].copy()
 
 
+def _point_count(profile: object) -> int:
+    polys = profile if isinstance(profile, (list, tuple)) else [profile]
+    return sum(len(getattr(q, "points", ())) for q in polys)
+
+
+def _max_x(profile: object) -> float:
+    polys = profile if isinstance(profile, (list, tuple)) else [profile]
+    xs = [float(np.max(q.points[:, 0])) for q in polys if isinstance(q, Polygon) and len(q.points)]
+    return max([x for x in xs if math.isfinite(x)] or [0.0])
+
+
 def _profile_set(profile: Polygon | Sequence[Polygon], what: str) -> tuple[list[np.ndarray], tuple]:
     polys = list(profile) if isinstance(profile, (list, tuple)) else [profile]
     if not polys:
@@ -177,9 +188,9 @@ def linear_extrude(
         raise GeometryError(f"linear_extrude: slices must be in 0..100000, got {slices}")
     if slices == 0 and twist:
         slices = max(1, math.ceil(abs(twist) / 5.0))
+    # The budget first: validating a huge profile is itself O(N^2).
+    check_triangle_budget(2 * _point_count(profile) * (int(slices) + 2), "this linear_extrude")
     pts, polys = _profile_set(profile, "linear_extrude")
-    n_points = sum(len(p) for p in pts)
-    check_triangle_budget(2 * n_points * (int(slices) + 2), "this linear_extrude")
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
     if center:
@@ -209,6 +220,8 @@ def rotate_extrude(
     a = float(angle)
     if not math.isfinite(a) or a <= 0 or a > 360:
         raise GeometryError(f"rotate_extrude: angle must be in (0, 360] degrees, got {angle}")
+    n_guess = fragments(_max_x(profile), fn, fa, fs)
+    check_triangle_budget(2 * _point_count(profile) * n_guess, "this rotate_extrude")
     pts, polys = _profile_set(profile, "rotate_extrude")
     for k, p in enumerate(pts):
         neg = np.flatnonzero(p[:, 0] < 0)
@@ -220,7 +233,6 @@ def rotate_extrude(
             )
     rmax = max(float(p[:, 0].max()) for p in pts)
     n = fragments(rmax, fn, fa, fs)
-    check_triangle_budget(2 * sum(len(p) for p in pts) * n, "this rotate_extrude")
     # manifold3d counts segments over the full circle.
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.revolve(cs, int(n), a)
