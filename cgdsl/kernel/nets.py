@@ -630,8 +630,14 @@ def _budget(n_points: int, what: str) -> None:
 
 
 def _check_levels(levels: Any, name: str = "levels") -> int:
-    if isinstance(levels, bool) or not float(levels).is_integer() or levels < 0:
+    try:
+        whole = not isinstance(levels, bool) and float(levels).is_integer() and levels >= 0
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole:
         raise ParameterError(f"`{name}` must be a whole number >= 0, got {levels!r}")
+    if levels > 40:  # 4^40 points: refuse before any size arithmetic on absurd counts
+        raise BudgetError(f"`{name}` = {levels:g} levels would exceed any memory budget")
     return int(levels)
 
 

@@ -266,6 +266,8 @@ def test_bad_input_refused():
         affine_frame(t, bad)
     with pytest.raises(BudgetError):
         affine_frame(t, X, levels=30)
+    with pytest.raises(BudgetError):
+        affine_frame(t, X, levels=10**9)
     with pytest.raises(ParameterError):
         affine_frame(t, X, levels=-2)
     mu = np.full(t.n_corners, 0.3)

@@ -343,6 +343,11 @@ def test_bad_input_refused():
         cut_net(net, "affine-frame", levels=40)
     with pytest.raises(BudgetError):
         cut_net(net, "parallel-line", levels=40)
+    for absurd in (10**9, 1e300):  # refused at once, no size arithmetic on the count
+        with pytest.raises(BudgetError):
+            cut_net(net, "cross", levels=absurd)
+    with pytest.raises(ParameterError):
+        cut_net(net, "cross", levels=float("inf"))
     for lv in (-1, 2.5):
         with pytest.raises(ParameterError):
             cut_net(net, "cross", levels=lv)
