@@ -142,11 +142,12 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
         ExportError: OCCT failed, or a closed solid was expected and did not result.
     """
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeSolid, BRepBuilderAPI_Sewing
+    from OCP.BRepLib import BRepLib
     from OCP.TopAbs import TopAbs_SHELL
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
-    from cgdsl.geometry.step_faceted import _init_occt, shape_is_valid, shape_volume
+    from cgdsl.geometry.step_faceted import _init_occt, shape_is_valid
 
     _init_occt()
     sewing = BRepBuilderAPI_Sewing(sew_tol)
@@ -174,8 +175,9 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
     if not maker.IsDone():
         raise ExportError("OCCT could not make a solid from the sewn shell")
     solid = maker.Solid()
-    if shape_volume(solid) < 0:
-        solid.Reverse()
+    # Outward orientation (classification of a point at infinity; cheaper than a volume).
+    if not BRepLib.OrientClosedSolid_s(solid):
+        raise ExportError("OCCT could not orient the sewn B-spline solid")
     if not shape_is_valid(solid):
         from OCP.ShapeFix import ShapeFix_Solid
 
@@ -548,11 +550,12 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
     raise ExportError(f"exact STEP cannot write a {type(value).__name__}")
 
 
-def exact_volume(shape: Any, eps: float = 1e-9) -> float:
+def exact_volume(shape: Any, eps: float = 1e-7) -> float:
     """Enclosed volume by OCCT's adaptive integration.
 
     The default (fixed-order) ``BRepGProp`` integration is off by ~0.1 % on rational
-    faces with triple knots (an exact NURBS torus); the adaptive one reaches 1e-10.
+    faces with triple knots (an exact NURBS torus); the adaptive one with eps = 1e-7
+    agrees with the exact torus volume to 1e-9 relative, at a few times the cost.
     """
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
