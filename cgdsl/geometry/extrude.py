@@ -22,8 +22,11 @@ from cgdsl.model import Node, Polygon, frozen_array
 
 __all__ = ["check_profile", "linear_extrude", "rotate_extrude", "signed_area", "offset"]
 
-# Beyond this many edges the O(N^2) pairwise crossing test is replaced by an area test.
+# When edges crowd into so few grid cells that the exact simplicity test would need more
+# than _MAX_GRID_PAIRS candidate pairs, profiles of up to _PAIRWISE_LIMIT edges are tested
+# pair by pair in chunks, larger ones by comparing areas.
 _PAIRWISE_LIMIT = 20_000
+_MAX_GRID_PAIRS = 20_000_000
 
 
 def signed_area(points: np.ndarray) -> float:
@@ -32,65 +35,141 @@ def signed_area(points: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
-    """The first pair of non-adjacent edges (i, j) of closed polygon ``p`` that touch,
-    or None. Vectorized in row chunks (edges i against all j > i + 1)."""
+class _Crowded(Exception):
+    """The exact simplicity test would need too many edge pairs."""
+
+
+def _orient(p1: np.ndarray, p2: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Sign of the turn p1 -> p2 -> q (+1 left, -1 right, 0 collinear), row-wise."""
+    return np.sign(
+        (p2[..., 0] - p1[..., 0]) * (q[..., 1] - p1[..., 1])
+        - (p2[..., 1] - p1[..., 1]) * (q[..., 0] - p1[..., 0])
+    )
+
+
+def _on_segment(s0: np.ndarray, s1: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return (
+        (_orient(s0, s1, q) == 0)
+        & (np.minimum(s0, s1) <= q).all(-1)
+        & (q <= np.maximum(s0, s1)).all(-1)
+    )
+
+
+def _segments_touch(a: np.ndarray, b: np.ndarray, ii: np.ndarray, jj: np.ndarray) -> np.ndarray:
+    """Mask of the pairs (ii[k], jj[k]) of segments a[i]-b[i] that cross or touch."""
+    a1, b1, a2, b2 = a[ii], b[ii], a[jj], b[jj]
+    d1, d2 = _orient(a2, b2, a1), _orient(a2, b2, b1)
+    d3, d4 = _orient(a1, b1, a2), _orient(a1, b1, b2)
+    hit = (d1 * d2 < 0) & (d3 * d4 < 0)
+    # Touching or collinear overlap: an end point lies on the other segment.
+    t = np.flatnonzero((d1 == 0) | (d2 == 0) | (d3 == 0) | (d4 == 0))
+    if len(t):
+        hit[t] |= (
+            _on_segment(a2[t], b2[t], a1[t])
+            | _on_segment(a2[t], b2[t], b1[t])
+            | _on_segment(a1[t], b1[t], a2[t])
+            | _on_segment(a1[t], b1[t], b2[t])
+        )
+    return hit
+
+
+def _non_adjacent(ii: np.ndarray, jj: np.ndarray, n: int) -> np.ndarray:
+    """Pairs i < j of edges that share no vertex (j > i + 1, not the closing pair)."""
+    return (jj > ii + 1) & ~((ii == 0) & (jj == n - 1))
+
+
+def _first_crossing_bruteforce(p: np.ndarray) -> tuple[int, int] | None:
+    """All pairs, in row chunks: the reference for :func:`_first_crossing`."""
     n = len(p)
     a, b = p, np.roll(p, -1, axis=0)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    idx = np.arange(n)
-
-    def orient(p1: np.ndarray, p2: np.ndarray, q: np.ndarray) -> np.ndarray:
-        return np.sign(
-            (p2[..., 0] - p1[..., 0]) * (q[..., 1] - p1[..., 1])
-            - (p2[..., 1] - p1[..., 1]) * (q[..., 0] - p1[..., 0])
-        )
-
     chunk = max(1, 4_000_000 // n)
     for start in range(0, n, chunk):
-        i = idx[start : start + chunk, None]
-        j = idx[None, :]
-        # Non-adjacent pairs only, each once (j > i + 1, and not the closing pair 0, n-1).
-        cand = (j > i + 1) & ~((i == 0) & (j == n - 1))
+        i = np.arange(start, min(start + chunk, n))[:, None]
+        j = np.arange(n)[None, :]
         box = (
             (lo[i, 0] <= hi[j, 0])
             & (lo[j, 0] <= hi[i, 0])
             & (lo[i, 1] <= hi[j, 1])
             & (lo[j, 1] <= hi[i, 1])
         )
-        ii, jj = np.nonzero(cand & box)
-        if len(ii) == 0:
-            continue
+        ii, jj = np.nonzero(_non_adjacent(i, j, n) & box)
         ii = ii + start
-        a1, b1, a2, b2 = a[ii], b[ii], a[jj], b[jj]
-        d1, d2 = orient(a2, b2, a1), orient(a2, b2, b1)
-        d3, d4 = orient(a1, b1, a2), orient(a1, b1, b2)
-        proper = (d1 * d2 < 0) & (d3 * d4 < 0)
-        # Touching or collinear overlap: an end point on the other segment (boxes overlap).
-        touch = (d1 == 0) | (d2 == 0) | (d3 == 0) | (d4 == 0)
-        if touch.any():
-            t = np.flatnonzero(touch)
-
-            def on_seg(s0: np.ndarray, s1: np.ndarray, q: np.ndarray) -> np.ndarray:
-                return (
-                    (orient(s0, s1, q) == 0)
-                    & (np.minimum(s0, s1) <= q).all(-1)
-                    & (q <= np.maximum(s0, s1)).all(-1)
-                )
-
-            hit_t = (
-                on_seg(a2[t], b2[t], a1[t])
-                | on_seg(a2[t], b2[t], b1[t])
-                | on_seg(a1[t], b1[t], a2[t])
-                | on_seg(a1[t], b1[t], b2[t])
-            )
-            touch_hit = np.zeros(len(ii), dtype=bool)
-            touch_hit[t] = hit_t
-            proper = proper | touch_hit
-        hit = np.flatnonzero(proper)
+        hit = np.flatnonzero(_segments_touch(a, b, ii, jj))
         if len(hit):
             return int(ii[hit[0]]), int(jj[hit[0]])
     return None
+
+
+def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
+    """The first pair (lexicographically) of non-adjacent edges (i, j), i < j, of the
+    closed polygon ``p`` that cross or touch, or None.
+
+    Candidates come from a uniform grid (cell = the median edge extent): each edge is
+    listed in the cells its bounding box covers, and only edges sharing a cell are
+    tested, so the cost is ~linear for curves of evenly spaced points instead of N^2.
+    """
+    n = len(p)
+    a, b = p, np.roll(p, -1, axis=0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    extent = (hi - lo).max(axis=1)
+    cell = float(np.median(extent))
+    span = float((hi.max(axis=0) - lo.min(axis=0)).max())
+    if not cell > 0:
+        cell = span / max(n, 1) or 1.0
+    for _ in range(60):
+        c0 = np.floor((lo - lo.min(axis=0)) / cell).astype(np.int64)
+        c1 = np.floor((hi - lo.min(axis=0)) / cell).astype(np.int64)
+        per_edge = (c1[:, 0] - c0[:, 0] + 1) * (c1[:, 1] - c0[:, 1] + 1)
+        if int(per_edge.sum()) <= 16 * n:
+            break
+        cell *= 2.0  # a few long edges cover too many cells: coarsen the grid
+    # (edge, cell) incidences, vectorized: edge e covers per_edge[e] cells row by row.
+    edge = np.repeat(np.arange(n), per_edge)
+    local = np.arange(int(per_edge.sum())) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge)
+    width = (c1[:, 0] - c0[:, 0] + 1)[edge]
+    cx = c0[edge, 0] + local % width
+    cy = c0[edge, 1] + local // width
+    ny = int(c1[:, 1].max()) + 1
+    key = cx * ny + cy
+    order = np.lexsort((edge, key))
+    key, edge = key[order], edge[order]
+    starts = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    sizes = np.diff(np.concatenate([starts, [len(key)]]))
+    # Every pair inside each cell: element at position q pairs with q+1 .. end of its cell.
+    group_end = np.repeat(starts + sizes, sizes)
+    pos = np.arange(len(key))
+    partners = group_end - pos - 1
+    if int(partners.sum()) > _MAX_GRID_PAIRS:
+        # Edges crowd into a few cells (a star of long spikes...): all pairs, in chunks,
+        # while that is affordable.
+        if n <= _PAIRWISE_LIMIT:
+            return _first_crossing_bruteforce(p)
+        raise _Crowded
+    first = np.repeat(pos, partners)
+    second = (
+        first
+        + 1
+        + (np.arange(int(partners.sum())) - np.repeat(np.cumsum(partners) - partners, partners))
+    )
+    ii, jj = edge[first], edge[second]
+    ii, jj = np.minimum(ii, jj), np.maximum(ii, jj)
+    pair = np.unique(ii * n + jj)
+    ii, jj = pair // n, pair % n
+    keep = _non_adjacent(ii, jj, n)
+    ii, jj = ii[keep], jj[keep]
+    box = (
+        (lo[ii, 0] <= hi[jj, 0])
+        & (lo[jj, 0] <= hi[ii, 0])
+        & (lo[ii, 1] <= hi[jj, 1])
+        & (lo[jj, 1] <= hi[ii, 1])
+    )
+    ii, jj = ii[box], jj[box]
+    hit = np.flatnonzero(_segments_touch(a, b, ii, jj))
+    if len(hit) == 0:
+        return None
+    # Pairs are sorted by i * n + j already: the first hit is the lexicographic minimum.
+    return int(ii[hit[0]]), int(jj[hit[0]])
 
 
 def check_profile(poly: object, what: str) -> np.ndarray:
@@ -125,7 +204,7 @@ def check_profile(poly: object, what: str) -> np.ndarray:
             f"{what}: profile vertices {int(same[0])} and {int((same[0] + 1) % len(p))} coincide"
         )
     area = signed_area(p)
-    if len(p) <= _PAIRWISE_LIMIT:
+    try:
         crossing = _first_crossing(p)
         if crossing is not None:
             i, j = crossing
@@ -133,12 +212,12 @@ def check_profile(poly: object, what: str) -> np.ndarray:
                 f"{what}: the profile is not simple: edge {i} ({i}-{(i + 1) % len(p)}) "
                 f"touches edge {j} ({j}-{(j + 1) % len(p)})"
             )
-    else:
+    except _Crowded:
         # Area test: manifold3d's positive-fill union equals the shoelace area only for a
         # simple polygon (a figure-eight or a loop changes one and not the other).
         cs = manifold3d.CrossSection([p if area > 0 else p[::-1]])
         if not math.isclose(cs.area(), abs(area), rel_tol=1e-9):
-            raise GeometryError(f"{what}: the profile is not simple (it crosses itself)")
+            raise GeometryError(f"{what}: the profile is not simple (it crosses itself)") from None
     scale = float(np.ptp(p, axis=0).max())
     if abs(area) <= 1e-12 * scale * scale:
         raise GeometryError(f"{what}: the profile has zero area")

@@ -143,3 +143,38 @@ def test_offset_areas():
     out = offset(frame, delta=1)
     areas = sorted(signed_area(np.asarray(p.points)) for p in out)
     assert areas == pytest.approx([-4, 144])
+
+
+def test_grid_crossing_search_agrees_with_all_pairs():
+    from cgdsl.geometry.extrude import _first_crossing, _first_crossing_bruteforce
+
+    rng = np.random.default_rng(7)
+    found = 0
+    for trial in range(200):
+        n = int(rng.integers(4, 40))
+        if trial % 2:
+            t = np.sort(rng.uniform(0, 2 * np.pi, n))
+            r = rng.uniform(0.3, 1.5, n)
+            p = np.column_stack([r * np.cos(t), r * np.sin(t)])  # star-shaped: simple
+        else:
+            p = rng.uniform(0, 1, (n, 2))  # random: usually crossing
+        if trial % 5 == 0:
+            p = np.round(p * 4) / 4  # touching and collinear cases
+        p = p[np.any(p != np.roll(p, -1, axis=0), axis=1)]
+        if len(p) < 4:
+            continue
+        expected = _first_crossing_bruteforce(p)
+        assert _first_crossing(p) == expected
+        found += expected is not None
+    assert 50 < found < 190  # both outcomes exercised
+
+
+def test_large_simple_profile_is_checked_exactly():
+    t = np.linspace(0, 2 * np.pi, 100_001)[:-1]
+    r = 1 + 0.2 * np.sin(7 * t)
+    p = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    assert check_profile(poly(p), "x").shape == (100_000, 2)
+    bad = p.copy()
+    bad[[50_000, 50_001]] = bad[[50_001, 50_000]]  # swap two neighbours: a tiny bow tie
+    with pytest.raises(GeometryError, match="edge 49999 .* touches edge 50001"):
+        check_profile(poly(bad), "x")
