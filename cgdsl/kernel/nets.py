@@ -293,7 +293,7 @@ def _check_axis(back: np.ndarray, fwd: np.ndarray, axis: int, closed: bool, leve
         sl1[axis] = n - 1
         used_fwd[tuple(sl1)] = False
     for arr, used, nm in ((back, used_back, names[0]), (fwd, used_fwd, names[1])):
-        bad = np.argwhere(used & ((arr <= 0) | (arr >= 1)))
+        bad = np.argwhere(used & ~((arr > 0) & (arr < 1)))  # NaN counts as outside
         if len(bad):
             i, j = (int(v) for v in bad[0])
             raise ParameterError(
@@ -307,7 +307,7 @@ def _check_axis(back: np.ndarray, fwd: np.ndarray, axis: int, closed: bool, leve
         sl = [slice(None)] * 2
         sl[axis] = n - 1
         valid[tuple(sl)] = False
-    bad = np.argwhere(valid & (s >= 1))
+    bad = np.argwhere(valid & ~(s < 1))
     if len(bad):
         i, j = (int(v) for v in bad[0])
         i2, j2 = ((i + 1) % n, j) if axis == 0 else (i, (j + 1) % n)
@@ -430,6 +430,7 @@ def cell_planarity(points: np.ndarray, closed_i: bool = False,
     """(cells_i, cells_j) relative non-planarity of each cell: the distance of P_i+1,j+1
     from the plane of P_ij, P_i,j+1, P_i+1,j over the cell's longest diagonal (0 for 2D)."""
     P = np.asarray(points, dtype=np.float64)
+    P = P / (float(np.abs(P).max()) or 1.0)  # a relative measure: unit size avoids overflow
     N, M, d = P.shape
     ci = np.arange(N if closed_i else N - 1)
     cj = np.arange(M if closed_j else M - 1)
@@ -524,7 +525,7 @@ def _propagate(first: np.ndarray, num: np.ndarray, den: np.ndarray, level: int,
                what: str, edge_axis: int, anchor: str = "first") -> np.ndarray:
     """Cumulative products of the cell ratios along the propagation axis (axis 1 of the
     (edges, cells) arrays), starting from ``first`` (or centred on it: ``anchor``)."""
-    bad = np.argwhere(den <= 0)
+    bad = np.argwhere(~(den > 0) | ~np.isfinite(num) | ~np.isfinite(den))
     if len(bad):
         e, c = (int(v) for v in bad[0])
         cell = (e, c) if edge_axis == 0 else (c, e)
@@ -584,11 +585,15 @@ def _parallel_line_steps(
     """
     P3 = _as3(np.asarray(P, dtype=np.float64))
     N, M = P3.shape[:2]
+    # The ratios are scale-invariant: take them from unit-sized copies so that the cross
+    # products cannot overflow (or underflow) for extreme coordinates.
+    scale = float(np.abs(P3).max()) or 1.0
+    Ps = P3 / scale
     # Step 1: along i. Edges (i, i+1) for i < N-1, propagated along j.
-    a = P3[:-1, 1:] - P3[:-1, :-1]
-    a2 = P3[1:, 1:] - P3[1:, :-1]
-    b = P3[1:, :-1] - P3[:-1, :-1]
-    c = P3[1:, 1:] - P3[:-1, 1:]
+    a = Ps[:-1, 1:] - Ps[:-1, :-1]
+    a2 = Ps[1:, 1:] - Ps[1:, :-1]
+    b = Ps[1:, :-1] - Ps[:-1, :-1]
+    c = Ps[1:, 1:] - Ps[:-1, 1:]
     s = _propagate(np.full(N - 1, float(sigma)), *_ratio(b, c, a), level, "sigma", 0, anchor)
     t = _propagate(np.full(N - 1, float(tau)), *_ratio(b, c, a2), level, "tau", 0, anchor)
     sig_v = np.full((N, M), float(sigma))
@@ -599,10 +604,11 @@ def _parallel_line_steps(
     Si = axis_cut_matrix((N, M), 0, tau_v, sig_v, False)
     Q = (Si @ P3.reshape(-1, 3)).reshape(2 * N, M, 3)
     # Step 2: along j on Q. Edges (j, j+1), propagated along i (axis 0 of Q).
-    aq = Q[1:, :-1] - Q[:-1, :-1]
-    aq2 = Q[1:, 1:] - Q[:-1, 1:]
-    bq = Q[:-1, 1:] - Q[:-1, :-1]
-    cq = Q[1:, 1:] - Q[1:, :-1]
+    Qs = Q / scale
+    aq = Qs[1:, :-1] - Qs[:-1, :-1]
+    aq2 = Qs[1:, 1:] - Qs[:-1, 1:]
+    bq = Qs[:-1, 1:] - Qs[:-1, :-1]
+    cq = Qs[1:, 1:] - Qs[1:, :-1]
     # _propagate wants (edges, cells) with cells along axis 1: transpose.
     m = _propagate(np.full(M - 1, float(mu)), *(x.T for x in _ratio(bq, cq, aq)),
                    level, "mu", 1, anchor).T

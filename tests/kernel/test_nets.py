@@ -628,3 +628,13 @@ def test_parallel_line_balanced_anchor_is_flat_and_centred():
         assert cell_planarity(f.points).max() < 1e-12
     with pytest.raises(ParameterError, match="anchor"):
         cut_net(net, "cross", anchor="balanced")
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+def test_parallel_line_at_extreme_scales(scale):
+    P = planar_net(3, 4, np.random.default_rng(1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow / planarity warnings either
+        big = cut_net(make_net(P * scale), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=2)
+    ref = cut_net(make_net(P), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=2)
+    np.testing.assert_allclose(big.points / scale, ref.points, rtol=1e-12, atol=1e-12)
