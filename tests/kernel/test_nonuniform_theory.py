@@ -202,3 +202,52 @@ def test_refine_levels_registry_path_takes_refined_zero_runs():
     ours = nu.nu_refine(t, nu.NU_CC, d, 3)
     for a, b in zip(chain, ours):
         assert abs(a.matrix - b.matrix).max() == 0
+
+
+MIXED = [
+    CUBE,
+    [[0, 3, 2, 1], [0, 1, 8], [1, 5, 8], [5, 4, 8], [4, 0, 8], [1, 2, 6, 5], [2, 3, 7, 6],
+     [3, 0, 4, 7], [4, 5, 6, 7]],
+    [[0, 1, 2, 3, 4], [0, 5, 6, 1], [1, 6, 7, 2], [2, 7, 8, 3], [3, 8, 9, 4], [4, 9, 5, 0],
+     [5, 9, 8, 7, 6]],
+]
+
+
+@pytest.mark.parametrize("faces", MIXED)
+def test_rules_do_not_depend_on_orientation_or_interval_scale(faces):
+    """Reversing every face (mirror image of the rotation convention) and scaling all
+    intervals leave every fine point where it was: the rules are symmetric in the two
+    rotation senses and homogeneous of degree 0 in the intervals."""
+    t = topology_from_faces(faces=faces)
+    r = topology_from_faces(faces=[f[::-1] for f in faces])
+    assert np.array_equal(t.edges, r.edges)
+    rng = np.random.default_rng(len(faces))
+    X = rng.normal(size=(t.n_vertices, 3))
+    d = rng.uniform(0.2, 3.0, t.n_edges)
+    a = nu.nu_catmull_clark_step(t, d)
+    b = nu.nu_catmull_clark_step(r, d)
+    c = nu.nu_catmull_clark_step(t, 7.5 * d)
+    Fa = a.matrix @ X
+
+    def by_parent(step, topo, Y):  # fine points keyed by what they come from
+        F, E = topo.n_faces, topo.n_edges
+        faces_key = [tuple(sorted(f)) for f in topo.faces()]
+        face_pts = {faces_key[f]: Y[f] for f in range(F)}
+        return face_pts, Y[F : F + E], Y[F + E :]
+
+    fa, ea, va = by_parent(a, t, Fa)
+    fb, eb, vb = by_parent(b, r, b.matrix @ X)
+    for k in fa:
+        np.testing.assert_allclose(fb[k], fa[k], atol=1e-13)
+    np.testing.assert_allclose(eb, ea, atol=1e-13)
+    np.testing.assert_allclose(vb, va, atol=1e-13)
+    np.testing.assert_allclose(c.matrix @ X, Fa, atol=1e-13)
+    s = rng.uniform(0.2, 3.0, (t.n_edges, 2))
+    da = nu.nu_doo_sabin_step(t, s).matrix @ X
+    db = nu.nu_doo_sabin_step(r, s).matrix @ X
+    # fine vertex = corner (face, vertex); match corners through (sorted face, vertex)
+    key_a = {(tuple(sorted(f)), v): i for i, (f, v) in enumerate(
+        (t.faces()[t.corner_face[h]], t.face_vertices[h]) for h in range(t.n_corners))}
+    for h in range(r.n_corners):
+        k = (tuple(sorted(r.faces()[r.corner_face[h]])), r.face_vertices[h])
+        np.testing.assert_allclose(db[h], da[key_a[k]], atol=1e-13)
