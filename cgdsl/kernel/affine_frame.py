@@ -397,6 +397,7 @@ def face_limit_normals(topology: Topology, points: np.ndarray, mu: float = 0.25)
     if not 0 < mu_v < 0.5:
         raise ParameterError(f"face limit normals need mu in (0, 1/2), got {mu_v}")
     check_affine_frame_g1(t, mu_v)
+    X = X / (float(np.abs(X).max()) or 1.0)  # directions only: unit size avoids overflow
     out = np.full((t.n_faces, 3), np.nan)
     touches = np.zeros(t.n_faces, dtype=bool)
     touches[t.corner_face[t.corner_twin < 0]] = True

@@ -213,10 +213,12 @@ def net_signed_volume(net: RectNet) -> float:
     orientation of :func:`net_topology`; meaningful for nets closed in both directions."""
     if net.dim != 3:
         return 0.0
-    p00, p01, p10, p11 = _cells(net)
+    scale = float(np.abs(net.points).max()) or 1.0
+    p00, p01, p10, p11 = (p / scale for p in _cells(net))  # unit size: no overflow
     tri = np.einsum("...k,...k->...", p00, _cross(p01, p11)) + np.einsum(
         "...k,...k->...", p00, _cross(p11, p10))
-    return float(tri.sum() / 6.0)
+    with np.errstate(over="ignore"):  # +-inf for astronomic nets keeps the sign
+        return float(np.float64(tri.sum() / 6.0) * np.float64(scale) ** 3)
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -1039,7 +1041,8 @@ def net_limit_normals(net: RectNet, lam: float = 0.25, mu: float = 0.25, sigma: 
     if net.dim != 3:
         raise GeometryError("limit normals need a 3D net")
     check_net_smoothness(lam, mu, sigma, tau, "affine-frame")
-    p00, p01, p10, p11 = _cells(net)
+    scale = float(np.abs(net.points).max()) or 1.0
+    p00, p01, p10, p11 = (p / scale for p in _cells(net))  # directions only: unit size
     T1 = tau * (p01 - p00) - sigma * (p10 - p11)
     T2 = mu * (p11 - p01) - lam * (p00 - p10)
     n = _cross(T1, T2)
