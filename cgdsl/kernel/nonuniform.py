@@ -116,7 +116,6 @@ from cgdsl.kernel.refine import (
     quad_split,
     register_rule,
     topology_digest,
-    vertex_rings,
 )
 from cgdsl.kernel.topology import Topology
 
@@ -680,24 +679,18 @@ def _nucc_vertex_rows(
     V, E, F = t.n_vertices, t.n_edges, t.n_faces
     row0 = F + E
     is_bv = t.vertex_is_boundary
-    # Interior vertices: (18.7.16)-(18.7.18), rings in rotation order.
-    offsets, ring = vertex_rings(t)
-    n_at = np.diff(offsets)
-    pos = np.arange(len(ring), dtype=np.int64)
-    vert = np.repeat(np.arange(V, dtype=np.int64), n_at)
-    keep = ~is_bv[vert]
-    pos, vert = pos[keep], vert[keep]
-    n = n_at[vert]
-    base = offsets[vert]
-    local = pos - base
-
-    def at(k: int) -> np.ndarray:
-        return ring[base + (local + k) % n]
-
+    # Interior vertices: (18.7.16)-(18.7.18). Every corner h at an interior vertex is one
+    # ring entry i: edge e_i = edge(h), face(h) lies between e_i and the next edge
+    # counter-clockwise; e_{i+k} are found by turning the slot of h (no ring arrays).
+    corners = np.flatnonzero(~is_bv[t.face_vertices])
+    vert = t.face_vertices[corners]
+    n = t.vertex_valence[vert]
+    slot = rot.out[corners]
     dz = (d == 0).astype(np.float64)
 
     def ed(k: int) -> tuple[np.ndarray, np.ndarray]:
-        e = t.corner_edge[at(k)]
+        # k > 0 counter-clockwise (towards face(h)), k < 0 clockwise
+        e = _edge_of_slot(rot.rot(slot, -k))
         return d[e], dz[e]
 
     dm1, dp1, dm2, dp2 = ed(-1), ed(1), ed(-2), ed(2)
@@ -719,8 +712,7 @@ def _nucc_vertex_rows(
     nn = n.astype(np.float64)
     scale = 3.0 / (nn * tot[vert])
     interior_v = np.flatnonzero(~is_bv)
-    n_int = n_at[interior_v].astype(np.float64)
-    corners = ring[pos]
+    n_int = t.vertex_valence[interior_v].astype(np.float64)
     out = [
         (row0 + interior_v, row0 + interior_v, (n_int - 3.0) / n_int),  # c (18.7.18)
         (row0 + vert, F + t.corner_edge[corners], lm * scale),
