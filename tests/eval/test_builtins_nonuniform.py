@@ -278,3 +278,35 @@ def test_cli_subdivide_nu_doo_sabin_with_directional_knots(tmp_path):
     # the slot intervals really are per direction
     e = cage.topology.edge_index(np.array([[0, 1]]))[0]
     assert sorted(s[e].tolist()) == [0.2, 3.0]
+
+
+def test_rational_torus_exports_as_exact_step(tmp_path):
+    """The NU rational Catmull-Clark torus goes to STEP as rational B-spline faces (the
+    exact-STEP area's NU patches): points on every face lie on the analytic torus."""
+    pytest.importorskip("OCP")
+    from OCP.BRep import BRep_Tool
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from cgdsl.geometry.export import write_export
+
+    s = run("s = nu_catmull_clark(nurbs_torus(30, 6), levels=1);")["s"]
+    path = tmp_path / "torus.step"
+    write_export(s, path, {})
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(path))
+    reader.TransferRoots()
+    ex = TopExp_Explorer(reader.OneShape(), TopAbs_FACE)
+    worst, faces = 0.0, 0
+    while ex.More():
+        surf = BRep_Tool.Surface_s(TopoDS.Face_s(ex.Current()))
+        u0, u1, v0, v1 = surf.Bounds()
+        for u in np.linspace(u0, u1, 6):
+            for v in np.linspace(v0, v1, 6):
+                p = surf.Value(u, v)
+                worst = max(worst, abs(np.hypot(np.hypot(p.X(), p.Y()) - 30, p.Z()) - 6))
+        faces += 1
+        ex.Next()
+    assert faces >= 1 and worst < 1e-9
