@@ -39,6 +39,7 @@ __all__ = [
     "catmull_clark_patches",
     "doo_sabin_regular_vertices",
     "doo_sabin_vertex_nets",
+    "pack_regular_vertices",
     "doo_sabin_patches",
     "insert_knot",
     "clamp_uniform",
@@ -618,13 +619,13 @@ def pack_regular_faces(
                 return n
         return None
 
-    for seed in range(F):
-        if used[seed]:
-            continue
-        rot0 = 0
+    def grow(seed: int, rot0: int) -> tuple[np.ndarray, np.ndarray]:
+        """The block grown from ``seed`` with frame rotation ``rot0`` (reads ``used``)."""
+        taken = used.copy()
         # Row along u (direction: edge 1 of the face, towards +u).
         row_f = [seed]
         row_r = [rot0]
+        taken[seed] = True
         lim_u = cap
         ring = ring_length(seed, rot0, 1)
         if ring is not None:
@@ -632,20 +633,20 @@ def pack_regular_faces(
         while len(row_f) < lim_u:
             g, r = step(np.array([row_f[-1]]), np.array([row_r[-1]]), 1)
             gi = int(g[0])
-            if gi < 0 or used[gi] or gi in row_f:
+            if gi < 0 or taken[gi]:
                 break
             row_f.append(gi)
             row_r.append(int(r[0]))
+            taken[gi] = True
         rows_f = [np.array(row_f)]
         rows_r = [np.array(row_r)]
-        used[rows_f[0]] = True
         lim_v = cap
         ring = ring_length(seed, rot0, 2)
         if ring is not None:
             lim_v = min(lim_v, (ring + 1) // 2)
         while len(rows_f) < lim_v:
             g, r = step(rows_f[-1], rows_r[-1], 2)
-            if (g < 0).any() or used[g].any() or len(np.unique(g)) < len(g):
+            if (g < 0).any() or taken[g].any() or len(np.unique(g)) < len(g):
                 break
             # The new row must itself run straight along u: each face's +u neighbour
             # is the next face of the row.
@@ -655,8 +656,16 @@ def pack_regular_faces(
                     break
             rows_f.append(g)
             rows_r.append(r)
-            used[g] = True
-        blocks.append((np.stack(rows_f, axis=1), np.stack(rows_r, axis=1)))
+            taken[g] = True
+        return np.stack(rows_f, axis=1), np.stack(rows_r, axis=1)
+
+    for seed in range(F):
+        if used[seed]:
+            continue
+        # Try the four frames of the seed face and keep the largest block.
+        best = max((grow(seed, r0) for r0 in range(4)), key=lambda b: b[0].size)
+        used[best[0].ravel()] = True
+        blocks.append(best)
     return blocks
 
 
@@ -821,26 +830,28 @@ def doo_sabin_regular_vertices(topology) -> np.ndarray:
     return (~t.vertex_is_boundary) & (t.vertex_valence == 4) & all_quads
 
 
-def doo_sabin_vertex_nets(topology, points: np.ndarray, vertices: np.ndarray):
+def doo_sabin_vertex_nets(
+    topology, points: np.ndarray, vertices: np.ndarray, corners: np.ndarray | None = None
+):
     """3x3 nets around regular vertices: (k, 3, 3, d), vertex at [1, 1].
 
-    Net [i, j]: the vertex's first corner h (its face) is the cell [1..2] x [1..2] in
-    the sense that face(h) holds net points [1,1], [2,1], [2,2], [1,2].
+    ``corners`` (k,) picks each vertex's frame: the corner's face holds net points
+    [1,1], [2,1], [2,2], [1,2] (u along the corner's edge); default the first corner.
     """
     t = topology
     fv, nxt, prv, twin, _ = _corner_arrays(t)
     P = np.asarray(points, dtype=float)
     vertices = np.asarray(vertices, dtype=np.int64)
-    # One corner per vertex: the first corner at v.
-    first = np.full(t.n_vertices, -1, dtype=np.int64)
-    first[fv[::-1]] = np.arange(len(fv))[::-1]
-    h = first[vertices]
+    if corners is None:
+        first = np.full(t.n_vertices, -1, dtype=np.int64)
+        first[fv[::-1]] = np.arange(len(fv))[::-1]
+        h = first[vertices]
+    else:
+        h = np.asarray(corners, dtype=np.int64)
     G = np.empty((len(vertices), 3, 3, P.shape[1]))
-    # Walk the four faces around v counter-clockwise: next face corner = twin(prev(h)).
-    pos = [((1, 1), (2, 1), (2, 2), (1, 2))]
-    del pos
-    # In face k around v (k = 0..3) the corner at v and its next / opposite / previous
-    # vertices map to net cells rotating by 90 degrees each step.
+    # The four faces around v counter-clockwise (next face's corner = twin(prev(h))):
+    # the corner's next / opposite / previous vertices map to net cells rotating by 90
+    # degrees each step.
     cells = [
         ((2, 1), (2, 2), (1, 2)),
         ((1, 2), (0, 2), (0, 1)),
@@ -858,23 +869,119 @@ def doo_sabin_vertex_nets(topology, points: np.ndarray, vertices: np.ndarray):
     return G
 
 
-def doo_sabin_patches(topology, points: np.ndarray) -> PatchLayout:
-    """Exact biquadratic patches of a Doo-Sabin limit surface (one per regular vertex).
+def pack_regular_vertices(
+    topology, regular: np.ndarray, max_span: int | None = None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Group Doo-Sabin-regular vertices into rectangular grids of the vertex lattice.
 
-    The patch of vertex v covers the limit region around v (it is not aligned with cage
-    faces, so ``faces`` holds the vertex id and ``face_patch`` is per *vertex*).
+    Returns [(vertex grid (W, H), frame corner grid (W, H))]. A vertex's frame is one of
+    its corners (u along the corner's edge, v towards the face's previous vertex); the
+    next vertex along +u has frame next(twin(next h)), along +v twin(next(next h)).
+    Greedy like :func:`pack_regular_faces` (rings stop at half their length); the
+    blocks partition the regular vertices, so their patches tile the regular region.
+    """
+    t = topology
+    fv, nxt, prv, tw, _ = _corner_arrays(t)
+    V = t.n_vertices
+    used = ~np.asarray(regular, dtype=bool).copy()
+    first = np.full(V, -1, dtype=np.int64)
+    first[fv[::-1]] = np.arange(len(fv))[::-1]
+    cap = max_span if max_span is not None else V
+
+    def step(h: np.ndarray, direction: int) -> np.ndarray:
+        """Frame corners of the next vertices along +u (0) or +v (1); -1 if none."""
+        if direction == 0:
+            a = tw[nxt[h]]
+            return np.where(a >= 0, nxt[np.maximum(a, 0)], -1)
+        return tw[nxt[nxt[h]]]
+
+    def ring(h0: int, direction: int) -> int | None:
+        h = np.array([h0])
+        for n in range(1, V + 1):
+            h = step(h, direction)
+            if h[0] < 0 or used[fv[h[0]]] and fv[h[0]] != fv[h0]:
+                return None
+            if fv[h[0]] == fv[h0]:
+                return n
+        return None
+
+    def grow(h0: int) -> np.ndarray:
+        """The block of frame corners grown from h0 (``used`` is only read)."""
+        taken = used.copy()
+        row = [h0]
+        taken[fv[h0]] = True
+        lim = cap
+        r = ring(h0, 0)
+        if r is not None:
+            lim = min(lim, (r + 1) // 2)
+        while len(row) < lim:
+            nh = int(step(np.array([row[-1]]), 0)[0])
+            if nh < 0 or taken[fv[nh]]:
+                break
+            row.append(nh)
+            taken[fv[nh]] = True
+        rows = [np.array(row)]
+        lim = cap
+        r = ring(h0, 1)
+        if r is not None:
+            lim = min(lim, (r + 1) // 2)
+        while len(rows) < lim:
+            nh = step(rows[-1], 1)
+            if (nh < 0).any():
+                break
+            vs = fv[nh]
+            if taken[vs].any() or len(np.unique(vs)) < len(vs):
+                break
+            if len(nh) > 1 and not np.array_equal(step(nh[:-1], 0), nh[1:]):
+                break
+            rows.append(nh)
+            taken[vs] = True
+        return np.stack(rows, axis=1)
+
+    blocks: list[tuple[np.ndarray, np.ndarray]] = []
+    for seed in range(V):
+        if used[seed]:
+            continue
+        # Try the seed's four frames and keep the largest block.
+        h, best = int(first[seed]), None
+        for _ in range(int(t.vertex_face_count[seed])):
+            cand = grow(h)
+            if best is None or cand.size > best.size:
+                best = cand
+            h = int(tw[prv[h]])
+            if h < 0:
+                break
+        used[fv[best]] = True
+        blocks.append((fv[best], best))
+    return blocks
+
+
+def doo_sabin_patches(topology, points: np.ndarray, max_span: int | None = None) -> PatchLayout:
+    """Exact biquadratic patches of a Doo-Sabin limit surface, packed.
+
+    Around a regular vertex (interior, valence 4, four quads) the limit is the
+    biquadratic B-spline of its 3x3 net; vertices forming a grid share one patch with
+    the (W+2) x (H+2) net (C1 joins). ``faces`` of a patch holds its vertex grid,
+    ``face_patch`` is per *vertex*, ``irregular_faces`` lists the irregular *vertices*.
     """
     P = np.asarray(points, dtype=float)
     if not np.isfinite(P).all():
         raise GeometryError("cage has non-finite vertices")
     reg = doo_sabin_regular_vertices(topology)
-    vids = np.flatnonzero(reg)
     Ph = np.concatenate([P, np.ones((len(P), 1))], axis=1)
-    nets = doo_sabin_vertex_nets(topology, Ph, vids)
-    patches = tuple(_to_patch(net, 2, np.array([[v]]), exact=True) for v, net in zip(vids, nets))
+    patches = []
     vp = np.full(topology.n_vertices, -1, dtype=np.int64)
-    vp[vids] = np.arange(len(vids))
-    return PatchLayout(patches=patches, irregular_faces=np.flatnonzero(~reg), face_patch=vp)
+    for vgrid, cgrid in pack_regular_vertices(topology, reg, max_span):
+        W, H = vgrid.shape
+        nets = doo_sabin_vertex_nets(topology, Ph, vgrid.ravel(), cgrid.ravel())
+        g = nets.reshape(W, H, 3, 3, 4)
+        net = np.empty((W + 2, H + 2, 4))
+        for i in range(3):
+            for j in range(3):
+                net[i : i + W, j : j + H] = g[:, :, i, j]
+        vp[vgrid.ravel()] = len(patches)
+        patches.append(_to_patch(net, 2, vgrid, exact=True))
+    return PatchLayout(patches=tuple(patches), irregular_faces=np.flatnonzero(~reg), face_patch=vp)
 
 
 # --------------------------------------------------------------------------------------

@@ -396,7 +396,7 @@ def test_regular_doo_sabin_torus_is_exact_biquadratic(tmp_path):
     cage = ControlMesh(vertices=P, topology=topology_from_faces(faces=faces))
     s = Surface(cage=cage, scheme="doo-sabin", levels=0, options={}, mesh=cage)
     rep = export_step(s, tmp_path / "ds.step", {})
-    assert rep["closed"] and rep["faces"] == nu * nv
+    assert rep["closed"] and rep["faces"] == 4  # packed: the vertex grid in 4 blocks
     _, solids, surfaces, kinds = read_faces(tmp_path / "ds.step")
     assert solids == 1 and all(kinds)
     net = P.reshape(nu, nv, 3)

@@ -247,7 +247,13 @@ def test_doo_sabin_regular_grid_is_the_biquadratic_bspline():
     P, faces = torus_cage(nx * 2, ny * 2, noise=0.1, seed=2)
     nu, nv = nx * 2, ny * 2
     lay = doo_sabin_patches(topology_from_faces(faces=faces), P)
-    assert len(lay.patches) == nu * nv  # every vertex is regular on a torus
+    # Every vertex is regular on a torus; the patches partition them, packed in a few
+    # grids (a ring is cut at half its length: 4 blocks).
+    assert sum(p.faces.size for p in lay.patches) == nu * nv
+    assert sorted(np.concatenate([p.faces.ravel() for p in lay.patches]).tolist()) == list(
+        range(nu * nv)
+    )
+    assert len(lay.patches) == 4
     # Independent: the periodic biquadratic B-spline of the whole net, by scipy.
     net = P.reshape(nu, nv, 3)
     ext = np.concatenate([net[-1:], net, net[:2]], axis=0)
