@@ -216,7 +216,8 @@ def check_profile(poly: object, what: str) -> np.ndarray:
         # Area test: manifold3d's positive-fill union equals the shoelace area only for a
         # simple polygon (a figure-eight or a loop changes one and not the other).
         cs = manifold3d.CrossSection([p if area > 0 else p[::-1]])
-        if not math.isclose(cs.area(), abs(area), rel_tol=1e-9):
+        # (clipper rounds coordinates to ~1e-8 of the size: allow 1e-6 relative)
+        if not math.isclose(cs.area(), abs(area), rel_tol=1e-6):
             raise GeometryError(f"{what}: the profile is not simple (it crosses itself)") from None
     scale = float(np.ptp(p, axis=0).max())
     if abs(area) <= 1e-12 * scale * scale:

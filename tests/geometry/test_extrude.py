@@ -178,3 +178,24 @@ def test_large_simple_profile_is_checked_exactly():
     bad[[50_000, 50_001]] = bad[[50_001, 50_000]]  # swap two neighbours: a tiny bow tie
     with pytest.raises(GeometryError, match="edge 49999 .* touches edge 50001"):
         check_profile(poly(bad), "x")
+
+
+def test_crowded_large_profiles_fall_back_to_the_area_test(monkeypatch):
+    # Long spikes all crowd the grid cells near the centre; with the limits lowered the
+    # small star takes the path a huge one would: too many candidate pairs and too many
+    # edges for the all-pairs test, so the area comparison decides.
+    from cgdsl.geometry import extrude
+
+    monkeypatch.setattr(extrude, "_MAX_GRID_PAIRS", 100)
+    monkeypatch.setattr(extrude, "_PAIRWISE_LIMIT", 50)
+    n = 400
+    t = 2 * np.pi * np.arange(n) / n
+    r = np.where(np.arange(n) % 2 == 0, 1.0, 0.05)
+    star = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    with pytest.raises(extrude._Crowded):
+        extrude._first_crossing(star)
+    assert len(check_profile(poly(star), "x")) == n
+    crossed = star.copy()
+    crossed[[0, n // 2]] = crossed[[n // 2, 0]]  # two far spikes swapped: edges cross
+    with pytest.raises(GeometryError, match="crosses itself"):
+        check_profile(poly(crossed), "x")
