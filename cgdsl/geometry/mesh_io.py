@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import CgdslWarning, ExportError, ImportFailed, TopologyError
+from cgdsl.errors import BudgetError, CgdslWarning, ExportError, ImportFailed, TopologyError
 from cgdsl.geometry.files import atomic_writer
 from cgdsl.geometry.meshes import as_triangles, polygon_faces_to_triangles
 from cgdsl.kernel.topology import topology_from_faces
@@ -58,13 +58,30 @@ def _fail(path: pathlib.Path, line: int | None, msg: str) -> ImportFailed:
     return ImportFailed(f"{where}: {msg}")
 
 
-def _read_text(path: pathlib.Path) -> str:
+# Text meshes take ~10x their size in Python objects while parsing: 1 GB is the limit.
+MAX_FILE_BYTES = 1 << 30
+
+
+def _read_bytes(path: pathlib.Path) -> bytes:
     try:
-        data = path.read_bytes()
+        size = path.stat().st_size
     except FileNotFoundError:
         raise ImportFailed(f"{path}: no such file") from None
     except OSError as exc:
         raise ImportFailed(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if size > MAX_FILE_BYTES:
+        raise BudgetError(
+            f"{path}: {size / 2**30:.1f} GiB is more than the {MAX_FILE_BYTES >> 30} GiB a mesh "
+            "file may have"
+        )
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise ImportFailed(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def _read_text(path: pathlib.Path) -> str:
+    data = _read_bytes(path)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:
@@ -407,12 +424,7 @@ def read_off(path: pathlib.Path) -> ControlMesh:
 
 def _stl_triangles(path: pathlib.Path) -> np.ndarray:
     """(T, 3, 3) corner positions of an STL file, binary or ASCII."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ImportFailed(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ImportFailed(f"{path}: cannot read ({exc.strerror or exc})") from None
+    data = _read_bytes(path)
     if len(data) >= 84:
         (n,) = struct.unpack_from("<I", data, 80)
         if len(data) == 84 + 50 * n:

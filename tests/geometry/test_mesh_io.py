@@ -184,3 +184,13 @@ def test_vectorized_and_line_readers_agree(tmp_path):
     # Files the vectorized reader leaves to the line reader.
     for odd in ("  v 0 0 0\n", "v 0 0 0\nf -1 -2 -3\n", "v 0 0 0 # c\nf 1 2 3 # c\n", "x 1\n"):
         assert _read_obj_fast(path, odd) is None
+
+
+def test_huge_files_are_refused_before_reading(tmp_path, monkeypatch):
+    from cgdsl.errors import BudgetError
+    from cgdsl.geometry import mesh_io
+
+    monkeypatch.setattr(mesh_io, "MAX_FILE_BYTES", 100)
+    path = write(tmp_path, "big.obj", "v 0 0 0\n" * 50)
+    with pytest.raises(BudgetError, match="big.obj"):
+        read_mesh(path)
