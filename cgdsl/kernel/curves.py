@@ -207,6 +207,38 @@ def _check_budget(n0: int, levels: int, dim: int) -> None:
         )
 
 
+
+# Per level, the measured estimate is assumed to fall at most this much when predicting
+# how many levels a tolerance needs: faster than the 1/4 of Chaikin's corner heights, so
+# a refusal only happens when even this optimistic rate cannot reach tol in budget.
+_FASTEST_DECAY = 0.125
+
+
+def _refuse_unreachable(n0: int, dim: int, k: int, estimate: float, tol: float,
+                        rho: float) -> None:
+    """BudgetError now when ``tol`` would need more levels than the point budget allows.
+
+    Without this, a tolerance like 1e-300 was pursued level by level until the budget
+    check fired at tens of millions of points (seconds and gigabytes spent first).
+    """
+    if not math.isfinite(estimate):
+        raise GeometryError(
+            f"the measured error estimate overflowed ({estimate}) after {k} levels: the "
+            "coordinates are too large to cut to a tolerance; scale the polygon down")
+    if not 0 < estimate or estimate <= tol:
+        return
+    rate = min(rho, _FASTEST_DECAY) if rho > 0 else _FASTEST_DECAY
+    more = math.ceil(math.log(tol / estimate) / math.log(rate))
+    try:
+        _check_budget(n0, k + 1 + more, dim)
+    except BudgetError:
+        raise BudgetError(
+            f"tol = {tol:g} is out of reach: the measured estimate is {estimate:.3g} after "
+            f"{k} levels and falls by about {rho:.3g} per level, so at least {more} more "
+            f"levels would be needed ({n0}-point polygon, budget {MAX_CURVE_POINTS:,} "
+            "points); use a larger tol"
+        ) from None
+
 # --------------------------------------------------------------------------------------
 # Parameter schedules
 
@@ -647,6 +679,8 @@ def corner_cut_result(
             if estimate <= tol:  # type: ignore[operator]
                 break
             _check_budget(n0, k + 1, dim)
+            if len(heights) >= 2:
+                _refuse_unreachable(n0, dim, k, estimate, float(tol), rho)  # type: ignore[arg-type]
         seen_m = max(seen_m, level_m)
         x = _cut_once(x, closed, lv_arr, mv_arr)
         k += 1

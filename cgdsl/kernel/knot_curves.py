@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import BudgetError, ParameterError
+from cgdsl.errors import BudgetError, GeometryError, ParameterError
 from cgdsl.kernel.bspline import BSplineCurve
 from cgdsl.kernel.curves import MAX_CURVE_POINTS, _cut_once, check_polygon
 
@@ -310,6 +310,10 @@ def _step(c: KnotCurve) -> KnotCurve:
     return KnotCurve(c.degree, pts, d, c.closed, c.levels + 1, w)
 
 
+# Fastest decay of the bound per level assumed when predicting the levels a tol needs.
+_FASTEST_DECAY = 0.125
+
+
 def _budget(c: KnotCurve, levels: int) -> None:
     n = c.points.shape[0]
     if levels > 62 or n * 2**levels > MAX_CURVE_POINTS:
@@ -344,10 +348,29 @@ def subdivide_to_tolerance(curve: KnotCurve, tol: float) -> tuple[KnotCurve, flo
         raise ParameterError(f"tol must be a number > 0, got {tol!r}")
     c = curve
     bound = polygon_error_bound(c)
+    previous = math.inf
     while bound > tol:
-        _budget(curve, c.levels - curve.levels + 1)
+        done = c.levels - curve.levels
+        if not math.isfinite(bound):
+            raise GeometryError(
+                f"the polygon-to-curve bound overflowed ({bound}) after {done} levels: the "
+                "coordinates are too large to subdivide to a tolerance; scale them down")
+        _budget(curve, done + 1)
+        if 0 < bound < previous and math.isfinite(previous):
+            # refuse a tol out of reach now rather than after filling the point budget:
+            # predict with a decay faster than the 1/4 per level of smooth B-splines
+            rate = min(bound / previous, _FASTEST_DECAY)
+            more = math.ceil(math.log(tol / bound) / math.log(rate))
+            try:
+                _budget(curve, done + more)
+            except BudgetError:
+                raise BudgetError(
+                    f"tol = {tol:g} is out of reach: the bound is {bound:.3g} after {done} "
+                    f"levels and falls by about {bound / previous:.3g} per level, so at "
+                    f"least {more} more levels would be needed; use a larger tol"
+                ) from None
         c = _step(c)
-        bound = polygon_error_bound(c)
+        previous, bound = bound, polygon_error_bound(c)
     return c, bound
 
 
