@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number
+from cgdsl.eval.values import is_number, show
 from cgdsl.kernel import curves as kc
 from cgdsl.kernel import knot_curves as kk
 from cgdsl.model import Polygon, frozen_array
@@ -90,13 +90,13 @@ def _parameter(ctx: Ctx, value: Any, name: str) -> Any:
             else:
                 raise ctx.error(
                     f"`{name}`[{j}] (level {j + 1}) must be a number or a list of numbers "
-                    f"(one per vertex), got {v!r}",
+                    f"(one per vertex), got {show(v, 60)}",
                     arg=name,
                 )
         return entries
     raise ctx.error(
         f"`{name}` must be a number, a list (one entry per level) or a function (k, i), "
-        f"got {value!r}",
+        f"got {show(value, 60)}",
         arg=name,
     )
 
@@ -121,7 +121,7 @@ def _polyline(points: np.ndarray, closed: bool) -> np.ndarray:
 def _number(ctx: Ctx, r: Any, name: str, k: int, i: int) -> float:
     if not is_number(r):
         raise ctx.error(
-            f"`{name}` function must return a number, got {r!r} for (k, i) = ({k}, {i})",
+            f"`{name}` function must return a number, got {show(r, 60)} for (k, i) = ({k}, {i})",
             arg=name,
         )
     return float(r)
@@ -303,6 +303,8 @@ def cut_bound(
     """The bound (18.2.11) M^(k+1) L / (1 - M) on the distance after ``levels`` cuts with
     constant parameters (M = max(lam + mu, 1 - lam - mu), L the longest edge)."""
     pts, is_closed = _polygon(ctx, poly, closed)
+    if levels < 0:
+        raise ctx.error(f"levels must be >= 0, got {levels}", arg="levels")
     q = np.concatenate([pts, pts[:1]]) if is_closed else pts
     longest = float(np.linalg.norm(np.diff(q, axis=0), axis=1).max())
     m = max(lam + mu, 1.0 - lam - mu)
