@@ -114,6 +114,7 @@ def cos(ctx: Ctx, degrees: float) -> float:
 @builtin("tan")
 def tan(ctx: Ctx, degrees: float) -> float:
     """Tangent of an angle in degrees (error at odd multiples of 90)."""
+    degrees = _finite(ctx, degrees, "angle")
     c = _sin_deg(degrees + 90.0)
     if c == 0:
         raise ctx.error(f"infinite at {show(degrees)} degrees")
@@ -220,6 +221,9 @@ def sum_(ctx: Ctx, values: list) -> Any:
         return 0.0
     if all(is_number(v) for v in values):
         return float(math.fsum(float(v) for v in values))
+    # items checked first: numpy turns undef into NaN and bools into numbers
+    if not all(isinstance(v, tuple) and all(is_number(x) for x in v) for v in values):
+        raise ctx.error("needs a list of numbers or of vectors of the same length")
     try:
         arr = np.array(values, dtype=np.float64)
     except (ValueError, TypeError):
