@@ -83,7 +83,7 @@ def mesh_closed(ctx: Ctx, mesh: ControlMesh) -> bool:
 @member(ControlMesh, "euler", property=True)
 def mesh_euler(ctx: Ctx, mesh: ControlMesh) -> int:
     """Euler characteristic V - E + F."""
-    return int(mesh.topology.euler_characteristic)
+    return int(mesh.topology.euler_characteristic())
 
 
 # Surface -------------------------------------------------------------------------------
