@@ -31,6 +31,7 @@ __all__ = [
     "intersection",
     "boolean",
     "hull",
+    "with_node",
 ]
 
 _MANIFOLDS: weakref.WeakKeyDictionary[Solid, manifold3d.Manifold] = weakref.WeakKeyDictionary()
@@ -58,6 +59,18 @@ def _check_operand(s: object, op: str, which: str) -> Solid:
             "closed and consistently oriented"
         )
     return s
+
+
+def with_node(s: Solid, node: Node) -> Solid:
+    """``s`` with another construction node (e.g. the same node plus a span), keeping
+    its cached manifold3d object so that a chain does not convert it again."""
+    import dataclasses
+
+    out = dataclasses.replace(s, node=node)
+    cached = _MANIFOLDS.get(s)
+    if cached is not None:
+        _MANIFOLDS[out] = cached
+    return out
 
 
 def to_manifold(s: Solid) -> manifold3d.Manifold:

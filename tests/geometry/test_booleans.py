@@ -108,3 +108,12 @@ def test_hull_of_points_and_solids():
     assert _check(caps) == pytest.approx(4 / 3 * math.pi + 4 * math.pi, rel=5e-3)
     with pytest.raises(GeometryError, match="flat"):
         B.hull([np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], float)])
+
+
+def test_with_node_keeps_the_cached_manifold():
+    import dataclasses
+
+    d = B.difference(P.box(2), T.translate([1, 1, -1], P.cylinder(h=4, r=0.5, fn=12)))
+    again = B.with_node(d, dataclasses.replace(d.node, params={"note": 1}))
+    assert again.node.params == {"note": 1} and again.vertices is d.vertices
+    assert B.to_manifold(again) is B.to_manifold(d)

@@ -401,7 +401,7 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Solid:
 
     result = booleans.boolean(op, _operands(ctx, a, rest))
     assert result.node is not None
-    return dataclasses.replace(result, node=dataclasses.replace(result.node, span=ctx.span))
+    return booleans.with_node(result, dataclasses.replace(result.node, span=ctx.span))
 
 
 @builtin("union")
@@ -442,7 +442,7 @@ def hull(ctx: Ctx, a: Any, *more: Any) -> Solid:
     import dataclasses
 
     assert result.node is not None
-    return dataclasses.replace(result, node=dataclasses.replace(result.node, span=ctx.span))
+    return booleans.with_node(result, dataclasses.replace(result.node, span=ctx.span))
 
 
 # ----------------------------------------------------------------------------------------
