@@ -132,7 +132,12 @@ def _check_weights(weights: Any, shape: tuple[int, ...], name: str) -> np.ndarra
 
 def _params(t: Any, knots: np.ndarray, degree: int, n: int, name: str) -> np.ndarray:
     """Parameters as a float array inside the domain (tiny overshoot clamped)."""
-    t = np.asarray(t, dtype=np.float64)
+    try:
+        t = np.asarray(t, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name}: parameters must be numbers or lists of numbers, got {type(t).__name__}"
+        ) from None
     if not np.all(np.isfinite(t)):
         raise ParameterError(f"{name}: parameter is not finite")
     lo, hi = knots[degree], knots[n]
