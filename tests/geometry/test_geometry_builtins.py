@@ -181,3 +181,18 @@ def test_offset_builtin():
     assert isinstance(n["s"], Solid) and volume(n["s"]) > 8
     assert "removed the whole profile" in error(
         "p = offset(polygon([[0, 0], [1, 0], [1, 1]]), delta = -5);")
+
+
+def test_named_transform_arguments_with_chains():
+    n = names(
+        "a = translate(v = [1, 0, 0]) cube(1);"
+        "b = rotate(a = 90) cube(1);"
+        "c = rotate(a = 90, v = [1, 0, 0]) cube(1);"
+        "d = scale(v = [2, 1, 1]) cube(1);"
+        "e = mirror(v = [0, 0, 1]) cube(1);"
+    )
+    np.testing.assert_allclose(n["a"].vertices.min(axis=0), [1, 0, 0])
+    np.testing.assert_allclose(n["b"].vertices.min(axis=0), [-1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(n["c"].vertices.min(axis=0), [0, -1, 0], atol=1e-15)
+    assert volume(n["d"]) == pytest.approx(2) and volume(n["e"]) == pytest.approx(1)
+    assert "rotate takes" in error("a = rotate(cube(1));")

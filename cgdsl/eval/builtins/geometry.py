@@ -92,7 +92,8 @@ def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
     for k, f in enumerate(faces):
         if not isinstance(f, tuple) or not all(is_number(i) for i in f):
             raise ctx.error(f"face {k} must be a list of vertex indices", arg="faces")
-        bad = [i for i in f if float(i) != int(i)]
+        # finite and in int64 range before int(): INF or 1e300 overflowed in int()/numpy
+        bad = [i for i in f if not (abs(i) < 2**62 and float(i).is_integer())]
         if bad:
             raise ctx.error(f"face {k} has a non-integer index {bad[0]}", arg="faces")
         face_list.append([int(i) for i in f])
@@ -238,17 +239,27 @@ def translate(ctx: Ctx, v: list, obj: Any) -> Any:
 
 
 @builtin("rotate")
-def rotate(ctx: Ctx, a: float | list, *args: Any, v: list | None = None) -> Any:
+def rotate(ctx: Ctx, *args: Any, a: float | list | None = None, v: list | None = None) -> Any:
     """Rotate ``obj``: ``rotate([ax, ay, az], obj)`` turns about x, then y, then z;
     ``rotate(angle, obj)`` about z; ``rotate(angle, axis, obj)`` or
-    ``rotate(angle, obj, v=axis)`` about an axis. Degrees, right-handed."""
+    ``rotate(angle, obj, v=axis)`` about an axis; ``a=`` may be given by name
+    (``rotate(a=45, v=[1, 0, 0]) part``). Degrees, right-handed."""
+    rest = list(args)
+    if a is None:
+        if not rest:
+            raise ctx.error("missing the angle(s) `a`")
+        a = rest.pop(0)
     axis: Any = v
-    if len(args) == 1:
-        obj = args[0]
-    elif len(args) == 2 and v is None:
-        axis, obj = args
+    if len(rest) == 1:
+        obj = rest[0]
+    elif len(rest) == 2 and v is None:
+        axis, obj = rest
     else:
-        raise ctx.error(f"rotate takes (angle(s), [axis,] object), got {1 + len(args)} values")
+        raise ctx.error(f"rotate takes (angle(s), [axis,] object), got {len(args)} positional")
+    if not (is_number(a) or isinstance(a, tuple)):
+        raise ctx.error(
+            f"the angle(s) `a` must be a number or [ax, ay, az], got {type(a).__name__}"
+        )
     if axis is not None:
         if not is_number(a):
             raise ctx.error("rotation about an axis takes one angle", arg="a")
