@@ -185,6 +185,7 @@ def hull(operands: Sequence[Any]) -> Solid:
     pts = np.concatenate(points + [s.vertices for s in solids])
     m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts, dtype=np.float64))
     size = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
-    if m.is_empty() or m.volume() <= 1e-12 * size**3:
+    # compared as lengths: size**3 overflowed (OverflowError) for coordinates near 1e300
+    if m.is_empty() or not m.volume() > 0 or m.volume() ** (1 / 3) <= 1e-4 * size:
         raise GeometryError("hull: the points are coplanar or fewer than 4 (the hull is flat)")
     return from_manifold(m, Node("mesh", {"op": "hull"}, children=tuple(solids)))

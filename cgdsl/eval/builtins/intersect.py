@@ -138,7 +138,9 @@ def bspline_surface(
     if pts.ndim != 3:
         raise ctx.error("`points` must be a list of rows of 3D points", arg="points")
     deg = np.atleast_1d(_array(ctx, degree, "degree"))
-    if deg.size not in (1, 2) or not np.all(deg == np.round(deg)):
+    if deg.ndim != 1 or deg.size not in (1, 2) or not np.all(np.isfinite(deg)) or not np.all(
+        deg == np.round(deg)
+    ):
         raise ctx.error("`degree` must be an integer or a pair [du, dv]", arg="degree")
     p, q = (int(deg[0]), int(deg[-1]))
     nu, nv = pts.shape[:2]

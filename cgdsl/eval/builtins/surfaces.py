@@ -224,7 +224,10 @@ def cage_from_faces(ctx: Ctx, points: list, faces: list) -> ControlMesh:
         raise BudgetError(f"cage: {len(faces):,} faces is over the cage budget")
     flist = []
     for k, f in enumerate(faces):
-        if not isinstance(f, tuple) or not all(is_number(v) and float(v) == int(v) for v in f):
+        # finite and in int64 range before int(): INF or 1e300 overflowed in int()/numpy
+        if not isinstance(f, tuple) or not all(
+            is_number(v) and abs(v) < 2**62 and float(v).is_integer() for v in f
+        ):
             raise ctx.error(f"`faces`: face {k} must be a list of whole numbers", arg="faces")
         flist.append([int(v) for v in f])
     topo = topology_from_faces(faces=flist, n_vertices=len(P))
