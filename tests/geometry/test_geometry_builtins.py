@@ -196,3 +196,9 @@ def test_named_transform_arguments_with_chains():
     np.testing.assert_allclose(n["c"].vertices.min(axis=0), [0, -1, 0], atol=1e-15)
     assert volume(n["d"]) == pytest.approx(2) and volume(n["e"]) == pytest.approx(1)
     assert "rotate takes" in error("a = rotate(cube(1));")
+
+
+def test_booleans_of_one_solid_and_of_none():
+    n = names("a = union([cube(1)]); b = difference(cube(2));")
+    assert volume(n["a"]) == pytest.approx(1) and volume(n["b"]) == pytest.approx(8)
+    assert "at least one solid" in error("a = union([]);")

@@ -402,15 +402,18 @@ def _operands(ctx: Ctx, a: Any, rest: tuple[Any, ...]) -> list[Solid]:
         if not isinstance(x, (Solid, Surface, ControlMesh)):
             raise ctx.error(f"operand {k + 1} is {type(x).__name__}, not a solid")
         out.append(to_solid(x, ctx.span))
-    if len(out) < 2:
-        raise ctx.error(f"needs at least two solids, got {len(out)}")
+    if not out:
+        raise ctx.error("needs at least one solid, got none")
     return out
 
 
 def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Solid:
     import dataclasses
 
-    result = booleans.boolean(op, _operands(ctx, a, rest))
+    operands = _operands(ctx, a, rest)
+    if len(operands) == 1:
+        return operands[0]  # as OpenSCAD: union() of one child is that child
+    result = booleans.boolean(op, operands)
     assert result.node is not None
     return booleans.with_node(result, dataclasses.replace(result.node, span=ctx.span))
 
