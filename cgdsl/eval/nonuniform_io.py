@@ -139,7 +139,15 @@ def _intervals_for(cage: ControlMesh, scheme: str, knots: Any) -> np.ndarray | N
         return read_knots_json(knots, cage.topology, scheme)
     if isinstance(knots, dict):
         return knots_from_mapping(knots, cage.topology, scheme)
-    arr = np.asarray(knots, dtype=np.float64)
+    try:
+        arr = np.asarray(knots, dtype=np.float64)
+    except (TypeError, ValueError):
+        from cgdsl.eval.values import type_name
+
+        what = "one per edge" if scheme == nu.NU_CC else "one per face corner"
+        raise ParameterError(
+            f"knots must be a list of intervals ({what}), a mapping or a .json file name; "
+            f"got {type_name(knots)}") from None
     if scheme == nu.NU_CC:
         return nu.check_edge_intervals(cage.topology, arr)
     return nu.check_slot_intervals(cage.topology, arr)
