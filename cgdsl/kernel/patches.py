@@ -22,6 +22,7 @@ unchanged and are projected at the end.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -1264,18 +1265,20 @@ def catmull_clark_limit_patches(
         )
     # Sharpness decays by one per level: sample deeper than the largest finite one.
     finite = cs[np.isfinite(cs)] if cs is not None else np.zeros(0)
+    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(base_t, Pb, base_tags, irr)
     if sample_levels is None:
-        # 16 x 16 sample cells per irregular face unless the mesh is large.
-        L = 4 if base_t.n_faces * 256 <= 1_000_000 else 3
+        # 16 x 16 sample cells per irregular face (checked on 32 x 32) unless the padded
+        # submesh is large: its check level would have sub_faces * 4^(L+1) faces.
+        L = 4 if sub_t.n_faces * 4**5 <= 2_000_000 else 3
         if len(finite):
             L = max(L, int(np.ceil(finite.max())) + 1)
     else:
         L = int(sample_levels)
         if not 1 <= L <= 8:
             raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
-    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(base_t, Pb, base_tags, irr)
     k = len(irr)
-    max_level = max(L, 6)
+    # Deeper levels only while the check level stays within a few million faces.
+    max_level = max(L, min(6, int(np.log(8e6 / sub_t.n_faces) / np.log(4)) - 1))
     while True:
         fit_s = _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, L)
         # Independent check points one level deeper: dyadic limit points of level L + 1
@@ -1384,16 +1387,19 @@ class _Samples:
         N = self.N
         uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
         bu, bv = _uniform_cubic_basis(uu.ravel()), _uniform_cubic_basis(vv.ravel())
-        pts = np.einsum("si,kijd,sj->ksd", bu, self.nets, bv)
-        du = N * np.einsum("si,kijd,sj->ksd", _uniform_cubic_deriv(uu.ravel()), self.nets, bv)
-        dv = N * np.einsum("si,kijd,sj->ksd", bu, self.nets, _uniform_cubic_deriv(vv.ravel()))
+        ev = functools.partial(np.einsum, "si,kijd,sj->ksd", optimize=True)
+        pts = ev(bu, self.nets, bv)
+        du = N * ev(_uniform_cubic_deriv(uu.ravel()), self.nets, bv)
+        dv = N * ev(bu, self.nets, _uniform_cubic_deriv(vv.ravel()))
         su = (self.ci[:, None] + uu.ravel()[None]) / N
         sv = (self.cj[:, None] + vv.ravel()[None]) / N
         g = np.arange(N + 1) / N
         gu, gv = np.meshgrid(g, g, indexing="ij")
         out, tan = [], []
+        # Cells are grouped by face (dom is sorted): slice instead of masking per face.
+        bounds = np.searchsorted(self.dom, np.arange(len(self.grid) + 1))
         for d in range(len(self.grid)):
-            m = self.dom == d
+            m = slice(bounds[d], bounds[d + 1])
             U, V, Y = su[m].ravel(), sv[m].ravel(), pts[m].reshape(-1, 3)
             tan.append((U, V, du[m].reshape(-1, 3), dv[m].reshape(-1, 3)))
             if with_grid:
@@ -1494,9 +1500,14 @@ def _normal_gap(fitted, checks) -> float:
     if checks is None:
         return 0.0
     dom, U, V, nrm = checks
+    order = np.argsort(dom, kind="stable")
+    dom, U, V, nrm = dom[order], U[order], V[order], nrm[order]
+    bounds = np.searchsorted(dom, np.arange(len(fitted) + 1))
     worst = 0.0
-    for d in np.unique(dom):
-        m = dom == d
+    for d in range(len(fitted)):
+        m = slice(bounds[d], bounds[d + 1])
+        if bounds[d] == bounds[d + 1]:
+            continue
         p = fitted[d]
         bu = _basis(p.knots_u, 3, U[m])
         bv = _basis(p.knots_v, 3, V[m])
