@@ -34,10 +34,17 @@ from cgdsl.kernel.intersect_march import (
     _boundary_seeds,
     _near_polyline,
     _refine_seeds,
+    finish_traced,
     join_polylines,
     loop_free_pairs,
+    undecided_regions,
 )
-from cgdsl.kernel.intersect_surfaces import _diag, _flatness, refine_pairs
+from cgdsl.kernel.intersect_surfaces import (
+    _diag,
+    _flatness,
+    intersect_surfaces_subdivision,
+    refine_pairs,
+)
 
 __all__ = ["DifferenceGrid", "shift_matrix", "difference_operator", "intersect_surfaces_difference"]
 
@@ -277,7 +284,12 @@ def intersect_surfaces_difference(
     g1, g2 = DifferenceGrid(s1, eps), DifferenceGrid(s2, eps)
     stats: dict[str, int] = {"depth1": g1.depth, "depth2": g2.depth}
     st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
-    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), undecided
+    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), int(undecided.sum())
+    regions = undecided_regions(s1, s2, st1, st2, pairs[undecided], tol, flatness)
+    if regions is None:  # the surfaces (nearly) coincide over a large region
+        res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
+        res.stats["delegated_to_subdivision"] = 1
+        return res
     cand = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1)
     curves: list[IntersectionCurve] = []
     seeds1 = seeds2 = np.zeros((0, 2))
@@ -372,11 +384,8 @@ def intersect_surfaces_difference(
         todo &= ~_near_polyline(sp, poly_c, max(20 * tol, 2 * eps))
         curves.append(IntersectionCurve(_ro(pos), _ro(uv1), _ro(uv2), bool(closed)))
     curves, joins = join_polylines(curves, max(10 * tol, cell_size))
-    stats["seam_joins"], stats["curves"] = joins, len(curves)
-    empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
-    return SurfaceIntersection(
-        tuple(curves), _ro(empty3), _ro(empty2), _ro(empty2), (), "difference", stats
-    )
+    stats["seam_joins"] = joins
+    return finish_traced(curves, regions, "difference", stats, max(20 * tol, 2 * eps))
 
 
 def _ro(a: np.ndarray) -> np.ndarray:

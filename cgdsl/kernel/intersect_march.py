@@ -46,6 +46,7 @@ from cgdsl.kernel.intersect_surfaces import (
     _diag,
     _flatness,
     _overlap,
+    intersect_surfaces_subdivision,
     refine_pairs,
     surface_stack,
 )
@@ -159,15 +160,15 @@ def loop_free_pairs(
     """Sub-patch pairs with disjoint normal cones (Theorem 11.12.1), box-pruned.
 
     Returns:
-        The two patch stacks, the (K, 2) pairs, and how many pairs were still undecided
-        at ``max_depth`` (kept, included in the pairs).
+        The two patch stacks, the (K, 2) pairs, and a (K,) mask of the pairs still
+        undecided at ``max_depth`` (their cones still meet: a loop may hide there, or
+        the surfaces touch or coincide).
     """
     st1, st2 = _stack(s1, max_depth), _stack(s2, max_depth)
     pairs = np.stack(
         np.meshgrid(np.arange(len(st1.ctrl)), np.arange(len(st2.ctrl)), indexing="ij"), -1
     ).reshape(-1, 2)
     done_1, done_2, done_pairs = [], [], []
-    undecided = 0
     for level in range(max_depth + 1):
         b1, b2 = control_boxes(st1.ctrl), control_boxes(st2.ctrl)
         pairs = pairs[_overlap(b1[pairs[:, 0]], b2[pairs[:, 1]], pad)]
@@ -178,14 +179,14 @@ def loop_free_pairs(
         may = cones_may_share_direction(
             a1[pairs[:, 0]], h1[pairs[:, 0]], a2[pairs[:, 1]], h2[pairs[:, 1]]
         )
-        if level == max_depth:
-            undecided = int(may.sum())
-            may[:] = False
-        free = pairs[~may]
+        last = level == max_depth
+        free = pairs if last else pairs[~may]
         if free.size:
             done_1.append((st1, free[:, 0]))
             done_2.append((st2, free[:, 1]))
-            done_pairs.append(len(free))
+            done_pairs.append(may.copy() if last else np.zeros(len(free), bool))
+        if last:
+            break
         pairs = pairs[may]
         if pairs.size == 0:
             break
@@ -205,7 +206,7 @@ def loop_free_pairs(
     # Gather the decided pairs into one pair of stacks.
     if not done_pairs:
         empty = PatchStack(st1.ctrl[:0], st1.box[:0], st1.cell[:0], 1, max_depth, st1.grid)
-        return empty, empty, np.zeros((0, 2), dtype=np.int64), undecided
+        return empty, empty, np.zeros((0, 2), dtype=np.int64), np.zeros(0, bool)
     out1 = _concat(
         [s.__class__(s.ctrl[i], s.box[i], s.cell[i], s.size, s.depth, s.grid) for s, i in done_1]
     )
@@ -213,7 +214,7 @@ def loop_free_pairs(
         [s.__class__(s.ctrl[i], s.box[i], s.cell[i], s.size, s.depth, s.grid) for s, i in done_2]
     )
     n = len(out1.ctrl)
-    return out1, out2, np.stack([np.arange(n), np.arange(n)], 1), undecided
+    return out1, out2, np.stack([np.arange(n), np.arange(n)], 1), np.concatenate(done_pairs)
 
 
 def _concat(stacks: list[PatchStack]) -> PatchStack:
@@ -414,9 +415,15 @@ def _near_polyline(x: np.ndarray, poly: np.ndarray, radius: float, per_point=Non
     a, b = poly[:-1], poly[1:]
     ab = b - a
     den = np.maximum(np.einsum("sd,sd->s", ab, ab), 1e-300)
-    t = np.clip(np.einsum("ksd,sd->ks", x[:, None] - a[None], ab) / den, 0, 1)
-    d = np.linalg.norm(x[:, None] - a[None] - t[..., None] * ab[None], axis=2)
-    return d.min(1) <= radius
+    out = np.zeros(len(x), bool)
+    rad = np.broadcast_to(radius, (len(x),))
+    chunk = max(1, 2_000_000 // len(a))  # bound the (points x segments) work arrays
+    for k in range(0, len(x), chunk):
+        xs = x[k : k + chunk]
+        t = np.clip(np.einsum("ksd,sd->ks", xs[:, None] - a[None], ab) / den, 0, 1)
+        d = np.linalg.norm(xs[:, None] - a[None] - t[..., None] * ab[None], axis=2)
+        out[k : k + chunk] = d.min(1) <= rad[k : k + chunk]
+    return out
 
 
 def intersect_surfaces_marching(
@@ -440,7 +447,12 @@ def intersect_surfaces_marching(
     step = float(step) if step is not None else diag / 64
     stats: dict[str, int] = {}
     st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
-    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), undecided
+    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), int(undecided.sum())
+    regions = undecided_regions(s1, s2, st1, st2, pairs[undecided], tol, flatness)
+    if regions is None:  # the surfaces (nearly) coincide over a large region
+        res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
+        res.stats["delegated_to_subdivision"] = 1
+        return res
     cand = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1)
     curves: list[IntersectionCurve] = []
     stats["seed_candidates"] = 0 if cand is None else len(cand[0])
@@ -501,10 +513,83 @@ def intersect_surfaces_marching(
                 )
     curves, joins = join_polylines(curves, 10 * tol)
     stats["seam_joins"] = joins
+    return finish_traced(curves, regions, "affine-frame", stats, max(20 * tol, 2 * eps))
+
+
+# More undecided pairs than this: the surfaces nearly coincide; use subdivision instead.
+MAX_UNDECIDED = 256
+
+
+def _sub_surface(ctrl_h: np.ndarray) -> BSplineSurface:
+    w = ctrl_h[..., 3]
+    p, q = ctrl_h.shape[0] - 1, ctrl_h.shape[1] - 1
+    return BSplineSurface(
+        p,
+        q,
+        [0.0] * (p + 1) + [1.0] * (p + 1),
+        [0.0] * (q + 1) + [1.0] * (q + 1),
+        ctrl_h[..., :3] / w[..., None],
+        None if np.allclose(w, 1.0) else w,
+    )
+
+
+def _to_global(box: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    return np.stack(
+        [box[0] + uv[:, 0] * (box[1] - box[0]), box[2] + uv[:, 1] * (box[3] - box[2])], 1
+    )
+
+
+def undecided_regions(s1, s2, st1, st2, pairs, tol, flatness):
+    """Subdivision (11.7.1) inside the pairs loop detection could not separate.
+
+    There the normal cones still meet at the depth limit: the surfaces may touch, coincide,
+    or hold a tiny loop. Returns (closed curves, tangent points, their params, overlaps) in
+    the parameters of s1/s2, or None when there are too many such pairs.
+    """
+    if len(pairs) > MAX_UNDECIDED:
+        return None
+    loops, tps, tp1, tp2, overlaps = [], [], [], [], []
+    for i, j in pairs:
+        b1, b2 = st1.box[i], st2.box[j]
+        res = intersect_surfaces_subdivision(
+            _sub_surface(st1.ctrl[i]), _sub_surface(st2.ctrl[j]), tol, flatness
+        )
+        for c in res.curves:
+            if c.closed:
+                loops.append(
+                    IntersectionCurve(
+                        _ro(c.points),
+                        _ro(_to_global(b1, c.params1)),
+                        _ro(_to_global(b2, c.params2)),
+                        True,
+                    )
+                )
+        if len(res.tangent_points):
+            tps.append(res.tangent_points)
+            tp1.append(_to_global(b1, res.tangent_params1))
+            tp2.append(_to_global(b2, res.tangent_params2))
+        for o1, o2 in res.overlaps:
+            g1 = _to_global(b1, np.array([[o1[0], o1[2]], [o1[1], o1[3]]]))
+            g2 = _to_global(b2, np.array([[o2[0], o2[2]], [o2[1], o2[3]]]))
+            overlaps.append(
+                ((g1[0, 0], g1[1, 0], g1[0, 1], g1[1, 1]), (g2[0, 0], g2[1, 0], g2[0, 1], g2[1, 1]))
+            )
+
+    def cat(x: list[np.ndarray], width: int) -> np.ndarray:
+        return np.concatenate(x) if x else np.zeros((0, width))
+
+    return loops, cat(tps, 3), cat(tp1, 2), cat(tp2, 2), overlaps
+
+
+def finish_traced(curves, regions, method, stats, near):
+    """Traced curves plus what the undecided regions add (loops not traced, contacts)."""
+    loops, tps, tp1, tp2, overlaps = regions
+    for loop in loops:
+        if not any(_near_polyline(loop.points[:1], c.points, near)[0] for c in curves):
+            curves.append(loop)  # a small loop the seeds could not reach
     stats["curves"] = len(curves)
-    empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
     return SurfaceIntersection(
-        tuple(curves), _ro(empty3), _ro(empty2), _ro(empty2), (), "affine-frame", stats
+        tuple(curves), _ro(tps), _ro(tp1), _ro(tp2), tuple(overlaps), method, stats
     )
 
 

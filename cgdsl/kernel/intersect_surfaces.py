@@ -743,11 +743,16 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     if cand.size == 0:
         return empty
     # Neighbouring candidates lead to the same contact: keep one per 4 x 4 block of cells.
+    all_cand = cand
     block = np.concatenate([l1.cell[pairs[cand, 0]] // 4, l2.cell[pairs[cand, 1]] // 4], 1)
-    _, first = np.unique(block, axis=0, return_index=True)
-    cand = cand[np.sort(first)]
+    _, first, block_id = np.unique(block, axis=0, return_index=True, return_inverse=True)
+    block_id = block_id.ravel()
+    order = np.sort(first)
+    cand = cand[order]
+    rep_block = block_id[order]
     if cand.size > 20_000:  # many near misses: sample evenly, contacts are found from several
-        cand = cand[np.linspace(0, cand.size - 1, 20_000).astype(np.int64)]
+        pick = np.linspace(0, cand.size - 1, 20_000).astype(np.int64)
+        cand, rep_block = cand[pick], rep_block[pick]
     b1, b2 = l1.box[pairs[cand, 0]], l2.box[pairs[cand, 1]]
     c1 = np.stack([(b1[:, 0] + b1[:, 1]) / 2, (b1[:, 2] + b1[:, 3]) / 2], 1)
     c2 = np.stack([(b2[:, 0] + b2[:, 1]) / 2, (b2[:, 2] + b2[:, 3]) / 2], 1)
@@ -766,10 +771,28 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
         - s1.evaluate(b1[:, 0], b1[:, 2]).reshape(-1, 3),
         axis=1,
     )
+    # Coincidence is regional: every near-parallel leaf pair of a block whose representative
+    # coincides is an overlap cell.
+    ov_pairs = all_cand[np.isin(block_id, rep_block[ov])]
+    ob1, ob2 = l1.box[pairs[ov_pairs, 0]], l2.box[pairs[ov_pairs, 1]]
     overlaps = [
-        (tuple(float(x) for x in b1[k]), tuple(float(x) for x in b2[k])) for k in np.flatnonzero(ov)
+        (tuple(float(x) for x in ob1[k]), tuple(float(x) for x in ob2[k]))
+        for k in range(len(ov_pairs))
     ]
     tang = hit & ~ov & (sin <= 1e-2)
+    if ov.any() and tang.any():
+        # Contacts inside (or next to) coincident cells belong to the overlap.
+        ob = b1[ov]
+        grow = 0.5 * size1[ov]
+        t_uv = uv1[tang]
+        inside = (
+            (t_uv[:, None, 0] >= ob[None, :, 0] - grow)
+            & (t_uv[:, None, 0] <= ob[None, :, 1] + grow)
+            & (t_uv[:, None, 1] >= ob[None, :, 2] - grow)
+            & (t_uv[:, None, 1] <= ob[None, :, 3] + grow)
+        ).any(1)
+        idx = np.flatnonzero(tang)
+        tang[idx[inside]] = False
     return p[tang], uv1[tang], uv2[tang], overlaps
 
 

@@ -148,7 +148,7 @@ def test_small_closed_loop_inside_both_patches(method: str) -> None:
 
 def test_loop_detection_separates_normal_cones() -> None:
     st1, st2, pairs, undecided = loop_free_pairs(bump(0.2), plane_patch(0.05), pad=1e-3)
-    assert undecided == 0 and len(pairs) > 1  # the whole bump pair could hold a loop
+    assert not undecided.any() and len(pairs) > 1  # the whole bump pair could hold a loop
 
 
 def test_sphere_transform_converges_quadratically() -> None:
@@ -235,3 +235,16 @@ def test_difference_matrices_give_exact_cell_corners() -> None:
             u0, u1, v0, v1 = g.cell_box(ci, cj)
             ref = surf.evaluate(np.array([u0, u1, u1, u0]), np.array([v0, v0, v1, v1]))
             assert np.allclose(g.corners(ci, cj), ref, atol=1e-11)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_coincident_surfaces_are_reported_as_overlap(method: str) -> None:
+    rng = np.random.default_rng(3)
+    a = height_field(rng, 5, 0.1)
+    b = a.insert_knot_u(0.37)  # the same surface, other poles
+    res = intersect_surfaces(a, b, tol=1e-6, method=method, flatness=0.02)
+    assert len(res.overlaps) > 0
+    assert res.count == 0
+    # the overlap cells cover the whole parameter square (up to rounding)
+    area = sum((o[0][1] - o[0][0]) * (o[0][3] - o[0][2]) for o in res.overlaps)
+    assert area > 0.5
