@@ -39,7 +39,7 @@ import numpy as np
 
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number
+from cgdsl.eval.values import is_number, show
 from cgdsl.kernel.affine_frame import face_limit_points
 from cgdsl.kernel.nets import (
     NET_METHODS,
@@ -108,7 +108,7 @@ def _ratio(ctx: Ctx, value: Any, name: str) -> Any:
                 r = ctx.call(value, float(level), float(I[idx]), float(J[idx]))
                 if not is_number(r):
                     raise ctx.error(
-                        f"`{name}` function must return a number, got {r!r} for "
+                        f"`{name}` function must return a number, got {show(r, 60)} for "
                         f"(k, i, j) = ({level}, {int(I[idx])}, {int(J[idx])})",
                         arg=name,
                     )
@@ -128,13 +128,13 @@ def _ratio(ctx: Ctx, value: Any, name: str) -> Any:
                 items.append(g)
             else:
                 raise ctx.error(
-                    f"`{name}`: level {k} must be a number or a grid of numbers, got {v!r}",
+                    f"`{name}`: level {k} must be a number or a grid of numbers, got {show(v, 60)}",
                     arg=name,
                 )
         return items
     raise ctx.error(
         f"`{name}` must be a number, a list (one per level), a grid of numbers or a "
-        f"function (k, i, j), got {value!r}",
+        f"function (k, i, j), got {show(value, 60)}",
         arg=name,
     )
 
@@ -361,8 +361,9 @@ def _cell_values(ctx: Ctx, value: Any, name: str, shape: tuple[int, int]) -> np.
         for i, j in np.ndindex(shape):
             r = ctx.call(value, float(i), float(j))
             if not is_number(r):
-                raise ctx.error(f"`{name}` must return a number, got {r!r} at cell ({i}, {j})",
-                                arg=name)
+                raise ctx.error(
+                    f"`{name}` must return a number, got {show(r, 60)} at cell ({i}, {j})",
+                    arg=name)
             out[i, j] = float(r)
         return out
     g = _number_grid(value) if isinstance(value, tuple) else None

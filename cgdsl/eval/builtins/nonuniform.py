@@ -34,7 +34,7 @@ import numpy as np
 from cgdsl.eval import nonuniform_io  # noqa: F401  (registers the nu-* schemes)
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number
+from cgdsl.eval.values import is_number, show
 from cgdsl.kernel import nonuniform as nu
 from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage
 from cgdsl.model import ControlMesh, Surface, frozen_array
@@ -71,7 +71,8 @@ def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> n
         return np.arange(t.n_edges)
     if not isinstance(edges, tuple):
         raise ctx.error(f"`{name}` must be a list of [i, j] pairs or edge indices", arg=name)
-    if len(edges) == 2 and all(is_number(v) for v in edges) and t.n_edges > 0:
+    if len(edges) == 2 and t.n_edges > 0 and all(
+            is_number(v) and abs(v) < 2**62 for v in edges):
         # [i, j] is one pair when it names an edge; otherwise two edge indices
         e = t.edge_index(np.array([[int(edges[0]), int(edges[1])]]))[0]
         if e >= 0 and all(float(v) == int(v) for v in edges):
@@ -79,7 +80,8 @@ def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> n
     ids = []
     for k, item in enumerate(edges):
         if is_number(item):
-            if float(item) != int(item) or not 0 <= int(item) < t.n_edges:
+            if not (abs(item) < 2**62 and float(item).is_integer()) or not (
+                    0 <= int(item) < t.n_edges):
                 raise ctx.error(
                     f"`{name}`: item {k}: edge index {item} does not exist (the cage has "
                     f"{t.n_edges} edges)",
@@ -166,7 +168,8 @@ member(ControlMesh, "knots_at")(knots_at)
 def edge_loop(ctx: Ctx, cage: ControlMesh, start: list) -> tuple:
     """Vertices of the edge loop starting along edge [i, j]."""
     t = cage.topology
-    if not (isinstance(start, tuple) and len(start) == 2 and all(is_number(v) for v in start)):
+    if not (isinstance(start, tuple) and len(start) == 2 and all(
+            is_number(v) and abs(v) < 2**62 and float(v).is_integer() for v in start)):
         raise ctx.error("`start` must be a pair [i, j] of joined vertices", arg="start")
     i, j = int(start[0]), int(start[1])
     if t.edge_index(np.array([[i, j]]))[0] < 0:
@@ -204,8 +207,9 @@ def edges_across(ctx: Ctx, cage: ControlMesh, vertices: list) -> tuple:
     t = cage.topology
     inside = np.zeros(t.n_vertices, dtype=bool)
     for k, v in enumerate(vertices):
-        if not is_number(v) or float(v) != int(v) or not 0 <= int(v) < t.n_vertices:
-            raise ctx.error(f"`vertices`: item {k}: no vertex {v!r}", arg="vertices")
+        if not is_number(v) or not (abs(v) < 2**62 and float(v).is_integer()) or not (
+                0 <= int(v) < t.n_vertices):
+            raise ctx.error(f"`vertices`: item {k}: no vertex {show(v, 60)}", arg="vertices")
         inside[int(v)] = True
     e = t.edges
     sel = inside[e[:, 0]] != inside[e[:, 1]]
@@ -222,7 +226,8 @@ def with_weights(ctx: Ctx, cage: ControlMesh, w: Any) -> ControlMesh:
         for i in range(n):  # a script callback per cage vertex; cages are small
             r = ctx.call(w, float(i), tuple(x[i].tolist()))
             if not is_number(r):
-                raise ctx.error(f"`w` must return a number, got {r!r} for vertex {i}", arg="w")
+                raise ctx.error(f"`w` must return a number, got {show(r, 60)} for vertex {i}",
+                                arg="w")
             vals.append(float(r))
         arr = np.asarray(vals)
     elif isinstance(w, tuple) and all(is_number(v) for v in w):

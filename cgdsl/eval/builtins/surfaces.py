@@ -30,7 +30,7 @@ import numpy as np
 
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number
+from cgdsl.eval.values import is_number, show
 from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
@@ -43,8 +43,10 @@ def _int_list(ctx: Ctx, value: Any, name: str) -> np.ndarray:
         raise ctx.error(f"`{name}` must be a list of vertex indices", arg=name)
     out = []
     for i, v in enumerate(value):
-        if not is_number(v) or float(v) != int(v):
-            raise ctx.error(f"`{name}`: item {i} must be a whole number, got {v!r}", arg=name)
+        # whole and within int64 (INF or 1e300 overflowed int() / numpy)
+        if not is_number(v) or not (abs(v) < 2**62 and float(v).is_integer()):
+            raise ctx.error(f"`{name}`: item {i} must be a whole number, got {show(v, 60)}",
+                            arg=name)
         out.append(int(v))
     return np.asarray(out, dtype=np.int64)
 
@@ -57,9 +59,11 @@ def _pairs(ctx: Ctx, value: Any, name: str) -> np.ndarray:
     out = []
     for k, p in enumerate(value):
         if not (isinstance(p, tuple) and len(p) == 2 and all(is_number(v) for v in p)):
-            raise ctx.error(f"`{name}`: item {k} must be a pair [i, j], got {p!r}", arg=name)
-        if any(float(v) != int(v) for v in p):
-            raise ctx.error(f"`{name}`: item {k} must hold whole numbers, got {p!r}", arg=name)
+            raise ctx.error(f"`{name}`: item {k} must be a pair [i, j], got {show(p, 60)}",
+                            arg=name)
+        if any(not (abs(v) < 2**62 and float(v).is_integer()) for v in p):
+            raise ctx.error(f"`{name}`: item {k} must hold whole numbers, got {show(p, 60)}",
+                            arg=name)
         out.append((int(p[0]), int(p[1])))
     return np.asarray(out, dtype=np.int64).reshape(-1, 2)
 
@@ -172,12 +176,13 @@ def box_cage(
     if is_number(divisions):
         divisions = (divisions, divisions, divisions)
     if len(size) != 3 or not all(is_number(v) and v > 0 and math.isfinite(v) for v in size):
-        raise ctx.error(f"`size` must be three positive numbers, got {size!r}", arg="size")
+        raise ctx.error(f"`size` must be three positive numbers, got {show(size, 60)}", arg="size")
     if len(divisions) != 3 or not all(
         is_number(v) and float(v) == int(v) and v >= 1 for v in divisions
     ):
         raise ctx.error(
-            f"`divisions` must be three whole numbers >= 1, got {divisions!r}", arg="divisions"
+            f"`divisions` must be three whole numbers >= 1, got {show(divisions, 60)}",
+            arg="divisions"
         )
     d = tuple(int(v) for v in divisions)
     n_faces = 2 * (d[0] * d[1] + d[1] * d[2] + d[0] * d[2])
@@ -302,7 +307,7 @@ def select_edges(ctx: Ctx, cage: ControlMesh, where: Function) -> tuple:
     for i, j in cage.topology.edges.tolist():
         r = ctx.call(where, tuple(x[i].tolist()), tuple(x[j].tolist()))
         if not isinstance(r, bool):
-            raise ctx.error(f"`where` must return true or false, got {r!r}", arg="where")
+            raise ctx.error(f"`where` must return true or false, got {show(r, 60)}", arg="where")
         if r:
             out.append((float(i), float(j)))
     return tuple(out)
@@ -315,7 +320,7 @@ def select_vertices(ctx: Ctx, cage: ControlMesh, where: Function) -> tuple:
     for i, p in enumerate(np.asarray(cage.vertices).tolist()):
         r = ctx.call(where, tuple(p))
         if not isinstance(r, bool):
-            raise ctx.error(f"`where` must return true or false, got {r!r}", arg="where")
+            raise ctx.error(f"`where` must return true or false, got {show(r, 60)}", arg="where")
         if r:
             out.append(float(i))
     return tuple(out)
@@ -336,9 +341,10 @@ def map_vertices(ctx: Ctx, cage: ControlMesh, fn: Function) -> ControlMesh:
     for i, p in enumerate(np.asarray(cage.vertices).tolist()):
         q = ctx.call(fn, tuple(p))
         if not (isinstance(q, tuple) and len(q) == 3 and all(is_number(c) for c in q)):
-            raise ctx.error(f"`fn` must return a 3D point; for vertex {i} it gave {q!r}", arg="fn")
+            raise ctx.error(f"`fn` must return a 3D point; for vertex {i} it gave {show(q, 60)}",
+                            arg="fn")
         if not all(math.isfinite(c) for c in q):
-            raise ctx.error(f"`fn` gave a non-finite point for vertex {i}: {q!r}", arg="fn")
+            raise ctx.error(f"`fn` gave a non-finite point for vertex {i}: {show(q, 60)}", arg="fn")
         pts.append(q)
     return _with(cage, vertices=frozen_array(np.asarray(pts, dtype=np.float64)))
 
