@@ -13,7 +13,15 @@ is what CAD exchange formats expect.
 
 Parametrisation: a packed patch covering a W x H block of cage faces has the domain
 [0, W] x [0, H], one unit per face; face (a, b) of the block is [a, a+1] x [b, b+1], its
-corner 0 (``rotation``) at (a, b) and the corners following counter-clockwise.
+corner 0 (``rotation``) at (a, b) and the corners following counter-clockwise. With
+non-uniform knot intervals (:func:`catmull_clark_patches` ``edge_intervals``) the knots
+are the cumulative intervals instead (Sederberg's convention: the edge between poles j
+and j+1 spans knots j+2..j+3), continued by reflection past a boundary.
+
+Faces without an exact patch (next to extraordinary vertices, darts, semi-sharp
+creases) are fitted by :func:`catmull_clark_limit_patches` to exact limit samples with
+a measured deviation and normal gap (see there). Doo-Sabin regular vertices are packed
+the same way in the vertex lattice (:func:`pack_regular_vertices`).
 
 Pure numpy/scipy (no OCP, no I/O). Positions may be Cartesian (V, 3) or homogeneous
 (V, 4) (x w, y w, z w, w): all the operations are linear, so rational cages go through
