@@ -344,6 +344,12 @@ def offset(
     if not math.isfinite(amount):
         raise GeometryError(f"offset: the distance must be finite, got {amount}")
     pts, _ = _profile_set(profile, "offset")
+    size = max(float(np.ptp(p, axis=0).max()) for p in pts)
+    if abs(amount) > 1e6 * size:
+        # Clipper works on integer coordinates scaled to the extent: beyond this it overflows.
+        raise GeometryError(
+            f"offset: |distance| = {abs(amount):.3g} is more than 1e6 times the profile size"
+        )
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     if r is not None:
         join = manifold3d.JoinType.Round

@@ -111,22 +111,29 @@ def mirror_matrix(normal: Any) -> np.ndarray:
     return m
 
 
-def as_matrix(m: Any) -> np.ndarray:
+def as_matrix(m: Any, what: str = "multmatrix") -> np.ndarray:
     """A 4x4 float matrix from a 4x4 or 3x4 nested list (OpenSCAD's multmatrix)."""
     a = np.asarray(m, dtype=np.float64)
     if a.shape == (3, 4):
         a = np.vstack([a, [0.0, 0.0, 0.0, 1.0]])
     if a.shape != (4, 4) or not np.isfinite(a).all():
-        raise GeometryError(f"multmatrix expects a finite 4x4 or 3x4 matrix, got shape {a.shape}")
+        raise GeometryError(f"{what} expects a finite 4x4 or 3x4 matrix, got shape {a.shape}")
     if not np.allclose(a[3], [0, 0, 0, 1]):
-        raise GeometryError(f"multmatrix: last row must be [0, 0, 0, 1], got {a[3].tolist()}")
-    if abs(np.linalg.det(a[:3, :3])) < 1e-300:
-        raise GeometryError("multmatrix: the matrix is singular (it flattens the geometry)")
+        raise GeometryError(f"{what}: last row must be [0, 0, 0, 1], got {a[3].tolist()}")
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        det = np.linalg.det(a[:3, :3])
+    if not np.isfinite(det) or abs(det) < 1e-300:
+        raise GeometryError(f"{what}: the matrix is singular or overflows (det = {det:.3g})")
     return a
 
 
 def _apply(m: np.ndarray, p: np.ndarray) -> np.ndarray:
-    return p @ m[:3, :3].T + m[:3, 3]
+    # Overflow is reported as a non-finite vertex by make_solid, not as a numpy warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = p @ m[:3, :3].T + m[:3, 3]
+    if not np.isfinite(out).all():
+        raise GeometryError("the transform moves vertices out of the floating-point range")
+    return out
 
 
 def transform(value: Any, m: np.ndarray) -> Any:
@@ -134,7 +141,7 @@ def transform(value: Any, m: np.ndarray) -> Any:
 
     Lists/tuples of values are transformed element by element.
     """
-    m = as_matrix(m)
+    m = as_matrix(m, "transform")
     if isinstance(value, (list, tuple)):
         return tuple(transform(v, m) for v in value)
     if isinstance(value, Solid):
@@ -186,4 +193,4 @@ def mirror(normal: Any, value: Any) -> Any:
 
 
 def multmatrix(m: Any, value: Any) -> Any:
-    return transform(value, as_matrix(m))
+    return transform(value, as_matrix(m, "multmatrix"))

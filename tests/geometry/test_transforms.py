@@ -96,3 +96,17 @@ def test_cages_and_surfaces_move_with_their_tags():
     np.testing.assert_allclose(turned.cage.vertices[:, 1], surf.cage.vertices[:, 0], atol=1e-15)
     with pytest.raises(GeometryError, match="mirror the built solid"):
         T.mirror([1, 0, 0], cage)
+
+
+def test_overflowing_transforms_are_geometry_errors_not_numpy_warnings():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a numpy RuntimeWarning would fail the test
+        far = T.translate([1e308, 1e308, 1e308], P.box(1))
+        with pytest.raises(GeometryError, match="floating-point range"):
+            T.translate([1e308, 1e308, 1e308], far)
+        with pytest.raises(GeometryError, match="singular or overflows"):
+            T.scale(1e308, P.box(1))
+        with pytest.raises(GeometryError, match="singular"):
+            T.scale(1e-300, P.box(1))
