@@ -355,12 +355,8 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     if args.tol is not None:
         options["tol"] = args.tol
     if args.knots is not None:
-        try:
-            options["knots"] = json.loads(Path(args.knots).read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise _Usage(f"--knots: no such file: {args.knots}") from None
-        except (OSError, ValueError) as exc:
-            raise _Usage(f"--knots: cannot read {args.knots}: {exc}") from None
+        # The scheme handler reads the file, so its errors name the file (exit 1).
+        options["knots"] = Path(args.knots)
     accepted = getattr(schemes[args.scheme], "options", None)
     if accepted is not None:
         # `boundary` has a default for every scheme; the registry drops it where unused
