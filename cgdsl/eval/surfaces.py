@@ -80,6 +80,9 @@ def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Su
         BudgetError: the output would exceed the memory budget (before allocating).
     """
     if scheme not in SCHEMES:
+        # Schemes of other areas register when their module is imported; make sure they are.
+        import cgdsl.eval.nonuniform_io  # noqa: F401
+    if scheme not in SCHEMES:
         import difflib
 
         close = difflib.get_close_matches(scheme, list(SCHEMES), n=1)
