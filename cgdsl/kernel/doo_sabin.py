@@ -29,15 +29,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
 from cgdsl.errors import ParameterError
 from cgdsl.kernel.refine import (
     DUAL_SIZE,
     RefineResult,
     Tags,
-    coo_to_csr,
     dual_split,
-    face_corner_pairs,
     register_rule,
 )
 from cgdsl.kernel.topology import Topology
@@ -66,37 +65,85 @@ def doo_sabin_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> R
             raise ParameterError(
                 f"doo-sabin has no {what} rule; tag {what}s on a Catmull-Clark cage instead"
             )
-    t = topology
-    V, H = t.n_vertices, t.n_corners
-    fv, cf = t.face_vertices, t.corner_face
-    n_of = t.face_sizes[cf[np.arange(H)]]
-    ph, pg = face_corner_pairs(t)
-    # Local position difference (i - j) inside the face, for the cosine weight.
-    start = t.face_offsets[cf[ph]]
-    d = (ph - start) - (pg - start)
-    n = n_of[ph].astype(np.float64)
-    w = (3.0 + 2.0 * np.cos(2.0 * np.pi * d / n)) / (4.0 * n)
-    w = np.where(d == 0, (n + 5.0) / (4.0 * n), w)
-
-    out_b = t.corner_twin < 0  # outgoing edge h -> next(h) on the boundary
-    in_b = t.corner_twin[t.corner_prev] < 0  # incoming edge prev(h) -> h on the boundary
-    interior = ~(out_b | in_b)
-    keep = interior[ph]
-    h_all = np.arange(H, dtype=np.int64)
-    both = out_b & in_b
-    only_out = out_b & ~in_b
-    only_in = in_b & ~out_b
-    rows = [ph[keep], h_all[both]]
-    cols = [fv[pg[keep]], fv[both]]
-    vals = [w[keep], np.ones(int(both.sum()))]
-    for sel, other in ((only_out, t.corner_next), (only_in, t.corner_prev)):
-        hs = h_all[sel]
-        rows += [hs, hs]
-        cols += [fv[hs], fv[other[hs]]]
-        vals += [np.full(len(hs), 0.75), np.full(len(hs), 0.25)]
-    S = coo_to_csr(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (H, V))
-    fine, maps = dual_split(t)
+    S = _doo_sabin_matrix(topology)
+    fine, maps = dual_split(topology)
     return RefineResult(topology=fine, matrix=S, tags=Tags(), maps=maps)
+
+
+def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
+    """S (H x V) of one step, written straight into CSR arrays (sorted, no duplicates).
+
+    A row per fine vertex (coarse corner h): the face's n weights (18.6.18) for an
+    interior corner, two (3/4, 1/4) or one (1) for the boundary rule. Faces of one degree
+    n are done together as an (m, n, n) block: every corner of a face has the face's
+    vertices as its columns, so the columns are sorted once per face and the weight
+    matrix is gathered in that order.
+    """
+    V, H, F = t.n_vertices, t.n_corners, t.n_faces
+    fv = t.face_vertices
+    sizes = t.face_sizes
+    idx_dtype = np.int32 if max(H, V) < 2**31 - 1 and H * int(sizes.max()) < 2**31 - 1 else np.int64
+    closed = t.is_closed
+    if closed:
+        interior = None
+        row_nnz = sizes[t.corner_face]
+    else:
+        out_b = t.corner_twin < 0  # outgoing edge h -> next(h) on the boundary
+        in_b = out_b[t.corner_prev]  # incoming edge prev(h) -> h on the boundary
+        interior = ~(out_b | in_b)
+        row_nnz = np.where(interior, sizes[t.corner_face], np.where(out_b & in_b, 1, 2))
+    degrees = np.unique(sizes)
+    if closed and len(degrees) == 1:
+        # one degree, no boundary: rows are n-blocks in corner order
+        n = int(degrees[0])
+        indptr = np.arange(0, n * H + 1, n, dtype=idx_dtype)
+    else:
+        indptr = np.zeros(H + 1, dtype=idx_dtype)
+        np.cumsum(row_nnz, out=indptr[1:])
+    nnz = int(indptr[-1])
+    indices = np.empty(nnz, dtype=idx_dtype)
+    data = np.empty(nnz, dtype=np.float64)
+    for n in degrees.tolist():
+        w = doo_sabin_weights(n)
+        if len(degrees) == 1:
+            corners = np.arange(H, dtype=np.int64).reshape(F, n)
+        else:
+            corners = t.face_offsets[np.flatnonzero(sizes == n)][:, None] + np.arange(n)
+        cols = fv[corners]
+        perm = np.argsort(cols, axis=1)
+        cols_sorted = np.take_along_axis(cols, perm, axis=1).astype(idx_dtype, copy=False)
+        # vals[f, i, k] = w[i, perm[f, k]]: row i of face f, its k-th smallest column
+        vals = w[np.arange(n)[None, :, None], perm[:, None, :]]
+        block_cols = np.broadcast_to(cols_sorted[:, None, :], vals.shape)
+        if closed and len(degrees) == 1:
+            indices[:] = block_cols.ravel()
+            data[:] = vals.ravel()
+            continue
+        pos = indptr[corners][:, :, None] + np.arange(n, dtype=idx_dtype)
+        if interior is None:
+            indices[pos] = block_cols
+            data[pos] = vals
+        else:
+            keep = interior[corners]
+            indices[pos[keep]] = block_cols[keep]
+            data[pos[keep]] = vals[keep]
+    if interior is not None:
+        h_all = np.arange(H, dtype=np.int64)
+        both = h_all[out_b & in_b]
+        indices[indptr[both]] = fv[both]
+        data[indptr[both]] = 1.0
+        for sel, other in ((out_b & ~in_b, t.corner_next), (in_b & ~out_b, t.corner_prev)):
+            hs = h_all[sel]
+            own, nb = fv[hs], fv[other[hs]]
+            first = indptr[hs]
+            indices[first] = np.minimum(own, nb)
+            indices[first + 1] = np.maximum(own, nb)
+            data[first] = np.where(own < nb, 0.75, 0.25)
+            data[first + 1] = np.where(own < nb, 0.25, 0.75)
+    S = sp.csr_matrix((data, indices, indptr), shape=(H, V), copy=False)
+    S.has_sorted_indices = True  # columns sorted per row, distinct (a face repeats no vertex)
+    S.has_canonical_format = True
+    return S
 
 
 def doo_sabin_limit_points(topology: Topology, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
@@ -78,7 +78,9 @@ _RINGS: weakref.WeakKeyDictionary[Topology, tuple[np.ndarray, np.ndarray]] = (
 )
 #: Fine topologies whose rings can be derived from their parent's on demand (the last
 #: level of a chain usually never needs them).
-_PENDING_RINGS: weakref.WeakKeyDictionary[Topology, tuple[Topology, tuple]] = (
+_PENDING_RINGS: weakref.WeakKeyDictionary[
+    Topology, Callable[[], tuple[np.ndarray, np.ndarray]]
+] = (
     weakref.WeakKeyDictionary()
 )
 
@@ -102,8 +104,7 @@ def vertex_rings(topology: Topology) -> tuple[np.ndarray, np.ndarray]:
         return cached
     pending = _PENDING_RINGS.pop(topology, None)
     if pending is not None:
-        coarse, coarse_rings = pending
-        out = _fine_rings(coarse, coarse_rings)
+        out = pending()
         _RINGS[topology] = out
         return out
     t = topology
@@ -343,12 +344,15 @@ _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
 
 
 def _lazy_field(name: str) -> property:
-    def get(self: _QuadSplitTopology) -> np.ndarray:
+    """A Topology field built on first read by its group in ``type(self)._groups``."""
+
+    def get(self: Topology) -> np.ndarray:
         store = self.__dict__
         if name not in store:
-            store.update(_QUAD_GROUPS[name](store["_coarse"]))
-            if all(n in store for n in _QUAD_GROUPS):
-                del store["_coarse"]  # every array built: let the coarse level go
+            groups = type(self)._groups  # type: ignore[attr-defined]
+            store.update(groups[name](store["_source"]))
+            if all(n in store for n in groups):
+                del store["_source"]  # every array built: let the coarse level go
         return store[name]
 
     return property(get, doc=f"See :class:`Topology` ({name}); computed on first use.")
@@ -364,10 +368,12 @@ class _QuadSplitTopology(Topology):
     closedness are known without building anything.
     """
 
+    _groups = _QUAD_GROUPS
+
     def __init__(self, coarse: Topology):  # noqa: D107 - frozen base: write the dict
         d = self.__dict__
         d["n_vertices"] = coarse.n_faces + coarse.n_edges + coarse.n_vertices
-        d["_coarse"] = coarse
+        d["_source"] = coarse
         d["_counts"] = (2 * coarse.n_edges + coarse.n_corners, coarse.n_corners)
         d["_closed"] = coarse.is_closed
 
@@ -419,7 +425,7 @@ def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:
     fine = _QuadSplitTopology(t)
     coarse_rings = _RINGS.get(t)
     if coarse_rings is not None:
-        _PENDING_RINGS[fine] = (t, coarse_rings)
+        _PENDING_RINGS[fine] = partial(_fine_rings, t, coarse_rings)
     return fine, QuadSplitMaps(t)
 
 
@@ -565,47 +571,433 @@ def dual_split(topology: Topology) -> tuple[Topology, DualSplitMaps]:
     the E-face edges it shares. So a consistently oriented cage gives a consistently
     oriented fine mesh, and a closed cage a closed one.
 
+    The fine :class:`Topology` is written directly from the coarse arrays (valid by
+    construction; twins and the sorted edge list known combinatorially, see
+    :class:`_DualPlan`), each group of arrays on first use, and its vertex rings are
+    derived from the coarse ones when asked for. The maps are computed on first read too.
+
     Returns:
         (fine_topology, maps); see :class:`DualSplitMaps`.
     """
     t = topology
-    F, H = t.n_faces, t.n_corners
+    nf = t.vertex_face_count
+    on_boundary = np.zeros(t.n_vertices, dtype=bool)
+    on_boundary[t.face_vertices[t.corner_twin < 0]] = True
+    if np.any((nf == 2) & ~on_boundary):
+        return _dual_split_generic(t)
+    plan = _DualPlan(t)
+    fine = _DualSplitTopology(plan)
+    _PENDING_RINGS[fine] = partial(_dual_fine_rings, plan)
+    return fine, _LazyDualSplitMaps(t)
+
+
+def _dual_split_generic(t: Topology) -> tuple[Topology, DualSplitMaps]:
+    """:func:`dual_split` through :func:`topology_unchecked` (the fine edges sorted).
+
+    Used where the combinatorial construction of :class:`_DualSplitTopology` does not
+    apply: a closed vertex with only two faces, whose two E-face edges coincide.
+    """
+    H = t.n_corners
+    plan = _DualPlan(t)
+    interior, vsel = plan.interior, plan.vsel
+    a, b = plan.edge_a, plan.edge_b
     nxt = t.corner_next
-    interior = np.flatnonzero(~t.edge_is_boundary)
-    a = t.edge_corners[interior, 0]
-    b = t.edge_corners[interior, 1]
     eface = np.stack([nxt[a], a, nxt[b], b], axis=1).ravel()
-    offsets, ring = vertex_rings(t)
-    nf = np.diff(offsets)
-    vsel = np.flatnonzero(nf >= 3)
-    # ring corners of the selected vertices, concatenated
-    sizes_v = nf[vsel]
-    starts = np.repeat(offsets[vsel], sizes_v)
-    local = np.arange(int(sizes_v.sum()), dtype=np.int64) - np.repeat(
-        np.cumsum(sizes_v) - sizes_v, sizes_v
-    )
-    vface = ring[starts + local]
-    face_vertices = np.concatenate([np.arange(H, dtype=np.int64), eface, vface])
-    sizes = np.concatenate([t.face_sizes, np.full(len(interior), 4, np.int64), sizes_v])
+    face_vertices = np.concatenate([np.arange(H, dtype=np.int64), eface, plan.vface])
+    sizes = np.concatenate([t.face_sizes, np.full(len(interior), 4, np.int64), plan.nf[vsel]])
     face_offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
     np.cumsum(sizes, out=face_offsets[1:])
     fine = topology_unchecked(face_offsets, face_vertices, H)
-    kind = np.concatenate(
-        [np.zeros(F, np.int8), np.ones(len(interior), np.int8), np.full(len(vsel), 2, np.int8)]
-    )
-    parent = np.concatenate([np.arange(F, dtype=np.int64), interior, vsel])
-    maps = DualSplitMaps(
-        corner_vertex=_ro(t.face_vertices.copy()),
-        corner_face=_ro(t.corner_face.copy()),
-        n_face_faces=F,
-        n_edge_faces=len(interior),
-        n_vertex_faces=len(vsel),
-        edge_face_edge=_ro(interior),
-        vertex_face_vertex=_ro(vsel),
-        fine_face_kind=_ro(kind),
-        fine_face_parent=_ro(parent),
-    )
-    return fine, maps
+    return fine, _LazyDualSplitMaps(t)
+
+
+class _DualPlan:
+    """What the fine arrays of a :func:`dual_split` need from the coarse mesh, per corner.
+
+    Fine corners: F-face corners 0..H-1 (= coarse corners), then E-face k (the k-th
+    interior coarse edge, half-edges a = edge_corners[e, 0] and b = edge_corners[e, 1])
+    owns H + 4k + (0, 1, 2, 3) at the fine vertices (next(a), a, next(b), b), then the
+    V-face corners in :func:`vertex_rings` order.
+
+    Each fine vertex h (coarse corner h) has at most four corners and four neighbours,
+    kept in four *slots* in rotation order around it:
+
+    ======  ============================  =================================================
+    slot    neighbour (fine vertex)       corner of h whose half-edge runs to it
+    ======  ============================  =================================================
+    0 (F)   next(h)                       the F-face corner h
+    1 (Ei)  prev(h)                       E-face of edge(prev h): corner 0 or 2, if interior
+    2 (V)   twin(prev h), or on a         the V-face corner of h, if its vertex has >= 3
+            boundary the ring's first     faces
+            corner (closing edge)
+    3 (Eo)  next(twin h), or on a         E-face of edge(h): corner 1 or 3, if interior
+            boundary the ring's last
+            corner (closing edge)
+    ======  ============================  =================================================
+
+    The neighbour in slot s sees h in slot ``_MIRROR[s]`` (0 <-> 1, 2 <-> 3), so the twin
+    of the corner in (h, s) is the corner in (neighbour, mirror s), every fine edge is a
+    (h, s) with neighbour > h, and the vertex ring of h is its slot corners in the cyclic
+    order 0, 1, 2, 3 (each is the successor ``twin(prev(c))`` of the one before).
+    Needs no interior vertex with two faces (:func:`_dual_split_generic` handles those).
+    """
+
+    def __init__(self, coarse: Topology):
+        self.t = coarse
+        self._waiting = {"twins", "edges", "rings"}
+
+    def done(self, what: str) -> None:
+        """``what`` is built; once twins, edges and rings are, drop the (H, 4) slots."""
+        self._waiting.discard(what)
+        if not self._waiting:
+            for name in ("slot_corner", "slot_neighbour", "vface"):
+                self.__dict__.pop(name, None)
+
+    @cached_property
+    def nf(self) -> np.ndarray:
+        return self.t.vertex_face_count
+
+    @cached_property
+    def vsel(self) -> np.ndarray:
+        return _ro(np.flatnonzero(self.nf >= 3))
+
+    @cached_property
+    def interior(self) -> np.ndarray:
+        return _ro(np.flatnonzero(~self.t.edge_is_boundary))
+
+    @cached_property
+    def edge_a(self) -> np.ndarray:
+        return self.t.edge_corners[self.interior, 0]
+
+    @cached_property
+    def edge_b(self) -> np.ndarray:
+        return self.t.edge_corners[self.interior, 1]
+
+    @cached_property
+    def n_interior(self) -> int:
+        # each boundary edge has one half-edge, each interior edge two
+        return (self.t.n_corners - int(np.count_nonzero(self.t.corner_twin < 0))) // 2
+
+    @cached_property
+    def n_vface_corners(self) -> int:
+        nf = self.nf
+        return int(nf[nf >= 3].sum())
+
+    @cached_property
+    def rings(self) -> tuple[np.ndarray, np.ndarray]:
+        return vertex_rings(self.t)
+
+    @cached_property
+    def vface(self) -> np.ndarray:
+        """V-face corners: the rings of the vertices with >= 3 faces, concatenated."""
+        offsets, ring = self.rings
+        nf = self.nf
+        if len(self.vsel) == self.t.n_vertices:
+            return ring
+        return ring[np.repeat(nf >= 3, nf)]
+
+    @cached_property
+    def slot_corner(self) -> np.ndarray:
+        """(H, 4) fine corner in each slot of each fine vertex, -1 where none."""
+        t = self.t
+        H = t.n_corners
+        base = H + 4 * self.n_interior
+        ce = t.corner_edge
+        prv = t.corner_prev
+        # E-face corner offsets: h = next(a) -> 0, h = a -> 1, h = next(b) -> 2, h = b -> 3
+        e_id = np.full(t.n_edges, -1, dtype=np.int64)
+        e_id[self.interior] = H + 4 * np.arange(len(self.interior), dtype=np.int64)
+        is_a = t.edge_corners[ce, 0] == np.arange(H)  # h is a of edge(h)
+        out = np.empty((H, 4), dtype=np.int64)
+        out[:, 0] = np.arange(H, dtype=np.int64)
+        eo = e_id[ce]
+        np.add(eo, np.where(is_a, 1, 3), out=out[:, 3])
+        out[eo < 0, 3] = -1
+        ei = eo[prv]
+        np.add(ei, np.where(is_a[prv], 0, 2), out=out[:, 1])
+        out[ei < 0, 1] = -1
+        vf = self.vface
+        vpos = np.full(H, -1, dtype=np.int64) if len(vf) < H else np.empty(H, np.int64)
+        vpos[vf] = base + np.arange(len(vf), dtype=np.int64)
+        out[:, 2] = vpos
+        return _ro(out)
+
+    @cached_property
+    def slot_neighbour(self) -> np.ndarray:
+        """(H, 4) fine vertex in each slot of each fine vertex, -1 where none."""
+        t = self.t
+        H = t.n_corners
+        twin, nxt, prv = t.corner_twin, t.corner_next, t.corner_prev
+        out = np.empty((H, 4), dtype=np.int64)
+        out[:, 0] = nxt
+        out[:, 1] = prv
+        if t.is_closed:
+            out[:, 2] = twin[prv]
+            out[:, 3] = nxt[twin]
+            return _ro(out)
+        tp = twin[prv]
+        out[:, 2] = tp
+        has_t = twin >= 0
+        out[:, 3] = np.where(has_t, nxt[np.where(has_t, twin, 0)], -1)
+        # closing edges of boundary V-faces: ring start (outgoing boundary) <-> ring end
+        offsets, ring = self.rings
+        fv = t.face_vertices
+        nfh = self.nf[fv]
+        first = np.flatnonzero((twin < 0) & (nfh >= 3))
+        last = np.flatnonzero((tp < 0) & (nfh >= 3))
+        out[first, 3] = ring[offsets[fv[first] + 1] - 1]
+        out[last, 2] = ring[offsets[fv[last]]]
+        return _ro(out)
+
+
+_MIRROR = np.array([1, 0, 3, 2], dtype=np.int64)
+
+
+def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
+    t = p.t
+    F, H = t.n_faces, t.n_corners
+    Ei = p.n_interior
+    nxt = t.corner_next
+    a, b = p.edge_a, p.edge_b
+    vface = p.vface
+    sizes_v = p.nf[p.vsel]
+    Fv = len(sizes_v)
+    Hf = H + 4 * Ei + len(vface)
+    fv = np.empty(Hf, dtype=np.int64)
+    fv[:H] = np.arange(H, dtype=np.int64)
+    ef = fv[H : H + 4 * Ei].reshape(Ei, 4)
+    ef[:, 0] = nxt[a]
+    ef[:, 1] = a
+    ef[:, 2] = nxt[b]
+    ef[:, 3] = b
+    fv[H + 4 * Ei :] = vface
+    offsets = np.empty(F + Ei + Fv + 1, dtype=np.int64)
+    offsets[: F + 1] = t.face_offsets
+    offsets[F + 1 : F + Ei + 1] = H + 4 * np.arange(1, Ei + 1, dtype=np.int64)
+    np.cumsum(sizes_v, out=offsets[F + Ei + 1 :])
+    offsets[F + Ei + 1 :] += H + 4 * Ei
+    cface = np.empty(Hf, dtype=np.int64)
+    cface[:H] = t.corner_face
+    cface[H : H + 4 * Ei] = np.repeat(np.arange(F, F + Ei, dtype=np.int64), 4)
+    cface[H + 4 * Ei :] = np.repeat(np.arange(F + Ei, F + Ei + Fv, dtype=np.int64), sizes_v)
+    cnext = np.empty(Hf, dtype=np.int64)
+    cprev = np.empty(Hf, dtype=np.int64)
+    cnext[:H] = t.corner_next
+    cprev[:H] = t.corner_prev
+    e4 = (H + 4 * np.arange(Ei, dtype=np.int64))[:, None]
+    cnext[H : H + 4 * Ei] = (e4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()
+    cprev[H : H + 4 * Ei] = (e4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()
+    vi = np.arange(H + 4 * Ei, Hf, dtype=np.int64)
+    vn = vi + 1
+    vend = offsets[F + Ei + 1 :]
+    vn[vend - (H + 4 * Ei) - 1] = offsets[F + Ei : -1]  # last corner of a V-face -> first
+    cnext[H + 4 * Ei :] = vn
+    cprev[vn] = vi
+    return {
+        "face_offsets": _ro(offsets),
+        "face_vertices": _ro(fv),
+        "corner_face": _ro(cface),
+        "corner_next": _ro(cnext),
+        "corner_prev": _ro(cprev),
+    }
+
+
+def _dual_group_twins(p: _DualPlan) -> dict[str, np.ndarray]:
+    sc, sn = p.slot_corner, p.slot_neighbour
+    H = p.t.n_corners
+    Hf = H + 4 * p.n_interior + len(p.vface)
+    if p.t.is_closed:
+        twin_of_slot = sc[sn, _MIRROR[None, :]]
+    else:
+        has = sn >= 0
+        twin_of_slot = np.where(has, sc[np.where(has, sn, 0), _MIRROR[None, :]], -1)
+    twin = np.empty(Hf, dtype=np.int64)
+    own = sc >= 0
+    twin[sc[own]] = twin_of_slot[own]
+    p.done("twins")
+    return {"corner_twin": _ro(twin)}
+
+
+def _dual_group_edges(p: _DualPlan) -> dict[str, np.ndarray]:
+    sc, sn = p.slot_corner, p.slot_neighbour
+    H = p.t.n_corners
+    Hf = H + 4 * p.n_interior + len(p.vface)
+    u = np.arange(H, dtype=np.int64)
+    lo_side = sn > u[:, None]  # the edge of slot (h, s) is listed in row h
+    big = np.iinfo(np.int64).max
+    key = np.where(lo_side, sn, big)
+    # Each row has at most four entries: sorting along the short axis puts the fine edges
+    # in (lo, hi) order without a global sort.
+    order = np.argsort(key, axis=1)
+    sorted_key = np.take_along_axis(key, order, axis=1)
+    counts = np.count_nonzero(lo_side, axis=1)
+    estart = np.cumsum(counts) - counts
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.arange(4, dtype=np.int64)[None, :], axis=1)
+    lo_id = estart[:, None] + rank
+    has = sn >= 0
+    hi_id = lo_id[np.where(has, sn, 0), _MIRROR[None, :]]
+    edge_of_slot = np.where(lo_side, lo_id, hi_id)
+    corner_edge = np.empty(Hf, dtype=np.int64)
+    own = sc >= 0
+    corner_edge[sc[own]] = edge_of_slot[own]
+    listed = sorted_key != big
+    hi = sorted_key[listed]
+    slot = order[listed]
+    lo = np.repeat(u, counts)
+    edges = np.empty((len(hi), 2), dtype=np.int64)
+    edges[:, 0] = lo
+    edges[:, 1] = hi
+    run_up = sc[lo, slot]  # the half-edge lo -> hi, or -1
+    run_down = sc[hi, _MIRROR[slot]]  # the half-edge hi -> lo, or -1
+    edge_corners = np.empty((len(hi), 2), dtype=np.int64)
+    up = run_up >= 0
+    edge_corners[:, 0] = np.where(up, run_up, run_down)
+    edge_corners[:, 1] = np.where(up, run_down, -1)
+    p.done("edges")
+    return {"corner_edge": _ro(corner_edge), "edges": _ro(edges), "edge_corners": _ro(edge_corners)}
+
+
+def _dual_fine_rings(p: _DualPlan) -> tuple[np.ndarray, np.ndarray]:
+    """Rings of the :func:`dual_split` mesh from the slots (see :class:`_DualPlan`).
+
+    The ring of fine vertex h is its slot corners in cyclic order 0, 1, 2, 3; the missing
+    slots are consecutive, so a boundary ring starts right after them (at the corner
+    whose outgoing edge is the boundary) and an interior ring at slot 2 (the V-face
+    corner, the largest corner index, where :func:`vertex_rings` starts its walk).
+    """
+    sc = p.slot_corner
+    H = len(sc)
+    if p.t.is_closed and len(p.vsel) == p.t.n_vertices:
+        ring = sc[:, [2, 3, 0, 1]].ravel()
+        offsets = np.arange(0, 4 * H + 1, 4, dtype=np.int64)
+    else:
+        start = np.where(sc[:, 3] < 0, 0, np.where(sc[:, 2] < 0, 3, 2))
+        rolled = np.take_along_axis(sc, (start[:, None] + np.arange(4)) % 4, axis=1)
+        present = rolled >= 0
+        offsets = np.zeros(H + 1, dtype=np.int64)
+        np.cumsum(np.count_nonzero(present, axis=1), out=offsets[1:])
+        ring = rolled[present]
+    p.done("rings")
+    return _ro(offsets), _ro(ring)
+
+
+_DUAL_GROUPS: dict[str, Callable[[_DualPlan], dict[str, np.ndarray]]] = {
+    "face_offsets": _dual_group_faces,
+    "face_vertices": _dual_group_faces,
+    "corner_face": _dual_group_faces,
+    "corner_next": _dual_group_faces,
+    "corner_prev": _dual_group_faces,
+    "corner_twin": _dual_group_twins,
+    "corner_edge": _dual_group_edges,
+    "edges": _dual_group_edges,
+    "edge_corners": _dual_group_edges,
+}
+
+
+class _DualSplitTopology(Topology):
+    """The :func:`dual_split` of a coarse topology, its arrays computed on first use.
+
+    A :class:`Topology` in every respect (same fields, same values as
+    :func:`topology_from_faces` of its faces, tested); built in three groups (faces; twins;
+    edges) from the slots of :class:`_DualPlan`, only when read. Counts and closedness
+    are known without building anything.
+    """
+
+    _groups = _DUAL_GROUPS
+
+    def __init__(self, plan: _DualPlan):  # noqa: D107 - frozen base: write the dict
+        t = plan.t
+        d = self.__dict__
+        d["n_vertices"] = t.n_corners
+        d["_source"] = plan
+        Ei = plan.n_interior
+        fv = t.face_vertices
+        n_closing = int(np.count_nonzero(plan.nf[fv[t.corner_twin < 0]] >= 3))
+        d["_counts"] = (
+            t.n_corners + 2 * Ei + n_closing,
+            t.n_faces + Ei + len(plan.vsel),
+            t.n_corners + 4 * Ei + plan.n_vface_corners,
+        )
+        d["_closed"] = t.is_closed  # (no vertex with two faces inside: dual_split checks)
+
+    @property
+    def n_edges(self) -> int:
+        return self.__dict__["_counts"][0]
+
+    @property
+    def n_faces(self) -> int:
+        return self.__dict__["_counts"][1]
+
+    @property
+    def n_corners(self) -> int:
+        return self.__dict__["_counts"][2]
+
+    @property
+    def is_closed(self) -> bool:
+        return self.__dict__["_closed"]
+
+    face_offsets = _lazy_field("face_offsets")  # type: ignore[assignment]
+    face_vertices = _lazy_field("face_vertices")  # type: ignore[assignment]
+    corner_face = _lazy_field("corner_face")  # type: ignore[assignment]
+    corner_next = _lazy_field("corner_next")  # type: ignore[assignment]
+    corner_prev = _lazy_field("corner_prev")  # type: ignore[assignment]
+    corner_twin = _lazy_field("corner_twin")  # type: ignore[assignment]
+    corner_edge = _lazy_field("corner_edge")  # type: ignore[assignment]
+    edges = _lazy_field("edges")  # type: ignore[assignment]
+    edge_corners = _lazy_field("edge_corners")  # type: ignore[assignment]
+
+
+class _LazyDualSplitMaps(DualSplitMaps):
+    """:class:`DualSplitMaps` whose arrays are computed on first read."""
+
+    def __init__(self, coarse: Topology):  # noqa: D107 - frozen base: write the dict
+        self.__dict__["_coarse"] = coarse
+
+    @property
+    def corner_vertex(self) -> np.ndarray:  # type: ignore[override]
+        return self._coarse.face_vertices
+
+    @property
+    def corner_face(self) -> np.ndarray:  # type: ignore[override]
+        return self._coarse.corner_face
+
+    @property
+    def n_face_faces(self) -> int:  # type: ignore[override]
+        return self._coarse.n_faces
+
+    @property
+    def n_edge_faces(self) -> int:  # type: ignore[override]
+        return len(self.edge_face_edge)
+
+    @property
+    def n_vertex_faces(self) -> int:  # type: ignore[override]
+        return len(self.vertex_face_vertex)
+
+    @cached_property
+    def edge_face_edge(self) -> np.ndarray:  # type: ignore[override]
+        return _ro(np.flatnonzero(~self._coarse.edge_is_boundary))
+
+    @cached_property
+    def vertex_face_vertex(self) -> np.ndarray:  # type: ignore[override]
+        return _ro(np.flatnonzero(self._coarse.vertex_face_count >= 3))
+
+    @cached_property
+    def fine_face_kind(self) -> np.ndarray:  # type: ignore[override]
+        counts = [self.n_face_faces, self.n_edge_faces, self.n_vertex_faces]
+        return _ro(np.repeat(np.array([0, 1, 2], np.int8), counts))
+
+    @cached_property
+    def fine_face_parent(self) -> np.ndarray:  # type: ignore[override]
+        return _ro(
+            np.concatenate(
+                [
+                    np.arange(self.n_face_faces, dtype=np.int64),
+                    self.edge_face_edge,
+                    self.vertex_face_vertex,
+                ]
+            )
+        )
 
 
 # --------------------------------------------------------------------------------------
