@@ -123,9 +123,10 @@ def test_sphere_touching_plane_is_one_tangent_point() -> None:
     res = intersect_surface_plane(s, [0, 0, 1], [0, 0, 1], tol=1e-8)
     assert res.count == 0 and len(res.tangent_points) == 1
     assert np.allclose(res.tangent_points[0], [0, 0, 1], atol=1e-4)
-    res = intersect_surfaces(s, plane_patch(1.0), tol=1e-8)
-    assert res.count == 0 and len(res.tangent_points) == 1
-    assert np.allclose(res.tangent_points[0], [0, 0, 1], atol=1e-3)
+    for method in METHODS:
+        res = intersect_surfaces(s, plane_patch(1.0), tol=1e-8, method=method)
+        assert res.count == 0 and len(res.tangent_points) == 1
+        assert np.allclose(res.tangent_points[0], [0, 0, 1], atol=1e-3)
 
 
 @pytest.mark.parametrize("method", METHODS)
