@@ -119,7 +119,8 @@ def test_polyhedron_validation_and_clockwise_faces():
         ("[[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 3]]", "face 3 is degenerate"),
         ("[[0, 2, 1], [0, 3, 1], [1, 2, 3], [0, 3, 2]]", "inconsistent orientation"),
         ("[[0, 1]]", "face 0 has 2 vertices"),
-        ("[[0, 2, 1.5]]", "non-integer"),
+        ("[[0, 2, 1.5]]", "not an integer in range"),
+        ("[[0, 2, 1e300]]", "not an integer in range"),
     ],
 )
 def test_polyhedron_errors_point_at_the_call(faces, message):

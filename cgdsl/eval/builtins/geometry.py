@@ -95,7 +95,9 @@ def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
         # finite and in int64 range before int(): INF or 1e300 overflowed in int()/numpy
         bad = [i for i in f if not (abs(i) < 2**62 and float(i).is_integer())]
         if bad:
-            raise ctx.error(f"face {k} has a non-integer index {bad[0]}", arg="faces")
+            raise ctx.error(
+                f"face {k} has an index that is not an integer in range: {bad[0]}", arg="faces"
+            )
         face_list.append([int(i) for i in f])
     if not face_list:
         raise ctx.error("a polyhedron needs at least one face", arg="faces")
