@@ -105,3 +105,23 @@ def test_errors_name_the_problem(src: str, needle: str) -> None:
         evaluate_source(src)
     assert needle in str(info.value.message) + str(info.value.hint or "")
     assert info.value.span is not None
+
+
+def test_cut_curves_intersect_through_their_exact_bspline_or_polyline() -> None:
+    n = names(
+        "sq = polygon([[-1,-1],[1,-1],[1,1],[-1,1]]);"
+        "c = chaikin(sq, levels=3);"
+        "line = bspline([[-2,0.1],[2,0.1]], degree=1);"
+        "r = intersect(c, line, tol=1e-9);"
+        "g = cut(sq, lam=0.1, mu=0.2, tol=1e-3);"
+        "r2 = intersect(g, line, tol=1e-9);"
+    )
+    exact = n["c"].exact
+    assert isinstance(exact, BSplineCurve)  # Chaikin = uniform quadratic B-spline
+    pts = np.array(n["r"]["points"], float)
+    assert len(pts) == 2 and np.allclose(pts[:, 1], 0.1, atol=1e-9)
+    # the points lie on the exact limit curve, not merely on the refined polygon
+    params = np.array(n["r"]["params"], float)[:, 0]
+    assert np.allclose(exact.evaluate(params), pts, atol=1e-9)
+    # a general cut curve goes as its polygon, within its error bound of the limit
+    assert n["r2"]["count"] == 2
