@@ -182,6 +182,13 @@ def _write_3mf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
     parts = _solids_of(value, "3MF")
     if "name" in options and len(parts) == 1:
         parts = [(parts[0][0], parts[0][1], str(options["name"]))]
+    # Slicers list objects by name: make repeated names distinct ("part", "part 2", ...).
+    seen: dict[str, int] = {}
+    named = []
+    for v, t, name in parts:
+        seen[name] = seen.get(name, 0) + 1
+        named.append((v, t, name if seen[name] == 1 else f"{name} {seen[name]}"))
+    parts = named
     atomic_write_bytes(path, threemf_bytes(parts))
     reports = [_mesh_report(v, t, "3mf") for v, t, _ in parts]
     report = dict(reports[0])

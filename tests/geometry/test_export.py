@@ -228,3 +228,15 @@ def test_step_of_several_solids(tmp_path):
         n += 1
         ex.Next()
     assert n == 2 and shape_volume(shape) == pytest.approx(9.0, rel=1e-12)
+
+
+def test_3mf_objects_get_distinct_names(tmp_path):
+    import lib3mf
+
+    write_export([P.box(1), T.translate([2, 0, 0], P.box(1))], tmp_path / "two.3mf", {})
+    model = lib3mf.get_wrapper().CreateModel()
+    model.QueryReader("3mf").ReadFromFile(str(tmp_path / "two.3mf"))
+    objects, names = model.GetMeshObjects(), []
+    while objects.MoveNext():
+        names.append(objects.GetCurrentMeshObject().GetName())
+    assert names == ["part", "part 2"]
