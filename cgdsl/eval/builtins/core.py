@@ -261,6 +261,8 @@ def cross(ctx: Ctx, a: list, b: list) -> Any:
 def unit(ctx: Ctx, v: list) -> Any:
     """The vector scaled to length 1."""
     arr = _vector(ctx, v, "v")
+    if not np.isfinite(arr).all():
+        raise ctx.error(f"an infinite vector has no direction, got {show(v, 40)}", arg="v")
     n = float(np.linalg.norm(arr))
     if n == 0:
         raise ctx.error("the zero vector has no direction")
@@ -390,13 +392,19 @@ def any_(ctx: Ctx, values: list) -> bool:
 def lerp(ctx: Ctx, a: Any, b: Any, t: float) -> Any:
     """``a + t * (b - a)`` for numbers or vectors of one length."""
     if is_number(a) and is_number(b):
-        return float(a) + t * (float(b) - float(a))
-    if isinstance(a, tuple) and isinstance(b, tuple):
+        va, vb = np.float64(float(a)), np.float64(float(b))
+    elif isinstance(a, tuple) and isinstance(b, tuple):
         va, vb = _vector(ctx, a, "a"), _vector(ctx, b, "b")
         if len(va) != len(vb):
             raise ctx.error(f"vectors of different lengths ({len(va)} and {len(vb)})")
-        return va + t * (vb - va)
-    raise ctx.error("interpolates two numbers or two vectors")
+    else:
+        raise ctx.error("interpolates two numbers or two vectors")
+    with np.errstate(invalid="ignore", over="ignore"):
+        out = va + t * (vb - va)
+    if np.isnan(out).any():
+        # INF - INF: the language never hands out NaN
+        raise ctx.error("the result is undefined (infinite inputs)")
+    return float(out) if np.ndim(out) == 0 else out
 
 
 @builtin("clamp")

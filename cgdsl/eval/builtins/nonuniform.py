@@ -65,6 +65,11 @@ def _interval(ctx: Ctx, v: float, name: str) -> float:
     return float(v)
 
 
+def _whole(v: Any) -> bool:
+    """A whole number within int64 (INF or 1e300 overflow int() and numpy)."""
+    return is_number(v) and abs(v) < 2**62 and float(v).is_integer()
+
+
 def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> np.ndarray:
     t = cage.topology
     if edges is None:
@@ -88,7 +93,7 @@ def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> n
                     arg=name,
                 )
             ids.append(int(item))
-        elif isinstance(item, tuple) and len(item) == 2 and all(is_number(v) for v in item):
+        elif isinstance(item, tuple) and len(item) == 2 and all(_whole(v) for v in item):
             i, j = int(item[0]), int(item[1])
             e = int(t.edge_index(np.array([[i, j]]))[0])
             if e < 0 or float(item[0]) != i or float(item[1]) != j:
@@ -149,8 +154,9 @@ def knots_at(ctx: Ctx, cage: ControlMesh, pairs: list, interval: float) -> Contr
     if len(pairs) == 2 and all(is_number(v) for v in pairs):
         pairs = (pairs,)
     for k, p in enumerate(pairs):
-        if not (isinstance(p, tuple) and len(p) == 2 and all(is_number(v) for v in p)):
-            raise ctx.error(f"`pairs`: item {k} must be a pair [i, j]", arg="pairs")
+        if not (isinstance(p, tuple) and len(p) == 2 and all(_whole(v) for v in p)):
+            raise ctx.error(f"`pairs`: item {k} must be a pair [i, j] of vertex indices",
+                            arg="pairs")
         i, j = int(p[0]), int(p[1])
         e = int(t.edge_index(np.array([[i, j]]))[0])
         if e < 0:
