@@ -113,7 +113,7 @@ def test_cut_curves_intersect_through_their_exact_bspline_or_polyline() -> None:
         "c = chaikin(sq, levels=3);"
         "line = bspline([[-2,0.1],[2,0.1]], degree=1);"
         "r = intersect(c, line, tol=1e-9);"
-        "g = cut(sq, lam=0.1, mu=0.2, tol=1e-3);"
+        "g = cut(sq, lam=0.1, mu=0.2, levels=6);"
         "r2 = intersect(g, line, tol=1e-9);"
     )
     exact = n["c"].exact
@@ -123,5 +123,11 @@ def test_cut_curves_intersect_through_their_exact_bspline_or_polyline() -> None:
     # the points lie on the exact limit curve, not merely on the refined polygon
     params = np.array(n["r"]["params"], float)[:, 0]
     assert np.allclose(exact.evaluate(params), pts, atol=1e-9)
-    # a general cut curve goes as its polygon, within its error bound of the limit
-    assert n["r2"]["count"] == 2
+    # a general cut curve goes as its polygon, with its error bound (18.2.11) added to the
+    # tolerance: both true crossings of the polygon are found, and every reported point is
+    # within tol + bound of the line
+    pts2 = np.array(n["r2"]["points"], float)
+    bound = n["g"].error_bound
+    assert n["r2"]["count"] >= 2
+    assert np.all(np.abs(pts2[:, 1] - 0.1) <= 1e-9 + bound)
+    assert np.sum(np.abs(pts2[:, 1] - 0.1) <= 1e-9) == 2
