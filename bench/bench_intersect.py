@@ -86,7 +86,8 @@ def ours(pairs, tol, method, occ_lines):
     missed = sum(
         1 for L in occ_lines if not ours_lines or _dist_to_polylines(L, ours_lines).max() > 1e-3
     )
-    return dt, len(curves), err, extra, missed
+    delegated = sum(r.stats.get("delegated_to_subdivision", 0) for r in results)
+    return dt, len(curves), err, extra, missed, delegated
 
 
 def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
@@ -134,13 +135,16 @@ def main() -> None:
     for name, pairs in cases:
         t_occ, n_occ, occ_lines = occ_run(pairs, args.tol)
         for method in ("subdivision", "affine-frame", "difference"):
-            dt, nc, err, extra, missed = ours(pairs, args.tol, method, occ_lines)
+            dt, nc, err, extra, missed, deleg = ours(pairs, args.tol, method, occ_lines)
             print(
                 f"{name:26} {t_occ:7.3f} {n_occ:5d} | {method:12} {dt:7.3f} "
                 f"{dt / max(t_occ, 1e-9):6.1f} {nc:6d} {err:8.1e} {extra:11d} {missed:13d}"
+                + (f"  ({deleg} pair(s) handed to subdivision)" if deleg else "")
             )
     print("max dist: largest OCCT-measured distance of our points to either surface;")
     print("not in OCCT / OCCT not ours: curves farther than 1e-3 from every curve of the other.")
+    print("handed to subdivision: the tracer's loop detection left too many patch pairs")
+    print("undecided (near-parallel normals) and it ran the subdivision method instead.")
 
 
 if __name__ == "__main__":
