@@ -345,25 +345,31 @@ def _outside(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
     return np.array([uv[0] < a, uv[0] > b, uv[1] < c, uv[1] > d])
 
 
+def _point_frames(s1, s2, uv1, uv2):
+    """Points, tangent frames and the unit curve tangent n1 x n2 at one parameter pair."""
+    q1, ru1, rv1 = _frames(s1, uv1[None])
+    q2, ru2, rv2 = _frames(s2, uv2[None])
+    t = np.cross(np.cross(ru1, rv1)[0], np.cross(ru2, rv2)[0])
+    ln = float(np.linalg.norm(t))
+    return (q1, ru1, rv1), (q2, ru2, rv2), (t / ln if ln > 0 else t), ln
+
+
 def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
     """One direction of algorithm 11.11.1 from a converged pair; returns points and params."""
     pts, par1, par2 = [], [], []
     delta = step
-    p = 0.5 * (s1.evaluate(uv1[0], uv1[1]) + s2.evaluate(uv2[0], uv2[1]))
-    t_prev, _ = _tangent(s1, s2, uv1, uv2)
-    t_prev = sign * t_prev
+    f1, f2, t_dir, t_len = _point_frames(s1, s2, uv1, uv2)  # evaluated once per point
+    p = 0.5 * (f1[0][0] + f2[0][0])
+    t_prev = sign * t_dir
     closed = False
     for _ in range(MAX_STEPS):
-        t_dir, t_len = _tangent(s1, s2, uv1, uv2)
         if t_len == 0:
             break  # tangential contact: the direction is undefined
         t_dir = t_dir if np.dot(t_dir, t_prev) >= 0 else -t_dir
         h = p + delta * t_dir  # Step 2
         # Step 3: parameters of H on both surfaces through their tangent frames.
-        q1, ru1, rv1 = _frames(s1, uv1[None])
-        q2, ru2, rv2 = _frames(s2, uv2[None])
-        n1 = uv1 + _to_params(h[None], q1, ru1, rv1)[0]
-        n2 = uv2 + _to_params(h[None], q2, ru2, rv2)[0]
+        n1 = uv1 + _to_params(h[None], *f1)[0]
+        n2 = uv2 + _to_params(h[None], *f2)[0]
         out1, out2 = _outside(s1, n1), _outside(s2, n2)
         c1, c2 = _clip(s1, n1[None])[0], _clip(s2, n2[None])[0]
         a1, a2, dist, _ = sphere_transform(s1, s2, c1[None], c2[None], tol * 0.5)
@@ -385,8 +391,8 @@ def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
                 break
             continue
         new_uv1, new_uv2 = a1[0], a2[0]
-        new_p = 0.5 * (s1.evaluate(*new_uv1) + s2.evaluate(*new_uv2))
-        t_new, t_new_len = _tangent(s1, s2, new_uv1, new_uv2)
+        g1, g2, t_new, t_new_len = _point_frames(s1, s2, new_uv1, new_uv2)
+        new_p = 0.5 * (g1[0][0] + g2[0][0])
         turn = np.arccos(np.clip(abs(np.dot(t_new, t_dir)), -1, 1)) if t_new_len > 0 else 0.0
         if turn > MAX_TURN and delta > 1e-4 * step:
             delta *= 0.5
@@ -396,6 +402,7 @@ def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
             closed = True
             break
         uv1, uv2, p, t_prev = new_uv1, new_uv2, new_p, t_dir
+        f1, f2, t_dir, t_len = g1, g2, t_new, t_new_len
         pts.append(p)
         par1.append(uv1)
         par2.append(uv2)
