@@ -1317,7 +1317,9 @@ def catmull_clark_limit_patches(
     if dev > tol:
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
-            f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol"
+            f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "
+            "export this surface faceted (the limit is singular at sharp corners tagged on "
+            "smooth edges, |p - v| ~ r^0.6, which bicubic patches follow only slowly)"
         )
     return LimitPatches(
         exact=layout.patches,

@@ -420,3 +420,21 @@ def test_nonuniform_open_grid_survives_a_refinement_step():
         (u0, u1), (v0, v1) = p.domain
         pts.append(p.evaluate(rng.uniform(u0, u1, 6), rng.uniform(v0, v1, 6)))
     assert occ_distance(fine, np.concatenate(pts)).max() < 1e-9
+
+
+def test_unreachable_tolerance_is_a_clear_error():
+    """A sharp corner tagged on a vertex with smooth edges makes the limit singular there
+    (|p - v| shrinks like r^0.6): the fit cannot reach a tight tolerance and says so."""
+    V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    t = topology_from_faces(faces=F)
+    with pytest.raises(GeometryError, match="could not approximate"):
+        catmull_clark_limit_patches(
+            t,
+            V,
+            corner_vertices=np.array([7]),
+            corner_sharpness=np.array([np.inf]),
+            tol=1e-4,
+            sample_levels=3,
+            max_segments=4,
+        )
