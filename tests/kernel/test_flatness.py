@@ -182,3 +182,33 @@ def test_rational_depth_never_too_small() -> None:
 def test_bad_tolerance(eps: float) -> None:
     with pytest.raises(ParameterError):
         curve_depth(np.zeros((1, 3, 2)), eps)
+
+
+def test_rational_surface_depth_never_too_small() -> None:
+    # (11.9.17)-(11.9.19): after that many quarterings every rational sub-patch is within
+    # eps of L = I2 P / I2 w, the related quadrilateral of the numerator over that of the
+    # weight (11.3.18, 11.3.14), measured at sample points.
+    from cgdsl.kernel.flatness import rational_surface_depth
+
+    rng = np.random.default_rng(6)
+    s = np.linspace(0, 1, 9)
+    uu, vv = [x.ravel() for x in np.meshgrid(s, s, indexing="ij")]
+    for _ in range(10):
+        m, n = rng.integers(1, 4, 2)
+        pts = rng.normal(size=(1, m + 1, n + 1, 3))
+        w = rng.uniform(0.5, 2.0, (1, m + 1, n + 1))
+        eps = 10 ** rng.uniform(-1.5, -0.5)
+        r = int(rational_surface_depth(pts, w, eps)[0])
+        ctrl = np.concatenate([pts * w[..., None], w[..., None]], axis=3)
+        for _ in range(r):
+            ctrl = split_patches(ctrl).reshape(-1, *ctrl.shape[1:])
+        k = ctrl.shape[0]
+        h = eval_bezier_patches(np.repeat(ctrl, uu.size, 0), np.tile(uu, k), np.tile(vv, k))
+        h = h.reshape(k, uu.size, 4)
+        corners = ctrl[:, [0, -1, -1, 0], [0, 0, -1, -1]]  # homogeneous A, B, C, D
+        a, b, c, d = related_quadrilateral(*(corners[:, q] for q in range(4)))
+        wa, wb = ((1 - uu) * (1 - vv))[None, :, None], (uu * (1 - vv))[None, :, None]
+        wc, wd = (uu * vv)[None, :, None], ((1 - uu) * vv)[None, :, None]
+        lin = a[:, None] * wa + b[:, None] * wb + c[:, None] * wc + d[:, None] * wd
+        dev = np.linalg.norm(h[..., :3] / h[..., 3:] - lin[..., :3] / lin[..., 3:], axis=-1)
+        assert dev.max() < eps
