@@ -502,6 +502,25 @@ FORMATS: dict[str, tuple[Writer, set[str]]] = {
 }
 
 
+# Option types: a wrong one was silently coerced (faceted = "x" meant true) or written
+# into the file (stroke = -1 gave an invalid SVG).
+_POSITIVE_OPTIONS = {"tol", "rel_tol"}
+_BOOL_OPTIONS = {"faceted", "exact", "faceted_fallback"}
+
+
+def _check_option_values(ext: str, options: dict[str, Any]) -> None:
+    for key, value in options.items():
+        is_num = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if key in _POSITIVE_OPTIONS and not (is_num and math.isfinite(value) and value > 0):
+            raise ExportError(f"export to {ext}: `{key}` must be a number > 0, got {value!r}")
+        if key == "stroke" and not (is_num and math.isfinite(value) and value >= 0):
+            raise ExportError(f"export to {ext}: `stroke` must be a number >= 0, got {value!r}")
+        if key in _BOOL_OPTIONS and not isinstance(value, bool):
+            raise ExportError(f"export to {ext}: `{key}` must be true or false, got {value!r}")
+        if key == "name" and not (isinstance(value, str) and value.strip()):
+            raise ExportError(f"export to {ext}: `name` must be a non-empty string")
+
+
 def write_export(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
     """Write ``value`` to ``path`` in the format its extension names; return report data.
 
@@ -522,6 +541,7 @@ def write_export(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dic
             f"export to {ext}: unknown option '{unknown[0]}' "
             f"(accepted: {', '.join(sorted(allowed | _COMMON))})"
         )
+    _check_option_values(ext, options)
     try:
         report = writer(value, path, dict(options))
     except ExportError:
