@@ -26,6 +26,7 @@ with its corner end points interpolated (tested: tests/kernel/test_doo_sabin.py)
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -70,6 +71,30 @@ def doo_sabin_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> R
     return RefineResult(topology=fine, matrix=S, tags=Tags(), maps=maps)
 
 
+@lru_cache(maxsize=16)
+def _permuted_weight_table(n: int) -> np.ndarray:
+    """(n**n, n*n): row c holds w[i, p_k] (row-major in i, k) for the digits p of c.
+
+    Only the rows whose digits form a permutation are ever read; a lookup copies a whole
+    face block at once (much faster than a fancy gather per entry).
+    """
+    w = doo_sabin_weights(n)
+    digits = (np.arange(n**n)[:, None] // n ** np.arange(n)) % n
+    table = np.ascontiguousarray(w[:, digits].transpose(1, 0, 2)).reshape(n**n, n * n)
+    table.setflags(write=False)
+    return table
+
+
+def _sorted_weight_blocks(n: int, perm: np.ndarray) -> np.ndarray:
+    """(m, n, n) with [f, i, k] = w[i, perm[f, k]]: face f's weights in sorted-column order."""
+    m = len(perm)
+    if n <= 5:  # table of n**n rows (3125 for pentagons)
+        code = perm @ (n ** np.arange(n, dtype=np.int64))
+        return np.take(_permuted_weight_table(n), code, axis=0).reshape(m, n, n)
+    w = doo_sabin_weights(n)
+    return w[np.arange(n)[None, :, None], perm[:, None, :]]
+
+
 def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
     """S (H x V) of one step, written straight into CSR arrays (sorted, no duplicates).
 
@@ -102,31 +127,27 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
         np.cumsum(row_nnz, out=indptr[1:])
     nnz = int(indptr[-1])
     indices = np.empty(nnz, dtype=idx_dtype)
-    data = np.empty(nnz, dtype=np.float64)
+    data = np.empty(nnz if not (closed and len(degrees) == 1) else 0, dtype=np.float64)
     for n in degrees.tolist():
-        w = doo_sabin_weights(n)
         if len(degrees) == 1:
             corners = np.arange(H, dtype=np.int64).reshape(F, n)
         else:
             corners = t.face_offsets[np.flatnonzero(sizes == n)][:, None] + np.arange(n)
         cols = fv[corners]
         perm = np.argsort(cols, axis=1)
-        cols_sorted = np.take_along_axis(cols, perm, axis=1).astype(idx_dtype, copy=False)
-        # vals[f, i, k] = w[i, perm[f, k]]: row i of face f, its k-th smallest column
-        vals = w[np.arange(n)[None, :, None], perm[:, None, :]]
-        block_cols = np.broadcast_to(cols_sorted[:, None, :], vals.shape)
+        cols_sorted = np.take_along_axis(cols, perm, axis=1)
+        vals = _sorted_weight_blocks(n, perm)  # (m, n, n)
         if closed and len(degrees) == 1:
-            indices[:] = block_cols.ravel()
-            data[:] = vals.ravel()
+            indices.reshape(F, n, n)[:] = cols_sorted[:, None, :]
+            data = vals.reshape(-1)
             continue
         pos = indptr[corners][:, :, None] + np.arange(n, dtype=idx_dtype)
-        if interior is None:
-            indices[pos] = block_cols
-            data[pos] = vals
-        else:
+        block_cols = np.broadcast_to(cols_sorted[:, None, :], vals.shape)
+        if interior is not None:
             keep = interior[corners]
-            indices[pos[keep]] = block_cols[keep]
-            data[pos[keep]] = vals[keep]
+            pos, block_cols, vals = pos[keep], block_cols[keep], vals[keep]
+        indices[pos] = block_cols
+        data[pos] = vals
     if interior is not None:
         h_all = np.arange(H, dtype=np.int64)
         both = h_all[out_b & in_b]

@@ -776,23 +776,31 @@ def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
     offsets[F + 1 : F + Ei + 1] = H + 4 * np.arange(1, Ei + 1, dtype=np.int64)
     np.cumsum(sizes_v, out=offsets[F + Ei + 1 :])
     offsets[F + Ei + 1 :] += H + 4 * Ei
+    H4 = H + 4 * Ei
     cface = np.empty(Hf, dtype=np.int64)
     cface[:H] = t.corner_face
-    cface[H : H + 4 * Ei] = np.repeat(np.arange(F, F + Ei, dtype=np.int64), 4)
-    cface[H + 4 * Ei :] = np.repeat(np.arange(F + Ei, F + Ei + Fv, dtype=np.int64), sizes_v)
+    cface[H:H4].reshape(Ei, 4)[:] = np.arange(F, F + Ei, dtype=np.int64)[:, None]
     cnext = np.empty(Hf, dtype=np.int64)
     cprev = np.empty(Hf, dtype=np.int64)
     cnext[:H] = t.corner_next
     cprev[:H] = t.corner_prev
     e4 = (H + 4 * np.arange(Ei, dtype=np.int64))[:, None]
-    cnext[H : H + 4 * Ei] = (e4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()
-    cprev[H : H + 4 * Ei] = (e4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()
-    vi = np.arange(H + 4 * Ei, Hf, dtype=np.int64)
-    vn = vi + 1
-    vend = offsets[F + Ei + 1 :]
-    vn[vend - (H + 4 * Ei) - 1] = offsets[F + Ei : -1]  # last corner of a V-face -> first
-    cnext[H + 4 * Ei :] = vn
-    cprev[vn] = vi
+    np.add(e4, np.array([1, 2, 3, 0], dtype=np.int64), out=cnext[H:H4].reshape(Ei, 4))
+    np.add(e4, np.array([3, 0, 1, 2], dtype=np.int64), out=cprev[H:H4].reshape(Ei, 4))
+    k = int(sizes_v[0]) if Fv and (sizes_v == sizes_v[0]).all() else 0
+    if k:  # every V-face has k corners (k = 4 on every refined regular mesh)
+        cface[H4:].reshape(Fv, k)[:] = np.arange(F + Ei, F + Ei + Fv, dtype=np.int64)[:, None]
+        vk = (H4 + k * np.arange(Fv, dtype=np.int64))[:, None]
+        np.add(vk, np.roll(np.arange(k, dtype=np.int64), -1), out=cnext[H4:].reshape(Fv, k))
+        np.add(vk, np.roll(np.arange(k, dtype=np.int64), 1), out=cprev[H4:].reshape(Fv, k))
+    else:
+        cface[H4:] = np.repeat(np.arange(F + Ei, F + Ei + Fv, dtype=np.int64), sizes_v)
+        vi = np.arange(H4, Hf, dtype=np.int64)
+        vn = vi + 1
+        vend = offsets[F + Ei + 1 :]
+        vn[vend - H4 - 1] = offsets[F + Ei : -1]  # last corner of a V-face -> first
+        cnext[H4:] = vn
+        cprev[vn] = vi
     return {
         "face_offsets": _ro(offsets),
         "face_vertices": _ro(fv),
@@ -803,17 +811,30 @@ def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
 
 
 def _dual_group_twins(p: _DualPlan) -> dict[str, np.ndarray]:
-    sc, sn = p.slot_corner, p.slot_neighbour
-    H = p.t.n_corners
-    Hf = H + 4 * p.n_interior + len(p.vface)
-    if p.t.is_closed:
-        twin_of_slot = sc[sn, _MIRROR[None, :]]
+    """Twins, gathered block by block (the corner in the mirror slot of the neighbour).
+
+    F corner h: the E-face corner of next(h) in slot 1; E-face [next(a), a, next(b), b]:
+    a, V corner of next(b), b, V corner of next(a); V corner at h: the slot-3 (E-face)
+    corner of twin(prev h), none on a boundary V-face's closing edge.
+    """
+    t = p.t
+    H, Ei = t.n_corners, p.n_interior
+    sc = p.slot_corner
+    nxt, a, b, vface = t.corner_next, p.edge_a, p.edge_b, p.vface
+    twin = np.empty(H + 4 * Ei + len(vface), dtype=np.int64)
+    np.take(sc[:, 1], nxt, out=twin[:H])
+    vpos = sc[:, 2]
+    e = twin[H : H + 4 * Ei].reshape(Ei, 4)
+    e[:, 0] = a
+    e[:, 1] = vpos[nxt[b]]
+    e[:, 2] = b
+    e[:, 3] = vpos[nxt[a]]
+    across = t.corner_twin[t.corner_prev[vface]]
+    if t.is_closed:
+        np.take(sc[:, 3], across, out=twin[H + 4 * Ei :])
     else:
-        has = sn >= 0
-        twin_of_slot = np.where(has, sc[np.where(has, sn, 0), _MIRROR[None, :]], -1)
-    twin = np.empty(Hf, dtype=np.int64)
-    own = sc >= 0
-    twin[sc[own]] = twin_of_slot[own]
+        ok = across >= 0
+        twin[H + 4 * Ei :] = np.where(ok, sc[:, 3][np.where(ok, across, 0)], -1)
     p.done("twins")
     return {"corner_twin": _ro(twin)}
 

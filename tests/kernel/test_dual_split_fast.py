@@ -51,7 +51,13 @@ ANNULUS = [f for k, f in enumerate(grid_faces(4, 4)) if k != 5] + [[1, 0, 25, 26
 
 CASES = dict(MESHES)
 CASES.update(
-    prism=PRISM, fan=FAN, split_cube=SPLIT_CUBE, annulus=ANNULUS, torus53=torus_faces(5, 3)
+    prism=PRISM,
+    fan=FAN,
+    split_cube=SPLIT_CUBE,
+    annulus=ANNULUS,
+    torus53=torus_faces(5, 3),
+    heptagon=[[0, 1, 2, 3, 4, 5, 6]],  # no interior edge, no V-face
+    two_triangles=[[0, 1, 2], [2, 1, 3]],
 )
 
 
