@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import CgdslError, ExportError, GeometryError, KernelError
+from cgdsl.errors import ExportError, KernelError
 from cgdsl.kernel.patches import BSplinePatch, LimitPatches, catmull_clark_limit_patches
 from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 
@@ -535,7 +535,6 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
             from cgdsl.geometry.step_faceted import polylines_to_occ
 
             return polylines_to_occ([(value.points, value.closed)])
-        out.faces_exact += 0
         return curve_to_occ(value.exact)
     if isinstance(value, (list, tuple)):
         from OCP.BRep import BRep_Builder
@@ -595,12 +594,9 @@ def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None =
     path = pathlib.Path(path)
     name = options.get("name") or (value.name if isinstance(value, Solid) else path.stem)
     out = ExactShape(shape=None)
-    try:
-        shape = _to_exact(value, options, out)
-    except CgdslError:
-        raise
-    except GeometryError as err:  # pragma: no cover - KernelError subclasses are CgdslError
-        raise ExportError(str(err)) from err
+    # Kernel errors (GeometryError, ParameterError...) pass through: write_export turns
+    # them into an ExportError at the export call.
+    shape = _to_exact(value, options, out)
     valid = shape_is_valid(shape)
     if not valid:
         raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")

@@ -243,7 +243,6 @@ def test_shell_minus_cylinder_matches_manifold_volume(tmp_path):
 
 def test_failing_construction_step_is_an_error_unless_fallback(tmp_path):
     P, faces = torus_cage()
-    s = surface(P, faces)
     node = Node("extrude-something", {}, span=None)
     X, fine = refined_limit(P, faces, 1)
     tris = np.array([[f[0], f[1], f[2]] for f in fine] + [[f[0], f[2], f[3]] for f in fine])
@@ -252,7 +251,6 @@ def test_failing_construction_step_is_an_error_unless_fallback(tmp_path):
         export_step(odd, tmp_path / "x.step", {})
     rep = export_step(odd, tmp_path / "x.step", {"faceted_fallback": True})
     assert rep["valid"] and any("faceted fallback" in n for n in rep["notes"])
-    del s
 
 
 @pytest.mark.skipif(shutil.which("freecadcmd") is None, reason="FreeCAD not installed")
