@@ -1020,9 +1020,14 @@ def _article(what: str) -> str:
 
 
 def _is_solid(value: Any) -> bool:
-    from cgdsl.model import Solid
+    """True for values the boolean operators take: solids, surfaces and control meshes.
 
-    return isinstance(value, Solid)
+    The geometry adapters turn closed surfaces and cages into solids (and reject open ones
+    with an error naming the operand), so `shell - cylinder(...)` works without `solid()`.
+    """
+    from cgdsl.model import ControlMesh, Solid, Surface
+
+    return isinstance(value, Solid | Surface | ControlMesh)
 
 
 def _is_numeric_list(value: Any) -> bool:
