@@ -220,39 +220,30 @@ def _trace(
     start = (cell1, cell2, b_pt.copy())
     prev_dir = direction
     closed = False
+    ring = [(x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)]
     for _ in range(MAX_TRACE_CELLS):
-        cands = []
-        for d1 in _neighbours(b_c1):
-            for d2 in _neighbours(b_c2):
-                if d1 == (0, 0) and d2 == (0, 0) and out_p:
-                    continue  # the pair we just left
-                c1 = (cell1[0] + d1[0], cell1[1] + d1[1])
-                c2 = (cell2[0] + d2[0], cell2[1] + d2[1])
-                if g1.inside(*c1) and g2.inside(*c2):
-                    cands.append((c1, c2))
-        stats["candidate_pairs"] = stats.get("candidate_pairs", 0) + len(cands)
         best = None
-        for c1, c2 in cands:
-            seg = _clip(g1.frame(*c1), g2.frame(*c2))
-            if seg is None:
-                continue
-            x_lo, x_hi, k_lo, k_hi = seg
-            # the end near B is where we come from; the other end C is where we go
-            for xa, xb, kb in ((x_lo, x_hi, k_hi), (x_hi, x_lo, k_lo)):
-                # B lies inside the first pair's segment; later it is an end point
-                if np.linalg.norm(xa - b_pt) > (link if out_p else first_link):
-                    continue
-                step = xb - b_pt
-                ln = np.linalg.norm(step)
-                if ln <= 1e-14 or step @ prev_dir <= 0:
-                    continue
-                # The continuation that starts nearest B, and among those about as near
-                # the straightest one: near a branch point several pairs qualify and
-                # the smooth one stays on its branch (the others are traced from their
-                # own seeds).
-                score = np.linalg.norm(xa - b_pt) / link - 4.0 * (step @ prev_dir) / ln
-                if best is None or score < best[0]:
-                    best = (score, c1, c2, xb, kb, step / ln)
+        at_border = False
+        for widen in (False, True):
+            if best is not None or (widen and at_border):
+                break
+            # HXP: the cells that contain B; if none continues the curve (neighbouring
+            # related quadrilaterals do not quite meet), the cells around them.
+            off1 = ring if widen else _neighbours(b_c1)
+            off2 = ring if widen else _neighbours(b_c2)
+            cands = []
+            for d1 in off1:
+                for d2 in off2:
+                    if d1 == (0, 0) and d2 == (0, 0) and out_p:
+                        continue  # the pair we just left
+                    c1 = (cell1[0] + d1[0], cell1[1] + d1[1])
+                    c2 = (cell2[0] + d2[0], cell2[1] + d2[1])
+                    if g1.inside(*c1) and g2.inside(*c2):
+                        cands.append((c1, c2))
+                    elif not widen:
+                        at_border = True
+            stats["candidate_pairs"] = stats.get("candidate_pairs", 0) + len(cands)
+            best = _best_continuation(g1, g2, cands, b_pt, prev_dir, out_p, link, first_link)
         if best is None:
             break  # a border, or the curve ends (tangency)
         _, cell1, cell2, b_pt, kb, prev_dir = best
@@ -269,6 +260,33 @@ def _trace(
             out_2.pop()
             break
     return out_1, out_2, out_p, closed
+
+
+def _best_continuation(g1, g2, cands, b_pt, prev_dir, out_p, link, first_link):
+    """The candidate pair whose segment continues the curve from B (or None)."""
+    best = None
+    for c1, c2 in cands:
+        seg = _clip(g1.frame(*c1), g2.frame(*c2))
+        if seg is None:
+            continue
+        x_lo, x_hi, k_lo, k_hi = seg
+        # the end near B is where we come from; the other end C is where we go
+        for xa, xb, kb in ((x_lo, x_hi, k_hi), (x_hi, x_lo, k_lo)):
+            # B lies inside the first pair's segment; later it is an end point
+            if np.linalg.norm(xa - b_pt) > (link if out_p else first_link):
+                continue
+            step = xb - b_pt
+            ln = np.linalg.norm(step)
+            if ln <= 1e-14 or step @ prev_dir <= 0:
+                continue
+            # The continuation that starts nearest B, and among those about as near
+            # the straightest one: near a branch point several pairs qualify and
+            # the smooth one stays on its branch (the others are traced from their
+            # own seeds).
+            score = np.linalg.norm(xa - b_pt) / link - 4.0 * (step @ prev_dir) / ln
+            if best is None or score < best[0]:
+                best = (score, c1, c2, xb, kb, step / ln)
+    return best
 
 
 def intersect_surfaces_difference(
