@@ -19,6 +19,7 @@ pair that is not an edge of the cage.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -228,11 +229,19 @@ def _cc_run(
         steps = refine_levels(topo, "catmull-clark", max(levels, 1), tags, boundary=boundary)
         pts = subdivide_points(steps, xh)
         topo, cur_tags, done = steps[-1].topology, steps[-1].tags, len(steps)
+        previous = math.inf
         while True:
             lim = limit_frames(topo, pts, cur_tags, boundary).positions
             err = float(np.abs(_project(lim, rational) - _project(pts, rational)).max())
             if err <= tol or done >= cap:
                 break
+            if 0 < err < previous < math.inf:
+                # stop now if even an 8-fold fall per level (the distance falls about
+                # 4-fold) cannot reach tol by the cap: refining on only fills the budget
+                rate = min(err / previous, 0.125)
+                if done + math.log(tol / err) / math.log(rate) > cap:
+                    break
+            previous = err
             step = refine_levels(topo, "catmull-clark", 1, cur_tags, boundary=boundary)[0]
             pts = step.matrix @ pts
             topo, cur_tags, done = step.topology, step.tags, done + 1
