@@ -119,7 +119,9 @@ def _build_parser() -> argparse.ArgumentParser:
     subd.add_argument("--limit", action="store_true", help="push vertices to the limit surface")
     subd.add_argument("--mu", type=float, metavar="M", help="cutting parameter (affine frame)")
     subd.add_argument("--knots", metavar="KNOTS.json", help="knot intervals (non-uniform)")
-    subd.add_argument("--tol", type=float, metavar="T", help="tolerance")
+    subd.add_argument("--tol", type=float, metavar="T",
+                      help="for .step output: the maximum deviation from the limit surface; "
+                      "otherwise: refine until vertices are within T of their limit")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
     return parser
@@ -352,7 +354,8 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         options["limit"] = True
     if args.mu is not None:
         options["mu"] = args.mu
-    if args.tol is not None:
+    to_step = out.suffix.lower() in (".step", ".stp")
+    if args.tol is not None and not to_step:
         options["tol"] = args.tol
     if args.knots is not None:
         # The scheme handler reads the file, so its errors name the file (exit 1).
@@ -374,10 +377,12 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         try:
             cage = read_mesh(Path(args.input))
             surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
-            if out.suffix.lower() in (".step", ".stp"):
+            if to_step:
                 from cgdsl.geometry.export import write_export
 
-                write_export(surface, out, {})
+                # For STEP, --tol is the export tolerance (deviation from the exact limit).
+                step_options = {} if args.tol is None else {"tol": args.tol}
+                write_export(surface, out, step_options)
             else:
                 write_mesh(surface, out)
         finally:

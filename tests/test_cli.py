@@ -194,11 +194,6 @@ f 4 1 5 8
 
 
 def test_subdivide_command(tmp_path: Path) -> None:
-    pytest.importorskip("cgdsl.eval.surfaces")
-    from cgdsl.eval.surfaces import SCHEMES
-
-    if "catmull-clark" not in SCHEMES:
-        pytest.skip("catmull-clark not registered yet")
     cage = tmp_path / "cube.obj"
     cage.write_text(CUBE_OBJ)
     out = tmp_path / "cube_l1.obj"
@@ -209,6 +204,35 @@ def test_subdivide_command(tmp_path: Path) -> None:
     n_f = sum(1 for s in lines if s.startswith("f "))
     # one Catmull-Clark step on a cube: V + E + F = 8 + 12 + 6 vertices, 4 quads per face
     assert (n_v, n_f) == (26, 24)
+
+
+def test_subdivide_to_step_uses_tol_as_export_tolerance(tmp_path: Path) -> None:
+    import numpy as np
+
+    from cgdsl.geometry.step_faceted import read_step, shape_is_valid, shape_volume
+    from cgdsl.kernel.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.topology import topology_from_faces
+
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = tmp_path / "cube.step"
+    tol = 0.01
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "0",
+                     "--tol", str(tol), "-o", str(out)]) == 0
+    shape = read_step(out)
+    assert shape_is_valid(shape)
+    # Independent reference: the volume of a fine Catmull-Clark refinement (level 6), whose
+    # distance to the limit is far below tol; the STEP solid may differ by tol x area.
+    lines = CUBE_OBJ.splitlines()
+    pts = np.array([[float(x) for x in s.split()[1:4]] for s in lines if s.startswith("v ")])
+    faces = [[int(x) - 1 for x in s.split()[1:]] for s in lines if s.startswith("f ")]
+    steps = refine_levels(topology_from_faces(faces=faces), "catmull-clark", 6)
+    fine_top, fine = steps[-1].topology, subdivide_points(steps, pts)
+    tri = [(f[0], f[i], f[i + 1]) for f in fine_top.faces() for i in range(1, len(f) - 1)]
+    a, b, c = (fine[[t[k] for t in tri]] for k in range(3))
+    volume = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6)
+    area = float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum() / 2)
+    assert abs(shape_volume(shape) - volume) <= tol * area
 
 
 def test_subdivide_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
