@@ -131,3 +131,17 @@ def test_cut_curves_intersect_through_their_exact_bspline_or_polyline() -> None:
     assert n["r2"]["count"] >= 2
     assert np.all(np.abs(pts2[:, 1] - 0.1) <= 1e-9 + bound)
     assert np.sum(np.abs(pts2[:, 1] - 0.1) <= 1e-9) == 2
+
+
+def test_tangent_points_of_a_sphere_on_a_plane() -> None:
+    n = names(
+        # z = -(x^2 + y^2) on [-1, 1]^2 as a biquadratic Bezier patch (x^2 has Bernstein
+        # coefficients 1, -1, 1)
+        "cf = [1, -1, 1];"
+        "ball = bezier([for (i=[0:2]) [for (j=[0:2]) [i - 1, j - 1, -(cf[i] + cf[j])]]]);"
+        "t = tangent_points(ball, plane(normal=[0,0,1], offset=0), tol=1e-9);"
+        "c = section(ball, plane(normal=[0,0,1], offset=0), tol=1e-9);"
+    )
+    # the paraboloid touches z = 0 at its apex only: one point, no curve
+    assert len(n["t"]) == 1 and len(n["c"]) == 0
+    assert np.allclose(n["t"][0], [0, 0, 0], atol=1e-6)
