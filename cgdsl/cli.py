@@ -256,6 +256,10 @@ def _cmd_build(args: argparse.Namespace) -> int:
     if code != EXIT_OK:
         _err("nothing written: fix the errors above")
         return code
+    if args.report:
+        # checked before any export is written: a report that cannot be written after
+        # the exports were would break all-or-nothing
+        _check_report_path(Path(args.report), Path(args.out))
     n_exports = sum(len(r.exports) for r in results)
     try:
         with _progress(n_exports, "writing") as advance:
@@ -280,8 +284,29 @@ def _cmd_build(args: argparse.Namespace) -> int:
         if not reports:
             print("nothing to write: the scripts export nothing")
     if args.report:
-        _write_report(Path(args.report), results)
+        try:
+            _write_report(Path(args.report), results)
+        except OSError as exc:
+            _err(f"error: cannot write the report {args.report}: {exc.strerror or exc}")
+            return EXIT_MODEL
     return EXIT_OK
+
+
+def _check_report_path(path: Path, out: Path) -> None:
+    """A usage error unless ``path`` can be written (its folder is created if missing)."""
+    if path.is_dir() or path.resolve() == out.resolve():
+        raise _Usage(f"--report {path}: is a folder, not a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _Usage(f"--report {path}: cannot create its folder ({exc.strerror or exc})"
+                     ) from None
+    probe = path.with_name(path.name + ".tmp")  # the name _write_report writes first
+    try:
+        probe.open("w").close()
+        probe.unlink()
+    except OSError as exc:
+        raise _Usage(f"--report {path}: cannot write there ({exc.strerror or exc})") from None
 
 
 def _plain(value: Any) -> Any:
