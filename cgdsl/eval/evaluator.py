@@ -286,11 +286,25 @@ class Interpreter:
             text = path.read_text(encoding="utf-8-sig")
         except FileNotFoundError:
             raise ImportFailed(f"no such file: {path}") from None
-        except (OSError, UnicodeDecodeError) as exc:
+        except UnicodeDecodeError as exc:
+            raise self._not_utf8(path, label, exc) from None
+        except OSError as exc:
             raise ImportFailed(f"cannot read {path}: {exc}") from None
         if self.root is None:
             self.root = path.resolve().parent
         return self.run_source(text, label, path)
+
+    def _not_utf8(self, path: Path, label: str, exc: UnicodeDecodeError) -> ImportFailed:
+        """The error for a script that is not UTF-8, at the line and column of the bad byte."""
+        raw = path.read_bytes()
+        start = raw.rfind(b"\n", 0, exc.start) + 1
+        line = raw.count(b"\n", 0, exc.start) + 1
+        column = len(raw[start:exc.start].decode("utf-8", "replace")) + 1
+        # shown with the bad bytes replaced, so the caret has a line to point into
+        self.sources[label] = raw.decode("utf-8", "replace")
+        return ImportFailed(
+            f"the script is not valid UTF-8 (byte 0x{raw[exc.start]:02x})",
+            Span(label, line, column, line, column + 1), "save the file as UTF-8")
 
     def run_source(self, text: str, file: str = "<input>", path: Path | None = None) -> EvalResult:
         """Evaluate source text; ``path`` (if any) locates relative imports."""
