@@ -53,6 +53,15 @@ def check_tolerance(tol: float, name: str = "tol") -> float:
     return t
 
 
+def check_size(tol: float, size: float) -> None:
+    """Refuse a tolerance as large as the inputs themselves (every answer would do)."""
+    if tol >= size:
+        raise ParameterError(
+            f"tol = {tol:g} is not smaller than the size of the inputs ({size:.3g}); "
+            "give a tolerance well below the size of the geometry"
+        )
+
+
 def _ro(a: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=dtype)
     a.setflags(write=False)
@@ -242,8 +251,9 @@ def intersect_curves(c1: BSplineCurve, c2: BSplineCurve, tol: float = 1e-6) -> C
     dim = max(c1.dim, c2.dim)
     ctrl1, int1 = _pieces(c1, dim)
     ctrl2, int2 = _pieces(c2, dim)
-    pts_all = np.concatenate([c1.points.reshape(-1, c1.dim)[:, :2], c2.points[:, :2]])
+    pts_all = np.concatenate([_pad(c1.points, dim), _pad(c2.points, dim)])
     diag = float(np.linalg.norm(pts_all.max(0) - pts_all.min(0))) or 1.0
+    check_size(tol, diag)
     # The chords only seed Newton, so the flattening tolerance can be coarser than tol;
     # that keeps the depth (and the number of pairs) small at tiny tolerances.
     eps = max(tol, 1e-3 * diag)

@@ -45,6 +45,7 @@ from cgdsl.kernel.intersect import (
     MAX_PAIRS,
     IntersectionCurve,
     SurfaceIntersection,
+    check_size,
     check_tolerance,
 )
 
@@ -630,6 +631,7 @@ def intersect_surfaces_subdivision(
     """
     tol = check_tolerance(tol)
     diag = _diag(s1, s2)
+    check_size(tol, diag)
     eps = _flatness(tol, diag, flatness)
     stats: dict[str, int] = {}
     st1, st2 = surface_stack(s1, eps), surface_stack(s2, eps)
@@ -838,6 +840,7 @@ def intersect_surface_plane(
     if not isinstance(surface, BSplineSurface):
         raise GeometryError("intersect_surface_plane needs a BSplineSurface")
     diag = _diag(surface)
+    check_size(tol, diag)
     eps = _flatness(tol, diag, flatness)
     st = surface_stack(surface, eps)
     stats: dict[str, int] = {"depth1": st.depth}
@@ -859,6 +862,17 @@ def intersect_surface_plane(
     empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
     if len(st.ctrl) == 0:
         return SurfaceIntersection((), _ro(empty3), _ro(empty2), None, (), "subdivision", stats)
+    # Leaves lying in the plane (every control point within tol): an overlap, not curves.
+    in_plane = np.abs((st.cartesian() - o) @ n).reshape(len(st.ctrl), -1).max(1) <= tol
+    overlaps = tuple((tuple(float(x) for x in b), None) for b in st.box[in_plane])
+    stats["overlap_cells"] = int(in_plane.sum())
+    st = PatchStack(
+        st.ctrl[~in_plane], st.box[~in_plane], st.cell[~in_plane], st.size, st.depth, st.grid
+    )
+    if len(st.ctrl) == 0:
+        return SurfaceIntersection(
+            (), _ro(empty3), _ro(empty2), None, overlaps, "subdivision", stats
+        )
     cart = st.cartesian()
     corners = np.stack([cart[:, 0, 0], cart[:, -1, 0], cart[:, -1, -1], cart[:, 0, -1]], 1)
     ci, cj = st.cell[:, 0], st.cell[:, 1]
@@ -964,7 +978,7 @@ def intersect_surface_plane(
         _ro(tp[reps].reshape(-1, 3)),
         _ro(tuv[reps].reshape(-1, 2)),
         None,
-        (),
+        overlaps,
         "subdivision",
         stats,
     )

@@ -107,3 +107,10 @@ def test_bad_tolerance(tol: float) -> None:
 def test_bad_arguments() -> None:
     with pytest.raises(GeometryError):
         intersect_curves("not a curve", bezier_curve([[0, 0], [1, 1]]))  # type: ignore[arg-type]
+
+
+def test_tolerance_as_large_as_the_curves_is_refused() -> None:
+    a = bezier_curve([[0, 0], [1, 1]])
+    b = bezier_curve([[0, 1], [1, 0]])
+    with pytest.raises(ParameterError):
+        intersect_curves(a, b, tol=100.0)

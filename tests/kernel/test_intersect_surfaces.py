@@ -249,3 +249,18 @@ def test_coincident_surfaces_are_reported_as_overlap(method: str) -> None:
     # the overlap cells cover the whole parameter square (up to rounding)
     area = sum((o[0][1] - o[0][0]) * (o[0][3] - o[0][2]) for o in res.overlaps)
     assert area > 0.5
+
+
+def test_surface_lying_in_the_plane_is_an_overlap() -> None:
+    pl = plane_patch(0.25)
+    res = intersect_surface_plane(pl, [0, 0, 0.25], [0, 0, 1], tol=1e-9)
+    assert res.count == 0 and len(res.overlaps) >= 1
+    area = sum((b[1] - b[0]) * (b[3] - b[2]) for b, _ in res.overlaps)
+    assert area == pytest.approx(1.0)
+
+
+def test_tolerance_as_large_as_the_geometry_is_refused() -> None:
+    with pytest.raises(ParameterError):
+        intersect_surfaces(sphere(1.0), plane_patch(0.3), tol=10.0)
+    with pytest.raises(ParameterError):
+        intersect_surface_plane(sphere(1.0), [0, 0, 0], [0, 0, 1], tol=5.0)
