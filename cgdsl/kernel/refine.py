@@ -650,7 +650,7 @@ class _DualPlan:
         """``what`` is built; once twins, edges and rings are, drop the (H, 4) slots."""
         self._waiting.discard(what)
         if not self._waiting:
-            for name in ("slot_corner", "slot_neighbour", "vface"):
+            for name in ("slot_corner", "slot_neighbour", "vface", "edge_order"):
                 self.__dict__.pop(name, None)
 
     @cached_property
@@ -754,6 +754,7 @@ _MIRROR = np.array([1, 0, 3, 2], dtype=np.int64)
 
 
 def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
+    """Face offsets and vertices: F-faces, E-faces [next(a), a, next(b), b], V-faces."""
     t = p.t
     F, H = t.n_faces, t.n_corners
     Ei = p.n_interior
@@ -762,21 +763,32 @@ def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
     vface = p.vface
     sizes_v = p.nf[p.vsel]
     Fv = len(sizes_v)
-    Hf = H + 4 * Ei + len(vface)
-    fv = np.empty(Hf, dtype=np.int64)
+    H4 = H + 4 * Ei
+    fv = np.empty(H4 + len(vface), dtype=np.int64)
     fv[:H] = np.arange(H, dtype=np.int64)
-    ef = fv[H : H + 4 * Ei].reshape(Ei, 4)
-    ef[:, 0] = nxt[a]
+    ef = fv[H:H4].reshape(Ei, 4)
+    np.take(nxt, a, out=ef[:, 0])
     ef[:, 1] = a
-    ef[:, 2] = nxt[b]
+    np.take(nxt, b, out=ef[:, 2])
     ef[:, 3] = b
-    fv[H + 4 * Ei :] = vface
+    fv[H4:] = vface
     offsets = np.empty(F + Ei + Fv + 1, dtype=np.int64)
     offsets[: F + 1] = t.face_offsets
     offsets[F + 1 : F + Ei + 1] = H + 4 * np.arange(1, Ei + 1, dtype=np.int64)
     np.cumsum(sizes_v, out=offsets[F + Ei + 1 :])
-    offsets[F + Ei + 1 :] += H + 4 * Ei
+    offsets[F + Ei + 1 :] += H4
+    return {"face_offsets": _ro(offsets), "face_vertices": _ro(fv)}
+
+
+def _dual_group_corners(p: _DualPlan) -> dict[str, np.ndarray]:
+    """Face, next and previous corner of every fine corner (blockwise arithmetic)."""
+    t = p.t
+    F, H = t.n_faces, t.n_corners
+    Ei = p.n_interior
+    sizes_v = p.nf[p.vsel]
+    Fv = len(sizes_v)
     H4 = H + 4 * Ei
+    Hf = H4 + int(sizes_v.sum())
     cface = np.empty(Hf, dtype=np.int64)
     cface[:H] = t.corner_face
     cface[H:H4].reshape(Ei, 4)[:] = np.arange(F, F + Ei, dtype=np.int64)[:, None]
@@ -795,19 +807,13 @@ def _dual_group_faces(p: _DualPlan) -> dict[str, np.ndarray]:
         np.add(vk, np.roll(np.arange(k, dtype=np.int64), 1), out=cprev[H4:].reshape(Fv, k))
     else:
         cface[H4:] = np.repeat(np.arange(F + Ei, F + Ei + Fv, dtype=np.int64), sizes_v)
+        vend = H4 + np.cumsum(sizes_v)
         vi = np.arange(H4, Hf, dtype=np.int64)
         vn = vi + 1
-        vend = offsets[F + Ei + 1 :]
-        vn[vend - H4 - 1] = offsets[F + Ei : -1]  # last corner of a V-face -> first
+        vn[vend - H4 - 1] = vend - sizes_v  # last corner of a V-face -> its first
         cnext[H4:] = vn
         cprev[vn] = vi
-    return {
-        "face_offsets": _ro(offsets),
-        "face_vertices": _ro(fv),
-        "corner_face": _ro(cface),
-        "corner_next": _ro(cnext),
-        "corner_prev": _ro(cprev),
-    }
+    return {"corner_face": _ro(cface), "corner_next": _ro(cnext), "corner_prev": _ro(cprev)}
 
 
 def _dual_group_twins(p: _DualPlan) -> dict[str, np.ndarray]:
@@ -839,44 +845,88 @@ def _dual_group_twins(p: _DualPlan) -> dict[str, np.ndarray]:
     return {"corner_twin": _ro(twin)}
 
 
-def _dual_group_edges(p: _DualPlan) -> dict[str, np.ndarray]:
-    sc, sn = p.slot_corner, p.slot_neighbour
-    H = p.t.n_corners
-    Hf = H + 4 * p.n_interior + len(p.vface)
-    u = np.arange(H, dtype=np.int64)
-    lo_side = sn > u[:, None]  # the edge of slot (h, s) is listed in row h
-    big = np.iinfo(np.int64).max
-    key = np.where(lo_side, sn, big)
-    # Each row has at most four entries: sorting along the short axis puts the fine edges
-    # in (lo, hi) order without a global sort.
+_BIG = np.iinfo(np.int64).max
+
+
+def _dual_edge_order(p: _DualPlan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per fine vertex, its slots whose neighbour is larger, in increasing neighbour order.
+
+    Returns (order (H, 4) slots, sorted neighbours (H, 4) with _BIG where none, counts (H,)).
+    Each row has at most four entries: sorting along the short axis puts the fine edges
+    in (lo, hi) order without a global sort.
+    """
+    cached = p.__dict__.get("edge_order")
+    if cached is not None:
+        return cached
+    sn = p.slot_neighbour
+    lo_side = sn > np.arange(len(sn), dtype=np.int64)[:, None]  # listed in row h
+    key = np.where(lo_side, sn, _BIG)
     order = np.argsort(key, axis=1)
     sorted_key = np.take_along_axis(key, order, axis=1)
-    counts = np.count_nonzero(lo_side, axis=1)
+    counts = np.bitwise_count(np.ascontiguousarray(lo_side).view(np.uint32)).ravel()
+    out = (order, sorted_key, counts.astype(np.int64))
+    p.__dict__["edge_order"] = out
+    return out
+
+
+def _mirror_flat(p: _DualPlan) -> np.ndarray:
+    """(H, 4) flat index 4 * neighbour + mirror slot (0 where no neighbour)."""
+    sn = p.slot_neighbour
+    flat = 4 * sn + _MIRROR
+    if not p.t.is_closed:
+        flat[sn < 0] = 0
+    return flat
+
+
+def _dual_group_edges(p: _DualPlan) -> dict[str, np.ndarray]:
+    """Edges sorted by (lo, hi) and their corners (lo -> hi first), from the slots."""
+    sc = p.slot_corner
+    order, sorted_key, counts = _dual_edge_order(p)
+    listed = sorted_key != _BIG
+    hi = sorted_key[listed]
+    lo = np.repeat(np.arange(len(sc), dtype=np.int64), counts)
+    flat = 4 * lo + order[listed]  # flat index of (lo, slot)
+    edges = np.empty((len(hi), 2), dtype=np.int64)
+    edges[:, 0] = lo
+    edges[:, 1] = hi
+    scf = sc.ravel()
+    run_up = scf.take(flat)  # the half-edge lo -> hi, or -1
+    run_down = scf.take(_mirror_flat(p).ravel().take(flat))  # the half-edge hi -> lo, or -1
+    edge_corners = np.empty((len(hi), 2), dtype=np.int64)
+    up = run_up >= 0
+    if up.all():
+        edge_corners[:, 0] = run_up
+        edge_corners[:, 1] = run_down
+    else:
+        edge_corners[:, 0] = np.where(up, run_up, run_down)
+        edge_corners[:, 1] = np.where(up, run_down, -1)
+    p.done("edges")
+    return {"edges": _ro(edges), "edge_corners": _ro(edge_corners)}
+
+
+def _dual_group_corner_edge(p: _DualPlan) -> dict[str, np.ndarray]:
+    """Edge of every fine half-edge: its slot's rank in the row of the edge's lower end.
+
+    Not needed by Doo-Sabin chains (only by rules reading per-corner edge ids), so not
+    counted in :meth:`_DualPlan.done`: the slots are rebuilt if it comes late.
+    """
+    sc = p.slot_corner
+    H = len(sc)
+    order, sorted_key, counts = _dual_edge_order(p)
     estart = np.cumsum(counts) - counts
     rank = np.empty_like(order)
     np.put_along_axis(rank, order, np.arange(4, dtype=np.int64)[None, :], axis=1)
     lo_id = estart[:, None] + rank
-    has = sn >= 0
-    hi_id = lo_id[np.where(has, sn, 0), _MIRROR[None, :]]
-    edge_of_slot = np.where(lo_side, lo_id, hi_id)
-    corner_edge = np.empty(Hf, dtype=np.int64)
+    lo_side = sorted_key != _BIG  # (sorted) -> back to slot order through the rank
+    lo_side = np.take_along_axis(lo_side, rank, axis=1)
+    edge_of_slot = np.where(lo_side, lo_id, lo_id.ravel().take(_mirror_flat(p)))
+    corner_edge = np.empty(H + 4 * p.n_interior + p.n_vface_corners, dtype=np.int64)
     own = sc >= 0
-    corner_edge[sc[own]] = edge_of_slot[own]
-    listed = sorted_key != big
-    hi = sorted_key[listed]
-    slot = order[listed]
-    lo = np.repeat(u, counts)
-    edges = np.empty((len(hi), 2), dtype=np.int64)
-    edges[:, 0] = lo
-    edges[:, 1] = hi
-    run_up = sc[lo, slot]  # the half-edge lo -> hi, or -1
-    run_down = sc[hi, _MIRROR[slot]]  # the half-edge hi -> lo, or -1
-    edge_corners = np.empty((len(hi), 2), dtype=np.int64)
-    up = run_up >= 0
-    edge_corners[:, 0] = np.where(up, run_up, run_down)
-    edge_corners[:, 1] = np.where(up, run_down, -1)
-    p.done("edges")
-    return {"corner_edge": _ro(corner_edge), "edges": _ro(edges), "edge_corners": _ro(edge_corners)}
+    if own.all():
+        corner_edge[sc.ravel()] = edge_of_slot.ravel()
+    else:
+        corner_edge[sc[own]] = edge_of_slot[own]
+    return {"corner_edge": _ro(corner_edge)}
 
 
 def _dual_fine_rings(p: _DualPlan) -> tuple[np.ndarray, np.ndarray]:
@@ -906,11 +956,11 @@ def _dual_fine_rings(p: _DualPlan) -> tuple[np.ndarray, np.ndarray]:
 _DUAL_GROUPS: dict[str, Callable[[_DualPlan], dict[str, np.ndarray]]] = {
     "face_offsets": _dual_group_faces,
     "face_vertices": _dual_group_faces,
-    "corner_face": _dual_group_faces,
-    "corner_next": _dual_group_faces,
-    "corner_prev": _dual_group_faces,
+    "corner_face": _dual_group_corners,
+    "corner_next": _dual_group_corners,
+    "corner_prev": _dual_group_corners,
     "corner_twin": _dual_group_twins,
-    "corner_edge": _dual_group_edges,
+    "corner_edge": _dual_group_corner_edge,
     "edges": _dual_group_edges,
     "edge_corners": _dual_group_edges,
 }
@@ -920,9 +970,11 @@ class _DualSplitTopology(Topology):
     """The :func:`dual_split` of a coarse topology, its arrays computed on first use.
 
     A :class:`Topology` in every respect (same fields, same values as
-    :func:`topology_from_faces` of its faces, tested); built in three groups (faces; twins;
-    edges) from the slots of :class:`_DualPlan`, only when read. Counts and closedness
-    are known without building anything.
+    :func:`topology_from_faces` of its faces, tested); built in five groups (faces;
+    corner face/next/prev; twins; edges and edge corners; corner edges) from the slots of
+    :class:`_DualPlan`, only when read, so an exporter reading the last level's faces
+    builds only those, and a Doo-Sabin chain never builds the corner edges. Counts and
+    closedness are known without building anything.
     """
 
     _groups = _DUAL_GROUPS

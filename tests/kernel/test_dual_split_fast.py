@@ -98,10 +98,14 @@ def test_fine_topology_equals_topology_from_faces(name):
 def test_fine_topology_fields_in_any_read_order(name):
     t = topology_from_faces(faces=CASES[name])
     ref = validated(dual_split(t)[0])
-    for first in ("edges", "corner_twin", "face_vertices"):
+    for first in ("edges", "corner_twin", "face_vertices", "corner_edge"):
         fine, _maps = dual_split(t)
         getattr(fine, first)
         assert_same(fine, ref)
+    # corner edges asked for last, after the shared per-vertex slots were released
+    fine, _maps = dual_split(t)
+    fine.edges, fine.corner_twin, vertex_rings(fine)
+    assert np.array_equal(fine.corner_edge, ref.corner_edge)
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

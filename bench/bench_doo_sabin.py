@@ -1,0 +1,124 @@
+"""Doo-Sabin (dual split) speed against Catmull-Clark, measured in the same run.
+
+Mesh: the 16 x 8-quad torus of bench_subdivision.py at levels 5-7 (the same number of
+output vertices for both schemes: 128 * 4**L). For each scheme and level:
+
+* cold: empty caches, build every level's topology and S, then refine the positions
+  (S applied level by level); best wall time of the repeats and the CPU time of one
+  more run (CPU time is robust to the other processes of a shared machine);
+* cold+faces: the same, then read the last level's face arrays (what an exporter needs;
+  the last fine topology is otherwise never built);
+* warm: the chain of matrices is cached (a re-run with moved vertices): ``S @ X`` per
+  level;
+* affine-frame cutting (same dual topology, 3 weights per row) cold, for reference;
+* peak resident memory of a fresh process refining the level-7 torus cold.
+
+The ratio columns are Doo-Sabin's output vertices per second over Catmull-Clark's
+(higher is better for Doo-Sabin; 1.0 = as fast per output vertex). Prints a table; never
+fails on a time. Run: .venv/bin/python bench/bench_doo_sabin.py
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.topology import topology_from_faces
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from bench_subdivision import torus  # noqa: E402
+
+SCHEMES = ("catmull-clark", "doo-sabin", "affine-frame")
+
+
+def _ensure_affine_frame() -> None:
+    import cgdsl.kernel.affine_frame  # noqa: F401  (registers "affine-frame")
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def case(t, X: np.ndarray, scheme: str, level: int, repeat: int) -> dict:
+    def cold():
+        clear_cache()
+        steps = refine_levels(t, scheme, level)
+        return steps, subdivide_points(steps, X)
+
+    def cold_faces():
+        steps, P = cold()
+        top = steps[-1].topology
+        return top.face_offsets, top.face_vertices
+
+    cold_s = best(cold, repeat)
+    c0 = time.process_time()
+    cold()
+    cold_cpu = time.process_time() - c0
+    faces_s = best(cold_faces, repeat)
+    steps, P = cold()
+    warm_s = best(lambda: subdivide_points(steps, X), 5)
+    return dict(n=len(P), cold=cold_s, cpu=cold_cpu, faces=faces_s, warm=warm_s)
+
+
+def peak_memory_mb(scheme: str, level: int) -> float:
+    code = (
+        f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
+        "from bench_subdivision import torus;"
+        "from cgdsl.kernel.refine import refine_levels, subdivide_points;"
+        "from cgdsl.kernel.topology import topology_from_faces;"
+        "X, f = torus(); t = topology_from_faces(faces=f);"
+        f"P = subdivide_points(refine_levels(t, {scheme!r}, {level}), X);"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.split()[-1]) / 1024.0
+
+
+def main() -> None:
+    _ensure_affine_frame()
+    X, faces = torus()
+    t = topology_from_faces(faces=faces)
+    head = (
+        f"{'scheme':<14}{'lvl':>4}{'out verts':>11} | {'cold':>8}{'M/s':>7}{'cpu M/s':>8}"
+        f"{'ratio':>7} | {'+faces':>8}{'M/s':>7}{'ratio':>7} | {'warm':>8}{'M/s':>7}{'ratio':>7}"
+    )
+    print("torus 16x8; ratio = this scheme's M/s / Catmull-Clark's M/s in the same run")
+    print(head)
+    for level in (5, 6, 7):
+        repeat = 2 if level >= 7 else 3
+        rows = {s: case(t, X, s, level, repeat) for s in SCHEMES}
+        cc = rows["catmull-clark"]
+        for s in SCHEMES:
+            r = rows[s]
+            n = r["n"]
+            assert n == cc["n"]
+            mv = lambda sec, n=n: n / sec / 1e6  # noqa: E731
+            print(
+                f"{s:<14}{level:>4}{n:>11,} | {r['cold']:>7.3f}s{mv(r['cold']):>7.2f}"
+                f"{mv(r['cpu']):>8.2f}{cc['cold'] / r['cold']:>7.2f}"
+                f" | {r['faces']:>7.3f}s{mv(r['faces']):>7.2f}{cc['faces'] / r['faces']:>7.2f}"
+                f" | {r['warm']:>7.3f}s{mv(r['warm']):>7.1f}{cc['warm'] / r['warm']:>7.2f}",
+                flush=True,
+            )
+    print(
+        "cold/+faces/warm are wall times (best of repeats); 'cpu M/s' is this process's CPU"
+        " time for one cold run."
+    )
+    clear_cache()
+    for s in ("catmull-clark", "doo-sabin"):
+        print(f"peak RSS of a fresh process, {s} level 7 cold: {peak_memory_mb(s, 7):.0f} MB")
+
+
+if __name__ == "__main__":
+    main()
