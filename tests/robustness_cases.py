@@ -464,8 +464,29 @@ def bad_values(prelude: dict[str, Any], root: Path) -> dict[str, Any]:
     return out
 
 
+# Values to export in every format (most formats refuse most of them: cleanly).
+EXPORT_VALUES = ["SOLID", "polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])", "SURF",
+                 "CAGE", "GRID", "TRI", "SQ", "OPENP", "NET", "CURVE", "BSURF", "PL", "1", '"x"',
+                 "undef", "[]", "[SOLID, SOLID2]", "[SQ, RING]", "[SOLID, 1]", "F1"]
+EXPORT_FORMATS = ["stl", "3mf", "obj", "off", "glb", "step", "svg", "dxf", "json"]
+EXPORT_OPTIONS = ["name = 1", 'name = ""', "stroke = -1", "tol = -1", "tol = 0", "bogus = 1",
+                  "exact = true", 'faceted = "x"', "name = [1, 2]"]
+
+
+def export_cases() -> Iterator[Case]:
+    """Every value in every format, and odd options: written by the worker (``build``)."""
+    for ext in EXPORT_FORMATS:
+        for value in EXPORT_VALUES:
+            yield Case(f"export .{ext}: {value}", f'export({value}, "out.{ext}");')
+        for option in EXPORT_OPTIONS:
+            for value in ("SOLID", "SQ"):
+                yield Case(f"export .{ext}: {value}, {option}",
+                           f'export({value}, "out.{ext}", {option});')
+
+
 def all_cases(prelude: dict[str, Any], root: Path) -> list[Case]:
-    return [*builtin_cases(bad_values(prelude, root)), *member_cases(prelude), *extra_cases()]
+    return [*builtin_cases(bad_values(prelude, root)), *member_cases(prelude), *extra_cases(),
+            *export_cases()]
 
 
 # ---------------------------------------------------------------------------------------
@@ -551,9 +572,54 @@ def run_case(case: Case, prelude: dict[str, Any], root: Path, label: str) -> dic
     where = _nonfinite(result.names.get("r"))
     if where:
         record.update(outcome="nonfinite", detail=where)
-    else:
-        record["outcome"] = "ok"
+        return record
+    record["outcome"] = "ok"
+    if result.exports:
+        _write(record, result, root / "out", label)
     return record
+
+
+def _write(record: dict[str, Any], result: Any, out: Path, label: str) -> None:
+    """The build step: all files written and non-empty, or a clean error and none."""
+    import shutil
+
+    from cgdsl.errors import CgdslError
+    from cgdsl.eval.build import write_exports
+    from cgdsl.eval.diagnostics import render_error
+
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    started = time.perf_counter()
+    signal.setitimer(signal.ITIMER_REAL, CASE_TIMEOUT)
+    try:
+        write_exports(result, out)
+    except _Hang:
+        record.update(outcome="timeout", detail=f"writing: no answer within {CASE_TIMEOUT:g} s")
+        return
+    except CgdslError as exc:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        left = sorted(p.name for p in out.rglob("*"))
+        rendered = render_error(exc, result.sources)
+        record["detail"] = rendered
+        if left:
+            record.update(outcome="partial", detail=f"left behind: {left}; {rendered}")
+        elif exc.span is None or exc.span.file != label:
+            record["outcome"] = "nospan"
+        elif not rendered.startswith(f"{label}:{exc.span.line}:{exc.span.column}: error: "):
+            record["outcome"] = "render"
+        else:
+            record["outcome"] = "error"
+        return
+    except Exception as exc:  # noqa: BLE001  (what this test is looking for)
+        record.update(outcome="crash", detail=f"writing: {type(exc).__name__}: {exc}")
+        return
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        record["seconds"] = round(record.get("seconds", 0) + time.perf_counter() - started, 3)
+    written = [out / e.name for e in result.exports]
+    missing = [p.name for p in written if not p.is_file() or p.stat().st_size == 0]
+    if missing:
+        record.update(outcome="partial", detail=f"missing or empty after success: {missing}")
 
 
 def load_prelude(root: Path) -> dict[str, Any]:

@@ -106,7 +106,7 @@ def test_sweep_covers_every_builtin(sweep: list[dict]) -> None:
 def test_every_bad_input_is_a_clean_error_or_a_valid_result(sweep: list[dict]) -> None:
     failures = [r for r in sweep
                 if r["outcome"] not in ("ok", "error") and not _known_gap(r["label"])]
-    lines = [f"{r['outcome']}: {r['label']}\n    {r['script'].splitlines()[-1]}\n    "
+    lines = [f"{r['outcome']}: {r['label']}\n    {(r['script'].splitlines() or [''])[-1]}\n    "
              + (r.get("detail") or "").split("\n")[0][:300] for r in failures]
     assert not failures, f"{len(failures)} cases failed:\n" + "\n".join(lines[:60])
 
@@ -375,3 +375,41 @@ def test_subdivide_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert ran.returncode in (1, 2)
     assert_clean(ran, ran.returncode)
     assert not bad_out.exists()
+
+
+def test_build_with_an_unwritable_report_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    script = tmp_path / "ok.cg"
+    script.write_text('export(cube(1), "a.stl");\n')
+    out = tmp_path / "out"
+    for report in ("/proc/report.json", str(out), str(tmp_path)):
+        ran = cli_here(capsys, "build", str(script), "-o", str(out), "--report", report)
+        assert_clean(ran, 2)
+        assert "--report" in ran.stderr
+        assert not out.exists() or not any(out.iterdir())
+
+
+# Source texts the parser and evaluator must refuse (or accept) without a traceback.
+ODD_SOURCES = {
+    "deep_list.cg": ("x = " + "[" * 50_000 + "1" + "]" * 50_000 + ";\n").encode(),
+    "deep_negation.cg": ("x = " + "-" * 50_000 + "1;\n").encode(),
+    "nul.cg": b"x = 1;\x00\ny = 2;\n",
+    "bad_utf8.cg": b"x = \xff\xfe 1;\n",
+    "unterminated_string.cg": b'x = "abc;\n',
+    "unterminated_comment.cg": b"x = 1; /* never closed\n",
+    "bad_escape.cg": b'x = "a\\q";\n',
+    "self_application.cg": b"f = x -> x(x);\ny = f(f);\n",
+    "step_budget.cg": b"function f(n) = n == 0 ? 0 : f(n - 1) + f(n - 1);\ny = f(40);\n",
+    "list_budget.cg": b"y = [for (i = [0:1999]) for (j = [0:1999]) i];\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(ODD_SOURCES))
+def test_odd_sources_are_clean_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                      name: str) -> None:
+    script = tmp_path / name
+    script.write_bytes(ODD_SOURCES[name])
+    ran = cli_here(capsys, "check", str(script))
+    assert_clean(ran, 1)
+    head = ran.stderr.split("\n")[0]
+    assert head.startswith(f"{script}:") and ": error: " in head, ran.stderr[:300]
