@@ -484,9 +484,52 @@ def export_cases() -> Iterator[Case]:
                            f'export({value}, "out.{ext}", {option});')
 
 
+# Odd but constructible cages (a construction that fails must fail cleanly too).
+ODD_CAGES = {
+    "pillow": "cage([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2, 3], [3, 2, 1, 0]])",
+    "bowtie": "cage([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]], "
+              "[[0, 1, 2], [0, 3, 4]])",
+    "single_triangle": "cage([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])",
+    "fan40": "cage(concat([[0, 0, 0]], [for (k = [0 : 39]) [cos(9 * k), sin(9 * k), 0]]), "
+             "[for (k = [0 : 39]) [0, 1 + k, 1 + (k + 1) % 40]])",
+    "coincident": "cage([[0, 0, 0], [0, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2, 3]])",
+    "collinear": "cage([[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]], [[0, 1, 2, 3]])",
+    "unused_vertex": "cage([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], [[0, 1, 2]])",
+    "ngon": "cage([for (k = [0 : 99]) [cos(3.6 * k), sin(3.6 * k), 0]], [[for (k = [0 : 99]) k]])",
+    "mixed": "cage([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0]], "
+             "[[0, 1, 2, 3], [1, 4, 2]])",
+    "weighted": "with_weights(CAGE, [1, 2, 1, 0.001, 1, 1000, 1, 1])",
+    "creased": "corner(crease(CAGE, [[0, 1], [1, 3]], sharpness = 2.5), [0], sharpness = 0.5)",
+    "zero_knots": "knots(CAGE, interval = 0)",
+    "huge": "map_vertices(CAGE, p -> 1e300 * p)",
+    "tiny": "map_vertices(CAGE, p -> 1e-300 * p)",
+    "tetra": "TRI",
+    "open_grid": "GRID",
+}
+SCHEME_CALLS = [
+    'subdivide(X, "catmull-clark", levels = 2)', 'subdivide(X, "doo-sabin", levels = 2)',
+    'subdivide(X, "affine-frame", levels = 2)', 'subdivide(X, "nu-catmull-clark", levels = 2)',
+    'subdivide(X, "nu-doo-sabin", levels = 2)', "catmull_clark(X, levels = 0)",
+    "catmull_clark(X, levels = 1, limit = true)",
+    'catmull_clark(X, levels = 1, boundary = "edge-and-corner")',
+    "catmull_clark(X, levels = 1, tol = 1e-3)", "doo_sabin(X, levels = 1)",
+    "affine_frame(X, mu = 0.3, levels = 1)", "affine_frame_limits(X)",
+    "nu_catmull_clark(X, levels = 1)", "nu_doo_sabin(X, levels = 1)", "boundary_edges(X)",
+    "solid(X)", "solid(catmull_clark(X, levels = 1))", "X.euler", "X.closed",
+    'edge_loop(X, [0, 1])', "select_edges(X, (a, b) -> true)",
+]
+
+
+def cage_cases() -> Iterator[Case]:
+    """Every scheme and cage query on every odd cage."""
+    for name, text in ODD_CAGES.items():
+        for call in SCHEME_CALLS:
+            yield Case(f"cage {name}: {call}", f"X = {text}; r = {call.replace('X', 'X')};")
+
+
 def all_cases(prelude: dict[str, Any], root: Path) -> list[Case]:
     return [*builtin_cases(bad_values(prelude, root)), *member_cases(prelude), *extra_cases(),
-            *export_cases()]
+            *export_cases(), *cage_cases()]
 
 
 # ---------------------------------------------------------------------------------------

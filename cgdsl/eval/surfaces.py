@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import CgdslWarning, GeometryError, ParameterError
+from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
 from cgdsl.kernel.catmull_clark import BOUNDARY_OPTIONS
 from cgdsl.kernel.limit import limit_frames
 from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
@@ -242,7 +242,16 @@ def _cc_run(
                 if done + math.log(tol / err) / math.log(rate) > cap:
                     break
             previous = err
-            step = refine_levels(topo, "catmull-clark", 1, cur_tags, boundary=boundary)[0]
+            try:
+                step = refine_levels(topo, "catmull-clark", 1, cur_tags, boundary=boundary)[0]
+            except BudgetError:
+                # the refiner counts levels from the current mesh ("level 1"): say what
+                # the tolerance reached instead
+                raise BudgetError(
+                    f"catmull-clark: tol = {tol:g} is not reached within the vertex budget: "
+                    f"after {done} levels ({topo.n_vertices:,} vertices) the largest distance "
+                    f"to the limit is {err:.3g}", hint="use a larger tol, or give levels"
+                ) from None
             pts = step.matrix @ pts
             topo, cur_tags, done = step.topology, step.tags, done + 1
         if err > tol:
