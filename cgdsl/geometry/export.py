@@ -13,7 +13,9 @@ The format is picked by the file extension:
 ``.off``    OFF.
 ``.glb``    binary glTF through trimesh.
 ``.step``   STEP AP214 in mm: exact faces through ``cgdsl.geometry.step_exact`` for
-            surfaces, solids built from surfaces, curves with an exact B-spline and any
+            surfaces, solids built from surfaces, solids whose whole construction tree
+            is exact (primitives, straight extrusions, revolutions, booleans), curves
+            with an exact B-spline and any
             solid exported with ``exact=true`` (primitives as analytic faces, booleans
             redone by OCCT); otherwise a faceted solid through OCP (``faceted=true``
             forces it); polylines as wires.
@@ -238,6 +240,25 @@ def _tree_has_surface(node: Node | None) -> bool:
     return any(_tree_has_surface(c.node) for c in node.children)
 
 
+def _tree_is_exact(node: Node | None) -> bool:
+    """True when every step of a construction tree has an exact BRep form: primitives,
+    straight extrusions, revolutions, surfaces, transforms and booleans (no plain meshes,
+    no twisted or scaled extrusions)."""
+    if node is None or node.kind == "mesh":
+        return False
+    if node.kind == "extrude" and (
+        float(node.params.get("twist", 0.0)) != 0.0
+        or tuple(node.params.get("scale", (1.0, 1.0))) != (1.0, 1.0)
+    ):
+        return False
+    if node.kind not in (
+        "primitive", "surface", "extrude", "revolve", "transform",
+        "union", "difference", "intersection",
+    ):
+        return False
+    return all(_tree_is_exact(c.node) for c in node.children)
+
+
 def _step_exact() -> Any:
     try:
         from cgdsl.geometry import step_exact
@@ -259,6 +280,8 @@ def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
     wants_exact = force_exact or (
         isinstance(value, Surface)
         or (isinstance(value, Solid) and _tree_has_surface(value.node))
+        # A CAD user expects analytic faces where the whole tree has them (like CadQuery).
+        or (isinstance(value, Solid) and len(value.triangles) > 0 and _tree_is_exact(value.node))
         or (isinstance(value, Polygon) and value.exact is not None)
     )
     exact = _step_exact()

@@ -37,6 +37,7 @@ __all__ = [
     "curve_to_occ",
     "export_step",
     "exact_volume",
+    "tessellated_volume",
     "DEFAULT_REL_TOL",
 ]
 
@@ -352,6 +353,106 @@ def _primitive_brep(params: dict[str, Any]) -> Any:
     raise ExportError(f"exact STEP: unknown primitive shape {shape!r}")
 
 
+def _profile_face(profile: Any) -> Any:
+    """Planar OCCT face (in z = 0) of a closed 2D profile, or of several (even-odd).
+
+    Each contour becomes one wire: the exact B-spline of a cut curve where the Polygon
+    carries one (so the STEP holds the limit curve, not its refined polygon), else the
+    polyline. A contour inside an odd number of others is a hole.
+    """
+    from OCP.BRepBuilderAPI import (
+        BRepBuilderAPI_MakeFace,
+        BRepBuilderAPI_MakePolygon,
+        BRepBuilderAPI_MakeWire,
+    )
+    from OCP.gp import gp_Pnt
+    from OCP.TopoDS import TopoDS
+
+    polys = list(profile) if isinstance(profile, (list, tuple)) else [profile]
+
+    def signed_area(p: np.ndarray) -> float:
+        x, y = p[:, 0], p[:, 1]
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+    def inside(pt: np.ndarray, poly: np.ndarray) -> bool:
+        x, y = poly[:, 0], poly[:, 1]
+        x2, y2 = np.roll(x, -1), np.roll(y, -1)
+        cross = (y > pt[1]) != (y2 > pt[1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs = x + (pt[1] - y) * (x2 - x) / (y2 - y)
+        return bool(np.count_nonzero(cross & (pt[0] < xs)) % 2)
+
+    wires = []
+    for poly in polys:
+        pts = np.asarray(poly.points, dtype=float)[:, :2]
+        if poly.exact is not None:
+            edge = curve_to_occ(poly.exact)
+            w = BRepBuilderAPI_MakeWire(edge)
+            if not w.IsDone():
+                raise ExportError("exact STEP: the profile's B-spline is not a closed wire")
+            wire = w.Wire()
+        else:
+            mp = BRepBuilderAPI_MakePolygon()
+            for x, y in pts.tolist():
+                mp.Add(gp_Pnt(x, y, 0.0))
+            mp.Close()
+            if not mp.IsDone():
+                raise ExportError("exact STEP: OCCT could not make a wire of the profile")
+            wire = mp.Wire()
+        depth = sum(inside(pts[0], np.asarray(q.points)[:, :2]) for q in polys if q is not poly)
+        hole = depth % 2 == 1
+        ccw = signed_area(pts) > 0
+        if ccw == hole:  # outlines run counter-clockwise, holes clockwise
+            wire = TopoDS.Wire_s(wire.Reversed())
+        wires.append((hole, wire))
+    outlines = [w for h, w in wires if not h]
+    if len(outlines) != 1:
+        raise ExportError(
+            f"exact STEP: an extruded profile needs exactly one outline, got {len(outlines)}"
+        )
+    mk = BRepBuilderAPI_MakeFace(outlines[0], True)
+    for h, w in wires:
+        if h:
+            mk.Add(w)
+    if not mk.IsDone():
+        raise ExportError("exact STEP: OCCT could not make a face of the profile")
+    return mk.Face()
+
+
+def _extrude_brep(params: dict[str, Any]) -> Any:
+    """Exact prism of a linear_extrude Node (straight: no twist, no scale)."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakePrism
+    from OCP.gp import gp_Vec
+
+    if float(params.get("twist", 0.0)) != 0.0 or tuple(params.get("scale", (1.0, 1.0))) != (
+        1.0,
+        1.0,
+    ):
+        raise ExportError("exact STEP: twisted or scaled extrusions have no exact form yet")
+    h = float(params["height"])
+    face = _profile_face(params["profile"])
+    shape = BRepPrimAPI_MakePrism(face, gp_Vec(0.0, 0.0, h)).Shape()
+    if params.get("center"):
+        m = np.eye(4)
+        m[2, 3] = -h / 2.0
+        shape = _transform(shape, m)
+    return shape
+
+
+def _revolve_brep(params: dict[str, Any]) -> Any:
+    """Exact solid of revolution of a rotate_extrude Node: the profile's (x, y) become
+    (radius, z), revolved about +z by ``angle`` degrees (OpenSCAD's convention)."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeRevol
+    from OCP.gp import gp_Ax1, gp_Dir, gp_Pnt
+
+    face = _profile_face(params["profile"])
+    # Rotating +90 degrees about x maps (x, y, 0) to (x, 0, y): the profile's plane.
+    to_xz = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])
+    face = _transform(face, to_xz)
+    angle = math.radians(float(params.get("angle", 360.0)))
+    return BRepPrimAPI_MakeRevol(face, gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1)), angle).Shape()
+
+
 def _transform(shape: Any, matrix: np.ndarray) -> Any:
     from OCP.BRepBuilderAPI import BRepBuilderAPI_GTransform, BRepBuilderAPI_Transform
     from OCP.gp import gp_GTrsf, gp_Mat, gp_Trsf, gp_XYZ
@@ -426,6 +527,10 @@ def _replay(solid: Solid, options: dict[str, Any], out: ExactShape) -> Any:
             if not shape_is_valid(acc):
                 raise ExportError(f"OCCT {node.kind} gave an invalid solid")
             return acc
+        if node.kind == "extrude":
+            return _extrude_brep(node.params)
+        if node.kind == "revolve":
+            return _revolve_brep(node.params)
         if node.kind == "mesh":
             return faceted("the solid is a plain mesh")
         return faceted(f"construction step {node.kind!r} has no exact form yet")
@@ -438,6 +543,17 @@ def _replay(solid: Solid, options: dict[str, Any], out: ExactShape) -> Any:
         raise
     except KernelError as err:
         raise ExportError(f"exact STEP: {err.message}").at(node.span) from err
+    except Exception as err:
+        # OCCT signals failures as Standard_Failure and friends: report them at the step.
+        if not type(err).__module__.startswith("OCP"):
+            raise
+        if fallback and node.kind != "mesh":
+            out.notes.append(f"faceted fallback after OCCT {type(err).__name__}: {err}")
+            return mesh_to_occ_solid(solid.vertices, solid.triangles)
+        raise ExportError(
+            f"exact STEP: OCCT failed on this {node.kind} ({type(err).__name__}: {err}); "
+            "pass faceted_fallback=true to export it as triangles"
+        ).at(node.span) from None
 
 
 def solid_to_brep(solid: Solid, options: dict[str, Any] | None = None) -> ExactShape:
@@ -550,18 +666,67 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
 
 
 def exact_volume(shape: Any, eps: float = 1e-7) -> float:
-    """Enclosed volume by OCCT's adaptive integration.
+    """Enclosed volume, by OCCT's adaptive integration cross-checked on a tessellation.
 
     The default (fixed-order) ``BRepGProp`` integration is off by ~0.1 % on rational
     faces with triple knots (an exact NURBS torus); the adaptive one with eps = 1e-7
-    agrees with the exact torus volume to 1e-9 relative, at a few times the cost.
+    agrees with the exact torus volume to 1e-9 relative. But on a prism whose side is a
+    clamped closed B-spline (an extruded Chaikin outline) the adaptive integration was
+    measured 12 % off (186.9 for 166.67), so its answer is kept only where it agrees with
+    the divergence-theorem volume of a fine tessellation within that tessellation's own
+    error bound (deflection x area); otherwise the tessellated volume is returned.
     """
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
 
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props, eps)
-    return float(props.Mass())
+    adaptive = float(props.Mass())
+    tess, bound = tessellated_volume(shape)
+    return adaptive if abs(adaptive - tess) <= 2.0 * bound else tess
+
+
+def tessellated_volume(shape: Any, rel_deflection: float = 1e-4) -> tuple[float, float]:
+    """(volume, error bound) from a BRepMesh tessellation by the divergence theorem.
+
+    Every tessellation point lies within the deflection d of the surface, so the volume
+    differs from the true one by at most about d x area.
+    """
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.TopoDS import TopoDS
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    d = rel_deflection * float(np.linalg.norm([x1 - x0, y1 - y0, z1 - z0]))
+    BRepMesh_IncrementalMesh(shape, d, False, 0.1, True)
+    volume = 0.0
+    area = 0.0
+    explorer = TopExp_Explorer(shape, TopAbs_FACE)
+    while explorer.More():
+        face = TopoDS.Face_s(explorer.Current())
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(face, loc)
+        if tri is None:
+            raise ExportError("exact STEP: OCCT could not tessellate a face")
+        trsf = loc.Transformation()
+        pts = np.array(
+            [tri.Node(i).Transformed(trsf).Coord() for i in range(1, tri.NbNodes() + 1)]
+        )
+        t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
+        if face.Orientation() == TopAbs_REVERSED:
+            t = t[:, ::-1]
+        a, b, c = pts[t[:, 0]], pts[t[:, 1]], pts[t[:, 2]]
+        volume += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0
+        area += float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()) / 2.0
+        explorer.Next()
+    return volume, d * area
 
 
 def _count_faces(shape: Any) -> int:

@@ -69,7 +69,7 @@ def test_3mf_read_by_lib3mf(tmp_path, part):
 
 
 def test_faceted_step_is_a_valid_solid_with_the_mesh_volume(tmp_path, part):
-    path, report = _twice(part, tmp_path, "p.step")
+    path, report = _twice(part, tmp_path, "p.step", {"faceted": True})
     text = path.read_text()
     assert "FILE_NAME('part','2000-01-01T00:00:00'" in text
     assert "AUTOMOTIVE_DESIGN" in text and "PRODUCT('part','part'" in text
@@ -79,6 +79,17 @@ def test_faceted_step_is_a_valid_solid_with_the_mesh_volume(tmp_path, part):
     assert shape_volume(shape) == pytest.approx(signed_volume(part.vertices, part.triangles),
                                                 rel=1e-9)
     assert report["faces"] < len(part.triangles)  # coplanar triangles merged
+
+
+def test_exact_step_of_primitives_and_booleans_by_default(tmp_path, part):
+    from cgdsl.geometry.step_exact import exact_volume
+
+    path, report = _twice(part, tmp_path, "e.step")
+    assert report["kind"] == "exact"
+    shape = read_step(path)
+    assert shape_is_valid(shape)
+    # 30 x 20 x 4 plate minus two through holes of radius 2 (analytic cylinders).
+    assert exact_volume(shape) == pytest.approx(30 * 20 * 4 - 2 * np.pi * 4 * 4, rel=1e-9)
 
 
 def test_step_refuses_open_meshes(tmp_path):
