@@ -524,12 +524,45 @@ def cage_cases() -> Iterator[Case]:
     """Every scheme and cage query on every odd cage."""
     for name, text in ODD_CAGES.items():
         for call in SCHEME_CALLS:
-            yield Case(f"cage {name}: {call}", f"X = {text}; r = {call.replace('X', 'X')};")
+            yield Case(f"cage {name}: {call}", f"X = {text}; r = {call};")
+
+
+PAIRS_PER_BUILTIN = 12
+
+
+def pair_cases(values: dict[str, Any]) -> Iterator[Case]:
+    """Two parameters replaced at once (a fixed random sample of values each accepts)."""
+    import random
+
+    from cgdsl.eval.registry import BUILTINS
+
+    for name in sorted(BUILTINS):
+        fn = BUILTINS[name]
+        base = BASE_ARGS.get(name)
+        if base is None:
+            base = derived_args(fn)
+        params = [p.name for p in fn.positional + fn.keyword_only]
+        if isinstance(base, list) or len(params) < 2:
+            continue
+        accepted = {p: [b for b in BAD_VALUES if b in values and _accepts(fn, p, values[b])]
+                    for p in params}
+        usable = [p for p in params if accepted[p]]
+        if len(usable) < 2:
+            continue
+        rng = random.Random(name)  # the same sample every run
+        for _ in range(PAIRS_PER_BUILTIN):
+            first, second = rng.sample(usable, 2)
+            args = dict(base)
+            args[first] = rng.choice(accepted[first])
+            args[second] = rng.choice(accepted[second])
+            yield Case(f"{name}: {first} = {args[first]}, {second} = {args[second]}",
+                       f"r = {_call_text(name, args)};")
 
 
 def all_cases(prelude: dict[str, Any], root: Path) -> list[Case]:
-    return [*builtin_cases(bad_values(prelude, root)), *member_cases(prelude), *extra_cases(),
-            *export_cases(), *cage_cases()]
+    values = bad_values(prelude, root)
+    return [*builtin_cases(values), *pair_cases(values), *member_cases(prelude),
+            *extra_cases(), *export_cases(), *cage_cases()]
 
 
 # ---------------------------------------------------------------------------------------

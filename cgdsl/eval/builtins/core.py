@@ -83,6 +83,8 @@ def log(ctx: Ctx, x: float, base: float = 10.0) -> float:
         raise ctx.error(f"logarithm of a non-positive number ({show(x)})")
     if base <= 0 or base == 1:
         raise ctx.error(f"logarithm base must be positive and not 1 (got {show(base)})")
+    if math.isinf(x) and math.isinf(base):
+        raise ctx.error("logarithm of INF in base INF is undefined")
     return math.log(x) / math.log(base)
 
 
