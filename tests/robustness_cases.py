@@ -577,15 +577,18 @@ def _on_alarm(signum: int, frame: Any) -> None:
     raise _Hang()
 
 
-def _nonfinite(value: Any, depth: int = 0) -> str | None:
-    """Where ``value`` (a result) holds NaN, or infinite geometry; None if nowhere."""
+def _nonfinite(value: Any, depth: int = 0, inf_given: bool = True) -> str | None:
+    """Where ``value`` (a result) holds NaN, infinite geometry, or (when the script
+    never wrote INF: ``inf_given`` False) an infinite number from overflow; else None."""
     if depth > 6:
         return None
     if isinstance(value, float):
-        return "NaN" if math.isnan(value) else None
+        if math.isnan(value):
+            return "NaN"
+        return "INF from finite input (overflow)" if math.isinf(value) and not inf_given else None
     if isinstance(value, tuple):
         for item in value[:10_000]:
-            where = _nonfinite(item, depth + 1)
+            where = _nonfinite(item, depth + 1, inf_given)
             if where:
                 return where
         return None
@@ -645,7 +648,7 @@ def run_case(case: Case, prelude: dict[str, Any], root: Path, label: str) -> dic
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         record["seconds"] = round(time.perf_counter() - started, 3)
-    where = _nonfinite(result.names.get("r"))
+    where = _nonfinite(result.names.get("r"), inf_given="INF" in case.call)
     if where:
         record.update(outcome="nonfinite", detail=where)
         return record

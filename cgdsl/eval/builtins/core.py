@@ -236,7 +236,8 @@ def sum_(ctx: Ctx, values: list) -> Any:
 @builtin("norm")
 def norm(ctx: Ctx, v: list) -> float:
     """Euclidean length of a vector."""
-    return float(np.linalg.norm(_vector(ctx, v, "v")))
+    # math.hypot scales: np.linalg.norm([1e300]) overflowed to INF
+    return float(math.hypot(*_vector(ctx, v, "v").tolist()))
 
 
 @builtin("dot")

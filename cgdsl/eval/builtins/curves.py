@@ -306,7 +306,8 @@ def cut_bound(
     if levels < 0:
         raise ctx.error(f"levels must be >= 0, got {levels}", arg="levels")
     q = np.concatenate([pts, pts[:1]]) if is_closed else pts
-    longest = float(np.linalg.norm(np.diff(q, axis=0), axis=1).max())
+    # hypot.reduce scales: a plain norm overflowed for coordinates near 1e300
+    longest = float(np.hypot.reduce(np.diff(q, axis=0), axis=1).max())
     m = max(lam + mu, 1.0 - lam - mu)
     if not (lam > 0 and mu > 0 and lam + mu < 1):
         raise ctx.error(f"lam = {lam:g}, mu = {mu:g} must be > 0 with lam + mu < 1")
