@@ -54,6 +54,7 @@ __all__ = [
     "intersect_surfaces_subdivision",
     "intersect_surface_plane",
     "refine_pairs",
+    "densify",
     "PatchStack",
     "surface_stack",
 ]
@@ -1060,3 +1061,88 @@ def intersect_surfaces(
 
         return intersect_surfaces_difference(s1, s2, tol, flatness)
     raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")
+
+
+def _frame_step(s: BSplineSurface, uv: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Parameter steps (du, dv) with S_u du + S_v dv closest to the 3D steps d."""
+    g = s.derivatives(uv[:, 0], uv[:, 1], 1)
+    jac = np.stack([g[(1, 0)], g[(0, 1)]], axis=2)  # (k, 3, 2)
+    jtj = np.einsum("kiq,kir->kqr", jac, jac) + 1e-300 * np.eye(2)
+    return np.linalg.solve(jtj, np.einsum("kiq,ki->kq", jac, d)[..., None])[..., 0]
+
+
+def _clip_domain(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
+    (a, b), (c, d) = s.domain
+    return np.clip(uv, [a, c], [b, d])
+
+
+def densify(
+    result: SurfaceIntersection,
+    s1: BSplineSurface,
+    s2: BSplineSurface | None,
+    sag: float,
+    tol: float,
+    plane: tuple[np.ndarray, np.ndarray] | None = None,
+    max_rounds: int = 10,
+) -> SurfaceIntersection:
+    """Insert true curve points until every chord is within ``sag`` of the curve.
+
+    The midpoint (in parameters) of every chord is moved onto the intersection (Newton
+    steps, as for the vertices); where it lies farther than ``sag`` from the chord it is
+    inserted and both halves are checked again. For drawings and CNC contours, whose
+    accuracy is that of the chords, not only of the vertices.
+
+    Args:
+        result: an intersection result of s1 with s2 (or with ``plane`` = (origin, normal)).
+        sag: largest allowed chord-to-curve distance (> 0).
+        tol: inserted points are within tol of both surfaces, like the others.
+    """
+    sag = check_tolerance(sag, "sag")
+    tol = check_tolerance(tol)
+    curves = []
+    for c in result.curves:
+        pts, uv1 = np.array(c.points), np.array(c.params1)
+        uv2 = None if c.params2 is None else np.array(c.params2)
+        for _ in range(max_rounds):
+            nxt = np.r_[np.arange(1, len(pts)), 0] if c.closed else np.arange(1, len(pts))
+            cur = np.arange(len(nxt))
+            a, b = pts[cur], pts[nxt]
+            # Start values from the chord midpoint mapped through the tangent frame at the
+            # chord's first vertex (not the parameter midpoint, which is wrong across the
+            # seam of a closed surface).
+            m1 = _clip_domain(s1, uv1[cur] + _frame_step(s1, uv1[cur], 0.5 * (b - a)))
+            if plane is not None:
+                m1, mp, res = _refine_plane(s1, m1, np.ones_like(m1, bool), *plane)
+                m2 = None
+            else:
+                m2 = _clip_domain(s2, uv2[cur] + _frame_step(s2, uv2[cur], 0.5 * (b - a)))
+                m1, m2, mp, res = refine_pairs(s1, s2, m1, m2)
+            ab = b - a
+            den = np.maximum(np.einsum("kd,kd->k", ab, ab), 1e-300)
+            t = np.clip(np.einsum("kd,kd->k", mp - a, ab) / den, 0, 1)
+            dev = np.linalg.norm(mp - a - t[:, None] * ab, axis=1)
+            # only points that converged next to their chord are inserted
+            near = np.linalg.norm(mp - 0.5 * (a + b), axis=1) <= np.sqrt(den)
+            far = (dev > sag) & near & (res <= tol)
+            if not far.any():
+                break
+            if len(pts) + int(far.sum()) > 10_000_000:
+                raise BudgetError(f"densify: sag {sag} needs more than 10,000,000 points")
+            # insert midpoints after their chord's first vertex
+            order = np.argsort(np.r_[np.arange(len(pts)), cur[far] + 0.5], kind="stable")
+            pts = np.vstack([pts, mp[far]])[order]
+            uv1 = np.vstack([uv1, m1[far]])[order]
+            if uv2 is not None:
+                uv2 = np.vstack([uv2, m2[far]])[order]
+        curves.append(
+            IntersectionCurve(_ro(pts), _ro(uv1), None if uv2 is None else _ro(uv2), c.closed)
+        )
+    return SurfaceIntersection(
+        tuple(curves),
+        result.tangent_points,
+        result.tangent_params1,
+        result.tangent_params2,
+        result.overlaps,
+        result.method,
+        result.stats,
+    )

@@ -145,3 +145,15 @@ def test_tangent_points_of_a_sphere_on_a_plane() -> None:
     # the paraboloid touches z = 0 at its apex only: one point, no curve
     assert len(n["t"]) == 1 and len(n["c"]) == 0
     assert np.allclose(n["t"][0], [0, 0, 0], atol=1e-6)
+
+
+def test_section_sag_option_adds_points() -> None:
+    src = (
+        "net = [for (i=[0:6]) [for (j=[0:6]) [i/6, j/6, 0.3*exp(-((i-3)*(i-3)+(j-3)*(j-3))/3)]]];"
+        "s = bspline_surface(net, degree=3);"
+        "coarse = section(s, plane(offset=0.12), tol=1e-8);"
+        "fine = section(s, plane(offset=0.12), tol=1e-8, sag=1e-5);"
+    )
+    n = names(src)
+    assert len(n["fine"][0].points) > len(n["coarse"][0].points)
+    assert np.allclose(n["fine"][0].points[:, 2], 0.12, atol=1e-8)

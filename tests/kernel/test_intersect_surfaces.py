@@ -264,3 +264,27 @@ def test_tolerance_as_large_as_the_geometry_is_refused() -> None:
         intersect_surfaces(sphere(1.0), plane_patch(0.3), tol=10.0)
     with pytest.raises(ParameterError):
         intersect_surface_plane(sphere(1.0), [0, 0, 0], [0, 0, 1], tol=5.0)
+
+
+@pytest.mark.parametrize("sag", [1e-3, 1e-5])
+def test_densify_bounds_the_chord_sag(sag: float) -> None:
+    # On a sphere section (a circle of radius rho) the sag of a chord is rho minus the
+    # distance of its midpoint from the centre: an independent measure.
+    from cgdsl.kernel.intersect_surfaces import densify
+
+    s, z = sphere(1.0), 0.4
+    o, n = np.array([0, 0, z]), np.array([0.0, 0.0, 1.0])
+    res = densify(intersect_surface_plane(s, o, n, tol=1e-10), s, None, sag, 1e-10, plane=(o, n))
+    c = res.curves[0]
+    assert c.closed
+    p = c.points
+    mid = 0.5 * (p + np.roll(p, -1, axis=0))
+    rho = np.sqrt(1 - z * z)
+    chord_sag = rho - np.linalg.norm(mid[:, :2], axis=1)
+    assert chord_sag.max() <= sag * 1.0001
+    assert np.abs(np.linalg.norm(p[:, :2], axis=1) - rho).max() <= 1e-10
+    # surface/surface curves too (cylinder pair: the points stay on both surfaces)
+    a, b = cylinder(1.0, -2, 2, "z"), cylinder(0.7, -2, 2, "x")
+    dense = densify(intersect_surfaces(a, b, tol=1e-8), a, b, sag, 1e-8)
+    for cv in dense.curves:
+        assert on_both(a, b, cv) <= 1e-8

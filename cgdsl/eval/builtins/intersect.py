@@ -10,8 +10,9 @@ Script functions::
     intersect(a, b, tol=1e-6, method="subdivision")
         curve x curve   -> {points, params, tangential, overlaps, count}
         surface x surface, surface x plane -> list of polygons (the intersection curves)
-    section(surface, plane, tol=1e-6, frame="world")  -> list of polygons
-        frame="plane" gives 2D polygons in the plane's own axes (for SVG/DXF drawings)
+    section(surface, plane, tol=1e-6, frame="world", sag=undef)  -> list of polygons
+        frame="plane" gives 2D polygons in the plane's own axes (for SVG/DXF drawings);
+        sag bounds the chord-to-curve distance of the polygons (intersect takes it too)
     tangent_points(a, b, tol=1e-6)                -> points where two surfaces touch
     interferes(a, b, min_volume=0)                -> bool (solids: boolean volume)
     min_distance(a, b)                            -> number (solids: manifold3d min_gap)
@@ -41,6 +42,7 @@ from cgdsl.kernel.intersect import IntersectionCurve, check_tolerance, intersect
 from cgdsl.kernel.intersect_march import join_polylines
 from cgdsl.kernel.intersect_surfaces import (
     METHODS,
+    densify,
     intersect_surface_plane,
     intersect_surfaces,
 )
@@ -138,8 +140,11 @@ def bspline_surface(
     if pts.ndim != 3:
         raise ctx.error("`points` must be a list of rows of 3D points", arg="points")
     deg = np.atleast_1d(_array(ctx, degree, "degree"))
-    if deg.ndim != 1 or deg.size not in (1, 2) or not np.all(np.isfinite(deg)) or not np.all(
-        deg == np.round(deg)
+    if (
+        deg.ndim != 1
+        or deg.size not in (1, 2)
+        or not np.all(np.isfinite(deg))
+        or not np.all(deg == np.round(deg))
     ):
         raise ctx.error("`degree` must be an integer or a pair [du, dv]", arg="degree")
     p, q = (int(deg[0]), int(deg[-1]))
@@ -271,7 +276,9 @@ def _boxes_meet(a: BSplineSurface, b: BSplineSurface, pad: float) -> bool:
     return bool(np.all(ba[0] <= bb[1] + pad) and np.all(bb[0] <= ba[1] + pad))
 
 
-def _surface_curves(ctx, s1s, s2s, tol, method) -> tuple[list[IntersectionCurve], list]:
+def _surface_curves(
+    ctx, s1s, s2s, tol, method, sag: float | None = None
+) -> tuple[list[IntersectionCurve], list]:
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
     for a in s1s:
@@ -279,6 +286,8 @@ def _surface_curves(ctx, s1s, s2s, tol, method) -> tuple[list[IntersectionCurve]
             if not _boxes_meet(a, b, tol):
                 continue
             res = intersect_surfaces(a, b, tol, method=method)
+            if sag is not None:
+                res = densify(res, a, b, sag, tol)
             curves.extend(res.curves)
             touch.extend(res.tangent_points)
     # Curves of neighbouring patches meet on the shared borders: join them.
@@ -286,11 +295,15 @@ def _surface_curves(ctx, s1s, s2s, tol, method) -> tuple[list[IntersectionCurve]
     return joined, touch
 
 
-def _section_curves(surfs, pl: Plane, tol) -> tuple[list[IntersectionCurve], list]:
+def _section_curves(
+    surfs, pl: Plane, tol, sag: float | None = None
+) -> tuple[list[IntersectionCurve], list]:
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
     for s in surfs:
         res = intersect_surface_plane(s, pl.origin, pl.normal, tol)
+        if sag is not None:
+            res = densify(res, s, None, sag, tol, plane=(pl.origin, pl.normal))
         curves.extend(res.curves)
         touch.extend(res.tangent_points)
     # join_polylines needs params2; sections have none, so give them a placeholder.
@@ -300,8 +313,18 @@ def _section_curves(surfs, pl: Plane, tol) -> tuple[list[IntersectionCurve], lis
 
 
 @builtin("intersect")
-def intersect(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6, method: Method = "subdivision") -> Any:
-    """Intersection of two curves, two surfaces, or a surface and a plane."""
+def intersect(
+    ctx: Ctx,
+    a: Any,
+    b: Any,
+    tol: float = 1e-6,
+    method: Method = "subdivision",
+    sag: float | None = None,
+) -> Any:
+    """Intersection of two curves, two surfaces, or a surface and a plane.
+
+    ``sag`` (surfaces) inserts true curve points until every chord of the returned
+    polygons is within sag of the curve."""
     tol = check_tolerance(tol)
     ca, cb = _as_curve(a), _as_curve(b)
     if ca is not None and cb is not None:
@@ -315,7 +338,7 @@ def intersect(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6, method: Method = "sub
         }
     if isinstance(a, Plane) or isinstance(b, Plane):
         surf, pl = (b, a) if isinstance(a, Plane) else (a, b)
-        return section(ctx, surf, pl, tol)
+        return section(ctx, surf, pl, tol, sag=sag)
     sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
     if sa is None or sb is None:
         bad = a if sa is None else b
@@ -324,7 +347,7 @@ def intersect(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6, method: Method = "sub
             "surface and a plane",
             hint="for solids use interferes(a, b) or min_distance(a, b)",
         )
-    curves, _ = _surface_curves(ctx, sa[0], sb[0], tol, method)
+    curves, _ = _surface_curves(ctx, sa[0], sb[0], tol, method, sag)
     return _polygons(curves, tol + sa[1] + sb[1], None)
 
 
@@ -335,16 +358,18 @@ def section(
     plane: Plane,
     tol: float = 1e-6,
     frame: Literal["world", "plane"] = "world",
+    sag: float | None = None,
 ) -> tuple:
     """Section curves of a surface by a plane (11.8), as polygons.
 
-    frame="plane" returns 2D polygons in the plane's axes (x, y for horizontal planes).
+    frame="plane" returns 2D polygons in the plane's axes (x, y for horizontal planes);
+    ``sag`` inserts true curve points until every chord is within sag of the curve.
     """
     tol = check_tolerance(tol)
     surfs = _as_surfaces(ctx, surface, tol)
     if surfs is None:
         raise ctx.error(f"section() needs a surface, got {type(surface).__name__}", arg="surface")
-    curves, _ = _section_curves(surfs[0], plane, tol)
+    curves, _ = _section_curves(surfs[0], plane, tol, sag)
     return _polygons(curves, tol + surfs[1], plane if frame == "plane" else None)
 
 
