@@ -72,14 +72,20 @@ def case(t, X: np.ndarray, scheme: str, level: int, repeat: int) -> dict:
 
 
 def peak_memory_mb(scheme: str, level: int) -> float:
+    """Peak RSS (VmHWM) of a fresh process refining the torus cold.
+
+    The child resets its high-water mark first: a child of this (large) process inherits
+    the parent's peak in ru_maxrss, which would make every figure the parent's size.
+    """
     code = (
-        f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
+        "open('/proc/self/clear_refs', 'w').write('5');"
+        f"import sys; sys.path.insert(0, {str(HERE)!r});"
         "from bench_subdivision import torus;"
         "from cgdsl.kernel.refine import refine_levels, subdivide_points;"
         "from cgdsl.kernel.topology import topology_from_faces;"
         "X, f = torus(); t = topology_from_faces(faces=f);"
         f"P = subdivide_points(refine_levels(t, {scheme!r}, {level}), X);"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+        "print([ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return int(out.stdout.split()[-1]) / 1024.0

@@ -56,9 +56,12 @@ __all__ = [
     "clear_cache",
 ]
 
-#: Refuse refinements whose output would exceed this many vertices. Measured: a cold
-#: Catmull-Clark chain peaks at about 0.9 kB per output vertex (topology of every level,
-#: matrices, positions; 1.8 GB for the 2.1 M-vertex level-7 torus), so this is ~4.5 GB.
+#: Refuse refinements whose output would exceed this many vertices. Measured (peak RSS,
+#: VmHWM, of a fresh process, bench/bench_doo_sabin.py): a cold level-7 torus chain (2.1 M
+#: output vertices: topology of every level, matrices, positions) peaks at 642 MB with
+#: Catmull-Clark and 467 MB with Doo-Sabin, about 0.3 kB per output vertex; so this is
+#: ~1.5 GB, leaving room for the consumers of the mesh. (An earlier figure of 0.9 kB came
+#: from ru_maxrss of a child of a large process, which inherits the parent's peak.)
 MAX_OUTPUT_VERTICES = 5_000_000
 
 
