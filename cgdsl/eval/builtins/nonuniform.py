@@ -26,6 +26,7 @@ Members: ``cage.knots(interval=..., edges=...)``, ``cage.knots_at(pairs, interva
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -41,22 +42,6 @@ from cgdsl.model import ControlMesh, Surface, frozen_array
 
 #: Longest edge loop followed (loops on cages are short; this bounds a runaway walk).
 MAX_LOOP = 100_000
-
-
-def _with(cage: ControlMesh, **changes: Any) -> ControlMesh:
-    fields = {
-        "vertices": cage.vertices,
-        "topology": cage.topology,
-        "weights": cage.weights,
-        "crease_edges": cage.crease_edges,
-        "crease_sharpness": cage.crease_sharpness,
-        "corner_vertices": cage.corner_vertices,
-        "corner_sharpness": cage.corner_sharpness,
-        "knot_intervals": cage.knot_intervals,
-        "face_params": cage.face_params,
-    }
-    fields.update(changes)
-    return ControlMesh(**fields)
 
 
 def _interval(ctx: Ctx, v: float, name: str) -> float:
@@ -139,7 +124,9 @@ def knots(
         slot[:] = dv
     edge[ids] = iv
     slot[ids] = iv
-    return _with(cage, knot_intervals={"edge": frozen_array(edge), "slot": frozen_array(slot)})
+    return dataclasses.replace(
+        cage, knot_intervals={"edge": frozen_array(edge), "slot": frozen_array(slot)}
+    )
 
 
 member(ControlMesh, "knots")(knots)
@@ -164,7 +151,9 @@ def knots_at(ctx: Ctx, cage: ControlMesh, pairs: list, interval: float) -> Contr
                 f"`pairs`: item {k}: there is no edge between vertices {i} and {j}", arg="pairs"
             )
         slot[e, 0 if t.edges[e, 0] == i else 1] = iv
-    return _with(cage, knot_intervals={"edge": frozen_array(edge), "slot": frozen_array(slot)})
+    return dataclasses.replace(
+        cage, knot_intervals={"edge": frozen_array(edge), "slot": frozen_array(slot)}
+    )
 
 
 member(ControlMesh, "knots_at")(knots_at)
@@ -242,7 +231,7 @@ def with_weights(ctx: Ctx, cage: ControlMesh, w: Any) -> ControlMesh:
         arr = np.full(n, float(w))
     else:
         raise ctx.error("`w` must be a number, a list of numbers or a function (i, p)", arg="w")
-    return _with(cage, weights=frozen_array(nu.check_weights(arr, n)))
+    return dataclasses.replace(cage, weights=frozen_array(nu.check_weights(arr, n)))
 
 
 member(ControlMesh, "with_weights")(with_weights)

@@ -23,6 +23,7 @@ s levels (fractional values blend), values >= 10 and INF are infinitely sharp.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -76,22 +77,6 @@ def _sharpness(ctx: Ctx, s: float | None, name: str = "sharpness") -> float:
     return float(s)
 
 
-def _with(cage: ControlMesh, **changes: Any) -> ControlMesh:
-    fields = {
-        "vertices": cage.vertices,
-        "topology": cage.topology,
-        "weights": cage.weights,
-        "crease_edges": cage.crease_edges,
-        "crease_sharpness": cage.crease_sharpness,
-        "corner_vertices": cage.corner_vertices,
-        "corner_sharpness": cage.corner_sharpness,
-        "knot_intervals": cage.knot_intervals,
-        "face_params": cage.face_params,
-    }
-    fields.update(changes)
-    return ControlMesh(**fields)
-
-
 def add_creases(cage: ControlMesh, pairs: np.ndarray, sharpness: float) -> ControlMesh:
     """A copy of ``cage`` with the edges ``pairs`` tagged (checked to exist)."""
     t = cage.topology
@@ -106,7 +91,7 @@ def add_creases(cage: ControlMesh, pairs: np.ndarray, sharpness: float) -> Contr
         )
     edges = np.concatenate([np.asarray(cage.crease_edges).reshape(-1, 2), t.edges[ids]])
     sharp = np.concatenate([cage.crease_sharpness, np.full(len(ids), sharpness)])
-    return _with(
+    return dataclasses.replace(
         cage, crease_edges=frozen_array(edges, np.int64), crease_sharpness=frozen_array(sharp)
     )
 
@@ -121,7 +106,7 @@ def add_corners(cage: ControlMesh, vertices: np.ndarray, sharpness: float) -> Co
         raise ParameterError(f"corner {int(vertices[bad[0]])}: no such vertex (the cage has {n})")
     cv = np.concatenate([cage.corner_vertices, vertices])
     cs = np.concatenate([cage.corner_sharpness, np.full(len(vertices), sharpness)])
-    return _with(
+    return dataclasses.replace(
         cage, corner_vertices=frozen_array(cv, np.int64), corner_sharpness=frozen_array(cs)
     )
 
@@ -346,7 +331,7 @@ def map_vertices(ctx: Ctx, cage: ControlMesh, fn: Function) -> ControlMesh:
         if not all(math.isfinite(c) for c in q):
             raise ctx.error(f"`fn` gave a non-finite point for vertex {i}: {show(q, 60)}", arg="fn")
         pts.append(q)
-    return _with(cage, vertices=frozen_array(np.asarray(pts, dtype=np.float64)))
+    return dataclasses.replace(cage, vertices=frozen_array(np.asarray(pts, dtype=np.float64)))
 
 
 # --------------------------------------------------------------------------------------
