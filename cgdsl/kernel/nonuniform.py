@@ -90,7 +90,6 @@ from __future__ import annotations
 import hashlib
 import warnings
 import weakref
-from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
@@ -117,6 +116,7 @@ from cgdsl.kernel.refine import (
     register_rule,
     topology_digest,
 )
+from cgdsl.kernel.sparse_util import SizedLRU
 from cgdsl.kernel.topology import Topology
 
 __all__ = [
@@ -930,51 +930,16 @@ register_rule(NU_CC, _nucc_rule, QUAD_SIZE)
 register_rule(NU_DS, _nuds_rule, DUAL_SIZE)
 
 
-class _Cache:
-    """LRU of refinement chains keyed by topology content, scheme, intervals, options.
-
-    Bounded by entries and by the stored matrix nonzeros plus fine corners (a level-7
-    chain of a small cage holds ~10^7), so a sweep over many interval sets cannot pile
-    up gigabytes; the newest chain is always kept.
-    """
-
-    def __init__(self, max_entries: int = 16, max_size: int = 60_000_000):
-        self.data: OrderedDict[tuple, tuple[NUStep, ...]] = OrderedDict()
-        self.max_entries = max_entries
-        self.max_size = max_size
-        self.hits = 0
-        self.misses = 0
-
-    @staticmethod
-    def _size(chain: tuple[NUStep, ...]) -> int:
-        return sum(int(s.matrix.nnz) + s.topology.n_corners for s in chain)
-
-    def get(self, key: tuple) -> tuple[NUStep, ...] | None:
-        v = self.data.get(key)
-        if v is None:
-            self.misses += 1
-            return None
-        self.hits += 1
-        self.data.move_to_end(key)
-        return v
-
-    def put(self, key: tuple, value: tuple[NUStep, ...]) -> None:
-        self.data[key] = value
-        self.data.move_to_end(key)
-        while len(self.data) > 1 and (
-            len(self.data) > self.max_entries
-            or sum(self._size(v) for v in self.data.values()) > self.max_size
-        ):
-            self.data.popitem(last=False)
-
-
-_CACHE = _Cache()
+#: LRU of refinement chains keyed by topology content, scheme, intervals, options.
+#: Bounded by entries and by the stored matrix nonzeros plus fine corners (a level-7
+#: chain of a small cage holds ~10^7), so a sweep over many interval sets cannot pile
+#: up gigabytes; the newest chain is always kept.
+_CACHE: SizedLRU[tuple[NUStep, ...]] = SizedLRU(max_entries=16, max_size=60_000_000)
 
 
 def clear_nu_cache() -> None:
     """Forget the cached non-uniform refinement chains."""
-    _CACHE.data.clear()
-    _CACHE.hits = _CACHE.misses = 0
+    _CACHE.clear()
 
 
 def _digest(*arrays: np.ndarray | None) -> str:
