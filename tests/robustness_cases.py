@@ -518,6 +518,18 @@ SCHEME_CALLS = [
     "solid(X)", "solid(catmull_clark(X, levels = 1))", "X.euler", "X.closed",
     'edge_loop(X, [0, 1])', "select_edges(X, (a, b) -> true)",
 ]
+# Left out of the STEP sweep: fitting their high-valence extraordinary regions samples
+# check levels of ~2M faces (8M corners) and needs more than the sweep's 4 GB (then a
+# clean "export: out of memory" after 8-15 s); reported, not covered here.
+STEP_TOO_HEAVY = {"fan40", "ngon"}
+# Exact STEP (patch extraction, fitting, sewing) of the odd cages' surfaces.
+STEP_CALLS = [
+    'export(catmull_clark(X, levels = 1), "out.step")',
+    'export(doo_sabin(X, levels = 1), "out.step")',
+    'export(nu_catmull_clark(X, levels = 1), "out.step")',
+    'export(solid(catmull_clark(X, levels = 1)) - translate([0.2, 0.2, -2]) cylinder(r = 0.1, '
+    'h = 4), "out.step")',
+]
 
 
 def cage_cases() -> Iterator[Case]:
@@ -525,6 +537,10 @@ def cage_cases() -> Iterator[Case]:
     for name, text in ODD_CAGES.items():
         for call in SCHEME_CALLS:
             yield Case(f"cage {name}: {call}", f"X = {text}; r = {call};")
+        if name in STEP_TOO_HEAVY:
+            continue
+        for call in STEP_CALLS:
+            yield Case(f"cage {name}: {call}", f"X = {text}; {call};")
 
 
 PAIRS_PER_BUILTIN = 12
