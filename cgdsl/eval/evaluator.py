@@ -503,6 +503,10 @@ class Interpreter:
             value = self._parse_override(stmt.name, raw, default)
         else:
             value = to_value(raw)
+            if _has_nan(value):
+                # Python callers can pass float("nan"); scripts never hold NaN
+                raise ParamError(f"-D {stmt.name}: NaN is not a value of the language",
+                                 stmt.span)
         if default is not None and type_name(value) != type_name(default):
             raise ParamError(
                 f"-D {stmt.name}: expected {type_name(default)} like the default "
@@ -1006,6 +1010,15 @@ def guarded_call(
             for w in caught:
                 if issubclass(w.category, CgdslWarning):
                     interp.warn(f"{name}: {w.message}", span)
+
+
+def _has_nan(value: Any, depth: int = 0) -> bool:
+    """Whether a number or (nested) list holds NaN."""
+    if isinstance(value, float):
+        return math.isnan(value)
+    if isinstance(value, tuple) and depth < 8:
+        return any(_has_nan(v, depth + 1) for v in value)
+    return False
 
 
 def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
