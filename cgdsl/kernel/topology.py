@@ -145,13 +145,22 @@ def topology_from_faces(
         sizes = np.fromiter((len(f) for f in faces), dtype=np.int64, count=len(faces))
         face_offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
         try:
-            face_vertices = (
-                np.fromiter((int(i) for f in faces for i in f), dtype=np.int64)
+            # read as floats first: int() truncated 0.5 silently and overflowed on INF
+            flat = (
+                np.fromiter((i for f in faces for i in f), dtype=np.float64)
                 if len(faces)
-                else np.zeros(0, np.int64)
+                else np.zeros(0)
             )
         except (TypeError, ValueError) as exc:
             raise TopologyError(f"face indices must be integers ({exc})") from None
+        whole = np.isfinite(flat) & (flat == np.round(flat)) & (np.abs(flat) < 2.0**62)
+        if not whole.all():
+            k = int(np.flatnonzero(~whole)[0])
+            face = int(np.searchsorted(face_offsets, k, side="right")) - 1
+            raise TopologyError(
+                f"face {face} has the index {flat[k]:g}; face indices must be whole numbers"
+            )
+        face_vertices = flat.astype(np.int64)
     assert face_offsets is not None and face_vertices is not None
     face_offsets = np.asarray(face_offsets, dtype=np.int64)
     face_vertices = np.asarray(face_vertices, dtype=np.int64)
@@ -186,14 +195,12 @@ def topology_from_faces(
     dup = np.flatnonzero(fs[1:] == fs[:-1])
     if len(dup):
         f = int(fs[dup[0]] // n_vertices)
-        raise TopologyError(f"face {f} is degenerate: vertex {int(fs[dup[0]] % n_vertices)} repeats")
+        v = int(fs[dup[0]] % n_vertices)
+        raise TopologyError(f"face {f} is degenerate: vertex {v} repeats")
 
-    # Directed half-edge keys: the same directed edge twice means either a non-manifold
-    # edge or two faces with opposite orientation.
-    dkey = v0 * n_vertices + v1
-    order = np.argsort(dkey, kind="stable")
-    ds = dkey[order]
-    dd = np.flatnonzero(ds[1:] == ds[:-1])
+    # Undirected half-edge keys, sorted once: a group of more than two half-edges is a
+    # non-manifold edge; a group of two running the same direction is two faces with
+    # opposite orientation.
     lo = np.minimum(v0, v1)
     hi = np.maximum(v0, v1)
     ukey = lo * n_vertices + hi
@@ -210,8 +217,13 @@ def topology_from_faces(
             f"non-manifold edge ({a}, {b}): shared by {counts[g]} faces "
             f"({', '.join(str(int(corner_face[h])) for h in hs)})"
         )
-    if len(dd):
-        h1, h2 = order[dd[0]], order[dd[0] + 1]
+    first = uorder[group_start]
+    second = np.where(counts == 2, uorder[np.minimum(group_start + 1, H - 1)], -1)
+    same_way = np.flatnonzero((second >= 0) & (v0[first] == v0[np.maximum(second, 0)]))
+    if len(same_way):
+        # report the smallest directed edge (v0, v1), as a sort of directed keys would
+        g = same_way[np.argmin(v0[first[same_way]] * n_vertices + v1[first[same_way]])]
+        h1, h2 = min(first[g], second[g]), max(first[g], second[g])
         raise TopologyError(
             f"inconsistent orientation: faces {int(corner_face[h1])} and {int(corner_face[h2])} "
             f"both run edge {int(v0[h1])} -> {int(v1[h1])} in the same direction"
@@ -219,9 +231,7 @@ def topology_from_faces(
     E = len(group_start)
     corner_edge = np.empty(H, dtype=np.int64)
     corner_edge[uorder] = np.repeat(np.arange(E, dtype=np.int64), counts)
-    edges = np.stack([lo[uorder[group_start]], hi[uorder[group_start]]], axis=1)
-    first = uorder[group_start]
-    second = np.where(counts == 2, uorder[np.minimum(group_start + 1, H - 1)], -1)
+    edges = np.stack([lo[first], hi[first]], axis=1)
     # Put the half-edge running edges[e,0] -> edges[e,1] first where it exists.
     swap = (second >= 0) & (v0[first] != edges[:, 0])
     edge_corners = np.stack([np.where(swap, second, first), np.where(swap, first, second)], axis=1)
@@ -241,9 +251,12 @@ def topology_from_faces(
     t = corner_twin[corner_prev]
     link = t >= 0
     g = sp.coo_matrix((np.ones(int(link.sum())), (idx[link], t[link])), shape=(H, H))
-    _, comp = connected_components(g, directed=False)
-    pair = np.unique(v0 * H + comp)
-    fans = np.bincount(pair // H, minlength=n_vertices)
+    n_comp, comp = connected_components(g, directed=False)
+    # links join corners of one vertex only, so each fan (component) has a single vertex:
+    # counting components per vertex needs no sort
+    comp_vertex = np.empty(n_comp, dtype=np.int64)
+    comp_vertex[comp] = v0
+    fans = np.bincount(comp_vertex, minlength=n_vertices)
     badv = np.flatnonzero(fans > 1)
     if len(badv):
         raise TopologyError(
