@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from subd_meshes import MESHES, grid_faces, torus_faces
 
+from cgdsl.errors import TopologyError
 from cgdsl.kernel.doo_sabin import doo_sabin_step, doo_sabin_weights
 from cgdsl.kernel.refine import Tags, dual_split, vertex_rings
 from cgdsl.kernel.topology import topology_from_faces
@@ -196,3 +197,37 @@ def test_matrix_equals_dense_face_by_face_assembly(name):
             assert (np.diff(cols) > 0).all()
         assert np.abs(S.toarray() - dense_doo_sabin(t)).max() < 1e-15
         t = step.topology
+
+
+def _directed_edges(face: list[int]) -> list[tuple[int, int]]:
+    return [(face[i], face[(i + 1) % len(face)]) for i in range(len(face))]
+
+
+@pytest.mark.parametrize("flip", [0, 3, 7, 14])
+def test_orientation_error_names_the_smallest_doubled_directed_edge(flip):
+    # topology_from_faces finds orientation errors from its one sort of undirected keys;
+    # the message must still name two faces that really run the same directed edge, the
+    # smallest such edge (u * V + v), counted here with a plain dictionary.
+    faces = torus_faces(5, 3)
+    faces[flip] = faces[flip][::-1]
+    n = 15
+    runs: dict[tuple[int, int], list[int]] = {}
+    for f, face in enumerate(faces):
+        for e in _directed_edges(face):
+            runs.setdefault(e, []).append(f)
+    doubled = sorted((u * n + v, u, v, fs) for (u, v), fs in runs.items() if len(fs) == 2)
+    _, u, v, fs = doubled[0]
+    with pytest.raises(TopologyError) as err:
+        topology_from_faces(faces=faces)
+    assert str(err.value) == (
+        f"inconsistent orientation: faces {fs[0]} and {fs[1]} both run edge {u} -> {v} "
+        "in the same direction"
+    )
+
+
+def test_orientation_error_prefers_directed_order_over_undirected_order():
+    # edge 3 -> 2 has the smaller undirected key (2, 3), edge 2 -> 5 the smaller directed
+    # key: the directed one is reported
+    faces = [[3, 2, 0], [3, 2, 1], [2, 5, 6], [2, 5, 7]]
+    with pytest.raises(TopologyError, match=r"faces 2 and 3 both run edge 2 -> 5"):
+        topology_from_faces(faces=faces)
