@@ -31,18 +31,18 @@ from cgdsl.kernel.bspline import BSplineSurface
 from cgdsl.kernel.flatness import rational_surface_depth, related_quadrilateral, surface_depth
 from cgdsl.kernel.intersect import IntersectionCurve, SurfaceIntersection, check_tolerance
 from cgdsl.kernel.intersect_march import (
-    _boundary_seeds,
+    _midpoints,
     _near_polyline,
     _refine_seeds,
+    _ro,
+    _seed_candidates,
+    delegate_to_subdivision,
     finish_traced,
     join_polylines,
-    loop_free_pairs,
-    undecided_regions,
 )
 from cgdsl.kernel.intersect_surfaces import (
     _diag,
     _flatness,
-    intersect_surfaces_subdivision,
     refine_pairs,
 )
 
@@ -301,28 +301,15 @@ def intersect_surfaces_difference(
     eps = _flatness(tol, diag, flatness)
     g1, g2 = DifferenceGrid(s1, eps), DifferenceGrid(s2, eps)
     stats: dict[str, int] = {"depth1": g1.depth, "depth2": g2.depth}
-    st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
-    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), int(undecided.sum())
-    regions = undecided_regions(s1, s2, st1, st2, pairs[undecided], tol, flatness)
+    cand, regions = _seed_candidates(s1, s2, tol, eps, flatness, stats)
     if regions is None:  # the surfaces (nearly) coincide over a large region
-        res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
-        res.stats["delegated_to_subdivision"] = 1
-        return res
-    cand = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1)
+        return delegate_to_subdivision(s1, s2, tol, flatness)
     curves: list[IntersectionCurve] = []
     seeds1 = seeds2 = np.zeros((0, 2))
     if cand is not None:
         seeds1, seeds2 = _refine_seeds(s1, s2, cand, np.arange(len(cand[0])), tol)
     stats["seeds"] = len(seeds1)
-    sp = (
-        0.5
-        * (
-            s1.evaluate(seeds1[:, 0], seeds1[:, 1]).reshape(-1, 3)
-            + s2.evaluate(seeds2[:, 0], seeds2[:, 1]).reshape(-1, 3)
-        )
-        if len(seeds1)
-        else np.zeros((0, 3))
-    )
+    sp = _midpoints(s1, s2, seeds1, seeds2)
     todo = np.ones(len(seeds1), bool)
     cell_size = diag / max(g1.grid + g2.grid)
     # Neighbouring related quadrilaterals do not meet exactly: accept a continuation that
@@ -404,9 +391,3 @@ def intersect_surfaces_difference(
     curves, joins = join_polylines(curves, max(10 * tol, cell_size))
     stats["seam_joins"] = joins
     return finish_traced(curves, regions, "difference", stats, max(20 * tol, 2 * eps))
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a

@@ -43,6 +43,7 @@ from cgdsl.kernel.intersect import (
 )
 from cgdsl.kernel.intersect_surfaces import (
     PatchStack,
+    _clip_domain,
     _diag,
     _flatness,
     _overlap,
@@ -77,11 +78,6 @@ def _to_params(x: np.ndarray, p: np.ndarray, ru: np.ndarray, rv: np.ndarray) -> 
     du = np.einsum("kd,kd->k", rel, np.cross(rv, n)) / nn
     dv = -np.einsum("kd,kd->k", rel, np.cross(ru, n)) / nn
     return np.stack([du, dv], 1)
-
-
-def _clip(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
-    (a, b), (c, d) = s.domain
-    return np.clip(uv, [a, c], [b, d])
 
 
 def sphere_transform(
@@ -133,8 +129,8 @@ def sphere_transform(
         step1 = _to_params(q, p1, u1, v1)
         step2 = _to_params(q, p2, u2, v2)
         good = ok & np.all(np.isfinite(step1), 1) & np.all(np.isfinite(step2), 1)
-        uv1[k[good]] = _clip(s1, uv1[k[good]] + step1[good])
-        uv2[k[good]] = _clip(s2, uv2[k[good]] + step2[good])
+        uv1[k[good]] = _clip_domain(s1, uv1[k[good]] + step1[good])
+        uv2[k[good]] = _clip_domain(s2, uv2[k[good]] + step2[good])
         active[k[~good]] = False  # parallel normals: the transform is undefined here
         used[k] += 1
     p1 = s1.evaluate(uv1[:, 0], uv1[:, 1]).reshape(-1, 3)
@@ -329,6 +325,39 @@ def _refine_seeds(s1, s2, cand, idx: np.ndarray, tol: float):
     return r1[ok], r2[ok]
 
 
+def _seed_candidates(s1, s2, tol: float, eps: float, flatness, stats: dict[str, int]):
+    """The start both tracers share: loop-free patch pairs (11.12), subdivision inside
+    the pairs loop detection left undecided, and the boundary seed candidates.
+
+    Returns (candidates or None, regions). regions is None when the surfaces (nearly)
+    coincide over a large region: the caller then hands the pair to
+    :func:`delegate_to_subdivision`.
+    """
+    st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
+    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), int(undecided.sum())
+    regions = undecided_regions(s1, s2, st1, st2, pairs[undecided], tol, flatness)
+    if regions is None:
+        return None, None
+    return _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1), regions
+
+
+def delegate_to_subdivision(s1, s2, tol: float, flatness) -> SurfaceIntersection:
+    """The subdivision method's result, marked in its stats as delegated by a tracer."""
+    res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
+    res.stats["delegated_to_subdivision"] = 1
+    return res
+
+
+def _midpoints(s1, s2, uv1: np.ndarray, uv2: np.ndarray) -> np.ndarray:
+    """(N, 3) points halfway between s1(uv1) and s2(uv2) (the refined seeds' positions)."""
+    if not len(uv1):
+        return np.zeros((0, 3))
+    return 0.5 * (
+        s1.evaluate(uv1[:, 0], uv1[:, 1]).reshape(-1, 3)
+        + s2.evaluate(uv2[:, 0], uv2[:, 1]).reshape(-1, 3)
+    )
+
+
 # --------------------------------------------------------------------------- tracing
 
 
@@ -371,7 +400,7 @@ def _trace(s1, s2, uv1, uv2, sign, step, tol, start_point, stats):
         n1 = uv1 + _to_params(h[None], *f1)[0]
         n2 = uv2 + _to_params(h[None], *f2)[0]
         out1, out2 = _outside(s1, n1), _outside(s2, n2)
-        c1, c2 = _clip(s1, n1[None])[0], _clip(s2, n2[None])[0]
+        c1, c2 = _clip_domain(s1, n1[None])[0], _clip_domain(s2, n2[None])[0]
         a1, a2, dist, _ = sphere_transform(s1, s2, c1[None], c2[None], tol * 0.5)
         stats["sphere_iterations"] = stats.get("sphere_iterations", 0) + 1
         if dist[0] >= tol * 0.5 or out1.any() or out2.any():
@@ -453,14 +482,9 @@ def intersect_surfaces_marching(
     eps = _flatness(tol, diag, flatness)
     step = float(step) if step is not None else diag / 64
     stats: dict[str, int] = {}
-    st1, st2, pairs, undecided = loop_free_pairs(s1, s2, eps + tol)
-    stats["loop_free_pairs"], stats["loop_undecided"] = len(pairs), int(undecided.sum())
-    regions = undecided_regions(s1, s2, st1, st2, pairs[undecided], tol, flatness)
+    cand, regions = _seed_candidates(s1, s2, tol, eps, flatness, stats)
     if regions is None:  # the surfaces (nearly) coincide over a large region
-        res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
-        res.stats["delegated_to_subdivision"] = 1
-        return res
-    cand = _boundary_seeds(s1, s2, st1, st2, pairs, tol, eps, levels=1)
+        return delegate_to_subdivision(s1, s2, tol, flatness)
     curves: list[IntersectionCurve] = []
     stats["seed_candidates"] = 0 if cand is None else len(cand[0])
     stats["seeds"] = 0
@@ -470,10 +494,7 @@ def intersect_surfaces_marching(
         alive[batch] = False
         seeds1, seeds2 = _refine_seeds(s1, s2, cand, batch, tol)
         stats["seeds"] += len(seeds1)
-        sp = 0.5 * (
-            s1.evaluate(seeds1[:, 0], seeds1[:, 1]).reshape(-1, 3)
-            + s2.evaluate(seeds2[:, 0], seeds2[:, 1]).reshape(-1, 3)
-        )
+        sp = _midpoints(s1, s2, seeds1, seeds2)
         todo = np.ones(len(seeds1), bool)
         for c in curves:  # seeds on curves traced from earlier batches
             todo &= ~_near_polyline(
