@@ -413,3 +413,74 @@ def test_odd_sources_are_clean_errors(tmp_path: Path, capsys: pytest.CaptureFixt
     assert_clean(ran, 1)
     head = ran.stderr.split("\n")[0]
     assert head.startswith(f"{script}:") and ": error: " in head, ran.stderr[:300]
+
+
+# ---------------------------------------------------------------------------------------
+# The Python API and the kernel entry points, below the language
+
+
+def test_python_api_refuses_nan_parameters(tmp_path: Path) -> None:
+    import cgdsl
+    from cgdsl.eval.evaluator import ParamError
+
+    script = tmp_path / "p.cg"
+    script.write_text("param w = 1;\nparam v = [1, 2];\nc = cube(w);\n")
+    for params in ({"w": float("nan")}, {"v": [1.0, float("nan")]}):
+        with pytest.raises(ParamError, match="NaN"):
+            cgdsl.run(script, params=params)
+    assert cgdsl.run(script, params={"w": 2.0}).params["w"] == 2.0
+
+
+CUBE_FACES = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+CUBE_POINTS = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1],
+               [0, 1, 1]]
+
+
+@pytest.mark.parametrize("faces", [[[0.5, 1, 2]], [[0, 1, 2], [0, 2, float("inf")]],
+                                   [[0, 1, 2], [2, 1, 1e300]], [[0, 1]], [[0, 0, 1]],
+                                   [[-1, 0, 1]], [], [[0, 1, 2], [0, 1, 2]],
+                                   [[0, 1, 2], [0, 1, 3], [0, 1, 4]], [["a", 1, 2]]])
+def test_topology_refuses_bad_faces(faces: list) -> None:
+    from cgdsl.errors import TopologyError
+    from cgdsl.kernel.topology import topology_from_faces
+
+    with pytest.raises(TopologyError):
+        topology_from_faces(faces=faces)
+
+
+@pytest.mark.parametrize("scheme", ["catmull-clark", "doo-sabin", "affine-frame",
+                                    "nu-catmull-clark", "nu-doo-sabin"])
+def test_schemes_refuse_broken_cages_built_in_python(scheme: str) -> None:
+    import numpy as np
+
+    import cgdsl.eval.builtins  # noqa: F401  (registers the schemes)
+    from cgdsl.errors import KernelError
+    from cgdsl.eval import surfaces
+    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.model import ControlMesh, frozen_array
+
+    topology = topology_from_faces(faces=CUBE_FACES)
+    points = np.array(CUBE_POINTS, dtype=np.float64)
+    with_nan = points.copy()
+    with_nan[3, 1] = np.nan
+    broken = [
+        ControlMesh(vertices=frozen_array(with_nan), topology=topology),
+        ControlMesh(vertices=frozen_array(points[:, :2]), topology=topology),
+        ControlMesh(vertices=frozen_array(points[:5]), topology=topology),
+        ControlMesh(vertices=frozen_array(points), topology=topology,
+                    weights=frozen_array(np.r_[0.0, np.ones(7)])),
+        ControlMesh(vertices=frozen_array(points), topology=topology,
+                    weights=frozen_array(np.r_[np.nan, np.ones(7)])),
+        ControlMesh(vertices=frozen_array(points), topology=topology,
+                    crease_edges=frozen_array(np.array([[0, 6]]), np.int64),
+                    crease_sharpness=frozen_array(np.array([1.0]))),
+    ]
+    if scheme.startswith("nu-"):
+        broken.append(ControlMesh(vertices=frozen_array(points), topology=topology,
+                                  knot_intervals={"edge": np.r_[np.nan, np.ones(11)]}))
+    for cage in broken:
+        with pytest.raises(KernelError):
+            surfaces.subdivide(cage, scheme, 1)
+    with pytest.raises(KernelError):
+        surfaces.subdivide(ControlMesh(vertices=frozen_array(points), topology=topology),
+                           scheme, 10**9)
