@@ -13,9 +13,12 @@ the topology's content, the scheme, its tags and its options, so that refining m
 vertices again costs only ``S @ X``. :func:`refine_levels` chains levels and caches the
 chain; :func:`stencil_table` composes it into one matrix (cached too).
 
-The fine topology of :func:`quad_split` builds its arrays on first use, and refinement
-runs without numpy's huge-page advice (see :func:`_no_hugepage_madvise`): both measured
-to cut the cold cost of deep levels.
+The fine topologies of both splits are written directly from the coarse arrays (twins
+and the sorted edge list known combinatorially: no sort of the fine edges, no
+re-validation) and build their arrays group by group on first use; their vertex rings are
+derived from the coarse rings. Refinement runs without numpy's huge-page advice (see
+:func:`_no_hugepage_madvise`). All measured to cut the cold cost of deep levels
+(bench/bench_subdivision.py, bench/bench_doo_sabin.py).
 
 Pure numpy/scipy; imports nothing but :mod:`cgdsl.errors` and the topology module.
 """
