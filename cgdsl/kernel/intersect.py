@@ -234,6 +234,28 @@ def _newton_curves(c1: BSplineCurve, c2: BSplineCurve, s, t, dim: int, iters: in
     return s, t, p1 - 0.5 * f, err, d1, d2
 
 
+def _halve_paired(
+    seg: np.ndarray, lo: np.ndarray, hi: np.ndarray, pairs: np.ndarray, side: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Split at their middle parameter the segments of one curve that are still paired.
+
+    ``side`` is the column of ``pairs`` naming that curve's segments. Returns the new
+    segment stack (all left halves, then all right halves), their parameter intervals and
+    the pairs, each remapped to both halves.
+    """
+    used, inv = np.unique(pairs[:, side], return_inverse=True)
+    left, right = split_curves(seg[used])
+    mid = 0.5 * (lo[used] + hi[used])
+    to_left, to_right = pairs.copy(), pairs.copy()
+    to_left[:, side], to_right[:, side] = inv, inv + len(used)
+    return (
+        np.concatenate([left, right]),
+        np.r_[lo[used], mid],
+        np.r_[mid, hi[used]],
+        np.concatenate([to_left, to_right]),
+    )
+
+
 def intersect_curves(c1: BSplineCurve, c2: BSplineCurve, tol: float = 1e-6) -> CurveIntersection:
     """All intersections of two B-spline curves (algorithm 11.6.1).
 
@@ -279,26 +301,10 @@ def intersect_curves(c1: BSplineCurve, c2: BSplineCurve, tol: float = 1e-6) -> C
                 f"{max(level1, level2)}: the curves overlap over a long stretch; use a larger tol"
             )
         if split1:
-            used, inv = np.unique(pairs[:, 0], return_inverse=True)
-            left, right = split_curves(seg1[used])
-            mid = 0.5 * (lo1[used] + hi1[used])
-            seg1 = np.concatenate([left, right])
-            lo1, hi1 = np.r_[lo1[used], mid], np.r_[mid, hi1[used]]
-            k = len(used)
-            pairs = np.concatenate(
-                [np.stack([inv, pairs[:, 1]], 1), np.stack([inv + k, pairs[:, 1]], 1)]
-            )
+            seg1, lo1, hi1, pairs = _halve_paired(seg1, lo1, hi1, pairs, 0)
             level1 += 1
         if split2:
-            used, inv = np.unique(pairs[:, 1], return_inverse=True)
-            left, right = split_curves(seg2[used])
-            mid = 0.5 * (lo2[used] + hi2[used])
-            seg2 = np.concatenate([left, right])
-            lo2, hi2 = np.r_[lo2[used], mid], np.r_[mid, hi2[used]]
-            k = len(used)
-            pairs = np.concatenate(
-                [np.stack([pairs[:, 0], inv], 1), np.stack([pairs[:, 0], inv + k], 1)]
-            )
+            seg2, lo2, hi2, pairs = _halve_paired(seg2, lo2, hi2, pairs, 1)
             level2 += 1
 
     empty = CurveIntersection(
