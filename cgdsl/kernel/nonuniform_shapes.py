@@ -129,18 +129,8 @@ def nurbs_torus_cage(R: float, r: float, scheme: str = "nu-catmull-clark") -> Ra
         raise ParameterError(f"torus needs 0 < r < R, got R={R}, r={r}")
     degree = _degree(scheme)
     tube, wt, dt = rational_circle(degree)  # rows j: around the tube
-    ring, wr, dr = rational_circle(degree)  # columns k: around the axis
-    x = R + r * tube[:, 0]
-    z = r * tube[:, 1]
-    P = np.stack(
-        [x[:, None] * ring[None, :, 0], x[:, None] * ring[None, :, 1], np.repeat(z[:, None],
-                                                                               len(ring), 1)],
-        axis=-1,
-    ).reshape(-1, 3)
-    W = (wt[:, None] * wr[None, :]).ravel()
-    topo = _grid(len(tube), len(ring), True)
-    d = _cyclic_intervals(topo, len(ring), dt, dr, degree, rows_periodic=True)
-    return RationalCage(P, W, topo, d, scheme)
+    profile = np.stack([R + r * tube[:, 0], r * tube[:, 1]], axis=1)
+    return _revolved_cage(profile, wt, dt, degree, True, scheme)
 
 
 def nurbs_sphere_cage(R: float, scheme: str = "nu-catmull-clark") -> RationalCage:
@@ -150,18 +140,31 @@ def nurbs_sphere_cage(R: float, scheme: str = "nu-catmull-clark") -> RationalCag
         raise ParameterError(f"sphere needs R > 0, got {R}")
     degree = _degree(scheme)
     prof, wp, dp = rational_circle(degree, quarters=2, closed=False)  # south -> north
-    ring, wr, dr = rational_circle(degree)
-    x = R * prof[:, 0]
-    z = R * prof[:, 1]
-    x[np.abs(x) < 1e-15] = 0.0
+    profile = R * prof
+    profile[np.abs(profile[:, 0]) < 1e-15, 0] = 0.0  # the poles sit exactly on the axis
+    return _revolved_cage(profile, wp, dp, degree, False, scheme)
+
+
+def _revolved_cage(
+    profile: np.ndarray,
+    weights: np.ndarray,
+    intervals: np.ndarray,
+    degree: int,
+    rows_periodic: bool,
+    scheme: str,
+) -> RationalCage:
+    """The cage of a rational profile (x, z) rows, with its weights and knot intervals,
+    swept round the z axis by an exact rational circle (columns)."""
+    ring, wr, dr = rational_circle(degree)  # columns k: around the axis
+    x, z = profile[:, 0], profile[:, 1]
     P = np.stack(
         [x[:, None] * ring[None, :, 0], x[:, None] * ring[None, :, 1], np.repeat(z[:, None],
                                                                                len(ring), 1)],
         axis=-1,
     ).reshape(-1, 3)
-    W = (wp[:, None] * wr[None, :]).ravel()
-    topo = _grid(len(prof), len(ring), False)
-    d = _cyclic_intervals(topo, len(ring), dp, dr, degree, rows_periodic=False)
+    W = (weights[:, None] * wr[None, :]).ravel()
+    topo = _grid(len(profile), len(ring), rows_periodic)
+    d = _cyclic_intervals(topo, len(ring), intervals, dr, degree, rows_periodic=rows_periodic)
     return RationalCage(P, W, topo, d, scheme)
 
 
