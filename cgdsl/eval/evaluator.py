@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import operator
 import os
 import sys
 import time
@@ -195,6 +196,16 @@ class Env:
 
 
 _MISSING = object()
+
+#: The comparison operators of the grammar (COMP_OP), for numbers and strings.
+_COMPARISONS: dict[str, Callable[[Any, Any], bool]] = {
+    "==": operator.eq,
+    "!=": operator.ne,
+    "<": operator.lt,
+    "<=": operator.le,
+    ">": operator.gt,
+    ">=": operator.ge,
+}
 
 
 @dataclass
@@ -880,17 +891,7 @@ class Interpreter:
         right = self.eval(node.right, env)
         op = node.op
         if type(left) is float and type(right) is float:
-            if op == "==":
-                return left == right
-            if op == "!=":
-                return left != right
-            if op == "<":
-                return left < right
-            if op == "<=":
-                return left <= right
-            if op == ">":
-                return left > right
-            return left >= right
+            return _COMPARISONS[op](left, right)
         if op == "==":
             return _equal(left, right)
         if op == "!=":
@@ -903,13 +904,7 @@ class Interpreter:
             raise EvalError(
                 f"cannot compare {_article(type_name(left))} and {_article(type_name(right))} "
                 f"with `{op}`", node.span, "`<`, `<=`, `>`, `>=` compare numbers or strings")
-        if op == "<":
-            return a < b
-        if op == "<=":
-            return a <= b
-        if op == ">":
-            return a > b
-        return a >= b
+        return _COMPARISONS[op](a, b)
 
     def _binary(self, node: ast.Binary, env: Env) -> Any:
         left = self.eval(node.left, env)
