@@ -163,17 +163,43 @@ def transform(value: Any, m: np.ndarray) -> Any:
         # The exact curve (if any) is not transformed here: drop it rather than lie.
         return dataclasses.replace(value, points=frozen_array(out), exact=None)
     if isinstance(value, ControlMesh):
-        flip = np.linalg.det(m[:3, :3]) < 0
-        if flip:
-            raise GeometryError(
-                "mirroring a control mesh would reverse its faces; mirror the built solid"
-            )
-        return dataclasses.replace(value, vertices=frozen_array(_apply(m, value.vertices)))
+        moved = dataclasses.replace(value, vertices=frozen_array(_apply(m, value.vertices)))
+        if np.linalg.det(m[:3, :3]) < 0:
+            # A reflection turns outward faces inward: list every face the other way round.
+            return _reversed_faces(moved)
+        return moved
     if isinstance(value, Surface):
         return dataclasses.replace(
             value, cage=transform(value.cage, m), mesh=transform(value.mesh, m)
         )
     raise GeometryError(f"cannot transform a {type(value).__name__}")
+
+
+def _reversed_faces(mesh: ControlMesh) -> ControlMesh:
+    """The same mesh with every face listed in the opposite order (first vertex kept).
+
+    Per-edge data (creases, per-edge knot intervals) are unchanged: the edge set and its
+    sorted order are the same. Per-corner data cannot follow a reversal (a corner's
+    outgoing edge becomes its incoming one), so meshes carrying it are refused.
+    """
+    from cgdsl.kernel.topology import topology_from_faces
+
+    per_corner = [k for k in (mesh.knot_intervals or {}) if k != "edge"]
+    if per_corner or mesh.face_params:
+        raise GeometryError(
+            "mirroring a control mesh with per-corner data (Doo-Sabin knot intervals or "
+            "cutting parameters) is not supported; mirror the built solid"
+        )
+    top = mesh.topology
+    sizes = top.face_sizes
+    start = np.repeat(top.face_offsets[:-1], sizes)
+    k = np.arange(top.n_corners) - start
+    n = np.repeat(sizes, sizes)
+    order = start + (n - k) % n
+    flipped = topology_from_faces(
+        top.face_offsets, top.face_vertices[order], n_vertices=top.n_vertices, allow_isolated=True
+    )
+    return dataclasses.replace(mesh, topology=flipped)
 
 
 def translate(v: Any, value: Any) -> Any:

@@ -94,8 +94,9 @@ def test_cages_and_surfaces_move_with_their_tags():
     turned = T.rotate([0, 0, 90], surf)
     np.testing.assert_allclose(turned.mesh.vertices[:, 0], -surf.mesh.vertices[:, 1], atol=1e-15)
     np.testing.assert_allclose(turned.cage.vertices[:, 1], surf.cage.vertices[:, 0], atol=1e-15)
-    with pytest.raises(GeometryError, match="mirror the built solid"):
-        T.mirror([1, 0, 0], cage)
+    flipped = T.mirror([1, 0, 0], cage)
+    assert flipped.topology.n_edges == cage.topology.n_edges  # same edges, faces reversed
+    np.testing.assert_array_equal(flipped.topology.edges, cage.topology.edges)
 
 
 def test_overflowing_transforms_are_geometry_errors_not_numpy_warnings():
@@ -110,3 +111,50 @@ def test_overflowing_transforms_are_geometry_errors_not_numpy_warnings():
             T.scale(1e308, P.box(1))
         with pytest.raises(GeometryError, match="singular"):
             T.scale(1e-300, P.box(1))
+
+
+def test_mirrored_cage_subdivides_to_the_mirrored_surface():
+    """Reflection commutes with Catmull-Clark (the rules are symmetric), and the mirrored
+    cage keeps its faces outward (positive volume), creases included."""
+    import trimesh
+
+    from cgdsl.eval.surfaces import subdivide
+    from cgdsl.geometry.meshes import to_solid
+    from cgdsl.geometry.transforms import mirror, mirror_matrix
+    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.model import ControlMesh, frozen_array
+
+    faces = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+    v = np.array([[0, 0, 0], [2, 0, 0], [2, 1, 0], [0, 1, 0],
+                  [0, 0, 1], [2, 0, 1], [2, 1, 1.5], [0, 1, 1]], float)
+    cage = ControlMesh(frozen_array(v), topology_from_faces(faces=faces),
+                       crease_edges=frozen_array([[0, 1], [1, 2]], np.int64),
+                       crease_sharpness=frozen_array([np.inf, np.inf]))
+    m = mirror_matrix([1, 0, 0])
+    a = subdivide(mirror([1, 0, 0], cage), "catmull-clark", 3)
+    b = subdivide(cage, "catmull-clark", 3)
+    mirrored_b = b.mesh.vertices @ m[:3, :3].T
+    _same_point_sets(a.mesh.vertices, mirrored_b)
+    sa, sb = to_solid(a), to_solid(b)
+    ta = trimesh.Trimesh(sa.vertices, sa.triangles, process=False)
+    tb = trimesh.Trimesh(sb.vertices, sb.triangles, process=False)
+    assert ta.is_watertight and ta.is_winding_consistent
+    assert ta.volume > 0 and np.isclose(ta.volume, tb.volume, rtol=1e-12)
+    # A surface value mirrors the same way.
+    s = mirror([1, 0, 0], b)
+    np.testing.assert_allclose(s.mesh.vertices, mirrored_b, atol=1e-12)  # moved in place
+    assert trimesh.Trimesh(*_tri(to_solid(s)), process=False).volume > 0
+
+
+def _same_point_sets(p, q):
+    # Fine vertices come in the order of the (reversed) fine faces: compare as sets.
+    from scipy.spatial import cKDTree
+
+    assert p.shape == q.shape
+    d, _ = cKDTree(q).query(p)
+    e, _ = cKDTree(p).query(q)
+    assert max(d.max(), e.max()) < 1e-12
+
+
+def _tri(solid):
+    return solid.vertices, solid.triangles
