@@ -608,7 +608,8 @@ def _nonfinite(value: Any, depth: int = 0, inf_given: bool = True) -> str | None
             if where:
                 return where
         return None
-    for attr in ("points", "vertices", "weights", "mesh", "poles", "control_points"):
+    for attr in ("points", "vertices", "weights", "mesh", "poles", "control_points", "origin",
+                 "normal", "knots"):
         sub = getattr(value, attr, None) if not isinstance(value, (str, bytes)) else None
         if sub is None or callable(sub):
             continue

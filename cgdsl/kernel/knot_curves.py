@@ -508,7 +508,15 @@ def to_bspline(curve: KnotCurve) -> BSplineCurve:
 
 
 def polygon_error_bound(curve: KnotCurve) -> float:
-    """A guaranteed bound on the distance between the polygon and the curve (module doc)."""
+    """A guaranteed bound on the distance between the polygon and the curve (module doc).
+
+    INF when the coordinates are too large for the bound to be computed (overflow).
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _polygon_error_bound(curve)
+
+
+def _polygon_error_bound(curve: KnotCurve) -> float:
     p = curve.degree
     x, t, a, b = _representation(curve, p + 2)
     m = x.shape[0]
@@ -541,7 +549,9 @@ def polygon_error_bound(curve: KnotCurve) -> float:
         for c in range(rows.shape[0]):
             diff = rows[c, jc] - p0[c] - offset * slope[c]
             dev2 += diff * diff
-        bound = max(bound, float(np.sqrt(dev2[ok].max())))
+        d = float(np.sqrt(dev2[ok].max()))
+        # NaN (overflow at huge coordinates) must not be dropped by max(): no bound then
+        bound = math.inf if math.isnan(d) else max(bound, d)
     if curve.weights is not None:
         # The bound above is in homogeneous space, |L_H(t) - C_H(t)| <= delta. Segments
         # project to segments, so the Cartesian polygon is the projection of L_H, and

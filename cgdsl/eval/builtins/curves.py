@@ -110,10 +110,11 @@ def _polyline(points: np.ndarray, closed: bool) -> np.ndarray:
     """
     p = np.asarray(points)
     scale = 1e-12 * max(1.0, float(np.abs(p).max()))
-    step = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    # hypot scales (no overflow warning at coordinates near 1e300)
+    step = np.hypot.reduce(np.diff(p, axis=0), axis=1)
     keep = np.concatenate([[True], step > scale])
     q = p[keep]
-    if closed and len(q) > 1 and np.linalg.norm(q[-1] - q[0]) <= scale:
+    if closed and len(q) > 1 and float(np.hypot.reduce(q[-1] - q[0])) <= scale:
         q = q[:-1]
     return frozen_array(q)
 

@@ -173,6 +173,9 @@ def plane(
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise ctx.error("`origin` must be a finite 3D point", arg="origin")
     else:
+        if not np.isfinite(offset):
+            # n * INF put NaN (0 * INF) into the origin
+            raise ctx.error(f"`offset` must be finite, got {offset}", arg="offset")
         o = n * float(offset)
     return Plane(frozen_array(o), frozen_array(n))
 
