@@ -160,8 +160,9 @@ def transform(value: Any, m: np.ndarray) -> Any:
             out = p3[:, :2] if planar else p3
         else:
             out = _apply(m, p)
-        # The exact curve (if any) is not transformed here: drop it rather than lie.
-        return dataclasses.replace(value, points=frozen_array(out), exact=None)
+        return dataclasses.replace(
+            value, points=frozen_array(out), exact=_transformed_curve(value.exact, m, out.shape[1])
+        )
     if isinstance(value, ControlMesh):
         moved = dataclasses.replace(value, vertices=frozen_array(_apply(m, value.vertices)))
         if np.linalg.det(m[:3, :3]) < 0:
@@ -173,6 +174,21 @@ def transform(value: Any, m: np.ndarray) -> Any:
             value, cage=transform(value.cage, m), mesh=transform(value.mesh, m)
         )
     raise GeometryError(f"cannot transform a {type(value).__name__}")
+
+
+def _transformed_curve(curve: Any, m: np.ndarray, dim: int) -> Any:
+    """The exact B-spline moved by ``m``: B-splines (rational ones too, weights kept) are
+    affinely invariant, so transforming the control points transforms the curve exactly."""
+    if curve is None:
+        return None
+    from cgdsl.kernel.bspline import BSplineCurve
+
+    if not isinstance(curve, BSplineCurve):
+        return None  # unknown kind of curve: drop it rather than lie
+    p = np.asarray(curve.points, dtype=np.float64)
+    p3 = np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
+    q = _apply(m, p3)[:, :dim]
+    return BSplineCurve(curve.degree, curve.knots, q, curve.weights)
 
 
 def _reversed_faces(mesh: ControlMesh) -> ControlMesh:

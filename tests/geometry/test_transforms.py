@@ -158,3 +158,35 @@ def _same_point_sets(p, q):
 
 def _tri(solid):
     return solid.vertices, solid.triangles
+
+
+def test_exact_curves_follow_affine_transforms():
+    """B-splines are affinely invariant: the moved exact curve equals the scipy B-spline of
+    the moved control polygon (periodic uniform quadratic for Chaikin)."""
+    from scipy.interpolate import BSpline
+
+    import cgdsl
+
+    square = np.array([[0, 0], [4, 0], [4, 3], [0, 3]], float)
+
+    r = cgdsl.run_source(
+        "c = chaikin(polygon([[0, 0], [4, 0], [4, 3], [0, 3]]), levels = 3);"
+        "m = translate([1, 2, 5]) rotate([30, 0, 40]) c;"
+    )
+    moved = r.names["m"]
+    assert moved.exact is not None and moved.exact.points.shape[1] == 3
+    M = T.translation_matrix([1, 2, 5]) @ T.rotation_matrix([30, 0, 40])
+    P = np.column_stack([square, np.zeros(4), np.ones(4)]) @ M.T
+    Pw = np.vstack([P[:, :3], P[:2, :3]])
+    ref = BSpline(np.arange(len(Pw) + 3, dtype=float), Pw, 2)
+    t0, t1 = moved.exact.domain
+    ts = np.linspace(t0, t1, 101)
+    ours = moved.exact.evaluate(ts)
+    dense = ref(np.linspace(2, 6, 20001))
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(dense).query(ours)
+    assert d.max() < 2e-3  # dense spacing ~ 7e-4 along a 14-unit curve
+    # and the transformed polygon still lies within its error bound of the exact curve
+    d2, _ = cKDTree(moved.exact.evaluate(np.linspace(t0, t1, 20001))).query(moved.points)
+    assert d2.max() <= r.names["c"].error_bound + 1e-9
