@@ -79,7 +79,9 @@ class ControlMesh:
     vertices: np.ndarray
     topology: Any
     weights: np.ndarray | None = None
-    crease_edges: np.ndarray = field(default_factory=lambda: frozen_array(np.zeros((0, 2)), np.int64))
+    crease_edges: np.ndarray = field(
+        default_factory=lambda: frozen_array(np.zeros((0, 2)), np.int64)
+    )
     crease_sharpness: np.ndarray = field(default_factory=lambda: frozen_array(np.zeros(0)))
     corner_vertices: np.ndarray = field(default_factory=lambda: frozen_array(np.zeros(0), np.int64))
     corner_sharpness: np.ndarray = field(default_factory=lambda: frozen_array(np.zeros(0)))
