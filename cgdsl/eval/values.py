@@ -95,6 +95,12 @@ def is_number(value: Any) -> bool:
     )
 
 
+def is_whole(value: Any) -> bool:
+    """True for a script number that is a whole number within int64: safe for int() and
+    numpy index arrays (INF and 1e300 are numbers, but overflow there)."""
+    return is_number(value) and abs(value) < 2**62 and float(value).is_integer()
+
+
 def type_name(value: Any) -> str:
     """The script-level type name of ``value`` ("number", "list", "Polygon"...)."""
     if value is None:

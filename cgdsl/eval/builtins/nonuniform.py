@@ -35,7 +35,7 @@ import numpy as np
 from cgdsl.eval import nonuniform_io  # noqa: F401  (registers the nu-* schemes)
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number, show
+from cgdsl.eval.values import is_number, is_whole, show
 from cgdsl.kernel import nonuniform as nu
 from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage
 from cgdsl.model import ControlMesh, Surface, frozen_array
@@ -48,11 +48,6 @@ def _interval(ctx: Ctx, v: float, name: str) -> float:
     if not math.isfinite(v) or v < 0:
         raise ctx.error(f"`{name}` must be a finite number >= 0, got {v}", arg=name)
     return float(v)
-
-
-def _whole(v: Any) -> bool:
-    """A whole number within int64 (INF or 1e300 overflow int() and numpy)."""
-    return is_number(v) and abs(v) < 2**62 and float(v).is_integer()
 
 
 def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> np.ndarray:
@@ -70,15 +65,14 @@ def _edge_ids(ctx: Ctx, cage: ControlMesh, edges: Any, name: str = "edges") -> n
     ids = []
     for k, item in enumerate(edges):
         if is_number(item):
-            if not (abs(item) < 2**62 and float(item).is_integer()) or not (
-                    0 <= int(item) < t.n_edges):
+            if not is_whole(item) or not 0 <= int(item) < t.n_edges:
                 raise ctx.error(
                     f"`{name}`: item {k}: edge index {item} does not exist (the cage has "
                     f"{t.n_edges} edges)",
                     arg=name,
                 )
             ids.append(int(item))
-        elif isinstance(item, tuple) and len(item) == 2 and all(_whole(v) for v in item):
+        elif isinstance(item, tuple) and len(item) == 2 and all(is_whole(v) for v in item):
             i, j = int(item[0]), int(item[1])
             e = int(t.edge_index(np.array([[i, j]]))[0])
             if e < 0 or float(item[0]) != i or float(item[1]) != j:
@@ -141,7 +135,7 @@ def knots_at(ctx: Ctx, cage: ControlMesh, pairs: list, interval: float) -> Contr
     if len(pairs) == 2 and all(is_number(v) for v in pairs):
         pairs = (pairs,)
     for k, p in enumerate(pairs):
-        if not (isinstance(p, tuple) and len(p) == 2 and all(_whole(v) for v in p)):
+        if not (isinstance(p, tuple) and len(p) == 2 and all(is_whole(v) for v in p)):
             raise ctx.error(f"`pairs`: item {k} must be a pair [i, j] of vertex indices",
                             arg="pairs")
         i, j = int(p[0]), int(p[1])
@@ -163,8 +157,7 @@ member(ControlMesh, "knots_at")(knots_at)
 def edge_loop(ctx: Ctx, cage: ControlMesh, start: list) -> tuple:
     """Vertices of the edge loop starting along edge [i, j]."""
     t = cage.topology
-    if not (isinstance(start, tuple) and len(start) == 2 and all(
-            is_number(v) and abs(v) < 2**62 and float(v).is_integer() for v in start)):
+    if not (isinstance(start, tuple) and len(start) == 2 and all(is_whole(v) for v in start)):
         raise ctx.error("`start` must be a pair [i, j] of joined vertices", arg="start")
     i, j = int(start[0]), int(start[1])
     if t.edge_index(np.array([[i, j]]))[0] < 0:
@@ -202,8 +195,7 @@ def edges_across(ctx: Ctx, cage: ControlMesh, vertices: list) -> tuple:
     t = cage.topology
     inside = np.zeros(t.n_vertices, dtype=bool)
     for k, v in enumerate(vertices):
-        if not is_number(v) or not (abs(v) < 2**62 and float(v).is_integer()) or not (
-                0 <= int(v) < t.n_vertices):
+        if not is_whole(v) or not 0 <= int(v) < t.n_vertices:
             raise ctx.error(f"`vertices`: item {k}: no vertex {show(v, 60)}", arg="vertices")
         inside[int(v)] = True
     e = t.edges

@@ -31,7 +31,7 @@ import numpy as np
 
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
-from cgdsl.eval.values import is_number, show
+from cgdsl.eval.values import is_number, is_whole, show
 from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
@@ -44,8 +44,7 @@ def _int_list(ctx: Ctx, value: Any, name: str) -> np.ndarray:
         raise ctx.error(f"`{name}` must be a list of vertex indices", arg=name)
     out = []
     for i, v in enumerate(value):
-        # whole and within int64 (INF or 1e300 overflowed int() / numpy)
-        if not is_number(v) or not (abs(v) < 2**62 and float(v).is_integer()):
+        if not is_whole(v):
             raise ctx.error(f"`{name}`: item {i} must be a whole number, got {show(v, 60)}",
                             arg=name)
         out.append(int(v))
@@ -62,7 +61,7 @@ def _pairs(ctx: Ctx, value: Any, name: str) -> np.ndarray:
         if not (isinstance(p, tuple) and len(p) == 2 and all(is_number(v) for v in p)):
             raise ctx.error(f"`{name}`: item {k} must be a pair [i, j], got {show(p, 60)}",
                             arg=name)
-        if any(not (abs(v) < 2**62 and float(v).is_integer()) for v in p):
+        if not all(is_whole(v) for v in p):
             raise ctx.error(f"`{name}`: item {k} must hold whole numbers, got {show(p, 60)}",
                             arg=name)
         out.append((int(p[0]), int(p[1])))
@@ -214,10 +213,7 @@ def cage_from_faces(ctx: Ctx, points: list, faces: list) -> ControlMesh:
         raise BudgetError(f"cage: {len(faces):,} faces is over the cage budget")
     flist = []
     for k, f in enumerate(faces):
-        # finite and in int64 range before int(): INF or 1e300 overflowed in int()/numpy
-        if not isinstance(f, tuple) or not all(
-            is_number(v) and abs(v) < 2**62 and float(v).is_integer() for v in f
-        ):
+        if not isinstance(f, tuple) or not all(is_whole(v) for v in f):
             raise ctx.error(f"`faces`: face {k} must be a list of whole numbers", arg="faces")
         flist.append([int(v) for v in f])
     topo = topology_from_faces(faces=flist, n_vertices=len(P))
