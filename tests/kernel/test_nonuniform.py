@@ -171,27 +171,6 @@ def _ds_slots(topo, ids, du, dv, periodic):
     return slots
 
 
-def _ds_grid_ids(topo, ids, periodic):
-    """Grid positions (2m, 2n) of the fine vertices (= coarse corners) of one DS step."""
-    m, n = ids.shape
-    pos = {int(ids[a, b]): (a, b) for a in range(m) for b in range(n)}
-    M = 2 * m if periodic else 2 * (m - 1)
-    N = 2 * n if periodic else 2 * (n - 1)
-    out = np.full((M, N), -1, dtype=np.int64)
-    def low(values, size):  # the first of two cyclically consecutive grid indices
-        x, y = sorted(set(values))
-        return x if (x + 1) % size == y else y
-
-    for f, face in enumerate(topo.faces()):
-        a0 = low([pos[v][0] for v in face], m)
-        b0 = low([pos[v][1] for v in face], n)
-        for i, v in enumerate(face):
-            a, b = pos[v]
-            out[2 * a0 + (a != a0), 2 * b0 + (b != b0)] = topo.face_offsets[f] + i
-    assert (out >= 0).all()
-    return out
-
-
 @pytest.mark.parametrize("seed", [1, 2])
 def test_nuds_periodic_grid_is_biquadratic_midpoint_insertion(seed):
     m, n = 6, 5
@@ -200,13 +179,13 @@ def test_nuds_periodic_grid_is_biquadratic_midpoint_insertion(seed):
     slots = _ds_slots(topo, ids, du, dv, True)
     steps = nu.nu_refine(topo, nu.NU_DS, slots, 2)
     X = P.reshape(-1, 3)
-    ids1 = _ds_grid_ids(topo, ids, True)
+    ids1 = ref.ds_split_ids(topo, ids, True)
     X1 = steps[0].matrix @ X
     R1 = ref.tensor(P, lambda c: ref.refine_periodic(c, du, 2),
                     lambda c: ref.refine_periodic(c, dv, 2))
     np.testing.assert_allclose(X1[ids1], R1, atol=1e-12, rtol=0)
     # level 2 with the scheme's own fine intervals (18.7.10)
-    ids2 = _ds_grid_ids(steps[0].topology, ids1, True)
+    ids2 = ref.ds_split_ids(steps[0].topology, ids1, True)
     X2 = steps[1].matrix @ X1
     # quadratic midpoint insertion: Q_2a owns half of P_a's span, Q_2a+1 half of P_a+1's
 
@@ -230,7 +209,7 @@ def test_nuds_open_grid_boundary_none_is_insertion_on_the_domain():
     X1 = st.matrix @ P.reshape(-1, 3)
     R1 = ref.tensor(P, lambda c: ref.refine_open_quadratic(c, du),
                     lambda c: ref.refine_open_quadratic(c, dv))
-    np.testing.assert_allclose(X1[_ds_grid_ids(topo, ids, False)], R1, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(X1[ref.ds_split_ids(topo, ids, False)], R1, atol=1e-12, rtol=0)
 
 
 def test_nuds_chaikin_boundary_is_nu_quadratic_of_the_boundary():
