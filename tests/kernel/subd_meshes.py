@@ -1,6 +1,13 @@
 """Small meshes shared by the subdivision tests."""
 
+import numpy as np
+
+#: The unit cube; faces counter-clockwise seen from outside (positive volume).
 CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+CUBE_POINTS = np.array(
+    [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
+    float,
+)
 
 
 def grid_faces(nx: int, ny: int) -> list[list[int]]:
@@ -22,6 +29,19 @@ def torus_faces(nu: int, nv: int) -> list[list[int]]:
         for i in range(nu)
         for j in range(nv)
     ]
+
+
+def torus_cage(
+    nu: int = 16, nv: int = 8, R: float = 3.0, r: float = 1.0
+) -> tuple[np.ndarray, list[list[int]]]:
+    """Points on a torus about z (vertex i * nv + j at angles 2 pi i / nu round the axis,
+    2 pi j / nv round the tube) and the :func:`torus_faces` quads."""
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
+    P = np.stack(
+        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
+    ).reshape(-1, 3)
+    return P, torus_faces(nu, nv)
 
 
 # a mixed mesh: quads, a triangle, a pentagon, a boundary, an extraordinary vertex

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.interpolate as si
-from subd_meshes import CUBE, MESHES, MIXED, grid_faces, torus_faces
+from subd_meshes import CUBE, CUBE_POINTS, MESHES, MIXED, grid_faces, torus_faces
 
 from cgdsl.errors import BudgetError, ParameterError
 from cgdsl.kernel.limit import a_n, limit_frames, subdominant_eigenvalue
@@ -238,10 +238,7 @@ def test_euler_characteristic_and_closedness_preserved(name):
 
 def test_closed_cage_stays_watertight_and_outward():
     trimesh = pytest.importorskip("trimesh")
-    X = np.array(
-        [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
-        float,
-    )
+    X = CUBE_POINTS
     t = topology_from_faces(faces=CUBE)
     steps = refine_levels(t, "catmull-clark", 3)
     P = subdivide_points(steps, X)

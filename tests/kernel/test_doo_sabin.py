@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from subd_meshes import CUBE, MESHES, MIXED
+from subd_meshes import CUBE, CUBE_POINTS, MESHES, MIXED
 from test_catmull_clark import bspline_surface, grid_net
 
 from cgdsl.errors import ParameterError
@@ -93,10 +93,7 @@ def test_topology_and_rows(name):
 
 def test_closed_cage_watertight():
     trimesh = pytest.importorskip("trimesh")
-    X = np.array(
-        [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
-        float,
-    )
+    X = CUBE_POINTS
     t = topology_from_faces(faces=CUBE)
     steps = refine_levels(t, "doo-sabin", 3)
     P = subdivide_points(steps, X)

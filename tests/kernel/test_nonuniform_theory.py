@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from subd_meshes import CUBE
 
 from cgdsl.errors import BudgetError, GeometryError, ParameterError, TopologyError
 from cgdsl.kernel import nonuniform as nu
@@ -63,9 +64,6 @@ def test_refine_registry_and_cache():
 
 
 # ---------------------------------------------------------------- bad input
-
-CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
-
 
 @pytest.mark.parametrize("bad", [-1.0, np.nan, np.inf])
 def test_bad_interval_values_name_the_edge(bad):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import subd_meshes
 from scipy.interpolate import BSpline
 
 from cgdsl.errors import GeometryError, ParameterError
@@ -25,22 +26,9 @@ from cgdsl.kernel.topology import topology_from_faces
 
 
 def torus_cage(nu=16, nv=8, R=3.0, r=1.0, noise=0.0, seed=0):
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
-    P = np.stack(
-        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
-    ).reshape(-1, 3)
-    P = P + np.random.default_rng(seed).normal(scale=noise, size=P.shape)
-
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    faces = [
-        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
-        for i in range(nu)
-        for j in range(nv)
-    ]
-    return P, faces
+    """subd_meshes.torus_cage, its points moved by normal noise of scale ``noise``."""
+    P, faces = subd_meshes.torus_cage(nu, nv, R, r)
+    return P + np.random.default_rng(seed).normal(scale=noise, size=P.shape), faces
 
 
 def grid_cage(nx=6, ny=5, seed=1):

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from subd_meshes import CUBE
 
 from cgdsl.errors import TopologyError
 from cgdsl.kernel.topology import topology_from_faces
-
-CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
 
 
 def test_cube_is_closed_with_euler_2():
