@@ -21,7 +21,9 @@ Outcomes:
 - anything else is a failure: ``internal`` (a Python exception escaped a builtin, shown
   to the user as "internal error"), ``crash`` (an exception escaped the evaluator),
   ``nospan``, ``render``, ``nonfinite`` (NaN or infinite geometry returned silently),
-  ``timeout`` (a hang: no answer within :data:`CASE_TIMEOUT` seconds).
+  ``memory`` (refused only when an allocation failed), ``partial`` (files left behind by
+  a failed build, or missing after a successful one), ``timeout`` (a hang: no answer
+  within :data:`CASE_TIMEOUT` seconds).
 
 The worker runs with its address space limited by the parent (4 GB): exhausting memory
 kills it, and the parent reports the case that was running (written to stderr first).
@@ -650,6 +652,10 @@ def run_case(case: Case, prelude: dict[str, Any], root: Path, label: str) -> dic
         span = exc.span
         if isinstance(exc, InternalError):
             record["outcome"] = "internal"
+        elif "out of memory" in exc.message:
+            # a MemoryError under the worker's 4 GB limit: no budget refused it beforehand,
+            # so without the limit it would take the machine's memory
+            record["outcome"] = "memory"
         elif span is None or span.file != label:
             record["outcome"] = "nospan"
         elif not (lines[0].startswith(f"{label}:{span.line}:{span.column}: error: ")
@@ -699,6 +705,8 @@ def _write(record: dict[str, Any], result: Any, out: Path, label: str) -> None:
         record["detail"] = rendered
         if left:
             record.update(outcome="partial", detail=f"left behind: {left}; {rendered}")
+        elif "out of memory" in exc.message:
+            record["outcome"] = "memory"
         elif exc.span is None or exc.span.file != label:
             record["outcome"] = "nospan"
         elif not rendered.startswith(f"{label}:{exc.span.line}:{exc.span.column}: error: "):
