@@ -11,6 +11,7 @@ output vertices for both schemes: 128 * 4**L). For each scheme and level:
 * warm: the chain of matrices is cached (a re-run with moved vertices): ``S @ X`` per
   level;
 * affine-frame cutting (same dual topology, 3 weights per row) cold, for reference;
+* an open 32 x 32 quad grid at levels 4-5 (boundary rules), cold, both schemes;
 * peak resident memory of a fresh process refining the level-7 torus cold.
 
 The ratio columns are Doo-Sabin's output vertices per second over Catmull-Clark's
@@ -39,6 +40,18 @@ SCHEMES = ("catmull-clark", "doo-sabin", "affine-frame")
 
 def _ensure_affine_frame() -> None:
     import cgdsl.kernel.affine_frame  # noqa: F401  (registers "affine-frame")
+
+
+def grid(nx: int, ny: int) -> tuple[np.ndarray, list[list[int]]]:
+    """An open nx x ny quad grid on a wavy height field."""
+    faces = [
+        [j * (nx + 1) + i, j * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i]
+        for j in range(ny)
+        for i in range(nx)
+    ]
+    y, x = np.divmod(np.arange((nx + 1) * (ny + 1)), nx + 1)
+    X = np.stack([x, y, np.sin(x / 3.0) * np.cos(y / 4.0)], axis=1).astype(np.float64)
+    return X, faces
 
 
 def best(fn, repeat: int) -> float:
@@ -121,6 +134,17 @@ def main() -> None:
         "cold/+faces/warm are wall times (best of repeats); 'cpu M/s' is this process's CPU"
         " time for one cold run."
     )
+    # an open mesh: boundary rules, boundary V-faces, fewer E-faces
+    Xg, gfaces = grid(32, 32)
+    tg = topology_from_faces(faces=gfaces)
+    print("\nopen 32x32 quad grid (boundary rules): cold, ratio against Catmull-Clark per vertex")
+    for level in (4, 5):
+        rows = {s: case(tg, Xg, s, level, 2) for s in ("catmull-clark", "doo-sabin")}
+        cc = rows["catmull-clark"]
+        for s, r in rows.items():
+            rate = r["n"] / r["cold"] / 1e6
+            ratio = rate / (cc["n"] / cc["cold"] / 1e6)
+            print(f"{s:<14}{level:>4}{r['n']:>11,} | {r['cold']:>7.3f}s{rate:>7.2f}{ratio:>7.2f}")
     clear_cache()
     for s in ("catmull-clark", "doo-sabin"):
         print(f"peak RSS of a fresh process, {s} level 7 cold: {peak_memory_mb(s, 7):.0f} MB")

@@ -32,9 +32,10 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from cgdsl.errors import ParameterError
+from cgdsl.errors import BudgetError, ParameterError
 from cgdsl.kernel.refine import (
     DUAL_SIZE,
+    MAX_MATRIX_ENTRIES,
     RefineResult,
     Tags,
     dual_split,
@@ -95,6 +96,16 @@ def _sorted_weight_blocks(n: int, perm: np.ndarray) -> np.ndarray:
     return w[np.arange(n)[None, :, None], perm[:, None, :]]
 
 
+def _sorted_weight_rows(n: int, perm: np.ndarray, face: np.ndarray, i: np.ndarray) -> np.ndarray:
+    """(R, n): row i[r] of face face[r]'s block, w[i, perm[face, k]] (only the rows kept)."""
+    if n <= 5:
+        code = perm[face] @ (n ** np.arange(n, dtype=np.int64))
+        rows = _permuted_weight_table(n).reshape(n**n * n, n)  # row c * n + i
+        return np.take(rows, code * n + i, axis=0)
+    w = doo_sabin_weights(n)
+    return w[i[:, None], perm[face]]
+
+
 def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
     """S (H x V) of one step, written straight into CSR arrays (sorted, no duplicates).
 
@@ -107,6 +118,14 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
     V, H, F = t.n_vertices, t.n_corners, t.n_faces
     fv = t.face_vertices
     sizes = t.face_sizes
+    entries = int(np.dot(sizes, sizes))  # an upper bound: boundary rows hold 1 or 2
+    if entries > MAX_MATRIX_ENTRIES:
+        f = int(np.argmax(sizes))
+        raise BudgetError(
+            f"doo-sabin: the step's matrix would hold {entries:,} entries (each corner of an "
+            f"n-gon takes n; face {f} has {int(sizes[f]):,} corners), over the budget of "
+            f"{MAX_MATRIX_ENTRIES:,}"
+        )
     idx_dtype = np.int32 if max(H, V) < 2**31 - 1 and H * int(sizes.max()) < 2**31 - 1 else np.int64
     closed = t.is_closed
     if closed:
@@ -136,18 +155,17 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
         cols = fv[corners]
         perm = np.argsort(cols, axis=1)
         cols_sorted = np.take_along_axis(cols, perm, axis=1)
-        vals = _sorted_weight_blocks(n, perm)  # (m, n, n)
         if closed and len(degrees) == 1:
             indices.reshape(F, n, n)[:] = cols_sorted[:, None, :]
-            data = vals.reshape(-1)
+            data = _sorted_weight_blocks(n, perm).reshape(-1)  # (F, n, n) in row order
             continue
-        pos = indptr[corners][:, :, None] + np.arange(n, dtype=idx_dtype)
-        block_cols = np.broadcast_to(cols_sorted[:, None, :], vals.shape)
-        if interior is not None:
-            keep = interior[corners]
-            pos, block_cols, vals = pos[keep], block_cols[keep], vals[keep]
-        indices[pos] = block_cols
-        data[pos] = vals
+        # only the rows of interior corners (a big face on the boundary costs nothing)
+        face, i = np.nonzero(interior[corners]) if interior is not None else np.divmod(
+            np.arange(corners.size, dtype=np.int64), n
+        )
+        pos = indptr[corners[face, i]][:, None] + np.arange(n, dtype=idx_dtype)
+        indices[pos] = cols_sorted[face]
+        data[pos] = _sorted_weight_rows(n, perm, face, i)
     if interior is not None:
         h_all = np.arange(H, dtype=np.int64)
         both = h_all[out_b & in_b]

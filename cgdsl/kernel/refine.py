@@ -56,6 +56,7 @@ __all__ = [
     "stencil_table",
     "predict_size",
     "MAX_OUTPUT_VERTICES",
+    "MAX_MATRIX_ENTRIES",
     "clear_cache",
 ]
 
@@ -66,6 +67,11 @@ __all__ = [
 #: ~1.5 GB, leaving room for the consumers of the mesh. (An earlier figure of 0.9 kB came
 #: from ru_maxrss of a child of a large process, which inherits the parent's peak.)
 MAX_OUTPUT_VERTICES = 5_000_000
+
+#: Refuse one step whose matrix S would hold more entries than this (12 bytes each, 1.2
+#: GB). Face-average rules give every corner of an n-gon n entries, so one huge face
+#: costs n**2 entries while adding only n vertices: the vertex budget alone misses it.
+MAX_MATRIX_ENTRIES = 100_000_000
 
 
 def _ro(a: np.ndarray) -> np.ndarray:

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from subd_meshes import MESHES, grid_faces, torus_faces
 
-from cgdsl.errors import TopologyError
+from cgdsl.errors import BudgetError, TopologyError
 from cgdsl.kernel.doo_sabin import doo_sabin_step, doo_sabin_weights
-from cgdsl.kernel.refine import Tags, dual_split, vertex_rings
+from cgdsl.kernel.refine import Tags, dual_split, refine, vertex_rings
 from cgdsl.kernel.topology import topology_from_faces
 
 FIELDS = (
@@ -57,6 +57,8 @@ CASES.update(
     split_cube=SPLIT_CUBE,
     annulus=ANNULUS,
     torus53=torus_faces(5, 3),
+    hex_prism=[[0, 5, 4, 3, 2, 1], [6, 7, 8, 9, 10, 11]]
+    + [[i, (i + 1) % 6, 6 + (i + 1) % 6, 6 + i] for i in range(6)],  # closed, n > 5
     heptagon=[[0, 1, 2, 3, 4, 5, 6]],  # no interior edge, no V-face
     two_triangles=[[0, 1, 2], [2, 1, 3]],
 )
@@ -231,3 +233,15 @@ def test_orientation_error_prefers_directed_order_over_undirected_order():
     faces = [[3, 2, 0], [3, 2, 1], [2, 5, 6], [2, 5, 7]]
     with pytest.raises(TopologyError, match=r"faces 2 and 3 both run edge 2 -> 5"):
         topology_from_faces(faces=faces)
+
+
+def test_huge_face_is_refused_before_its_matrix_is_allocated():
+    # one 12 000-gon: only 12 000 fine vertices, but n**2 = 1.44e8 matrix entries
+    n = 12_000
+    t = topology_from_faces(faces=[list(range(n))])
+    with pytest.raises(BudgetError, match=r"face 0 has 12,000 corners"):
+        refine(t, "doo-sabin")
+    # a 5 000-gon (2.5e7 entries) is within budget and its rows still sum to 1
+    t = topology_from_faces(faces=[list(range(5_000))])
+    _fine, S = refine(t, "doo-sabin")
+    assert np.abs(np.asarray(S.sum(axis=1)).ravel() - 1).max() < 1e-12
