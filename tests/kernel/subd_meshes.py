@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from cgdsl.kernel.topology import Topology, topology_from_faces
+
 #: The unit cube; faces counter-clockwise seen from outside (positive volume).
 CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
 CUBE_POINTS = np.array(
@@ -54,3 +56,32 @@ MESHES = {
     "mixed": MIXED,
     "tetra": [[0, 2, 1], [0, 1, 3], [1, 2, 3], [2, 0, 3]],
 }
+
+
+#: Every array of a Topology.
+TOPOLOGY_FIELDS = (
+    "face_offsets",
+    "face_vertices",
+    "corner_face",
+    "corner_next",
+    "corner_prev",
+    "corner_twin",
+    "corner_edge",
+    "edges",
+    "edge_corners",
+)
+
+
+def revalidated(t: Topology) -> Topology:
+    """The same faces built again through the validating constructor."""
+    return topology_from_faces(t.face_offsets, t.face_vertices, n_vertices=t.n_vertices)
+
+
+def assert_same_topology(a: Topology, b: Topology) -> None:
+    """Counts, closedness and every array (values and dtype) of two topologies agree."""
+    assert a.n_vertices == b.n_vertices
+    assert (a.n_faces, a.n_edges, a.n_corners) == (b.n_faces, b.n_edges, b.n_corners)
+    assert a.is_closed == b.is_closed
+    for name in TOPOLOGY_FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and np.array_equal(x, y), name

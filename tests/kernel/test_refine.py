@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from subd_meshes import MESHES, MIXED, grid_faces  # noqa: E402
+from subd_meshes import MESHES, MIXED, assert_same_topology, grid_faces, revalidated  # noqa: E402
 
 from cgdsl.kernel.refine import (
     dual_split,
@@ -16,29 +16,11 @@ from cgdsl.kernel.refine import (
 from cgdsl.kernel.topology import topology_from_faces
 
 
-def same_topology(a, b) -> None:
-    """Every array of two Topology objects is equal (b built and validated from faces)."""
-    for name in (
-        "face_offsets",
-        "face_vertices",
-        "corner_face",
-        "corner_next",
-        "corner_prev",
-        "corner_twin",
-        "corner_edge",
-        "edges",
-        "edge_corners",
-    ):
-        assert np.array_equal(getattr(a, name), getattr(b, name)), name
-    assert a.n_vertices == b.n_vertices
-
-
 @pytest.mark.parametrize("name", sorted(MESHES))
 def test_quad_split_equals_validated_topology(name):
     t = topology_from_faces(faces=MESHES[name])
     fine, maps = quad_split(t)
-    ref = topology_from_faces(fine.face_offsets, fine.face_vertices, n_vertices=fine.n_vertices)
-    same_topology(fine, ref)
+    assert_same_topology(fine, revalidated(fine))
     assert fine.n_faces == t.n_corners
     assert (fine.face_sizes == 4).all()
     assert fine.euler_characteristic() == t.euler_characteristic()
@@ -53,8 +35,7 @@ def test_quad_split_twice(name):
     t = topology_from_faces(faces=MESHES[name])
     f1, _ = quad_split(t)
     f2, _ = quad_split(f1)
-    ref = topology_from_faces(f2.face_offsets, f2.face_vertices, n_vertices=f2.n_vertices)
-    same_topology(f2, ref)
+    assert_same_topology(f2, revalidated(f2))
 
 
 @pytest.mark.parametrize("name", sorted(MESHES))
@@ -108,7 +89,7 @@ def test_propagated_rings_equal_walked_rings(name):
     f1, _ = quad_split(t)
     f2, _ = quad_split(f1)
     off_p, ring_p = vertex_rings(f2)
-    fresh = topology_from_faces(f2.face_offsets, f2.face_vertices, n_vertices=f2.n_vertices)
+    fresh = revalidated(f2)
     off_w, ring_w = vertex_rings(fresh)
     assert np.array_equal(off_p, off_w)
     for v in range(f2.n_vertices):
@@ -143,12 +124,11 @@ def test_dual_split_topology_equals_validated_topology(name):
     t = topology_from_faces(faces=MESHES[name])
     for _ in range(2):
         t, _maps = dual_split(t)
-        ref = topology_from_faces(t.face_offsets, t.face_vertices, n_vertices=t.n_vertices)
-        same_topology(t, ref)
+        assert_same_topology(t, revalidated(t))
 
 
 @pytest.mark.parametrize("name", sorted(MESHES))
 def test_topology_unchecked_equals_topology_from_faces(name):
     ref = topology_from_faces(faces=MESHES[name])
     fast = topology_unchecked(ref.face_offsets, ref.face_vertices, ref.n_vertices)
-    same_topology(fast, ref)
+    assert_same_topology(fast, ref)
