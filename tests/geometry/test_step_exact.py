@@ -65,6 +65,29 @@ def surface(P, faces):
     return Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
 
 
+def nu_surface(c):
+    """The NU Catmull-Clark Surface (level 0: the cage itself) of a RationalCage."""
+    cage = ControlMesh(
+        vertices=c.points,
+        topology=c.topology,
+        weights=c.weights,
+        knot_intervals={"edge": c.intervals},
+    )
+    return Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+
+
+def sampled_points(surfaces, n, seed=0):
+    """(len(surfaces) * n, 3) points of the OCCT surfaces at random parameters."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for srf in surfaces:
+        u0, u1, v0, v1 = srf.Bounds()
+        for u, v in zip(rng.uniform(u0, u1, n), rng.uniform(v0, v1, n)):
+            p = srf.Value(u, v)
+            out.append((p.X(), p.Y(), p.Z()))
+    return np.array(out)
+
+
 def cc_limit(P, faces):
     """(18.6.12) on a closed quad mesh, written here with plain loops."""
     nbrs = {v: set() for v in range(len(P))}
@@ -287,25 +310,13 @@ def test_rational_torus_step_faces_lie_on_the_torus(tmp_path):
 
     R, r = 30.0, 10.0
     c = nurbs_torus_cage(R, r)
-    cage = ControlMesh(
-        vertices=c.points,
-        topology=c.topology,
-        weights=c.weights,
-        knot_intervals={"edge": c.intervals},
-    )
-    s = Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+    s = nu_surface(c)
     rep = export_step(s, tmp_path / "torus.step", {})
     assert rep["faces"] == 4 and rep["faces_fitted"] == 0
     shape, solids, surfaces, kinds = read_faces(tmp_path / "torus.step")
     assert solids == 1 and all(kinds)
-    rng = np.random.default_rng(0)
-    worst = 0.0
-    for srf in surfaces:
-        u0, u1, v0, v1 = srf.Bounds()
-        for u, v in zip(rng.uniform(u0, u1, 50), rng.uniform(v0, v1, 50)):
-            p = srf.Value(u, v)
-            worst = max(worst, abs(np.hypot(np.hypot(p.X(), p.Y()) - R, p.Z()) - r))
-    assert worst < 1e-9
+    x, y, z = sampled_points(surfaces, 50).T
+    assert np.abs(np.hypot(np.hypot(x, y) - R, z) - r).max() < 1e-9
     assert abs(exact_volume(shape) - 2 * np.pi**2 * R * r * r) < 1e-7 * 2 * np.pi**2 * R * r * r
 
 
@@ -453,23 +464,11 @@ def test_rational_sphere_step_is_an_exact_solid(tmp_path):
 
     R = 20.0
     c = nurbs_sphere_cage(R)
-    cage = ControlMesh(
-        vertices=c.points,
-        topology=c.topology,
-        weights=c.weights,
-        knot_intervals={"edge": c.intervals},
-    )
-    s = Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+    s = nu_surface(c)
     rep = export_step(s, tmp_path / "sphere.step", {})
     assert rep["closed"] and rep["faces_fitted"] == 0
     shape, solids, surfaces, kinds = read_faces(tmp_path / "sphere.step")
     assert solids == 1 and all(kinds)
-    rng = np.random.default_rng(0)
-    worst = 0.0
-    for srf in surfaces:
-        u0, u1, v0, v1 = srf.Bounds()
-        for u, v in zip(rng.uniform(u0, u1, 60), rng.uniform(v0, v1, 60)):
-            p = srf.Value(u, v)
-            worst = max(worst, abs(np.sqrt(p.X() ** 2 + p.Y() ** 2 + p.Z() ** 2) - R))
-    assert worst < 1e-9
+    samples = sampled_points(surfaces, 60)
+    assert np.abs(np.linalg.norm(samples, axis=1) - R).max() < 1e-9
     assert abs(exact_volume(shape) - 4 / 3 * np.pi * R**3) < 1e-7 * 4 / 3 * np.pi * R**3
