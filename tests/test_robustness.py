@@ -484,3 +484,39 @@ def test_schemes_refuse_broken_cages_built_in_python(scheme: str) -> None:
     with pytest.raises(KernelError):
         surfaces.subdivide(ControlMesh(vertices=frozen_array(points), topology=topology),
                            scheme, 10**9)
+
+
+def test_a_python_warning_inside_a_builtin_does_not_hang() -> None:
+    # Re-emitting a non-cgdsl warning while still recording appended to the list being
+    # looped over: any numpy RuntimeWarning inside a builtin hung the evaluator.
+    import signal
+    import warnings
+
+    from cgdsl.errors import CgdslWarning
+    from cgdsl.eval.evaluator import Interpreter
+    from cgdsl.eval.registry import BuiltinFunction, Ctx
+
+    def noisy(ctx: Ctx, x: float) -> float:
+        warnings.warn("overflow encountered (a stand-in for numpy)", RuntimeWarning,
+                      stacklevel=2)
+        warnings.warn("outside the G1 region (a stand-in)", CgdslWarning, stacklevel=2)
+        return 2 * x
+
+    def on_alarm(signum: int, frame: object) -> None:
+        raise TimeoutError("the builtin call did not return: the warning loop hangs")
+
+    previous = signal.signal(signal.SIGALRM, on_alarm)
+    signal.alarm(20)
+    try:
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            interp = Interpreter({"noisy": BuiltinFunction("noisy", noisy)})
+            result = interp.run_source("param noisy = undef;\ny = noisy(3);\n", "w.cg")
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert result.names["y"] == 6
+    # the cgdsl warning is reported at the call, the Python one passed on once
+    assert [w.message for w in result.warnings] == [
+        "noisy(): outside the G1 region (a stand-in)"]
+    assert sum(issubclass(w.category, RuntimeWarning) for w in seen) == 1
