@@ -714,20 +714,20 @@ class _DualPlan:
         t = self.t
         H = t.n_corners
         base = H + 4 * self.n_interior
-        ce = t.corner_edge
-        prv = t.corner_prev
-        # E-face corner offsets: h = next(a) -> 0, h = a -> 1, h = next(b) -> 2, h = b -> 3
-        e_id = np.full(t.n_edges, -1, dtype=np.int64)
-        e_id[self.interior] = H + 4 * np.arange(len(self.interior), dtype=np.int64)
-        is_a = t.edge_corners[ce, 0] == np.arange(H)  # h is a of edge(h)
+        nxt = t.corner_next
+        a, b = self.edge_a, self.edge_b
+        # E-face k = [next(a), a, next(b), b] owns corners H + 4k + (0, 1, 2, 3): scattered
+        # from the interior edges' half-edges (no per-corner edge ids needed)
+        e4 = H + 4 * np.arange(len(a), dtype=np.int64)
         out = np.empty((H, 4), dtype=np.int64)
         out[:, 0] = np.arange(H, dtype=np.int64)
-        eo = e_id[ce]
-        np.add(eo, np.where(is_a, 1, 3), out=out[:, 3])
-        out[eo < 0, 3] = -1
-        ei = eo[prv]
-        np.add(ei, np.where(is_a[prv], 0, 2), out=out[:, 1])
-        out[ei < 0, 1] = -1
+        if not t.is_closed:
+            out[:, 1] = -1
+            out[:, 3] = -1
+        out[nxt[a], 1] = e4
+        out[nxt[b], 1] = e4 + 2
+        out[a, 3] = e4 + 1
+        out[b, 3] = e4 + 3
         vf = self.vface
         vpos = np.full(H, -1, dtype=np.int64) if len(vf) < H else np.empty(H, np.int64)
         vpos[vf] = base + np.arange(len(vf), dtype=np.int64)
