@@ -17,25 +17,16 @@ Each figure is the best of ``--repeat`` runs. Usage::
 from __future__ import annotations
 
 import argparse
-import time
 import warnings
 from collections.abc import Callable
 
 import numpy as np
 from scipy.interpolate import BSpline
 from scipy.spatial import cKDTree
+from timing import best_time
 
 from cgdsl.errors import CgdslWarning
 from cgdsl.kernel.curves import corner_cut
-
-
-def best_time(fn: Callable[[], object], repeat: int) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def python_loop(points: np.ndarray, levels: int, lam: float, mu: float) -> list:

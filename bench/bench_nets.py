@@ -21,19 +21,11 @@ import time
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import BSpline
+from timing import best_time
 
 from cgdsl.kernel.affine_frame import affine_frame
 from cgdsl.kernel.nets import cut_net, make_net, net_topology, planar_quad_net
 from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
-
-
-def best(fn, repeat: int = 3) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def bench_nets() -> None:
@@ -59,14 +51,14 @@ def bench_nets() -> None:
         tmp = (Bu @ ext.reshape(N + 2, -1)).reshape(side, M + 2, 3)
         np.einsum("vj,ujd->uvd", Bv.toarray(), tmp)
 
-    t_peer = best(peer)
+    t_peer = best_time(peer)
     rate_peer = side * side / t_peer
     print(f"{'net method (64x64, 4 levels)':32s} {'seconds':>9s} {'points/s':>12s} {'ratio':>7s}")
     print(f"{'scipy B-spline eval (peer)':32s} {t_peer:9.3f} {rate_peer:12.3e} {1.0:7.2f}")
     for method in ("one-way", "cross", "affine-frame", "parallel-line"):
         net = flat if method == "parallel-line" else P
-        t = best(lambda net=net, method=method: cut_net(net, method, 0.25, 0.25, 0.25, 0.25,
-                                                        levels=levels, check=False))
+        t = best_time(lambda net=net, method=method: cut_net(net, method, 0.25, 0.25, 0.25, 0.25,
+                                                             levels=levels, check=False))
         rate = n_out / t
         print(f"{method:32s} {t:9.3f} {rate:12.3e} {rate / rate_peer:7.2f}")
 
@@ -90,7 +82,7 @@ def bench_affine_frame() -> None:
         for m in mats[1:]:
             S = m @ S
         S = sp.csr_matrix(S)
-        warm = best(lambda S=S: S @ X)
+        warm = best_time(lambda S=S: S @ X)
         clear_cache()
         t0 = time.perf_counter()
         steps = refine_levels(t, "doo-sabin", levels)

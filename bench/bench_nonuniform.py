@@ -14,9 +14,9 @@ A benchmark, never a test: no figure here fails anything.
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
+from timing import best_time_and_result
 
 from cgdsl.kernel import nonuniform as nu
 from cgdsl.kernel.refine import Tags, clear_cache, refine_levels, subdivide_points
@@ -39,12 +39,7 @@ def torus(m: int = 16, n: int = 8, R: float = 3.0, r: float = 1.0):
 
 
 def best(fn, repeat: int = REPEAT) -> tuple[float, object]:
-    t_best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        t_best = min(t_best, time.perf_counter() - t0)
-    return t_best, out
+    return best_time_and_result(fn, repeat)
 
 
 def main() -> None:

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 import sys
-import time
+
+from timing import best_time
 
 from cgdsl.eval.evaluator import Interpreter
 from cgdsl.grammar.parser import parse
@@ -51,13 +52,8 @@ def generate(lines: int) -> tuple[str, str]:
     return "\n".join(cg) + "\n", "\n".join(py) + "\n"
 
 
-def best_of(fn, repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+#: Runs per figure (the best is reported).
+REPEATS = 5
 
 
 def main() -> None:
@@ -65,10 +61,12 @@ def main() -> None:
     cg_src, py_src = generate(lines)
     parse(cg_src, "bench.cg")  # build the LALR tables once (cached for a process)
 
-    t_parse = best_of(lambda: parse(cg_src, "bench.cg"))
-    t_total = best_of(lambda: Interpreter().run_source(cg_src, "bench.cg"))
-    t_py_compile = best_of(lambda: compile(py_src, "bench.py", "exec"))
-    t_py_total = best_of(lambda: exec(compile(py_src, "bench.py", "exec"), {"math": math}))
+    t_parse = best_time(lambda: parse(cg_src, "bench.cg"), REPEATS)
+    t_total = best_time(lambda: Interpreter().run_source(cg_src, "bench.cg"), REPEATS)
+    t_py_compile = best_time(lambda: compile(py_src, "bench.py", "exec"), REPEATS)
+    t_py_total = best_time(
+        lambda: exec(compile(py_src, "bench.py", "exec"), {"math": math}), REPEATS
+    )
     stats = Interpreter().run_source(cg_src, "bench.cg").stats
 
     print(f"generated script: {lines} lines, {len(cg_src):,} bytes; "
