@@ -111,9 +111,10 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
 
     A row per fine vertex (coarse corner h): the face's n weights (18.6.18) for an
     interior corner, two (3/4, 1/4) or one (1) for the boundary rule. Faces of one degree
-    n are done together as an (m, n, n) block: every corner of a face has the face's
-    vertices as its columns, so the columns are sorted once per face and the weight
-    matrix is gathered in that order.
+    n are done together: every corner of a face has the face's vertices as its columns, so
+    the columns are sorted once per face and each row's weights are looked up in that
+    order (a whole (n, n) block per face on a closed one-degree mesh, else one row per
+    interior corner).
     """
     V, H, F = t.n_vertices, t.n_corners, t.n_faces
     fv = t.face_vertices
@@ -130,24 +131,25 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
     closed = t.is_closed
     if closed:
         interior = None
-        row_nnz = sizes[t.corner_face]
     else:
         out_b = t.corner_twin < 0  # outgoing edge h -> next(h) on the boundary
         in_b = out_b[t.corner_prev]  # incoming edge prev(h) -> h on the boundary
         interior = ~(out_b | in_b)
-        row_nnz = np.where(interior, sizes[t.corner_face], np.where(out_b & in_b, 1, 2))
-    degrees = np.unique(sizes)
-    if closed and len(degrees) == 1:
-        # one degree, no boundary: rows are n-blocks in corner order
-        n = int(degrees[0])
-        indptr = np.arange(0, n * H + 1, n, dtype=idx_dtype)
+    lo_deg, hi_deg = int(sizes.min()), int(sizes.max())
+    degrees = [lo_deg] if lo_deg == hi_deg else np.unique(sizes).tolist()
+    uniform = closed and len(degrees) == 1
+    if uniform:  # one degree, no boundary: rows are n-blocks in corner order
+        indptr = np.arange(0, lo_deg * H + 1, lo_deg, dtype=idx_dtype)
     else:
+        row_nnz = np.repeat(sizes, sizes)  # corners are listed face by face
+        if interior is not None:
+            row_nnz = np.where(interior, row_nnz, np.where(out_b & in_b, 1, 2))
         indptr = np.zeros(H + 1, dtype=idx_dtype)
         np.cumsum(row_nnz, out=indptr[1:])
     nnz = int(indptr[-1])
     indices = np.empty(nnz, dtype=idx_dtype)
-    data = np.empty(nnz if not (closed and len(degrees) == 1) else 0, dtype=np.float64)
-    for n in degrees.tolist():
+    data = np.empty(0 if uniform else nnz, dtype=np.float64)
+    for n in degrees:
         if len(degrees) == 1:
             corners = np.arange(H, dtype=np.int64).reshape(F, n)
         else:
@@ -155,7 +157,7 @@ def _doo_sabin_matrix(t: Topology) -> sp.csr_matrix:
         cols = fv[corners]
         perm = np.argsort(cols, axis=1)
         cols_sorted = np.take_along_axis(cols, perm, axis=1)
-        if closed and len(degrees) == 1:
+        if uniform:
             indices.reshape(F, n, n)[:] = cols_sorted[:, None, :]
             data = _sorted_weight_blocks(n, perm).reshape(-1)  # (F, n, n) in row order
             continue
