@@ -53,7 +53,8 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
+from cgdsl.errors import CgdslWarning, GeometryError, ParameterError
+from cgdsl.kernel.nets import check_levels
 from cgdsl.kernel.refine import (
     DUAL_SIZE,
     RefineResult,
@@ -256,15 +257,7 @@ def affine_frame(
             values), bad levels. GeometryError: non-finite points. BudgetError: too many
             levels for the memory budget.
     """
-    try:
-        whole = not isinstance(levels, bool) and float(levels).is_integer() and levels >= 0
-    except (TypeError, ValueError, OverflowError):
-        whole = False
-    if not whole:
-        raise ParameterError(f"`levels` must be a whole number >= 0, got {levels!r}")
-    if levels > 40:  # each level multiplies the corners by 4: refuse before any arithmetic
-        raise BudgetError(f"`levels` = {levels:g} levels would exceed any memory budget")
-    levels = int(levels)
+    levels = check_levels(levels)
     X = np.asarray(points, dtype=np.float64)
     if X.ndim != 2 or X.shape[0] != topology.n_vertices:
         raise GeometryError(

@@ -61,6 +61,7 @@ from cgdsl.kernel.topology import Topology, topology_from_faces
 
 __all__ = [
     "RectNet",
+    "check_levels",
     "ParamSpec",
     "NET_METHODS",
     "MAX_NET_POINTS",
@@ -637,7 +638,13 @@ def _budget(n_points: int, what: str) -> None:
         )
 
 
-def _check_levels(levels: Any, name: str = "levels") -> int:
+def check_levels(levels: Any, name: str = "levels") -> int:
+    """``levels`` as an int: a whole number >= 0 and at most 40.
+
+    Raises:
+        ParameterError: not a whole number >= 0 (naming ``name`` and the value).
+        BudgetError: over 40 levels (every level multiplies the points by about 4).
+    """
     try:
         whole = not isinstance(levels, bool) and float(levels).is_integer() and levels >= 0
     except (TypeError, ValueError, OverflowError):
@@ -683,8 +690,8 @@ def net_refinement_matrix(
         raise ParameterError(f"unknown net cutting method {method!r}; use one of {NET_METHODS}")
     if method == "parallel-line":
         raise ParameterError("parallel-line cutting depends on the points: use cut_net")
-    levels = _check_levels(levels)
-    h = levels if levels_i is None else _check_levels(levels_i, "levels_i")
+    levels = check_levels(levels)
+    h = levels if levels_i is None else check_levels(levels_i, "levels_i")
     N, M = shape
     if method == "one-way":
         _budget(N * M * 2 ** (levels + h), f"{method} cutting with {levels} + {h} levels")
@@ -777,7 +784,7 @@ def cut_net(
         net = make_net(net)
     if method not in NET_METHODS:
         raise ParameterError(f"unknown net cutting method {method!r}; use one of {NET_METHODS}")
-    levels = _check_levels(levels)
+    levels = check_levels(levels)
     N, M = net.shape
     if anchor not in PARALLEL_ANCHORS:
         raise ParameterError(f"`anchor` must be one of {PARALLEL_ANCHORS}, got {anchor!r}")
