@@ -60,7 +60,7 @@ import numpy as np
 
 from cgdsl.errors import BudgetError, GeometryError, ParameterError
 from cgdsl.kernel.bspline import BSplineCurve
-from cgdsl.kernel.curves import MAX_CURVE_POINTS, _cut_once, check_polygon
+from cgdsl.kernel.curves import MAX_CURVE_POINTS, _check_levels, _cut_once, check_polygon
 
 __all__ = [
     "KnotCurve",
@@ -330,9 +330,7 @@ def subdivide_knot_curve(curve: KnotCurve, levels: int = 1) -> KnotCurve:
     Raises:
         ParameterError: bad levels. BudgetError: output beyond the point budget.
     """
-    if isinstance(levels, bool) or not float(levels).is_integer() or levels < 0:
-        raise ParameterError(f"levels must be an integer >= 0, got {levels!r}")
-    levels = int(levels)
+    levels = _check_levels(levels)
     _budget(curve, levels)
     c = curve
     for _ in range(levels):
