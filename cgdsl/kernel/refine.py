@@ -63,7 +63,7 @@ __all__ = [
 #: Refuse refinements whose output would exceed this many vertices. Measured (peak RSS,
 #: VmHWM, of a fresh process, bench/bench_doo_sabin.py): a cold level-7 torus chain (2.1 M
 #: output vertices: topology of every level, matrices, positions) peaks at 642 MB with
-#: Catmull-Clark and 467 MB with Doo-Sabin, about 0.3 kB per output vertex; so this is
+#: Catmull-Clark and 412 MB with Doo-Sabin, about 0.3 kB per output vertex; so this is
 #: ~1.5 GB, leaving room for the consumers of the mesh. (An earlier figure of 0.9 kB came
 #: from ru_maxrss of a child of a large process, which inherits the parent's peak.)
 MAX_OUTPUT_VERTICES = 5_000_000
