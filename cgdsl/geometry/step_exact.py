@@ -196,7 +196,9 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
 
 def _cage_size(cage: ControlMesh) -> float:
     v = np.asarray(cage.vertices, dtype=float)
-    return float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    # hypot scales: a plain norm gave INF near 1e300 and 0 near 1e-300 (so the default
+    # tolerance was refused as "not positive")
+    return float(np.hypot.reduce(v.max(axis=0) - v.min(axis=0)))
 
 
 def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
@@ -704,7 +706,10 @@ def tessellated_volume(shape: Any, rel_deflection: float = 1e-4) -> tuple[float,
     box = Bnd_Box()
     BRepBndLib.Add_s(shape, box)
     x0, y0, z0, x1, y1, z1 = box.Get()
-    d = rel_deflection * float(np.linalg.norm([x1 - x0, y1 - y0, z1 - z0]))
+    d = rel_deflection * float(np.hypot.reduce([x1 - x0, y1 - y0, z1 - z0]))
+    # BRepMesh refuses deflections at OCCT's confusion tolerance (1e-7) with a
+    # Standard_NumericError: parts below ~1e-3 in size got one; the bound uses d as is
+    d = max(d, 1e-6)
     BRepMesh_IncrementalMesh(shape, d, False, 0.1, True)
     volume = 0.0
     area = 0.0
