@@ -34,6 +34,7 @@ from cgdsl.kernel.topology import topology_from_faces
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from bench_subdivision import torus  # noqa: E402
+from timing import best_time  # noqa: E402
 
 SCHEMES = ("catmull-clark", "doo-sabin", "affine-frame")
 
@@ -54,15 +55,6 @@ def grid(nx: int, ny: int) -> tuple[np.ndarray, list[list[int]]]:
     return X, faces
 
 
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def case(t, X: np.ndarray, scheme: str, level: int, repeat: int) -> dict:
     def cold():
         clear_cache()
@@ -74,13 +66,13 @@ def case(t, X: np.ndarray, scheme: str, level: int, repeat: int) -> dict:
         top = steps[-1].topology
         return top.face_offsets, top.face_vertices
 
-    cold_s = best(cold, repeat)
+    cold_s = best_time(cold, repeat)
     c0 = time.process_time()
     cold()
     cold_cpu = time.process_time() - c0
-    faces_s = best(cold_faces, repeat)
+    faces_s = best_time(cold_faces, repeat)
     steps, P = cold()
-    warm_s = best(lambda: subdivide_points(steps, X), 5)
+    warm_s = best_time(lambda: subdivide_points(steps, X), 5)
     return dict(n=len(P), cold=cold_s, cpu=cold_cpu, faces=faces_s, warm=warm_s)
 
 

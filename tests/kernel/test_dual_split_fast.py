@@ -11,24 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from subd_meshes import MESHES, grid_faces, torus_faces
+from subd_meshes import MESHES, assert_same_topology, grid_faces, revalidated, torus_faces
 
 from cgdsl.errors import BudgetError, TopologyError
 from cgdsl.kernel.doo_sabin import doo_sabin_step, doo_sabin_weights
 from cgdsl.kernel.refine import Tags, dual_split, refine, vertex_rings
 from cgdsl.kernel.topology import topology_from_faces
-
-FIELDS = (
-    "face_offsets",
-    "face_vertices",
-    "corner_face",
-    "corner_next",
-    "corner_prev",
-    "corner_twin",
-    "corner_edge",
-    "edges",
-    "edge_corners",
-)
 
 # a pentagonal prism: two pentagons and five quads, closed, all vertices of valence 3
 PRISM = [[0, 4, 3, 2, 1], [5, 6, 7, 8, 9]] + [
@@ -64,19 +52,6 @@ CASES.update(
 )
 
 
-def assert_same(fast, ref) -> None:
-    assert fast.n_vertices == ref.n_vertices
-    assert (fast.n_faces, fast.n_edges, fast.n_corners) == (ref.n_faces, ref.n_edges, ref.n_corners)
-    assert fast.is_closed == ref.is_closed
-    for name in FIELDS:
-        a, b = getattr(fast, name), getattr(ref, name)
-        assert a.dtype == b.dtype and np.array_equal(a, b), name
-
-
-def validated(t):
-    return topology_from_faces(t.face_offsets, t.face_vertices, n_vertices=t.n_vertices)
-
-
 def test_split_cube_is_a_valid_cage_with_a_two_face_vertex():
     t = topology_from_faces(faces=SPLIT_CUBE)
     assert t.is_closed and t.vertex_face_count[8] == 2
@@ -90,9 +65,9 @@ def test_fine_topology_equals_topology_from_faces(name):
         fine, _maps = dual_split(t)
         # counts and closedness are known before any array is built: read them first
         counts = (fine.n_faces, fine.n_edges, fine.n_corners, fine.is_closed)
-        ref = validated(fine)
+        ref = revalidated(fine)
         assert counts == (ref.n_faces, ref.n_edges, ref.n_corners, ref.is_closed)
-        assert_same(fine, ref)
+        assert_same_topology(fine, ref)
         assert fine.euler_characteristic() == t.euler_characteristic()
         t = fine
 
@@ -100,11 +75,11 @@ def test_fine_topology_equals_topology_from_faces(name):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_fine_topology_fields_in_any_read_order(name):
     t = topology_from_faces(faces=CASES[name])
-    ref = validated(dual_split(t)[0])
+    ref = revalidated(dual_split(t)[0])
     for first in ("edges", "corner_twin", "face_vertices", "corner_edge"):
         fine, _maps = dual_split(t)
         getattr(fine, first)
-        assert_same(fine, ref)
+        assert_same_topology(fine, ref)
     # corner edges asked for last, after the shared per-vertex slots were released
     fine, _maps = dual_split(t)
     fine.edges, fine.corner_twin, vertex_rings(fine)
@@ -117,7 +92,7 @@ def test_derived_rings_equal_walked_rings(name):
     for _level in range(2):
         fine, _maps = dual_split(t)
         off_d, ring_d = vertex_rings(fine)
-        ref = validated(fine)
+        ref = revalidated(fine)
         off_w, ring_w = vertex_rings(ref)
         assert np.array_equal(off_d, off_w)
         for v in range(ref.n_vertices):
