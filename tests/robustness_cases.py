@@ -505,6 +505,8 @@ ODD_CAGES = {
     "zero_knots": "knots(CAGE, interval = 0)",
     "huge": "map_vertices(CAGE, p -> 1e300 * p)",
     "tiny": "map_vertices(CAGE, p -> 1e-300 * p)",
+    "small": "map_vertices(CAGE, p -> 1e-4 * p)",
+    "large": "map_vertices(CAGE, p -> 1e4 * p)",
     "tetra": "TRI",
     "open_grid": "GRID",
 }
