@@ -236,19 +236,27 @@ class QuadSplitMaps:
 
 
 def _quad_group_a(t: Topology) -> dict[str, np.ndarray]:
-    """Faces of the split: offsets, corners, corner face / next / prev."""
+    """Faces of the split: offsets and corner vertices (what an exporter reads)."""
     E, F, H = t.n_edges, t.n_faces, t.n_corners
-    h = np.arange(H, dtype=np.int64)
     fine_fv = np.empty((H, 4), dtype=np.int64)
     np.add(t.face_vertices, F + E, out=fine_fv[:, 0])
     np.add(t.corner_edge, F, out=fine_fv[:, 1])
     fine_fv[:, 2] = t.corner_face
     np.add(t.corner_edge[t.corner_prev], F, out=fine_fv[:, 3])
-    base4 = (4 * h)[:, None]
     return {
         "face_offsets": _ro(np.arange(0, 4 * H + 1, 4, dtype=np.int64)),
         "face_vertices": _ro(fine_fv.ravel()),
-        "corner_face": _ro(np.repeat(h, 4)),
+    }
+
+
+def _quad_group_corners(t: Topology) -> dict[str, np.ndarray]:
+    """Corner face / next / prev of the split (fine face h owns corners 4h..4h+3)."""
+    H = t.n_corners
+    base4 = (4 * np.arange(H, dtype=np.int64))[:, None]
+    corner_face = np.empty((H, 4), dtype=np.int64)
+    corner_face[:] = np.arange(H, dtype=np.int64)[:, None]
+    return {
+        "corner_face": _ro(corner_face.ravel()),
         "corner_next": _ro((base4 + np.array([1, 2, 3, 0], dtype=np.int64)).ravel()),
         "corner_prev": _ro((base4 + np.array([3, 0, 1, 2], dtype=np.int64)).ravel()),
     }
@@ -345,9 +353,9 @@ def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
 _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
     "face_offsets": _quad_group_a,
     "face_vertices": _quad_group_a,
-    "corner_face": _quad_group_a,
-    "corner_next": _quad_group_a,
-    "corner_prev": _quad_group_a,
+    "corner_face": _quad_group_corners,
+    "corner_next": _quad_group_corners,
+    "corner_prev": _quad_group_corners,
     "corner_twin": _quad_group_b,
     "corner_edge": _quad_group_c,
     "edges": _quad_group_c,
@@ -374,8 +382,8 @@ class _QuadSplitTopology(Topology):
     """The :func:`quad_split` of a coarse topology, its arrays computed on first use.
 
     A :class:`Topology` in every respect (same fields, same values); the fields are
-    built in three groups (faces; twins; edges) only when read, so the last level of a
-    refinement that only needs its faces never builds its twins and edges. Holds a
+    built in four groups (faces; corner face/next/prev; twins; edges) only when read, so
+    the last level of a refinement that only needs its faces builds nothing else. Holds a
     reference to the coarse topology until every group is built. Counts and
     closedness are known without building anything.
     """
