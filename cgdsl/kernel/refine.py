@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import weakref
-from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -38,6 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cgdsl.errors import BudgetError, ParameterError, TopologyError
+from cgdsl.kernel.sparse_util import SizedLRU
 from cgdsl.kernel.topology import Topology
 
 __all__ = [
@@ -1219,49 +1219,9 @@ def topology_digest(topology: Topology) -> str:
     return d
 
 
-class _LRU:
-    """A small LRU of refinement results, bounded by entries and by stored nnz."""
-
-    def __init__(self, max_entries: int = 32, max_nnz: int = 60_000_000):
-        self.data: OrderedDict[tuple, Any] = OrderedDict()
-        self.max_entries = max_entries
-        self.max_nnz = max_nnz
-        self.hits = 0
-        self.misses = 0
-
-    @staticmethod
-    def _nnz(value: Any) -> int:
-        if isinstance(value, RefineResult):
-            return int(value.matrix.nnz) + value.topology.n_corners
-        if isinstance(value, tuple):
-            return sum(_LRU._nnz(v) for v in value)
-        if sp.issparse(value):
-            return int(value.nnz)
-        return 0
-
-    def get(self, key: tuple) -> Any:
-        v = self.data.get(key)
-        if v is None:
-            self.misses += 1
-            return None
-        self.hits += 1
-        self.data.move_to_end(key)
-        return v
-
-    def put(self, key: tuple, value: Any) -> None:
-        self.data[key] = value
-        self.data.move_to_end(key)
-        while len(self.data) > self.max_entries or (
-            len(self.data) > 1 and sum(self._nnz(v) for v in self.data.values()) > self.max_nnz
-        ):
-            self.data.popitem(last=False)
-
-    def clear(self) -> None:
-        self.data.clear()
-        self.hits = self.misses = 0
-
-
-_CACHE = _LRU()
+# Refinement chains by (topology digest, scheme, tags, options), bounded by entries and
+# by stored nonzeros (the newest entry is always kept).
+_CACHE: SizedLRU[Any] = SizedLRU(max_entries=32, max_size=60_000_000)
 
 
 def clear_cache() -> None:
