@@ -105,6 +105,7 @@ from cgdsl.errors import (
 )
 from cgdsl.kernel.refine import (
     DUAL_SIZE,
+    MAX_MATRIX_ENTRIES,
     MAX_OUTPUT_VERTICES,
     QUAD_SIZE,
     RefineResult,
@@ -778,6 +779,14 @@ def nu_doo_sabin_step(
         raise BudgetError(
             f"nu-doo-sabin: the next level would have {H:,} vertices, over the budget of "
             f"{MAX_OUTPUT_VERTICES:,}"
+        )
+    sizes = t.face_sizes
+    entries = int(np.dot(sizes, sizes))  # each corner of an n-gon is a mix of n points
+    if entries > MAX_MATRIX_ENTRIES:
+        f = int(np.argmax(sizes))
+        raise BudgetError(
+            f"nu-doo-sabin: the step's matrix would hold {entries:,} entries (face {f} has "
+            f"{int(sizes[f]):,} corners), over the budget of {MAX_MATRIX_ENTRIES:,}"
         )
     dsl = check_slot_intervals(t, intervals).ravel()
     out, inn = _slot_out(t), _slot_in(t)

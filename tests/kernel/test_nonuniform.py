@@ -432,3 +432,16 @@ def test_boundaries_agree_with_the_curve_area_knot_curves():
     expect, _ = quadratic_step(P[loop], du, closed=True)
     order = np.lexsort(got.T)
     np.testing.assert_allclose(got[order], expect[np.lexsort(expect.T)], atol=1e-12)
+
+
+def test_huge_face_is_refused_before_allocating():
+    """One n-gon costs n**2 matrix entries in NU Doo-Sabin: refused by the matrix budget."""
+    from cgdsl.errors import BudgetError
+    from cgdsl.kernel.nonuniform import nu_doo_sabin_step
+    from cgdsl.kernel.refine import MAX_MATRIX_ENTRIES
+    from cgdsl.kernel.topology import topology_from_faces
+
+    n = int(MAX_MATRIX_ENTRIES**0.5) + 10
+    t = topology_from_faces(faces=[list(range(n))])
+    with pytest.raises(BudgetError, match="matrix would hold"):
+        nu_doo_sabin_step(t)
