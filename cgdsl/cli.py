@@ -13,7 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -431,8 +433,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
+    # (the default action killed the process and left it in the output folder)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return commands[args.command](args)
+        return _run_command(commands[args.command], args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread (a BaseException: no handler swallows it)."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def _run_command(command: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
+    try:
+        return command(args)
     except _Usage as exc:
         _err(f"cgdsl {args.command}: error: {exc}")
         return EXIT_USAGE
@@ -441,7 +464,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         _err(render_error(exc, {}))
         return EXIT_MODEL
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, _Terminated):
+            _err("terminated")
+            return 143
         _err("interrupted")
         return 130
     except BrokenPipeError:

@@ -520,3 +520,31 @@ def test_a_python_warning_inside_a_builtin_does_not_hang() -> None:
     assert [w.message for w in result.warnings] == [
         "noisy(): outside the G1 region (a stand-in)"]
     assert sum(issubclass(w.category, RuntimeWarning) for w in seen) == 1
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_build_stopped_while_writing_leaves_nothing(tmp_path: Path, sig: str) -> None:
+    import signal
+    import time
+
+    script = tmp_path / "big.cg"
+    script.write_text('export(cube(1), "a.stl");\n'
+                      "s = catmull_clark(box_cage(), levels = 8);\n"
+                      'export(s, "big.stl");\nexport(s, "big.obj");\nexport(s, "big.3mf");\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cgdsl", "build", str(script), "-o", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+        # default SIGINT handling even when the test runner ignores it
+        preexec_fn=lambda: (signal.signal(signal.SIGINT, signal.SIG_DFL), _limit_memory()))
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.is_dir() and any(p.name.startswith(".cgdsl-staging-") for p in out.iterdir()):
+            break  # the writing has begun
+        time.sleep(0.005)
+    assert proc.poll() is None, "the build ended before it could be stopped while writing"
+    proc.send_signal(getattr(signal, sig))
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == (143 if sig == "SIGTERM" else 130), err
+    assert "Traceback" not in err
+    assert not any(out.iterdir()), sorted(p.name for p in out.iterdir())
