@@ -743,6 +743,10 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGALRM, _on_alarm)
     prelude = load_prelude(folder)
     cases = all_cases(prelude, folder)
+    from cgdsl.eval.registry import BUILTINS
+
+    # what this process registered (the test process may hold test-only builtins)
+    print(json.dumps({"builtins": sorted(BUILTINS)}), flush=True)
     for i, case in enumerate(cases):
         if i % n_shards != shard or (only and only not in case.label):
             continue

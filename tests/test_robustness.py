@@ -69,6 +69,7 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
             stdout=out, stderr=err, cwd=ROOT, env=_env(), preexec_fn=_limit_memory)
         procs.append((proc, out, err))
     records: list[dict] = []
+    registered: set[str] = set()
     for shard, (proc, out, err) in enumerate(procs):
         try:
             code = proc.wait(timeout=SHARD_TIMEOUT)
@@ -78,7 +79,8 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
         out.close()
         err.close()
         lines = (folder / f"out{shard}.jsonl").read_text().splitlines()
-        records.extend(json.loads(line) for line in lines)
+        records.extend(r for r in map(json.loads, lines) if "builtins" not in r)
+        registered.update(*(r["builtins"] for r in map(json.loads, lines) if "builtins" in r))
         if code != 0:
             # the worker died (memory limit, segfault, shard timeout): blame the running case
             begun = [json.loads(line) for line in
@@ -90,15 +92,19 @@ def sweep(tmp_path_factory: pytest.TempPathFactory) -> list[dict]:
             script = running[-1]["script"] if running else ""
             records.append({"label": label, "script": script, "outcome": "worker died",
                             "detail": f"exit code {code}"})
+    SWEEP_BUILTINS.update(registered)
     return records
 
 
-def test_sweep_covers_every_builtin(sweep: list[dict]) -> None:
-    import cgdsl.eval.builtins  # noqa: F401
-    from cgdsl.eval.registry import BUILTINS
+# The builtins the sweep's workers registered (filled by the fixture).
+SWEEP_BUILTINS: set[str] = set()
 
+
+def test_sweep_covers_every_builtin(sweep: list[dict]) -> None:
+    # the workers' registry, not this process's (tests here register test-only builtins)
+    assert {"chaikin", "catmull_clark", "intersect", "cube", "net", "knots"} <= SWEEP_BUILTINS
     covered = {r["label"].split(":")[0] for r in sweep}
-    missing = sorted(set(BUILTINS) - covered)
+    missing = sorted(SWEEP_BUILTINS - covered)
     assert not missing, f"builtins without cases: {missing}"
     assert len(sweep) > 5000  # every parameter of every builtin, many values each
 
