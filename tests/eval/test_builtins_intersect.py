@@ -157,3 +157,17 @@ def test_section_sag_option_adds_points() -> None:
     n = names(src)
     assert len(n["fine"][0].points) > len(n["coarse"][0].points)
     assert np.allclose(n["fine"][0].points[:, 2], 0.12, atol=1e-8)
+
+
+def test_coincident_surfaces_warn_of_an_overlap_instead_of_returning_nothing():
+    from cgdsl.eval.evaluator import evaluate_source
+
+    src = (
+        "poles = [for (i = [0 : 4]) [for (j = [0 : 4]) "
+        "[i * 10, j * 10, (i > 0 && i < 4 && j > 0 && j < 4) ? 12 : 0]]];\n"
+        "cap = bspline_surface(poles, degree = 3);\n"
+        "r = intersect(cap, cap);\n"
+    )
+    res = evaluate_source(src, "ov.cg")
+    assert res.names["r"] == ()
+    assert any("coincide" in w.message for w in res.warnings)

@@ -284,6 +284,7 @@ def _surface_curves(
 ) -> tuple[list[IntersectionCurve], list]:
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
+    overlap_cells: list[np.ndarray] = []  # 3D samples (centre + corners) of coincident cells
     for a in s1s:
         for b in s2s:
             if not _boxes_meet(a, b, tol):
@@ -293,6 +294,27 @@ def _surface_curves(
                 res = densify(res, a, b, sag, tol)
             curves.extend(res.curves)
             touch.extend(res.tangent_points)
+            for box1, _box2 in res.overlaps:
+                u0, u1, v0, v1 = box1
+                us = np.array([(u0 + u1) / 2, u0, u1, u0, u1])
+                vs = np.array([(v0 + v1) / 2, v0, v0, v1, v1])
+                overlap_cells.append(np.asarray(a.evaluate(us, vs), dtype=float))
+    if overlap_cells:
+        # Coincident regions are an overlap, not curves or contacts: say so once, and drop
+        # the contact points that lie in them (patch borders inside an overlap touch).
+        ctx.warn(
+            f"the surfaces coincide over {len(overlap_cells)} cells: an overlap, which is "
+            "returned neither as curves nor as tangent points (contact points found next to "
+            "coincident regions may belong to the overlap)"
+        )
+        if touch:
+            cells = np.stack(overlap_cells)  # (k, 5, 3)
+            centre = cells[:, 0]
+            radius = np.linalg.norm(cells[:, 1:] - centre[:, None], axis=2).max(1)
+            pts = np.asarray(touch, dtype=float)
+            d = np.linalg.norm(pts[:, None, :] - centre[None], axis=2)
+            keep = ~(d <= 1.5 * radius[None] + tol).any(1)
+            touch = [t for t, k in zip(touch, keep) if k]
     # Curves of neighbouring patches meet on the shared borders: join them.
     joined, _ = join_polylines(curves, 10 * tol)
     return joined, touch
