@@ -1185,6 +1185,11 @@ def _track_grids(steps, base_topology, faces: np.ndarray):
     return G, cell, rot
 
 
+#: Largest face degree or vertex valence the limit-patch fitting takes (see
+#: catmull_clark_limit_patches): beyond it the fit's memory and time explode.
+MAX_FIT_DEGREE = 16
+
+
 def catmull_clark_limit_patches(
     topology,
     points: np.ndarray,
@@ -1248,6 +1253,19 @@ def catmull_clark_limit_patches(
         raise ParameterError(f"tol must be a positive number, got {tol}")
     if max_segments < 1 or max_segments > 256:
         raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
+    # Fitting cost grows with the size of the extraordinary neighbourhoods; measured: a
+    # 40-valent fan took 32 s and 3.6 GB before failing. Refuse such cages up front.
+    worst_face = int(topology.face_sizes.max())
+    worst_valence = int(topology.vertex_valence.max())
+    if worst_face > MAX_FIT_DEGREE or worst_valence > MAX_FIT_DEGREE:
+        what = (
+            f"a face of {worst_face} corners" if worst_face > MAX_FIT_DEGREE
+            else f"a vertex of valence {worst_valence}"
+        )
+        raise GeometryError(
+            f"exact STEP: the cage has {what}; fitting limit patches is limited to "
+            f"{MAX_FIT_DEGREE}; export it with faceted=true (or faceted_fallback=true)"
+        )
     tags = _tags_for(topology, crease_edges, crease_sharpness, corner_vertices, corner_sharpness)
     base_t, base_tags, base_levels = topology, tags, 0
     Ph = P if weights is None else np.concatenate([P * w[:, None], w[:, None]], axis=1)

@@ -426,3 +426,17 @@ def test_unreachable_tolerance_is_a_clear_error():
             sample_levels=3,
             max_segments=4,
         )
+
+
+def test_high_valence_cages_are_refused_before_fitting():
+    """A 40-valent fan (measured: 32 s and 3.6 GB of fitting before this check) is refused
+    at once with a clear error."""
+    from cgdsl.errors import GeometryError
+    from cgdsl.kernel.patches import MAX_FIT_DEGREE, catmull_clark_limit_patches
+
+    n = 40
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    P = np.vstack([np.c_[np.cos(ang), np.sin(ang), np.zeros(n)], [0, 0, 1], [0, 0, -1]])
+    faces = [[i, (i + 1) % n, n] for i in range(n)] + [[(i + 1) % n, i, n + 1] for i in range(n)]
+    with pytest.raises(GeometryError, match=f"valence 40.*limited to {MAX_FIT_DEGREE}"):
+        catmull_clark_limit_patches(topology_from_faces(faces=faces), P)
