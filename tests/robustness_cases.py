@@ -522,10 +522,9 @@ SCHEME_CALLS = [
     "solid(X)", "solid(catmull_clark(X, levels = 1))", "X.euler", "X.closed",
     'edge_loop(X, [0, 1])', "select_edges(X, (a, b) -> true)",
 ]
-# Left out of the STEP sweep: fitting their high-valence extraordinary regions samples
-# check levels of ~2M faces (8M corners) and needs more than the sweep's 4 GB (then a
-# clean "export: out of memory" after 8-15 s); reported, not covered here.
-STEP_TOO_HEAVY = {"fan40", "ngon"}
+# None left out of the STEP sweep: high-valence cages (fan40, ngon) used to need more than
+# the sweep's 4 GB while fitting; cgdsl.kernel.patches now refuses them up front.
+STEP_TOO_HEAVY: set[str] = set()
 # Exact STEP (patch extraction, fitting, sewing) of the odd cages' surfaces.
 STEP_CALLS = [
     'export(catmull_clark(X, levels = 1), "out.step")',
