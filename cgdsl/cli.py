@@ -124,6 +124,8 @@ def _build_parser() -> argparse.ArgumentParser:
     subd.add_argument("--tol", type=float, metavar="T",
                       help="for .step output: the maximum deviation from the limit surface; "
                       "otherwise: refine until vertices are within T of their limit")
+    subd.add_argument("--faceted-fallback", action="store_true",
+                      help="for .step output: write triangles where no exact form can be made")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
     return parser
@@ -408,7 +410,9 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
                 from cgdsl.geometry.export import write_export
 
                 # For STEP, --tol is the export tolerance (deviation from the exact limit).
-                step_options = {} if args.tol is None else {"tol": args.tol}
+                step_options: dict[str, Any] = {} if args.tol is None else {"tol": args.tol}
+                if args.faceted_fallback:
+                    step_options["faceted_fallback"] = True
                 write_export(surface, out, step_options)
             else:
                 write_mesh(surface, out)

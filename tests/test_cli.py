@@ -377,3 +377,24 @@ def test_max_steps_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
     assert cli.main(["check", "-q", str(f), "--max-steps", "0"]) == 2
     with pytest.raises(Exception, match="step budget"):
         cgdsl.run(f, max_steps=100)
+
+
+def test_subdivide_step_faceted_fallback(tmp_path: Path) -> None:
+    """A 40-valent fan has no exact STEP form: exit 1 with the reason, or, with
+    --faceted-fallback, a valid faceted solid of the refined mesh."""
+    import numpy as np
+
+    from cgdsl.geometry.step_faceted import read_step, shape_is_valid
+
+    n = 40
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    pts = np.vstack([np.c_[np.cos(ang), np.sin(ang), np.zeros(n)], [0, 0, 1], [0, 0, -1]])
+    faces = [[i, (i + 1) % n, n] for i in range(n)] + [[(i + 1) % n, i, n + 1] for i in range(n)]
+    cage = tmp_path / "fan.obj"
+    cage.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in pts)
+                    + "".join("f " + " ".join(str(i + 1) for i in f) + "\n" for f in faces))
+    out = tmp_path / "fan.step"
+    base = ["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "2", "-o", str(out)]
+    assert cli.main(base) == 1 and not out.exists()
+    assert cli.main([*base, "--faceted-fallback"]) == 0
+    assert shape_is_valid(read_step(out))

@@ -639,7 +639,19 @@ def _attr(obj: Any, names: tuple[str, ...]) -> Any:
 
 def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
     if isinstance(value, Surface):
-        ex = surface_to_brep(value, options.get("tol"), options.get("rel_tol"))
+        try:
+            ex = surface_to_brep(value, options.get("tol"), options.get("rel_tol"))
+        except (ExportError, KernelError) as err:
+            if not options.get("faceted_fallback"):
+                raise
+            # The user allowed triangles where no exact form can be made: the refined mesh.
+            from cgdsl.geometry.meshes import as_triangles
+            from cgdsl.geometry.step_faceted import mesh_to_occ_solid
+
+            v, t, _ = as_triangles(value)
+            out.notes.append(f"faceted fallback: {err.message}")
+            out.closed = True
+            return mesh_to_occ_solid(v, t)
         out.merge_stats(ex)
         out.closed = ex.closed
         return ex.shape
