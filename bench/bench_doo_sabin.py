@@ -21,7 +21,6 @@ fails on a time. Run: .venv/bin/python bench/bench_doo_sabin.py
 
 from __future__ import annotations
 
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ from cgdsl.kernel.topology import topology_from_faces
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from bench_subdivision import torus  # noqa: E402
-from timing import best_time  # noqa: E402
+from timing import best_time, fresh_peak_memory_mb  # noqa: E402
 
 SCHEMES = ("catmull-clark", "doo-sabin", "affine-frame")
 
@@ -74,26 +73,6 @@ def case(t, X: np.ndarray, scheme: str, level: int, repeat: int) -> dict:
     steps, P = cold()
     warm_s = best_time(lambda: subdivide_points(steps, X), 5)
     return dict(n=len(P), cold=cold_s, cpu=cold_cpu, faces=faces_s, warm=warm_s)
-
-
-def peak_memory_mb(scheme: str, level: int) -> float:
-    """Peak RSS (VmHWM) of a fresh process refining the torus cold.
-
-    The child resets its high-water mark first: a child of this (large) process inherits
-    the parent's peak in ru_maxrss, which would make every figure the parent's size.
-    """
-    code = (
-        "open('/proc/self/clear_refs', 'w').write('5');"
-        f"import sys; sys.path.insert(0, {str(HERE)!r});"
-        "from bench_subdivision import torus;"
-        "from cgdsl.kernel.refine import refine_levels, subdivide_points;"
-        "from cgdsl.kernel.topology import topology_from_faces;"
-        "X, f = torus(); t = topology_from_faces(faces=f);"
-        f"P = subdivide_points(refine_levels(t, {scheme!r}, {level}), X);"
-        "print([ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')][0])"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return int(out.stdout.split()[-1]) / 1024.0
 
 
 def main() -> None:
@@ -139,7 +118,7 @@ def main() -> None:
             print(f"{s:<14}{level:>4}{r['n']:>11,} | {r['cold']:>7.3f}s{rate:>7.2f}{ratio:>7.2f}")
     clear_cache()
     for s in ("catmull-clark", "doo-sabin"):
-        print(f"peak RSS of a fresh process, {s} level 7 cold: {peak_memory_mb(s, 7):.0f} MB")
+        print(f"peak RSS of a fresh process, {s} level 7 cold: {fresh_peak_memory_mb(s, 7):.0f} MB")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from timing import fresh_peak_memory_mb
 
 from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
 from cgdsl.kernel.topology import topology_from_faces
@@ -158,20 +159,6 @@ def pymeshlab_case(level: int) -> tuple[int, float] | None:
     return int(n), float(dt)
 
 
-def peak_memory_mb() -> float:
-    code = (
-        f"import resource, sys; sys.path.insert(0, {str(HERE)!r});"
-        "from bench_subdivision import torus;"
-        "from cgdsl.kernel.refine import refine_levels, subdivide_points;"
-        "from cgdsl.kernel.topology import topology_from_faces;"
-        "X, f = torus(); t = topology_from_faces(faces=f);"
-        "P = subdivide_points(refine_levels(t, 'catmull-clark', 7), X);"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    return int(out.stdout.split()[-1]) / 1024.0
-
-
 def main() -> None:
     exe = osd_binary()
     cases = [("torus 16x8", torus(), L, ["torus", "16", "8", str(L)]) for L in (5, 6, 7)]
@@ -216,7 +203,8 @@ def main() -> None:
         " 'cpu M/s' uses this process's CPU time (robust to a loaded machine); all other"
         " columns are wall times (best of repeats)."
     )
-    print(f"peak RSS of a fresh process refining the level-7 torus cold: {peak_memory_mb():.0f} MB")
+    peak = fresh_peak_memory_mb("catmull-clark", 7)
+    print(f"peak RSS of a fresh process refining the level-7 torus cold: {peak:.0f} MB")
 
 
 if __name__ == "__main__":
