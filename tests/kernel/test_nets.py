@@ -372,10 +372,21 @@ def test_open_boundary_is_the_curve_cut_of_the_boundary_polygon(method):
             np.testing.assert_allclose(fine[a, b], P[a, b], atol=1e-15)
 
 
-@pytest.mark.parametrize("method", ["affine-frame", "cross", "one-way"])
+@pytest.mark.parametrize("method", ["affine-frame", "cross", "one-way", "parallel-line"])
 def test_rows_sum_to_one_and_topology(method):
-    shape, mats = net_refinement_matrix((3, 4), method, 0.2, 0.3, 0.1, 0.25, levels=2,
-                                        closed_j=True)
+    if method == "parallel-line":
+        # its matrices depend on the points (propagated ratios): two levels on a planar net
+        P = planar_net(3, 4)
+        mats = []
+        for level in range(2):
+            S, ratios = parallel_line_level(P, 0.2, 0.3, 0.1, 0.25, level=level)
+            mats.append(S)
+            P = (S @ P.reshape(-1, 3)).reshape(2 * P.shape[0], 2 * P.shape[1], 3)
+        # the propagated ratios differ from the given ones, so the rows are not trivial
+        assert np.ptp(ratios["sigma"]) > 1e-3
+    else:
+        shape, mats = net_refinement_matrix((3, 4), method, 0.2, 0.3, 0.1, 0.25, levels=2,
+                                            closed_j=True)
     for S in mats:
         np.testing.assert_allclose(np.asarray(S.sum(axis=1)).ravel(), 1.0, atol=1e-14)
     assert net_topology((5, 6)).euler_characteristic() == 1

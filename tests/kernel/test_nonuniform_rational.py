@@ -138,6 +138,8 @@ def test_rational_nuds_sphere_limit_is_exact():
     K = _along(lambda P: ref.quadratic_knot_points_periodic(P, dc), K, 1)
     Y = K[..., :3] / K[..., 3:]
     assert np.abs(np.linalg.norm(Y, axis=-1) - Rs).max() < 1e-12
+    # the refined control points themselves are not on the sphere (so the test has teeth)
+    assert np.abs(np.linalg.norm(X, axis=-1) - Rs).max() > 1e-3
 
 
 # ---------------------------------------------------------------- zero intervals
