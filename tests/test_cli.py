@@ -319,23 +319,23 @@ def test_subdivide_option_checks_warnings_and_budget(
     cage = tmp_path / "cube.obj"
     cage.write_text(CUBE_OBJ)
     out = str(tmp_path / "o.obj")
-    if "doo-sabin" in SCHEMES and SCHEMES["doo-sabin"].options is not None:
-        assert cli.main(["subdivide", str(cage), "--scheme", "doo-sabin", "--levels", "1",
-                         "--mu", "0.3", "-o", out]) == 2
-        assert "does not take --mu" in capsys.readouterr().err
-    if "affine-frame" in SCHEMES:
-        # mu = 0.3 is outside the quasi-G1 region for a cube (valence 3): a warning, not
-        # an error, rendered as `IN: warning: ...` (no Python warning line)
-        assert cli.main(["subdivide", str(cage), "--scheme", "affine-frame", "--levels", "1",
-                         "--mu", "0.3", "-o", out]) == 0
-        err = capsys.readouterr().err
-        assert f"{cage}: warning:" in err and "CgdslWarning" not in err
-    if "catmull-clark" in SCHEMES:
-        # an absurd level count is refused before allocating (exit 1, no traceback)
-        assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "40",
-                         "-o", out]) == 1
-        err = capsys.readouterr().err
-        assert err.startswith("error: ") and "Traceback" not in err
+    # the three schemes are always registered: no silent skips
+    assert {"doo-sabin", "affine-frame", "catmull-clark"} <= set(SCHEMES)
+    assert SCHEMES["doo-sabin"].options is not None
+    assert cli.main(["subdivide", str(cage), "--scheme", "doo-sabin", "--levels", "1",
+                     "--mu", "0.3", "-o", out]) == 2
+    assert "does not take --mu" in capsys.readouterr().err
+    # mu = 0.3 is outside the quasi-G1 region for a cube (valence 3): a warning, not
+    # an error, rendered as `IN: warning: ...` (no Python warning line)
+    assert cli.main(["subdivide", str(cage), "--scheme", "affine-frame", "--levels", "1",
+                     "--mu", "0.3", "-o", out]) == 0
+    err = capsys.readouterr().err
+    assert f"{cage}: warning:" in err and "CgdslWarning" not in err
+    # an absurd level count is refused before allocating (exit 1, no traceback)
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "40",
+                     "-o", out]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
 
 
 def test_exports_into_subfolders_and_unwritable_output(tmp_path: Path) -> None:
