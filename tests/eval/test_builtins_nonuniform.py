@@ -310,3 +310,44 @@ def test_rational_torus_exports_as_exact_step(tmp_path):
         faces += 1
         ex.Next()
     assert faces >= 1 and worst < 1e-9
+
+
+@pytest.mark.parametrize("levels", [0, 1])
+def test_rational_sphere_exports_as_two_exact_step_faces(tmp_path, levels):
+    """README: `nurbs_sphere` goes to STEP as 2 exact rational faces. Independent fact:
+    sampled points of every face (interior and bounds) are at distance R from the centre."""
+    pytest.importorskip("OCP")
+    from OCP.BRep import BRep_Tool
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from cgdsl.geometry.export import write_export
+
+    R = 12.5
+    s = run(f"s = nu_catmull_clark(nurbs_sphere({R}), levels={levels});")["s"]
+    # the control points are off the sphere, so the check below has teeth
+    assert np.abs(np.linalg.norm(s.cage.vertices, axis=1) - R).max() > 1e-2 * R
+    path = tmp_path / "sphere.step"
+    write_export(s, path, {})
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(path))
+    reader.TransferRoots()
+    ex = TopExp_Explorer(reader.OneShape(), TopAbs_FACE)
+    worst, faces, pts = 0.0, 0, []
+    while ex.More():
+        surf = BRep_Tool.Surface_s(TopoDS.Face_s(ex.Current()))
+        u0, u1, v0, v1 = surf.Bounds()
+        for u in np.linspace(u0, u1, 9):
+            for v in np.linspace(v0, v1, 9):
+                p = surf.Value(u, v)
+                pts.append((p.X(), p.Y(), p.Z()))
+        faces += 1
+        ex.Next()
+    d = np.linalg.norm(np.array(pts), axis=1)
+    worst = float(np.abs(d - R).max())
+    assert faces == 2 and worst < 1e-9
+    # the faces reach both poles
+    z = np.array(pts)[:, 2]
+    assert z.max() == pytest.approx(R, abs=1e-9) and z.min() == pytest.approx(-R, abs=1e-9)
