@@ -16,9 +16,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from cgdsl.errors import TopologyError
+from cgdsl.errors import GeometryError, TopologyError
 
-__all__ = ["Topology", "topology_from_faces"]
+__all__ = ["Topology", "check_face_areas", "face_fan_areas", "topology_from_faces"]
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -275,3 +275,52 @@ def topology_from_faces(
         edges=_ro(edges),
         edge_corners=_ro(edge_corners),
     )
+
+
+def face_fan_areas(positions: np.ndarray, topology: Topology) -> np.ndarray:
+    """(F,) area of each face's triangle fan about its vertex centroid.
+
+    For a planar convex face this is its area. Unlike the vector area it is never zero
+    for a non-planar or self-overlapping face that has some extent: it vanishes exactly
+    when every vertex of the face lies on one line (or they all coincide), which is the
+    degenerate case. ``positions`` is (V, 3) (or (V, 4) homogeneous: the first three
+    columns are used, which keeps the test scale-free in w).
+    """
+    p = np.asarray(positions, dtype=np.float64)[:, :3]
+    f = topology.corner_face
+    sizes = np.diff(topology.face_offsets)
+    pc = p[topology.face_vertices]
+    centroid = np.add.reduceat(pc, topology.face_offsets[:-1], axis=0) / sizes[:, None]
+    a = pc - centroid[f]
+    b = pc[topology.corner_next] - centroid[f]
+    tri = 0.5 * np.linalg.norm(np.cross(a, b), axis=1)
+    return np.bincount(f, weights=tri, minlength=topology.n_faces)
+
+
+def check_face_areas(positions: np.ndarray, topology: Topology, rel: float = 1e-12) -> None:
+    """Refuse faces of (numerically) zero area.
+
+    A face is degenerate when its fan area (:func:`face_fan_areas`) is at most
+    ``rel * d**2``, d the diagonal of the bounding box of ``positions``: the criterion is
+    relative to the part's size, so it does not depend on units, and 1e-12 lies four
+    orders above the rounding of the cross products (~1e-16 d**2) while a real face
+    smaller than that would be a millionth of the part across in both directions.
+    Planar n-gons (a subdivision cage's flat faces) pass; only collinear ones fail.
+
+    Raises:
+        GeometryError: naming the first degenerate face, its area and the bound.
+    """
+    p = np.asarray(positions, dtype=np.float64)[:, :3]
+    if len(p) == 0:
+        return
+    diag2 = float(np.sum((p.max(axis=0) - p.min(axis=0)) ** 2))
+    area = face_fan_areas(p, topology)
+    bad = np.flatnonzero(~(area > rel * diag2))
+    if len(bad):
+        f = int(bad[0])
+        o = topology.face_offsets
+        verts = ", ".join(str(int(v)) for v in topology.face_vertices[o[f] : o[f + 1]])
+        raise GeometryError(
+            f"face {f} has zero area ({area[f]:.3g}): its vertices {verts} are collinear "
+            f"or coincide; a face needs an area > {rel:g} * (bounding-box diagonal)^2"
+        )

@@ -121,12 +121,80 @@ def test_polyhedron_validation_and_clockwise_faces():
         ("[[0, 1]]", "face 0 has 2 vertices"),
         ("[[0, 2, 1.5]]", "not an integer in range"),
         ("[[0, 2, 1e300]]", "not an integer in range"),
+        # three faces on the edge 0-1: named with its vertices and every face on it
+        ("[[0, 1, 2], [1, 0, 3], [0, 1, 3]]",
+         "non-manifold edge (0, 1): shared by 3 faces (0, 1, 2)"),
     ],
 )
 def test_polyhedron_errors_point_at_the_call(faces, message):
-    text = f"a = polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], {faces});"
+    head = "a = polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], "
+    text = f"{head}{faces});"
     rendered = error(text)
-    assert message in rendered and "t.cg:1:" in rendered
+    # the caret sits under the faces argument: column of its first character, 1-based
+    assert message in rendered and f"t.cg:1:{len(head) + 1}:" in rendered
+    assert rendered.splitlines()[2].endswith("^" * len(faces))
+
+
+def test_polyhedron_refuses_zero_area_faces():
+    from cgdsl.errors import GeometryError
+
+    # the audit's case: two copies of a collinear triangle close up into a volume-0 part
+    head = "a = polyhedron([[0, 0, 0], [2, 0, 0], [1, 0, 0]], "
+    text = head + "[[0, 2, 1], [0, 1, 2]]);"
+    with pytest.raises(GeometryError) as info:
+        run(text)
+    assert info.value.span is not None and info.value.span.column == len(head) + 1
+    assert "face 0 has zero area" in info.value.message
+    # a closed tetrahedron whose last vertex is pushed onto the line 0-1: faces 1 (0, 1, 3)
+    # becomes collinear while face 0 keeps its area
+    with pytest.raises(GeometryError, match="face 1 has zero area"):
+        run("a = polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.5, 0, 0]],"
+            " [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]);")
+
+
+def test_polyhedron_keeps_planar_ngons_and_small_parts():
+    # a hexagonal prism: two planar hexagons and six planar quads, as a cage would have
+    ring = [[math.cos(k * math.pi / 3), math.sin(k * math.pi / 3)] for k in range(6)]
+    pts = [[x, y, 0] for x, y in ring] + [[x, y, 1] for x, y in ring]
+    faces = [[5, 4, 3, 2, 1, 0], [6, 7, 8, 9, 10, 11]]
+    faces += [[k, (k + 1) % 6, (k + 1) % 6 + 6, k + 6] for k in range(6)]
+    v = volume(names(f"a = polyhedron({pts}, {faces});")["a"])
+    assert v == pytest.approx(3 * math.sqrt(3) / 2)  # regular hexagon of side 1, height 1
+    # a tetrahedron 1e-7 across: absolute areas ~1e-14, relative to its size they are fine
+    n = names("a = scale(1) polyhedron([[0, 0, 0], [1e-7, 0, 0], [0, 1e-7, 0], [0, 0, 1e-7]],"
+              " [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]);")
+    assert volume(n["a"]) == pytest.approx(1e-21 / 6)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    ["sphere(1)", "sphere(1, fn = 5)", "sphere(r = 3, fn = 64)", "cylinder(h = 2, r = 1)",
+     "cylinder(h = 2, r1 = 1, r2 = 0)", "cone(h = 2, r1 = 1, r2 = 0)", "torus(3, 1)",
+     "cube(1)", "rotate([30, 40, 50]) scale([1, 2, 3]) sphere(1)",
+     "rotate_extrude(polygon([[0, 0], [1, 0], [1, 1], [0, 1]]))",
+     "linear_extrude(2, scale = 0) polygon([[0, 0], [1, 0], [0, 1]])"],
+)
+def test_primitives_make_no_zero_area_triangles(expr):
+    # why the zero-area check lives in polyhedron() and import_mesh only: primitives
+    # (poles, apexes, axis points included) and transforms never produce such faces
+    s = names(f"a = {expr};")["a"]
+    p, t = s.vertices, s.triangles
+    area = 0.5 * np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1)
+    diag2 = np.sum((p.max(axis=0) - p.min(axis=0)) ** 2)
+    assert area.min() > 1e-6 * diag2
+
+
+def test_import_mesh_refuses_zero_area_faces(tmp_path):
+    from cgdsl.errors import GeometryError
+
+    # a closed tetrahedron with vertex 4 on the segment 1-2 (1-based): face 2 is collinear
+    (tmp_path / "flat.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0.5 0 0\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n")
+    text = 'c = import_mesh("flat.obj");'
+    with pytest.raises(GeometryError) as info:
+        evaluate_source(text, str(tmp_path / "t.cg"), root=tmp_path)
+    assert "face 1 has zero area" in info.value.message and "flat.obj" in info.value.message
+    assert info.value.span is not None and info.value.span.column == 5
 
 
 @pytest.mark.parametrize(

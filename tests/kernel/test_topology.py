@@ -66,3 +66,26 @@ def test_isolated_vertex():
         topology_from_faces(faces=[[0, 1, 2]], n_vertices=4)
     t = topology_from_faces(faces=[[0, 1, 2]], n_vertices=4, allow_isolated=True)
     assert t.n_vertices == 4
+
+
+def test_face_fan_areas_and_zero_area_check():
+    from cgdsl.errors import GeometryError
+    from cgdsl.kernel.topology import check_face_areas, face_fan_areas
+
+    # a unit square, a non-planar (skew) quad, and a quad whose corners lie on one line
+    p = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                  [0, 0, 1], [1, 0, 2], [1, 1, 1], [0, 1, 2],
+                  [0, 0, 3], [1, 0, 3], [2, 0, 3], [3, 0, 3]], dtype=float)
+    t = topology_from_faces(faces=[[0, 1, 2, 3], [4, 5, 6, 7], [8, 9, 10, 11]])
+    a = face_fan_areas(p, t)
+    assert a[0] == pytest.approx(1.0)
+    # skew quad: the definition summed triangle by triangle from the centroid; its
+    # projection on xy is the unit square, so its area exceeds 1
+    c = np.array([0.5, 0.5, 1.5])
+    q = p[4:8]
+    by_hand = sum(0.5 * np.linalg.norm(np.cross(q[k] - c, q[(k + 1) % 4] - c)) for k in range(4))
+    assert a[1] == pytest.approx(by_hand) and a[1] > 1.0
+    assert a[2] == 0.0
+    with pytest.raises(GeometryError, match="face 2 has zero area"):
+        check_face_areas(p, t)
+    check_face_areas(p[:8], topology_from_faces(faces=[[0, 1, 2, 3], [4, 5, 6, 7]]))

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import TopologyError
+from cgdsl.errors import GeometryError, TopologyError
 from cgdsl.eval.registry import Ctx, builtin, member
 from cgdsl.eval.values import is_number
 from cgdsl.geometry import booleans, extrude, primitives, transforms
@@ -26,7 +26,7 @@ from cgdsl.geometry.meshes import (
     surface_area,
     to_solid,
 )
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.topology import check_face_areas, topology_from_faces
 from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface, frozen_array
 
 FA = primitives.DEFAULT_FA
@@ -67,6 +67,7 @@ def solid_from_faces(points: np.ndarray, faces: list[list[int]], node: Node) -> 
     faces, orientation, manifold edges and vertices); faces listed clockwise (OpenSCAD's
     convention) are reversed with a warning."""
     topo = topology_from_faces(faces=faces, n_vertices=len(points))
+    check_face_areas(points, topo)
     tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
     if topo.is_closed and signed_volume(points, tris) < 0:
         import warnings
@@ -105,6 +106,9 @@ def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
         return solid_from_faces(pts, face_list, Node("mesh", {}, span=ctx.span))
     except TopologyError as exc:
         raise ctx.error(f"invalid polyhedron: {exc.message}", arg="faces") from None
+    except GeometryError as exc:
+        span = ctx.arg_spans.get("faces", ctx.span)
+        raise GeometryError(f"polyhedron(): invalid polyhedron: {exc.message}", span) from None
 
 
 @builtin("solid")
@@ -379,7 +383,12 @@ def import_mesh(ctx: Ctx, path: str) -> ControlMesh:
     the script's folder."""
     from cgdsl.geometry.mesh_io import read_mesh
 
-    return read_mesh(ctx.resolve(path))
+    mesh = read_mesh(ctx.resolve(path))
+    try:
+        check_face_areas(mesh.vertices, mesh.topology)
+    except GeometryError as exc:
+        raise GeometryError(f"import_mesh(): {path}: {exc.message}", ctx.span) from None
+    return mesh
 
 
 # ----------------------------------------------------------------------------------------
