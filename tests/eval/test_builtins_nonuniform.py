@@ -55,7 +55,10 @@ def test_edge_loop_and_edges_across_make_a_crease_ring():
         ring = [for (p = select_edges(c, (p, q) -> p[2] == 0 && q[2] == 0)) p];
         loop = edge_loop(c, ring[0]);
         across = edges_across(c, loop);
-        k = c.knots(edges=across, interval=0);
+        // a strip of x-edges (x from -1 to -0.5, all round the box) gets interval 2.5:
+        // constant across the strip, as in a tensor-product net
+        strip = select_edges(c, (p, q) -> p[1] == q[1] && p[2] == q[2] && p[0] + q[0] == -1.5);
+        k = c.knots(edges=across, interval=0).knots(edges=strip, interval=2.5);
         s = nu_catmull_clark(k, levels=3, weld=false);
         w = nu_catmull_clark(k, levels=3);
         """
@@ -63,24 +66,39 @@ def test_edge_loop_and_edges_across_make_a_crease_ring():
     loop, across = n["loop"], n["across"]
     assert len(loop) == 16  # the equator of a 4 x 4 x 4 box cage
     assert len(across) == 32  # one edge up and one down at each loop vertex
-    X = np.asarray(n["s"].mesh.vertices)
-    # The equator stays in z = 0 (symmetry) and, being a triple knot, is the NU cubic
-    # curve of the equator loop: its fine points are that loop's own refinement.
-    k = n["k"]
-    loop = np.array(loop, dtype=int)
-    d = np.asarray(k.knot_intervals["edge"])
-    curve = np.asarray(k.vertices)[loop]
-    X1, _, _, _ = nu.nu_subdivide(np.asarray(k.vertices), k.topology, nu.NU_CC, d, 3)
-    np.testing.assert_array_equal(X, X1)
-    eq = np.abs(X[:, 2]) < 1e-12
-    # 64 fine points on the crease curve, plus the rows that the zero intervals fold
-    # onto it (repeated knots make coincident control points)
-    assert eq.sum() >= 16 * 8
-    assert np.allclose(np.abs(curve[:, 2]), 0)
-    # welded (the default): the rows folded onto the crease are merged; no two vertices
-    # coincide and the mesh is still closed
+    # Zero intervals on both sides of the loop make it a triple knot: a crease whose
+    # curve is the closed NU cubic B-spline of the loop polygon alone. Independent fact:
+    # the loop's own refinement by the curve rule (18.7.2), on a perturbed cage (so no
+    # symmetry helps) with unequal intervals along the loop (two loop edges cross the
+    # strip). (A lone loop edge with its own interval, unlike the parallel edges of its
+    # faces, is not a tensor-product configuration: then the crease is off the loop's
+    # curve by 0.017, measured.)
+    from dataclasses import replace
+
     from scipy.spatial import cKDTree
 
+    from cgdsl.kernel.knot_curves import cubic_step, uniform_cubic_step
+
+    k = n["k"]
+    rng = np.random.default_rng(7)
+    V = np.asarray(k.vertices) + rng.normal(scale=0.15, size=np.shape(k.vertices))
+    kp = replace(k, vertices=V)
+    X = np.asarray(surfaces.subdivide(kp, nu.NU_CC, 3, weld=False).mesh.vertices)
+    loop = np.array(loop, dtype=int)
+    ids = kp.topology.edge_index(np.stack([loop, np.roll(loop, -1)], axis=1))
+    d = np.asarray(k.knot_intervals["edge"])[ids]
+    assert sorted(set(d.tolist())) == [1.0, 2.5]
+    curve, uni = V[loop], V[loop]
+    for _ in range(3):
+        curve, d = cubic_step(curve, d, closed=True)
+        uni = uniform_cubic_step(uni, closed=True)
+    assert len(curve) == 16 * 8
+    dist, _ = cKDTree(X).query(curve)
+    assert dist.max() < 1e-12
+    # teeth: the uniform rule's curve is not in the mesh
+    assert cKDTree(X).query(uni)[0].max() > 1e-3
+    # welded (the default): the rows folded onto the crease are merged; no two vertices
+    # coincide and the mesh is still closed
     W = n["w"].mesh
     assert W.topology.is_closed and W.topology.euler_characteristic() == 2
     assert len(cKDTree(np.asarray(W.vertices)).query_pairs(1e-9)) == 0
