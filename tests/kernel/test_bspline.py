@@ -161,22 +161,25 @@ def test_de_casteljau_halves_and_boxes() -> None:
 
 
 def test_normal_cone_contains_normals() -> None:
+    # Flat-ish nets (a unit grid with z noise 0.15 and xy noise 0.1) have a proper cone:
+    # it must be narrower than a half-space and contain every sampled unit normal.
     rng = np.random.default_rng(10)
+    grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(4.0), [0.0], indexing="ij"), -1)[:, :, 0]
     for rational in (False, True):
-        for _ in range(5):
-            pts = (
-                rng.normal(size=(4, 4, 3)) * [1, 1, 0.2]
-                + np.stack(np.meshgrid(np.arange(4), np.arange(4), [0], indexing="ij"), -1)[:, :, 0]
-            )
+        for _ in range(10):
+            pts = grid + rng.normal(size=(4, 4, 3)) * [0.1, 0.1, 0.15]
             w = rng.uniform(0.5, 2, (4, 4)) if rational else None
             s = bezier_surface(pts, w)
-            hom = s.homogeneous[None]
-            axis, half = patch_normal_cones(hom)
-            us, vs = rng.uniform(0, 1, 200), rng.uniform(0, 1, 200)
-            n = s.normal(us, vs)
-            if half[0] < np.pi:
-                ang = np.arccos(np.clip(n @ axis[0], -1, 1))
-                assert ang.max() <= half[0] + 1e-9
+            axis, half = patch_normal_cones(s.homogeneous[None])
+            assert half[0] < np.pi / 2
+            us, vs = rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)
+            der = s.derivatives(us, vs, 1)
+            n = np.cross(der[(1, 0)], der[(0, 1)])
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+            ang = np.arccos(np.clip(n @ axis[0], -1, 1))
+            assert ang.max() <= half[0] + 1e-9
+            # the cone is not needlessly wide: it is within a factor of the normals' spread
+            assert half[0] <= 2 * ang.max() + 0.05
 
 
 @pytest.mark.parametrize(
@@ -208,3 +211,48 @@ def test_out_of_domain_and_immutable() -> None:
     with pytest.raises(AttributeError):
         c.degree = 2
     assert not c.points.flags.writeable
+
+
+_KU = [0, 0, 1, 1]
+_NET = np.stack(np.meshgrid([0.0, 1.0], [0.0, 1.0], [0.0], indexing="ij"), -1)[:, :, 0]
+
+
+def _surface_with(points=None, weights=None, knots_u=None):
+    pts = _NET if points is None else points
+    return BSplineSurface(1, 1, _KU if knots_u is None else knots_u, _KU, pts, weights)
+
+
+@pytest.mark.parametrize(
+    "kwargs, err, message",
+    [
+        ({"points": np.where(_NET == 1.0, np.nan, _NET)}, GeometryError, "is not finite"),
+        ({"weights": [[1, 1], [0, 1]]}, ParameterError, "weights[1, 0] = 0.0: weights must be > 0"),
+        (
+            {"weights": [[1, -0.5], [1, 1]]},
+            ParameterError,
+            "weights[0, 1] = -0.5: weights must be > 0",
+        ),
+        ({"weights": [1, 1, 1, 1]}, ParameterError, "weights must have shape (2, 2)"),
+        ({"weights": [[1, np.nan], [1, 1]]}, ParameterError, "weights[0, 1] is not finite"),
+        ({"knots_u": [0, 0, np.nan, 1]}, ParameterError, "knots_u[2] is not finite"),
+    ],
+)
+def test_bad_surface_input_names_the_broken_invariant(kwargs, err, message) -> None:
+    with pytest.raises(err) as info:
+        _surface_with(**kwargs)
+    assert message in str(info.value)
+
+
+def test_nan_surface_points_name_the_point() -> None:
+    pts = _NET.copy()
+    pts[1, 0, 2] = np.nan
+    with pytest.raises(GeometryError, match=r"points\[1, 0\] is not finite"):
+        _surface_with(points=pts)
+
+
+@pytest.mark.parametrize("tol", [0.0, -1e-6, float("nan"), float("inf")])
+def test_surface_plane_section_refuses_bad_tol(tol: float) -> None:
+    from cgdsl.kernel.intersect_surfaces import intersect_surface_plane
+
+    with pytest.raises(ParameterError, match="tol must be a finite number > 0"):
+        intersect_surface_plane(_surface_with(), [0, 0, 0], [1, 0, 0], tol)
