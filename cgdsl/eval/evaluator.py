@@ -933,6 +933,8 @@ class Interpreter:
             return _arith(op, float(left), float(right), span, right_span)
         if _is_solid(left) and _is_solid(right) and op in "+-&":
             return self._boolean(op, left, right, span)
+        if op in "+-&" and _is_profile(left, right) and _is_profile(right, left):
+            return self._boolean2d(op, left, right, span)
         if op == "&":
             raise EvalError(
                 f"`&` intersects two solids, got {_article(type_name(left))} and "
@@ -960,6 +962,17 @@ class Interpreter:
         raise EvalError(
             f"cannot {names[op]} {_article(type_name(left))} and "
             f"{_article(type_name(right))} (`{op}`)", span, hint)
+
+    def _boolean2d(self, op: str, left: Any, right: Any, span: Span | None) -> Any:
+        from cgdsl.geometry.extrude import profile_boolean
+
+        fn_name = {"+": "union", "-": "difference", "&": "intersection"}[op]
+
+        def run() -> Any:
+            out = profile_boolean(fn_name, [left, right])
+            return out[0] if len(out) == 1 else tuple(out)
+
+        return guarded_call(self, f"2D {fn_name}", span, run)
 
     def _boolean(self, op: str, left: Any, right: Any, span: Span | None) -> Any:
         try:
@@ -1039,6 +1052,24 @@ def _article(what: str) -> str:
     if what in ("undef",):
         return "undef"
     return ("an " if what[:1].lower() in "aeiou" else "a ") + what
+
+
+def _is_profile(value: Any, other: Any) -> bool:
+    """True for 2D-boolean operands: a polygon, or a list of polygons (a profile with
+    holes, as offset and the 2D booleans return it); the empty list (an empty region)
+    only beside a polygon or a list of them, so `[] + []` stays list arithmetic. Open or
+    3D polygons are taken too, for the boolean to refuse them by name."""
+    from cgdsl.model import Polygon
+
+    if isinstance(value, Polygon):
+        return True
+    if not isinstance(value, tuple):
+        return False
+    if not value:
+        return isinstance(other, Polygon) or (
+            isinstance(other, tuple) and bool(other) and _is_profile(other, value)
+        )
+    return all(isinstance(v, Polygon) for v in value)
 
 
 def _is_solid(value: Any) -> bool:

@@ -20,7 +20,14 @@ from cgdsl.geometry.meshes import check_triangle_budget
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
 from cgdsl.model import Node, Polygon, frozen_array
 
-__all__ = ["check_profile", "linear_extrude", "rotate_extrude", "signed_area", "offset"]
+__all__ = [
+    "check_profile",
+    "linear_extrude",
+    "offset",
+    "profile_boolean",
+    "rotate_extrude",
+    "signed_area",
+]
 
 # When edges crowd into so few grid cells that the exact simplicity test would need more
 # than _MAX_GRID_PAIRS candidate pairs, profiles of up to _PAIRWISE_LIMIT edges are tested
@@ -362,4 +369,52 @@ def offset(
     return [
         Polygon(points=frozen_array(np.asarray(c, dtype=np.float64)), closed=True)
         for c in grown.to_polygons()
+    ]
+
+
+_OPS_2D = {
+    "union": manifold3d.OpType.Add,
+    "difference": manifold3d.OpType.Subtract,
+    "intersection": manifold3d.OpType.Intersect,
+}
+
+
+def profile_boolean(
+    op: str, operands: Sequence[Polygon | Sequence[Polygon]]
+) -> list[Polygon]:
+    """Union, difference (the first minus all others) or intersection of closed 2D
+    profiles through manifold3d's CrossSection (Clipper2).
+
+    Each operand is one profile: a closed 2D polygon, or a list of them read even-odd
+    (outlines and holes), as :func:`linear_extrude` reads it; an empty list is the
+    empty region. Every polygon is validated
+    as an extrusion profile is (closed, 2D, simple, non-zero area), so an open or 3D
+    polygon is refused with the operand named. Returns the contours of the result,
+    counter-clockwise outlines and clockwise holes (empty when nothing is left), a
+    profile that the extrusions, ``offset`` and the 2D exporters take as it is.
+
+    Raises:
+        GeometryError: an operand is not a valid profile (named by position), or an
+            unknown operation.
+    """
+    if op not in _OPS_2D:
+        raise GeometryError(f"unknown 2D boolean {op!r}")
+    if not operands:
+        raise GeometryError(f"2D {op}: no profile given")
+    sections = []
+    for k, prof in enumerate(operands):
+        if isinstance(prof, (list, tuple)) and not prof:
+            # an empty list is the empty region (what a boolean that removed everything
+            # returns): it drops out of a union or a subtrahend and empties the rest
+            if op == "intersection" or (op == "difference" and k == 0):
+                return []
+            continue
+        pts, _ = _profile_set(prof, f"2D {op}, operand {k + 1}")
+        sections.append(manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd))
+    if not sections:
+        return []
+    result = manifold3d.CrossSection.batch_boolean(sections, _OPS_2D[op])
+    return [
+        Polygon(points=frozen_array(np.asarray(c, dtype=np.float64)), closed=True)
+        for c in result.to_polygons()
     ]

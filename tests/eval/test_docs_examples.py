@@ -50,3 +50,27 @@ def test_documented_expression_values() -> None:
     assert value("-2 ^ 2") == -4.0 and value("2 ^ 3 ^ 2") == 512.0
     assert value("true == 1") is False
     assert value("sin(30)") == 0.5 and value("atan2(1, 1)") == 45.0 and value("sin(180)") == 0.0
+
+
+def test_builtin_table_in_language_md_is_the_registry_reference() -> None:
+    # the table between the markers must be what `python -m cgdsl.eval.reference`
+    # generates now: a new builtin or a changed signature fails here until regenerated
+    # (`python -m cgdsl.eval.reference --update docs/language.md`)
+    # (in a fresh interpreter: other tests register throw-away builtins and members)
+    import subprocess
+    import sys
+
+    from cgdsl.eval.builtins import loaded
+
+    if "geometry" not in loaded:
+        pytest.skip("geometry builtins not available")
+    text = (ROOT / "docs" / "language.md").read_text(encoding="utf-8")
+    found = re.findall(r"<!-- builtins -->\n(.*?)<!-- /builtins -->", text, flags=re.S)
+    assert len(found) == 1, "one pair of builtins markers"
+    table = found[0]
+    generated = subprocess.run(
+        [sys.executable, "-m", "cgdsl.eval.reference"], cwd=ROOT, capture_output=True,
+        text=True, check=True, encoding="utf-8",
+    ).stdout
+    assert table.count("\n| `") > 100  # a real table, not an empty marker pair
+    assert table == generated, "docs/language.md is stale: run cgdsl.eval.reference --update"

@@ -418,9 +418,21 @@ def _operands(ctx: Ctx, a: Any, rest: tuple[Any, ...]) -> list[Solid]:
     return out
 
 
-def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Solid:
+def _is_profile(x: Any) -> bool:
+    return isinstance(x, Polygon) or (
+        isinstance(x, tuple) and all(isinstance(p, Polygon) for p in x)
+    )
+
+
+def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
     import dataclasses
 
+    args = (a, *rest)
+    if all(_is_profile(x) for x in args) and any(x != () for x in args):
+        # 2D: each argument is one profile (a list of polygons is read even-odd, holes
+        # included, as linear_extrude reads it)
+        out = extrude.profile_boolean(op, list(args))
+        return out[0] if len(out) == 1 else tuple(out)
     operands = _operands(ctx, a, rest)
     if len(operands) == 1:
         return operands[0]  # as OpenSCAD: union() of one child is that child
@@ -431,19 +443,21 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Solid:
 
 @builtin("union")
 def union(ctx: Ctx, a: Any, *more: Any) -> Solid:
-    """Union of solids (``a + b``); lists of solids are flattened."""
+    """Union of solids (``a + b``); lists of solids are flattened. Of closed 2D profiles,
+    a 2D profile (each argument one profile, a list of polygons read even-odd)."""
     return _boolean(ctx, "union", a, more)
 
 
 @builtin("difference")
 def difference(ctx: Ctx, a: Any, *more: Any) -> Solid:
-    """``a`` minus all the others (``a - b``), in one manifold3d batch operation."""
+    """``a`` minus all the others (``a - b``), in one manifold3d batch operation (2D
+    profiles as for union)."""
     return _boolean(ctx, "difference", a, more)
 
 
 @builtin("intersection")
 def intersection(ctx: Ctx, a: Any, *more: Any) -> Solid:
-    """Intersection of solids (``a & b``)."""
+    """Intersection of solids (``a & b``), or of 2D profiles as for union."""
     return _boolean(ctx, "intersection", a, more)
 
 
