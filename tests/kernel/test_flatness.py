@@ -212,3 +212,127 @@ def test_rational_surface_depth_never_too_small() -> None:
         lin = a[:, None] * wa + b[:, None] * wb + c[:, None] * wc + d[:, None] * wd
         dev = np.linalg.norm(h[..., :3] / h[..., 3:] - lin[..., :3] / lin[..., 3:], axis=-1)
         assert dev.max() < eps
+
+
+# ---- hand-computed values of the a-priori formulas (11.4.4), (11.9.15), (11.9.18)-(11.9.19)
+# The nets below have their bounding-box centre at the origin, so r = max ||R_i|| is the
+# printed (11.9.14) in the frame the code uses. Each value is written out from the text, not
+# from the code; a sweep of eps around powers of 4 catches any factor that is misprinted.
+
+_SWEEP = [(k, f) for k in range(5) for f in (1.05, 1.5, 2.2, 3.0, 3.9)]
+
+
+def _depth_sweep(bound: float) -> list[tuple[float, int]]:
+    """(eps, expected depth): 4^-r bound <= eps first holds at r = k + 1 for eps = bound/(4^k f)."""
+    return [(bound / (4.0**k * f), k + 1) for k, f in _SWEEP] + [(bound / 0.9, 0)]
+
+
+def test_surface_depth_hand_computed_bicubic() -> None:
+    # z = a i^2 + c i j + b j^2 over the grid (i, j): second differences 2a (u), c (uv), 2b (v)
+    a, b, c = 0.1, 0.05, 0.3
+    i, j = np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij")
+    pts = np.stack([i, j, a * i * i + c * i * j + b * j * j], axis=-1)[None]
+    # (11.4.4) with m = n = 3: [m(m-1) L1 + 2mn L2 + n(n-1) L3] / 8 = [6*0.2 + 18*0.3 + 6*0.1] / 8
+    bound = (6 * 0.2 + 18 * 0.3 + 6 * 0.1) / 8
+    assert bound == pytest.approx(0.9)
+    for eps, want in _depth_sweep(bound):
+        assert int(surface_depth(pts, eps)[0]) == want, eps
+
+
+def test_surface_depth_hand_computed_biquadratic_by_cubic() -> None:
+    # m = 2, n = 3: m(m-1) = 2, 2mn = 12, n(n-1) = 6; only the twist term: L2 = 0.25
+    i, j = np.meshgrid(np.arange(3.0), np.arange(4.0), indexing="ij")
+    pts = np.stack([i, j, 0.25 * i * j], axis=-1)[None]
+    bound = 12 * 0.25 / 8
+    for eps, want in _depth_sweep(bound):
+        assert int(surface_depth(pts, eps)[0]) == want, eps
+
+
+def test_rational_curve_interval_hand_computed() -> None:
+    from cgdsl.kernel.flatness import rational_curve_interval
+
+    # R = (-1,-1), (0,1), (1,-1), weights 1, 2, 0.5: box centre (0, 0), r = sqrt 2, w = 0.5
+    pts = np.array([[[-1.0, -1.0], [0.0, 1.0], [1.0, -1.0]]])
+    w = np.array([[1.0, 2.0, 0.5]])
+    # Delta^2 (w R) = (-1,-1) - 2*2*(0,1) + 0.5*(1,-1) = (-0.5, -5.5); Delta^2 w = 1 - 4 + 0.5
+    d = np.hypot(0.5, 5.5)
+    dw = 2.5
+    r = np.sqrt(2.0)
+    eps = 0.01  # eps < r: the (r - eps) |Delta^2 w| term counts
+    want = np.sqrt(8 * 0.5 * eps / (2 * 1 * (d + (r - eps) * dw)))
+    assert rational_curve_interval(pts, w, eps)[0] == pytest.approx(want, rel=1e-12)
+    eps = 1.5  # r <= eps < 2r: the weight term is dropped
+    want = min(1.0, np.sqrt(8 * 0.5 * eps / (2 * d)))
+    assert rational_curve_interval(pts, w, eps)[0] == pytest.approx(want, rel=1e-12)
+    assert rational_curve_interval(pts, w, 2 * r + 1e-9)[0] == 1.0  # 2r <= eps
+
+
+def test_rational_curve_interval_hand_computed_cubic_max_over_i() -> None:
+    from cgdsl.kernel.flatness import rational_curve_interval
+
+    # n = 3: the max runs over i = 0, 1 (both second differences), of ||D2(wR)|| + k |D2 w|
+    pts = np.array([[[-2.0, 0.0], [-1.0, 1.0], [1.0, -1.0], [2.0, 0.0]]])
+    w = np.array([[1.0, 3.0, 1.0, 0.25]])
+    hom = pts[0] * w[0][:, None]
+    r = np.sqrt(4.0)
+    eps = 0.05
+    terms = [
+        np.linalg.norm(hom[i] - 2 * hom[i + 1] + hom[i + 2])
+        + (r - eps) * abs(w[0, i] - 2 * w[0, i + 1] + w[0, i + 2])
+        for i in (0, 1)
+    ]
+    # i = 0: ||(-2,0) - 6(-1,1) + (1,-1)|| = ||(5,-7)||, |1 - 6 + 1| = 4
+    # i = 1: ||(-3,3) - 2(1,-1) + (0.5,0)|| = ||(-4.5,5)||, |3 - 2 + 0.25| = 1.25
+    assert terms[0] == pytest.approx(np.hypot(5, 7) + 1.95 * 4)
+    assert terms[1] == pytest.approx(np.hypot(4.5, 5) + 1.95 * 1.25)
+    want = np.sqrt(8 * 0.25 * eps / (3 * 2 * max(terms)))
+    assert rational_curve_interval(pts, w, eps)[0] == pytest.approx(want, rel=1e-12)
+
+
+def test_rational_surface_depth_hand_computed() -> None:
+    from cgdsl.kernel.flatness import rational_surface_depth
+
+    # biquadratic, points (i-1, j-1, z_ij) with z symmetric about 0; box centre = origin
+    z = np.array([[0.2, 0.0, -0.2], [0.0, 0.2, 0.0], [-0.2, 0.0, 0.2]])
+    i, j = np.meshgrid(np.arange(3.0), np.arange(3.0), indexing="ij")
+    pts = np.stack([i - 1, j - 1, z], axis=-1)[None]
+    w = np.array([[[1.0, 1.5, 1.0], [0.8, 2.0, 0.8], [1.0, 3.0, 1.0]]])
+    r = np.sqrt(1 + 1 + 0.2**2)
+    hp = pts[0] * w[0][..., None]
+    wn = w[0]
+
+    def norm_max(arr):
+        return max(np.linalg.norm(x) if np.ndim(x) else abs(x) for x in arr)
+
+    def l1(f):  # second differences in u
+        return norm_max([f[0, q] - 2 * f[1, q] + f[2, q] for q in range(3)])
+
+    def l2(f):  # twists
+        return norm_max(
+            [f[p + 1, q + 1] - f[p + 1, q] - f[p, q + 1] + f[p, q] for p in (0, 1) for q in (0, 1)]
+        )
+
+    def l3(f):  # second differences in v
+        return norm_max([f[p, 0] - 2 * f[p, 1] + f[p, 2] for p in range(3)])
+
+    def bound(eps):
+        k = r - eps if eps < r else 0.0  # (11.9.19): the weight term only while eps < r
+        m = n = 2
+        num = (
+            m * (m - 1) * (l1(hp) + k * l1(wn))
+            + 2 * m * n * (l2(hp) + k * l2(wn))
+            + n * (n - 1) * (l3(hp) + k * l3(wn))
+        )
+        return num / (8 * 0.8)  # divided by 8 min w (min w = 0.8)
+
+    checked = 0
+    for eps0 in np.geomspace(1e-4, 1.0, 60):
+        bd = bound(eps0)
+        want = int(np.ceil(np.log2(bd / eps0) / 2)) if bd > eps0 else 0
+        frac = np.log2(bd / eps0) / 2 % 1 if bd > eps0 else 0.5
+        if min(frac, 1 - frac) < 1e-6:  # too close to a level boundary to be meaningful
+            continue
+        assert int(rational_surface_depth(pts, w, eps0)[0]) == want, eps0
+        checked += 1
+    assert checked > 50
+    assert int(rational_surface_depth(pts, w, 2 * r + 1e-9)[0]) == 0  # 2r <= eps
