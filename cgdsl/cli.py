@@ -58,14 +58,39 @@ def _scheme_listing() -> str:
     schemes = getattr(surfaces, "SCHEMES", {})
     if not schemes:
         return "no schemes available"
-    lines = ["schemes:"]
+    import textwrap
+
+    lines = ["schemes:",
+             "  (the options each one takes; --levels, -o and, for .step output, --tol and",
+             "  --faceted-fallback go with every scheme)"]
     for name in sorted(schemes):
         handler = schemes[name]
         doc = getattr(handler, "options_doc", None) or getattr(handler, "doc", None) or ""
         if not isinstance(doc, str):
             doc = str(doc)
-        lines.append(f"  {name}" + (f"  {doc.strip().splitlines()[0]}" if doc.strip() else ""))
+        takes = _scheme_flags(handler)
+        others = [f for f in _CLI_FLAGS.values() if f not in takes]
+        lines.append(f"  {name}")
+        text = "takes: " + (", ".join(takes) or "only --levels")
+        if others:
+            text += f" (not {', '.join(others)})"
+        lines.append(textwrap.fill(text, 92, initial_indent="      ",
+                                   subsequent_indent="        "))
+        if doc.strip():
+            lines.append(textwrap.fill(doc.strip().splitlines()[0], 92,
+                                       initial_indent="      ", subsequent_indent="      "))
     return "\n".join(lines)
+
+
+#: Scheme options that have a ``cgdsl subdivide`` flag, and the flag.
+_CLI_FLAGS = {"boundary": "--boundary", "limit": "--limit", "mu": "--mu", "tol": "--tol",
+              "knots": "--knots"}
+
+
+def _scheme_flags(handler: Any) -> list[str]:
+    """The ``subdivide`` flags a registered scheme accepts (its ``options``, or all)."""
+    accepted = getattr(handler, "options", None)
+    return [flag for opt, flag in _CLI_FLAGS.items() if accepted is None or opt in accepted]
 
 
 class _SchemesHelp(argparse.Action):
@@ -389,14 +414,22 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     if args.knots is not None:
         # The scheme handler reads the file, so its errors name the file (exit 1).
         options["knots"] = Path(args.knots)
-    accepted = getattr(schemes[args.scheme], "options", None)
+    handler = schemes[args.scheme]
+    accepted = getattr(handler, "options", None)
     if accepted is not None:
-        # `boundary` has a default for every scheme; the registry drops it where unused
-        wrong = [k for k in options if k != "boundary" and k not in accepted]
+        # `--boundary edge-only` is the default for every scheme; the registry drops it
+        # where unused. Any other value is a usage error for a scheme without boundary
+        # options, like any other flag the scheme does not take.
+        wrong = [k for k in options if k not in accepted
+                 and not (k == "boundary" and options[k] == "edge-only")]
         if wrong:
             flags = ", ".join(f"--{k}" for k in wrong)
-            allowed = ", ".join(f"--{k}" for k in accepted) or "none"
-            raise _Usage(f"scheme `{args.scheme}` does not take {flags} (it takes: {allowed})")
+            allowed = ", ".join(_scheme_flags(handler)) or "only --levels"
+            refusal = getattr(handler, "refusal", lambda k: None)
+            why = "; ".join(r for r in (refusal(k) for k in wrong) if r)
+            raise _Usage(f"scheme `{args.scheme}` does not take {flags}"
+                         + (f": {why}" if why else "")
+                         + f" (it takes: {allowed}; see `cgdsl subdivide --help`)")
     import warnings
 
     from cgdsl.errors import CgdslWarning

@@ -233,6 +233,16 @@ def nu_surface(
     )
 
 
+#: Options the non-uniform schemes know but cannot honour, and why (the error message).
+NU_REFUSED = {
+    "limit": "exact limit positions are not available for the non-uniform schemes (no "
+    "limit masks for knot intervals are implemented); raise `levels` instead",
+    "tol": "`tol` is not available for the non-uniform schemes: no exact limit points are "
+    "implemented for them, so the distance to the limit surface cannot be bounded; give "
+    "`levels` instead (or use catmull-clark / doo-sabin, whose `tol` is such a bound)",
+}
+
+
 def _cc_run(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
             limit: bool = False, weld: bool = True) -> Surface:
     return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
@@ -251,12 +261,14 @@ register_scheme(
     "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
     "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
     "creases; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "limit", "weld"),
+    options=("boundary", "knots", "weld"),
+    refused=NU_REFUSED,
 )
 register_scheme(
     nu.NU_DS,
     _ds_run,
     "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
     "boundary=chaikin|none, weld (default true); OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "limit", "weld"),
+    options=("boundary", "knots", "weld"),
+    refused=NU_REFUSED,
 )

@@ -8,9 +8,14 @@ a :class:`Surface`. Areas add their schemes with :func:`register_scheme` (additi
     register_scheme("affine-frame", run, "mu: cutting parameter in (0, 1/2)",
                     options=("mu", "limit"))
 
-Options common to every scheme: ``limit`` (push the output vertices onto the limit
-surface, where the scheme knows its limit). ``boundary="edge-only"`` (the CLI default)
-is dropped for schemes without boundary options; other values are an error for them.
+Options: ``limit`` (push the output vertices onto the limit surface; Catmull-Clark
+only, where a closed-form vertex limit is known) and ``tol`` (refine until a bound on the
+distance of the output vertices to the limit surface is <= tol). A scheme lists the
+options it accepts in ``options``, and in ``refused`` the ones it knows but cannot
+honour, each with the reason, which is the error message (so ``cgdsl subdivide`` and
+the language say why, and what to use instead). ``boundary="edge-only"`` (the CLI
+default) is dropped for schemes without boundary options; other values are an error for
+them.
 
 This module also converts a cage's tags (crease edges as vertex pairs, corner vertices)
 into the kernel's per-edge / per-vertex :class:`cgdsl.kernel.refine.Tags`, naming the
@@ -52,12 +57,19 @@ class SchemeHandler:
         run: ``run(cage, levels, **options) -> Surface``.
         options_doc: one-line description of the options (shown by ``cgdsl subdivide -h``).
         options: names of the options ``run`` accepts; None = any.
+        refused: (option, reason) pairs: options the scheme cannot honour; the reason
+            says why and what to use instead.
     """
 
     name: str
     run: Callable[..., Surface]
     options_doc: str
     options: tuple[str, ...] | None = None
+    refused: tuple[tuple[str, str], ...] = ()
+
+    def refusal(self, option: str) -> str | None:
+        """The reason ``option`` is refused, or None."""
+        return dict(self.refused).get(option)
 
 
 SCHEMES: dict[str, SchemeHandler] = {}
@@ -68,9 +80,12 @@ def register_scheme(
     handler: Callable[..., Surface],
     options_doc: str = "",
     options: tuple[str, ...] | None = None,
+    refused: dict[str, str] | None = None,
 ) -> None:
     """Register (or replace) the scheme ``name``; see the module docstring."""
-    SCHEMES[name] = SchemeHandler(name, handler, options_doc, options)
+    SCHEMES[name] = SchemeHandler(
+        name, handler, options_doc, options, tuple((refused or {}).items())
+    )
 
 
 def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Surface:
@@ -98,6 +113,15 @@ def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Su
         raise ParameterError(f"levels must be >= 0, got {levels}")
     handler = SCHEMES[scheme]
     opts = {k: v for k, v in options.items() if v is not None}
+    if opts.get("limit") is False and handler.refusal("limit") is not None:
+        opts.pop("limit")  # limit=false is what every scheme does
+    if handler.options is not None and "boundary" not in handler.options:
+        if opts.get("boundary") == "edge-only":
+            opts.pop("boundary")
+    for k in sorted(opts):
+        reason = handler.refusal(k)
+        if reason is not None:
+            raise ParameterError(f"{scheme}: {reason}")
     if handler.options is not None:
         if opts.get("boundary") == "edge-only" and "boundary" not in handler.options:
             opts.pop("boundary")
@@ -198,6 +222,25 @@ def mesh_from_refined(topology: Any, points: np.ndarray, tags: Tags | None) -> C
 # Catmull-Clark and Doo-Sabin handlers
 # --------------------------------------------------------------------------------------
 
+DS_LIMIT_REFUSAL = (
+    "limit positions are known only at face centroids, not at the output vertices, so "
+    "there is no `limit` (--limit) for Doo-Sabin; raise `levels` instead"
+)
+AF_LIMIT_REFUSAL = (
+    "limit positions are known only at face centres (Theorem 18.5.1), not at the output "
+    "vertices, so there is no `limit` (--limit) for affine-frame cutting; raise `levels` "
+    "instead"
+)
+DS_BOUNDARY_REFUSAL = (
+    "there are no boundary options for Doo-Sabin: its boundary rule is fixed (the boundary "
+    "becomes the Chaikin curve of the boundary polygon, corners kept; docs/subdivision.md)"
+)
+AF_BOUNDARY_REFUSAL = (
+    "there are no boundary options for affine-frame cutting: its boundary rule is fixed "
+    "(the boundary becomes the corner-cutting curve of the boundary polygon, corners kept; "
+    "docs/subdivision.md)"
+)
+
 #: Levels tried at most when a tolerance chooses the depth.
 MAX_TOL_LEVELS = 10
 
@@ -275,17 +318,12 @@ def _cc_run(
     )
 
 
-def _ds_run(cage: ControlMesh, levels: int, limit: bool = False) -> Surface:
+def _ds_run(cage: ControlMesh, levels: int) -> Surface:
     x = _check_cage(cage, "doo-sabin")
     tags = cage_tags(cage)
     if tags.edge_sharpness is not None or tags.vertex_sharpness is not None:
         raise ParameterError(
             "doo-sabin has no crease or corner rules; remove the tags or use catmull-clark"
-        )
-    if limit:
-        raise ParameterError(
-            "doo-sabin: limit positions are known only at face centroids, not at the "
-            "output vertices; raise `levels` instead"
         )
     rational = cage.weights is not None
     xh = _homogeneous(cage, x)
@@ -309,7 +347,8 @@ register_scheme(
     "doo-sabin",
     _ds_run,
     "Doo-Sabin (18.6.17); boundaries follow the Chaikin curve of the boundary polygon",
-    options=("limit",),
+    options=(),
+    refused={"limit": DS_LIMIT_REFUSAL, "boundary": DS_BOUNDARY_REFUSAL},
 )
 
 
@@ -319,7 +358,7 @@ register_scheme(
 
 
 def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
-            lam: float | None = None, limit: bool = False) -> Surface:
+            lam: float | None = None) -> Surface:
     from cgdsl.kernel.affine_frame import affine_frame
 
     x = _check_cage(cage, "affine-frame")
@@ -328,11 +367,6 @@ def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
         raise ParameterError(
             "affine-frame cutting has no crease or corner rules; remove the tags or use "
             "catmull-clark"
-        )
-    if limit:
-        raise ParameterError(
-            "affine-frame: limit positions are known only at face centres (Theorem 18.5.1), "
-            "not at the output vertices; raise `levels` instead"
         )
     # Per-corner ratios attached to the cage (face_params) win over the option.
     fp = cage.face_params or {}
@@ -354,5 +388,6 @@ register_scheme(
     "mu (cutting ratio, default 1/4; quasi-G1 for mu < 1/3, <= 1/4 with triangles or "
     "valence 3), lam (ratio towards the previous corner, default mu); boundaries follow "
     "the corner-cutting curve of the boundary polygon",
-    options=("mu", "lam", "limit"),
+    options=("mu", "lam"),
+    refused={"limit": AF_LIMIT_REFUSAL, "boundary": AF_BOUNDARY_REFUSAL},
 )

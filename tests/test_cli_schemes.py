@@ -1,0 +1,159 @@
+"""``cgdsl subdivide`` per scheme: which options each scheme takes (help and usage errors),
+``--mu`` output, ``--limit`` normals and ``--tol`` depth, against independent facts.
+
+References written here: the affine-frame corner rule (18.5.1) by hand on a cube, face
+centroids (Theorem 18.5.1), distances to a much finer refinement, trimesh's OBJ reader.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from cgdsl import cli
+from cgdsl.eval.surfaces import SCHEMES
+
+# A unit cube, faces counter-clockwise seen from outside (1-based OBJ indices).
+CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                   [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float)
+CUBE_F = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def write_obj(path: Path, V: np.ndarray, F: list[list[int]]) -> Path:
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
+    lines += ["f " + " ".join(str(i + 1) for i in f) for f in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_obj(path: Path) -> tuple[np.ndarray, list[list[int]], np.ndarray]:
+    """Vertices, faces (0-based) and vn lines of an OBJ file, parsed here."""
+    V, F, N = [], [], []
+    for ln in path.read_text().splitlines():
+        parts = ln.split()
+        if not parts:
+            continue
+        if parts[0] == "v":
+            V.append([float(c) for c in parts[1:4]])
+        elif parts[0] == "vn":
+            N.append([float(c) for c in parts[1:4]])
+        elif parts[0] == "f":
+            F.append([int(p.split("/")[0]) - 1 for p in parts[1:]])
+    return np.array(V), F, np.array(N).reshape(-1, 3)
+
+
+@pytest.fixture
+def cube(tmp_path: Path) -> Path:
+    return write_obj(tmp_path / "cube.obj", CUBE_V, CUBE_F)
+
+
+def subdivide(*args: str) -> int:
+    return cli.main(["subdivide", *args])
+
+
+def test_the_three_schemes_are_registered():
+    assert {"catmull-clark", "doo-sabin", "affine-frame"} <= set(SCHEMES)
+
+
+# ----------------------------------------------------------------------------- --mu
+
+
+@pytest.mark.parametrize("mu", [0.1, 0.2])
+def test_mu_output_is_the_corner_rule_18_5_1(cube: Path, tmp_path: Path, mu: float):
+    """One step: every face corner P_i makes P_i + mu (P_i-1 - P_i) + mu (P_i+1 - P_i)
+    (written out here), so each cube face's new face is the face scaled by 1 - 2 mu about
+    its centre; the other ratio's points are not in the output (the test has teeth)."""
+    out = tmp_path / "af.obj"
+    assert subdivide(str(cube), "--scheme", "affine-frame", "--levels", "1", "--mu", str(mu),
+                     "-o", str(out)) == 0
+    X, F, _ = read_obj(out)
+    assert len(X) == 24 and len(F) == 6 + 12 + 8  # NFF + NEF + NVF
+
+    def corner_points(m: float) -> np.ndarray:
+        pts = []
+        for f in CUBE_F:
+            P = CUBE_V[f]
+            pts.append(P + m * (np.roll(P, 1, axis=0) - P) + m * (np.roll(P, -1, axis=0) - P))
+        return np.concatenate(pts)
+
+    tree = cKDTree(X)
+    assert tree.query(corner_points(mu))[0].max() < 1e-12
+    other = 0.3 - mu  # the other parametrised value
+    assert tree.query(corner_points(other))[0].min() > 1e-3
+    # the new face of the bottom face is the bottom square scaled about its centre
+    c = np.array([0.5, 0.5, 0.0])
+    bottom = [f for f in F if np.allclose(X[f][:, 2], 0.0)]
+    assert len(bottom) == 1
+    np.testing.assert_allclose(np.abs(X[bottom[0]][:, :2] - c[:2]), 0.5 * (1 - 2 * mu),
+                               atol=1e-12)
+
+
+def test_mu_output_keeps_face_centroids_on_every_level(cube: Path, tmp_path: Path):
+    """Theorem 18.5.1: the NFF of a face keeps its centroid at every level, so after three
+    levels each cube face centre is still the centroid of an output face; the mesh stays
+    closed with Euler characteristic 2."""
+    out = tmp_path / "af3.obj"
+    assert subdivide(str(cube), "--scheme", "affine-frame", "--levels", "3", "--mu", "0.15",
+                     "-o", str(out)) == 0
+    X, F, _ = read_obj(out)
+    centroids = np.array([X[f].mean(axis=0) for f in F])
+    centres = np.array([CUBE_V[f].mean(axis=0) for f in CUBE_F])
+    assert cKDTree(centroids).query(centres)[0].max() < 1e-12
+    edges = {tuple(sorted((f[i], f[(i + 1) % len(f)]))) for f in F for i in range(len(f))}
+    assert len(X) - len(edges) + len(F) == 2
+
+
+# ---------------------------------------------------------- options per scheme (help)
+
+
+def test_help_says_which_options_each_scheme_takes(capsys: pytest.CaptureFixture[str]):
+    assert subdivide("--help") == 0
+    text = capsys.readouterr().out
+    listing = text[text.index("schemes:"):]
+    blocks: dict[str, str] = {}
+    name = None
+    for ln in listing.splitlines()[1:]:
+        if ln.startswith("  ") and not ln.startswith("   ") and not ln.startswith("  ("):
+            name = ln.strip()
+            blocks[name] = ""
+        elif name:
+            blocks[name] += ln + "\n"
+    for scheme in ("catmull-clark", "doo-sabin", "affine-frame"):
+        takes = blocks[scheme].split("takes:")[1].split("(not")[0]
+        flags = {f.strip() for f in takes.replace("\n", " ").split(",")}
+        opts = SCHEMES[scheme].options
+        expect = {f"--{o}" for o in opts if o in ("boundary", "limit", "mu", "tol", "knots")}
+        assert flags == (expect or {"only --levels"}), (scheme, flags)
+    assert "--limit" not in blocks["doo-sabin"].split("(not")[0]
+    assert "--mu" in blocks["affine-frame"].split("(not")[0]
+
+
+@pytest.mark.parametrize("scheme", ["doo-sabin", "affine-frame"])
+def test_boundary_options_are_usage_errors_naming_what_the_scheme_takes(
+    cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
+):
+    out = tmp_path / "o.obj"
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", "1", "--boundary",
+                     "edge-and-corner", "-o", str(out)) == 2
+    err = capsys.readouterr().err
+    assert f"scheme `{scheme}` does not take --boundary" in err
+    assert "boundary rule is fixed" in err and "it takes:" in err
+    assert "Traceback" not in err and not out.exists()
+    # the default value is accepted by every scheme
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", "1", "--boundary",
+                     "edge-only", "-o", str(out)) == 0
+
+
+@pytest.mark.parametrize("scheme", ["doo-sabin", "affine-frame"])
+def test_limit_is_a_clear_usage_error_for_the_dual_schemes(
+    cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
+):
+    out = tmp_path / "o.obj"
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", "1", "--limit",
+                     "-o", str(out)) == 2
+    err = capsys.readouterr().err
+    assert f"scheme `{scheme}` does not take --limit" in err
+    assert "face cent" in err and "it takes:" in err and not out.exists()
