@@ -193,6 +193,50 @@ f 4 1 5 8
 """
 
 
+def _obj_vertices(path: Path) -> list[list[float]]:
+    return [[float(x) for x in s.split()[1:4]] for s in path.read_text().splitlines()
+            if s.startswith("v ")]
+
+
+def _cube_level1_by_hand():
+    """One Catmull-Clark step on the cube [0, 1]^3, from the rules written out: face
+    points are face centres; an edge point averages the edge's ends and its two face
+    points; a valence-3 vertex goes to (Q + 2 R) / 3 (Q: mean of face points, R: mean of
+    edge midpoints), i.e. 5/9 of the way from the centre towards the corner."""
+    import itertools
+
+    import numpy as np
+
+    c, h = 0.5, 0.5
+    pts = []
+    for axis in range(3):
+        for sign in (-1, 1):
+            e = np.zeros(3)
+            e[axis] = sign
+            pts.append(c + h * e)  # face centres
+    for axis in range(3):  # edges parallel to `axis`
+        others = [a for a in range(3) if a != axis]
+        for s1, s2 in itertools.product((-1, 1), repeat=2):
+            e = np.zeros(3)
+            e[others[0]], e[others[1]] = s1, s2
+            # (two corners: mean e, plus two face points e1, e2) / 4 = 3/4 e
+            pts.append(c + h * 0.75 * e)
+    for signs in itertools.product((-1, 1), repeat=3):
+        pts.append(c + h * 5 / 9 * np.array(signs, dtype=float))
+    return np.array(pts)
+
+
+def _same_point_sets(got, want, tol: float = 1e-12) -> bool:
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    got, want = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    if got.shape != want.shape:
+        return False
+    d, idx = cKDTree(want).query(got)
+    return bool(d.max() <= tol and len(set(idx.tolist())) == len(want))
+
+
 def test_subdivide_command(tmp_path: Path) -> None:
     cage = tmp_path / "cube.obj"
     cage.write_text(CUBE_OBJ)
@@ -204,6 +248,139 @@ def test_subdivide_command(tmp_path: Path) -> None:
     n_f = sum(1 for s in lines if s.startswith("f "))
     # one Catmull-Clark step on a cube: V + E + F = 8 + 12 + 6 vertices, 4 quads per face
     assert (n_v, n_f) == (26, 24)
+    assert _same_point_sets(_obj_vertices(out), _cube_level1_by_hand())
+
+
+def _torus_cage(path: Path, n: int = 8, m: int = 6, R: float = 3.0, r: float = 1.0):
+    """A closed regular quad torus cage (every vertex valence 4), written as OBJ;
+    returns its (n, m, 3) control grid."""
+    import numpy as np
+
+    phi = 2 * np.pi * np.arange(n) / n
+    theta = 2 * np.pi * np.arange(m) / m
+    grid = np.stack([
+        (R + r * np.cos(theta))[None, :] * np.cos(phi)[:, None],
+        (R + r * np.cos(theta))[None, :] * np.sin(phi)[:, None],
+        np.broadcast_to(r * np.sin(theta)[None, :], (n, m)),
+    ], axis=-1)
+    vid = lambda i, j: (i % n) * m + (j % m) + 1  # noqa: E731
+    text = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in grid.reshape(-1, 3).tolist())
+    text += "".join(f"f {vid(i, j)} {vid(i, j + 1)} {vid(i + 1, j + 1)} {vid(i + 1, j)}\n"
+                    for i in range(n) for j in range(m))
+    path.write_text(text)
+    return grid
+
+
+def test_subdivide_limit_is_the_bicubic_bspline(tmp_path: Path) -> None:
+    # On a regular closed quad cage the Catmull-Clark limit surface is the uniform bicubic
+    # tensor-product B-spline of the cage (periodic in both directions): evaluate it with
+    # scipy's cubic B-spline basis and compare with `--limit` after one level, whose
+    # vertices sit at the integer and half-integer parameters.
+    import numpy as np
+    from scipy.interpolate import BSpline
+
+    grid = _torus_cage(tmp_path / "torus.obj")
+    n, m = grid.shape[:2]
+    basis = BSpline.basis_element([-2.0, -1.0, 0.0, 1.0, 2.0], extrapolate=False)
+
+    def surface(u: float, v: float) -> np.ndarray:
+        out = np.zeros(3)
+        for i in range(int(np.floor(u)) - 2, int(np.floor(u)) + 3):
+            wu = np.nan_to_num(basis(u - i))
+            for j in range(int(np.floor(v)) - 2, int(np.floor(v)) + 3):
+                out += wu * np.nan_to_num(basis(v - j)) * grid[i % n, j % m]
+        return out
+
+    want = [surface(a / 2, b / 2) for a in range(2 * n) for b in range(2 * m)]
+    out = tmp_path / "torus_limit.obj"
+    assert cli.main(["subdivide", str(tmp_path / "torus.obj"), "--scheme", "catmull-clark",
+                     "--levels", "1", "--limit", "-o", str(out)]) == 0
+    assert _same_point_sets(_obj_vertices(out), want, tol=1e-12)
+    # without --limit the vertices are the level-1 control points, off the surface
+    plain = tmp_path / "torus_l1.obj"
+    assert cli.main(["subdivide", str(tmp_path / "torus.obj"), "--scheme", "catmull-clark",
+                     "--levels", "1", "-o", str(plain)]) == 0
+    assert not _same_point_sets(_obj_vertices(plain), want, tol=1e-3)
+
+
+def test_subdivide_boundary_edge_and_corner_keeps_corners(tmp_path: Path) -> None:
+    # an open flat 3 x 3 grid of unit quads; its corner (0, 0) has valence 2
+    vid = lambda i, j: 4 * j + i + 1  # noqa: E731
+    text = "".join(f"v {i} {j} 0\n" for j in range(4) for i in range(4))
+    text += "".join(f"f {vid(i, j)} {vid(i + 1, j)} {vid(i + 1, j + 1)} {vid(i, j + 1)}\n"
+                    for j in range(3) for i in range(3))
+    cage = tmp_path / "grid.obj"
+    cage.write_text(text)
+
+    def level1(boundary: str) -> list[list[float]]:
+        out = tmp_path / f"grid_{boundary}.obj"
+        assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "1",
+                         "--boundary", boundary, "-o", str(out)]) == 0
+        return _obj_vertices(out)
+
+    def has(points: list[list[float]], p: tuple[float, float, float]) -> bool:
+        return any(max(abs(a - b) for a, b in zip(q, p)) < 1e-12 for q in points)
+
+    corner_kept = level1("edge-and-corner")
+    smooth = level1("edge-only")
+    # edge-and-corner: a valence-2 boundary vertex is a corner and stays put
+    assert has(corner_kept, (0, 0, 0)) and has(corner_kept, (3, 3, 0))
+    # edge-only: it follows the boundary curve's cubic B-spline rule
+    # (P_prev + 6 P + P_next) / 8 with the neighbours (1, 0) and (0, 1)
+    assert not has(smooth, (0, 0, 0)) and has(smooth, (1 / 8, 1 / 8, 0))
+    # a boundary vertex of valence 3 moves by the same rule in both: (0 + 6 + 2) / 8 = 1
+    assert has(smooth, (1, 0, 0)) and has(corner_kept, (1, 0, 0))
+    assert len(smooth) == len(corner_kept) == 16 + 24 + 9
+
+
+def test_subdivide_off_and_stl_round_trip(tmp_path: Path) -> None:
+    import numpy as np
+    import trimesh
+
+    want = _cube_level1_by_hand()
+    pts = np.array(_obj_vertices_text(CUBE_OBJ))
+    faces = [[int(x) - 1 for x in s.split()[1:]] for s in CUBE_OBJ.splitlines()
+             if s.startswith("f ")]
+    off_in = tmp_path / "cube.off"
+    off_in.write_text("OFF\n8 6 0\n" + "".join(f"{x} {y} {z}\n" for x, y, z in pts)
+                      + "".join("4 " + " ".join(map(str, f)) + "\n" for f in faces))
+    # OFF in, OFF out: the header's counts and the positions from the rules by hand
+    off_out = tmp_path / "cube_l1.off"
+    assert cli.main(["subdivide", str(off_in), "--scheme", "catmull-clark", "--levels", "1",
+                     "-o", str(off_out)]) == 0
+    body = [s for s in off_out.read_text().splitlines() if s.strip() and not s.startswith("#")]
+    assert body[0].strip() == "OFF"
+    nv, nf = (int(x) for x in body[1].split()[:2])
+    assert (nv, nf) == (26, 24)
+    verts = [[float(x) for x in s.split()[:3]] for s in body[2:2 + nv]]
+    assert _same_point_sets(verts, want)
+    assert all(s.split()[0] == "4" for s in body[2 + nv:2 + nv + nf])
+    # OFF in, STL out: read back by trimesh (merging the STL's repeated corners)
+    stl_out = tmp_path / "cube_l1.stl"
+    assert cli.main(["subdivide", str(off_in), "--scheme", "catmull-clark", "--levels", "1",
+                     "-o", str(stl_out)]) == 0
+    mesh = trimesh.load(stl_out, force="mesh")
+    assert len(mesh.faces) == 48 and mesh.is_watertight
+    assert _same_point_sets(mesh.vertices, want, tol=1e-6)  # STL stores float32
+    # STL in (the cube as 12 triangles), OFF out: one CC step gives V + E + F = 8 + 18 + 12
+    # vertices and 3 quads per triangle; the face points are the triangle centroids
+    tris = np.array([[f[0], f[k], f[k + 1]] for f in faces for k in (1, 2)])
+    stl_in = tmp_path / "cube.stl"
+    trimesh.Trimesh(pts, tris, process=False).export(stl_in)
+    tri_out = tmp_path / "tri_l1.off"
+    assert cli.main(["subdivide", str(stl_in), "--scheme", "catmull-clark", "--levels", "1",
+                     "-o", str(tri_out)]) == 0
+    body = [s for s in tri_out.read_text().splitlines() if s.strip() and not s.startswith("#")]
+    nv, nf = (int(x) for x in body[1].split()[:2])
+    assert (nv, nf) == (38, 36)
+    verts = np.array([[float(x) for x in s.split()[:3]] for s in body[2:2 + nv]])
+    centroids = pts[tris].mean(axis=1)
+    d = np.min(np.linalg.norm(verts[None, :, :] - centroids[:, None, :], axis=2), axis=1)
+    assert d.max() < 1e-6
+
+
+def _obj_vertices_text(text: str) -> list[list[float]]:
+    return [[float(x) for x in s.split()[1:4]] for s in text.splitlines() if s.startswith("v ")]
 
 
 def test_subdivide_to_step_uses_tol_as_export_tolerance(tmp_path: Path) -> None:
@@ -251,7 +428,11 @@ def test_subdivide_usage_errors(tmp_path: Path, capsys: pytest.CaptureFixture[st
 def test_subdivide_help_lists_schemes() -> None:
     proc = run_cli("subdivide", "--help")
     assert proc.returncode == 0
-    assert "schemes:" in proc.stdout or "no schemes available" in proc.stdout
+    assert "schemes:" in proc.stdout
+    listed = proc.stdout.split("schemes:", 1)[1].split()
+    for name in ("catmull-clark", "doo-sabin", "affine-frame", "nu-catmull-clark",
+                 "nu-doo-sabin"):
+        assert name in listed, name
 
 
 def test_python_api_run(part: Path, tmp_path: Path) -> None:
