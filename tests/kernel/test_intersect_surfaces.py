@@ -147,6 +147,57 @@ def test_small_closed_loop_inside_both_patches(method: str) -> None:
     assert np.all((c.params2 > 0.05) & (c.params2 < 0.95))
 
 
+def _bezier_bump(height: float) -> BSplineSurface:
+    """One bicubic Bezier piece (4 x 4 poles, no interior knots), the inner 4 poles raised."""
+    g = np.linspace(0, 1, 4)
+    u, v = np.meshgrid(g, g, indexing="ij")
+    z = np.zeros((4, 4))
+    z[1:3, 1:3] = height
+    return BSplineSurface(3, 3, [0] * 4 + [1] * 4, [0] * 4 + [1] * 4, np.stack([u, v, z], -1))
+
+
+def _flat(z: float, flip: bool) -> BSplineSurface:
+    g = np.array([-0.1, 1.1])
+    u, v = np.meshgrid(g, g, indexing="ij")
+    pts = np.stack([u, v, np.full_like(u, z)], -1)
+    return BSplineSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], pts[:, ::-1] if flip else pts)
+
+
+@pytest.mark.parametrize("flip", [False, True])
+@pytest.mark.parametrize("method", METHODS)
+def test_closed_loop_inside_one_bezier_piece(method: str, flip: bool) -> None:
+    # The loop lies inside a single Bezier piece of each surface, so no piece boundary
+    # seeds the tracers: only the normal-cone test (11.12) makes them subdivide and find
+    # it (with that test disabled the tracers return no curve). flip=True turns the plane's
+    # normal to -z: the bump's cone (around +z) then meets only the *mirrored* cone.
+    b, f = _bezier_bump(0.2), _flat(0.05, flip)
+    n_plane = np.cross(*(f.derivatives(0.5, 0.5, 1)[k][0] for k in ((1, 0), (0, 1))))
+    assert np.sign(n_plane[2]) == (-1 if flip else 1)
+    res = intersect_surfaces(b, f, tol=1e-8, method=method)
+    assert res.count == 1 and res.curves[0].closed
+    c = res.curves[0]
+    assert on_both(b, f, c) <= 1e-8
+    assert np.abs(c.points[:, 2] - 0.05).max() <= 1e-8
+    assert np.all((c.params1 > 0.05) & (c.params1 < 0.95))
+    # The loop winds once around the centre (0.5, 0.5) of the bump's parameter square.
+    d = c.params1 - 0.5
+    a = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.angle(np.exp(1j * (np.roll(a, -1) - a))).sum()
+    assert abs(abs(turn) - 2 * np.pi) < 1e-6
+
+
+def test_mirrored_cone_counts_as_shared_direction() -> None:
+    from cgdsl.kernel.bspline import cones_may_share_direction
+
+    z = np.array([[0.0, 0.0, 1.0]])
+    h = np.array([0.1])
+    assert cones_may_share_direction(z, h, -z, h)[0]  # antiparallel normals: a loop may exist
+    assert cones_may_share_direction(z, h, z, h)[0]
+    x = np.array([[1.0, 0.0, 0.0]])
+    assert not cones_may_share_direction(z, h, x, h)[0]
+    assert not cones_may_share_direction(z, h, -x, h)[0]
+
+
 def test_loop_detection_separates_normal_cones() -> None:
     st1, st2, pairs, undecided = loop_free_pairs(bump(0.2), plane_patch(0.05), pad=1e-3)
     assert not undecided.any() and len(pairs) > 1  # the whole bump pair could hold a loop
