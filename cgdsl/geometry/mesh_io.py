@@ -400,13 +400,19 @@ def read_off(path: pathlib.Path) -> ControlMesh:
             None,
             f"the file announces {nv} vertices and {nf} faces but has {len(body)} data lines",
         )
+    short = next((ln for ln, t in body[:nv] if len(t) < 3), None)
+    if short is not None:
+        raise _fail(path, short, "a vertex needs 3 coordinates")
     try:
-        vertices = np.array([[float(x) for x in t[:3]] for _, t in body[:nv]], dtype=np.float64)
+        vertices = np.array([t[:3] for _, t in body[:nv]], dtype=np.float64)
     except ValueError:
-        raise _fail(path, None, "bad vertex coordinates") from None
-    if nv and vertices.shape != (nv, 3):
-        bad = next(ln for ln, t in body[:nv] if len(t) < 3)
-        raise _fail(path, bad, "a vertex needs 3 coordinates")
+        # name the first line that does not parse (the fast path above parses all at once)
+        for ln, t in body[:nv]:
+            try:
+                [float(x) for x in t[:3]]
+            except ValueError:
+                raise _fail(path, ln, f"bad vertex coordinates '{' '.join(t)}'") from None
+        raise _fail(path, None, "bad vertex coordinates") from None  # pragma: no cover
     faces = _Faces()
     for ln, t in body[nv : nv + nf]:
         try:

@@ -124,16 +124,6 @@ g.cg:2:1: error: `r` is already defined at line 1; names cannot be redefined
       = hint: values are immutable: give the new value a new name""",
     ),
     (
-        "missing_import",
-        "import \"nothere.cg\" as lib;\n",
-        None,  # message contains the temp folder: checked separately below
-    ),
-    (
-        "import_outside_tree",
-        "import \"../secret.cg\" as lib;\n",
-        None,
-    ),
-    (
         "export_escapes_output_folder",
         "export([1], \"../part.stl\");\n",
         """\
@@ -158,22 +148,78 @@ g.cg:2:5: error: `size` is not a function (it is a number)
 
 
 @pytest.mark.parametrize("name, source, expected", GOLDEN, ids=[g[0] for g in GOLDEN])
-def test_golden_error_rendering(name: str, source: str, expected: str | None,
+def test_golden_error_rendering(name: str, source: str, expected: str,
                                 tmp_path: Path) -> None:
     interp = Interpreter(root=tmp_path)
     with pytest.raises(CgdslError) as info:
         interp.run_source(source, "g.cg", tmp_path / "g.cg")
-    text = render_error(info.value, interp.sources)
-    if expected is None:
-        first = text.splitlines()[0]
-        if name == "missing_import":
-            assert first == (f"g.cg:1:1: error: no such file: nothere.cg (looked in {tmp_path})")
-        else:
-            assert first == (f"g.cg:1:1: error: ../secret.cg is outside the script's folder "
-                             f"tree ({tmp_path.resolve()})")
-        assert text.splitlines()[1] == f"    1 | {source.rstrip()}"
-        return
-    assert text == expected
+    assert render_error(info.value, interp.sources) == expected
+
+
+# Errors whose text names the script's folder: `{tmp}` stands for it (`{real}` for its
+# resolved form), and `files` are written there first.
+GOLDEN_IN_FOLDER = [
+    (
+        "missing_import",
+        {},
+        "import \"nothere.cg\" as lib;\n",
+        """\
+g.cg:1:1: error: no such file: nothere.cg (looked in {tmp})
+    1 | import "nothere.cg" as lib;
+      | ^^^^^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "import_outside_tree",
+        {},
+        "import \"../secret.cg\" as lib;\n",
+        """\
+g.cg:1:1: error: ../secret.cg is outside the script's folder tree ({real})
+    1 | import "../secret.cg" as lib;
+      | ^^^^^^^^^^^^^^^^^^^^^^^^^^^^^
+      = hint: scripts may only read files in their own folder or below""",
+    ),
+    (
+        "corrupt_obj",
+        {"cage.obj": "v 0 0 0\nv 1 0 0\nv 0 1 zero\nf 1 2 3\n"},
+        "w = 2;\ncage = import_mesh(\"cage.obj\");\n",
+        """\
+g.cg:2:8: error: import_mesh(): {real}/cage.obj:3: bad vertex coordinates 'v 0 1 zero'
+    2 | cage = import_mesh("cage.obj");
+      |        ^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "corrupt_off_coordinate",
+        # line 5 (after a comment line): the third vertex has a word for a coordinate
+        {"cage.off": "OFF\n# a triangle\n3 1 0\n0 0 0\n1 0 0\n0 one 0\n3 0 1 2\n"},
+        "cage = import_mesh(\"cage.off\");\n",
+        """\
+g.cg:1:8: error: import_mesh(): {real}/cage.off:6: bad vertex coordinates '0 one 0'
+    1 | cage = import_mesh("cage.off");
+      |        ^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+    (
+        "corrupt_off_short_vertex",
+        {"cage.off": "OFF\n3 1 0\n0 0 0\n1 0\n0 1 0\n3 0 1 2\n"},
+        "cage = import_mesh(\"cage.off\");\n",
+        """\
+g.cg:1:8: error: import_mesh(): {real}/cage.off:4: a vertex needs 3 coordinates
+    1 | cage = import_mesh("cage.off");
+      |        ^^^^^^^^^^^^^^^^^^^^^^^""",
+    ),
+]
+
+
+@pytest.mark.parametrize("name, files, source, expected", GOLDEN_IN_FOLDER,
+                         ids=[g[0] for g in GOLDEN_IN_FOLDER])
+def test_golden_error_rendering_in_a_folder(name: str, files: dict[str, str], source: str,
+                                            expected: str, tmp_path: Path) -> None:
+    for fname, text in files.items():
+        (tmp_path / fname).write_text(text)
+    interp = Interpreter(root=tmp_path)
+    with pytest.raises(CgdslError) as info:
+        interp.run_source(source, "g.cg", tmp_path / "g.cg")
+    want = expected.replace("{tmp}", str(tmp_path)).replace("{real}", str(tmp_path.resolve()))
+    assert render_error(info.value, interp.sources) == want
 
 
 def test_golden_warning_rendering() -> None:
