@@ -689,8 +689,8 @@ def exact_volume(shape: Any, eps: float = 1e-7) -> float:
     measured 12 % off (186.9 for 166.67), so its answer is kept only where it agrees with
     the divergence-theorem volume of a fine tessellation within that tessellation's own
     error bound (deflection x area); otherwise the tessellated volume is returned.
-    The check runs on a coarse tessellation first (relative deflection 1e-3: about a tenth
-    of the triangles; it took 1.5 of the 1.8 s of a 500-face torus export at 1e-4) and
+    The check runs on a coarser tessellation first (relative deflection 3e-4; at 1e-4 it
+    took 1.5 of the 1.8 s of a 500-face torus export, at 3e-4 0.3 s in all) and
     tessellates finely only when the two disagree, since then its volume is the answer.
     """
     from OCP.BRepGProp import BRepGProp
@@ -699,7 +699,7 @@ def exact_volume(shape: Any, eps: float = 1e-7) -> float:
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props, eps)
     adaptive = float(props.Mass())
-    tess, bound = tessellated_volume(shape, rel_deflection=1e-3)
+    tess, bound = tessellated_volume(shape, rel_deflection=3e-4)
     if abs(adaptive - tess) <= 2.0 * bound:
         return adaptive
     tess, bound = tessellated_volume(shape)
