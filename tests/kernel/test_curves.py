@@ -273,6 +273,52 @@ def test_bound_18_2_11_holds_on_random_polygons():
     assert worst > 1e-3  # the check measures something
 
 
+def _random_schedule(kind: str, n: int):
+    """Random parameters in the valid region with a contraction below 1: every value in
+    [0.1, 0.45], so lam, mu > 0, mu_i + lam_(i+1) < 0.9 and B^(k) <= 0.8 at every level."""
+    if kind == "per-vertex":
+        return RNG.uniform(0.1, 0.45, n), RNG.uniform(0.1, 0.45, n)
+    levels = int(RNG.integers(1, 4))
+    return list(RNG.uniform(0.1, 0.45, levels)), list(RNG.uniform(0.1, 0.45, levels))
+
+
+def _contraction_of(lam, mu) -> float:
+    """An M >= B^(k) at every level, from the data alone: the largest of a + b and
+    1 - a - b over every pair of a lam value and a mu value (whatever pairing the
+    scheme's edges make, and per-vertex arrays or the last per-level entry carry over to
+    every later level)."""
+    lam, mu = np.atleast_1d(lam), np.atleast_1d(mu)
+    a, b = lam[:, None], mu[None, :]
+    return float(np.maximum(a + b, 1 - a - b).max())
+
+
+@pytest.mark.parametrize("kind", ["per-vertex", "per-level"])
+def test_bound_18_2_11_holds_for_varying_schedules(kind):
+    # The reported bound for parameters that vary (per vertex, per level) is measured
+    # against level k + 8 of the same schedule, computed from the original polygon.
+    worst = 0.0
+    for _ in range(10):
+        closed = bool(RNG.integers(2))
+        n = int(RNG.integers(3, 8))
+        p = random_polygon(n, int(RNG.integers(2, 4)))
+        lam, mu = _random_schedule(kind, n)
+        for k in (1, 3):
+            res = corner_cut_result(p, closed=closed, lam=lam, mu=mu, levels=k)
+            fine = corner_cut(p, closed=closed, lam=lam, mu=mu, levels=k + 8)
+            d = hausdorff(res.points, fine, closed)
+            assert res.bound_guaranteed and math.isfinite(res.error_bound)
+            assert d <= res.error_bound
+            # and it is no looser than (18.2.11) with an M taken from the data
+            m = _contraction_of(lam, mu)
+            assert m < 1 and res.contraction <= m + 1e-15
+            l0 = np.linalg.norm(
+                np.diff(np.concatenate([p, p[:1]]) if closed else p, axis=0), axis=1
+            ).max()
+            assert res.error_bound <= error_bound_18_2_11(k, m, l0) * (1 + 1e-12)
+            worst = max(worst, d / res.error_bound)
+    assert worst > 1e-3  # the check measures something
+
+
 def test_levels_for_tolerance_is_the_smallest_k_of_18_2_12():
     for m, l0, eps in ((0.5, 2.0, 1e-3), (0.7, 1.0, 1e-5), (0.55, 3.0, 0.1)):
         k = levels_for_tolerance(eps, m, l0)
