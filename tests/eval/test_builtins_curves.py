@@ -192,4 +192,48 @@ def test_results_work_as_polygons(tmp_path):
     doc = ezdxf.readfile(tmp_path / "b.dxf")
     assert len(doc.modelspace().query("SPLINE")) == 1  # the exact curve, not a polyline
     assert "B_SPLINE_CURVE" in (tmp_path / "b.step").read_text()
-    assert (tmp_path / "c.svg").read_text().startswith("<")
+    _check_svg_of_chaikin(tmp_path / "c.svg")
+    _check_dxf_spline_of_chaikin(tmp_path / "c.dxf")
+
+
+def _check_svg_of_chaikin(path) -> None:
+    import xml.etree.ElementTree as ET
+
+    # one closed path through the 5 * 2^4 = 80 corners of level 4 (Chaikin: lam = mu = 1/4)
+    want = corner_cut(np.array(PTS), closed=True, lam=0.25, mu=0.25, levels=4)
+    root = ET.parse(path).getroot()
+    paths = list(root.iter("{http://www.w3.org/2000/svg}path"))
+    assert len(paths) == 1
+    d = paths[0].get("d")
+    assert d.startswith("M ") and d.endswith(" Z")
+    xy = np.array([[float(v) for v in seg.split()] for seg in d[2:-2].split(" L ")])
+    assert xy.shape == (80, 2)
+    # SVG's y runs down and the drawing is shifted into the viewBox: compare offsets from
+    # the first point with y flipped (coordinates are written with 6 decimals)
+    got = (xy - xy[0]) * [1, -1]
+    assert np.abs(got - (want - want[0])).max() < 2e-6
+    w, h = (float(root.get(k).removesuffix("mm")) for k in ("width", "height"))
+    assert np.all(xy >= 0) and np.all(xy[:, 0] <= w) and np.all(xy[:, 1] <= h)
+
+
+def _check_dxf_spline_of_chaikin(path) -> None:
+    # read back with ezdxf: a SPLINE whose degree, knots and control points, evaluated by
+    # scipy, trace the periodic uniform quadratic B-spline of the same control polygon
+    doc = ezdxf.readfile(path)
+    [spline] = doc.modelspace().query("SPLINE")
+    assert len(doc.modelspace().query("LWPOLYLINE")) == 0
+    degree = spline.dxf.degree
+    knots = np.array(spline.knots, dtype=float)
+    ctrl = np.array(spline.control_points, dtype=float)
+    assert degree == 2 and np.allclose(ctrl[:, 2], 0)
+    assert len(spline.weights) == 0 or np.allclose(spline.weights, 1)
+    from_dxf = BSpline(knots, ctrl[:, :2], degree)
+    p = np.array(PTS)
+    n = len(p)
+    ref = BSpline(np.arange(n + 5, dtype=float), np.r_[p, p[:2]], 2)  # valid on [2, n + 2]
+    a, b = knots[degree], knots[-degree - 1]
+    assert (a, b) == (0.0, float(n))  # one knot interval per control-polygon edge
+    s = np.linspace(a, b, 2001)[:-1]
+    # the DXF spline starts at the piece that ref runs on [n + 1, n + 2] (see above)
+    ts = np.where(s + 1 >= 2, s + 1, s + 1 + n)
+    assert np.abs(from_dxf(s) - ref(ts)).max() < 1e-12
