@@ -1051,16 +1051,120 @@ def intersect_surfaces(
             raise GeometryError(f"surface {k} is {s.dim}D; intersection needs 3D surfaces")
     check_tolerance(tol)
     if method == "subdivision":
-        return intersect_surfaces_subdivision(s1, s2, tol, flatness)
-    if method == "affine-frame":
+        res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
+    elif method == "affine-frame":
         from cgdsl.kernel.intersect_march import intersect_surfaces_marching
 
-        return intersect_surfaces_marching(s1, s2, tol, flatness)
-    if method == "difference":
+        res = intersect_surfaces_marching(s1, s2, tol, flatness)
+    elif method == "difference":
         from cgdsl.kernel.intersect_difference import intersect_surfaces_difference
 
-        return intersect_surfaces_difference(s1, s2, tol, flatness)
-    raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")
+        res = intersect_surfaces_difference(s1, s2, tol, flatness)
+    else:
+        raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")
+    return _with_tangent_points_on_curves(s1, s2, res, tol)
+
+
+# Normals parallel within this angle (radians) at a point of both surfaces: a tangent point.
+TANGENT_SIN = 1e-6
+
+
+def _tangent_refine(s1, s2, uv1, uv2, iters: int = 30):
+    """Levenberg-Marquardt on [S1 - S2, n1 x n2] (5 independent residuals, 4 unknowns).
+
+    Converges to zero residual only where the surfaces meet *and* are tangent; at an
+    ordinary crossing the normal term keeps the residual away from zero. The Jacobian
+    is taken by central differences (the residual needs normals, i.e. first derivatives).
+    """
+    x = np.concatenate([uv1, uv2], axis=1).astype(float)
+    (a1, b1), (c1, d1) = s1.domain
+    (a2, b2), (c2, d2) = s2.domain
+    lo, hi = np.array([a1, c1, a2, c2]), np.array([b1, d1, b2, d2])
+    h = 1e-7 * (hi - lo)
+
+    def res(x):
+        xc = np.clip(x, lo, hi)
+        p1 = s1.evaluate(xc[:, 0], xc[:, 1]).reshape(-1, 3)
+        p2 = s2.evaluate(xc[:, 2], xc[:, 3]).reshape(-1, 3)
+        n1 = s1.normal(xc[:, 0], xc[:, 1]).reshape(-1, 3)
+        n2 = s2.normal(xc[:, 2], xc[:, 3]).reshape(-1, 3)
+        return np.concatenate([p1 - p2, np.cross(n1, n2)], axis=1)
+
+    f = res(x)
+    err = np.linalg.norm(f, axis=1)
+    lam = np.full(len(x), 1e-6)
+    for _ in range(iters):
+        e = np.eye(4) * h
+        jac = np.stack([(res(x + e[q]) - res(x - e[q])) / (2 * h[q]) for q in range(4)], axis=2)
+        jtj = np.einsum("kiq,kir->kqr", jac, jac)
+        g = np.einsum("kiq,ki->kq", jac, f)
+        diag = np.einsum("kqq->kq", jtj)[:, :, None] * np.eye(4)
+        damp = lam[:, None, None] * (diag + 1e-12 * np.eye(4))
+        xn = np.clip(x + np.linalg.solve(jtj + damp, -g[..., None])[..., 0], lo, hi)
+        fn = res(xn)
+        en = np.linalg.norm(fn, axis=1)
+        better = en < err
+        x, f = np.where(better[:, None], xn, x), np.where(better[:, None], fn, f)
+        err = np.minimum(en, err)
+        lam = np.clip(np.where(better, lam * 0.3, lam * 10), 1e-15, 1e8)
+    dist = np.linalg.norm(f[:, :3], axis=1)
+    sin = np.linalg.norm(f[:, 3:], axis=1)
+    p1 = s1.evaluate(x[:, 0], x[:, 1]).reshape(-1, 3)
+    p2 = s2.evaluate(x[:, 2], x[:, 3]).reshape(-1, 3)
+    return x[:, :2], x[:, 2:], 0.5 * (p1 + p2), dist, sin
+
+
+def _with_tangent_points_on_curves(s1, s2, res: SurfaceIntersection, tol: float):
+    """Add the tangent points that lie *on* intersection curves, and merge duplicates.
+
+    Where two intersection branches cross (the Steinmetz ellipses at (0, +-1, 0)) the
+    surfaces are tangent: a singular point of the intersection, reported in
+    ``tangent_points`` as well as lying on the curves, whatever the method. Candidates
+    are the local minima of |n1 x n2| along each curve; each is refined on
+    [S1 - S2, n1 x n2] and kept if both vanish (distance <= tol, normals parallel within
+    TANGENT_SIN). Points within sqrt(tol * size) of each other are one contact (a
+    tangent point is only located to about sqrt(tol * curvature radius) along the
+    contact, so the tracers' sub-patch runs find the same point several times).
+    """
+    if res.tangent_params2 is None:
+        return res
+    c1, c2 = [np.zeros((0, 2))], [np.zeros((0, 2))]
+    for c in res.curves:
+        if c.params2 is None or len(c.points) < 3:
+            continue
+        n1 = s1.normal(c.params1[:, 0], c.params1[:, 1]).reshape(-1, 3)
+        n2 = s2.normal(c.params2[:, 0], c.params2[:, 1]).reshape(-1, 3)
+        sin = np.linalg.norm(np.cross(n1, n2), axis=1)
+        if c.closed:
+            prev, nxt = np.roll(sin, 1), np.roll(sin, -1)
+        else:
+            prev, nxt = np.r_[np.inf, sin[:-1]], np.r_[sin[1:], np.inf]
+        cand = np.flatnonzero((sin <= prev) & (sin <= nxt) & (sin < 0.2))
+        c1.append(c.params1[cand])
+        c2.append(c.params2[cand])
+    uv1, uv2 = np.concatenate(c1), np.concatenate(c2)
+    if len(uv1) == 0 and len(res.tangent_points) <= 1:
+        return res
+    m1, m2, mp, dist, sin = _tangent_refine(s1, s2, uv1, uv2)
+    ok = (dist <= tol) & (sin <= TANGENT_SIN)
+    # Points the method itself reported stay (a touching point need not be a crossing).
+    pts = np.vstack([np.reshape(res.tangent_points, (-1, 3)), mp[ok]])
+    par1 = np.vstack([np.reshape(res.tangent_params1, (-1, 2)), m1[ok]])
+    par2 = np.vstack([np.reshape(res.tangent_params2, (-1, 2)), m2[ok]])
+    reps = _cluster_points(pts, float(np.sqrt(tol * _diag(s1, s2))))
+    if len(reps) == len(res.tangent_points):
+        return res
+    stats = dict(res.stats)
+    stats["tangent_points"] = len(reps)
+    return SurfaceIntersection(
+        res.curves,
+        _ro(pts[reps]),
+        _ro(par1[reps]),
+        _ro(par2[reps]),
+        res.overlaps,
+        res.method,
+        stats,
+    )
 
 
 def _frame_step(s: BSplineSurface, uv: np.ndarray, d: np.ndarray) -> np.ndarray:

@@ -86,6 +86,7 @@ def test_sphere_and_plane_patch(method: str) -> None:
     s = sphere(1.0)
     res = intersect_surfaces(s, plane_patch(0.3), tol=1e-8, method=method)
     assert res.count == 1 and res.curves[0].closed
+    assert len(res.tangent_points) == 0
     c = res.curves[0]
     assert on_both(s, plane_patch(0.3), c) <= 1e-8
     assert np.abs(np.linalg.norm(c.points[:, :2], axis=1) - np.sqrt(1 - 0.09)).max() <= 1e-8
@@ -107,6 +108,14 @@ def test_steinmetz_curves(method: str) -> None:
         ell = np.c_[np.cos(th), np.sin(th), sgn * np.cos(th)]
         d = np.min([seg_distance(ell, c.points, c.closed) for c in res.curves], axis=0)
         assert d.max() <= 0.02
+    # The ellipses cross at (0, +-1, 0), where both cylinders have the normal (0, +-1, 0):
+    # the surfaces are tangent there. Every method reports exactly these two points, once.
+    tp = np.asarray(res.tangent_points)
+    assert len(tp) == 2
+    assert np.allclose(tp[np.argsort(tp[:, 1])], [[0, -1, 0], [0, 1, 0]], atol=1e-6)
+    n1 = a.normal(res.tangent_params1[:, 0], res.tangent_params1[:, 1]).reshape(-1, 3)
+    n2 = b.normal(res.tangent_params2[:, 0], res.tangent_params2[:, 1]).reshape(-1, 3)
+    assert np.linalg.norm(np.cross(n1, n2), axis=1).max() <= 1e-6
 
 
 def test_unequal_cylinders_give_two_closed_loops() -> None:
@@ -116,6 +125,7 @@ def test_unequal_cylinders_give_two_closed_loops() -> None:
         assert res.count == 2 and all(c.closed for c in res.curves)
         xs = sorted(float(np.sign(c.points[:, 0].mean())) for c in res.curves)
         assert xs == [-1.0, 1.0]
+        assert len(res.tangent_points) == 0  # transversal everywhere: no contact reported
 
 
 def test_sphere_touching_plane_is_one_tangent_point() -> None:
