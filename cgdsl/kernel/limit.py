@@ -18,8 +18,23 @@ cubic B-spline of its crease, ``2/3 v + 1/6 (a + b)``, with tangent ``(a - b) / 
 it and the cross tangent of Biermann et al. (regular case: the uniform B-spline
 cross-derivative); a corner stays at v, with tangents along its first two ring edges.
 These are the masks OpenSubdiv's Sdc uses (positions compared to 1e-12, normals to 1e-9
-in the tests). At an interior crease vertex the cross tangent is taken on the side
-counter-clockwise from the first sharp edge of the ring.
+in the tests).
+
+What the normal means where the surface has no single tangent plane:
+
+* interior crease vertex: the one-sided normal of the side that follows the first sharp
+  edge of the vertex's ring (:func:`cgdsl.kernel.refine.vertex_rings` order)
+  counter-clockwise; the other side has its own normal, not computed here. Tested against
+  the normals of the refined surface on each side (tests/kernel/test_limit.py): on a side
+  of two faces they agree to 1e-6 after 8 levels; on a side of one or three faces the
+  refined surface approaches its tangent plane slowly (standard crease rule; the error
+  falls about 0.85-fold per level), and the test checks only that approach.
+* corner: the plane of its first two ring edges at this level, which is the one-sided
+  normal of the sector between them when both edges are sharp (a corner of sharp edges,
+  a boundary vertex of one face under ``edge-and-corner``): the limit curves leave the
+  corner along the edges. A corner tag on a vertex with smooth edges makes a point with
+  no tangent plane (the refined face normals there do not converge, measured), and the
+  normal is only that of the control mesh.
 
 The masks need every face around a vertex to be a quad: refine once first.
 """
