@@ -233,37 +233,38 @@ def test_sphere_transform_converges_quadratically() -> None:
 
 
 def test_against_occt_intss() -> None:
+    # Measured (tol 1e-6, 3 random pairs): our points lie <= 5e-13 from both surfaces and
+    # OCCT's 3e-8..5e-8 (both by OCCT's own point projection, independent of our
+    # evaluator). The 2e-6 "disagreement" once seen was the chord sag of our polyline
+    # densified 3 times, not a point error: densified 5 times (chords ~ 1/32 of a step)
+    # every OCCT point is <= 1.8e-7 from our curves. So both are right to within tol;
+    # OCCT's points are the less accurate ones (~1e5 x farther off the surfaces than ours,
+    # still 20 x inside tol).
     pytest.importorskip("OCP.GeomAPI")
     from isect_shapes import occ_distance_to_surface, occ_intss_points
 
     rng = np.random.default_rng(7)
-    disagreements = []
+    tol = 1e-6
+    occ_off = 1e-7  # stated bound on OCCT's own points (GeomAPI_IntSS at 1e-7)
     for trial in range(3):
         a = height_field(rng, 7, 0.15)
         b = height_field(rng, 7, 0.15, tilt=(0.3, -0.2), offset=-0.05)
-        tol = 1e-6
         res = intersect_surfaces(a, b, tol=tol)
         occ_pts, _ = occ_intss_points(a, b, 1e-7)
-        ours = np.vstack([c.points for c in res.curves])[::3]
-        # every point of ours within tol of both surfaces (measured by OCCT)
-        assert occ_distance_to_surface(a, ours).max() <= tol
-        assert occ_distance_to_surface(b, ours).max() <= tol
-        # every OCCT point within 1e-4 of our curves (densified with true points)
-        dense = [(densify(a, b, c), c.closed) for c in res.curves]
-        d = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense], axis=0)
-        if d.max() > 1e-4:
-            disagreements.append((trial, "subdivision", float(d.max())))
+        assert occ_distance_to_surface(a, occ_pts).max() <= occ_off
+        assert occ_distance_to_surface(b, occ_pts).max() <= occ_off
+        methods = [("subdivision", res)]
         if trial == 0:  # the tracers on one pair (they are slower)
-            for method in ("affine-frame", "difference"):
-                r2 = intersect_surfaces(a, b, tol=tol, method=method)
-                pts2 = np.vstack([c.points for c in r2.curves])[::3]
-                assert occ_distance_to_surface(a, pts2).max() <= tol
-                assert occ_distance_to_surface(b, pts2).max() <= tol
-                dense2 = [(densify(a, b, c), c.closed) for c in r2.curves]
-                d2 = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense2], axis=0)
-                if d2.max() > 1e-4:
-                    disagreements.append((trial, method, float(d2.max())))
-    assert not disagreements, disagreements
+            methods += [(m, intersect_surfaces(a, b, tol=tol, method=m)) for m in METHODS[1:]]
+        for method, r in methods:
+            ours = np.vstack([c.points for c in r.curves])[::3]
+            # every point of ours within tol of both surfaces (measured by OCCT)
+            assert occ_distance_to_surface(a, ours).max() <= tol, method
+            assert occ_distance_to_surface(b, ours).max() <= tol, method
+            # every OCCT point within tol of our curves, densified with true points
+            dense = [(densify(a, b, c, rounds=5), c.closed) for c in r.curves]
+            d = np.min([seg_distance(occ_pts, p, cl) for p, cl in dense], axis=0)
+            assert d.max() <= tol, (trial, method, float(d.max()))
 
 
 def test_bad_input() -> None:
