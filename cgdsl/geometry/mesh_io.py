@@ -601,7 +601,7 @@ def write_mesh(value: ControlMesh | Surface | Solid, path: pathlib.Path | str) -
             v, t, name = as_triangles(value)
         else:
             v, offsets, fv, _ = _faces_of(value)
-            t, name = polygon_faces_to_triangles(offsets, fv), "mesh"
+            t, name = polygon_faces_to_triangles(offsets, fv, v), "mesh"
         data = stl_bytes(v, t, name)
     else:
         raise ExportError(f"{path}: unknown mesh format '{path.suffix}' (use .obj, .off or .stl)")

@@ -119,11 +119,16 @@ def make_solid(
     )
 
 
-def polygon_faces_to_triangles(face_offsets: np.ndarray, face_vertices: np.ndarray) -> np.ndarray:
+def polygon_faces_to_triangles(
+    face_offsets: np.ndarray, face_vertices: np.ndarray, positions: np.ndarray | None = None
+) -> np.ndarray:
     """Fan-triangulate CSR polygon faces (vectorized): face (v0..vk) -> (v0, vi, vi+1).
 
     Fans are exact for the convex faces that subdivision produces; a non-convex n-gon from
-    a file may fold, which only matters for display.
+    a file may fold, which only matters for display. With ``positions``, a face whose fan
+    from v0 has a zero-area triangle (three collinear corners, e.g. a vertex on the
+    midpoint of an edge) fans from the corner that maximises its smallest triangle
+    instead, so flat n-gons with such corners give no sliver triangles in STL.
     """
     offsets = np.asarray(face_offsets, dtype=np.int64)
     fv = np.asarray(face_vertices, dtype=np.int64)
@@ -132,7 +137,32 @@ def polygon_faces_to_triangles(face_offsets: np.ndarray, face_vertices: np.ndarr
     first = np.repeat(offsets[:-1], n_tri)
     # Position of each triangle inside its face: 0..n_tri-1.
     local = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
-    return np.stack([fv[first], fv[first + local + 1], fv[first + local + 2]], axis=1)
+    tris = np.stack([fv[first], fv[first + local + 1], fv[first + local + 2]], axis=1)
+    if positions is None or not (sizes > 3).any():
+        return tris
+    p = np.asarray(positions, dtype=np.float64)[:, :3]
+    area = 0.5 * np.linalg.norm(
+        np.cross(p[tris[:, 1]] - p[tris[:, 0]], p[tris[:, 2]] - p[tris[:, 0]]), axis=1
+    )
+    face_of = np.repeat(np.arange(len(sizes)), n_tri)
+    total = np.bincount(face_of, weights=area, minlength=len(sizes))
+    smallest = np.full(len(sizes), np.inf)
+    np.minimum.at(smallest, face_of, area)
+    bad = np.flatnonzero((sizes > 3) & (smallest <= 1e-9 * total))
+    tri_start = np.cumsum(n_tri) - n_tri
+    for n in np.unique(sizes[bad]):  # one vectorized pass per face degree
+        faces = bad[sizes[bad] == n]
+        ring = fv[offsets[faces][:, None] + np.arange(n)]  # (m, n) corners
+        # Fan from corner r: triangles (r, r+i, r+i+1), i = 1..n-2.
+        r = np.arange(n)[:, None]
+        i = np.arange(1, n - 1)[None, :]
+        a, b, c = ring[:, np.zeros_like(i) + r], ring[:, (r + i) % n], ring[:, (r + i + 1) % n]
+        ar = np.linalg.norm(np.cross(p[b] - p[a], p[c] - p[a]), axis=-1)  # (m, n, n-2)
+        best = np.argmax(ar.min(axis=2), axis=1)
+        rows = tri_start[faces][:, None] + np.arange(n - 2)
+        sel = np.arange(len(faces))
+        tris[rows] = np.stack([a[sel, best], b[sel, best], c[sel, best]], axis=-1)
+    return tris
 
 
 def as_triangles(value: Any) -> tuple[np.ndarray, np.ndarray, str]:
@@ -150,7 +180,7 @@ def as_triangles(value: Any) -> tuple[np.ndarray, np.ndarray, str]:
         name = "mesh"
     if isinstance(value, ControlMesh):
         topo = value.topology
-        tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
+        tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices, value.vertices)
         return value.vertices, tris, name
     raise GeometryError(f"expected a solid, surface or mesh, got {type(value).__name__}")
 

@@ -68,7 +68,7 @@ def solid_from_faces(points: np.ndarray, faces: list[list[int]], node: Node) -> 
     convention) are reversed with a warning."""
     topo = topology_from_faces(faces=faces, n_vertices=len(points))
     check_face_areas(points, topo)
-    tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
+    tris = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices, points)
     if topo.is_closed and signed_volume(points, tris) < 0:
         import warnings
 
