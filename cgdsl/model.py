@@ -47,12 +47,18 @@ class Polygon:
             or None. Exporters that can write curves (STEP, DXF) prefer it.
         error_bound: a guaranteed bound on the distance from ``points`` to the limit
             curve (18.2.11), or None if the polygon *is* the curve.
+        params: for intersection curves, the surface parameters of every point:
+            {"surface1": (N, 2) (u, v), "surface2": (N, 2) or None (plane sections),
+            "patch1"/"patch2": (N,) int patch indices when a surface is several
+            B-spline patches (subdivision surfaces), else None}; None otherwise.
+            Transforms drop it (the moved points no longer lie on the surfaces).
     """
 
     points: np.ndarray
     closed: bool
     exact: Any = None
     error_bound: float | None = None
+    params: Any = None
 
     @property
     def dim(self) -> int:

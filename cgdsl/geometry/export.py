@@ -476,7 +476,10 @@ def _dxf_document(
 
 def _jsonable(x: Any) -> Any:
     if isinstance(x, Polygon):
-        return {"points": _jsonable(x.points), "closed": bool(x.closed)}
+        out = {"points": _jsonable(x.points), "closed": bool(x.closed)}
+        if x.params is not None:  # intersection curves: (u, v) on both surfaces
+            out["params"] = {k: _jsonable(v) for k, v in x.params.items() if v is not None}
+        return out
     if isinstance(x, np.ndarray):
         return _jsonable(x.tolist())
     if isinstance(x, (list, tuple)):

@@ -161,7 +161,10 @@ def transform(value: Any, m: np.ndarray) -> Any:
         else:
             out = _apply(m, p)
         return dataclasses.replace(
-            value, points=frozen_array(out), exact=_transformed_curve(value.exact, m, out.shape[1])
+            value,
+            points=frozen_array(out),
+            exact=_transformed_curve(value.exact, m, out.shape[1]),
+            params=None,  # surface parameters belonged to the points before the move
         )
     if isinstance(value, ControlMesh):
         moved = dataclasses.replace(value, vertices=frozen_array(_apply(m, value.vertices)))

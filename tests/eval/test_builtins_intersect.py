@@ -171,3 +171,80 @@ def test_coincident_surfaces_warn_of_an_overlap_instead_of_returning_nothing():
     res = evaluate_source(src, "ov.cg")
     assert res.names["r"] == ()
     assert any("coincide" in w.message for w in res.warnings)
+
+
+def _scipy_surface(poles: np.ndarray, ku, kv, degree: int = 3):
+    """Evaluator of a polynomial tensor B-spline through scipy (independent of the kernel)."""
+    from scipy.interpolate import BSpline
+
+    ku, kv = np.asarray(ku, float), np.asarray(kv, float)
+
+    def ev(uv: np.ndarray) -> np.ndarray:
+        bu = BSpline.design_matrix(np.clip(uv[:, 0], ku[0], ku[-1]), ku, degree).toarray()
+        bv = BSpline.design_matrix(np.clip(uv[:, 1], kv[0], kv[-1]), kv, degree).toarray()
+        return np.einsum("ki,kj,ijd->kd", bu, bv, poles)
+
+    return ev
+
+
+def test_json_export_carries_params_on_both_surfaces(tmp_path) -> None:
+    import json
+
+    from cgdsl.eval.build import write_exports
+
+    knots = [0, 0, 0, 0, 0.4, 1, 1, 1, 1]
+    src = (
+        "ku = [0, 0, 0, 0, 0.4, 1, 1, 1, 1];"
+        "a = bspline_surface([for (i=[0:4]) [for (j=[0:4]) [i/4, j/4, 0.2*sin(90*i)*cos(60*j)]]],"
+        " degree=3, knots_u=ku, knots_v=ku);"
+        "b = bspline_surface([for (i=[0:4]) [for (j=[0:4]) [i/4, j/4, 0.3*i/4 - 0.2*j/4 + 0.02]]],"
+        " degree=3, knots_u=ku, knots_v=ku);"
+        "r = intersect(a, b, tol=1e-8);"
+        'export(r, "r.json");'
+        'export(section(a, plane(normal=[0,0,1], offset=0.05), tol=1e-8), "s.json");'
+    )
+    res = evaluate_source(src)
+    write_exports(res, tmp_path)
+    g = np.linspace(0, 1, 5)
+    u, v = np.meshgrid(g, g, indexing="ij")
+    za = 0.2 * np.sin(np.radians(90 * u * 4)) * np.cos(np.radians(60 * v * 4))
+    zb = 0.3 * u - 0.2 * v + 0.02
+    ev_a = _scipy_surface(np.stack([u, v, za], -1), knots, knots)
+    ev_b = _scipy_surface(np.stack([u, v, zb], -1), knots, knots)
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert len(data) >= 1
+    for curve in data:
+        pts = np.array(curve["points"])
+        p1, p2 = np.array(curve["params"]["surface1"]), np.array(curve["params"]["surface2"])
+        assert p1.shape == p2.shape == (len(pts), 2)
+        assert isinstance(curve["closed"], bool)
+        assert np.linalg.norm(ev_a(p1) - pts, axis=1).max() <= 1e-8
+        assert np.linalg.norm(ev_b(p2) - pts, axis=1).max() <= 1e-8
+        assert "patch1" not in curve["params"]  # one patch each: no patch index
+    sec = json.loads((tmp_path / "s.json").read_text())
+    assert len(sec) >= 1
+    for curve in sec:
+        pts, p1 = np.array(curve["points"]), np.array(curve["params"]["surface1"])
+        assert "surface2" not in curve["params"]  # a plane has no parameters
+        assert np.linalg.norm(ev_a(p1) - pts, axis=1).max() <= 1e-8
+        assert np.abs(pts[:, 2] - 0.05).max() <= 1e-8
+
+
+def test_json_export_of_patchwise_surface_names_the_patch(tmp_path) -> None:
+    import json
+
+    from cgdsl.eval.build import write_exports
+
+    src = (
+        "cage = box_cage(size=[4, 4, 4], divisions=[2, 2, 2]);"
+        "s = catmull_clark(cage, levels=2);"
+        'export(section(s, plane(normal=[1,0,0], offset=0.3), tol=1e-6), "c.json");'
+    )
+    res = evaluate_source(src)
+    write_exports(res, tmp_path)
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert len(data) == 1 and data[0]["closed"]
+    par = data[0]["params"]
+    pts = np.array(data[0]["points"])
+    assert len(par["patch1"]) == len(par["surface1"]) == len(pts)
+    assert len(set(par["patch1"])) > 4  # the loop runs over many patches

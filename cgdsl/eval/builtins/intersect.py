@@ -262,7 +262,31 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
     )
 
 
-def _polygons(curves: list[IntersectionCurve], bound: float, frame: Plane | None) -> tuple:
+def _tagged(curve: IntersectionCurve, patch1: int, patch2: int | None) -> IntersectionCurve:
+    """The curve with each parameter row prefixed by its patch index: (N, 3) [patch, u, v].
+
+    Curves of neighbouring patches are joined later; the index keeps every (u, v)
+    meaningful after the join (it is a parameter of that patch)."""
+
+    def tag(uv: np.ndarray | None, k: int | None) -> np.ndarray | None:
+        if uv is None or k is None:
+            return None
+        uv = np.asarray(uv, dtype=float)
+        return np.column_stack([np.full(len(uv), float(k)), uv])
+
+    return IntersectionCurve(
+        curve.points, tag(curve.params1, patch1), tag(curve.params2, patch2), curve.closed
+    )
+
+
+def _polygons(
+    curves: list[IntersectionCurve],
+    bound: float,
+    frame: Plane | None,
+    patches: tuple[int, int | None] = (1, 1),
+) -> tuple:
+    """Polygons carrying the (u, v) of every point on both surfaces (and patch indices
+    when a surface is several patches): JSON export writes them."""
     out = []
     for c in curves:
         pts = np.asarray(c.points)
@@ -270,7 +294,15 @@ def _polygons(curves: list[IntersectionCurve], bound: float, frame: Plane | None
             e1, e2 = frame.axes()
             rel = pts - frame.origin
             pts = np.stack([rel @ e1, rel @ e2], axis=1)
-        out.append(Polygon(frozen_array(pts), bool(c.closed), None, float(bound)))
+        params: dict[str, Any] = {}
+        for k, (uv, count) in enumerate(((c.params1, patches[0]), (c.params2, patches[1])), 1):
+            if uv is None or count is None:
+                params[f"surface{k}"] = None
+                continue
+            uv = np.asarray(uv, dtype=float)
+            params[f"surface{k}"] = frozen_array(uv[:, 1:])
+            params[f"patch{k}"] = frozen_array(uv[:, 0], np.int64) if count > 1 else None
+        out.append(Polygon(frozen_array(pts), bool(c.closed), None, float(bound), params))
     return tuple(out)
 
 
@@ -285,14 +317,14 @@ def _surface_curves(
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
     overlap_cells: list[np.ndarray] = []  # 3D samples (centre + corners) of coincident cells
-    for a in s1s:
-        for b in s2s:
+    for ia, a in enumerate(s1s):
+        for ib, b in enumerate(s2s):
             if not _boxes_meet(a, b, tol):
                 continue
             res = intersect_surfaces(a, b, tol, method=method)
             if sag is not None:
                 res = densify(res, a, b, sag, tol)
-            curves.extend(res.curves)
+            curves.extend(_tagged(c, ia, ib) for c in res.curves)
             touch.extend(res.tangent_points)
             for box1, _box2 in res.overlaps:
                 u0, u1, v0, v1 = box1
@@ -325,15 +357,16 @@ def _section_curves(
 ) -> tuple[list[IntersectionCurve], list]:
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
-    for s in surfs:
+    for k, s in enumerate(surfs):
         res = intersect_surface_plane(s, pl.origin, pl.normal, tol)
         if sag is not None:
             res = densify(res, s, None, sag, tol, plane=(pl.origin, pl.normal))
-        curves.extend(res.curves)
+        curves.extend(_tagged(c, k, None) for c in res.curves)
         touch.extend(res.tangent_points)
     # join_polylines needs params2; sections have none, so give them a placeholder.
     staged = [IntersectionCurve(c.points, c.params1, c.params1, c.closed) for c in curves]
     joined, _ = join_polylines(staged, 10 * tol)
+    joined = [IntersectionCurve(c.points, c.params1, None, c.closed) for c in joined]
     return joined, touch
 
 
@@ -373,7 +406,7 @@ def intersect(
             hint="for solids use interferes(a, b) or min_distance(a, b)",
         )
     curves, _ = _surface_curves(ctx, sa[0], sb[0], tol, method, sag)
-    return _polygons(curves, tol + sa[1] + sb[1], None)
+    return _polygons(curves, tol + sa[1] + sb[1], None, (len(sa[0]), len(sb[0])))
 
 
 @builtin("section")
@@ -395,7 +428,9 @@ def section(
     if surfs is None:
         raise ctx.error(f"section() needs a surface, got {type(surface).__name__}", arg="surface")
     curves, _ = _section_curves(surfs[0], plane, tol, sag)
-    return _polygons(curves, tol + surfs[1], plane if frame == "plane" else None)
+    return _polygons(
+        curves, tol + surfs[1], plane if frame == "plane" else None, (len(surfs[0]), None)
+    )
 
 
 @builtin("tangent_points")
