@@ -248,3 +248,43 @@ def test_json_export_of_patchwise_surface_names_the_patch(tmp_path) -> None:
     pts = np.array(data[0]["points"])
     assert len(par["patch1"]) == len(par["surface1"]) == len(pts)
     assert len(set(par["patch1"])) > 4  # the loop runs over many patches
+
+
+def test_cut_curve_crossing_matches_the_exact_limit_within_the_bound() -> None:
+    # lam = mu = 1/4 given per level is Chaikin, but as a list it is a general cut curve to
+    # the builtins (no exact B-spline attached): intersect() goes through the refined
+    # polygon with its (18.2.11) bound. The limit is known independently: the closed
+    # uniform quadratic B-spline of the polygon, evaluated with scipy and solved for the
+    # crossings with y = 0.1234 (a line through no polygon vertex).
+    from scipy.interpolate import BSpline
+    from scipy.optimize import brentq
+
+    poly = np.array([[-1.3, -0.9], [1.1, -1.2], [1.4, 0.8], [0.2, 1.5], [-1.2, 1.1]])
+    y0, levels = 0.1234, 7
+    per_level = "[" + ",".join(["0.25"] * levels) + "]"
+    n = names(
+        f"p = polygon({poly.tolist()});"
+        f"g = cut(p, lam={per_level}, mu={per_level}, levels={levels});"
+        f"line = bspline([[-3,{y0}],[3,{y0}]], degree=1);"
+        "r = intersect(g, line, tol=1e-9);"
+    )
+    g = n["g"]
+    assert g.exact is None and g.error_bound is not None
+    bound = g.error_bound
+    assert bound < 0.02  # small against the curve (size ~ 2.5): the check below means something
+    assert np.abs(np.asarray(g.points)[:, 1] - y0).min() > 1e-6  # no vertex on the line
+    k = len(poly)
+    limit = BSpline(np.arange(k + 5, dtype=float), np.vstack([poly, poly[:2]]), 2)
+    ts = np.linspace(2, k + 2, 2001)
+    ys = limit(ts)[:, 1] - y0
+    roots = [
+        brentq(lambda t: limit(t)[1] - y0, ts[i], ts[i + 1], xtol=1e-14)
+        for i in np.flatnonzero(np.sign(ys[:-1]) != np.sign(ys[1:]))
+    ]
+    true = limit(np.array(roots))
+    assert len(true) == 2
+    pts = np.array(n["r"]["points"], float)
+    assert n["r"]["count"] == 2
+    d = np.linalg.norm(pts[:, None] - true[None], axis=2)
+    assert d.min(axis=1).max() <= bound + 1e-9  # every reported crossing is near a true one
+    assert d.min(axis=0).max() <= bound + 1e-9  # every true crossing is reported
