@@ -108,6 +108,9 @@ class Surface:
         mesh: the refined :class:`ControlMesh` (vertices at limit positions if
             ``limit`` is True).
         limit: True when ``mesh.vertices`` were pushed to the limit surface.
+        normals: (V, 3) unit limit normals at ``mesh.vertices`` (limit surfaces of schemes
+            with exact vertex normals: Catmull-Clark), else None. Zero rows where the
+            limit has no tangent plane (a flat corner).
     """
 
     cage: ControlMesh
@@ -116,6 +119,7 @@ class Surface:
     options: dict[str, Any]
     mesh: ControlMesh
     limit: bool = False
+    normals: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)

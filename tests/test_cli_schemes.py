@@ -157,3 +157,41 @@ def test_limit_is_a_clear_usage_error_for_the_dual_schemes(
     err = capsys.readouterr().err
     assert f"scheme `{scheme}` does not take --limit" in err
     assert "face cent" in err and "it takes:" in err and not out.exists()
+
+
+# ----------------------------------------------------------------------------- --limit
+
+
+def test_limit_obj_has_one_normal_per_vertex_matching_the_refined_surface(
+    cube: Path, tmp_path: Path
+):
+    """``--limit -o X.obj`` writes ``vn`` lines (one per vertex, faces ``a//a``); trimesh
+    reads the same normals; they are the normals of the cube's surface refined 6 more
+    levels (one-ring face normals of a ``--levels 8`` run at the same vertices)."""
+    trimesh = pytest.importorskip("trimesh")
+    out = tmp_path / "lim.obj"
+    assert subdivide(str(cube), "--scheme", "catmull-clark", "--levels", "2", "--limit",
+                     "-o", str(out)) == 0
+    X, F, N = read_obj(out)
+    assert len(N) == len(X) == 98
+    assert all(ln.split()[1].count("//") == 1 for ln in out.read_text().splitlines()
+               if ln.startswith("f "))
+    mesh = trimesh.load(str(out), process=False)
+    assert mesh.vertices.shape == X.shape and len(mesh.faces) == 2 * len(F)
+    np.testing.assert_allclose(mesh.vertices, X, atol=1e-12)
+    np.testing.assert_allclose(mesh.vertex_normals, N, atol=1e-12)
+
+    fine = tmp_path / "fine.obj"
+    assert subdivide(str(cube), "--scheme", "catmull-clark", "--levels", "8",
+                     "-o", str(fine)) == 0
+    Y, G, none = read_obj(fine)
+    assert len(none) == 0  # no --limit, no normals
+    q = Y[np.array(G)]
+    fn = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    acc = np.zeros_like(Y)
+    np.add.at(acc, np.array(G).ravel(), np.repeat(fn, 4, axis=0))
+    # the level-2 limit points are points of the fine mesh's limit too: match each one to
+    # the fine vertex closest to it (the vertex points of a vertex converge to its limit)
+    _, near = cKDTree(Y).query(X)
+    fine_n = acc[near] / np.linalg.norm(acc[near], axis=1, keepdims=True)
+    assert np.linalg.norm(fine_n - N, axis=1).max() < 1e-3

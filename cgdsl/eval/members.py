@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from cgdsl.errors import ParameterError
 from cgdsl.eval.registry import Ctx, member
 from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 
@@ -121,6 +122,18 @@ def surface_vertices(ctx: Ctx, surface: Surface) -> np.ndarray:
 def surface_faces(ctx: Ctx, surface: Surface) -> tuple:
     """Faces of the refined mesh."""
     return _faces(surface.mesh.topology)
+
+
+@member(Surface, "limit_normals", property=True)
+def surface_limit_normals(ctx: Ctx, surface: Surface) -> np.ndarray:
+    """Unit limit normals at the vertices (Catmull-Clark with ``limit = true``): one per
+    vertex of ``vertices``; zero where the limit has no tangent plane."""
+    if surface.normals is None:
+        raise ParameterError(
+            f"limit_normals: this {surface.scheme} surface has none; they are computed by "
+            "catmull_clark(..., limit = true) (the other schemes have no exact vertex limits)"
+        )
+    return surface.normals
 
 
 # Solid ---------------------------------------------------------------------------------

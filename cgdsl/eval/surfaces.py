@@ -310,12 +310,30 @@ def _cc_run(
         steps = refine_levels(topo, "catmull-clark", levels, tags, boundary=boundary)
         pts = subdivide_points(steps, xh)
         topo, cur_tags = steps[-1].topology, steps[-1].tags
+    normals = None
     if limit:
-        pts = limit_frames(topo, pts, cur_tags, boundary).positions
+        frames = limit_frames(topo, pts, cur_tags, boundary)
+        pts = frames.positions
+        normals = frozen_array(
+            _limit_normals(frames, rational) if rational else frames.normals
+        )
     mesh = mesh_from_refined(topo, _project(pts, rational), cur_tags)
     return Surface(
-        cage=cage, scheme="catmull-clark", levels=levels, options=options, mesh=mesh, limit=limit
+        cage=cage, scheme="catmull-clark", levels=levels, options=options, mesh=mesh,
+        limit=limit, normals=normals,
     )
+
+
+def _limit_normals(frames: Any, rational: bool) -> np.ndarray:
+    """Unit normals of the projected surface from homogeneous frames (quotient rule:
+    d(X/w) = (dX - (X/w) dw) / w; the positive factor 1/w does not change the normal)."""
+    p = frames.positions
+    x = p[:, :3] / p[:, 3:4]
+    tu = frames.tangent_u[:, :3] - x * frames.tangent_u[:, 3:4]
+    tv = frames.tangent_v[:, :3] - x * frames.tangent_v[:, 3:4]
+    n = np.cross(tu, tv)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
 
 
 def _ds_run(cage: ControlMesh, levels: int) -> Surface:

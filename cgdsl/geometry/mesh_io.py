@@ -525,9 +525,11 @@ def _faces_of(value: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, ControlMe
 
 
 def _format_faces(
-    prefix: str, offsets: np.ndarray, fv: np.ndarray, base: int, with_count: bool
+    prefix: str, offsets: np.ndarray, fv: np.ndarray, base: int, with_count: bool,
+    with_normals: bool = False,
 ) -> str:
-    """Face lines, vectorized per run of equal-degree faces (face order preserved)."""
+    """Face lines, vectorized per run of equal-degree faces (face order preserved);
+    ``with_normals`` writes OBJ's ``v//vn`` with the normal index equal to the vertex's."""
     sizes = np.diff(offsets)
     if len(sizes) == 0:
         return ""
@@ -539,8 +541,13 @@ def _format_faces(
     for s, e in zip(starts.tolist(), ends.tolist()):
         k = int(sizes[s])
         head = f"{prefix}{k} " if with_count else prefix
+        run = vals[int(offsets[s]) : int(offsets[e])]
+        if with_normals:
+            fmt = (head + " ".join(["%d//%d"] * k) + "\n") * (e - s)
+            out.append(fmt % tuple(x for x in run for _ in (0, 1)))
+            continue
         fmt = (head + " ".join(["%d"] * k) + "\n") * (e - s)
-        out.append(fmt % tuple(vals[int(offsets[s]) : int(offsets[e])]))
+        out.append(fmt % tuple(run))
     return "".join(out)
 
 
@@ -552,7 +559,14 @@ def _obj_text(value: Any) -> str:
         parts.append(("v %r %r %r %r\n" * len(v)) % tuple(flat))
     else:
         parts.append(("v %r %r %r\n" * len(v)) % tuple(np.asarray(v, dtype=float).ravel().tolist()))
-    parts.append(_format_faces("f ", offsets, fv, 1, False))
+    normals = value.normals if isinstance(value, Surface) else None
+    if normals is not None and len(normals) == len(v):
+        # limit normals, one per vertex, referenced as `f a//a b//b ...`
+        parts.append(("vn %r %r %r\n" * len(v))
+                     % tuple(np.asarray(normals, dtype=float).ravel().tolist()))
+        parts.append(_format_faces("f ", offsets, fv, 1, False, with_normals=True))
+    else:
+        parts.append(_format_faces("f ", offsets, fv, 1, False))
     if cm is not None:
         for (a, b), s in zip(cm.crease_edges.tolist(), cm.crease_sharpness.tolist()):
             parts.append(f"t crease 2/1/0 {a} {b} {SHARPNESS_INFINITE if math.isinf(s) else s!r}\n")

@@ -73,6 +73,76 @@ def test_limit_and_tol_options():
     assert n["b"].levels >= 2 and n["b"].options["deviation"] <= 0.001
 
 
+def fine_vertex_normals(cage: ControlMesh, levels: int, extra: int, weights=None):
+    """Normals of the surface refined ``extra`` more levels, at the descendants of the
+    level-``levels`` vertices: the sum of the (projected) face normals around each
+    descendant (symmetric one-rings: the error falls ~4-fold per level)."""
+    from cgdsl.kernel.refine import refine_levels
+
+    t = cage.topology
+    steps = refine_levels(t, "catmull-clark", levels + extra)
+    X = np.asarray(cage.vertices, dtype=float)
+    if weights is not None:
+        X = np.hstack([X * weights[:, None], weights[:, None]])
+    ids = np.arange(t.n_vertices)
+    for k, st in enumerate(steps):
+        prev = t if k == 0 else steps[k - 1].topology
+        X = st.matrix @ X
+        ids = prev.n_faces + prev.n_edges + ids  # quad_split keeps vertex points last
+        if k == levels - 1:
+            ids = np.arange(st.topology.n_vertices)
+    if weights is not None:
+        X = X[:, :3] / X[:, 3:]
+    fine = steps[-1].topology
+    q = X[fine.face_vertices.reshape(-1, 4)]
+    fn = np.cross(q[:, 2] - q[:, 0], q[:, 3] - q[:, 1])
+    acc = np.zeros_like(X)
+    np.add.at(acc, fine.face_vertices, np.repeat(fn, 4, axis=0))
+    n = acc[ids]
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("rational", [False, True])
+def test_limit_normals_member_matches_the_refined_surface(rational):
+    """``s.limit_normals`` (catmull_clark with limit = true): one unit normal per vertex,
+    equal to the normal of the surface refined 6 more levels (valence-3 and regular
+    vertices of a bumpy box cage; weights for the rational case)."""
+    n = run(
+        """
+        c = map_vertices(box_cage(size=[2, 1.5, 1], divisions=[2, 2, 1]),
+                         (p) -> [p[0], p[1] + 0.2 * sin(90 * p[0]), p[2] * (1 + 0.3 * p[0])]);
+        s = catmull_clark(c, levels=2, limit=true);
+        k = len(s.limit_normals);
+        """
+    )
+    s = n["s"]
+    cage = s.cage
+    weights = None
+    if rational:
+        import dataclasses
+
+        weights = np.random.default_rng(5).uniform(0.5, 2.0, cage.topology.n_vertices)
+        cage = dataclasses.replace(cage, weights=weights)
+        s = surfaces.subdivide(cage, "catmull-clark", 2, limit=True)
+    N = np.asarray(s.normals)
+    assert n["k"] == len(np.asarray(n["s"].mesh.vertices)) == len(N)
+    np.testing.assert_allclose(np.linalg.norm(N, axis=1), 1.0, atol=1e-12)
+    errs = [np.linalg.norm(fine_vertex_normals(cage, 2, e, weights) - N, axis=1).max()
+            for e in (4, 6)]
+    assert errs[1] < 1e-4 and errs[1] < 0.3 * errs[0], errs
+    # outward on this closed, counter-clockwise cage: the normal points away from the
+    # centre of the box for the vertices far from it
+    X = np.asarray(s.mesh.vertices)
+    assert (np.einsum("ij,ij->i", N, X - X.mean(axis=0)) > 0).mean() > 0.95
+
+
+def test_limit_normals_are_refused_without_limit():
+    with pytest.raises(CgdslError, match="limit = true"):
+        run("s = catmull_clark(box_cage(size=[1, 1, 1]), levels=1); n = s.limit_normals;")
+    with pytest.raises(CgdslError, match="limit = true"):
+        run("s = doo_sabin(box_cage(size=[1, 1, 1]), levels=1); n = s.limit_normals;")
+
+
 def test_doo_sabin_and_subdivide_by_name():
     n = run(
         """
