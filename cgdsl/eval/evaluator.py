@@ -981,7 +981,14 @@ class Interpreter:
             raise EvalError(f"solid booleans are not available: {exc}", span) from None
         fn_name = {"+": "union", "-": "difference", "&": "intersection"}[op]
         fn = getattr(booleans, fn_name)
-        return guarded_call(self, fn_name, span, lambda: fn(left, right))
+        out = guarded_call(self, fn_name, span, lambda: fn(left, right))
+        node = getattr(out, "node", None)
+        if node is not None and node.kind == fn_name and node.span is None:
+            # The exact STEP replays this node with OCCT: its failures point at the operator.
+            import dataclasses
+
+            out = booleans.with_node(out, dataclasses.replace(node, span=span))
+        return out
 
 
 def guarded_call(

@@ -488,7 +488,10 @@ def _boolean(kind: str, a: Any, b: Any) -> Any:
     }[kind]
     algo = op(a, b)
     if not algo.IsDone():
-        raise ExportError(f"OCCT {kind} failed")
+        raise ExportError(
+            f"exact STEP: OCCT {kind} failed (IsDone is false); "
+            "pass faceted_fallback=true to export it as triangles"
+        )
     return algo.Shape()
 
 

@@ -472,3 +472,55 @@ def test_rational_sphere_step_is_an_exact_solid(tmp_path):
     samples = sampled_points(surfaces, 60)
     assert np.abs(np.linalg.norm(samples, axis=1) - R).max() < 1e-9
     assert abs(exact_volume(shape) - 4 / 3 * np.pi * R**3) < 1e-7 * 4 / 3 * np.pi * R**3
+
+
+_BOOL_SRC = """cage = box_cage(size=[20, 20, 20], divisions=[2, 2, 2]);
+s = catmull_clark(cage, levels = 2);
+part = s - cylinder(r = 2, h = 40, center = true);
+"""
+
+
+class _NotDone:
+    """Stands in for BRepAlgoAPI_Cut: the algorithm ran and reports failure."""
+
+    def __init__(self, *args):
+        pass
+
+    def IsDone(self):  # noqa: N802 (OCCT's name)
+        return False
+
+
+class _Raises:
+    """Stands in for BRepAlgoAPI_Cut: OCCT throws a Standard_Failure."""
+
+    def __init__(self, *args):
+        from OCP.Standard import Standard_Failure
+
+        raise Standard_Failure("BOPAlgo: self-interfering arguments")
+
+
+@pytest.mark.parametrize("fake, needle", [(_NotDone, "OCCT difference failed"),
+                                          (_Raises, "self-interfering")])
+def test_occt_boolean_failure_is_at_the_operator_and_falls_back_only_if_allowed(
+    tmp_path, monkeypatch, fake, needle
+):
+    import OCP.BRepAlgoAPI
+
+    from cgdsl.eval.evaluator import evaluate_source
+
+    part = evaluate_source(_BOOL_SRC, "part.cg").names["part"]
+    monkeypatch.setattr(OCP.BRepAlgoAPI, "BRepAlgoAPI_Cut", fake)
+    with pytest.raises(ExportError) as info:
+        export_step(part, tmp_path / "p.step", {})
+    err = info.value
+    # the `s - cylinder(...)` expression: line 3, from column 8
+    assert (err.span.file, err.span.line, err.span.column) == ("part.cg", 3, 8)
+    assert needle in err.message and "faceted_fallback=true" in err.message
+    assert not (tmp_path / "p.step").exists()
+    rep = export_step(part, tmp_path / "p.step", {"faceted_fallback": True})
+    assert rep["valid"] and any("faceted fallback" in n and needle in n for n in rep["notes"])
+    # the fallback is the manifold3d mesh of the part: its volume, read back by OCCT
+    shape, solids, _surfaces, kinds = read_faces(tmp_path / "p.step")
+    assert solids == 1 and not any(kinds)  # triangles, no B-spline faces
+    mesh_vol, _ = mesh_volume_area(part.vertices, part.triangles)
+    assert abs(volume(shape) - mesh_vol) < 1e-6 * abs(mesh_vol)
