@@ -524,3 +524,113 @@ def test_occt_boolean_failure_is_at_the_operator_and_falls_back_only_if_allowed(
     assert solids == 1 and not any(kinds)  # triangles, no B-spline faces
     mesh_vol, _ = mesh_volume_area(part.vertices, part.triangles)
     assert abs(volume(shape) - mesh_vol) < 1e-6 * abs(mesh_vol)
+
+
+def measured_edge_normal_jumps(shape, samples: int = 9) -> tuple[float, int]:
+    """Largest angle (degrees) between the normals of the two faces on each shared edge.
+
+    Independent of our fitting: points along each edge (BRepAdaptor_Curve) are projected
+    onto both faces' surfaces (GeomAPI_ProjectPointOnSurf) and the normals taken there by
+    GeomLProp_SLProps, flipped for reversed faces. Returns (worst angle, edges checked).
+    """
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.GeomLProp import GeomLProp_SLProps
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_REVERSED
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape
+
+    edge_faces = TopTools_IndexedDataMapOfShapeListOfShape()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_EDGE, TopAbs_FACE, edge_faces)
+    worst, checked = 0.0, 0
+    for i in range(1, edge_faces.Extent() + 1):
+        faces = list(edge_faces.FindFromIndex(i))
+        edge = TopoDS.Edge_s(edge_faces.FindKey(i))
+        if len(faces) != 2 or BRep_Tool.Degenerated_s(edge):
+            continue
+        curve = BRepAdaptor_Curve(edge)
+        ts = np.linspace(curve.FirstParameter(), curve.LastParameter(), samples)[1:-1]
+        normals = []
+        for f in faces:
+            face = TopoDS.Face_s(f)
+            surf = BRep_Tool.Surface_s(face)
+            sign = -1.0 if face.Orientation() == TopAbs_REVERSED else 1.0
+            rows = []
+            for t in ts:
+                proj = GeomAPI_ProjectPointOnSurf(curve.Value(float(t)), surf)
+                u, v = proj.LowerDistanceParameters()
+                n = GeomLProp_SLProps(surf, u, v, 1, 1e-9).Normal()
+                rows.append(sign * np.array([n.X(), n.Y(), n.Z()]))
+            normals.append(np.array(rows))
+        cos = np.clip(np.einsum("kd,kd->k", *normals), -1, 1)
+        worst = max(worst, float(np.degrees(np.arccos(cos)).max()))
+        checked += 1
+    return worst, checked
+
+
+@pytest.mark.parametrize("cage", ["cube", "pyramid"])
+def test_reported_normal_gap_bounds_the_measured_jump_across_face_edges(tmp_path, cage):
+    # Measured: cube 0.31 deg across its 12 edges (reported 0.47), pyramid 0.14 (0.35).
+    V, F = (CUBE_V, CUBE_F) if cage == "cube" else (PYR_V, PYR_F)
+    rep = export_step(surface(V, F), tmp_path / "c.step", {})
+    assert rep["faces_fitted"] > 0
+    shape, *_ = read_faces(tmp_path / "c.step")
+    jump, edges = measured_edge_normal_jumps(shape)
+    assert edges == (12 if cage == "cube" else 32)
+    assert 0 < jump <= rep["max_normal_gap_deg"] + 1e-6  # the report is an upper bound
+    assert rep["max_normal_gap_deg"] < 2.0  # and small: near-G1 faces
+
+
+def face_shapes(shape) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Per face: area, isoperimetric ratio 4 pi A / P^2; non-degenerate edge lengths;
+    bounding-box diagonal (OCCT's own measures of the read-back shape)."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+
+    def mass(s, surface):
+        g = GProp_GProps()
+        (BRepGProp.SurfaceProperties_s if surface else BRepGProp.LinearProperties_s)(s, g)
+        return g.Mass()
+
+    areas, ratios, edges = [], [], []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        a, p = mass(ex.Current(), True), mass(ex.Current(), False)
+        areas.append(a)
+        ratios.append(4 * np.pi * a / p**2)
+        ex.Next()
+    ex = TopExp_Explorer(shape, TopAbs_EDGE)
+    while ex.More():
+        edges.append(mass(ex.Current(), False))
+        ex.Next()
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    e = np.array(edges)
+    diag = float(np.linalg.norm([x1 - x0, y1 - y0, z1 - z0]))
+    return np.array(areas), np.array(ratios), e[e > 0], diag
+
+
+@pytest.mark.parametrize("model", ["cube", "pyramid", "mouse"])
+def test_no_step_face_is_a_sliver(tmp_path, model):
+    # Measured: the mouse's thinnest face has 4 pi A / P^2 = 0.28 (a 1:30 rectangle has
+    # 0.10), its smallest face 4.3 % of the largest, its shortest edge 6.8 % of the size.
+    if model == "mouse":
+        from cgdsl.eval.evaluator import evaluate_source
+
+        src = (pathlib.Path(__file__).parents[2] / "models" / "mouse.cg").read_text()
+        value = evaluate_source(src, "mouse.cg", params={"levels": 2}).names["part"]
+    else:
+        value = surface(*((CUBE_V, CUBE_F) if model == "cube" else (PYR_V, PYR_F)))
+    export_step(value, tmp_path / "m.step", {})
+    shape, *_ = read_faces(tmp_path / "m.step")
+    areas, ratios, edges, diag = face_shapes(shape)
+    assert ratios.min() > 0.1
+    assert areas.min() > 0.01 * areas.max()
+    assert edges.min() > 0.01 * diag
