@@ -1,0 +1,137 @@
+"""`cgdsl subdivide CAGE -o OUT.step --tol T`: --tol is the export tolerance of the exact STEP.
+
+The checks read the STEP back with OCCT and measure its distance to exact limit points
+(the limit-position formula at level-7 vertices near the corners), so they would fail
+if --tol were ignored: the default tolerance (1e-3 of the cube's size) leaves the fitted
+faces farther from the limit than the tolerance asked for here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cgdsl import cli
+
+pytest.importorskip("OCP.STEPControl")
+
+CUBE_OBJ = """\
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 0 0 1
+v 1 0 1
+v 1 1 1
+v 0 1 1
+f 1 4 3 2
+f 5 6 7 8
+f 1 2 6 5
+f 2 3 7 6
+f 3 4 8 7
+f 4 1 5 8
+"""
+
+
+def _limit_points() -> np.ndarray:
+    """Exact limit points near the 8 extraordinary corners, where the fit is worst.
+
+    Limit positions of a level-7 refinement (spacing ~ 1/128, finer than the fit's own
+    samples) within 0.02 of a corner's limit point."""
+    from cgdsl.kernel.limit import limit_positions
+    from cgdsl.kernel.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.topology import topology_from_faces
+
+    lines = CUBE_OBJ.splitlines()
+    pts = np.array([[float(x) for x in s.split()[1:4]] for s in lines if s.startswith("v ")])
+    faces = [[int(x) - 1 for x in s.split()[1:]] for s in lines if s.startswith("f ")]
+    top = topology_from_faces(faces=faces)
+    steps = refine_levels(top, "catmull-clark", 7)
+    fine = limit_positions(steps[-1].topology, subdivide_points(steps, pts))
+    corners = limit_positions(top, pts)
+    near = np.flatnonzero(np.linalg.norm(fine[:, None] - corners[None], axis=2).min(axis=1) < 0.02)
+    return fine[near[::5]]  # 256 of the 1280 (OCCT projection onto the fine faces is slow)
+
+
+def _step_faces(path: Path) -> list:
+    from OCP.BRep import BRep_Tool
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    reader.TransferRoots()
+    ex = TopExp_Explorer(reader.OneShape(), TopAbs_FACE)
+    out = []
+    while ex.More():
+        out.append(BRep_Tool.Surface_s(TopoDS.Face_s(ex.Current())))
+        ex.Next()
+    return out
+
+
+def _deviation(surfaces: list, pts: np.ndarray) -> float:
+    """Largest distance of the points to the nearest face surface (OCCT projection)."""
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    worst = 0.0
+    for p in pts:
+        best = np.inf
+        for s in surfaces:
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
+            if proj.NbPoints():
+                best = min(best, proj.LowerDistance())
+        worst = max(worst, best)
+    return worst
+
+
+def _poles(surfaces: list) -> int:
+    from OCP.Geom import Geom_BSplineSurface
+
+    total = 0
+    for s in surfaces:
+        b = Geom_BSplineSurface.DownCast(s) if not isinstance(s, Geom_BSplineSurface) else s
+        total += b.NbUPoles() * b.NbVPoles()
+    return total
+
+
+def _subdivide(tmp_path: Path, name: str, tol: float | None) -> Path:
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = tmp_path / name
+    args = ["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "0", "-o", str(out)]
+    if tol is not None:
+        args += ["--tol", str(tol)]
+    assert cli.main(args) == 0
+    return out
+
+
+def test_subdivide_step_tol_changes_the_fit_and_is_met(tmp_path: Path) -> None:
+    tight = 1e-4  # 1/17 of the default tolerance (1e-3 x the diagonal sqrt 3)
+    limit = _limit_points()
+    default = _step_faces(_subdivide(tmp_path, "default.step", None))
+    fine = _step_faces(_subdivide(tmp_path, "tight.step", tight))
+    dev_default, dev_fine = _deviation(default, limit), _deviation(fine, limit)
+    # Measured: default 1.46e-4 from these limit points, --tol 1e-4 gives 9.0e-7 (294 vs
+    # 7350 poles).
+    assert dev_fine <= tight
+    assert dev_default > tight  # so the first assertion fails if --tol is ignored
+    assert _poles(fine) > 2 * _poles(default)  # more knot spans were fitted
+
+
+def test_subdivide_step_unreachable_tol_is_an_error_naming_the_distance(
+    tmp_path: Path, capsys
+) -> None:
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = tmp_path / "c.step"
+    rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "0",
+                   "--tol", "2e-5", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc != 0 and not out.exists()
+    assert "could not approximate" in err and "tol 2e-05" in err and "reach" in err
