@@ -195,3 +195,35 @@ def test_limit_obj_has_one_normal_per_vertex_matching_the_refined_surface(
     _, near = cKDTree(Y).query(X)
     fine_n = acc[near] / np.linalg.norm(acc[near], axis=1, keepdims=True)
     assert np.linalg.norm(fine_n - N, axis=1).max() < 1e-3
+
+
+# ------------------------------------------------------------------------------- --tol
+
+
+@pytest.mark.parametrize("scheme,extra", [("doo-sabin", []), ("affine-frame", ["--mu", "0.2"])])
+def test_tol_output_is_within_tol_of_a_finer_run(cube: Path, tmp_path: Path, scheme, extra):
+    """``--tol`` for the dual schemes: the output vertices are within tol of the vertices
+    of a run three levels deeper (which are within 1/8 of that bound of the surface)."""
+    out, fine = tmp_path / "t.obj", tmp_path / "f.obj"
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", "1", "--tol", "0.03",
+                     *extra, "-o", str(out)) == 0
+    X, F, _ = read_obj(out)
+    levels = int(round(np.log(len(F) / 6) / np.log(4)))  # the cube's faces grow about 4-fold
+    assert levels >= 3
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", str(levels + 3), *extra,
+                     "-o", str(fine)) == 0
+    Y, _, _ = read_obj(fine)
+    assert cKDTree(Y).query(X)[0].max() <= 0.03
+
+
+@pytest.mark.parametrize("scheme", ["nu-catmull-clark", "nu-doo-sabin"])
+def test_tol_for_the_nonuniform_schemes_is_a_usage_error_that_says_why(
+    cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
+):
+    out = tmp_path / "o.obj"
+    assert subdivide(str(cube), "--scheme", scheme, "--levels", "1", "--tol", "0.01",
+                     "-o", str(out)) == 2
+    err = capsys.readouterr().err
+    assert f"scheme `{scheme}` does not take --tol" in err
+    assert "no exact limit points" in err and "give `levels` instead" in err
+    assert not out.exists()

@@ -336,13 +336,106 @@ def _limit_normals(frames: Any, rational: bool) -> np.ndarray:
     return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
 
 
-def _ds_run(cage: ControlMesh, levels: int) -> Surface:
+def _check_tol(scheme: str, tol: Any) -> float:
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not (
+            tol > 0 and math.isfinite(tol)):
+        raise ParameterError(f"{scheme}: tol must be a number > 0, got {tol!r}")
+    return float(tol)
+
+
+def _dual_to_tolerance(
+    scheme: str,
+    topo: Any,
+    pts: np.ndarray,
+    done: int,
+    tol: float,
+    rational: bool,
+    step: Callable[[Any, np.ndarray, int], tuple[Any, np.ndarray]],
+    limits: Callable[[Any, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    midpoints: bool,
+) -> tuple[Any, np.ndarray, int, float]:
+    """Refine a dual scheme level by level until the distance bound of every vertex to
+    the limit surface (:func:`cgdsl.kernel.limit_bounds.vertex_limit_bound`, from the
+    exact face limit points) is <= tol, within MAX_TOL_LEVELS and the vertex budget.
+
+    ``step(topo, pts, level) -> (topo, pts)`` does one level; ``limits(topo, pts) ->
+    (face ids, homogeneous limit points)``; ``midpoints``: the boundary rule cuts every
+    boundary edge symmetrically (see :func:`_boundary_limit_points`). Returns (topo,
+    pts, levels, bound reached).
+    """
+    from cgdsl.kernel.limit_bounds import vertex_limit_bound
+
+    cap = max(done, MAX_TOL_LEVELS)
+    previous = math.inf
+    while True:
+        ids, lim = limits(topo, pts)
+        err = float(vertex_limit_bound(topo, _project(pts, rational), ids,
+                                       _project(lim, rational),
+                                       _project(_boundary_limit_points(topo, pts, midpoints),
+                                                rational)).max())
+        if not math.isfinite(err):
+            raise ParameterError(
+                f"{scheme}: tol needs known limit points (faces without a boundary edge, "
+                "corners, symmetric boundary cuts), and this mesh has none; give levels "
+                "instead"
+            )
+        if err <= tol or done >= cap:
+            break
+        if 0 < err < previous < math.inf:
+            # stop now if even a 4-fold fall per level (the bound falls about 2-fold)
+            # cannot reach tol by the cap: refining on only fills the budget
+            rate = min(err / previous, 0.25)
+            if done + math.log(tol / err) / math.log(rate) > cap:
+                break
+        previous = err
+        try:
+            topo, pts = step(topo, pts, done)
+        except BudgetError:
+            raise BudgetError(
+                f"{scheme}: tol = {tol:g} is not reached within the vertex budget: after "
+                f"{done} levels ({topo.n_vertices:,} vertices) the bound on the distance to "
+                f"the limit is {err:.3g}", hint="use a larger tol, or give levels"
+            ) from None
+        done += 1
+    if err > tol:
+        warnings.warn(
+            f"{scheme}: tolerance {tol} not reached after {done} levels (bound on the "
+            f"distance to the limit {err:.3g})",
+            CgdslWarning,
+            stacklevel=3,
+        )
+    return topo, pts, done, err
+
+
+def _boundary_limit_points(topo: Any, pts: np.ndarray, midpoints: bool) -> np.ndarray:
+    """Points of the limit surface on the boundary of an open mesh (dual schemes).
+
+    Both boundary rules keep the corners (vertices of a single face) fixed, so they lie
+    on the surface. When every boundary edge is cut symmetrically (Doo-Sabin's 1/4, 3/4;
+    affine-frame with one ratio), the midpoint of a boundary edge with no corner end is
+    the midpoint of one fine boundary edge at every later level, so it is a point of the
+    limit boundary curve too.
+    """
+    corner = topo.vertex_is_boundary & (topo.vertex_face_count == 1)
+    out = [pts[corner]]
+    if midpoints:
+        be = topo.edges[topo.edge_is_boundary]
+        keep = ~(corner[be[:, 0]] | corner[be[:, 1]])
+        out.append(0.5 * (pts[be[keep, 0]] + pts[be[keep, 1]]))
+    return np.concatenate(out)
+
+
+def _ds_run(cage: ControlMesh, levels: int, tol: float | None = None) -> Surface:
+    from cgdsl.kernel.doo_sabin import doo_sabin_limit_points
+
     x = _check_cage(cage, "doo-sabin")
     tags = cage_tags(cage)
     if tags.edge_sharpness is not None or tags.vertex_sharpness is not None:
         raise ParameterError(
             "doo-sabin has no crease or corner rules; remove the tags or use catmull-clark"
         )
+    if tol is not None:
+        tol = _check_tol("doo-sabin", tol)
     rational = cage.weights is not None
     xh = _homogeneous(cage, x)
     topo, pts = cage.topology, xh
@@ -350,8 +443,19 @@ def _ds_run(cage: ControlMesh, levels: int) -> Surface:
         steps = refine_levels(topo, "doo-sabin", levels, Tags())
         pts = subdivide_points(steps, xh)
         topo = steps[-1].topology
+    options: dict[str, Any] = {}
+    if tol is not None:
+        def step(t: Any, p: np.ndarray, level: int) -> tuple[Any, np.ndarray]:
+            st = refine_levels(t, "doo-sabin", 1, Tags())[0]
+            return st.topology, st.matrix @ p
+
+        # face centroids (homogeneous for rational cages) are limit points
+        topo, pts, levels, err = _dual_to_tolerance(
+            "doo-sabin", topo, pts, levels, tol, rational, step, doo_sabin_limit_points,
+            midpoints=True)
+        options.update(tol=tol, deviation=err)
     mesh = mesh_from_refined(topo, _project(pts, rational), None)
-    return Surface(cage=cage, scheme="doo-sabin", levels=levels, options={}, mesh=mesh)
+    return Surface(cage=cage, scheme="doo-sabin", levels=levels, options=options, mesh=mesh)
 
 
 register_scheme(
@@ -364,8 +468,10 @@ register_scheme(
 register_scheme(
     "doo-sabin",
     _ds_run,
-    "Doo-Sabin (18.6.17); boundaries follow the Chaikin curve of the boundary polygon",
-    options=(),
+    "Doo-Sabin (18.6.17); tol (levels until a bound on every vertex's distance to the "
+    "limit, from the face centroids, is <= tol); boundaries follow the Chaikin curve of "
+    "the boundary polygon",
+    options=("tol",),
     refused={"limit": DS_LIMIT_REFUSAL, "boundary": DS_BOUNDARY_REFUSAL},
 )
 
@@ -376,7 +482,7 @@ register_scheme(
 
 
 def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
-            lam: float | None = None) -> Surface:
+            lam: float | None = None, tol: float | None = None) -> Surface:
     from cgdsl.kernel.affine_frame import affine_frame
 
     x = _check_cage(cage, "affine-frame")
@@ -392,12 +498,62 @@ def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
     lam_v: Any = fp.get("lam", lam)
     rational = cage.weights is not None
     xh = _homogeneous(cage, x)
-    topo, pts, _ = affine_frame(cage.topology, xh, mu=mu_v, lam=lam_v, levels=levels)
-    mesh = mesh_from_refined(topo, _project(pts, rational), None)
+    if tol is not None:
+        tol = _check_tol("affine-frame", tol)
+        if isinstance(mu_v, (list, tuple)) or isinstance(lam_v, (list, tuple)):
+            raise ParameterError(
+                "affine-frame: tol needs the same ratios at every level (its bound uses "
+                "the exact face limits, Theorem 18.5.1); per-level ratios need levels"
+            )
     opts: dict[str, Any] = {"mu": float(mu) if mu is not None else 0.25}
     if lam is not None:
         opts["lam"] = float(lam)
+    if tol is None:
+        topo, pts, _ = affine_frame(cage.topology, xh, mu=mu_v, lam=lam_v, levels=levels)
+    else:
+        topo, pts, levels, err = _af_to_tolerance(cage, xh, levels, mu_v, lam_v, tol,
+                                                  rational)
+        opts.update(tol=tol, deviation=err)
+    mesh = mesh_from_refined(topo, _project(pts, rational), None)
     return Surface(cage=cage, scheme="affine-frame", levels=levels, options=opts, mesh=mesh)
+
+
+def _af_to_tolerance(cage: ControlMesh, pts: np.ndarray, levels: int, mu: Any, lam: Any,
+                     tol: float, rational: bool) -> tuple[Any, np.ndarray, int, float]:
+    """Affine-frame cutting of ``cage`` (homogeneous ``pts``) to ``tol``, at least
+    ``levels`` levels (see :func:`_dual_to_tolerance`); the face limits are Theorem
+    18.5.1's (per-corner ratios: the fixed vector of each face's matrix)."""
+    from cgdsl.kernel.affine_frame import affine_frame, corner_ratios, face_limit_points
+
+    scalar = np.ndim(mu) == 0 and (lam is None or np.ndim(lam) == 0)
+    if scalar:
+        ratios: dict[str, Any] = {"mu": mu, "lam": lam}
+    else:
+        m = corner_ratios(cage.topology, mu, "mu")
+        ratios = {"mu": m, "lam": m if lam is None else corner_ratios(cage.topology, lam, "lam")}
+
+    def step(t: Any, p: np.ndarray, level: int) -> tuple[Any, np.ndarray]:
+        fine, q, _ = affine_frame(t, p, mu=ratios["mu"], lam=ratios["lam"], levels=1,
+                                  check=level == 0)
+        if not scalar:
+            # a fine corner takes the ratios of the coarse corner its vertex came from
+            # (fine vertex h is the new point of coarse corner h), as the kernel does
+            ratios["mu"] = ratios["mu"][fine.face_vertices]
+            ratios["lam"] = ratios["lam"][fine.face_vertices]
+        return fine, q
+
+    def limits(t: Any, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lim = face_limit_points(t, p, ratios["mu"], ratios["lam"])
+        ids = np.flatnonzero(np.isfinite(lim).all(axis=1))
+        return ids, lim[ids]
+
+    topo = cage.topology
+    for lv in range(levels):
+        topo, pts = step(topo, pts, lv)
+    # one ratio on both sides of every boundary edge: its boundary cuts are symmetric
+    symmetric = scalar and (lam is None or lam == mu)
+    return _dual_to_tolerance("affine-frame", topo, pts, levels, tol, rational, step, limits,
+                              midpoints=symmetric)
 
 
 register_scheme(
@@ -405,7 +561,8 @@ register_scheme(
     _af_run,
     "mu (cutting ratio, default 1/4; quasi-G1 for mu < 1/3, <= 1/4 with triangles or "
     "valence 3), lam (ratio towards the previous corner, default mu); boundaries follow "
-    "the corner-cutting curve of the boundary polygon",
-    options=("mu", "lam"),
+    "the corner-cutting curve of the boundary polygon; tol (levels until a bound on every "
+    "vertex's distance to the limit, from the face limits of Theorem 18.5.1, is <= tol)",
+    options=("mu", "lam", "tol"),
     refused={"limit": AF_LIMIT_REFUSAL, "boundary": AF_BOUNDARY_REFUSAL},
 )

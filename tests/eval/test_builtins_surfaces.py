@@ -3,8 +3,11 @@ scheme registry (cgdsl/eval/surfaces.py)."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from cgdsl.errors import BudgetError, CgdslError, GeometryError, ParameterError
 from cgdsl.eval import surfaces
@@ -278,3 +281,119 @@ def test_cli_subdivide_reads_opensubdiv_tags(tmp_path):
         )
         != 0
     )  # creases are refused by Doo-Sabin
+
+
+# ------------------------------------------------------------ tol for the dual schemes
+
+BUMPY = """
+c = map_vertices(box_cage(size=[2, 1.5, 1], divisions=[2, 2, 1]),
+                 (p) -> [p[0], p[1] + 0.2 * sin(90 * p[0]), p[2] * (1 + 0.3 * p[0])]);
+g = grid_cage([for (i = [0 : 4]) [for (j = [0 : 3]) [i, j, 0.4 * sin(70 * i * j)]]]);
+"""
+
+
+def _finer(cage, scheme, levels, weights=None, **kw):
+    """The cage refined ``levels`` times, straight from the kernel (projected)."""
+    from cgdsl.kernel.affine_frame import affine_frame
+    from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
+
+    X = np.asarray(cage.vertices, dtype=float)
+    if weights is not None:
+        X = np.hstack([X * weights[:, None], weights[:, None]])
+    if scheme == "doo-sabin":
+        Y = subdivide_points(refine_levels(cage.topology, "doo-sabin", levels, Tags()), X)
+    else:
+        Y = affine_frame(cage.topology, X, levels=levels, check=False, **kw)[1]
+    return Y if weights is None else Y[:, :3] / Y[:, 3:]
+
+
+@pytest.mark.parametrize(
+    "name,scheme,kw",
+    [
+        ("c", "doo-sabin", {}),
+        ("g", "doo-sabin", {}),  # open: boundary faces have no known limit point
+        ("c", "affine-frame", {"mu": 0.2}),
+        ("g", "affine-frame", {"mu": 0.25}),
+        ("c", "affine-frame", {"mu": 0.3, "lam": 0.15}),
+        ("c", "doo-sabin-rational", {}),
+    ],
+)
+def test_dual_tol_bounds_the_distance_to_a_much_finer_level(name, scheme, kw):
+    """tol for Doo-Sabin and affine-frame cutting: every output vertex is within tol of
+    the points of the same surface refined 3 more levels; one level less would not have
+    met the bound (the depth is the least one)."""
+    import dataclasses
+
+    from cgdsl.kernel.affine_frame import face_limit_points
+    from cgdsl.kernel.doo_sabin import doo_sabin_limit_points
+    from cgdsl.kernel.limit_bounds import vertex_limit_bound
+
+    cage = run(BUMPY)[name]
+    weights = None
+    if scheme == "doo-sabin-rational":
+        scheme = "doo-sabin"
+        weights = np.random.default_rng(2).uniform(0.5, 2.0, cage.topology.n_vertices)
+        cage = dataclasses.replace(cage, weights=weights)
+    tol = 0.15 if name == "g" else 0.05
+    s = surfaces.subdivide(cage, scheme, 1, tol=tol, **kw)
+    assert s.levels <= 6
+    assert s.options["tol"] == tol and s.options["deviation"] <= tol
+    out = np.asarray(s.mesh.vertices)
+    fine = _finer(cage, scheme, s.levels + 3, weights, **kw)
+    dist = cKDTree(fine).query(out)[0]
+    assert dist.max() <= tol
+    assert s.mesh.topology.n_vertices == len(_finer(cage, scheme, s.levels, weights, **kw))
+    # the level before: the same bound (recomputed here from the kernel's face limits)
+    # was above tol
+    prev = surfaces.subdivide(cage, scheme, s.levels - 1, **kw)
+    t, X = prev.mesh.topology, np.asarray(prev.mesh.vertices)
+    if weights is None:
+        if scheme == "doo-sabin":
+            ids, lim = doo_sabin_limit_points(t, X)
+        else:
+            L = face_limit_points(t, X, kw["mu"], kw.get("lam"))
+            ids = np.flatnonzero(np.isfinite(L).all(axis=1))
+            lim = L[ids]
+        assert vertex_limit_bound(t, X, ids, lim).max() > tol
+
+
+def test_affine_frame_tol_with_per_corner_ratios_is_the_kernels_refinement():
+    """Per-corner ratios are carried to the fine corners as the kernel does: the tol
+    output equals affine_frame at the same depth."""
+    from cgdsl.kernel.affine_frame import affine_frame
+
+    cage = run(BUMPY)["c"]
+    mu = np.random.default_rng(4).uniform(0.15, 0.3, cage.topology.n_corners)
+    s = run(BUMPY + f"s = affine_frame(c, mu = {mu.tolist()}, levels = 1, tol = 0.03);")["s"]
+    ref = affine_frame(cage.topology, np.asarray(cage.vertices), mu=mu, levels=s.levels,
+                       check=False)[1]
+    np.testing.assert_allclose(np.asarray(s.mesh.vertices), ref, atol=1e-12)
+    assert s.levels >= 3 and s.options["deviation"] <= 0.03
+    fine = affine_frame(cage.topology, np.asarray(cage.vertices), mu=mu,
+                        levels=s.levels + 3, check=False)[1]
+    assert cKDTree(fine).query(ref)[0].max() <= 0.03
+
+
+def test_dual_tol_errors_and_budget():
+    with pytest.raises(CgdslError, match="tol must be"):
+        run("s = doo_sabin(box_cage(size=[1, 1, 1]), tol = -1);")
+    with pytest.raises(CgdslError, match="not available for the non-uniform schemes"):
+        run("s = nu_catmull_clark(knots(box_cage(size=[1, 1, 1]), interval = 1), tol = 0.1);")
+    with pytest.raises(CgdslError, match="not available for the non-uniform schemes"):
+        run("s = nu_doo_sabin(box_cage(size=[1, 1, 1]), tol = 0.1);")
+    # an annulus of quads: every face touches the boundary, no vertex has a single face
+    # and unequal ratios cut the boundary edges asymmetrically: no limit point is known
+    ring = ("s = affine_frame(cage([for (r = [1, 2]) for (i = [0 : 7]) "
+            "[r * cos(45 * i), r * sin(45 * i), 0]], "
+            "[for (i = [0 : 7]) [i, (i + 1) % 8, 8 + (i + 1) % 8, 8 + i]]), mu = 0.3, "
+            "lam = 0.15, tol = 0.1);")
+    with pytest.raises(CgdslError, match="known limit points"):
+        run(ring)
+    # unreachable: it stops early and says how far it got
+    res = evaluate_source("s = doo_sabin(box_cage(size=[1, 1, 1]), levels = 1, tol = 1e-5);",
+                          "t.cg")
+    s = res.names["s"]
+    [w] = res.warnings
+    assert re.search(rf"not reached after {s.levels} levels \(bound on the distance to the "
+                     rf"limit {s.options['deviation']:.3g}\)", w.message)
+    assert s.options["deviation"] > 1e-5 and s.levels <= 10

@@ -10,7 +10,7 @@ Script functions::
     net_mesh(net)                                      -> the net as a quad cage
     net_limit_points(net, lam, mu, sigma, tau)         -> exact cell limit points (18.4.7)
     net_limit_normals(net, lam, mu, sigma, tau)        -> their unit normals (Thm 18.4.4)
-    affine_frame(cage, mu=1/4, lam=undef, levels=3)    -> a Surface (18.5, any topology)
+    affine_frame(cage, mu=1/4, lam=undef, levels=3, tol=undef) -> a Surface (18.5, any topology)
     affine_frame_limits(cage, mu=1/4, lam=undef)       -> exact face limit points (Thm 18.5.1)
     net_planarity(net)                                 -> largest relative non-planarity of a cell
     planar_quad_net(first_row, first_column, alpha=1, beta=1) -> a net of flat quads
@@ -302,9 +302,11 @@ def _corner_ratio(ctx: Ctx, value: Any, name: str) -> Any:
 
 @builtin("affine_frame")
 def affine_frame_builtin(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = None,
-                         levels: int = 3) -> Surface:
+                         levels: int = 3, tol: float | None = None) -> Surface:
     """Affine-frame cutting on a cage of any topology (18.5): NFF/NEF/NVF faces, ratios
-    per corner; warns outside the quasi-G1 bound of Theorem 18.5.2."""
+    per corner; warns outside the quasi-G1 bound of Theorem 18.5.2. ``tol`` refines on
+    (levels is then the minimum) until a bound on every vertex's distance to the limit
+    surface, from the face limits of Theorem 18.5.1, is <= tol."""
     mu_v = _corner_ratio(ctx, mu, "mu")
     lam_v = _corner_ratio(ctx, lam, "lam")
     if isinstance(mu_v, np.ndarray) or isinstance(lam_v, np.ndarray):
@@ -318,8 +320,9 @@ def affine_frame_builtin(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any =
             corner_vertices=cage.corner_vertices, corner_sharpness=cage.corner_sharpness,
             knot_intervals=cage.knot_intervals, face_params=fp,
         )
-        return registry_surfaces.subdivide(cage, "affine-frame", levels)
-    return registry_surfaces.subdivide(cage, "affine-frame", levels, mu=mu_v, lam=lam_v)
+        return registry_surfaces.subdivide(cage, "affine-frame", levels, tol=tol)
+    return registry_surfaces.subdivide(cage, "affine-frame", levels, mu=mu_v, lam=lam_v,
+                                       tol=tol)
 
 
 @builtin("affine_frame_limits")

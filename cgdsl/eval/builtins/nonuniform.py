@@ -266,10 +266,11 @@ def nu_catmull_clark(
     boundary: str = "edge-only",
     knots: Any = None,
     weld: bool = True,
+    tol: float | None = None,
 ) -> Surface:
     """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7)."""
     return registry_surfaces.subdivide(
-        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld
+        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld, tol=tol
     )
 
 
@@ -281,8 +282,9 @@ def nu_doo_sabin(
     boundary: str = "chaikin",
     knots: Any = None,
     weld: bool = True,
+    tol: float | None = None,
 ) -> Surface:
     """Non-uniform (rational) Doo-Sabin with the cage's knot intervals (18.7.9)."""
     return registry_surfaces.subdivide(
-        cage, nu.NU_DS, levels, boundary=boundary, knots=knots, weld=weld
+        cage, nu.NU_DS, levels, boundary=boundary, knots=knots, weld=weld, tol=tol
     )

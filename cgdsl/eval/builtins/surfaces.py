@@ -12,7 +12,7 @@ Script functions::
     boundary_edges(cage)                -> the cage's boundary edges as [i, j] pairs
     map_vertices(cage, fn)              -> the cage with every vertex p moved to fn(p)
     catmull_clark(cage, levels=3, boundary="edge-only", limit=false, tol=undef)
-    doo_sabin(cage, levels=3)
+    doo_sabin(cage, levels=3, tol=undef)
     subdivide(cage, scheme="catmull-clark", levels=3, ...options)
 
 Members: ``cage.crease(edges, sharpness)``, ``cage.corner(vertices, sharpness)``,
@@ -354,9 +354,13 @@ def catmull_clark(
 
 
 @builtin("doo_sabin")
-def doo_sabin(ctx: Ctx, cage: ControlMesh, levels: int = 3) -> Surface:
-    """Doo-Sabin subdivision (18.6.17); boundaries become Chaikin curves."""
-    return registry_surfaces.subdivide(cage, "doo-sabin", levels)
+def doo_sabin(ctx: Ctx, cage: ControlMesh, levels: int = 3, tol: float | None = None) -> Surface:
+    """Doo-Sabin subdivision (18.6.17); boundaries become Chaikin curves.
+
+    ``tol`` refines on (levels is then the minimum) until a bound on every vertex's
+    distance to the limit surface, from the face centroids (limit points), is <= tol.
+    """
+    return registry_surfaces.subdivide(cage, "doo-sabin", levels, tol=tol)
 
 
 @builtin("subdivide")
