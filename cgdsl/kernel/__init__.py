@@ -94,8 +94,8 @@ __all__ += [
 # refine() is not re-exported here: the name would shadow the module cgdsl.kernel.refine.
 from cgdsl.kernel.catmull_clark import catmull_clark_step  # noqa: E402
 from cgdsl.kernel.doo_sabin import doo_sabin_limit_points, doo_sabin_step  # noqa: E402
-from cgdsl.kernel.limit_bounds import vertex_limit_bound  # noqa: E402
 from cgdsl.kernel.limit import limit_frames, limit_positions  # noqa: E402
+from cgdsl.kernel.limit_bounds import vertex_limit_bound  # noqa: E402
 from cgdsl.kernel.refine import (  # noqa: E402
     Tags,
     dual_split,
