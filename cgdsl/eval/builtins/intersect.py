@@ -20,15 +20,19 @@ Script functions::
 Curves and surfaces may be the kernel B-splines made here, polygons (cut curves: their
 exact B-spline when the curve builtins attach one, else the polyline itself, with its
 error bound added to the tolerance), and subdivision surfaces: Catmull-Clark surfaces
-through their exact bicubic patches plus fitted patches near extraordinary points
-(cgdsl.kernel.patches.catmull_clark_limit_patches, the STEP engineer's extraction), and
-Doo-Sabin surfaces through their exact biquadratic patches. Results are Polygon values
+through their exact bicubic patches plus patches fitted at the caller's tol near
+extraordinary points (cgdsl.kernel.patches.catmull_clark_limit_patches, the STEP
+engineer's extraction; best effort with a warning when tol is beyond the fit's budget),
+and Doo-Sabin surfaces through their exact biquadratic patches plus fitted ones around
+extraordinary points (closed, non-rational cages; elsewhere those regions are left out,
+with a warning). Results are Polygon values
 (exportable as JSON, SVG/DXF for planar sections, STEP/DXF curves) whose ``error_bound``
 is the distance tolerance the points meet.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -217,6 +221,36 @@ def _patch_surface(patch: Any) -> BSplineSurface:
     return BSplineSurface(p, q, patch.knots_u, patch.knots_v, patch.poles, patch.weights)
 
 
+def _fit_at(ctx: Ctx, fit: Any, tol: float, what: str) -> Any:
+    """Limit patches of a subdivision surface with the irregular regions fitted to ``tol``.
+
+    The fit has a fixed budget (at most 32 knot spans a side and 6 sample levels, see
+    catmull_clark_limit_patches), so it cannot hang; when ``tol`` is out of its reach it
+    refuses, and the best fit it reached is used instead, with a warning that says how
+    far from the limit it is (that distance is added to the result's error bound).
+    """
+    try:
+        layout = fit(tol)
+    except GeometryError as err:
+        found = re.search(r"reach ([0-9.eE+-]+)", err.message)
+        if found is None:
+            raise
+        reached = float(found.group(1))
+        layout = fit(reached * 1.001)
+        ctx.warn(
+            f"{len(layout.fitted)} {what} are fitted patches that reach only "
+            f"{layout.max_deviation:.3g} of the limit surface, not tol {tol:.3g} (the fit's "
+            f"budget); points there are within {tol + layout.max_deviation:.3g}"
+        )
+        return layout
+    if len(layout.fitted):
+        ctx.warn(
+            f"{len(layout.fitted)} {what} use fitted patches within "
+            f"{layout.max_deviation:.3g} of the limit surface (tol {tol:.3g})"
+        )
+    return layout
+
+
 def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface], float] | None:
     """Kernel surfaces standing for ``value`` and the extra tolerance they carry."""
     if isinstance(value, BSplineSurface):
@@ -228,31 +262,41 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
     cage = value.cage
     scheme = value.scheme
     if scheme == "catmull-clark":
-        layout = patches.catmull_clark_limit_patches(
-            cage.topology,
-            cage.vertices,
-            cage.crease_edges,
-            cage.crease_sharpness,
-            cage.corner_vertices,
-            cage.corner_sharpness,
-            cage.weights,
-            boundary=str(value.options.get("boundary", "edge-only")),
-        )
-        surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
-        if len(layout.fitted):
-            # Extraordinary regions are fitted patches (default 1e-3 of the cage size);
-            # their measured deviation is added to the result's error bound.
-            ctx.warn(
-                f"{len(layout.fitted)} faces near extraordinary points use fitted patches "
-                f"within {layout.max_deviation:.3g} of the limit surface"
+
+        def cc(fit_tol: float | None):
+            return patches.catmull_clark_limit_patches(
+                cage.topology,
+                cage.vertices,
+                cage.crease_edges,
+                cage.crease_sharpness,
+                cage.corner_vertices,
+                cage.corner_sharpness,
+                cage.weights,
+                boundary=str(value.options.get("boundary", "edge-only")),
+                tol=fit_tol,
             )
-        return surfs, float(layout.max_deviation)
+
+        layout = _fit_at(ctx, cc, tol, "faces near extraordinary points")
+        return [_patch_surface(p) for p in (*layout.exact, *layout.fitted)], float(
+            layout.max_deviation
+        )
     if scheme == "doo-sabin":
+        fit = getattr(patches, "doo_sabin_limit_patches", None)
+        if fit is not None and cage.topology.is_closed and cage.weights is None:
+            layout = _fit_at(
+                ctx,
+                lambda t: fit(cage.topology, cage.vertices, tol=t),
+                tol,
+                "Doo-Sabin patches next to extraordinary points",
+            )
+            surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
+            return surfs, float(layout.max_deviation)
         layout = patches.doo_sabin_patches(cage.topology, cage.vertices)
         if len(layout.irregular_faces):
             ctx.warn(
                 f"intersect: {len(layout.irregular_faces)} irregular Doo-Sabin regions "
-                "(around extraordinary points) have no exact patch and are left out"
+                "(around extraordinary points) have no exact patch and are LEFT OUT: curves "
+                "there are missing (only closed, non-rational Doo-Sabin cages are fitted)"
             )
         return [_patch_surface(p) for p in layout.patches], 0.0
     raise ctx.error(
