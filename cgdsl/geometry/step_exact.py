@@ -25,7 +25,12 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import ExportError, KernelError
-from cgdsl.kernel.patches import BSplinePatch, LimitPatches, catmull_clark_limit_patches
+from cgdsl.kernel.patches import (
+    BSplinePatch,
+    LimitPatches,
+    catmull_clark_limit_patches,
+    doo_sabin_limit_patches,
+)
 from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 
 __all__ = [
@@ -202,13 +207,13 @@ def _cage_size(cage: ControlMesh) -> float:
 
 
 def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
-    """Exact and fitted patches of a Surface value's limit (Catmull-Clark family)."""
+    """Exact and fitted patches of a Surface value's limit (Catmull-Clark, Doo-Sabin)."""
     scheme = surface.scheme.lower()
     cage = surface.cage
     if scheme in NU_CC_SCHEMES:
         return _nu_patches(surface)
     if scheme in DS_SCHEMES:
-        return _ds_patches(surface)
+        return _ds_patches(surface, tol)
     if scheme not in CC_SCHEMES:
         raise ExportError(
             f"exact STEP supports Catmull-Clark surfaces; {surface.scheme!r} is not "
@@ -263,23 +268,13 @@ def _nu_patches(surface: Surface) -> LimitPatches:
     return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
 
 
-def _ds_patches(surface: Surface) -> LimitPatches:
-    """Exact biquadratic patches of a Doo-Sabin surface whose vertices are all regular."""
-    from cgdsl.kernel.patches import doo_sabin_patches
-
+def _ds_patches(surface: Surface, tol: float | None) -> LimitPatches:
+    """Doo-Sabin: exact biquadratic patches at regular vertices, fitted bicubic ones
+    around the extraordinary points (closed cages; see doo_sabin_limit_patches)."""
     cage = surface.cage
     if cage.weights is not None:
         raise ExportError("exact STEP of rational Doo-Sabin surfaces is not supported yet")
-    layout = doo_sabin_patches(cage.topology, cage.vertices)
-    if len(layout.irregular_faces):
-        v = int(layout.irregular_faces[0])
-        raise ExportError(
-            f"exact STEP of Doo-Sabin: {len(layout.irregular_faces)} cage vertices (first: "
-            f"vertex {v}) are not interior valence-4 vertices of four quads; only fully "
-            "regular Doo-Sabin cages are written exactly so far (export with faceted=true, "
-            "or use Catmull-Clark)"
-        )
-    return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
+    return doo_sabin_limit_patches(cage.topology, cage.vertices, tol=tol)
 
 
 def surface_to_brep(
@@ -311,9 +306,14 @@ def surface_to_brep(
         closed=closed,
     )
     if lp.fitted:
+        why = (
+            "Doo-Sabin patches next to extraordinary points"
+            if surface.scheme.lower() in DS_SCHEMES
+            else "faces without an exact patch (extraordinary vertices, darts, "
+            "semi-sharp creases, edge-only corners)"
+        )
         out.notes.append(
-            f"{len(lp.fitted)} faces without an exact patch (extraordinary vertices, darts, "
-            f"semi-sharp creases, edge-only corners) fitted with "
+            f"{len(lp.fitted)} {why} fitted with "
             f"{lp.segments}x{lp.segments} bicubic spans (max deviation {lp.max_deviation:.3g} "
             f"<= tol {tol:.3g}, G1 gap {lp.max_normal_gap_deg:.3g} deg)"
         )

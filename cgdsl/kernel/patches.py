@@ -32,11 +32,15 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.interpolate import BSpline
 
 from cgdsl.errors import GeometryError, ParameterError, TopologyError
+
+if TYPE_CHECKING:
+    from cgdsl.kernel.topology import Topology
 
 __all__ = [
     "BSplinePatch",
@@ -59,6 +63,8 @@ __all__ = [
     "graded_knots",
     "LimitPatches",
     "catmull_clark_limit_patches",
+    "doo_sabin_dual_domains",
+    "doo_sabin_limit_patches",
 ]
 
 #: Sharpness at or above this is infinite (OpenSubdiv Sdc, as in catmull_clark.py).
@@ -1305,33 +1311,10 @@ def catmull_clark_limit_patches(
     k = len(irr)
     # Deeper levels only while the check level stays within a few million faces.
     max_level = max(L, min(6, int(np.log(8e6 / sub_t.n_faces) / np.log(4)) - 1))
-    while True:
-        fit_s = _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, L)
-        # Independent check points one level deeper: dyadic limit points of level L + 1
-        # (inside the cells at extraordinary corners too, which have no interior
-        # samples at level L) and exact points of its regular cells at other offsets.
-        chk_s = _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, L + 1)
-        # A few samples per knot span suffice; keep the least-squares systems small on
-        # deep levels (N = 32 cells a side already give 4 cells per span).
-        fit_off = np.linspace(0.0, 1.0, 4) if fit_s.N <= 16 else np.array([0.5])
-        chk_off = np.array([1 / 6, 1 / 2, 5 / 6]) if chk_s.N <= 16 else np.array([0.5])
-        samples, tangents = fit_s.samples(fit_off, with_grid=True)
-        checks, _ = chk_s.samples(chk_off, with_grid=True)
-        normals = chk_s.boundary_normals()
-        segments = 2
-        while True:
-            fitted, dev = _fit_domains(base_t, irr, samples, checks, segments, tangents)
-            gap = _normal_gap(fitted, normals)
-            good = dev <= tol and gap <= max_angle_deg
-            # At most half as many spans as sample cells: every span then holds exact
-            # samples of regular cells, also next to an extraordinary corner.
-            if good or 2 * segments > min(max_segments, fit_s.N // 2):
-                break
-            segments *= 2
-        # More sample levels only for the distance: the angle target is best effort.
-        if dev <= tol or L >= max_level:
-            break
-        L += 1
+    fitted, dev, gap, segments, L, n_checks = _fit_to_tol(
+        lambda lv: _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, lv),
+        base_t, irr, L, max_level, tol, max_segments, max_angle_deg,
+    )
     if dev > tol:
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
@@ -1348,7 +1331,301 @@ def catmull_clark_limit_patches(
         segments=segments,
         max_deviation=float(dev),
         max_normal_gap_deg=float(gap),
-        check_points=int(sum(len(c[0]) for c in checks)),
+        check_points=n_checks,
+    )
+
+
+def _fit_to_tol(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_deg):
+    """Fit the domains ``irr`` of ``fit_t`` (quads: their sides are its edges) until the
+    deviation is at most ``tol``; ``sample(levels)`` gives the exact limit data
+    (:class:`_Samples`) over the domains after that many refinement levels.
+
+    Knot spans double while the deviation or the boundary normal angle is too large (at
+    most half the sample cells a side, at most ``max_segments``); then the sample level
+    grows, up to ``max_level``. Returns (patches, deviation, normal gap in degrees,
+    spans, sample level, number of check points); the caller decides whether the
+    deviation is good enough.
+    """
+    # The check level of one round is the fit level of the next: sample it once.
+    cache: dict[int, _Samples] = {}
+
+    def at(levels: int) -> _Samples:
+        if levels not in cache:
+            for old in [x for x in cache if x < levels - 1]:
+                del cache[old]
+            cache[levels] = sample(levels)
+        return cache[levels]
+
+    while True:
+        fit_s = at(L)
+        # Independent check points one level deeper: dyadic limit points of level L + 1
+        # (inside the cells at extraordinary corners too, which have no interior
+        # samples at level L) and exact points of its regular cells at other offsets.
+        chk_s = at(L + 1)
+        # A few samples per knot span suffice; keep the least-squares systems small on
+        # deep levels (N = 32 cells a side already give 4 cells per span).
+        fit_off = np.linspace(0.0, 1.0, 4) if fit_s.N <= 16 else np.array([0.5])
+        chk_off = np.array([1 / 6, 1 / 2, 5 / 6]) if chk_s.N <= 16 else np.array([0.5])
+        samples, tangents = fit_s.samples(fit_off, with_grid=True)
+        checks, _ = chk_s.samples(chk_off, with_grid=True)
+        normals = chk_s.boundary_normals()
+        segments = 2
+        while True:
+            fitted, dev = _fit_domains(fit_t, irr, samples, checks, segments, tangents)
+            gap = _normal_gap(fitted, normals)
+            good = dev <= tol and gap <= max_angle_deg
+            # At most half as many spans as sample cells: every span then holds exact
+            # samples of regular cells, also next to an extraordinary corner.
+            if good or 2 * segments > min(max_segments, fit_s.N // 2) or not np.isfinite(dev):
+                break
+            segments *= 2
+        # More sample levels only for the distance: the angle target is best effort.
+        # A non-finite deviation (coordinates near the float range) does not improve.
+        if dev <= tol or L >= max_level or not np.isfinite(dev):
+            break
+        L += 1
+    return fitted, dev, gap, segments, L, int(sum(len(c[0]) for c in checks))
+
+
+# --------------------------------------------------------------------------------------
+# Doo-Sabin: the irregular regions
+
+
+def _ring_next(topology, corners: np.ndarray) -> np.ndarray:
+    """The corner after each of ``corners`` counter-clockwise round its vertex
+    (``twin(prev(h))``), -1 past a boundary."""
+    return topology.corner_twin[topology.corner_prev[corners]]
+
+
+def _first_corners(topology) -> np.ndarray:
+    """(V,) the lowest corner at each vertex."""
+    first = np.full(topology.n_vertices, -1, dtype=np.int64)
+    first[topology.face_vertices[::-1]] = np.arange(topology.n_corners)[::-1]
+    return first
+
+
+def _vertex_rings4(topology, corners: np.ndarray) -> np.ndarray:
+    """(k, 4) the four corners round valence-4 vertices, from ``corners`` on (ccw)."""
+    ring = [np.asarray(corners, dtype=np.int64)]
+    for _ in range(3):
+        ring.append(_ring_next(topology, ring[-1]))
+    return np.stack(ring, axis=1)
+
+
+def doo_sabin_dual_domains(topology) -> Topology:
+    """The quad mesh whose faces are the patch domains of a Doo-Sabin base mesh.
+
+    Every vertex v of a closed mesh whose vertices all have valence 4 owns one
+    biquadratic-like patch; its domain is a quad whose corners are the limit points of
+    v's four faces (their centroids) and whose sides are v's four edges, shared with the
+    patches at the other ends. So the domains form the dual mesh: dual face v =
+    ``[face(h), face(next h), face(next^2 h), face(next^3 h)]``, h the first corner at v
+    and next the counter-clockwise ring step; dual vertex = base face, dual edge = base
+    edge. Corner c of dual face v sits at parameter (0,0), (1,0), (1,1), (0,1).
+    """
+    from cgdsl.kernel.topology import topology_from_faces
+
+    if not topology.is_closed or not (topology.vertex_valence == 4).all():
+        raise TopologyError(
+            "the Doo-Sabin patch domains need a closed base mesh of valence-4 vertices "
+            "(refine once first)"
+        )
+    ring = _vertex_rings4(topology, _first_corners(topology))
+    V = topology.n_vertices
+    return topology_from_faces(
+        np.arange(0, 4 * V + 1, 4, dtype=np.int64),
+        topology.corner_face[ring].ravel(),
+        n_vertices=topology.n_faces,
+    )
+
+
+def _ds_track_cells(topology, steps, corners: np.ndarray) -> np.ndarray:
+    """Follow Doo-Sabin domains through refinement steps: (k, N, N) frame corners.
+
+    A domain is a valence-4 vertex with a frame corner c (its face at the domain's
+    (0, 0), the next ones counter-clockwise at (1, 0), (1, 1), (0, 1)). One
+    :func:`dual_split` step makes its four corners c_j = next^j(c) fine vertices (fine
+    vertex h is coarse corner h), tiling quadrant j; the fine F-face of face(c_j) holds
+    the domain corner j (same centroid), and the ring of fine vertex h starts at its
+    F-face corner, fine corner h; so the frame of child j is next^(-j mod 4) of fine
+    corner c_j. Cell [a, b] at level L covers [a, a+1] x [b, b+1] / 2^L.
+    """
+    C = np.asarray(corners, dtype=np.int64).reshape(-1, 1, 1)
+    k = C.shape[0]
+    quadrant = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    topo = topology
+    for step in steps:
+        fine = step.topology
+        n = C.shape[1]
+        C2 = np.empty((k, 2 * n, 2 * n), dtype=np.int64)
+        cj = C
+        for j, (a, b) in enumerate(quadrant):
+            fc = cj
+            for _ in range((-j) % 4):
+                fc = _ring_next(fine, fc)
+            C2[:, a::2, b::2] = fc
+            cj = _ring_next(topo, cj)
+        if (C2 < 0).any():
+            raise TopologyError("a Doo-Sabin domain reaches the boundary of the mesh")
+        C, topo = C2, fine
+    return C
+
+
+def _sample_doo_sabin(topology, points, corners: np.ndarray, levels: int) -> _Samples:
+    """Refine ``levels`` Doo-Sabin steps; exact limit data over the domains of the
+    valence-4 vertices with frame ``corners``: face centroids on the (N+1)^2 dyadic grid
+    and the biquadratic nets of the regular fine vertices."""
+    from cgdsl.kernel.refine import refine_levels
+
+    steps = refine_levels(topology, "doo-sabin", levels)
+    fine_t = steps[-1].topology
+    X = np.asarray(points, dtype=float)
+    for st in steps:
+        X = st.matrix @ X
+    C = _ds_track_cells(topology, steps, corners)
+    k, N = C.shape[0], C.shape[1]
+    fv, cf = fine_t.face_vertices, fine_t.corner_face
+    off = fine_t.face_offsets
+    # Every centroid of a face without a boundary edge is a limit point.
+    centroid = np.add.reduceat(X[fv], off[:-1], axis=0) / fine_t.face_sizes[:, None]
+    c1 = _ring_next(fine_t, C)
+    c2 = _ring_next(fine_t, c1)
+    c3 = _ring_next(fine_t, c2)
+    G = np.empty((k, N + 1, N + 1), dtype=np.int64)
+    G[:, :-1, :-1] = cf[C]
+    G[:, 1:, :-1] = cf[c1]
+    G[:, 1:, 1:] = cf[c2]
+    G[:, :-1, 1:] = cf[c3]
+    reg = doo_sabin_regular_vertices(fine_t)[fv[C]].ravel()
+    # doo_sabin_vertex_nets puts its corner's face at net [1..2, 1..2] (+u, +v): the
+    # cell's face at (1, 1), next^2 of the frame corner.
+    nets = doo_sabin_vertex_nets(fine_t, X, fv[C].ravel()[reg], c2.ravel()[reg])
+    ci, cj = np.meshgrid(np.arange(N), np.arange(N), indexing="ij")
+    return _Samples(
+        N=N,
+        grid=centroid[G],
+        nets=nets,
+        ci=np.broadcast_to(ci, (k, N, N)).ravel()[reg],
+        cj=np.broadcast_to(cj, (k, N, N)).ravel()[reg],
+        dom=np.repeat(np.arange(k), N * N)[reg],
+        degree=2,
+    )
+
+
+def doo_sabin_limit_patches(
+    topology,
+    points: np.ndarray,
+    tol: float | None = None,
+    max_span: int | None = None,
+    sample_levels: int | None = None,
+    max_segments: int = 32,
+    max_angle_deg: float = 1.0,
+) -> LimitPatches:
+    """B-spline patches for the whole Doo-Sabin limit surface of a closed cage.
+
+    After one Doo-Sabin step (none when every vertex already has valence 4) every
+    vertex v of the base mesh has valence 4 and owns one patch: its domain is a quad
+    with corners at the centroids of v's four faces (limit points) and sides along
+    v's four edges (:func:`doo_sabin_dual_domains`). Regular vertices (four quads)
+    give exact packed biquadratic patches (:func:`doo_sabin_patches`); the others
+    (next to an n-gon of the base mesh, whose centroid is an extraordinary point) are
+    fitted with clamped bicubic patches exactly as Catmull-Clark's irregular faces are
+    (:func:`catmull_clark_limit_patches`), on the dual mesh: samples are the
+    centroids of the fine faces on the domain's (2^L + 1)^2 dyadic grid (exact limit
+    points) and exact points and tangents of the regular fine vertices' biquadratic
+    patches; boundary curves are fitted once per base edge and shared; knot spans
+    double until the deviation, measured one level deeper, is at most ``tol``
+    (default 1e-3 of the bounding-box diagonal).
+
+    Returns:
+        :class:`LimitPatches`; ``fitted_faces`` are base *vertices*, ``base_levels``
+        the Doo-Sabin steps to the base mesh.
+
+    Raises:
+        ParameterError: bad arguments; GeometryError: the tolerance was not reached,
+        an open cage with irregular vertices (its boundary patches are not fitted),
+        a face or valence above :data:`MAX_FIT_DEGREE`.
+    """
+    from cgdsl.kernel.refine import Tags, refine_levels
+
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) != topology.n_vertices:
+        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
+    if not np.isfinite(P).all():
+        bad = int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])
+        raise GeometryError(f"vertex {bad} is not finite")
+    size = float(np.hypot.reduce(P.max(axis=0) - P.min(axis=0)))
+    if tol is None:
+        tol = 1e-3 * size
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a positive number, got {tol}")
+    if max_segments < 1 or max_segments > 256:
+        raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
+    if sample_levels is not None and not 1 <= int(sample_levels) <= 8:
+        raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
+    regular = doo_sabin_regular_vertices(topology)
+    if regular.all():
+        layout = doo_sabin_patches(topology, P, max_span)
+        return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
+    if not topology.is_closed:
+        v = int(np.flatnonzero(~regular)[0])
+        raise GeometryError(
+            f"exact STEP of Doo-Sabin: the cage is open and {int((~regular).sum())} vertices "
+            f"(first: vertex {v}) have no exact patch; only closed Doo-Sabin cages are fitted "
+            "so far (export with faceted=true)"
+        )
+    worst_face = int(topology.face_sizes.max())
+    worst_valence = int(topology.vertex_valence.max())
+    if worst_face > MAX_FIT_DEGREE or worst_valence > MAX_FIT_DEGREE:
+        what = (
+            f"a face of {worst_face} corners" if worst_face > MAX_FIT_DEGREE
+            else f"a vertex of valence {worst_valence}"
+        )
+        raise GeometryError(
+            f"exact STEP: the cage has {what}; fitting limit patches is limited to "
+            f"{MAX_FIT_DEGREE}; export it with faceted=true (or faceted_fallback=true)"
+        )
+    base_t, Pb, base_levels = topology, P, 0
+    if not (topology.vertex_valence == 4).all():
+        (step0,) = refine_levels(topology, "doo-sabin", 1)
+        base_t, Pb, base_levels = step0.topology, step0.matrix @ P, 1
+    layout = doo_sabin_patches(base_t, Pb, max_span)
+    irr = layout.irregular_faces  # base vertices without an exact patch
+    dual_t = doo_sabin_dual_domains(base_t)
+    frame = _first_corners(base_t)[irr]
+    ring = _vertex_rings4(base_t, frame)
+    cf = base_t.corner_face
+    # The limit over a domain depends on the vertex's four faces; two more rings keep
+    # the submesh's own boundary rule away from them (as for Catmull-Clark).
+    sel = np.concatenate([cf[frame], cf[ring].ravel()])
+    sub_t, sub_P, _, sub_sel = _padded_submesh(base_t, Pb, Tags(), sel)
+    k = len(irr)
+    sub_frame = sub_t.face_offsets[sub_sel[:k]] + (frame - base_t.face_offsets[cf[frame]])
+    if sample_levels is None:
+        L = 4 if sub_t.n_faces * 4**5 <= 2_000_000 else 3
+    else:
+        L = int(sample_levels)
+    max_level = max(L, min(6, int(np.log(8e6 / sub_t.n_faces) / np.log(4)) - 1))
+    fitted, dev, gap, segments, L, n_checks = _fit_to_tol(
+        lambda lv: _sample_doo_sabin(sub_t, sub_P, sub_frame, lv),
+        dual_t, irr, L, max_level, tol, max_segments, max_angle_deg,
+    )
+    if dev > tol:
+        raise GeometryError(
+            f"could not approximate the {k} irregular Doo-Sabin patches to tol {tol:.3g}: "
+            f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "
+            "export this surface faceted"
+        )
+    return LimitPatches(
+        exact=layout.patches,
+        fitted=tuple(fitted),
+        fitted_faces=irr,
+        base_levels=base_levels,
+        sample_levels=L,
+        segments=segments,
+        max_deviation=float(dev),
+        max_normal_gap_deg=float(gap),
+        check_points=n_checks,
     )
 
 
@@ -1396,11 +1673,12 @@ def _padded_submesh(topology, points, tags, faces: np.ndarray, rings: int = 2):
 
 @dataclass(frozen=True, eq=False)
 class _Samples:
-    """Exact limit data over the irregular faces after ``N = 2^levels`` subdivision.
+    """Exact limit data over the irregular domains after ``N = 2^levels`` subdivision.
 
-    grid: (k, N+1, N+1, 3) limit positions at the dyadic parameters of each face.
-    nets: (m, 4, 4, 3) bicubic nets of the regular fine cells; ci, cj, dom their cell
-    position and face (0..k-1).
+    grid: (k, N+1, N+1, 3) limit positions at the dyadic parameters of each domain.
+    nets: (m, degree+1, degree+1, 3) uniform B-spline nets of the regular fine cells
+    (bicubic for Catmull-Clark, biquadratic for Doo-Sabin); ci, cj, dom their cell
+    position and domain (0..k-1), dom sorted.
     """
 
     N: int
@@ -1409,16 +1687,18 @@ class _Samples:
     ci: np.ndarray
     cj: np.ndarray
     dom: np.ndarray
+    degree: int = 3
 
     def samples(self, offsets: np.ndarray, with_grid: bool):
         """Per face: (U, V, points) and (U, V, d/du, d/dv) at cell offsets."""
         N = self.N
+        basis, deriv = _UNIFORM_BASIS[self.degree]
         uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
-        bu, bv = _uniform_cubic_basis(uu.ravel()), _uniform_cubic_basis(vv.ravel())
+        bu, bv = basis(uu.ravel()), basis(vv.ravel())
         ev = functools.partial(np.einsum, "si,kijd,sj->ksd", optimize=True)
         pts = ev(bu, self.nets, bv)
-        du = N * ev(_uniform_cubic_deriv(uu.ravel()), self.nets, bv)
-        dv = N * ev(bu, self.nets, _uniform_cubic_deriv(vv.ravel()))
+        du = N * ev(deriv(uu.ravel()), self.nets, bv)
+        dv = N * ev(bu, self.nets, deriv(vv.ravel()))
         su = (self.ci[:, None] + uu.ravel()[None]) / N
         sv = (self.cj[:, None] + vv.ravel()[None]) / N
         g = np.arange(N + 1) / N
@@ -1439,7 +1719,7 @@ class _Samples:
 
     def boundary_normals(self):
         return _boundary_normal_samples(
-            self.nets, self.ci, self.cj, self.dom, self.N, len(self.grid)
+            self.nets, self.ci, self.cj, self.dom, self.N, len(self.grid), self.degree
         )
 
 
@@ -1489,8 +1769,27 @@ def _uniform_cubic_deriv(s: np.ndarray) -> np.ndarray:
     return np.stack([-3 * (1 - s) ** 2, 9 * s**2 - 12 * s, -9 * s**2 + 6 * s + 3, 3 * s**2], 1) / 6
 
 
-def _boundary_normal_samples(nets, ci, cj, dom, N, k):
+def _uniform_quadratic_basis(s: np.ndarray) -> np.ndarray:
+    """The three uniform quadratic B-spline basis functions on [0, 1]: (len(s), 3)."""
+    s = np.asarray(s, dtype=float)
+    return np.stack([(1 - s) ** 2, -2 * s**2 + 2 * s + 1, s**2], 1) / 2
+
+
+def _uniform_quadratic_deriv(s: np.ndarray) -> np.ndarray:
+    s = np.asarray(s, dtype=float)
+    return np.stack([s - 1, 1 - 2 * s, s], 1)
+
+
+#: degree -> (basis, derivative) of the uniform B-spline on one span.
+_UNIFORM_BASIS = {
+    2: (_uniform_quadratic_basis, _uniform_quadratic_deriv),
+    3: (_uniform_cubic_basis, _uniform_cubic_deriv),
+}
+
+
+def _boundary_normal_samples(nets, ci, cj, dom, N, k, degree=3):
     """(domain, u, v, exact unit normal) on the domain boundary from regular cells."""
+    basis, deriv = _UNIFORM_BASIS[degree]
     out = []
     s = np.array([0.25, 0.5, 0.75])
     for side in range(4):
@@ -1508,12 +1807,8 @@ def _boundary_normal_samples(nets, ci, cj, dom, N, k):
             cu, cv = np.zeros(3), s
         if not m.any():
             continue
-        du = np.einsum(
-            "si,kijd,sj->ksd", _uniform_cubic_deriv(cu), nets[m], _uniform_cubic_basis(cv)
-        )
-        dv = np.einsum(
-            "si,kijd,sj->ksd", _uniform_cubic_basis(cu), nets[m], _uniform_cubic_deriv(cv)
-        )
+        du = np.einsum("si,kijd,sj->ksd", deriv(cu), nets[m], basis(cv))
+        dv = np.einsum("si,kijd,sj->ksd", basis(cu), nets[m], deriv(cv))
         nrm = np.cross(du, dv)
         nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
         U = (ci[m][:, None] + cu[None]) / N

@@ -440,3 +440,153 @@ def test_high_valence_cages_are_refused_before_fitting():
     faces = [[i, (i + 1) % n, n] for i in range(n)] + [[(i + 1) % n, i, n + 1] for i in range(n)]
     with pytest.raises(GeometryError, match=f"valence 40.*limited to {MAX_FIT_DEGREE}"):
         catmull_clark_limit_patches(topology_from_faces(faces=faces), P)
+
+
+# --------------------------------------------------------------------------------------
+# Doo-Sabin: fitted patches around extraordinary points
+
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+
+
+def _centroids(P, faces):
+    """Face centroids with plain loops (every Doo-Sabin face centroid is a limit point)."""
+    return np.array([np.mean([P[v] for v in f], axis=0) for f in faces])
+
+
+def test_doo_sabin_samples_follow_the_biquadratic_parametrisation():
+    """On a regular torus the sampled data of a vertex's domain (dyadic grid of fine
+    face centroids, and points of the regular fine vertices' nets) are the periodic
+    biquadratic B-spline (scipy) over the vertex's unit square, in one of its four
+    orientation-preserving frames: the tracking through dual_split keeps the cells in
+    place and the nets in the cells' frame."""
+    from cgdsl.kernel.patches import _first_corners, _sample_doo_sabin
+
+    nu, nv = 8, 6
+    P, faces = torus_cage(nu, nv, noise=0.1, seed=5)
+    t = topology_from_faces(faces=faces)
+    net = P.reshape(nu, nv, 3)
+    ext = np.concatenate([net[-1:], net, net[:2]], axis=0)
+    ext = np.concatenate([ext[:, -1:], ext, ext[:, :2]], axis=1)
+    Tu, Tv = uniform_knots(nu + 3, 2), uniform_knots(nv + 3, 2)
+
+    def spline(u, v):
+        bu = BSpline.design_matrix(np.mod(u, nu), Tu, 2).toarray()
+        bv = BSpline.design_matrix(np.mod(v, nv), Tv, 2).toarray()
+        return np.einsum("ki,ijd,kj->kd", bu, ext, bv)
+
+    frames = [
+        lambda U, V: (U, V),
+        lambda U, V: (1 - V, U),
+        lambda U, V: (1 - U, 1 - V),
+        lambda U, V: (V, 1 - U),
+    ]
+    verts = np.array([0, 7, 20, 47])
+    smp = _sample_doo_sabin(t, P, _first_corners(t)[verts], 3)
+    N = smp.N
+    assert N == 8 and smp.degree == 2
+    pts, _ = smp.samples(np.array([0.3, 0.8]), with_grid=True)
+    g = np.arange(N + 1) / N
+    GU, GV = (x.ravel() for x in np.meshgrid(g, g, indexing="ij"))
+    for d, v in enumerate(verts):
+        i, j = divmod(int(v), nv)
+        errs = []
+        for fr in frames:
+            a, b = fr(GU, GV)
+            errs.append(np.abs(spline(i + a, j + b) - smp.grid[d].reshape(-1, 3)).max())
+        best = int(np.argmin(errs))
+        assert errs[best] < 1e-12, errs
+        U, V, Y = pts[d]
+        a, b = frames[best](U, V)
+        assert np.abs(spline(i + a, j + b) - Y).max() < 1e-12
+
+
+def test_doo_sabin_all_regular_torus_gives_the_same_exact_patches():
+    from cgdsl.kernel.patches import doo_sabin_limit_patches
+
+    P, faces = torus_cage(12, 8, noise=0.05, seed=3)
+    t = topology_from_faces(faces=faces)
+    lp = doo_sabin_limit_patches(t, P)
+    lay = doo_sabin_patches(t, P)
+    assert lp.fitted == () and lp.max_deviation == 0.0 and lp.base_levels == 0
+    assert len(lp.exact) == len(lay.patches) == 4
+    for a, b in zip(lp.exact, lay.patches):
+        assert np.array_equal(a.poles, b.poles) and np.array_equal(a.knots_u, b.knots_u)
+        assert np.array_equal(a.knots_v, b.knots_v) and np.array_equal(a.faces, b.faces)
+
+
+def _subdivided_cube():
+    """A cube cage with every face split into 2x2 (Catmull-Clark topology, points on the
+    cube's surface): valence 3 at the corners, 4 elsewhere."""
+    from cgdsl.kernel.refine import refine_levels
+
+    (st,) = refine_levels(topology_from_faces(faces=CUBE_F), "catmull-clark", 1)
+    X = st.matrix @ CUBE_V
+    X = X / np.abs(X).max(axis=1, keepdims=True)  # back onto the cube
+    return X * 10, st.topology.faces()
+
+
+@pytest.mark.parametrize("case", ["cube", "subdivided_cube"])
+def test_doo_sabin_fit_meets_tol_and_interpolates_the_extraordinary_points(case):
+    """The fitted patches' corners are the base faces' centroids (exact limit points,
+    the n-gon centroids included); independent limit points (face centroids six levels
+    down, by refine) lie within tol of the patches (OCCT projection); every patch's
+    normal points out of the convex cage."""
+    from cgdsl.kernel.patches import doo_sabin_limit_patches
+    from cgdsl.kernel.refine import refine_levels
+
+    P, faces = (CUBE_V * 10, CUBE_F) if case == "cube" else _subdivided_cube()
+    t = topology_from_faces(faces=faces)
+    tol = 0.02
+    lp = doo_sabin_limit_patches(t, P, tol=tol)
+    assert 0 < lp.max_deviation <= tol and lp.base_levels == 1
+    n_exact = sum(p.faces.size for p in lp.exact)
+    if case == "cube":
+        assert n_exact == 0 and len(lp.fitted) == 24
+    else:
+        assert n_exact > 0 and len(lp.fitted) == 24  # 8 corners x 3 patches
+    (step,) = refine_levels(t, "doo-sabin", 1)
+    X1 = step.matrix @ P
+    base = step.topology.faces()
+    cent = _centroids(X1, base)
+    # Corners of fitted patch of base vertex v: centroids of the faces around v.
+    for v, p in zip(lp.fitted_faces, lp.fitted):
+        around = {i for i, f in enumerate(base) if v in f}
+        corners = [p.poles[0, 0], p.poles[-1, 0], p.poles[-1, -1], p.poles[0, -1]]
+        for c in corners:
+            assert min(np.abs(cent[i] - c).max() for i in around) < 1e-12
+    steps = refine_levels(t, "doo-sabin", 6)
+    X = P
+    for s in steps:
+        X = s.matrix @ X
+    fine = _centroids(X, steps[-1].topology.faces())
+    rng = np.random.default_rng(1)
+    pick = fine[rng.choice(len(fine), 150, replace=False)]
+    # The n-gon centroids (extraordinary points) and the limit points nearest them.
+    ngons = np.array([c for c, f in zip(cent, base) if len(f) != 4])
+    near = np.concatenate(
+        [fine[np.argsort(np.linalg.norm(fine - c, axis=1))[:6]] for c in ngons]
+    )
+    surfaces = [occ_surface(p) for p in lp.exact + lp.fitted]
+    d = occ_distance(surfaces, np.concatenate([pick, ngons, near]))
+    assert d.max() <= tol, d.max()
+    for p in lp.exact + lp.fitted:
+        (u0, u1), (v0, v1) = p.domain
+        um, vm, h = (u0 + u1) / 2, (v0 + v1) / 2, 1e-5
+        du = p.evaluate([um + h], [vm]) - p.evaluate([um - h], [vm])
+        dv = p.evaluate([um], [vm + h]) - p.evaluate([um], [vm - h])
+        assert np.dot(np.cross(du[0], dv[0]), p.evaluate([um], [vm])[0]) > 0
+
+
+def test_doo_sabin_open_or_high_valence_cages_are_refused():
+    from cgdsl.kernel.patches import MAX_FIT_DEGREE, doo_sabin_limit_patches
+
+    P, faces = grid_cage(3, 3)
+    with pytest.raises(GeometryError, match="open"):
+        doo_sabin_limit_patches(topology_from_faces(faces=faces), P)
+    n = 17
+    ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    Q = np.vstack([np.c_[np.cos(ang), np.sin(ang), np.zeros(n)], [0, 0, 1], [0, 0, -1]])
+    fan = [[i, (i + 1) % n, n] for i in range(n)] + [[(i + 1) % n, i, n + 1] for i in range(n)]
+    with pytest.raises(GeometryError, match=f"valence 17.*limited to {MAX_FIT_DEGREE}"):
+        doo_sabin_limit_patches(topology_from_faces(faces=fan), Q)

@@ -1,0 +1,235 @@
+"""Exact STEP of Doo-Sabin surfaces with extraordinary points (cgdsl.geometry.step_exact).
+
+The files are read back with OCCT and compared with facts computed here independently of
+the fitter: Doo-Sabin face centroids after several levels of refinement (cgdsl.kernel.refine
+directly; every face centroid of a closed Doo-Sabin mesh is a limit point), and the volume
+of the polyhedron through those limit points (the dual of the fine mesh).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cgdsl.geometry.step_exact import export_step
+from cgdsl.kernel.refine import refine_levels
+from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.model import ControlMesh, Surface
+
+pytest.importorskip("OCP")
+
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+_a = 2 * np.pi * np.arange(5) / 5
+PRISM_V = (
+    np.concatenate(
+        [
+            np.stack([np.cos(_a), np.sin(_a), -0.7 * np.ones(5)], 1),
+            np.stack([np.cos(_a), np.sin(_a), 0.7 * np.ones(5)], 1),
+        ]
+    )
+    * 10
+)
+PRISM_F = [[4, 3, 2, 1, 0], [5, 6, 7, 8, 9]] + [
+    [i, (i + 1) % 5, (i + 1) % 5 + 5, i + 5] for i in range(5)
+]
+
+
+def torus_cage(nu=12, nv=8, R=3.0, r=1.0):
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
+    P = np.stack(
+        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
+    ).reshape(-1, 3)
+    def idx(i, j):
+        return (i % nu) * nv + (j % nv)
+
+    faces = [
+        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
+        for i in range(nu)
+        for j in range(nv)
+    ]
+    return P, faces
+
+
+def box_cage_2x2():
+    """A box cage with each side split into 2x2 quads (8 valence-3 corners, the other
+    vertices valence 4, as box_cage with divisions): the topology of one Catmull-Clark
+    step of the cube, its points pushed back onto the box."""
+    (st,) = refine_levels(topology_from_faces(faces=CUBE_F), "catmull-clark", 1)
+    X = st.matrix @ (CUBE_V / 10)
+    X = X / np.abs(X).max(axis=1, keepdims=True)
+    return X * np.array([12.0, 9.0, 7.0]), st.topology.faces()
+
+
+def ds_surface(P, faces):
+    cage = ControlMesh(vertices=np.asarray(P, float), topology=topology_from_faces(faces=faces))
+    return Surface(cage=cage, scheme="doo-sabin", levels=0, options={}, mesh=cage)
+
+
+def refined(P, faces, levels):
+    """(fine points, fine faces) after ``levels`` Doo-Sabin steps."""
+    steps = refine_levels(topology_from_faces(faces=faces), "doo-sabin", levels)
+    X = np.asarray(P, float)
+    for s in steps:
+        X = s.matrix @ X
+    return X, steps[-1].topology.faces()
+
+
+def centroids(X, faces):
+    return np.array([X[f].mean(axis=0) for f in faces])
+
+
+def dual_polyhedron(X, faces):
+    """Limit points (face centroids) and the dual faces (ring of faces round each
+    vertex, counter-clockwise), found here from the half-edges with plain dicts."""
+    cent = centroids(X, faces)
+    face_of = {}  # half-edge (a, b) -> face holding it
+    for fi, f in enumerate(faces):
+        for k in range(len(f)):
+            face_of[(f[k], f[(k + 1) % len(f)])] = fi
+    prev_of = {}  # (face, vertex) -> the vertex before it in that face
+    for fi, f in enumerate(faces):
+        for k in range(len(f)):
+            prev_of[(fi, f[k])] = f[k - 1]
+    rings = {}
+    for (a, _), fi in face_of.items():
+        if a in rings:
+            continue
+        ring, cur = [], fi
+        while True:
+            ring.append(cur)
+            u = prev_of[(cur, a)]  # edge u -> a in cur; its twin a -> u is in the next face
+            cur = face_of[(a, u)]
+            if cur == fi:
+                break
+        rings[a] = ring
+    return cent, list(rings.values())
+
+
+def mesh_volume_area(X, faces):
+    """Volume (divergence theorem) and area of a closed polyhedron, faces fanned."""
+    vol, area = 0.0, 0.0
+    for n in {len(f) for f in faces}:
+        F = np.array([f for f in faces if len(f) == n])
+        for k in range(1, n - 1):
+            a, b, c = X[F[:, 0]], X[F[:, k]], X[F[:, k + 1]]
+            vol += np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6
+            area += np.linalg.norm(np.cross(b - a, c - a), axis=1).sum() / 2
+    return vol, area
+
+
+def read_faces(path):
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.GeomAbs import GeomAbs_BSplineSurface
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    assert BRepCheck_Analyzer(shape).IsValid()
+    solids = 0
+    ex = TopExp_Explorer(shape, TopAbs_SOLID)
+    while ex.More():
+        solids += 1
+        ex.Next()
+    surfaces, kinds = [], []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        face = TopoDS.Face_s(ex.Current())
+        kinds.append(BRepAdaptor_Surface(face).GetType() == GeomAbs_BSplineSurface)
+        surfaces.append(BRep_Tool.Surface_s(face))
+        ex.Next()
+    return shape, solids, surfaces, kinds
+
+
+def distances(surfaces, points):
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    out = []
+    for p in points:
+        best = np.inf
+        for s in surfaces:
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
+            if proj.NbPoints():
+                best = min(best, proj.LowerDistance())
+        out.append(best)
+    return np.array(out)
+
+
+def volume(shape):
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    g = GProp_GProps()
+    BRepGProp.VolumeProperties_s(shape, g, 1e-9)
+    return g.Mass()
+
+
+@pytest.mark.parametrize(
+    "name,P,faces,n_fitted",
+    [("cube", CUBE_V, CUBE_F, 24), ("prism", PRISM_V, PRISM_F, 30), ("box", None, None, 24)],
+)
+def test_extraordinary_doo_sabin_cages_give_valid_solids_within_tol(
+    tmp_path, name, P, faces, n_fitted
+):
+    if P is None:
+        P, faces = box_cage_2x2()
+    path = tmp_path / f"{name}.step"
+    rep = export_step(ds_surface(P, faces), path, {})
+    tol = rep["tol"]
+    assert rep["closed"] and rep["valid"] and 0 < rep["max_deviation"] <= tol
+    assert rep["faces_fitted"] == n_fitted
+    assert (rep["faces_exact"] > 0) == (name == "box")  # the box has regular regions
+    assert any("Doo-Sabin" in n for n in rep["notes"])
+    shape, solids, surfaces, kinds = read_faces(path)
+    assert solids == 1 and all(kinds) and len(surfaces) == rep["faces"]
+    # Independent limit points: face centroids five levels down (a random sample, the
+    # n-gon centroids of the first level, which are the extraordinary points, and the
+    # limit points nearest to them, where a fit is hardest).
+    X5, fine5 = refined(P, faces, 5)
+    c5 = centroids(X5, fine5)
+    X1, fine1 = refined(P, faces, 1)
+    ngons = np.array([c for c, f in zip(centroids(X1, fine1), fine1) if len(f) != 4])
+    near = np.concatenate([c5[np.argsort(np.linalg.norm(c5 - c, axis=1))[:4]] for c in ngons])
+    rng = np.random.default_rng(0)
+    pts = np.concatenate([c5[rng.choice(len(c5), 120, replace=False)], ngons, near])
+    d = distances(surfaces, pts)
+    assert d.max() <= tol, (d.max(), tol)
+    # Volume against the polyhedron through the limit points of a fine refinement.
+    L, dual = dual_polyhedron(X5, fine5)
+    vol, area = mesh_volume_area(L, dual)
+    assert abs(volume(shape) - vol) <= tol * area
+    assert abs(rep["volume"] - vol) <= tol * area
+    # Sharper: the inscribed polyhedra's volume error falls like h^2; extrapolated from
+    # levels 5 and 6 it matches the STEP solid's to a small fraction of tol x area
+    # (measured: 6e-3 on the cube, 8e-3 on the prism, against tol x area ~ 50 and 25).
+    X6, fine6 = refined(P, faces, 6)
+    vol6, _ = mesh_volume_area(*dual_polyhedron(X6, fine6))
+    assert abs(volume(shape) - (vol6 + (vol6 - vol) / 3)) <= 1e-3 * tol * area
+
+
+def test_regular_doo_sabin_torus_is_still_exact_and_unfitted(tmp_path):
+    from cgdsl.kernel.patches import doo_sabin_patches
+
+    P, faces = torus_cage()
+    P = P + np.random.default_rng(4).normal(scale=0.05, size=P.shape)
+    rep = export_step(ds_surface(P, faces), tmp_path / "t.step", {})
+    lay = doo_sabin_patches(topology_from_faces(faces=faces), P)
+    assert rep["faces"] == rep["faces_exact"] == len(lay.patches) == 4
+    assert rep["faces_fitted"] == 0 and rep["max_deviation"] == 0.0
+    _, solids, surfaces, kinds = read_faces(tmp_path / "t.step")
+    assert solids == 1 and all(kinds)
+    assert sorted(s.NbUPoles() * s.NbVPoles() for s in surfaces) == sorted(
+        p.poles.shape[0] * p.poles.shape[1] for p in lay.patches
+    )
+    X, fine = refined(P, faces, 3)
+    assert distances(surfaces, centroids(X, fine)[::9]).max() < 1e-9
