@@ -426,10 +426,6 @@ def test_doo_sabin_torus_section_is_the_biquadratic_bspline_section() -> None:
     assert d.max() <= 1e-6 + 1e-8  # the sag bound plus the point tolerance
 
 
-@pytest.mark.skipif(
-    not hasattr(__import__("cgdsl.kernel.patches").kernel.patches, "doo_sabin_limit_patches"),
-    reason="Doo-Sabin limit fitting (patches.doo_sabin_limit_patches) not available",
-)
 def test_doo_sabin_section_keeps_the_irregular_regions() -> None:
     # The box cage's corners are extraordinary: their Doo-Sabin regions are fitted at the
     # caller's tol instead of being dropped. True limit: the exact biquadratic patches

@@ -281,11 +281,10 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
             layout.max_deviation
         )
     if scheme == "doo-sabin":
-        fit = getattr(patches, "doo_sabin_limit_patches", None)
-        if fit is not None and cage.topology.is_closed and cage.weights is None:
+        if cage.topology.is_closed and cage.weights is None:
             layout = _fit_at(
                 ctx,
-                lambda t: fit(cage.topology, cage.vertices, tol=t),
+                lambda t: patches.doo_sabin_limit_patches(cage.topology, cage.vertices, tol=t),
                 tol,
                 "Doo-Sabin patches next to extraordinary points",
             )
