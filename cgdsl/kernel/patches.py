@@ -1210,6 +1210,7 @@ def catmull_clark_limit_patches(
     sample_levels: int | None = None,
     max_segments: int = 32,
     max_angle_deg: float = 1.0,
+    best_effort: bool = False,
 ) -> LimitPatches:
     """B-spline patches for the whole Catmull-Clark limit surface of a cage.
 
@@ -1234,11 +1235,14 @@ def catmull_clark_limit_patches(
     most ``tol`` (default 1e-3 of the cage's bounding-box diagonal) and the boundary
     normal angle at most ``max_angle_deg`` (best effort: only the distance is a hard
     requirement); if the spans run out, L grows (up to 6). When the cage has non-quad
-    faces, one Catmull-Clark step first makes the base mesh.
+    faces, one Catmull-Clark step first makes the base mesh. With ``best_effort`` an
+    unreached tolerance returns the best fit (its ``max_deviation`` says how far it is)
+    instead of raising: for queries that add that distance to their error bound.
 
     Raises:
         ParameterError: bad arguments (shapes, tol, weights, levels);
-        GeometryError: the tolerance was not reached (the message says what was).
+        GeometryError: the tolerance was not reached (the message says what was) and
+            ``best_effort`` is false.
     """
     from cgdsl.kernel.refine import refine_levels
 
@@ -1315,7 +1319,7 @@ def catmull_clark_limit_patches(
         lambda lv: _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, lv),
         base_t, irr, L, max_level, tol, max_segments, max_angle_deg,
     )
-    if dev > tol:
+    if dev > tol and not best_effort:
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
             f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "
@@ -1520,6 +1524,7 @@ def doo_sabin_limit_patches(
     sample_levels: int | None = None,
     max_segments: int = 32,
     max_angle_deg: float = 1.0,
+    best_effort: bool = False,
 ) -> LimitPatches:
     """B-spline patches for the whole Doo-Sabin limit surface of a closed cage.
 
@@ -1610,7 +1615,7 @@ def doo_sabin_limit_patches(
         lambda lv: _sample_doo_sabin(sub_t, sub_P, sub_frame, lv),
         dual_t, irr, L, max_level, tol, max_segments, max_angle_deg,
     )
-    if dev > tol:
+    if dev > tol and not best_effort:
         raise GeometryError(
             f"could not approximate the {k} irregular Doo-Sabin patches to tol {tol:.3g}: "
             f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "

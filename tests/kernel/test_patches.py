@@ -426,6 +426,20 @@ def test_unreachable_tolerance_is_a_clear_error():
             sample_levels=3,
             max_segments=4,
         )
+    # best_effort: the fit is returned with the distance it reached (what queries
+    # add to their error bound, as measured at the fitter's check points).
+    lay = catmull_clark_limit_patches(
+        t,
+        V,
+        corner_vertices=np.array([7]),
+        corner_sharpness=np.array([np.inf]),
+        tol=1e-4,
+        sample_levels=3,
+        max_segments=4,
+        best_effort=True,
+    )
+    assert lay.max_deviation > 1e-4 and len(lay.fitted) > 0
+    assert lay.max_deviation < 0.1  # a fit, not garbage: the cube is 2 across
 
 
 def test_high_valence_cages_are_refused_before_fitting():

@@ -32,7 +32,6 @@ is the distance tolerance the points meet.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -225,25 +224,18 @@ def _fit_at(ctx: Ctx, fit: Any, tol: float, what: str) -> Any:
     """Limit patches of a subdivision surface with the irregular regions fitted to ``tol``.
 
     The fit has a fixed budget (at most 32 knot spans a side and 6 sample levels, see
-    catmull_clark_limit_patches), so it cannot hang; when ``tol`` is out of its reach it
-    refuses, and the best fit it reached is used instead, with a warning that says how
-    far from the limit it is (that distance is added to the result's error bound).
+    catmull_clark_limit_patches), so it cannot hang; when ``tol`` is out of its reach the
+    best fit it reached is used (``best_effort``), with a warning that says how far from
+    the limit it is (that distance is added to the result's error bound).
     """
-    try:
-        layout = fit(tol)
-    except GeometryError as err:
-        found = re.search(r"reach ([0-9.eE+-]+)", err.message)
-        if found is None:
-            raise
-        reached = float(found.group(1))
-        layout = fit(reached * 1.001)
+    layout = fit(tol)
+    if layout.max_deviation > tol:
         ctx.warn(
             f"{len(layout.fitted)} {what} are fitted patches that reach only "
             f"{layout.max_deviation:.3g} of the limit surface, not tol {tol:.3g} (the fit's "
             f"budget); points there are within {tol + layout.max_deviation:.3g}"
         )
-        return layout
-    if len(layout.fitted):
+    elif len(layout.fitted):
         ctx.warn(
             f"{len(layout.fitted)} {what} use fitted patches within "
             f"{layout.max_deviation:.3g} of the limit surface (tol {tol:.3g})"
@@ -274,6 +266,7 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
                 cage.weights,
                 boundary=str(value.options.get("boundary", "edge-only")),
                 tol=fit_tol,
+                best_effort=True,
             )
 
         layout = _fit_at(ctx, cc, tol, "faces near extraordinary points")
@@ -284,7 +277,9 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
         if cage.topology.is_closed and cage.weights is None:
             layout = _fit_at(
                 ctx,
-                lambda t: patches.doo_sabin_limit_patches(cage.topology, cage.vertices, tol=t),
+                lambda t: patches.doo_sabin_limit_patches(
+                    cage.topology, cage.vertices, tol=t, best_effort=True
+                ),
                 tol,
                 "Doo-Sabin patches next to extraordinary points",
             )
