@@ -13,6 +13,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from step_readback import distances, mesh_volume_area, read_faces, volume
 
 from cgdsl.errors import ExportError
 from cgdsl.geometry.step_exact import export_step
@@ -113,71 +114,6 @@ def refined_limit(P, faces, levels):
         X = s.matrix @ X
     fine = steps[-1].topology.faces()
     return cc_limit(X, fine), fine
-
-
-def read_faces(path):
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
-    from OCP.BRepCheck import BRepCheck_Analyzer
-    from OCP.GeomAbs import GeomAbs_BSplineSurface
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.STEPControl import STEPControl_Reader
-    from OCP.TopAbs import TopAbs_FACE, TopAbs_SOLID
-    from OCP.TopExp import TopExp_Explorer
-    from OCP.TopoDS import TopoDS
-
-    reader = STEPControl_Reader()
-    assert reader.ReadFile(str(path)) == IFSelect_RetDone
-    reader.TransferRoots()
-    shape = reader.OneShape()
-    assert BRepCheck_Analyzer(shape).IsValid()
-    solids = 0
-    ex = TopExp_Explorer(shape, TopAbs_SOLID)
-    while ex.More():
-        solids += 1
-        ex.Next()
-    surfaces, kinds = [], []
-    ex = TopExp_Explorer(shape, TopAbs_FACE)
-    while ex.More():
-        face = TopoDS.Face_s(ex.Current())
-        kinds.append(BRepAdaptor_Surface(face).GetType() == GeomAbs_BSplineSurface)
-        surfaces.append(BRep_Tool.Surface_s(face))
-        ex.Next()
-    return shape, solids, surfaces, kinds
-
-
-def distances(surfaces, points):
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
-
-    out = []
-    for p in points:
-        best = np.inf
-        for s in surfaces:
-            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
-            if proj.NbPoints():
-                best = min(best, proj.LowerDistance())
-        out.append(best)
-    return np.array(out)
-
-
-def volume(shape):
-    from OCP.BRepGProp import BRepGProp
-    from OCP.GProp import GProp_GProps
-
-    g = GProp_GProps()
-    BRepGProp.VolumeProperties_s(shape, g, 1e-9)  # adaptive: the default is ~0.1 % off
-    return g.Mass()
-
-
-def mesh_volume_area(X, faces):
-    vol, area = 0.0, 0.0
-    for f in faces:
-        for k in range(1, len(f) - 1):
-            a, b, c = X[f[0]], X[f[k]], X[f[k + 1]]
-            vol += np.dot(a, np.cross(b, c)) / 6
-            area += np.linalg.norm(np.cross(b - a, c - a)) / 2
-    return vol, area
 
 
 def test_torus_exports_few_bspline_faces_through_the_limit_points(tmp_path):
