@@ -1196,6 +1196,42 @@ def _track_grids(steps, base_topology, faces: np.ndarray):
 MAX_FIT_DEGREE = 16
 
 
+def _fit_inputs(topology, points, tol, max_segments) -> tuple[np.ndarray, float]:
+    """Checked (V, 3) points and the tolerance (default 1e-3 of the bounding-box
+    diagonal) for the limit-patch fitters."""
+    P = np.asarray(points, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) != topology.n_vertices:
+        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
+    if not np.isfinite(P).all():
+        bad = int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])
+        raise GeometryError(f"vertex {bad} is not finite")
+    if tol is None:
+        # hypot: the diagonal of a 1e300 cage does not overflow to INF
+        tol = 1e-3 * float(np.hypot.reduce(P.max(axis=0) - P.min(axis=0)))
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be a positive number, got {tol}")
+    if max_segments < 1 or max_segments > 256:
+        raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
+    return P, float(tol)
+
+
+def _refuse_high_degree(topology) -> None:
+    """Fitting cost grows with the size of the extraordinary neighbourhoods (measured: a
+    40-valent fan took 32 s and 3.6 GB before failing): refuse such cages up front."""
+    worst_face = int(topology.face_sizes.max())
+    worst_valence = int(topology.vertex_valence.max())
+    if worst_face > MAX_FIT_DEGREE or worst_valence > MAX_FIT_DEGREE:
+        what = (
+            f"a face of {worst_face} corners"
+            if worst_face > MAX_FIT_DEGREE
+            else f"a vertex of valence {worst_valence}"
+        )
+        raise GeometryError(
+            f"exact STEP: the cage has {what}; fitting limit patches is limited to "
+            f"{MAX_FIT_DEGREE}; export it with faceted=true (or faceted_fallback=true)"
+        )
+
+
 def catmull_clark_limit_patches(
     topology,
     points: np.ndarray,
@@ -1246,36 +1282,12 @@ def catmull_clark_limit_patches(
     """
     from cgdsl.kernel.refine import refine_levels
 
-    P = np.asarray(points, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3 or len(P) != topology.n_vertices:
-        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
-    if not np.isfinite(P).all():
-        bad = int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])
-        raise GeometryError(f"vertex {bad} is not finite")
+    P, tol = _fit_inputs(topology, points, tol, max_segments)
     if weights is not None:
         w = np.asarray(weights, dtype=float)
         if w.shape != (len(P),) or not np.isfinite(w).all() or (w <= 0).any():
             raise ParameterError("weights must be one positive finite number per vertex")
-    size = float(np.linalg.norm(P.max(axis=0) - P.min(axis=0)))
-    if tol is None:
-        tol = 1e-3 * size
-    if not (np.isfinite(tol) and tol > 0):
-        raise ParameterError(f"tol must be a positive number, got {tol}")
-    if max_segments < 1 or max_segments > 256:
-        raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
-    # Fitting cost grows with the size of the extraordinary neighbourhoods; measured: a
-    # 40-valent fan took 32 s and 3.6 GB before failing. Refuse such cages up front.
-    worst_face = int(topology.face_sizes.max())
-    worst_valence = int(topology.vertex_valence.max())
-    if worst_face > MAX_FIT_DEGREE or worst_valence > MAX_FIT_DEGREE:
-        what = (
-            f"a face of {worst_face} corners" if worst_face > MAX_FIT_DEGREE
-            else f"a vertex of valence {worst_valence}"
-        )
-        raise GeometryError(
-            f"exact STEP: the cage has {what}; fitting limit patches is limited to "
-            f"{MAX_FIT_DEGREE}; export it with faceted=true (or faceted_fallback=true)"
-        )
+    _refuse_high_degree(topology)
     tags = _tags_for(topology, crease_edges, crease_sharpness, corner_vertices, corner_sharpness)
     base_t, base_tags, base_levels = topology, tags, 0
     Ph = P if weights is None else np.concatenate([P * w[:, None], w[:, None]], axis=1)
@@ -1553,19 +1565,7 @@ def doo_sabin_limit_patches(
     """
     from cgdsl.kernel.refine import Tags, refine_levels
 
-    P = np.asarray(points, dtype=float)
-    if P.ndim != 2 or P.shape[1] != 3 or len(P) != topology.n_vertices:
-        raise ParameterError(f"points must be ({topology.n_vertices}, 3), got {P.shape}")
-    if not np.isfinite(P).all():
-        bad = int(np.flatnonzero(~np.isfinite(P).all(axis=1))[0])
-        raise GeometryError(f"vertex {bad} is not finite")
-    size = float(np.hypot.reduce(P.max(axis=0) - P.min(axis=0)))
-    if tol is None:
-        tol = 1e-3 * size
-    if not (np.isfinite(tol) and tol > 0):
-        raise ParameterError(f"tol must be a positive number, got {tol}")
-    if max_segments < 1 or max_segments > 256:
-        raise ParameterError(f"max_segments must be in 1..256, got {max_segments}")
+    P, tol = _fit_inputs(topology, points, tol, max_segments)
     if sample_levels is not None and not 1 <= int(sample_levels) <= 8:
         raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
     regular = doo_sabin_regular_vertices(topology)
@@ -1579,17 +1579,7 @@ def doo_sabin_limit_patches(
             f"(first: vertex {v}) have no exact patch; only closed Doo-Sabin cages are fitted "
             "so far (export with faceted=true)"
         )
-    worst_face = int(topology.face_sizes.max())
-    worst_valence = int(topology.vertex_valence.max())
-    if worst_face > MAX_FIT_DEGREE or worst_valence > MAX_FIT_DEGREE:
-        what = (
-            f"a face of {worst_face} corners" if worst_face > MAX_FIT_DEGREE
-            else f"a vertex of valence {worst_valence}"
-        )
-        raise GeometryError(
-            f"exact STEP: the cage has {what}; fitting limit patches is limited to "
-            f"{MAX_FIT_DEGREE}; export it with faceted=true (or faceted_fallback=true)"
-        )
+    _refuse_high_degree(topology)
     base_t, Pb, base_levels = topology, P, 0
     if not (topology.vertex_valence == 4).all():
         (step0,) = refine_levels(topology, "doo-sabin", 1)
