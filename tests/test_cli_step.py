@@ -14,25 +14,10 @@ import numpy as np
 import pytest
 
 from cgdsl import cli
+from tests.test_cli import CUBE_OBJ
 
 pytest.importorskip("OCP.STEPControl")
 
-CUBE_OBJ = """\
-v 0 0 0
-v 1 0 0
-v 1 1 0
-v 0 1 0
-v 0 0 1
-v 1 0 1
-v 1 1 1
-v 0 1 1
-f 1 4 3 2
-f 5 6 7 8
-f 1 2 6 5
-f 2 3 7 6
-f 3 4 8 7
-f 4 1 5 8
-"""
 
 
 def _limit_points() -> np.ndarray:

@@ -1,8 +1,9 @@
-"""Reading STEP files back with OCCT for the exact-STEP tests (not a test module).
+"""Shared by the exact-STEP tests (not a test module): a torus cage, and reading STEP
+files back with OCCT.
 
-Shared by test_step_exact.py and test_step_doo_sabin.py: the facts they check (validity,
-solids, face kinds, distances of independent limit points, volumes) come from OCCT's own
-reader and projections, never from cgdsl's writer.
+The facts test_step_exact.py and test_step_doo_sabin.py check (validity, solids, face
+kinds, distances of independent limit points, volumes) come from OCCT's own reader and
+projections, never from cgdsl's writer.
 """
 
 from __future__ import annotations
@@ -75,3 +76,22 @@ def mesh_volume_area(X, faces):
             vol += np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6
             area += np.linalg.norm(np.cross(b - a, c - a), axis=1).sum() / 2
     return vol, area
+
+
+def torus_cage(nu=16, nv=8, R=3.0, r=1.0):
+    """A regular nu x nv quad cage on the torus (R, r): points and faces."""
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
+    P = np.stack(
+        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
+    ).reshape(-1, 3)
+
+    def idx(i, j):
+        return (i % nu) * nv + (j % nv)
+
+    faces = [
+        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
+        for i in range(nu)
+        for j in range(nv)
+    ]
+    return P, faces

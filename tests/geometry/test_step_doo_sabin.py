@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from step_readback import distances, mesh_volume_area, read_faces, volume
+from step_readback import distances, mesh_volume_area, read_faces, torus_cage, volume
 
 from cgdsl.geometry.step_exact import export_step
 from cgdsl.kernel.refine import refine_levels
@@ -34,23 +34,6 @@ PRISM_V = (
 PRISM_F = [[4, 3, 2, 1, 0], [5, 6, 7, 8, 9]] + [
     [i, (i + 1) % 5, (i + 1) % 5 + 5, i + 5] for i in range(5)
 ]
-
-
-def torus_cage(nu=12, nv=8, R=3.0, r=1.0):
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
-    P = np.stack(
-        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
-    ).reshape(-1, 3)
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    faces = [
-        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
-        for i in range(nu)
-        for j in range(nv)
-    ]
-    return P, faces
 
 
 def box_cage_2x2():
@@ -154,7 +137,7 @@ def test_extraordinary_doo_sabin_cages_give_valid_solids_within_tol(
 def test_regular_doo_sabin_torus_is_still_exact_and_unfitted(tmp_path):
     from cgdsl.kernel.patches import doo_sabin_patches
 
-    P, faces = torus_cage()
+    P, faces = torus_cage(12, 8)
     P = P + np.random.default_rng(4).normal(scale=0.05, size=P.shape)
     rep = export_step(ds_surface(P, faces), tmp_path / "t.step", {})
     lay = doo_sabin_patches(topology_from_faces(faces=faces), P)

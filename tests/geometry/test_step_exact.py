@@ -13,7 +13,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from step_readback import distances, mesh_volume_area, read_faces, volume
+from step_readback import distances, mesh_volume_area, read_faces, torus_cage, volume
 
 from cgdsl.errors import ExportError
 from cgdsl.geometry.step_exact import export_step
@@ -22,24 +22,6 @@ from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
 pytest.importorskip("OCP")
-
-
-def torus_cage(nu=16, nv=8, R=3.0, r=1.0):
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    a, b = 2 * np.pi * i / nu, 2 * np.pi * j / nv
-    P = np.stack(
-        [(R + r * np.cos(b)) * np.cos(a), (R + r * np.cos(b)) * np.sin(a), r * np.sin(b)], -1
-    ).reshape(-1, 3)
-
-    def idx(i, j):
-        return (i % nu) * nv + (j % nv)
-
-    faces = [
-        [idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)]
-        for i in range(nu)
-        for j in range(nv)
-    ]
-    return P, faces
 
 
 CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
