@@ -314,7 +314,7 @@ def _finer(cage, scheme, levels, weights=None, **kw):
         ("g", "doo-sabin", {}),  # open: boundary faces have no known limit point
         ("c", "affine-frame", {"mu": 0.2}),
         ("g", "affine-frame", {"mu": 0.25}),
-        ("c", "affine-frame", {"mu": 0.3, "lam": 0.15}),
+        ("c", "affine-frame", {"mu": 0.24, "lam": 0.15}),
         ("c", "doo-sabin-rational", {}),
     ],
 )
