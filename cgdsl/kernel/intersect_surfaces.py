@@ -1082,31 +1082,53 @@ def _tangent_refine(s1, s2, uv1, uv2, iters: int = 30):
     lo, hi = np.array([a1, c1, a2, c2]), np.array([b1, d1, b2, d2])
     h = 1e-7 * (hi - lo)
 
+    def point_normal(s, u, v):
+        d = s.derivatives(u, v, 1)  # one evaluation gives the point and the normal
+        n = np.cross(d[(1, 0)], d[(0, 1)])
+        ln = np.linalg.norm(n, axis=1, keepdims=True)
+        return d[(0, 0)], np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+
     def res(x):
         xc = np.clip(x, lo, hi)
-        p1 = s1.evaluate(xc[:, 0], xc[:, 1]).reshape(-1, 3)
-        p2 = s2.evaluate(xc[:, 2], xc[:, 3]).reshape(-1, 3)
-        n1 = s1.normal(xc[:, 0], xc[:, 1]).reshape(-1, 3)
-        n2 = s2.normal(xc[:, 2], xc[:, 3]).reshape(-1, 3)
+        p1, n1 = point_normal(s1, xc[:, 0], xc[:, 1])
+        p2, n2 = point_normal(s2, xc[:, 2], xc[:, 3])
         return np.concatenate([p1 - p2, np.cross(n1, n2)], axis=1)
 
     f = res(x)
     err = np.linalg.norm(f, axis=1)
     lam = np.full(len(x), 1e-6)
+    # Candidates drop out once settled: the residual has stopped falling (an ordinary
+    # crossing, where |n1 x n2| keeps it above zero, or a converged tangent point), or
+    # the damping has saturated. Most candidates on transversal curves settle in a few
+    # steps; iterating all of them 30 times cost 0.7 s of a 1 s intersection.
+    active = np.ones(len(x), dtype=bool)
+    e = np.eye(4) * h
     for _ in range(iters):
-        e = np.eye(4) * h
-        jac = np.stack([(res(x + e[q]) - res(x - e[q])) / (2 * h[q]) for q in range(4)], axis=2)
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        xa, fa = x[idx], f[idx]
+        # All eight offset points in one evaluation: the per-call cost of the B-spline
+        # evaluator dominates for the few candidates of a typical curve.
+        k = len(idx)
+        fd = res(np.concatenate([xa + e[q] * sgn for q in range(4) for sgn in (1, -1)]))
+        fd = fd.reshape(4, 2, k, -1)
+        jac = np.stack([(fd[q, 0] - fd[q, 1]) / (2 * h[q]) for q in range(4)], axis=2)
         jtj = np.einsum("kiq,kir->kqr", jac, jac)
-        g = np.einsum("kiq,ki->kq", jac, f)
+        g = np.einsum("kiq,ki->kq", jac, fa)
         diag = np.einsum("kqq->kq", jtj)[:, :, None] * np.eye(4)
-        damp = lam[:, None, None] * (diag + 1e-12 * np.eye(4))
-        xn = np.clip(x + np.linalg.solve(jtj + damp, -g[..., None])[..., 0], lo, hi)
+        damp = lam[idx, None, None] * (diag + 1e-12 * np.eye(4))
+        xn = np.clip(xa + np.linalg.solve(jtj + damp, -g[..., None])[..., 0], lo, hi)
         fn = res(xn)
         en = np.linalg.norm(fn, axis=1)
-        better = en < err
-        x, f = np.where(better[:, None], xn, x), np.where(better[:, None], fn, f)
-        err = np.minimum(en, err)
-        lam = np.clip(np.where(better, lam * 0.3, lam * 10), 1e-15, 1e8)
+        better = en < err[idx]
+        gain = err[idx] - en
+        x[idx] = np.where(better[:, None], xn, xa)
+        f[idx] = np.where(better[:, None], fn, fa)
+        settled = (better & (gain <= 1e-9 * err[idx])) | (err[idx] == 0.0)
+        err[idx] = np.minimum(en, err[idx])
+        lam[idx] = np.clip(np.where(better, lam[idx] * 0.3, lam[idx] * 10), 1e-15, 1e8)
+        active[idx] = ~(settled | (lam[idx] >= 1e8))
     dist = np.linalg.norm(f[:, :3], axis=1)
     sin = np.linalg.norm(f[:, 3:], axis=1)
     p1 = s1.evaluate(x[:, 0], x[:, 1]).reshape(-1, 3)
