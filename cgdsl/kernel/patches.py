@@ -1087,7 +1087,8 @@ class LimitPatches:
 
     Attributes:
         exact: packed exact patches (parameter domain: faces of the *base* mesh).
-        fitted: one fitted bicubic patch per irregular base face, domain [0, 1]^2.
+        fitted: one fitted bicubic patch per irregular base face, domain [0, 1]^2
+            (rational when the cage has weights).
         fitted_faces: (k,) the base face of each fitted patch.
         base_levels: Catmull-Clark steps from the cage to the base mesh (0, or 1 when the
             cage has non-quad faces).
@@ -1271,7 +1272,12 @@ def catmull_clark_limit_patches(
     most ``tol`` (default 1e-3 of the cage's bounding-box diagonal) and the boundary
     normal angle at most ``max_angle_deg`` (best effort: only the distance is a hard
     requirement); if the spans run out, L grows (up to 6). When the cage has non-quad
-    faces, one Catmull-Clark step first makes the base mesh. With ``best_effort`` an
+    faces, one Catmull-Clark step first makes the base mesh. A rational cage
+    (``weights``) is sampled and fitted in homogeneous 4D (rational Catmull-Clark is
+    Catmull-Clark on (w P, w), projected): the fitted patches are rational bicubics
+    (positive weights, else a GeometryError), boundary curves along edges between
+    valence-4 vertices reproduce the exact rational neighbours', and the deviation and
+    normal angle are measured in 3D. With ``best_effort`` an
     unreached tolerance returns the best fit (its ``max_deviation`` says how far it is)
     instead of raising: for queries that add that distance to their error bound.
 
@@ -1306,14 +1312,13 @@ def catmull_clark_limit_patches(
         return LimitPatches(
             layout.patches, (), np.zeros(0, np.int64), base_levels, 0, 0, 0.0, 0.0, 0
         )
-    if weights is not None:
-        raise ParameterError(
-            "rational cages with extraordinary vertices are not supported yet: only "
-            "all-regular rational cages export exactly"
-        )
     # Sharpness decays by one per level: sample deeper than the largest finite one.
     finite = cs[np.isfinite(cs)] if cs is not None else np.zeros(0)
-    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(base_t, Pb, base_tags, irr)
+    # Rational cages are sampled and fitted in homogeneous 4D (x w, y w, z w, w): the
+    # refinement, the limit stencils and the regular sub-cell nets are all linear, so
+    # the 4D data are the exact Catmull-Clark limit of the homogeneous cage, and a
+    # polynomial bicubic fit of them is a rational bicubic patch in 3D.
+    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(base_t, Ph, base_tags, irr)
     if sample_levels is None:
         # 16 x 16 sample cells per irregular face (checked on 32 x 32) unless the padded
         # submesh is large: its check level would have sub_faces * 4^(L+1) faces.
@@ -1331,6 +1336,17 @@ def catmull_clark_limit_patches(
         lambda lv: _sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, lv),
         base_t, irr, L, max_level, tol, max_segments, max_angle_deg,
     )
+    if not _positive_weights(fitted):
+        # The limit's w is positive (a convex combination of the cage's weights), but
+        # with weights of very different sizes the fit of it need not be: such a patch
+        # would have poles, so it is refused even with best_effort.
+        lo = min(float(p.weights.min()) for p in fitted)
+        raise GeometryError(
+            f"the rational fit of the {k} irregular faces has a non-positive pole weight "
+            f"({lo:.3g}) at {segments} knot spans on {L} sample levels: the cage's weights "
+            f"range from {float(w.min()):.3g} to {float(w.max()):.3g}; use weights closer "
+            "to each other, or export this surface faceted"
+        )
     if dev > tol and not best_effort:
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
@@ -1388,16 +1404,20 @@ def _fit_to_tol(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_d
         segments = 2
         while True:
             fitted, dev = _fit_domains(fit_t, irr, samples, checks, segments, tangents)
-            gap = _normal_gap(fitted, normals)
+            # A rational fit with a non-positive pole weight is no patch: refine on.
+            positive = _positive_weights(fitted)
+            gap = _normal_gap(fitted, normals) if positive else np.inf
             good = dev <= tol and gap <= max_angle_deg
+            # A non-finite deviation of a valid fit (coordinates near the float range)
+            # does not improve.
+            hopeless = positive and not np.isfinite(dev)
             # At most half as many spans as sample cells: every span then holds exact
             # samples of regular cells, also next to an extraordinary corner.
-            if good or 2 * segments > min(max_segments, fit_s.N // 2) or not np.isfinite(dev):
+            if good or 2 * segments > min(max_segments, fit_s.N // 2) or hopeless:
                 break
             segments *= 2
         # More sample levels only for the distance: the angle target is best effort.
-        # A non-finite deviation (coordinates near the float range) does not improve.
-        if dev <= tol or L >= max_level or not np.isfinite(dev):
+        if dev <= tol or L >= max_level or hopeless:
             break
         L += 1
     return fitted, dev, gap, segments, L, int(sum(len(c[0]) for c in checks))
@@ -1405,6 +1425,11 @@ def _fit_to_tol(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_d
 
 # --------------------------------------------------------------------------------------
 # Doo-Sabin: the irregular regions
+
+
+def _positive_weights(patches) -> bool:
+    """Every rational patch has positive pole weights (so its w > 0 everywhere)."""
+    return all(p.weights is None or bool((p.weights > 0).all()) for p in patches)
 
 
 def _ring_next(topology, corners: np.ndarray) -> np.ndarray:
@@ -1670,8 +1695,9 @@ def _padded_submesh(topology, points, tags, faces: np.ndarray, rings: int = 2):
 class _Samples:
     """Exact limit data over the irregular domains after ``N = 2^levels`` subdivision.
 
-    grid: (k, N+1, N+1, 3) limit positions at the dyadic parameters of each domain.
-    nets: (m, degree+1, degree+1, 3) uniform B-spline nets of the regular fine cells
+    grid: (k, N+1, N+1, d) limit positions at the dyadic parameters of each domain
+    (d = 3, or 4 for homogeneous (x w, y w, z w, w) data of a rational cage).
+    nets: (m, degree+1, degree+1, d) uniform B-spline nets of the regular fine cells
     (bicubic for Catmull-Clark, biquadratic for Doo-Sabin); ci, cj, dom their cell
     position and domain (0..k-1), dom sorted.
     """
@@ -1687,6 +1713,7 @@ class _Samples:
     def samples(self, offsets: np.ndarray, with_grid: bool):
         """Per face: (U, V, points) and (U, V, d/du, d/dv) at cell offsets."""
         N = self.N
+        dim = self.grid.shape[-1]
         basis, deriv = _UNIFORM_BASIS[self.degree]
         uu, vv = np.meshgrid(offsets, offsets, indexing="ij")
         bu, bv = basis(uu.ravel()), basis(vv.ravel())
@@ -1703,12 +1730,12 @@ class _Samples:
         bounds = np.searchsorted(self.dom, np.arange(len(self.grid) + 1))
         for d in range(len(self.grid)):
             m = slice(bounds[d], bounds[d + 1])
-            U, V, Y = su[m].ravel(), sv[m].ravel(), pts[m].reshape(-1, 3)
-            tan.append((U, V, du[m].reshape(-1, 3), dv[m].reshape(-1, 3)))
+            U, V, Y = su[m].ravel(), sv[m].ravel(), pts[m].reshape(-1, dim)
+            tan.append((U, V, du[m].reshape(-1, dim), dv[m].reshape(-1, dim)))
             if with_grid:
                 U = np.concatenate([gu.ravel(), U])
                 V = np.concatenate([gv.ravel(), V])
-                Y = np.concatenate([self.grid[d].reshape(-1, 3), Y])
+                Y = np.concatenate([self.grid[d].reshape(-1, dim), Y])
             out.append((U, V, Y))
         return out, tan
 
@@ -1804,7 +1831,11 @@ def _boundary_normal_samples(nets, ci, cj, dom, N, k, degree=3):
             continue
         du = np.einsum("si,kijd,sj->ksd", deriv(cu), nets[m], basis(cv))
         dv = np.einsum("si,kijd,sj->ksd", basis(cu), nets[m], deriv(cv))
-        nrm = np.cross(du, dv)
+        if nets.shape[-1] == 4:
+            pt = np.einsum("si,kijd,sj->ksd", basis(cu), nets[m], basis(cv))
+            nrm = _projected_normals(pt, du, dv)
+        else:
+            nrm = np.cross(du, dv)
         nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
         U = (ci[m][:, None] + cu[None]) / N
         V = (cj[m][:, None] + cv[None]) / N
@@ -1812,6 +1843,21 @@ def _boundary_normal_samples(nets, ci, cj, dom, N, k, degree=3):
     if not out:
         return None
     return tuple(np.concatenate([o[i] for o in out]) for i in range(4))
+
+
+def _projected_normals(h: np.ndarray, hu: np.ndarray, hv: np.ndarray) -> np.ndarray:
+    """Unnormalised 3D normals of a rational surface from its homogeneous point ``h`` =
+    (X, w) and partials (..., 4): p = X / w has p_u = (X_u w - X w_u) / w^2, so the cross
+    product of the numerators is w^4 (p_u x p_v), the same direction (w > 0)."""
+    w, wu, wv = h[..., 3:4], hu[..., 3:4], hv[..., 3:4]
+    a = hu[..., :3] * w - h[..., :3] * wu
+    b = hv[..., :3] * w - h[..., :3] * wv
+    return np.cross(a, b)
+
+
+def _projected(h: np.ndarray) -> np.ndarray:
+    """(k, 3) Cartesian points of (k, 3) points or (k, 4) homogeneous ones."""
+    return h if h.shape[-1] == 3 else h[..., :3] / h[..., 3:4]
 
 
 def _normal_gap(fitted, checks) -> float:
@@ -1829,9 +1875,13 @@ def _normal_gap(fitted, checks) -> float:
         p = fitted[d]
         bu = _basis(p.knots_u, 3, U[m])
         bv = _basis(p.knots_v, 3, V[m])
-        du = np.einsum("ki,ijd,kj->kd", _basis(p.knots_u, 3, U[m], 1), p.poles, bv)
-        dv = np.einsum("ki,ijd,kj->kd", bu, p.poles, _basis(p.knots_v, 3, V[m], 1))
-        n = np.cross(du, dv)
+        net = p.poles if p.weights is None else p.homogeneous_poles()
+        du = np.einsum("ki,ijd,kj->kd", _basis(p.knots_u, 3, U[m], 1), net, bv)
+        dv = np.einsum("ki,ijd,kj->kd", bu, net, _basis(p.knots_v, 3, V[m], 1))
+        if p.weights is None:
+            n = np.cross(du, dv)
+        else:
+            n = _projected_normals(np.einsum("ki,ijd,kj->kd", bu, net, bv), du, dv)
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         c = np.clip(np.abs(np.einsum("kd,kd->k", n, nrm[m])), -1, 1)
         worst = max(worst, float(np.degrees(np.arccos(c)).max()))
@@ -1841,7 +1891,10 @@ def _normal_gap(fitted, checks) -> float:
 def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
     """Fit every irregular base face with shared boundary curves; returns (patches, dev).
 
-    ``dev`` is the largest distance to the exact samples and check points.
+    ``dev`` is the largest distance to the exact samples and check points. Homogeneous
+    (d = 4) data are fitted as 4D points (all four coordinates by the same linear least
+    squares) and give rational patches; their deviation is measured in 3D, between the
+    projected fit and the projected samples.
     """
     import scipy.sparse as sp
     from scipy.sparse.linalg import splu
@@ -1878,8 +1931,9 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
             curves[ed] = _fit_curve_fixed_ends(_basis(T, 3, s), s, Y[m])
     patches = []
     dev = 0.0
+    dim = samples[0][2].shape[1] if k else 3
     for d in range(k):
-        poles = np.full((n, n, 3), np.nan)
+        poles = np.full((n, n, dim), np.nan)
         for side in range(4):
             ed, rv = int(sides[side][0][d]), bool(sides[side][1][d])
             c = curves[ed][::-1] if rv else curves[ed]
@@ -1893,7 +1947,7 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
                 poles[0, :] = c
         U, V, Y = samples[d]
         fixed = ~np.isnan(poles[..., 0]).ravel()
-        pf = poles.reshape(n * n, 3).copy()
+        pf = poles.reshape(n * n, dim).copy()
         has_t = tangents is not None and len(tangents[d][0]) > 0
         tu, tv, du, dv = tangents[d] if has_t else (U[:0], V[:0], Y[:0], Y[:0])
         # Faces whose sample layout is the same (same extraordinary corner, same sharp
@@ -1920,16 +1974,30 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
         if (~fixed).any():
             rhs = np.concatenate([Y, lam * du, lam * dv]) - M[:, fixed] @ pf[fixed]
             pf[~fixed] = lu.solve(np.asarray(Mf.T @ rhs))
-        dev = max(dev, float(np.linalg.norm(A @ pf - Y, axis=1).max()))
+        weights = None if dim == 3 else pf[:, 3].reshape(n, n)
+        if weights is not None and not (weights > 0).all():
+            # Not a valid rational patch (its w may vanish): the caller refines further
+            # and refuses if that does not help (_positive_weights).
+            dev = np.inf
+        else:
+            res = _projected(A @ pf) - _projected(Y)
+            dev = max(dev, float(np.linalg.norm(res, axis=1).max()))
         cu, cv, cy = checks[d]
-        if len(cu):
+        if len(cu) and np.isfinite(dev):
             ck = ("check", cu.tobytes(), cv.tobytes())
             if ck not in cache:
                 cache[ck] = _tensor_design(T, cu, cv)
-            dev = max(dev, float(np.linalg.norm(cache[ck] @ pf - cy, axis=1).max()))
+            fit_c = _projected(cache[ck] @ pf)
+            dev = max(dev, float(np.linalg.norm(fit_c - _projected(cy), axis=1).max()))
+        pf = pf.reshape(n, n, dim)
         patches.append(
             BSplinePatch(
-                degree=(3, 3), knots_u=T, knots_v=T, poles=pf.reshape(n, n, 3), exact=False
+                degree=(3, 3),
+                knots_u=T,
+                knots_v=T,
+                poles=_projected(pf),
+                weights=None if weights is None else weights.copy(),
+                exact=False,
             )
         )
     return patches, dev
