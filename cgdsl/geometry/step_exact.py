@@ -66,6 +66,9 @@ class ExactShape:
         max_normal_gap_deg: measured G1 gap along fitted faces' boundaries.
         tol: the tolerance that was asked for.
         closed: True when the shape is a closed solid.
+        deviation_estimated: True when ``max_deviation`` is an estimate (non-uniform
+            fitted faces: no closed-form limit points to measure against).
+        normal_gap_measured: False when some fitted faces' G1 gap was not measured.
         notes: human-readable remarks (fallbacks, approximations).
     """
 
@@ -76,6 +79,8 @@ class ExactShape:
     max_normal_gap_deg: float = 0.0
     tol: float = 0.0
     closed: bool = False
+    deviation_estimated: bool = False
+    normal_gap_measured: bool = True
     notes: list[str] = field(default_factory=list)
 
     def merge_stats(self, other: ExactShape) -> None:
@@ -84,6 +89,8 @@ class ExactShape:
         self.max_deviation = max(self.max_deviation, other.max_deviation)
         self.max_normal_gap_deg = max(self.max_normal_gap_deg, other.max_normal_gap_deg)
         self.tol = max(self.tol, other.tol)
+        self.deviation_estimated |= other.deviation_estimated
+        self.normal_gap_measured &= other.normal_gap_measured
         self.notes.extend(other.notes)
 
 
@@ -211,7 +218,7 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
     scheme = surface.scheme.lower()
     cage = surface.cage
     if scheme in NU_CC_SCHEMES:
-        return _nu_patches(surface)
+        return _nu_patches(surface, tol)
     if scheme in DS_SCHEMES:
         return _ds_patches(surface, tol)
     if scheme not in CC_SCHEMES:
@@ -233,19 +240,35 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
     )
 
 
-def _nu_patches(surface: Surface) -> LimitPatches:
-    """Exact patches of a non-uniform (possibly rational) Catmull-Clark surface.
-
-    Only tensor-product regions are exact; anything else is refused (no fitting for the
-    non-uniform schemes yet).
-    """
-    from cgdsl.kernel.patches import catmull_clark_patches
+def _nu_patches(surface: Surface, tol: float | None) -> LimitPatches:
+    """Non-uniform (possibly rational) Catmull-Clark: exact NU bicubic patches on the
+    tensor-product regions, fitted ones elsewhere with an *estimated* deviation (no
+    closed-form NU limit points; see :mod:`cgdsl.kernel.patches_nu`)."""
+    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
 
     cage = surface.cage
     intervals = (cage.knot_intervals or {}).get("edge")
+    boundary = (surface.options or {}).get("boundary", "edge-only")
+    if len(cage.crease_edges) or len(cage.corner_vertices):
+        return _nu_tensor_only(surface, intervals, str(boundary))
+    return nu_catmull_clark_limit_patches(
+        cage.topology,
+        cage.vertices,
+        edge_intervals=intervals,
+        weights=cage.weights,
+        boundary=str(boundary),
+        tol=tol,
+    )
+
+
+def _nu_tensor_only(surface: Surface, intervals, boundary: str) -> LimitPatches:
+    """Tagged NU cages (boundary corners): exact tensor regions only, else refused (the
+    fitter does not follow the corner rule)."""
+    from cgdsl.kernel.patches import catmull_clark_patches
+
+    cage = surface.cage
     if intervals is None:
         intervals = np.ones(cage.topology.n_edges)
-    boundary = (surface.options or {}).get("boundary", "edge-only")
     layout = catmull_clark_patches(
         cage.topology,
         cage.vertices,
@@ -254,16 +277,16 @@ def _nu_patches(surface: Surface) -> LimitPatches:
         corner_vertices=cage.corner_vertices,
         corner_sharpness=cage.corner_sharpness,
         weights=cage.weights,
-        boundary=str(boundary),
+        boundary=boundary,
         edge_intervals=intervals,
     )
     if len(layout.irregular_faces):
         f = int(layout.irregular_faces[0])
         raise ExportError(
-            f"exact STEP of {surface.scheme}: {len(layout.irregular_faces)} faces (first: "
-            f"face {f}) are not in a closed tensor-product region of valence-4 vertices with "
-            "consistent knot intervals; only such regions are written exactly so far "
-            "(export with faceted=true, or STL/3MF)"
+            f"exact STEP of {surface.scheme}: the cage has corner or crease tags and "
+            f"{len(layout.irregular_faces)} faces (first: face {f}) outside closed "
+            "tensor-product regions; tagged non-uniform cages are written exactly only "
+            "when every face is in such a region (export with faceted=true, or STL/3MF)"
         )
     return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
 
@@ -296,16 +319,29 @@ def surface_to_brep(
     # Exact faces meet to rounding; fitted ones share their boundary curves exactly.
     sew_tol = max(1e-7 * size, min(tol, 1e-4 * size) * 0.1)
     shape, closed = sew_patches(patches, sew_tol, want_solid=closed_cage)
+    estimated = bool(getattr(lp, "deviation_estimated", False)) and bool(lp.fitted)
+    gap_known = not np.isnan(lp.max_normal_gap_deg)
     out = ExactShape(
         shape=shape,
         faces_exact=len(lp.exact),
         faces_fitted=len(lp.fitted),
         max_deviation=lp.max_deviation,
-        max_normal_gap_deg=lp.max_normal_gap_deg,
+        max_normal_gap_deg=lp.max_normal_gap_deg if gap_known else 0.0,
         tol=float(tol),
         closed=closed,
+        deviation_estimated=estimated,
+        normal_gap_measured=gap_known,
     )
-    if lp.fitted:
+    if lp.fitted and estimated:
+        out.notes.append(
+            f"{len(lp.fitted)} non-uniform faces outside tensor-product regions fitted with "
+            f"{lp.segments}x{lp.segments} bicubic spans to extrapolated samples of "
+            f"{lp.sample_levels} NU levels: ESTIMATED max deviation {lp.max_deviation:.3g} "
+            f"<= tol {tol:.3g} (distance to the samples plus each sample's estimated "
+            "distance to the limit: no closed-form NU limit points exist to measure "
+            "against); G1 gap not measured"
+        )
+    elif lp.fitted:
         why = (
             "Doo-Sabin patches next to extraordinary points"
             if surface.scheme.lower() in DS_SCHEMES
@@ -776,8 +812,9 @@ def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None =
     ``name`` the product name (default: the Solid's name, else the file stem).
 
     Report keys: format, kind ("exact"), faces, faces_exact, faces_fitted,
-    max_deviation, max_normal_gap_deg, tol, valid, closed, volume (solids), bytes,
-    notes.
+    max_deviation, deviation_estimated (true: max_deviation is an estimate, non-uniform
+    fitted faces), max_normal_gap_deg (None when not measured), tol, valid, closed,
+    volume (solids), bytes, notes.
     """
     from cgdsl.geometry.step_faceted import shape_is_valid, write_step_shape
 
@@ -799,7 +836,8 @@ def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None =
             "faces_exact": out.faces_exact,
             "faces_fitted": out.faces_fitted,
             "max_deviation": out.max_deviation,
-            "max_normal_gap_deg": out.max_normal_gap_deg,
+            "max_normal_gap_deg": out.max_normal_gap_deg if out.normal_gap_measured else None,
+            "deviation_estimated": out.deviation_estimated,
             "tol": out.tol,
             "valid": valid,
             "closed": out.closed,

@@ -1,0 +1,115 @@
+"""Exact STEP of non-uniform Catmull-Clark cages outside tensor regions (patches_nu).
+
+The fitted faces' deviation is an estimate (no closed-form NU limit points); these tests
+check it against facts computed here independently: a much deeper NU refinement of the
+whole cage (its vertices are close to the limit), distances from OCCT's projection onto
+the faces read back from the file, polyhedral volumes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from step_readback import distances, mesh_volume_area, read_faces, volume
+
+from cgdsl.geometry.step_exact import export_step
+from cgdsl.kernel.nonuniform import nu_refine
+from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.model import ControlMesh, Surface
+
+pytest.importorskip("OCP")
+
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+DEEP = 7  # 6 * 4^7 faces; their distance to the faces settles (checked below)
+
+
+def nu_cube(intervals):
+    t = topology_from_faces(faces=CUBE_F)
+    cage = ControlMesh(vertices=CUBE_V, topology=t, knot_intervals={"edge": intervals})
+    return Surface(cage=cage, scheme="nu-catmull-clark", levels=0, options={}, mesh=cage)
+
+
+def deep_refinement(t, intervals, levels=DEEP):
+    steps = nu_refine(t, "nu-catmull-clark", intervals, levels)
+    X = CUBE_V
+    for st in steps:
+        X = st.matrix @ X
+    return X, steps[-1].topology
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+def test_random_interval_cube_is_a_valid_solid_near_the_deep_refinement(tmp_path, seed):
+    t = topology_from_faces(faces=CUBE_F)
+    d = np.random.default_rng(seed).uniform(0.5, 2.0, t.n_edges)
+    rep = export_step(nu_cube(d), tmp_path / "c.step")
+    tol = rep["tol"]
+    assert rep["faces_fitted"] == 6 and rep["faces_exact"] == 0
+    assert rep["deviation_estimated"] is True
+    assert rep["max_normal_gap_deg"] is None  # not measured: said so, not 0
+    assert 0 < rep["max_deviation"] <= tol
+    shape, solids, surfaces, kinds = read_faces(tmp_path / "c.step")
+    assert solids == 1 and all(kinds)
+    X, ft = deep_refinement(t, d)
+    X8, _ = deep_refinement(t, d, DEEP + 1)
+    rng = np.random.default_rng(0)
+    # Level 7 keeps the cage's vertices last (quad_split order): the 8 extraordinary
+    # points are in the sample.
+    pick = np.concatenate([np.arange(8) + len(X) - 8, rng.choice(len(X), 300, replace=False)])
+    d7 = distances(surfaces, X[pick])
+    # The same vertices one level deeper (their vertex points): they drift along the
+    # surface (NU midpoint insertion), but their distance to it must have settled, or the
+    # deep points would not be a check of the limit.
+    d8 = distances(surfaces, X8[ft.n_faces + ft.n_edges + pick])
+    assert np.abs(d8 - d7).max() < 0.25 * tol
+    assert d8.max() <= tol, (d8.max(), tol)
+    v_mesh, area = mesh_volume_area(X, ft.faces())
+    assert abs(volume(shape) - v_mesh) <= tol * area
+
+
+def test_constant_intervals_give_the_uniform_fit(tmp_path):
+    t = topology_from_faces(faces=CUBE_F)
+    rep_nu = export_step(nu_cube(np.ones(t.n_edges)), tmp_path / "nu.step")
+    cage = ControlMesh(vertices=CUBE_V, topology=t)
+    cc = Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
+    rep_cc = export_step(cc, tmp_path / "cc.step")
+    # Constant intervals are the uniform scheme: its measured (not estimated) deviation.
+    assert rep_nu["deviation_estimated"] is False
+    assert rep_nu["max_deviation"] == rep_cc["max_deviation"]
+    _, _, s_nu, _ = read_faces(tmp_path / "nu.step")
+    _, _, s_cc, _ = read_faces(tmp_path / "cc.step")
+    from OCP.gp import gp_Pnt
+
+    pts = []
+    for s in s_cc:
+        u0, u1, v0, v1 = s.Bounds()
+        for a in np.linspace(0, 1, 5):
+            for b in np.linspace(0, 1, 5):
+                p = gp_Pnt()
+                s.D0(u0 + a * (u1 - u0), v0 + b * (v1 - v0), p)
+                pts.append([p.X(), p.Y(), p.Z()])
+    assert distances(s_nu, np.array(pts)).max() <= 1e-9
+
+
+def test_zero_interval_faces_without_area_get_no_patch(tmp_path):
+    """models/crease_by_knots.cg's cage: the faces between the two zero edges of the
+    crease fold onto it (no area, no face); the rest is fitted and sewn into a solid."""
+    from cgdsl.eval.evaluator import evaluate_file
+
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
+    shell = evaluate_file(root / "models" / "crease_by_knots.cg").names["shell"]
+    cage = shell.cage
+    rep = export_step(shell, tmp_path / "k.step")
+    assert rep["closed"] and rep["valid"] and rep["deviation_estimated"]
+    assert rep["max_deviation"] <= rep["tol"]
+    assert rep["faces_exact"] >= 1 and rep["faces_fitted"] >= 1
+    shape, solids, surfaces, kinds = read_faces(tmp_path / "k.step")
+    assert solids == 1 and all(kinds)
+    t = cage.topology
+    d = cage.knot_intervals["edge"]
+    steps = nu_refine(t, "nu-catmull-clark", d, 6)
+    X = np.asarray(cage.vertices)
+    for st in steps:
+        X = st.matrix @ X
+    pick = np.random.default_rng(0).choice(len(X), 200, replace=False)
+    assert distances(surfaces, X[pick]).max() <= rep["tol"]
