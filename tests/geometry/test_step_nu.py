@@ -113,3 +113,38 @@ def test_zero_interval_faces_without_area_get_no_patch(tmp_path):
         X = st.matrix @ X
     pick = np.random.default_rng(0).choice(len(X), 200, replace=False)
     assert distances(surfaces, X[pick]).max() <= rep["tol"]
+
+
+def test_zero_ring_at_extraordinary_vertices_follows_the_refined_fin():
+    """A 2 x 2 x 2 box cage with a zero ring: the scheme leaves a flat fin (~1.4 % of the
+    size, documented and warned) at the extraordinary vertices; the fit follows the
+    refined surface instead of failing. Checked on the patches (OCCT projection) against
+    a 6-level NU refinement; the sewn export's volume report on these slivers is slow,
+    so the file is not written here."""
+    from cgdsl.errors import CgdslWarning
+    from cgdsl.eval.evaluator import evaluate_source
+    from cgdsl.geometry.step_exact import patch_to_occ
+    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
+
+    src = """
+    base = box_cage(size = [20, 20, 14], divisions = [2, 2, 2]);
+    st = select_edges(base, (p, q) -> p[2] == 0 && q[2] == 0)[0];
+    sharp = base.knots(edges = edges_across(base, edge_loop(base, st)), interval = 0);
+    shell = nu_catmull_clark(sharp, levels = 2);
+    """
+    shell = evaluate_source(src).names["shell"]
+    cage = shell.cage
+    t, d, P = cage.topology, cage.knot_intervals["edge"], np.asarray(cage.vertices)
+    tol = 1e-3 * float(np.linalg.norm(P.max(0) - P.min(0)))
+    with pytest.warns(CgdslWarning, match="extraordinary"):
+        lp = nu_catmull_clark_limit_patches(t, P, d, tol=tol)
+    assert lp.deviation_estimated and lp.max_deviation <= tol
+    assert len(lp.fitted) == t.n_faces
+    with pytest.warns(CgdslWarning, match="extraordinary"):
+        steps = nu_refine(t, "nu-catmull-clark", d, 6)
+    X = P
+    for st in steps:
+        X = st.matrix @ X
+    pick = np.random.default_rng(0).choice(len(X), 200, replace=False)
+    surfaces = [patch_to_occ(p) for p in lp.fitted]
+    assert distances(surfaces, X[pick]).max() <= tol
