@@ -767,7 +767,9 @@ def tessellated_volume(shape: Any, rel_deflection: float = 1e-4) -> tuple[float,
     # BRepMesh refuses deflections at OCCT's confusion tolerance (1e-7) with a
     # Standard_NumericError: parts below ~1e-3 in size got one; the bound uses d as is
     d = max(d, 1e-6)
-    BRepMesh_IncrementalMesh(shape, d, False, 0.1, True)
+    # The bound needs only the linear deflection d; an angular deflection of 0.1 rad on
+    # top of it took 149 s on the thin fitted strips of a NU fin (0.5 rad: 5 s).
+    BRepMesh_IncrementalMesh(shape, d, False, 0.5, True)
     volume = 0.0
     area = 0.0
     explorer = TopExp_Explorer(shape, TopAbs_FACE)
