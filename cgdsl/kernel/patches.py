@@ -1888,13 +1888,15 @@ def _normal_gap(fitted, checks) -> float:
     return worst
 
 
-def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
+def _fit_domains(base_t, irr, samples, checks, segments, tangents=None, edge_alias=None):
     """Fit every irregular base face with shared boundary curves; returns (patches, dev).
 
     ``dev`` is the largest distance to the exact samples and check points. Homogeneous
     (d = 4) data are fitted as 4D points (all four coordinates by the same linear least
     squares) and give rational patches; their deviation is measured in 3D, between the
-    projected fit and the projected samples.
+    projected fit and the projected samples. ``edge_alias`` = (root (E,), flip (E,)):
+    base edge e uses the curve of edge root[e] (reversed where flip[e]); None: every
+    edge its own curve (the uniform schemes).
     """
     import scipy.sparse as sp
     from scipy.sparse.linalg import splu
@@ -1914,7 +1916,10 @@ def _fit_domains(base_t, irr, samples, checks, segments, tangents=None):
         a = fv[off[irr] + c0]
         b = fv[off[irr] + c1]
         e = base_t.edge_index(np.stack([a, b], 1))
-        sides.append((e, a != base_t.edges[e, 0]))
+        rv = a != base_t.edges[e, 0]
+        if edge_alias is not None:  # edges that share one curve (NU zero-width strips)
+            e, rv = edge_alias[0][e], rv ^ edge_alias[1][e]
+        sides.append((e, rv))
     curves: dict[int, np.ndarray] = {}
     for d in range(k):
         U, V, Y = samples[d]

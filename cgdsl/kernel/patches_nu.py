@@ -33,8 +33,16 @@ the boundary normal gap is not measured (``max_normal_gap_deg`` is NaN).
 Constant intervals are the uniform scheme: those cages go to the uniform fitter (exact
 limit points, measured deviation).
 
-Faces whose limit has no area (zero intervals on two opposite edges: the rows fold
-onto a crease curve) get no patch; their neighbours meet along the curve.
+Zero-width strips (interval 0 on both of one pair of opposite edges: the rows fold onto
+a crease curve, e.g. the two rows of a triple knot) get no patch, like the zero-width
+blocks of the tensor regions (repeated knots). An irregular strip counts as folded when
+its samples lie within tol / 2 of a curve (a zero ring ending at extraordinary vertices
+leaves a fin of real width: fitted as faces). Each grid row across a folded strip is one
+limit point: the level's vertices joined by such rows (tensor strips next to the fitted
+faces included) are snapped to their mean, estimated max(their estimates, their
+distances to the mean), and the strips' long sides share one boundary curve
+(``edge_alias`` of ``_fit_domains``), so the neighbours on both sides meet on it exactly
+and no sliver faces are left.
 
 Pure numpy/scipy (no OCP, no I/O).
 """
@@ -111,7 +119,8 @@ class _Trajectories:
             self.d = st.intervals
 
     def sample(self, faces: np.ndarray, L: int):
-        """(points (k, N+1, N+1, 3), estimated distance to the limit (k, N+1, N+1))."""
+        """(points (k, N+1, N+1, 3), estimated distance to the limit (k, N+1, N+1),
+        the grids' vertex ids on level L (k, N+1, N+1))."""
         self.level(L + 2)
         G = _track_grids(self.steps[:L], self.topos[0], faces)[0]
         Gp = _track_grids(self.steps[: L - 1], self.topos[0], faces)[0]
@@ -127,7 +136,7 @@ class _Trajectories:
         est_old = np.where((r[:, ::2, ::2] > R_MAX) | (e_r > R_MAX), np.inf, est_old)
         est = _spread_max(est_old)
         est = np.where(r > R_MAX, np.inf, est)
-        return ext, est
+        return ext, est, G
 
     def _aitken(self, x0, x1, x2):
         """Vector Aitken extrapolation of x0, x1, x2 (the limit of a geometric
@@ -156,6 +165,99 @@ def _spread_max(r_old: np.ndarray) -> np.ndarray:
     out[:, :, ::2] = a
     out[:, :, 1::2] = np.maximum(a[:, :, :-1], a[:, :, 1:])
     return out
+
+
+def _zero_width_axes(topology, d: np.ndarray) -> np.ndarray:
+    """(F,) per quad: 0 if its two sides running in v (u = 0 and u = 1) have interval 0
+    (no v extent: each grid row [a, :] is one limit point), 1 if the two running in u
+    have (columns [:, b]), -1 otherwise (neither, or both: a point)."""
+    ce, o = topology.corner_edge, topology.face_offsets[:-1]
+    z = [d[ce[o + i]] == 0 for i in range(4)]
+    zu, zv = z[1] & z[3], z[0] & z[2]
+    return np.where(zu & ~zv, 0, np.where(zv & ~zu, 1, -1))
+
+
+def _strip_width(Y: np.ndarray, axis: int) -> float:
+    """Largest distance of a face's samples (N+1, N+1, 3) to the mean of their row
+    across the zero-width direction ``axis`` (:func:`_zero_width_axes`)."""
+    R = Y if axis == 0 else Y.transpose(1, 0, 2)
+    return float(np.linalg.norm(R - R.mean(axis=1, keepdims=True), axis=-1).max())
+
+
+def _snap_strips(G, ext, est, strips):
+    """Collapse the zero-width strips' rows onto the crease.
+
+    Every grid row across a strip (``strips``: (tracked face, axis)) is one limit point;
+    the level's vertices joined by such rows (through stacked strips too: a triple knot's
+    two zero rows) get their mean, estimated as max(largest estimate, largest distance to
+    the mean). The neighbours on both sides of the strips thus see identical samples on
+    their sides along the crease.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    if not strips:
+        return ext, est
+    rows = np.concatenate([G[i] if a == 0 else G[i].T for i, a in strips])
+    src, dst = rows[:, :-1].ravel(), rows[:, 1:].ravel()
+    verts, inv = np.unique(np.concatenate([src, dst]), return_inverse=True)
+    m, n = len(src), len(verts)
+    graph = sp.coo_matrix((np.ones(m), (inv[:m], inv[m:])), shape=(n, n))
+    nc, lab = connected_components(graph, directed=False)
+    nv, dim = int(G.max()) + 1, ext.shape[-1]
+    val = np.zeros((nv, dim))
+    val[G.ravel()] = ext.reshape(-1, dim)  # one vertex, one value in every grid
+    e_v = np.zeros(nv)
+    np.maximum.at(e_v, G.ravel(), est.ravel())
+    cnt = np.bincount(lab, minlength=nc)
+    sums = [np.bincount(lab, weights=val[verts, c], minlength=nc) for c in range(dim)]
+    mean = np.stack(sums, 1) / cnt[:, None]
+    e_c = np.zeros(nc)
+    np.maximum.at(e_c, lab, np.linalg.norm(val[verts] - mean[lab], axis=1))
+    np.maximum.at(e_c, lab, e_v[verts])
+    cls = np.full(nv, -1, dtype=np.int64)
+    cls[verts] = lab
+    c = cls[G]
+    on = c >= 0
+    ext, est = ext.copy(), est.copy()
+    ext[on] = mean[c[on]]
+    est[on] = e_c[c[on]]
+    return ext, est
+
+
+def _strip_edge_alias(topology, faces: np.ndarray, axes) -> tuple[np.ndarray, np.ndarray]:
+    """``edge_alias`` for :func:`~cgdsl.kernel.patches._fit_domains`: the two long sides
+    of every strip (and, through stacked strips, all sides folded onto one crease
+    stretch) share one curve, the root's; flip where a side runs against the root."""
+    E = topology.n_edges
+    parent = np.arange(E)
+    par = np.zeros(E, dtype=bool)  # orientation relative to the parent
+
+    def find(x: int) -> tuple[int, bool]:
+        p = False
+        while parent[x] != x:
+            p ^= bool(par[x])
+            x = int(parent[x])
+        return x, p
+
+    fv, off, ed = topology.face_vertices, topology.face_offsets, topology.edges
+    touched = []
+    for f, a in zip(faces, axes):
+        c = fv[off[f] : off[f] + 4]
+        # Both long sides parametrised by the face's own u (axis 0) or v (axis 1).
+        pq = [(c[0], c[1]), (c[3], c[2])] if a == 0 else [(c[0], c[3]), (c[1], c[2])]
+        (ea, eb) = (int(e) for e in topology.edge_index(np.array(pq)))
+        fa, fb = bool(pq[0][0] != ed[ea, 0]), bool(pq[1][0] != ed[eb, 0])
+        (ra, pa), (rb, pb) = find(ea), find(eb)
+        touched += [ea, eb]
+        if ra != rb:
+            parent[rb] = ra
+            par[rb] = pa ^ pb ^ fa ^ fb
+    root = np.arange(E)
+    flip = np.zeros(E, dtype=bool)
+    for e in set(touched):
+        root[e], flip[e] = find(e)
+    return root, flip
 
 
 def _grid_samples(Y: np.ndarray):
@@ -274,10 +376,23 @@ def nu_catmull_clark_limit_patches(
             "rational non-uniform cages with faces outside tensor-product regions are not "
             "fitted yet: only their exact (tensor) parts export exactly"
         )
+    # Zero-width strips (a pair of opposite sides with interval 0: the face folds onto a
+    # crease curve). Irregular ones are candidates (confirmed by their samples below);
+    # tensor ones got no exact patch (degenerate blocks) and are tracked too where they
+    # touch irregular faces, so the crease joins the fitted faces on both sides.
+    axes = _zero_width_axes(base_t, base_d)
+    vmark = np.zeros(base_t.n_vertices, dtype=bool)
+    vmark[base_t.face_vertices[np.isin(base_t.corner_face, irr)]] = True
+    near = np.bincount(base_t.corner_face, weights=vmark[base_t.face_vertices],
+                       minlength=base_t.n_faces) > 0
+    skipped = np.flatnonzero((layout.face_patch < 0) & near & (axes >= 0))
+    skipped = skipped[~np.isin(skipped, irr)]
+    track = np.concatenate([irr, skipped]).astype(np.int64)
+    k_irr = len(irr)
     # The vertex ids ride along as a fourth coordinate: they map the submesh's edges to
     # the base edges (for their intervals).
     ids = np.arange(len(Pb), dtype=float)[:, None]
-    sub_t, sub_X, _, sub_irr = _padded_submesh(base_t, np.hstack([Pb, ids]), Tags(), irr)
+    sub_t, sub_X, _, sub_track = _padded_submesh(base_t, np.hstack([Pb, ids]), Tags(), track)
     sub_ids = sub_X[:, 3].astype(np.int64)
     sub_e = base_t.edge_index(sub_ids[sub_t.edges])
     sub_d = base_d[sub_e]
@@ -293,15 +408,39 @@ def nu_catmull_clark_limit_patches(
     max_level = max(L, min(6, int(np.log(2e6 / sub_t.n_faces) / np.log(4)) - 3))
     traj = _Trajectories(sub_t, sub_X[:, :3], sub_d, boundary, size)
     cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    strips: list[tuple[int, int]] = []
+    fit_idx = np.arange(k_irr)
+    decided = False
 
     def at(level: int):
+        nonlocal strips, fit_idx, decided
         if level not in cache:
             for old in [x for x in cache if x < level - 1]:
                 del cache[old]
-            cache[level] = traj.sample(sub_irr, level)
+            ext, est, G = traj.sample(sub_track, level)
+            if not decided:
+                # An irregular strip is folded when its samples are (within tol / 2,
+                # the rest being extrapolation error); zero rings ending at
+                # extraordinary vertices leave a fin of real width: fitted as faces.
+                strips = [
+                    (i, int(a))
+                    for i, a in enumerate(axes[track])
+                    if a >= 0 and (i >= k_irr or _strip_width(ext[i], a) <= 0.5 * tol)
+                ]
+                folded = {i for i, _ in strips}
+                fit_idx = np.array([i for i in range(k_irr) if i not in folded], np.int64)
+                decided = True
+            ext, est = _snap_strips(G, ext, est, strips)
+            cache[level] = (ext[fit_idx], est[fit_idx])
         return cache[level]
 
-    k = len(irr)
+    at(L)
+    fit_irr = irr[fit_idx]
+    folded_irr = track[[i for i, _ in strips if i < k_irr]].astype(np.int64)
+    alias = None
+    if strips:
+        alias = _strip_edge_alias(base_t, track[[i for i, _ in strips]], [a for _, a in strips])
+    k = len(fit_irr)
     no_checks = [(np.zeros(0), np.zeros(0), np.zeros((0, 3)))] * k
     while True:
         fit_s, chk_s = at(L), at(L + 1)
@@ -309,7 +448,7 @@ def nu_catmull_clark_limit_patches(
         samples = _grid_samples(fit_s[0])
         segments = 2
         while True:
-            fitted, _ = _fit_domains(base_t, irr, samples, no_checks, segments, None)
+            fitted, _ = _fit_domains(base_t, fit_irr, samples, no_checks, segments, None, alias)
             dev, raw = _estimated_deviation(fitted, [fit_s, chk_s])
             if dev <= tol or 2 * segments > min(max_segments, N // 2) or not np.isfinite(raw):
                 break
@@ -317,7 +456,7 @@ def nu_catmull_clark_limit_patches(
         if dev <= tol or L >= max_level or not np.isfinite(raw):
             break
         L += 1
-    est_max = float(max(fit_s[1].max(), chk_s[1].max()))
+    est_max = float(max(fit_s[1].max(initial=0.0), chk_s[1].max(initial=0.0)))
     if not dev <= tol and not best_effort:
         why = (
             "the refinement does not settle geometrically there (ratio of displacements "
@@ -331,15 +470,15 @@ def nu_catmull_clark_limit_patches(
             f"{dev:.3g} ({why}); raise tol, or export this surface faceted"
         )
     # Faces whose samples span no area (one direction folded onto a curve by zero
-    # intervals) are left out: their neighbours meet along that curve.
+    # intervals) are left out as well: their neighbours meet along that curve.
     Y = chk_s[0]
-    spread_u = np.linalg.norm(Y - Y[:, :1], axis=-1).max(axis=(1, 2))
-    spread_v = np.linalg.norm(Y - Y[:, :, :1], axis=-1).max(axis=(1, 2))
+    spread_u = np.linalg.norm(Y - Y[:, :1], axis=-1).max(axis=(1, 2), initial=0.0)
+    spread_v = np.linalg.norm(Y - Y[:, :, :1], axis=-1).max(axis=(1, 2), initial=0.0)
     flat = np.minimum(spread_u, spread_v) <= 1e-9 * size
     return NULimitPatches(
         exact=layout.patches,
         fitted=tuple(p for p, f in zip(fitted, flat) if not f),
-        fitted_faces=irr[~flat],
+        fitted_faces=fit_irr[~flat],
         base_levels=base_levels,
         sample_levels=L,
         segments=segments,
@@ -348,5 +487,5 @@ def nu_catmull_clark_limit_patches(
         check_points=int(fit_s[0][..., 0].size + chk_s[0][..., 0].size),
         deviation_estimated=True,
         max_sample_estimate=est_max,
-        degenerate_faces=irr[flat],
+        degenerate_faces=np.sort(np.concatenate([folded_irr, fit_irr[flat]])),
     )

@@ -91,28 +91,68 @@ def test_constant_intervals_give_the_uniform_fit(tmp_path):
     assert distances(s_nu, np.array(pts)).max() <= 1e-9
 
 
+def face_measures(shape) -> tuple[np.ndarray, np.ndarray, float]:
+    """Per face: isoperimetric ratio 4 pi A / P^2 and width 2 A / P (a thin strip's
+    width, half a square's side); the bounding-box diagonal (OCCT's measures)."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+
+    ratios, widths = [], []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        ga, gp = GProp_GProps(), GProp_GProps()
+        BRepGProp.SurfaceProperties_s(ex.Current(), ga)
+        BRepGProp.LinearProperties_s(ex.Current(), gp)
+        a, p = ga.Mass(), gp.Mass()
+        ratios.append(4 * np.pi * a / p**2)
+        widths.append(2 * a / p)
+        ex.Next()
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return np.array(ratios), np.array(widths), float(np.linalg.norm([x1 - x0, y1 - y0, z1 - z0]))
+
+
 def test_zero_interval_faces_without_area_get_no_patch(tmp_path):
     """models/crease_by_knots.cg's cage: the faces between the two zero edges of the
-    crease fold onto it (no area, no face); the rest is fitted and sewn into a solid."""
+    crease fold onto it (no area, no face: the 16 tensor ones get no exact patch, the 16
+    irregular ones are not fitted), both neighbours share the crease curve, and the rest
+    is sewn into a solid without sliver faces."""
     from cgdsl.eval.evaluator import evaluate_file
+    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
 
     root = __import__("pathlib").Path(__file__).resolve().parents[2]
     shell = evaluate_file(root / "models" / "crease_by_knots.cg").names["shell"]
     cage = shell.cage
+    t = cage.topology
+    d = cage.knot_intervals["edge"]
+    lp = nu_catmull_clark_limit_patches(t, np.asarray(cage.vertices), d)
+    # Measured: 2 exact + 56 fitted faces; before the strips were folded, 72 fitted with
+    # 16 slivers 0.005 wide (4 pi A / P^2 = 0.002).
+    assert len(lp.degenerate_faces) == 16 and len(lp.fitted) == 56
     rep = export_step(shell, tmp_path / "k.step")
     assert rep["closed"] and rep["valid"] and rep["deviation_estimated"]
     assert rep["max_deviation"] <= rep["tol"]
-    assert rep["faces_exact"] >= 1 and rep["faces_fitted"] >= 1
+    assert rep["faces_exact"] == 2 and rep["faces_fitted"] == 56
     shape, solids, surfaces, kinds = read_faces(tmp_path / "k.step")
     assert solids == 1 and all(kinds)
-    t = cage.topology
-    d = cage.knot_intervals["edge"]
+    ratios, widths, diag = face_measures(shape)
+    # Measured: ratio at least 0.74, width at least 5 % of the diagonal.
+    assert ratios.min() > 0.05 and widths.min() > 0.01 * diag, (ratios.min(), widths.min())
     steps = nu_refine(t, "nu-catmull-clark", d, 6)
     X = np.asarray(cage.vertices)
     for st in steps:
         X = st.matrix @ X
-    pick = np.random.default_rng(0).choice(len(X), 200, replace=False)
+    rng = np.random.default_rng(0)
+    pick = rng.choice(len(X), 200, replace=False)
+    # The refined vertices at the crease (the folded rows: within 0.3 of the equator).
+    crease = rng.choice(np.flatnonzero(np.abs(X[:, 2]) < 0.3), 200, replace=False)
     assert distances(surfaces, X[pick]).max() <= rep["tol"]
+    assert distances(surfaces, X[crease]).max() <= rep["tol"]
 
 
 def test_zero_ring_at_extraordinary_vertices_follows_the_refined_fin():
