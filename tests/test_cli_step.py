@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from cgdsl import cli
+from tests.geometry.step_readback import distances
 from tests.test_cli import CUBE_OBJ
 
 pytest.importorskip("OCP.STEPControl")
@@ -59,22 +60,6 @@ def _step_faces(path: Path) -> list:
     return out
 
 
-def _deviation(surfaces: list, pts: np.ndarray) -> float:
-    """Largest distance of the points to the nearest face surface (OCCT projection)."""
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
-
-    worst = 0.0
-    for p in pts:
-        best = np.inf
-        for s in surfaces:
-            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
-            if proj.NbPoints():
-                best = min(best, proj.LowerDistance())
-        worst = max(worst, best)
-    return worst
-
-
 def _poles(surfaces: list) -> int:
     from OCP.Geom import Geom_BSplineSurface
 
@@ -101,7 +86,7 @@ def test_subdivide_step_tol_changes_the_fit_and_is_met(tmp_path: Path) -> None:
     limit = _limit_points()
     default = _step_faces(_subdivide(tmp_path, "default.step", None))
     fine = _step_faces(_subdivide(tmp_path, "tight.step", tight))
-    dev_default, dev_fine = _deviation(default, limit), _deviation(fine, limit)
+    dev_default, dev_fine = _max_distance(default, limit), _max_distance(fine, limit)
     # Measured: default 1.46e-4 from these limit points, --tol 1e-4 gives 9.0e-7 (294 vs
     # 7350 poles).
     assert dev_fine <= tight
@@ -120,3 +105,8 @@ def test_subdivide_step_unreachable_tol_is_an_error_naming_the_distance(
     err = capsys.readouterr().err
     assert rc != 0 and not out.exists()
     assert "could not approximate" in err and "tol 2e-05" in err and "reach" in err
+
+
+def _max_distance(surfaces: list, pts: np.ndarray) -> float:
+    """Largest distance of the points to the nearest face surface (OCCT projection)."""
+    return float(distances(surfaces, pts).max())

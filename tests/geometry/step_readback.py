@@ -1,5 +1,5 @@
-"""Shared by the exact-STEP tests (not a test module): a torus cage, and reading STEP
-files back with OCCT.
+"""Shared by the exact-STEP tests (not a test module): test cages, and reading STEP files
+back with OCCT.
 
 The facts test_step_exact.py and test_step_doo_sabin.py check (validity, solids, face
 kinds, distances of independent limit points, volumes) come from OCCT's own reader and
@@ -9,6 +9,25 @@ projections, never from cgdsl's writer.
 from __future__ import annotations
 
 import numpy as np
+
+# Cages with extraordinary vertices (closed, outward), 20 units across.
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+PYR_V = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [0, 0, 1.5]], float) * 10
+PYR_F = [[0, 3, 2, 1], [0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]
+_a = 2 * np.pi * np.arange(5) / 5
+PRISM_V = (
+    np.concatenate(
+        [
+            np.stack([np.cos(_a), np.sin(_a), -0.7 * np.ones(5)], 1),
+            np.stack([np.cos(_a), np.sin(_a), 0.7 * np.ones(5)], 1),
+        ]
+    )
+    * 10
+)
+PRISM_F = [[4, 3, 2, 1, 0], [5, 6, 7, 8, 9]] + [
+    [i, (i + 1) % 5, (i + 1) % 5 + 5, i + 5] for i in range(5)
+]
 
 
 def read_faces(path):

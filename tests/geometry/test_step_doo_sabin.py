@@ -10,7 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from step_readback import distances, mesh_volume_area, read_faces, torus_cage, volume
+from step_readback import (
+    CUBE_F,
+    CUBE_V,
+    PRISM_F,
+    PRISM_V,
+    distances,
+    mesh_volume_area,
+    read_faces,
+    torus_cage,
+    volume,
+)
 
 from cgdsl.geometry.step_exact import export_step
 from cgdsl.kernel.refine import refine_levels
@@ -19,21 +29,6 @@ from cgdsl.model import ControlMesh, Surface
 
 pytest.importorskip("OCP")
 
-CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
-CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
-_a = 2 * np.pi * np.arange(5) / 5
-PRISM_V = (
-    np.concatenate(
-        [
-            np.stack([np.cos(_a), np.sin(_a), -0.7 * np.ones(5)], 1),
-            np.stack([np.cos(_a), np.sin(_a), 0.7 * np.ones(5)], 1),
-        ]
-    )
-    * 10
-)
-PRISM_F = [[4, 3, 2, 1, 0], [5, 6, 7, 8, 9]] + [
-    [i, (i + 1) % 5, (i + 1) % 5 + 5, i + 5] for i in range(5)
-]
 
 
 def box_cage_2x2():
