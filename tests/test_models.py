@@ -1,5 +1,6 @@
 """Build every models/*.cg through cgdsl.run into a temporary folder and check each
-exported file with an independent reader: STL watertight (trimesh) for closed solids,
+exported file with an independent reader: STL watertight (trimesh, and ADMesh finds no
+open, degenerate or reversed facets and fixes nothing) for closed solids,
 STEP read back by OCP and valid under BRepCheck_Analyzer (its volume close to the mesh's),
 3MF read by lib3mf, OBJ/OFF by our reader, SVG as XML, DXF by ezdxf, JSON, GLB by trimesh."""
 
@@ -7,6 +8,9 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
+import shutil
+import subprocess
 import xml.etree.ElementTree as ET
 
 import pytest
@@ -18,6 +22,21 @@ from cgdsl.model import Solid
 MODELS = sorted((pathlib.Path(__file__).resolve().parent.parent / "models").glob("*.cg"))
 
 
+def _admesh_stats(path) -> dict[str, float] | None:
+    """ADMesh's check of an STL (its 'Original' column: the file as written), or None
+    when admesh is not installed (.ci/run installs it)."""
+    exe = shutil.which("admesh")
+    if exe is None:
+        return None
+    out = subprocess.run([exe, str(path)], capture_output=True, text=True, check=True).stdout
+    stats = {}
+    for line in out.splitlines():
+        m = re.match(r"\s*([A-Za-z][A-Za-z0-9 ]*?)\s*:\s*(-?[0-9.]+)", line)
+        if m and m.group(1) not in stats:
+            stats[m.group(1)] = float(m.group(2))
+    return stats
+
+
 def _check_stl(path, value, report):
     mesh = trimesh.load(path, force="mesh")
     assert len(mesh.faces) > 0
@@ -25,6 +44,13 @@ def _check_stl(path, value, report):
         assert mesh.is_watertight, f"{path.name} is not watertight"
         assert mesh.is_winding_consistent
         assert mesh.volume > 0
+        stats = _admesh_stats(path)
+        if stats is not None:  # a second, independent reader of the same file
+            assert stats["Total disconnected facets"] == 0, f"{path.name}: open edges"
+            assert stats["Degenerate facets"] == 0, f"{path.name}: degenerate facets"
+            for fix in ("Edges fixed", "Facets reversed", "Backwards edges", "Normals fixed"):
+                assert stats[fix] == 0, f"{path.name}: admesh {fix.lower()}"
+            assert stats["Number of facets"] == len(mesh.faces)
 
 
 def _check_step(path, value, report):

@@ -43,7 +43,7 @@ import numpy as np
 
 from cgdsl.errors import CgdslError, ExportError
 from cgdsl.geometry.files import atomic_temp_path, atomic_write_bytes
-from cgdsl.geometry.mesh_io import stl_bytes, write_mesh
+from cgdsl.geometry.mesh_io import as_float32, stl_bytes, write_mesh
 from cgdsl.geometry.meshes import as_triangles, is_closed_oriented, signed_volume
 from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface
 
@@ -223,6 +223,7 @@ def _write_glb(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
     import trimesh
 
     v, t, name = _mesh_value(value, "GLB")
+    as_float32(v, "GLB")
     mesh = trimesh.Trimesh(np.asarray(v), np.asarray(t), process=False)
     data = trimesh.exchange.gltf.export_glb(trimesh.Scene({name: mesh}), include_normals=False)
     atomic_write_bytes(path, data)

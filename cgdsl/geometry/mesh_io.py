@@ -582,9 +582,28 @@ def _off_text(value: Any) -> str:
     return head + verts + _format_faces("", offsets, fv, 0, True)
 
 
+def as_float32(coords: np.ndarray, fmt: str) -> np.ndarray:
+    """The coordinates as float32 (what STL and glTF store), refusing any that overflow
+    it: written as they are, they would be INF in the file."""
+    with np.errstate(over="ignore"):
+        c32 = np.asarray(coords, dtype=np.float64).astype(np.float32)
+    if not np.isfinite(c32).all():
+        raise ExportError(
+            f"{fmt} stores float32 coordinates (at most {float(np.finfo(np.float32).max):.3g});"
+            f" this part reaches {float(np.abs(np.asarray(coords)).max()):.3g}: scale it down"
+        )
+    return c32
+
+
 def stl_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "part") -> bytes:
-    """Binary STL: a fixed 80-byte header (no time stamp) so the bytes are deterministic."""
+    """Binary STL: a fixed 80-byte header (no time stamp) so the bytes are deterministic.
+
+    Facet normals are computed from the float32 coordinates the file stores, so a reader
+    that recomputes them (ADMesh does) finds them consistent even on thin triangles, where
+    rounding the corners to float32 turns the normal by more than 1e-3.
+    """
     p = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
+    p = as_float32(p, "STL").astype(np.float64)
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     length = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)

@@ -251,3 +251,34 @@ def test_3mf_objects_get_distinct_names(tmp_path):
     while objects.MoveNext():
         names.append(objects.GetCurrentMeshObject().GetName())
     assert names == ["part", "part 2"]
+
+
+def test_float32_formats_refuse_coordinates_they_cannot_hold(tmp_path):
+    """STL and glTF store float32: a part reaching 1e39 would be written as INF."""
+    huge = T.scale([1e39, 1e39, 1e39], P.box((1, 1, 1)))
+    for name in ("big.stl", "big.glb"):
+        with pytest.raises(ExportError, match="float32 coordinates"):
+            write_export(huge, tmp_path / name, {})
+        assert not (tmp_path / name).exists()
+
+
+def test_stl_normals_agree_with_the_stored_float32_corners(tmp_path):
+    """A thin triangle far from the origin: rounding its corners to float32 turns its
+    normal by more than 1e-3, so the stored normal must come from the stored corners."""
+    v = np.array([
+        [-26.00930997635675, -12.826371099072606, 139.99999928831923],
+        [-26.792506102701108, -11.097819376337096, 139.9999998466529],
+        [-26.791915344594813, -11.097574181601727, 139.9986000991874],
+        [-26.4, -12.0, 100.0],
+    ])  # float64 corners: the float64 normal of face 0 differs from the float32 one by 1.7e-3
+    t = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]])
+    from cgdsl.geometry.mesh_io import stl_bytes
+
+    data = stl_bytes(v, t)
+    rec = np.frombuffer(
+        data[84:], dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    )
+    p = rec["v"].astype(np.float64)
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    assert np.abs(n - rec["n"]).max() < 1e-6
