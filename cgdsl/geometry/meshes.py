@@ -205,3 +205,74 @@ def to_solid(value: Any, span: Any = None) -> Solid:
     else:
         node = Node("mesh", {}, span=span)
     return make_solid(v, t, node, closed=True, name=name)
+
+
+def merge_coplanar_triangles(
+    vertices: np.ndarray, triangles: np.ndarray, angle_tol: float = 1e-9
+) -> tuple[np.ndarray, np.ndarray]:
+    """Faces of a triangle mesh with coplanar neighbour pairs that form a convex quad
+    merged back into quads (a primitive's or polyhedron's triangles as a subdivision
+    cage: a cube's 12 triangles give its 6 quads). Returns CSR (offsets, face_vertices).
+
+    Pairs are matched in rounds (vectorized): every triangle proposes its mergeable edge
+    with the longest shared side, and an edge is merged when both of its triangles
+    propose it; merged triangles drop out until no proposal is mutual.
+    """
+    from cgdsl.kernel.topology import topology_from_faces
+
+    P = np.asarray(vertices, dtype=np.float64)
+    T = np.asarray(triangles, dtype=np.int64)
+    t = topology_from_faces(np.arange(0, 3 * len(T) + 1, 3), T.ravel(), n_vertices=len(P))
+    a, b = t.edge_corners[:, 0], t.edge_corners[:, 1]
+    inner = np.flatnonzero(b >= 0)
+    a, b = a[inner], b[inner]
+    fa, fb = t.corner_face[a], t.corner_face[b]
+    fv, prv = t.face_vertices, t.corner_prev
+    u, v = fv[a], fv[t.corner_next[a]]
+    x, y = fv[prv[a]], fv[prv[b]]
+    quad = np.stack([u, y, v, x], axis=1)  # boundary of the two triangles, CCW
+    q = P[quad]
+    nrm = np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]])
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+    coplanar = np.einsum("ij,ij->i", nrm[fa], nrm[fb]) >= 1.0 - angle_tol
+    e = np.roll(q, -1, axis=1) - q
+    turn = np.einsum("ikj,ij->ik", np.cross(e, np.roll(e, -1, axis=1)), nrm[fa])
+    scale = np.einsum("ikj,ikj->ik", e, e).max(axis=1)
+    convex = (turn > 1e-9 * scale[:, None]).all(axis=1)
+    ok = np.flatnonzero(coplanar & convex)
+    score = np.linalg.norm(P[u] - P[v], axis=1)
+    used = np.zeros(len(T), dtype=bool)
+    merged: list[np.ndarray] = []
+    while len(ok):
+        ok = ok[~used[fa[ok]] & ~used[fb[ok]]]
+        if len(ok) == 0:
+            break
+        # Each triangle's best candidate: the candidate edge with the largest score
+        # (ties by edge index, so the result is deterministic).
+        order = ok[np.lexsort((ok, -score[ok]))]
+        best = np.full(len(T), -1, dtype=np.int64)
+        tri = np.stack([fa[order], fb[order]], axis=1).ravel()  # best candidates first
+        cand = np.repeat(order, 2)
+        first = np.unique(tri, return_index=True)
+        best[first[0]] = cand[first[1]]
+        mutual = ok[(best[fa[ok]] == ok) & (best[fb[ok]] == ok)]
+        if len(mutual) == 0:
+            break
+        merged.append(mutual)
+        used[fa[mutual]] = True
+        used[fb[mutual]] = True
+    m = np.concatenate(merged) if merged else np.zeros(0, dtype=np.int64)
+    keep = np.flatnonzero(~used)
+    # Faces in the order of their first triangle, so the output does not depend on rounds.
+    first_tri = np.concatenate([np.minimum(fa[m], fb[m]), keep])
+    faces_q = quad[m]
+    order = np.argsort(first_tri, kind="stable")
+    is_quad = order < len(m)
+    sizes = np.where(is_quad, 4, 3)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    out = np.empty(int(offsets[-1]), dtype=np.int64)
+    qpos = offsets[:-1][is_quad]
+    out[qpos[:, None] + np.arange(4)] = faces_q[order[is_quad]]
+    tpos = offsets[:-1][~is_quad]
+    out[tpos[:, None] + np.arange(3)] = T[keep[order[~is_quad] - len(m)]]
+    return offsets, out

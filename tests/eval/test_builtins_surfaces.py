@@ -397,3 +397,36 @@ def test_dual_tol_errors_and_budget():
     assert re.search(rf"not reached after {s.levels} levels \(bound on the distance to the "
                      rf"limit {s.options['deviation']:.3g}\)", w.message)
     assert s.options["deviation"] > 1e-5 and s.levels <= 10
+
+
+def test_solids_become_cages_with_their_quads_back():
+    """cage(solid): a primitive's or polyhedron's triangles as a control mesh, coplanar
+    convex pairs merged back into quads; Catmull-Clark of cage(cube(2)) is Catmull-Clark
+    of the hand-written 6-quad cube."""
+    ns = run(
+        """
+        c = cage(cube(2));
+        hand = cage([[0,0,0],[2,0,0],[2,2,0],[0,2,0],[0,0,2],[2,0,2],[2,2,2],[0,2,2]],
+                    [[0,3,2,1],[4,5,6,7],[0,1,5,4],[1,2,6,5],[2,3,7,6],[3,0,4,7]]);
+        a = catmull_clark(c, levels = 2);
+        b = catmull_clark(hand, levels = 2);
+        pyr = cage(polyhedron([[0,0,0],[2,0,0],[2,2,0],[0,2,0],[1,1,1.5]],
+                              [[0,3,2,1],[0,1,4],[1,2,4],[2,3,4],[3,0,4]]));
+        """
+    )
+    c = ns["c"]
+    assert c.topology.n_faces == 6 and (c.topology.face_sizes == 4).all()
+    assert c.topology.euler_characteristic() == 2
+    pa = np.asarray(ns["a"].mesh.vertices)
+    pb = np.asarray(ns["b"].mesh.vertices)
+    assert len(pa) == len(pb) == 98
+    assert cKDTree(pb).query(pa)[0].max() < 1e-12
+    # the pyramid's planar square base comes back as one quad, its sides stay triangles
+    assert sorted(ns["pyr"].topology.face_sizes.tolist()) == [3, 3, 3, 3, 4]
+
+
+def test_cage_of_a_solid_takes_no_faces():
+    with pytest.raises(CgdslError, match="faces"):
+        run("c = cage(cube(2), [[0, 1, 2]]);")
+    with pytest.raises(CgdslError, match="faces"):
+        run("c = cage([[0, 0, 0], [1, 0, 0], [0, 1, 0]]);")

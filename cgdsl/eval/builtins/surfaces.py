@@ -33,7 +33,7 @@ from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, is_whole, show
 from cgdsl.kernel.topology import topology_from_faces
-from cgdsl.model import ControlMesh, Surface, frozen_array
+from cgdsl.model import ControlMesh, Solid, Surface, frozen_array
 
 #: Refuse cages with more faces than this (they are control meshes, not outputs).
 MAX_CAGE_FACES = 2_000_000
@@ -202,8 +202,21 @@ def grid_cage(ctx: Ctx, points: list) -> ControlMesh:
 
 
 @builtin("cage")
-def cage_from_faces(ctx: Ctx, points: list, faces: list) -> ControlMesh:
-    """A control mesh from vertices and faces (lists of vertex indices, any degree, CCW)."""
+def cage_from_faces(ctx: Ctx, points: list | Solid, faces: list | None = None) -> ControlMesh:
+    """A control mesh from vertices and faces (lists of vertex indices, any degree, CCW),
+    or from a solid (`cage(cube(2))`, `cage(polyhedron(...))`): its triangles, with
+    coplanar pairs that form a convex quad merged back into quads."""
+    if isinstance(points, Solid):
+        if faces is not None:
+            raise ctx.error("give `faces` only with a list of points, not with a solid",
+                            arg="faces")
+        from cgdsl.geometry.meshes import merge_coplanar_triangles
+
+        offsets, fv = merge_coplanar_triangles(points.vertices, points.triangles)
+        topo = topology_from_faces(offsets, fv, n_vertices=len(points.vertices))
+        return ControlMesh(vertices=frozen_array(points.vertices), topology=topo)
+    if faces is None:
+        raise ctx.error("`faces` is needed with a list of points", arg="faces")
     P = ctx.points(points, "points", dims=3)
     if not isinstance(faces, tuple) or not faces:
         raise ctx.error("`faces` must be a non-empty list of index lists", arg="faces")
