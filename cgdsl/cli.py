@@ -409,6 +409,14 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     if args.mu is not None:
         options["mu"] = args.mu
     to_step = out.suffix.lower() in (".step", ".stp")
+    if to_step:  # before the work: without cgdsl[step] a user error naming the extra
+        from cgdsl.geometry.optional_deps import require_for_export
+
+        try:
+            require_for_export(out.name)
+        except CgdslError as exc:
+            _err(f"{out}: error: {exc.message}" + (f"\n  = hint: {exc.hint}" if exc.hint else ""))
+            return EXIT_MODEL
     if args.tol is not None and not to_step:
         options["tol"] = args.tol
     if args.knots is not None:

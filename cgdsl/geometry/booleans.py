@@ -20,6 +20,7 @@ import manifold3d
 import numpy as np
 
 from cgdsl.errors import GeometryError
+from cgdsl.geometry.manifold_compat import MANIFOLD_ERRORS, error_name
 from cgdsl.geometry.meshes import make_solid, to_solid
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
@@ -90,12 +91,15 @@ def to_manifold(s: Solid) -> manifold3d.Manifold:
         ),  # writable copy: nanobind refuses read-only
         tri_verts=np.array(s.triangles, dtype=np.uint64, order="C"),
     )
-    m = manifold3d.Manifold(mesh)
-    status = m.status()
-    if status != manifold3d.Error.NoError:
+    try:
+        m = manifold3d.Manifold(mesh)
+        status_name = m.status().name
+    except MANIFOLD_ERRORS as exc:  # 4.x raises where 3.x reports a status
+        status_name = error_name(exc)
+    if status_name != "NoError":
         raise GeometryError(
-            f"manifold3d rejects solid '{s.name}': {status.name}"
-            + (" (not closed and consistently oriented)" if status.name == "NotManifold" else "")
+            f"manifold3d rejects solid '{s.name}': {status_name}"
+            + (" (not closed and consistently oriented)" if status_name == "NotManifold" else "")
         )
     _MANIFOLDS[s] = m
     return m
@@ -103,10 +107,13 @@ def to_manifold(s: Solid) -> manifold3d.Manifold:
 
 def from_manifold(m: manifold3d.Manifold, node: Node, name: str = "part") -> Solid:
     """A Solid from a manifold3d result (positions only)."""
-    status = m.status()
-    if status != manifold3d.Error.NoError:
-        raise GeometryError(f"boolean failed in manifold3d: {status.name}")
-    mesh = m.to_mesh64()
+    try:
+        status = m.status()
+        if status != manifold3d.Error.NoError:
+            raise GeometryError(f"boolean failed in manifold3d: {status.name}")
+        mesh = m.to_mesh64()
+    except MANIFOLD_ERRORS as exc:
+        raise GeometryError(f"boolean failed in manifold3d: {error_name(exc)}") from None
     v = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     t = np.asarray(mesh.tri_verts, dtype=np.int64).reshape(-1, 3)
     # manifold's output is closed by construction; an empty result (a disjoint

@@ -52,14 +52,13 @@ def to_cadquery(solid: Solid, exact: bool | None = None) -> Any:
     """A ``cadquery.Workplane`` holding ``solid`` as one ``cq.Solid``.
 
     Raises:
-        ImportError: with the install hint, when CadQuery is not installed.
+        MissingExtra: (an ExportError and an ImportError) CadQuery is not installed; the
+            message names the extra: ``pip install "cgdsl[cadquery]"``.
         GeometryError: the solid is open.
     """
-    try:
-        import cadquery as cq
-    except ImportError as exc:
-        raise ImportError(
-            f"CadQuery is not installed ({exc}); install it with `pip install cgdsl[cadquery]`"
-        ) from None
+    from cgdsl.geometry.optional_deps import require_extra
+
+    require_extra("cadquery")
+    import cadquery as cq
     shape = cq.Shape.cast(to_occ_shape(solid, exact))
     return cq.Workplane("XY").newObject([shape])

@@ -272,6 +272,9 @@ def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
     """Exact STEP (cgdsl.geometry.step_exact) for surfaces, solids built from surfaces,
     curves with an exact B-spline, and any solid when ``exact=true``; faceted otherwise
     (or always with ``faceted=true``)."""
+    from cgdsl.geometry.optional_deps import require_extra
+
+    require_extra("step")
     from cgdsl.geometry import step_faceted
 
     faceted_only = bool(options.pop("faceted", False))

@@ -16,6 +16,7 @@ import numpy as np
 
 from cgdsl.errors import GeometryError
 from cgdsl.geometry.booleans import from_manifold
+from cgdsl.geometry.manifold_compat import MANIFOLD_ERRORS, error_name, even_odd_section, revolve
 from cgdsl.geometry.meshes import check_triangle_budget
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
 from cgdsl.model import Node, Polygon, frozen_array
@@ -278,8 +279,13 @@ def linear_extrude(
     # The budget first: validating a huge profile is itself O(N^2).
     check_triangle_budget(2 * _point_count(profile) * (int(slices) + 2), "this linear_extrude")
     pts, polys = _profile_set(profile, "linear_extrude")
-    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
-    m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
+    cs = even_odd_section(pts)
+    try:
+        m = manifold3d.Manifold.extrude(
+            cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1]))
+        )
+    except MANIFOLD_ERRORS as exc:
+        raise GeometryError(f"linear_extrude failed in manifold3d: {error_name(exc)}") from None
     if center:
         m = m.translate((0.0, 0.0, -h / 2.0))
     node = Node(
@@ -320,9 +326,13 @@ def rotate_extrude(
             )
     rmax = max(float(p[:, 0].max()) for p in pts)
     n = fragments(rmax, fn, fa, fs)
-    # manifold3d counts segments over the full circle.
-    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
-    m = manifold3d.Manifold.revolve(cs, int(n), a)
+    # n is the full circle's count (as OpenSCAD's $fn): the arc gets its share, at least 3.
+    divisions = max(3, math.ceil(n * a / 360.0 - 1e-9))
+    cs = even_odd_section(pts)
+    try:
+        m = revolve(cs, divisions, a)
+    except MANIFOLD_ERRORS as exc:
+        raise GeometryError(f"rotate_extrude failed in manifold3d: {error_name(exc)}") from None
     node = Node(
         "revolve",
         {"profile": polys[0] if len(polys) == 1 else polys, "angle": a, "segments": n},
@@ -357,7 +367,7 @@ def offset(
         raise GeometryError(
             f"offset: |distance| = {abs(amount):.3g} is more than 1e6 times the profile size"
         )
-    cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
+    cs = even_odd_section(pts)
     if r is not None:
         join = manifold3d.JoinType.Round
         segments = fragments(abs(amount), fn, fa, fs)
@@ -410,7 +420,7 @@ def profile_boolean(
                 return []
             continue
         pts, _ = _profile_set(prof, f"2D {op}, operand {k + 1}")
-        sections.append(manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd))
+        sections.append(even_odd_section(pts))
     if not sections:
         return []
     result = manifold3d.CrossSection.batch_boolean(sections, _OPS_2D[op])

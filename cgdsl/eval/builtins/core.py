@@ -515,6 +515,15 @@ def _export_suffixes() -> set[str]:
     return set(FORMATS)
 
 
+def _require_export_extra(name: str) -> None:
+    """A STEP export without cgdsl[step] is an error when the export is recorded (check)."""
+    try:
+        from cgdsl.geometry.optional_deps import require_for_export
+    except ImportError:
+        return
+    require_for_export(name)
+
+
 def check_export_name(name: str) -> str:
     """Validate an export file name: relative, inside the output folder, with a suffix.
 
@@ -544,6 +553,7 @@ def export(ctx: Ctx, value: Any, name: str, **options: Any) -> None:
         raise ctx.error("nothing to export: the value is undef", arg="value")
     try:
         name = check_export_name(name)
+        _require_export_extra(name)
     except ExportError as exc:
         exc.span = ctx.arg_spans.get("name", ctx.span)
         raise
