@@ -473,9 +473,25 @@ def _dxf_document(
             msp.add_lwpolyline(p.tolist(), close=closed)
         else:
             msp.add_polyline3d(p.tolist(), close=closed)
+    _fix_class_order(doc)
     with atomic_temp_path(path) as tmp:
         doc.saveas(tmp)
     return {"format": "dxf", "polylines": len(lines) - splines, "splines": splines}
+
+
+def _fix_class_order(doc: Any) -> None:
+    """Sort the DXF CLASSES table by class name.
+
+    At save, ezdxf adds a CLASS entry for each entity type in use, iterating a set of type
+    names, so the order of those entries (LAYOUT, ACDBPLACEHOLDER, ...) followed
+    PYTHONHASHSEED. Registering them here first (adding them again at save changes nothing)
+    and sorting the table makes the file the same in every process.
+    """
+    doc.classes.add_required_classes(doc.dxfversion)
+    table = doc.classes.classes
+    ordered = sorted(table.items(), key=lambda item: tuple(str(k) for k in item[0]))
+    table.clear()
+    table.update(ordered)
 
 
 def _jsonable(x: Any) -> Any:
