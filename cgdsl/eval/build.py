@@ -9,15 +9,15 @@ leaves the output folder as it was. Exports are confined to the output folder.
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 from cgdsl.errors import ExportError, Span
 from cgdsl.eval.builtins.core import check_export_name
 from cgdsl.eval.evaluator import EvalResult, WarningRecord, guarded_call
+from cgdsl.eval.staging import PREFIX, is_staging_path, staging_folder
 
 __all__ = ["write_exports", "write_all"]
 
@@ -52,6 +52,9 @@ def write_all(
     after removing whatever was staged.
     """
     out_dir = Path(out_dir)
+    if is_staging_path(Path(os.path.abspath(out_dir))):
+        raise ExportError(f"the output folder {out_dir} is inside a cgdsl staging folder "
+                          f"({PREFIX}*, removed by the next build there): use another -o")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -72,8 +75,10 @@ def write_all(
     if not claimed:
         return []
     write_export = _load_writer()
+    # a new staging folder (stale ones of killed builds are removed first)
+    cleanup = ExitStack()
     try:
-        staging = Path(tempfile.mkdtemp(prefix=".cgdsl-staging-", dir=root))
+        staging = cleanup.enter_context(staging_folder(root))
     except OSError as exc:
         raise ExportError(f"cannot write into {out_dir}: {exc.strerror or exc}") from None
     reports: list[dict[str, Any]] = []
@@ -113,7 +118,7 @@ def write_all(
             result.written.clear()
         raise
     finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        cleanup.close()
     return reports
 
 

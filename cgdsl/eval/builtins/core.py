@@ -539,6 +539,9 @@ def check_export_name(name: str) -> str:
                           "the output folder, give a relative name")
     if any(part == ".." for part in path.parts):
         raise ExportError(f"export name {show(name)} leaves the output folder (`..`)")
+    if any(part.startswith(".cgdsl-staging-") for part in path.parts):
+        raise ExportError(f"export name {show(name)}: `.cgdsl-staging-*` names are cgdsl's "
+                          "staging folders (removed by the next build)")
     suffixes = _export_suffixes()
     if path.suffix.lower() not in suffixes:
         known = ", ".join(sorted(suffixes))
