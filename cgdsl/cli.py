@@ -24,6 +24,7 @@ from typing import Any
 
 import cgdsl
 from cgdsl.errors import CgdslError
+from cgdsl.terminal import for_stream
 
 EXIT_OK = 0
 EXIT_MODEL = 1
@@ -161,7 +162,12 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _err(text: str) -> None:
-    print(text, file=sys.stderr)
+    print(for_stream(text, sys.stderr), file=sys.stderr)
+
+
+def _out(text: str) -> None:
+    """A line on stdout (script text in it is escaped on a terminal)."""
+    print(for_stream(text, sys.stdout), flush=True)
 
 
 def _print_warnings(result: Any) -> None:
@@ -176,7 +182,7 @@ def _print_warnings(result: Any) -> None:
 
 def _print_echo(echo: Any) -> None:
     where = f"{echo.span.file}:{echo.span.line}: " if echo.span else ""
-    print(f"{where}echo: {echo.text}", flush=True)
+    _out(f"{where}echo: {echo.text}")
 
 
 @contextmanager
@@ -195,7 +201,10 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
 
     columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                MofNCompleteColumn())
-    with Progress(*columns, transient=True, console=Console(stderr=True)) as progress:
+    # stdout is redirected above the bar only when it is that terminal too: into a pipe
+    # or a file, echo lines must reach it (rich sent them to the terminal instead)
+    with Progress(*columns, transient=True, console=Console(stderr=True),
+                  redirect_stdout=sys.stdout.isatty()) as progress:
         task = progress.add_task(label, total=total)
 
         def advance(desc: str) -> None:
@@ -269,7 +278,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
     if not args.quiet and code == EXIT_OK:
         for r in results:
             passed = sum(1 for a in r.assertions if a.passed)
-            print(f"ok: {r.file} ({passed} assertion{'s' if passed != 1 else ''} passed, "
+            _out(f"ok: {r.file} ({passed} assertion{'s' if passed != 1 else ''} passed, "
                   f"{len(r.exports)} export{'s' if len(r.exports) != 1 else ''})")
     return code
 
@@ -309,7 +318,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
                 _err(render_warning(w.message, w.span, r.sources))
     if not args.quiet:
         for rep in reports:
-            print(f"wrote {rep['path']}")
+            _out(f"wrote {rep['path']}")
         if not reports:
             print("nothing to write: the scripts export nothing")
     if args.report:
