@@ -43,6 +43,7 @@ from cgdsl.errors import (
     SyntaxError_,
 )
 from cgdsl.eval import registry
+from cgdsl.eval.file_policy import refuse_hard_links
 from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
 from cgdsl.grammar import ast
@@ -408,6 +409,7 @@ class Interpreter:
                 "scripts may only read files in their own folder or below")
         if must_exist and not resolved.is_file():
             raise ImportFailed(f"no such file: {path} (looked in {base})", span)
+        refuse_hard_links(resolved, path, span)
         return resolved
 
     def record_export(self, value: Any, name: str, options: dict[str, Any], span: Span) -> None:
