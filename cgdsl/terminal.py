@@ -30,7 +30,12 @@ def escape_controls(text: str) -> str:
 
 
 def for_stream(text: str, stream: TextIO) -> str:
-    """``text`` escaped when ``stream`` is a terminal, unchanged otherwise."""
+    """``text`` escaped when ``stream`` is a terminal, unchanged otherwise.
+
+    A stream that rich's progress display redirected is judged by the file behind it
+    (rich 13.0 answered ``isatty()`` False for it).
+    """
+    stream = getattr(stream, "rich_proxied_file", stream)
     try:
         tty = stream.isatty()
     except (AttributeError, ValueError, OSError):
