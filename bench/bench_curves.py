@@ -1,6 +1,6 @@
 """Benchmark: corner cutting of a closed 1,000-vertex polygon to >= 1 M points.
 
-Prints output points per second for cgdsl.kernel.curves.corner_cut with constant
+Prints output points per second for cgdsl.kernel.curves.corner_cutting.corner_cut with constant
 parameters (Chaikin), with a vectorized per-vertex callable schedule (k, i) -> array, and
 with a scalar-only callable (the per-vertex fallback), and for two peers measured in the
 same run on the same number of output points:
@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from timing import best_time
 
 from cgdsl.errors import CgdslWarning
-from cgdsl.kernel.curves import corner_cut
+from cgdsl.kernel.curves.corner_cutting import corner_cut
 
 
 def python_loop(points: np.ndarray, levels: int, lam: float, mu: float) -> list:
@@ -124,7 +124,7 @@ def sample_closed(p: np.ndarray, spacing: float) -> np.ndarray:
 def levels_table(seed: int = 1, tol: float = 1e-3) -> None:
     """Levels asked for by (18.2.12), by the measured rule, and actually needed (the
     smallest level whose distance to a polygon 7 levels finer is <= tol)."""
-    from cgdsl.kernel.curves import corner_cut_result
+    from cgdsl.kernel.curves.corner_cutting import corner_cut_result
 
     rng = np.random.default_rng(seed)
     poly = rng.normal(size=(8, 2))

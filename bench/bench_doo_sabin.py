@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.refine import clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -39,7 +39,7 @@ SCHEMES = ("catmull-clark", "doo-sabin", "affine-frame")
 
 
 def _ensure_affine_frame() -> None:
-    import cgdsl.kernel.affine_frame  # noqa: F401  (registers "affine-frame")
+    import cgdsl.kernel.subdivision.affine_frame  # noqa: F401  (registers "affine-frame")
 
 
 def grid(nx: int, ny: int) -> tuple[np.ndarray, list[list[int]]]:

@@ -2,7 +2,7 @@
 
 Pairs of 16 x 16-pole bicubic B-spline surfaces (wavy height fields, one tilted so they
 cross), and two Catmull-Clark limit surfaces (their exact bicubic patches from
-cgdsl.kernel.patches). For every pair the same surfaces go to cgdsl's subdivision
+cgdsl.kernel.patches.exact). For every pair the same surfaces go to cgdsl's subdivision
 (11.7.1) and affine-frame marching (11.11 + 11.12) strategies and to OCCT's
 GeomAPI_IntSS in the same run; the table gives the times, the ratios to OCCT, the curves
 found, and the largest distance of our points to both surfaces (measured by OCCT).
@@ -27,8 +27,8 @@ from isect_shapes import (  # noqa: E402  (test helpers: shapes and OCCT convert
 )
 from test_intersect_surfaces import densify  # noqa: E402
 
-from cgdsl.kernel.bspline import BSplineSurface  # noqa: E402
-from cgdsl.kernel.intersect_surfaces import intersect_surfaces  # noqa: E402
+from cgdsl.kernel.bspline.splines import BSplineSurface  # noqa: E402
+from cgdsl.kernel.intersection.surfaces import intersect_surfaces
 
 
 def occ_run(pairs, tol: float) -> tuple[float, int, list[np.ndarray]]:
@@ -93,7 +93,7 @@ def ours(pairs, tol, method, occ_lines):
 def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
     """Exact bicubic patches of two Catmull-Clark surfaces: a wavy sheet and a tilted one."""
     from cgdsl.kernel import patches
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     def sheet(n, z_of):
         i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")

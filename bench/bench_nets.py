@@ -23,9 +23,9 @@ import scipy.sparse as sp
 from scipy.interpolate import BSpline
 from timing import best_time
 
-from cgdsl.kernel.affine_frame import affine_frame
-from cgdsl.kernel.nets import cut_net, make_net, net_topology, planar_quad_net
-from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.affine_frame import affine_frame
+from cgdsl.kernel.subdivision.nets import cut_net, make_net, net_topology, planar_quad_net
+from cgdsl.kernel.subdivision.refine import clear_cache, refine_levels, subdivide_points
 
 
 def bench_nets() -> None:

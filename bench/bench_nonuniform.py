@@ -1,8 +1,8 @@
 """Benchmark: non-uniform Catmull-Clark / Doo-Sabin against the uniform schemes.
 
 The same 16 x 8 torus cage (closed, all quads), levels 5-7, random knot intervals in
-[0.5, 2], compared with the uniform scheme (cgdsl.kernel.catmull_clark / doo_sabin via
-cgdsl.kernel.refine) measured in the same run. Each figure is the best of a few cold runs
+[0.5, 2], compared with the uniform scheme (cgdsl.kernel.subdivision.catmull_clark / doo_sabin via
+cgdsl.kernel.subdivision.refine) measured in the same run. Each figure is the best of a few cold runs
 (caches cleared): building the refinement matrices of all levels and applying them to the
 points. A second table times the cached case (matrices reused, only S @ X), and a third
 the rational NU Catmull-Clark (homogeneous 4D points).
@@ -18,9 +18,9 @@ import sys
 import numpy as np
 from timing import best_time_and_result
 
-from cgdsl.kernel import nonuniform as nu
-from cgdsl.kernel.refine import Tags, clear_cache, refine_levels, subdivide_points
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision import nonuniform as nu
+from cgdsl.kernel.subdivision.refine import Tags, clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 QUICK = "--quick" in sys.argv
 LEVELS = (5, 6) if QUICK else (5, 6, 7)

@@ -19,7 +19,7 @@ import numpy as np
 
 from cgdsl.geometry.step_exact import export_step, solid_to_brep, surface_to_brep
 from cgdsl.geometry.step_faceted import write_step_shape
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
 
 

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 from timing import fresh_peak_memory_mb
 
-from cgdsl.kernel.refine import clear_cache, refine_levels, subdivide_points
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.refine import clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 HERE = Path(__file__).resolve().parent
 

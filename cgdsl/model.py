@@ -71,7 +71,7 @@ class ControlMesh:
 
     Attributes:
         vertices: (V, 3) float, Cartesian.
-        topology: a :class:`cgdsl.kernel.topology.Topology`.
+        topology: a :class:`cgdsl.kernel.subdivision.topology.Topology`.
         weights: (V,) float rational weights, or None (all 1).
         crease_edges: (k, 2) int vertex pairs; crease_sharpness (k,) float (inf = sharp).
         corner_vertices: (m,) int; corner_sharpness (m,) float (inf = sharp).

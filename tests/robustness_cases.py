@@ -523,7 +523,7 @@ SCHEME_CALLS = [
     'edge_loop(X, [0, 1])', "select_edges(X, (a, b) -> true)",
 ]
 # None left out of the STEP sweep: high-valence cages (fan40, ngon) used to need more than
-# the sweep's 4 GB while fitting; cgdsl.kernel.patches now refuses them up front.
+# the sweep's 4 GB while fitting; cgdsl.kernel.patches.exact now refuses them up front.
 STEP_TOO_HEAVY: set[str] = set()
 # Exact STEP (patch extraction, fitting, sewing) of the odd cages' surfaces.
 STEP_CALLS = [

@@ -387,8 +387,8 @@ def test_subdivide_to_step_uses_tol_as_export_tolerance(tmp_path: Path) -> None:
     import numpy as np
 
     from cgdsl.geometry.step_faceted import read_step, shape_is_valid, shape_volume
-    from cgdsl.kernel.refine import refine_levels, subdivide_points
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     cage = tmp_path / "cube.obj"
     cage.write_text(CUBE_OBJ)

@@ -26,9 +26,9 @@ def _limit_points() -> np.ndarray:
 
     Limit positions of a level-7 refinement (spacing ~ 1/128, finer than the fit's own
     samples) within 0.02 of a corner's limit point."""
-    from cgdsl.kernel.limit import limit_positions
-    from cgdsl.kernel.refine import refine_levels, subdivide_points
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.limit import limit_positions
+    from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     lines = CUBE_OBJ.splitlines()
     pts = np.array([[float(x) for x in s.split()[1:4]] for s in lines if s.startswith("v ")])

@@ -448,7 +448,7 @@ CUBE_POINTS = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1],
                                    [[0, 1, 2], [0, 1, 3], [0, 1, 4]], [["a", 1, 2]]])
 def test_topology_refuses_bad_faces(faces: list) -> None:
     from cgdsl.errors import TopologyError
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     with pytest.raises(TopologyError):
         topology_from_faces(faces=faces)
@@ -462,7 +462,7 @@ def test_schemes_refuse_broken_cages_built_in_python(scheme: str) -> None:
     import cgdsl.eval.builtins  # noqa: F401  (registers the schemes)
     from cgdsl.errors import KernelError
     from cgdsl.eval import surfaces
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
     from cgdsl.model import ControlMesh, frozen_array
 
     topology = topology_from_faces(faces=CUBE_FACES)

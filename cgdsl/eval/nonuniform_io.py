@@ -31,10 +31,9 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import GeometryError, ImportFailed, ParameterError
-from cgdsl.eval.surfaces import register_scheme
-from cgdsl.kernel import nonuniform as nu
-from cgdsl.kernel.nonuniform_shapes import weld_zero_edges
-from cgdsl.kernel.topology import Topology
+from cgdsl.kernel.subdivision import nonuniform as nu
+from cgdsl.kernel.subdivision.nonuniform_shapes import weld_zero_edges
+from cgdsl.kernel.subdivision.topology import Topology
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
 __all__ = [
@@ -170,7 +169,7 @@ def nu_surface(
         knots: a ``{"i,j": d}`` mapping, a JSON path or an interval array; None uses the
             cage's ``knot_intervals`` (or all 1).
         weld: merge the vertices joined by zero-length edges in the output (see
-            :func:`cgdsl.kernel.nonuniform_shapes.weld_zero_edges`); False keeps the
+            :func:`cgdsl.kernel.subdivision.nonuniform_shapes.weld_zero_edges`); False keeps the
             refined control mesh with its fine intervals (to subdivide it further).
     """
     if limit:
@@ -243,32 +242,13 @@ NU_REFUSED = {
 }
 
 
-def _cc_run(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
+def run_nu_catmull_clark(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
             limit: bool = False, weld: bool = True) -> Surface:
     return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
                       weld=weld)
 
 
-def _ds_run(cage: ControlMesh, levels: int, boundary: str = "chaikin", knots: Any = None,
+def run_nu_doo_sabin(cage: ControlMesh, levels: int, boundary: str = "chaikin", knots: Any = None,
             limit: bool = False, weld: bool = True) -> Surface:
     return nu_surface(cage, nu.NU_DS, levels, boundary=boundary, knots=knots, limit=limit,
                       weld=weld)
-
-
-register_scheme(
-    nu.NU_CC,
-    _cc_run,
-    "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
-    "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
-    "creases; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "weld"),
-    refused=NU_REFUSED,
-)
-register_scheme(
-    nu.NU_DS,
-    _ds_run,
-    "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
-    "boundary=chaikin|none, weld (default true); OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "weld"),
-    refused=NU_REFUSED,
-)

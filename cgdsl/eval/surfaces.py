@@ -18,7 +18,7 @@ default) is dropped for schemes without boundary options; other values are an er
 them.
 
 This module also converts a cage's tags (crease edges as vertex pairs, corner vertices)
-into the kernel's per-edge / per-vertex :class:`cgdsl.kernel.refine.Tags`, naming the
+into the kernel's per-edge / per-vertex :class:`cgdsl.kernel.subdivision.refine.Tags`, naming the
 pair that is not an edge of the cage.
 """
 
@@ -33,9 +33,11 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
-from cgdsl.kernel.catmull_clark import BOUNDARY_OPTIONS
-from cgdsl.kernel.limit import limit_frames
-from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
+from cgdsl.eval import nonuniform_io
+from cgdsl.kernel.subdivision.catmull_clark import BOUNDARY_OPTIONS
+from cgdsl.kernel.subdivision.limit import limit_frames
+from cgdsl.kernel.subdivision.nonuniform import NU_CC, NU_DS
+from cgdsl.kernel.subdivision.refine import Tags, refine_levels, subdivide_points
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
 __all__ = [
@@ -95,9 +97,6 @@ def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Su
         ParameterError: unknown scheme or option, bad levels.
         BudgetError: the output would exceed the memory budget (before allocating).
     """
-    if scheme not in SCHEMES:
-        # Schemes of other areas register when their module is imported; make sure they are.
-        import cgdsl.eval.nonuniform_io  # noqa: F401
     if scheme not in SCHEMES:
         import difflib
 
@@ -355,7 +354,7 @@ def _dual_to_tolerance(
     midpoints: bool,
 ) -> tuple[Any, np.ndarray, int, float]:
     """Refine a dual scheme level by level until the distance bound of every vertex to
-    the limit surface (:func:`cgdsl.kernel.limit_bounds.vertex_limit_bound`, from the
+    the limit surface (:func:`cgdsl.kernel.subdivision.limit_bounds.vertex_limit_bound`, from the
     exact face limit points) is <= tol, within MAX_TOL_LEVELS and the vertex budget.
 
     ``step(topo, pts, level) -> (topo, pts)`` does one level; ``limits(topo, pts) ->
@@ -363,7 +362,7 @@ def _dual_to_tolerance(
     boundary edge symmetrically (see :func:`_boundary_limit_points`). Returns (topo,
     pts, levels, bound reached).
     """
-    from cgdsl.kernel.limit_bounds import vertex_limit_bound
+    from cgdsl.kernel.subdivision.limit_bounds import vertex_limit_bound
 
     cap = max(done, MAX_TOL_LEVELS)
     previous = math.inf
@@ -426,7 +425,7 @@ def _boundary_limit_points(topo: Any, pts: np.ndarray, midpoints: bool) -> np.nd
 
 
 def _ds_run(cage: ControlMesh, levels: int, tol: float | None = None) -> Surface:
-    from cgdsl.kernel.doo_sabin import doo_sabin_limit_points
+    from cgdsl.kernel.subdivision.doo_sabin import doo_sabin_limit_points
 
     x = _check_cage(cage, "doo-sabin")
     tags = cage_tags(cage)
@@ -477,13 +476,13 @@ register_scheme(
 
 
 # --------------------------------------------------------------------------------------
-# Affine-frame cutting (section 18.5; kernel: cgdsl.kernel.affine_frame, nets area)
+# Affine-frame cutting (section 18.5; kernel: cgdsl.kernel.subdivision.affine_frame, nets area)
 # --------------------------------------------------------------------------------------
 
 
 def _af_run(cage: ControlMesh, levels: int, mu: float | None = None,
             lam: float | None = None, tol: float | None = None) -> Surface:
-    from cgdsl.kernel.affine_frame import affine_frame
+    from cgdsl.kernel.subdivision.affine_frame import affine_frame
 
     x = _check_cage(cage, "affine-frame")
     tags = cage_tags(cage)
@@ -523,7 +522,7 @@ def _af_to_tolerance(cage: ControlMesh, pts: np.ndarray, levels: int, mu: Any, l
     """Affine-frame cutting of ``cage`` (homogeneous ``pts``) to ``tol``, at least
     ``levels`` levels (see :func:`_dual_to_tolerance`); the face limits are Theorem
     18.5.1's (per-corner ratios: the fixed vector of each face's matrix)."""
-    from cgdsl.kernel.affine_frame import affine_frame, corner_ratios, face_limit_points
+    from cgdsl.kernel.subdivision.affine_frame import affine_frame, corner_ratios, face_limit_points
 
     scalar = np.ndim(mu) == 0 and (lam is None or np.ndim(lam) == 0)
     if scalar:
@@ -565,4 +564,23 @@ register_scheme(
     "vertex's distance to the limit, from the face limits of Theorem 18.5.1, is <= tol)",
     options=("mu", "lam", "tol"),
     refused={"limit": AF_LIMIT_REFUSAL, "boundary": AF_BOUNDARY_REFUSAL},
+)
+
+# The non-uniform schemes (18.7): their cage handling lives in cgdsl.eval.nonuniform_io.
+register_scheme(
+    NU_CC,
+    nonuniform_io.run_nu_catmull_clark,
+    "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
+    "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
+    "creases; OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "weld"),
+    refused=nonuniform_io.NU_REFUSED,
+)
+register_scheme(
+    NU_DS,
+    nonuniform_io.run_nu_doo_sabin,
+    "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
+    "boundary=chaikin|none, weld (default true); OBJ weights make it rational (18.7)",
+    options=("boundary", "knots", "weld"),
+    refused=nonuniform_io.NU_REFUSED,
 )

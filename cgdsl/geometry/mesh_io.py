@@ -36,7 +36,7 @@ import numpy as np
 from cgdsl.errors import BudgetError, CgdslWarning, ExportError, ImportFailed, TopologyError
 from cgdsl.geometry.files import atomic_writer
 from cgdsl.geometry.meshes import as_triangles, polygon_faces_to_triangles
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Solid, Surface, frozen_array
 
 __all__ = ["read_mesh", "write_mesh", "read_obj", "read_off", "read_stl", "SHARPNESS_INFINITE"]

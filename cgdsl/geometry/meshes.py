@@ -218,7 +218,7 @@ def merge_coplanar_triangles(
     with the longest shared side, and an edge is merged when both of its triangles
     propose it; merged triangles drop out until no proposal is mutual.
     """
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     P = np.asarray(vertices, dtype=np.float64)
     T = np.asarray(triangles, dtype=np.int64)

@@ -1,6 +1,6 @@
 """Exact STEP: subdivision limit surfaces as B-spline faces, sewn solids, BRep booleans.
 
-The kernel (:mod:`cgdsl.kernel.patches`) gives clamped B-spline patches: exact ones for
+The kernel (:mod:`cgdsl.kernel.patches.exact`) gives clamped B-spline patches: exact ones for
 the regular regions (packed into few large faces) and fitted ones, within ``tol`` of the
 true limit, for the faces next to extraordinary vertices. This adapter turns them into
 ``Geom_BSplineSurface`` faces, sews them into one shell (a closed cage gives a closed,
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import ExportError, KernelError
-from cgdsl.kernel.patches import (
+from cgdsl.kernel.patches.exact import (
     BSplinePatch,
     LimitPatches,
     catmull_clark_limit_patches,
@@ -160,9 +160,9 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
-    from cgdsl.geometry.step_faceted import _init_occt, shape_is_valid
+    from cgdsl.geometry.step_faceted import init_occt, shape_is_valid
 
-    _init_occt()
+    init_occt()
     sewing = BRepBuilderAPI_Sewing(sew_tol)
     for p in patches:
         sewing.Add(_face(patch_to_occ(p), sew_tol * 1e-2))
@@ -243,8 +243,8 @@ def surface_patches(surface: Surface, tol: float | None = None) -> LimitPatches:
 def _nu_patches(surface: Surface, tol: float | None) -> LimitPatches:
     """Non-uniform (possibly rational) Catmull-Clark: exact NU bicubic patches on the
     tensor-product regions, fitted ones elsewhere with an *estimated* deviation (no
-    closed-form NU limit points; see :mod:`cgdsl.kernel.patches_nu`)."""
-    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
+    closed-form NU limit points; see :mod:`cgdsl.kernel.patches.nonuniform`)."""
+    from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
 
     cage = surface.cage
     intervals = (cage.knot_intervals or {}).get("edge")
@@ -264,7 +264,7 @@ def _nu_patches(surface: Surface, tol: float | None) -> LimitPatches:
 def _nu_tensor_only(surface: Surface, intervals, boundary: str) -> LimitPatches:
     """Tagged NU cages (boundary corners): exact tensor regions only, else refused (the
     fitter does not follow the corner rule)."""
-    from cgdsl.kernel.patches import catmull_clark_patches
+    from cgdsl.kernel.patches.exact import catmull_clark_patches
 
     cage = surface.cage
     if intervals is None:
@@ -637,7 +637,7 @@ def curve_to_occ(curve: Any) -> Any:
     from OCP.TColgp import TColgp_Array1OfPnt
     from OCP.TColStd import TColStd_Array1OfReal
 
-    from cgdsl.kernel.patches import clamp_knots
+    from cgdsl.kernel.patches.exact import clamp_knots
 
     pts = np.asarray(_attr(curve, ("points", "control_points", "poles")), dtype=float)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):

@@ -46,7 +46,7 @@ FIXED_TIME_STAMP = "2000-01-01T00:00:00"
 _initialised = False
 
 
-def _init_occt() -> None:
+def init_occt() -> None:
     """Silence OCCT's console output and set the writer statics once per process.
 
     The statics exist only after the STEP controller is initialised; setting them before
@@ -85,7 +85,7 @@ def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool =
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS_Shell, TopoDS_Solid
 
-    _init_occt()
+    init_occt()
     n_tri = len(triangles)
     if n_tri > MAX_FACETED_TRIANGLES:
         raise ExportError(
@@ -164,7 +164,7 @@ def polylines_to_occ(polylines: list[tuple[np.ndarray, bool]]) -> Any:
     from OCP.gp import gp_Pnt
     from OCP.TopoDS import TopoDS_Compound
 
-    _init_occt()
+    init_occt()
     builder = BRep_Builder()
     compound = TopoDS_Compound()
     builder.MakeCompound(compound)
@@ -190,7 +190,7 @@ def write_step_shape(shape: Any, path: pathlib.Path, name: str = "part") -> dict
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
     from OCP.TCollection import TCollection_HAsciiString
 
-    _init_occt()
+    init_occt()
     writer = STEPControl_Writer()
     if writer.Transfer(shape, STEPControl_AsIs) != IFSelect_RetDone:
         raise ExportError("OCCT could not translate the shape to STEP")
@@ -223,7 +223,7 @@ def read_step(path: pathlib.Path) -> Any:
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_Reader
 
-    _init_occt()
+    init_occt()
     reader = STEPControl_Reader()
     if reader.ReadFile(str(path)) != IFSelect_RetDone:
         raise ExportError(f"OCCT cannot read {path}")

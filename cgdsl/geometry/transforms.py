@@ -184,7 +184,7 @@ def _transformed_curve(curve: Any, m: np.ndarray, dim: int) -> Any:
     affinely invariant, so transforming the control points transforms the curve exactly."""
     if curve is None:
         return None
-    from cgdsl.kernel.bspline import BSplineCurve
+    from cgdsl.kernel.bspline.splines import BSplineCurve
 
     if not isinstance(curve, BSplineCurve):
         return None  # unknown kind of curve: drop it rather than lie
@@ -201,7 +201,7 @@ def _reversed_faces(mesh: ControlMesh) -> ControlMesh:
     sorted order are the same. Per-corner data cannot follow a reversal (a corner's
     outgoing edge becomes its incoming one), so meshes carrying it are refused.
     """
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     per_corner = [k for k in (mesh.knot_intervals or {}) if k != "edge"]
     if per_corner or mesh.face_params:

@@ -9,8 +9,8 @@ Public names are re-exported here as the modules land.
 __all__: list[str] = []
 
 # Rectangular nets (18.3, 18.4) and affine-frame cutting (18.5).
-from cgdsl.kernel.affine_frame import affine_frame, face_limit_points  # noqa: E402
-from cgdsl.kernel.nets import (  # noqa: E402
+from cgdsl.kernel.subdivision.affine_frame import affine_frame, face_limit_points  # noqa: E402
+from cgdsl.kernel.subdivision.nets import (  # noqa: E402
     RectNet,
     cut_net,
     make_net,
@@ -32,19 +32,19 @@ __all__ += [
 
 # Corner-cutting curves (18.1, 18.2) and knot-interval B-spline curve subdivision
 # (18.6.1, 18.7.1).
-from cgdsl.kernel.curves import (  # noqa: E402
+from cgdsl.kernel.curves.corner_cutting import (  # noqa: E402
     CutResult,
     chaikin,
     corner_cut,
     corner_cut_result,
 )
-from cgdsl.kernel.curves import limit_points as curve_limit_points  # noqa: E402
-from cgdsl.kernel.knot_curves import (  # noqa: E402
+from cgdsl.kernel.curves.corner_cutting import limit_points as curve_limit_points  # noqa: E402
+from cgdsl.kernel.curves.knot_curves import (  # noqa: E402
     KnotCurve,
     knot_curve,
     subdivide_knot_curve,
 )
-from cgdsl.kernel.knot_curves import to_bspline as knot_curve_to_bspline  # noqa: E402
+from cgdsl.kernel.curves.knot_curves import to_bspline as knot_curve_to_bspline  # noqa: E402
 
 __all__ += [
     "CutResult",
@@ -60,22 +60,20 @@ __all__ += [
 
 # B-spline / Bezier curves and surfaces (11.1, 11.2), flatness (11.3-11.5, 11.9) and
 # intersection (11.6-11.8, 11.10-11.12).
-from cgdsl.kernel.bspline import (  # noqa: E402
+from cgdsl.kernel.bspline.splines import (  # noqa: E402
     BSplineCurve,
     BSplineSurface,
     bezier_curve,
     bezier_surface,
 )
-from cgdsl.kernel.intersect import (  # noqa: E402
+from cgdsl.kernel.intersection.curve_curve import (  # noqa: E402
     CurveIntersection,
     IntersectionCurve,
     SurfaceIntersection,
     intersect_curves,
 )
-from cgdsl.kernel.intersect_surfaces import (  # noqa: E402
-    intersect_surface_plane,
-    intersect_surfaces,
-)
+from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane
+from cgdsl.kernel.intersection.surfaces import intersect_surfaces
 
 __all__ += [
     "BSplineCurve",
@@ -91,19 +89,14 @@ __all__ += [
 ]
 
 # Subdivision machinery, Catmull-Clark, Doo-Sabin and their limits (18.6). The function
-# refine() is not re-exported here: the name would shadow the module cgdsl.kernel.refine.
-from cgdsl.kernel.catmull_clark import catmull_clark_step  # noqa: E402
-from cgdsl.kernel.doo_sabin import doo_sabin_limit_points, doo_sabin_step  # noqa: E402
-from cgdsl.kernel.limit import limit_frames, limit_positions  # noqa: E402
-from cgdsl.kernel.limit_bounds import vertex_limit_bound  # noqa: E402
-from cgdsl.kernel.refine import (  # noqa: E402
-    Tags,
-    dual_split,
-    quad_split,
-    refine_levels,
-    stencil_table,
-    subdivide_points,
-)
+# refine() is not re-exported here: the name would shadow the module cgdsl.kernel.subdivision.refine.
+from cgdsl.kernel.subdivision.catmull_clark import catmull_clark_step  # noqa: E402
+from cgdsl.kernel.subdivision.doo_sabin import doo_sabin_limit_points, doo_sabin_step  # noqa: E402
+from cgdsl.kernel.subdivision.dual_split import dual_split
+from cgdsl.kernel.subdivision.limit import limit_frames, limit_positions  # noqa: E402
+from cgdsl.kernel.subdivision.limit_bounds import vertex_limit_bound  # noqa: E402
+from cgdsl.kernel.subdivision.quad_split import quad_split
+from cgdsl.kernel.subdivision.refine import Tags, refine_levels, stencil_table, subdivide_points
 
 __all__ += [
     "Tags",
@@ -121,7 +114,7 @@ __all__ += [
 ]
 
 # Non-uniform Catmull-Clark / Doo-Sabin with knot intervals, rational meshes (18.7).
-from cgdsl.kernel.nonuniform import (  # noqa: E402
+from cgdsl.kernel.subdivision.nonuniform import (  # noqa: E402
     NUStep,
     nu_catmull_clark_step,
     nu_doo_sabin_step,
@@ -129,7 +122,7 @@ from cgdsl.kernel.nonuniform import (  # noqa: E402
     nu_subdivide,
     rational_subdivide,
 )
-from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage  # noqa: E402
+from cgdsl.kernel.subdivision.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage  # noqa: E402
 
 __all__ += [
     "NUStep",
@@ -143,7 +136,7 @@ __all__ += [
 ]
 
 # Exact B-spline patches of limit surfaces (issue 7: exact STEP).
-from cgdsl.kernel.patches import (  # noqa: E402
+from cgdsl.kernel.patches.exact import (  # noqa: E402
     BSplinePatch,
     LimitPatches,
     PatchLayout,

@@ -13,9 +13,9 @@ from scipy.interpolate import BSpline
 from cgdsl.errors import CgdslError
 from cgdsl.eval.build import write_exports
 from cgdsl.eval.evaluator import evaluate_source
-from cgdsl.kernel.bspline import BSplineCurve
-from cgdsl.kernel.curves import corner_cut
-from cgdsl.kernel.knot_curves import knot_curve, subdivide_knot_curve
+from cgdsl.kernel.bspline.splines import BSplineCurve
+from cgdsl.kernel.curves.corner_cutting import corner_cut
+from cgdsl.kernel.curves.knot_curves import knot_curve, subdivide_knot_curve
 from cgdsl.model import Polygon, Solid
 
 PTS = [[0.0, 0.0], [4.0, 0.5], [5.0, 3.0], [2.0, 4.5], [-1.0, 2.5]]

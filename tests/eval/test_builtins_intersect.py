@@ -8,7 +8,7 @@ import pytest
 
 from cgdsl.errors import CgdslError
 from cgdsl.eval.evaluator import evaluate_source
-from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
+from cgdsl.kernel.bspline.splines import BSplineCurve, BSplineSurface
 from cgdsl.model import Polygon
 
 
@@ -90,8 +90,8 @@ def test_catmull_clark_section_near_a_corner_meets_the_callers_tol() -> None:
     from OCP.gp import gp_Pnt
 
     from cgdsl.kernel import patches
-    from cgdsl.kernel.limit import limit_positions
-    from cgdsl.kernel.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.subdivision.limit import limit_positions
+    from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
 
     cage_src = "cage = box_cage(size=[4, 4, 4], divisions=[1, 1, 1]); s = catmull_clark(cage);"
     cage = names(cage_src)["s"].cage
@@ -435,7 +435,7 @@ def test_doo_sabin_section_keeps_the_irregular_regions() -> None:
     from OCP.gp import gp_Pnt
 
     from cgdsl.kernel import patches
-    from cgdsl.kernel.refine import refine_levels, subdivide_points
+    from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
 
     src = "cage = box_cage(size=[4, 4, 4], divisions=[2, 2, 2]); s = doo_sabin(cage, levels=2);"
     res = evaluate_source(src + "cut = section(s, plane(normal=[1,1,1], offset=2.3), tol=1e-3);")

@@ -9,7 +9,7 @@ import pytest
 
 from cgdsl.errors import CgdslError
 from cgdsl.eval.evaluator import evaluate_source
-from cgdsl.kernel.nets import RectNet, cut_net, make_net
+from cgdsl.kernel.subdivision.nets import RectNet, cut_net, make_net
 from cgdsl.model import ControlMesh, Surface
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,8 +12,8 @@ from cgdsl.errors import CgdslError, ImportFailed, ParameterError
 from cgdsl.eval import nonuniform_io as nio
 from cgdsl.eval import surfaces
 from cgdsl.eval.evaluator import evaluate_source
-from cgdsl.kernel import nonuniform as nu
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision import nonuniform as nu
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
 
 CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
@@ -77,7 +77,7 @@ def test_edge_loop_and_edges_across_make_a_crease_ring():
 
     from scipy.spatial import cKDTree
 
-    from cgdsl.kernel.knot_curves import cubic_step, uniform_cubic_step
+    from cgdsl.kernel.curves.knot_curves import cubic_step, uniform_cubic_step
 
     k = n["k"]
     rng = np.random.default_rng(7)

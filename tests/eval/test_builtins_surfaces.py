@@ -80,7 +80,7 @@ def fine_vertex_normals(cage: ControlMesh, levels: int, extra: int, weights=None
     """Normals of the surface refined ``extra`` more levels, at the descendants of the
     level-``levels`` vertices: the sum of the (projected) face normals around each
     descendant (symmetric one-rings: the error falls ~4-fold per level)."""
-    from cgdsl.kernel.refine import refine_levels
+    from cgdsl.kernel.subdivision.refine import refine_levels
 
     t = cage.topology
     steps = refine_levels(t, "catmull-clark", levels + extra)
@@ -294,8 +294,8 @@ g = grid_cage([for (i = [0 : 4]) [for (j = [0 : 3]) [i, j, 0.4 * sin(70 * i * j)
 
 def _finer(cage, scheme, levels, weights=None, **kw):
     """The cage refined ``levels`` times, straight from the kernel (projected)."""
-    from cgdsl.kernel.affine_frame import affine_frame
-    from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
+    from cgdsl.kernel.subdivision.affine_frame import affine_frame
+    from cgdsl.kernel.subdivision.refine import Tags, refine_levels, subdivide_points
 
     X = np.asarray(cage.vertices, dtype=float)
     if weights is not None:
@@ -324,9 +324,9 @@ def test_dual_tol_bounds_the_distance_to_a_much_finer_level(name, scheme, kw):
     met the bound (the depth is the least one)."""
     import dataclasses
 
-    from cgdsl.kernel.affine_frame import face_limit_points
-    from cgdsl.kernel.doo_sabin import doo_sabin_limit_points
-    from cgdsl.kernel.limit_bounds import vertex_limit_bound
+    from cgdsl.kernel.subdivision.affine_frame import face_limit_points
+    from cgdsl.kernel.subdivision.doo_sabin import doo_sabin_limit_points
+    from cgdsl.kernel.subdivision.limit_bounds import vertex_limit_bound
 
     cage = run(BUMPY)[name]
     weights = None
@@ -360,7 +360,7 @@ def test_dual_tol_bounds_the_distance_to_a_much_finer_level(name, scheme, kw):
 def test_affine_frame_tol_with_per_corner_ratios_is_the_kernels_refinement():
     """Per-corner ratios are carried to the fine corners as the kernel does: the tol
     output equals affine_frame at the same depth."""
-    from cgdsl.kernel.affine_frame import affine_frame
+    from cgdsl.kernel.subdivision.affine_frame import affine_frame
 
     cage = run(BUMPY)["c"]
     mu = np.random.default_rng(4).uniform(0.15, 0.3, cage.topology.n_corners)

@@ -336,7 +336,7 @@ def test_huge_array_results_are_refused_not_materialized() -> None:
 
 
 def test_model_member_table() -> None:
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
     from cgdsl.model import ControlMesh, frozen_array
 
     @builtin("_t_mesh")

@@ -157,7 +157,7 @@ def test_dxf_writes_exact_splines(tmp_path):
     import ezdxf
     from scipy.interpolate import BSpline
 
-    from cgdsl.kernel.bspline import BSplineCurve
+    from cgdsl.kernel.bspline.splines import BSplineCurve
 
     knots = [0, 0, 0, 0.3, 0.7, 1, 1, 1]
     ctrl = [[0, 0], [1, 2], [3, 3], [4, 1], [6, 0]]

@@ -6,7 +6,7 @@ import numpy as np
 import trimesh
 
 from cgdsl.geometry.meshes import polygon_faces_to_triangles
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 
 def _areas(p: np.ndarray, t: np.ndarray) -> np.ndarray:

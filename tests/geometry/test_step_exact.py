@@ -29,8 +29,8 @@ from step_readback import (
 
 from cgdsl.errors import ExportError
 from cgdsl.geometry.step_exact import export_step
-from cgdsl.kernel.refine import refine_levels
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.refine import refine_levels
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
 pytest.importorskip("OCP")
@@ -219,7 +219,7 @@ def test_reports_are_plain_data(tmp_path):
 
 def test_rational_torus_step_faces_lie_on_the_torus(tmp_path):
     from cgdsl.geometry.step_exact import exact_volume
-    from cgdsl.kernel.nonuniform_shapes import nurbs_torus_cage
+    from cgdsl.kernel.subdivision.nonuniform_shapes import nurbs_torus_cage
 
     R, r = 30.0, 10.0
     c = nurbs_torus_cage(R, r)
@@ -250,7 +250,7 @@ def test_deviation_holds_next_to_extraordinary_points(tmp_path):
 def test_polygon_with_exact_curve_becomes_a_bspline_edge(tmp_path):
     from scipy.interpolate import BSpline as SciBSpline
 
-    from cgdsl.kernel.bspline import BSplineCurve
+    from cgdsl.kernel.bspline.splines import BSplineCurve
     from cgdsl.model import Polygon
 
     rng = np.random.default_rng(2)
@@ -333,7 +333,7 @@ def test_regular_doo_sabin_torus_is_exact_biquadratic(tmp_path):
 
 
 def test_semi_sharp_crease_is_fitted_within_tol(tmp_path):
-    from cgdsl.kernel.refine import Tags
+    from cgdsl.kernel.subdivision.refine import Tags
 
     P, faces = torus_cage(12, 6)
     t = topology_from_faces(faces=faces)
@@ -373,7 +373,7 @@ def test_boolean_failure_is_reported_at_the_node_span(tmp_path):
 
 def test_rational_sphere_step_is_an_exact_solid(tmp_path):
     from cgdsl.geometry.step_exact import exact_volume
-    from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage
+    from cgdsl.kernel.subdivision.nonuniform_shapes import nurbs_sphere_cage
 
     R = 20.0
     c = nurbs_sphere_cage(R)

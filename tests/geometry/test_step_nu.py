@@ -13,8 +13,8 @@ import pytest
 from step_readback import distances, mesh_volume_area, read_faces, volume
 
 from cgdsl.geometry.step_exact import export_step
-from cgdsl.kernel.nonuniform import nu_refine
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.nonuniform import nu_refine
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
 
 pytest.importorskip("OCP")
@@ -123,7 +123,7 @@ def test_zero_interval_faces_without_area_get_no_patch(tmp_path):
     irregular ones are not fitted), both neighbours share the crease curve, and the rest
     is sewn into a solid without sliver faces."""
     from cgdsl.eval.evaluator import evaluate_file
-    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
+    from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
 
     root = __import__("pathlib").Path(__file__).resolve().parents[2]
     shell = evaluate_file(root / "models" / "crease_by_knots.cg").names["shell"]
@@ -164,7 +164,7 @@ def test_zero_ring_at_extraordinary_vertices_follows_the_refined_fin():
     from cgdsl.errors import CgdslWarning
     from cgdsl.eval.evaluator import evaluate_source
     from cgdsl.geometry.step_exact import patch_to_occ
-    from cgdsl.kernel.patches_nu import nu_catmull_clark_limit_patches
+    from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
 
     src = """
     base = box_cage(size = [20, 20, 14], divisions = [2, 2, 2]);

@@ -14,9 +14,9 @@ from step_readback import distances, mesh_volume_area, read_faces, torus_cage, v
 from test_step_exact import measured_edge_normal_jumps
 
 from cgdsl.geometry.step_exact import export_step
-from cgdsl.kernel.patches import catmull_clark_limit_patches, limit_positions_cc
-from cgdsl.kernel.refine import refine_levels
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.patches.exact import catmull_clark_limit_patches, limit_positions_cc
+from cgdsl.kernel.subdivision.refine import refine_levels
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
 
 pytest.importorskip("OCP")
@@ -147,7 +147,7 @@ def test_section_of_a_rational_cube(tmp_path):
 
     from cgdsl.eval.evaluator import evaluate_source
     from cgdsl.geometry.step_exact import patch_to_occ
-    from cgdsl.kernel.patches import catmull_clark_patches
+    from cgdsl.kernel.patches.exact import catmull_clark_patches
 
     lines = [f"v {x} {y} {z} {w}" for (x, y, z), w in zip(CUBE_V, CUBE_W)]
     lines += ["f " + " ".join(str(i + 1) for i in f) for f in CUBE_F]

@@ -121,7 +121,7 @@ def test_mirrored_cage_subdivides_to_the_mirrored_surface():
     from cgdsl.eval.surfaces import subdivide
     from cgdsl.geometry.meshes import to_solid
     from cgdsl.geometry.transforms import mirror, mirror_matrix
-    from cgdsl.kernel.topology import topology_from_faces
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
     from cgdsl.model import ControlMesh, frozen_array
 
     faces = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]

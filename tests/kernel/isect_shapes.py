@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
+from cgdsl.kernel.bspline.splines import BSplineCurve, BSplineSurface
 
 W = np.sqrt(0.5)
 # Unit circle as a 9-pole rational quadratic (four 90-degree arcs).

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cgdsl.kernel.topology import Topology, topology_from_faces
+from cgdsl.kernel.subdivision.topology import Topology, topology_from_faces
 
 
 def boehm_insert(P: np.ndarray, t: np.ndarray, x: float, k: int, p: int):

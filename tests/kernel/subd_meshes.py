@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from cgdsl.kernel.topology import Topology, topology_from_faces
+from cgdsl.kernel.subdivision.topology import Topology, topology_from_faces
 
 #: The unit cube; faces counter-clockwise seen from outside (positive volume).
 CUBE = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]

@@ -13,7 +13,7 @@ Script functions::
 
 ``poly`` is a polygon value (its own ``closed`` wins) or a list of points (``closed``
 says which). ``lam`` is the cut towards the previous vertex, ``mu`` towards the next,
-as fractions of the edges (kernel: :mod:`cgdsl.kernel.curves`). A parameter is a
+as fractions of the edges (kernel: :mod:`cgdsl.kernel.curves.corner_cutting`). A parameter is a
 number, a list with one entry per level (each a number or a list with one number per
 vertex of that level's polygon; later levels repeat the last entry, and a per-vertex list
 is inherited by the vertices cut from it), or a function ``(k, i) -> number`` of the level
@@ -52,8 +52,8 @@ import numpy as np
 
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, show
-from cgdsl.kernel import curves as kc
-from cgdsl.kernel import knot_curves as kk
+from cgdsl.kernel.curves import corner_cutting as kc
+from cgdsl.kernel.curves import knot_curves as kk
 from cgdsl.model import Polygon, frozen_array
 
 DEFAULT_LEVELS = 4

@@ -26,7 +26,7 @@ from cgdsl.geometry.meshes import (
     surface_area,
     to_solid,
 )
-from cgdsl.kernel.topology import check_face_areas, topology_from_faces
+from cgdsl.kernel.subdivision.topology import check_face_areas, topology_from_faces
 from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface, frozen_array
 
 FA = primitives.DEFAULT_FA

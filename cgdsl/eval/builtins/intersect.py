@@ -21,7 +21,7 @@ Curves and surfaces may be the kernel B-splines made here, polygons (cut curves:
 exact B-spline when the curve builtins attach one, else the polyline itself, with its
 error bound added to the tolerance), and subdivision surfaces: Catmull-Clark surfaces
 through their exact bicubic patches plus patches fitted at the caller's tol near
-extraordinary points (cgdsl.kernel.patches.catmull_clark_limit_patches, the STEP
+extraordinary points (cgdsl.kernel.patches.exact.catmull_clark_limit_patches, the STEP
 engineer's extraction; best effort with a warning when tol is beyond the fit's budget),
 and Doo-Sabin surfaces through their exact biquadratic patches plus fitted ones around
 extraordinary points (closed, non-rational cages; elsewhere those regions are left out,
@@ -40,15 +40,15 @@ import numpy as np
 from cgdsl.errors import GeometryError, ParameterError
 from cgdsl.eval.registry import Ctx, builtin
 from cgdsl.geometry import queries
-from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
-from cgdsl.kernel.intersect import IntersectionCurve, check_tolerance, intersect_curves
-from cgdsl.kernel.intersect_march import join_polylines
-from cgdsl.kernel.intersect_surfaces import (
-    METHODS,
-    densify,
-    intersect_surface_plane,
-    intersect_surfaces,
+from cgdsl.kernel.bspline.splines import BSplineCurve, BSplineSurface
+from cgdsl.kernel.intersection.curve_curve import (
+    IntersectionCurve,
+    check_tolerance,
+    intersect_curves,
 )
+from cgdsl.kernel.intersection.marching import join_polylines
+from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane
+from cgdsl.kernel.intersection.surfaces import METHODS, densify, intersect_surfaces
 from cgdsl.model import Polygon, Solid, Surface, frozen_array
 
 Method = Literal["subdivision", "affine-frame", "difference"]

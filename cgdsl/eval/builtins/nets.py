@@ -40,8 +40,8 @@ import numpy as np
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, show
-from cgdsl.kernel.affine_frame import face_limit_points
-from cgdsl.kernel.nets import (
+from cgdsl.kernel.subdivision.affine_frame import face_limit_points
+from cgdsl.kernel.subdivision.nets import (
     NET_METHODS,
     RectNet,
     cell_planarity,

@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.eval import nonuniform_io  # noqa: F401  (registers the nu-* schemes)
+from cgdsl.eval import nonuniform_io  # noqa: F401
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, is_whole, show
-from cgdsl.kernel import nonuniform as nu
-from cgdsl.kernel.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage
+from cgdsl.kernel.subdivision import nonuniform as nu
+from cgdsl.kernel.subdivision.nonuniform_shapes import nurbs_sphere_cage, nurbs_torus_cage
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
 #: Longest edge loop followed (loops on cages are short; this bounds a runaway walk).
@@ -184,7 +184,7 @@ def edge_loop(ctx: Ctx, cage: ControlMesh, start: list) -> tuple:
 
 
 def _rings(t: Any) -> tuple[np.ndarray, np.ndarray]:
-    from cgdsl.kernel.refine import vertex_rings
+    from cgdsl.kernel.subdivision.quad_split import vertex_rings
 
     return vertex_rings(t)
 

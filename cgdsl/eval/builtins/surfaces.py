@@ -32,7 +32,7 @@ import numpy as np
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, is_whole, show
-from cgdsl.kernel.topology import topology_from_faces
+from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Solid, Surface, frozen_array
 
 #: Refuse cages with more faces than this (they are control meshes, not outputs).

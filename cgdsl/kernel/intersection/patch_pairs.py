@@ -1,0 +1,227 @@
+"""Stacks of Bezier patches and pairs of them: the shared tools of every surface/surface method.
+
+A :class:`PatchStack` is a surface cut into Bezier patches (11.2) with their control
+boxes and parameter boxes; :func:`boxes_overlap` tests boxes pairwise, and
+:func:`refine_pairs` moves point pairs onto the true intersection by minimum-norm Newton
+steps on S1(u1, v1) - S2(u2, v2) = 0. :func:`bounding_diagonal` and :func:`leaf_flatness`
+give the size and the default leaf flatness every method uses; :func:`clip_to_domain`
+keeps parameters inside a surface's domain. Used by :mod:`.surface_surface` (11.7),
+:mod:`.marching` (11.11-11.12) and :mod:`.difference` (11.10).
+
+Pure numpy; imports only :mod:`cgdsl.errors`, :mod:`cgdsl.kernel.bspline` and
+:mod:`.curve_curve`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cgdsl.errors import BudgetError, GeometryError
+from cgdsl.kernel.bspline.flatness import (
+    rational_surface_depth,
+    surface_depth,
+)
+from cgdsl.kernel.bspline.splines import (
+    BSplineSurface,
+    control_boxes,
+    split_patches,
+)
+from cgdsl.kernel.intersection.curve_curve import (
+    MAX_PAIRS,
+    check_tolerance,
+)
+
+__all__ = [
+    "refine_pairs",
+    "PatchStack",
+    "surface_stack",
+]
+
+
+def read_only_as(a: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=dtype)
+    a.setflags(write=False)
+    return a
+
+
+class PatchStack:
+    """All sub-patches of one surface at one subdivision level (structure of arrays).
+
+    Attributes:
+        ctrl: (N, p+1, q+1, 4) homogeneous Bezier nets.
+        box: (N, 4) parameter boxes u0, u1, v0, v1 on the B-spline surface.
+        cell: (N, 2) int64 integer origin (i, j) in the finest grid (cells of size 1 at
+            the final depth), so the integer representation of a point in leaf (i, j) is
+            (2i+1, 2j+1).
+        size: cells per side of each patch at this level (2^(depth - level)).
+        depth: the final depth l of this surface.
+        grid: (cells in u, cells in v) of the whole surface at the final depth.
+    """
+
+    def __init__(self, ctrl, box, cell, size: int, depth: int, grid: tuple[int, int]):
+        self.ctrl, self.box, self.cell = ctrl, box, cell
+        self.size, self.depth, self.grid = size, depth, grid
+
+    def split(self, used: np.ndarray) -> PatchStack:
+        """Quarter the patches ``used``; child c of patch k is at index 4k + c."""
+        kids = split_patches(self.ctrl[used]).reshape(-1, *self.ctrl.shape[1:])
+        box = self.box[used]
+        um, vm = 0.5 * (box[:, 0] + box[:, 1]), 0.5 * (box[:, 2] + box[:, 3])
+        half = self.size // 2
+        new_box = np.empty((len(used), 4, 4))
+        new_cell = np.empty((len(used), 4, 2), dtype=np.int64)
+        for c in range(4):
+            hu, hv = c % 2, c // 2
+            new_box[:, c, 0] = np.where(hu, um, box[:, 0])
+            new_box[:, c, 1] = np.where(hu, box[:, 1], um)
+            new_box[:, c, 2] = np.where(hv, vm, box[:, 2])
+            new_box[:, c, 3] = np.where(hv, box[:, 3], vm)
+            new_cell[:, c, 0] = self.cell[used, 0] + hu * half
+            new_cell[:, c, 1] = self.cell[used, 1] + hv * half
+        return PatchStack(
+            kids, new_box.reshape(-1, 4), new_cell.reshape(-1, 2), half, self.depth, self.grid
+        )
+
+    def cartesian(self) -> np.ndarray:
+        return self.ctrl[..., :3] / self.ctrl[..., 3:]
+
+
+def surface_stack(surface: BSplineSurface, eps: float) -> PatchStack:
+    """The Bezier patches of ``surface`` with one common a-priori depth for tolerance eps."""
+    if surface.dim != 3:
+        raise GeometryError("surface intersection needs 3D surfaces")
+    bz = surface.bezier_patches()
+    ku, kv = bz.control.shape[:2]
+    ctrl = np.array(bz.control).reshape(ku * kv, *bz.control.shape[2:])
+    pts = ctrl[..., :3] / ctrl[..., 3:]
+    if surface.rational:
+        depth = int(rational_surface_depth(pts, ctrl[..., 3], eps).max())
+    else:
+        depth = int(surface_depth(pts, eps).max())
+    iu, jv = np.meshgrid(np.arange(ku), np.arange(kv), indexing="ij")
+    iu, jv = iu.ravel(), jv.ravel()
+    box = np.stack(
+        [
+            bz.u_intervals[iu, 0],
+            bz.u_intervals[iu, 1],
+            bz.v_intervals[jv, 0],
+            bz.v_intervals[jv, 1],
+        ],
+        axis=1,
+    )
+    size = 2**depth
+    cell = np.stack([iu * size, jv * size], axis=1).astype(np.int64)
+    return PatchStack(ctrl, box, cell, size, depth, (ku * size, kv * size))
+
+
+def bounding_diagonal(*surfaces: BSplineSurface) -> float:
+    pts = np.concatenate([s.points.reshape(-1, 3) for s in surfaces])
+    return float(np.linalg.norm(pts.max(0) - pts.min(0))) or 1.0
+
+
+def leaf_flatness(tol: float, diag: float, flatness: float | None) -> float:
+    # The leaves only seed Newton, so they need not be as flat as tol: a coarser flatness
+    # keeps the depth small; callers may ask for finer leaves (thin features).
+    if flatness is not None:
+        return check_tolerance(flatness, "flatness")
+    return max(tol, 2e-3 * diag)
+
+
+def boxes_overlap(b1: np.ndarray, b2: np.ndarray, pad: float) -> np.ndarray:
+    return np.all((b1[:, 0] <= b2[:, 1] + pad) & (b2[:, 0] <= b1[:, 1] + pad), axis=1)
+
+
+def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str, int]):
+    """Step 3 of algorithm 11.7.1, level by level; returns the leaf stacks and pairs."""
+    n1, n2 = len(s1.ctrl), len(s2.ctrl)
+    if n1 * n2 > MAX_PAIRS:
+        raise BudgetError(f"{n1} x {n2} Bezier patches exceed {MAX_PAIRS} pairs")
+    pairs = np.stack(np.meshgrid(np.arange(n1), np.arange(n2), indexing="ij"), -1).reshape(-1, 2)
+    level1 = level2 = 0
+    while True:
+        b1, b2 = control_boxes(s1.ctrl), control_boxes(s2.ctrl)
+        pairs = pairs[boxes_overlap(b1[pairs[:, 0]], b2[pairs[:, 1]], pad)]
+        stats["pairs_tested"] = stats.get("pairs_tested", 0) + len(pairs)
+        split1, split2 = level1 < s1.depth, level2 < s2.depth
+        if pairs.size == 0 or not (split1 or split2):
+            break
+        grow = (4 if split1 else 1) * (4 if split2 else 1)
+        if len(pairs) * grow > MAX_PAIRS:
+            raise BudgetError(
+                f"surface intersection needs more than {MAX_PAIRS} patch pairs at level "
+                f"{max(level1, level2)}: the surfaces nearly coincide over a large region; "
+                "use a larger tol or flatness"
+            )
+        if split1:
+            used, inv = np.unique(pairs[:, 0], return_inverse=True)
+            s1 = s1.split(used)
+            pairs = np.stack(
+                [
+                    np.repeat(inv * 4, 4) + np.tile(np.arange(4), len(inv)),
+                    np.repeat(pairs[:, 1], 4),
+                ],
+                axis=1,
+            )
+            level1 += 1
+        if split2:
+            used, inv = np.unique(pairs[:, 1], return_inverse=True)
+            s2 = s2.split(used)
+            pairs = np.stack(
+                [
+                    np.repeat(pairs[:, 0], 4),
+                    np.repeat(inv * 4, 4) + np.tile(np.arange(4), len(inv)),
+                ],
+                axis=1,
+            )
+            level2 += 1
+    stats["leaf_pairs"] = len(pairs)
+    return s1, s2, pairs
+
+
+def newton_solve(jac: np.ndarray, f: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Minimum-norm steps dx with J dx = -f using only the free columns (batched)."""
+    jf = jac * free[:, None, :]
+    jjt = np.einsum("kiq,kjq->kij", jf, jf)
+    eye = np.eye(jjt.shape[1])[None]
+    trace = np.trace(jjt, axis1=1, axis2=2)[:, None, None]
+    y = np.linalg.solve(jjt + 1e-14 * trace * eye + 1e-300 * eye, -f[..., None])[..., 0]
+    return np.einsum("kiq,ki->kq", jf, y)
+
+
+def refine_pairs(
+    s1: BSplineSurface,
+    s2: BSplineSurface,
+    uv1: np.ndarray,
+    uv2: np.ndarray,
+    free: np.ndarray | None = None,
+    iters: int = 12,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Move parameter pairs onto S1(u1, v1) = S2(u2, v2) by minimum-norm Newton steps.
+
+    Args:
+        uv1, uv2: (K, 2) starting parameters.
+        free: (K, 4) bool, False for parameters to keep (points on a surface border).
+
+    Returns:
+        uv1, uv2 refined, the midpoints (K, 3) and the residual |S1 - S2| (K,).
+    """
+    x = np.concatenate([uv1, uv2], axis=1).astype(float)
+    free = np.ones_like(x, bool) if free is None else free
+    (a1, b1), (c1, d1) = s1.domain
+    (a2, b2), (c2, d2) = s2.domain
+    lo = np.array([a1, c1, a2, c2])
+    hi = np.array([b1, d1, b2, d2])
+    for _ in range(iters):
+        g1 = s1.derivatives(x[:, 0], x[:, 1], 1)
+        g2 = s2.derivatives(x[:, 2], x[:, 3], 1)
+        f = g1[(0, 0)] - g2[(0, 0)]
+        jac = np.stack([g1[(1, 0)], g1[(0, 1)], -g2[(1, 0)], -g2[(0, 1)]], axis=2)
+        x = np.clip(x + newton_solve(jac, f, free), lo, hi)
+    p1 = s1.evaluate(x[:, 0], x[:, 1]).reshape(-1, 3)
+    p2 = s2.evaluate(x[:, 2], x[:, 3]).reshape(-1, 3)
+    return x[:, :2], x[:, 2:], 0.5 * (p1 + p2), np.linalg.norm(p1 - p2, axis=1)
+
+
+def clip_to_domain(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:
+    (a, b), (c, d) = s.domain
+    return np.clip(uv, [a, c], [b, d])
