@@ -92,7 +92,7 @@ def ours(pairs, tol, method, occ_lines):
 
 def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
     """Exact bicubic patches of two Catmull-Clark surfaces: a wavy sheet and a tilted one."""
-    from cgdsl.kernel import patches
+    from cgdsl.kernel.patches import exact as exact_patches
     from cgdsl.kernel.subdivision.topology import topology_from_faces
 
     def sheet(n, z_of):
@@ -101,7 +101,7 @@ def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
         idx = np.arange(n * n).reshape(n, n)
         faces = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1)
         topo = topology_from_faces(faces=faces.reshape(-1, 4))
-        layout = patches.catmull_clark_patches(topo, verts.reshape(-1, 3))
+        layout = exact_patches.catmull_clark_patches(topo, verts.reshape(-1, 3))
         return [
             BSplineSurface(*p.degree, p.knots_u, p.knots_v, p.poles, p.weights)
             for p in layout.patches

@@ -1,8 +1,9 @@
 """Benchmark: non-uniform Catmull-Clark / Doo-Sabin against the uniform schemes.
 
 The same 16 x 8 torus cage (closed, all quads), levels 5-7, random knot intervals in
-[0.5, 2], compared with the uniform scheme (cgdsl.kernel.subdivision.catmull_clark / doo_sabin via
-cgdsl.kernel.subdivision.refine) measured in the same run. Each figure is the best of a few cold runs
+[0.5, 2], compared with the uniform scheme (cgdsl.kernel.subdivision.catmull_clark /
+doo_sabin via cgdsl.kernel.subdivision.refine) measured in the same run. Each figure is the
+best of a few cold runs
 (caches cleared): building the refinement matrices of all levels and applying them to the
 points. A second table times the cached case (matrices reused, only S @ X), and a third
 the rational NU Catmull-Clark (homogeneous 4D points).

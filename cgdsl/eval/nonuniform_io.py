@@ -242,13 +242,14 @@ NU_REFUSED = {
 }
 
 
-def run_nu_catmull_clark(cage: ControlMesh, levels: int, boundary: str = "edge-only", knots: Any = None,
-            limit: bool = False, weld: bool = True) -> Surface:
+def run_nu_catmull_clark(cage: ControlMesh, levels: int, boundary: str = "edge-only",
+                         knots: Any = None, limit: bool = False,
+                         weld: bool = True) -> Surface:
     return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
                       weld=weld)
 
 
-def run_nu_doo_sabin(cage: ControlMesh, levels: int, boundary: str = "chaikin", knots: Any = None,
-            limit: bool = False, weld: bool = True) -> Surface:
+def run_nu_doo_sabin(cage: ControlMesh, levels: int, boundary: str = "chaikin",
+                     knots: Any = None, limit: bool = False, weld: bool = True) -> Surface:
     return nu_surface(cage, nu.NU_DS, levels, boundary=boundary, knots=knots, limit=limit,
                       weld=weld)

@@ -35,8 +35,8 @@ import numpy as np
 from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
 from cgdsl.eval import nonuniform_io
 from cgdsl.kernel.subdivision.catmull_clark import BOUNDARY_OPTIONS
+from cgdsl.kernel.subdivision.knot_intervals import NU_CC, NU_DS
 from cgdsl.kernel.subdivision.limit import limit_frames
-from cgdsl.kernel.subdivision.nonuniform import NU_CC, NU_DS
 from cgdsl.kernel.subdivision.refine import Tags, refine_levels, subdivide_points
 from cgdsl.model import ControlMesh, Surface, frozen_array
 

@@ -25,12 +25,9 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import ExportError, KernelError
-from cgdsl.kernel.patches.exact import (
-    BSplinePatch,
-    LimitPatches,
-    catmull_clark_limit_patches,
-    doo_sabin_limit_patches,
-)
+from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
+from cgdsl.kernel.patches.exact import BSplinePatch
+from cgdsl.kernel.patches.fitting import LimitPatches, catmull_clark_limit_patches
 from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 
 __all__ = [
@@ -637,7 +634,7 @@ def curve_to_occ(curve: Any) -> Any:
     from OCP.TColgp import TColgp_Array1OfPnt
     from OCP.TColStd import TColStd_Array1OfReal
 
-    from cgdsl.kernel.patches.exact import clamp_knots
+    from cgdsl.kernel.patches.knots import clamp_knots
 
     pts = np.asarray(_attr(curve, ("points", "control_points", "poles")), dtype=float)
     if pts.ndim != 2 or pts.shape[1] not in (2, 3):

@@ -89,7 +89,7 @@ def test_catmull_clark_section_near_a_corner_meets_the_callers_tol() -> None:
     from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
     from OCP.gp import gp_Pnt
 
-    from cgdsl.kernel import patches
+    from cgdsl.kernel.patches import exact as exact_patches
     from cgdsl.kernel.subdivision.limit import limit_positions
     from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
 
@@ -97,7 +97,8 @@ def test_catmull_clark_section_near_a_corner_meets_the_callers_tol() -> None:
     cage = names(cage_src)["s"].cage
     corner = limit_positions(cage.topology, cage.vertices).sum(axis=1).max() / np.sqrt(3)
     steps = refine_levels(cage.topology, "catmull-clark", 5)
-    ref = patches.catmull_clark_patches(steps[-1].topology, subdivide_points(steps, cage.vertices))
+    ref = exact_patches.catmull_clark_patches(steps[-1].topology,
+                                              subdivide_points(steps, cage.vertices))
     occ_surface = _occ_projector()
     refs = [
         occ_surface(BSplineSurface(*p.degree, p.knots_u, p.knots_v, p.poles)) for p in ref.patches
@@ -434,7 +435,7 @@ def test_doo_sabin_section_keeps_the_irregular_regions() -> None:
     from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
     from OCP.gp import gp_Pnt
 
-    from cgdsl.kernel import patches
+    from cgdsl.kernel.patches import doo_sabin as doo_sabin_patches
     from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
 
     src = "cage = box_cage(size=[4, 4, 4], divisions=[2, 2, 2]); s = doo_sabin(cage, levels=2);"
@@ -446,7 +447,8 @@ def test_doo_sabin_section_keeps_the_irregular_regions() -> None:
     assert cut.closed and cut.error_bound <= 2e-3  # tol + a fit within tol
     cage = res.names["s"].cage
     steps = refine_levels(cage.topology, "doo-sabin", 4)
-    ref = patches.doo_sabin_patches(steps[-1].topology, subdivide_points(steps, cage.vertices))
+    ref = doo_sabin_patches.doo_sabin_patches(steps[-1].topology,
+                                              subdivide_points(steps, cage.vertices))
     occ_surface = _occ_projector()
     refs = [
         occ_surface(BSplineSurface(*p.degree, p.knots_u, p.knots_v, p.poles)) for p in ref.patches

@@ -1,7 +1,8 @@
 """Exact STEP of Doo-Sabin surfaces with extraordinary points (cgdsl.geometry.step_exact).
 
 The files are read back with OCCT and compared with facts computed here independently of
-the fitter: Doo-Sabin face centroids after several levels of refinement (cgdsl.kernel.subdivision.refine
+the fitter: Doo-Sabin face centroids after several levels of refinement
+(cgdsl.kernel.subdivision.refine
 directly; every face centroid of a closed Doo-Sabin mesh is a limit point), and the volume
 of the polyhedron through those limit points (the dual of the fine mesh).
 """
@@ -130,7 +131,7 @@ def test_extraordinary_doo_sabin_cages_give_valid_solids_within_tol(
 
 
 def test_regular_doo_sabin_torus_is_still_exact_and_unfitted(tmp_path):
-    from cgdsl.kernel.patches.exact import doo_sabin_patches
+    from cgdsl.kernel.patches.doo_sabin import doo_sabin_patches
 
     P, faces = torus_cage(12, 8)
     P = P + np.random.default_rng(4).normal(scale=0.05, size=P.shape)

@@ -14,7 +14,7 @@ from step_readback import distances, mesh_volume_area, read_faces, torus_cage, v
 from test_step_exact import measured_edge_normal_jumps
 
 from cgdsl.geometry.step_exact import export_step
-from cgdsl.kernel.patches.exact import catmull_clark_limit_patches, limit_positions_cc
+from cgdsl.kernel.patches.fitting import catmull_clark_limit_patches, limit_positions_cc
 from cgdsl.kernel.subdivision.refine import refine_levels
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface

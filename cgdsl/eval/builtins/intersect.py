@@ -249,14 +249,15 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
         return [value], 0.0
     if not isinstance(value, Surface):
         return None
-    from cgdsl.kernel import patches
+    from cgdsl.kernel.patches import doo_sabin as doo_sabin_patches
+    from cgdsl.kernel.patches import fitting as fitting_patches
 
     cage = value.cage
     scheme = value.scheme
     if scheme == "catmull-clark":
 
         def cc(fit_tol: float | None):
-            return patches.catmull_clark_limit_patches(
+            return fitting_patches.catmull_clark_limit_patches(
                 cage.topology,
                 cage.vertices,
                 cage.crease_edges,
@@ -277,7 +278,7 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
         if cage.topology.is_closed and cage.weights is None:
             layout = _fit_at(
                 ctx,
-                lambda t: patches.doo_sabin_limit_patches(
+                lambda t: doo_sabin_patches.doo_sabin_limit_patches(
                     cage.topology, cage.vertices, tol=t, best_effort=True
                 ),
                 tol,
@@ -285,7 +286,7 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
             )
             surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
             return surfs, float(layout.max_deviation)
-        layout = patches.doo_sabin_patches(cage.topology, cage.vertices)
+        layout = doo_sabin_patches.doo_sabin_patches(cage.topology, cage.vertices)
         if len(layout.irregular_faces):
             ctx.warn(
                 f"intersect: {len(layout.irregular_faces)} irregular Doo-Sabin regions "

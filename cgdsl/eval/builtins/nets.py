@@ -45,15 +45,17 @@ from cgdsl.kernel.subdivision.nets import (
     NET_METHODS,
     RectNet,
     cell_planarity,
-    chaikin_net_bspline,
     cut_net,
     make_net,
-    net_error_bound,
-    net_limit_normals,
-    net_limit_points,
     net_signed_volume,
     net_topology,
     planar_quad_net,
+)
+from cgdsl.kernel.subdivision.nets_theory import (
+    chaikin_net_bspline,
+    net_error_bound,
+    net_limit_normals,
+    net_limit_points,
 )
 from cgdsl.model import ControlMesh, Surface, frozen_array
 

@@ -391,7 +391,8 @@ def intersect_surfaces_difference(
             uv1, uv2, pos = uv1[:-1], uv2[:-1], pos[:-1]
         poly_c = np.vstack([pos, pos[:1]]) if closed else pos
         todo &= ~near_polyline(sp, poly_c, max(20 * tol, 2 * eps))
-        curves.append(IntersectionCurve(read_only(pos), read_only(uv1), read_only(uv2), bool(closed)))
+        curves.append(
+            IntersectionCurve(read_only(pos), read_only(uv1), read_only(uv2), bool(closed)))
     curves, joins = join_polylines(curves, max(10 * tol, cell_size))
     stats["seam_joins"] = joins
     return finish_traced(curves, regions, "difference", stats, max(20 * tol, 2 * eps))

@@ -109,7 +109,8 @@ def intersect_surface_plane(
         st = st.split(np.arange(len(st.ctrl)))
     empty3, empty2 = np.zeros((0, 3)), np.zeros((0, 2))
     if len(st.ctrl) == 0:
-        return SurfaceIntersection((), read_only_as(empty3), read_only_as(empty2), None, (), "subdivision", stats)
+        return SurfaceIntersection((), read_only_as(empty3), read_only_as(empty2), None, (),
+                                   "subdivision", stats)
     # Leaves lying in the plane (every control point within tol): an overlap, not curves.
     in_plane = np.abs((st.cartesian() - o) @ n).reshape(len(st.ctrl), -1).max(1) <= tol
     overlaps = tuple((tuple(float(x) for x in b), None) for b in st.box[in_plane])

@@ -268,7 +268,8 @@ def densify(
             if uv2 is not None:
                 uv2 = np.vstack([uv2, m2[far]])[order]
         curves.append(
-            IntersectionCurve(read_only_as(pts), read_only_as(uv1), None if uv2 is None else read_only_as(uv2), c.closed)
+            IntersectionCurve(read_only_as(pts), read_only_as(uv1),
+                              None if uv2 is None else read_only_as(uv2), c.closed)
         )
     return SurfaceIntersection(
         tuple(curves),

@@ -10,8 +10,8 @@ with one difference that matters: there is **no closed-form limit stencil** for 
 intervals near an extraordinary vertex, so the samples are not exact limit points.
 
 Samples and their error estimate: the padded submesh of the irregular faces is refined
-by the NU scheme (same :func:`~cgdsl.kernel.subdivision.refine.quad_split` topology as the uniform
-scheme, so the dyadic grid of every face is followed the same way, ``_track_grids``).
+by the NU scheme (same :func:`~cgdsl.kernel.subdivision.quad_split.quad_split` topology as the uniform
+scheme, so the dyadic grid of every face is followed the same way, ``track_grids``).
 Each grid vertex v of level L is followed two steps further along its vertex points,
 ``x0, x1, x2 = P_L(v), P_{L+1}(v), P_{L+2}(v)``. NU midpoint knot insertion moves a
 vertex *along* the surface by a geometric series (about a factor 1/2 a level: the
@@ -41,7 +41,7 @@ leaves a fin of real width: fitted as faces). Each grid row across a folded stri
 limit point: the level's vertices joined by such rows (tensor strips next to the fitted
 faces included) are snapped to their mean, estimated max(their estimates, their
 distances to the mean), and the strips' long sides share one boundary curve
-(``edge_alias`` of ``_fit_domains``), so the neighbours on both sides meet on it exactly
+(``edge_alias`` of ``fit_domains``), so the neighbours on both sides meet on it exactly
 and no sliver faces are left.
 
 Pure numpy/scipy (no OCP, no I/O).
@@ -55,17 +55,18 @@ from typing import NamedTuple
 import numpy as np
 
 from cgdsl.errors import GeometryError, ParameterError
-from cgdsl.kernel.patches.exact import (
+from cgdsl.kernel.patches.exact import catmull_clark_patches
+from cgdsl.kernel.patches.fitting import (
     LimitPatches,
-    _fit_domains,
-    _fit_inputs,
-    _padded_submesh,
-    _refuse_high_degree,
-    _track_grids,
     catmull_clark_limit_patches,
-    catmull_clark_patches,
+    check_fit_inputs,
+    fit_domains,
+    padded_submesh,
+    refuse_high_degree,
+    track_grids,
 )
-from cgdsl.kernel.subdivision.nonuniform import check_edge_intervals, nu_catmull_clark_step
+from cgdsl.kernel.subdivision.knot_intervals import check_edge_intervals
+from cgdsl.kernel.subdivision.nonuniform import nu_catmull_clark_step
 from cgdsl.kernel.subdivision.quad_split import QuadSplitMaps
 from cgdsl.kernel.subdivision.refine import Tags
 
@@ -92,7 +93,7 @@ class NULimitPatches(LimitPatches):
 
 
 class _Step(NamedTuple):
-    """What :func:`_track_grids` reads of a refinement step."""
+    """What :func:`track_grids` reads of a refinement step."""
 
     topology: object
     maps: QuadSplitMaps
@@ -123,8 +124,8 @@ class _Trajectories:
         """(points (k, N+1, N+1, 3), estimated distance to the limit (k, N+1, N+1),
         the grids' vertex ids on level L (k, N+1, N+1))."""
         self.level(L + 2)
-        G = _track_grids(self.steps[:L], self.topos[0], faces)[0]
-        Gp = _track_grids(self.steps[: L - 1], self.topos[0], faces)[0]
+        G = track_grids(self.steps[:L], self.topos[0], faces)[0]
+        Gp = track_grids(self.steps[: L - 1], self.topos[0], faces)[0]
         v1 = self.steps[L].maps.vertex_point[G]
         v2 = self.steps[L + 1].maps.vertex_point[v1]
         x0, x1, x2 = self.X[L][G], self.X[L + 1][v1], self.X[L + 2][v2]
@@ -272,12 +273,12 @@ def _grid_samples(Y: np.ndarray):
 def _surface_distance(p, u: np.ndarray, v: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Distance from points y to a polynomial bicubic patch, by Gauss-Newton foot points
     started at (u, v) and kept in the domain (clipped feet overestimate: safe)."""
-    from cgdsl.kernel.patches.exact import _basis
+    from cgdsl.kernel.patches.knots import bspline_basis
 
     T, Q = p.knots_u, p.poles
     for _ in range(4):
-        bu, bv = _basis(T, 3, u), _basis(p.knots_v, 3, v)
-        du, dv = _basis(T, 3, u, 1), _basis(p.knots_v, 3, v, 1)
+        bu, bv = bspline_basis(T, 3, u), bspline_basis(p.knots_v, 3, v)
+        du, dv = bspline_basis(T, 3, u, 1), bspline_basis(p.knots_v, 3, v, 1)
         s = np.einsum("ki,ijd,kj->kd", bu, Q, bv)
         su = np.einsum("ki,ijd,kj->kd", du, Q, bv)
         sv = np.einsum("ki,ijd,kj->kd", bu, Q, dv)
@@ -336,7 +337,7 @@ def nu_catmull_clark_limit_patches(
         GeometryError: the estimated tolerance was not reached (the message says what
             was) and ``best_effort`` is false.
     """
-    P, tol = _fit_inputs(topology, points, tol, max_segments)
+    P, tol = check_fit_inputs(topology, points, tol, max_segments)
     d = check_edge_intervals(topology, edge_intervals)
     if len(d) and (d == d[0]).all() and d[0] > 0:
         # Constant intervals: the NU scheme *is* uniform Catmull-Clark (tested matrix for
@@ -346,7 +347,7 @@ def nu_catmull_clark_limit_patches(
             max_segments=max_segments, best_effort=best_effort,
         )
         return NULimitPatches(**vars(lp), deviation_estimated=False)
-    _refuse_high_degree(topology)
+    refuse_high_degree(topology)
     size = float(np.hypot.reduce(P.max(axis=0) - P.min(axis=0)))
     w = None
     if weights is not None:
@@ -393,7 +394,7 @@ def nu_catmull_clark_limit_patches(
     # The vertex ids ride along as a fourth coordinate: they map the submesh's edges to
     # the base edges (for their intervals).
     ids = np.arange(len(Pb), dtype=float)[:, None]
-    sub_t, sub_X, _, sub_track = _padded_submesh(base_t, np.hstack([Pb, ids]), Tags(), track)
+    sub_t, sub_X, _, sub_track = padded_submesh(base_t, np.hstack([Pb, ids]), Tags(), track)
     sub_ids = sub_X[:, 3].astype(np.int64)
     sub_e = base_t.edge_index(sub_ids[sub_t.edges])
     sub_d = base_d[sub_e]
@@ -449,7 +450,7 @@ def nu_catmull_clark_limit_patches(
         samples = _grid_samples(fit_s[0])
         segments = 2
         while True:
-            fitted, _ = _fit_domains(base_t, fit_irr, samples, no_checks, segments, None, alias)
+            fitted, _ = fit_domains(base_t, fit_irr, samples, no_checks, segments, None, alias)
             dev, raw = _estimated_deviation(fitted, [fit_s, chk_s])
             if dev <= tol or 2 * segments > min(max_segments, N // 2) or not np.isfinite(raw):
                 break

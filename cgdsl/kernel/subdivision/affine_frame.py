@@ -9,7 +9,8 @@ with two ratios per corner (``lam`` towards the previous vertex of the face, ``m
 towards the next); the two cuts of each face edge must not cross: mu_i + lam_i+1 < 1.
 The new points are connected as in Doo-Sabin: a face per face (NFF), a quad per interior
 edge (NEF) and a face per vertex (NVF). That topology is
-:func:`cgdsl.kernel.subdivision.refine.dual_split` (one implementation for both schemes); this module
+:func:`cgdsl.kernel.subdivision.dual_split.dual_split` (one implementation for both schemes);
+this module
 only supplies the weight rule, registered as ``"affine-frame"`` with
 :func:`cgdsl.kernel.subdivision.refine.register_rule`, so refinement returns a sparse matrix S
 (H x V) and is cached per topology and parameters.

@@ -317,7 +317,8 @@ def _dual_group_corners(p: _DualPlan) -> dict[str, np.ndarray]:
         vn[vend - H4 - 1] = vend - sizes_v  # last corner of a V-face -> its first
         cnext[H4:] = vn
         cprev[vn] = vi
-    return {"corner_face": read_only(cface), "corner_next": read_only(cnext), "corner_prev": read_only(cprev)}
+    return {"corner_face": read_only(cface), "corner_next": read_only(cnext),
+            "corner_prev": read_only(cprev)}
 
 
 def _dual_group_twins(p: _DualPlan) -> dict[str, np.ndarray]:

@@ -23,9 +23,10 @@ in the tests).
 What the normal means where the surface has no single tangent plane:
 
 * interior crease vertex: the one-sided normal of the side that follows the first sharp
-  edge of the vertex's ring (:func:`cgdsl.kernel.subdivision.refine.vertex_rings` order)
-  counter-clockwise; the other side has its own normal, not computed here. Tested against
-  the normals of the refined surface on each side (tests/kernel/subdivision/test_limit.py): on a side
+  edge of the vertex's ring (:func:`cgdsl.kernel.subdivision.quad_split.vertex_rings`
+  order) counter-clockwise; the other side has its own normal, not computed here. Tested
+  against the normals of the refined surface on each side
+  (tests/kernel/subdivision/test_limit.py): on a side
   of two faces they agree to 1e-6 after 8 levels; on a side of one or three faces the
   refined surface approaches its tangent plane slowly (standard crease rule; the error
   falls about 0.85-fold per level), and the test checks only that approach.

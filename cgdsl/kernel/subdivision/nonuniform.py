@@ -56,7 +56,7 @@ face) whose interval mirrors the opposite edge; this is the tensor product of th
 B-spline extended by reflection, so an open regular grid still reproduces knot
 insertion exactly. Zero intervals on boundary edges next to a vertex make a corner.
 
-NU Doo-Sabin on open meshes (topology :func:`cgdsl.kernel.subdivision.refine.dual_split`, as the
+NU Doo-Sabin on open meshes (topology :func:`cgdsl.kernel.subdivision.dual_split.dual_split`, as the
 uniform scheme): ``boundary="chaikin"`` (default) moves the corners on boundary edges to
 the NU Chaikin points (18.7.1) of the boundary polygon, so the boundary converges to its
 NU quadratic B-spline (the uniform scheme's rule with unit intervals); ``"none"`` keeps
@@ -89,8 +89,6 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-import weakref
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -103,11 +101,32 @@ from cgdsl.errors import (
     ParameterError,
     TopologyError,
 )
-from cgdsl.kernel.subdivision.dual_split import dual_split
-from cgdsl.kernel.subdivision.quad_split import face_corner_pairs, quad_split
+from cgdsl.kernel.arrays import read_only
+from cgdsl.kernel.subdivision.knot_intervals import (
+    BOUNDARY_OPTIONS,
+    CORNER_TAG_KEY,
+    DS_BOUNDARY_OPTIONS,
+    EDGE_KEY,
+    NU_CC,
+    NU_DS,
+    REFINED_FLAG,
+    REFINED_KEY,
+    SLOT_KEY,
+    NUStep,
+    SlotRotation,
+    check_edge_intervals,
+    check_slot_intervals,
+    check_weights,
+    corner_slot_intervals,
+    eps_lead,
+    eps_mul,
+    slot_corner_intervals,
+    slot_rotation,
+)
+from cgdsl.kernel.subdivision.nu_doo_sabin import nu_doo_sabin_step
+from cgdsl.kernel.subdivision.quad_split import quad_split
 from cgdsl.kernel.subdivision.refine import (
     DUAL_SIZE,
-    MAX_MATRIX_ENTRIES,
     MAX_OUTPUT_VERTICES,
     QUAD_SIZE,
     RefineResult,
@@ -120,305 +139,37 @@ from cgdsl.kernel.subdivision.sparse_util import SizedLRU
 from cgdsl.kernel.subdivision.topology import Topology
 
 __all__ = [
+    "NUStep",
+    "nu_catmull_clark_step",
+    "nu_refine",
+    "nu_subdivide",
+    "rational_subdivide",
+    "clear_nu_cache",
+    "nu_doo_sabin_step",
+    # The names and checks of knot intervals (defined in .knot_intervals), re-exported so
+    # that callers of the non-uniform schemes need one module.
     "NU_CC",
     "NU_DS",
     "BOUNDARY_OPTIONS",
     "DS_BOUNDARY_OPTIONS",
-    "NUStep",
+    "EDGE_KEY",
+    "SLOT_KEY",
+    "CORNER_TAG_KEY",
     "check_edge_intervals",
     "check_slot_intervals",
     "check_weights",
     "corner_slot_intervals",
     "slot_corner_intervals",
-    "nu_catmull_clark_step",
-    "nu_doo_sabin_step",
-    "nu_refine",
-    "nu_subdivide",
-    "rational_subdivide",
-    "clear_nu_cache",
 ]
 
-NU_CC = "nu-catmull-clark"
-NU_DS = "nu-doo-sabin"
-BOUNDARY_OPTIONS = ("edge-only", "edge-and-corner")
-DS_BOUNDARY_OPTIONS = ("chaikin", "none")
 
-#: Tags.extra keys the registered rules read.
-EDGE_KEY = "knot_intervals"
-SLOT_KEY = "knot_slots"
-CORNER_TAG_KEY = "corner_vertices"
-#: Marks the tags of a refined level: its zero runs come from halving, not from the user,
-#: so the rules take the epsilon limit instead of refusing them (``strict=False``).
-REFINED_KEY = "nu_refined"
-_REFINED = np.ones(1)
-_REFINED.setflags(write=False)
+REFINED_FLAG.setflags(write=False)
 
 
-def _ro(a: np.ndarray) -> np.ndarray:
-    a.setflags(write=False)
-    return a
 
 
-# --------------------------------------------------------------------------------------
-# Validation
-# --------------------------------------------------------------------------------------
 
 
-def check_edge_intervals(topology: Topology, intervals: Any | None) -> np.ndarray:
-    """Validated NU Catmull-Clark intervals, one per edge (None -> all 1).
-
-    Raises:
-        ParameterError: wrong shape, NaN/inf or negative value (naming the edge).
-    """
-    E = topology.n_edges
-    if intervals is None:
-        return np.ones(E)
-    d = np.asarray(intervals, dtype=np.float64)
-    if d.shape != (E,):
-        raise ParameterError(f"knot intervals: need one per edge ({E}), got shape {d.shape}")
-    _check_values(d, topology, per_slot=False)
-    return d
-
-
-def check_slot_intervals(topology: Topology, intervals: Any | None) -> np.ndarray:
-    """Validated NU Doo-Sabin intervals (E, 2): at vertex edges[e, k] along edge e."""
-    E = topology.n_edges
-    if intervals is None:
-        return np.ones((E, 2))
-    d = np.asarray(intervals, dtype=np.float64)
-    if d.shape != (E, 2):
-        raise ParameterError(
-            f"knot intervals: need one per vertex per edge, shape ({E}, 2), got {d.shape}"
-        )
-    _check_values(d, topology, per_slot=True)
-    return d
-
-
-def _check_values(d: np.ndarray, topology: Topology, per_slot: bool) -> None:
-    flat = d.ravel()
-    bad = np.flatnonzero(~np.isfinite(flat) | (flat < 0))
-    if len(bad):
-        k = int(bad[0])
-        e = k // 2 if per_slot else k
-        a, b = (int(x) for x in topology.edges[e])
-        where = f"at vertex {a if k % 2 == 0 else b} along edge ({a}, {b})" if per_slot else (
-            f"on edge {e} ({a}, {b})"
-        )
-        what = "not finite" if not np.isfinite(flat[k]) else "negative"
-        raise ParameterError(
-            f"knot interval {where} is {what} ({flat[k]}); intervals must be finite and >= 0"
-        )
-
-
-def check_weights(weights: Any, n_vertices: int) -> np.ndarray:
-    """Validated rational weights (V,): finite and > 0 (naming the first bad vertex)."""
-    w = np.asarray(weights, dtype=np.float64)
-    if w.shape != (n_vertices,):
-        raise ParameterError(f"weights: need one per vertex ({n_vertices}), got shape {w.shape}")
-    bad = np.flatnonzero(~np.isfinite(w) | (w <= 0))
-    if len(bad):
-        raise ParameterError(
-            f"weight of vertex {int(bad[0])} is {w[bad[0]]}; rational weights must be finite "
-            "and > 0 (a zero or negative weight puts the point at infinity or flips it)"
-        )
-    return w
-
-
-def corner_slot_intervals(
-    topology: Topology, corner_intervals: Any, default: float = 1.0
-) -> np.ndarray:
-    """(H,) per-half-edge intervals (at each corner's vertex along its outgoing edge) to the
-    (E, 2) slot form; slots without a half-edge (far ends of boundary edges) get ``default``."""
-    t = topology
-    c = np.asarray(corner_intervals, dtype=np.float64)
-    if c.shape != (t.n_corners,):
-        raise ParameterError(
-            f"knot intervals: need one per half-edge ({t.n_corners}), got shape {c.shape}"
-        )
-    out = np.full(2 * t.n_edges, float(default))
-    out[_slot_out(t)] = c
-    return out.reshape(-1, 2)
-
-
-def slot_corner_intervals(topology: Topology, slots: np.ndarray) -> np.ndarray:
-    """(E, 2) slot intervals to the (H,) per-half-edge form (inverse of the above)."""
-    return np.asarray(slots, dtype=np.float64).ravel()[_slot_out(topology)]
-
-
-# --------------------------------------------------------------------------------------
-# Slots and rotations
-# --------------------------------------------------------------------------------------
-
-
-def _slot_out(t: Topology) -> np.ndarray:
-    """Slot of each half-edge at its start vertex (2 e + which end)."""
-    return 2 * t.corner_edge + (t.face_vertices == t.edges[t.corner_edge, 1])
-
-
-def _slot_in(t: Topology) -> np.ndarray:
-    """Slot of each half-edge at its end vertex."""
-    return 2 * t.corner_edge + (t.face_vertices[t.corner_next] == t.edges[t.corner_edge, 1])
-
-
-@dataclass(frozen=True, eq=False)
-class _Rotation:
-    """Rotation of slots about their vertex, with phantom slots filling boundary gaps.
-
-    Real slots are 0..2E-1, phantoms 2E..S-1. ``cw``/``ccw`` are total on all S slots.
-    A phantom either mirrors one real slot (``ph_src >= 0``) or takes the mean of the
-    interior slots at its vertex (``ph_src == -1``, ``ph_vertex``).
-    """
-
-    out: np.ndarray
-    inn: np.ndarray
-    cw: np.ndarray
-    ccw: np.ndarray
-    ph_src: np.ndarray
-    ph_vertex: np.ndarray
-    interior_slot: np.ndarray  # real slots of interior edges
-    interior_slot_vertex: np.ndarray
-    bnd_vertex: np.ndarray  # (B,) boundary vertices
-    bnd_out_slot: np.ndarray  # (B,) slot of the boundary edge leaving the vertex
-    bnd_in_slot: np.ndarray  # (B,) slot of the boundary edge arriving at the vertex
-
-    def extend(self, slot_values: np.ndarray) -> np.ndarray:
-        """Real slot values (2E,) -> values on all slots, phantoms filled in."""
-        n_real = len(slot_values)
-        V = int(self.ph_vertex.max()) + 1 if len(self.ph_vertex) else 0
-        sums = np.bincount(
-            self.interior_slot_vertex, weights=slot_values[self.interior_slot], minlength=V
-        )
-        cnt = np.bincount(self.interior_slot_vertex, minlength=V)
-        mean = sums / np.maximum(cnt, 1)
-        ph = np.where(
-            self.ph_src >= 0,
-            slot_values[np.maximum(self.ph_src, 0)],
-            mean[self.ph_vertex] if V else 0.0,
-        )
-        out = np.empty(n_real + len(ph))
-        out[:n_real] = slot_values
-        out[n_real:] = ph
-        return out
-
-    def rot(self, slots: np.ndarray, k: int) -> np.ndarray:
-        """Turn ``k`` edges clockwise (k > 0) or counter-clockwise (k < 0)."""
-        step = self.cw if k > 0 else self.ccw
-        for _ in range(abs(k)):
-            slots = step[slots]
-        return slots
-
-
-_ROTATIONS: weakref.WeakKeyDictionary[Topology, _Rotation] = weakref.WeakKeyDictionary()
-
-
-def _rotation(t: Topology) -> _Rotation:
-    r = _ROTATIONS.get(t)
-    if r is not None:
-        return r
-    E2 = 2 * t.n_edges
-    out, inn = _slot_out(t), _slot_in(t)
-    cw = np.full(E2, -1, dtype=np.int64)
-    ccw = np.full(E2, -1, dtype=np.int64)
-    # Turning counter-clockwise about v from v->w enters face(h) and meets its previous
-    # edge u->v; turning clockwise from the edge u->v arriving at v meets next(h').
-    ccw[out] = inn[t.corner_prev]
-    cw[inn] = out[t.corner_next]
-    slot_vertex = t.edges.ravel()
-    no_cw = np.flatnonzero(cw < 0)  # boundary edge leaving v (gap on its clockwise side)
-    no_ccw = np.flatnonzero(ccw < 0)  # boundary edge arriving at v
-    V = t.n_vertices
-    out_at = np.full(V, -1, dtype=np.int64)
-    in_at = np.full(V, -1, dtype=np.int64)
-    out_at[slot_vertex[no_cw]] = no_cw
-    in_at[slot_vertex[no_ccw]] = no_ccw
-    bnd = np.flatnonzero(out_at >= 0)
-    b_out, b_in = out_at[bnd], in_at[bnd]
-    one_face = t.vertex_face_count[bnd] == 1
-    # One phantom per boundary vertex, two where a single face meets it (so that the
-    # extended valence is 4 on a regular grid's boundary and at its corners).
-    n_ph = np.where(one_face, 2, 1)
-    first = (E2 + np.cumsum(n_ph) - n_ph).astype(np.int64)
-    P = int(n_ph.sum())
-    cw = np.concatenate([cw, np.full(P, -1, np.int64)])
-    ccw = np.concatenate([ccw, np.full(P, -1, np.int64)])
-    ph_src = np.full(P, -1, dtype=np.int64)
-    ph_vertex = np.repeat(bnd, n_ph)
-    # ccw order at v: ... -> b_in -> p1 (-> p2) -> b_out -> ...
-    p1 = first
-    last = first + n_ph - 1
-    ccw[b_in] = p1
-    cw[p1] = b_in
-    ccw[last] = b_out
-    cw[b_out] = last
-    two = np.flatnonzero(one_face)
-    ccw[p1[two]] = p1[two] + 1
-    cw[p1[two] + 1] = p1[two]
-    # Mirrors for the one-face case: p1 is opposite b_out, p2 opposite b_in.
-    ph_src[p1[two] - E2] = b_out[two]
-    ph_src[p1[two] + 1 - E2] = b_in[two]
-    interior_edges = np.flatnonzero(~t.edge_is_boundary)
-    interior_slot = np.concatenate([2 * interior_edges, 2 * interior_edges + 1])
-    r = _Rotation(
-        out=_ro(out),
-        inn=_ro(inn),
-        cw=_ro(cw),
-        ccw=_ro(ccw),
-        ph_src=_ro(ph_src),
-        ph_vertex=_ro(ph_vertex),
-        interior_slot=_ro(interior_slot),
-        interior_slot_vertex=_ro(slot_vertex[interior_slot]),
-        bnd_vertex=_ro(bnd),
-        bnd_out_slot=_ro(b_out),
-        bnd_in_slot=_ro(b_in),
-    )
-    _ROTATIONS[t] = r
-    return r
-
-
-# Polynomials in the vanishing epsilon: an interval value x is the pair (x, [x == 0]);
-# sums add both parts; products are kept to second order (c0, c1, c2).
-
-
-def _lead(groups: np.ndarray, n_groups: int, *coeffs: np.ndarray) -> np.ndarray:
-    """Per item, the coefficient of the lowest order whose sum over its group is > 0."""
-    s0 = np.bincount(groups, weights=coeffs[0], minlength=n_groups)
-    if (s0 > 0).all():  # the usual case: the printed rule is defined everywhere
-        return coeffs[0]
-    out = np.zeros_like(coeffs[0])
-    done = np.zeros(n_groups, dtype=bool)
-    for c in coeffs:
-        s = np.bincount(groups, weights=c, minlength=n_groups)
-        use = (s > 0) & ~done
-        pick = use[groups]
-        out[pick] = c[pick]
-        done |= use
-    return out
-
-
-def _mul(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]):
-    return a[0] * b[0], a[0] * b[1] + a[1] * b[0], a[1] * b[1]
-
-
-# --------------------------------------------------------------------------------------
-# Non-uniform Catmull-Clark
-# --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True, eq=False)
-class NUStep:
-    """One non-uniform refinement step.
-
-    Attributes:
-        topology: the fine topology.
-        matrix: S, CSR (V_fine x V_coarse), rows sum to 1.
-        intervals: fine knot intervals ((E_fine,) for NU CC, (E_fine, 2) for NU DS).
-        corners: fine corner-vertex flags (V_fine,) bool (NU CC), or None.
-    """
-
-    topology: Topology
-    matrix: sp.csr_matrix
-    intervals: np.ndarray
-    corners: np.ndarray | None = None
 
 
 def _edge_of_slot(s: np.ndarray) -> np.ndarray:
@@ -467,7 +218,7 @@ def nu_catmull_clark_step(
     corner_flag = _corner_flags(t, corners, boundary)
     if strict:
         _warn_zero_at_extraordinary(t, d)
-    rot = _rotation(t)
+    rot = slot_rotation(t)
     fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
     nxt, prv = t.corner_next, t.corner_prev
 
@@ -485,7 +236,7 @@ def nu_catmull_clark_step(
     c_s, e_s = rot.out[prv], rot.inn[nxt]
     A = (T0[a_s] + T0[b_s], T1[a_s] + T1[b_s])
     B = (T0[c_s] + T0[e_s], T1[c_s] + T1[e_s])
-    w0, w1, w2 = _mul(A, B)
+    w0, w1, w2 = eps_mul(A, B)
     face_sum0 = np.bincount(cf, weights=w0, minlength=F)
     bad = np.flatnonzero(face_sum0 <= 0) if strict else ()
     if len(bad):
@@ -495,7 +246,7 @@ def nu_catmull_clark_step(
             "zero knot intervals on too many edges around it: every weight of (18.7.12) is 0 "
             "(a knot of multiplicity 4 would tear the surface there)"
         )
-    wl = _lead(cf, F, w0, w1, w2)
+    wl = eps_lead(cf, F, w0, w1, w2)
     S_face = coo_to_csr(cf, fv, wl / np.bincount(cf, weights=wl, minlength=F)[cf], (F, V))
 
     # ---- edge midpoints M (18.7.15); boundary edges by the curve rule (18.7.2) ----
@@ -518,7 +269,7 @@ def nu_catmull_clark_step(
         )
     er = np.arange(E, dtype=np.int64)
     er2 = np.concatenate([er, er])
-    mw = _lead(er2, E, *(np.concatenate([wt_p0[k], wt_p1[k]]) for k in range(2)))
+    mw = eps_lead(er2, E, *(np.concatenate([wt_p0[k], wt_p1[k]]) for k in range(2)))
     M = coo_to_csr(
         er2,
         np.concatenate([t.edges[:, 0], t.edges[:, 1]]),
@@ -536,7 +287,7 @@ def nu_catmull_clark_step(
     # where all four vanish (18.7.14 says alpha = 0) we take the epsilon limit.
     ni = len(inner)
     gi = np.concatenate([np.arange(ni), np.arange(ni)])
-    side = _lead(
+    side = eps_lead(
         gi,
         ni,
         np.concatenate([d[eb[0]] + d[eb[1]], d[ea[0]] + d[ea[1]]]),
@@ -576,7 +327,7 @@ def nu_catmull_clark_step(
     fine_d[H:] = np.repeat(d / 2.0, 2)
     fine_corner = np.zeros(fine.n_vertices, dtype=bool)
     fine_corner[F + E :] = corner_flag
-    return NUStep(fine, S, _ro(fine_d), _ro(fine_corner))
+    return NUStep(fine, S, read_only(fine_d), read_only(fine_corner))
 
 
 def _warn_zero_at_extraordinary(t: Topology, d: np.ndarray) -> None:
@@ -632,7 +383,7 @@ def _corner_flags(t: Topology, corners: Any | None, boundary: str) -> np.ndarray
 
 def _boundary_edge_weights(
     t: Topology,
-    rot: _Rotation,
+    rot: SlotRotation,
     d: np.ndarray,
     corner_flag: np.ndarray,
     wt_p0: tuple[np.ndarray, np.ndarray],
@@ -672,7 +423,7 @@ def _nucc_vertex_rows(
     t: Topology,
     d: np.ndarray,
     corner_flag: np.ndarray,
-    rot: _Rotation,
+    rot: SlotRotation,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Triplets (row, column, value) of the vertex-point rows of K (see the caller):
     columns [0, F) are face points, [F, F + E) edge midpoints M, [F + E, ...) old points."""
@@ -697,16 +448,16 @@ def _nucc_vertex_rows(
     # m_i = (d_{i-1} + d_{i+1}) (d_{i-2} + d_{i+2}) / 2; f_{i,i+1} = d_{i-1} d_{i+2}
     # (the two edges at the vertex that do not bound face(c_i), which lies between
     # edges i and i+1 of the ring).
-    m = _mul((dm1[0] + dp1[0], dm1[1] + dp1[1]), (dm2[0] + dp2[0], dm2[1] + dp2[1]))
+    m = eps_mul((dm1[0] + dp1[0], dm1[1] + dp1[1]), (dm2[0] + dp2[0], dm2[1] + dp2[1]))
     m = tuple(x / 2 for x in m)
-    f = _mul(dm1, dp2)
+    f = eps_mul(dm1, dp2)
     nv = len(vert)
     groups = np.concatenate([vert, vert])
     c0 = np.concatenate([m[0], f[0]])
     if (np.bincount(groups, weights=c0, minlength=V)[~is_bv] > 0).all():
         lead = c0  # the printed rule is defined at every interior vertex
     else:
-        lead = _lead(groups, V, c0, *(np.concatenate([m[k], f[k]]) for k in (1, 2)))
+        lead = eps_lead(groups, V, c0, *(np.concatenate([m[k], f[k]]) for k in (1, 2)))
     lm, lf = lead[:nv], lead[nv:]
     tot = np.bincount(vert, weights=lm + lf, minlength=V)
     nn = n.astype(np.float64)
@@ -727,7 +478,7 @@ def _nucc_vertex_rows(
         nb = len(bv)
         gb = np.concatenate([np.arange(nb), np.arange(nb)])
         # The edge point before is weighted by the interval after and vice versa.
-        lw = _lead(gb, nb, np.concatenate([d[e_out], d[e_in]]),
+        lw = eps_lead(gb, nb, np.concatenate([d[e_out], d[e_in]]),
                    np.concatenate([dz[e_out], dz[e_in]]))
         s = 2 * np.bincount(gb, weights=lw, minlength=nb)
         fixed = corner_flag[bv]
@@ -743,166 +494,6 @@ def _nucc_vertex_rows(
     return out
 
 
-# --------------------------------------------------------------------------------------
-# Non-uniform Doo-Sabin
-# --------------------------------------------------------------------------------------
-
-
-def nu_doo_sabin_step(
-    topology: Topology,
-    intervals: Any | None = None,
-    boundary: str = "chaikin",
-    strict: bool = True,
-) -> NUStep:
-    """One NU Doo-Sabin step (18.7.9) with interval update (18.7.10), dual_split topology.
-
-    Args:
-        topology: coarse topology.
-        intervals: (E, 2) slot intervals (at vertex edges[e, k] along edge e); None: all 1.
-        boundary: "chaikin" (default): a corner whose outgoing or incoming edge lies on the
-            boundary becomes the non-uniform Chaikin point (18.7.1) of that boundary edge
-            (a corner with both edges on the boundary stays), so the boundary converges to
-            the NU quadratic B-spline of the boundary polygon; with unit intervals this is
-            the uniform scheme's boundary rule. "none": the interior rule everywhere,
-            which on an open regular grid is exact knot insertion of the biquadratic
-            B-spline on its domain.
-        strict: refuse zero patterns whose printed rules divide 0 by 0 (user input);
-            False (levels after the first) takes the epsilon limit instead.
-
-    Returns:
-        :class:`NUStep`: fine vertex h is the point of coarse corner h.
-    """
-    t = topology
-    F, H = t.n_faces, t.n_corners
-    if H > MAX_OUTPUT_VERTICES:
-        raise BudgetError(
-            f"nu-doo-sabin: the next level would have {H:,} vertices, over the budget of "
-            f"{MAX_OUTPUT_VERTICES:,}"
-        )
-    sizes = t.face_sizes
-    entries = int(np.dot(sizes, sizes))  # each corner of an n-gon is a mix of n points
-    if entries > MAX_MATRIX_ENTRIES:
-        f = int(np.argmax(sizes))
-        raise BudgetError(
-            f"nu-doo-sabin: the step's matrix would hold {entries:,} entries (face {f} has "
-            f"{int(sizes[f]):,} corners), over the budget of {MAX_MATRIX_ENTRIES:,}"
-        )
-    dsl = check_slot_intervals(t, intervals).ravel()
-    out, inn = _slot_out(t), _slot_in(t)
-    nxt, prv, cf = t.corner_next, t.corner_prev, t.corner_face
-    # w_h = d_{h-1,h} d_{h+1,h}: the intervals at both face neighbours along the edges
-    # towards P_h.
-    dsz = (dsl == 0).astype(np.float64)
-    wpoly = _mul((dsl[out[prv]], dsz[out[prv]]), (dsl[inn], dsz[inn]))
-    bad = np.flatnonzero(np.bincount(cf, weights=wpoly[0], minlength=F) <= 0) if strict else ()
-    if len(bad):
-        f = int(bad[0])
-        raise ParameterError(
-            f"nu-doo-sabin: face {f} ({', '.join(str(int(v)) for v in t.faces()[f])}): every "
-            "product d_(h-1,h) d_(h+1,h) of (18.7.9) is 0 (two zero intervals in a row make a "
-            "quadratic triple knot that tears the surface)"
-        )
-    w = _lead(cf, F, *wpoly)
-    wsum = np.bincount(cf, weights=w, minlength=F)
-    beta = (w[nxt[nxt]] + w[prv[prv]]) / (8.0 * wsum[cf])
-    ph, pg = face_corner_pairs(t)
-    n = t.face_sizes[cf[ph]].astype(np.float64)
-    first = t.face_offsets[cf[ph]]
-    li, lj = ph - first, pg - first
-    same = (ph == pg).astype(np.float64)
-    vals = (
-        w[pg] / (2.0 * wsum[cf[ph]])
-        + 0.5 * same
-        + beta[ph] * (-n * same + 1.0 + 2.0 * np.cos(2.0 * np.pi * (li - lj) / n))
-    )
-    rows, cols = ph, t.face_vertices[pg]
-    if boundary not in DS_BOUNDARY_OPTIONS:
-        raise ParameterError(
-            f"boundary must be one of {', '.join(DS_BOUNDARY_OPTIONS)}, got {boundary!r}"
-        )
-    if boundary == "chaikin" and not t.is_closed:
-        rows, cols, vals = _ds_boundary(t, dsl, rows, cols, vals, strict)
-    S = coo_to_csr(rows, cols, vals, (H, t.n_vertices))
-    fine, _maps = dual_split(t)
-
-    # Fine intervals (18.7.10), per fine edge end, from which kind of edge it is.
-    def at(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        along = dsl[out[x]]  # parallel to edge(x)
-        across = dsl[inn[prv[x]]]  # parallel to edge(prev x)
-        same_face = cf[x] == cf[y]
-        is_next = y == nxt[x]
-        tw = t.corner_twin
-        ccw_nb = y == tw[prv[x]]  # face(y) across edge(prev x)
-        cw_nb = x == tw[prv[y]]  # face(y) across edge(x)
-        ring_start = tw[x] < 0  # boundary V-face closing edge, x's outgoing edge is boundary
-        use_along = np.where(
-            same_face, is_next, np.where(ccw_nb, True, np.where(cw_nb, False, ~ring_start))
-        )
-        return np.where(use_along, along, across) / 2.0
-
-    fe = fine.edges
-    fine_slots = np.stack([at(fe[:, 0], fe[:, 1]), at(fe[:, 1], fe[:, 0])], axis=1)
-    return NUStep(fine, S, _ro(fine_slots), None)
-
-
-def _ds_boundary(
-    t: Topology,
-    dsl: np.ndarray,
-    rows: np.ndarray,
-    cols: np.ndarray,
-    vals: np.ndarray,
-    strict: bool,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Replace the rows of boundary corners by the NU Chaikin points (18.7.1)."""
-    H = t.n_corners
-    out, inn = _slot_out(t), _slot_in(t)
-    fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
-    out_b = t.corner_twin < 0
-    in_b = t.corner_twin[prv] < 0
-    special = out_b | in_b
-    keep = ~special[rows]
-    h = np.arange(H, dtype=np.int64)
-    both = h[out_b & in_b]
-    only_out = h[out_b & ~in_b]
-    only_in = h[in_b & ~out_b]
-    # Outgoing boundary edge v -> w: Q = [(d_v + 2 d_w) v + d_v w] / [2 (d_v + d_w)].
-    dv, dw = dsl[out[only_out]], dsl[inn[only_out]]
-    # Incoming boundary edge u -> v: Q = [d_v u + (2 d_u + d_v) v] / [2 (d_u + d_v)].
-    pu = prv[only_in]
-    du, dv2 = dsl[out[pu]], dsl[inn[pu]]
-    for s_, hs in ((dv + dw, only_out), (du + dv2, only_in)):
-        bad = np.flatnonzero(s_ <= 0) if strict else ()
-        if len(bad):
-            h0 = int(hs[bad[0]])
-            raise ParameterError(
-                f"nu-doo-sabin: boundary corner of vertex {int(fv[h0])} in face "
-                f"{int(t.corner_face[h0])}: both knot intervals of its boundary edge are 0 "
-                "(a quadratic triple knot tears the boundary curve)"
-            )
-    # Both intervals of a boundary edge zero (possible only when not strict): the limit
-    # of equal vanishing intervals.
-    both0 = (dv + dw) <= 0
-    dv, dw = np.where(both0, 1.0, dv), np.where(both0, 1.0, dw)
-    both0 = (du + dv2) <= 0
-    du, dv2 = np.where(both0, 1.0, du), np.where(both0, 1.0, dv2)
-    r = [rows[keep], both, only_out, only_out, only_in, only_in]
-    c = [cols[keep], fv[both], fv[only_out], fv[nxt[only_out]], fv[only_in], fv[pu]]
-    v = [
-        vals[keep],
-        np.ones(len(both)),
-        (dv + 2 * dw) / (2 * (dv + dw)),
-        dv / (2 * (dv + dw)),
-        (2 * du + dv2) / (2 * (du + dv2)),
-        dv2 / (2 * (du + dv2)),
-    ]
-    return np.concatenate(r), np.concatenate(c), np.concatenate(v)
-
-
-# --------------------------------------------------------------------------------------
-# Registration in the refinement registry, caching, rational subdivision
-# --------------------------------------------------------------------------------------
-
-
 def _nucc_rule(topology: Topology, tags: Tags, options: dict[str, Any]) -> RefineResult:
     unknown = set(options) - {"boundary"}
     if unknown:
@@ -914,7 +505,7 @@ def _nucc_rule(topology: Topology, tags: Tags, options: dict[str, Any]) -> Refin
         corners=tags.extra.get(CORNER_TAG_KEY),
         strict=REFINED_KEY not in tags.extra,
     )
-    extra = {EDGE_KEY: step.intervals, REFINED_KEY: _REFINED}
+    extra = {EDGE_KEY: step.intervals, REFINED_KEY: REFINED_FLAG}
     if step.corners is not None and step.corners.any():
         extra[CORNER_TAG_KEY] = step.corners
     return RefineResult(step.topology, step.matrix, Tags(extra=extra))
@@ -930,11 +521,13 @@ def _nuds_rule(topology: Topology, tags: Tags, options: dict[str, Any]) -> Refin
         boundary=options.get("boundary", "chaikin"),
         strict=REFINED_KEY not in tags.extra,
     )
-    extra = {SLOT_KEY: step.intervals, REFINED_KEY: _REFINED}
+    extra = {SLOT_KEY: step.intervals, REFINED_KEY: REFINED_FLAG}
     return RefineResult(step.topology, step.matrix, Tags(extra=extra))
 
 
 register_rule(NU_CC, _nucc_rule, QUAD_SIZE)
+
+
 register_rule(NU_DS, _nuds_rule, DUAL_SIZE)
 
 

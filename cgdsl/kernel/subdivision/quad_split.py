@@ -179,7 +179,8 @@ class QuadSplitMaps:
     @cached_property
     def fine_vertex_parent(self) -> np.ndarray:
         F, E, V = self.n_faces, self.n_edges, self.n_vertices
-        return read_only(np.concatenate([np.arange(F), np.arange(E), np.arange(V)]).astype(np.int64))
+        parent = np.concatenate([np.arange(F), np.arange(E), np.arange(V)])
+        return read_only(parent.astype(np.int64))
 
     @cached_property
     def fine_edge_parent(self) -> np.ndarray:

@@ -14,14 +14,10 @@ import subd_meshes
 from scipy.interpolate import BSpline
 
 from cgdsl.errors import GeometryError, ParameterError
-from cgdsl.kernel.patches.exact import (
-    catmull_clark_limit_patches,
-    catmull_clark_patches,
-    clamp_uniform,
-    doo_sabin_patches,
-    insert_knot,
-    uniform_knots,
-)
+from cgdsl.kernel.patches.doo_sabin import doo_sabin_patches
+from cgdsl.kernel.patches.exact import catmull_clark_patches
+from cgdsl.kernel.patches.fitting import catmull_clark_limit_patches
+from cgdsl.kernel.patches.knots import clamp_uniform, insert_knot, uniform_knots
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 
@@ -352,16 +348,16 @@ def test_non_tensor_intervals_are_not_exact():
 def test_padded_submesh_gives_the_same_limit_samples():
     """Refining only the irregular faces plus two rings reproduces the samples that
     refining the whole mesh gives (the limit over a face depends on its one-ring)."""
-    from cgdsl.kernel.patches.exact import _padded_submesh, _sample_irregular
+    from cgdsl.kernel.patches.fitting import padded_submesh, sample_irregular
     from cgdsl.kernel.subdivision.refine import Tags
 
     P, faces = torus_cage(10, 8, noise=0.05, seed=3)
     t = topology_from_faces(faces=faces)
     irr = np.array([0, 1, 2, 9])  # pretend these need fitting: any faces work
-    sub_t, sub_P, sub_tags, sub_irr = _padded_submesh(t, P, Tags(), irr)
+    sub_t, sub_P, sub_tags, sub_irr = padded_submesh(t, P, Tags(), irr)
     assert sub_t.n_faces < t.n_faces
-    a = _sample_irregular(sub_t, sub_P, sub_tags, "edge-only", sub_irr, 3)
-    b = _sample_irregular(t, P, Tags(), "edge-only", irr, 3)
+    a = sample_irregular(sub_t, sub_P, sub_tags, "edge-only", sub_irr, 3)
+    b = sample_irregular(t, P, Tags(), "edge-only", irr, 3)
     assert np.abs(a.grid - b.grid).max() < 1e-12
     assert a.nets.shape == b.nets.shape and np.abs(a.nets - b.nets).max() < 1e-12
 
@@ -446,7 +442,7 @@ def test_high_valence_cages_are_refused_before_fitting():
     """A 40-valent fan (measured: 32 s and 3.6 GB of fitting before this check) is refused
     at once with a clear error."""
     from cgdsl.errors import GeometryError
-    from cgdsl.kernel.patches.exact import MAX_FIT_DEGREE, catmull_clark_limit_patches
+    from cgdsl.kernel.patches.fitting import MAX_FIT_DEGREE, catmull_clark_limit_patches
 
     n = 40
     ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
@@ -474,7 +470,7 @@ def test_doo_sabin_samples_follow_the_biquadratic_parametrisation():
     biquadratic B-spline (scipy) over the vertex's unit square, in one of its four
     orientation-preserving frames: the tracking through dual_split keeps the cells in
     place and the nets in the cells' frame."""
-    from cgdsl.kernel.patches.exact import _first_corners, _sample_doo_sabin
+    from cgdsl.kernel.patches.doo_sabin import first_corners, sample_doo_sabin
 
     nu, nv = 8, 6
     P, faces = torus_cage(nu, nv, noise=0.1, seed=5)
@@ -496,7 +492,7 @@ def test_doo_sabin_samples_follow_the_biquadratic_parametrisation():
         lambda U, V: (V, 1 - U),
     ]
     verts = np.array([0, 7, 20, 47])
-    smp = _sample_doo_sabin(t, P, _first_corners(t)[verts], 3)
+    smp = sample_doo_sabin(t, P, first_corners(t)[verts], 3)
     N = smp.N
     assert N == 8 and smp.degree == 2
     pts, _ = smp.samples(np.array([0.3, 0.8]), with_grid=True)
@@ -516,7 +512,7 @@ def test_doo_sabin_samples_follow_the_biquadratic_parametrisation():
 
 
 def test_doo_sabin_all_regular_torus_gives_the_same_exact_patches():
-    from cgdsl.kernel.patches.exact import doo_sabin_limit_patches
+    from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
 
     P, faces = torus_cage(12, 8, noise=0.05, seed=3)
     t = topology_from_faces(faces=faces)
@@ -546,7 +542,7 @@ def test_doo_sabin_fit_meets_tol_and_interpolates_the_extraordinary_points(case)
     the n-gon centroids included); independent limit points (face centroids six levels
     down, by refine) lie within tol of the patches (OCCT projection); every patch's
     normal points out of the convex cage."""
-    from cgdsl.kernel.patches.exact import doo_sabin_limit_patches
+    from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
     from cgdsl.kernel.subdivision.refine import refine_levels
 
     P, faces = (CUBE_V * 10, CUBE_F) if case == "cube" else _subdivided_cube()
@@ -593,7 +589,8 @@ def test_doo_sabin_fit_meets_tol_and_interpolates_the_extraordinary_points(case)
 
 
 def test_doo_sabin_open_or_high_valence_cages_are_refused():
-    from cgdsl.kernel.patches.exact import MAX_FIT_DEGREE, doo_sabin_limit_patches
+    from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
+    from cgdsl.kernel.patches.fitting import MAX_FIT_DEGREE
 
     P, faces = grid_cage(3, 3)
     with pytest.raises(GeometryError, match="open"):

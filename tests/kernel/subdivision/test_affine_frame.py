@@ -19,7 +19,8 @@ from cgdsl.kernel.subdivision.affine_frame import (
     face_limit_points,
     nff_eigenvalues,
 )
-from cgdsl.kernel.subdivision.nets import cut_net, make_net, net_limit_normals, net_topology
+from cgdsl.kernel.subdivision.nets import cut_net, make_net, net_topology
+from cgdsl.kernel.subdivision.nets_theory import net_limit_normals
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 RNG = np.random.default_rng(185)

@@ -1,4 +1,5 @@
-"""Doo-Sabin (cgdsl.kernel.subdivision.doo_sabin): biquadratic B-spline on regular grids (scipy), the
+"""Doo-Sabin (cgdsl.kernel.subdivision.doo_sabin): biquadratic B-spline on regular grids
+(scipy), the
 (18.6.18) weights, the Chaikin boundary rule, topology invariants and bad input."""
 
 from __future__ import annotations

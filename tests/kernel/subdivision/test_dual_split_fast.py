@@ -1,4 +1,4 @@
-"""The fast Doo-Sabin path (cgdsl.kernel.subdivision.refine.dual_split, cgdsl.kernel.subdivision.doo_sabin).
+"""The fast Doo-Sabin path (cgdsl.kernel.subdivision.dual_split, ...subdivision.doo_sabin).
 
 dual_split writes its fine topology combinatorially (no sort of the fine edges) and the
 Doo-Sabin matrix straight into CSR arrays. Both are checked here against independent

@@ -1,4 +1,4 @@
-"""Catmull-Clark limits (cgdsl.kernel.subdivision.limit) against repeated refinement and geometry."""
+"""Catmull-Clark limits (cgdsl.kernel.subdivision.limit) against refinement and geometry."""
 
 from __future__ import annotations
 

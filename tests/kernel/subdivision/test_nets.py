@@ -16,19 +16,21 @@ from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterErro
 from cgdsl.kernel.subdivision.nets import (
     NET_METHODS,
     cell_planarity,
-    chaikin_net_bspline,
-    check_net_smoothness,
     cross_cut_matrix,
     cut_net,
     make_net,
-    net_differences,
-    net_error_bound,
-    net_limit_normals,
-    net_limit_points,
     net_refinement_matrix,
     net_topology,
     parallel_line_level,
     planar_quad_net,
+)
+from cgdsl.kernel.subdivision.nets_theory import (
+    chaikin_net_bspline,
+    check_net_smoothness,
+    net_differences,
+    net_error_bound,
+    net_limit_normals,
+    net_limit_points,
 )
 
 RNG = np.random.default_rng(20261212)

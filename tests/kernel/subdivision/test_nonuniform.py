@@ -437,7 +437,7 @@ def test_boundaries_agree_with_the_curve_area_knot_curves():
 def test_huge_face_is_refused_before_allocating():
     """One n-gon costs n**2 matrix entries in NU Doo-Sabin: refused by the matrix budget."""
     from cgdsl.errors import BudgetError
-    from cgdsl.kernel.subdivision.nonuniform import nu_doo_sabin_step
+    from cgdsl.kernel.subdivision.nu_doo_sabin import nu_doo_sabin_step
     from cgdsl.kernel.subdivision.refine import MAX_MATRIX_ENTRIES
     from cgdsl.kernel.subdivision.topology import topology_from_faces
 

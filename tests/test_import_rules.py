@@ -1,0 +1,66 @@
+"""The import-rule checks of tests/test_style.py catch what they are for, on copies of the
+real source tree with one deliberate break each."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tests.import_rules import forbidden_imports, import_cycles, private_imports
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture()
+def tree(tmp_path: Path) -> Path:
+    shutil.copytree(ROOT / "cgdsl", tmp_path / "cgdsl",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path
+
+
+def _append(path: Path, text: str) -> None:
+    path.write_text(path.read_text(encoding="utf-8") + text, encoding="utf-8")
+
+
+def test_real_tree_is_clean(tree: Path) -> None:
+    assert import_cycles(tree) == [] and private_imports(tree) == []
+
+
+def test_lazy_cycle_is_found(tree: Path) -> None:
+    # The old refine -> catmull_clark knot: the machinery importing a scheme inside a function.
+    _append(tree / "cgdsl/kernel/subdivision/refine.py",
+            "\n\ndef _load_schemes():\n    import cgdsl.kernel.subdivision.catmull_clark  # noqa\n")
+    assert import_cycles(tree) == [["cgdsl.kernel.subdivision.catmull_clark",
+                                    "cgdsl.kernel.subdivision.refine"]]
+
+
+def test_cycle_through_three_modules_is_found(tree: Path) -> None:
+    _append(tree / "cgdsl/kernel/bspline/splines.py",
+            "\nfrom cgdsl.kernel.intersection.surfaces import densify  # noqa\n")
+    cycles = import_cycles(tree)
+    assert len(cycles) == 1
+    assert {"cgdsl.kernel.bspline.splines", "cgdsl.kernel.intersection.surfaces"} <= set(
+        cycles[0])
+
+
+def test_type_checking_import_is_no_cycle(tree: Path) -> None:
+    _append(tree / "cgdsl/kernel/subdivision/topology.py",
+            "\nfrom typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+            "    from cgdsl.kernel.subdivision.refine import Tags  # noqa\n")
+    assert import_cycles(tree) == []
+
+
+def test_private_import_is_found(tree: Path) -> None:
+    _append(tree / "cgdsl/kernel/intersection/marching.py",
+            "\n\ndef _late():\n    from cgdsl.kernel.intersection.surface_surface import "
+            "_leaf_segments  # noqa\n")
+    found = private_imports(tree)
+    assert len(found) == 1 and "_leaf_segments" in found[0]
+    assert found[0].startswith("cgdsl.kernel.intersection.marching:")
+
+
+def test_kernel_reaching_into_eval_is_found(tree: Path) -> None:
+    _append(tree / "cgdsl/kernel/arrays.py", "\n\ndef _late():\n    import lark  # noqa\n"
+            "    from cgdsl.eval import surfaces  # noqa\n")
+    found = forbidden_imports(tree, "cgdsl.kernel", ("cgdsl.eval", "lark"))
+    assert sorted(f.split(" imports ")[1] for f in found) == ["cgdsl.eval", "lark"]
