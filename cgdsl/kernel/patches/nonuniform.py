@@ -10,8 +10,8 @@ with one difference that matters: there is **no closed-form limit stencil** for 
 intervals near an extraordinary vertex, so the samples are not exact limit points.
 
 Samples and their error estimate: the padded submesh of the irregular faces is refined
-by the NU scheme (same :func:`~cgdsl.kernel.subdivision.quad_split.quad_split` topology as the uniform
-scheme, so the dyadic grid of every face is followed the same way, ``track_grids``).
+by the NU scheme (same :func:`~cgdsl.kernel.subdivision.quad_split.quad_split` topology
+as the uniform scheme, so the dyadic grid of every face is followed the same way, ``track_grids``).
 Each grid vertex v of level L is followed two steps further along its vertex points,
 ``x0, x1, x2 = P_L(v), P_{L+1}(v), P_{L+2}(v)``. NU midpoint knot insertion moves a
 vertex *along* the surface by a geometric series (about a factor 1/2 a level: the

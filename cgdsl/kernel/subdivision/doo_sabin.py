@@ -1,6 +1,6 @@
 """Doo-Sabin subdivision as a weight rule (seed (18.6.17)/(18.6.18)), with a boundary rule.
 
-Topology: :func:`cgdsl.kernel.subdivision.dual_split.dual_split` (one fine vertex per coarse corner).
+Topology: :func:`cgdsl.kernel.subdivision.dual_split.dual_split` (one fine vertex per corner).
 
 Interior rule, corner i of a face P_1..P_n (18.6.17)/(18.6.18)::
 
