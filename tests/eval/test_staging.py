@@ -110,7 +110,7 @@ def test_sigkill_mid_build_leaves_a_folder_that_the_next_build_removes(tmp_path:
                                  str(out), "-q"], env=env, stderr=subprocess.DEVNULL)
         seen = False
         while proc.poll() is None:
-            if any(p.glob("*.obj") for p in _staging(out)):
+            if any(next(p.glob("*.obj"), None) for p in _staging(out)):
                 proc.send_signal(signal.SIGKILL)
                 seen = True
                 break
