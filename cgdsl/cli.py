@@ -24,7 +24,7 @@ from typing import Any
 
 import cgdsl
 from cgdsl.errors import CgdslError
-from cgdsl.terminal import for_stream
+from cgdsl.terminal import escape_controls, for_stream
 
 EXIT_OK = 0
 EXIT_MODEL = 1
@@ -207,8 +207,12 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
                   redirect_stdout=sys.stdout.isatty()) as progress:
         task = progress.add_task(label, total=total)
 
+        from rich.markup import escape
+
         def advance(desc: str) -> None:
-            progress.update(task, advance=1, description=f"{label} {desc}")
+            # a file or export name is text, not rich markup (`a[/b]/c.cg` raised MarkupError)
+            progress.update(task, advance=1,
+                            description=f"{label} {escape(escape_controls(desc))}")
 
         yield advance
 
@@ -472,7 +476,7 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
                     _err(f"{args.input}: warning: {w.message}")
                 else:
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    print(f"wrote {out}")
+    _out(f"wrote {out}")
     return EXIT_OK
 
 

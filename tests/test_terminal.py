@@ -92,3 +92,31 @@ def test_an_interactive_session_sees_no_script_escapes(tmp_path: Path):
     text = shown.decode("utf-8")
     assert "echo: A\\x1b[2J B\\x1b]0;pwned\\x07 C\\x0dD \\u202eE" in text
     assert "assertion failed: G\\x1b[2J H" in text
+
+
+def test_names_that_look_like_rich_markup_are_shown_as_text(tmp_path: Path):
+    # a folder `a[` holding a folder `b]`: the path reads `a[/b]/c.cg`, a closing markup tag
+    folder = tmp_path / "a[" / "b]"
+    folder.mkdir(parents=True)
+    script = folder / "c.cg"
+    script.write_text('export(cube(1), "x[/y].stl");\n')
+    out = tmp_path / "out"
+    master, slave = pty.openpty()
+    env = dict(os.environ, COLUMNS="200")
+    env.pop("CGDSL_DEBUG", None)
+    proc = subprocess.Popen([sys.executable, "-m", "cgdsl", "build", str(script), "-o", str(out)],
+                            stdin=subprocess.DEVNULL, stdout=slave, stderr=slave, env=env)
+    os.close(slave)
+    shown = b""
+    while select.select([master], [], [], 60)[0]:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    assert proc.wait(timeout=60) == 0, shown.decode("utf-8", "replace")
+    assert (out / "x[" / "y].stl").stat().st_size > 84  # a binary STL with triangles
+    assert b"internal error" not in shown
