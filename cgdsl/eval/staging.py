@@ -128,8 +128,11 @@ def staging_folder(root: Path) -> Iterator[Path]:
     folder = Path(tempfile.mkdtemp(prefix=f"{PREFIX}{os.getpid()}-", dir=root))
     fd = -1
     try:
-        fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o600)
+        # locked under another name first, then renamed: a cleaner never finds the lock
+        # file unlocked while this build runs (before the rename the pid test applies)
+        fd = os.open(folder / (LOCK_NAME + ".new"), os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o600)
         _try_lock(fd)
+        os.rename(folder / (LOCK_NAME + ".new"), folder / LOCK_NAME)
         yield folder
     finally:
         shutil.rmtree(folder, ignore_errors=True)
