@@ -18,10 +18,15 @@ pip() { "$venv/bin/python" -m pip --disable-pip-version-check "$@"; }
 
 "$PY" -m venv "$venv"
 pip install --quiet --upgrade pip
+# a copy of the working tree: pip builds a local folder in place (build/, *.egg-info)
+mkdir "$work/src"
+(cd "$repo" && tar --exclude=./.git --exclude=./.venv --exclude=./build --exclude=./out \
+   --exclude='*.egg-info' -cf - .) | tar -xf - -C "$work/src"
+src="$work/src"
 cd "$work"  # never import cgdsl from the source tree
 
 echo "fresh install: pip install . (core only)"
-pip install --quiet "$repo"
+pip install --quiet "$src"
 set +e
 "$venv/bin/cgdsl" check "$repo/models/box_lid.cg" >"$work/check.out" 2>&1
 rc=$?
@@ -57,13 +62,13 @@ EOF
 
 if [ "$which" = newest ] || [ "$which" = both ]; then
   echo "fresh install: pip install \".[step]\" (newest versions the ranges allow)"
-  pip install --quiet --upgrade --upgrade-strategy eager "$repo[step]"
+  pip install --quiet --upgrade --upgrade-strategy eager "$src[step]"
   build_all newest
 fi
 
 if [ "$which" = lowest ] || [ "$which" = both ]; then
   # every lower bound of the core dependencies and of [step], pinned
-  "$venv/bin/python" - "$repo/pyproject.toml" >"$work/lowest.txt" <<'EOF'
+  "$venv/bin/python" - "$src/pyproject.toml" >"$work/lowest.txt" <<'EOF'
 import re, sys, tomllib
 meta = tomllib.load(open(sys.argv[1], "rb"))["project"]
 for req in meta["dependencies"] + meta["optional-dependencies"]["step"]:
