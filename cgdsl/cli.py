@@ -51,8 +51,10 @@ def _parse_defines(items: Sequence[str]) -> dict[str, str]:
 
 def _scheme_listing() -> str:
     try:
-        import cgdsl.eval.builtins  # noqa: F401  (areas may register schemes there)
+        import cgdsl.eval.builtins
         from cgdsl.eval import surfaces
+
+        cgdsl.eval.builtins.load_all()  # areas may register schemes there
     except ImportError:
         return "no schemes available"
     schemes = getattr(surfaces, "SCHEMES", {})
@@ -388,8 +390,10 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     from cgdsl.eval.registry import did_you_mean
 
     try:
-        import cgdsl.eval.builtins  # noqa: F401  (areas may register schemes there)
+        import cgdsl.eval.builtins
         from cgdsl.eval import surfaces
+
+        cgdsl.eval.builtins.load_all()  # areas may register schemes there
     except ImportError:
         raise _Usage("no schemes available (cgdsl.eval.surfaces is not installed)") from None
     schemes = getattr(surfaces, "SCHEMES", {})

@@ -376,8 +376,10 @@ def builtin_cases(values: dict[str, Any] | None = None) -> Iterator[Case]:
     one code path, exercised once per parameter; every value the annotation lets
     through reaches the builtin's own checks and is tried.
     """
-    import cgdsl.eval.builtins  # noqa: F401  (registers the builtins)
+    import cgdsl.eval.builtins
     from cgdsl.eval.registry import BUILTINS
+
+    cgdsl.eval.builtins.load_all()  # every domain registers its builtins
 
     for name in sorted(BUILTINS):
         fn = BUILTINS[name]

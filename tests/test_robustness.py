@@ -459,11 +459,13 @@ def test_topology_refuses_bad_faces(faces: list) -> None:
 def test_schemes_refuse_broken_cages_built_in_python(scheme: str) -> None:
     import numpy as np
 
-    import cgdsl.eval.builtins  # noqa: F401  (registers the schemes)
+    import cgdsl.eval.builtins
     from cgdsl.errors import KernelError
     from cgdsl.eval import surfaces
     from cgdsl.kernel.topology import topology_from_faces
     from cgdsl.model import ControlMesh, frozen_array
+
+    cgdsl.eval.builtins.load_all()  # registers the schemes
 
     topology = topology_from_faces(faces=CUBE_FACES)
     points = np.array(CUBE_POINTS, dtype=np.float64)

@@ -42,6 +42,7 @@ from cgdsl.errors import (
     Span,
     SyntaxError_,
 )
+from cgdsl.eval import builtins as _builtins  # the core builtins; domains load on demand
 from cgdsl.eval import registry
 from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
@@ -239,8 +240,6 @@ class Interpreter:
         root: Path | None = None,
         strict_params: bool = True,
     ):
-        from cgdsl.eval import builtins as _builtins  # noqa: F401  (registers builtins)
-
         self.strict_params = strict_params
 
         self.overrides = dict(params or {})
@@ -618,8 +617,23 @@ class Interpreter:
                     f"`{name}` is used before its definition{where}", node.span,
                     "move the definition above its first use")
             break
+        value = self._load_builtin(name)
+        if value is not _MISSING:
+            return value
         hint = did_you_mean(name, env.visible_names())
         raise EvalError(f"unknown name `{name}`", node.span, hint)
+
+    def _load_builtin(self, name: str) -> Any:
+        """Bind a builtin or constant whose domain module is not imported yet.
+
+        The domain is found in the index; failing that (or for a name that is no builtin)
+        every domain is imported, so the error that follows lists every name.
+        """
+        _builtins.load_for(name)
+        if name not in BUILTINS and name not in CONSTANTS:
+            _builtins.load_all()
+        self.builtin_env.vars.update({**CONSTANTS, **BUILTINS})
+        return self.builtin_env.vars.get(name, _MISSING)
 
     def _check_size(self, n: int, span: Span | None, what: str) -> None:
         if n > self.limits.max_list:
@@ -729,6 +743,8 @@ class Interpreter:
         if node is not None and isinstance(node.func, (ast.Name, ast.Member)):
             label = node.func.id if isinstance(node.func, ast.Name) else node.func.name
             hint = None
+            if isinstance(node.func, ast.Name):
+                _builtins.load_for(label)  # so a hidden builtin of any domain is named
             if isinstance(node.func, ast.Name) and label in BUILTINS:
                 where = ""
                 for module in reversed(self._module_stack):
@@ -836,6 +852,8 @@ class Interpreter:
                 raise EvalError(f"`.{name}` needs a vector of at least {i + 1} items, "
                                 f"this one has {len(target)}", node.span)
             return target[i]
+        if not _builtins.all_loaded() and name not in registry.member_names(target):
+            _builtins.load_all()  # members of other domains register when those load
         return registry.lookup_member(self, target, name, node.span)  # type: ignore[arg-type]
 
     def _unary(self, node: ast.Unary, env: Env) -> Any:

@@ -10,8 +10,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from cgdsl.eval import builtins as _builtins  # noqa: F401  (registers everything)
+from cgdsl.eval import builtins as _builtins
 from cgdsl.eval.registry import BUILTINS, MEMBERS
+
+_builtins.load_all()  # every domain registers its builtins and members
 
 __all__ = ["reference_markdown", "update_markdown_file"]
 

@@ -28,6 +28,7 @@ from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
 from cgdsl.grammar import ast
+from cgdsl.grammar.parser_tables import load_parser
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
 
@@ -56,15 +57,19 @@ def grammar_text() -> str:
     return _GRAMMAR_PATH.read_text(encoding="utf-8")
 
 
+#: The options of the one parser (its pregenerated tables, cgdsl.grammar.lalr_tables,
+#: are keyed to them: regenerate with ``python -m cgdsl.grammar.parser_tables``).
+LARK_OPTIONS: dict[str, Any] = {
+    "parser": "lalr",
+    "propagate_positions": True,
+    "maybe_placeholders": True,
+    "start": ["start", "expr", "statement"],
+}
+
+
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(
-        grammar_text(),
-        parser="lalr",
-        propagate_positions=True,
-        maybe_placeholders=True,
-        start=["start", "expr", "statement"],
-    )
+    return load_parser(grammar_text(), LARK_OPTIONS)
 
 
 def _readable(name: str) -> str:

@@ -1,9 +1,22 @@
-"""The builtin library: importing this package registers every builtin.
+"""The builtin library: importing this package registers the core builtins.
 
-``core`` (this area) is always imported. Domain modules are imported by name; a module
-that does not exist yet is skipped, but an ImportError raised *inside* an existing
-module (a broken import of its own) propagates, so mistakes are not hidden.
-Add one name per domain to ``_DOMAINS`` (additive edits only).
+``core`` (this area) and the member access of model values are always imported. The
+domain modules (``_DOMAINS``) register the rest; they pull in the kernel, scipy,
+manifold3d and trimesh, which a script that uses none of them should not pay for at
+start-up, so they are imported on demand:
+
+* :func:`load_for` imports the domain that defines a script name, looked up in the
+  generated :mod:`cgdsl.eval.builtins.index` (``python -m cgdsl.eval.builtins`` rewrites
+  it); the evaluator calls it when a name is not yet bound;
+* :func:`load_all` imports every domain: the evaluator calls it before it reports an
+  unknown name or member (so a stale index costs time, never a wrong answer), and code
+  that enumerates ``BUILTINS``, ``MEMBERS`` or the schemes must call it first. Reading
+  ``loaded`` calls it too.
+
+A domain module that does not exist yet is skipped, but an ImportError raised *inside*
+an existing module (a broken import of its own) propagates, so mistakes are not hidden.
+Add one name per domain to ``_DOMAINS`` (additive edits only) and regenerate the index.
+Must not import the domain modules, the kernel or the geometry adapters at import time.
 """
 
 from __future__ import annotations
@@ -14,6 +27,9 @@ from collections.abc import Sequence
 
 from cgdsl.eval import members  # noqa: F401  (member access on model values)
 from cgdsl.eval.builtins import core  # noqa: F401  (registers the core builtins)
+from cgdsl.eval.builtins.index import NAMES
+
+__all__ = ["load_domains", "load_for", "load_all", "all_loaded", "build_index"]
 
 _DOMAINS = (
     "geometry",
@@ -23,6 +39,10 @@ _DOMAINS = (
     "nets",
     "nonuniform",
 )
+
+#: The domains imported so far ("core" first), in import order.
+_loaded: list[str] = ["core"]
+_missing: set[str] = set()  # domains without a module (not written yet)
 
 
 def load_domains(package: str, domains: Sequence[str]) -> list[str]:
@@ -37,4 +57,56 @@ def load_domains(package: str, domains: Sequence[str]) -> list[str]:
     return done
 
 
-loaded: list[str] = ["core", *load_domains(__name__, _DOMAINS)]
+def _load(domain: str) -> bool:
+    """Import one domain of this package; True when it was newly imported."""
+    if domain in _loaded or domain in _missing:
+        return False
+    if load_domains(__name__, [domain]):
+        _loaded.append(domain)
+        return True
+    _missing.add(domain)
+    return False
+
+
+def all_loaded() -> bool:
+    """True once every domain has been imported (or found missing)."""
+    return len(_loaded) - 1 + len(_missing) == len(_DOMAINS)
+
+
+def load_for(name: str) -> bool:
+    """Import the domain that defines the script name ``name``, if the index knows one.
+
+    Returns True when a domain was newly imported.
+    """
+    domain = NAMES.get(name)
+    return domain is not None and _load(domain)
+
+
+def load_all() -> list[str]:
+    """Import every domain (idempotent); returns the loaded ones, "core" first."""
+    for domain in _DOMAINS:
+        _load(domain)
+    return list(_loaded)
+
+
+def build_index() -> dict[str, str]:
+    """Script name -> domain, by importing the domains one by one and noting what each adds.
+
+    Run it in a fresh process (``python -m cgdsl.eval.builtins``): names registered
+    before it runs are attributed to no domain.
+    """
+    from cgdsl.eval.registry import BUILTINS, CONSTANTS
+
+    index: dict[str, str] = {}
+    for domain in _DOMAINS:
+        before = set(BUILTINS) | set(CONSTANTS)
+        _load(domain)
+        for name in sorted((set(BUILTINS) | set(CONSTANTS)) - before):
+            index[name] = domain
+    return index
+
+
+def __getattr__(name: str) -> list[str]:
+    if name == "loaded":  # the loaded domains: asking for them loads every domain
+        return load_all()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
