@@ -6,7 +6,7 @@ degrees, len/sum/norm/concat) and assertions. The peer measured in the same run 
 CPython compiling and executing the same program written in Python (the floor for a
 tree-walking interpreter written in Python); ratio = cgdsl / CPython.
 
-Run: .venv/bin/python bench/bench_parse.py [LINES]
+Run: .venv/bin/python bench/bench_parse.py [LINES...]   (default: 1000 10000)
 """
 
 from __future__ import annotations
@@ -56,27 +56,36 @@ def generate(lines: int) -> tuple[str, str]:
 REPEATS = 5
 
 
-def main() -> None:
-    lines = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+def measure(lines: int) -> tuple[float, float, float, float, dict]:
+    """(parse, parse+evaluate, CPython compile, CPython compile+exec) seconds, stats."""
     cg_src, py_src = generate(lines)
-    parse(cg_src, "bench.cg")  # build the LALR tables once (cached for a process)
-
-    t_parse = best_time(lambda: parse(cg_src, "bench.cg"), REPEATS)
-    t_total = best_time(lambda: Interpreter().run_source(cg_src, "bench.cg"), REPEATS)
-    t_py_compile = best_time(lambda: compile(py_src, "bench.py", "exec"), REPEATS)
+    parse(cg_src, "bench.cg")  # first use loads the LALR tables
+    repeats = REPEATS if lines <= 2000 else 2
+    t_parse = best_time(lambda: parse(cg_src, "bench.cg"), repeats)
+    t_total = best_time(lambda: Interpreter().run_source(cg_src, "bench.cg"), repeats)
+    t_py_compile = best_time(lambda: compile(py_src, "bench.py", "exec"), repeats)
     t_py_total = best_time(
-        lambda: exec(compile(py_src, "bench.py", "exec"), {"math": math}), REPEATS
+        lambda: exec(compile(py_src, "bench.py", "exec"), {"math": math}), repeats
     )
     stats = Interpreter().run_source(cg_src, "bench.cg").stats
+    return t_parse, t_total, t_py_compile, t_py_total, stats
 
-    print(f"generated script: {lines} lines, {len(cg_src):,} bytes; "
-          f"{stats['steps']:,} evaluation steps, {stats['calls']:,} calls")
-    print(f"{'':22s}{'seconds':>10s}{'lines/s':>12s}")
-    print(f"{'cgdsl parse':22s}{t_parse:10.4f}{lines / t_parse:12,.0f}")
-    print(f"{'cgdsl parse+evaluate':22s}{t_total:10.4f}{lines / t_total:12,.0f}")
-    print(f"{'CPython compile':22s}{t_py_compile:10.4f}{lines / t_py_compile:12,.0f}")
-    print(f"{'CPython compile+exec':22s}{t_py_total:10.4f}{lines / t_py_total:12,.0f}")
-    print(f"ratio parse+evaluate / CPython compile+exec: {t_total / t_py_total:.1f}x")
+
+def main() -> None:
+    sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
+    print(f"best of {REPEATS} (2 above 2,000 lines); the machine may be shared")
+    print(f"{'lines':>7s} {'parse s':>9s} {'parse+eval s':>13s} {'CPython s':>10s} "
+          f"{'ratio':>7s} {'lines/s':>9s}")
+    totals: dict[int, float] = {}
+    for lines in sizes:
+        t_parse, t_total, _, t_py_total, stats = measure(lines)
+        totals[lines] = t_total
+        print(f"{lines:7d} {t_parse:9.4f} {t_total:13.4f} {t_py_total:10.4f} "
+              f"{t_total / t_py_total:7.1f} {lines / t_total:9,.0f}")
+    for lines in sizes[1:]:
+        print(f"linearity: {lines:,} lines take {totals[lines] / totals[sizes[0]]:.1f}x the "
+              f"{sizes[0]:,}-line time ({lines / sizes[0]:.0f}x the lines)")
+    print("ratio = cgdsl parse+evaluate / CPython compile+exec of the same program")
 
 
 if __name__ == "__main__":

@@ -19,13 +19,15 @@ Must not import lark (only cgdsl.grammar does).
 
 from __future__ import annotations
 
+import gc
 import inspect
 import math
 import operator
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -333,7 +335,8 @@ class Interpreter:
         # limit to be reached before Python's own limit (RecursionError is a fallback)
         sys.setrecursionlimit(max(old_limit, self.limits.max_depth * 40 + 2000))
         try:
-            self._run_module(program, module)
+            with _tree_outside_gc():
+                self._run_module(program, module)
         except RecursionError:
             raise EvalError(
                 "recursion too deep (nesting exceeds what the evaluator can hold)",
@@ -1007,6 +1010,19 @@ class Interpreter:
 
             out = booleans.with_node(out, dataclasses.replace(node, span=span))
         return out
+
+
+@contextmanager
+def _tree_outside_gc() -> Iterator[None]:
+    """Keep the objects that exist now (the parsed script, the loaded modules) out of the
+    cyclic GC's scans while a script runs: they live until it ends, and rescanning a
+    10,000-line script's tree in every full collection made evaluation superlinear.
+    Objects created while it runs are collected as usual."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def guarded_call(

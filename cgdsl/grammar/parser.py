@@ -10,6 +10,7 @@ readable token names and the span of the offending token.
 from __future__ import annotations
 
 import functools
+import gc
 import math
 import re
 import sys
@@ -482,9 +483,16 @@ _PARSE_RECURSION_LIMIT = 4000
 def _parse(text: str, file: str, start: str) -> Any:
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(min(old_limit, _PARSE_RECURSION_LIMIT))
+    # Parsing allocates ~40 tree objects per line and frees none of them: with the cyclic
+    # GC on, its full collections rescan the growing tree and a 10,000-line script took
+    # 16x the 1,000-line time. The trees hold no cycles, so the GC pauses while parsing.
+    gc_was_on = gc.isenabled()
+    gc.disable()
     try:
         return _parse_limited(text, file, start)
     finally:
+        if gc_was_on:
+            gc.enable()
         sys.setrecursionlimit(old_limit)
 
 
