@@ -47,6 +47,7 @@ from cgdsl.kernel.intersection.patch_pairs import (
     boxes_overlap,
     clip_to_domain,
     leaf_flatness,
+    overlapping_pairs,
     refine_pairs,
     surface_stack,
 )
@@ -161,9 +162,7 @@ def loop_free_pairs(
         the surfaces touch or coincide).
     """
     st1, st2 = _stack(s1, max_depth), _stack(s2, max_depth)
-    pairs = np.stack(
-        np.meshgrid(np.arange(len(st1.ctrl)), np.arange(len(st2.ctrl)), indexing="ij"), -1
-    ).reshape(-1, 2)
+    pairs = overlapping_pairs(control_boxes(st1.ctrl), control_boxes(st2.ctrl), pad)
     done_1, done_2, done_pairs = [], [], []
     for level in range(max_depth + 1):
         b1, b2 = control_boxes(st1.ctrl), control_boxes(st2.ctrl)

@@ -32,6 +32,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 
 __all__ = [
+    "overlapping_pairs",
     "refine_pairs",
     "PatchStack",
     "surface_stack",
@@ -131,49 +132,110 @@ def boxes_overlap(b1: np.ndarray, b2: np.ndarray, pad: float) -> np.ndarray:
     return np.all((b1[:, 0] <= b2[:, 1] + pad) & (b2[:, 0] <= b1[:, 1] + pad), axis=1)
 
 
+#: Candidate pairs tested at once by :func:`overlapping_pairs` (bounds its memory).
+SWEEP_CHUNK = 1 << 21
+
+
+def overlapping_pairs(
+    b1: np.ndarray, b2: np.ndarray, pad: float, limit: int = MAX_PAIRS
+) -> np.ndarray:
+    """The (K, 2) index pairs (i, j) whose boxes b1[i] and b2[j] overlap within ``pad``.
+
+    The pairs :func:`boxes_overlap` keeps of all n1 x n2, in the same (i, j) order, found
+    without forming all of them: the boxes of b2 are sorted along the axis of largest
+    extent, each box of b1 takes the run of them that can reach it (a sweep), and only
+    those candidates are tested, a bounded chunk at a time. The budget ``limit`` applies
+    to the overlapping pairs, so large nets whose patches meet only along the curve fit.
+
+    Args:
+        b1, b2: (n, 2, D) min/max corners (as :func:`control_boxes` returns them).
+
+    Raises:
+        BudgetError: more than ``limit`` pairs overlap (the surfaces nearly coincide).
+    """
+    n1, n2 = len(b1), len(b2)
+    if n1 == 0 or n2 == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    extent = np.maximum(b1[:, 1].max(0), b2[:, 1].max(0)) - np.minimum(
+        b1[:, 0].min(0), b2[:, 0].min(0))
+    axis = int(np.argmax(extent))
+    lo2 = b2[:, 0, axis]
+    order = np.argsort(lo2, kind="stable")
+    lo2 = lo2[order]
+    longest = float((b2[:, 1, axis] - b2[:, 0, axis]).max())
+    slack = 1e-9 * (float(np.abs(extent).max()) + abs(pad) + 1.0)  # superset despite rounding
+    start = np.searchsorted(lo2, b1[:, 0, axis] - pad - longest - slack, "left")
+    stop = np.searchsorted(lo2, b1[:, 1, axis] + pad + slack, "right")
+    counts = np.maximum(stop - start, 0)
+    ends = np.cumsum(counts)
+    found: list[np.ndarray] = []
+    total = 0
+    i0 = 0
+    while i0 < n1:
+        base = int(ends[i0 - 1]) if i0 else 0
+        i1 = max(i0 + 1, int(np.searchsorted(ends, base + SWEEP_CHUNK, "right")))
+        c = counts[i0:i1]
+        rows = np.repeat(np.arange(i0, i1), c)
+        within = np.arange(len(rows)) - np.repeat(np.cumsum(c) - c, c)
+        cols = order[np.repeat(start[i0:i1], c) + within]
+        keep = boxes_overlap(b1[rows], b2[cols], pad)
+        total += int(keep.sum())
+        if total > limit:
+            raise BudgetError(
+                f"surface intersection needs more than {limit} patch pairs: the surfaces "
+                "nearly coincide over a large region; use a larger tol or flatness")
+        found.append(np.stack([rows[keep], cols[keep]], axis=1))
+        i0 = i1
+    pairs = np.concatenate(found).astype(np.int64, copy=False)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+
+
+def _children(stack: PatchStack, index: np.ndarray, split: bool) -> tuple[PatchStack, np.ndarray]:
+    """Split the patches ``index`` refers to (when ``split``): the new stack and, per entry
+    of ``index``, its children's indices in it ((K, 4), or (K, 1) unsplit)."""
+    if not split:
+        return stack, index[:, None]
+    used, inv = np.unique(index, return_inverse=True)
+    return stack.split(used), inv[:, None] * 4 + np.arange(4)[None, :]
+
+
 def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str, int]):
-    """Step 3 of algorithm 11.7.1, level by level; returns the leaf stacks and pairs."""
-    n1, n2 = len(s1.ctrl), len(s2.ctrl)
-    if n1 * n2 > MAX_PAIRS:
-        raise BudgetError(f"{n1} x {n2} Bezier patches exceed {MAX_PAIRS} pairs")
-    pairs = np.stack(np.meshgrid(np.arange(n1), np.arange(n2), indexing="ij"), -1).reshape(-1, 2)
+    """Step 3 of algorithm 11.7.1, level by level; returns the leaf stacks and pairs.
+
+    The pair budget (MAX_PAIRS) applies to the pairs whose boxes overlap: the children of
+    each level's pairs are culled a bounded chunk at a time, so a large net costs memory
+    in proportion to the patches near the intersection, not to all pairs.
+    """
+    pairs = overlapping_pairs(control_boxes(s1.ctrl), control_boxes(s2.ctrl), pad)
     level1 = level2 = 0
     while True:
-        b1, b2 = control_boxes(s1.ctrl), control_boxes(s2.ctrl)
-        pairs = pairs[boxes_overlap(b1[pairs[:, 0]], b2[pairs[:, 1]], pad)]
         stats["pairs_tested"] = stats.get("pairs_tested", 0) + len(pairs)
         split1, split2 = level1 < s1.depth, level2 < s2.depth
         if pairs.size == 0 or not (split1 or split2):
             break
-        grow = (4 if split1 else 1) * (4 if split2 else 1)
-        if len(pairs) * grow > MAX_PAIRS:
-            raise BudgetError(
-                f"surface intersection needs more than {MAX_PAIRS} patch pairs at level "
-                f"{max(level1, level2)}: the surfaces nearly coincide over a large region; "
-                "use a larger tol or flatness"
-            )
-        if split1:
-            used, inv = np.unique(pairs[:, 0], return_inverse=True)
-            s1 = s1.split(used)
-            pairs = np.stack(
-                [
-                    np.repeat(inv * 4, 4) + np.tile(np.arange(4), len(inv)),
-                    np.repeat(pairs[:, 1], 4),
-                ],
-                axis=1,
-            )
-            level1 += 1
-        if split2:
-            used, inv = np.unique(pairs[:, 1], return_inverse=True)
-            s2 = s2.split(used)
-            pairs = np.stack(
-                [
-                    np.repeat(pairs[:, 0], 4),
-                    np.repeat(inv * 4, 4) + np.tile(np.arange(4), len(inv)),
-                ],
-                axis=1,
-            )
-            level2 += 1
+        s1, kids1 = _children(s1, pairs[:, 0], split1)
+        s2, kids2 = _children(s2, pairs[:, 1], split2)
+        b1, b2 = control_boxes(s1.ctrl), control_boxes(s2.ctrl)
+        k1, k2 = kids1.shape[1], kids2.shape[1]
+        step = max(1, SWEEP_CHUNK // (k1 * k2))
+        found: list[np.ndarray] = []
+        total = 0
+        for i0 in range(0, len(pairs), step):
+            # children of each parent pair, those of surface 1 outer, as (p, c1, c2)
+            c1 = np.repeat(kids1[i0:i0 + step], k2, axis=1).ravel()
+            c2 = np.tile(kids2[i0:i0 + step], (1, k1)).ravel()
+            keep = boxes_overlap(b1[c1], b2[c2], pad)
+            total += int(keep.sum())
+            if total > MAX_PAIRS:
+                raise BudgetError(
+                    f"surface intersection needs more than {MAX_PAIRS} patch pairs at level "
+                    f"{max(level1, level2) + 1}: the surfaces nearly coincide over a large "
+                    "region; use a larger tol or flatness"
+                )
+            found.append(np.stack([c1[keep], c2[keep]], axis=1))
+        pairs = np.concatenate(found)
+        level1 += split1
+        level2 += split2
     stats["leaf_pairs"] = len(pairs)
     return s1, s2, pairs
 

@@ -1,0 +1,99 @@
+"""Patch pairs (cgdsl/kernel/intersection/patch_pairs.py): the box sweep equals the brute
+force, and the pair budget counts only overlapping pairs, so large nets intersect.
+
+Independent facts: a brute-force n1 x n2 box test; for two height fields on the same
+pole grid and knots (the same x(u), y(v)), the intersection curves are the zero set of
+z1 - z2 over the shared (u, v) square, whose components number (sign regions - 1) on a
+fine grid evaluated by scipy; OCCT measures the distance of our points to both surfaces.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from isect_shapes import height_field, occ_distance_to_surface  # noqa: E402
+
+from cgdsl.errors import BudgetError  # noqa: E402
+from cgdsl.kernel.bspline.splines import BSplineSurface  # noqa: E402
+from cgdsl.kernel.intersection.patch_pairs import (  # noqa: E402
+    boxes_overlap,
+    overlapping_pairs,
+)
+from cgdsl.kernel.intersection.surfaces import intersect_surfaces  # noqa: E402
+
+
+def _boxes(rng: np.random.Generator, n: int, flat_axis: int | None = None) -> np.ndarray:
+    lo = rng.uniform(0, 10, (n, 3))
+    size = rng.exponential(0.4, (n, 3))
+    if flat_axis is not None:  # all in one plane (flat patches of one height field)
+        lo[:, flat_axis] = 5.0
+        size[:, flat_axis] = 0.0
+    return np.stack([lo, lo + size], axis=1)
+
+
+@pytest.mark.parametrize("seed, pad, flat", [(0, 0.0, None), (1, 0.05, None), (2, 0.3, 0),
+                                             (3, 0.0, 2)])
+def test_sweep_equals_brute_force(seed: int, pad: float, flat: int | None,
+                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    from cgdsl.kernel.intersection import patch_pairs
+
+    monkeypatch.setattr(patch_pairs, "SWEEP_CHUNK", 257)  # many chunks
+    rng = np.random.default_rng(seed)
+    b1, b2 = _boxes(rng, 700, flat), _boxes(rng, 500, flat)
+    i, j = np.meshgrid(np.arange(700), np.arange(500), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    keep = boxes_overlap(b1[i], b2[j], pad)
+    brute = np.stack([i[keep], j[keep]], axis=1)
+    got = overlapping_pairs(b1, b2, pad)
+    assert len(brute) > 100
+    np.testing.assert_array_equal(got, brute)  # same pairs, same (i, j) order
+
+
+def test_budget_counts_overlapping_pairs_only() -> None:
+    rng = np.random.default_rng(4)
+    b1, b2 = _boxes(rng, 300), _boxes(rng, 300)
+    n = len(overlapping_pairs(b1, b2, 0.0))
+    assert n < 300 * 300 // 10
+    assert len(overlapping_pairs(b1, b2, 0.0, limit=n)) == n
+    with pytest.raises(BudgetError):
+        overlapping_pairs(b1, b2, 0.0, limit=n - 1)
+    assert overlapping_pairs(b1[:0], b2, 0.0).shape == (0, 2)
+
+
+def _zero_set_components(a: BSplineSurface, b: BSplineSurface, n: int = 1201) -> int:
+    """Components of {z_a = z_b} over [0, 1]^2: sign regions - 1 (their adjacency is a
+    tree on a square, one curve per edge), on an n x n grid evaluated by scipy."""
+    from scipy import ndimage
+    from scipy.interpolate import BSpline
+
+    g = np.linspace(0.0, 1.0, n)
+
+    def z(s: BSplineSurface) -> np.ndarray:
+        bu = BSpline.design_matrix(g, np.asarray(s.knots_u), 3).toarray()
+        bv = BSpline.design_matrix(g, np.asarray(s.knots_v), 3).toarray()
+        return bu @ np.asarray(s.points)[..., 2] @ bv.T
+
+    d = z(a) - z(b)
+    return ndimage.label(d > 0)[1] + ndimage.label(d < 0)[1] - 1
+
+
+@pytest.mark.parametrize("n", [48, 64])
+def test_large_nets_intersect_with_the_right_curve_count(n: int) -> None:
+    # 45 x 45 and 61 x 61 Bezier patches per surface: 4.1 M and 13.8 M pairs before any
+    # culling, which the budget (2 M) used to refuse outright
+    rng = np.random.default_rng(2026)
+    a = height_field(rng, n, 0.02)
+    b = height_field(rng, n, 0.02, tilt=(0.4, -0.25), offset=-0.05)
+    tol = 1e-6
+    res = intersect_surfaces(a, b, tol)
+    expected = _zero_set_components(a, b)
+    assert expected >= 2
+    assert len(res.curves) == expected
+    pts = np.concatenate([c.points[:: max(1, len(c.points) // 15)] for c in res.curves])
+    assert occ_distance_to_surface(a, pts).max() < 10 * tol
+    assert occ_distance_to_surface(b, pts).max() < 10 * tol
