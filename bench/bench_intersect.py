@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "kernel"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "kernel" / "intersection"))
 from isect_shapes import (  # noqa: E402  (test helpers: shapes and OCCT converters)
     height_field,
     occ_distance_to_surface,
     occ_surface,
 )
-from test_intersect_surfaces import densify  # noqa: E402
+from test_surface_surface import densify  # noqa: E402
 
 from cgdsl.kernel.bspline.splines import BSplineSurface  # noqa: E402
 from cgdsl.kernel.intersection.surfaces import intersect_surfaces

@@ -48,7 +48,12 @@ from cgdsl.kernel.intersection.marching import (
     refine_seeds,
     seed_candidates,
 )
-from cgdsl.kernel.intersection.patch_pairs import bounding_diagonal, leaf_flatness, refine_pairs
+from cgdsl.kernel.intersection.patch_pairs import (
+    apart_mask,
+    bounding_diagonal,
+    leaf_flatness,
+    refine_pairs,
+)
 
 __all__ = ["DifferenceGrid", "shift_matrix", "difference_operator", "intersect_surfaces_difference"]
 
@@ -383,7 +388,7 @@ def intersect_surfaces_difference(
         ok = res <= tol
         stats["nodes_rejected"] = stats.get("nodes_rejected", 0) + int((~ok).sum())
         uv1, uv2, pos = uv1[ok], uv2[ok], pos[ok]
-        keep = np.r_[True, np.linalg.norm(np.diff(pos, axis=0), axis=1) > tol]
+        keep = apart_mask(pos, tol)
         uv1, uv2, pos = uv1[keep], uv2[keep], pos[keep]
         if len(pos) < 2:
             continue

@@ -43,6 +43,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 from cgdsl.kernel.intersection.patch_pairs import (
     PatchStack,
+    apart_mask,
     bounding_diagonal,
     boxes_overlap,
     clip_to_domain,
@@ -521,7 +522,7 @@ def intersect_surfaces_marching(
             # Drop repeated points (a step that landed exactly on a border, then the
             # border point itself).
             arr = np.array(pts)
-            keep = np.r_[True, np.linalg.norm(np.diff(arr, axis=0), axis=1) > tol]
+            keep = apart_mask(arr, tol)
             pts = [x for x, kk in zip(pts, keep) if kk]
             p1 = [x for x, kk in zip(p1, keep) if kk]
             p2 = [x for x, kk in zip(p2, keep) if kk]

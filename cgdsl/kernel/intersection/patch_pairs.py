@@ -32,6 +32,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 
 __all__ = [
+    "apart_mask",
     "overlapping_pairs",
     "refine_pairs",
     "PatchStack",
@@ -282,6 +283,28 @@ def refine_pairs(
     p1 = s1.evaluate(x[:, 0], x[:, 1]).reshape(-1, 3)
     p2 = s2.evaluate(x[:, 2], x[:, 3]).reshape(-1, 3)
     return x[:, :2], x[:, 2:], 0.5 * (p1 + p2), np.linalg.norm(p1 - p2, axis=1)
+
+
+def apart_mask(pts: np.ndarray, gap: float) -> np.ndarray:
+    """Mask of the points kept when each one closer than ``gap`` to the last kept one is
+    dropped (the first is always kept).
+
+    Measured from the last *kept* point, not the previous one: nodes spaced closer than
+    ``gap`` along a whole curve (a coarse tol on a fine leaf grid) thin out to one every
+    ``gap`` instead of all collapsing onto the first, which turned loops into single
+    points and long curves into a few chords far off the surfaces.
+    """
+    keep = np.ones(len(pts), dtype=bool)
+    step = np.linalg.norm(np.diff(pts, axis=0), axis=1) > gap
+    if step.all():
+        return keep  # the usual case: nothing to drop
+    last = pts[0]
+    for i in range(1, len(pts)):
+        if np.linalg.norm(pts[i] - last) > gap:
+            last = pts[i]
+        else:
+            keep[i] = False
+    return keep
 
 
 def clip_to_domain(s: BSplineSurface, uv: np.ndarray) -> np.ndarray:

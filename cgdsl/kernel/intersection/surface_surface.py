@@ -52,6 +52,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 from cgdsl.kernel.intersection.patch_pairs import (
     PatchStack,
+    apart_mask,
     bounding_diagonal,
     leaf_flatness,
     read_only_as,
@@ -423,7 +424,7 @@ def build_curves(chains, closed, pos, uv1, uv2, ok, min_extent, seam_tol, touchi
         if len(seq) < 2:
             continue
         # Consecutive duplicates come from joins across seams.
-        keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > seam_tol]
+        keep = apart_mask(pts, seam_tol)
         seq, pts = seq[keep], pts[keep]
         if len(seq) > 2 and np.linalg.norm(pts[0] - pts[-1]) <= seam_tol:
             # Both ends at the same place: a loop across a closed surface's seam (or a

@@ -97,3 +97,53 @@ def test_large_nets_intersect_with_the_right_curve_count(n: int) -> None:
     pts = np.concatenate([c.points[:: max(1, len(c.points) // 15)] for c in res.curves])
     assert occ_distance_to_surface(a, pts).max() < 10 * tol
     assert occ_distance_to_surface(b, pts).max() < 10 * tol
+
+
+def test_apart_mask_thins_from_the_last_kept_point() -> None:
+    from cgdsl.kernel.intersection.patch_pairs import apart_mask
+
+    pts = np.stack([np.arange(101) * 0.01, np.zeros(101), np.zeros(101)], axis=1)
+    keep = apart_mask(pts, 0.035)  # points 0.01 apart: every 4th one stays
+    np.testing.assert_array_equal(np.flatnonzero(keep), np.arange(0, 101, 4))
+    assert apart_mask(pts, 0.005).all()
+
+
+def _occ_lines(a: BSplineSurface, b: BSplineSurface) -> list[np.ndarray]:
+    from isect_shapes import occ_surface
+    from OCP.GeomAPI import GeomAPI_IntSS
+
+    inter = GeomAPI_IntSS(occ_surface(a), occ_surface(b), 1e-7)
+    lines = []
+    for k in range(1, inter.NbLines() + 1):
+        c = inter.Line(k)
+        ts = np.linspace(c.FirstParameter(), c.LastParameter(), 2000)
+        lines.append(np.array([[p.X(), p.Y(), p.Z()] for p in map(c.Value, ts)]))
+    return lines
+
+
+@pytest.mark.parametrize("method", ["subdivision", "affine-frame", "difference"])
+def test_coarse_tol_keeps_loops_and_chords_on_the_curve(method: str) -> None:
+    # At tol 1e-3 the curve nodes (spaced ~1e-3 on the leaf grid) were dropped as
+    # "duplicates" of their predecessor all along each curve: two loops came back as single
+    # points and a 2.45-long curve as 7 chords (total 1.47 of 3.13).
+    rng = np.random.default_rng(0)
+    a = height_field(rng, 16, 0.1)
+    b = height_field(rng, 16, 0.1, tilt=(0.4, -0.25), offset=-0.05)
+    tol = 1e-3
+    res = intersect_surfaces(a, b, tol, method=method)
+    occ = _occ_lines(a, b)
+    assert len(res.curves) == len(occ) == _zero_set_components(a, b) == 4
+
+    def length(p: np.ndarray, closed: bool) -> float:
+        q = np.vstack([p, p[:1]]) if closed else p
+        return float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum())
+
+    ours = sum(length(c.points, c.closed) for c in res.curves)
+    theirs = sum(length(L, False) for L in occ)
+    assert abs(ours - theirs) <= 0.01 * theirs
+    assert all(len(c.points) >= 8 for c in res.curves)
+    mids = np.concatenate([0.5 * (c.points + np.roll(c.points, -1, axis=0))[: len(c.points)
+                                                                            - (not c.closed)]
+                           for c in res.curves])[::3]
+    assert occ_distance_to_surface(a, mids).max() <= tol
+    assert occ_distance_to_surface(b, mids).max() <= tol
