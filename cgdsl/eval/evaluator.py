@@ -19,13 +19,15 @@ Must not import lark (only cgdsl.grammar does).
 
 from __future__ import annotations
 
+import gc
 import inspect
 import math
 import operator
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,7 @@ from cgdsl.errors import (
     Span,
     SyntaxError_,
 )
+from cgdsl.eval import builtins as _builtins  # the core builtins; domains load on demand
 from cgdsl.eval import registry
 from cgdsl.eval.file_policy import refuse_hard_links
 from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
@@ -240,8 +243,6 @@ class Interpreter:
         root: Path | None = None,
         strict_params: bool = True,
     ):
-        from cgdsl.eval import builtins as _builtins  # noqa: F401  (registers builtins)
-
         self.strict_params = strict_params
 
         self.overrides = dict(params or {})
@@ -335,7 +336,8 @@ class Interpreter:
         # limit to be reached before Python's own limit (RecursionError is a fallback)
         sys.setrecursionlimit(max(old_limit, self.limits.max_depth * 40 + 2000))
         try:
-            self._run_module(program, module)
+            with _tree_outside_gc():
+                self._run_module(program, module)
         except RecursionError:
             raise EvalError(
                 "recursion too deep (nesting exceeds what the evaluator can hold)",
@@ -620,8 +622,23 @@ class Interpreter:
                     f"`{name}` is used before its definition{where}", node.span,
                     "move the definition above its first use")
             break
+        value = self._load_builtin(name)
+        if value is not _MISSING:
+            return value
         hint = did_you_mean(name, env.visible_names())
         raise EvalError(f"unknown name `{name}`", node.span, hint)
+
+    def _load_builtin(self, name: str) -> Any:
+        """Bind a builtin or constant whose domain module is not imported yet.
+
+        The domain is found in the index; failing that (or for a name that is no builtin)
+        every domain is imported, so the error that follows lists every name.
+        """
+        _builtins.load_for(name)
+        if name not in BUILTINS and name not in CONSTANTS:
+            _builtins.load_all()
+        self.builtin_env.vars.update({**CONSTANTS, **BUILTINS})
+        return self.builtin_env.vars.get(name, _MISSING)
 
     def _check_size(self, n: int, span: Span | None, what: str) -> None:
         if n > self.limits.max_list:
@@ -731,6 +748,8 @@ class Interpreter:
         if node is not None and isinstance(node.func, (ast.Name, ast.Member)):
             label = node.func.id if isinstance(node.func, ast.Name) else node.func.name
             hint = None
+            if isinstance(node.func, ast.Name):
+                _builtins.load_for(label)  # so a hidden builtin of any domain is named
             if isinstance(node.func, ast.Name) and label in BUILTINS:
                 where = ""
                 for module in reversed(self._module_stack):
@@ -838,6 +857,8 @@ class Interpreter:
                 raise EvalError(f"`.{name}` needs a vector of at least {i + 1} items, "
                                 f"this one has {len(target)}", node.span)
             return target[i]
+        if not _builtins.all_loaded() and name not in registry.member_names(target):
+            _builtins.load_all()  # members of other domains register when those load
         return registry.lookup_member(self, target, name, node.span)  # type: ignore[arg-type]
 
     def _unary(self, node: ast.Unary, env: Env) -> Any:
@@ -991,6 +1012,19 @@ class Interpreter:
 
             out = booleans.with_node(out, dataclasses.replace(node, span=span))
         return out
+
+
+@contextmanager
+def _tree_outside_gc() -> Iterator[None]:
+    """Keep the objects that exist now (the parsed script, the loaded modules) out of the
+    cyclic GC's scans while a script runs: they live until it ends, and rescanning a
+    10,000-line script's tree in every full collection made evaluation superlinear.
+    Objects created while it runs are collected as usual."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def guarded_call(

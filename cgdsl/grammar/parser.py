@@ -10,6 +10,7 @@ readable token names and the span of the offending token.
 from __future__ import annotations
 
 import functools
+import gc
 import math
 import re
 import sys
@@ -28,6 +29,7 @@ from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
 from cgdsl.grammar import ast
+from cgdsl.grammar.parser_tables import load_parser
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
 
@@ -56,15 +58,19 @@ def grammar_text() -> str:
     return _GRAMMAR_PATH.read_text(encoding="utf-8")
 
 
+#: The options of the one parser (its pregenerated tables, cgdsl.grammar.lalr_tables,
+#: are keyed to them: regenerate with ``python -m cgdsl.grammar.parser_tables``).
+LARK_OPTIONS: dict[str, Any] = {
+    "parser": "lalr",
+    "propagate_positions": True,
+    "maybe_placeholders": True,
+    "start": ["start", "expr", "statement"],
+}
+
+
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark(
-        grammar_text(),
-        parser="lalr",
-        propagate_positions=True,
-        maybe_placeholders=True,
-        start=["start", "expr", "statement"],
-    )
+    return load_parser(grammar_text(), LARK_OPTIONS)
 
 
 def _readable(name: str) -> str:
@@ -477,9 +483,16 @@ _PARSE_RECURSION_LIMIT = 4000
 def _parse(text: str, file: str, start: str) -> Any:
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(min(old_limit, _PARSE_RECURSION_LIMIT))
+    # Parsing allocates ~40 tree objects per line and frees none of them: with the cyclic
+    # GC on, its full collections rescan the growing tree and a 10,000-line script took
+    # 16x the 1,000-line time. The trees hold no cycles, so the GC pauses while parsing.
+    gc_was_on = gc.isenabled()
+    gc.disable()
     try:
         return _parse_limited(text, file, start)
     finally:
+        if gc_was_on:
+            gc.enable()
         sys.setrecursionlimit(old_limit)
 
 

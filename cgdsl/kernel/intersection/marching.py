@@ -43,10 +43,12 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 from cgdsl.kernel.intersection.patch_pairs import (
     PatchStack,
+    apart_mask,
     bounding_diagonal,
     boxes_overlap,
     clip_to_domain,
     leaf_flatness,
+    overlapping_pairs,
     refine_pairs,
     surface_stack,
 )
@@ -161,9 +163,7 @@ def loop_free_pairs(
         the surfaces touch or coincide).
     """
     st1, st2 = _stack(s1, max_depth), _stack(s2, max_depth)
-    pairs = np.stack(
-        np.meshgrid(np.arange(len(st1.ctrl)), np.arange(len(st2.ctrl)), indexing="ij"), -1
-    ).reshape(-1, 2)
+    pairs = overlapping_pairs(control_boxes(st1.ctrl), control_boxes(st2.ctrl), pad)
     done_1, done_2, done_pairs = [], [], []
     for level in range(max_depth + 1):
         b1, b2 = control_boxes(st1.ctrl), control_boxes(st2.ctrl)
@@ -522,7 +522,7 @@ def intersect_surfaces_marching(
             # Drop repeated points (a step that landed exactly on a border, then the
             # border point itself).
             arr = np.array(pts)
-            keep = np.r_[True, np.linalg.norm(np.diff(arr, axis=0), axis=1) > tol]
+            keep = apart_mask(arr, tol)
             pts = [x for x, kk in zip(pts, keep) if kk]
             p1 = [x for x, kk in zip(p1, keep) if kk]
             p2 = [x for x, kk in zip(p2, keep) if kk]
