@@ -153,6 +153,9 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="for .step output: write triangles where no exact form can be made")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
+    from cgdsl.render import command as render_command  # cgdsl render
+
+    render_command.add_parser(sub)
     return parser
 
 
@@ -470,6 +473,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    from cgdsl.render import command as render_command
+
+    commands["render"] = render_command.run
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)
     previous = None

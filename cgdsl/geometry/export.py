@@ -22,6 +22,7 @@ The format is picked by the file extension:
 ``.svg``    2D polygons / polylines as SVG paths (y up, units mm).
 ``.dxf``    2D/3D polygons / polylines through ezdxf (exact B-spline curves as SPLINE).
 ``.json``   query results: points, polylines, numbers, nested lists.
+``.png``    a picture through ``cgdsl.render`` (options ``view``, ``size``, ``show``).
 ==========  =====================================================================
 
 Every file is written atomically (temporary file + rename) and deterministically: the
@@ -526,7 +527,14 @@ FORMATS: dict[str, tuple[Writer, set[str]]] = {
     ".svg": (_write_svg, {"stroke"}),
     ".dxf": (_write_dxf, set()),
     ".json": (_write_json, set()),
+    ".png": (lambda v, p, o: _png_writer()(v, p, o), {"view", "size", "show"}),
 }
+
+
+def _png_writer() -> Writer:
+    from cgdsl.render.export_png import write_png
+
+    return write_png
 
 
 # Option types: a wrong one was silently coerced (faceted = "x" meant true) or written

@@ -220,6 +220,7 @@ def _feature_edges(img: np.ndarray, tri_id: np.ndarray, fn: np.ndarray,
     safe = np.where(hit, tri_id, 0)
     n = fn[safe]
     n[~hit] = 0
+    flat = np.einsum("ijk,ijk->ij", n, n) > 0.5  # zero-area slivers have no normal
     edge = np.zeros(hit.shape, dtype=bool)
     for axis in (0, 1):
         a = [slice(None), slice(None)]
@@ -230,7 +231,8 @@ def _feature_edges(img: np.ndarray, tri_id: np.ndarray, fn: np.ndarray,
         dot = np.einsum("ijk,ijk->ij", n[tuple(a)], n[tuple(b)])
         lay_a = tri_layer[safe[tuple(a)]]
         lay_b = tri_layer[safe[tuple(b)]]
-        e = (ha != hb) | (ha & hb & (ta != tb) & ((np.abs(dot) < _COS_FEATURE)
+        fa, fb = flat[tuple(a)], flat[tuple(b)]
+        e = (ha != hb) | (ha & hb & (ta != tb) & (((np.abs(dot) < _COS_FEATURE) & fa & fb)
                                                   | (lay_a != lay_b)))
         # mark the pixel on the part side (both for part/part edges)
         ea = e & (ha | ~hb)
@@ -247,7 +249,8 @@ def contact_sheet(tiles: list[tuple[str, np.ndarray]], columns: int | None = Non
     th, tw = tiles[0][1].shape[:2]
     cols = columns or math.ceil(math.sqrt(len(tiles)))
     rows = math.ceil(len(tiles) / cols)
-    sheet = np.full((rows * th, cols * tw, 3), 255, dtype=np.uint8)
+    sheet = np.empty((rows * th, cols * tw, 3), dtype=np.uint8)
+    sheet[:] = np.round(BACKGROUND * 255).astype(np.uint8)
     for i, (label, tile) in enumerate(tiles):
         r, c = divmod(i, cols)
         sheet[r * th:(r + 1) * th, c * tw:(c + 1) * tw] = tile

@@ -22,6 +22,7 @@ __all__ = ["rasterize_triangles", "barycentric", "draw_lines"]
 # samples expanded at once (memory ~ 120 bytes each)
 _CHUNK = 1 << 22
 _IDX_BITS = 31
+_SLACK = 1e-7
 
 
 def rasterize_triangles(
@@ -114,7 +115,9 @@ def rasterize_triangles(
         w0 = cf[:, 0] * cx + cf[:, 3] * cy + cf[:, 6]
         w1 = cf[:, 1] * cx + cf[:, 4] * cy + cf[:, 7]
         w2 = 1.0 - w0 - w1
-        inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+        # a little slack: pixel centres on a shared edge are covered by both triangles
+        # (their edge functions round differently), never by neither
+        inside = (w0 >= -_SLACK) & (w1 >= -_SLACK) & (w2 >= -_SLACK)
         o = owner[inside]
         zz = zq[sl][o]
         d = zz[:, 0] * w0[inside] + zz[:, 1] * w1[inside] + zz[:, 2] * w2[inside]
@@ -136,7 +139,8 @@ def barycentric(
     t = np.asarray(tris)[tri_id]
     p0, p1, p2 = xy[t[:, 0]], xy[t[:, 1]], xy[t[:, 2]]
     cx, cy = px + 0.5, py + 0.5
-    area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+    area = ((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1])
+            - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
     area = np.where(area == 0, 1.0, area)
     w0 = ((p1[:, 0] - cx) * (p2[:, 1] - cy) - (p2[:, 0] - cx) * (p1[:, 1] - cy)) / area
     w1 = ((p2[:, 0] - cx) * (p0[:, 1] - cy) - (p0[:, 0] - cx) * (p2[:, 1] - cy)) / area

@@ -176,15 +176,20 @@ def _cage_lines(cage: ControlMesh, m: np.ndarray | None, scene: Scene,
             scene.lines.append(LineLayer("knots", v[a], mid, knot_color(k)))
 
 
-def _crease_lines(surface: Surface, m: np.ndarray | None, scene: Scene) -> None:
+def _crease_lines(surface: Surface, m: np.ndarray | None, scene: Scene,
+                  show: frozenset[str]) -> None:
+    """The creases on the surface (the refined mesh's crease edges, sharpness counted at
+    the cage's level); the cage's own crease edges too when the cage is shown (or when the
+    refined mesh carries none)."""
     mesh = surface.mesh
-    if len(mesh.crease_edges):
+    on_surface = len(mesh.crease_edges) > 0
+    if on_surface:
         v = _apply(m, mesh.vertices)
         e = np.asarray(mesh.crease_edges, dtype=np.int64)
         s = np.asarray(mesh.crease_sharpness, dtype=np.float64) + surface.levels
         scene.lines.append(LineLayer("creases", v[e[:, 0]], v[e[:, 1]], crease_color(s)))
     cage = surface.cage
-    if len(cage.crease_edges):
+    if len(cage.crease_edges) and ("cage" in show or not on_surface):
         v = _apply(m, cage.vertices)
         e = np.asarray(cage.crease_edges, dtype=np.int64)
         scene.lines.append(LineLayer("creases", v[e[:, 0]], v[e[:, 1]],
@@ -213,7 +218,7 @@ def _add(value: Any, scene: Scene, show: frozenset[str], seen: set[int], name: s
         for surf, m in _surfaces_in(value.node):
             _cage_lines(surf.cage, m, scene, show)
             if "creases" in show:
-                _crease_lines(surf, m, scene)
+                _crease_lines(surf, m, scene, show)
         return
     if isinstance(value, Surface):
         v, t = _mesh_of(value.mesh)
@@ -224,7 +229,7 @@ def _add(value: Any, scene: Scene, show: frozenset[str], seen: set[int], name: s
                                       bool(value.mesh.topology.is_closed), normals))
         _cage_lines(value.cage, None, scene, show)
         if "creases" in show:
-            _crease_lines(value, None, scene)
+            _crease_lines(value, None, scene, show)
         return
     if isinstance(value, ControlMesh):
         v, t = _mesh_of(value)
