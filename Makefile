@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean setup
+.PHONY: demo test lint bench clean setup tools pictures
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -19,7 +19,12 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/cgdsl build models/*.cg -o out --report out/report.json
 
-test: $(STAMP)
+# readers the tests use from npm (the Khronos glTF validator); tests skip, saying so, without
+tools:
+	command -v npm >/dev/null && npm install --prefix tests/tools --no-audit --no-fund --silent \
+	  || echo "warning: npm missing: the glTF validator tests will be skipped"
+
+test: $(STAMP) tools
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

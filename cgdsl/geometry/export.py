@@ -11,7 +11,8 @@ The format is picked by the file extension:
             mesh: see bench/bench_boolean.py.
 ``.obj``    OBJ (n-gons, weights, crease tags kept for cages and surfaces).
 ``.off``    OFF.
-``.glb``    binary glTF through trimesh.
+``.glb``    binary glTF through ``cgdsl.render.glb`` (metres, +Y up, normals, a node and
+            material per part).
 ``.step``   STEP AP214 in mm: exact faces through ``cgdsl.geometry.step_exact`` for
             surfaces, solids built from surfaces, solids whose whole construction tree
             is exact (primitives, straight extrusions, revolutions, booleans), curves
@@ -44,7 +45,7 @@ import numpy as np
 
 from cgdsl.errors import CgdslError, ExportError
 from cgdsl.geometry.files import atomic_temp_path, atomic_write_bytes
-from cgdsl.geometry.mesh_io import as_float32, stl_bytes, write_mesh
+from cgdsl.geometry.mesh_io import stl_bytes, write_mesh
 from cgdsl.geometry.meshes import as_triangles, is_closed_oriented, signed_volume
 from cgdsl.model import ControlMesh, Node, Polygon, Solid, Surface
 
@@ -221,14 +222,9 @@ def _write_meshfile(value: Any, path: pathlib.Path, options: dict[str, Any]) -> 
 
 
 def _write_glb(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
-    import trimesh
+    from cgdsl.render.export_glb import write_glb
 
-    v, t, name = _mesh_value(value, "GLB")
-    as_float32(v, "GLB")
-    mesh = trimesh.Trimesh(np.asarray(v), np.asarray(t), process=False)
-    data = trimesh.exchange.gltf.export_glb(trimesh.Scene({name: mesh}), include_normals=False)
-    atomic_write_bytes(path, data)
-    return _mesh_report(v, t, "glb")
+    return write_glb(value, path, options)
 
 
 # ----------------------------------------------------------------------------- STEP

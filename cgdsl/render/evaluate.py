@@ -37,7 +37,9 @@ class Outcome:
 
 
 def _is_geometry(x: Any) -> bool:
-    if isinstance(x, _GEOMETRY):
+    if isinstance(x, _GEOMETRY) or hasattr(x, "evaluate_grid"):
+        return True
+    if all(hasattr(x, k) for k in ("sample", "domain", "degree")):  # an exact curve
         return True
     return isinstance(x, (list, tuple)) and len(x) > 0 and all(_is_geometry(y) for y in x)
 

@@ -1,9 +1,7 @@
 """Scene -> RGB image: shading with smooth normals, feature edges, overlays, axes hint.
 
-Shading normals: a subdivision surface's limit normals when it has them; otherwise vertex
-normals averaged (angle-weighted) over the faces within 45 degrees of a first average, and
-kept only at corners whose face is within 45 degrees of them (a cube or a cylinder's rim
-stays sharp, a tessellated sphere looks smooth). Feature edges are found in the image: where
+Shading normals: a subdivision surface's limit normals when it has them, otherwise
+:func:`cgdsl.render.normals.corner_normals`. Feature edges are found in the image: where
 neighbouring pixels' face normals differ by more than 30 degrees, or part meets background.
 
 Must not import cgdsl.eval or cgdsl.kernel.
@@ -18,6 +16,7 @@ import numpy as np
 
 from cgdsl.render.camera import Camera, look_at, named_view
 from cgdsl.render.font import draw_text, text_width
+from cgdsl.render.normals import corner_normals
 from cgdsl.render.raster import barycentric, draw_lines, rasterize_triangles
 from cgdsl.render.scene import Scene
 
@@ -25,7 +24,6 @@ __all__ = ["RenderOptions", "render_scene", "contact_sheet", "make_camera"]
 
 BACKGROUND = np.array([0.97, 0.97, 0.975])
 EDGE_COLOR = np.array([0.12, 0.13, 0.16])
-_COS_SMOOTH = math.cos(math.radians(45))
 _COS_FEATURE = math.cos(math.radians(30))
 
 
@@ -49,37 +47,6 @@ def make_camera(scene: Scene, opts: RenderOptions) -> Camera:
         eye, center, up = (np.asarray(x, dtype=np.float64) for x in opts.camera)
         return look_at(eye, center, up, opts.width, opts.height)
     return named_view(opts.view, bounds, opts.width, opts.height)
-
-
-def _corner_normals(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(face normals (T, 3), per-corner shading normals (T, 3, 3))."""
-    p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    fn = np.cross(p1 - p0, p2 - p0)
-    ln = np.linalg.norm(fn, axis=1, keepdims=True)
-    fn = np.where(ln > 0, fn / np.where(ln > 0, ln, 1), 0.0)
-    # corner angles as weights
-    ang = np.empty((len(t), 3))
-    for k, (a, b, c) in enumerate(((p0, p1, p2), (p1, p2, p0), (p2, p0, p1))):
-        e1, e2 = b - a, c - a
-        cosv = np.einsum("ij,ij->i", e1, e2) / np.maximum(
-            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
-        ang[:, k] = np.arccos(np.clip(cosv, -1, 1))
-    idx = t.ravel()
-    n_v = len(v)
-
-    def accumulate(weights: np.ndarray) -> np.ndarray:
-        wn = (fn[:, None, :] * weights[:, :, None]).reshape(-1, 3)
-        out = np.stack([np.bincount(idx, wn[:, k], minlength=n_v) for k in range(3)], axis=1)
-        ln2 = np.linalg.norm(out, axis=1, keepdims=True)
-        return np.where(ln2 > 0, out / np.where(ln2 > 0, ln2, 1), 0.0)
-
-    n1 = accumulate(ang)
-    agree = np.einsum("tkj,tj->tk", n1[t], fn) > _COS_SMOOTH
-    n2 = accumulate(ang * agree)
-    cn = n2[t]
-    use = np.einsum("tkj,tj->tk", cn, fn) > _COS_SMOOTH
-    cn = np.where(use[:, :, None], cn, fn[:, None, :])
-    return fn, cn
 
 
 def _shade(normals: np.ndarray, colors: np.ndarray, cam: Camera,
@@ -176,7 +143,7 @@ def render_scene(scene: Scene, opts: RenderOptions, cam: Camera | None = None) -
             t_ok = front[t].all(axis=1)
             t, tri_layer, closed = t[t_ok], tri_layer[t_ok], closed[t_ok]
         tri_id, depth = rasterize_triangles(xy, z, t, w, h, cull_back=closed)
-        fn, cn = _corner_normals(v, t)
+        fn, cn = corner_normals(v, t)
         for i, m in enumerate(scene.meshes):  # limit normals where the surface has them
             if m.normals is not None:
                 sel = np.flatnonzero(tri_layer == i)

@@ -241,16 +241,58 @@ def _add(value: Any, scene: Scene, show: frozenset[str], seen: set[int], name: s
             scene.lines.append(LineLayer("creases", v[e[:, 0]], v[e[:, 1]],
                                          crease_color(value.crease_sharpness)))
         return
-    if isinstance(value, Polygon):
-        if "sections" not in show or len(value.points) < 2:
+    if _is_grid_surface(value):
+        v, t, normals = _grid_mesh(value)
+        scene.meshes.append(MeshLayer(name, v, t, _color_of(value), False, normals))
+        return
+    if isinstance(value, Polygon) or _is_curve(value):
+        if "sections" not in show:
             return
-        p = np.asarray(value.points, dtype=np.float64)
+        if isinstance(value, Polygon):
+            p, closed = np.asarray(value.points, dtype=np.float64), bool(value.closed)
+        else:
+            p, closed = np.asarray(value.sample(256), dtype=np.float64), False
+        if len(p) < 2:
+            return
         if p.shape[1] == 2:
             p = np.concatenate([p, np.zeros((len(p), 1))], axis=1)
         a, b = p[:-1], p[1:]
-        if value.closed:
+        if closed:
             a, b = np.concatenate([a, p[-1:]]), np.concatenate([b, p[:1]])
         scene.lines.append(LineLayer("sections", a, b, np.tile(CURVE_COLOR, (len(a), 1))))
+
+
+def _grid_mesh(surface: Any, n: int = 48) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Triangles of a tensor-product surface value (``evaluate_grid``/``domain``) sampled
+    on an n x n parameter grid."""
+    (u0, u1), (v0, v1) = surface.domain
+    us, vs = np.linspace(u0, u1, n), np.linspace(v0, v1, n)
+    pts = np.asarray(surface.evaluate_grid(us, vs), dtype=np.float64)
+    if pts.shape[-1] == 2:
+        pts = np.concatenate([pts, np.zeros(pts.shape[:-1] + (1,))], axis=-1)
+    v = pts.reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    b, c, d = a + n, a + n + 1, a + 1
+    t = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    normals = None
+    if hasattr(surface, "normal"):
+        uu, vv = np.meshgrid(us, vs, indexing="ij")
+        try:
+            normals = np.asarray(surface.normal(uu.ravel(), vv.ravel()), dtype=np.float64)
+        except Exception:  # noqa: BLE001  (2D or degenerate: computed from the mesh)
+            normals = None
+        if normals is not None and normals.shape != v.shape:
+            normals = None
+    return v, t, normals
+
+
+def _is_grid_surface(value: Any) -> bool:
+    return all(hasattr(value, k) for k in ("evaluate_grid", "domain", "degree_u"))
+
+
+def _is_curve(value: Any) -> bool:
+    return all(hasattr(value, k) for k in ("sample", "domain", "degree"))
 
 
 def build_scene(values: Iterable[Any], show: frozenset[str] = DEFAULT_SHOW) -> Scene:

@@ -118,8 +118,17 @@ def test_obj_off_glb(tmp_path, part):
     for name in ("p.obj", "p.off", "p.glb"):
         path, _ = _twice(part, tmp_path, name)
         tm = trimesh.load(path, force="mesh", process=True)
+        volume = signed_volume(part.vertices, part.triangles)
+        if name.endswith(".glb"):
+            # glTF: metres, +Y up (x, y, z) mm -> (x, z, -y) / 1000; corners are split
+            # where the normals break, so merge them by position only
+            tm.merge_vertices(merge_norm=True)
+            volume *= 1e-9
+            lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
+            want = np.array([[lo[0], lo[2], -hi[1]], [hi[0], hi[2], -lo[1]]]) / 1000
+            assert np.allclose(tm.bounds, want, atol=1e-6)
         assert tm.is_watertight
-        assert tm.volume == pytest.approx(signed_volume(part.vertices, part.triangles), rel=1e-5)
+        assert tm.volume == pytest.approx(volume, rel=1e-5)
 
 
 def test_svg_paths_flip_y(tmp_path):
