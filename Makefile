@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean setup tools pictures
+.PHONY: demo test lint bench clean setup tools pictures vendor-three
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -23,6 +23,21 @@ demo: $(STAMP)
 tools:
 	command -v npm >/dev/null && npm install --prefix tests/tools --no-audit --no-fund --silent \
 	  || echo "warning: npm missing: the glTF validator tests will be skipped"
+
+# three.js for `cgdsl view`, copied into the package (no network at run time)
+THREE_VERSION := 0.188.0
+THREE_DIR := cgdsl/viewer/static/three
+vendor-three:
+	npm install --prefix tests/tools --no-audit --no-fund --no-save three@$(THREE_VERSION)
+	rm -rf $(THREE_DIR) && mkdir -p $(THREE_DIR)/build $(THREE_DIR)/examples/jsm/loaders \
+	  $(THREE_DIR)/examples/jsm/utils $(THREE_DIR)/examples/jsm/controls
+	cd tests/tools/node_modules/three && cp LICENSE ../../../../$(THREE_DIR)/ && \
+	  cp build/three.module.js build/three.core.js ../../../../$(THREE_DIR)/build/ && \
+	  cp examples/jsm/loaders/GLTFLoader.js ../../../../$(THREE_DIR)/examples/jsm/loaders/ && \
+	  cp examples/jsm/utils/BufferGeometryUtils.js examples/jsm/utils/SkeletonUtils.js \
+	    ../../../../$(THREE_DIR)/examples/jsm/utils/ && \
+	  cp examples/jsm/controls/OrbitControls.js ../../../../$(THREE_DIR)/examples/jsm/controls/
+	echo "three $(THREE_VERSION) (npm), copied by make vendor-three" > $(THREE_DIR)/VERSION
 
 test: $(STAMP) tools
 	$(BIN)/python -m pytest -q

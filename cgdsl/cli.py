@@ -154,8 +154,10 @@ def _build_parser() -> argparse.ArgumentParser:
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
     from cgdsl.render import command as render_command  # cgdsl render
+    from cgdsl.viewer import command as view_command  # cgdsl view
 
     render_command.add_parser(sub)
+    view_command.add_parser(sub)
     return parser
 
 
@@ -474,8 +476,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
     from cgdsl.render import command as render_command
+    from cgdsl.viewer import command as view_command
 
     commands["render"] = render_command.run
+    commands["view"] = view_command.run
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)
     previous = None
