@@ -9,6 +9,7 @@ const stats = document.getElementById("stats");
 const status = { version: 0, modelVersion: 0, vertexCount: 0, triangleCount: 0,
                  error: null, ready: false };
 window.cgdslViewer = status;
+status.camera = () => camera.position.toArray().concat(controls.target.toArray());
 
 let renderer;
 try {
