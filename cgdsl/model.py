@@ -7,7 +7,7 @@ manifold3d), STEP rebuilds the same tree with exact faces (primitives as analyti
 surfaces, subdivision surfaces as B-spline faces) and OCCT booleans.
 
 Must not import lark, trimesh, manifold3d or OCP (adapters in cgdsl.geometry do that);
-may import cgdsl.kernel and cgdsl.errors.
+may import cgdsl.kernel, cgdsl.errors and cgdsl.display (short reprs, notebook pictures).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from cgdsl.display import GeometryDisplay, SolidQueries, summary_of
 from cgdsl.errors import Span
 
 __all__ = [
@@ -36,8 +37,8 @@ def frozen_array(a: Any, dtype: Any = np.float64) -> np.ndarray:
     return out
 
 
-@dataclass(frozen=True, eq=False)
-class Polygon:
+@dataclass(frozen=True, eq=False, repr=False)
+class Polygon(GeometryDisplay):
     """A control polygon or a cut curve, 2D or 3D.
 
     Attributes:
@@ -64,9 +65,14 @@ class Polygon:
     def dim(self) -> int:
         return int(self.points.shape[1])
 
+    def _summary(self) -> str:
+        kind = "closed" if self.closed else "open"
+        exact = ", exact B-spline" if self.exact is not None else ""
+        return f"Polygon({self.dim}D, {len(self.points):,} points, {kind}{exact})"
 
-@dataclass(frozen=True, eq=False)
-class ControlMesh:
+
+@dataclass(frozen=True, eq=False, repr=False)
+class ControlMesh(GeometryDisplay):
     """A polygon mesh of any face degree with subdivision tags: a control polyhedron.
 
     Attributes:
@@ -94,9 +100,15 @@ class ControlMesh:
     knot_intervals: dict[str, np.ndarray] | None = None
     face_params: dict[str, np.ndarray] | None = None
 
+    def _summary(self) -> str:
+        creases = f", {len(self.crease_edges)} creases" if len(self.crease_edges) else ""
+        knots = ", knot intervals" if self.knot_intervals else ""
+        return (f"ControlMesh({len(self.vertices):,} vertices, "
+                f"{int(self.topology.n_faces):,} faces{creases}{knots})")
 
-@dataclass(frozen=True, eq=False)
-class Surface:
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Surface(GeometryDisplay):
     """A subdivision (or cutting) surface: the cage, the scheme and the refined result.
 
     Attributes:
@@ -121,8 +133,13 @@ class Surface:
     limit: bool = False
     normals: np.ndarray | None = None
 
+    def _summary(self) -> str:
+        return (f"Surface({self.scheme}, levels={self.levels}, "
+                f"{len(self.mesh.vertices):,} vertices, cage {len(self.cage.vertices):,} "
+                f"vertices{', limit' if self.limit else ''})")
 
-@dataclass(frozen=True, eq=False)
+
+@dataclass(frozen=True, eq=False, repr=False)
 class Node:
     """One step of a solid's construction tree (for the exact STEP back end).
 
@@ -141,9 +158,13 @@ class Node:
     children: tuple[Solid, ...] = ()
     span: Span | None = None
 
+    def __repr__(self) -> str:
+        inner = ", ".join(summary_of(c) for c in self.children[:3])
+        return f"Node({self.kind}{', ' + inner if inner else ''})"
 
-@dataclass(frozen=True, eq=False)
-class Solid:
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Solid(SolidQueries):
     """A triangle mesh, closed and consistently oriented when ``closed``.
 
     Attributes:

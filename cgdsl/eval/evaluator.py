@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from cgdsl.display import ResultDisplay
 from cgdsl.errors import (
     BudgetError,
     CgdslError,
@@ -117,8 +118,8 @@ class WarningRecord:
     count: int = 1
 
 
-@dataclass
-class EvalResult:
+@dataclass(repr=False)
+class EvalResult(ResultDisplay):
     """What running a script produced (nothing is written until asked).
 
     Attributes:
