@@ -42,6 +42,14 @@ vendor-three:
 test: $(STAMP) tools
 	$(BIN)/python -m pytest -q
 
+# the README's pictures: every demo model drawn by `cgdsl render` (same bytes every run)
+pictures: $(STAMP)
+	mkdir -p docs/pictures
+	for f in models/*.cg; do \
+	  $(BIN)/cgdsl render $$f -o docs/pictures/$$(basename $$f .cg).png --size 560x420 -q \
+	    || exit 1; \
+	done
+
 lint: $(STAMP)
 	$(BIN)/ruff check cgdsl tests bench
 
