@@ -136,25 +136,30 @@ def render_scene(scene: Scene, opts: RenderOptions, cam: Camera | None = None) -
         tri_layer = np.repeat(np.arange(len(scene.meshes)), [len(m.triangles)
                                                              for m in scene.meshes])
         closed = np.array([m.closed for m in scene.meshes])[tri_layer]
+        tri_src = np.arange(len(t))  # index in the concatenation of the layers' triangles
+        layer_start = np.cumsum([0] + [len(m.triangles) for m in scene.meshes])
         xy, z = cam.project(v)
         if cam.fov is not None:
             closed = closed & False  # perspective: visibility of back faces is not by sign
             front = z > 0
             t_ok = front[t].all(axis=1)
             t, tri_layer, closed = t[t_ok], tri_layer[t_ok], closed[t_ok]
+            tri_src = tri_src[t_ok]
         tri_id, depth = rasterize_triangles(xy, z, t, w, h, cull_back=closed)
-        fn, cn = corner_normals(v, t)
-        for i, m in enumerate(scene.meshes):  # limit normals where the surface has them
-            if m.normals is not None:
-                sel = np.flatnonzero(tri_layer == i)
-                given = m.normals[m.triangles]
-                ok = np.linalg.norm(given, axis=2) > 0.5
-                cn[sel] = np.where(ok[:, :, None], given, cn[sel])
         hit = tri_id >= 0
         py, px = np.nonzero(hit)
         ids = tri_id[py, px]
+        visible, local = np.unique(ids, return_inverse=True)
+        fn, cn = corner_normals(v, t, visible)
+        for i, m in enumerate(scene.meshes):  # limit normals where the surface has them
+            if m.normals is not None:
+                mine = np.flatnonzero(tri_layer[visible] == i)
+                own = tri_src[visible[mine]] - layer_start[i]  # index in the layer
+                given = m.normals[m.triangles[own]]
+                ok = np.linalg.norm(given, axis=2) > 0.5
+                cn[mine] = np.where(ok[:, :, None], given, cn[mine])
         bary = barycentric(xy, t, ids, px, py)
-        nrm = np.einsum("nk,nkj->nj", bary, cn[ids])
+        nrm = np.einsum("nk,nkj->nj", bary, cn[local])
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
         nrm = np.where(ln > 1e-12, nrm / np.where(ln > 1e-12, ln, 1), fn[ids])
         pts = np.einsum("nk,nkj->nj", bary, v[t[ids]])

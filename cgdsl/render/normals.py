@@ -19,32 +19,43 @@ __all__ = ["corner_normals"]
 _COS_SMOOTH = math.cos(math.radians(45))
 
 
-def corner_normals(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(face normals (T, 3), per-corner shading normals (T, 3, 3))."""
+def _normalized(a: np.ndarray) -> np.ndarray:
+    ln = np.sqrt(np.einsum("ij,ij->i", a, a))[:, None]
+    return np.divide(a, ln, out=np.zeros_like(a), where=ln > 0)
+
+
+def corner_normals(v: np.ndarray, t: np.ndarray, subset: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(face normals (T, 3), per-corner shading normals (S, 3, 3)) of the triangles
+    ``subset`` (indices into ``t``; all when None). Vertex normals use every triangle."""
+    v = np.asarray(v, dtype=np.float64)
+    t = np.asarray(t, dtype=np.int64)
     p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    fn = np.cross(p1 - p0, p2 - p0)
-    ln = np.linalg.norm(fn, axis=1, keepdims=True)
-    fn = np.where(ln > 0, fn / np.where(ln > 0, ln, 1), 0.0)
-    # corner angles as weights
+    e01, e02, e12 = p1 - p0, p2 - p0, p2 - p1
+    fn = _normalized(np.cross(e01, e02))
+    # corner angles as weights (the angle at each corner, from unit edge vectors)
+    u01, u02, u12 = _normalized(e01), _normalized(e02), _normalized(e12)
     ang = np.empty((len(t), 3))
-    for k, (a, b, c) in enumerate(((p0, p1, p2), (p1, p2, p0), (p2, p0, p1))):
-        e1, e2 = b - a, c - a
-        cosv = np.einsum("ij,ij->i", e1, e2) / np.maximum(
-            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
-        ang[:, k] = np.arccos(np.clip(cosv, -1, 1))
+    ang[:, 0] = np.arccos(np.clip(np.einsum("ij,ij->i", u01, u02), -1, 1))
+    ang[:, 1] = np.arccos(np.clip(-np.einsum("ij,ij->i", u01, u12), -1, 1))
+    ang[:, 2] = np.pi - ang[:, 0] - ang[:, 1]
+    del p0, p1, p2, e01, e02, e12, u01, u02, u12
     idx = t.ravel()
     n_v = len(v)
 
     def accumulate(weights: np.ndarray) -> np.ndarray:
-        wn = (fn[:, None, :] * weights[:, :, None]).reshape(-1, 3)
-        out = np.stack([np.bincount(idx, wn[:, k], minlength=n_v) for k in range(3)], axis=1)
-        ln2 = np.linalg.norm(out, axis=1, keepdims=True)
-        return np.where(ln2 > 0, out / np.where(ln2 > 0, ln2, 1), 0.0)
+        w = weights.ravel()
+        out = np.empty((n_v, 3))
+        for k in range(3):
+            out[:, k] = np.bincount(idx, np.repeat(fn[:, k], 3) * w, minlength=n_v)
+        return _normalized(out)
 
     n1 = accumulate(ang)
     agree = np.einsum("tkj,tj->tk", n1[t], fn) > _COS_SMOOTH
     n2 = accumulate(ang * agree)
-    cn = n2[t]
-    use = np.einsum("tkj,tj->tk", cn, fn) > _COS_SMOOTH
-    cn = np.where(use[:, :, None], cn, fn[:, None, :])
+    sel = slice(None) if subset is None else np.asarray(subset, dtype=np.int64)
+    ts, fs = t[sel], fn[sel]
+    cn = n2[ts]
+    use = np.einsum("tkj,tj->tk", cn, fs) > _COS_SMOOTH
+    cn = np.where(use[:, :, None], cn, fs[:, None, :])
     return fn, cn

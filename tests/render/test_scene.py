@@ -1,0 +1,51 @@
+"""Scenes of geometry values: which overlays come from which value, where they lie."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import cgdsl
+from cgdsl.render.scene import build_scene, knot_color, parse_show
+
+
+def _names(src: str) -> dict:
+    return cgdsl.run_source(src).names
+
+
+def test_cage_of_a_transformed_boolean_is_moved_with_it() -> None:
+    n = _names("s = catmull_clark(box_cage(size = [10, 10, 10]), levels = 2);\n"
+               "p = translate([100, 0, 0], solid(s) - cube(3));\n")
+    scene = build_scene([n["p"]], parse_show("cage"))
+    cage = [ln for ln in scene.lines if ln.kind == "cage"]
+    assert len(cage) == 1
+    pts = np.concatenate([cage[0].a, cage[0].b])
+    assert np.allclose(pts.min(axis=0), [95, -5, -5]) and np.allclose(pts.max(axis=0),
+                                                                      [105, 5, 5])
+
+
+def test_knot_intervals_colour_the_zero_edges_red() -> None:
+    n = _names("c = box_cage(size = [10, 10, 10]);\n"
+               "k = c.knots(edges = [[0, 1]], interval = 0);\n"
+               "s = nu_catmull_clark(k, levels = 1);\n")
+    scene = build_scene([n["s"]], parse_show("knots"))
+    (knots,) = [ln for ln in scene.lines if ln.kind == "knots"]
+    red = np.all(np.isclose(knots.colors, knot_color(np.array([0.0]))[0]), axis=1)
+    assert red.sum() == 1
+    v = np.asarray(n["c"].vertices)
+    assert {tuple(knots.a[red][0]), tuple(knots.b[red][0])} == {tuple(v[0]), tuple(v[1])}
+
+
+def test_curves_lie_at_z0_and_closed_ones_close() -> None:
+    n = _names("sq = polygon([[0, 0], [4, 0], [4, 4], [0, 4]]);\n")
+    (ln,) = build_scene([n["sq"]], parse_show("sections")).lines
+    assert len(ln.a) == 4 and np.allclose(ln.a[:, 2], 0) and np.allclose(ln.b[-1], [0, 0, 0])
+    assert build_scene([n["sq"]], parse_show("none")).lines == []
+
+
+def test_bspline_surface_is_sampled_on_the_surface() -> None:
+    n = _names("b = bspline_surface([for (i = [0 : 3]) [for (j = [0 : 3])"
+               " [10 * i, 10 * j, 0]]], degree = 3);\n")
+    (m,) = build_scene([n["b"]]).meshes
+    assert np.allclose(m.vertices[:, 2], 0)
+    assert np.allclose(m.vertices.min(axis=0)[:2], 0) and np.allclose(m.vertices.max(axis=0)[:2],
+                                                                      30)
