@@ -5,7 +5,9 @@ Rows: a UV sphere of ~T triangles (cgdsl ``sphere(fn=...)``, closed), drawn from
 view.
 
 * ``cgdsl full``   scene + z-buffer + smooth shading + feature edges + PNG bytes
-  (what ``cgdsl render`` does after evaluation); ``cgdsl raster`` the z-buffer alone.
+  (what ``cgdsl render`` does after evaluation); ``2-sided`` the same with the part
+  treated as an open surface (no back-face culling: twice the triangles rasterized);
+  ``cgdsl raster`` the z-buffer alone.
 * ``vtk offscreen`` VTK 9 (EGL/OSMesa software rendering on this GPU-less machine):
   polydata with normals, one render, pixels read back (when vtk is importable).
 * ``matplotlib``   Poly3DCollection into an Agg canvas (small sizes only: it sorts
@@ -49,6 +51,18 @@ def sphere(fn: int):
 def cgdsl_full(s) -> float:
     opts = RenderOptions(W, H, "iso")
     return best_time(lambda: render_png([s], opts), repeat=2)
+
+
+def cgdsl_two_sided(s) -> float:
+    """The same sphere treated as an open surface: no back-face culling."""
+    from cgdsl.render.image import render_scene
+    from cgdsl.render.png import png_bytes
+    from cgdsl.render.scene import MeshLayer, Scene
+
+    scene = Scene(meshes=[MeshLayer("open", np.asarray(s.vertices), np.asarray(s.triangles),
+                                    (0.62, 0.70, 0.80), closed=False)])
+    opts = RenderOptions(W, H, "iso")
+    return best_time(lambda: png_bytes(render_scene(scene, opts)), repeat=2)
 
 
 def cgdsl_raster(s) -> float:
@@ -140,16 +154,17 @@ def fmt(x: float | None) -> str:
 
 def main() -> None:
     print(f"render time (s, best of 2-3) at {W}x{H}, one core; sphere from the iso view")
-    print(f"{'triangles':>10} {'cgdsl full':>10} {'cgdsl raster':>12} {'vtk offscreen':>13} "
-          f"{'matplotlib':>10} {'vtk/full':>9}")
+    print(f"{'triangles':>10} {'cgdsl full':>10} {'2-sided':>8} {'cgdsl raster':>12} "
+          f"{'vtk offscreen':>13} {'matplotlib':>10} {'vtk/full':>9}")
     for fn, _ in SIZES:
         s = sphere(fn)
         full = cgdsl_full(s)
+        two = cgdsl_two_sided(s)
         ras = cgdsl_raster(s)
         vt = vtk_offscreen(s)
         mp = matplotlib_agg(s)
         ratio = f"{vt / full:9.2f}" if vt else "      n/a"
-        print(f"{len(s.triangles):>10,} {fmt(full):>10} {fmt(ras):>12} {fmt(vt):>13} "
+        print(f"{len(s.triangles):>10,} {fmt(full):>10} {fmt(two):>8} {fmt(ras):>12} {fmt(vt):>13} "
               f"{fmt(mp):>10} {ratio}", flush=True)
 
 

@@ -470,7 +470,7 @@ def bad_values(prelude: dict[str, Any], root: Path) -> dict[str, Any]:
 EXPORT_VALUES = ["SOLID", "polyhedron([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])", "SURF",
                  "CAGE", "GRID", "TRI", "SQ", "OPENP", "NET", "CURVE", "BSURF", "PL", "1", '"x"',
                  "undef", "[]", "[SOLID, SOLID2]", "[SQ, RING]", "[SOLID, 1]", "F1"]
-EXPORT_FORMATS = ["stl", "3mf", "obj", "off", "glb", "step", "svg", "dxf", "json"]
+EXPORT_FORMATS = ["stl", "3mf", "obj", "off", "glb", "step", "svg", "dxf", "json", "png"]
 EXPORT_OPTIONS = ["name = 1", 'name = ""', "stroke = -1", "tol = -1", "tol = 0", "bogus = 1",
                   "exact = true", 'faceted = "x"', "name = [1, 2]"]
 

@@ -45,7 +45,9 @@ def write_png(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[s
     values = value if isinstance(value, (list, tuple)) else [value]
     scene = build_scene(values, show)
     if not scene.meshes and not scene.lines:
-        raise ExportError(f"cannot draw {type(value).__name__} as .png: expected geometry "
+        what = "an empty list" if values == [] or (isinstance(value, (list, tuple))
+                                                   and not value) else type(value).__name__
+        raise ExportError(f"cannot draw {what} as .png: expected geometry "
                           "(a solid, surface, mesh or curve)")
     data = render_png(values, RenderOptions(width, height, views[0], None, show), views)
     atomic_write_bytes(path, data)
