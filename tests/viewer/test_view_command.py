@@ -136,3 +136,21 @@ def test_page_in_chromium(served) -> None:
             assert not errors, errors
         finally:
             browser.close()
+
+
+def test_usage_errors_exit_2(tmp_path: Path, capsys) -> None:
+    import socket
+
+    from cgdsl.cli import main
+
+    assert main(["view", str(tmp_path / "missing.cg")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    script = tmp_path / "p.cg"
+    script.write_text('export(cube(1), "c.stl");\n')
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["view", str(script), "--port", str(port)]) == 2
+    assert f"cannot listen on 127.0.0.1:{port}" in capsys.readouterr().err
+    assert main(["view", str(script), "--port", "70000"]) == 2
