@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.render.normals import corner_normals
+from cgdsl.render.normals import COS_SMOOTH, smooth_normals
 from cgdsl.render.scene import DEFAULT_COLOR, LineLayer, MeshLayer
 
 __all__ = ["glb_bytes", "ROOT_MATRIX"]
@@ -67,25 +67,52 @@ def _unit(n: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 
 
 def _split_vertices(m: MeshLayer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(positions, normals, triangles): a vertex per distinct (position, normal) pair."""
+    """(positions, normals, triangles): a vertex per distinct (position, normal) pair.
+
+    A corner whose face is within 45 degrees of its vertex's smooth normal (or that has a
+    limit normal) shares the vertex; the others get one vertex per distinct face normal.
+    """
     v = np.asarray(m.vertices, dtype=np.float64)
     t = np.asarray(m.triangles, dtype=np.int64)
-    fn, cn = corner_normals(v, t)
+    fn, vn = smooth_normals(v, t)
     if m.normals is not None and len(m.normals) == len(v):
-        given = np.asarray(m.normals, dtype=np.float64)[t]
-        ok = np.linalg.norm(given, axis=2) > 0.5
-        cn = np.where(ok[:, :, None], given, cn)
-    flat_fn = np.repeat(fn[:, None, :], 3, axis=1).reshape(-1, 3)
-    cn = _unit(cn.reshape(-1, 3), flat_fn)
-    # float32 normals quantised so equal normals of one vertex merge
-    q = np.round(cn * 2**20).astype(np.int64)
-    key = np.concatenate([t.reshape(-1, 1), q], axis=1)
-    uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    positions = v[uniq[:, 0]].astype(np.float32)
-    normals = cn[first].astype(np.float32)
+        given = np.asarray(m.normals, dtype=np.float64)
+        ok = np.linalg.norm(given, axis=1) > 0.5
+        vn = np.where(ok[:, None], given, vn)
+        smooth = ok[t] | (np.einsum("tkj,tj->tk", vn[t], fn) > COS_SMOOTH)
+    else:
+        smooth = np.einsum("tkj,tj->tk", vn[t], fn) > COS_SMOOTH
+    vn = _unit(vn, np.broadcast_to(np.array([0.0, 0.0, 1.0]), vn.shape))
+    corner_v = t.ravel()
+    smooth = smooth.ravel()
+    new_index = np.empty(len(corner_v), dtype=np.int64)
+    # smooth corners: their vertex, renumbered densely
+    used = np.zeros(len(v), dtype=bool)
+    used[corner_v[smooth]] = True
+    dense = np.cumsum(used) - 1
+    new_index[smooth] = dense[corner_v[smooth]]
+    positions = [v[used]]
+    normals = [vn[used]]
+    # sharp corners: one vertex per (vertex, face normal), face normals quantised
+    sharp = np.flatnonzero(~smooth)
+    if len(sharp):
+        f = _unit(fn[sharp // 3], np.broadcast_to(np.array([0.0, 0.0, 1.0]), (len(sharp), 3)))
+        q = np.round(f * 2**20).astype(np.int64)
+        key = np.stack([corner_v[sharp], q[:, 0], q[:, 1], q[:, 2]])
+        order = np.lexsort(key[::-1])
+        ks = key[:, order]
+        start = np.ones(len(order), dtype=bool)
+        start[1:] = (ks[:, 1:] != ks[:, :-1]).any(axis=0)
+        group = np.cumsum(start) - 1
+        firsts = order[start]
+        new_index[sharp[order]] = int(used.sum()) + group
+        positions.append(v[corner_v[sharp[firsts]]])
+        normals.append(f[firsts])
+    pos = np.concatenate(positions).astype(np.float32)
+    nrm = np.concatenate(normals).astype(np.float32)
     # renormalise in float32 (the validator checks unit length)
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return positions, normals, inverse.reshape(-1, 3)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return pos, nrm, new_index.reshape(-1, 3)
 
 
 def glb_bytes(meshes: Sequence[MeshLayer], lines: Sequence[LineLayer] = ()) -> bytes:

@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-__all__ = ["corner_normals"]
+__all__ = ["COS_SMOOTH", "corner_normals", "smooth_normals"]
 
-_COS_SMOOTH = math.cos(math.radians(45))
+COS_SMOOTH = math.cos(math.radians(45))
 
 
 def _normalized(a: np.ndarray) -> np.ndarray:
@@ -24,10 +24,9 @@ def _normalized(a: np.ndarray) -> np.ndarray:
     return np.divide(a, ln, out=np.zeros_like(a), where=ln > 0)
 
 
-def corner_normals(v: np.ndarray, t: np.ndarray, subset: np.ndarray | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """(face normals (T, 3), per-corner shading normals (S, 3, 3)) of the triangles
-    ``subset`` (indices into ``t``; all when None). Vertex normals use every triangle."""
+def smooth_normals(v: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(face normals (T, 3), smooth vertex normals (V, 3)); a corner uses the vertex
+    normal where it is within 45 degrees of the corner's face normal."""
     v = np.asarray(v, dtype=np.float64)
     t = np.asarray(t, dtype=np.int64)
     p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
@@ -51,11 +50,19 @@ def corner_normals(v: np.ndarray, t: np.ndarray, subset: np.ndarray | None = Non
         return _normalized(out)
 
     n1 = accumulate(ang)
-    agree = np.einsum("tkj,tj->tk", n1[t], fn) > _COS_SMOOTH
-    n2 = accumulate(ang * agree)
+    agree = np.einsum("tkj,tj->tk", n1[t], fn) > COS_SMOOTH
+    return fn, accumulate(ang * agree)
+
+
+def corner_normals(v: np.ndarray, t: np.ndarray, subset: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(face normals (T, 3), per-corner shading normals (S, 3, 3)) of the triangles
+    ``subset`` (indices into ``t``; all when None). Vertex normals use every triangle."""
+    t = np.asarray(t, dtype=np.int64)
+    fn, n2 = smooth_normals(v, t)
     sel = slice(None) if subset is None else np.asarray(subset, dtype=np.int64)
     ts, fs = t[sel], fn[sel]
     cn = n2[ts]
-    use = np.einsum("tkj,tj->tk", cn, fs) > _COS_SMOOTH
+    use = np.einsum("tkj,tj->tk", cn, fs) > COS_SMOOTH
     cn = np.where(use[:, :, None], cn, fs[:, None, :])
     return fn, cn

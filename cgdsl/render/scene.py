@@ -295,6 +295,43 @@ def _is_curve(value: Any) -> bool:
     return all(hasattr(value, k) for k in ("sample", "domain", "degree"))
 
 
+EDGE_COLOR = (0.12, 0.13, 0.19)
+
+
+def feature_edges(m: MeshLayer, angle: float = 30.0) -> LineLayer:
+    """The mesh's boundary edges and the edges whose two faces meet at more than
+    ``angle`` degrees, as a line layer of kind ``edges`` (the viewer's; the PNG renderer
+    finds them in the image)."""
+    v = np.asarray(m.vertices, dtype=np.float64)
+    t = np.asarray(m.triangles, dtype=np.int64)
+    if len(t) == 0:
+        return LineLayer("edges", np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    fn = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    ln = np.linalg.norm(fn, axis=1, keepdims=True)
+    fn = np.divide(fn, ln, out=np.zeros_like(fn), where=ln > 0)
+    a = t.ravel()
+    b = t[:, [1, 2, 0]].ravel()
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = lo * len(v) + hi
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    face = order // 3
+    start = np.ones(len(ks), dtype=bool)
+    start[1:] = ks[1:] != ks[:-1]
+    first = np.flatnonzero(start)
+    count = np.diff(np.append(first, len(ks)))
+    pick = np.zeros(len(first), dtype=bool)
+    pick |= count != 2  # boundary or non-manifold
+    two = count == 2
+    f0, f1 = face[first[two]], face[first[two] + 1]
+    cosang = np.einsum("ij,ij->i", fn[f0], fn[f1])
+    flat = (np.linalg.norm(fn[f0], axis=1) > 0) & (np.linalg.norm(fn[f1], axis=1) > 0)
+    pick[np.flatnonzero(two)] = (cosang < np.cos(np.radians(angle))) & flat
+    e = ks[first[pick]]
+    i, j = e // len(v), e % len(v)
+    return LineLayer("edges", v[i], v[j], np.tile(EDGE_COLOR, (len(e), 1)))
+
+
 def build_scene(values: Iterable[Any], show: frozenset[str] = DEFAULT_SHOW) -> Scene:
     """The scene of some values (duplicates drawn once); other values are ignored."""
     scene = Scene()

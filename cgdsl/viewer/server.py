@@ -79,7 +79,7 @@ class ViewerState:
     def build_once(self) -> None:
         from cgdsl.render.evaluate import evaluate_for_display
         from cgdsl.render.glb import glb_bytes
-        from cgdsl.render.scene import SHOW_LAYERS, build_scene
+        from cgdsl.render.scene import SHOW_LAYERS, build_scene, feature_edges
 
         with self.lock:
             overrides = dict(self.overrides)
@@ -91,7 +91,8 @@ class ViewerState:
         if outcome.error is None:
             try:
                 scene = build_scene(outcome.values, frozenset(SHOW_LAYERS))
-                glb = glb_bytes(scene.meshes, scene.lines)
+                edges = [feature_edges(m) for m in scene.meshes]
+                glb = glb_bytes(scene.meshes, scene.lines + edges)
                 stats = {"parts": len(scene.meshes), "triangles": scene.n_triangles,
                          "vertices": int(sum(len(m.vertices) for m in scene.meshes))}
                 if not scene.meshes and not scene.lines:

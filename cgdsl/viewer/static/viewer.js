@@ -32,9 +32,14 @@ camera.add(key);
 key.position.set(-0.5, 1, 1);
 scene.add(camera);
 
-let model = null;      // the loaded glTF scene
-let edges = [];        // feature-edge overlays made here (EdgesGeometry)
+let model = null;      // the loaded glTF scene (parts + overlay line nodes)
 let fitted = false;
+let pending = false;   // draw on demand: software WebGL must not spin every frame
+function requestRender() {
+  if (pending) return;
+  pending = true;
+  requestAnimationFrame(() => { pending = false; resize(); renderer.render(scene, camera); });
+}
 
 function layerOn(name) {
   const box = document.querySelector(`#layers input[data-layer="${name}"]`);
@@ -47,7 +52,7 @@ function applyLayers() {
     const kind = o.userData && o.userData.overlay;
     if (kind) o.visible = layerOn(kind);
   });
-  for (const e of edges) e.visible = layerOn("edges");
+  requestRender();
 }
 document.querySelectorAll("#layers input").forEach((b) => b.addEventListener("change", applyLayers));
 
@@ -76,31 +81,33 @@ function fit(object) {
 
 const loader = new GLTFLoader();
 async function loadModel(version) {
+  const started = performance.now();
   const res = await fetch(`/api/model.glb?v=${version}`, { cache: "no-store" });
   if (!res.ok) return;
   const buf = await res.arrayBuffer();
   const gltf = await loader.parseAsync(buf, "");
   if (model) {
     scene.remove(model);
-    model.traverse((o) => { if (o.geometry) o.geometry.dispose(); });
+    model.traverse((o) => { if (o.geometry) o.geometry.dispose(); if (o.material) o.material.dispose(); });
   }
-  edges = [];
   model = gltf.scene;
   let vertices = 0, triangles = 0;
   const meshes = [];
   model.traverse((o) => { if (o.isMesh) meshes.push(o); });
+  model.traverse((o) => {  // overlays: lines drawn over the surface they lie on
+    if (o.isLine && o.material) { o.material.depthTest = true; o.renderOrder = 1;
+      o.material.polygonOffset = true; }
+  });
   for (const o of meshes) {
     const pos = o.geometry.getAttribute("position");
     vertices += pos.count;
     triangles += o.geometry.index ? o.geometry.index.count / 3 : pos.count / 3;
-    const eg = new THREE.LineSegments(new THREE.EdgesGeometry(o.geometry, 30),
-                                      new THREE.LineBasicMaterial({ color: 0x202330 }));
-    o.add(eg);
-    edges.push(eg);
   }
   scene.add(model);
   if (!fitted) { fit(model); fitted = true; }
   applyLayers();
+  status.frames = (status.frames || 0) + 1;
+  status.loadSeconds = (performance.now() - started) / 1000;
   status.vertexCount = vertices;
   status.triangleCount = triangles;
   status.modelVersion = version;
@@ -190,10 +197,7 @@ async function poll() {
 setInterval(poll, 250);
 poll();
 
-function frame() {
-  resize();
-  controls.update();
-  renderer.render(scene, camera);
-  requestAnimationFrame(frame);
-}
-frame();
+controls.addEventListener("change", requestRender);
+window.addEventListener("resize", requestRender);
+new ResizeObserver(requestRender).observe(canvas);
+requestRender();
