@@ -40,20 +40,22 @@ import numpy as np
 from cgdsl.eval import surfaces as registry_surfaces
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, show
-from cgdsl.kernel.affine_frame import face_limit_points
-from cgdsl.kernel.nets import (
+from cgdsl.kernel.subdivision.affine_frame import face_limit_points
+from cgdsl.kernel.subdivision.nets import (
     NET_METHODS,
     RectNet,
     cell_planarity,
-    chaikin_net_bspline,
     cut_net,
     make_net,
-    net_error_bound,
-    net_limit_normals,
-    net_limit_points,
     net_signed_volume,
     net_topology,
     planar_quad_net,
+)
+from cgdsl.kernel.subdivision.nets_theory import (
+    chaikin_net_bspline,
+    net_error_bound,
+    net_limit_normals,
+    net_limit_points,
 )
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
