@@ -51,7 +51,9 @@ def run(
             them with :func:`cgdsl.eval.diagnostics.render_error`).
     """
     from cgdsl.eval.evaluator import Limits, evaluate_file
+    from cgdsl.render.notebook import install
 
+    install()  # pictures of the result in notebooks
     limits = Limits() if max_steps is None else Limits(max_steps=max_steps)
     result = evaluate_file(path, params, limits)
     if out_dir is not None:
@@ -66,7 +68,9 @@ def run_source(
 ) -> EvalResult:
     """Evaluate .cg source text (imports resolve against the current folder)."""
     from cgdsl.eval.evaluator import evaluate_source
+    from cgdsl.render.notebook import install
 
+    install()  # pictures of the result in notebooks
     return evaluate_source(text, file, params)
 
 

@@ -3,38 +3,43 @@
 Mixins for the geometry values of :mod:`cgdsl.model` and for ``EvalResult``: the values
 stay plain dataclasses; these add a one-line repr (the generated one printed every array
 and the whole construction tree: 580,307 characters for one export), the queries scripts
-have (``Solid.volume``, ``.bounds``, ``.area``), and pictures for Jupyter drawn by
-:mod:`cgdsl.render` (imported only when a notebook asks for one).
+have (``Solid.volume``, ``.bounds``, ``.area``), and pictures for Jupyter: drawn by the
+function given to :func:`set_renderer`, which :mod:`cgdsl.render.notebook` installs
+(``cgdsl.run`` and ``cgdsl.run_source`` do that). Without one, values show as text.
 
-Imports numpy only at module level; must not import cgdsl.eval, cgdsl.geometry or
-cgdsl.kernel (cgdsl.model imports this module).
+Imports numpy only; must not import any other cgdsl module (cgdsl.model imports this one,
+and the renderer imports cgdsl.model: the hook keeps that from being a cycle).
 """
 
 from __future__ import annotations
 
 import base64
 import html
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-__all__ = ["GeometryDisplay", "SolidQueries", "ResultDisplay", "NOTEBOOK_SIZE"]
+__all__ = ["GeometryDisplay", "SolidQueries", "ResultDisplay", "NOTEBOOK_SIZE", "set_renderer",
+           "summary_of"]
 
 #: picture size in notebooks (pixels)
 NOTEBOOK_SIZE = (640, 480)
 _HTML_VIEWS = ("iso", "front", "top", "right")
 
+Renderer = Callable[[list[Any], str, tuple[int, int]], "bytes | None"]
+_renderer: list[Renderer] = []
+
+
+def set_renderer(fn: Renderer) -> None:
+    """Install ``fn(values, view, (width, height)) -> PNG bytes or None`` for pictures."""
+    _renderer[:] = [fn]
+
 
 def _png(values: list[Any], view: str = "iso") -> bytes | None:
-    from cgdsl.render.api import RenderOptions, render_png
-    from cgdsl.render.scene import build_scene
-
-    if not values:
+    if not values or not _renderer:
         return None
-    scene = build_scene(values)
-    if not scene.meshes and not scene.lines:
-        return None
-    return render_png(values, RenderOptions(NOTEBOOK_SIZE[0], NOTEBOOK_SIZE[1], view))
+    return _renderer[0](values, view, NOTEBOOK_SIZE)
 
 
 def _html(values: list[Any], summary: str) -> str | None:
