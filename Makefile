@@ -46,7 +46,7 @@ test: $(STAMP) tools
 pictures: $(STAMP)
 	mkdir -p docs/pictures
 	for f in models/*.cg; do \
-	  $(BIN)/cgdsl render $$f -o docs/pictures/$$(basename $$f .cg).png --size 560x420 -q \
+	  $(BIN)/cgdsl render $$f -o docs/pictures/$$(basename $$f .cg).png --size 560x420 --antialias 3 -q \
 	    || exit 1; \
 	done
 

@@ -23,7 +23,8 @@ The format is picked by the file extension:
 ``.svg``    2D polygons / polylines as SVG paths (y up, units mm).
 ``.dxf``    2D/3D polygons / polylines through ezdxf (exact B-spline curves as SPLINE).
 ``.json``   query results: points, polylines, numbers, nested lists.
-``.png``    a picture through ``cgdsl.render`` (options ``view``, ``size``, ``show``).
+``.png``    a picture through ``cgdsl.render`` (options ``view``, ``size``, ``show``,
+            ``antialias``).
 ==========  =====================================================================
 
 Every file is written atomically (temporary file + rename) and deterministically: the
@@ -523,7 +524,7 @@ FORMATS: dict[str, tuple[Writer, set[str]]] = {
     ".svg": (_write_svg, {"stroke"}),
     ".dxf": (_write_dxf, set()),
     ".json": (_write_json, set()),
-    ".png": (lambda v, p, o: _png_writer()(v, p, o), {"view", "size", "show"}),
+    ".png": (lambda v, p, o: _png_writer()(v, p, o), {"view", "size", "show", "antialias"}),
 }
 
 

@@ -6,6 +6,7 @@ Must not import cgdsl.eval or cgdsl.kernel.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -59,7 +60,7 @@ def render_sheet(values: Iterable[Any], views: Sequence[str], opts: RenderOption
     scene = build_scene(vals, opts.show)
     tiles = []
     for view in views:
-        o = RenderOptions(opts.width, opts.height, view, None, opts.show, opts.axes)
+        o = dataclasses.replace(opts, view=view, camera=None)
         tiles.append((view, render_scene(scene, o)))
     return contact_sheet(tiles)
 
@@ -71,6 +72,5 @@ def render_png(values: Iterable[Any], opts: RenderOptions | None = None,
     if views and len(views) > 1:
         return png_bytes(render_sheet(values, views, opts))
     if views:
-        opts = RenderOptions(opts.width, opts.height, views[0], opts.camera, opts.show,
-                             opts.axes)
+        opts = dataclasses.replace(opts, view=views[0])
     return png_bytes(render_image(values, opts))

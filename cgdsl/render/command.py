@@ -36,6 +36,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--size", default="1024x768", metavar="WxH", help="pixels (of each view)")
     p.add_argument("--show", default=None, metavar="LAYERS",
                    help="comma-separated layers to draw")
+    p.add_argument("--antialias", type=int, default=1, metavar="N",
+                   help="supersample N x N per pixel (1..4, default 1: off)")
     p.add_argument("--max-steps", type=int, metavar="N",
                    help="evaluation step budget (default 5,000,000)")
     p.add_argument("-q", "--quiet", action="store_true", help="print errors only")
@@ -89,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
                      f"(use {', '.join(VIEWS)}, sheet)")
     if camera is not None and len(views) > 1:
         return usage("--camera draws one picture: it cannot go with several views")
+    if not 1 <= args.antialias <= 4:
+        return usage(f"--antialias {args.antialias}: must be 1..4")
     if args.max_steps is not None and args.max_steps < 1:
         return usage("--max-steps must be at least 1")
     defines = _parse_defines(args.defines)
@@ -107,7 +111,9 @@ def run(args: argparse.Namespace) -> int:
     if not outcome.values:
         _err(f"{args.file}: error: nothing to render: the script exports no geometry")
         return 1
-    opts = RenderOptions(width, height, views[0], camera, show)
+    if width * height * args.antialias**2 > 8192 * 8192:
+        return usage(f"--size {width}x{height} with --antialias {args.antialias} is too large")
+    opts = RenderOptions(width, height, views[0], camera, show, supersample=args.antialias)
     data = render_png(outcome.values, opts, views)
     try:
         atomic_write_bytes(out, data)

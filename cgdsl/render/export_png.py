@@ -1,5 +1,5 @@
-"""``export(x, "x.png", view = "iso", size = [800, 600], show = "cage,creases")``: the PNG
-writer of cgdsl.geometry.export's format table.
+"""``export(x, "x.png", view = "iso", size = [800, 600], show = "cage,creases",
+antialias = 2)``: the PNG writer of cgdsl.geometry.export's format table.
 
 Must not import cgdsl.eval or cgdsl.kernel.
 """
@@ -34,6 +34,9 @@ def write_png(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[s
         show = parse_show(show_opt)
     except ValueError as exc:
         raise ExportError(f"export to .png: {exc}") from None
+    aa = options.get("antialias", 1)
+    if isinstance(aa, bool) or not isinstance(aa, (int, float)) or aa not in (1, 2, 3, 4):
+        raise ExportError(f"export to .png: `antialias` must be 1, 2, 3 or 4, got {aa!r}")
     view = options.get("view", "iso")
     views = [view] if isinstance(view, str) else list(view)
     if views == ["sheet"]:
@@ -49,7 +52,8 @@ def write_png(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[s
                                                    and not value) else type(value).__name__
         raise ExportError(f"cannot draw {what} as .png: expected geometry "
                           "(a solid, surface, mesh or curve)")
-    data = render_png(values, RenderOptions(width, height, views[0], None, show), views)
+    data = render_png(values, RenderOptions(width, height, views[0], None, show,
+                                            supersample=int(aa)), views)
     atomic_write_bytes(path, data)
     return {"format": "png", "width": width, "height": height, "views": views,
             "triangles": scene.n_triangles, "bytes": len(data)}

@@ -37,6 +37,8 @@ class RenderOptions:
     camera: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]] | None = None
     show: frozenset[str] = frozenset({"creases", "sections", "edges"})
     axes: bool = True
+    #: supersampling: draw at this many times the size, then average (anti-aliasing)
+    supersample: int = 1
 
 
 def make_camera(scene: Scene, opts: RenderOptions) -> Camera:
@@ -120,8 +122,23 @@ def _axes_hint(img: np.ndarray, cam: Camera) -> None:
 
 def render_scene(scene: Scene, opts: RenderOptions, cam: Camera | None = None) -> np.ndarray:
     """The (H, W, 3) uint8 picture of ``scene``."""
+    s = max(1, int(opts.supersample))
+    if s == 1:
+        img = _draw(scene, opts, cam or make_camera(scene, opts), 1)
+    else:
+        big = RenderOptions(opts.width * s, opts.height * s, opts.view, opts.camera,
+                            opts.show, False, 1)
+        full = _draw(scene, big, make_camera(scene, big), s)
+        img = full.reshape(opts.height, s, opts.width, s, 3).mean(axis=(1, 3))
+        cam = cam or make_camera(scene, opts)
+    if opts.axes:
+        _axes_hint(img, cam or make_camera(scene, opts))
+    return np.round(img * 255).astype(np.uint8)
+
+
+def _draw(scene: Scene, opts: RenderOptions, cam: Camera, line_scale: int) -> np.ndarray:
+    """The (H, W, 3) float picture without the axes hint; lines ``line_scale`` as wide."""
     w, h = opts.width, opts.height
-    cam = cam or make_camera(scene, opts)
     img = np.empty((h, w, 3))
     img[:] = BACKGROUND
     bounds = scene.bounds()
@@ -168,7 +185,7 @@ def render_scene(scene: Scene, opts: RenderOptions, cam: Camera | None = None) -
         shaded = _shade(nrm, colors, cam, pts)
         img[py, px] = alphas[:, None] * shaded + (1 - alphas[:, None]) * img[py, px]
         if "edges" in opts.show:
-            _feature_edges(img, tri_id, fn, tri_layer)
+            _feature_edges(img, tri_id, fn, tri_layer, line_scale)
     bias = 4e-3 * diag
     order = {"cage": 0, "knots": 1, "sections": 2, "creases": 3}
     for layer in sorted(scene.lines, key=lambda ln: order.get(ln.kind, 9)):
@@ -178,16 +195,14 @@ def render_scene(scene: Scene, opts: RenderOptions, cam: Camera | None = None) -
             continue
         a_xy, a_z = cam.project(layer.a)
         b_xy, b_z = cam.project(layer.b)
-        width_px = 2 if layer.kind == "cage" else 3
+        width_px = (2 if layer.kind == "cage" else 3) * line_scale
         draw_lines(img, depth, a_xy, a_z, b_xy, b_z, layer.colors, width_px=width_px,
                    bias=bias, hidden_alpha=0.35 if layer.kind in ("cage", "knots") else 0.25)
-    if opts.axes:
-        _axes_hint(img, cam)
-    return np.round(img * 255).astype(np.uint8)
+    return img
 
 
 def _feature_edges(img: np.ndarray, tri_id: np.ndarray, fn: np.ndarray,
-                   tri_layer: np.ndarray) -> None:
+                   tri_layer: np.ndarray, width: int = 1) -> None:
     hit = tri_id >= 0
     safe = np.where(hit, tri_id, 0)
     n = fn[safe]
@@ -211,6 +226,11 @@ def _feature_edges(img: np.ndarray, tri_id: np.ndarray, fn: np.ndarray,
         eb = e & (hb | ~ha)
         edge[tuple(a)] |= ea & ha
         edge[tuple(b)] |= eb & hb
+    for _ in range(width - 1):  # thicker for supersampled pictures
+        grown = edge.copy()
+        grown[1:] |= edge[:-1]
+        grown[:, 1:] |= edge[:, :-1]
+        edge = grown
     img[edge] = 0.25 * img[edge] + 0.75 * EDGE_COLOR
 
 

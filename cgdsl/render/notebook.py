@@ -21,7 +21,7 @@ def picture(values: list[Any], view: str, size: tuple[int, int]) -> bytes | None
     scene = build_scene(values)
     if not scene.meshes and not scene.lines:
         return None
-    return render_png(values, RenderOptions(size[0], size[1], view))
+    return render_png(values, RenderOptions(size[0], size[1], view, supersample=2))
 
 
 def install() -> None:

@@ -171,11 +171,12 @@ def draw_lines(
     px = a_xy[owner, 0] + d[owner, 0] * t
     py = a_xy[owner, 1] + d[owner, 1] * t
     pz = a_z[owner] + (b_z - a_z)[owner] * t
-    offsets = [(0, 0)] if width_px <= 1 else [(0, 0), (1, 0), (0, 1), (1, 1)]
-    if width_px >= 3:
-        offsets += [(-1, 0), (0, -1), (-1, -1), (1, -1), (-1, 1)]
-    ix0 = np.floor(px - 0.5 * (width_px > 1)).astype(np.int64)
-    iy0 = np.floor(py - 0.5 * (width_px > 1)).astype(np.int64)
+    width_px = max(1, int(width_px))
+    lo = -((width_px - 1) // 2)
+    offsets = [(ox, oy) for oy in range(lo, lo + width_px) for ox in range(lo, lo + width_px)]
+    shift = 0.5 if width_px % 2 == 0 else 0.0  # even widths straddle the line
+    ix0 = np.floor(px - shift).astype(np.int64)
+    iy0 = np.floor(py - shift).astype(np.int64)
     for ox, oy in offsets:
         ix, iy = ix0 + ox, iy0 + oy
         ok = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)

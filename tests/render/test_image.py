@@ -203,3 +203,32 @@ def test_same_bytes_in_other_processes() -> None:
         outs.append(proc.stdout)
     assert outs[0][:8] == b"\x89PNG\r\n\x1a\n"
     assert outs[0] == outs[1]
+
+
+def test_crease_colour_follows_the_sharpness() -> None:
+    src = ("c = box_cage(size = [20, 20, 10]);\n"
+           "top = select_edges(c, (p, q) -> p[2] > 0 && q[2] > 0);\n"
+           "export(catmull_clark(c.crease(edges = top, sharpness = {s}), levels = 2),"
+           " \"s.obj\");\n")
+    found = {}
+    for s in (3, 8):
+        values = _values(src.format(s=s))
+        img = render_image(values, RenderOptions(W, H, "top", None, parse_show("creases"),
+                                                 axes=False)).astype(int)
+        for other in (3, 8):
+            c = np.round(crease_color(np.array([float(other)]))[0] * 255).astype(int)
+            found[(s, other)] = int((np.abs(img - c).sum(axis=2) <= 6).sum())
+    # each picture holds its own sharpness's colour along the crease, not the other's
+    assert found[(3, 3)] > 50 and found[(8, 8)] > 50
+    assert found[(3, 8)] == 0 and found[(8, 3)] == 0
+
+
+def test_supersampled_silhouette_still_matches() -> None:
+    values = _values('export(torus(R = 10, r = 3, fn = 40, fn_minor = 16), "t.stl");')
+    from cgdsl.render.scene import build_scene
+
+    (m,) = build_scene(values, frozenset()).meshes
+    img = render_image(values, RenderOptions(W, H, "iso", None, frozenset(), axes=False,
+                                             supersample=3))
+    assert img.shape == (H, W, 3)
+    assert _iou(_part_mask(img), _expected_mask(m.vertices, m.triangles, "iso")) >= 0.95

@@ -50,6 +50,7 @@ def test_usage_errors_exit_2_and_write_nothing(tmp_path: Path, capsys) -> None:
     src = _script(tmp_path, 'export(cube(10), "c.stl");\n')
     out = tmp_path / "x.png"
     for extra in (["--view", "sideways"], ["--size", "10"], ["--show", "wires"],
+                  ["--antialias", "5"],
                   ["--camera", "1,2,3"], ["-D", "nope"]):
         assert main(["render", str(src), "-o", str(out), *extra]) == 2, extra
     assert main(["render", str(src), "-o", str(tmp_path / "x.jpg")]) == 2
