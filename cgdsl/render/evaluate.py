@@ -8,6 +8,7 @@ Must not import cgdsl.kernel.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,8 @@ def _is_geometry(x: Any) -> bool:
     if isinstance(x, _GEOMETRY) or hasattr(x, "evaluate_grid"):
         return True
     if all(hasattr(x, k) for k in ("sample", "domain", "degree")):  # an exact curve
+        return True
+    if isinstance(x, Mapping) and "points" in x:  # intersection points
         return True
     return isinstance(x, (list, tuple)) and len(x) > 0 and all(_is_geometry(y) for y in x)
 

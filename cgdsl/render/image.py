@@ -187,17 +187,17 @@ def _draw(scene: Scene, opts: RenderOptions, cam: Camera, line_scale: int) -> np
         if "edges" in opts.show:
             _feature_edges(img, tri_id, fn, tri_layer, line_scale)
     bias = 4e-3 * diag
-    order = {"cage": 0, "knots": 1, "sections": 2, "creases": 3}
+    order = {"cage": 0, "knots": 1, "sections": 2, "creases": 3, "points": 4}
     for layer in sorted(scene.lines, key=lambda ln: order.get(ln.kind, 9)):
-        if layer.kind not in opts.show and layer.kind != "cage":
-            continue
-        if layer.kind == "cage" and "cage" not in opts.show:
+        shown = "sections" if layer.kind == "points" else layer.kind
+        if shown not in opts.show and layer.kind != "wire":  # a cage value's own edges
             continue
         a_xy, a_z = cam.project(layer.a)
         b_xy, b_z = cam.project(layer.b)
-        width_px = (2 if layer.kind == "cage" else 3) * line_scale
+        width_px = {"cage": 2, "wire": 2, "points": 7}.get(layer.kind, 3) * line_scale
+        faint = 0.35 if layer.kind in ("cage", "knots", "wire") else 0.25
         draw_lines(img, depth, a_xy, a_z, b_xy, b_z, layer.colors, width_px=width_px,
-                   bias=bias, hidden_alpha=0.35 if layer.kind in ("cage", "knots") else 0.25)
+                   bias=bias, hidden_alpha=faint)
     return img
 
 

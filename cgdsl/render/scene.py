@@ -11,14 +11,15 @@ Layers (the ``show`` names of ``cgdsl render --show``):
 * ``cage``      control-cage wireframe of every subdivision surface (and of cages)
 * ``creases``   crease edges coloured by sharpness (yellow 0 -> red 10, dark red = inf)
 * ``knots``     cage edges coloured by knot interval (red 0 -> blue >= 2), NU schemes
-* ``sections``  curves: cut curves, sections, intersection polylines
+* ``sections``  curves: cut curves, sections, intersection polylines; intersection
+                points (records with ``points``) as magenta dots
 
 Must not import cgdsl.eval (it takes values, not the evaluator) or cgdsl.kernel.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -35,6 +36,7 @@ DEFAULT_SHOW = frozenset({"creases", "sections", "edges"})
 DEFAULT_COLOR = (0.62, 0.70, 0.80)
 CAGE_COLOR = (0.15, 0.35, 0.95)
 CURVE_COLOR = (0.0, 0.62, 0.30)
+POINT_COLOR = (0.85, 0.0, 0.55)
 
 
 @dataclass
@@ -235,11 +237,30 @@ def _add(value: Any, scene: Scene, show: frozenset[str], seen: set[int], name: s
         v, t = _mesh_of(value)
         scene.meshes.append(MeshLayer(name, v, t, _color_of(value),
                                       bool(value.topology.is_closed)))
-        _cage_lines(value, None, scene, show | {"cage"})
+        # a cage shown as itself: its edges are always drawn (kind "wire")
+        edges = np.asarray(value.topology.edges, dtype=np.int64)
+        if len(edges):
+            scene.lines.append(LineLayer("wire", v[edges[:, 0]], v[edges[:, 1]],
+                                         np.tile(CAGE_COLOR, (len(edges), 1))))
+        if "knots" in show:
+            _cage_lines(value, None, scene, frozenset({"knots"}))
         if "creases" in show and len(value.crease_edges):
             e = np.asarray(value.crease_edges, dtype=np.int64)
             scene.lines.append(LineLayer("creases", v[e[:, 0]], v[e[:, 1]],
                                          crease_color(value.crease_sharpness)))
+        return
+    if isinstance(value, Mapping) and "points" in value:  # intersection points (a record)
+        if "sections" not in show:
+            return
+        try:
+            p = np.asarray(value["points"], dtype=np.float64).reshape(-1, value_dim(value))
+        except (TypeError, ValueError):
+            return
+        if len(p) == 0:
+            return
+        if p.shape[1] == 2:
+            p = np.concatenate([p, np.zeros((len(p), 1))], axis=1)
+        scene.lines.append(LineLayer("points", p, p, np.tile(POINT_COLOR, (len(p), 1))))
         return
     if _is_grid_surface(value):
         v, t, normals = _grid_mesh(value)
@@ -285,6 +306,13 @@ def _grid_mesh(surface: Any, n: int = 48) -> tuple[np.ndarray, np.ndarray, np.nd
         if normals is not None and normals.shape != v.shape:
             normals = None
     return v, t, normals
+
+
+def value_dim(record: Any) -> int:
+    """2 or 3: the dimension of a record's ``points``."""
+    pts = record["points"]
+    first = pts[0] if len(pts) else (0, 0, 0)
+    return 2 if len(first) == 2 else 3
 
 
 def _is_grid_surface(value: Any) -> bool:

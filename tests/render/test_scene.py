@@ -49,3 +49,14 @@ def test_bspline_surface_is_sampled_on_the_surface() -> None:
     assert np.allclose(m.vertices[:, 2], 0)
     assert np.allclose(m.vertices.min(axis=0)[:2], 0) and np.allclose(m.vertices.max(axis=0)[:2],
                                                                       30)
+
+
+def test_intersection_points_and_a_cage_value_are_drawn() -> None:
+    n = _names("a = bspline([[0, 0], [10, 8], [20, -8], [30, 8], [40, 0]]);\n"
+               "b = bspline([[0, 0], [10, -8], [20, 8], [30, -8], [40, 0]]);\n"
+               "hits = intersect(a, b, tol = 1e-9);\nc = box_cage(size = [2, 2, 2]);\n")
+    (pts,) = build_scene([n["hits"]]).lines
+    assert pts.kind == "points"
+    assert np.allclose(pts.a, [[0, 0, 0], [20, 0, 0], [40, 0, 0]], atol=1e-6)
+    wire = [ln for ln in build_scene([n["c"]], parse_show("none")).lines if ln.kind == "wire"]
+    assert len(wire) == 1 and len(wire[0].a) == 12  # a cube cage's 12 edges
