@@ -6,7 +6,8 @@
   surface's limit normals when it has them), so smooth parts look smooth;
 * a PBR material per part from its colour (``Solid.color``, RGBA 0..1, read with getattr:
   grey-blue when it has none; alpha < 1 blends);
-* optional line sets (mode LINES with per-vertex colours) for the viewer's overlays.
+* optional line sets (mode LINES with per-vertex colours; POINTS for intersection points)
+  for the viewer's overlays, one node per kind with ``extras.overlay``.
 
 Same input, same bytes: no time stamps, fixed JSON key order, float32 data.
 
@@ -163,12 +164,16 @@ def glb_bytes(meshes: Sequence[MeshLayer], lines: Sequence[LineLayer] = ()) -> b
         a = np.concatenate([ln.a for ln in layers])
         bb = np.concatenate([ln.b for ln in layers])
         col = np.concatenate([ln.colors for ln in layers])
-        pos = np.stack([a, bb], axis=1).reshape(-1, 3).astype(np.float32)
-        cols = np.repeat(col, 2, axis=0).astype(np.float32)
+        if kind == "points":  # markers: glTF POINTS, one vertex each
+            pos, cols, mode = a.astype(np.float32), col.astype(np.float32), 0
+        else:
+            pos = np.stack([a, bb], axis=1).reshape(-1, 3).astype(np.float32)
+            cols = np.repeat(col, 2, axis=0).astype(np.float32)
+            mode = 1
         a_pos = b.add(pos, "VEC3", _FLOAT, _ARRAY_BUFFER, minmax=True)
         a_col = b.add(np.clip(cols, 0, 1), "VEC3", _FLOAT, _ARRAY_BUFFER)
         gl_meshes.append({"name": kind, "primitives": [{
-            "attributes": {"POSITION": a_pos, "COLOR_0": a_col}, "mode": 1}]})
+            "attributes": {"POSITION": a_pos, "COLOR_0": a_col}, "mode": mode}]})
         nodes[0]["children"].append(len(nodes))
         nodes.append({"name": unique(kind), "mesh": len(gl_meshes) - 1,
                       "extras": {"overlay": kind}})

@@ -17,7 +17,7 @@ import trimesh
 import cgdsl
 from cgdsl.geometry.export import write_export
 from cgdsl.render.glb import glb_bytes
-from cgdsl.render.scene import build_scene, parse_show
+from cgdsl.render.scene import build_scene, feature_edges, parse_show
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOLS = ROOT / "tests" / "tools"
@@ -72,15 +72,19 @@ def test_parts_colours_and_overlays_validate(tmp_path: Path) -> None:
     _coloured(b, (0.1, 0.2, 0.9, 0.5))
     surf = _values('c = box_cage(size = [20, 20, 10]);\n'
                    'export(catmull_clark(c.crease(edges = [[0, 1]]), levels = 2), "s.obj");')[0]
-    scene = build_scene([a, b, surf], parse_show("all"))
+    hits = cgdsl.run_source(
+        "h = intersect(bspline([[0, 0], [10, 8], [20, -8], [30, 8], [40, 0]]),"
+        " bspline([[0, 0], [10, -8], [20, 8], [30, -8], [40, 0]]), tol = 1e-9);").names["h"]
+    cage = _values('export(box_cage(size = [3, 3, 3]), "c.obj");')[0]
+    scene = build_scene([a, b, surf, hits, cage], parse_show("all"))
     path = tmp_path / "x.glb"
-    data = glb_bytes(scene.meshes, scene.lines)
+    data = glb_bytes(scene.meshes, scene.lines + [feature_edges(m) for m in scene.meshes])
     path.write_bytes(data)
     report = _validate(path)
     assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
     doc = _json_chunk(data)
     names = [n["name"] for n in doc["nodes"]]
-    assert names[0] == "cgdsl" and {"cage", "creases"} <= set(names)
+    assert names[0] == "cgdsl" and {"cage", "creases", "edges", "points", "wire"} <= set(names)
     mats = doc["materials"]
     assert mats[0]["pbrMetallicRoughness"]["baseColorFactor"] == pytest.approx([0.9, 0.1,
                                                                                 0.1, 1.0])

@@ -60,3 +60,21 @@ def test_intersection_points_and_a_cage_value_are_drawn() -> None:
     assert np.allclose(pts.a, [[0, 0, 0], [20, 0, 0], [40, 0, 0]], atol=1e-6)
     wire = [ln for ln in build_scene([n["c"]], parse_show("none")).lines if ln.kind == "wire"]
     assert len(wire) == 1 and len(wire[0].a) == 12  # a cube cage's 12 edges
+
+
+def test_feature_edges_of_a_box_a_sphere_and_an_open_sheet() -> None:
+    from cgdsl.render.scene import feature_edges
+
+    n = _names("b = cube(2); s = sphere(r = 5, fn = 48);\n"
+               "q = bspline_surface([for (i = [0 : 3]) [for (j = [0 : 3])"
+               " [10 * i, 10 * j, 0]]], degree = 3);\n")
+    (box,) = build_scene([n["b"]]).meshes
+    assert len(feature_edges(box).a) == 12  # the cube's edges, not its face diagonals
+    (ball,) = build_scene([n["s"]]).meshes
+    assert len(feature_edges(ball).a) == 0
+    (sheet,) = build_scene([n["q"]]).meshes
+    e = feature_edges(sheet)
+    mid = (e.a + e.b) / 2  # all on the border of the 30 x 30 square
+    on_border = np.isclose(mid[:, 0], 0) | np.isclose(mid[:, 0], 30) | np.isclose(
+        mid[:, 1], 0) | np.isclose(mid[:, 1], 30)
+    assert len(e.a) == 4 * 47 and on_border.all()
