@@ -21,19 +21,24 @@ from typing import Any
 import numpy as np
 
 __all__ = ["GeometryDisplay", "SolidQueries", "ResultDisplay", "NOTEBOOK_SIZE", "set_renderer",
-           "summary_of"]
+           "summary_of", "buttons_html"]
 
 #: picture size in notebooks (pixels)
 NOTEBOOK_SIZE = (640, 480)
 _HTML_VIEWS = ("iso", "front", "top", "right")
 
 Renderer = Callable[[list[Any], str, tuple[int, int]], "bytes | None"]
+HtmlView = Callable[[list[Any], str, tuple[int, int]], "str | None"]
 _renderer: list[Renderer] = []
+_html_view: list[HtmlView] = []
 
 
-def set_renderer(fn: Renderer) -> None:
-    """Install ``fn(values, view, (width, height)) -> PNG bytes or None`` for pictures."""
+def set_renderer(fn: Renderer, html_view: HtmlView | None = None) -> None:
+    """Install ``fn(values, view, (width, height)) -> PNG bytes or None`` for pictures and,
+    optionally, ``html_view(values, summary, size) -> HTML or None`` for an interactive
+    view (the four-view pictures are used when it gives None)."""
     _renderer[:] = [fn]
+    _html_view[:] = [html_view] if html_view is not None else []
 
 
 def _png(values: list[Any], view: str = "iso") -> bytes | None:
@@ -43,6 +48,16 @@ def _png(values: list[Any], view: str = "iso") -> bytes | None:
 
 
 def _html(values: list[Any], summary: str) -> str | None:
+    """The interactive view when one is installed and takes these values, else
+    :func:`buttons_html`."""
+    if values and _html_view:
+        out = _html_view[0](values, summary, NOTEBOOK_SIZE)
+        if out is not None:
+            return out
+    return buttons_html(values, summary)
+
+
+def buttons_html(values: list[Any], summary: str) -> str | None:
     """Pictures of four views with buttons to switch (works offline, no JavaScript
     library), under a one-line summary."""
     pics = {}

@@ -26,7 +26,7 @@ import numpy as np
 from cgdsl.render.normals import COS_SMOOTH, smooth_normals
 from cgdsl.render.scene import DEFAULT_COLOR, LineLayer, MeshLayer
 
-__all__ = ["glb_bytes", "ROOT_MATRIX"]
+__all__ = ["glb_bytes", "split_vertices", "ROOT_MATRIX"]
 
 #: column-major: x -> x, y -> -z, z -> y, times 0.001 (mm -> m)
 ROOT_MATRIX = [0.001, 0.0, 0.0, 0.0, 0.0, 0.0, -0.001, 0.0, 0.0, 0.001, 0.0, 0.0,
@@ -67,7 +67,7 @@ def _unit(n: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(ln2 > 0.5, out, np.array([0.0, 0.0, 1.0]))
 
 
-def _split_vertices(m: MeshLayer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def split_vertices(m: MeshLayer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(positions, normals, triangles): a vertex per distinct (position, normal) pair.
 
     A corner whose face is within 45 degrees of its vertex's smooth normal (or that has a
@@ -132,7 +132,7 @@ def glb_bytes(meshes: Sequence[MeshLayer], lines: Sequence[LineLayer] = ()) -> b
     for m in meshes:
         if len(m.triangles) == 0:
             continue
-        pos, nrm, tri = _split_vertices(m)
+        pos, nrm, tri = split_vertices(m)
         small = len(pos) < 65536
         idx = tri.astype(np.uint16 if small else np.uint32).ravel()
         a_pos = b.add(pos, "VEC3", _FLOAT, _ARRAY_BUFFER, minmax=True)
