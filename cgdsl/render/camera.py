@@ -117,7 +117,7 @@ def parse_camera(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``"ex,ey,ez,cx,cy,cz,ux,uy,uz"`` (up optional: +Z) -> (eye, center, up).
 
     Raises:
-        ValueError: not 6 or 9 numbers.
+        ValueError: not 6 or 9 finite numbers, eye = center, a zero up vector.
     """
     try:
         nums = [float(s) for s in text.replace(";", ",").split(",") if s.strip()]
@@ -126,4 +126,11 @@ def parse_camera(text: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if len(nums) not in (6, 9) or not all(np.isfinite(nums)):
         raise ValueError(f"--camera needs 6 or 9 numbers (eye,center[,up]), got {text!r}")
     up = nums[6:9] if len(nums) == 9 else [0.0, 0.0, 1.0]
-    return np.array(nums[0:3]), np.array(nums[3:6]), np.array(up)
+    eye, center = np.array(nums[0:3]), np.array(nums[3:6])
+    if max(abs(x) for x in nums) > 1e12:
+        raise ValueError("--camera: coordinates beyond 1e12 cannot be drawn")
+    if np.linalg.norm(eye - center) == 0:
+        raise ValueError("--camera: the eye and the center are the same point")
+    if np.linalg.norm(up) == 0:
+        raise ValueError("--camera: the up vector is zero")
+    return eye, center, np.array(up)

@@ -184,7 +184,7 @@ def _draw(scene: Scene, opts: RenderOptions, cam: Camera, line_scale: int) -> np
         alphas = np.array([m.alpha for m in scene.meshes])[tri_layer[ids]]
         shaded = _shade(nrm, colors, cam, pts)
         img[py, px] = alphas[:, None] * shaded + (1 - alphas[:, None]) * img[py, px]
-        if "edges" in opts.show:
+        if "edges" in opts.show and len(t):
             _feature_edges(img, tri_id, fn, tri_layer, line_scale)
     bias = 4e-3 * diag
     order = {"cage": 0, "knots": 1, "sections": 2, "creases": 3, "points": 4}

@@ -160,6 +160,10 @@ def draw_lines(
     """
     h, w = depth.shape
     drawn = np.zeros((h, w), dtype=bool)
+    ok = np.isfinite(a_xy).all(axis=1) & np.isfinite(b_xy).all(axis=1)
+    ok &= (np.abs(a_xy) < 1e7).all(axis=1) & (np.abs(b_xy) < 1e7).all(axis=1)
+    if not ok.all():  # off-screen beyond any use (a camera inside or far away)
+        a_xy, a_z, b_xy, b_z, colors = a_xy[ok], a_z[ok], b_xy[ok], b_z[ok], colors[ok]
     if len(a_xy) == 0:
         return drawn
     d = b_xy - a_xy

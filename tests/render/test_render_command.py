@@ -51,12 +51,29 @@ def test_usage_errors_exit_2_and_write_nothing(tmp_path: Path, capsys) -> None:
     out = tmp_path / "x.png"
     for extra in (["--view", "sideways"], ["--size", "10"], ["--show", "wires"],
                   ["--antialias", "5"],
-                  ["--camera", "1,2,3"], ["-D", "nope"]):
+                  ["--camera", "1,2,3"], ["--camera", "1,1,1,1,1,1"],
+                  ["--camera", "1e300,0,0,0,0,0"], ["--camera", "nan,0,0,0,0,0"],
+                  ["--camera", "5,5,5,0,0,0,0,0,0"], ["-D", "nope"]):
         assert main(["render", str(src), "-o", str(out), *extra]) == 2, extra
     assert main(["render", str(src), "-o", str(tmp_path / "x.jpg")]) == 2
     assert not out.exists()
     err = capsys.readouterr().err
     assert "unknown view 'sideways'" in err and "unknown layer 'wires'" in err
+
+
+def test_cameras_seeing_nothing_or_from_inside_still_draw(tmp_path: Path) -> None:
+    src = _script(tmp_path, 'export(catmull_clark(box_cage(size = [10, 10, 10]), levels = 2),'
+                            ' "s.obj");\n')
+    for cam in ("100,100,100,200,200,200", "0,0,0,1,0,0", "0,0,30,0,0,0"):
+        out = tmp_path / "c.png"
+        assert main(["render", str(src), "-o", str(out), "--camera", cam, "--show", "all",
+                     "--size", "80x60"]) == 0, cam
+        assert Image.open(out).size == (80, 60)
+    # looking away: only the background and the axes hint
+    main(["render", str(src), "-o", str(out), "--camera", "100,100,100,200,200,200",
+          "--size", "80x60"])
+    img = np.array(Image.open(out).convert("RGB"))
+    assert (img[:30, 40:] == img[0, 79]).all()
 
 
 def test_model_error_has_its_location_and_writes_nothing(tmp_path: Path, capsys) -> None:
