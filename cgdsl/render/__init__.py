@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["VIEWS", "RenderOptions", "render_image", "render_png", "render_sheet",
+__all__ = ["VIEWS", "RenderOptions", "render_image", "render_png", "render_sheet", "check_pixels",
+           "MAX_PIXELS",
            "parse_show", "parse_size", "DEFAULT_SHOW", "SHEET_VIEWS"]
 
 

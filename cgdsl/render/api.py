@@ -17,8 +17,12 @@ from cgdsl.render.image import RenderOptions, contact_sheet, render_scene
 from cgdsl.render.png import png_bytes
 from cgdsl.render.scene import DEFAULT_SHOW, build_scene, parse_show
 
-__all__ = ["VIEWS", "RenderOptions", "render_image", "render_png", "render_sheet",
+__all__ = ["VIEWS", "RenderOptions", "render_image", "render_png", "render_sheet", "check_pixels",
+           "MAX_PIXELS",
            "parse_show", "parse_size", "DEFAULT_SHOW", "SHEET_VIEWS"]
+
+#: pixels drawn at most (after supersampling): the buffers take ~60 bytes a pixel
+MAX_PIXELS = 4096 * 4096
 
 #: the views of a contact sheet when none are named
 SHEET_VIEWS = ("iso", "front", "top", "right")
@@ -45,6 +49,15 @@ def parse_size(text: str | Sequence[Any]) -> tuple[int, int]:
     if not (16 <= w <= 8192 and 16 <= h <= 8192):
         raise ValueError(f"size {w}x{h}: each side must be 16..8192 pixels")
     return w, h
+
+
+def check_pixels(width: int, height: int, supersample: int = 1) -> None:
+    """Raises ValueError when a picture would draw more than :data:`MAX_PIXELS` pixels."""
+    n = width * height * supersample * supersample
+    if n > MAX_PIXELS:
+        raise ValueError(f"{width}x{height} pixels" + (f" at antialias {supersample}"
+                         if supersample > 1 else "") + f" is {n:,} pixels to draw, more "
+                         f"than the limit of {MAX_PIXELS:,}")
 
 
 def render_image(values: Iterable[Any], opts: RenderOptions | None = None) -> np.ndarray:

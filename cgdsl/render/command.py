@@ -62,7 +62,15 @@ def _parse_defines(items: list[str]) -> dict[str, str] | str:
 def run(args: argparse.Namespace) -> int:
     """The ``render`` command; returns the exit code."""
     from cgdsl.geometry.files import atomic_write_bytes
-    from cgdsl.render import SHEET_VIEWS, VIEWS, RenderOptions, parse_show, parse_size, render_png
+    from cgdsl.render import (
+        SHEET_VIEWS,
+        VIEWS,
+        RenderOptions,
+        check_pixels,
+        parse_show,
+        parse_size,
+        render_png,
+    )
     from cgdsl.render.camera import parse_camera
     from cgdsl.render.evaluate import evaluate_for_display
 
@@ -95,6 +103,10 @@ def run(args: argparse.Namespace) -> int:
         return usage(f"--antialias {args.antialias}: must be 1..4")
     if args.max_steps is not None and args.max_steps < 1:
         return usage("--max-steps must be at least 1")
+    try:
+        check_pixels(width, height * len(views), args.antialias)
+    except ValueError as exc:
+        return usage(f"--size/--antialias: {exc}")
     defines = _parse_defines(args.defines)
     if isinstance(defines, str):
         return usage(defines)
@@ -111,8 +123,6 @@ def run(args: argparse.Namespace) -> int:
     if not outcome.values:
         _err(f"{args.file}: error: nothing to render: the script exports no geometry")
         return 1
-    if width * height * args.antialias**2 > 8192 * 8192:
-        return usage(f"--size {width}x{height} with --antialias {args.antialias} is too large")
     opts = RenderOptions(width, height, views[0], camera, show, supersample=args.antialias)
     data = render_png(outcome.values, opts, views)
     try:

@@ -20,6 +20,7 @@ def write_png(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[s
         SHEET_VIEWS,
         VIEWS,
         RenderOptions,
+        check_pixels,
         parse_show,
         parse_size,
         render_png,
@@ -45,6 +46,10 @@ def write_png(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[s
     if bad or not views:
         raise ExportError(f"export to .png: unknown view {bad[0] if bad else view!r} "
                           f"(use {', '.join(VIEWS)}, sheet)")
+    try:
+        check_pixels(width, height * len(views), int(aa))
+    except ValueError as exc:
+        raise ExportError(f"export to .png: {exc}") from None
     values = value if isinstance(value, (list, tuple)) else [value]
     scene = build_scene(values, show)
     if not scene.meshes and not scene.lines:

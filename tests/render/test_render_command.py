@@ -107,3 +107,15 @@ def test_export_png_bad_options(tmp_path: Path, capsys) -> None:
     src = _script(tmp_path, 'export(cube(10), "a.png", colour = 1);\n')
     assert main(["build", str(src), "-o", str(tmp_path / "out")]) == 1
     assert "unknown option 'colour'" in capsys.readouterr().err
+
+
+def test_pictures_beyond_the_pixel_budget_are_refused(tmp_path: Path, capsys) -> None:
+    src = _script(tmp_path, 'export(cube(1), "a.png", size = [4096, 4096], antialias = 2);\n')
+    assert main(["build", str(src), "-o", str(tmp_path / "out")]) == 1
+    assert "more than the limit" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "a.png").exists()
+    src = _script(tmp_path, 'export(cube(1), "c.stl");\n')
+    assert main(["render", str(src), "-o", str(tmp_path / "x.png"), "--size", "8192x8192"]) == 2
+    assert main(["render", str(src), "-o", str(tmp_path / "x.png"), "--size", "4000x4000",
+                 "--view", "sheet"]) == 2
+    assert not (tmp_path / "x.png").exists()
