@@ -85,7 +85,13 @@ class ViewerState:
             overrides = dict(self.overrides)
             stamps = {p: _mtime(p) for p in self.watched} or {self.path: _mtime(self.path)}
         started = time.perf_counter()
-        outcome = evaluate_for_display(self.path, overrides)
+        try:
+            outcome = evaluate_for_display(self.path, overrides)
+        except Exception as exc:  # noqa: BLE001  (a bug of ours: shown, the viewer goes on)
+            from cgdsl.render.evaluate import Outcome
+
+            outcome = Outcome(error=f"internal error: {type(exc).__name__}: {exc} (this is a "
+                              "bug in cgdsl)", files=[self.path])
         glb = None
         stats: dict[str, Any] = {}
         if outcome.error is None:

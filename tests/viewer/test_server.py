@@ -129,3 +129,25 @@ def test_only_the_bundled_files_are_served(viewer) -> None:
         with pytest.raises(urllib.error.HTTPError) as info:
             _get(base + bad)
         assert info.value.code == 404
+
+
+def test_an_internal_error_is_shown_and_the_viewer_goes_on(viewer, monkeypatch) -> None:
+    import cgdsl.render.evaluate as ev
+
+    base, script, state = viewer
+    good = _get(base + "/api/model.glb")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(ev, "evaluate_for_display", broken)
+    v0 = _state(base)["version"]
+    state.request_build()
+    _wait(lambda: _state(base)["version"] > v0, "the failed build")
+    st = _state(base)
+    assert not st["ok"] and "internal error: RuntimeError: boom" in st["error"]
+    assert _get(base + "/api/model.glb") == good
+    monkeypatch.undo()
+    v1 = st["version"]
+    _touch_write(script, script.read_text() + "\n")
+    _wait(lambda: _state(base)["version"] > v1 and _state(base)["ok"], "a good build again")
