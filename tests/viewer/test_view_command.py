@@ -133,6 +133,12 @@ def test_page_in_chromium(served) -> None:
             page.wait_for_function(f"window.cgdslViewer.vertexCount !== {second}",
                                    timeout=60_000)
             assert "n is 5" in page.locator("#echo").inner_text()
+
+            # a warning shows with its location
+            _save(script, "1 + 2;\n" + good)
+            page.wait_for_function("document.querySelector('#warnings').innerText"
+                                   ".includes('warning')", timeout=60_000)
+            assert f"{script}:1:1: warning" in page.locator("#warnings").inner_text()
             assert not errors, errors
         finally:
             browser.close()
