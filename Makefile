@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean setup tools pictures vendor-three
+.PHONY: demo test lint bench clean setup
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -18,6 +18,8 @@ setup: $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/cgdsl build models/*.cg -o out --report out/report.json
+
+.PHONY: tools pictures vendor-three
 
 # readers the tests use from npm (the Khronos glTF validator); tests skip, saying so, without
 tools:
@@ -39,9 +41,6 @@ vendor-three:
 	  cp examples/jsm/controls/OrbitControls.js ../../../../$(THREE_DIR)/examples/jsm/controls/
 	echo "three $(THREE_VERSION) (npm), copied by make vendor-three" > $(THREE_DIR)/VERSION
 
-test: $(STAMP) tools
-	$(BIN)/python -m pytest -q
-
 # the README's pictures: every demo model drawn by `cgdsl render` (same bytes every run)
 pictures: $(STAMP)
 	mkdir -p docs/pictures
@@ -49,6 +48,9 @@ pictures: $(STAMP)
 	  $(BIN)/cgdsl render $$f -o docs/pictures/$$(basename $$f .cg).png --size 560x420 --antialias 3 -q \
 	    || exit 1; \
 	done
+
+test: $(STAMP) tools
+	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check cgdsl tests bench
