@@ -475,18 +475,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
-    from cgdsl.render import command as render_command
-    from cgdsl.viewer import command as view_command
-
-    commands["render"] = render_command.run
-    commands["view"] = view_command.run
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return _run_command(commands[args.command], args)
+        # render/view register their own runner (set_defaults) with their parser
+        return _run_command(getattr(args, "command_run", None) or commands[args.command], args)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

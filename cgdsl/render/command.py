@@ -26,6 +26,7 @@ sheet. layers (--show): cage, creases, knots, sections, edges, all, none
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="draw what a script exports into a PNG (headless)",
                        epilog=_EPILOG)
+    p.set_defaults(command_run=run)
     p.add_argument("file", metavar="FILE")
     p.add_argument("-o", "--out", required=True, metavar="OUT.png", help="the picture")
     p.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",

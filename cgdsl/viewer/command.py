@@ -20,6 +20,7 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("view", help="preview a script in the browser; rebuilds on save")
+    p.set_defaults(command_run=run)
     p.add_argument("file", metavar="FILE")
     p.add_argument("--port", type=int, default=8765, help="port on 127.0.0.1 (default 8765;"
                    " 0 picks a free one)")
