@@ -133,6 +133,12 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
 
+    from cgdsl.render import command as render_command  # cgdsl render
+    from cgdsl.viewer import command as view_command  # cgdsl view
+
+    render_command.add_parser(sub)
+    view_command.add_parser(sub)
+
     subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
                           add_help=False,
                           formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -153,11 +159,6 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="for .step output: write triangles where no exact form can be made")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
-    from cgdsl.render import command as render_command  # cgdsl render
-    from cgdsl.viewer import command as view_command  # cgdsl view
-
-    render_command.add_parser(sub)
-    view_command.add_parser(sub)
     return parser
 
 
