@@ -1,13 +1,19 @@
-"""Pictures of evaluated models: headless PNG renders, contact sheets, viewer-ready GLB.
+"""Pictures of evaluated models: headless PNG renders, contact sheets, viewer-ready GLB,
+notebook displays.
 
 An adapter beside ``cgdsl.eval``: it takes evaluated geometry values (Solid, Surface,
-ControlMesh, Polygon, lists of them) and draws them with a numpy z-buffer rasterizer
-(:mod:`cgdsl.render.raster`): no GPU, display or OpenGL, and the same input gives the same
-PNG bytes in every process. ``cgdsl render`` (:mod:`cgdsl.render.command`) and
-``export(x, "x.png", view = ..., size = ...)`` use it.
+ControlMesh, Polygon, B-spline surfaces and curves, lists of them) and draws them with a
+numpy z-buffer rasterizer: no GPU, display or OpenGL, and the same input gives the same
+PNG bytes in every process.
 
-Must not import cgdsl.eval internals or cgdsl.kernel; imports cgdsl.model and
-cgdsl.geometry helpers only.
+Modules: ``scene`` (values -> meshes and overlay lines), ``camera``, ``raster`` (z-buffer,
+lines), ``normals``, ``image`` (shading, edges, overlays, axes, contact sheets), ``png``,
+``font``, ``api`` (the entry points re-exported here), ``glb`` (GLB writer), ``export_png``
+/ ``export_glb`` (the ``export()`` writers), ``notebook`` (Jupyter), ``evaluate`` (runs a
+script for display: the one module that talks to cgdsl.eval, through its public API) and
+``command`` (``cgdsl render``).
+
+Must not import cgdsl.kernel (tests/render/test_layers.py checks the layering).
 """
 
 from __future__ import annotations
