@@ -4,8 +4,8 @@
   cgdsl's millimetres, +Z up into glTF's metres, +Y up (scale 0.001, (x, y, z) -> (x, z, -y));
 * per-vertex normals (corners split where the surface has a feature edge; a subdivision
   surface's limit normals when it has them), so smooth parts look smooth;
-* a PBR material per part from its colour (``Solid.color``, RGBA 0..1, read with getattr:
-  grey-blue when it has none; alpha < 1 blends);
+* a PBR material per part from its colour (``Solid.color``, RGBA 0..1 sRGB, read with
+  getattr: grey-blue when it has none; written linear as glTF wants; alpha < 1 blends);
 * optional line sets (mode LINES with per-vertex colours; POINTS for intersection points)
   for the viewer's overlays, one node per kind with ``extras.overlay``.
 
@@ -26,7 +26,7 @@ import numpy as np
 from cgdsl.render.normals import COS_SMOOTH, smooth_normals
 from cgdsl.render.scene import DEFAULT_COLOR, LineLayer, MeshLayer
 
-__all__ = ["glb_bytes", "split_vertices", "ROOT_MATRIX"]
+__all__ = ["glb_bytes", "split_vertices", "srgb_to_linear", "ROOT_MATRIX"]
 
 #: column-major: x -> x, y -> -z, z -> y, times 0.001 (mm -> m)
 ROOT_MATRIX = [0.001, 0.0, 0.0, 0.0, 0.0, 0.0, -0.001, 0.0, 0.0, 0.001, 0.0, 0.0,
@@ -57,6 +57,12 @@ class _Builder:
             acc["max"] = [float(x) for x in data.max(axis=0)]
         self.accessors.append(acc)
         return len(self.accessors) - 1
+
+
+def srgb_to_linear(c: Any) -> np.ndarray:
+    """sRGB components in 0..1 (cgdsl's colours, as OpenSCAD's) -> linear (glTF's)."""
+    c = np.clip(np.asarray(c, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def _unit(n: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -138,7 +144,8 @@ def glb_bytes(meshes: Sequence[MeshLayer], lines: Sequence[LineLayer] = ()) -> b
         a_pos = b.add(pos, "VEC3", _FLOAT, _ARRAY_BUFFER, minmax=True)
         a_nrm = b.add(nrm, "VEC3", _FLOAT, _ARRAY_BUFFER)
         a_idx = b.add(idx, "SCALAR", _USHORT if small else _UINT, _ELEMENT_ARRAY_BUFFER)
-        color = list(m.color if m.color is not None else DEFAULT_COLOR)[:3] + [m.alpha]
+        rgb = srgb_to_linear(list(m.color if m.color is not None else DEFAULT_COLOR)[:3])
+        color = [float(x) for x in rgb] + [float(np.clip(m.alpha, 0.0, 1.0))]
         mat: dict[str, Any] = {
             "name": f"{m.name} material",
             "pbrMetallicRoughness": {"baseColorFactor": [float(c) for c in color],
@@ -171,7 +178,7 @@ def glb_bytes(meshes: Sequence[MeshLayer], lines: Sequence[LineLayer] = ()) -> b
             cols = np.repeat(col, 2, axis=0).astype(np.float32)
             mode = 1
         a_pos = b.add(pos, "VEC3", _FLOAT, _ARRAY_BUFFER, minmax=True)
-        a_col = b.add(np.clip(cols, 0, 1), "VEC3", _FLOAT, _ARRAY_BUFFER)
+        a_col = b.add(srgb_to_linear(cols).astype(np.float32), "VEC3", _FLOAT, _ARRAY_BUFFER)
         gl_meshes.append({"name": kind, "primitives": [{
             "attributes": {"POSITION": a_pos, "COLOR_0": a_col}, "mode": mode}]})
         nodes[0]["children"].append(len(nodes))

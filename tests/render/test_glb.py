@@ -86,8 +86,9 @@ def test_parts_colours_and_overlays_validate(tmp_path: Path) -> None:
     names = [n["name"] for n in doc["nodes"]]
     assert names[0] == "cgdsl" and {"cage", "creases", "edges", "points", "wire"} <= set(names)
     mats = doc["materials"]
-    assert mats[0]["pbrMetallicRoughness"]["baseColorFactor"] == pytest.approx([0.9, 0.1,
-                                                                                0.1, 1.0])
+    # glTF colours are linear: sRGB 0.9 -> 0.7874, 0.1 -> 0.01002 (IEC 61966-2-1)
+    assert mats[0]["pbrMetallicRoughness"]["baseColorFactor"] == pytest.approx(
+        [0.787412, 0.010023, 0.010023, 1.0], abs=1e-5)
     assert mats[1]["pbrMetallicRoughness"]["baseColorFactor"][3] == pytest.approx(0.5)
     assert mats[1]["alphaMode"] == "BLEND"
 

@@ -94,9 +94,12 @@ async function loadModel(version) {
   let vertices = 0, triangles = 0;
   const meshes = [];
   model.traverse((o) => { if (o.isMesh) meshes.push(o); });
-  model.traverse((o) => {  // overlays: lines drawn over the surface they lie on
-    if (o.isLine && o.material) { o.material.depthTest = true; o.renderOrder = 1;
-      o.material.polygonOffset = true; }
+  model.traverse((o) => {  // surfaces pushed back a little: lines on them stay visible
+    if (o.isMesh && o.material) {
+      o.material.polygonOffset = true;
+      o.material.polygonOffsetFactor = 1;
+      o.material.polygonOffsetUnits = 1;
+    }
   });
   for (const o of meshes) {
     const pos = o.geometry.getAttribute("position");
