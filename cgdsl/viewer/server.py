@@ -5,7 +5,8 @@
   error it keeps the last good model and records the error.
 * The watcher polls the modification times of the script and every file it imported
   (every 0.2 s) and asks for a rebuild on a change.
-* HTTP (127.0.0.1 only): ``/`` the page, ``/static/...`` its files, ``/api/state`` JSON,
+* HTTP (127.0.0.1 only; requests naming another host are refused, parameter posts must
+  be JSON): ``/`` the page, ``/static/...`` its files, ``/api/state`` JSON,
   ``/api/model.glb`` the last good model, ``POST /api/params`` new overrides.
 
 Must not import cgdsl.kernel.
@@ -195,7 +196,18 @@ class _Handler(BaseHTTPRequestHandler):
     def _json(self, data: Any, status: int = 200) -> None:
         self._send(status, json.dumps(data).encode("utf-8"), "application/json")
 
+    def _host_ok(self) -> bool:
+        """Only pages of this server (DNS rebinding: another site's name pointed at
+        127.0.0.1 arrives with its own Host header)."""
+        host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]").lower()
+        if host in ("127.0.0.1", "localhost", "::1"):
+            return True
+        self._send(HTTPStatus.FORBIDDEN, b"forbidden host", "text/plain")
+        return False
+
     def do_GET(self) -> None:  # noqa: N802
+        if not self._host_ok():
+            return
         path = urlparse(self.path).path
         v = self.viewer
         if path in ("/", "/index.html"):
@@ -214,9 +226,15 @@ class _Handler(BaseHTTPRequestHandler):
         self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
 
     def do_POST(self) -> None:  # noqa: N802
+        if not self._host_ok():
+            return
         path = urlparse(self.path).path
         if path != "/api/params":
             return self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
+        # JSON only: a cross-site form cannot send it without a preflight we never answer
+        if (self.headers.get("Content-Type") or "").split(";")[0].strip() != "application/json":
+            return self._json({"error": "expected application/json"},
+                              HTTPStatus.UNSUPPORTED_MEDIA_TYPE)
         try:
             n = int(self.headers.get("Content-Length", "0"))
             data = json.loads(self.rfile.read(min(n, 1 << 20)) or b"{}")

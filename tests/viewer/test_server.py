@@ -151,3 +151,17 @@ def test_an_internal_error_is_shown_and_the_viewer_goes_on(viewer, monkeypatch) 
     v1 = st["version"]
     _touch_write(script, script.read_text() + "\n")
     _wait(lambda: _state(base)["version"] > v1 and _state(base)["ok"], "a good build again")
+
+
+def test_other_hosts_and_form_posts_are_refused(viewer) -> None:
+    base, _, _ = viewer
+    req = urllib.request.Request(base + "/api/state", headers={"Host": "evil.example:80"})
+    with pytest.raises(urllib.error.HTTPError) as info:
+        urllib.request.urlopen(req, timeout=30)  # noqa: S310  (loopback)
+    assert info.value.code == 403
+    form = urllib.request.Request(base + "/api/params", data=b"n=7", method="POST",
+                                  headers={"Content-Type": "application/x-www-form-urlencoded"})
+    with pytest.raises(urllib.error.HTTPError) as info:
+        urllib.request.urlopen(form, timeout=30)  # noqa: S310
+    assert info.value.code == 415
+    assert _state(base)["params"][0]["value"] == 3
