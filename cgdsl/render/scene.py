@@ -8,7 +8,8 @@ cages, crease edges and knot intervals can be overlaid where the part is.
 Layers (the ``show`` names of ``cgdsl render --show``):
 
 * ``edges``     feature edges and silhouettes (drawn from the image by the renderer)
-* ``cage``      control-cage wireframe of every subdivision surface (and of cages)
+* ``cage``      control-cage wireframe of every subdivision surface (and of cages), the
+                control net of B-spline surfaces
 * ``creases``   crease edges coloured by sharpness (yellow 0 -> red 10, dark red = inf)
 * ``knots``     cage edges coloured by knot interval (red 0 -> blue >= 2), NU schemes
 * ``sections``  curves: cut curves, sections, intersection polylines; intersection
@@ -265,6 +266,14 @@ def _add(value: Any, scene: Scene, show: frozenset[str], seen: set[int], name: s
     if _is_grid_surface(value):
         v, t, normals = _grid_mesh(value)
         scene.meshes.append(MeshLayer(name, v, t, _color_of(value), False, normals))
+        if "cage" in show:  # the control net: its rows and columns
+            net = np.asarray(getattr(value, "points", np.zeros((0, 0, 3))), dtype=np.float64)
+            if net.ndim == 3 and net.shape[2] in (2, 3) and min(net.shape[:2]) >= 1:
+                if net.shape[2] == 2:
+                    net = np.concatenate([net, np.zeros(net.shape[:2] + (1,))], axis=2)
+                a = np.concatenate([net[:-1].reshape(-1, 3), net[:, :-1].reshape(-1, 3)])
+                b = np.concatenate([net[1:].reshape(-1, 3), net[:, 1:].reshape(-1, 3)])
+                scene.lines.append(LineLayer("cage", a, b, np.tile(CAGE_COLOR, (len(a), 1))))
         return
     if isinstance(value, Polygon) or _is_curve(value):
         if "sections" not in show:

@@ -78,3 +78,12 @@ def test_feature_edges_of_a_box_a_sphere_and_an_open_sheet() -> None:
     on_border = np.isclose(mid[:, 0], 0) | np.isclose(mid[:, 0], 30) | np.isclose(
         mid[:, 1], 0) | np.isclose(mid[:, 1], 30)
     assert len(e.a) == 4 * 47 and on_border.all()
+
+
+def test_bspline_control_net_is_the_cage_layer() -> None:
+    n = _names("b = bspline_surface([for (i = [0 : 3]) [for (j = [0 : 4])"
+               " [10 * i, 10 * j, i * j]]], degree = 3);\n")
+    (cage,) = [ln for ln in build_scene([n["b"]], parse_show("cage")).lines]
+    assert len(cage.a) == 3 * 5 + 4 * 4  # rows and columns of a 4 x 5 net
+    pts = {tuple(p) for p in np.concatenate([cage.a, cage.b])}
+    assert (30.0, 40.0, 12.0) in pts and (0.0, 0.0, 0.0) in pts
