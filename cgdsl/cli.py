@@ -136,6 +136,12 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
 
+    from cgdsl.render import command as render_command  # cgdsl render
+    from cgdsl.viewer import command as view_command  # cgdsl view
+
+    render_command.add_parser(sub)
+    view_command.add_parser(sub)
+
     subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
                           add_help=False,
                           formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -501,7 +507,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        return _run_command(commands[args.command], args)
+        # render/view register their own runner (set_defaults) with their parser
+        return _run_command(getattr(args, "command_run", None) or commands[args.command], args)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
