@@ -6,6 +6,7 @@ Public API::
     result = cgdsl.run("models/bracket.cg", params={"width": 62})   # evaluate, write nothing
     result.exports, result.echoes, result.assertions, result.warnings, result.stats
     cgdsl.run("models/bracket.cg", out_dir="out")                    # also write the exports
+    rows = cgdsl.sweep("models/bracket.cg", grid={"width": "40:80:10"}, out_dir="out")
 
 Layers: ``cgdsl.grammar`` (parser) -> ``cgdsl.eval`` (evaluator, builtins) ->
 ``cgdsl.kernel`` (numerics); ``cgdsl.geometry`` (adapters, exporters) beside eval.
@@ -23,7 +24,7 @@ if TYPE_CHECKING:
 
     from cgdsl.eval.evaluator import EvalResult
 
-__all__ = ["__version__", "run", "run_source", "parse"]
+__all__ = ["__version__", "run", "run_source", "parse", "sweep"]
 
 
 def run(
@@ -75,3 +76,28 @@ def parse(text: str, file: str = "<input>") -> Any:
     from cgdsl.grammar.parser import parse as _parse
 
     return _parse(text, file)
+
+
+def sweep(
+    path: str | Path,
+    grid: Any = None,
+    table: Any = None,
+    executor: str = "local",
+    jobs: int | None = None,
+    out_dir: str | Path = "sweep",
+    cache: bool | str | Path = True,
+    **options: Any,
+) -> list[dict[str, Any]]:
+    """Build every variant of a script over a grid/table; returns the summary rows.
+
+    ``grid`` maps names to values or ``"start:stop:step"`` texts, ``table`` is a
+    .csv/.json file or a list of dicts, ``executor`` is ``"local"`` (``jobs``
+    processes), ``"dask"`` (with ``scheduler="tcp://HOST:PORT"``) or ``"dask-local"``;
+    each variant goes to ``out_dir/<name>/``, with ``out_dir/sweep.json`` and
+    ``sweep.csv``; ``cache`` is True (``out_dir/.cache``), a folder, or False. See
+    :func:`cgdsl.batch.runner.sweep` for every option and the row fields.
+    """
+    from cgdsl.batch.runner import sweep as _sweep
+
+    return _sweep(path, grid=grid, table=table, executor=executor, jobs=jobs,
+                  out_dir=out_dir, cache=cache, **options)

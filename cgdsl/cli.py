@@ -1,4 +1,4 @@
-"""The ``cgdsl`` command line: build, check, subdivide.
+"""The ``cgdsl`` command line: build, check, subdivide, sweep (cgdsl.batch.command).
 
 Exit codes: 0 success, 1 the model is wrong (syntax, evaluation, failed assertion,
 invalid geometry, export failure), 2 usage (bad options, unknown ``-D`` parameter or
@@ -153,6 +153,9 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="for .step output: write triangles where no exact form can be made")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
+    from cgdsl.batch import command as sweep_command  # cgdsl sweep (issue 16)
+
+    sweep_command.add_parser(sub)
     return parser
 
 
@@ -459,6 +462,12 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from cgdsl.batch import command as sweep_command
+
+    return sweep_command.run(args)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = _build_parser()
@@ -470,6 +479,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    commands["sweep"] = _cmd_sweep
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)
     previous = None

@@ -1,0 +1,217 @@
+"""Executors: where the jobs of a sweep run (cgdsl.batch.executors).
+
+Every executor runs the same function, :func:`cgdsl.batch.jobs.run_job`, on
+:class:`cgdsl.batch.jobs.Job` values (plain data) and yields ``(index, JobResult)`` pairs
+as jobs finish, in any order:
+
+* ``InProcess``: in this process, one after the other (``-j 1``).
+* ``LocalPool``: ``N`` worker processes (``spawn``) that live for the whole sweep, so the
+  kernel's refinement-matrix cache is shared by the variants each worker builds.
+* ``DaskExecutor``: a Dask ``distributed`` client, on an existing scheduler
+  (``tcp://HOST:PORT``) or on a ``LocalCluster`` it starts and stops. Jobs are shipped
+  with the task; workers need only cgdsl (and the same library versions) installed.
+
+Dask is imported only here and only when asked for; without it
+:class:`ExecutorUnavailable` names the extra to install. Imports nothing of cgdsl but
+:mod:`cgdsl.batch.jobs`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+from cgdsl.batch.jobs import Job, JobResult, run_job
+
+__all__ = [
+    "Executor",
+    "ExecutorUnavailable",
+    "InProcess",
+    "LocalPool",
+    "DaskExecutor",
+    "make_executor",
+    "default_jobs",
+    "EXECUTORS",
+]
+
+#: The ``--executor`` names.
+EXECUTORS = ("local", "dask", "dask-local")
+
+
+class ExecutorUnavailable(Exception):
+    """The executor cannot be used here (a missing extra, an unreachable scheduler)."""
+
+
+class Executor(Protocol):
+    """Runs jobs and yields ``(index, result)`` as they finish."""
+
+    description: str
+
+    def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]: ...
+
+    def close(self) -> None: ...
+
+
+def default_jobs() -> int:
+    """The number of cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover (not Linux)
+        return max(1, os.cpu_count() or 1)
+
+
+class InProcess:
+    """Runs the jobs here, in order."""
+
+    description = "this process"
+
+    def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
+        for i, job in enumerate(jobs):
+            yield i, run_job(job)
+
+    def close(self) -> None:
+        pass
+
+
+def _crashed(job: Job) -> JobResult:
+    text = ("internal error: the worker process died while building this variant "
+            "(a crash or the out-of-memory killer)")
+    return JobResult(job.name, False, text, text,
+                     report={"variant": job.name, "params": dict(job.params),
+                             "status": "failed", "error": text, "cache_key": job.key})
+
+
+class LocalPool:
+    """``workers`` processes on this machine (spawned once, reused by every job)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.description = f"{workers} local processes"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        # spawn, not fork: the parent may hold threads (progress bar) and open libraries
+        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+
+    def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
+        self._pool = self._pool or self._new_pool()
+        futures: dict[Future[JobResult], int] = {
+            self._pool.submit(run_job, job): i for i, job in enumerate(jobs)}
+        suspects: list[int] = []
+        not_done = set(futures)
+        while not_done:
+            done, not_done = wait(not_done, return_when=FIRST_COMPLETED)
+            for fut in sorted(done, key=futures.__getitem__):
+                try:
+                    result = fut.result()
+                except BrokenProcessPool:
+                    # a worker died: every unfinished job of the pool fails with it
+                    suspects.append(futures[fut])
+                    continue
+                yield futures[fut], result
+        if not suspects:
+            return
+        self.close()
+        # run each of them alone, so a crash is put on the variant that caused it
+        for i in sorted(suspects):
+            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as one:
+                try:
+                    result = one.submit(run_job, jobs[i]).result()
+                except BrokenProcessPool:
+                    result = _crashed(jobs[i])
+            yield i, result
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+def _import_distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise ExecutorUnavailable(
+            "the Dask executors need the optional extra: pip install 'cgdsl[cluster]' "
+            "(dask and distributed)") from None
+    return distributed
+
+
+class DaskExecutor:
+    """A Dask ``distributed`` client: on ``scheduler``, or on a new LocalCluster."""
+
+    def __init__(self, scheduler: str | None = None, workers: int | None = None):
+        distributed = _import_distributed()
+        self._cluster: Any = None
+        try:
+            if scheduler is None:
+                import logging
+
+                # one thread per worker: the evaluator sets process-wide state (the
+                # recursion limit), so two jobs must not share a process at once
+                self._cluster = distributed.LocalCluster(
+                    n_workers=workers or default_jobs(), threads_per_worker=1,
+                    processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+                self._client = distributed.Client(self._cluster)
+                self.description = f"a Dask LocalCluster of {workers or default_jobs()} workers"
+            else:
+                self._client = distributed.Client(scheduler, timeout="10s")
+                self.description = f"the Dask scheduler at {scheduler}"
+        except (OSError, TimeoutError) as exc:
+            self.close()
+            raise ExecutorUnavailable(f"cannot reach the Dask scheduler "
+                                      f"{scheduler or '(local)'}: {exc}") from None
+        self._distributed = distributed
+
+    def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
+        futures = [self._client.submit(run_job, job, key=f"cgdsl-{job.name}-{job.key[:16]}",
+                                       pure=False) for job in jobs]
+        index = {fut.key: i for i, fut in enumerate(futures)}
+        for fut in self._distributed.as_completed(futures):
+            i = index[fut.key]
+            try:
+                result = fut.result()
+            except Exception as exc:  # the worker died, or the task was lost
+                text = f"internal error: the Dask task failed: {type(exc).__name__}: {exc}"
+                result = JobResult(jobs[i].name, False, text, text,
+                                   report={"variant": jobs[i].name, "status": "failed",
+                                           "params": dict(jobs[i].params), "error": text,
+                                           "cache_key": jobs[i].key})
+            yield i, result
+
+    def close(self) -> None:
+        client = getattr(self, "_client", None)
+        if client is not None:
+            client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def make_executor(name: str, jobs: int | None = None, scheduler: str | None = None
+                  ) -> Executor:
+    """The executor ``name`` (one of :data:`EXECUTORS`).
+
+    Raises:
+        ExecutorUnavailable: Dask is not installed, or the scheduler cannot be reached.
+        ValueError: an unknown name or a bad combination of options.
+    """
+    if name == "local":
+        if scheduler is not None:
+            raise ValueError("--scheduler goes with --executor dask")
+        n = jobs or default_jobs()
+        return InProcess() if n == 1 else LocalPool(n)
+    if name == "dask":
+        if not scheduler:
+            raise ValueError("--executor dask needs --scheduler tcp://HOST:PORT")
+        return DaskExecutor(scheduler)
+    if name == "dask-local":
+        if scheduler is not None:
+            raise ValueError("--scheduler goes with --executor dask, not dask-local")
+        return DaskExecutor(None, jobs)
+    raise ValueError(f"unknown executor `{name}` (one of: {', '.join(EXECUTORS)})")
