@@ -85,17 +85,42 @@ def _crashed(job: Job) -> JobResult:
                              "status": "failed", "error": text, "cache_key": job.key})
 
 
-class LocalPool:
-    """``workers`` processes on this machine (spawned once, reused by every job)."""
+def _import_all(names: Sequence[str]) -> None:
+    """Pool initializer: import the modules every job needs (errors left to the job)."""
+    import importlib
 
-    def __init__(self, workers: int):
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except Exception:  # the job reports what it cannot import
+            pass
+
+
+class LocalPool:
+    """``workers`` processes on this machine (started once, reused by every job).
+
+    Not ``fork``: the parent may hold threads (the progress bar) and libraries' thread
+    pools. Where it exists, ``forkserver`` with ``preload``: one clean server process
+    imports the evaluator, the exporters (and OCP for STEP output) once and the workers
+    are forked from it ready to run, instead of each importing them again (``spawn``).
+    """
+
+    def __init__(self, workers: int, preload: Sequence[str] = ()):
         self.workers = workers
+        self.preload = list(preload)
         self.description = f"{workers} local processes"
         self._pool: ProcessPoolExecutor | None = None
 
-    def _new_pool(self) -> ProcessPoolExecutor:
-        # spawn, not fork: the parent may hold threads (progress bar) and open libraries
-        return ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"))
+    def _context(self) -> Any:
+        if "forkserver" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("forkserver")
+            ctx.set_forkserver_preload(self.preload)  # ignored if the server already runs
+            return ctx
+        return multiprocessing.get_context("spawn")  # pragma: no cover (not POSIX)
+
+    def _new_pool(self, workers: int | None = None) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(workers or self.workers, mp_context=self._context(),
+                                   initializer=_import_all, initargs=(self.preload,))
 
     def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
         self._pool = self._pool or self._new_pool()
@@ -118,7 +143,7 @@ class LocalPool:
         self.close()
         # run each of them alone, so a crash is put on the variant that caused it
         for i in sorted(suspects):
-            with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as one:
+            with self._new_pool(1) as one:
                 try:
                     result = one.submit(run_job, jobs[i]).result()
                 except BrokenProcessPool:
@@ -193,19 +218,21 @@ class DaskExecutor:
             self._cluster = None
 
 
-def make_executor(name: str, jobs: int | None = None, scheduler: str | None = None
-                  ) -> Executor:
+def make_executor(name: str, jobs: int | None = None, scheduler: str | None = None,
+                  preload: Sequence[str] = ()) -> Executor:
     """The executor ``name`` (one of :data:`EXECUTORS`).
 
     Raises:
         ExecutorUnavailable: Dask is not installed, or the scheduler cannot be reached.
         ValueError: an unknown name or a bad combination of options.
+
+    ``preload``: modules the local pool's workers import before their first job.
     """
     if name == "local":
         if scheduler is not None:
             raise ValueError("--scheduler goes with --executor dask")
         n = jobs or default_jobs()
-        return InProcess() if n == 1 else LocalPool(n)
+        return InProcess() if n == 1 else LocalPool(n, preload)
     if name == "dask":
         if not scheduler:
             raise ValueError("--executor dask needs --scheduler tcp://HOST:PORT")

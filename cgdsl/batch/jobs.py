@@ -38,6 +38,7 @@ __all__ = [
     "collect_inputs",
     "library_versions",
     "run_job",
+    "warm_modules",
     "REPORT_NAME",
 ]
 
@@ -81,6 +82,7 @@ class Inputs:
         files: every shipped file, by path relative to ``root`` (script included).
         labels: the label each shipped ``.cg`` file has in messages on this machine.
         declared: the ``param`` names of the script (None when it does not parse).
+        outputs: the export names written as literals in the script.
     """
 
     script: str
@@ -89,6 +91,7 @@ class Inputs:
     files: dict[str, bytes]
     labels: dict[str, str]
     declared: tuple[str, ...] | None
+    outputs: tuple[str, ...] = ()
 
 
 def _walk(node: Any, skip: set[int], found: list[ast.String | ast.Import]) -> None:
@@ -132,6 +135,7 @@ def collect_inputs(path: str | Path) -> Inputs:
     files: dict[str, bytes] = {main.name: raw}
     labels: dict[str, str] = {main.name: str(path)}
     declared: tuple[str, ...] | None = None
+    outputs: list[str] = []
     todo: list[tuple[Path, bytes, bool]] = [(main, raw, True)]
     seen: set[Path] = {main}
     while todo:
@@ -148,6 +152,8 @@ def collect_inputs(path: str | Path) -> Inputs:
         _walk(program.statements, skip, found)
         for node in found:
             if id(node) in skip:
+                if is_main and isinstance(node, ast.String):
+                    outputs.append(node.value)
                 continue
             name = node.path if isinstance(node, ast.Import) else node.value
             if not name or "\0" in name or Path(name).is_absolute() or len(name) > 1000:
@@ -165,7 +171,21 @@ def collect_inputs(path: str | Path) -> Inputs:
             if isinstance(node, ast.Import):
                 labels[rel] = _label(target)
                 todo.append((target, content, False))
-    return Inputs(main.name, str(path), root, dict(sorted(files.items())), labels, declared)
+    return Inputs(main.name, str(path), root, dict(sorted(files.items())), labels, declared,
+                  tuple(outputs))
+
+
+def warm_modules(outputs: tuple[str, ...] = ()) -> list[str]:
+    """The modules a worker imports before its first job (OCP only for STEP output)."""
+    import importlib.util
+
+    names = ["cgdsl.batch.jobs", "cgdsl.eval.builtins", "cgdsl.eval.build",
+             "cgdsl.geometry.export"]
+    if any(o.lower().endswith((".step", ".stp")) for o in outputs):
+        names.append("cgdsl.geometry.step_exact")
+        if importlib.util.find_spec("OCP") is not None:
+            names.append("OCP")  # ~2 s to load: paid once per pool, not once per worker
+    return names
 
 
 @dataclass(frozen=True)

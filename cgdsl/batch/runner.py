@@ -34,7 +34,13 @@ from typing import Any
 import cgdsl
 from cgdsl.batch.cache import Cache, job_key
 from cgdsl.batch.executors import ExecutorUnavailable, make_executor
-from cgdsl.batch.jobs import REPORT_NAME, Job, collect_inputs, library_versions
+from cgdsl.batch.jobs import (
+    REPORT_NAME,
+    Job,
+    collect_inputs,
+    library_versions,
+    warm_modules,
+)
 from cgdsl.batch.variants import VariantSpecError, make_variants, parse_grid, read_table
 
 __all__ = ["sweep", "SweepUsageError", "CSV_FIXED_COLUMNS"]
@@ -218,7 +224,7 @@ def sweep(
     description = "nothing (every variant was cached)"
     if misses:
         try:
-            runner = make_executor(executor, jobs, scheduler)
+            runner = make_executor(executor, jobs, scheduler, warm_modules(inputs.outputs))
         except (ValueError, ExecutorUnavailable) as exc:
             raise SweepUsageError(str(exc)) from None
         description = runner.description

@@ -1,0 +1,92 @@
+"""Benchmark: 16 variants of models/mouse.cg through ``cgdsl sweep`` with each executor.
+
+Every configuration runs as the user runs it, a fresh ``python -m cgdsl sweep`` process,
+and its wall time includes starting the workers (process spawn, Dask LocalCluster):
+
+1. ``-j 1`` (built in the sweep's own process) against ``-j 2`` (two worker processes):
+   the speed-up (aim: >= 1.8x on 2 cores).
+2. ``--executor dask-local -j 2`` (a LocalCluster of two worker processes) against
+   ``-j 2``: the Dask overhead (aim: <= 15 %).
+3. ``-j 2`` with the cache, a cold run and then a second run: the second as a share of
+   the first (aim: <= 5 %).
+
+It also checks that every configuration wrote the same bytes for every variant. The
+machine may be shared with other work: the figures are noisy, compare ratios measured in
+the same run. A benchmark, never a test: nothing here fails on a time.
+
+Run: .venv/bin/python bench/bench_sweep.py [--quick]   (--quick: 4 variants, levels 3)
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+MOUSE = ROOT / "models" / "mouse.cg"
+QUICK = "--quick" in sys.argv
+GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1"]
+if QUICK:
+    GRID += ["--grid", "levels=[3]"]
+
+
+def _sweep(out: Path, *args: str) -> float:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    started = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "sweep", str(MOUSE), *GRID,
+                           "-o", str(out), "-q", *args], capture_output=True, text=True,
+                          env=env, timeout=3600)
+    elapsed = time.perf_counter() - started
+    if proc.returncode != 0:
+        raise SystemExit(f"sweep {' '.join(args)} failed:\n{proc.stdout}{proc.stderr}")
+    return elapsed
+
+
+def _digests(out: Path) -> dict[str, str]:
+    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(out.rglob("*")) if p.is_file()
+            and p.name != "cgdsl-report.json" and not p.name.startswith("sweep.")
+            and ".cache" not in p.parts}
+
+
+def main() -> None:
+    n = 4 if QUICK else 16
+    print(f"bench_sweep: {n} variants of models/mouse.cg ({' '.join(GRID)}), "
+          f"{os.cpu_count()} cores reported; a shared machine: figures are noisy")
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp)
+        rows: list[tuple[str, float]] = []
+        runs = {
+            "-j 1": ("j1", "-j", "1", "--no-cache"),
+            "-j 2": ("j2", "-j", "2", "--no-cache"),
+            "dask-local, 2 workers": ("dask", "--executor", "dask-local", "-j", "2",
+                                      "--no-cache"),
+        }
+        outs: dict[str, Path] = {}
+        for label, (folder, *args) in runs.items():
+            outs[label] = base / folder
+            rows.append((label, _sweep(outs[label], *args)))
+        cold = _sweep(base / "cached", "-j", "2")
+        warm = _sweep(base / "cached", "-j", "2")
+        rows += [("-j 2, cache cold", cold), ("-j 2, cache hit (2nd run)", warm)]
+        outs["cache"] = base / "cached"
+        reference = _digests(outs["-j 1"])
+        same = all(_digests(o) == reference for o in outs.values())
+        print(f"\n{'configuration':<30}{'wall s':>10}")
+        for label, seconds in rows:
+            print(f"{label:<30}{seconds:>10.2f}")
+        t = dict(rows)
+        print(f"\nspeed-up -j 2 vs -j 1:          {t['-j 1'] / t['-j 2']:.2f}x  (aim >= 1.8x)")
+        print(f"dask-local vs -j 2 overhead:    "
+              f"{(t['dask-local, 2 workers'] / t['-j 2'] - 1) * 100:+.1f} %  (aim <= 15 %)")
+        print(f"cache hit / cold run:           {warm / cold * 100:.1f} %  (aim <= 5 %)")
+        print(f"same bytes in every configuration ({len(reference)} files): {same}")
+
+
+if __name__ == "__main__":
+    main()
