@@ -9,10 +9,16 @@ and its wall time includes starting the workers (process spawn, Dask LocalCluste
    ``-j 2``: the Dask overhead (aim: <= 15 %).
 3. ``-j 2`` with the cache, a cold run and then a second run: the second as a share of
    the first (aim: <= 5 %).
+4. Inside one worker process: a variant built after another of the same cage topology
+   (the kernel's refinement matrices cached) against one built after
+   ``cgdsl.kernel.refine.clear_cache()`` (the matrices computed again).
 
 It also checks that every configuration wrote the same bytes for every variant. The
 machine may be shared with other work: the figures are noisy, compare ratios measured in
 the same run. A benchmark, never a test: nothing here fails on a time.
+
+The default builds the mouse at 5 Catmull-Clark levels (a few seconds per variant), so
+that the work, not the workers' start-up (imports, OCP), is what is measured.
 
 Run: .venv/bin/python bench/bench_sweep.py [--quick]   (--quick: 4 variants, levels 3)
 """
@@ -30,9 +36,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 MOUSE = ROOT / "models" / "mouse.cg"
 QUICK = "--quick" in sys.argv
-GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1"]
-if QUICK:
-    GRID += ["--grid", "levels=[3]"]
+LEVELS = 3 if QUICK else 5
+GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1", "--grid", f"levels=[{LEVELS}]"]
 
 
 def _sweep(out: Path, *args: str) -> float:
@@ -52,6 +57,26 @@ def _digests(out: Path) -> dict[str, str]:
             for p in sorted(out.rglob("*")) if p.is_file()
             and p.name != "cgdsl-report.json" and not p.name.startswith("sweep.")
             and ".cache" not in p.parts}
+
+
+def _kernel_cache_effect() -> tuple[float, float]:
+    """(seconds of a variant after clear_cache(), seconds of one after a same-topology one)."""
+    sys.path.insert(0, str(ROOT))
+    from cgdsl.batch.jobs import Job, collect_inputs, library_versions, run_job
+    from cgdsl.kernel.refine import clear_cache
+
+    inputs = collect_inputs(MOUSE)
+
+    def job(width: int) -> Job:
+        return Job(f"w{width}", inputs.script, inputs.files, inputs.labels, str(MOUSE.parent),
+                   {"width": str(width), "levels": str(LEVELS)}, versions=library_versions())
+
+    assert run_job(job(50)).ok  # imports, OCP, first-use costs
+    clear_cache()
+    cold = run_job(job(51))
+    warm = run_job(job(52))
+    assert cold.ok and warm.ok
+    return cold.seconds, warm.seconds
 
 
 def main() -> None:
@@ -86,6 +111,9 @@ def main() -> None:
               f"{(t['dask-local, 2 workers'] / t['-j 2'] - 1) * 100:+.1f} %  (aim <= 15 %)")
         print(f"cache hit / cold run:           {warm / cold * 100:.1f} %  (aim <= 5 %)")
         print(f"same bytes in every configuration ({len(reference)} files): {same}")
+    cold, warm = _kernel_cache_effect()
+    print(f"\none worker, a variant after clear_cache(): {cold:.2f} s; after a variant of "
+          f"the same topology: {warm:.2f} s ({warm / cold * 100:.0f} %)")
 
 
 if __name__ == "__main__":
