@@ -9,7 +9,9 @@ as jobs finish, in any order:
   kernel's refinement-matrix cache is shared by the variants each worker builds.
 * ``DaskExecutor``: a Dask ``distributed`` client, on an existing scheduler
   (``tcp://HOST:PORT``) or on a ``LocalCluster`` it starts and stops. Jobs are shipped
-  with the task; workers need only cgdsl (and the same library versions) installed.
+  with the task as plain dicts to :func:`cgdsl.batch.remote.run_job_data`, shipped by
+  value: workers need cgdsl (and the same library versions) installed, the scheduler
+  only Dask.
 
 Dask is imported only here and only when asked for; without it
 :class:`ExecutorUnavailable` names the extra to install. Imports nothing of cgdsl but
@@ -18,9 +20,11 @@ Dask is imported only here and only when asked for; without it
 
 from __future__ import annotations
 
+import builtins
 import multiprocessing
 import os
-from collections.abc import Iterator, Sequence
+import types
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
@@ -166,6 +170,25 @@ def _import_distributed() -> Any:
     return distributed
 
 
+def _by_value_task() -> Callable[[dict[str, Any]], dict[str, Any]]:
+    """:func:`cgdsl.batch.remote.run_job_data` as a function pickle cannot find by name.
+
+    Dask pickles a task graph with pickle first (a function by reference: whoever
+    unpickles it, the scheduler included, must import its module) and falls back to
+    cloudpickle, which ships a function it cannot find by name by value. A copy of the
+    function with no module of its own takes that second path, so the scheduler needs no
+    cgdsl; the function imports cgdsl when it runs, on the worker.
+    """
+    from cgdsl.batch import remote
+
+    fn = remote.run_job_data
+    task = types.FunctionType(fn.__code__, {"__builtins__": builtins}, fn.__name__)
+    task.__module__ = "__main__"
+    task.__qualname__ = "cgdsl_batch_run_job_data"
+    task.__doc__ = fn.__doc__
+    return task
+
+
 class DaskExecutor:
     """A Dask ``distributed`` client: on ``scheduler``, or on a new LocalCluster."""
 
@@ -193,13 +216,15 @@ class DaskExecutor:
         self._distributed = distributed
 
     def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
-        futures = [self._client.submit(run_job, job, key=f"cgdsl-{job.name}-{job.key[:16]}",
-                                       pure=False) for job in jobs]
+        task = _by_value_task()
+        futures = [self._client.submit(task, job.to_data(),
+                                       key=f"cgdsl-{job.name}-{job.key[:16]}", pure=False)
+                   for job in jobs]
         index = {fut.key: i for i, fut in enumerate(futures)}
         for fut in self._distributed.as_completed(futures):
             i = index[fut.key]
             try:
-                result = fut.result()
+                result = JobResult.from_data(fut.result())
             except Exception as exc:  # the worker died, or the task was lost
                 text = f"internal error: the Dask task failed: {type(exc).__name__}: {exc}"
                 result = JobResult(jobs[i].name, False, text, text,

@@ -214,6 +214,15 @@ class Job:
     key: str = ""
     versions: dict[str, str | None] = field(default_factory=dict)
 
+    def to_data(self) -> dict[str, Any]:
+        """The job as a dict of plain values (for transports that should need no cgdsl)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_data(cls, data: dict[str, Any]) -> Job:
+        """The job from :meth:`to_data`."""
+        return cls(**data)
+
 
 @dataclass
 class JobResult:
@@ -242,6 +251,15 @@ class JobResult:
     bbox: list[list[float]] | None = None
     seconds: float = 0.0
     worker: str = ""
+
+    def to_data(self) -> dict[str, Any]:
+        """The result as a dict of plain values."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_data(cls, data: dict[str, Any]) -> JobResult:
+        """The result from :meth:`to_data`."""
+        return cls(**data)
 
 
 def run_job(job: Job) -> JobResult:
