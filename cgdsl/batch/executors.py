@@ -170,6 +170,21 @@ def _import_distributed() -> Any:
     return distributed
 
 
+def _probe(address: str) -> None:
+    """Fail at once (OSError) if nothing listens at a ``tcp://HOST:PORT`` address.
+
+    (Dask's client retries a refused connection until its timeout.)
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "") or parts.hostname is None or parts.port is None:
+        return  # tls://, inproc://...: left to Dask
+    with socket.create_connection((parts.hostname, parts.port), timeout=10):
+        pass
+
+
 def _by_value_task() -> Callable[[dict[str, Any]], dict[str, Any]]:
     """:func:`cgdsl.batch.remote.run_job_data` as a function pickle cannot find by name.
 
@@ -207,6 +222,7 @@ class DaskExecutor:
                 self._client = distributed.Client(self._cluster)
                 self.description = f"a Dask LocalCluster of {workers or default_jobs()} workers"
             else:
+                _probe(scheduler)
                 self._client = distributed.Client(scheduler, timeout="10s")
                 self.description = f"the Dask scheduler at {scheduler}"
         except (OSError, TimeoutError) as exc:

@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import pty
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -76,3 +80,61 @@ def test_help_lists_the_command(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["sweep", "--help"]) == 0
     text = capsys.readouterr().out
     assert "--grid" in text and "--executor" in text and "--no-cache" in text
+
+
+def _python(code: str, **kw: object) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=env, timeout=120, **kw)  # type: ignore[call-overload]
+
+
+def test_layers_eval_knows_no_executor_and_the_cli_loads_sweeps_lazily() -> None:
+    proc = _python(
+        "import sys, cgdsl.eval.evaluator, cgdsl.eval.build, cgdsl.eval.builtins\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('cgdsl.batch', 'distributed',"
+        " 'dask'))))\n"
+        "from cgdsl import cli\n"
+        "try:\n"
+        "    cli.main(['--version'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('cgdsl.batch.runner', "
+        "'distributed'))))\n")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.split("\n")
+    assert lines[0] == "[]" and lines[1].startswith("cgdsl ") and lines[2] == "[]", lines
+
+
+def test_a_progress_bar_is_drawn_when_stderr_is_a_terminal(tmp_path: Path) -> None:
+    script = write_model(tmp_path)
+    master, slave = pty.openpty()
+    try:
+        code = (f"from cgdsl import cli; import sys; sys.exit(cli.main(['sweep', "
+                f"{str(script)!r}, '--grid', 'width=[20,21,22]', '-j', '1', '-q', "
+                f"'-o', {str(tmp_path / 'out')!r}]))")
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path), "COLUMNS": "100"}
+        proc = subprocess.Popen([sys.executable, "-c", code], stderr=slave,
+                                stdout=subprocess.PIPE, env=env, text=True)
+        os.close(slave)
+        slave = -1
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 4096)
+            except OSError:  # EIO: the child closed the terminal
+                break
+            if not data:
+                break
+            chunks.append(data)
+        out, _ = proc.communicate(timeout=120)
+    finally:
+        os.close(master)
+        if slave != -1:
+            os.close(slave)
+    assert proc.returncode == 0
+    drawn = b"".join(chunks).decode("utf-8", "replace")
+    assert "sweep" in drawn and "/3" in drawn  # the bar's label and its "n/3" count
+    assert "3 variants: 3 ok" in out
+    # and nothing of it when stderr is not a terminal
+    plain = _python(code.replace("'-q', ", "'-q', '--no-cache', "))
+    assert plain.returncode == 0 and plain.stderr == ""

@@ -1,21 +1,26 @@
 """Executors (cgdsl.batch.executors): real Dask clusters, the missing-extra error.
 
-The Dask tests start real clusters of worker processes (a LocalCluster of two); every
-variant's bytes are compared with a plain build.
+The Dask tests start real clusters of worker processes (a LocalCluster of two, and a
+scheduler plus workers started with the ``dask`` commands); every variant's bytes are
+compared with a plain build.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from sweep_models import EXPORTS, plain_build, write_model
 
 import cgdsl
+from cgdsl.batch import SweepUsageError
 from cgdsl.batch.executors import DaskExecutor, InProcess, LocalPool, make_executor
 from cgdsl.batch.jobs import Job, collect_inputs, library_versions
 
@@ -54,30 +59,74 @@ def test_dask_local_cluster_builds_the_same_bytes(model, tmp_path: Path) -> None
     assert all(r["worker"].split(":")[1] != str(os.getpid()) for r in rows)
 
 
-def test_an_existing_dask_scheduler_gets_the_files_with_the_jobs(model, tmp_path: Path
-                                                                 ) -> None:
+@pytest.fixture
+def dask_cluster(tmp_path: Path) -> Iterator[str]:
+    """A scheduler and two workers started with the ``dask`` commands docs/sweeps.md shows.
+
+    The scheduler runs where cgdsl cannot be imported at all; the workers have it.
+    """
+    info = tmp_path / "scheduler.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    no_cgdsl = ("import sys; sys.modules['cgdsl'] = None; "
+                "from distributed.cli.dask_scheduler import main; main()")
+    procs = [subprocess.Popen([sys.executable, "-c", no_cgdsl, "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(info)],
+                              env=env, cwd=tmp_path, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + 60
+        while not info.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(0.2)
+        address = json.loads(info.read_text())["address"]
+        dask = Path(sys.executable).with_name("dask")
+        procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--no-dashboard"], env=env,
+                                      cwd="/", stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL))
+        with distributed.Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+def test_an_existing_dask_cluster_gets_the_files_with_the_jobs(model, dask_cluster: str,
+                                                               tmp_path: Path) -> None:
     script, plain = model
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        out = tmp_path / "out"
-        rows = cgdsl.sweep(script, grid=GRID, executor="dask",
-                           scheduler=cluster.scheduler_address, out_dir=out, cache=False)
-        _check(out, rows, plain)
-        # the jobs carry the files: built from a copy that is gone before they run
-        copy = tmp_path / "copy"
-        shutil.copytree(script.parent, copy, ignore=shutil.ignore_patterns("plain"))
-        inputs = collect_inputs(copy / script.name)
-        jobs = [Job(name, inputs.script, inputs.files, inputs.labels, str(copy), params,
-                    versions=library_versions()) for name, params in _names_params()]
-        shutil.rmtree(copy)
-        executor = DaskExecutor(cluster.scheduler_address)
-        try:
-            results = dict(executor.run(jobs))
-        finally:
-            executor.close()
+    out = tmp_path / "out"
+    rows = cgdsl.sweep(script, grid=GRID, executor="dask", scheduler=dask_cluster,
+                       out_dir=out, cache=False)
+    _check(out, rows, plain)
+    # the jobs carry the files: built from a copy that is gone before they run
+    copy = tmp_path / "copy"
+    shutil.copytree(script.parent, copy, ignore=shutil.ignore_patterns("plain"))
+    inputs = collect_inputs(copy / script.name)
+    jobs = [Job(name, inputs.script, inputs.files, inputs.labels, str(copy), params,
+                versions=library_versions()) for name, params in _names_params()]
+    shutil.rmtree(copy)
+    executor = DaskExecutor(dask_cluster)
+    try:
+        results = dict(executor.run(jobs))
+    finally:
+        executor.close()
     for i, (name, _) in enumerate(_names_params()):
         assert results[i].ok, results[i].error_text
         assert results[i].files == {f: plain[name][f] for f in EXPORTS}
+
+
+def test_an_unreachable_scheduler_is_a_usage_error(model, tmp_path: Path) -> None:
+    script, _ = model
+    with pytest.raises(SweepUsageError, match="cannot reach the Dask scheduler"):
+        cgdsl.sweep(script, grid={"width": [20]}, executor="dask",
+                    scheduler="tcp://127.0.0.1:9", out_dir=tmp_path, cache=False)
 
 
 def test_local_pool_and_in_process_yield_every_job_once(tmp_path: Path) -> None:
