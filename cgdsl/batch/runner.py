@@ -84,7 +84,7 @@ def _write_variant(out: Path, name: str, files: Mapping[str, bytes],
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def _row(job: Job, out: Path, status: str, cached: bool, report: Mapping[str, Any],
+def _row(job: Job, status: str, cached: bool, report: Mapping[str, Any],
          files: Sequence[str], seconds: float, worker: str) -> dict[str, Any]:
     return {
         "name": job.name,
@@ -215,7 +215,7 @@ def sweep(
         started = time.perf_counter()
         report = {**entry.report, "cached": True, "variant": job.name}
         _write_variant(out, job.name, entry.files, _with_paths(report, out, job.name))
-        rows[i] = _row(job, out, "ok", True, report, list(entry.files),
+        rows[i] = _row(job, "ok", True, report, list(entry.files),
                        time.perf_counter() - started, "cache")
         hits += 1
         if on_result is not None:
@@ -249,7 +249,7 @@ def sweep(
                         pass  # a cache that cannot be written only costs time
                 _write_variant(out, job.name, result.files,
                                _with_paths(report, out, job.name))
-                rows[i] = _row(job, out, "ok" if result.ok else "failed", False, report,
+                rows[i] = _row(job, "ok" if result.ok else "failed", False, report,
                                list(result.files), result.seconds, result.worker)
                 if on_result is not None:
                     on_result(rows[i], report)
