@@ -26,6 +26,7 @@ Run: .venv/bin/python bench/bench_sweep.py [--quick]   (--quick: 4 variants, lev
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -38,6 +39,12 @@ MOUSE = ROOT / "models" / "mouse.cg"
 QUICK = "--quick" in sys.argv
 LEVELS = 3 if QUICK else 5
 GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1", "--grid", f"levels=[{LEVELS}]"]
+
+
+def _job_seconds(out: Path) -> tuple[float, float]:
+    """(sum of the variants' wall seconds, sum of their CPU seconds) from sweep.json."""
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    return sum(r["seconds"] for r in rows), sum(r["cpu_seconds"] for r in rows)
 
 
 def _sweep(out: Path, *args: str) -> float:
@@ -86,6 +93,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp)
         rows: list[tuple[str, float]] = []
+        loads: list[float] = []
         runs = {
             "-j 1": ("j1", "-j", "1", "--no-cache"),
             "-j 2": ("j2", "-j", "2", "--no-cache"),
@@ -93,18 +101,30 @@ def main() -> None:
                                       "--no-cache"),
         }
         outs: dict[str, Path] = {}
+        jobs: dict[str, tuple[float, float]] = {}
         for label, (folder, *args) in runs.items():
             outs[label] = base / folder
+            loads.append(os.getloadavg()[0])
             rows.append((label, _sweep(outs[label], *args)))
+            jobs[label] = _job_seconds(outs[label])
+        loads.append(os.getloadavg()[0])
         cold = _sweep(base / "cached", "-j", "2")
+        jobs["-j 2, cache cold"] = _job_seconds(base / "cached")
         warm = _sweep(base / "cached", "-j", "2")
+        jobs["-j 2, cache hit (2nd run)"] = _job_seconds(base / "cached")
+        loads.append(os.getloadavg()[0])
         rows += [("-j 2, cache cold", cold), ("-j 2, cache hit (2nd run)", warm)]
         outs["cache"] = base / "cached"
         reference = _digests(outs["-j 1"])
         same = all(_digests(o) == reference for o in outs.values())
-        print(f"\n{'configuration':<30}{'wall s':>10}")
+        print(f"\n{'configuration':<30}{'wall s':>10}{'jobs wall s':>13}{'jobs CPU s':>12}")
         for label, seconds in rows:
-            print(f"{label:<30}{seconds:>10.2f}")
+            jw, jc = jobs[label]
+            print(f"{label:<30}{seconds:>10.2f}{jw:>13.2f}{jc:>12.2f}")
+        print("(jobs wall/CPU: sums over the variants of the time each took on its worker; CPU "
+              "time is what contention\n from other processes does not inflate)")
+        print("1-minute load average before each run: "
+              + ", ".join(f"{x:.1f}" for x in loads) + f" (on {os.cpu_count()} cores)")
         t = dict(rows)
         print(f"\nspeed-up -j 2 vs -j 1:          {t['-j 1'] / t['-j 2']:.2f}x  (aim >= 1.8x)")
         print(f"dask-local vs -j 2 overhead:    "

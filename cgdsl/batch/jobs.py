@@ -238,6 +238,7 @@ class JobResult:
         volume: the volume of the first closed 3D export, if any.
         bbox: ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]`` of the 3D exports, if any.
         seconds: wall time of evaluation and writing on the worker.
+        cpu_seconds: the CPU time the worker process spent on it (all its threads).
         worker: the worker's host name and process id.
     """
 
@@ -250,6 +251,7 @@ class JobResult:
     volume: float | None = None
     bbox: list[list[float]] | None = None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     worker: str = ""
 
     def to_data(self) -> dict[str, Any]:
@@ -268,6 +270,7 @@ def run_job(job: Job) -> JobResult:
     The same function runs in this process, in a pool worker and on a Dask worker.
     """
     started = time.perf_counter()
+    cpu = time.process_time()
     try:
         result = _run(job)
     except CgdslError as exc:  # outside the script (versions, files): no span
@@ -276,6 +279,7 @@ def run_job(job: Job) -> JobResult:
         text = f"internal error: {type(exc).__name__}: {exc}"
         result = _failure(job, text, text, [])
     result.seconds = round(time.perf_counter() - started, 6)
+    result.cpu_seconds = round(time.process_time() - cpu, 6)
     result.worker = f"{_hostname()}:{os.getpid()}"
     return result
 

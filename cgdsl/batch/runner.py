@@ -85,7 +85,8 @@ def _write_variant(out: Path, name: str, files: Mapping[str, bytes],
 
 
 def _row(job: Job, status: str, cached: bool, report: Mapping[str, Any],
-         files: Sequence[str], seconds: float, worker: str) -> dict[str, Any]:
+         files: Sequence[str], seconds: float, worker: str, cpu: float = 0.0
+         ) -> dict[str, Any]:
     return {
         "name": job.name,
         "params": dict(job.params),
@@ -96,6 +97,7 @@ def _row(job: Job, status: str, cached: bool, report: Mapping[str, Any],
         "bbox": report.get("bbox"),
         "files": [f"{job.name}/{f}" for f in files],
         "seconds": round(seconds, 6),
+        "cpu_seconds": round(cpu, 6),
         "worker": worker,
     }
 
@@ -250,7 +252,8 @@ def sweep(
                 _write_variant(out, job.name, result.files,
                                _with_paths(report, out, job.name))
                 rows[i] = _row(job, "ok" if result.ok else "failed", False, report,
-                               list(result.files), result.seconds, result.worker)
+                               list(result.files), result.seconds, result.worker,
+                               result.cpu_seconds)
                 if on_result is not None:
                     on_result(rows[i], report)
         finally:
