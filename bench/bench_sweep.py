@@ -11,7 +11,7 @@ and its wall time includes starting the workers (process spawn, Dask LocalCluste
    the first (aim: <= 5 %).
 4. Inside one worker process: a variant built after another of the same cage topology
    (the kernel's refinement matrices cached) against one built after
-   ``cgdsl.kernel.refine.clear_cache()`` (the matrices computed again).
+   ``cgdsl.kernel.subdivision.refine.clear_cache()`` (the matrices computed again).
 
 It also checks that every configuration wrote the same bytes for every variant. The
 machine may be shared with other work: the figures are noisy, compare ratios measured in
@@ -70,7 +70,7 @@ def _kernel_cache_effect() -> tuple[float, float]:
     """(seconds of a variant after clear_cache(), seconds of one after a same-topology one)."""
     sys.path.insert(0, str(ROOT))
     from cgdsl.batch.jobs import Job, collect_inputs, library_versions, run_job
-    from cgdsl.kernel.refine import clear_cache
+    from cgdsl.kernel.subdivision.refine import clear_cache
 
     inputs = collect_inputs(MOUSE)
 

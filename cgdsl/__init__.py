@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from cgdsl.version import __version__
 
 if TYPE_CHECKING:
     from collections.abc import Mapping

@@ -26,10 +26,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import cgdsl
 from cgdsl.errors import CgdslError, ImportFailed, Span, SyntaxError_
 from cgdsl.eval.evaluator import Interpreter, Limits
 from cgdsl.grammar import ast
+from cgdsl.version import __version__
 
 __all__ = [
     "Inputs",
@@ -52,7 +52,7 @@ _LIBRARIES = ("lark", "numpy", "scipy", "trimesh", "manifold3d", "lib3mf", "ezdx
 
 def library_versions() -> dict[str, str | None]:
     """cgdsl's, Python's and the geometry libraries' versions (None: not installed)."""
-    out: dict[str, str | None] = {"cgdsl": cgdsl.__version__,
+    out: dict[str, str | None] = {"cgdsl": __version__,
                                   "python": "{}.{}".format(*sys.version_info[:2])}
     for dist in _LIBRARIES:
         try:
@@ -293,7 +293,7 @@ def _hostname() -> str:
 
 def _failure(job: Job, error: str, text: str, warnings: list[dict[str, Any]],
              extra: dict[str, Any] | None = None) -> JobResult:
-    report = {"cgdsl": cgdsl.__version__, "variant": job.name, "params": dict(job.params),
+    report = {"cgdsl": __version__, "variant": job.name, "params": dict(job.params),
               "status": "failed", "error": error, "error_text": text, "cache_key": job.key,
               "warnings": warnings, **(extra or {})}
     return JobResult(job.name, False, error, text, report=report)
@@ -375,7 +375,7 @@ def _run(job: Job) -> JobResult:
             exports.append(entry)
         volume, bbox = _measure(result.exports, written)
         report = {
-            "cgdsl": cgdsl.__version__,
+            "cgdsl": __version__,
             "variant": job.name,
             "params": dict(job.params),
             "status": "ok",

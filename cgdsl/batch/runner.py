@@ -31,7 +31,6 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import cgdsl
 from cgdsl.batch.cache import Cache, job_key
 from cgdsl.batch.executors import ExecutorUnavailable, make_executor
 from cgdsl.batch.jobs import (
@@ -42,6 +41,7 @@ from cgdsl.batch.jobs import (
     warm_modules,
 )
 from cgdsl.batch.variants import VariantSpecError, make_variants, parse_grid, read_table
+from cgdsl.version import __version__
 
 __all__ = ["sweep", "SweepUsageError", "CSV_FIXED_COLUMNS"]
 
@@ -261,7 +261,7 @@ def sweep(
 
     done = [r for r in rows if r is not None]
     summary = {
-        "cgdsl": cgdsl.__version__,
+        "cgdsl": __version__,
         "script": inputs.label,
         "executor": description,
         "variants": len(done),
