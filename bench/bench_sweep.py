@@ -20,7 +20,9 @@ the same run. A benchmark, never a test: nothing here fails on a time.
 The default builds the mouse at 5 Catmull-Clark levels (a few seconds per variant), so
 that the work, not the workers' start-up (imports, OCP), is what is measured.
 
-Run: .venv/bin/python bench/bench_sweep.py [--quick]   (--quick: 4 variants, levels 3)
+Run: .venv/bin/python bench/bench_sweep.py [--quick] [--section]
+(--quick: 4 variants, levels 3; --section: 16 variants of models/section_query.cg instead,
+a heavier model, ~3 CPU s per variant of intersection queries, a few kB of output)
 """
 
 from __future__ import annotations
@@ -35,10 +37,16 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-MOUSE = ROOT / "models" / "mouse.cg"
 QUICK = "--quick" in sys.argv
+SECTION = "--section" in sys.argv
 LEVELS = 3 if QUICK else 5
-GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1", "--grid", f"levels=[{LEVELS}]"]
+if SECTION:  # CPU-bound queries, small output: ~3 CPU s per variant
+    MODEL = ROOT / "models" / "section_query.cg"
+    GRID = ["--grid", "level=4:4.75:0.25" if QUICK else "level=4:7.75:0.25"]
+else:
+    MODEL = ROOT / "models" / "mouse.cg"
+    GRID = ["--grid", "width=50:53:1" if QUICK else "width=50:65:1",
+            "--grid", f"levels=[{LEVELS}]"]
 
 
 def _job_seconds(out: Path) -> tuple[float, float]:
@@ -50,7 +58,7 @@ def _job_seconds(out: Path) -> tuple[float, float]:
 def _sweep(out: Path, *args: str) -> float:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     started = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "cgdsl", "sweep", str(MOUSE), *GRID,
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "sweep", str(MODEL), *GRID,
                            "-o", str(out), "-q", *args], capture_output=True, text=True,
                           env=env, timeout=3600)
     elapsed = time.perf_counter() - started
@@ -72,11 +80,13 @@ def _kernel_cache_effect() -> tuple[float, float]:
     from cgdsl.batch.jobs import Job, collect_inputs, library_versions, run_job
     from cgdsl.kernel.subdivision.refine import clear_cache
 
-    inputs = collect_inputs(MOUSE)
+    inputs = collect_inputs(MODEL)
 
     def job(width: int) -> Job:
-        return Job(f"w{width}", inputs.script, inputs.files, inputs.labels, str(MOUSE.parent),
-                   {"width": str(width), "levels": str(LEVELS)}, versions=library_versions())
+        params = {"level": str(4 + (width - 50) / 4)} if SECTION else \
+            {"width": str(width), "levels": str(LEVELS)}
+        return Job(f"w{width}", inputs.script, inputs.files, inputs.labels, str(MODEL.parent),
+                   params, versions=library_versions())
 
     assert run_job(job(50)).ok  # imports, OCP, first-use costs
     clear_cache()
@@ -88,7 +98,7 @@ def _kernel_cache_effect() -> tuple[float, float]:
 
 def main() -> None:
     n = 4 if QUICK else 16
-    print(f"bench_sweep: {n} variants of models/mouse.cg ({' '.join(GRID)}), "
+    print(f"bench_sweep: {n} variants of models/{MODEL.name} ({' '.join(GRID)}), "
           f"{os.cpu_count()} cores reported; a shared machine: figures are noisy")
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(tmp)

@@ -47,7 +47,7 @@ __all__ = ["sweep", "SweepUsageError", "CSV_FIXED_COLUMNS"]
 
 #: The columns of sweep.csv besides one column per parameter (after ``name``).
 CSV_FIXED_COLUMNS = ("status", "cached", "error", "volume", "xmin", "ymin", "zmin",
-                     "xmax", "ymax", "zmax", "files", "seconds")
+                     "xmax", "ymax", "zmax", "files", "seconds", "cpu_seconds")
 
 
 class SweepUsageError(ValueError):
@@ -115,7 +115,7 @@ def _csv_text(rows: Sequence[Mapping[str, Any]]) -> str:
                  "true" if row["cached"] else "false", row["error"] or "",
                  "" if row["volume"] is None else repr(row["volume"]),
                  *("" if c is None else repr(c) for c in [*bbox[0], *bbox[1]]),
-                 ";".join(row["files"]), repr(row["seconds"])]
+                 ";".join(row["files"]), repr(row["seconds"]), repr(row["cpu_seconds"])]
         writer.writerow(cells)
     return buf.getvalue()
 
