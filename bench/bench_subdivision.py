@@ -1,17 +1,21 @@
 """Catmull-Clark speed: cgdsl against OpenSubdiv and pymeshlab, measured in the same run.
 
-Meshes: a 16 x 8-quad torus at levels 5-7 and a cube at level 8. For each:
+Meshes: a 16 x 8-quad torus at levels 5-7, a cube at level 8 and a pentagonal prism at
+level 7 (two extraordinary pentagons). For each:
 
 * cold: empty caches, build every level's topology and S, then refine the positions
   (S applied level by level) -> output vertices per second;
 * warm: the chain of matrices is cached (a script re-run with moved vertices): apply
   the per-level matrices in sequence, and a composed stencil table S_L ... S_1 (whose
   one-off composition time is printed too);
-* OpenSubdiv 3.5 (bench/osd_bench.cpp, built with g++ -O2 -losdCPU when available):
-  TopologyRefiner + PrimvarRefinerReal<double> (cold) and a Far::StencilTable (warm);
+* OpenSubdiv (Debian's libosd-dev, the version is printed; bench/osd_bench.cpp built with
+  g++ -O3 -losdCPU when available): TopologyRefiner + PrimvarRefinerReal<double> (cold) and
+  a Far::StencilTableReal<double> (warm; compared with cgdsl's composed table, the same
+  thing: one sparse product from the cage to the last level);
 * pymeshlab's Catmull-Clark (bench-only dependency, bench/requirements.txt) on the same
   torus, cold only (note: it implements a non-standard vertex rule; speed peer only);
-* peak resident memory of a fresh process doing the cold level-7 torus.
+* peak resident memory of a fresh process doing the cold level-7 torus, against
+  OpenSubdiv's (topology + positions, its own fresh process).
 
 Prints a table; never fails on a time. Run: .venv/bin/python bench/bench_subdivision.py
 """
@@ -60,6 +64,25 @@ def cube():
     return X, faces
 
 
+def prism(n: int = 5):
+    """An n-gonal prism: bottom ring 0..n-1, top ring n..2n-1 (as osd_bench.cpp)."""
+    a = 2 * np.pi * np.arange(n) / n
+    X = np.concatenate([np.stack([np.cos(a), np.sin(a), np.full(n, z)], 1) for z in (0.0, 1.0)])
+    faces = [list(range(n - 1, -1, -1)), list(range(n, 2 * n))]
+    faces += [[i, (i + 1) % n, n + (i + 1) % n, n + i] for i in range(n)]
+    return X, faces
+
+
+def osd_version() -> str:
+    head = Path("/usr/include/opensubdiv/version.h")
+    if not head.exists():
+        return "unknown"
+    for line in head.read_text().splitlines():
+        if "define OPENSUBDIV_VERSION " in line:
+            return line.split()[-1].replace("_", ".").lstrip("v")
+    return "unknown"
+
+
 def best(fn, repeat: int = 3) -> float:
     times = []
     for _ in range(repeat):
@@ -103,17 +126,18 @@ def osd_binary() -> Path | None:
         return None
     exe = Path(tempfile.mkdtemp()) / "osd_bench"
     r = subprocess.run(
-        ["g++", "-O2", "-o", str(exe), str(HERE / "osd_bench.cpp"), "-losdCPU"],
+        ["g++", "-O3", "-o", str(exe), str(HERE / "osd_bench.cpp"), "-losdCPU"],
         capture_output=True,
         text=True,
     )
     return exe if r.returncode == 0 else None
 
 
-def osd_case(exe: Path, args: list[str], repeat: int) -> dict:
+def osd_case(exe: Path, args: list[str], repeat: int, env: dict | None = None) -> dict:
     rows = []
     for _ in range(repeat):
-        out = subprocess.run([str(exe), *args], capture_output=True, text=True, check=True).stdout
+        out = subprocess.run([str(exe), *args], capture_output=True, text=True, check=True,
+                             env=env).stdout
         rows.append([float(x) for x in out.split()])
     a = np.array(rows)
     n = int(a[0, 0])
@@ -122,6 +146,7 @@ def osd_case(exe: Path, args: list[str], repeat: int) -> dict:
         cold=(a[:, 1] + a[:, 2]).min() / 1e3,
         stencil_build=a[:, 3].min() / 1e3,
         stencil=a[:, 4].min() / 1e3,
+        peak_mb=a[:, 6].min() / 1024.0,
     )
 
 
@@ -163,6 +188,9 @@ def main() -> None:
     exe = osd_binary()
     cases = [("torus 16x8", torus(), L, ["torus", "16", "8", str(L)]) for L in (5, 6, 7)]
     cases.append(("cube", cube(), 8, ["cube", "8"]))
+    cases.append(("prism 5", prism(5), 7, ["prism", "5", "7"]))
+    print(f"OpenSubdiv {osd_version()} (Debian libosd-dev), g++ -O3, single thread; "
+          "the machine may be shared")
     print(
         f"{'mesh':<12}{'lvl':>4}{'out verts':>11} | {'cgdsl cold':>11}{'M/s':>7}{'cpu M/s':>8}"
         f" | {'warm seq':>9}{'M/s':>7} | {'stencil':>8}{'M/s':>7}{'(compose)':>10}"
@@ -170,7 +198,7 @@ def main() -> None:
         f" | {'pymeshlab':>9}{'ratio':>7}"
     )
     for name, (X, faces), L, osd_args in cases:
-        repeat = 2 if L >= 7 or name == "cube" else 3
+        repeat = 3 if L >= 7 or name == "cube" else 5
         r = cgdsl_case(X, faces, L, repeat)
         n = r["n"]
         mv = lambda s, n=n: n / s / 1e6  # noqa: E731
@@ -186,7 +214,7 @@ def main() -> None:
             line += (
                 f" | {o['cold']:>8.3f}s{n / o['cold'] / 1e6:>7.2f}{r['cold'] / o['cold']:>6.1f}"
                 f" | {o['stencil']:>8.3f}s{n / o['stencil'] / 1e6:>7.1f}"
-                f"{r['seq'] / o['stencil']:>6.2f}"
+                f"{r['stencil'] / o['stencil']:>6.2f}"
             )
         else:
             line += " | OpenSubdiv not available"
@@ -198,13 +226,20 @@ def main() -> None:
                 line += f" | (pymeshlab unavailable or gave {pm and pm[0]} vertices)"
         print(line, flush=True)
     print(
-        "ratios: OSD columns = cgdsl time / OSD time (lower is better; warm uses cgdsl's"
-        " sequential apply vs OSD's stencil table); pymeshlab = its time / cgdsl cold."
+        "ratios: OSD columns = cgdsl time / OSD time (lower is better; cold = topology +"
+        " positions; stencil = cgdsl's composed table vs OSD's double stencil table, both"
+        " applied once to the cage); pymeshlab = its time / cgdsl cold."
         " 'cpu M/s' uses this process's CPU time (robust to a loaded machine); all other"
         " columns are wall times (best of repeats)."
     )
     peak = fresh_peak_memory_mb("catmull-clark", 7)
-    print(f"peak RSS of a fresh process refining the level-7 torus cold: {peak:.0f} MB")
+    line = f"peak RSS of a fresh process refining the level-7 torus cold: cgdsl {peak:.0f} MB"
+    if exe is not None:
+        import os
+
+        o = osd_case(exe, ["torus", "16", "8", "7"], 1, dict(os.environ, OSD_COLD_ONLY="1"))
+        line += f", OpenSubdiv {o['peak_mb']:.0f} MB, ratio {peak / o['peak_mb']:.2f}"
+    print(line)
 
 
 if __name__ == "__main__":
