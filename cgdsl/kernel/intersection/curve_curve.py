@@ -204,7 +204,15 @@ def _newton_curves(c1: BSplineCurve, c2: BSplineCurve, s, t, dim: int, iters: in
     p2, d2 = ev(c2, t)
     f = p1 - p2
     err = np.linalg.norm(f, axis=1)
+    # Stop once every pair is settled: at the rounding floor of the coordinates, or its
+    # parameters no longer move (a pair of segments that only come close); the fixed
+    # iteration count is the bound, not the usual cost.
+    floor = 8 * np.finfo(float).eps * max(1.0, float(np.abs(c1.points).max()),
+                                          float(np.abs(c2.points).max()))
+    width = 1e-15 * max(b1 - a1, b2 - a2)
     for _ in range(iters):
+        if not len(s) or bool(np.all(err <= floor)):
+            break
         jtj = np.stack(
             [
                 np.stack([np.einsum("nd,nd->n", d1, d1), -np.einsum("nd,nd->n", d1, d2)], -1),
@@ -218,6 +226,9 @@ def _newton_curves(c1: BSplineCurve, c2: BSplineCurve, s, t, dim: int, iters: in
         step = np.linalg.solve(jtj, -g[..., None])[..., 0]
         s_new = np.clip(s + step[:, 0], a1, b1)
         t_new = np.clip(t + step[:, 1], a2, b2)
+        moving = (np.abs(s_new - s) > width) | (np.abs(t_new - t) > width)
+        if not bool(np.any(moving & (err > floor))):
+            break
         q1, e1 = ev(c1, s_new)
         q2, e2 = ev(c2, t_new)
         fn = q1 - q2
@@ -433,6 +444,7 @@ def _project_distance(c1, c2, s, t_guess, dim, with_params: bool = False):
     p = _pad(c1.evaluate(s).reshape(len(s), -1), dim)
     a, b = c2.domain
     t = np.array(t_guess, dtype=float)
+    width = 1e-15 * (b - a)
     for _ in range(12):
         d = c2.derivatives(t, 2)
         q, dq, ddq = (_pad(d[k], dim) for k in range(3))
@@ -440,6 +452,10 @@ def _project_distance(c1, c2, s, t_guess, dim, with_params: bool = False):
         g = np.einsum("nd,nd->n", r, dq)
         h = np.einsum("nd,nd->n", dq, dq) + np.einsum("nd,nd->n", r, ddq)
         h = np.where(np.abs(h) > 1e-300, h, 1e-300)
-        t = np.clip(t - g / np.where(h > 0, h, np.abs(h) + 1e-12), a, b)
+        t_new = np.clip(t - g / np.where(h > 0, h, np.abs(h) + 1e-12), a, b)
+        settled = bool(np.all(np.abs(t_new - t) <= width))
+        t = t_new
+        if settled:  # Newton has converged for every point: further steps change nothing
+            break
     dist = np.linalg.norm(_pad(c2.evaluate(t).reshape(len(t), -1), dim) - p, axis=1)
     return (dist, t) if with_params else dist
