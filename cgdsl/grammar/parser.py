@@ -29,9 +29,9 @@ from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
 from cgdsl.grammar import ast
-from cgdsl.grammar.parser_tables import load_parser
+from cgdsl.grammar.parser_tables import LARK_OPTIONS, load_parser
 
-__all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
+__all__ = ["parse", "parse_expression", "parse_statement", "grammar_text", "LARK_OPTIONS"]
 
 _GRAMMAR_PATH = Path(__file__).with_name("cg.lark")
 
@@ -56,16 +56,6 @@ _EXPR_START = {"NAME", "NUMBER", "STRING", "LSQB", "LPAR", "TRUE", "FALSE", "UND
 def grammar_text() -> str:
     """The grammar source (cg.lark)."""
     return _GRAMMAR_PATH.read_text(encoding="utf-8")
-
-
-#: The options of the one parser (its pregenerated tables, cgdsl.grammar.lalr_tables,
-#: are keyed to them: regenerate with ``python -m cgdsl.grammar.parser_tables``).
-LARK_OPTIONS: dict[str, Any] = {
-    "parser": "lalr",
-    "propagate_positions": True,
-    "maybe_placeholders": True,
-    "start": ["start", "expr", "statement"],
-}
 
 
 @functools.lru_cache(maxsize=1)

@@ -22,9 +22,19 @@ from typing import Any
 import lark
 from lark import Lark
 
-__all__ = ["load_parser", "grammar_key", "render_tables"]
+__all__ = ["LARK_OPTIONS", "load_parser", "grammar_key", "render_tables"]
 
 _TABLES_MODULE = "cgdsl.grammar.lalr_tables"
+_GRAMMAR_PATH = Path(__file__).with_name("cg.lark")
+
+#: The options of the one parser of cg.lark (cgdsl.grammar.parser builds it with these;
+#: the tables are keyed to them).
+LARK_OPTIONS: dict[str, Any] = {
+    "parser": "lalr",
+    "propagate_positions": True,
+    "maybe_placeholders": True,
+    "start": ["start", "expr", "statement"],
+}
 
 
 def grammar_key(grammar: str, options: dict[str, Any]) -> str:
@@ -69,19 +79,18 @@ def render_tables(grammar: str, options: dict[str, Any]) -> str:
 
 def main(argv: list[str]) -> int:
     """Write cgdsl/grammar/lalr_tables.py (``--check``: exit 1 when it is out of date)."""
-    from cgdsl.grammar.parser import LARK_OPTIONS, grammar_text
-
+    grammar = _GRAMMAR_PATH.read_text(encoding="utf-8")
     path = Path(__file__).with_name("lalr_tables.py")
     if "--check" in argv:
         # lark numbers states and tokens in an order that varies between runs, so the
         # tables are compared by what they were built from, not byte for byte
-        key = grammar_key(grammar_text(), LARK_OPTIONS)
+        key = grammar_key(grammar, LARK_OPTIONS)
         if not path.exists() or f"KEY = {key!r}" not in path.read_text(encoding="utf-8"):
             print(f"{path} is out of date: run python -m cgdsl.grammar.parser_tables",
                   file=sys.stderr)
             return 1
         return 0
-    path.write_text(render_tables(grammar_text(), LARK_OPTIONS), encoding="utf-8")
+    path.write_text(render_tables(grammar, LARK_OPTIONS), encoding="utf-8")
     print(f"wrote {path}")
     return 0
 

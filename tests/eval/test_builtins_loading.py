@@ -45,8 +45,8 @@ def test_domains_load_when_a_script_uses_them() -> None:
     got = fresh(
         "import sys, json, cgdsl\n"
         "r = cgdsl.run_source('s = cube(2); v = s.volume; echo(v);')\n"
-        "from cgdsl.eval.builtins import _loaded\n"
-        "print(json.dumps({'echo': r.echoes[0].text, 'loaded': _loaded}))")
+        "from cgdsl.eval.builtins import domains_loaded\n"
+        "print(json.dumps({'echo': r.echoes[0].text, 'loaded': domains_loaded()}))")
     assert float(got["echo"]) == 8.0  # a 2 mm cube
     assert "geometry" in got["loaded"] and "nonuniform" not in got["loaded"]
 

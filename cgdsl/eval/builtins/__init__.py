@@ -29,7 +29,8 @@ from cgdsl.eval import members  # noqa: F401  (member access on model values)
 from cgdsl.eval.builtins import core  # noqa: F401  (registers the core builtins)
 from cgdsl.eval.builtins.index import NAMES
 
-__all__ = ["load_domains", "load_for", "load_all", "all_loaded", "build_index"]
+__all__ = ["load_domains", "load_for", "load_all", "all_loaded", "domains_loaded",
+           "build_index"]
 
 _DOMAINS = (
     "geometry",
@@ -66,6 +67,11 @@ def _load(domain: str) -> bool:
         return True
     _missing.add(domain)
     return False
+
+
+def domains_loaded() -> list[str]:
+    """The domains imported so far, "core" first (loads nothing)."""
+    return list(_loaded)
 
 
 def all_loaded() -> bool:
