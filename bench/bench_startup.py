@@ -1,7 +1,8 @@
 """Benchmark: ``cgdsl check`` of a trivial script, process start to exit, against OpenSCAD.
 
 Both evaluate the same two-line script (``x = 1; echo(x);``) in a fresh process:
-``cgdsl check`` (this checkout, the interpreter running this script) and ``openscad -o
+``cgdsl check`` (this checkout, or the tree PYTHONPATH names; the interpreter running this
+script) and ``openscad -o
 X.echo`` (OpenSCAD's evaluate-and-echo export, no geometry). Figures are the best of
 ``--repeat`` runs: wall time, and CPU time (user + system of the child, less disturbed by
 the other processes of a shared machine). ratio = cgdsl / OpenSCAD. Python runs as it does
@@ -49,7 +50,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=15)
     args = ap.parse_args()
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # this checkout, unless PYTHONPATH names another tree (to compare two of them)
+    env = dict(os.environ, PYTHONPATH=os.environ.get("PYTHONPATH") or str(ROOT))
     # as installed: bytecode cached (the first, warming run writes __pycache__)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryDirectory() as tmp:
