@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 from timing import best_time
 
@@ -56,6 +57,17 @@ def generate(lines: int) -> tuple[str, str]:
 REPEATS = 5
 
 
+def best_cpu(fn, repeat: int) -> float:
+    """The least CPU time (this process) of ``repeat`` calls: steadier than wall time on a
+    shared machine."""
+    out = float("inf")
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        out = min(out, time.process_time() - c0)
+    return out
+
+
 def measure(lines: int) -> tuple[float, float, float, float, dict]:
     """(parse, parse+evaluate, CPython compile, CPython compile+exec) seconds, stats."""
     cg_src, py_src = generate(lines)
@@ -68,23 +80,26 @@ def measure(lines: int) -> tuple[float, float, float, float, dict]:
         lambda: exec(compile(py_src, "bench.py", "exec"), {"math": math}), repeats
     )
     stats = Interpreter().run_source(cg_src, "bench.cg").stats
+    stats["cpu"] = best_cpu(lambda: Interpreter().run_source(cg_src, "bench.cg"), repeats)
     return t_parse, t_total, t_py_compile, t_py_total, stats
 
 
 def main() -> None:
     sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
     print(f"best of {REPEATS} (2 above 2,000 lines); the machine may be shared")
-    print(f"{'lines':>7s} {'parse s':>9s} {'parse+eval s':>13s} {'CPython s':>10s} "
-          f"{'ratio':>7s} {'lines/s':>9s}")
+    print(f"{'lines':>7s} {'parse s':>9s} {'parse+eval s':>13s} {'(cpu s)':>9s} "
+          f"{'CPython s':>10s} {'ratio':>7s} {'lines/s':>9s}")
     totals: dict[int, float] = {}
+    cpus: dict[int, float] = {}
     for lines in sizes:
         t_parse, t_total, _, t_py_total, stats = measure(lines)
-        totals[lines] = t_total
-        print(f"{lines:7d} {t_parse:9.4f} {t_total:13.4f} {t_py_total:10.4f} "
-              f"{t_total / t_py_total:7.1f} {lines / t_total:9,.0f}")
+        totals[lines], cpus[lines] = t_total, stats["cpu"]
+        print(f"{lines:7d} {t_parse:9.4f} {t_total:13.4f} {stats['cpu']:9.4f} "
+              f"{t_py_total:10.4f} {t_total / t_py_total:7.1f} {lines / t_total:9,.0f}")
     for lines in sizes[1:]:
         print(f"linearity: {lines:,} lines take {totals[lines] / totals[sizes[0]]:.1f}x the "
-              f"{sizes[0]:,}-line time ({lines / sizes[0]:.0f}x the lines)")
+              f"{sizes[0]:,}-line time, {cpus[lines] / cpus[sizes[0]]:.1f}x its CPU time "
+              f"({lines / sizes[0]:.0f}x the lines)")
     print("ratio = cgdsl parse+evaluate / CPython compile+exec of the same program")
 
 

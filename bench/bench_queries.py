@@ -90,9 +90,14 @@ def net_case(a, b, tol: float) -> tuple:
     from OCP.GeomAPI import GeomAPI_IntSS
 
     oa, ob = occ_surface(a), occ_surface(b)
-    t_occ, inter = best_time_and_result(lambda: GeomAPI_IntSS(oa, ob, tol), 1)
+    try:
+        t_occ, inter = best_time_and_result(lambda: GeomAPI_IntSS(oa, ob, tol), 1)
+        n_occ = inter.NbLines()
+    except Exception as exc:  # OCCT fails on some large nets (knot spacing of its lines)
+        print(f"  (OCCT failed: {type(exc).__name__}: {exc}; its columns show nan, -1)")
+        t_occ, n_occ = float("nan"), -1
     t_ours, res = best_time_and_result(lambda: intersect_surfaces(a, b, tol), 1)
-    return t_occ, inter.NbLines(), t_ours, len(res.curves)
+    return t_occ, n_occ, t_ours, len(res.curves)
 
 
 def main() -> None:
