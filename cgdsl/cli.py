@@ -11,7 +11,6 @@ A progress display (rich) appears only when stderr is a terminal.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import cgdsl
+from cgdsl import cli_build
+from cgdsl.cli_build import UsageError as _Usage
 from cgdsl.errors import CgdslError
 
 EXIT_OK = 0
@@ -30,10 +31,6 @@ EXIT_MODEL = 1
 EXIT_USAGE = 2
 
 __all__ = ["main", "EXIT_OK", "EXIT_MODEL", "EXIT_USAGE"]
-
-
-class _Usage(Exception):
-    """A command-line mistake (exit code 2)."""
 
 
 def _parse_defines(items: Sequence[str]) -> dict[str, str]:
@@ -117,14 +114,16 @@ def _build_parser() -> argparse.ArgumentParser:
 
     build = sub.add_parser("build", help="evaluate scripts and write what they export")
     build.add_argument("files", nargs="+", metavar="FILE")
-    build.add_argument("-o", "--out", default=".", metavar="DIR",
-                       help="output folder (default: current folder)")
+    build.add_argument("-o", "--out", default=".", metavar="DIR|FILE|-",
+                       help="output folder (default: current folder), one file (a path "
+                       "with an extension), or - for stdout")
     build.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
                        help="override a `param` (type-checked against its default)")
     build.add_argument("--report", metavar="REPORT.json", help="write a JSON build report")
     build.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     build.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    cli_build.add_build_arguments(build)
 
     check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
     check.add_argument("files", nargs="+", metavar="FILE")
@@ -132,6 +131,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("-q", "--quiet", action="store_true")
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    cli_build.add_check_arguments(check)
 
     subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
                           add_help=False,
@@ -262,126 +262,13 @@ def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    defines = _parse_defines(args.defines)
-    limits = _limits(args)
-    with _progress(len(args.files), "checking") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
-    if not args.quiet and code == EXIT_OK:
-        for r in results:
-            passed = sum(1 for a in r.assertions if a.passed)
-            print(f"ok: {r.file} ({passed} assertion{'s' if passed != 1 else ''} passed, "
-                  f"{len(r.exports)} export{'s' if len(r.exports) != 1 else ''})")
-    return code
+    return cli_build.cmd_check(args, limits=_limits(args), progress=_progress,
+                               parse_defines=_parse_defines)
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from cgdsl.eval.build import write_all
-    from cgdsl.eval.diagnostics import render_error
-
-    defines = _parse_defines(args.defines)
-    limits = _limits(args)
-    with _progress(len(args.files), "evaluating") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
-    if code != EXIT_OK:
-        _err("nothing written: fix the errors above")
-        return code
-    if args.report:
-        # checked before any export is written: a report that cannot be written after
-        # the exports were would break all-or-nothing
-        _check_report_path(Path(args.report), Path(args.out))
-    n_exports = sum(len(r.exports) for r in results)
-    try:
-        with _progress(n_exports, "writing") as advance:
-            reports = write_all(results, Path(args.out), on_file=advance)
-    except CgdslError as exc:
-        sources: dict[str, str] = {}
-        for r in results:
-            sources.update(r.sources)
-        _err(render_error(exc, sources))
-        _err("nothing written")
-        return EXIT_MODEL
-    for r in results:
-        # exporter warnings were appended after evaluation
-        for w in r.warnings:
-            if w.span is not None and w.message.startswith("export:"):
-                from cgdsl.eval.diagnostics import render_warning
-
-                _err(render_warning(w.message, w.span, r.sources))
-    if not args.quiet:
-        for rep in reports:
-            print(f"wrote {rep['path']}")
-        if not reports:
-            print("nothing to write: the scripts export nothing")
-    if args.report:
-        try:
-            _write_report(Path(args.report), results)
-        except OSError as exc:
-            _err(f"error: cannot write the report {args.report}: {exc.strerror or exc}")
-            return EXIT_MODEL
-    return EXIT_OK
-
-
-def _check_report_path(path: Path, out: Path) -> None:
-    """A usage error unless ``path`` can be written (its folder is created if missing)."""
-    if path.is_dir() or path.resolve() == out.resolve():
-        raise _Usage(f"--report {path}: is a folder, not a file name")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _Usage(f"--report {path}: cannot create its folder ({exc.strerror or exc})"
-                     ) from None
-    probe = path.with_name(path.name + ".tmp")  # the name _write_report writes first
-    try:
-        probe.open("w").close()
-        probe.unlink()
-    except OSError as exc:
-        raise _Usage(f"--report {path}: cannot write there ({exc.strerror or exc})") from None
-
-
-def _plain(value: Any) -> Any:
-    """A JSON-friendly form of a script value or report entry."""
-    from cgdsl.eval.values import show, to_value
-
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    converted = to_value(value)
-    if converted is not value:
-        return _plain(converted)
-    return show(value)
-
-
-def _span_json(span: Any) -> Any:
-    if span is None:
-        return None
-    return {"file": span.file, "line": span.line, "column": span.column}
-
-
-def _write_report(path: Path, results: Sequence[Any]) -> None:
-    report = {
-        "cgdsl": cgdsl.__version__,
-        "scripts": [
-            {
-                "file": r.file,
-                "params": _plain(r.params),
-                "exports": [_plain(w) for w in r.written],
-                "echoes": [{"text": e.text, "at": _span_json(e.span)} for e in r.echoes],
-                "assertions": [{"passed": a.passed, "message": a.message,
-                                "at": _span_json(a.span)} for a in r.assertions],
-                "warnings": [{"message": w.message, "count": w.count,
-                              "at": _span_json(w.span)} for w in r.warnings],
-                "stats": _plain(r.stats),
-            }
-            for r in results
-        ],
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    return cli_build.cmd_build(args, limits=_limits(args), progress=_progress,
+                               parse_defines=_parse_defines)
 
 
 def _cmd_subdivide(args: argparse.Namespace) -> int:
