@@ -466,7 +466,8 @@ def _write_one(run: ScriptRun, exp: Any, target: OutputTarget) -> dict[str, Any]
     from cgdsl.errors import ExportError
     from cgdsl.geometry.export import write_export
 
-    same_format = Path(exp.name).suffix.lower() == target.ext
+    ext = target.ext or Path(exp.name).suffix.lower()  # -o - without --export-format
+    same_format = Path(exp.name).suffix.lower() == ext
     options = dict(exp.options) if same_format else {}
     base = target.path.parent if target.path is not None else Path(tempfile.gettempdir())
     try:
@@ -475,7 +476,7 @@ def _write_one(run: ScriptRun, exp: Any, target: OutputTarget) -> dict[str, Any]
     except OSError as exc:
         raise ExportError(f"cannot write into {base}: {exc.strerror or exc}") from None
     try:
-        tmp = staging / ("out" + (target.ext or ""))
+        tmp = staging / ("out" + ext)
         started = time.perf_counter()
         try:
             info = write_export(exp.value, tmp, options)
@@ -622,7 +623,7 @@ def cmd_build(args: argparse.Namespace, *, limits: Any, progress: Progress,
         code = EXIT_MODEL
     if args.deps and written:
         outputs = [w["path"] for w in written.values() if w["path"] != "-"]
-        inputs = sorted({i for r in runs if r.error is None for i in r.inputs})
+        inputs = list(dict.fromkeys(i for r in runs if r.error is None for i in r.inputs))
         if outputs:
             try:
                 write_deps(Path(args.deps), outputs, inputs)
