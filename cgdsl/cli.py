@@ -25,6 +25,7 @@ import cgdsl
 from cgdsl import cli_build
 from cgdsl.cli_build import UsageError as _Usage
 from cgdsl.errors import CgdslError
+from cgdsl.scad import command as scad_command
 
 EXIT_OK = 0
 EXIT_MODEL = 1
@@ -153,6 +154,7 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="for .step output: write triangles where no exact form can be made")
     subd.add_argument("-o", "--out", required=True, metavar="OUT",
                       help="output file (.obj, .off, .stl, .step)")
+    scad_command.add_parser(sub)
     return parser
 
 
@@ -356,7 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide,
+                "from-scad": scad_command.cmd_from_scad}
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)
     previous = None

@@ -1,0 +1,1154 @@
+"""Emit readable .cg text for an OpenSCAD program (see docs/openscad.md, "from-scad").
+
+How OpenSCAD's statements become cgdsl's immutable values:
+
+* a module is a function returning geometry; its children come as a trailing
+  ``children = [...]`` list argument (``children()`` is ``union(children)``,
+  ``children(i)`` is ``children[i]``, ``$children`` is ``len(children)``); modules defined
+  inside modules are lifted to the file with the enclosing names they use as parameters;
+* a block's statements are an implicit ``union``; ``for`` statements are
+  ``union([for (...) ...])``; ``if`` without ``else`` is a guarded value;
+* a scope's assignments become ``let`` bindings (top level: names) in source order, the
+  last value of a name reassigned in one scope winning (OpenSCAD's rule);
+* ``$fn/$fa/$fs`` are the names ``fn/fa/fs``, passed to primitives and, by name, to every
+  module (OpenSCAD's dynamic scope): only when the program uses them;
+* ``color``/``render`` keep their child (no colour in cgdsl meshes), ``%`` and ``*``
+  drop it, ``#`` keeps it;
+* ``use``/``include`` splice the library file's definitions (include: all statements);
+* the top-level geometry is ``model``, exported as NAME.stl (2D: NAME.dxf).
+
+Everything cgdsl has no form for is refused with FILE:LINE:COL naming the construct.
+Only builtins present in cgdsl's registry (read at translation time) are emitted; OpenSCAD's
+sphere/circle/square/lookup come from the .cg helpers of :mod:`cgdsl.scad.prelude`.
+
+Must not import lark, cgdsl.grammar, cgdsl.kernel or cgdsl.geometry (the registry of
+cgdsl.eval is read for names only).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from cgdsl.errors import Span
+from cgdsl.scad import syntax as s
+from cgdsl.scad.doc import POSTFIX, CallD, CompD, D, LetD, ListD, T, render
+from cgdsl.scad.parser import parse_scad
+from cgdsl.scad.prelude import DEPENDS, HELPERS
+from cgdsl.scad.syntax import TranslateError
+
+__all__ = ["translate_source", "translate_file", "Translation"]
+
+# precedence levels of the emitted .cg expressions (loosest first)
+LET, COND, OR, AND, NOT, CMP, ADD, MUL, NEG, POW = range(10)
+_BINARY = {"||": OR, "&&": AND, "==": CMP, "!=": CMP, "<": CMP, "<=": CMP, ">": CMP,
+           ">=": CMP, "+": ADD, "-": ADD, "*": MUL, "/": MUL, "%": MUL, "^": POW}
+
+#: cgdsl words an OpenSCAD name may not use as it is
+_CG_RESERVED = {"param", "import", "as", "for", "if", "let", "function", "true", "false",
+                "undef", "else", "each"}
+#: names the translation itself uses
+_GENERATED = {"children", "fn", "fa", "fs", "t", "model"}
+_SPECIAL = {"$fn": ("fn", "0"), "$fa": ("fa", "12"), "$fs": ("fs", "2")}
+_VIEWPORT = {"$vpr", "$vpt", "$vpd", "$vpf"}
+
+#: OpenSCAD functions whose cgdsl builtin has the same name and meaning
+_SAME_FUNCTIONS = {"abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "atan2",
+                   "floor", "ceil", "round", "sqrt", "pow", "exp", "ln", "min", "max",
+                   "norm", "cross", "concat", "len", "str", "is_undef", "is_list", "is_num",
+                   "is_bool", "is_string", "is_function"}
+#: OpenSCAD builtins emitted under their own name once cgdsl has them
+_LATER_FUNCTIONS = {"rands", "search", "chr", "ord", "version", "version_num", "lookup",
+                    "parent_module", "is_object"}
+_HELPER_FUNCTIONS = {"lookup": "scad_lookup"}
+
+#: OpenSCAD modules and their positional parameters
+_MODULE_PARAMS: dict[str, tuple[str, ...]] = {
+    "cube": ("size", "center"),
+    "sphere": ("r",),
+    "cylinder": ("h", "r1", "r2", "center"),
+    "circle": ("r",),
+    "square": ("size", "center"),
+    "polygon": ("points", "paths", "convexity"),
+    "polyhedron": ("points", "faces", "convexity"),
+    "translate": ("v",),
+    "rotate": ("a", "v"),
+    "scale": ("v",),
+    "mirror": ("v",),
+    "multmatrix": ("m",),
+    "color": ("c", "alpha"),
+    "render": ("convexity",),
+    "offset": ("r", "delta", "chamfer"),
+    "linear_extrude": ("height", "center", "convexity", "twist", "slices", "scale"),
+    "rotate_extrude": ("angle", "convexity"),
+    "text": ("text", "size", "font", "halign", "valign", "spacing", "direction", "language",
+             "script"),
+    "import": ("file", "convexity", "layer", "origin", "scale"),
+    "surface": ("file", "center", "invert", "convexity"),
+    "projection": ("cut",),
+    "resize": ("newsize", "auto"),
+    "minkowski": ("convexity",),
+    "hull": (),
+    "union": (),
+    "difference": (),
+    "intersection": (),
+    "group": (),
+}
+_MESH_FORMATS = {".stl", ".off", ".obj", ".3mf"}
+
+
+@dataclass
+class Part:
+    """One piece of geometry: its expression, its dimension (2, 3 or None: unknown) and,
+    for a part that may be empty (``if`` without ``else``), the guard and guarded part."""
+
+    doc: D
+    dim: int | None = 3
+    guard: tuple[D, Part] | None = None
+
+
+@dataclass
+class DefInfo:
+    kind: str  # "module" | "function"
+    name: str
+    node: s.ModuleDef | s.FunctionDef
+    parent: DefInfo | None
+    cg: str = ""
+    bound: set[str] = field(default_factory=set)
+    refs: set[str] = field(default_factory=set)
+    calls: set[tuple[str, str]] = field(default_factory=set)
+    local: dict[tuple[str, str], DefInfo] = field(default_factory=dict)
+    extras: list[str] = field(default_factory=list)
+    children: bool = False
+    dim: int | None = None
+
+
+@dataclass
+class Ctx:
+    """Where an expression or statement is translated."""
+
+    owner: DefInfo | None  # the module/function whose body this is (None: the file)
+    special: dict[str, D]  # "$fn" -> its current value
+    top: bool = False
+
+
+@dataclass
+class Translation:
+    text: str
+    dim: int | None
+    helpers: list[str]
+
+
+def _num(v: float) -> str:
+    if math.isinf(v):
+        return "INF"
+    if v.is_integer() and abs(v) < 1e15:
+        return str(int(v))
+    return repr(v)
+
+
+def _string(v: str) -> str:
+    out = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
+    return '"' + out.replace("\t", "\\t").replace("\r", "\\r").replace("\0", "\\0") + '"'
+
+
+def _paren(d: D, need: int) -> str:
+    return f"({d.flat()})" if d.prec < need else d.flat()
+
+
+def _walk_exprs(e: s.Expr | None) -> Iterator[s.Expr]:
+    if e is None:
+        return
+    yield e
+    for name in getattr(e, "__dataclass_fields__", {}):
+        v = getattr(e, name)
+        if isinstance(v, s.Expr):
+            yield from _walk_exprs(v)
+        elif isinstance(v, tuple):
+            for item in v:
+                if isinstance(item, s.Expr):
+                    yield from _walk_exprs(item)
+                elif isinstance(item, (s.Arg, s.Param)):
+                    yield from _walk_exprs(item.value if isinstance(item, s.Arg)
+                                           else item.default)
+
+
+def _stmt_exprs(st: s.Stmt) -> Iterator[s.Expr]:
+    if isinstance(st, s.Assign):
+        yield from _walk_exprs(st.value)
+    elif isinstance(st, s.Instance):
+        for a in st.args:
+            yield from _walk_exprs(a.value)
+    elif isinstance(st, s.IfStmt):
+        yield from _walk_exprs(st.cond)
+    elif isinstance(st, s.FunctionDef):
+        yield from _walk_exprs(st.body)
+        for p in st.params:
+            yield from _walk_exprs(p.default)
+    elif isinstance(st, s.ModuleDef):
+        for p in st.params:
+            yield from _walk_exprs(p.default)
+
+
+def _sub_stmts(st: s.Stmt) -> tuple[s.Stmt, ...]:
+    if isinstance(st, s.Instance):
+        return st.children
+    if isinstance(st, s.IfStmt):
+        return st.then + (st.other or ())
+    if isinstance(st, s.Block):
+        return st.body
+    return ()
+
+
+class Emitter:
+    def __init__(self, file: str, builtins: set[str], base_dir: Path | None,
+                 out_dir: Path | None):
+        self.file = file
+        self.builtins = builtins
+        self.base_dir = base_dir
+        self.out_dir = out_dir
+        self.helpers: set[str] = set()
+        self.defs: list[DefInfo] = []
+        self.file_defs: dict[tuple[str, str], DefInfo] = {}
+        self.counter = 0
+        self.uses_special: set[str] = set()
+        self.uses_t = False
+        self.all_vars: set[str] = set()
+        self.notes: list[str] = []
+
+    # ------------------------------------------------------------------ names
+    def var(self, name: str) -> str:
+        if name in _CG_RESERVED or name in _GENERATED or name in self.builtins \
+                or name in HELPERS or not (name[0].isalpha() or name[0] == "_"):
+            base = name if (name[0].isalpha() or name[0] == "_") else "n" + name
+            return base + "_"
+        return name
+
+    def temp(self, stem: str) -> str:
+        self.counter += 1
+        return f"_{stem}{self.counter}"
+
+    def refuse(self, what: str, span: Span, hint: str | None = None) -> TranslateError:
+        return TranslateError(f"cannot translate {what}", span, hint)
+
+    # ------------------------------------------------------------------ pre-pass
+    def expand_uses(self, stmts: tuple[s.Stmt, ...], base: Path | None, depth: int = 0
+                    ) -> tuple[s.Stmt, ...]:
+        out: list[s.Stmt] = []
+        for st in stmts:
+            if not isinstance(st, s.UseStmt):
+                out.append(st)
+                continue
+            if base is None:
+                raise self.refuse(f"`{st.kind} <{st.path}>` without a file location", st.span)
+            path = (base / st.path)
+            if not path.is_file() or depth > 20:
+                raise self.refuse(f"`{st.kind} <{st.path}>`", st.span,
+                                  f"the library is not found beside the file ({base}); "
+                                  "OpenSCAD's library folders are not searched")
+            text = path.read_text(encoding="utf-8-sig", errors="replace")
+            lib = self.expand_uses(parse_scad(text, str(path)), path.parent, depth + 1)
+            if st.kind == "include":
+                out.extend(lib)
+            else:
+                out.extend(x for x in lib if isinstance(x, (s.ModuleDef, s.FunctionDef,
+                                                             s.Assign)))
+        return tuple(out)
+
+    def collect(self, stmts: Iterable[s.Stmt], owner: DefInfo | None) -> None:
+        table = owner.local if owner is not None else self.file_defs
+        for st in stmts:
+            if isinstance(st, (s.ModuleDef, s.FunctionDef)):
+                kind = "module" if isinstance(st, s.ModuleDef) else "function"
+                info = DefInfo(kind, st.name, st, owner)
+                table[(kind, st.name)] = info
+                self.defs.append(info)
+                info.bound |= {p.name for p in st.params}
+                if isinstance(st, s.ModuleDef):
+                    self.collect(st.body, info)
+                else:
+                    self.scan_expr(st.body, info)
+                for p in st.params:
+                    self.scan_expr(p.default, info)
+                continue
+            self.scan_stmt(st, owner)
+
+    def scan_stmt(self, st: s.Stmt, owner: DefInfo | None) -> None:
+        if isinstance(st, s.Assign):
+            if st.name.startswith("$"):
+                self.note_special(st.name)
+            else:
+                self.all_vars.add(st.name)
+                if owner is not None:
+                    owner.bound.add(st.name)
+        if isinstance(st, s.Instance):
+            if st.name in ("for", "let", "intersection_for") and owner is not None:
+                owner.bound |= {a.name for a in st.args if a.name}
+            for a in st.args:
+                if a.name and a.name.startswith("$"):
+                    self.note_special(a.name)
+            if owner is not None:
+                owner.calls.add(("module", st.name))
+                if st.name == "children":
+                    owner.children = True
+        for e in _stmt_exprs(st):
+            self.scan_expr(e, owner)
+        self.collect(_sub_stmts(st), owner)
+
+    def note_special(self, name: str) -> None:
+        if name in _SPECIAL:
+            self.uses_special.add(name)
+        elif name == "$t":
+            self.uses_t = True
+
+    def scan_expr(self, e: s.Expr | None, owner: DefInfo | None) -> None:
+        for x in _walk_exprs(e):
+            if isinstance(x, s.Var):
+                if x.name.startswith("$"):
+                    self.note_special(x.name)
+                    if x.name == "$children" and owner is not None:
+                        owner.children = True
+                elif owner is not None:
+                    owner.refs.add(x.name)
+            elif isinstance(x, s.Call) and isinstance(x.func, s.Var) and owner is not None:
+                owner.calls.add(("function", x.func.name))
+            elif isinstance(x, (s.LetE, s.CompLet, s.CompFor)) and owner is not None:
+                owner.bound |= {a.name for a in x.bindings if a.name}
+            elif isinstance(x, s.FuncLit) and owner is not None:
+                owner.bound |= {p.name for p in x.params}
+
+    def resolve(self, kind: str, name: str, owner: DefInfo | None) -> DefInfo | None:
+        d = owner
+        while d is not None:
+            if (kind, name) in d.local:
+                return d.local[(kind, name)]
+            if d.kind == kind and d.name == name and d.parent is None:
+                pass
+            d = d.parent
+        return self.file_defs.get((kind, name))
+
+    def plan(self) -> None:
+        """Names of every definition, lifted definitions' extra parameters."""
+        taken = set(self.all_vars) | set(HELPERS)
+        for d in self.defs:
+            base = self.var(d.name)
+            cg = base
+            if d.kind == "module" and (cg in taken or (("function", d.name) in
+                                                       self.file_defs)):
+                cg = base + "_module"
+            n = 2
+            while cg in taken:
+                cg = f"{base}_{n}"
+                n += 1
+            d.cg = cg
+            taken.add(cg)
+        for d in self.defs:
+            if d.parent is not None:
+                chain = self._bound_chain(d.parent)
+                d.extras = sorted((d.refs - d.bound) & chain)
+        changed = True
+        while changed:
+            changed = False
+            for d in self.defs:
+                for kind, name in d.calls:
+                    callee = self.resolve(kind, name, d)
+                    if callee is None or callee is d or not callee.extras:
+                        continue
+                    if callee.children and d.kind == "module":
+                        pass
+                    need = [x for x in callee.extras if x not in d.bound
+                            and x not in d.extras]
+                    if need and d.parent is not None:
+                        d.extras = sorted(set(d.extras) | set(need))
+                        changed = True
+
+    def _bound_chain(self, d: DefInfo | None) -> set[str]:
+        out: set[str] = set()
+        while d is not None:
+            out |= d.bound
+            d = d.parent
+        return out
+
+    # ------------------------------------------------------------------ program
+    def program(self, stmts: tuple[s.Stmt, ...], stem: str) -> Translation:
+        stmts = self.expand_uses(stmts, self.base_dir)
+        root = [st for st in self._flat(stmts) if isinstance(st, s.Instance) and "!" in
+                st.modifiers]
+        self.collect(stmts, None)
+        self.plan()
+        special = {k: T(v[0]) for k, v in _SPECIAL.items() if k in self.uses_special}
+        ctx = Ctx(None, special, top=True)
+        lines: list[str] = []
+        assigned = self._assignments(stmts)
+        for name, (_first, value) in assigned.items():
+            target = _SPECIAL[name][0] if name in _SPECIAL else self.var(name)
+            if name in _VIEWPORT:
+                lines.append(f"// {name} (the viewer's camera) has no meaning here: dropped")
+                continue
+            if name == "$t":
+                target = "t"
+            lines.append(f"{target} = {render(self.expr(value, ctx), len(target) + 3)};")
+        for name in sorted(self.uses_special):
+            if name not in assigned:
+                lines.insert(0, f"{_SPECIAL[name][0]} = {_SPECIAL[name][1]};  "
+                             f"// OpenSCAD's {name}")
+        if self.uses_t and "$t" not in assigned:
+            lines.insert(0, "t = 0;  // OpenSCAD's $t (animation time)")
+        defs_text = [self.definition(d) for d in self.defs]
+        parts: list[Part] = []
+        body: list[str] = []
+        for st in (root[:1] if root else stmts):
+            if isinstance(st, (s.Assign, s.ModuleDef, s.FunctionDef)):
+                continue
+            if isinstance(st, s.Instance) and st.name in ("echo", "assert") and not root:
+                stmt = self.echo_stmt(st, ctx)
+                if stmt:
+                    body.append(stmt)
+                parts.extend(self.parts_of(st.children, ctx))
+                continue
+            parts.extend(self.part(st, ctx))
+        model = self.combine([], parts)
+        dim = self.dim_of(parts)
+        out = [f"// translated from {stem}.scad by `cgdsl from-scad`", ""]
+        helpers = self._helper_order()
+        for h in helpers:
+            out.append(HELPERS[h])
+            out.append("")
+        out.extend(lines)
+        if lines:
+            out.append("")
+        for text in defs_text:
+            out.append(text)
+            out.append("")
+        out.extend(body)
+        if model is not None:
+            ext = "dxf" if dim == 2 else "stl"
+            out.append(f"model = {render(model, 8)};")
+            out.append(f'export(model, "{stem}.{ext}");')
+        else:
+            out.append("// the program makes no geometry")
+        return Translation("\n".join(out).rstrip() + "\n", dim, helpers)
+
+    def _helper_order(self) -> list[str]:
+        need: set[str] = set()
+        todo = list(self.helpers)
+        while todo:
+            h = todo.pop()
+            if h not in need:
+                need.add(h)
+                todo.extend(DEPENDS.get(h, ()))
+        return [h for h in HELPERS if h in need]
+
+    def _flat(self, stmts: Iterable[s.Stmt]) -> Iterator[s.Stmt]:
+        for st in stmts:
+            yield st
+            if not isinstance(st, (s.ModuleDef, s.FunctionDef)):
+                yield from self._flat(_sub_stmts(st))
+
+    def _assignments(self, stmts: Iterable[s.Stmt]) -> dict[str, tuple[s.Assign, s.Expr]]:
+        """Assignments of one scope: first position, last value (OpenSCAD's rule)."""
+        out: dict[str, tuple[s.Assign, s.Expr]] = {}
+        for st in stmts:
+            if isinstance(st, s.Assign):
+                if st.name in out:
+                    out[st.name] = (out[st.name][0], st.value)
+                else:
+                    out[st.name] = (st, st.value)
+        return out
+
+    # ------------------------------------------------------------------ definitions
+    def definition(self, d: DefInfo) -> str:
+        node = d.node
+        ctx = Ctx(d, {k: T(v[0]) for k, v in _SPECIAL.items() if k in self.uses_special})
+        params = []
+        for p in node.params:
+            if p.name.startswith("$"):
+                raise self.refuse(f"the special parameter `{p.name}` of `{d.name}`", p.span)
+            text = self.var(p.name)
+            if p.default is not None:
+                text += " = " + self.expr(p.default, ctx).flat()
+            params.append(text)
+        params.extend(self.var(x) for x in d.extras)
+        if isinstance(node, s.FunctionDef):
+            body = self.expr(node.body, ctx)
+            head = f"function {d.cg}({', '.join(params)}) ="
+            return head + "\n    " + render(body, 4) + ";"
+        if d.children:
+            params.append("children = []")
+        if d.kind == "module" and self.uses_special:
+            params.extend(f"{_SPECIAL[k][0]} = {_SPECIAL[k][1]}" for k in sorted(
+                self.uses_special))
+        group = self.group(node.body, ctx)
+        d.dim = self.dim_of(group[1]) if group[1] else 3
+        body = self.combine(*group)
+        if body is None:
+            raise self.refuse(f"the module `{d.name}`, which makes no geometry", node.span,
+                              "a cgdsl function must return a value")
+        head = f"function {d.cg}({', '.join(params)}) ="
+        return head + "\n    " + render(body, 4) + ";"
+
+    # ------------------------------------------------------------------ statements
+    def group(self, stmts: tuple[s.Stmt, ...], ctx: Ctx) -> tuple[list[tuple[str, D]],
+                                                                   list[Part]]:
+        """A scope's bindings and parts."""
+        bindings: list[tuple[str, D]] = []
+        special = dict(ctx.special)
+        inner = Ctx(ctx.owner, special)
+        for name, (_first, value) in self._assignments(stmts).items():
+            if name in _VIEWPORT:
+                continue
+            if name in _SPECIAL:
+                target = _SPECIAL[name][0]
+            elif name == "$t":
+                raise self.refuse("an assignment to `$t` inside a block", _first.span)
+            else:
+                target = self.var(name)
+            bindings.append((target, self.expr(value, inner)))
+        parts: list[Part] = []
+        for st in stmts:
+            if isinstance(st, (s.Assign, s.ModuleDef, s.FunctionDef)):
+                continue
+            if isinstance(st, s.Instance) and st.name in ("echo", "assert"):
+                call = self.echo_call(st, inner)
+                if call is not None:
+                    bindings.append((self.temp(st.name), call))
+                parts.extend(self.parts_of(st.children, inner))
+                continue
+            parts.extend(self.part(st, inner))
+        return bindings, parts
+
+    def parts_of(self, stmts: tuple[s.Stmt, ...], ctx: Ctx) -> list[Part]:
+        bindings, parts = self.group(stmts, ctx)
+        if bindings and parts:
+            return [Part(self.combine(bindings, parts), self.dim_of(parts))]  # type: ignore
+        return parts
+
+    def combine(self, bindings: list[tuple[str, D]], parts: list[Part]) -> D | None:
+        if not parts:
+            return None
+        if len(parts) == 1:
+            body = parts[0].doc
+        elif any(p.guard for p in parts):
+            x = self.temp("p")
+            items = ListD([p.doc for p in parts])
+            body = CallD("union", [(None, CompD([f"for ({x} = {items.flat()})",
+                                                  f"if (!is_undef({x}))"], T(x)))])
+        else:
+            body = CallD("union", [(None, p.doc) for p in parts])
+        if bindings:
+            return LetD(bindings, body)
+        return body
+
+    def dim_of(self, parts: list[Part]) -> int | None:
+        dims = {p.dim for p in parts if p.dim is not None}
+        if len(dims) == 1:
+            return dims.pop()
+        return 3 if 3 in dims else None
+
+    def single(self, stmts: tuple[s.Stmt, ...], ctx: Ctx, span: Span, what: str) -> Part:
+        bindings, parts = self.group(stmts, ctx)
+        if not parts:
+            raise self.refuse(f"`{what}` without children", span,
+                              "OpenSCAD makes nothing of it; remove it")
+        if len(parts) == 1 and not bindings:
+            return parts[0]
+        doc = self.combine(bindings, parts)
+        assert doc is not None
+        return Part(doc, self.dim_of(parts))
+
+    def operands(self, stmts: tuple[s.Stmt, ...], ctx: Ctx) -> tuple[list[tuple[str, D]],
+                                                                      list[Part]]:
+        """The children of a boolean, one operand per child statement."""
+        return self.group(stmts, ctx)
+
+    def part(self, st: s.Stmt, ctx: Ctx) -> list[Part]:
+        if isinstance(st, s.Block):
+            return self.parts_of(st.body, ctx)
+        if isinstance(st, s.IfStmt):
+            if st.modifiers and st.modifiers.strip("#") :
+                if "*" in st.modifiers or "%" in st.modifiers:
+                    return []
+            cond = self.expr(st.cond, ctx)
+            then = self.parts_of(st.then, ctx)
+            other = self.parts_of(st.other, ctx) if st.other is not None else []
+            t_doc = self.combine([], then)
+            o_doc = self.combine([], other)
+            if t_doc is None and o_doc is None:
+                return []
+            dim = self.dim_of(then + other)
+            if t_doc is not None and o_doc is not None:
+                return [Part(T(f"{_paren(cond, OR)} ? {_paren(t_doc, COND)} : "
+                               f"{_paren(o_doc, COND)}", COND), dim)]
+            if t_doc is None:
+                cond = T(f"!{_paren(cond, NEG)}", NOT)
+                t_doc, then = o_doc, other
+            inner = Part(t_doc, dim)  # type: ignore[arg-type]
+            return [Part(T(f"{_paren(cond, OR)} ? {_paren(t_doc, COND)} : undef", COND),  # type: ignore[arg-type]
+                         dim, (cond, inner))]
+        if not isinstance(st, s.Instance):
+            return []
+        if "*" in st.modifiers or "%" in st.modifiers:
+            return []
+        special = dict(ctx.special)
+        for a in st.args:
+            if a.name in _SPECIAL:
+                special[a.name] = self.expr(a.value, ctx)
+            elif a.name == "$t" or (a.name or "").startswith("$vp"):
+                raise self.refuse(f"the special argument `{a.name}`", a.span)
+        inner = Ctx(ctx.owner, special)
+        part = self.instance(st, inner)
+        return [part] if part is not None else []
+
+    # ------------------------------------------------------------------ instances
+    def bind(self, st: s.Instance, names: tuple[str, ...], ctx: Ctx) -> dict[str, s.Expr]:
+        out: dict[str, s.Expr] = {}
+        i = 0
+        for a in st.args:
+            if a.name is None:
+                if i < len(names):
+                    out[names[i]] = a.value
+                i += 1
+            elif not a.name.startswith("$"):
+                out[a.name] = a.value
+        return out
+
+    def fn_args(self, ctx: Ctx) -> list[tuple[str | None, D]]:
+        return [(_SPECIAL[k][0], v) for k, v in sorted(ctx.special.items())]
+
+    @staticmethod
+    def _nonzero_literal(v: s.Expr) -> bool:
+        return isinstance(v, s.Vector) and all(isinstance(i, s.Num) for i in v.items) and \
+            any(i.value != 0 for i in v.items if isinstance(i, s.Num))
+
+    def apply(self, head: str, args: list[tuple[str | None, D]], child: Part,
+              dim: int | None = None, explicit: bool = False) -> Part:
+        """``head(args) child`` (pushing a guard outwards)."""
+        if child.guard is not None:
+            cond, inner = child.guard
+            applied = self.apply(head, args, inner, dim, explicit)
+            return Part(T(f"{_paren(cond, OR)} ? {_paren(applied.doc, COND)} : undef", COND),
+                        applied.dim, (cond, applied))
+        out_dim = child.dim if dim is None else dim
+        if child.doc.name_led() and not explicit:
+            return Part(CallD(head, args, child.doc), out_dim)
+        return Part(CallD(head, [(None, child.doc)] + args
+                          if head in ("linear_extrude", "rotate_extrude", "offset")
+                          else args + [(None, child.doc)]), out_dim)
+
+    def instance(self, st: s.Instance, ctx: Ctx) -> Part | None:
+        name = st.name
+        user = self.resolve("module", name, ctx.owner)
+        if user is not None:
+            return self.user_call(user, st, ctx)
+        e = lambda x: self.expr(x, ctx)  # noqa: E731
+        if name in ("union", "group"):
+            bindings, parts = self.group(st.children, ctx)
+            doc = self.combine(bindings, parts)
+            return Part(doc, self.dim_of(parts)) if doc is not None else None
+        if name in ("difference", "intersection", "hull", "minkowski"):
+            if name == "minkowski" and name not in self.builtins:
+                raise self.refuse("`minkowski`", st.span, "cgdsl has no Minkowski sum yet")
+            bindings, parts = self.operands(st.children, ctx)
+            if not parts:
+                return None
+            if len(parts) == 1 and name != "hull":
+                p = parts[0]
+                return Part(LetD(bindings, p.doc), p.dim) if bindings else p
+            if any(p.guard for p in parts[1:]) or parts[0].guard:
+                raise self.refuse(f"`{name}` with an `if` child that may be empty",
+                                  st.span)
+            dim = self.dim_of(parts)
+            if name == "hull" and dim == 2 and not self._hull_2d():
+                raise self.refuse("`hull` of 2D shapes", st.span,
+                                  "cgdsl's hull takes solids and 3D points")
+            doc: D = CallD(name, [(None, p.doc) for p in parts])
+            if bindings:
+                doc = LetD(bindings, doc)
+            return Part(doc, dim)
+        if name in ("translate", "scale", "mirror", "multmatrix"):
+            key = {"translate": "v", "scale": "v", "mirror": "v", "multmatrix": "m"}[name]
+            args = self.bind(st, _MODULE_PARAMS[name], ctx)
+            if key not in args:
+                raise self.refuse(f"`{name}` without its `{key}` argument", st.span)
+            child = self.single(st.children, ctx, st.span, name)
+            return self.apply(name, [(None, e(args[key]))], child)
+        if name == "rotate":
+            args = self.bind(st, ("a", "v"), ctx)
+            if "a" not in args:
+                raise self.refuse("`rotate` without an angle", st.span)
+            child = self.single(st.children, ctx, st.span, name)
+            rargs: list[tuple[str | None, D]] = [(None, e(args["a"]))]
+            if "v" in args:
+                rargs.append((None, e(args["v"])))
+                if not self._nonzero_literal(args["v"]):
+                    self.helpers.add("scad_rotate")
+                    return self.apply("scad_rotate", rargs, child, explicit=True)
+            return self.apply("rotate", rargs, child)
+        if name in ("color", "render"):
+            bindings, parts = self.group(st.children, ctx)
+            doc = self.combine(bindings, parts)
+            return Part(doc, self.dim_of(parts)) if doc is not None else None
+        if name == "linear_extrude":
+            args = self.bind(st, _MODULE_PARAMS[name], ctx)
+            if "file" in args:
+                raise self.refuse("`linear_extrude(file = ...)`", st.span)
+            child = self.single(st.children, ctx, st.span, name)
+            largs: list[tuple[str | None, D]] = [
+                ("height", e(args["height"]) if "height" in args else T("100"))]
+            for k in ("center", "twist", "slices", "scale"):
+                if k in args:
+                    largs.append((k, e(args[k])))
+            if "twist" in args and "slices" not in args:
+                largs.append(("fn", ctx.special.get("$fn", T("0"))))
+            return self.apply("linear_extrude", largs, child, 3)
+        if name == "rotate_extrude":
+            args = self.bind(st, _MODULE_PARAMS[name], ctx)
+            child = self.single(st.children, ctx, st.span, name)
+            rargs = [("angle", e(args["angle"]))] if "angle" in args else []
+            return self.apply("rotate_extrude", rargs + self.fn_args(ctx), child, 3)
+        if name == "offset":
+            args = self.bind(st, _MODULE_PARAMS[name], ctx)
+            child = self.single(st.children, ctx, st.span, name)
+            oargs = [(k, e(args[k])) for k in ("r", "delta", "chamfer") if k in args]
+            if "r" in args:
+                oargs += self.fn_args(ctx)
+            return self.apply("offset", oargs, child, 2)
+        if name in ("for", "intersection_for"):
+            return self.for_stmt(st, ctx)
+        if name == "let":
+            bindings = [(self.var(a.name or "_"), e(a.value)) for a in st.args]
+            inner_b, parts = self.group(st.children, ctx)
+            doc = self.combine(bindings + inner_b, parts)
+            return Part(doc, self.dim_of(parts)) if doc is not None else None
+        if name in ("echo", "assert"):
+            call = self.echo_call(st, ctx)
+            parts = self.parts_of(st.children, ctx)
+            doc = self.combine([(self.temp(name), call)] if call is not None else [], parts)
+            return Part(doc, self.dim_of(parts)) if doc is not None else None
+        if name == "children":
+            return self.children_call(st, ctx)
+        return self.primitive(st, ctx)
+
+    def _hull_2d(self) -> bool:
+        return "hull2d" in self.builtins
+
+    def for_stmt(self, st: s.Instance, ctx: Ctx) -> Part | None:
+        clauses = []
+        loops = []
+        for a in st.args:
+            if a.name is None:
+                raise self.refuse(f"`{st.name}` with an unnamed argument", a.span)
+            loops.append(f"{self.var(a.name)} = {self.expr(a.value, ctx).flat()}")
+        clauses.append(f"for ({', '.join(loops)})")
+        bindings, parts = self.group(st.children, ctx)
+        if not parts:
+            return None
+        element: D
+        if len(parts) == 1 and parts[0].guard is not None and not bindings:
+            cond, inner = parts[0].guard
+            clauses.append(f"if ({cond.flat()})")
+            element = inner.doc
+        else:
+            element = self.combine(bindings, parts)  # type: ignore[assignment]
+        head = "union" if st.name == "for" else "intersection"
+        return Part(CallD(head, [(None, CompD(clauses, element))]), self.dim_of(parts))
+
+    def children_call(self, st: s.Instance, ctx: Ctx) -> Part:
+        owner = ctx.owner
+        while owner is not None and owner.kind != "module":
+            owner = owner.parent
+        if owner is None:
+            raise self.refuse("`children()` outside a module", st.span)
+        if not st.args:
+            return Part(CallD("union", [(None, T("children"))]), None)
+        arg = st.args[0].value
+        idx = self.expr(arg, ctx)
+        if isinstance(arg, (s.Vector, s.RangeE)):
+            k = self.temp("k")
+            return Part(CallD("union", [(None, CompD([f"for ({k} = {idx.flat()})"],
+                                                      T(f"children[{k}]")))]), None)
+        return Part(T(f"children[{idx.flat()}]", POSTFIX), None)
+
+    def user_call(self, d: DefInfo, st: s.Instance, ctx: Ctx) -> Part:
+        args = self.call_args(d, st.args, ctx)
+        if d.children:
+            bindings, parts = self.group(st.children, ctx)
+            items: list[D] = []
+            for p in parts:
+                if p.guard is not None:
+                    raise self.refuse(f"a child of `{d.name}` that may be empty (`if` "
+                                      "without `else`)", st.span)
+                items.append(p.doc)
+            kids: D = ListD(items)
+            if bindings:
+                kids = LetD(bindings, kids)
+            args.append(("children", kids))
+        if self.uses_special:
+            args.extend(self.fn_args(ctx))
+        if d.dim is None:
+            d.dim = 3
+            body = d.node.body if isinstance(d.node, s.ModuleDef) else ()
+            d.dim = self._static_dim(body)
+        return Part(CallD(d.cg, args), d.dim)
+
+    def _static_dim(self, stmts: Iterable[s.Stmt]) -> int | None:
+        for st in stmts:
+            if isinstance(st, s.Instance):
+                if st.name in ("circle", "square", "polygon", "text", "projection",
+                               "offset"):
+                    return 2
+                if st.name in ("linear_extrude", "rotate_extrude", "cube", "sphere",
+                               "cylinder", "polyhedron", "surface"):
+                    return 3
+                if st.name == "import":
+                    for a in st.args:
+                        if isinstance(a.value, s.Str):
+                            return 2 if a.value.value.lower().endswith((".dxf", ".svg")) \
+                                else 3
+                d = self.resolve("module", st.name, None)
+                if d is not None and d.dim is not None:
+                    return d.dim
+                inner = self._static_dim(st.children)
+                if inner is not None:
+                    return inner
+            elif isinstance(st, (s.IfStmt, s.Block)):
+                inner = self._static_dim(_sub_stmts(st))
+                if inner is not None:
+                    return inner
+        return None
+
+    def call_args(self, d: DefInfo, args: tuple[s.Arg, ...], ctx: Ctx
+                  ) -> list[tuple[str | None, D]]:
+        params = [p.name for p in d.node.params]
+        out: list[tuple[str | None, D]] = []
+        positional = 0
+        for a in args:
+            if a.name is not None and a.name.startswith("$"):
+                continue
+            if a.name is None:
+                if positional >= len(params):
+                    continue  # OpenSCAD ignores surplus arguments
+                positional += 1
+                out.append((None, self.expr(a.value, ctx)))
+            elif a.name in params:
+                out.append((self.var(a.name), self.expr(a.value, ctx)))
+        for x in d.extras:
+            out.append((self.var(x), T(self.var(x))))
+        return out
+
+    def primitive(self, st: s.Instance, ctx: Ctx) -> Part:
+        name = st.name
+        e = lambda x: self.expr(x, ctx)  # noqa: E731
+        if name not in _MODULE_PARAMS:
+            raise self.refuse(f"the unknown module `{name}`", st.span,
+                              "OpenSCAD ignores it with a warning; define it or remove it")
+        args = self.bind(st, _MODULE_PARAMS[name], ctx)
+        if name == "cube":
+            cargs = [(None, e(args["size"]))] if "size" in args else []
+            if "center" in args:
+                cargs.append(("center", e(args["center"])))
+            return Part(CallD("cube", cargs), 3)
+        if name in ("sphere", "circle"):
+            r = self._radius(args, "r", "d", ctx)
+            self.helpers.add(f"scad_{name}")
+            return Part(CallD(f"scad_{name}", [(None, r)] + self.fn_args(ctx)),
+                        3 if name == "sphere" else 2)
+        if name == "cylinder":
+            cargs = []
+            for k in ("h", "r", "r1", "r2", "d", "d1", "d2", "center"):
+                if k in args:
+                    cargs.append((k, e(args[k])))
+            return Part(CallD("cylinder", cargs + self.fn_args(ctx)), 3)
+        if name == "square":
+            self.helpers.add("scad_square")
+            sargs = [(None, e(args["size"]))] if "size" in args else []
+            if "center" in args:
+                sargs.append(("center", e(args["center"])))
+            return Part(CallD("scad_square", sargs), 2)
+        if name == "polygon":
+            if "points" not in args:
+                raise self.refuse("`polygon` without points", st.span)
+            pts = e(args["points"])
+            if "paths" in args and not (isinstance(args["paths"], s.Const)):
+                p, i = self.temp("path"), self.temp("i")
+                pts_name = pts.flat()
+                if not isinstance(args["points"], s.Var):
+                    pts_name = self.temp("points")
+                    doc = LetD([(pts_name, pts)], CompD(
+                        [f"for ({p} = {e(args['paths']).flat()})"],
+                        CallD("polygon", [(None, CompD([f"for ({i} = {p})"],
+                                                       T(f"{pts_name}[{i}]")))])))
+                else:
+                    doc = CompD([f"for ({p} = {e(args['paths']).flat()})"],
+                                CallD("polygon", [(None, CompD([f"for ({i} = {p})"],
+                                                               T(f"{pts_name}[{i}]")))]))
+                return Part(doc, 2)
+            return Part(CallD("polygon", [(None, pts)]), 2)
+        if name == "polyhedron":
+            faces = args.get("faces", args.get("triangles"))
+            if "points" not in args or faces is None:
+                raise self.refuse("`polyhedron` without points and faces", st.span)
+            f = self.temp("f")
+            # OpenSCAD lists faces clockwise seen from outside, cgdsl counter-clockwise
+            return Part(CallD("polyhedron", [(None, e(args["points"])), (None, CompD(
+                [f"for ({f} = {e(faces).flat()})"], CallD("reverse", [(None, T(f))])))]), 3)
+        if name == "import":
+            file = args.get("file")
+            if not isinstance(file, s.Str):
+                raise self.refuse("`import` of a file name that is not a string literal",
+                                  st.span)
+            ext = Path(file.value).suffix.lower()
+            path = self.data_path(file.value)
+            if ext in _MESH_FORMATS:
+                return Part(CallD("solid", [(None, CallD("import_mesh", [(None, T(
+                    _string(path)))]))]), 3)
+            if "import" in self.builtins:
+                return Part(CallD("import", [(None, T(_string(path)))]), 2)
+            raise self.refuse(f"`import` of a {ext or 'extensionless'} file", st.span,
+                              "cgdsl reads STL/OFF/OBJ meshes (import_mesh); DXF/SVG "
+                              "profiles are not available yet")
+        if name in self.builtins and name in ("text", "surface", "projection", "resize"):
+            targs = [(None if k == _MODULE_PARAMS[name][0] and i == 0 else k, e(v))
+                     for i, (k, v) in enumerate(args.items())]
+            if name in ("projection", "resize"):
+                child = self.single(st.children, ctx, st.span, name)
+                return self.apply(name, targs, child, 2 if name == "projection" else None)
+            return Part(CallD(name, targs + (self.fn_args(ctx) if name == "text" else [])),
+                        2 if name == "text" else 3)
+        raise self.refuse(f"`{name}`", st.span, f"cgdsl has no `{name}` yet")
+
+    def data_path(self, path: str) -> str:
+        if self.base_dir is None or self.out_dir is None:
+            return path
+        import os
+
+        full = (self.base_dir / path).resolve()
+        return os.path.relpath(full, self.out_dir.resolve()).replace(os.sep, "/")
+
+    def _radius(self, args: dict[str, s.Expr], r: str, d: str, ctx: Ctx) -> D:
+        if r in args:
+            return self.expr(args[r], ctx)
+        if d in args:
+            return T(f"{_paren(self.expr(args[d], ctx), MUL)} / 2", MUL)
+        return T("1")
+
+    def echo_call(self, st: s.Instance, ctx: Ctx) -> D | None:
+        for a in st.args:
+            for x in _walk_exprs(a.value):
+                if isinstance(x, s.Call) and isinstance(x.func, s.Var) and \
+                        x.func.name in ("version", "version_num") and \
+                        x.func.name not in self.builtins:
+                    return None  # echo(version = version()): OpenSCAD's own version
+        return CallD(st.name, self.args(st.args, ctx))
+
+    def echo_stmt(self, st: s.Instance, ctx: Ctx) -> str | None:
+        call = self.echo_call(st, ctx)
+        if call is None:
+            return f"// dropped: {st.name}(...) of OpenSCAD's version()"
+        return render(call) + ";"
+
+    def args(self, args: tuple[s.Arg, ...], ctx: Ctx) -> list[tuple[str | None, D]]:
+        return [(self.var(a.name) if a.name else None, self.expr(a.value, ctx))
+                for a in args]
+
+    # ------------------------------------------------------------------ expressions
+    def expr(self, x: s.Expr, ctx: Ctx) -> D:
+        if isinstance(x, s.Num):
+            return T(_num(x.value))
+        if isinstance(x, s.Str):
+            return T(_string(x.value))
+        if isinstance(x, s.Const):
+            return T(x.name)
+        if isinstance(x, s.Var):
+            return self.name(x, ctx)
+        if isinstance(x, s.RangeE):
+            parts = [self.expr(x.start, ctx)] + ([self.expr(x.step, ctx)] if x.step else []) \
+                + [self.expr(x.end, ctx)]
+            return T("[" + " : ".join(p.flat() for p in parts) + "]")
+        if isinstance(x, s.Vector):
+            return self.vector(x, ctx)
+        if isinstance(x, s.Unary):
+            operand = self.expr(x.operand, ctx)
+            if x.op == "+":
+                return operand
+            if x.op == "-":
+                return T(f"-{_paren(operand, NEG)}", NEG)
+            return T(f"!{_paren(operand, NEG)}", NOT)
+        if isinstance(x, s.BinOp):
+            level = _BINARY[x.op]
+            left, right = self.expr(x.left, ctx), self.expr(x.right, ctx)
+            if level == CMP:
+                return T(f"{_paren(left, ADD)} {x.op} {_paren(right, ADD)}", CMP)
+            if level == POW:
+                return T(f"{_paren(left, POSTFIX)} ^ {_paren(right, POW)}", POW)
+            return T(f"{_paren(left, level)} {x.op} {_paren(right, level + 1)}", level)
+        if isinstance(x, s.Cond):
+            c, a, b = (self.expr(v, ctx) for v in (x.cond, x.then, x.other))
+            return T(f"{_paren(c, OR)} ? {_paren(a, COND)} : {_paren(b, COND)}", COND)
+        if isinstance(x, s.Index):
+            return T(f"{_paren(self.expr(x.target, ctx), POSTFIX)}["
+                     f"{self.expr(x.index, ctx).flat()}]", POSTFIX)
+        if isinstance(x, s.Member):
+            if x.name not in ("x", "y", "z"):
+                raise self.refuse(f"the member `.{x.name}`", x.span)
+            return T(f"{_paren(self.expr(x.target, ctx), POSTFIX)}.{x.name}", POSTFIX)
+        if isinstance(x, s.LetE):
+            return LetD([(self.var(a.name or "_"), self.expr(a.value, ctx))
+                         for a in x.bindings], self.expr(x.body, ctx))
+        if isinstance(x, s.FuncLit):
+            if any(p.default is not None for p in x.params):
+                raise self.refuse("a function literal with default arguments", x.span)
+            names = ", ".join(self.var(p.name) for p in x.params)
+            return T(f"({names}) -> {self.expr(x.body, ctx).flat()}", LET)
+        if isinstance(x, (s.EchoE, s.AssertE)):
+            kind = "echo" if isinstance(x, s.EchoE) else "assert"
+            call = CallD(kind, self.args(x.args, ctx))
+            if x.body is None:
+                return call
+            return LetD([(self.temp(kind), call)], self.expr(x.body, ctx))
+        if isinstance(x, s.Call):
+            return self.call(x, ctx)
+        if isinstance(x, (s.CompFor, s.CompIf, s.CompLet, s.CompEach)):
+            return self.vector(s.Vector(x.span, (x,)), ctx)
+        raise self.refuse(f"the expression {type(x).__name__}", x.span)
+
+    def name(self, x: s.Var, ctx: Ctx) -> D:
+        n = x.name
+        if n in _SPECIAL:
+            return ctx.special.get(n, T(_SPECIAL[n][1]))
+        if n == "$t":
+            return T("t")
+        if n == "$children":
+            return T("len(children)", POSTFIX)
+        if n == "$preview":
+            return T("false")
+        if n.startswith("$"):
+            raise self.refuse(f"the special variable `{n}`", x.span)
+        if n == "PI":
+            return T("PI")
+        return T(self.var(n))
+
+    def call(self, x: s.Call, ctx: Ctx) -> D:
+        if not isinstance(x.func, s.Var):
+            return T(f"{_paren(self.expr(x.func, ctx), POSTFIX)}("
+                     + ", ".join(d.flat() if n is None else f"{n} = {d.flat()}"
+                                 for n, d in self.args(x.args, ctx)) + ")", POSTFIX)
+        n = x.func.name
+        d = self.resolve("function", n, ctx.owner)
+        if d is not None:
+            return CallD(d.cg, self.call_args(d, x.args, ctx))
+        if n in self.all_vars or self._bound_here(n, ctx):
+            return CallD(self.var(n), self.args(x.args, ctx))
+        if n == "log" and len(x.args) == 2:
+            b, v = (self.expr(a.value, ctx) for a in x.args)
+            return CallD("log", [(None, v), ("base", b)])
+        if n in _SAME_FUNCTIONS:
+            return CallD(n, self.args(x.args, ctx))
+        if n in _LATER_FUNCTIONS and n in self.builtins:
+            return CallD(n, self.args(x.args, ctx))
+        if n in _HELPER_FUNCTIONS:
+            helper = _HELPER_FUNCTIONS[n]
+            self.helpers.add(helper)
+            return CallD(helper, self.args(x.args, ctx))
+        if n in _LATER_FUNCTIONS:
+            raise self.refuse(f"the function `{n}`", x.span, f"cgdsl has no `{n}` yet")
+        raise self.refuse(f"the unknown function `{n}`", x.span)
+
+    def _bound_here(self, n: str, ctx: Ctx) -> bool:
+        d = ctx.owner
+        while d is not None:
+            if n in d.bound:
+                return True
+            d = d.parent
+        return False
+
+    def vector(self, x: s.Vector, ctx: Ctx) -> D:
+        comp = (s.CompFor, s.CompIf, s.CompLet, s.CompEach)
+        if not any(isinstance(i, comp) for i in x.items):
+            return ListD([self.expr(i, ctx) for i in x.items])
+        if len(x.items) == 1:
+            return self.comprehension(x.items[0], ctx)
+        pieces: list[D] = []
+        for i in x.items:
+            if isinstance(i, comp):
+                pieces.append(self.comprehension(i, ctx))
+            else:
+                pieces.append(ListD([self.expr(i, ctx)]))
+        return CallD("concat", [(None, p) for p in pieces])
+
+    def comprehension(self, item: s.Expr, ctx: Ctx) -> D:
+        clauses: list[str] = []
+        element = self.clauses(item, ctx, clauses)
+        return CompD(clauses, element)
+
+    def clauses(self, item: s.Expr, ctx: Ctx, out: list[str]) -> D:
+        """Append the cgdsl clauses of a comprehension element; return the element."""
+        if isinstance(item, s.CompFor):
+            if item.c_style:
+                raise self.refuse("a C-style `for (init; condition; update)` comprehension",
+                                  item.span)
+            loops = ", ".join(f"{self.var(a.name or '_')} = {self.expr(a.value, ctx).flat()}"
+                              for a in item.bindings)
+            out.append(f"for ({loops})")
+            return self.clauses(item.body, ctx, out)
+        if isinstance(item, s.CompIf):
+            cond = self.expr(item.cond, ctx)
+            if item.other is None:
+                out.append(f"if ({cond.flat()})")
+                return self.clauses(item.then, ctx, out)
+            plain = (s.CompFor, s.CompIf, s.CompLet, s.CompEach)
+            if not isinstance(item.then, plain) and not isinstance(item.other, plain):
+                a, b = self.expr(item.then, ctx), self.expr(item.other, ctx)
+                return T(f"{_paren(cond, OR)} ? {_paren(a, COND)} : {_paren(b, COND)}", COND)
+            v = self.temp("x")
+            a = self.comprehension(item.then, ctx) if isinstance(item.then, plain) \
+                else ListD([self.expr(item.then, ctx)])
+            b = self.comprehension(item.other, ctx) if isinstance(item.other, plain) \
+                else ListD([self.expr(item.other, ctx)])
+            out.append(f"for ({v} = {_paren(cond, OR)} ? {a.flat()} : {b.flat()})")
+            return T(v)
+        if isinstance(item, s.CompLet):
+            for a in item.bindings:
+                out.append(f"for ({self.var(a.name or '_')} = "
+                           f"[{self.expr(a.value, ctx).flat()}])")
+            return self.clauses(item.body, ctx, out)
+        if isinstance(item, s.CompEach):
+            v = self.temp("x")
+            body = item.body
+            src = self.comprehension(body, ctx) if isinstance(
+                body, (s.CompFor, s.CompIf, s.CompLet, s.CompEach)) else self.expr(body, ctx)
+            out.append(f"for ({v} = {src.flat()})")
+            return T(v)
+        return self.expr(item, ctx)
+
+
+def _registry_names() -> set[str]:
+    try:
+        import cgdsl.eval.builtins  # noqa: F401  (registers the builtins)
+        from cgdsl.eval.registry import BUILTINS
+    except ImportError:  # pragma: no cover
+        return set()
+    return set(BUILTINS)
+
+
+def translate_source(text: str, file: str = "<input>", base_dir: Path | None = None,
+                     out_dir: Path | None = None, stem: str = "model") -> Translation:
+    """Translate OpenSCAD source text; ``base_dir`` locates ``use``/``include``/imports,
+    ``out_dir`` is where the .cg goes (data file paths are made relative to it)."""
+    emitter = Emitter(file, _registry_names(), base_dir, out_dir)
+    return emitter.program(parse_scad(text, file), stem)
+
+
+def translate_file(path: Path, out: Path | None = None) -> Translation:
+    """Translate ``path``; ``out`` (default: beside it, ``.cg``) is the file to be written."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise TranslateError(f"no such file: {path}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TranslateError(f"cannot read {path}: {exc}") from None
+    out = out if out is not None else path.with_suffix(".cg")
+    return translate_source(text, str(path), path.parent, out.parent, path.stem)

@@ -1,0 +1,73 @@
+"""Helper functions, written in .cg, that translated scripts carry when they need them.
+
+OpenSCAD's own tessellation where cgdsl's builtins place vertices differently (its sphere
+has rings at (i + 1/2) * 180 / rings, no pole vertices), and OpenSCAD builtins cgdsl
+does not have yet. Each helper is emitted only when the translation calls it. Pure text;
+imports nothing of cgdsl.
+"""
+
+from __future__ import annotations
+
+__all__ = ["HELPERS", "DEPENDS"]
+
+_FRAGMENTS = """\
+// OpenSCAD's number of fragments of a circle of radius r ($fn, $fa, $fs)
+function scad_fragments(r, fn, fa, fs) =
+    r < 0.00000095367431640625 ? 3
+    : fn > 0 ? max(floor(fn), 3)
+    : ceil(max(min(360 / fa, r * 2 * PI / fs), 5));"""
+
+_CIRCLE = """\
+// OpenSCAD's circle(): vertices at 360 * i / n degrees
+function scad_circle(r = 1, fn = 0, fa = 12, fs = 2) =
+    let (n = scad_fragments(r, fn, fa, fs))
+    polygon([for (i = [0 : n - 1]) [r * cos(360 * i / n), r * sin(360 * i / n)]]);"""
+
+_SQUARE = """\
+// OpenSCAD's square(): [x, y] or one size, at the origin or centred
+function scad_square(size = 1, center = false) =
+    let (s = is_list(size) ? size : [size, size],
+         o = center ? [-s[0] / 2, -s[1] / 2] : [0, 0])
+    polygon([o, o + [s[0], 0], o + s, o + [0, s[1]]]);"""
+
+_SPHERE = """\
+// OpenSCAD's sphere(): (n + 1) / 2 rings at (i + 1/2) * 180 / rings degrees, flat caps
+function scad_sphere(r = 1, fn = 0, fa = 12, fs = 2) =
+    let (n = scad_fragments(r, fn, fa, fs), rings = floor((n + 1) / 2))
+    polyhedron(
+        [for (i = [0 : rings - 1], j = [0 : n - 1])
+            let (phi = 180 * (i + 0.5) / rings)
+            [r * sin(phi) * cos(360 * j / n), r * sin(phi) * sin(360 * j / n), r * cos(phi)]],
+        concat(
+            [[for (j = [0 : n - 1]) j]],
+            [for (i = [0 : rings - 2], j = [0 : n - 1])
+                [i * n + j, (i + 1) * n + j, (i + 1) * n + (j + 1) % n, i * n + (j + 1) % n]],
+            [reverse([for (j = [0 : n - 1]) (rings - 1) * n + j])]));"""
+
+_LOOKUP = """\
+// OpenSCAD's lookup(): linear interpolation in a table of [key, value] sorted by key
+function scad_lookup(key, table) =
+    key <= table[0][0] ? table[0][1]
+    : key >= table[len(table) - 1][0] ? table[len(table) - 1][1]
+    : let (i = max([for (k = [0 : len(table) - 2]) if (table[k][0] <= key) k]))
+      lerp(table[i][1], table[i + 1][1], (key - table[i][0]) / (table[i + 1][0] - table[i][0]));"""
+
+_ROTATE = """\
+// OpenSCAD's rotate(a, v): no rotation about the zero vector
+function scad_rotate(a, v, obj) = norm(v) == 0 ? obj : rotate(a, v, obj);"""
+
+#: name -> .cg text of the helper
+HELPERS: dict[str, str] = {
+    "scad_fragments": _FRAGMENTS,
+    "scad_circle": _CIRCLE,
+    "scad_square": _SQUARE,
+    "scad_sphere": _SPHERE,
+    "scad_lookup": _LOOKUP,
+    "scad_rotate": _ROTATE,
+}
+
+#: helpers a helper calls
+DEPENDS: dict[str, tuple[str, ...]] = {
+    "scad_circle": ("scad_fragments",),
+    "scad_sphere": ("scad_fragments",),
+}
