@@ -121,6 +121,7 @@ class DefInfo:
     calls: set[tuple[str, str]] = field(default_factory=set)
     local: dict[tuple[str, str], DefInfo] = field(default_factory=dict)
     extras: list[str] = field(default_factory=list)
+    special_defaults: dict[str, s.Expr] = field(default_factory=dict)
     children: bool = False
     dim: int | None = None
 
@@ -217,6 +218,7 @@ class Emitter:
         self.uses_t = False
         self.all_vars: set[str] = set()
         self.notes: list[str] = []
+        self.bool_vars: set[str] = set()
 
     # ------------------------------------------------------------------ names
     def var(self, name: str) -> str:
@@ -266,6 +268,11 @@ class Emitter:
                 table[(kind, st.name)] = info
                 self.defs.append(info)
                 info.bound |= {p.name for p in st.params}
+                for p in st.params:
+                    if p.name.startswith("$"):
+                        self.note_special(p.name)
+                self.bool_vars |= {p.name for p in st.params if isinstance(p.default, s.Const)
+                                   and p.default.name in ("true", "false")}
                 if isinstance(st, s.ModuleDef):
                     self.collect(st.body, info)
                 else:
@@ -281,6 +288,8 @@ class Emitter:
                 self.note_special(st.name)
             else:
                 self.all_vars.add(st.name)
+                if isinstance(st.value, s.Const) and st.value.name in ("true", "false"):
+                    self.bool_vars.add(st.name)
                 if owner is not None:
                     owner.bound.add(st.name)
         if isinstance(st, s.Instance):
@@ -464,6 +473,9 @@ class Emitter:
         ctx = Ctx(d, {k: T(v[0]) for k, v in _SPECIAL.items() if k in self.uses_special})
         params = []
         for p in node.params:
+            if p.name in _SPECIAL and d.kind == "module" and p.default is not None:
+                d.special_defaults[p.name] = p.default
+                continue
             if p.name.startswith("$"):
                 raise self.refuse(f"the special parameter `{p.name}` of `{d.name}`", p.span)
             text = self.var(p.name)
@@ -478,8 +490,9 @@ class Emitter:
         if d.children:
             params.append("children = []")
         if d.kind == "module" and self.uses_special:
-            params.extend(f"{_SPECIAL[k][0]} = {_SPECIAL[k][1]}" for k in sorted(
-                self.uses_special))
+            params.extend(f"{_SPECIAL[k][0]} = " + (
+                self.expr(d.special_defaults[k], ctx).flat() if k in d.special_defaults
+                else _SPECIAL[k][1]) for k in sorted(self.uses_special))
         group = self.group(node.body, ctx)
         d.dim = self.dim_of(group[1]) if group[1] else 3
         body = self.combine(*group)
@@ -570,7 +583,7 @@ class Emitter:
             if st.modifiers and st.modifiers.strip("#") :
                 if "*" in st.modifiers or "%" in st.modifiers:
                     return []
-            cond = self.expr(st.cond, ctx)
+            cond = self.condition(st.cond, ctx)
             then = self.parts_of(st.then, ctx)
             other = self.parts_of(st.other, ctx) if st.other is not None else []
             t_doc = self.combine([], then)
@@ -697,11 +710,23 @@ class Emitter:
             child = self.single(st.children, ctx, st.span, name)
             largs: list[tuple[str | None, D]] = [
                 ("height", e(args["height"]) if "height" in args else T("100"))]
-            for k in ("center", "twist", "slices", "scale"):
+            for k in ("center", "scale", "twist"):
                 if k in args:
                     largs.append((k, e(args[k])))
-            if "twist" in args and "slices" not in args:
-                largs.append(("fn", ctx.special.get("$fn", T("0"))))
+            # OpenSCAD's slices are segments, cgdsl's the layers between bottom and top
+            if "slices" in args:
+                n = args["slices"]
+                largs.append(("slices", T(_num(max(n.value - 1, 0))) if isinstance(n, s.Num)
+                              else CallD("max", [(None, T(f"{_paren(e(n), ADD)} - 1", ADD)),
+                                                 (None, T("0"))])))
+            elif "twist" in args:
+                self.helpers.add("scad_twist_divisions")
+                prof = self.temp("profile")
+                special = [ctx.special.get(k, T(_SPECIAL[k][1])) for k in ("$fn", "$fa", "$fs")]
+                largs.append(("slices", CallD("scad_twist_divisions", [
+                    (None, T(prof)), (None, e(args["twist"]))] + [(None, x) for x in special])))
+                return Part(LetD([(prof, child.doc)], CallD(
+                    "linear_extrude", [(None, T(prof))] + largs)), 3)
             return self.apply("linear_extrude", largs, child, 3)
         if name == "rotate_extrude":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)
@@ -740,7 +765,7 @@ class Emitter:
         for a in st.args:
             if a.name is None:
                 raise self.refuse(f"`{st.name}` with an unnamed argument", a.span)
-            loops.append(f"{self.var(a.name)} = {self.expr(a.value, ctx).flat()}")
+            loops.append(f"{self.var(a.name)} = {self.iterable(a.value, ctx).flat()}")
         clauses.append(f"for ({', '.join(loops)})")
         bindings, parts = self.group(st.children, ctx)
         if not parts:
@@ -786,12 +811,18 @@ class Emitter:
                 kids = LetD(bindings, kids)
             args.append(("children", kids))
         if self.uses_special:
-            args.extend(self.fn_args(ctx))
+            explicit = {a.name for a in st.args if a.name in _SPECIAL}
+            args.extend((_SPECIAL[k][0], v) for k, v in sorted(ctx.special.items())
+                        if k in explicit or k not in self._special_defaults(d))
         if d.dim is None:
             d.dim = 3
             body = d.node.body if isinstance(d.node, s.ModuleDef) else ()
             d.dim = self._static_dim(body)
         return Part(CallD(d.cg, args), d.dim)
+
+    def _special_defaults(self, d: DefInfo) -> set[str]:
+        node = d.node
+        return {p.name for p in node.params if p.name in _SPECIAL and p.default is not None}
 
     def _static_dim(self, stmts: Iterable[s.Stmt]) -> int | None:
         for st in stmts:
@@ -975,17 +1006,22 @@ class Emitter:
                 return operand
             if x.op == "-":
                 return T(f"-{_paren(operand, NEG)}", NEG)
+            operand = self.condition(x.operand, ctx)
             return T(f"!{_paren(operand, NEG)}", NOT)
         if isinstance(x, s.BinOp):
             level = _BINARY[x.op]
-            left, right = self.expr(x.left, ctx), self.expr(x.right, ctx)
+            if level in (OR, AND):
+                left, right = self.condition(x.left, ctx), self.condition(x.right, ctx)
+            else:
+                left, right = self.expr(x.left, ctx), self.expr(x.right, ctx)
             if level == CMP:
                 return T(f"{_paren(left, ADD)} {x.op} {_paren(right, ADD)}", CMP)
             if level == POW:
                 return T(f"{_paren(left, POSTFIX)} ^ {_paren(right, POW)}", POW)
             return T(f"{_paren(left, level)} {x.op} {_paren(right, level + 1)}", level)
         if isinstance(x, s.Cond):
-            c, a, b = (self.expr(v, ctx) for v in (x.cond, x.then, x.other))
+            c = self.condition(x.cond, ctx)
+            a, b = (self.expr(v, ctx) for v in (x.then, x.other))
             return T(f"{_paren(c, OR)} ? {_paren(a, COND)} : {_paren(b, COND)}", COND)
         if isinstance(x, s.Index):
             return T(f"{_paren(self.expr(x.target, ctx), POSTFIX)}["
@@ -1013,6 +1049,39 @@ class Emitter:
         if isinstance(x, (s.CompFor, s.CompIf, s.CompLet, s.CompEach)):
             return self.vector(s.Vector(x.span, (x,)), ctx)
         raise self.refuse(f"the expression {type(x).__name__}", x.span)
+
+    def iterable(self, x: s.Expr, ctx: Ctx) -> D:
+        """What a ``for`` iterates over: OpenSCAD also takes one value (``a = i * 10``)."""
+        d = self.expr(x, ctx)
+        if isinstance(x, (s.Vector, s.RangeE, s.Var, s.Call, s.LetE)):
+            return d
+        if isinstance(x, (s.Num, s.Str, s.Const)):
+            return T(f"[{d.flat()}]")
+        self.helpers.add("scad_each")
+        return CallD("scad_each", [(None, d)])
+
+    def is_bool(self, x: s.Expr, ctx: Ctx) -> bool:
+        if isinstance(x, s.Const):
+            return x.name in ("true", "false")
+        if isinstance(x, s.BinOp):
+            return _BINARY[x.op] in (OR, AND, CMP)
+        if isinstance(x, s.Unary):
+            return x.op == "!"
+        if isinstance(x, s.Call) and isinstance(x.func, s.Var):
+            return x.func.name.startswith("is_")
+        if isinstance(x, s.Var):
+            return x.name in self.bool_vars
+        if isinstance(x, s.Cond):
+            return self.is_bool(x.then, ctx) and self.is_bool(x.other, ctx)
+        return False
+
+    def condition(self, x: s.Expr, ctx: Ctx) -> D:
+        """A condition as a cgdsl bool (OpenSCAD's truth of numbers, strings, lists)."""
+        d = self.expr(x, ctx)
+        if self.is_bool(x, ctx):
+            return d
+        self.helpers.add("scad_bool")
+        return CallD("scad_bool", [(None, d)])
 
     def name(self, x: s.Var, ctx: Ctx) -> D:
         n = x.name
@@ -1089,12 +1158,12 @@ class Emitter:
             if item.c_style:
                 raise self.refuse("a C-style `for (init; condition; update)` comprehension",
                                   item.span)
-            loops = ", ".join(f"{self.var(a.name or '_')} = {self.expr(a.value, ctx).flat()}"
-                              for a in item.bindings)
+            loops = ", ".join(f"{self.var(a.name or '_')} = "
+                              f"{self.iterable(a.value, ctx).flat()}" for a in item.bindings)
             out.append(f"for ({loops})")
             return self.clauses(item.body, ctx, out)
         if isinstance(item, s.CompIf):
-            cond = self.expr(item.cond, ctx)
+            cond = self.condition(item.cond, ctx)
             if item.other is None:
                 out.append(f"if ({cond.flat()})")
                 return self.clauses(item.then, ctx, out)

@@ -56,6 +56,27 @@ _ROTATE = """\
 // OpenSCAD's rotate(a, v): no rotation about the zero vector
 function scad_rotate(a, v, obj) = norm(v) == 0 ? obj : rotate(a, v, obj);"""
 
+_TWIST = """\
+// OpenSCAD's slices of a twisted linear_extrude (fragments of the farthest vertex times
+// twist / 360), as cgdsl's count of layers between bottom and top (slices - 1)
+function scad_twist_divisions(profile, twist, fn, fa, fs) =
+    let (polys = is_list(profile) ? profile : [profile],
+         r = max([for (p = polys, q = p.points) norm(q)]))
+    max(ceil(scad_fragments(r, fn, fa, fs) * abs(twist) / 360), 1) - 1;"""
+
+_BOOL = """\
+// OpenSCAD's truth of a value in a condition (0, "", [] and undef are false)
+function scad_bool(x) =
+    is_bool(x) ? x
+    : is_num(x) ? x != 0
+    : is_undef(x) ? false
+    : is_string(x) || is_list(x) ? len(x) > 0
+    : true;"""
+
+_EACH = """\
+// what OpenSCAD's for iterates over: a list or range, or one value
+function scad_each(x) = is_list(x) ? x : is_undef(x) ? [] : [x];"""
+
 #: name -> .cg text of the helper
 HELPERS: dict[str, str] = {
     "scad_fragments": _FRAGMENTS,
@@ -64,10 +85,14 @@ HELPERS: dict[str, str] = {
     "scad_sphere": _SPHERE,
     "scad_lookup": _LOOKUP,
     "scad_rotate": _ROTATE,
+    "scad_twist_divisions": _TWIST,
+    "scad_bool": _BOOL,
+    "scad_each": _EACH,
 }
 
 #: helpers a helper calls
 DEPENDS: dict[str, tuple[str, ...]] = {
     "scad_circle": ("scad_fragments",),
     "scad_sphere": ("scad_fragments",),
+    "scad_twist_divisions": ("scad_fragments",),
 }
