@@ -42,7 +42,7 @@ from cgdsl.errors import (
     Span,
     SyntaxError_,
 )
-from cgdsl.eval import registry
+from cgdsl.eval import registry, scad_hints, scad_lang
 from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
 from cgdsl.grammar import ast
@@ -177,6 +177,17 @@ class Closure(Function):
         return Closure(name, self.params, self.body, self.env, self.span, self.is_lambda)
 
 
+class Module(Closure):
+    """A script module (``module m(a) { ... }``): a Closure whose body is a Block and
+    whose call also takes its children (see :mod:`cgdsl.eval.scad_lang`)."""
+
+    __slots__ = ()
+
+    def describe(self) -> str:
+        names = ", ".join(p.name for p in self.params)
+        return f"module {self.name}({names})"
+
+
 class Env:
     """A scope: names bound here plus a parent scope."""
 
@@ -265,6 +276,8 @@ class Interpreter:
         self.on_echo: Callable[[Echo], None] | None = None
         self._last_call_span: Span | None = None
         self._label_dirs: dict[str, Path] = {}  # file label -> folder, for relative paths
+        # dynamically scoped special variables ($fn, $children...), innermost last
+        self._specials: list[dict[str, Any]] = []
         self._dispatch: dict[type, Callable[[Any, Env], Any]] = {
             ast.Number: self._number,
             ast.String: self._string,
@@ -284,6 +297,8 @@ class Interpreter:
             ast.Conditional: self._conditional,
             ast.Lambda: self._lambda,
             ast.Let: self._let,
+            ast.Block: lambda n, e: scad_lang.block_statements(self, n, e, Env),
+            ast.Each: self._each_outside,
         }
 
     # ------------------------------------------------------------------------------
@@ -454,10 +469,10 @@ class Interpreter:
         try:
             env = module.env
             # functions are hoisted so they may call each other in any order
+            self._specials.append({})  # the file's top-level `$fn = ...;`
             for stmt in program.statements:
-                if isinstance(stmt, ast.FunctionDef):
-                    self._define(module, stmt.name, Closure(
-                        stmt.name, stmt.params, stmt.body, env, stmt.span, False), stmt.span)
+                if isinstance(stmt, (ast.FunctionDef, ast.ModuleDef)):
+                    self._define(module, stmt.name, self.make_closure(stmt, env), stmt.span)
             for stmt in program.statements:
                 if isinstance(stmt, (ast.Assign, ast.ParamDecl, ast.Import)):
                     name = stmt.alias if isinstance(stmt, ast.Import) else stmt.name
@@ -466,6 +481,20 @@ class Interpreter:
                 self._statement(stmt, module)
         finally:
             self._module_stack.pop()
+            self._specials.pop()
+
+    def make_closure(self, stmt: ast.FunctionDef | ast.ModuleDef, env: Env) -> Closure:
+        """The function or module value a definition statement binds."""
+        cls = Module if isinstance(stmt, ast.ModuleDef) else Closure
+        return cls(stmt.name, stmt.params, stmt.body, env, stmt.span, False)
+
+    def children_of(self, index: Any, span: Span | None) -> Any:
+        """``children(index)`` in the innermost module call (see scad_lang)."""
+        return scad_lang.children_of(self, self._specials, index, span)
+
+    def set_special(self, name: str, value: Any) -> None:
+        """Bind a special variable (``$fn = 8;``) in the innermost dynamic frame."""
+        self._specials[-1][name] = value
 
     def _define(self, module: _Module, name: str, value: Any, span: Span | None) -> None:
         if name in module.env.vars:
@@ -479,7 +508,7 @@ class Interpreter:
 
 
     def _statement(self, stmt: ast.Stmt, module: _Module) -> None:
-        if isinstance(stmt, ast.FunctionDef):
+        if isinstance(stmt, (ast.FunctionDef, ast.ModuleDef)):
             return
         if isinstance(stmt, ast.Assign):
             value = self.eval(stmt.value, module.env)
@@ -487,6 +516,8 @@ class Interpreter:
                 value = value.renamed(stmt.name)
             module.pending.pop(stmt.name, None)
             self._define(module, stmt.name, value, stmt.span)
+            if stmt.name.startswith("$"):
+                self.set_special(stmt.name, value)
         elif isinstance(stmt, ast.ParamDecl):
             value = self._param(stmt, module)
             module.pending.pop(stmt.name, None)
@@ -605,6 +636,8 @@ class Interpreter:
     def _name(self, node: ast.Name, env: Env) -> Any:
         scope: Env | None = env
         name = node.id
+        if name[0] == "$":
+            return scad_lang.special_value(self._specials, name, node.span)
         while scope is not None:
             value = scope.vars.get(name, _MISSING)
             if value is not _MISSING:
@@ -618,7 +651,7 @@ class Interpreter:
                     f"`{name}` is used before its definition{where}", node.span,
                     "move the definition above its first use")
             break
-        hint = did_you_mean(name, env.visible_names())
+        hint = scad_hints.unknown_name_hint(name) or did_you_mean(name, env.visible_names())
         raise EvalError(f"unknown name `{name}`", node.span, hint)
 
     def _check_size(self, n: int, span: Span | None, what: str) -> None:
@@ -627,7 +660,29 @@ class Interpreter:
                 f"{what} would have {n:,} elements (limit {self.limits.max_list:,})", span)
 
     def _list(self, node: ast.ListLit, env: Env) -> tuple[Any, ...]:
-        return tuple(self.eval(item, env) for item in node.items)
+        out: list[Any] = []
+        for item in node.items:
+            if type(item) is ast.Each:
+                out.extend(self._each_items(item, env))
+            else:
+                out.append(self.eval(item, env))
+        if len(out) > self.limits.max_list:
+            self._check_size(len(out), node.span, "this list")
+        return tuple(out)
+
+    def _each_items(self, node: ast.Each, env: Env) -> tuple[Any, ...]:
+        """The items ``each value`` splices into a list (a list, range or string)."""
+        value = self.eval(node.value, env)
+        if isinstance(value, str):
+            return tuple(value)
+        if not isinstance(value, tuple):
+            raise EvalError(f"`each` needs a list, got {type_name(value)} {show(value, 40)}",
+                            node.value.span, "write the value itself without `each`")
+        return value
+
+    def _each_outside(self, node: ast.Each, env: Env) -> Any:
+        raise EvalError("`each` splices a list into a list: it is only allowed in `[...]`",
+                        node.span, "write [each a, b] or [for (x = xs) each f(x)]")
 
     def _range(self, node: ast.Range, env: Env) -> tuple[float, ...]:
         start = self._number_of(self.eval(node.start, env), node.start.span, "range start")
@@ -667,6 +722,12 @@ class Interpreter:
         elif isinstance(clause, ast.CompIf):
             if self._condition(self.eval(clause.cond, env), clause.cond.span, "`if` condition"):
                 self._comp(clause.body, env, out, span)
+            elif clause.otherwise is not None:
+                self._comp(clause.otherwise, env, out, span)
+        elif type(clause) is ast.Each:
+            out.extend(self._each_items(clause, env))
+            if len(out) > self.limits.max_list:
+                self._check_size(len(out), span, "this list comprehension")
         else:
             out.append(self.eval(clause, env))
             if len(out) > self.limits.max_list:
@@ -693,13 +754,26 @@ class Interpreter:
         fn = self.eval(node.func, env)
         args: list[tuple[Any, Span | None]] = []
         named: list[tuple[str, Any, Span | None]] = []
-        for arg in node.args:
-            value = self.eval(arg.value, env)
+        last = len(node.args) - 1
+        for k, arg in enumerate(node.args):
+            if k == last and node.chained and any(n[0][0] == "$" for n in named):
+                # `rotate_extrude($fn = 64) translate(...) circle(1)`: the call's special
+                # variables hold for its chained child too, as in OpenSCAD
+                self._specials.append({n: v for n, v, _ in named if n[0] == "$"})
+                try:
+                    value = self.eval(arg.value, env)
+                finally:
+                    self._specials.pop()
+            else:
+                value = self.eval(arg.value, env)
             if arg.name is None:
                 args.append((value, arg.span))
             else:
                 named.append((arg.name, value, arg.span))
-        if node.chained:
+        if node.chained and isinstance(fn, Module):
+            child = args.pop()
+            named.append(("children", (child[0],), child[1]))
+        elif node.chained:
             # `translate(v = [1, 0, 0]) cube(1)`: the chained value fills the first
             # parameter after the positional ones that was not given by name
             child = args.pop()
@@ -722,8 +796,14 @@ class Interpreter:
         self.calls += 1
         self._last_call_span = span
         if isinstance(fn, BuiltinFunction):
+            if self._specials_active or any(n[0][0] == "$" for n in named):
+                named, specials = scad_lang.split_specials(named)
+                named = scad_lang.resolution_args(
+                    _resolution_params(fn), named, specials, self._specials, span)
             return fn.invoke(self, span, args, named)  # type: ignore[arg-type]
         if isinstance(fn, Closure):
+            if isinstance(fn, Module) or any(n[0][0] == "$" for n in named):
+                return self._call_dynamic(fn, args, named, span)
             return self._call_closure(fn, args, named, span)
         what = type_name(fn)
         if node is not None and isinstance(node.func, (ast.Name, ast.Member)):
@@ -740,6 +820,39 @@ class Interpreter:
                         "rename it")
             raise EvalError(f"`{label}` is not a function (it is {_article(what)})", span, hint)
         raise EvalError(f"cannot call {_article(what)}", span)
+
+    @property
+    def _specials_active(self) -> bool:
+        """Whether any dynamic frame binds a special variable (else builtins keep their
+        own resolution defaults and the lookup is skipped)."""
+        return any(self._specials)
+
+    def _call_dynamic(
+        self,
+        fn: Closure,
+        args: Sequence[tuple[Any, Span | None]],
+        named: Sequence[tuple[str, Any, Span | None]],
+        span: Span | None,
+    ) -> Any:
+        """Call a module, or a function given ``$name = value`` arguments: those (and a
+        module's children) form a dynamic frame for the body."""
+        named, frame = scad_lang.split_specials(named)
+        if isinstance(fn, Module):
+            kids: tuple[Any, ...] = ()
+            rest = []
+            for item in named:
+                if item[0] == "children":
+                    kids = scad_lang.child_list(item[1], item[2], False)
+                else:
+                    rest.append(item)
+            named = rest
+            frame[scad_lang.CHILDREN_KEY] = kids
+            frame["$children"] = float(len(kids))
+        self._specials.append(frame)
+        try:
+            return self._call_closure(fn, args, named, span)
+        finally:
+            self._specials.pop()
 
     def _call_closure(
         self,
@@ -841,6 +954,11 @@ class Interpreter:
     def _unary(self, node: ast.Unary, env: Env) -> Any:
         value = self.eval(node.operand, env)
         if node.op == "!":
+            if _is_solid(value) or _is_profile(value, value):
+                raise EvalError(
+                    f"`!` negates a bool, got {_article(type_name(value))}", node.span,
+                    "`!` is OpenSCAD's root modifier; .cg has no modifiers: remove it "
+                    "(export only this part to look at it alone)")
             return not self._condition(value, node.operand.span, "operand of `!`")
         if node.op == "+":
             if is_number(value) or _is_numeric_list(value):
@@ -879,12 +997,21 @@ class Interpreter:
         return Closure("<lambda>", params, node.body, env, node.span, True)
 
     def _let(self, node: ast.Let, env: Env) -> Any:
-        for binding in node.bindings:
-            value = self.eval(binding.value, env)
-            if isinstance(value, Closure) and value.is_lambda and value.name == "<lambda>":
-                value = value.renamed(binding.name)
-            env = Env({binding.name: value}, env)
-        return self.eval(node.body, env)
+        pushed = 0
+        try:
+            for binding in node.bindings:
+                value = self.eval(binding.value, env)
+                if isinstance(value, Closure) and value.is_lambda and value.name == "<lambda>":
+                    value = value.renamed(binding.name)
+                if binding.name[0] == "$":
+                    # dynamic, as OpenSCAD's let($fn = 8) body
+                    self._specials.append({binding.name: value})
+                    pushed += 1
+                env = Env({binding.name: value}, env)
+            return self.eval(node.body, env)
+        finally:
+            for _ in range(pushed):
+                self._specials.pop()
 
     def _compare(self, node: ast.Compare, env: Env) -> bool:
         left = self.eval(node.left, env)
@@ -1053,6 +1180,15 @@ def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
         if name not in named:
             return name
     return None
+
+
+def _resolution_params(fn: BuiltinFunction) -> list[str]:
+    """The ``fn``/``fa``/``fs`` parameters a builtin takes (cached on it)."""
+    names = getattr(fn, "_cg_resolution", None)
+    if names is None:
+        names = [n for n in fn.param_names() if n in ("fn", "fa", "fs")]
+        fn._cg_resolution = names  # type: ignore[attr-defined]
+    return names
 
 
 def _article(what: str) -> str:

@@ -64,7 +64,6 @@ Domain modules ``cgdsl/eval/builtins/<domain>.py`` are imported by
 from __future__ import annotations
 
 import copy
-import difflib
 import inspect
 import itertools
 import math
@@ -120,11 +119,49 @@ class Interpreter(Protocol):
 
 
 def did_you_mean(name: str, candidates: Sequence[str]) -> str | None:
-    """A hint ``did you mean `width`?`` for the closest candidate, or None."""
-    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
-    if close:
-        return f"did you mean `{close[0]}`?"
+    """A hint ``did you mean `width`?`` for the closest candidate, or None.
+
+    Only really close names count: the same letters in another case, or an edit
+    distance (insertions, deletions, substitutions, swaps of neighbours) of 1 for names
+    of up to 5 characters, 2 up to 10, 3 beyond, and less than the name's length (so
+    `color` does not suggest `floor`, nor `square` `sqrt`).
+    """
+    low = name.lower()
+    allowed = 1 if len(name) <= 5 else 2 if len(name) <= 10 else 3
+    allowed = min(allowed, len(name) - 1)
+    best: tuple[int, str] | None = None
+    for cand in dict.fromkeys(candidates):
+        if cand == name:
+            continue
+        if cand.lower() == low:
+            d = 0
+        elif abs(len(cand) - len(name)) > allowed:
+            continue
+        else:
+            d = _edit_distance(low, cand.lower(), allowed)
+        if d <= allowed and (best is None or (d, cand) < best):
+            best = (d, cand)
+    if best is not None:
+        return f"did you mean `{best[1]}`?"
     return None
+
+
+def _edit_distance(a: str, b: str, cap: int) -> int:
+    """Optimal-string-alignment distance of ``a`` and ``b`` (stops early past ``cap``)."""
+    prev2: list[int] | None = None
+    prev = list(range(len(b) + 1))
+    for i, ca in enumerate(a, 1):
+        cur = [i] + [0] * len(b)
+        for j, cb in enumerate(b, 1):
+            cost = 0 if ca == cb else 1
+            cur[j] = min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + cost)
+            if (prev2 is not None and i > 1 and j > 1 and ca == b[j - 2]
+                    and a[i - 2] == cb):
+                cur[j] = min(cur[j], prev2[j - 2] + 1)
+        if min(cur) > cap:
+            return cap + 1
+        prev2, prev = prev, cur
+    return prev[-1]
 
 
 class Ctx:

@@ -132,29 +132,51 @@ def _show_number(x: float) -> str:
     return repr(float(x))
 
 
-def show(value: Any, limit: int = 200) -> str:
-    """Render a value as the script would write it (used by echo, str and messages)."""
-    text = _show(value, limit)
+def show_number_6(x: float) -> str:
+    """A number as OpenSCAD prints it: 6 significant digits, integers without a point,
+    fixed notation for exponents -5..5 (``0.3``, ``0.00001``, ``123457``), else
+    ``1.23457e+6`` / ``1e-7`` (no zero padding in the exponent)."""
+    if math.isnan(x):
+        return "nan"
+    if math.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    if x == 0:
+        return "0"
+    mantissa, exp_text = f"{x:.5e}".split("e")
+    exp = int(exp_text)
+    if -5 <= exp < 6:
+        text = f"{x:.{max(5 - exp, 0)}f}"
+        if "." in text:
+            text = text.rstrip("0").rstrip(".")
+        return text
+    mantissa = mantissa.rstrip("0").rstrip(".")
+    return f"{mantissa}e{'+' if exp > 0 else '-'}{abs(exp)}"
+
+
+def show(value: Any, limit: int = 200, digits6: bool = False) -> str:
+    """Render a value as the script would write it (used by echo, str and messages);
+    ``digits6`` prints numbers as OpenSCAD does (echo and str), else exactly."""
+    text = _show(value, limit, show_number_6 if digits6 else _show_number)
     if len(text) > limit:
         text = text[: limit - 3] + "..."
     return text
 
 
-def _show(value: Any, limit: int = 1 << 62) -> str:
+def _show(value: Any, limit: int = 1 << 62, number: Any = None) -> str:
     """Render ``value``; lists stop growing once past ``limit`` (the caller cuts)."""
     if value is None:
         return "undef"
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
     if is_number(value):
-        return _show_number(float(value))
+        return (number or _show_number)(float(value))
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
     if isinstance(value, tuple):
         parts: list[str] = []
         size = 1
         for v in value:
-            part = _show(v, limit - size)
+            part = _show(v, limit - size, number)
             parts.append(part)
             size += len(part) + 2
             if size > limit:  # no need to render the rest of a huge list

@@ -17,6 +17,7 @@ __all__ = [
     "CompFor", "CompIf", "Binding", "Call", "Arg", "Index", "Member", "Unary", "Binary",
     "Logical", "Compare", "Conditional", "Lambda", "Let",
     "Assign", "ParamDecl", "FunctionDef", "FParam", "Import", "ExprStmt",
+    "Each", "Block", "ModuleDef",
 ]
 
 
@@ -104,8 +105,19 @@ class CompFor(Node):
 
 @dataclass(frozen=True)
 class CompIf(Node):
+    """``if (cond) body`` or ``if (cond) body else otherwise`` in a comprehension."""
+
     cond: Expr
     body: CompFor | CompIf | Expr
+    otherwise: CompFor | CompIf | Expr | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Each(Expr):
+    """``each list`` inside a list literal or comprehension: its items, spliced in."""
+
+    value: Expr
     span: Span | None = _span()
 
 
@@ -246,6 +258,26 @@ class Import(Stmt):
 @dataclass(frozen=True)
 class ExprStmt(Stmt):
     expr: Expr
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class Block(Expr):
+    """A module body: statements whose expression values are unioned (OpenSCAD's
+    implicit union); its names are local to the block."""
+
+    statements: tuple[Stmt, ...]
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class ModuleDef(Stmt):
+    """``module name(params) { statements }``: a function of ``params`` and of the
+    children given at the call (``name(a) child`` or ``name(a, children = [...])``)."""
+
+    name: str
+    params: tuple[FParam, ...]
+    body: Block
     span: Span | None = _span()
 
 

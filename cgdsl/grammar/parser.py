@@ -27,7 +27,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
-from cgdsl.grammar import ast
+from cgdsl.grammar import ast, scad_hints
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
 
@@ -49,6 +49,8 @@ _READABLE = {
 # Tokens that can start an expression: when most of them are expected we say
 # "an expression" instead of listing them all.
 _EXPR_START = {"NAME", "NUMBER", "STRING", "LSQB", "LPAR", "TRUE", "FALSE", "UNDEF", "BANG"}
+# also start an expression, but are not listed on their own beside the others
+_EXPR_START_EXTRA = {"IMPORT", "EACH"}
 
 
 def grammar_text() -> str:
@@ -106,9 +108,12 @@ def _is_operator(name: str) -> bool:
 
 def _expected_text(expected: set[str]) -> str:
     names = set(expected)
+    if "NAME" in names:
+        names.discard("IMPORT")  # `import(...)` is a name-led call like the others
     parts: list[str] = []
     if len(names & _EXPR_START) >= 4:
-        names -= _EXPR_START | {"LAMBDA_PARAMS", "LAMBDA_NAME", "ADD_OP", "LET"}
+        names -= _EXPR_START | _EXPR_START_EXTRA | {"LAMBDA_PARAMS", "LAMBDA_NAME", "ADD_OP",
+                                                    "LET"}
         parts.append("an expression")
     operators = {n for n in names if _is_operator(n)}
     if len(operators) >= 3:
@@ -145,7 +150,7 @@ _CHARACTER_HINTS = {
     "{": "there are no blocks: a script is a list of `name = value;` statements",
     "}": "there are no blocks: a script is a list of `name = value;` statements",
     '"': "close the string with `\"` on the same line (use \\n for a line break)",
-    "$": "names are letters, digits and `_`",
+    "$": "special variables are `$` and a name: `$fn`, `$fa`, `$fs`, `$children`",
     "@": "there is no `@` operator: `*` between matrices and vectors is the product",
 }
 
@@ -155,7 +160,8 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
         what = "unterminated string" if ch == '"' else f"unexpected character `{ch}`"
         span = Span(file, exc.line, exc.column, exc.line, exc.column + 1)
-        return SyntaxError_(what, span, _CHARACTER_HINTS.get(ch))
+        hint = scad_hints.character_hint(text, exc.pos_in_stream, ch)
+        return SyntaxError_(what, span, hint or _CHARACTER_HINTS.get(ch))
     if isinstance(exc, (UnexpectedToken, UnexpectedEOF)):
         tok = exc.token
         expected = set(exc.expected) if exc.expected else set()
@@ -188,12 +194,9 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
                     Span(file, prev[0], prev[1], prev[0], prev[1] + 1),
                     f"the next statement starts with {_describe_token(tok)}",
                 )
-        hint = None
-        statement_start = text[: start].rsplit(";", 1)[-1]
-        keyword = re.match(r"\s*(?:\/\/[^\n]*\n\s*)*(if|for)\s*\(", statement_start)
-        if keyword:
-            hint = (f"there is no `{keyword.group(1)}` statement: use `cond ? a : b` for "
-                    "a choice and `[for (i = list) ...]` for a list")
+        hint = scad_hints.token_hint(text, start, str(tok))
+        if hint is not None:
+            pass
         elif tok.type == "EQUAL" and "SEMICOLON" not in expected:
             hint = "to compare use `==`; names are defined by statements `name = value;`"
         return SyntaxError_(
@@ -205,7 +208,7 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
 # Reserved words: the contextual lexer would otherwise accept them as names where the
 # keyword cannot appear, making `for` a name in one place and a keyword in another.
 RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "true",
-                      "false", "undef"})
+                      "false", "undef", "module", "each", "else"})
 
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
@@ -237,8 +240,7 @@ class _ToAst(Transformer):
         if text in RESERVED:
             hint = None
             if text in ("if", "for"):
-                hint = (f"there is no `{text}` statement: use `cond ? a : b` for a choice "
-                        "and `[for (i = list) ...]` for a list")
+                hint = scad_hints.FOR_HINT if text == "for" else scad_hints.IF_HINT
             raise SyntaxError_(f"`{text}` is a reserved word and cannot be used as a name",
                                self._tok_span(tok), hint)
         return text
@@ -462,7 +464,42 @@ class _ToAst(Transformer):
 
     @v_args(meta=True)
     def comp_if(self, meta: Any, c: list[Any]) -> ast.CompIf:
-        return ast.CompIf(c[0], c[1], self._span(meta))
+        return ast.CompIf(c[0], c[1], span=self._span(meta))
+
+    @v_args(meta=True)
+    def comp_ifelse(self, meta: Any, c: list[Any]) -> ast.CompIf:
+        return ast.CompIf(c[0], c[1], c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def each(self, meta: Any, c: list[Any]) -> ast.Each:
+        return ast.Each(c[0], self._span(meta))
+
+    @v_args(meta=True)
+    def import_call(self, meta: Any, c: list[Any]) -> ast.Call:
+        # `import("part.stl")`: the builtin `import` (the keyword also starts statements)
+        args: tuple[ast.Arg, ...] = c[0] if c and c[0] is not None else ()
+        span = self._span(meta)
+        func_span = None if span is None else Span(
+            span.file, span.line, span.column, span.line, span.column + 6)
+        return ast.Call(ast.Name("import", func_span), args, False, span)
+
+    @v_args(meta=True)
+    def module_def(self, meta: Any, c: list[Any]) -> ast.ModuleDef:
+        params = c[1] if c[1] is not None else ()
+        seen: set[str] = set()
+        for p in params:
+            if p.name in seen:
+                raise SyntaxError_(f"parameter `{p.name}` appears twice", p.span)
+            if p.name == "children":
+                raise SyntaxError_(
+                    "`children` is the name of a module's children, not a parameter", p.span,
+                    "call `children()` in the body; callers pass `children = [...]`")
+            seen.add(p.name)
+        return ast.ModuleDef(self._name(c[0]), tuple(params), c[2], self._span(meta))
+
+    @v_args(meta=True)
+    def module_body(self, meta: Any, c: list[Any]) -> ast.Block:
+        return ast.Block(tuple(c), self._span(meta))
 
 
 _NESTING_LIMIT_MESSAGE = "the script is nested too deeply to parse"

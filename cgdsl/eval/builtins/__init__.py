@@ -22,6 +22,8 @@ _DOMAINS = (
     "intersect",
     "nets",
     "nonuniform",
+    "openscad",
+    "text",
 )
 
 

@@ -420,9 +420,11 @@ def clamp(ctx: Ctx, x: float, lo: float, hi: float) -> float:
 
 @builtin("str")
 def str_(ctx: Ctx, *values: Any) -> str:
-    """Concatenate values as text: str("w=", 60) = "w=60"."""
+    """Concatenate values as text: str("w=", 60) = "w=60"; numbers as OpenSCAD prints
+    them (6 significant digits: str(0.1 + 0.2) = "0.3")."""
     limit = ctx.interp.limits.max_string  # type: ignore[attr-defined]
-    text = "".join(v if isinstance(v, str) else show(v, limit + 1) for v in values)
+    text = "".join(v if isinstance(v, str) else show(v, limit + 1, digits6=True)
+                   for v in values)
     if len(text) > limit:
         raise ctx.error(f"the text would have more than {limit:,} characters")
     return text
@@ -476,9 +478,10 @@ def type_(ctx: Ctx, value: Any) -> str:
 
 @builtin("echo")
 def echo(ctx: Ctx, *values: Any, **named: Any) -> None:
-    """Print values (strings as they are), separated by spaces; named ones as ``n = v``."""
-    parts = [v if isinstance(v, str) else show(v, 10_000) for v in values]
-    parts += [f"{k} = {show(v, 10_000)}" for k, v in named.items()]
+    """Print values (strings as they are), separated by spaces; named ones as ``n = v``;
+    numbers with 6 significant digits as OpenSCAD (0.1 + 0.2 prints 0.3)."""
+    parts = [v if isinstance(v, str) else show(v, 10_000, digits6=True) for v in values]
+    parts += [f"{k} = {show(v, 10_000, digits6=True)}" for k, v in named.items()]
     ctx.interp.record_echo(" ".join(parts), ctx.span)  # type: ignore[attr-defined]
 
 

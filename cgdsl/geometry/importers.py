@@ -1,0 +1,234 @@
+"""OpenSCAD's ``import()``: meshes (STL, OFF, OBJ, 3MF) as solids and drawings (DXF, SVG)
+as 2D profiles.
+
+Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF through trimesh) and must be closed.
+DXF drawings (ezdxf) take LINE, LWPOLYLINE, POLYLINE, CIRCLE, ARC, ELLIPSE and SPLINE
+entities; open pieces are joined end to end into closed contours; circles and arcs get
+OpenSCAD's fragment count (``fn/fa/fs``), other curves are flattened. SVG files
+(svgelements) give every closed subpath, in millimetres at ``dpi`` (96 by default) with
+the y axis pointing up. The contours of a drawing are one profile read even-odd.
+
+Adapter layer: may import ezdxf, svgelements, trimesh; never lark or cgdsl.eval.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import GeometryError, ImportFailed
+from cgdsl.geometry.meshes import to_solid
+from cgdsl.geometry.planar import as_profile
+from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
+from cgdsl.model import Node, Polygon, Solid, frozen_array
+
+__all__ = ["MESH_FORMATS", "DRAWING_FORMATS", "import_file"]
+
+MESH_FORMATS = (".stl", ".off", ".obj", ".3mf")
+DRAWING_FORMATS = (".dxf", ".svg")
+
+
+def import_file(
+    path: Path,
+    layer: str | None = None,
+    fn: float = 0,
+    fa: float = DEFAULT_FA,
+    fs: float = DEFAULT_FS,
+    dpi: float = 96.0,
+) -> Solid | Polygon | tuple[Polygon, ...]:
+    """Read ``path`` by its extension (see the module docstring)."""
+    ext = path.suffix.lower()
+    if ext in (".stl", ".off", ".obj"):
+        from cgdsl.geometry.mesh_io import read_mesh
+
+        mesh = read_mesh(path)
+        try:
+            return to_solid(mesh)
+        except GeometryError as exc:
+            raise ImportFailed(f"{path.name}: {exc.message}") from None
+    if ext == ".3mf":
+        return _read_3mf(path)
+    if ext == ".dxf":
+        return as_profile(_dxf_contours(path, layer, fn, fa, fs))
+    if ext == ".svg":
+        return as_profile(_svg_contours(path, dpi))
+    raise ImportFailed(
+        f"{path.name}: cannot import '{ext}' files (meshes: {', '.join(MESH_FORMATS)}; "
+        f"drawings: {', '.join(DRAWING_FORMATS)})")
+
+
+def _read_3mf(path: Path) -> Solid:
+    import trimesh
+
+    from cgdsl.geometry.meshes import make_solid
+
+    try:
+        scene = trimesh.load(str(path), force="mesh")
+    except Exception as exc:  # trimesh raises many kinds for a broken file
+        raise ImportFailed(f"{path.name}: not a readable 3MF file ({exc})") from None
+    v = np.asarray(scene.vertices, dtype=np.float64)
+    t = np.asarray(scene.faces, dtype=np.int64)
+    if len(t) == 0:
+        raise ImportFailed(f"{path.name}: the 3MF file holds no triangles")
+    solid = make_solid(v, t, Node("mesh", {"file": path.name}))
+    if not solid.closed:
+        raise ImportFailed(f"{path.name}: the mesh is open: only a closed mesh makes a solid")
+    return solid
+
+
+def _polygon(points: np.ndarray) -> Polygon:
+    return Polygon(points=frozen_array(np.asarray(points, dtype=np.float64)), closed=True)
+
+
+def _dedupe(points: np.ndarray, tol: float) -> np.ndarray:
+    keep = [0]
+    for i in range(1, len(points)):
+        if np.linalg.norm(points[i] - points[keep[-1]]) > tol:
+            keep.append(i)
+    out = points[keep]
+    if len(out) > 1 and np.linalg.norm(out[0] - out[-1]) <= tol:
+        out = out[:-1]
+    return out
+
+
+def _arc_points(cx: float, cy: float, r: float, a0: float, a1: float, fn: float, fa: float,
+                fs: float) -> np.ndarray:
+    sweep = (a1 - a0) % 360.0 or 360.0
+    n = max(int(math.ceil(fragments(r, fn, fa, fs) * sweep / 360.0)), 1)
+    t = np.radians(a0 + sweep * np.arange(n + 1) / n)
+    return np.column_stack([cx + r * np.cos(t), cy + r * np.sin(t)])
+
+
+def _dxf_contours(path: Path, layer: str | None, fn: float, fa: float, fs: float
+                  ) -> list[Polygon]:
+    try:
+        import ezdxf
+        from ezdxf import path as dxfpath
+    except ImportError:  # pragma: no cover - ezdxf is a core dependency
+        raise ImportFailed("reading DXF needs ezdxf") from None
+    try:
+        doc = ezdxf.readfile(str(path))
+    except (OSError, ezdxf.DXFError) as exc:
+        raise ImportFailed(f"{path.name}: not a readable DXF file ({exc})") from None
+    closed: list[np.ndarray] = []
+    pieces: list[np.ndarray] = []
+    for e in doc.modelspace():
+        if layer is not None and e.dxf.get("layer", "0") != layer:
+            continue
+        kind = e.dxftype()
+        if kind == "CIRCLE":
+            c = e.dxf.center
+            pts = _arc_points(c.x, c.y, e.dxf.radius, 0.0, 360.0, fn, fa, fs)[:-1]
+            closed.append(pts)
+            continue
+        if kind == "ARC":
+            c = e.dxf.center
+            pieces.append(_arc_points(c.x, c.y, e.dxf.radius, e.dxf.start_angle,
+                                      e.dxf.end_angle, fn, fa, fs))
+            continue
+        if kind not in ("LINE", "LWPOLYLINE", "POLYLINE", "ELLIPSE", "SPLINE"):
+            continue
+        p = dxfpath.make_path(e)
+        pts = np.array([[v.x, v.y] for v in p.flattening(0.01)], dtype=np.float64)
+        if len(pts) < 2:
+            continue
+        is_closed = bool(getattr(e, "closed", False)) or (
+            kind in ("LWPOLYLINE", "POLYLINE") and e.is_closed)
+        if is_closed or (len(pts) > 2 and np.allclose(pts[0], pts[-1])):
+            closed.append(pts)
+        else:
+            pieces.append(pts)
+    allpts = [q for q in closed + pieces if len(q)]
+    if not allpts:
+        raise ImportFailed(f"{path.name}: no outlines found"
+                           + (f" on layer {layer!r}" if layer is not None else ""))
+    size = float(np.ptp(np.concatenate(allpts), axis=0).max()) or 1.0
+    tol = 1e-9 * size
+    closed += _join_pieces(pieces, tol, path)
+    out = []
+    for q in closed:
+        q = _dedupe(q, tol)
+        if len(q) >= 3:
+            out.append(_polygon(q))
+    if not out:
+        raise ImportFailed(f"{path.name}: no closed outlines found")
+    return out
+
+
+def _join_pieces(pieces: list[np.ndarray], tol: float, path: Path) -> list[np.ndarray]:
+    """Chain open polylines end to end into closed loops."""
+    loops = []
+    todo = list(pieces)
+    while todo:
+        chain = todo.pop(0)
+        grown = True
+        while grown and not np.linalg.norm(chain[0] - chain[-1]) <= tol:
+            grown = False
+            for k, q in enumerate(todo):
+                if np.linalg.norm(chain[-1] - q[0]) <= tol:
+                    chain = np.concatenate([chain, q[1:]])
+                elif np.linalg.norm(chain[-1] - q[-1]) <= tol:
+                    chain = np.concatenate([chain, q[::-1][1:]])
+                else:
+                    continue
+                todo.pop(k)
+                grown = True
+                break
+        if np.linalg.norm(chain[0] - chain[-1]) > tol:
+            x, y = chain[-1]
+            raise ImportFailed(f"{path.name}: an outline is not closed (it ends at "
+                               f"[{x:.6g}, {y:.6g}])")
+        loops.append(chain[:-1])
+    return loops
+
+
+def _svg_contours(path: Path, dpi: float) -> list[Polygon]:
+    try:
+        import svgelements as se
+    except ImportError:  # pragma: no cover - installed with the SVG exporter's stack
+        raise ImportFailed("reading SVG needs svgelements") from None
+    try:
+        svg = se.SVG.parse(str(path), ppi=dpi)
+    except Exception as exc:  # svgelements raises many kinds for a broken file
+        raise ImportFailed(f"{path.name}: not a readable SVG file ({exc})") from None
+    mm = 25.4 / dpi
+    out: list[Polygon] = []
+    for element in svg.elements():
+        if not isinstance(element, se.Shape):
+            continue
+        shape = se.Path(element)
+        shape.reify()
+        for sub in shape.as_subpaths():
+            pts = _svg_points(se.Path(sub))
+            if len(pts) < 3:
+                continue
+            pts = np.asarray(pts, dtype=np.float64) * mm
+            pts[:, 1] = -pts[:, 1]
+            size = float(np.ptp(pts, axis=0).max()) or 1.0
+            q = _dedupe(pts, 1e-9 * size)
+            if len(q) >= 3:
+                out.append(_polygon(q))
+    if not out:
+        raise ImportFailed(f"{path.name}: no closed outlines found")
+    return out
+
+
+def _svg_points(sub: Any) -> list[tuple[float, float]]:
+    import svgelements as se
+
+    pts: list[tuple[float, float]] = []
+    for seg in sub:
+        if isinstance(seg, se.Move):
+            pts.append((seg.end.x, seg.end.y))
+        elif isinstance(seg, (se.Line, se.Close)):
+            if seg.end is not None:
+                pts.append((seg.end.x, seg.end.y))
+        elif seg.end is not None:
+            n = 16
+            for k in range(1, n + 1):
+                p = seg.point(k / n)
+                pts.append((p.x, p.y))
+    return pts
