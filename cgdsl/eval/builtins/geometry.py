@@ -54,11 +54,26 @@ def _geometry_arg(ctx: Ctx, obj: Any, name: str = "obj") -> Any:
 
 
 @builtin("polygon")
-def polygon(ctx: Ctx, points: Any, closed: bool = True) -> Polygon:
-    """A 2D or 3D control polygon from a list of points; ``closed=false`` for an open one."""
+def polygon(
+    ctx: Ctx, points: Any, paths: list | None = None, convexity: float = 1, closed: bool = True
+) -> Any:
+    """A 2D or 3D control polygon from a list of points; ``closed=false`` for an open one.
+    ``paths`` (OpenSCAD): lists of point indices, one per contour; several make one
+    profile read even-odd (holes)."""
     pts = ctx.points(points, "points")
     if len(pts) < 2:
         raise ctx.error(f"a polygon needs at least 2 points, got {len(pts)}", arg="points")
+    if paths is not None:
+        from cgdsl.geometry.planar import polygon_paths
+
+        if pts.shape[1] != 2 or not closed:
+            raise ctx.error("`paths` makes closed 2D contours: the points must be 2D",
+                            arg="paths")
+        for k, path in enumerate(paths):
+            if not isinstance(path, tuple) or not all(
+                    is_number(i) and float(i).is_integer() for i in path):
+                raise ctx.error(f"path {k} must be a list of point indices", arg="paths")
+        return polygon_paths(pts, paths)
     return Polygon(points=frozen_array(pts), closed=bool(closed))
 
 
@@ -461,10 +476,25 @@ def intersection(ctx: Ctx, a: Any, *more: Any) -> Solid:
     return _boolean(ctx, "intersection", a, more)
 
 
+def _is_2d_points(x: tuple) -> bool:
+    return bool(x) and all(isinstance(p, tuple) and len(p) == 2 and all(is_number(c) for c in p)
+                           for p in x)
+
+
 @builtin("hull")
 def hull(ctx: Ctx, a: Any, *more: Any) -> Solid:
     """Convex hull of solids and/or lists of 3D points (``hull(sphere(1), translate([5, 0,
-    0]) sphere(1))`` is a capsule); faceted in STEP."""
+    0]) sphere(1))`` is a capsule); faceted in STEP. Of 2D profiles and/or lists of 2D
+    points: their 2D convex hull (a polygon)."""
+    from cgdsl.geometry import planar
+
+    operands = [x for x in (a, *more) if x != ()]
+    if operands and all(
+        planar.is_profile(x) or (isinstance(x, tuple) and _is_2d_points(x)) for x in operands
+    ):
+        # 2D: convex hull of profiles and/or lists of 2D points
+        return planar.hull2d([x if planar.is_profile(x) else ctx.points(x, "points", dims=2)
+                              for x in operands])
     items: list[Any] = []
     for k, x in enumerate((a, *more)):
         if isinstance(x, (Solid, Surface, ControlMesh)):
