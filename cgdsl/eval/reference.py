@@ -24,6 +24,9 @@ _AREA_TITLES = {
     "curves": "Curves (corner cutting)",
     "surfaces": "Surfaces (cages, subdivision)",
     "intersect": "Intersection",
+    "openscad": "OpenSCAD vocabulary (2D shapes, import, projection, minkowski, ...; "
+                "see docs/openscad.md)",
+    "text": "Text",
 }
 
 
