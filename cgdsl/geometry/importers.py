@@ -1,14 +1,14 @@
 """OpenSCAD's ``import()``: meshes (STL, OFF, OBJ, 3MF) as solids and drawings (DXF, SVG)
 as 2D profiles.
 
-Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF through trimesh) and must be closed.
+Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF through lib3mf) and must be closed.
 DXF drawings (ezdxf) take LINE, LWPOLYLINE, POLYLINE, CIRCLE, ARC, ELLIPSE and SPLINE
 entities; open pieces are joined end to end into closed contours; circles and arcs get
 OpenSCAD's fragment count (``fn/fa/fs``), other curves are flattened. SVG files
 (svgelements) give every closed subpath, in millimetres at ``dpi`` (96 by default) with
 the y axis pointing up. The contours of a drawing are one profile read even-odd.
 
-Adapter layer: may import ezdxf, svgelements, trimesh; never lark or cgdsl.eval.
+Adapter layer: may import ezdxf, svgelements, lib3mf; never lark or cgdsl.eval.
 """
 
 from __future__ import annotations
@@ -61,19 +61,31 @@ def import_file(
 
 
 def _read_3mf(path: Path) -> Solid:
-    import trimesh
+    """The mesh objects of a 3MF file (lib3mf), joined into one solid (build-item
+    transforms are not applied)."""
+    import lib3mf
 
     from cgdsl.geometry.meshes import make_solid
 
+    model = lib3mf.get_wrapper().CreateModel()
     try:
-        scene = trimesh.load(str(path), force="mesh")
-    except Exception as exc:  # trimesh raises many kinds for a broken file
+        model.QueryReader("3mf").ReadFromFile(str(path))
+    except Exception as exc:  # lib3mf raises its own exception type for broken files
         raise ImportFailed(f"{path.name}: not a readable 3MF file ({exc})") from None
-    v = np.asarray(scene.vertices, dtype=np.float64)
-    t = np.asarray(scene.faces, dtype=np.int64)
-    if len(t) == 0:
+    verts, tris, offset = [], [], 0
+    objects = model.GetMeshObjects()
+    while objects.MoveNext():
+        mesh = objects.GetCurrentMeshObject()
+        v = np.array([p.Coordinates[0:3] for p in mesh.GetVertices()], dtype=np.float64)
+        t = np.array([tri.Indices[0:3] for tri in mesh.GetTriangleIndices()], dtype=np.int64)
+        if len(t):
+            verts.append(v.reshape(-1, 3))
+            tris.append(t.reshape(-1, 3) + offset)
+            offset += len(v)
+    if not tris:
         raise ImportFailed(f"{path.name}: the 3MF file holds no triangles")
-    solid = make_solid(v, t, Node("mesh", {"file": path.name}))
+    solid = make_solid(np.concatenate(verts), np.concatenate(tris),
+                       Node("mesh", {"file": path.name}))
     if not solid.closed:
         raise ImportFailed(f"{path.name}: the mesh is open: only a closed mesh makes a solid")
     return solid

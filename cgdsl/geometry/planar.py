@@ -274,14 +274,16 @@ def surface(path: Path, center: bool = False, invert: bool = False) -> Solid:
 
     A DAT file holds rows of heights; value (row i, column j) is the point
     (x = j, y = i). A PNG image gives heights of 0..100 (luminance in percent, row 0 at
-    the top: y = rows - 1 - i); ``invert`` uses 100 minus it (images only, as OpenSCAD).
-    Each grid cell is four triangles around its centre (the mean of its corners); the
-    solid's floor is at one unit below the lowest height. ``center`` centres it in x, y.
+    the top: y = rows - 1 - i); ``invert`` (images only, as OpenSCAD 2021) uses
+    100/255 minus it (measured on OpenSCAD's output). Each grid cell is four triangles
+    around its centre (the mean of its corners); the floor is at z = 0, or one unit below
+    the lowest height when that is below 1 (OpenSCAD's min(0, min - 1)). ``center``
+    centres it in x, y.
     """
     h, image = _read_heightmap(path)
     if image:
         if invert:
-            h = 100.0 - h
+            h = 100.0 / 255.0 - h
         h = h[::-1]
     rows, cols = h.shape
     if rows < 2 or cols < 2:
@@ -291,7 +293,7 @@ def surface(path: Path, center: bool = False, invert: bool = False) -> Solid:
         raise BudgetError(f"surface: {rows} x {cols} heights exceed the limit of "
                           f"{MAX_HEIGHTMAP_CELLS:,} cells")
     check_triangle_budget(4 * (rows - 1) * (cols - 1) + 4 * (rows + cols), "surface")
-    floor = float(h.min()) - 1.0
+    floor = min(0.0, float(h.min()) - 1.0)
     jj, ii = np.meshgrid(np.arange(cols), np.arange(rows))
     top = np.column_stack([jj.ravel(), ii.ravel(), h.ravel()]).astype(np.float64)
     centres_h = (h[:-1, :-1] + h[1:, :-1] + h[:-1, 1:] + h[1:, 1:]) / 4.0

@@ -136,8 +136,8 @@ def resize(ctx: Ctx, newsize: list, obj: Any, auto: bool | list = False,
 def surface(ctx: Ctx, file: str, center: bool = False, invert: bool = False,
             convexity: float = 1) -> Solid:
     """A solid from a height map: a DAT file (rows of heights; x = column, y = row) or a
-    PNG image (heights 0..100 from the luminance, `invert` for 100 minus it); four
-    triangles per cell around its mean; floor one unit below the lowest height."""
+    PNG image (heights 0..100 from the luminance, `invert` negates them); four triangles
+    per cell around its mean; floor at z = min(0, lowest height - 1), as OpenSCAD."""
     return planar.surface(ctx.resolve(file), center=center, invert=invert)
 
 

@@ -1,0 +1,302 @@
+"""OpenSCAD's vocabulary (cgdsl/eval/builtins/openscad.py) against independent facts:
+analytic areas and volumes, and OpenSCAD 2021.01's own STL export of the same construct
+(volume within 1e-3 relative, bounding box within 1e-3 absolute, with matched $fn)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cgdsl.errors import CgdslError
+from cgdsl.model import Polygon, Solid
+from tests.openscad_ref import (
+    cg_names,
+    openscad_echo,
+    openscad_stl,
+    requires_openscad,
+    solid_bounds,
+)
+
+
+def _volume(solid: Solid) -> float:
+    from tests.openscad_ref import mesh_volume
+
+    return mesh_volume(np.asarray(solid.vertices)[np.asarray(solid.triangles)])
+
+
+def _area(poly: Polygon) -> float:
+    x, y = np.asarray(poly.points).T
+    return float(abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))) / 2)
+
+
+def _regular_area(n: int, r: float) -> float:
+    return n / 2 * r * r * math.sin(2 * math.pi / n)
+
+
+# (case id, .cg expression of `part`, the same in OpenSCAD, analytic volume or None)
+CASES = [
+    ("circle", "linear_extrude(3) circle(5, $fn = 30)",
+     "linear_extrude(3) circle(5, $fn = 30);", 3 * _regular_area(30, 5)),
+    ("circle_d_default_fn", "linear_extrude(2) circle(d = 14)",
+     "linear_extrude(2) circle(d = 14);", 2 * _regular_area(22, 7)),
+    ("square_center", "linear_extrude(2) square([3, 4], center = true)",
+     "linear_extrude(2) square([3, 4], center = true);", 24.0),
+    ("polygon_paths_hole",
+     "linear_extrude(1.5) polygon([[0,0],[10,0],[10,10],[0,10],[2,2],[8,2],[8,8],[2,8]], "
+     "paths = [[0,1,2,3],[4,5,6,7]])",
+     "linear_extrude(1.5) polygon([[0,0],[10,0],[10,10],[0,10],[2,2],[8,2],[8,8],[2,8]], "
+     "paths = [[0,1,2,3],[4,5,6,7]]);", 1.5 * 64),
+    ("hull_2d", "linear_extrude(2) hull(translate([10, 0]) circle(2, $fn = 16), "
+     "circle(3, $fn = 16))",
+     "linear_extrude(2) hull() { translate([10, 0]) circle(2, $fn = 16); "
+     "circle(3, $fn = 16); }", None),
+    ("hull_3d", "hull(translate([10, 0, 0]) cylinder(r = 2, h = 3, $fn = 16), cube(2))",
+     "hull() { translate([10, 0, 0]) cylinder(r = 2, h = 3, $fn = 16); cube(2); }", None),
+    ("projection", "linear_extrude(1) projection() rotate([30, 20, 0]) cube(10, center = true)",
+     "linear_extrude(1) projection() rotate([30, 20, 0]) cube(10, center = true);", None),
+    ("projection_cut",
+     "linear_extrude(1) projection(cut = true) translate([0, 0, -2]) "
+     "cylinder(r = 4, h = 5, $fn = 24)",
+     "linear_extrude(1) projection(cut = true) translate([0, 0, -2]) "
+     "cylinder(r = 4, h = 5, $fn = 24);", _regular_area(24, 4)),
+    ("minkowski_3d", "minkowski(cube([10, 10, 5]), cylinder(r = 2, h = 1, $fn = 24))",
+     "minkowski() { cube([10, 10, 5]); cylinder(r = 2, h = 1, $fn = 24); }",
+     # (square (+) 24-gon) x height 6: the square, its sides pushed out by the 24-gon's
+     # support along the axes (2: vertices at 0 and 90 degrees), the 24-gon
+     6 * (100 + 4 * 10 * 2 + _regular_area(24, 2))),
+    ("minkowski_2d", "linear_extrude(1) minkowski(square(10), circle(1, $fn = 8))",
+     "linear_extrude(1) minkowski() { square(10); circle(1, $fn = 8); }",
+     100 + 4 * 10 * 1 + _regular_area(8, 1)),
+    ("minkowski_2d_nonconvex",
+     "linear_extrude(1) minkowski(polygon([[0,0],[6,0],[6,6],[4,6],[4,2],[0,2]]), "
+     "circle(0.5, $fn = 12))",
+     "linear_extrude(1) minkowski() { polygon([[0,0],[6,0],[6,6],[4,6],[4,2],[0,2]]); "
+     "circle(0.5, $fn = 12); }", None),
+    ("resize_auto", "resize([10, 0, 0], auto = true) cube([2, 4, 8])",
+     "resize([10, 0, 0], auto = true) cube([2, 4, 8]);", 10 * 20 * 40),
+    ("resize_partial", "resize([0, 10, 6], auto = [true, false, false]) cube([2, 4, 8])",
+     "resize([0, 10, 6], auto = [true, false, false]) cube([2, 4, 8]);", 5 * 10 * 6),
+    ("resize_2d", "linear_extrude(1) resize([20, 5]) circle(3, $fn = 12)",
+     "linear_extrude(1) resize([20, 5]) circle(3, $fn = 12);", None),
+    ("offset_round", "linear_extrude(1) offset(r = 2, $fn = 32) square(10)",
+     "linear_extrude(1) offset(r = 2, $fn = 32) square(10);", None),
+    ("offset_chamfer", "linear_extrude(1) offset(delta = 1, chamfer = true) square(10)",
+     # the mitred 12 x 12 square less four corner triangles: (sqrt(2) - 1)^2 each
+     "linear_extrude(1) offset(delta = 1, chamfer = true) square(10);",
+     144 - 4 * (math.sqrt(2) - 1) ** 2),
+    ("render", "render(convexity = 2) cube([1, 2, 3])",
+     "render(convexity = 2) cube([1, 2, 3]);", 6.0),
+    ("rotate_extrude_fn", "rotate_extrude($fn = 40) translate([6, 0]) circle(2, $fn = 20)",
+     "rotate_extrude($fn = 40) translate([6, 0]) circle(2, $fn = 20);", None),
+]
+
+
+@requires_openscad
+@pytest.mark.parametrize("cg, scad, exact", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_construct_matches_openscad(tmp_path, cg: str, scad: str, exact: float | None) -> None:
+    part = cg_names(f"part = {cg};\n", tmp_path)["part"]
+    assert isinstance(part, Solid) and part.closed
+    ref_volume, ref_bounds = openscad_stl(scad, tmp_path)
+    from tests.openscad_ref import mesh_volume
+
+    volume = mesh_volume(np.asarray(part.vertices)[np.asarray(part.triangles)])
+    assert volume == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+    if exact is not None:
+        assert volume == pytest.approx(exact, rel=1e-9)
+
+
+def test_minkowski_2d_square_octagon_area(tmp_path) -> None:
+    # square 10 (+) regular octagon of circumradius 1 (vertex on +x): the square, its four
+    # sides pushed out by the octagon's half-widths (cos 22.5 deg both ways), the octagon
+    part = cg_names("p = minkowski(square(10), circle(1, $fn = 8));\n", tmp_path)["p"]
+    assert isinstance(part, Polygon)
+    support = 1.0  # vertices on +x and +y: the octagon's support along the axes is 1
+    assert _area(part) == pytest.approx(100 + 4 * 10 * support + _regular_area(8, 1), rel=1e-12)
+
+
+def test_circle_vertices_are_openscads() -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    names = evaluate_source("c = circle(2, $fn = 6);\nd = square(2);\n").names
+    angles = np.arange(6) * math.pi / 3
+    np.testing.assert_allclose(names["c"].points, 2 * np.column_stack(
+        [np.cos(angles), np.sin(angles)]), atol=1e-15)
+    np.testing.assert_array_equal(names["d"].points, [[0, 0], [2, 0], [2, 2], [0, 2]])
+
+
+def _write_dat(path, rows) -> None:
+    path.write_text("\n".join(" ".join(str(v) for v in r) for r in rows) + "\n")
+
+
+@requires_openscad
+@pytest.mark.parametrize("args", ["", ", center = true"])
+def test_surface_dat_matches_openscad(tmp_path, args: str) -> None:
+    _write_dat(tmp_path / "h.dat", [[1, 2, 3, 2], [4, 5, 6, 1], [2, 2, 8, 3]])
+    _write_dat(tmp_path / "g.dat", [[5, 6, 7], [7, 9, 6]])  # floor at 0, not min - 1
+    part = cg_names('part = surface("g.dat");\n', tmp_path, "g")["part"]
+    ref_volume, _ = openscad_stl('surface(file = "g.dat");', tmp_path, "g")
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-9)
+    part = cg_names(f'part = surface("h.dat"{args});\n', tmp_path)["part"]
+    ref_volume, ref_bounds = openscad_stl(f'surface(file = "h.dat"{args});', tmp_path)
+    assert part.closed
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-9)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-9)
+
+
+def test_surface_dat_volume_is_the_cell_means(tmp_path) -> None:
+    # each cell: four triangles around its mean, so the prism volume is the mean of the
+    # four corners (above the floor at min - 1)
+    h = np.array([[1, 2, 3], [-4, 5, 9]], dtype=float)
+    _write_dat(tmp_path / "h.dat", h.tolist())
+    part = cg_names('part = surface("h.dat");\n', tmp_path)["part"]
+    floor = h.min() - 1
+    cells = (h[:-1, :-1] + h[1:, :-1] + h[:-1, 1:] + h[1:, 1:]) / 4 - floor
+    assert _volume(part) == pytest.approx(cells.sum(), rel=1e-12)
+
+
+@requires_openscad
+@pytest.mark.parametrize("invert", ["false", "true"])
+def test_surface_png_matches_openscad(tmp_path, invert: str) -> None:
+    from PIL import Image
+
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, size=(5, 7, 3), dtype=np.uint8)
+    Image.fromarray(img, "RGB").save(tmp_path / "h.png")
+    part = cg_names(f'part = surface("h.png", invert = {invert});\n', tmp_path)["part"]
+    ref_volume, ref_bounds = openscad_stl(
+        f'surface(file = "h.png", invert = {invert});', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-4)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+
+
+@requires_openscad
+def test_import_meshes_and_dxf_match_openscad(tmp_path) -> None:
+    import ezdxf
+
+    # a mesh written by OpenSCAD itself, read back by cgdsl's import()
+    openscad_stl("difference() { cube(10); translate([5, 5, -1]) cylinder(r = 3, h = 12, "
+                 "$fn = 12); }", tmp_path, "holed")
+    for ext in ("off",):
+        scad = tmp_path / "holed.scad"
+        import subprocess
+
+        from tests.openscad_ref import OPENSCAD
+        subprocess.run([OPENSCAD, "-o", str(tmp_path / f"holed.{ext}"), str(scad)],
+                       check=True, capture_output=True, timeout=300)
+    holed = 1000 - 10 * _regular_area(12, 3)
+    names = cg_names('a = import("holed.stl");\nb = import("holed.off");\n', tmp_path)
+    for key in ("a", "b"):
+        assert names[key].closed
+        assert _volume(names[key]) == pytest.approx(holed, rel=1e-6)
+    # a DXF drawn with ezdxf: a closed polyline with a circle hole, and a triangle of LINEs
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (20, 0), (20, 10), (0, 10)], close=True)
+    msp.add_circle((5, 5), 3)
+    for a, b in (((30, 0), (40, 0)), ((40, 0), (30, 10)), ((30, 10), (30, 0))):
+        msp.add_line(a, b)
+    doc.saveas(tmp_path / "plate.dxf")
+    part = cg_names('part = linear_extrude(2) import("plate.dxf");\n', tmp_path)["part"]
+    ref_volume, ref_bounds = openscad_stl('linear_extrude(2) import("plate.dxf");', tmp_path)
+    n = 10  # OpenSCAD's fragments for r = 3: ceil(max(min(360/12, 2 pi 3 / 2), 5)) = 10
+    assert _volume(part) == pytest.approx(2 * (200 - _regular_area(n, 3) + 50), rel=1e-9)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-6)
+
+
+def _write_box_3mf(path, x: float, y: float, z: float) -> None:
+    """A box written with lib3mf itself (not cgdsl's writer)."""
+    import lib3mf
+
+    wrapper = lib3mf.get_wrapper()
+    model = wrapper.CreateModel()
+    mesh = model.AddMeshObject()
+    for cx, cy, cz in [(0, 0, 0), (x, 0, 0), (x, y, 0), (0, y, 0),
+                       (0, 0, z), (x, 0, z), (x, y, z), (0, y, z)]:
+        p = lib3mf.Position()
+        p.Coordinates[0], p.Coordinates[1], p.Coordinates[2] = cx, cy, cz
+        mesh.AddVertex(p)
+    for a, b, c in [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7), (0, 1, 5), (0, 5, 4),
+                    (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 0, 4), (3, 4, 7)]:
+        t = lib3mf.Triangle()
+        t.Indices[0], t.Indices[1], t.Indices[2] = a, b, c
+        mesh.AddTriangle(t)
+    model.AddBuildItem(mesh, wrapper.GetIdentityTransform())
+    model.QueryWriter("3mf").WriteToFile(str(path))
+
+
+def test_import_svg_and_3mf(tmp_path) -> None:
+    (tmp_path / "r.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100">'
+        '<rect x="10" y="20" width="30" height="40"/></svg>')
+    _write_box_3mf(tmp_path / "b.3mf", 2, 3, 4)
+    names = cg_names('s = import("r.svg");\nb = import("b.3mf");\n', tmp_path)
+    mm = 25.4 / 96
+    assert _area(names["s"]) == pytest.approx(30 * 40 * mm * mm, rel=1e-9)
+    pts = np.asarray(names["s"].points)
+    assert pts[:, 1].max() == pytest.approx(-20 * mm)  # y points up: SVG y = 20 is -20 px
+    assert _volume(names["b"]) == pytest.approx(24.0, rel=1e-9)
+
+
+def test_import_errors_name_the_file(tmp_path) -> None:
+    (tmp_path / "x.txt").write_text("hello")
+    (tmp_path / "open.dxf").write_text("")
+    with pytest.raises(CgdslError, match="cannot import '.txt'"):
+        cg_names('a = import("x.txt");\n', tmp_path)
+    with pytest.raises(CgdslError, match="no such file"):
+        cg_names('a = import("missing.stl");\n', tmp_path)
+
+
+# Functions: the same expression echoed by OpenSCAD and by cgdsl, through str() so that
+# both print plain text (OpenSCAD quotes strings in echo)
+EXPRESSIONS = [
+    "0.1 + 0.2", "1 / 3", "1e10", "123456789", "1e-7", "0.00001", "-2.5", "1e6", "12345.6789",
+    "0.000123456789", "[1, 2.5, 1/3]", "PI",
+    "lookup(1.5, [[0, 0], [1, 10], [2, 30]])", "lookup(-1, [[0, 0], [1, 10]])",
+    "lookup(5, [[0, 0], [1, 10]])", "lookup(0.25, [[0, 1], [1, 3], [2, 0]])",
+    "rands(0, 1, 3, 42)", "rands(5, 10, 2, 7)", "rands(-1, 1, 4, 123456)",
+    'search("a", "abcabc")', 'search("a", "abcabc", 0)',
+    'search([1, 2], [[1, "x"], [2, "y"], [1, "z"]])', 'search(2, [[1, "x"], [2, "y"]], 0)',
+    'search("abc", "cba")', 'search(["b", "q"], [["a", 1], ["b", 2], ["b", 3]], 0)',
+    'search("b", [["a", 1], ["b", 2], ["b", 3]], 0, 0)',
+    "chr(65)", "chr([72, 105])", 'ord("A")', "version()", "version_num()",
+    "[for (i = [0 : 4]) if (i % 2 == 0) i else -i]", "[each [1, 2], 3]",
+    "[for (i = [0 : 2]) each [i, i]]", "[for (i = [0 : 3]) if (i > 0) if (i < 3) i else 10 * i]",
+]
+
+
+@requires_openscad
+def test_functions_print_as_openscad(tmp_path) -> None:
+    scad = "".join(f"echo(str({e}));\n" for e in EXPRESSIONS)
+    expected = [line[1:-1] for line in openscad_echo(scad, tmp_path)]  # strip the quotes
+    from cgdsl.eval.evaluator import evaluate_source
+
+    result = evaluate_source("".join(f"echo(str({e}));\n" for e in EXPRESSIONS))
+    got = [e.text for e in result.echoes]
+    assert list(zip(EXPRESSIONS, got)) == list(zip(EXPRESSIONS, expected))
+
+
+def test_rands_without_seed_is_deterministic_per_run() -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    src = "a = rands(0, 1, 2);\nb = rands(0, 1, 2);\n"
+    one, two = evaluate_source(src).names, evaluate_source(src).names
+    assert one["a"] == two["a"] and one["b"] == two["b"] and one["a"] != one["b"]
+    assert all(0 <= x < 1 for x in one["a"] + one["b"])
+
+
+@pytest.mark.parametrize("src, message", [
+    ("x = chr(-1);", "not a Unicode code point"),
+    ('x = ord("ab");', "one character"),
+    ("x = lookup(1, []);", "table is empty"),
+    ("x = children();", "only available inside a module"),
+    ("x = projection(square(2));", "must be a solid"),
+])
+def test_function_errors(src: str, message: str) -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    with pytest.raises(CgdslError, match=message):
+        evaluate_source(src + "\n")
