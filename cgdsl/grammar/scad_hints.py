@@ -55,6 +55,9 @@ def token_hint(text: str, pos: int, token: str) -> str | None:
         return FOR_HINT if keyword.group(1) == "for" else IF_HINT
     if token == "{":
         return BLOCK_HINT
+    if re.search(r"(?:=|\breturn)\s*each\b", before):
+        return ("`each` splices a list into a list: it is only allowed in `[...]` "
+                "(`[each a, b]`, `[for (x = xs) each f(x)]`)")
     if token in _MODIFIERS and _STATEMENT_START.match(before):
         return _MODIFIERS[token]
     return None
