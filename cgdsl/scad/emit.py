@@ -50,8 +50,9 @@ _BINARY = {"||": OR, "&&": AND, "==": CMP, "!=": CMP, "<": CMP, "<=": CMP, ">": 
 _CG_RESERVED = {"param", "import", "as", "for", "if", "let", "function", "true", "false",
                 "undef", "else", "each"}
 #: names the translation itself uses
-_GENERATED = {"children", "fn", "fa", "fs", "t", "model"}
-_SPECIAL = {"$fn": ("fn", "0"), "$fa": ("fa", "12"), "$fs": ("fs", "2")}
+_GENERATED = {"children", "model", "fn_arg", "fa_arg", "fs_arg"}
+#: special variables a module may declare as parameters, and the .cg parameter used
+_SPECIAL = {"$fn": ("fn_arg", "0"), "$fa": ("fa_arg", "12"), "$fs": ("fs_arg", "2")}
 _VIEWPORT = {"$vpr", "$vpt", "$vpd", "$vpf"}
 
 #: OpenSCAD functions whose cgdsl builtin has the same name and meaning
@@ -387,24 +388,15 @@ class Emitter:
                 st.modifiers]
         self.collect(stmts, None)
         self.plan()
-        special = {k: T(v[0]) for k, v in _SPECIAL.items() if k in self.uses_special}
-        ctx = Ctx(None, special, top=True)
+        ctx = Ctx(None, {}, top=True)
         lines: list[str] = []
         assigned = self._assignments(stmts)
         for name, (_first, value) in assigned.items():
-            target = _SPECIAL[name][0] if name in _SPECIAL else self.var(name)
+            target = name if name.startswith("$") else self.var(name)
             if name in _VIEWPORT:
                 lines.append(f"// {name} (the viewer's camera) has no meaning here: dropped")
                 continue
-            if name == "$t":
-                target = "t"
             lines.append(f"{target} = {render(self.expr(value, ctx), len(target) + 3)};")
-        for name in sorted(self.uses_special):
-            if name not in assigned:
-                lines.insert(0, f"{_SPECIAL[name][0]} = {_SPECIAL[name][1]};  "
-                             f"// OpenSCAD's {name}")
-        if self.uses_t and "$t" not in assigned:
-            lines.insert(0, "t = 0;  // OpenSCAD's $t (animation time)")
         defs_text = [self.definition(d) for d in self.defs]
         parts: list[Part] = []
         body: list[str] = []
@@ -470,12 +462,14 @@ class Emitter:
     # ------------------------------------------------------------------ definitions
     def definition(self, d: DefInfo) -> str:
         node = d.node
-        ctx = Ctx(d, {k: T(v[0]) for k, v in _SPECIAL.items() if k in self.uses_special})
+        ctx = Ctx(d, {})
         params = []
         for p in node.params:
             if p.name in _SPECIAL and d.kind == "module" and p.default is not None:
                 d.special_defaults[p.name] = p.default
                 continue
+            if p.name.startswith("$") and d.kind == "module" and p.default is None:
+                continue  # `module m($fn)`: the caller's $fn holds anyway
             if p.name.startswith("$"):
                 raise self.refuse(f"the special parameter `{p.name}` of `{d.name}`", p.span)
             text = self.var(p.name)
@@ -489,13 +483,15 @@ class Emitter:
             return head + "\n    " + render(body, 4) + ";"
         if d.children:
             params.append("children = []")
-        if d.kind == "module" and self.uses_special:
-            params.extend(f"{_SPECIAL[k][0]} = " + (
-                self.expr(d.special_defaults[k], ctx).flat() if k in d.special_defaults
-                else _SPECIAL[k][1]) for k in sorted(self.uses_special))
+        params.extend(f"{_SPECIAL[k][0]} = undef" for k in sorted(d.special_defaults))
         group = self.group(node.body, ctx)
         d.dim = self.dim_of(group[1]) if group[1] else 3
         body = self.combine(*group)
+        if body is not None and d.special_defaults:
+            # `module m(..., $fn = 100)`: 100 unless the call says `$fn = ...`
+            body = LetD([(k, T(f"is_undef({_SPECIAL[k][0]}) ? "
+                              f"{_paren(self.expr(v, ctx), COND)} : {_SPECIAL[k][0]}", COND))
+                         for k, v in sorted(d.special_defaults.items())], body)
         if body is None:
             raise self.refuse(f"the module `{d.name}`, which makes no geometry", node.span,
                               "a cgdsl function must return a value")
@@ -507,17 +503,11 @@ class Emitter:
                                                                    list[Part]]:
         """A scope's bindings and parts."""
         bindings: list[tuple[str, D]] = []
-        special = dict(ctx.special)
-        inner = Ctx(ctx.owner, special)
+        inner = ctx
         for name, (_first, value) in self._assignments(stmts).items():
             if name in _VIEWPORT:
                 continue
-            if name in _SPECIAL:
-                target = _SPECIAL[name][0]
-            elif name == "$t":
-                raise self.refuse("an assignment to `$t` inside a block", _first.span)
-            else:
-                target = self.var(name)
+            target = name if name.startswith("$") else self.var(name)
             bindings.append((target, self.expr(value, inner)))
         parts: list[Part] = []
         for st in stmts:
@@ -544,10 +534,27 @@ class Emitter:
         if len(parts) == 1:
             body = parts[0].doc
         elif any(p.guard for p in parts):
-            x = self.temp("p")
-            items = ListD([p.doc for p in parts])
-            body = CallD("union", [(None, CompD([f"for ({x} = {items.flat()})",
-                                                  f"if (!is_undef({x}))"], T(x)))])
+            # parts that may be empty (`if` without `else`) are added one by one
+            plain = [p for p in parts if p.guard is None]
+            steps: list[tuple[str, D]] = []
+            acc: str | None = None
+            if plain:
+                acc = self.temp("u")
+                steps.append((acc, plain[0].doc if len(plain) == 1 else
+                              CallD("union", [(None, p.doc) for p in plain])))
+            for p in parts:
+                if p.guard is None:
+                    continue
+                cond, inner = p.guard
+                nxt = self.temp("u")
+                added = CallD("union", [(None, T(acc)), (None, inner.doc)]) if acc else inner.doc
+                if acc is not None and not plain:
+                    added = T(f"is_undef({acc}) ? {_paren(inner.doc, COND)} : "
+                              f"{_paren(added, COND)}", COND)
+                steps.append((nxt, T(f"{_paren(cond, OR)} ? {_paren(added, COND)} : "
+                                     f"{acc or 'undef'}", COND)))
+                acc = nxt
+            body = LetD(steps, T(acc or "undef"))
         else:
             body = CallD("union", [(None, p.doc) for p in parts])
         if bindings:
@@ -604,15 +611,23 @@ class Emitter:
             return []
         if "*" in st.modifiers or "%" in st.modifiers:
             return []
-        special = dict(ctx.special)
-        for a in st.args:
-            if a.name in _SPECIAL:
-                special[a.name] = self.expr(a.value, ctx)
-            elif a.name == "$t" or (a.name or "").startswith("$vp"):
-                raise self.refuse(f"the special argument `{a.name}`", a.span)
-        inner = Ctx(ctx.owner, special)
-        part = self.instance(st, inner)
-        return [part] if part is not None else []
+        part = self.instance(st, ctx)
+        if part is None:
+            return []
+        # `$fn = 8` on an instance holds for everything evaluated inside it
+        user = self.resolve("module", st.name, ctx.owner)
+        own = set(user.special_defaults) if user is not None else set()
+        dyn = [(a.name, self.expr(a.value, ctx)) for a in st.args
+               if a.name is not None and a.name.startswith("$") and a.name not in own]
+        if dyn:
+            if part.guard is not None:
+                cond, inner = part.guard
+                wrapped = Part(LetD(dyn, inner.doc), inner.dim)  # type: ignore[arg-type]
+                part = Part(T(f"{_paren(cond, OR)} ? {_paren(wrapped.doc, COND)} : undef",
+                              COND), wrapped.dim, (cond, wrapped))
+            else:
+                part = Part(LetD(dyn, part.doc), part.dim)  # type: ignore[arg-type]
+        return [part]
 
     # ------------------------------------------------------------------ instances
     def bind(self, st: s.Instance, names: tuple[str, ...], ctx: Ctx) -> dict[str, s.Expr]:
@@ -628,7 +643,7 @@ class Emitter:
         return out
 
     def fn_args(self, ctx: Ctx) -> list[tuple[str | None, D]]:
-        return [(_SPECIAL[k][0], v) for k, v in sorted(ctx.special.items())]
+        return []  # $fn/$fa/$fs are dynamic in cgdsl too: the builtins read them
 
     @staticmethod
     def _nonzero_literal(v: s.Expr) -> bool:
@@ -722,7 +737,7 @@ class Emitter:
             elif "twist" in args:
                 self.helpers.add("scad_twist_divisions")
                 prof = self.temp("profile")
-                special = [ctx.special.get(k, T(_SPECIAL[k][1])) for k in ("$fn", "$fa", "$fs")]
+                special = [T("$fn"), T("$fa"), T("$fs")]
                 largs.append(("slices", CallD("scad_twist_divisions", [
                     (None, T(prof)), (None, e(args["twist"]))] + [(None, x) for x in special])))
                 return Part(LetD([(prof, child.doc)], CallD(
@@ -731,8 +746,19 @@ class Emitter:
         if name == "rotate_extrude":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)
             child = self.single(st.children, ctx, st.span, name)
+            angle = args.get("angle")
+            if isinstance(angle, s.Unary) and angle.op == "-" and \
+                    isinstance(angle.operand, s.Num):
+                # a sweep from 0 down to -a: the mirror image of the sweep from 0 to a
+                part = self.apply("rotate_extrude", [("angle", e(angle.operand))], child, 3)
+                return self.apply("mirror", [(None, T("[0, 1, 0]"))], part)
             rargs = [("angle", e(args["angle"]))] if "angle" in args else []
-            return self.apply("rotate_extrude", rargs + self.fn_args(ctx), child, 3)
+            part = self.apply("rotate_extrude", rargs, child, 3)
+            if "angle" not in args:
+                # OpenSCAD 2021 starts a full revolution at 180 degrees, cgdsl at 0 (the
+                # same vertices for even segment counts, turned half a segment for odd)
+                part = self.apply("rotate", [(None, T("[0, 0, 180]"))], part)
+            return part
         if name == "offset":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)
             child = self.single(st.children, ctx, st.span, name)
@@ -757,7 +783,7 @@ class Emitter:
         return self.primitive(st, ctx)
 
     def _hull_2d(self) -> bool:
-        return "hull2d" in self.builtins
+        return "minkowski" in self.builtins  # the release that made hull 2D too
 
     def for_stmt(self, st: s.Instance, ctx: Ctx) -> Part | None:
         clauses = []
@@ -810,10 +836,9 @@ class Emitter:
             if bindings:
                 kids = LetD(bindings, kids)
             args.append(("children", kids))
-        if self.uses_special:
-            explicit = {a.name for a in st.args if a.name in _SPECIAL}
-            args.extend((_SPECIAL[k][0], v) for k, v in sorted(ctx.special.items())
-                        if k in explicit or k not in self._special_defaults(d))
+        for a in st.args:
+            if a.name in d.special_defaults:
+                args.append((_SPECIAL[a.name][0], self.expr(a.value, ctx)))
         if d.dim is None:
             d.dim = 3
             body = d.node.body if isinstance(d.node, s.ModuleDef) else ()
@@ -881,11 +906,12 @@ class Emitter:
             if "center" in args:
                 cargs.append(("center", e(args["center"])))
             return Part(CallD("cube", cargs), 3)
-        if name in ("sphere", "circle"):
+        if name == "sphere" or (name == "circle" and "circle" not in self.builtins):
             r = self._radius(args, "r", "d", ctx)
             self.helpers.add(f"scad_{name}")
-            return Part(CallD(f"scad_{name}", [(None, r)] + self.fn_args(ctx)),
-                        3 if name == "sphere" else 2)
+            return Part(CallD(f"scad_{name}", [(None, r)]), 3 if name == "sphere" else 2)
+        if name == "circle":
+            return Part(CallD("circle", [(None, self._radius(args, "r", "d", ctx))]), 2)
         if name == "cylinder":
             cargs = []
             for k in ("h", "r", "r1", "r2", "d", "d1", "d2", "center"):
@@ -893,11 +919,13 @@ class Emitter:
                     cargs.append((k, e(args[k])))
             return Part(CallD("cylinder", cargs + self.fn_args(ctx)), 3)
         if name == "square":
-            self.helpers.add("scad_square")
+            if "square" not in self.builtins:
+                self.helpers.add("scad_square")
             sargs = [(None, e(args["size"]))] if "size" in args else []
             if "center" in args:
                 sargs.append(("center", e(args["center"])))
-            return Part(CallD("scad_square", sargs), 2)
+            return Part(CallD("square" if "square" in self.builtins else "scad_square",
+                              sargs), 2)
         if name == "polygon":
             if "points" not in args:
                 raise self.refuse("`polygon` without points", st.span)
@@ -932,6 +960,10 @@ class Emitter:
                                   st.span)
             ext = Path(file.value).suffix.lower()
             path = self.data_path(file.value)
+            if "import" in self.builtins:
+                iargs = [(None, T(_string(path)))] + [
+                    (k, e(v)) for k, v in args.items() if k in ("layer", "origin", "scale")]
+                return Part(CallD("import", iargs), 3 if ext in _MESH_FORMATS else 2)
             if ext in _MESH_FORMATS:
                 return Part(CallD("solid", [(None, CallD("import_mesh", [(None, T(
                     _string(path)))]))]), 3)
@@ -941,14 +973,22 @@ class Emitter:
                               "cgdsl reads STL/OFF/OBJ meshes (import_mesh); DXF/SVG "
                               "profiles are not available yet")
         if name in self.builtins and name in ("text", "surface", "projection", "resize"):
-            targs = [(None if k == _MODULE_PARAMS[name][0] and i == 0 else k, e(v))
-                     for i, (k, v) in enumerate(args.items())]
+            first = _MODULE_PARAMS[name][0]
+            targs = [(None if k == first and name in ("text", "surface") else k, e(v))
+                     for k, v in args.items() if not (k == "font" and not self._bundled(v))]
             if name in ("projection", "resize"):
                 child = self.single(st.children, ctx, st.span, name)
                 return self.apply(name, targs, child, 2 if name == "projection" else None)
             return Part(CallD(name, targs + (self.fn_args(ctx) if name == "text" else [])),
                         2 if name == "text" else 3)
         raise self.refuse(f"`{name}`", st.span, f"cgdsl has no `{name}` yet")
+
+    @staticmethod
+    def _bundled(font: s.Expr) -> bool:
+        """A font cgdsl bundles (others fall back to its default font, as OpenSCAD does
+        for a font the system lacks)."""
+        return isinstance(font, s.Str) and font.value.lower().startswith(
+            ("dejavu", "liberation"))
 
     def data_path(self, path: str) -> str:
         if self.base_dir is None or self.out_dir is None:
@@ -972,7 +1012,7 @@ class Emitter:
                         x.func.name in ("version", "version_num") and \
                         x.func.name not in self.builtins:
                     return None  # echo(version = version()): OpenSCAD's own version
-        return CallD(st.name, self.args(st.args, ctx))
+        return CallD(st.name, self.args(st.args, ctx, labels=st.name == "echo"))
 
     def echo_stmt(self, st: s.Instance, ctx: Ctx) -> str | None:
         call = self.echo_call(st, ctx)
@@ -980,9 +1020,11 @@ class Emitter:
             return f"// dropped: {st.name}(...) of OpenSCAD's version()"
         return render(call) + ";"
 
-    def args(self, args: tuple[s.Arg, ...], ctx: Ctx) -> list[tuple[str | None, D]]:
-        return [(self.var(a.name) if a.name else None, self.expr(a.value, ctx))
-                for a in args]
+    def args(self, args: tuple[s.Arg, ...], ctx: Ctx, labels: bool = False
+             ) -> list[tuple[str | None, D]]:
+        """Call arguments; ``labels``: names are echo labels, not variables."""
+        return [((a.name if labels else self.var(a.name)) if a.name else None,
+                 self.expr(a.value, ctx)) for a in args]
 
     # ------------------------------------------------------------------ expressions
     def expr(self, x: s.Expr, ctx: Ctx) -> D:
@@ -1040,7 +1082,7 @@ class Emitter:
             return T(f"({names}) -> {self.expr(x.body, ctx).flat()}", LET)
         if isinstance(x, (s.EchoE, s.AssertE)):
             kind = "echo" if isinstance(x, s.EchoE) else "assert"
-            call = CallD(kind, self.args(x.args, ctx))
+            call = CallD(kind, self.args(x.args, ctx, labels=kind == "echo"))
             if x.body is None:
                 return call
             return LetD([(self.temp(kind), call)], self.expr(x.body, ctx))
@@ -1085,16 +1127,10 @@ class Emitter:
 
     def name(self, x: s.Var, ctx: Ctx) -> D:
         n = x.name
-        if n in _SPECIAL:
-            return ctx.special.get(n, T(_SPECIAL[n][1]))
-        if n == "$t":
-            return T("t")
         if n == "$children":
             return T("len(children)", POSTFIX)
-        if n == "$preview":
-            return T("false")
         if n.startswith("$"):
-            raise self.refuse(f"the special variable `{n}`", x.span)
+            return T(n)
         if n == "PI":
             return T("PI")
         return T(self.var(n))

@@ -19,8 +19,8 @@ function scad_fragments(r, fn, fa, fs) =
 
 _CIRCLE = """\
 // OpenSCAD's circle(): vertices at 360 * i / n degrees
-function scad_circle(r = 1, fn = 0, fa = 12, fs = 2) =
-    let (n = scad_fragments(r, fn, fa, fs))
+function scad_circle(r = 1) =
+    let (n = scad_fragments(r, $fn, $fa, $fs))
     polygon([for (i = [0 : n - 1]) [r * cos(360 * i / n), r * sin(360 * i / n)]]);"""
 
 _SQUARE = """\
@@ -32,8 +32,8 @@ function scad_square(size = 1, center = false) =
 
 _SPHERE = """\
 // OpenSCAD's sphere(): (n + 1) / 2 rings at (i + 1/2) * 180 / rings degrees, flat caps
-function scad_sphere(r = 1, fn = 0, fa = 12, fs = 2) =
-    let (n = scad_fragments(r, fn, fa, fs), rings = floor((n + 1) / 2))
+function scad_sphere(r = 1) =
+    let (n = scad_fragments(r, $fn, $fa, $fs), rings = floor((n + 1) / 2))
     polyhedron(
         [for (i = [0 : rings - 1], j = [0 : n - 1])
             let (phi = 180 * (i + 0.5) / rings)

@@ -68,9 +68,14 @@ def measure_dxf(path: Path) -> dict[str, Any]:
             a, b = e.dxf.start, e.dxf.end
             seg_area += 0.5 * (a[0] * b[1] - b[0] * a[1])
             points += [(a[0], a[1]), (b[0], b[1])]
-        elif kind in ("LWPOLYLINE", "POLYLINE"):
-            pts = np.array([(p[0], p[1]) for p in (e.get_points("xy") if kind == "LWPOLYLINE"
-                                                    else [v.dxf.location for v in e.vertices])])
+        elif kind in ("LWPOLYLINE", "POLYLINE", "SPLINE"):
+            if kind == "SPLINE":
+                raw = [(p[0], p[1]) for p in e.flattening(0.0005)]
+            elif kind == "LWPOLYLINE":
+                raw = [(p[0], p[1]) for p in e.get_points("xy")]
+            else:
+                raw = [(v.dxf.location[0], v.dxf.location[1]) for v in e.vertices]
+            pts = np.array(raw)
             if len(pts) > 1 and np.allclose(pts[0], pts[-1]):
                 pts = pts[:-1]
             contours.append(pts)
