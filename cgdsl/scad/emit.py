@@ -493,8 +493,9 @@ class Emitter:
                               f"{_paren(self.expr(v, ctx), COND)} : {_SPECIAL[k][0]}", COND))
                          for k, v in sorted(d.special_defaults.items())], body)
         if body is None:
-            raise self.refuse(f"the module `{d.name}`, which makes no geometry", node.span,
-                              "a cgdsl function must return a value")
+            # only echo/assert or background (`%`) parts: calls of it add nothing
+            return (f"// `{d.name}` makes no geometry (its calls are left out)\n"
+                    f"function {d.cg}({', '.join(params)}) = undef;")
         head = f"function {d.cg}({', '.join(params)}) ="
         return head + "\n    " + render(body, 4) + ";"
 
@@ -728,6 +729,8 @@ class Emitter:
             for k in ("center", "scale", "twist"):
                 if k in args:
                     largs.append((k, e(args[k])))
+            twisted = "twist" in args and not (isinstance(args["twist"], s.Num)
+                                               and args["twist"].value >= 0)
             # OpenSCAD's slices are segments, cgdsl's the layers between bottom and top
             if "slices" in args:
                 n = args["slices"]
@@ -740,8 +743,14 @@ class Emitter:
                 special = [T("$fn"), T("$fa"), T("$fs")]
                 largs.append(("slices", CallD("scad_twist_divisions", [
                     (None, T(prof)), (None, e(args["twist"]))] + [(None, x) for x in special])))
+                head = "linear_extrude"
+                if twisted:
+                    self.helpers.add(head := "scad_twisted")
                 return Part(LetD([(prof, child.doc)], CallD(
-                    "linear_extrude", [(None, T(prof))] + largs)), 3)
+                    head, [(None, T(prof))] + largs)), 3)
+            if twisted:
+                self.helpers.add("scad_twisted")
+                return Part(CallD("scad_twisted", [(None, child.doc)] + largs), 3)
             return self.apply("linear_extrude", largs, child, 3)
         if name == "rotate_extrude":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)
@@ -822,7 +831,9 @@ class Emitter:
                                                       T(f"children[{k}]")))]), None)
         return Part(T(f"children[{idx.flat()}]", POSTFIX), None)
 
-    def user_call(self, d: DefInfo, st: s.Instance, ctx: Ctx) -> Part:
+    def user_call(self, d: DefInfo, st: s.Instance, ctx: Ctx) -> Part | None:
+        if isinstance(d.node, s.ModuleDef) and not self._makes_geometry(d.node.body, set()):
+            return None
         args = self.call_args(d, st.args, ctx)
         if d.children:
             bindings, parts = self.group(st.children, ctx)
@@ -844,6 +855,30 @@ class Emitter:
             body = d.node.body if isinstance(d.node, s.ModuleDef) else ()
             d.dim = self._static_dim(body)
         return Part(CallD(d.cg, args), d.dim)
+
+    def _makes_geometry(self, stmts: Iterable[s.Stmt], seen: set[str]) -> bool:
+        """Whether statements can make geometry (not only echo, assert, `%`, `*`)."""
+        for st in stmts:
+            if isinstance(st, s.Instance):
+                if "%" in st.modifiers or "*" in st.modifiers:
+                    continue
+                if st.name in ("echo", "assert", "let", "for", "color", "render", "union",
+                               "translate", "rotate", "scale", "mirror", "multmatrix"):
+                    if self._makes_geometry(st.children, seen):
+                        return True
+                    continue
+                d = self.resolve("module", st.name, None)
+                if d is not None and isinstance(d.node, s.ModuleDef):
+                    if d.name in seen:
+                        return True
+                    if self._makes_geometry(d.node.body, seen | {d.name}):
+                        return True
+                    continue
+                return True
+            if isinstance(st, (s.IfStmt, s.Block)) and self._makes_geometry(_sub_stmts(st),
+                                                                            seen):
+                return True
+        return False
 
     def _special_defaults(self, d: DefInfo) -> set[str]:
         node = d.node

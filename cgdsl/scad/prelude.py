@@ -64,6 +64,16 @@ function scad_twist_divisions(profile, twist, fn, fa, fs) =
          r = max([for (p = polys, q = p.points) norm(q)]))
     max(ceil(scad_fragments(r, fn, fa, fs) * abs(twist) / 360), 1) - 1;"""
 
+_TWISTED = """\
+// OpenSCAD's twisted linear_extrude: cgdsl's layers split the side quads as OpenSCAD does
+// for a positive twist; a negative twist is the mirror image of a positive one
+function scad_twisted(profile, height, twist, slices, scale = 1, center = false) =
+    twist >= 0
+    ? linear_extrude(profile, height = height, twist = twist, slices = slices, scale = scale,
+                     center = center)
+    : mirror([1, 0, 0]) linear_extrude(mirror([1, 0]) profile, height = height, twist = -twist,
+                                       slices = slices, scale = scale, center = center);"""
+
 _BOOL = """\
 // OpenSCAD's truth of a value in a condition (0, "", [] and undef are false)
 function scad_bool(x) =
@@ -86,6 +96,7 @@ HELPERS: dict[str, str] = {
     "scad_lookup": _LOOKUP,
     "scad_rotate": _ROTATE,
     "scad_twist_divisions": _TWIST,
+    "scad_twisted": _TWISTED,
     "scad_bool": _BOOL,
     "scad_each": _EACH,
 }
