@@ -1,16 +1,13 @@
 """Translate one OpenSCAD example, build it with cgdsl, measure it (used by the tests).
 
 ``run_example(name, work)`` copies the examples folder into ``work`` (the translation
-reads data files and libraries beside the example), runs ``cgdsl from-scad`` and
-``cgdsl build`` as a user would, and measures the written file with trimesh / ezdxf.
+reads data files and libraries beside the example), translates it, builds the .cg and
+measures the written file with trimesh / ezdxf.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -22,13 +19,6 @@ TEXT_EXAMPLES = {"Advanced/GEB", "Advanced/children", "Advanced/children_indexed
                  "Parametric/sign"}
 
 
-def _cgdsl(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    env = dict(os.environ)
-    env.pop("CGDSL_DEBUG", None)
-    return subprocess.run([sys.executable, "-m", "cgdsl", *args], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=900)
-
-
 def copy_examples(work: Path) -> Path:
     dest = work / "examples"
     if not dest.exists():
@@ -37,22 +27,33 @@ def copy_examples(work: Path) -> Path:
 
 
 def run_example(name: str, work: Path, ref: dict[str, Any]) -> dict[str, Any]:
-    """{"status": "matched"|"refused"|"mismatched"|"failed", ...details}."""
+    """{"status": "matched"|"refused"|"mismatched"|"failed", ...details}.
+
+    Translation and build run in this process (the command line is tested on its own in
+    test_command.py); the written file is measured by trimesh / ezdxf.
+    """
+    import cgdsl
+    from cgdsl.errors import CgdslError
+    from cgdsl.scad import TranslateError, translate_file
+
     root = copy_examples(work)
     scad = root / f"{name}.scad"
     cg = scad.with_suffix(".cg")
-    proc = _cgdsl("from-scad", str(scad), "-o", str(cg), cwd=scad.parent)
-    if proc.returncode != 0:
-        first = proc.stderr.strip().splitlines()[0] if proc.stderr.strip() else ""
-        return {"status": "refused", "message": first, "stderr": proc.stderr}
+    try:
+        cg.write_text(translate_file(scad, cg).text, encoding="utf-8")
+    except TranslateError as exc:
+        span = exc.span
+        where = f"{Path(span.file).name}:{span.line}:{span.column}" if span else "?"
+        return {"status": "refused", "message": f"{where}: {exc.message}"}
     out = work / "out" / name
-    proc = _cgdsl("build", str(cg), "-o", str(out), "-q", cwd=scad.parent)
-    if proc.returncode != 0:
-        return {"status": "failed", "stderr": proc.stderr[-3000:]}
+    try:
+        cgdsl.run(cg, out_dir=out)
+    except CgdslError as exc:
+        return {"status": "failed", "message": exc.message,
+                "at": (exc.span.line, exc.span.column) if exc.span else None}
     files = sorted(out.glob("*")) if out.exists() else []
     if ref.get("dim") == 0:
-        ok = not files
-        return {"status": "matched" if ok else "mismatched", "empty": True}
+        return {"status": "matched" if not files else "mismatched", "empty": True}
     if len(files) != 1:
         return {"status": "mismatched", "files": [f.name for f in files]}
     got = measure_dxf(files[0]) if files[0].suffix == ".dxf" else measure_mesh(files[0])
