@@ -61,7 +61,7 @@ class CallD(D):
         return True
 
     def _arg(self, name: str | None, d: D, indent: int) -> str:
-        body = d.lines(indent + (len(name) + 3 if name else 0))
+        body = d.lines(indent)
         return f"{name} = {body}" if name else body
 
     def flat(self) -> str:

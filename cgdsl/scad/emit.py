@@ -729,28 +729,34 @@ class Emitter:
             for k in ("center", "scale", "twist"):
                 if k in args:
                     largs.append((k, e(args[k])))
-            twisted = "twist" in args and not (isinstance(args["twist"], s.Num)
-                                               and args["twist"].value >= 0)
-            # OpenSCAD's slices are segments, cgdsl's the layers between bottom and top
+            # side quads that are not planar (a twist, or unequal x/y scales) are split
+            # along OpenSCAD's diagonals by the scad_extrude helper
+            scale_arg = args.get("scale")
+            twisted = ("twist" in args and not (isinstance(args["twist"], s.Num)
+                                                and args["twist"].value == 0)) or (
+                scale_arg is not None and not isinstance(scale_arg, s.Num) and not (
+                    isinstance(scale_arg, s.Vector) and len(scale_arg.items) == 2
+                    and all(isinstance(i, s.Num) for i in scale_arg.items)
+                    and scale_arg.items[0].value == scale_arg.items[1].value))
+            if twisted:
+                # scad_extrude takes OpenSCAD's slices (segments between bottom and top)
+                self.helpers.add("scad_extrude")
+                if "slices" in args:
+                    largs.append(("slices", e(args["slices"])))
+                    return Part(CallD("scad_extrude", [(None, child.doc)] + largs), 3)
+                self.helpers.add("scad_twist_slices")
+                prof = self.temp("profile")
+                largs.append(("slices", CallD("scad_twist_slices", [
+                    (None, T(prof)), (None, e(args["twist"]) if "twist" in args else T("0")),
+                    (None, T("$fn")), (None, T("$fa")), (None, T("$fs"))])))
+                return Part(LetD([(prof, child.doc)], CallD(
+                    "scad_extrude", [(None, T(prof))] + largs)), 3)
             if "slices" in args:
+                # cgdsl's slices are the layers between bottom and top: OpenSCAD's minus 1
                 n = args["slices"]
                 largs.append(("slices", T(_num(max(n.value - 1, 0))) if isinstance(n, s.Num)
                               else CallD("max", [(None, T(f"{_paren(e(n), ADD)} - 1", ADD)),
                                                  (None, T("0"))])))
-            elif "twist" in args:
-                self.helpers.add("scad_twist_divisions")
-                prof = self.temp("profile")
-                special = [T("$fn"), T("$fa"), T("$fs")]
-                largs.append(("slices", CallD("scad_twist_divisions", [
-                    (None, T(prof)), (None, e(args["twist"]))] + [(None, x) for x in special])))
-                head = "linear_extrude"
-                if twisted:
-                    self.helpers.add(head := "scad_twisted")
-                return Part(LetD([(prof, child.doc)], CallD(
-                    head, [(None, T(prof))] + largs)), 3)
-            if twisted:
-                self.helpers.add("scad_twisted")
-                return Part(CallD("scad_twisted", [(None, child.doc)] + largs), 3)
             return self.apply("linear_extrude", largs, child, 3)
         if name == "rotate_extrude":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)

@@ -57,22 +57,65 @@ _ROTATE = """\
 function scad_rotate(a, v, obj) = norm(v) == 0 ? obj : rotate(a, v, obj);"""
 
 _TWIST = """\
-// OpenSCAD's slices of a twisted linear_extrude (fragments of the farthest vertex times
-// twist / 360), as cgdsl's count of layers between bottom and top (slices - 1)
-function scad_twist_divisions(profile, twist, fn, fa, fs) =
+// OpenSCAD's slices of a twisted linear_extrude: the fragments of the farthest vertex
+// times twist / 360 (at least 1)
+function scad_twist_slices(profile, twist, fn, fa, fs) =
     let (polys = is_list(profile) ? profile : [profile],
          r = max([for (p = polys, q = p.points) norm(q)]))
-    max(ceil(scad_fragments(r, fn, fa, fs) * abs(twist) / 360), 1) - 1;"""
+    max(ceil(scad_fragments(r, fn, fa, fs) * abs(twist) / 360), 1);"""
 
-_TWISTED = """\
-// OpenSCAD's twisted linear_extrude: cgdsl's layers split the side quads as OpenSCAD does
-// for a positive twist; a negative twist is the mirror image of a positive one
-function scad_twisted(profile, height, twist, slices, scale = 1, center = false) =
-    twist >= 0
-    ? linear_extrude(profile, height = height, twist = twist, slices = slices, scale = scale,
-                     center = center)
-    : mirror([1, 0, 0]) linear_extrude(mirror([1, 0]) profile, height = height, twist = -twist,
-                                       slices = slices, scale = scale, center = center);"""
+_EXTRUDE = """\
+// OpenSCAD's linear_extrude mesh where its side quads are not planar (twist, unequal
+// scale): its layers (turned by -twist, then scaled), its diagonals (OpenSCAD 2021's
+// add_slice: by the sign of the turn, flipped for holes), flat caps triangulated by
+// cgdsl's own plain extrusion of the profile, a single apex for scale 0
+function scad_extrude(profile, height = 100, center = false, twist = 0, slices = 1,
+                      scale = 1) =
+    let (loops = is_list(profile) ? profile : [profile],
+         rings = [for (l = loops) let (q = l.points,
+                                      a = sum([for (i = [0 : len(q) - 1])
+                                                  cross(q[i], q[(i + 1) % len(q)])]))
+                  len(loops) == 1 && a < 0 ? reverse(q) : q],
+         positive = [for (q = rings) sum([for (i = [0 : len(q) - 1])
+                                              cross(q[i], q[(i + 1) % len(q)])]) > 0],
+         pts = [for (q = rings, p = q) p],
+         n = len(pts),
+         starts = [for (k = [0 : len(rings) - 1])
+                       sum([for (j = [0 : k]) len(rings[j])]) - len(rings[k])],
+         sv = is_list(scale) ? scale : [scale, scale],
+         apex = sv[0] == 0 && sv[1] == 0,
+         h1 = center ? -height / 2 : 0,
+         levels = [for (k = [0 : apex ? slices - 1 : slices])
+                       let (t = k / slices, rot = -twist * t,
+                            s = [1 - (1 - sv[0]) * t, 1 - (1 - sv[1]) * t])
+                       [for (p = pts)
+                           [s[0] * (p[0] * cos(rot) - p[1] * sin(rot)),
+                            s[1] * (p[0] * sin(rot) + p[1] * cos(rot)), h1 + height * t]]],
+         vertices = concat([for (l = levels, v = l) v], apex ? [[0, 0, h1 + height]] : []),
+         top = slices * n,
+         sides = [for (j = [0 : slices - 1], k = [0 : len(rings) - 1],
+                       i = [0 : len(rings[k]) - 1])
+                      for (f = let (a = starts[k] + i,
+                                    b = starts[k] + (i + 1) % len(rings[k]),
+                                    p1 = j * n + a, c1 = j * n + b,
+                                    p2 = apex && j == slices - 1 ? top : (j + 1) * n + a,
+                                    c2 = apex && j == slices - 1 ? top : (j + 1) * n + b,
+                                    first = (sin(twist * j / slices - twist * (j + 1) / slices)
+                                             >= 0) == positive[k])
+                               p2 == c2 ? [[p1, p2, c1]]
+                               : first ? [[p1, p2, c1], [c1, p2, c2]]
+                               : [[p1, c2, c1], [p1, p2, c2]])
+                          f],
+         flat = linear_extrude(profile, height = 1),
+         fv = flat.vertices,
+         where = [for (v = fv) [for (i = [0 : n - 1])
+                                    if (pts[i][0] == v[0] && pts[i][1] == v[1]) i][0]],
+         caps = [for (t = flat.triangles)
+                     if (fv[t[0]][2] == 0 && fv[t[1]][2] == 0 && fv[t[2]][2] == 0)
+                         [where[t[0]], where[t[2]], where[t[1]]]
+                     else if (!apex && fv[t[0]][2] == 1 && fv[t[1]][2] == 1 && fv[t[2]][2] == 1)
+                         [top + where[t[0]], top + where[t[2]], top + where[t[1]]]])
+    polyhedron(vertices, concat(sides, caps));"""
 
 _BOOL = """\
 // OpenSCAD's truth of a value in a condition (0, "", [] and undef are false)
@@ -95,8 +138,8 @@ HELPERS: dict[str, str] = {
     "scad_sphere": _SPHERE,
     "scad_lookup": _LOOKUP,
     "scad_rotate": _ROTATE,
-    "scad_twist_divisions": _TWIST,
-    "scad_twisted": _TWISTED,
+    "scad_twist_slices": _TWIST,
+    "scad_extrude": _EXTRUDE,
     "scad_bool": _BOOL,
     "scad_each": _EACH,
 }
@@ -105,5 +148,5 @@ HELPERS: dict[str, str] = {
 DEPENDS: dict[str, tuple[str, ...]] = {
     "scad_circle": ("scad_fragments",),
     "scad_sphere": ("scad_fragments",),
-    "scad_twist_divisions": ("scad_fragments",),
+    "scad_twist_slices": ("scad_fragments",),
 }

@@ -36,8 +36,9 @@ KNOWN = {
     "Old/example013": "import(): cgdsl finds no outlines in example013.dxf",
     "Old/example015": "import() of a DXF with scale=2: circle fragments from the unscaled "
                       "radius (bounding box 2e-3 short)",
-    "Old/example020": "twisted linear_extrude: cgdsl splits the side quads along other "
-                      "diagonals than OpenSCAD (volume 8% off for the spring's 1500 degrees)",
+    "Old/example020": "twisted linear_extrude: OpenSCAD's layers and bounding box, but some "
+                      "side quads split along the other diagonal (volume 8.5% off for the "
+                      "spring's 1500 degrees in 80 slices)",
 }
 
 needs_examples = pytest.mark.skipif(not EXAMPLES.is_dir(),
