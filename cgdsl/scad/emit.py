@@ -27,43 +27,31 @@ cgdsl.eval is read for names only).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from cgdsl.errors import Span
 from cgdsl.scad import syntax as s
 from cgdsl.scad.doc import POSTFIX, CallD, CompD, D, LetD, ListD, T, render
+from cgdsl.scad.expressions import (
+    ADD,
+    COND,
+    MUL,
+    NEG,
+    NOT,
+    OR,
+    Expressions,
+    num_text,
+    paren,
+    string_text,
+)
 from cgdsl.scad.parser import parse_scad
 from cgdsl.scad.prelude import DEPENDS, HELPERS
+from cgdsl.scad.scopes import SPECIAL, VIEWPORT, Analysis, Ctx, DefInfo, Part, sub_stmts, walk_exprs
 from cgdsl.scad.syntax import TranslateError
 
 __all__ = ["translate_source", "translate_file", "Translation"]
-
-# precedence levels of the emitted .cg expressions (loosest first)
-LET, COND, OR, AND, NOT, CMP, ADD, MUL, NEG, POW = range(10)
-_BINARY = {"||": OR, "&&": AND, "==": CMP, "!=": CMP, "<": CMP, "<=": CMP, ">": CMP,
-           ">=": CMP, "+": ADD, "-": ADD, "*": MUL, "/": MUL, "%": MUL, "^": POW}
-
-#: cgdsl words an OpenSCAD name may not use as it is
-_CG_RESERVED = {"param", "import", "as", "for", "if", "let", "function", "true", "false",
-                "undef", "else", "each"}
-#: names the translation itself uses
-_GENERATED = {"children", "model", "fn_arg", "fa_arg", "fs_arg"}
-#: special variables a module may declare as parameters, and the .cg parameter used
-_SPECIAL = {"$fn": ("fn_arg", "0"), "$fa": ("fa_arg", "12"), "$fs": ("fs_arg", "2")}
-_VIEWPORT = {"$vpr", "$vpt", "$vpd", "$vpf"}
-
-#: OpenSCAD functions whose cgdsl builtin has the same name and meaning
-_SAME_FUNCTIONS = {"abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "atan2",
-                   "floor", "ceil", "round", "sqrt", "pow", "exp", "ln", "min", "max",
-                   "norm", "cross", "concat", "len", "str", "is_undef", "is_list", "is_num",
-                   "is_bool", "is_string", "is_function"}
-#: OpenSCAD builtins emitted under their own name once cgdsl has them
-_LATER_FUNCTIONS = {"rands", "search", "chr", "ord", "version", "version_num", "lookup",
-                    "parent_module", "is_object"}
-_HELPER_FUNCTIONS = {"lookup": "scad_lookup"}
 
 #: OpenSCAD modules and their positional parameters
 _MODULE_PARAMS: dict[str, tuple[str, ...]] = {
@@ -101,110 +89,13 @@ _MESH_FORMATS = {".stl", ".off", ".obj", ".3mf"}
 
 
 @dataclass
-class Part:
-    """One piece of geometry: its expression, its dimension (2, 3 or None: unknown) and,
-    for a part that may be empty (``if`` without ``else``), the guard and guarded part."""
-
-    doc: D
-    dim: int | None = 3
-    guard: tuple[D, Part] | None = None
-
-
-@dataclass
-class DefInfo:
-    kind: str  # "module" | "function"
-    name: str
-    node: s.ModuleDef | s.FunctionDef
-    parent: DefInfo | None
-    cg: str = ""
-    bound: set[str] = field(default_factory=set)
-    refs: set[str] = field(default_factory=set)
-    calls: set[tuple[str, str]] = field(default_factory=set)
-    local: dict[tuple[str, str], DefInfo] = field(default_factory=dict)
-    extras: list[str] = field(default_factory=list)
-    special_defaults: dict[str, s.Expr] = field(default_factory=dict)
-    children: bool = False
-    dim: int | None = None
-
-
-@dataclass
-class Ctx:
-    """Where an expression or statement is translated."""
-
-    owner: DefInfo | None  # the module/function whose body this is (None: the file)
-    special: dict[str, D]  # "$fn" -> its current value
-    top: bool = False
-
-
-@dataclass
 class Translation:
     text: str
     dim: int | None
     helpers: list[str]
 
 
-def _num(v: float) -> str:
-    if math.isinf(v):
-        return "INF"
-    if v.is_integer() and abs(v) < 1e15:
-        return str(int(v))
-    return repr(v)
-
-
-def _string(v: str) -> str:
-    out = v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n")
-    return '"' + out.replace("\t", "\\t").replace("\r", "\\r").replace("\0", "\\0") + '"'
-
-
-def _paren(d: D, need: int) -> str:
-    return f"({d.flat()})" if d.prec < need else d.flat()
-
-
-def _walk_exprs(e: s.Expr | None) -> Iterator[s.Expr]:
-    if e is None:
-        return
-    yield e
-    for name in getattr(e, "__dataclass_fields__", {}):
-        v = getattr(e, name)
-        if isinstance(v, s.Expr):
-            yield from _walk_exprs(v)
-        elif isinstance(v, tuple):
-            for item in v:
-                if isinstance(item, s.Expr):
-                    yield from _walk_exprs(item)
-                elif isinstance(item, (s.Arg, s.Param)):
-                    yield from _walk_exprs(item.value if isinstance(item, s.Arg)
-                                           else item.default)
-
-
-def _stmt_exprs(st: s.Stmt) -> Iterator[s.Expr]:
-    if isinstance(st, s.Assign):
-        yield from _walk_exprs(st.value)
-    elif isinstance(st, s.Instance):
-        for a in st.args:
-            yield from _walk_exprs(a.value)
-    elif isinstance(st, s.IfStmt):
-        yield from _walk_exprs(st.cond)
-    elif isinstance(st, s.FunctionDef):
-        yield from _walk_exprs(st.body)
-        for p in st.params:
-            yield from _walk_exprs(p.default)
-    elif isinstance(st, s.ModuleDef):
-        for p in st.params:
-            yield from _walk_exprs(p.default)
-
-
-def _sub_stmts(st: s.Stmt) -> tuple[s.Stmt, ...]:
-    if isinstance(st, s.Instance):
-        return st.children
-    if isinstance(st, s.IfStmt):
-        return st.then + (st.other or ())
-    if isinstance(st, s.Block):
-        return st.body
-    return ()
-
-
-class Emitter:
+class Emitter(Analysis, Expressions):
     def __init__(self, file: str, builtins: set[str], base_dir: Path | None,
                  out_dir: Path | None):
         self.file = file
@@ -221,166 +112,6 @@ class Emitter:
         self.notes: list[str] = []
         self.bool_vars: set[str] = set()
 
-    # ------------------------------------------------------------------ names
-    def var(self, name: str) -> str:
-        if name in _CG_RESERVED or name in _GENERATED or name in self.builtins \
-                or name in HELPERS or not (name[0].isalpha() or name[0] == "_"):
-            base = name if (name[0].isalpha() or name[0] == "_") else "n" + name
-            return base + "_"
-        return name
-
-    def temp(self, stem: str) -> str:
-        self.counter += 1
-        return f"_{stem}{self.counter}"
-
-    def refuse(self, what: str, span: Span, hint: str | None = None) -> TranslateError:
-        return TranslateError(f"cannot translate {what}", span, hint)
-
-    # ------------------------------------------------------------------ pre-pass
-    def expand_uses(self, stmts: tuple[s.Stmt, ...], base: Path | None, depth: int = 0
-                    ) -> tuple[s.Stmt, ...]:
-        out: list[s.Stmt] = []
-        for st in stmts:
-            if not isinstance(st, s.UseStmt):
-                out.append(st)
-                continue
-            if base is None:
-                raise self.refuse(f"`{st.kind} <{st.path}>` without a file location", st.span)
-            path = (base / st.path)
-            if not path.is_file() or depth > 20:
-                raise self.refuse(f"`{st.kind} <{st.path}>`", st.span,
-                                  f"the library is not found beside the file ({base}); "
-                                  "OpenSCAD's library folders are not searched")
-            text = path.read_text(encoding="utf-8-sig", errors="replace")
-            lib = self.expand_uses(parse_scad(text, str(path)), path.parent, depth + 1)
-            if st.kind == "include":
-                out.extend(lib)
-            else:
-                out.extend(x for x in lib if isinstance(x, (s.ModuleDef, s.FunctionDef,
-                                                             s.Assign)))
-        return tuple(out)
-
-    def collect(self, stmts: Iterable[s.Stmt], owner: DefInfo | None) -> None:
-        table = owner.local if owner is not None else self.file_defs
-        for st in stmts:
-            if isinstance(st, (s.ModuleDef, s.FunctionDef)):
-                kind = "module" if isinstance(st, s.ModuleDef) else "function"
-                info = DefInfo(kind, st.name, st, owner)
-                table[(kind, st.name)] = info
-                self.defs.append(info)
-                info.bound |= {p.name for p in st.params}
-                for p in st.params:
-                    if p.name.startswith("$"):
-                        self.note_special(p.name)
-                self.bool_vars |= {p.name for p in st.params if isinstance(p.default, s.Const)
-                                   and p.default.name in ("true", "false")}
-                if isinstance(st, s.ModuleDef):
-                    self.collect(st.body, info)
-                else:
-                    self.scan_expr(st.body, info)
-                for p in st.params:
-                    self.scan_expr(p.default, info)
-                continue
-            self.scan_stmt(st, owner)
-
-    def scan_stmt(self, st: s.Stmt, owner: DefInfo | None) -> None:
-        if isinstance(st, s.Assign):
-            if st.name.startswith("$"):
-                self.note_special(st.name)
-            else:
-                self.all_vars.add(st.name)
-                if isinstance(st.value, s.Const) and st.value.name in ("true", "false"):
-                    self.bool_vars.add(st.name)
-                if owner is not None:
-                    owner.bound.add(st.name)
-        if isinstance(st, s.Instance):
-            if st.name in ("for", "let", "intersection_for") and owner is not None:
-                owner.bound |= {a.name for a in st.args if a.name}
-            for a in st.args:
-                if a.name and a.name.startswith("$"):
-                    self.note_special(a.name)
-            if owner is not None:
-                owner.calls.add(("module", st.name))
-                if st.name == "children":
-                    owner.children = True
-        for e in _stmt_exprs(st):
-            self.scan_expr(e, owner)
-        self.collect(_sub_stmts(st), owner)
-
-    def note_special(self, name: str) -> None:
-        if name in _SPECIAL:
-            self.uses_special.add(name)
-        elif name == "$t":
-            self.uses_t = True
-
-    def scan_expr(self, e: s.Expr | None, owner: DefInfo | None) -> None:
-        for x in _walk_exprs(e):
-            if isinstance(x, s.Var):
-                if x.name.startswith("$"):
-                    self.note_special(x.name)
-                    if x.name == "$children" and owner is not None:
-                        owner.children = True
-                elif owner is not None:
-                    owner.refs.add(x.name)
-            elif isinstance(x, s.Call) and isinstance(x.func, s.Var) and owner is not None:
-                owner.calls.add(("function", x.func.name))
-            elif isinstance(x, (s.LetE, s.CompLet, s.CompFor)) and owner is not None:
-                owner.bound |= {a.name for a in x.bindings if a.name}
-            elif isinstance(x, s.FuncLit) and owner is not None:
-                owner.bound |= {p.name for p in x.params}
-
-    def resolve(self, kind: str, name: str, owner: DefInfo | None) -> DefInfo | None:
-        d = owner
-        while d is not None:
-            if (kind, name) in d.local:
-                return d.local[(kind, name)]
-            if d.kind == kind and d.name == name and d.parent is None:
-                pass
-            d = d.parent
-        return self.file_defs.get((kind, name))
-
-    def plan(self) -> None:
-        """Names of every definition, lifted definitions' extra parameters."""
-        taken = set(self.all_vars) | set(HELPERS)
-        for d in self.defs:
-            base = self.var(d.name)
-            cg = base
-            if d.kind == "module" and (cg in taken or (("function", d.name) in
-                                                       self.file_defs)):
-                cg = base + "_module"
-            n = 2
-            while cg in taken:
-                cg = f"{base}_{n}"
-                n += 1
-            d.cg = cg
-            taken.add(cg)
-        for d in self.defs:
-            if d.parent is not None:
-                chain = self._bound_chain(d.parent)
-                d.extras = sorted((d.refs - d.bound) & chain)
-        changed = True
-        while changed:
-            changed = False
-            for d in self.defs:
-                for kind, name in d.calls:
-                    callee = self.resolve(kind, name, d)
-                    if callee is None or callee is d or not callee.extras:
-                        continue
-                    if callee.children and d.kind == "module":
-                        pass
-                    need = [x for x in callee.extras if x not in d.bound
-                            and x not in d.extras]
-                    if need and d.parent is not None:
-                        d.extras = sorted(set(d.extras) | set(need))
-                        changed = True
-
-    def _bound_chain(self, d: DefInfo | None) -> set[str]:
-        out: set[str] = set()
-        while d is not None:
-            out |= d.bound
-            d = d.parent
-        return out
-
     # ------------------------------------------------------------------ program
     def program(self, stmts: tuple[s.Stmt, ...], stem: str) -> Translation:
         stmts = self.expand_uses(stmts, self.base_dir)
@@ -393,7 +124,7 @@ class Emitter:
         assigned = self._assignments(stmts)
         for name, (_first, value) in assigned.items():
             target = name if name.startswith("$") else self.var(name)
-            if name in _VIEWPORT:
+            if name in VIEWPORT:
                 lines.append(f"// {name} (the viewer's camera) has no meaning here: dropped")
                 continue
             lines.append(f"{target} = {render(self.expr(value, ctx), len(target) + 3)};")
@@ -446,7 +177,7 @@ class Emitter:
         for st in stmts:
             yield st
             if not isinstance(st, (s.ModuleDef, s.FunctionDef)):
-                yield from self._flat(_sub_stmts(st))
+                yield from self._flat(sub_stmts(st))
 
     def _assignments(self, stmts: Iterable[s.Stmt]) -> dict[str, tuple[s.Assign, s.Expr]]:
         """Assignments of one scope: first position, last value (OpenSCAD's rule)."""
@@ -465,7 +196,7 @@ class Emitter:
         ctx = Ctx(d, {})
         params = []
         for p in node.params:
-            if p.name in _SPECIAL and d.kind == "module" and p.default is not None:
+            if p.name in SPECIAL and d.kind == "module" and p.default is not None:
                 d.special_defaults[p.name] = p.default
                 continue
             if p.name.startswith("$") and d.kind == "module" and p.default is None:
@@ -483,14 +214,14 @@ class Emitter:
             return head + "\n    " + render(body, 4) + ";"
         if d.children:
             params.append("children = []")
-        params.extend(f"{_SPECIAL[k][0]} = undef" for k in sorted(d.special_defaults))
+        params.extend(f"{SPECIAL[k][0]} = undef" for k in sorted(d.special_defaults))
         group = self.group(node.body, ctx)
         d.dim = self.dim_of(group[1]) if group[1] else 3
         body = self.combine(*group)
         if body is not None and d.special_defaults:
             # `module m(..., $fn = 100)`: 100 unless the call says `$fn = ...`
-            body = LetD([(k, T(f"is_undef({_SPECIAL[k][0]}) ? "
-                              f"{_paren(self.expr(v, ctx), COND)} : {_SPECIAL[k][0]}", COND))
+            body = LetD([(k, T(f"is_undef({SPECIAL[k][0]}) ? "
+                              f"{paren(self.expr(v, ctx), COND)} : {SPECIAL[k][0]}", COND))
                          for k, v in sorted(d.special_defaults.items())], body)
         if body is None:
             # only echo/assert or background (`%`) parts: calls of it add nothing
@@ -506,7 +237,7 @@ class Emitter:
         bindings: list[tuple[str, D]] = []
         inner = ctx
         for name, (_first, value) in self._assignments(stmts).items():
-            if name in _VIEWPORT:
+            if name in VIEWPORT:
                 continue
             target = name if name.startswith("$") else self.var(name)
             bindings.append((target, self.expr(value, inner)))
@@ -550,9 +281,9 @@ class Emitter:
                 nxt = self.temp("u")
                 added = CallD("union", [(None, T(acc)), (None, inner.doc)]) if acc else inner.doc
                 if acc is not None and not plain:
-                    added = T(f"is_undef({acc}) ? {_paren(inner.doc, COND)} : "
-                              f"{_paren(added, COND)}", COND)
-                steps.append((nxt, T(f"{_paren(cond, OR)} ? {_paren(added, COND)} : "
+                    added = T(f"is_undef({acc}) ? {paren(inner.doc, COND)} : "
+                              f"{paren(added, COND)}", COND)
+                steps.append((nxt, T(f"{paren(cond, OR)} ? {paren(added, COND)} : "
                                      f"{acc or 'undef'}", COND)))
                 acc = nxt
             body = LetD(steps, T(acc or "undef"))
@@ -600,13 +331,13 @@ class Emitter:
                 return []
             dim = self.dim_of(then + other)
             if t_doc is not None and o_doc is not None:
-                return [Part(T(f"{_paren(cond, OR)} ? {_paren(t_doc, COND)} : "
-                               f"{_paren(o_doc, COND)}", COND), dim)]
+                return [Part(T(f"{paren(cond, OR)} ? {paren(t_doc, COND)} : "
+                               f"{paren(o_doc, COND)}", COND), dim)]
             if t_doc is None:
-                cond = T(f"!{_paren(cond, NEG)}", NOT)
+                cond = T(f"!{paren(cond, NEG)}", NOT)
                 t_doc, then = o_doc, other
             inner = Part(t_doc, dim)  # type: ignore[arg-type]
-            return [Part(T(f"{_paren(cond, OR)} ? {_paren(t_doc, COND)} : undef", COND),  # type: ignore[arg-type]
+            return [Part(T(f"{paren(cond, OR)} ? {paren(t_doc, COND)} : undef", COND),  # type: ignore[arg-type]
                          dim, (cond, inner))]
         if not isinstance(st, s.Instance):
             return []
@@ -624,7 +355,7 @@ class Emitter:
             if part.guard is not None:
                 cond, inner = part.guard
                 wrapped = Part(LetD(dyn, inner.doc), inner.dim)  # type: ignore[arg-type]
-                part = Part(T(f"{_paren(cond, OR)} ? {_paren(wrapped.doc, COND)} : undef",
+                part = Part(T(f"{paren(cond, OR)} ? {paren(wrapped.doc, COND)} : undef",
                               COND), wrapped.dim, (cond, wrapped))
             else:
                 part = Part(LetD(dyn, part.doc), part.dim)  # type: ignore[arg-type]
@@ -657,7 +388,7 @@ class Emitter:
         if child.guard is not None:
             cond, inner = child.guard
             applied = self.apply(head, args, inner, dim, explicit)
-            return Part(T(f"{_paren(cond, OR)} ? {_paren(applied.doc, COND)} : undef", COND),
+            return Part(T(f"{paren(cond, OR)} ? {paren(applied.doc, COND)} : undef", COND),
                         applied.dim, (cond, applied))
         out_dim = child.dim if dim is None else dim
         if child.doc.name_led() and not explicit:
@@ -754,8 +485,8 @@ class Emitter:
             if "slices" in args:
                 # cgdsl's slices are the layers between bottom and top: OpenSCAD's minus 1
                 n = args["slices"]
-                largs.append(("slices", T(_num(max(n.value - 1, 0))) if isinstance(n, s.Num)
-                              else CallD("max", [(None, T(f"{_paren(e(n), ADD)} - 1", ADD)),
+                largs.append(("slices", T(num_text(max(n.value - 1, 0))) if isinstance(n, s.Num)
+                              else CallD("max", [(None, T(f"{paren(e(n), ADD)} - 1", ADD)),
                                                  (None, T("0"))])))
             return self.apply("linear_extrude", largs, child, 3)
         if name == "rotate_extrude":
@@ -855,7 +586,7 @@ class Emitter:
             args.append(("children", kids))
         for a in st.args:
             if a.name in d.special_defaults:
-                args.append((_SPECIAL[a.name][0], self.expr(a.value, ctx)))
+                args.append((SPECIAL[a.name][0], self.expr(a.value, ctx)))
         if d.dim is None:
             d.dim = 3
             body = d.node.body if isinstance(d.node, s.ModuleDef) else ()
@@ -881,14 +612,14 @@ class Emitter:
                         return True
                     continue
                 return True
-            if isinstance(st, (s.IfStmt, s.Block)) and self._makes_geometry(_sub_stmts(st),
+            if isinstance(st, (s.IfStmt, s.Block)) and self._makes_geometry(sub_stmts(st),
                                                                             seen):
                 return True
         return False
 
     def _special_defaults(self, d: DefInfo) -> set[str]:
         node = d.node
-        return {p.name for p in node.params if p.name in _SPECIAL and p.default is not None}
+        return {p.name for p in node.params if p.name in SPECIAL and p.default is not None}
 
     def _static_dim(self, stmts: Iterable[s.Stmt]) -> int | None:
         for st in stmts:
@@ -911,7 +642,7 @@ class Emitter:
                 if inner is not None:
                     return inner
             elif isinstance(st, (s.IfStmt, s.Block)):
-                inner = self._static_dim(_sub_stmts(st))
+                inner = self._static_dim(sub_stmts(st))
                 if inner is not None:
                     return inner
         return None
@@ -1002,14 +733,14 @@ class Emitter:
             ext = Path(file.value).suffix.lower()
             path = self.data_path(file.value)
             if "import" in self.builtins:
-                iargs = [(None, T(_string(path)))] + [
+                iargs = [(None, T(string_text(path)))] + [
                     (k, e(v)) for k, v in args.items() if k in ("layer", "origin", "scale")]
                 return Part(CallD("import", iargs), 3 if ext in _MESH_FORMATS else 2)
             if ext in _MESH_FORMATS:
                 return Part(CallD("solid", [(None, CallD("import_mesh", [(None, T(
-                    _string(path)))]))]), 3)
+                    string_text(path)))]))]), 3)
             if "import" in self.builtins:
-                return Part(CallD("import", [(None, T(_string(path)))]), 2)
+                return Part(CallD("import", [(None, T(string_text(path)))]), 2)
             raise self.refuse(f"`import` of a {ext or 'extensionless'} file", st.span,
                               "cgdsl reads STL/OFF/OBJ meshes (import_mesh); DXF/SVG "
                               "profiles are not available yet")
@@ -1043,12 +774,12 @@ class Emitter:
         if r in args:
             return self.expr(args[r], ctx)
         if d in args:
-            return T(f"{_paren(self.expr(args[d], ctx), MUL)} / 2", MUL)
+            return T(f"{paren(self.expr(args[d], ctx), MUL)} / 2", MUL)
         return T("1")
 
     def echo_call(self, st: s.Instance, ctx: Ctx) -> D | None:
         for a in st.args:
-            for x in _walk_exprs(a.value):
+            for x in walk_exprs(a.value):
                 if isinstance(x, s.Call) and isinstance(x.func, s.Var) and \
                         x.func.name in ("version", "version_num") and \
                         x.func.name not in self.builtins:
@@ -1060,215 +791,6 @@ class Emitter:
         if call is None:
             return f"// dropped: {st.name}(...) of OpenSCAD's version()"
         return render(call) + ";"
-
-    def args(self, args: tuple[s.Arg, ...], ctx: Ctx, labels: bool = False
-             ) -> list[tuple[str | None, D]]:
-        """Call arguments; ``labels``: names are echo labels, not variables."""
-        return [((a.name if labels else self.var(a.name)) if a.name else None,
-                 self.expr(a.value, ctx)) for a in args]
-
-    # ------------------------------------------------------------------ expressions
-    def expr(self, x: s.Expr, ctx: Ctx) -> D:
-        if isinstance(x, s.Num):
-            return T(_num(x.value))
-        if isinstance(x, s.Str):
-            return T(_string(x.value))
-        if isinstance(x, s.Const):
-            return T(x.name)
-        if isinstance(x, s.Var):
-            return self.name(x, ctx)
-        if isinstance(x, s.RangeE):
-            parts = [self.expr(x.start, ctx)] + ([self.expr(x.step, ctx)] if x.step else []) \
-                + [self.expr(x.end, ctx)]
-            return T("[" + " : ".join(p.flat() for p in parts) + "]")
-        if isinstance(x, s.Vector):
-            return self.vector(x, ctx)
-        if isinstance(x, s.Unary):
-            operand = self.expr(x.operand, ctx)
-            if x.op == "+":
-                return operand
-            if x.op == "-":
-                return T(f"-{_paren(operand, NEG)}", NEG)
-            operand = self.condition(x.operand, ctx)
-            return T(f"!{_paren(operand, NEG)}", NOT)
-        if isinstance(x, s.BinOp):
-            level = _BINARY[x.op]
-            if level in (OR, AND):
-                left, right = self.condition(x.left, ctx), self.condition(x.right, ctx)
-            else:
-                left, right = self.expr(x.left, ctx), self.expr(x.right, ctx)
-            if level == CMP:
-                return T(f"{_paren(left, ADD)} {x.op} {_paren(right, ADD)}", CMP)
-            if level == POW:
-                return T(f"{_paren(left, POSTFIX)} ^ {_paren(right, POW)}", POW)
-            return T(f"{_paren(left, level)} {x.op} {_paren(right, level + 1)}", level)
-        if isinstance(x, s.Cond):
-            c = self.condition(x.cond, ctx)
-            a, b = (self.expr(v, ctx) for v in (x.then, x.other))
-            return T(f"{_paren(c, OR)} ? {_paren(a, COND)} : {_paren(b, COND)}", COND)
-        if isinstance(x, s.Index):
-            return T(f"{_paren(self.expr(x.target, ctx), POSTFIX)}["
-                     f"{self.expr(x.index, ctx).flat()}]", POSTFIX)
-        if isinstance(x, s.Member):
-            if x.name not in ("x", "y", "z"):
-                raise self.refuse(f"the member `.{x.name}`", x.span)
-            return T(f"{_paren(self.expr(x.target, ctx), POSTFIX)}.{x.name}", POSTFIX)
-        if isinstance(x, s.LetE):
-            return LetD([(self.var(a.name or "_"), self.expr(a.value, ctx))
-                         for a in x.bindings], self.expr(x.body, ctx))
-        if isinstance(x, s.FuncLit):
-            if any(p.default is not None for p in x.params):
-                raise self.refuse("a function literal with default arguments", x.span)
-            names = ", ".join(self.var(p.name) for p in x.params)
-            return T(f"({names}) -> {self.expr(x.body, ctx).flat()}", LET)
-        if isinstance(x, (s.EchoE, s.AssertE)):
-            kind = "echo" if isinstance(x, s.EchoE) else "assert"
-            call = CallD(kind, self.args(x.args, ctx, labels=kind == "echo"))
-            if x.body is None:
-                return call
-            return LetD([(self.temp(kind), call)], self.expr(x.body, ctx))
-        if isinstance(x, s.Call):
-            return self.call(x, ctx)
-        if isinstance(x, (s.CompFor, s.CompIf, s.CompLet, s.CompEach)):
-            return self.vector(s.Vector(x.span, (x,)), ctx)
-        raise self.refuse(f"the expression {type(x).__name__}", x.span)
-
-    def iterable(self, x: s.Expr, ctx: Ctx) -> D:
-        """What a ``for`` iterates over: OpenSCAD also takes one value (``a = i * 10``)."""
-        d = self.expr(x, ctx)
-        if isinstance(x, (s.Vector, s.RangeE, s.Var, s.Call, s.LetE)):
-            return d
-        if isinstance(x, (s.Num, s.Str, s.Const)):
-            return T(f"[{d.flat()}]")
-        self.helpers.add("scad_each")
-        return CallD("scad_each", [(None, d)])
-
-    def is_bool(self, x: s.Expr, ctx: Ctx) -> bool:
-        if isinstance(x, s.Const):
-            return x.name in ("true", "false")
-        if isinstance(x, s.BinOp):
-            return _BINARY[x.op] in (OR, AND, CMP)
-        if isinstance(x, s.Unary):
-            return x.op == "!"
-        if isinstance(x, s.Call) and isinstance(x.func, s.Var):
-            return x.func.name.startswith("is_")
-        if isinstance(x, s.Var):
-            return x.name in self.bool_vars
-        if isinstance(x, s.Cond):
-            return self.is_bool(x.then, ctx) and self.is_bool(x.other, ctx)
-        return False
-
-    def condition(self, x: s.Expr, ctx: Ctx) -> D:
-        """A condition as a cgdsl bool (OpenSCAD's truth of numbers, strings, lists)."""
-        d = self.expr(x, ctx)
-        if self.is_bool(x, ctx):
-            return d
-        self.helpers.add("scad_bool")
-        return CallD("scad_bool", [(None, d)])
-
-    def name(self, x: s.Var, ctx: Ctx) -> D:
-        n = x.name
-        if n == "$children":
-            return T("len(children)", POSTFIX)
-        if n.startswith("$"):
-            return T(n)
-        if n == "PI":
-            return T("PI")
-        return T(self.var(n))
-
-    def call(self, x: s.Call, ctx: Ctx) -> D:
-        if not isinstance(x.func, s.Var):
-            return T(f"{_paren(self.expr(x.func, ctx), POSTFIX)}("
-                     + ", ".join(d.flat() if n is None else f"{n} = {d.flat()}"
-                                 for n, d in self.args(x.args, ctx)) + ")", POSTFIX)
-        n = x.func.name
-        d = self.resolve("function", n, ctx.owner)
-        if d is not None:
-            return CallD(d.cg, self.call_args(d, x.args, ctx))
-        if n in self.all_vars or self._bound_here(n, ctx):
-            return CallD(self.var(n), self.args(x.args, ctx))
-        if n == "log" and len(x.args) == 2:
-            b, v = (self.expr(a.value, ctx) for a in x.args)
-            return CallD("log", [(None, v), ("base", b)])
-        if n in _SAME_FUNCTIONS:
-            return CallD(n, self.args(x.args, ctx))
-        if n in _LATER_FUNCTIONS and n in self.builtins:
-            return CallD(n, self.args(x.args, ctx))
-        if n in _HELPER_FUNCTIONS:
-            helper = _HELPER_FUNCTIONS[n]
-            self.helpers.add(helper)
-            return CallD(helper, self.args(x.args, ctx))
-        if n in _LATER_FUNCTIONS:
-            raise self.refuse(f"the function `{n}`", x.span, f"cgdsl has no `{n}` yet")
-        raise self.refuse(f"the unknown function `{n}`", x.span)
-
-    def _bound_here(self, n: str, ctx: Ctx) -> bool:
-        d = ctx.owner
-        while d is not None:
-            if n in d.bound:
-                return True
-            d = d.parent
-        return False
-
-    def vector(self, x: s.Vector, ctx: Ctx) -> D:
-        comp = (s.CompFor, s.CompIf, s.CompLet, s.CompEach)
-        if not any(isinstance(i, comp) for i in x.items):
-            return ListD([self.expr(i, ctx) for i in x.items])
-        if len(x.items) == 1:
-            return self.comprehension(x.items[0], ctx)
-        pieces: list[D] = []
-        for i in x.items:
-            if isinstance(i, comp):
-                pieces.append(self.comprehension(i, ctx))
-            else:
-                pieces.append(ListD([self.expr(i, ctx)]))
-        return CallD("concat", [(None, p) for p in pieces])
-
-    def comprehension(self, item: s.Expr, ctx: Ctx) -> D:
-        clauses: list[str] = []
-        element = self.clauses(item, ctx, clauses)
-        return CompD(clauses, element)
-
-    def clauses(self, item: s.Expr, ctx: Ctx, out: list[str]) -> D:
-        """Append the cgdsl clauses of a comprehension element; return the element."""
-        if isinstance(item, s.CompFor):
-            if item.c_style:
-                raise self.refuse("a C-style `for (init; condition; update)` comprehension",
-                                  item.span)
-            loops = ", ".join(f"{self.var(a.name or '_')} = "
-                              f"{self.iterable(a.value, ctx).flat()}" for a in item.bindings)
-            out.append(f"for ({loops})")
-            return self.clauses(item.body, ctx, out)
-        if isinstance(item, s.CompIf):
-            cond = self.condition(item.cond, ctx)
-            if item.other is None:
-                out.append(f"if ({cond.flat()})")
-                return self.clauses(item.then, ctx, out)
-            plain = (s.CompFor, s.CompIf, s.CompLet, s.CompEach)
-            if not isinstance(item.then, plain) and not isinstance(item.other, plain):
-                a, b = self.expr(item.then, ctx), self.expr(item.other, ctx)
-                return T(f"{_paren(cond, OR)} ? {_paren(a, COND)} : {_paren(b, COND)}", COND)
-            v = self.temp("x")
-            a = self.comprehension(item.then, ctx) if isinstance(item.then, plain) \
-                else ListD([self.expr(item.then, ctx)])
-            b = self.comprehension(item.other, ctx) if isinstance(item.other, plain) \
-                else ListD([self.expr(item.other, ctx)])
-            out.append(f"for ({v} = {_paren(cond, OR)} ? {a.flat()} : {b.flat()})")
-            return T(v)
-        if isinstance(item, s.CompLet):
-            for a in item.bindings:
-                out.append(f"for ({self.var(a.name or '_')} = "
-                           f"[{self.expr(a.value, ctx).flat()}])")
-            return self.clauses(item.body, ctx, out)
-        if isinstance(item, s.CompEach):
-            v = self.temp("x")
-            body = item.body
-            src = self.comprehension(body, ctx) if isinstance(
-                body, (s.CompFor, s.CompIf, s.CompLet, s.CompEach)) else self.expr(body, ctx)
-            out.append(f"for ({v} = {src.flat()})")
-            return T(v)
-        return self.expr(item, ctx)
-
 
 def _registry_names() -> set[str]:
     try:
