@@ -3,8 +3,10 @@ as 2D profiles.
 
 Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF through lib3mf) and must be closed.
 DXF drawings (ezdxf) take LINE, LWPOLYLINE, POLYLINE, CIRCLE, ARC, ELLIPSE and SPLINE
-entities; open pieces are joined end to end into closed contours; circles and arcs get
-OpenSCAD's fragment count (``fn/fa/fs``), other curves are flattened. SVG files
+entities (block references expanded); open pieces are joined end to end into contours
+(a contour left open is closed by a line, with a warning, as OpenSCAD closes it);
+circles and arcs get OpenSCAD's fragment count (``fn/fa/fs``), other curves are
+flattened. SVG files
 (svgelements) give every closed subpath, in millimetres at ``dpi`` (96 by default) with
 the y axis pointing up. The contours of a drawing are one profile read even-odd.
 
@@ -14,18 +16,19 @@ Adapter layer: may import ezdxf, svgelements, lib3mf; never lark or cgdsl.eval.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import GeometryError, ImportFailed
+from cgdsl.errors import CgdslWarning, GeometryError, ImportFailed
 from cgdsl.geometry.meshes import to_solid
 from cgdsl.geometry.planar import as_profile
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
 from cgdsl.model import Node, Polygon, Solid, frozen_array
 
-__all__ = ["MESH_FORMATS", "DRAWING_FORMATS", "import_file"]
+__all__ = ["MESH_FORMATS", "DRAWING_FORMATS", "import_file", "dxf_dim", "dxf_cross"]
 
 MESH_FORMATS = (".stl", ".off", ".obj", ".3mf")
 DRAWING_FORMATS = (".dxf", ".svg")
@@ -38,8 +41,12 @@ def import_file(
     fa: float = DEFAULT_FA,
     fs: float = DEFAULT_FS,
     dpi: float = 96.0,
+    origin: tuple[float, float] = (0.0, 0.0),
+    scale: float = 1.0,
 ) -> Solid | Polygon | tuple[Polygon, ...]:
-    """Read ``path`` by its extension (see the module docstring)."""
+    """Read ``path`` by its extension (see the module docstring). Drawings are moved and
+    scaled as OpenSCAD does, ``(p - origin) * scale``, before circles are divided (so a
+    scaled circle gets the fragments of its scaled radius)."""
     ext = path.suffix.lower()
     if ext in (".stl", ".off", ".obj"):
         from cgdsl.geometry.mesh_io import read_mesh
@@ -52,9 +59,11 @@ def import_file(
     if ext == ".3mf":
         return _read_3mf(path)
     if ext == ".dxf":
-        return as_profile(_dxf_contours(path, layer, fn, fa, fs))
+        return as_profile(_dxf_contours(path, layer, fn, fa, fs, np.asarray(origin, float),
+                                        float(scale)))
     if ext == ".svg":
-        return as_profile(_svg_contours(path, dpi))
+        polys = _svg_contours(path, dpi)
+        return as_profile([_polygon((np.asarray(q.points) - origin) * scale) for q in polys])
     raise ImportFailed(
         f"{path.name}: cannot import '{ext}' files (meshes: {', '.join(MESH_FORMATS)}; "
         f"drawings: {', '.join(DRAWING_FORMATS)})")
@@ -114,8 +123,8 @@ def _arc_points(cx: float, cy: float, r: float, a0: float, a1: float, fn: float,
     return np.column_stack([cx + r * np.cos(t), cy + r * np.sin(t)])
 
 
-def _dxf_contours(path: Path, layer: str | None, fn: float, fa: float, fs: float
-                  ) -> list[Polygon]:
+def _dxf_contours(path: Path, layer: str | None, fn: float, fa: float, fs: float,
+                  origin: np.ndarray, scale: float) -> list[Polygon]:
     try:
         import ezdxf
         from ezdxf import path as dxfpath
@@ -127,24 +136,25 @@ def _dxf_contours(path: Path, layer: str | None, fn: float, fa: float, fs: float
         raise ImportFailed(f"{path.name}: not a readable DXF file ({exc})") from None
     closed: list[np.ndarray] = []
     pieces: list[np.ndarray] = []
-    for e in doc.modelspace():
+    for e in _dxf_entities(doc.modelspace(), 0):
         if layer is not None and e.dxf.get("layer", "0") != layer:
             continue
         kind = e.dxftype()
-        if kind == "CIRCLE":
-            c = e.dxf.center
-            pts = _arc_points(c.x, c.y, e.dxf.radius, 0.0, 360.0, fn, fa, fs)[:-1]
-            closed.append(pts)
-            continue
-        if kind == "ARC":
-            c = e.dxf.center
-            pieces.append(_arc_points(c.x, c.y, e.dxf.radius, e.dxf.start_angle,
-                                      e.dxf.end_angle, fn, fa, fs))
+        if kind in ("CIRCLE", "ARC"):
+            cx, cy = (np.array([e.dxf.center.x, e.dxf.center.y]) - origin) * scale
+            r = e.dxf.radius * abs(scale)
+            if kind == "CIRCLE":
+                closed.append(_arc_points(cx, cy, r, 0.0, 360.0, fn, fa, fs)[:-1])
+            else:
+                pieces.append(_arc_points(cx, cy, r, e.dxf.start_angle, e.dxf.end_angle,
+                                          fn, fa, fs))
             continue
         if kind not in ("LINE", "LWPOLYLINE", "POLYLINE", "ELLIPSE", "SPLINE"):
             continue
         p = dxfpath.make_path(e)
-        pts = np.array([[v.x, v.y] for v in p.flattening(0.01)], dtype=np.float64)
+        pts = np.array([[v.x, v.y] for v in p.flattening(0.01 / max(abs(scale), 1e-9))],
+                       dtype=np.float64)
+        pts = (pts - origin) * scale
         if len(pts) < 2:
             continue
         is_closed = bool(getattr(e, "closed", False)) or (
@@ -170,6 +180,16 @@ def _dxf_contours(path: Path, layer: str | None, fn: float, fa: float, fs: float
     return out
 
 
+def _dxf_entities(entities: Any, depth: int) -> Any:
+    """The entities with block references (INSERT) expanded, nested up to 16 deep."""
+    for e in entities:
+        if e.dxftype() == "INSERT":
+            if depth < 16:
+                yield from _dxf_entities(e.virtual_entities(), depth + 1)
+        else:
+            yield e
+
+
 def _join_pieces(pieces: list[np.ndarray], tol: float, path: Path) -> list[np.ndarray]:
     """Chain open polylines end to end into closed loops."""
     loops = []
@@ -190,9 +210,12 @@ def _join_pieces(pieces: list[np.ndarray], tol: float, path: Path) -> list[np.nd
                 grown = True
                 break
         if np.linalg.norm(chain[0] - chain[-1]) > tol:
-            x, y = chain[-1]
-            raise ImportFailed(f"{path.name}: an outline is not closed (it ends at "
-                               f"[{x:.6g}, {y:.6g}])")
+            # as OpenSCAD: an open outline is closed by a straight line back to its start
+            (x0, y0), (x1, y1) = chain[0], chain[-1]
+            warnings.warn(f"{path.name}: an open outline from [{x0:.6g}, {y0:.6g}] to "
+                          f"[{x1:.6g}, {y1:.6g}] was closed", CgdslWarning, stacklevel=2)
+            loops.append(chain)
+            continue
         loops.append(chain[:-1])
     return loops
 
@@ -244,3 +267,70 @@ def _svg_points(sub: Any) -> list[tuple[float, float]]:
                 p = seg.point(k / n)
                 pts.append((p.x, p.y))
     return pts
+
+
+def _dxf_doc(path: Path) -> Any:
+    import ezdxf
+
+    try:
+        return ezdxf.readfile(str(path))
+    except (OSError, ezdxf.DXFError) as exc:
+        raise ImportFailed(f"{path.name}: not a readable DXF file ({exc})") from None
+
+
+def _xy(entity: Any, attr: str) -> np.ndarray:
+    v = entity.dxf.get(attr, None)
+    return np.zeros(2) if v is None else np.array([v.x, v.y], dtype=np.float64)
+
+
+def dxf_dim(path: Path, name: str, layer: str | None = None) -> float:
+    """OpenSCAD's ``dxf_dim``: the value of the DIMENSION entity whose text is ``name``
+    (linear/rotated: the definition points' distance along the dimension's angle;
+    aligned, radius, diameter: the distance; angular: the angle between its two lines,
+    in degrees)."""
+    for e in _dxf_entities(_dxf_doc(path).modelspace(), 0):
+        if e.dxftype() != "DIMENSION" or e.dxf.get("text", "") != name:
+            continue
+        if layer is not None and e.dxf.get("layer", "0") != layer:
+            continue
+        kind = int(e.dxf.get("dimtype", 0)) & 7
+        p0, p3, p4, p5 = (_xy(e, a) for a in ("defpoint", "defpoint2", "defpoint3",
+                                                "defpoint4"))
+        if kind == 0:
+            a = math.radians(float(e.dxf.get("angle", 0.0)))
+            d = p4 - p3
+            return abs(d[0] * math.cos(a) + d[1] * math.sin(a))
+        if kind == 1:
+            return float(np.linalg.norm(p4 - p3))
+        if kind == 2:
+            a1 = math.atan2(p0[0] - p5[0], p0[1] - p5[1])
+            a2 = math.atan2(p4[0] - p3[0], p4[1] - p3[1])
+            return abs(a1 - a2) * 180.0 / math.pi
+        if kind in (3, 4):
+            return float(np.linalg.norm(p5 - p0))
+        raise ImportFailed(f"{path.name}: dimension {name!r} has a type ({kind}) that "
+                           "dxf_dim does not read (linear, aligned, angular, radius, "
+                           "diameter)")
+    raise ImportFailed(f"{path.name}: no dimension named {name!r}"
+                       + (f" on layer {layer!r}" if layer is not None else ""))
+
+
+def dxf_cross(path: Path, layer: str | None = None) -> tuple[float, float]:
+    """OpenSCAD's ``dxf_cross``: the crossing point of the first two LINEs (on
+    ``layer``)."""
+    lines = []
+    for e in _dxf_entities(_dxf_doc(path).modelspace(), 0):
+        if e.dxftype() == "LINE" and (layer is None or e.dxf.get("layer", "0") == layer):
+            lines.append((_xy(e, "start"), _xy(e, "end")))
+        if len(lines) == 2:
+            break
+    if len(lines) < 2:
+        raise ImportFailed(f"{path.name}: dxf_cross needs two lines"
+                           + (f" on layer {layer!r}" if layer is not None else ""))
+    (a, b), (c, d) = lines
+    m = np.array([b - a, c - d]).T
+    if abs(np.linalg.det(m)) < 1e-12 * (np.abs(m).max() ** 2 or 1.0):
+        raise ImportFailed(f"{path.name}: the two lines are parallel")
+    s = np.linalg.solve(m, c - a)[0]
+    x, y = a + s * (b - a)
+    return float(x), float(y)

@@ -31,9 +31,9 @@ from cgdsl.errors import GeometryError
 from cgdsl.kernel.bspline import BSplineCurve
 from cgdsl.model import Polygon, frozen_array
 
-__all__ = ["FONTS", "text_outlines", "curve_segments"]
+__all__ = ["FONTS", "FONT_DIR", "text_outlines", "curve_segments"]
 
-_FONT_DIR = Path(__file__).with_name("fonts")
+FONT_DIR = Path(__file__).with_name("fonts")
 
 #: font names (OpenSCAD's "Family:style=Style" spelling) -> bundled file
 FONTS = {
@@ -65,7 +65,7 @@ def curve_segments(size: float, fragments: int) -> int:
 def _font(file: str):  # type: ignore[no-untyped-def]
     from fontTools.ttLib import TTFont
 
-    return TTFont(str(_FONT_DIR / file), lazy=True)
+    return TTFont(str(FONT_DIR / file), lazy=True)
 
 
 def _font_file(font: str | None) -> str:

@@ -5,6 +5,7 @@ analytic areas and volumes, and OpenSCAD 2021.01's own STL export of the same co
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from cgdsl.errors import CgdslError
 from cgdsl.model import Polygon, Solid
 from tests.openscad_ref import (
     cg_names,
+    cg_run,
     openscad_echo,
     openscad_stl,
     requires_openscad,
@@ -300,3 +302,50 @@ def test_function_errors(src: str, message: str) -> None:
 
     with pytest.raises(CgdslError, match=message):
         evaluate_source(src + "\n")
+
+
+EXAMPLES = Path("/usr/share/openscad/examples/Old")
+requires_examples = pytest.mark.skipif(
+    not (EXAMPLES / "example009.dxf").exists(),
+    reason="OpenSCAD's example drawings (Debian package openscad) are not installed")
+
+DXF_CASES = [
+    ("example007.dxf", 'layer = "cutout1"'), ("example007.dxf", 'layer = "cutout2"'),
+    ("example007.dxf", 'layer = "dorn"'),  # an open outline, closed as OpenSCAD closes it
+    ("example008.dxf", 'layer = "B"'), ("example008.dxf", 'layer = "G"'),
+    ("example009.dxf", 'layer = "plate"'), ("example009.dxf", 'layer = "body", scale = 2'),
+    ("example009.dxf", 'layer = "fan_top"'),
+    ("example009.dxf", 'layer = "fan_side", origin = [0, -40]'),
+    ("example013.dxf", "center = false"),  # block references (INSERT)
+]
+
+
+@requires_openscad
+@requires_examples
+@pytest.mark.parametrize("file, args", DXF_CASES, ids=[f"{f}-{a}" for f, a in DXF_CASES])
+def test_openscad_example_drawings(tmp_path, file: str, args: str) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES / file, tmp_path / file)
+    scad_args = args.replace("center = false", "").strip()
+    scad_args = f", {scad_args}" if scad_args else ""
+    part = cg_names(f'p = linear_extrude(1) import("{file}", {args});\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(
+        f'linear_extrude(1) import(file = "{file}"{scad_args});', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+
+
+@requires_openscad
+@requires_examples
+def test_dxf_dim_and_cross_match_openscad(tmp_path) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES / "example009.dxf", tmp_path / "example009.dxf")
+    calls = [f'dxf_dim(file = "example009.dxf", name = "{n}")'
+             for n in ("bodywidth", "fanwidth", "platewidth", "fanrot")]
+    calls.append('dxf_cross(file = "example009.dxf", layer = "fan_side_center")')
+    expected = [line[1:-1] for line in openscad_echo(
+        "".join(f"echo(str({c}));\n" for c in calls), tmp_path)]
+    result = cg_run("".join(f"echo(str({c}));\n" for c in calls), tmp_path)
+    assert [e.text for e in result.echoes] == expected

@@ -39,10 +39,10 @@ def test_exact_outlines_have_the_glyph_area() -> None:
     from fontTools.pens.areaPen import AreaPen
     from fontTools.ttLib import TTFont
 
-    from cgdsl.geometry.text import _FONT_DIR
+    from cgdsl.geometry.text import FONT_DIR
     from cgdsl.kernel.bspline import BSplineCurve
 
-    font = TTFont(str(_FONT_DIR / "DejaVuSans.ttf"))
+    font = TTFont(str(FONT_DIR / "DejaVuSans.ttf"))
     glyphs = font.getGlyphSet()
     pen = AreaPen(glyphs)
     glyphs["g"].draw(pen)

@@ -150,17 +150,13 @@ def import_(ctx: Ctx, file: str, layer: str | None = None, convexity: float = 1,
     `origin` and `scale` move and scale a drawing, `center` centres the result."""
     from cgdsl.geometry.importers import import_file
 
-    out = import_file(ctx.resolve(file), layer=layer, fn=fn, fa=fa, fs=fs, dpi=dpi)
-    if isinstance(out, (Polygon, tuple)):
-        shift = np.zeros(2)
-        if origin is not None:
-            if len(origin) != 2 or not all(is_number(v) for v in origin):
-                raise ctx.error("`origin` must be [x, y]", arg="origin")
-            shift = -np.array(origin, dtype=float)
-        if origin is not None:
-            out = transforms.translate(shift, out)
-        if scale != 1.0:
-            out = transforms.scale(np.array([scale, scale, 1.0]), out)
+    shift = (0.0, 0.0)
+    if origin is not None:
+        if len(origin) != 2 or not all(is_number(v) for v in origin):
+            raise ctx.error("`origin` must be [x, y]", arg="origin")
+        shift = (float(origin[0]), float(origin[1]))
+    out = import_file(ctx.resolve(file), layer=layer, fn=fn, fa=fa, fs=fs, dpi=dpi,
+                      origin=shift, scale=scale)
     if center:
         lo, hi = planar.bounds_of(out)
         out = transforms.translate(-(lo + hi) / 2.0, out)
@@ -330,3 +326,25 @@ def version_num(ctx: Ctx) -> float:
     """20210100: version() as one number (year * 10000 + month * 100 + day)."""
     y, m, d = OPENSCAD_VERSION
     return y * 10000 + m * 100 + d
+
+
+@builtin("dxf_dim")
+def dxf_dim(ctx: Ctx, file: str, name: str, layer: str | None = None,
+            origin: list | None = None, scale: float = 1.0) -> float:
+    """The value of the dimension named `name` in a DXF drawing (a length, or an angle in
+    degrees), times `scale`."""
+    from cgdsl.geometry.importers import dxf_dim as read_dim
+
+    return read_dim(ctx.resolve(file), name, layer) * scale
+
+
+@builtin("dxf_cross")
+def dxf_cross(ctx: Ctx, file: str, layer: str | None = None, origin: list | None = None,
+              scale: float = 1.0) -> tuple:
+    """The point where the first two lines of a DXF drawing (on `layer`) cross: [x, y]
+    (minus `origin`, times `scale`)."""
+    from cgdsl.geometry.importers import dxf_cross as read_cross
+
+    x, y = read_cross(ctx.resolve(file), layer)
+    ox, oy = (0.0, 0.0) if origin is None else (float(origin[0]), float(origin[1]))
+    return ((x - ox) * scale, (y - oy) * scale)
