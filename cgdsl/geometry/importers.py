@@ -7,8 +7,9 @@ entities (block references expanded); open pieces are joined end to end into con
 (a contour left open is closed by a line, with a warning, as OpenSCAD closes it);
 circles and arcs get OpenSCAD's fragment count (``fn/fa/fs``), other curves are
 flattened. SVG files
-(svgelements) give every closed subpath, in millimetres at ``dpi`` (96 by default) with
-the y axis pointing up. The contours of a drawing are one profile read even-odd.
+(svgelements) give every closed subpath in millimetres, y up, scaled and placed as
+OpenSCAD 2021 places them (see :func:`_svg_contours`). The contours of a drawing are
+one profile read even-odd.
 
 Adapter layer: may import ezdxf, svgelements, lib3mf; never lark or cgdsl.eval.
 """
@@ -40,7 +41,7 @@ def import_file(
     fn: float = 0,
     fa: float = DEFAULT_FA,
     fs: float = DEFAULT_FS,
-    dpi: float = 96.0,
+    dpi: float = 72.0,
     origin: tuple[float, float] = (0.0, 0.0),
     scale: float = 1.0,
 ) -> Solid | Polygon | tuple[Polygon, ...]:
@@ -220,16 +221,48 @@ def _join_pieces(pieces: list[np.ndarray], tol: float, path: Path) -> list[np.nd
     return loops
 
 
+def _svg_root_size(path: Path) -> tuple[str | None, str | None]:
+    """The root element's width and height attributes as written."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        for _, elem in ET.iterparse(str(path), events=("start",)):
+            return elem.get("width"), elem.get("height")
+    except ET.ParseError as exc:
+        raise ImportFailed(f"{path.name}: not a readable SVG file ({exc})") from None
+    return None, None
+
+
 def _svg_contours(path: Path, dpi: float) -> list[Polygon]:
+    """Closed subpaths in mm, y up, placed as OpenSCAD 2021.01 places them (measured):
+    a width/height with a unit (mm, px, ...) gives CSS units (96 px per inch) and the
+    page flipped about its height; a viewBox alone gives user units at ``dpi``; a
+    unitless width/height keeps x as it is and flips y about height * 25.4 / dpi."""
     try:
         import svgelements as se
-    except ImportError:  # pragma: no cover - installed with the SVG exporter's stack
+    except ImportError:  # pragma: no cover - a declared dependency
         raise ImportFailed("reading SVG needs svgelements") from None
+    width, height = _svg_root_size(path)
     try:
-        svg = se.SVG.parse(str(path), ppi=dpi)
+        svg = se.SVG.parse(str(path), ppi=96.0)
     except Exception as exc:  # svgelements raises many kinds for a broken file
         raise ImportFailed(f"{path.name}: not a readable SVG file ({exc})") from None
-    mm = 25.4 / dpi
+    page_h = float(svg.height)
+    def unitless(v: str | None) -> bool:
+        return v is not None and v.strip().replace(".", "", 1).isdigit()
+    if width is None and height is None:
+        sx = sy = 25.4 / dpi
+        y0 = page_h * sy
+    elif unitless(width) and unitless(height):
+        sx, sy = 1.0, 1.0
+        y0 = page_h * 25.4 / dpi
+    else:
+        sx = sy = 25.4 / 96.0
+        unit = (width or height or "").strip()[-2:].lower()
+        if unit in ("mm", "cm"):
+            # svgelements rounds the millimetre to 3.7795296 px; use 96 / 25.4 exactly
+            sx = sy = sx * (96.0 / 25.4) / float(se.Length("1mm").value(ppi=96.0))
+        y0 = page_h * sy
     out: list[Polygon] = []
     for element in svg.elements():
         if not isinstance(element, se.Shape):
@@ -240,10 +273,10 @@ def _svg_contours(path: Path, dpi: float) -> list[Polygon]:
             pts = _svg_points(se.Path(sub))
             if len(pts) < 3:
                 continue
-            pts = np.asarray(pts, dtype=np.float64) * mm
-            pts[:, 1] = -pts[:, 1]
-            size = float(np.ptp(pts, axis=0).max()) or 1.0
-            q = _dedupe(pts, 1e-9 * size)
+            raw = np.asarray(pts, dtype=np.float64)
+            q = np.column_stack([raw[:, 0] * sx, y0 - raw[:, 1] * sy])
+            size = float(np.ptp(q, axis=0).max()) or 1.0
+            q = _dedupe(q, 1e-9 * size)
             if len(q) >= 3:
                 out.append(_polygon(q))
     if not out:

@@ -230,17 +230,41 @@ def _write_box_3mf(path, x: float, y: float, z: float) -> None:
     model.QueryWriter("3mf").WriteToFile(str(path))
 
 
-def test_import_svg_and_3mf(tmp_path) -> None:
-    (tmp_path / "r.svg").write_text(
-        '<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100">'
-        '<rect x="10" y="20" width="30" height="40"/></svg>')
+def test_import_3mf(tmp_path) -> None:
     _write_box_3mf(tmp_path / "b.3mf", 2, 3, 4)
-    names = cg_names('s = import("r.svg");\nb = import("b.3mf");\n', tmp_path)
-    mm = 25.4 / 96
-    assert _area(names["s"]) == pytest.approx(30 * 40 * mm * mm, rel=1e-9)
-    pts = np.asarray(names["s"].points)
-    assert pts[:, 1].max() == pytest.approx(-20 * mm)  # y points up: SVG y = 20 is -20 px
-    assert _volume(names["b"]) == pytest.approx(24.0, rel=1e-9)
+    names = cg_names('b = import("b.3mf");\n', tmp_path)
+    assert names["b"].closed
+    assert _volume(names["b"]) == pytest.approx(24.0, rel=1e-12)
+
+
+def test_import_svg_rectangle_in_mm(tmp_path) -> None:
+    (tmp_path / "r.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="50mm" '
+        'viewBox="0 0 100 50"><rect x="10" y="20" width="30" height="10"/></svg>')
+    s = cg_names('s = import("r.svg");\n', tmp_path)["s"]
+    assert _area(s) == pytest.approx(300.0, rel=1e-9)
+    pts = np.asarray(s.points)  # y up: the page is flipped about its height (50 mm)
+    np.testing.assert_allclose([pts.min(axis=0), pts.max(axis=0)], [[10, 20], [40, 30]],
+                               atol=1e-9)
+
+
+SVG_BODY = ('<rect x="10" y="20" width="30" height="10"/>'
+            '<path d="M 60 10 L 90 10 Q 95 25 80 40 Z"/><circle cx="30" cy="45" r="4"/>')
+SVG_PAGES = ['width="100mm" height="50mm" viewBox="0 0 100 50"',
+             'width="200px" height="100px" viewBox="0 0 100 50"',
+             'width="4in" height="2in" viewBox="0 0 100 50"',
+             'viewBox="0 0 100 50"', 'width="100" height="50"']
+
+
+@requires_openscad
+@pytest.mark.parametrize("page", SVG_PAGES)
+def test_import_svg_matches_openscad(tmp_path, page: str) -> None:
+    (tmp_path / "s.svg").write_text(
+        f'<svg xmlns="http://www.w3.org/2000/svg" {page}>{SVG_BODY}</svg>')
+    part = cg_names('p = linear_extrude(1) import("s.svg");\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl('linear_extrude(1) import("s.svg");', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
 
 
 def test_import_errors_name_the_file(tmp_path) -> None:

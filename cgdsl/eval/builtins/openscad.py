@@ -143,7 +143,7 @@ def surface(ctx: Ctx, file: str, center: bool = False, invert: bool = False,
 
 @builtin("import")
 def import_(ctx: Ctx, file: str, layer: str | None = None, convexity: float = 1,
-            origin: list | None = None, scale: float = 1.0, dpi: float = 96.0,
+            origin: list | None = None, scale: float = 1.0, dpi: float = 72.0,
             center: bool = False, fn: float = 0, fa: float = FA, fs: float = FS) -> Any:
     """Read a mesh (`.stl`, `.off`, `.obj`, `.3mf`) as a solid or a drawing (`.dxf`,
     `.svg` at `dpi`) as a 2D profile, relative to the script; `layer` picks a DXF layer,
