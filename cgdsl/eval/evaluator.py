@@ -500,9 +500,12 @@ class Interpreter:
         if name in module.env.vars:
             previous = module.defined_at.get(name)
             where = f" at line {previous.line}" if previous else ""
+            hint = "values are immutable: give the new value a new name"
+            if isinstance(value, Closure) and isinstance(module.env.vars[name], Closure):
+                hint = ("modules, functions and values share one namespace here (OpenSCAD "
+                        "keeps modules and functions apart): rename one of them")
             raise EvalError(
-                f"`{name}` is already defined{where}; names cannot be redefined", span,
-                "values are immutable: give the new value a new name")
+                f"`{name}` is already defined{where}; names cannot be redefined", span, hint)
         module.env.vars[name] = value
         module.defined_at[name] = span
 

@@ -102,3 +102,19 @@ def test_did_you_mean_only_for_close_names(name, candidates, expected) -> None:
 
     hint = did_you_mean(name, candidates)
     assert hint == (None if expected is None else f"did you mean `{expected}`?")
+
+
+@pytest.mark.parametrize("source, hint_part", [
+    ("module m() cube(1);\nfunction m() = 1;\n", "share one namespace"),
+    ("x = rotate(45, [0, 0, 0]) cube(1);\n", "OpenSCAD leaves the object unrotated"),
+    ('x = import("lib.scad");\n', "cgdsl from-scad"),
+    ("x = [1, 2, 3];\ny = x[5];\n", None),
+])
+def test_more_openscad_hints(source: str, hint_part: str | None) -> None:
+    interp = Interpreter()
+    with pytest.raises(CgdslError) as info:
+        interp.run_source(source, "g.cg")
+    if hint_part is None:
+        assert "out of range" in info.value.message
+    else:
+        assert hint_part in (info.value.hint or "")

@@ -285,6 +285,10 @@ def rotate(ctx: Ctx, *args: Any, a: float | list | None = None, v: list | None =
         if not is_number(a):
             raise ctx.error("rotation about an axis takes one angle", arg="a")
         axis = _vector(ctx, axis, "v", (3,))
+        if not axis.any():
+            raise ctx.error("the rotation axis `v` is the zero vector", arg="v",
+                            hint="OpenSCAD leaves the object unrotated for v = [0, 0, 0]: "
+                            "drop the rotation, or give an axis")
     elif isinstance(a, tuple):
         a = tuple(_vector(ctx, a, "a", (3,)).tolist())
     return transforms.rotate(a, _geometry_arg(ctx, obj), axis=axis)

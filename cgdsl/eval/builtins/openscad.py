@@ -150,6 +150,10 @@ def import_(ctx: Ctx, file: str, layer: str | None = None, convexity: float = 1,
     `origin` and `scale` move and scale a drawing, `center` centres the result."""
     from cgdsl.geometry.importers import import_file
 
+    if file.lower().endswith(".scad"):
+        raise ctx.error(f"cannot import the OpenSCAD script {file!r} as geometry", arg="file",
+                        hint="translate it with `cgdsl from-scad`, then "
+                        "`import \"file.cg\" as name;` and call its modules")
     shift = (0.0, 0.0)
     if origin is not None:
         if len(origin) != 2 or not all(is_number(v) for v in origin):
