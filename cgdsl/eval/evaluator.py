@@ -151,7 +151,7 @@ class EvalResult:
 class Closure(Function):
     """A script function (``function f(a) = ...;``) or lambda (``(a) -> ...``)."""
 
-    __slots__ = ("name", "params", "body", "env", "span", "is_lambda")
+    __slots__ = ("name", "params", "body", "env", "span", "is_lambda", "dollar")
 
     def __init__(
         self,
@@ -168,6 +168,8 @@ class Closure(Function):
         self.env = env
         self.span = span
         self.is_lambda = is_lambda
+        # parameters named `$fn` etc. are special variables: dynamic inside the body
+        self.dollar = tuple(p.name for p in params if p.name[0] == "$")
 
     def describe(self) -> str:
         names = ", ".join(p.name for p in self.params)
@@ -839,7 +841,10 @@ class Interpreter:
     ) -> Any:
         """Call a module, or a function given ``$name = value`` arguments: those (and a
         module's children) form a dynamic frame for the body."""
-        named, frame = scad_lang.split_specials(named)
+        declared = [item for item in named if item[0] in fn.dollar]  # `module m($fn = 8)`
+        named, frame = scad_lang.split_specials(
+            [item for item in named if item[0] not in fn.dollar])
+        named = named + declared
         if isinstance(fn, Module):
             kids: tuple[Any, ...] = ()
             rest = []
@@ -903,6 +908,12 @@ class Interpreter:
                 raise EvalError(
                     f"recursion too deep: more than {self.limits.max_depth} nested calls "
                     f"(in {fn.name})", span, "check that the recursion reaches its base case")
+            if fn.dollar:
+                self._specials.append({n: frame.vars[n] for n in fn.dollar})
+                try:
+                    return self.eval(fn.body, frame)
+                finally:
+                    self._specials.pop()
             return self.eval(fn.body, frame)
         finally:
             self.depth -= 1

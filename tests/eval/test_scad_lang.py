@@ -124,8 +124,9 @@ e = segs(m($fn = 9));
 f = segs(m());
 g = [$fn, $fa, $fs, $t, $preview];
 """
-    n = _names(src)
+    n = _names(src + "module p($fn = 11) circle(1);\nh = segs(p());\ni = segs(p($fn = 3));\n")
     assert (n["a"], n["b"], n["c"], n["d"], n["e"], n["f"]) == (6, 5, 4, 8, 9, 6)
+    assert (n["h"], n["i"]) == (11, 3)  # a `$fn` parameter is dynamic in the body
     assert n["g"] == (6.0, 12.0, 2.0, 0.0, False)
 
 
