@@ -166,3 +166,21 @@ def test_modules_are_deterministic_values(tmp_path) -> None:
            "a = ring(5) circle(1, $fn = 8);\nb = ring(5) circle(1, $fn = 8);\n")
     n = _names(src)
     np.testing.assert_array_equal(n["a"].vertices, n["b"].vertices)
+
+
+def test_openscad_doc_example_runs() -> None:
+    # the module example of docs/openscad.md evaluates, with the parts it describes
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "openscad.md").read_text()
+    blocks = text.split("```")[1::2]
+    assert blocks, "docs/openscad.md has no example"
+    for block in blocks:
+        result = evaluate_source(block)
+        assert [e.text for e in result.echoes] == ["children: 2"]
+        names = result.names
+        # default resolution: circle(2) has 7 sides, the revolution (radius up to 12) 30
+        heptagon = 7 / 2 * 4 * math.sin(2 * math.pi / 7)
+        expected = 30 / 2 * math.sin(2 * math.pi / 30) * 2 * heptagon * 10
+        assert _volume(names["tube"]) == pytest.approx(expected, rel=1e-9)
+        assert {e.name for e in result.exports} == {"tube.stl"}
