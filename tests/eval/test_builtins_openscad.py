@@ -68,6 +68,10 @@ CASES = [
      # (square (+) 24-gon) x height 6: the square, its sides pushed out by the 24-gon's
      # support along the axes (2: vertices at 0 and 90 degrees), the 24-gon
      6 * (100 + 4 * 10 * 2 + _regular_area(24, 2))),
+    ("minkowski_3d_nonconvex",
+     "minkowski(cube(10) - translate([4, 4, -1]) cube(10), cube([1, 2, 3], center = true))",
+     "minkowski() { difference() { cube(10); translate([4, 4, -1]) cube(10); } "
+     "cube([1, 2, 3], center = true); }", None),
     ("minkowski_2d", "linear_extrude(1) minkowski(square(10), circle(1, $fn = 8))",
      "linear_extrude(1) minkowski() { square(10); circle(1, $fn = 8); }",
      100 + 4 * 10 * 1 + _regular_area(8, 1)),
@@ -189,7 +193,13 @@ def test_import_meshes_and_dxf_match_openscad(tmp_path) -> None:
         subprocess.run([OPENSCAD, "-o", str(tmp_path / f"holed.{ext}"), str(scad)],
                        check=True, capture_output=True, timeout=300)
     holed = 1000 - 10 * _regular_area(12, 3)
-    names = cg_names('a = import("holed.stl");\nb = import("holed.off");\n', tmp_path)
+    # an OBJ written here by hand: a unit cube of six quads
+    (tmp_path / "cube.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    names = cg_names('a = import("holed.stl");\nb = import("holed.off");\n'
+                     'c = import("cube.obj");\n', tmp_path)
+    assert _volume(names["c"]) == pytest.approx(1.0, rel=1e-12)
     for key in ("a", "b"):
         assert names[key].closed
         assert _volume(names[key]) == pytest.approx(holed, rel=1e-6)

@@ -226,8 +226,8 @@ def rands(ctx: Ctx, min_value: float, max_value: float, value_count: int,
                         arg="value_count")
     if seed_value is None:
         interp = ctx.interp
-        counter = getattr(interp, "_rands_counter", 0)
-        interp._rands_counter = counter + 1  # type: ignore[attr-defined]
+        counter = getattr(interp, "rands_calls", 0)
+        interp.rands_calls = counter + 1  # type: ignore[attr-defined]
         seed = 0x5EED + counter
     else:
         if not math.isfinite(seed_value):
