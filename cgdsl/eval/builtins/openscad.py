@@ -221,6 +221,9 @@ def rands(ctx: Ctx, min_value: float, max_value: float, value_count: int,
     """`value_count` random numbers in [min_value, max_value]. With `seed_value` the
     same numbers as OpenSCAD's; without, a sequence seeded once per run (so the same
     script gives the same numbers every run)."""
+    if not (math.isfinite(min_value) and math.isfinite(max_value)):
+        raise ctx.error(f"min_value and max_value must be finite, got {show(min_value)} and "
+                        f"{show(max_value)}")
     if value_count < 0 or value_count > 1_000_000:
         raise ctx.error(f"value_count must be in 0..1000000, got {value_count}",
                         arg="value_count")
