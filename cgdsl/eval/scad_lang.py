@@ -5,8 +5,10 @@ The evaluator (:mod:`cgdsl.eval.evaluator`) delegates to this module:
 * ``module name(params) { statements }`` defines a :class:`Module`, a function of its
   parameters and of its *children*. The body runs like a function body; the values of
   its expression statements are collected and unioned (OpenSCAD's implicit union; one
-  value is returned as it is, none gives ``undef``). Names assigned in the body are local
-  and immutable (defined once, used after their line).
+  value is returned as it is, none gives ``undef``); a statement that is a list literal
+  or a comprehension adds each of its items as a part (OpenSCAD's ``for`` statement).
+  Names assigned in the body are local and immutable (defined once, used after their
+  line).
 * The children come from a transform chain (``ring(10) circle(2)``: one child) or from
   the named argument ``children = [a, b]`` (any number). In the body, ``children()`` is
   the union of all of them (``undef`` for none), ``children(i)`` the i-th,
@@ -213,7 +215,11 @@ def block_statements(interp: Any, block: ast.Block, env: Any, env_cls: Any) -> A
                 interp.warn(f"the value of this expression ({type_name(value)}) is not a "
                             "part; it is not used", stmt.expr.span)
                 continue
-            values.append(value)
+            if isinstance(stmt.expr, (ast.Comprehension, ast.ListLit)):
+                # `[for (i = ...) part(i)];`: OpenSCAD's `for` statement, each item a part
+                values.extend(v for v in value if v is not None and v != ())
+            else:
+                values.append(value)
     return union_values(interp, values, block.span)
 
 

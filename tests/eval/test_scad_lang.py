@@ -184,3 +184,19 @@ def test_openscad_doc_example_runs() -> None:
         expected = 30 / 2 * math.sin(2 * math.pi / 30) * 2 * heptagon * 10
         assert _volume(names["tube"]) == pytest.approx(expected, rel=1e-9)
         assert {e.name for e in result.exports} == {"tube.stl"}
+
+
+@requires_openscad
+@pytest.mark.parametrize("cg", [
+    "module row() { [for (i = [0 : 3]) translate([i * 1.5, 0]) circle(1, $fn = 12)]; }\n"
+    "part = linear_extrude(1) row();\n",
+    "part = linear_extrude(1) union([for (i = [0 : 3]) translate([i * 1.5, 0]) "
+    "circle(1, $fn = 12)]);\n",
+])
+def test_2d_for_loops_union_their_overlapping_parts(tmp_path, cg: str) -> None:
+    # overlapping circles: a union, not an even-odd profile (which would cut the overlaps)
+    part = cg_names(cg, tmp_path)["part"]
+    ref_volume, _ = openscad_stl(
+        "linear_extrude(1) for (i = [0 : 3]) translate([i * 1.5, 0]) circle(1, $fn = 12);",
+        tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)

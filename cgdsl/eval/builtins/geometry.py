@@ -447,6 +447,11 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
     import dataclasses
 
     args = (a, *rest)
+    if (not rest and isinstance(a, tuple) and a
+            and all(_is_profile(x) and x != () for x in a)):
+        # one list of 2D profiles (a comprehension: `union([for (i = ...) circle(...)])`):
+        # its items are the operands, as for solids
+        args = a
     if all(_is_profile(x) for x in args) and any(x != () for x in args):
         # 2D: each argument is one profile (a list of polygons is read even-odd, holes
         # included, as linear_extrude reads it)
@@ -463,7 +468,8 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
 @builtin("union")
 def union(ctx: Ctx, a: Any, *more: Any) -> Solid:
     """Union of solids (``a + b``); lists of solids are flattened. Of closed 2D profiles,
-    a 2D profile (each argument one profile, a list of polygons read even-odd)."""
+    a 2D profile (each argument one profile, a list of polygons read even-odd; a single
+    list argument is the list of operands: ``union([for (i = [0 : 2]) ...])``)."""
     return _boolean(ctx, "union", a, more)
 
 
