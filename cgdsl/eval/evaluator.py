@@ -757,6 +757,12 @@ class Interpreter:
 
     def _call(self, node: ast.Call, env: Env) -> Any:
         fn = self.eval(node.func, env)
+        if node.chained and isinstance(fn, BuiltinFunction) and fn.name in ("echo", "assert"):
+            # OpenSCAD's `echo(...) expr` / `assert(c, msg) expr`: print or check first,
+            # then the value of `expr`
+            head = ast.Call(node.func, node.args[:-1], False, node.span)
+            self._call(head, env)
+            return self.eval(node.args[-1].value, env)
         args: list[tuple[Any, Span | None]] = []
         named: list[tuple[str, Any, Span | None]] = []
         last = len(node.args) - 1

@@ -200,3 +200,21 @@ def test_2d_for_loops_union_their_overlapping_parts(tmp_path, cg: str) -> None:
         "linear_extrude(1) for (i = [0 : 3]) translate([i * 1.5, 0]) circle(1, $fn = 12);",
         tmp_path)
     assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+
+
+@requires_openscad
+def test_echo_and_assert_expressions_as_openscad(tmp_path) -> None:
+    from tests.openscad_ref import openscad_echo
+
+    src = ('function f2(x) = let (y = pow(x, 3)) echo("f2: ", y) y;\n'
+           'function twice(x) = 2 * x;\n'
+           'function g(x) = assert(x > 0, "positive") echo("g", x) twice(x);\n'
+           'function h(x) = let (e = echo("h", x)) x + 1;\n'
+           'echo(str(f2(2), " ", g(3), " ", h(4)));\n')
+    expected = openscad_echo(src, tmp_path)
+    got = [e.text for e in evaluate_source(src).echoes]
+    # OpenSCAD quotes strings in echo and separates values by ", "; cgdsl by " "
+    assert [g.replace(" ", "") for g in got] == [
+        x.replace('"', "").replace(",", "").replace(" ", "") for x in expected]
+    with pytest.raises(CgdslError, match="positive"):
+        evaluate_source(src + "x = g(-1);\n")
