@@ -729,6 +729,10 @@ class Interpreter:
                 self._comp(clause.body, env, out, span)
             elif clause.otherwise is not None:
                 self._comp(clause.otherwise, env, out, span)
+        elif type(clause) is ast.CompLet:
+            for binding in clause.bindings:
+                env = Env({binding.name: self.eval(binding.value, env)}, env)
+            self._comp(clause.body, env, out, span)
         elif type(clause) is ast.Each:
             out.extend(self._each_items(clause, env))
             if len(out) > self.limits.max_list:

@@ -17,7 +17,7 @@ __all__ = [
     "CompFor", "CompIf", "Binding", "Call", "Arg", "Index", "Member", "Unary", "Binary",
     "Logical", "Compare", "Conditional", "Lambda", "Let",
     "Assign", "ParamDecl", "FunctionDef", "FParam", "Import", "ExprStmt",
-    "Each", "Block", "ModuleDef",
+    "Each", "Block", "ModuleDef", "CompLet",
 ]
 
 
@@ -110,6 +110,15 @@ class CompIf(Node):
     cond: Expr
     body: CompFor | CompIf | Expr
     otherwise: CompFor | CompIf | Expr | None = None
+    span: Span | None = _span()
+
+
+@dataclass(frozen=True)
+class CompLet(Node):
+    """``let (a = 1) clause`` inside a comprehension, before a for/if/each clause."""
+
+    bindings: tuple[Binding, ...]
+    body: CompFor | CompIf | CompLet | Expr
     span: Span | None = _span()
 
 

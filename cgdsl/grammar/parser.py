@@ -471,6 +471,10 @@ class _ToAst(Transformer):
         return ast.CompIf(c[0], c[1], c[2], self._span(meta))
 
     @v_args(meta=True)
+    def comp_let(self, meta: Any, c: list[Any]) -> ast.CompLet:
+        return ast.CompLet(c[0], c[1], self._span(meta))
+
+    @v_args(meta=True)
     def each(self, meta: Any, c: list[Any]) -> ast.Each:
         return ast.Each(c[0], self._span(meta))
 

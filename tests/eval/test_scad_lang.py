@@ -218,3 +218,12 @@ def test_echo_and_assert_expressions_as_openscad(tmp_path) -> None:
         x.replace('"', "").replace(",", "").replace(" ", "") for x in expected]
     with pytest.raises(CgdslError, match="positive"):
         evaluate_source(src + "x = g(-1);\n")
+
+
+def test_let_clause_in_comprehension() -> None:
+    n = _names("a = [for (i = [0 : 5]) let (j = i * i, k = j + 1) if (k % 2 == 0) k];\n"
+               "b = [for (i = [1 : 3]) let (j = 2 * i) each [j, -j]];\n"
+               "c = [for (i = [1 : 2]) let (j = i) for (k = [0 : j]) k];\n")
+    assert n["a"] == (2.0, 10.0, 26.0)
+    assert n["b"] == (2.0, -2.0, 4.0, -4.0, 6.0, -6.0)
+    assert n["c"] == (0.0, 1.0, 0.0, 1.0, 2.0)
