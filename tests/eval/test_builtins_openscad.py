@@ -383,3 +383,19 @@ def test_dxf_dim_and_cross_match_openscad(tmp_path) -> None:
         "".join(f"echo(str({c}));\n" for c in calls), tmp_path)]
     result = cg_run("".join(f"echo(str({c}));\n" for c in calls), tmp_path)
     assert [e.text for e in result.echoes] == expected
+
+
+def test_openscad_argument_names_accepted() -> None:
+    # convexity (a preview hint) and polyhedron's old `triangles` name, as OpenSCAD's
+    # example files write them
+    from cgdsl.eval.evaluator import evaluate_source
+
+    n = evaluate_source(
+        "a = linear_extrude(height = 2, convexity = 3) square(2);\n"
+        "b = rotate_extrude(convexity = 2, $fn = 8) translate([3, 0]) square(1);\n"
+        "c = polyhedron(points = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], "
+        "triangles = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);\n").names
+    assert _volume(n["a"]) == pytest.approx(8.0)
+    assert _volume(n["c"]) == pytest.approx(1 / 6)
+    octagon_ring = 8 / 2 * math.sin(2 * math.pi / 8) * (16 - 9)  # integral of x^2 dy
+    assert _volume(n["b"]) == pytest.approx(octagon_ring, rel=1e-12)

@@ -99,10 +99,19 @@ def solid_from_faces(points: np.ndarray, faces: list[list[int]], node: Node) -> 
 
 
 @builtin("polyhedron")
-def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
+def polyhedron(
+    ctx: Ctx, points: Any, faces: list | None = None, convexity: float = 1,
+    triangles: list | None = None,
+) -> Solid:
     """A solid from vertices and faces (lists of 0-based indices, any degree,
     counter-clockwise seen from outside). Open polyhedra are allowed but booleans refuse
-    them."""
+    them. `triangles` is OpenSCAD's old name of `faces`."""
+    if faces is None:
+        if triangles is None:
+            raise ctx.error("missing `faces`", arg="faces")
+        faces = triangles
+    elif triangles is not None:
+        raise ctx.error("give either faces or triangles, not both", arg="triangles")
     pts = ctx.points(points, "points", dims=3)
     face_list: list[list[int]] = []
     for k, f in enumerate(faces):
@@ -343,10 +352,12 @@ def linear_extrude(
     twist: float = 0.0,
     scale: float | list = 1.0,
     slices: int = 0,
+    convexity: float = 1,
 ) -> Solid:
     """Extrude a closed 2D profile along +z by ``height`` (``twist`` in degrees, ``scale``
     of the top, ``slices`` intermediate layers). ``linear_extrude(height=5) profile`` and
-    ``linear_extrude(5) profile`` both work."""
+    ``linear_extrude(5) profile`` both work (`convexity`, OpenSCAD's preview hint, is
+    accepted and unused)."""
     if is_number(profile) and height is not None and not is_number(height):
         profile, height = height, profile
     if height is None:
@@ -362,7 +373,8 @@ def linear_extrude(
 
 @builtin("rotate_extrude")
 def rotate_extrude(
-    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS
+    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS,
+    convexity: float = 1,
 ) -> Solid:
     """Revolve a closed 2D profile (in x >= 0; x is the radius, y the height) about z."""
     s = extrude.rotate_extrude(_profile(ctx, profile), angle=angle, fn=fn, fa=fa, fs=fs)
