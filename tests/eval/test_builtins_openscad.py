@@ -399,3 +399,10 @@ def test_openscad_argument_names_accepted() -> None:
     assert _volume(n["c"]) == pytest.approx(1 / 6)
     octagon_ring = 8 / 2 * math.sin(2 * math.pi / 8) * (16 - 9)  # integral of x^2 dy
     assert _volume(n["b"]) == pytest.approx(octagon_ring, rel=1e-12)
+
+
+@requires_openscad
+def test_offset_positional_r_as_openscad(tmp_path) -> None:
+    part = cg_names("p = linear_extrude(1) offset(2, $fn = 16) square(4);\n", tmp_path)["p"]
+    ref_volume, _ = openscad_stl("linear_extrude(1) offset(2, $fn = 16) square(4);", tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)

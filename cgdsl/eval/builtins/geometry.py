@@ -385,7 +385,7 @@ def rotate_extrude(
 def offset(
     ctx: Ctx,
     profile: Any,
-    r: float | None = None,
+    r: Any = None,
     delta: float | None = None,
     chamfer: bool = False,
     fn: float = 0,
@@ -394,7 +394,12 @@ def offset(
 ) -> Any:
     """Grow (> 0) or shrink (< 0) a closed 2D profile: ``r`` with round corners,
     ``delta`` with sharp ones (``chamfer=true`` cuts them). One polygon in, one out when
-    the result is one contour; otherwise a list (outlines and holes)."""
+    the result is one contour; otherwise a list (outlines and holes). ``offset(2) p`` is
+    ``offset(p, r = 2)`` (OpenSCAD's first positional argument is r)."""
+    if is_number(profile) and r is not None and not is_number(r):
+        profile, r = r, profile  # `offset(2) part`: the chain filled r with the profile
+    if r is not None and not is_number(r):
+        raise ctx.error(f"`r` must be a number, got {type(r).__name__}", arg="r")
     out = extrude.offset(
         _profile(ctx, profile), r=r, delta=delta, chamfer=chamfer, fn=fn, fa=fa, fs=fs
     )
