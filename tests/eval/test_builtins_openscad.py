@@ -406,3 +406,17 @@ def test_offset_positional_r_as_openscad(tmp_path) -> None:
     part = cg_names("p = linear_extrude(1) offset(2, $fn = 16) square(4);\n", tmp_path)["p"]
     ref_volume, _ = openscad_stl("linear_extrude(1) offset(2, $fn = 16) square(4);", tmp_path)
     assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+
+
+@requires_openscad
+@pytest.mark.parametrize("call", ["cylinder(10, 5, $fn = 8)", "cylinder(10, 5, 2, $fn = 8)",
+                                  "cylinder(10, 5, 2, true, $fn = 8)"])
+def test_cylinder_positional_order_as_openscad(tmp_path, call: str) -> None:
+    part = cg_names(f"p = {call};\n", tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(f"{call};", tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-5)  # STL: 6 digits
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-5)
+    # the wide end at the bottom, as OpenSCAD's r1
+    v = np.asarray(part.vertices)
+    bottom = v[np.isclose(v[:, 2], v[:, 2].min())]
+    assert np.hypot(bottom[:, 0], bottom[:, 1]).max() == pytest.approx(5.0)

@@ -198,19 +198,20 @@ def sphere(
 def cylinder(
     ctx: Ctx,
     h: float = 1.0,
-    r: float | None = None,
     r1: float | None = None,
     r2: float | None = None,
+    center: bool = False,
+    r: float | None = None,
     d: float | None = None,
     d1: float | None = None,
     d2: float | None = None,
-    center: bool = False,
     fn: float = 0,
     fa: float = FA,
     fs: float = FS,
 ) -> Solid:
     """A cylinder along +z of height ``h``; ``r``/``d`` or ``r1``/``r2`` (``d1``/``d2``)
-    for a frustum; ``center`` centres it on z = 0."""
+    for a frustum; ``center`` centres it on z = 0. Positional order as OpenSCAD's
+    ``(h, r1, r2, center)``: ``cylinder(10, 5)`` is a cone from radius 5 to 1."""
     base = _radius(ctx, r, d, "", 1.0)
     bottom = _radius(ctx, r1, d1, "1", base)
     top = _radius(ctx, r2, d2, "2", base)
