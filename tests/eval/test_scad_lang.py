@@ -227,3 +227,13 @@ def test_let_clause_in_comprehension() -> None:
     assert n["a"] == (2.0, 10.0, 26.0)
     assert n["b"] == (2.0, -2.0, 4.0, -4.0, 6.0, -6.0)
     assert n["c"] == (0.0, 1.0, 0.0, 1.0, 2.0)
+
+
+def test_module_of_an_imported_file(tmp_path) -> None:
+    (tmp_path / "parts.cg").write_text(
+        "module ring(r) { rotate_extrude($fn = 16) translate([r, 0]) children(); }\n")
+    names = cg_names('import "parts.cg" as parts;\n'
+                     "a = parts.ring(5) square(1);\n", tmp_path)
+    n = 16
+    expected = n / 2 * math.sin(2 * math.pi / n) * (36 - 25)  # integral of x^2 dy, y in [0, 1]
+    assert _volume(names["a"]) == pytest.approx(expected, rel=1e-12)
