@@ -303,10 +303,17 @@ def rotate_extrude(
     fs: float = DEFAULT_FS,
 ) -> object:
     """Revolve a closed 2D profile in the half-plane x >= 0 about the z axis: the profile's
-    x becomes the radius and its y the height (OpenSCAD's convention)."""
+    x becomes the radius and its y the height (OpenSCAD's convention).
+
+    Segments as OpenSCAD 2021 (measured on its output): a full turn has
+    ``n = fragments(max x)`` segments, its vertices at 180 + 360 k / n degrees; a partial
+    turn of ``angle`` degrees starts at 0 and has max(floor(n |angle| / 360), 1)
+    segments; a negative angle turns clockwise.
+    """
     a = float(angle)
-    if not math.isfinite(a) or a <= 0 or a > 360:
-        raise GeometryError(f"rotate_extrude: angle must be in (0, 360] degrees, got {angle}")
+    if not math.isfinite(a) or a == 0 or abs(a) > 360:
+        raise GeometryError(
+            f"rotate_extrude: angle must be in [-360, 0) or (0, 360] degrees, got {angle}")
     n_guess = fragments(_max_x(profile), fn, fa, fs)
     check_triangle_budget(2 * _point_count(profile) * n_guess, "this rotate_extrude")
     pts, polys = _profile_set(profile, "rotate_extrude")
@@ -320,14 +327,45 @@ def rotate_extrude(
             )
     rmax = max(float(p[:, 0].max()) for p in pts)
     n = fragments(rmax, fn, fa, fs)
-    # manifold3d counts segments over the full circle.
+    sweep = abs(a)
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
-    m = manifold3d.Manifold.revolve(cs, int(n), a)
+    if sweep >= 360:
+        m = manifold3d.Manifold.revolve(cs, int(n), 360.0)
+        if n % 2:
+            m = m.rotate((0.0, 0.0, 180.0))  # OpenSCAD's first vertex is at 180 degrees
+    else:
+        segments = max(int(math.floor(n * sweep / 360.0 + 1e-9)), 1)
+        if segments >= 3:
+            # manifold3d 3.x divides a partial revolution into exactly this many segments
+            m = manifold3d.Manifold.revolve(cs, segments, sweep)
+        else:
+            m = _revolve_few(cs, segments, sweep)
     node = Node(
         "revolve",
-        {"profile": polys[0] if len(polys) == 1 else polys, "angle": a, "segments": n},
+        {"profile": polys[0] if len(polys) == 1 else polys, "angle": sweep, "segments": n},
     )
-    return from_manifold(m, node)
+    solid = from_manifold(m, node)
+    if a < 0:
+        # clockwise: the counter-clockwise revolution reflected in the xz plane (the exact
+        # STEP replays both)
+        from cgdsl.geometry.transforms import mirror
+
+        return mirror(np.array([0.0, 1.0, 0.0]), solid)
+    return solid
+
+
+def _revolve_few(cs: manifold3d.CrossSection, segments: int, sweep: float
+                 ) -> manifold3d.Manifold:
+    """A revolution in 1 or 2 segments (manifold3d needs 3): the profile extruded in
+    ``segments`` slices along z, each point (x, y, t) bent to (x cos, x sin, y) of the
+    angle sweep * (1 - t) (counting t down keeps the faces outward)."""
+    prism = cs.extrude(1.0, segments - 1)
+
+    def bend(p: np.ndarray) -> np.ndarray:
+        theta = np.radians(sweep) * (1.0 - p[:, 2])
+        return np.column_stack([p[:, 0] * np.cos(theta), p[:, 0] * np.sin(theta), p[:, 1]])
+
+    return prism.warp_batch(bend)
 
 
 def offset(

@@ -420,3 +420,32 @@ def test_cylinder_positional_order_as_openscad(tmp_path, call: str) -> None:
     v = np.asarray(part.vertices)
     bottom = v[np.isclose(v[:, 2], v[:, 2].min())]
     assert np.hypot(bottom[:, 0], bottom[:, 1]).max() == pytest.approx(5.0)
+
+
+REVOLVES = ["$fn = 5", "$fn = 7", "$fn = 6", "$fn = 5, angle = 180", "$fn = 7, angle = 100",
+            "$fn = 8, angle = 100", "$fn = 30, angle = 270", "$fn = 3, angle = 10",
+            "$fn = 12, angle = -90", "angle = -180"]
+
+
+@requires_openscad
+@pytest.mark.parametrize("args", REVOLVES)
+def test_rotate_extrude_segments_as_openscad(tmp_path, args: str) -> None:
+    # full turns start at 180 degrees; partial turns have floor(n * angle / 360) segments
+    # (at least 1) from 0; negative angles turn clockwise
+    src = f"rotate_extrude({args}) translate([4, 0]) square(1)"
+    part = cg_names(f"p = {src};\n", tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(src + ";", tmp_path)
+    assert part.closed
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-5)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-5)
+
+
+def test_rotate_extrude_one_segment_touching_the_axis() -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    part = evaluate_source("p = rotate_extrude($fn = 5, angle = 100) square(1);\n").names["p"]
+    # k segments over an angle A: V = k / 2 sin(A / k) * (double integral of 2x over the
+    # profile), which is 1 for the unit square; here k = 1, A = 100 degrees
+    expected = 0.5 * math.sin(math.radians(100)) * 1.0
+    assert part.closed
+    assert _volume(part) == pytest.approx(expected, rel=1e-9)
