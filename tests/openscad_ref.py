@@ -56,7 +56,7 @@ def openscad_echo(source: str, folder: Path, name: str = "ref") -> list[str]:
     proc = subprocess.run([OPENSCAD, "-o", str(out), str(scad)], capture_output=True,
                           text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    return [line[len("ECHO: "):] for line in out.read_text().splitlines()
+    return [line[len("ECHO: "):] for line in out.read_text(encoding="utf-8").splitlines()
             if line.startswith("ECHO: ")]
 
 

@@ -63,9 +63,12 @@ def curve_segments(size: float, fragments: int) -> int:
 
 @functools.lru_cache(maxsize=4)
 def _font(file: str):  # type: ignore[no-untyped-def]
+    import io
+
     from fontTools.ttLib import TTFont
 
-    return TTFont(str(FONT_DIR / file), lazy=True)
+    # read into memory: a lazily read font keeps its file open for the process's life
+    return TTFont(io.BytesIO((FONT_DIR / file).read_bytes()), lazy=True)
 
 
 def _font_file(font: str | None) -> str:

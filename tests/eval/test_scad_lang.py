@@ -172,7 +172,8 @@ def test_openscad_doc_example_runs() -> None:
     # the module example of docs/openscad.md evaluates, with the parts it describes
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[2] / "docs" / "openscad.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "openscad.md").read_text(
+        encoding="utf-8")
     blocks = text.split("```")[1::2]
     assert blocks, "docs/openscad.md has no example"
     for block in blocks:
