@@ -813,8 +813,13 @@ class Interpreter:
         if isinstance(fn, BuiltinFunction):
             if self._specials_active or any(n[0][0] == "$" for n in named):
                 named, specials = scad_lang.split_specials(named)
-                named = scad_lang.resolution_args(
-                    _resolution_params(fn), named, specials, self._specials, span)
+                params = _resolution_params(fn)
+                if params:
+                    # parameters filled by position are given too (`circle(3, 12)`)
+                    by_position = {p.name for p in fn.positional[:len(args)]}
+                    named = scad_lang.resolution_args(
+                        [p for p in params if p not in by_position], named, specials,
+                        self._specials, span)
             return fn.invoke(self, span, args, named)  # type: ignore[arg-type]
         if isinstance(fn, Closure):
             if isinstance(fn, Module) or any(n[0][0] == "$" for n in named):
@@ -1207,11 +1212,13 @@ def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
 
 
 def _resolution_params(fn: BuiltinFunction) -> list[str]:
-    """The ``fn``/``fa``/``fs`` parameters a builtin takes (cached on it)."""
-    names = getattr(fn, "_cg_resolution", None)
+    """The ``fn``/``fa``/``fs`` resolution parameters of a builtin (cached on it): only
+    when it takes all three (``map(fn, values)``'s ``fn`` is a function, not ``$fn``)."""
+    names = getattr(fn, "cg_resolution", None)
     if names is None:
-        names = [n for n in fn.param_names() if n in ("fn", "fa", "fs")]
-        fn._cg_resolution = names  # type: ignore[attr-defined]
+        have = fn.param_names()
+        names = ["fn", "fa", "fs"] if all(n in have for n in ("fn", "fa", "fs")) else []
+        fn.cg_resolution = names  # type: ignore[attr-defined]
     return names
 
 

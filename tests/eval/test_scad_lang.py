@@ -238,3 +238,11 @@ def test_module_of_an_imported_file(tmp_path) -> None:
     n = 16
     expected = n / 2 * math.sin(2 * math.pi / n) * (36 - 25)  # integral of x^2 dy, y in [0, 1]
     assert _volume(names["a"]) == pytest.approx(expected, rel=1e-12)
+
+
+def test_special_variables_do_not_fill_other_fn_parameters() -> None:
+    # map's `fn` is a function; a resolution fn given by position is not filled again
+    n = _names("$fn = 8;\nx = map(v -> 2 * v, [1, 2]);\ny = filter(v -> v > 1, [1, 2]);\n"
+               "c = rotate_extrude(translate([3, 0]) square(1), 360, 6);\nd = circle(3);\n")
+    assert n["x"] == (2.0, 4.0) and n["y"] == (2.0,)
+    assert len(n["c"].vertices) == 6 * 4 and len(n["d"].points) == 8
