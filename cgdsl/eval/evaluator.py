@@ -151,7 +151,7 @@ class EvalResult:
 class Closure(Function):
     """A script function (``function f(a) = ...;``) or lambda (``(a) -> ...``)."""
 
-    __slots__ = ("name", "params", "body", "env", "span", "is_lambda")
+    __slots__ = ("name", "params", "body", "env", "span", "is_lambda", "dollar")
 
     def __init__(
         self,
@@ -168,6 +168,8 @@ class Closure(Function):
         self.env = env
         self.span = span
         self.is_lambda = is_lambda
+        # parameters named `$fn` etc. are special variables: dynamic inside the body
+        self.dollar = tuple(p.name for p in params if p.name[0] == "$")
 
     def describe(self) -> str:
         names = ", ".join(p.name for p in self.params)
@@ -500,9 +502,12 @@ class Interpreter:
         if name in module.env.vars:
             previous = module.defined_at.get(name)
             where = f" at line {previous.line}" if previous else ""
+            hint = "values are immutable: give the new value a new name"
+            if isinstance(value, Closure) and isinstance(module.env.vars[name], Closure):
+                hint = ("modules, functions and values share one namespace here (OpenSCAD "
+                        "keeps modules and functions apart): rename one of them")
             raise EvalError(
-                f"`{name}` is already defined{where}; names cannot be redefined", span,
-                "values are immutable: give the new value a new name")
+                f"`{name}` is already defined{where}; names cannot be redefined", span, hint)
         module.env.vars[name] = value
         module.defined_at[name] = span
 
@@ -724,6 +729,10 @@ class Interpreter:
                 self._comp(clause.body, env, out, span)
             elif clause.otherwise is not None:
                 self._comp(clause.otherwise, env, out, span)
+        elif type(clause) is ast.CompLet:
+            for binding in clause.bindings:
+                env = Env({binding.name: self.eval(binding.value, env)}, env)
+            self._comp(clause.body, env, out, span)
         elif type(clause) is ast.Each:
             out.extend(self._each_items(clause, env))
             if len(out) > self.limits.max_list:
@@ -752,6 +761,12 @@ class Interpreter:
 
     def _call(self, node: ast.Call, env: Env) -> Any:
         fn = self.eval(node.func, env)
+        if node.chained and isinstance(fn, BuiltinFunction) and fn.name in ("echo", "assert"):
+            # OpenSCAD's `echo(...) expr` / `assert(c, msg) expr`: print or check first,
+            # then the value of `expr`
+            head = ast.Call(node.func, node.args[:-1], False, node.span)
+            self._call(head, env)
+            return self.eval(node.args[-1].value, env)
         args: list[tuple[Any, Span | None]] = []
         named: list[tuple[str, Any, Span | None]] = []
         last = len(node.args) - 1
@@ -798,8 +813,13 @@ class Interpreter:
         if isinstance(fn, BuiltinFunction):
             if self._specials_active or any(n[0][0] == "$" for n in named):
                 named, specials = scad_lang.split_specials(named)
-                named = scad_lang.resolution_args(
-                    _resolution_params(fn), named, specials, self._specials, span)
+                params = _resolution_params(fn)
+                if params:
+                    # parameters filled by position are given too (`circle(3, 12)`)
+                    by_position = {p.name for p in fn.positional[:len(args)]}
+                    named = scad_lang.resolution_args(
+                        [p for p in params if p not in by_position], named, specials,
+                        self._specials, span)
             return fn.invoke(self, span, args, named)  # type: ignore[arg-type]
         if isinstance(fn, Closure):
             if isinstance(fn, Module) or any(n[0][0] == "$" for n in named):
@@ -836,7 +856,10 @@ class Interpreter:
     ) -> Any:
         """Call a module, or a function given ``$name = value`` arguments: those (and a
         module's children) form a dynamic frame for the body."""
-        named, frame = scad_lang.split_specials(named)
+        declared = [item for item in named if item[0] in fn.dollar]  # `module m($fn = 8)`
+        named, frame = scad_lang.split_specials(
+            [item for item in named if item[0] not in fn.dollar])
+        named = named + declared
         if isinstance(fn, Module):
             kids: tuple[Any, ...] = ()
             rest = []
@@ -900,6 +923,12 @@ class Interpreter:
                 raise EvalError(
                     f"recursion too deep: more than {self.limits.max_depth} nested calls "
                     f"(in {fn.name})", span, "check that the recursion reaches its base case")
+            if fn.dollar:
+                self._specials.append({n: frame.vars[n] for n in fn.dollar})
+                try:
+                    return self.eval(fn.body, frame)
+                finally:
+                    self._specials.pop()
             return self.eval(fn.body, frame)
         finally:
             self.depth -= 1
@@ -1183,11 +1212,13 @@ def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
 
 
 def _resolution_params(fn: BuiltinFunction) -> list[str]:
-    """The ``fn``/``fa``/``fs`` parameters a builtin takes (cached on it)."""
-    names = getattr(fn, "_cg_resolution", None)
+    """The ``fn``/``fa``/``fs`` resolution parameters of a builtin (cached on it): only
+    when it takes all three (``map(fn, values)``'s ``fn`` is a function, not ``$fn``)."""
+    names = getattr(fn, "cg_resolution", None)
     if names is None:
-        names = [n for n in fn.param_names() if n in ("fn", "fa", "fs")]
-        fn._cg_resolution = names  # type: ignore[attr-defined]
+        have = fn.param_names()
+        names = ["fn", "fa", "fs"] if all(n in have for n in ("fn", "fa", "fs")) else []
+        fn.cg_resolution = names  # type: ignore[attr-defined]
     return names
 
 

@@ -5,6 +5,7 @@ analytic areas and volumes, and OpenSCAD 2021.01's own STL export of the same co
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from cgdsl.errors import CgdslError
 from cgdsl.model import Polygon, Solid
 from tests.openscad_ref import (
     cg_names,
+    cg_run,
     openscad_echo,
     openscad_stl,
     requires_openscad,
@@ -66,6 +68,10 @@ CASES = [
      # (square (+) 24-gon) x height 6: the square, its sides pushed out by the 24-gon's
      # support along the axes (2: vertices at 0 and 90 degrees), the 24-gon
      6 * (100 + 4 * 10 * 2 + _regular_area(24, 2))),
+    ("minkowski_3d_nonconvex",
+     "minkowski(cube(10) - translate([4, 4, -1]) cube(10), cube([1, 2, 3], center = true))",
+     "minkowski() { difference() { cube(10); translate([4, 4, -1]) cube(10); } "
+     "cube([1, 2, 3], center = true); }", None),
     ("minkowski_2d", "linear_extrude(1) minkowski(square(10), circle(1, $fn = 8))",
      "linear_extrude(1) minkowski() { square(10); circle(1, $fn = 8); }",
      100 + 4 * 10 * 1 + _regular_area(8, 1)),
@@ -187,7 +193,13 @@ def test_import_meshes_and_dxf_match_openscad(tmp_path) -> None:
         subprocess.run([OPENSCAD, "-o", str(tmp_path / f"holed.{ext}"), str(scad)],
                        check=True, capture_output=True, timeout=300)
     holed = 1000 - 10 * _regular_area(12, 3)
-    names = cg_names('a = import("holed.stl");\nb = import("holed.off");\n', tmp_path)
+    # an OBJ written here by hand: a unit cube of six quads
+    (tmp_path / "cube.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    names = cg_names('a = import("holed.stl");\nb = import("holed.off");\n'
+                     'c = import("cube.obj");\n', tmp_path)
+    assert _volume(names["c"]) == pytest.approx(1.0, rel=1e-12)
     for key in ("a", "b"):
         assert names[key].closed
         assert _volume(names[key]) == pytest.approx(holed, rel=1e-6)
@@ -228,17 +240,41 @@ def _write_box_3mf(path, x: float, y: float, z: float) -> None:
     model.QueryWriter("3mf").WriteToFile(str(path))
 
 
-def test_import_svg_and_3mf(tmp_path) -> None:
-    (tmp_path / "r.svg").write_text(
-        '<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100">'
-        '<rect x="10" y="20" width="30" height="40"/></svg>')
+def test_import_3mf(tmp_path) -> None:
     _write_box_3mf(tmp_path / "b.3mf", 2, 3, 4)
-    names = cg_names('s = import("r.svg");\nb = import("b.3mf");\n', tmp_path)
-    mm = 25.4 / 96
-    assert _area(names["s"]) == pytest.approx(30 * 40 * mm * mm, rel=1e-9)
-    pts = np.asarray(names["s"].points)
-    assert pts[:, 1].max() == pytest.approx(-20 * mm)  # y points up: SVG y = 20 is -20 px
-    assert _volume(names["b"]) == pytest.approx(24.0, rel=1e-9)
+    names = cg_names('b = import("b.3mf");\n', tmp_path)
+    assert names["b"].closed
+    assert _volume(names["b"]) == pytest.approx(24.0, rel=1e-12)
+
+
+def test_import_svg_rectangle_in_mm(tmp_path) -> None:
+    (tmp_path / "r.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="100mm" height="50mm" '
+        'viewBox="0 0 100 50"><rect x="10" y="20" width="30" height="10"/></svg>')
+    s = cg_names('s = import("r.svg");\n', tmp_path)["s"]
+    assert _area(s) == pytest.approx(300.0, rel=1e-9)
+    pts = np.asarray(s.points)  # y up: the page is flipped about its height (50 mm)
+    np.testing.assert_allclose([pts.min(axis=0), pts.max(axis=0)], [[10, 20], [40, 30]],
+                               atol=1e-9)
+
+
+SVG_BODY = ('<rect x="10" y="20" width="30" height="10"/>'
+            '<path d="M 60 10 L 90 10 Q 95 25 80 40 Z"/><circle cx="30" cy="45" r="4"/>')
+SVG_PAGES = ['width="100mm" height="50mm" viewBox="0 0 100 50"',
+             'width="200px" height="100px" viewBox="0 0 100 50"',
+             'width="4in" height="2in" viewBox="0 0 100 50"',
+             'viewBox="0 0 100 50"', 'width="100" height="50"']
+
+
+@requires_openscad
+@pytest.mark.parametrize("page", SVG_PAGES)
+def test_import_svg_matches_openscad(tmp_path, page: str) -> None:
+    (tmp_path / "s.svg").write_text(
+        f'<svg xmlns="http://www.w3.org/2000/svg" {page}>{SVG_BODY}</svg>')
+    part = cg_names('p = linear_extrude(1) import("s.svg");\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl('linear_extrude(1) import("s.svg");', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
 
 
 def test_import_errors_name_the_file(tmp_path) -> None:
@@ -300,3 +336,116 @@ def test_function_errors(src: str, message: str) -> None:
 
     with pytest.raises(CgdslError, match=message):
         evaluate_source(src + "\n")
+
+
+EXAMPLES = Path("/usr/share/openscad/examples/Old")
+requires_examples = pytest.mark.skipif(
+    not (EXAMPLES / "example009.dxf").exists(),
+    reason="OpenSCAD's example drawings (Debian package openscad) are not installed")
+
+DXF_CASES = [
+    ("example007.dxf", 'layer = "cutout1"'), ("example007.dxf", 'layer = "cutout2"'),
+    ("example007.dxf", 'layer = "dorn"'),  # an open outline, closed as OpenSCAD closes it
+    ("example008.dxf", 'layer = "B"'), ("example008.dxf", 'layer = "G"'),
+    ("example009.dxf", 'layer = "plate"'), ("example009.dxf", 'layer = "body", scale = 2'),
+    ("example009.dxf", 'layer = "fan_top"'),
+    ("example009.dxf", 'layer = "fan_side", origin = [0, -40]'),
+    ("example013.dxf", "center = false"),  # block references (INSERT)
+]
+
+
+@requires_openscad
+@requires_examples
+@pytest.mark.parametrize("file, args", DXF_CASES, ids=[f"{f}-{a}" for f, a in DXF_CASES])
+def test_openscad_example_drawings(tmp_path, file: str, args: str) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES / file, tmp_path / file)
+    scad_args = args.replace("center = false", "").strip()
+    scad_args = f", {scad_args}" if scad_args else ""
+    part = cg_names(f'p = linear_extrude(1) import("{file}", {args});\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(
+        f'linear_extrude(1) import(file = "{file}"{scad_args});', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+
+
+@requires_openscad
+@requires_examples
+def test_dxf_dim_and_cross_match_openscad(tmp_path) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES / "example009.dxf", tmp_path / "example009.dxf")
+    calls = [f'dxf_dim(file = "example009.dxf", name = "{n}")'
+             for n in ("bodywidth", "fanwidth", "platewidth", "fanrot")]
+    calls.append('dxf_cross(file = "example009.dxf", layer = "fan_side_center")')
+    expected = [line[1:-1] for line in openscad_echo(
+        "".join(f"echo(str({c}));\n" for c in calls), tmp_path)]
+    result = cg_run("".join(f"echo(str({c}));\n" for c in calls), tmp_path)
+    assert [e.text for e in result.echoes] == expected
+
+
+def test_openscad_argument_names_accepted() -> None:
+    # convexity (a preview hint) and polyhedron's old `triangles` name, as OpenSCAD's
+    # example files write them
+    from cgdsl.eval.evaluator import evaluate_source
+
+    n = evaluate_source(
+        "a = linear_extrude(height = 2, convexity = 3) square(2);\n"
+        "b = rotate_extrude(convexity = 2, $fn = 8) translate([3, 0]) square(1);\n"
+        "c = polyhedron(points = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], "
+        "triangles = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);\n").names
+    assert _volume(n["a"]) == pytest.approx(8.0)
+    assert _volume(n["c"]) == pytest.approx(1 / 6)
+    octagon_ring = 8 / 2 * math.sin(2 * math.pi / 8) * (16 - 9)  # integral of x^2 dy
+    assert _volume(n["b"]) == pytest.approx(octagon_ring, rel=1e-12)
+
+
+@requires_openscad
+def test_offset_positional_r_as_openscad(tmp_path) -> None:
+    part = cg_names("p = linear_extrude(1) offset(2, $fn = 16) square(4);\n", tmp_path)["p"]
+    ref_volume, _ = openscad_stl("linear_extrude(1) offset(2, $fn = 16) square(4);", tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+
+
+@requires_openscad
+@pytest.mark.parametrize("call", ["cylinder(10, 5, $fn = 8)", "cylinder(10, 5, 2, $fn = 8)",
+                                  "cylinder(10, 5, 2, true, $fn = 8)"])
+def test_cylinder_positional_order_as_openscad(tmp_path, call: str) -> None:
+    part = cg_names(f"p = {call};\n", tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(f"{call};", tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-5)  # STL: 6 digits
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-5)
+    # the wide end at the bottom, as OpenSCAD's r1
+    v = np.asarray(part.vertices)
+    bottom = v[np.isclose(v[:, 2], v[:, 2].min())]
+    assert np.hypot(bottom[:, 0], bottom[:, 1]).max() == pytest.approx(5.0)
+
+
+REVOLVES = ["$fn = 5", "$fn = 7", "$fn = 6", "$fn = 5, angle = 180", "$fn = 7, angle = 100",
+            "$fn = 8, angle = 100", "$fn = 30, angle = 270", "$fn = 3, angle = 10",
+            "$fn = 12, angle = -90", "angle = -180"]
+
+
+@requires_openscad
+@pytest.mark.parametrize("args", REVOLVES)
+def test_rotate_extrude_segments_as_openscad(tmp_path, args: str) -> None:
+    # full turns start at 180 degrees; partial turns have floor(n * angle / 360) segments
+    # (at least 1) from 0; negative angles turn clockwise
+    src = f"rotate_extrude({args}) translate([4, 0]) square(1)"
+    part = cg_names(f"p = {src};\n", tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl(src + ";", tmp_path)
+    assert part.closed
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-5)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-5)
+
+
+def test_rotate_extrude_one_segment_touching_the_axis() -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    part = evaluate_source("p = rotate_extrude($fn = 5, angle = 100) square(1);\n").names["p"]
+    # k segments over an angle A: V = k / 2 sin(A / k) * (double integral of 2x over the
+    # profile), which is 1 for the unit square; here k = 1, A = 100 degrees
+    expected = 0.5 * math.sin(math.radians(100)) * 1.0
+    assert part.closed
+    assert _volume(part) == pytest.approx(expected, rel=1e-9)

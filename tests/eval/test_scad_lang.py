@@ -124,8 +124,9 @@ e = segs(m($fn = 9));
 f = segs(m());
 g = [$fn, $fa, $fs, $t, $preview];
 """
-    n = _names(src)
+    n = _names(src + "module p($fn = 11) circle(1);\nh = segs(p());\ni = segs(p($fn = 3));\n")
     assert (n["a"], n["b"], n["c"], n["d"], n["e"], n["f"]) == (6, 5, 4, 8, 9, 6)
+    assert (n["h"], n["i"]) == (11, 3)  # a `$fn` parameter is dynamic in the body
     assert n["g"] == (6.0, 12.0, 2.0, 0.0, False)
 
 
@@ -165,3 +166,83 @@ def test_modules_are_deterministic_values(tmp_path) -> None:
            "a = ring(5) circle(1, $fn = 8);\nb = ring(5) circle(1, $fn = 8);\n")
     n = _names(src)
     np.testing.assert_array_equal(n["a"].vertices, n["b"].vertices)
+
+
+def test_openscad_doc_example_runs() -> None:
+    # the module example of docs/openscad.md evaluates, with the parts it describes
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "openscad.md").read_text(
+        encoding="utf-8")
+    blocks = text.split("```")[1::2]
+    assert blocks, "docs/openscad.md has no example"
+    for block in blocks:
+        result = evaluate_source(block)
+        assert [e.text for e in result.echoes] == ["children: 2"]
+        names = result.names
+        # default resolution: circle(2) has 7 sides, the revolution (radius up to 12) 30
+        heptagon = 7 / 2 * 4 * math.sin(2 * math.pi / 7)
+        expected = 30 / 2 * math.sin(2 * math.pi / 30) * 2 * heptagon * 10
+        assert _volume(names["tube"]) == pytest.approx(expected, rel=1e-9)
+        assert {e.name for e in result.exports} == {"tube.stl"}
+
+
+@requires_openscad
+@pytest.mark.parametrize("cg", [
+    "module row() { [for (i = [0 : 3]) translate([i * 1.5, 0]) circle(1, $fn = 12)]; }\n"
+    "part = linear_extrude(1) row();\n",
+    "part = linear_extrude(1) union([for (i = [0 : 3]) translate([i * 1.5, 0]) "
+    "circle(1, $fn = 12)]);\n",
+])
+def test_2d_for_loops_union_their_overlapping_parts(tmp_path, cg: str) -> None:
+    # overlapping circles: a union, not an even-odd profile (which would cut the overlaps)
+    part = cg_names(cg, tmp_path)["part"]
+    ref_volume, _ = openscad_stl(
+        "linear_extrude(1) for (i = [0 : 3]) translate([i * 1.5, 0]) circle(1, $fn = 12);",
+        tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-3)
+
+
+@requires_openscad
+def test_echo_and_assert_expressions_as_openscad(tmp_path) -> None:
+    from tests.openscad_ref import openscad_echo
+
+    src = ('function f2(x) = let (y = pow(x, 3)) echo("f2: ", y) y;\n'
+           'function twice(x) = 2 * x;\n'
+           'function g(x) = assert(x > 0, "positive") echo("g", x) twice(x);\n'
+           'function h(x) = let (e = echo("h", x)) x + 1;\n'
+           'echo(str(f2(2), " ", g(3), " ", h(4)));\n')
+    expected = openscad_echo(src, tmp_path)
+    got = [e.text for e in evaluate_source(src).echoes]
+    # OpenSCAD quotes strings in echo and separates values by ", "; cgdsl by " "
+    assert [g.replace(" ", "") for g in got] == [
+        x.replace('"', "").replace(",", "").replace(" ", "") for x in expected]
+    with pytest.raises(CgdslError, match="positive"):
+        evaluate_source(src + "x = g(-1);\n")
+
+
+def test_let_clause_in_comprehension() -> None:
+    n = _names("a = [for (i = [0 : 5]) let (j = i * i, k = j + 1) if (k % 2 == 0) k];\n"
+               "b = [for (i = [1 : 3]) let (j = 2 * i) each [j, -j]];\n"
+               "c = [for (i = [1 : 2]) let (j = i) for (k = [0 : j]) k];\n")
+    assert n["a"] == (2.0, 10.0, 26.0)
+    assert n["b"] == (2.0, -2.0, 4.0, -4.0, 6.0, -6.0)
+    assert n["c"] == (0.0, 1.0, 0.0, 1.0, 2.0)
+
+
+def test_module_of_an_imported_file(tmp_path) -> None:
+    (tmp_path / "parts.cg").write_text(
+        "module ring(r) { rotate_extrude($fn = 16) translate([r, 0]) children(); }\n")
+    names = cg_names('import "parts.cg" as parts;\n'
+                     "a = parts.ring(5) square(1);\n", tmp_path)
+    n = 16
+    expected = n / 2 * math.sin(2 * math.pi / n) * (36 - 25)  # integral of x^2 dy, y in [0, 1]
+    assert _volume(names["a"]) == pytest.approx(expected, rel=1e-12)
+
+
+def test_special_variables_do_not_fill_other_fn_parameters() -> None:
+    # map's `fn` is a function; a resolution fn given by position is not filled again
+    n = _names("$fn = 8;\nx = map(v -> 2 * v, [1, 2]);\ny = filter(v -> v > 1, [1, 2]);\n"
+               "c = rotate_extrude(translate([3, 0]) square(1), 360, 6);\nd = circle(3);\n")
+    assert n["x"] == (2.0, 4.0) and n["y"] == (2.0,)
+    assert len(n["c"].vertices) == 6 * 4 and len(n["d"].points) == 8

@@ -99,10 +99,19 @@ def solid_from_faces(points: np.ndarray, faces: list[list[int]], node: Node) -> 
 
 
 @builtin("polyhedron")
-def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
+def polyhedron(
+    ctx: Ctx, points: Any, faces: list | None = None, convexity: float = 1,
+    triangles: list | None = None,
+) -> Solid:
     """A solid from vertices and faces (lists of 0-based indices, any degree,
     counter-clockwise seen from outside). Open polyhedra are allowed but booleans refuse
-    them."""
+    them. `triangles` is OpenSCAD's old name of `faces`."""
+    if faces is None:
+        if triangles is None:
+            raise ctx.error("missing `faces`", arg="faces")
+        faces = triangles
+    elif triangles is not None:
+        raise ctx.error("give either faces or triangles, not both", arg="triangles")
     pts = ctx.points(points, "points", dims=3)
     face_list: list[list[int]] = []
     for k, f in enumerate(faces):
@@ -189,19 +198,20 @@ def sphere(
 def cylinder(
     ctx: Ctx,
     h: float = 1.0,
-    r: float | None = None,
     r1: float | None = None,
     r2: float | None = None,
+    center: bool = False,
+    r: float | None = None,
     d: float | None = None,
     d1: float | None = None,
     d2: float | None = None,
-    center: bool = False,
     fn: float = 0,
     fa: float = FA,
     fs: float = FS,
 ) -> Solid:
     """A cylinder along +z of height ``h``; ``r``/``d`` or ``r1``/``r2`` (``d1``/``d2``)
-    for a frustum; ``center`` centres it on z = 0."""
+    for a frustum; ``center`` centres it on z = 0. Positional order as OpenSCAD's
+    ``(h, r1, r2, center)``: ``cylinder(10, 5)`` is a cone from radius 5 to 1."""
     base = _radius(ctx, r, d, "", 1.0)
     bottom = _radius(ctx, r1, d1, "1", base)
     top = _radius(ctx, r2, d2, "2", base)
@@ -285,6 +295,10 @@ def rotate(ctx: Ctx, *args: Any, a: float | list | None = None, v: list | None =
         if not is_number(a):
             raise ctx.error("rotation about an axis takes one angle", arg="a")
         axis = _vector(ctx, axis, "v", (3,))
+        if not axis.any():
+            raise ctx.error("the rotation axis `v` is the zero vector", arg="v",
+                            hint="OpenSCAD leaves the object unrotated for v = [0, 0, 0]: "
+                            "drop the rotation, or give an axis")
     elif isinstance(a, tuple):
         a = tuple(_vector(ctx, a, "a", (3,)).tolist())
     return transforms.rotate(a, _geometry_arg(ctx, obj), axis=axis)
@@ -339,10 +353,12 @@ def linear_extrude(
     twist: float = 0.0,
     scale: float | list = 1.0,
     slices: int = 0,
+    convexity: float = 1,
 ) -> Solid:
     """Extrude a closed 2D profile along +z by ``height`` (``twist`` in degrees, ``scale``
     of the top, ``slices`` intermediate layers). ``linear_extrude(height=5) profile`` and
-    ``linear_extrude(5) profile`` both work."""
+    ``linear_extrude(5) profile`` both work (`convexity`, OpenSCAD's preview hint, is
+    accepted and unused)."""
     if is_number(profile) and height is not None and not is_number(height):
         profile, height = height, profile
     if height is None:
@@ -358,7 +374,8 @@ def linear_extrude(
 
 @builtin("rotate_extrude")
 def rotate_extrude(
-    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS
+    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS,
+    convexity: float = 1,
 ) -> Solid:
     """Revolve a closed 2D profile (in x >= 0; x is the radius, y the height) about z."""
     s = extrude.rotate_extrude(_profile(ctx, profile), angle=angle, fn=fn, fa=fa, fs=fs)
@@ -369,7 +386,7 @@ def rotate_extrude(
 def offset(
     ctx: Ctx,
     profile: Any,
-    r: float | None = None,
+    r: Any = None,
     delta: float | None = None,
     chamfer: bool = False,
     fn: float = 0,
@@ -378,7 +395,12 @@ def offset(
 ) -> Any:
     """Grow (> 0) or shrink (< 0) a closed 2D profile: ``r`` with round corners,
     ``delta`` with sharp ones (``chamfer=true`` cuts them). One polygon in, one out when
-    the result is one contour; otherwise a list (outlines and holes)."""
+    the result is one contour; otherwise a list (outlines and holes). ``offset(2) p`` is
+    ``offset(p, r = 2)`` (OpenSCAD's first positional argument is r)."""
+    if is_number(profile) and r is not None and not is_number(r):
+        profile, r = r, profile  # `offset(2) part`: the chain filled r with the profile
+    if r is not None and not is_number(r):
+        raise ctx.error(f"`r` must be a number, got {type(r).__name__}", arg="r")
     out = extrude.offset(
         _profile(ctx, profile), r=r, delta=delta, chamfer=chamfer, fn=fn, fa=fa, fs=fs
     )
@@ -443,6 +465,11 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
     import dataclasses
 
     args = (a, *rest)
+    if (not rest and isinstance(a, tuple) and a
+            and all(_is_profile(x) and x != () for x in a)):
+        # one list of 2D profiles (a comprehension: `union([for (i = ...) circle(...)])`):
+        # its items are the operands, as for solids
+        args = a
     if all(_is_profile(x) for x in args) and any(x != () for x in args):
         # 2D: each argument is one profile (a list of polygons is read even-odd, holes
         # included, as linear_extrude reads it)
@@ -459,7 +486,8 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
 @builtin("union")
 def union(ctx: Ctx, a: Any, *more: Any) -> Solid:
     """Union of solids (``a + b``); lists of solids are flattened. Of closed 2D profiles,
-    a 2D profile (each argument one profile, a list of polygons read even-odd)."""
+    a 2D profile (each argument one profile, a list of polygons read even-odd; a single
+    list argument is the list of operands: ``union([for (i = [0 : 2]) ...])``)."""
     return _boolean(ctx, "union", a, more)
 
 

@@ -143,24 +143,24 @@ def surface(ctx: Ctx, file: str, center: bool = False, invert: bool = False,
 
 @builtin("import")
 def import_(ctx: Ctx, file: str, layer: str | None = None, convexity: float = 1,
-            origin: list | None = None, scale: float = 1.0, dpi: float = 96.0,
+            origin: list | None = None, scale: float = 1.0, dpi: float = 72.0,
             center: bool = False, fn: float = 0, fa: float = FA, fs: float = FS) -> Any:
     """Read a mesh (`.stl`, `.off`, `.obj`, `.3mf`) as a solid or a drawing (`.dxf`,
     `.svg` at `dpi`) as a 2D profile, relative to the script; `layer` picks a DXF layer,
     `origin` and `scale` move and scale a drawing, `center` centres the result."""
     from cgdsl.geometry.importers import import_file
 
-    out = import_file(ctx.resolve(file), layer=layer, fn=fn, fa=fa, fs=fs, dpi=dpi)
-    if isinstance(out, (Polygon, tuple)):
-        shift = np.zeros(2)
-        if origin is not None:
-            if len(origin) != 2 or not all(is_number(v) for v in origin):
-                raise ctx.error("`origin` must be [x, y]", arg="origin")
-            shift = -np.array(origin, dtype=float)
-        if origin is not None:
-            out = transforms.translate(shift, out)
-        if scale != 1.0:
-            out = transforms.scale(np.array([scale, scale, 1.0]), out)
+    if file.lower().endswith(".scad"):
+        raise ctx.error(f"cannot import the OpenSCAD script {file!r} as geometry", arg="file",
+                        hint="translate it with `cgdsl from-scad`, then "
+                        "`import \"file.cg\" as name;` and call its modules")
+    shift = (0.0, 0.0)
+    if origin is not None:
+        if len(origin) != 2 or not all(is_number(v) for v in origin):
+            raise ctx.error("`origin` must be [x, y]", arg="origin")
+        shift = (float(origin[0]), float(origin[1]))
+    out = import_file(ctx.resolve(file), layer=layer, fn=fn, fa=fa, fs=fs, dpi=dpi,
+                      origin=shift, scale=scale)
     if center:
         lo, hi = planar.bounds_of(out)
         out = transforms.translate(-(lo + hi) / 2.0, out)
@@ -221,13 +221,16 @@ def rands(ctx: Ctx, min_value: float, max_value: float, value_count: int,
     """`value_count` random numbers in [min_value, max_value]. With `seed_value` the
     same numbers as OpenSCAD's; without, a sequence seeded once per run (so the same
     script gives the same numbers every run)."""
+    if not (math.isfinite(min_value) and math.isfinite(max_value)):
+        raise ctx.error(f"min_value and max_value must be finite, got {show(min_value)} and "
+                        f"{show(max_value)}")
     if value_count < 0 or value_count > 1_000_000:
         raise ctx.error(f"value_count must be in 0..1000000, got {value_count}",
                         arg="value_count")
     if seed_value is None:
         interp = ctx.interp
-        counter = getattr(interp, "_rands_counter", 0)
-        interp._rands_counter = counter + 1  # type: ignore[attr-defined]
+        counter = getattr(interp, "rands_calls", 0)
+        interp.rands_calls = counter + 1  # type: ignore[attr-defined]
         seed = 0x5EED + counter
     else:
         if not math.isfinite(seed_value):
@@ -330,3 +333,25 @@ def version_num(ctx: Ctx) -> float:
     """20210100: version() as one number (year * 10000 + month * 100 + day)."""
     y, m, d = OPENSCAD_VERSION
     return y * 10000 + m * 100 + d
+
+
+@builtin("dxf_dim")
+def dxf_dim(ctx: Ctx, file: str, name: str, layer: str | None = None,
+            origin: list | None = None, scale: float = 1.0) -> float:
+    """The value of the dimension named `name` in a DXF drawing (a length, or an angle in
+    degrees), times `scale`."""
+    from cgdsl.geometry.importers import dxf_dim as read_dim
+
+    return read_dim(ctx.resolve(file), name, layer) * scale
+
+
+@builtin("dxf_cross")
+def dxf_cross(ctx: Ctx, file: str, layer: str | None = None, origin: list | None = None,
+              scale: float = 1.0) -> tuple:
+    """The point where the first two lines of a DXF drawing (on `layer`) cross: [x, y]
+    (minus `origin`, times `scale`)."""
+    from cgdsl.geometry.importers import dxf_cross as read_cross
+
+    x, y = read_cross(ctx.resolve(file), layer)
+    ox, oy = (0.0, 0.0) if origin is None else (float(origin[0]), float(origin[1]))
+    return ((x - ox) * scale, (y - oy) * scale)
