@@ -492,18 +492,10 @@ class Emitter(Analysis, Expressions):
         if name == "rotate_extrude":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)
             child = self.single(st.children, ctx, st.span, name)
-            angle = args.get("angle")
-            if isinstance(angle, s.Unary) and angle.op == "-" and \
-                    isinstance(angle.operand, s.Num):
-                # a sweep from 0 down to -a: the mirror image of the sweep from 0 to a
-                part = self.apply("rotate_extrude", [("angle", e(angle.operand))], child, 3)
-                return self.apply("mirror", [(None, T("[0, 1, 0]"))], part)
+            # cgdsl's rotate_extrude is OpenSCAD 2021's: full turns start at 180 degrees,
+            # negative angles sweep clockwise
             rargs = [("angle", e(args["angle"]))] if "angle" in args else []
             part = self.apply("rotate_extrude", rargs, child, 3)
-            if "angle" not in args:
-                # OpenSCAD 2021 starts a full revolution at 180 degrees, cgdsl at 0 (the
-                # same vertices for even segment counts, turned half a segment for odd)
-                part = self.apply("rotate", [(None, T("[0, 0, 180]"))], part)
             return part
         if name == "offset":
             args = self.bind(st, _MODULE_PARAMS[name], ctx)

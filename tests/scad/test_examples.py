@@ -32,10 +32,6 @@ REFUSED = {
 KNOWN = {
     "Basics/logo_and_text": "text: the bundled font is narrower than OpenSCAD's Liberation "
                             "Sans here (bounding box 6% short, volume 1.7%)",
-    "Old/example007": "import(): the DXF layer 'dorn' has an open outline cgdsl refuses",
-    "Old/example013": "import(): cgdsl finds no outlines in example013.dxf",
-    "Old/example015": "import() of a DXF with scale=2: circle fragments from the unscaled "
-                      "radius (bounding box 2e-3 short)",
     "Old/example020": "twisted linear_extrude: OpenSCAD's layers and bounding box, but some "
                       "side quads split along the other diagonal (volume 8.5% off for the "
                       "spring's 1500 degrees in 80 slices)",
