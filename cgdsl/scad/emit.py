@@ -751,8 +751,9 @@ class Emitter(Analysis, Expressions):
     def _bundled(font: s.Expr) -> bool:
         """A font cgdsl bundles (others fall back to its default font, as OpenSCAD does
         for a font the system lacks)."""
-        return isinstance(font, s.Str) and font.value.lower().startswith(
-            ("dejavu", "liberation"))
+        if not isinstance(font, s.Str):
+            return True  # computed: cgdsl says at build time if it has no such font
+        return font.value.lower().startswith(("dejavu", "liberation"))
 
     def data_path(self, path: str) -> str:
         if self.base_dir is None or self.out_dir is None:

@@ -30,8 +30,6 @@ REFUSED = {
 }
 #: neither matched nor refused, and why (strict: a fix makes the test fail until listed)
 KNOWN = {
-    "Basics/logo_and_text": "text: the bundled font is narrower than OpenSCAD's Liberation "
-                            "Sans here (bounding box 6% short, volume 1.7%)",
     "Old/example020": "twisted linear_extrude: OpenSCAD's layers and bounding box, but some "
                       "side quads split along the other diagonal (volume 8.5% off for the "
                       "spring's 1500 degrees in 80 slices)",
