@@ -475,11 +475,17 @@ class Emitter(Analysis, Expressions):
                 if "slices" in args:
                     largs.append(("slices", e(args["slices"])))
                     return Part(CallD("scad_extrude", [(None, child.doc)] + largs), 3)
-                self.helpers.add("scad_twist_slices")
                 prof = self.temp("profile")
-                largs.append(("slices", CallD("scad_twist_slices", [
-                    (None, T(prof)), (None, e(args["twist"]) if "twist" in args else T("0")),
-                    (None, T("$fn")), (None, T("$fa")), (None, T("$fs"))])))
+                if "twist" in args:
+                    self.helpers.add("scad_twist_slices")
+                    largs.append(("slices", CallD("scad_twist_slices", [
+                        (None, T(prof)), (None, e(args["twist"])),
+                        (None, T("$fn")), (None, T("$fa")), (None, T("$fs"))])))
+                else:
+                    self.helpers.add("scad_scale_slices")
+                    largs.append(("slices", CallD("scad_scale_slices", [
+                        (None, T(prof)), (None, e(args["scale"])), (None, largs[0][1]),
+                        (None, T("$fn")), (None, T("$fs"))])))
                 return Part(LetD([(prof, child.doc)], CallD(
                     "scad_extrude", [(None, T(prof))] + largs)), 3)
             if "slices" in args:

@@ -64,11 +64,23 @@ function scad_twist_slices(profile, twist, fn, fa, fs) =
          r = max([for (p = polys, q = p.points) norm(q)]))
     max(ceil(scad_fragments(r, fn, fa, fs) * abs(twist) / 360), 1);"""
 
+_SCALE_SLICES = """\
+// OpenSCAD's slices of a linear_extrude scaled unequally in x and y (no twist): $fn, or
+// the longest vertex path over $fs
+function scad_scale_slices(profile, scale, height, fn, fs) =
+    let (polys = is_list(profile) ? profile : [profile],
+         sv = is_list(scale) ? scale : [scale, scale],
+         d = max([for (p = polys, q = p.points) norm([q[0] * (1 - sv[0]), q[1] * (1 - sv[1])])]))
+    d < 0.00000095367431640625 ? 1
+    : fn > 0 ? max(floor(fn), 1)
+    : max(ceil(sqrt(d * d + height * height) / fs), 1);"""
+
 _EXTRUDE = """\
 // OpenSCAD's linear_extrude mesh where its side quads are not planar (twist, unequal
-// scale): its layers (turned by -twist, then scaled), its diagonals (OpenSCAD 2021's
-// add_slice: by the sign of the turn, flipped for holes), flat caps triangulated by
-// cgdsl's own plain extrusion of the profile, a single apex for scale 0
+// scale): its layers (turned by -twist, then scaled), its diagonals (as measured on
+// OpenSCAD 2021's STL: by the turn's sign and the edge's sense about the axis; without a
+// twist the shorter one), flat caps triangulated by cgdsl's own plain extrusion of the
+// profile, one apex for scale 0
 function scad_extrude(profile, height = 100, center = false, twist = 0, slices = 1,
                       scale = 1) =
     let (loops = is_list(profile) ? profile : [profile],
@@ -100,21 +112,25 @@ function scad_extrude(profile, height = 100, center = false, twist = 0, slices =
                                     p1 = j * n + a, c1 = j * n + b,
                                     p2 = apex && j == slices - 1 ? top : (j + 1) * n + a,
                                     c2 = apex && j == slices - 1 ? top : (j + 1) * n + b,
-                                    first = (sin(twist * j / slices - twist * (j + 1) / slices)
-                                             >= 0) == positive[k])
-                               p2 == c2 ? [[p1, p2, c1]]
-                               : first ? [[p1, p2, c1], [c1, p2, c2]]
-                               : [[p1, c2, c1], [p1, p2, c2]])
+                                    first = twist == 0
+                                            ? norm(vertices[p2] - vertices[c1])
+                                              <= norm(vertices[p1] - vertices[c2])
+                                            : (cross(pts[a], pts[b]) >= 0) != (twist > 0))
+                               p2 == c2 ? [[p1, c1, p2]]
+                               : first ? [[p1, c1, p2], [c1, c2, p2]]
+                               : [[p1, c1, c2], [p1, c2, p2]])
                           f],
          flat = linear_extrude(profile, height = 1),
          fv = flat.vertices,
+         tol = 1e-9 * max([for (p = pts) norm(p)]),
          where = [for (v = fv) [for (i = [0 : n - 1])
-                                    if (pts[i][0] == v[0] && pts[i][1] == v[1]) i][0]],
+                                    if (abs(pts[i][0] - v[0]) + abs(pts[i][1] - v[1]) <= tol)
+                                        i][0]],
          caps = [for (t = flat.triangles)
                      if (fv[t[0]][2] == 0 && fv[t[1]][2] == 0 && fv[t[2]][2] == 0)
-                         [where[t[0]], where[t[2]], where[t[1]]]
+                         [where[t[0]], where[t[1]], where[t[2]]]
                      else if (!apex && fv[t[0]][2] == 1 && fv[t[1]][2] == 1 && fv[t[2]][2] == 1)
-                         [top + where[t[0]], top + where[t[2]], top + where[t[1]]]])
+                         [top + where[t[0]], top + where[t[1]], top + where[t[2]]]])
     polyhedron(vertices, concat(sides, caps));"""
 
 _BOOL = """\
@@ -140,6 +156,7 @@ HELPERS: dict[str, str] = {
     "scad_rotate": _ROTATE,
     "scad_twist_slices": _TWIST,
     "scad_extrude": _EXTRUDE,
+    "scad_scale_slices": _SCALE_SLICES,
     "scad_bool": _BOOL,
     "scad_each": _EACH,
 }

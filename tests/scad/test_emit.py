@@ -54,15 +54,30 @@ def test_modules_children_for_if_specials_match_openscad(tmp_path: Path) -> None
 
 
 @requires_openscad
-def test_twisted_extrusion_turns_as_openscad(tmp_path: Path) -> None:
-    """OpenSCAD turns the top clockwise (cgdsl's own linear_extrude the other way): the
-    translation has OpenSCAD's layers, so an off-centre profile lands where OpenSCAD puts
-    it. Its side quads are split along other diagonals than OpenSCAD's for some edges
-    (docs/openscad.md): the volume is checked to 1% only."""
-    scad = ("linear_extrude(height = 10, twist = 30, slices = 5) "
+def test_twisted_and_unequally_scaled_extrusions_match_openscad(tmp_path: Path) -> None:
+    """OpenSCAD turns the top clockwise (cgdsl's own linear_extrude the other way) and splits
+    the non-planar side quads its own way: the translation makes OpenSCAD's mesh (layers,
+    slice counts, diagonals), so an off-centre profile and a profile with a hole come out
+    with OpenSCAD's volume and box."""
+    scad = ("linear_extrude(height = 10, twist = 30) translate([10, 0]) square([10, 2]);\n"
+            "translate([0, 40, 0]) linear_extrude(height = 10, twist = -400, slices = 5) "
             "translate([10, 0]) square([10, 2]);\n"
-            "translate([50, 0, 0]) linear_extrude(height = 10, twist = -45, "
-            "scale = [0.5, 2]) difference() { circle(10); translate([3, 0]) circle(2); }\n")
+            "translate([50, 0, 0]) linear_extrude(height = 10, scale = [0.5, 2]) "
+            "difference() { circle(10); translate([3, 0]) circle(2); }\n"
+            "translate([50, 50, 0]) linear_extrude(height = 10, twist = 45, slices = 3) "
+            "difference() { circle(10); translate([3, 0]) circle(2); }\n")
+    volume, box = openscad_stl(scad, tmp_path)
+    mesh = build(tmp_path, scad)
+    assert mesh.bounds == pytest.approx(box, abs=1e-4)
+    assert mesh.volume == pytest.approx(volume, rel=1e-5)
+
+
+@requires_openscad
+def test_twist_with_unequal_scale_is_close_to_openscad(tmp_path: Path) -> None:
+    """Twist and unequal scale together: OpenSCAD's layers, but its diagonals follow a rule
+    not reproduced here (docs/openscad.md): the volume is checked to 1% only."""
+    scad = ("linear_extrude(height = 10, twist = -45, slices = 3, scale = [0.5, 2]) "
+            "difference() { circle(10); translate([3, 0]) circle(2); }\n")
     volume, box = openscad_stl(scad, tmp_path)
     mesh = build(tmp_path, scad)
     assert mesh.bounds == pytest.approx(box, abs=1e-4)

@@ -29,10 +29,7 @@ REFUSED = {
     "Old/example023": "use <MCAD/fonts.scad>",  # the MCAD library is not installed
 }
 #: neither matched nor refused, and why (strict: a fix makes the test fail until listed)
-KNOWN = {
-    "Old/example020": "twisted linear_extrude: OpenSCAD's layers and bounding box, but some "
-                      "side quads split along the other diagonal (volume 8.5% off for the "
-                      "spring's 1500 degrees in 80 slices)",
+KNOWN: dict[str, str] = {
 }
 
 needs_examples = pytest.mark.skipif(not EXAMPLES.is_dir(),
