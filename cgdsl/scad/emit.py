@@ -127,7 +127,10 @@ class Emitter(Analysis, Expressions):
             if name in VIEWPORT:
                 lines.append(f"// {name} (the viewer's camera) has no meaning here: dropped")
                 continue
-            lines.append(f"{target} = {render(self.expr(value, ctx), len(target) + 3)};")
+            # a literal at the top level is a parameter, as for OpenSCAD's -D and Customizer
+            head = "param " if not name.startswith("$") and _literal(value) else ""
+            lines.append(f"{head}{target} = "
+                         f"{render(self.expr(value, ctx), len(head + target) + 3)};")
         defs_text = [self.definition(d) for d in self.defs]
         parts: list[Part] = []
         body: list[str] = []
@@ -790,6 +793,17 @@ class Emitter(Analysis, Expressions):
         if call is None:
             return f"// dropped: {st.name}(...) of OpenSCAD's version()"
         return render(call) + ";"
+
+def _literal(x: s.Expr) -> bool:
+    """A number, string, bool or list of them (what OpenSCAD's Customizer offers)."""
+    if isinstance(x, (s.Num, s.Str)) or (isinstance(x, s.Const) and x.name != "undef"):
+        return True
+    if isinstance(x, s.Unary) and x.op == "-":
+        return isinstance(x.operand, s.Num)
+    if isinstance(x, s.Vector):
+        return all(_literal(i) for i in x.items)
+    return False
+
 
 def _registry_names() -> set[str]:
     try:

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import io
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import trimesh
+
+EXAMPLE = Path("/usr/share/openscad/examples/Parametric/candleStand.scad")
 
 
 def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -64,3 +68,36 @@ def test_data_files_relative_to_the_output(tmp_path: Path) -> None:
     mesh = trimesh.load(tmp_path / "m.stl")
     assert mesh.volume == pytest.approx(8.0)
     assert mesh.bounds.tolist() == [[0, 0, 0], [2, 2, 2]]
+
+
+@pytest.mark.skipif(shutil.which("openscad") is None or not EXAMPLE.is_file(),
+                    reason="openscad and its examples are not installed")
+def test_customizer_parameter_set_as_openscad(tmp_path: Path) -> None:
+    """Top-level literals become `param`s, so OpenSCAD's own Customizer file drives the
+    translation like the original: `-p candleStand.json -P small` gives OpenSCAD's part."""
+    for name in ("candleStand.scad", "candleStand.json"):
+        shutil.copy(EXAMPLE.parent / name, tmp_path / name)
+    ref = tmp_path / "ref.stl"
+    done = subprocess.run(["openscad", "-p", "candleStand.json", "-P", "small", "-o", str(ref),
+                           "candleStand.scad"], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert run_cli("from-scad", "candleStand.scad", cwd=tmp_path).returncode == 0
+    text = (tmp_path / "candleStand.cg").read_text()
+    assert "param radius = 25;" in text and "param centerCandle = true;" in text
+    proc = run_cli("build", "candleStand.cg", "-p", "candleStand.json", "-P", "small",
+                   "-o", "small.stl", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    want, got = trimesh.load(ref), trimesh.load(tmp_path / "small.stl")
+    assert got.volume == pytest.approx(want.volume, rel=1e-5)
+    assert got.bounds == pytest.approx(want.bounds, abs=1e-3)
+    default = trimesh.load_mesh(io.BytesIO(run_cli_bytes(
+        "build", "candleStand.cg", "-o", "-", cwd=tmp_path)), file_type="stl")
+    assert default.volume > 1.5 * got.volume  # the set changed the part (radius 16, not 25)
+
+
+def run_cli_bytes(*args: str, cwd: Path) -> bytes:
+    env = dict(os.environ)
+    env.pop("CGDSL_DEBUG", None)
+    return subprocess.run([sys.executable, "-m", "cgdsl", *args], capture_output=True,
+                          cwd=cwd, env=env, timeout=300, check=True).stdout
