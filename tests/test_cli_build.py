@@ -228,3 +228,18 @@ def test_check_report(box: Path, tmp_path: Path) -> None:
     assert s["params"]["w"] == 7 and s["exports"][0]["written"] is False
     assert s["exports"][0]["bounding_box"] == [[0, 0, 0], [7, 3, 4]]
     assert not any(p.suffix == ".stl" for p in tmp_path.iterdir())
+
+
+def test_keep_going_past_an_export_failure(box: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "flat.cg"
+    bad.write_text('p = polygon([[0, 0], [1, 0], [0, 1]]);\nexport(p, "flat.stl");\n')
+    out, report = tmp_path / "out", tmp_path / "r.json"
+    proc = run_cli("build", str(bad), str(box), "-o", str(out), "--keep-going",
+                   "--report", str(report))
+    assert proc.returncode == 1
+    assert sorted(p.name for p in out.iterdir()) == ["box.stl"]
+    data = json.loads(report.read_text())
+    failed, good = data["scripts"]
+    assert failed["error"]["type"] == "ExportError"
+    assert failed["error"]["at"]["line"] == 2 and failed["not_written"] == ["flat.stl"]
+    assert good["ok"] and good["exports"][0]["written"]

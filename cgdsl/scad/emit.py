@@ -342,6 +342,9 @@ class Emitter(Analysis, Expressions):
             inner = Part(t_doc, dim)  # type: ignore[arg-type]
             return [Part(T(f"{paren(cond, OR)} ? {paren(t_doc, COND)} : undef", COND),  # type: ignore[arg-type]
                          dim, (cond, inner))]
+        if isinstance(st, s.UseStmt):
+            raise self.refuse(f"`{st.kind} <{st.path}>` inside a block", st.span,
+                              "move it to the top level of the file")
         if not isinstance(st, s.Instance):
             return []
         if "*" in st.modifiers or "%" in st.modifiers:

@@ -139,6 +139,7 @@ def test_use_before_definition_in_one_scope_is_an_error_not_undef(tmp_path: Path
     ("x = dxf_dim(file = \"a.dxf\", name = \"d\");\n", 1, 5, "function `dxf_dim`"),
     ("cube(1", 1, 7, "syntax error"),
     ("s = \"abc;\n", 1, 5, "unterminated string"),
+    ("module m() {\n  include <x.scad>\n  cube(1);\n}\nm();\n", 2, 3, "inside a block"),
 ])
 def test_refusals_name_the_construct_at_file_line_column(
         tmp_path: Path, source: str, line: int, column: int, construct: str) -> None:
