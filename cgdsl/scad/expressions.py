@@ -32,6 +32,7 @@ SAME_FUNCTIONS = {"abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "a
                    "is_bool", "is_string", "is_function"}
 #: OpenSCAD builtins emitted under their own name once cgdsl has them
 LATER_FUNCTIONS = {"rands", "search", "chr", "ord", "version", "version_num", "lookup",
+                   "dxf_dim", "dxf_cross",
                     "parent_module", "is_object"}
 HELPER_FUNCTIONS = {"lookup": "scad_lookup"}
 

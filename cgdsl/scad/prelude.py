@@ -75,6 +75,14 @@ function scad_scale_slices(profile, scale, height, fn, fs) =
     : fn > 0 ? max(floor(fn), 1)
     : max(ceil(sqrt(d * d + height * height) / fs), 1);"""
 
+_INSIDE = """\
+// whether the 2D point p is inside the closed polygon q (even-odd rule)
+function scad_inside(p, q) =
+    len([for (i = [0 : len(q) - 1])
+            let (a = q[i], b = q[(i + 1) % len(q)])
+            if ((a[1] > p[1]) != (b[1] > p[1])
+                && p[0] < a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1])) 1]) % 2 == 1;"""
+
 _EXTRUDE = """\
 // OpenSCAD's linear_extrude mesh where its side quads are not planar (twist, unequal
 // scale): its layers (turned by -twist, then scaled), its diagonals (as measured on
@@ -83,13 +91,15 @@ _EXTRUDE = """\
 // profile, one apex for scale 0
 function scad_extrude(profile, height = 100, center = false, twist = 0, slices = 1,
                       scale = 1) =
-    let (loops = is_list(profile) ? profile : [profile],
-         rings = [for (l = loops) let (q = l.points,
-                                      a = sum([for (i = [0 : len(q) - 1])
-                                                  cross(q[i], q[(i + 1) % len(q)])]))
-                  len(loops) == 1 && a < 0 ? reverse(q) : q],
-         positive = [for (q = rings) sum([for (i = [0 : len(q) - 1])
-                                              cross(q[i], q[(i + 1) % len(q)])]) > 0],
+    let (loops = [for (l = is_list(profile) ? profile : [profile]) l.points],
+         // outlines counter-clockwise, holes (inside an odd number of others) clockwise
+         rings = [for (k = [0 : len(loops) - 1])
+                      let (q = loops[k],
+                           a = sum([for (i = [0 : len(q) - 1])
+                                       cross(q[i], q[(i + 1) % len(q)])]),
+                           depth = len([for (j = [0 : len(loops) - 1])
+                                           if (j != k && scad_inside(q[0], loops[j])) j]))
+                      (a > 0) == (depth % 2 == 0) ? q : reverse(q)],
          pts = [for (q = rings, p = q) p],
          n = len(pts),
          starts = [for (k = [0 : len(rings) - 1])
@@ -155,6 +165,7 @@ HELPERS: dict[str, str] = {
     "scad_lookup": _LOOKUP,
     "scad_rotate": _ROTATE,
     "scad_twist_slices": _TWIST,
+    "scad_inside": _INSIDE,
     "scad_extrude": _EXTRUDE,
     "scad_scale_slices": _SCALE_SLICES,
     "scad_bool": _BOOL,
@@ -166,4 +177,5 @@ DEPENDS: dict[str, tuple[str, ...]] = {
     "scad_circle": ("scad_fragments",),
     "scad_sphere": ("scad_fragments",),
     "scad_twist_slices": ("scad_fragments",),
+    "scad_extrude": ("scad_inside",),
 }

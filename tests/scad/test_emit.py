@@ -136,7 +136,7 @@ def test_use_before_definition_in_one_scope_is_an_error_not_undef(tmp_path: Path
     ("x = [for (i = 0; i < 3; i = i + 1) i];\n", 1, 6, "C-style `for"),
     ("cube(1);\nfoo(2) cube(1);\n", 2, 1, "unknown module `foo`"),
     ("use <nope.scad>\ncube(1);\n", 1, 1, "`use <nope.scad>`"),
-    ("x = dxf_dim(file = \"a.dxf\", name = \"d\");\n", 1, 5, "function `dxf_dim`"),
+    ("x = parent_module(0);\n", 1, 5, "function `parent_module`"),
     ("cube(1", 1, 7, "syntax error"),
     ("s = \"abc;\n", 1, 5, "unterminated string"),
     ("module m() {\n  include <x.scad>\n  cube(1);\n}\nm();\n", 2, 3, "inside a block"),

@@ -25,7 +25,6 @@ NAMES = sorted(REFERENCE["examples"])
 
 #: refused, and the construct the refusal must name
 REFUSED = {
-    "Old/example009": "dxf_dim",  # reads a dimension out of a DXF drawing
     "Old/example023": "use <MCAD/fonts.scad>",  # the MCAD library is not installed
 }
 #: neither matched nor refused, and why (strict: a fix makes the test fail until listed)
