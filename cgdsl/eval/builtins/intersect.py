@@ -21,7 +21,7 @@ Curves and surfaces may be the kernel B-splines made here, polygons (cut curves:
 exact B-spline when the curve builtins attach one, else the polyline itself, with its
 error bound added to the tolerance), and subdivision surfaces: Catmull-Clark surfaces
 through their exact bicubic patches plus patches fitted at the caller's tol near
-extraordinary points (cgdsl.kernel.patches.catmull_clark_limit_patches, the STEP
+extraordinary points (cgdsl.kernel.patches.exact.catmull_clark_limit_patches, the STEP
 engineer's extraction; best effort with a warning when tol is beyond the fit's budget),
 and Doo-Sabin surfaces through their exact biquadratic patches plus fitted ones around
 extraordinary points (closed, non-rational cages; elsewhere those regions are left out,
@@ -40,15 +40,15 @@ import numpy as np
 from cgdsl.errors import GeometryError, ParameterError
 from cgdsl.eval.registry import Ctx, builtin
 from cgdsl.geometry import queries
-from cgdsl.kernel.bspline import BSplineCurve, BSplineSurface
-from cgdsl.kernel.intersect import IntersectionCurve, check_tolerance, intersect_curves
-from cgdsl.kernel.intersect_march import join_polylines
-from cgdsl.kernel.intersect_surfaces import (
-    METHODS,
-    densify,
-    intersect_surface_plane,
-    intersect_surfaces,
+from cgdsl.kernel.bspline.splines import BSplineCurve, BSplineSurface
+from cgdsl.kernel.intersection.curve_curve import (
+    IntersectionCurve,
+    check_tolerance,
+    intersect_curves,
 )
+from cgdsl.kernel.intersection.marching import join_polylines
+from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane
+from cgdsl.kernel.intersection.surfaces import METHODS, densify, intersect_surfaces
 from cgdsl.model import Polygon, Solid, Surface, frozen_array
 
 Method = Literal["subdivision", "affine-frame", "difference"]
@@ -249,14 +249,15 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
         return [value], 0.0
     if not isinstance(value, Surface):
         return None
-    from cgdsl.kernel import patches
+    from cgdsl.kernel.patches import doo_sabin as doo_sabin_patches
+    from cgdsl.kernel.patches import fitting as fitting_patches
 
     cage = value.cage
     scheme = value.scheme
     if scheme == "catmull-clark":
 
         def cc(fit_tol: float | None):
-            return patches.catmull_clark_limit_patches(
+            return fitting_patches.catmull_clark_limit_patches(
                 cage.topology,
                 cage.vertices,
                 cage.crease_edges,
@@ -277,7 +278,7 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
         if cage.topology.is_closed and cage.weights is None:
             layout = _fit_at(
                 ctx,
-                lambda t: patches.doo_sabin_limit_patches(
+                lambda t: doo_sabin_patches.doo_sabin_limit_patches(
                     cage.topology, cage.vertices, tol=t, best_effort=True
                 ),
                 tol,
@@ -285,7 +286,7 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
             )
             surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
             return surfs, float(layout.max_deviation)
-        layout = patches.doo_sabin_patches(cage.topology, cage.vertices)
+        layout = doo_sabin_patches.doo_sabin_patches(cage.topology, cage.vertices)
         if len(layout.irregular_faces):
             ctx.warn(
                 f"intersect: {len(layout.irregular_faces)} irregular Doo-Sabin regions "
