@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from cgdsl.errors import GeometryError
-from cgdsl.kernel.bspline import BSplineCurve
+from cgdsl.kernel import BSplineCurve
 from cgdsl.model import Polygon, frozen_array
 
 __all__ = ["FONTS", "FONT_DIR", "text_outlines", "curve_segments"]

@@ -40,7 +40,7 @@ def test_exact_outlines_have_the_glyph_area() -> None:
     from fontTools.ttLib import TTFont
 
     from cgdsl.geometry.text import FONT_DIR
-    from cgdsl.kernel.bspline import BSplineCurve
+    from cgdsl.kernel import BSplineCurve
 
     font = TTFont(str(FONT_DIR / "DejaVuSans.ttf"))
     glyphs = font.getGlyphSet()
