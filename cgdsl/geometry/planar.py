@@ -305,22 +305,26 @@ def surface(path: Path, center: bool = False, invert: bool = False) -> Solid:
     verts = np.concatenate([top, centres, bottom])
     c0 = n_top
     b0 = n_top + len(centres)
-    tris = []
-    for i in range(rows - 1):
-        for j in range(cols - 1):
-            a, b = i * cols + j, i * cols + j + 1
-            c, d = (i + 1) * cols + j + 1, (i + 1) * cols + j
-            m = c0 + i * (cols - 1) + j
-            tris += [(a, b, m), (b, c, m), (c, d, m), (d, a, m)]
-            tris += [(b0 + a, b0 + d, b0 + c), (b0 + a, b0 + c, b0 + b)]  # floor, down
+    ii, jj2 = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
+    a = (ii * cols + jj2).ravel()
+    b, d = a + 1, a + cols
+    c = d + 1
+    m = c0 + (ii * (cols - 1) + jj2).ravel()
+    cells = np.stack([
+        np.column_stack([a, b, m]), np.column_stack([b, c, m]),
+        np.column_stack([c, d, m]), np.column_stack([d, a, m]),
+        np.column_stack([b0 + a, b0 + d, b0 + c]),  # floor, facing down
+        np.column_stack([b0 + a, b0 + c, b0 + b]),
+    ], axis=1).reshape(-1, 3)
     # walls along the border, walked counter-clockwise seen from above (facing outwards)
     border = ([(0, j) for j in range(cols)] + [(i, cols - 1) for i in range(1, rows)]
               + [(rows - 1, j) for j in range(cols - 2, -1, -1)]
               + [(i, 0) for i in range(rows - 2, 0, -1)])
-    ring = [i * cols + j for i, j in border]
-    for k in range(len(ring)):
-        p, q = ring[k], ring[(k + 1) % len(ring)]
-        tris += [(q, p, b0 + p), (q, b0 + p, b0 + q)]
+    ring = np.array([i * cols + j for i, j in border], dtype=np.int64)
+    nxt = np.roll(ring, -1)
+    walls = np.stack([np.column_stack([nxt, ring, b0 + ring]),
+                      np.column_stack([nxt, b0 + ring, b0 + nxt])], axis=1).reshape(-1, 3)
+    tris = np.concatenate([cells, walls])
     tri = np.array(tris, dtype=np.int64)
     if center:
         verts[:, 0] -= (cols - 1) / 2.0

@@ -449,3 +449,16 @@ def test_rotate_extrude_one_segment_touching_the_axis() -> None:
     expected = 0.5 * math.sin(math.radians(100)) * 1.0
     assert part.closed
     assert _volume(part) == pytest.approx(expected, rel=1e-9)
+
+
+@requires_openscad
+@pytest.mark.skipif(not (EXAMPLES.parent / "Advanced" / "surface_image.png").exists(),
+                    reason="OpenSCAD's example images are not installed")
+def test_surface_of_openscads_example_image(tmp_path) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES.parent / "Advanced" / "surface_image.png", tmp_path / "img.png")
+    part = cg_names('p = surface("img.png", center = true);\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl('surface("img.png", center = true);', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-4)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
