@@ -44,6 +44,9 @@ FONTS = {
     "liberation sans": "DejaVuSans.ttf",  # OpenSCAD's default family, mapped to ours
     "liberation sans:style=regular": "DejaVuSans.ttf",
     "liberation sans:style=bold": "DejaVuSans-Bold.ttf",
+    "bitstream vera sans": "DejaVuSans.ttf",  # DejaVu Sans is derived from it
+    "bitstream vera sans:style=roman": "DejaVuSans.ttf",
+    "bitstream vera sans:style=bold": "DejaVuSans-Bold.ttf",
 }
 
 #: OpenSCAD 2021.01 places glyphs with advances (and kerning, and the alignment offsets)
@@ -72,17 +75,25 @@ def _font(file: str):  # type: ignore[no-untyped-def]
 
 
 def _font_file(font: str | None) -> str:
-    if font is None or font == "":
+    """The bundled file for an OpenSCAD font name ("Family:style=Style"): a bundled family
+    by name, any other family as DejaVu Sans with a warning (fontconfig substitutes a
+    system font for OpenSCAD the same way); "bold" in the style picks the bold file."""
+    if font is None or font.strip() == "":
         return "DejaVuSans.ttf"
     key = " ".join(font.lower().split())
     if key in FONTS:
         return FONTS[key]
-    family = key.split(":", 1)[0]
-    if family in FONTS and ":" not in key:
-        return FONTS[family]
-    known = ", ".join(sorted({k.split(":")[0].title() for k in FONTS}))
-    raise GeometryError(f"text: font {font!r} is not bundled (bundled: {known}; styles "
-                        "Regular and Bold, e.g. \"DejaVu Sans:style=Bold\")")
+    family, _, style = key.partition(":")
+    bold = "bold" in style
+    if family.strip() not in {k.split(":")[0] for k in FONTS}:
+        import warnings
+
+        from cgdsl.errors import CgdslWarning
+
+        known = ", ".join(sorted({k.split(":")[0].title() for k in FONTS}))
+        warnings.warn(f"font {font!r} is not bundled; using DejaVu Sans{' Bold' if bold else ''}"
+                      f" (bundled: {known})", CgdslWarning, stacklevel=3)
+    return "DejaVuSans-Bold.ttf" if bold else "DejaVuSans.ttf"
 
 
 def _contour_pieces(coords: np.ndarray, on: np.ndarray) -> list[tuple[np.ndarray, ...]]:

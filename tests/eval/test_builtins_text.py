@@ -9,7 +9,7 @@ import pytest
 
 from cgdsl.errors import CgdslError
 from cgdsl.eval.evaluator import evaluate_source
-from tests.openscad_ref import cg_names, mesh_volume, openscad_stl, requires_openscad
+from tests.openscad_ref import cg_names, cg_run, mesh_volume, openscad_stl, requires_openscad
 
 TEXTS = [
     ('"H"', ""),
@@ -68,13 +68,24 @@ def test_exact_outlines_have_the_glyph_area() -> None:
 
 
 @pytest.mark.parametrize("src, message", [
-    ('x = text("a", font = "Comic Sans");', "not bundled"),
     ('x = text("a", halign = "middle");', "halign must be"),
     ('x = text("a", size = 0);', "size must be"),
 ])
 def test_text_errors(src: str, message: str) -> None:
     with pytest.raises(CgdslError, match=message):
         evaluate_source(src + "\n")
+
+
+@requires_openscad
+def test_unknown_font_falls_back_to_dejavu_with_a_warning(tmp_path) -> None:
+    # OpenSCAD gets a substitute from fontconfig (DejaVu Sans on this system): the same
+    src = 'linear_extrude(1) text("Fg", font = "Bank Gothic")'
+    result = cg_run(f"part = {src};\n", tmp_path)
+    assert any("not bundled; using DejaVu Sans" in w.message for w in result.warnings)
+    ref_volume, _ = openscad_stl(src + ";", tmp_path)
+    part = result.names["part"]
+    v = np.asarray(part.vertices)
+    assert mesh_volume(v[np.asarray(part.triangles)]) == pytest.approx(ref_volume, rel=1e-3)
 
 
 def test_text_is_deterministic_and_empty_text_is_empty() -> None:
