@@ -462,3 +462,13 @@ def test_surface_of_openscads_example_image(tmp_path) -> None:
     ref_volume, ref_bounds = openscad_stl('surface("img.png", center = true);', tmp_path)
     assert _volume(part) == pytest.approx(ref_volume, rel=1e-4)
     np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+
+
+def test_import_center_and_scad_refusal(tmp_path) -> None:
+    (tmp_path / "cube.obj").write_text(
+        "v 0 0 0\nv 2 0 0\nv 2 4 0\nv 0 4 0\nv 0 0 6\nv 2 0 6\nv 2 4 6\nv 0 4 6\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    part = cg_names('p = import("cube.obj", center = true);\n', tmp_path)["p"]
+    np.testing.assert_allclose(solid_bounds(part), [[-1, -2, -3], [1, 2, 3]], atol=1e-12)
+    with pytest.raises(CgdslError, match="OpenSCAD script"):
+        cg_names('p = import("x.scad");\n', tmp_path)
