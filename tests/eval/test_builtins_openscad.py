@@ -301,6 +301,12 @@ EXPRESSIONS = [
     "chr(65)", "chr([72, 105])", 'ord("A")', "version()", "version_num()",
     "[for (i = [0 : 4]) if (i % 2 == 0) i else -i]", "[each [1, 2], 3]",
     "[for (i = [0 : 2]) each [i, i]]", "[for (i = [0 : 3]) if (i > 0) if (i < 3) i else 10 * i]",
+    # the shared vocabulary of math functions and operators prints the same too
+    "log(100)", "round(2.5)", "round(-2.5)", "sign(-3)", "atan2(1, 1)", "pow(2, 10)", "exp(1)",
+    "norm([3, 4])", "max([1, 5, 2])", "min(3, 1, 2)", "cross([1, 0, 0], [0, 1, 0])",
+    "floor(-1.5)", "ceil(1.2)", "abs(-2)", "sqrt(2)", 'len("abc")', "concat([1], [2, 3])",
+    "asin(0.5)", "acos(0.5)", "tan(45)", "5 % 3", "-5 % 3", "2 ^ 3", "sin(30)", "cos(60)",
+    "[for (i = [0 : 5]) let (j = i * i) if (j % 2 == 0) j]",
 ]
 
 
