@@ -787,7 +787,12 @@ class Interpreter:
                 named.append((arg.name, value, arg.span))
         if node.chained and isinstance(fn, Module):
             child = args.pop()
-            named.append(("children", (child[0],), child[1]))
+            # an undef child (`m() children()` without children) is no child, as OpenSCAD
+            named.append(("children", () if child[0] is None else (child[0],), child[1]))
+        elif node.chained and args[-1][0] is None and isinstance(fn, BuiltinFunction):
+            # `translate(v) children()` with no children: OpenSCAD's empty object stays
+            # empty (undef), so modules called without children work as there
+            return None
         elif node.chained:
             # `translate(v = [1, 0, 0]) cube(1)`: the chained value fills the first
             # parameter after the positional ones that was not given by name

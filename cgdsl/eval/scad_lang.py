@@ -13,7 +13,9 @@ The evaluator (:mod:`cgdsl.eval.evaluator`) delegates to this module:
   the named argument ``children = [a, b]`` (any number). In the body, ``children()`` is
   the union of all of them (``undef`` for none), ``children(i)`` the i-th,
   ``children([i, j])`` / ``children([a : b])`` the union of those, and ``$children``
-  their number.
+  their number. A builtin chained on ``undef`` gives ``undef`` and a module chained on
+  ``undef`` gets no children (OpenSCAD's empty object), so a module called without
+  children keeps the rest of its body.
 * Special variables (``$fn``, ``$fa``, ``$fs``, ``$t``, ``$children``...) are names that
   start with ``$`` and are **dynamically** scoped as in OpenSCAD: a top-level
   ``$fn = 48;`` is the default of the whole file, a call's ``$fn = 8`` argument holds for

@@ -246,3 +246,22 @@ def test_special_variables_do_not_fill_other_fn_parameters() -> None:
                "c = rotate_extrude(translate([3, 0]) square(1), 360, 6);\nd = circle(3);\n")
     assert n["x"] == (2.0, 4.0) and n["y"] == (2.0,)
     assert len(n["c"].vertices) == 6 * 4 and len(n["d"].points) == 8
+
+
+@requires_openscad
+def test_module_without_children_as_openscad(tmp_path) -> None:
+    # transforms of no children are empty, the rest of the body stays
+    cg = ("module m() { cube(2); translate([5, 0, 0]) rotate([0, 0, 45]) children(); }\n"
+          "module wrap() m() children();\n"
+          "part = m() + translate([0, 10, 0]) wrap();\n"
+          "n = [m(), wrap()];\n")
+    scad = ("module m() { cube(2); translate([5, 0, 0]) rotate([0, 0, 45]) children(); }\n"
+            "module wrap() m() children();\n"
+            "m(); translate([0, 10, 0]) wrap();\n")
+    part = cg_names(cg, tmp_path)["part"]
+    ref_volume, ref_bounds = openscad_stl(scad, tmp_path)
+    assert _volume(part) == pytest.approx(16.0, rel=1e-12)  # two cubes of 2
+    assert ref_volume == pytest.approx(16.0, rel=1e-6)
+    result = evaluate_source("module c() echo(n = $children);\nmodule w() c() children();\n"
+                             "x = w();\n")
+    assert [e.text for e in result.echoes] == ["n = 0"]
