@@ -301,6 +301,12 @@ EXPRESSIONS = [
     "chr(65)", "chr([72, 105])", 'ord("A")', "version()", "version_num()",
     "[for (i = [0 : 4]) if (i % 2 == 0) i else -i]", "[each [1, 2], 3]",
     "[for (i = [0 : 2]) each [i, i]]", "[for (i = [0 : 3]) if (i > 0) if (i < 3) i else 10 * i]",
+    # the shared vocabulary of math functions and operators prints the same too
+    "log(100)", "round(2.5)", "round(-2.5)", "sign(-3)", "atan2(1, 1)", "pow(2, 10)", "exp(1)",
+    "norm([3, 4])", "max([1, 5, 2])", "min(3, 1, 2)", "cross([1, 0, 0], [0, 1, 0])",
+    "floor(-1.5)", "ceil(1.2)", "abs(-2)", "sqrt(2)", 'len("abc")', "concat([1], [2, 3])",
+    "asin(0.5)", "acos(0.5)", "tan(45)", "5 % 3", "-5 % 3", "2 ^ 3", "sin(30)", "cos(60)",
+    "[for (i = [0 : 5]) let (j = i * i) if (j % 2 == 0) j]",
 ]
 
 
@@ -449,3 +455,26 @@ def test_rotate_extrude_one_segment_touching_the_axis() -> None:
     expected = 0.5 * math.sin(math.radians(100)) * 1.0
     assert part.closed
     assert _volume(part) == pytest.approx(expected, rel=1e-9)
+
+
+@requires_openscad
+@pytest.mark.skipif(not (EXAMPLES.parent / "Advanced" / "surface_image.png").exists(),
+                    reason="OpenSCAD's example images are not installed")
+def test_surface_of_openscads_example_image(tmp_path) -> None:
+    import shutil
+
+    shutil.copy(EXAMPLES.parent / "Advanced" / "surface_image.png", tmp_path / "img.png")
+    part = cg_names('p = surface("img.png", center = true);\n', tmp_path)["p"]
+    ref_volume, ref_bounds = openscad_stl('surface("img.png", center = true);', tmp_path)
+    assert _volume(part) == pytest.approx(ref_volume, rel=1e-4)
+    np.testing.assert_allclose(solid_bounds(part), ref_bounds, atol=1e-3)
+
+
+def test_import_center_and_scad_refusal(tmp_path) -> None:
+    (tmp_path / "cube.obj").write_text(
+        "v 0 0 0\nv 2 0 0\nv 2 4 0\nv 0 4 0\nv 0 0 6\nv 2 0 6\nv 2 4 6\nv 0 4 6\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    part = cg_names('p = import("cube.obj", center = true);\n', tmp_path)["p"]
+    np.testing.assert_allclose(solid_bounds(part), [[-1, -2, -3], [1, 2, 3]], atol=1e-12)
+    with pytest.raises(CgdslError, match="OpenSCAD script"):
+        cg_names('p = import("x.scad");\n', tmp_path)
