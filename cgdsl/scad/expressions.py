@@ -26,7 +26,7 @@ LET, COND, OR, AND, NOT, CMP, ADD, MUL, NEG, POW = range(10)
 BINARY = {"||": OR, "&&": AND, "==": CMP, "!=": CMP, "<": CMP, "<=": CMP, ">": CMP,
            ">=": CMP, "+": ADD, "-": ADD, "*": MUL, "/": MUL, "%": MUL, "^": POW}
 #: OpenSCAD functions whose cgdsl builtin has the same name and meaning
-SAME_FUNCTIONS = {"abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "atan2",
+SAME_FUNCTIONS = {"abs", "sign", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "log",
                    "floor", "ceil", "round", "sqrt", "pow", "exp", "ln", "min", "max",
                    "norm", "cross", "concat", "len", "str", "is_undef", "is_list", "is_num",
                    "is_bool", "is_string", "is_function"}

@@ -100,7 +100,7 @@ echo(f(4));
 echo([for (a = [1, 2], b = a * 10) b]);
 echo([each [1, 2], for (x = [3 : 4]) let (y = x * x) y]);
 echo([!true == false, -2 ^ 2, 2 ^ 3 ^ 2, 1 < 2 == 3 < 4, 7 % 3, -7 % 3]);
-echo([lookup(1.5, [[1, 10], [2, 20]]), (function (x) x * 3)(4)]);
+echo([lookup(1.5, [[1, 10], [2, 20]]), (function (x) x * 3)(4), log(2, 8), log(100)]);
 echo([len([1, 2, 3]) ? 1 : 0, [] ? 1 : 0, 0 || 2, [for (x = [0, 1, 2]) if (x) x]]);
 a = b + 1;
 b = 2;
