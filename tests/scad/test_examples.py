@@ -71,7 +71,7 @@ def test_count(results: dict[str, dict[str, Any]]) -> None:
     for r in results.values():
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     print("OpenSCAD examples:", counts)
-    assert counts.get("matched", 0) >= 40
+    assert counts.get("matched", 0) == len(NAMES) - len(REFUSED) - len(KNOWN) >= 40
     assert counts.get("refused", 0) == len(REFUSED)
 
 
