@@ -5,7 +5,7 @@ For each of the 48 files under /usr/share/openscad/examples (Debian's openscad 2
 (tests/scad/measure.py). The reference comes from OpenSCAD, an independent program;
 the test compares cgdsl's build of each translated example with it.
 
-    PYTHONPATH=. .venv/bin/python tests/scad/make_reference.py    # about 5 minutes
+    PYTHONPATH=. .venv/bin/python tests/scad/make_reference.py    # about 4 minutes
 """
 
 from __future__ import annotations
