@@ -176,3 +176,28 @@ def test_output_is_deterministic_and_readable(tmp_path: Path) -> None:
     assert "[for (i = [0 : n - 1])" in a
     assert 'export(model, "m.stl");' in a
     assert max(len(line) for line in a.splitlines()) < 120
+
+
+@pytest.mark.skipif(not Path("/usr/share/openscad/examples").is_dir(),
+                    reason="OpenSCAD's examples are not installed")
+def test_mutated_examples_are_refused_or_parse(tmp_path: Path) -> None:
+    """Examples with a character dropped or inserted (seeded): the translator either refuses
+    them with a TranslateError (never another exception) or writes .cg that cgdsl's own
+    parser reads."""
+    import random
+
+    rng = random.Random(7)
+    translated = 0
+    for scad in sorted(Path("/usr/share/openscad/examples").glob("*/*.scad")):
+        text = scad.read_text()
+        for k in range(4):
+            cut = rng.randrange(len(text))
+            src = text[:cut] + text[cut + 1:] if k % 2 else \
+                text[:cut] + rng.choice("{}()[];,=+-*/!#%$\" \n") + text[cut:]
+            try:
+                out = translate_source(src, "x.scad", scad.parent, scad.parent, "x").text
+            except TranslateError:
+                continue
+            cgdsl.parse(out, "x.cg")
+            translated += 1
+    assert translated > 50
