@@ -101,3 +101,18 @@ def run_cli_bytes(*args: str, cwd: Path) -> bytes:
     env.pop("CGDSL_DEBUG", None)
     return subprocess.run([sys.executable, "-m", "cgdsl", *args], capture_output=True,
                           cwd=cwd, env=env, timeout=300, check=True).stdout
+
+
+@pytest.mark.skipif(not EXAMPLE.is_file(), reason="OpenSCAD's examples are not installed")
+def test_same_output_across_processes_and_hash_seeds(tmp_path: Path) -> None:
+    outputs = set()
+    for seed in ("1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        env.pop("CGDSL_DEBUG", None)
+        proc = subprocess.run([sys.executable, "-m", "cgdsl", "from-scad",
+                               str(EXAMPLE.parents[1] / "Old" / "example020.scad"), "-o", "-"],
+                              capture_output=True, text=True, env=env, timeout=300,
+                              cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        outputs.add(proc.stdout)
+    assert len(outputs) == 1
