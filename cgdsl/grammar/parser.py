@@ -241,6 +241,8 @@ class _ToAst(Transformer):
             hint = None
             if text in ("if", "for"):
                 hint = scad_hints.FOR_HINT if text == "for" else scad_hints.IF_HINT
+            elif text == "function":
+                hint = scad_hints.FUNCTION_LITERAL_HINT
             raise SyntaxError_(f"`{text}` is a reserved word and cannot be used as a name",
                                self._tok_span(tok), hint)
         return text

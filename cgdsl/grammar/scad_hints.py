@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["token_hint", "character_hint", "FOR_HINT", "IF_HINT", "BLOCK_HINT"]
+__all__ = ["token_hint", "character_hint", "FOR_HINT", "IF_HINT", "BLOCK_HINT",
+           "FUNCTION_LITERAL_HINT"]
 
 FOR_HINT = ("there is no `for` statement: use `cond ? a : b` for a choice and "
             "`[for (i = list) ...]` for a list; for parts, union the list: "
@@ -19,6 +20,8 @@ FOR_HINT = ("there is no `for` statement: use `cond ? a : b` for a choice and "
 IF_HINT = ("there is no `if` statement: use `cond ? a : b` for a choice and "
            "`[for (i = list) ...]` for a list (in a module body, `cond ? part : undef` "
            "adds a part or nothing)")
+FUNCTION_LITERAL_HINT = ("OpenSCAD's function literal `function (x) x + 1` is a lambda "
+                         "here: `(x) -> x + 1`")
 BLOCK_HINT = ("there are no blocks outside module bodies: union several parts with "
               "`union(a, b)` (or `a + b`); a module takes several children as "
               "`m(children = [a, b])`; a module body is `module m() { ... }`")
@@ -55,6 +58,8 @@ def token_hint(text: str, pos: int, token: str) -> str | None:
         return FOR_HINT if keyword.group(1) == "for" else IF_HINT
     if token == "{":
         return BLOCK_HINT
+    if token == "function" and before.strip():
+        return FUNCTION_LITERAL_HINT
     if re.search(r"(?:=|\breturn)\s*each\b", before):
         return ("`each` splices a list into a list: it is only allowed in `[...]` "
                 "(`[each a, b]`, `[for (x = xs) each f(x)]`)")

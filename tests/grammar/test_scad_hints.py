@@ -109,6 +109,7 @@ def test_did_you_mean_only_for_close_names(name, candidates, expected) -> None:
     ("x = rotate(45, [0, 0, 0]) cube(1);\n", "OpenSCAD leaves the object unrotated"),
     ('x = import("lib.scad");\n', "cgdsl from-scad"),
     ("x = [1, 2, 3];\ny = x[5];\n", None),
+    ("f = function (x) x + 1;\n", "is a lambda here: `(x) -> x + 1`"),
 ])
 def test_more_openscad_hints(source: str, hint_part: str | None) -> None:
     interp = Interpreter()
