@@ -478,3 +478,32 @@ def test_import_center_and_scad_refusal(tmp_path) -> None:
     np.testing.assert_allclose(solid_bounds(part), [[-1, -2, -3], [1, 2, 3]], atol=1e-12)
     with pytest.raises(CgdslError, match="OpenSCAD script"):
         cg_names('p = import("x.scad");\n', tmp_path)
+
+
+def test_outputs_are_byte_identical_across_processes(tmp_path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    _write_dat(tmp_path / "h.dat", [[1, 2, 3], [4, 5, 6]])
+    (tmp_path / "m.cg").write_text(
+        "$fn = 12;\n"
+        "module ring(r) { rotate_extrude() translate([r, 0]) children(); }\n"
+        'a = linear_extrude(1) text("Hi!", halign = "center");\n'
+        "b = minkowski(cube(3) - translate([1, 1, -1]) cube(5), sphere(0.5));\n"
+        'c = surface("h.dat") + ring(8) circle(1) + linear_extrude(1) offset(1) '
+        "projection() rotate([30, 0, 0]) cube(4);\n"
+        'export(a, "a.stl");\nexport(b, "b.stl");\nexport(c, "c.3mf");\n'
+        'export(text("Og"), "t.dxf");\n', encoding="utf-8")
+    root = Path(__file__).resolve().parents[2]
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"out{seed}"
+        env = dict(os.environ, PYTHONHASHSEED=seed, PYTHONPATH=str(root))
+        proc = subprocess.run([sys.executable, "-m", "cgdsl", "build", str(tmp_path / "m.cg"),
+                               "-o", str(out), "-q"], env=env, capture_output=True, text=True,
+                              timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        outs.append({p.name: p.read_bytes() for p in sorted(out.iterdir())})
+    assert outs[0].keys() == {"a.stl", "b.stl", "c.3mf", "t.dxf"}
+    assert outs[0] == outs[1]
