@@ -240,6 +240,12 @@ def rands(ctx: Ctx, min_value: float, max_value: float, value_count: int,
     return tuple((min_value + u * (max_value - min_value)).tolist())
 
 
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return _matches(a, b)
+
+
 def _matches(a: Any, b: Any) -> bool:
     if is_number(a) and is_number(b):
         return float(a) == float(b)
@@ -269,8 +275,21 @@ def search(ctx: Ctx, match_value: Any, string_or_vector: Any, num_returns_per_ma
             return item[col] if 0 <= col < len(item) else None
         return item if col == 0 else None
 
+    if isinstance(match_value, str) and isinstance(hay, tuple) and any(
+            isinstance(item, str) for item in items):
+        # OpenSCAD: searching characters in a list needs rows ([key, ...]); a string entry
+        # is invalid and the search gives [] with a warning
+        bad = next(item for item in items if isinstance(item, str))
+        ctx.warn(f"invalid entry {show(bad, 30)} in the search vector: searching a string "
+                 "needs a string or a list of rows")
+        return ()
+
     def find(value: Any) -> tuple:
-        hits = [float(i) for i, item in enumerate(items) if _matches(key(item), value)]
+        if isinstance(value, tuple):  # a list item matches whole rows equal to it
+            hits = [float(i) for i, item in enumerate(items)
+                    if isinstance(item, tuple) and _same(item, value)]
+        else:
+            hits = [float(i) for i, item in enumerate(items) if _matches(key(item), value)]
         if num_returns_per_match > 0:
             hits = hits[: int(num_returns_per_match)]
         return tuple(hits)
