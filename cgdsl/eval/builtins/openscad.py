@@ -173,8 +173,9 @@ def import_(ctx: Ctx, file: str, layer: str | None = None, convexity: float = 1,
 
 @builtin("lookup")
 def lookup(ctx: Ctx, key: float, table: list) -> Any:
-    """Linear interpolation in a table of [key, value] rows (values numbers or vectors),
-    clamped to the first and last rows."""
+    """Linear interpolation in a table of [key, value] rows, clamped at the lowest and
+    highest keys (OpenSCAD's rule; rows in any order). Vector values are interpolated
+    too (OpenSCAD 2021 gives undef for them)."""
     rows = []
     for k, row in enumerate(table):
         if not (isinstance(row, tuple) and len(row) == 2 and is_number(row[0])):
@@ -183,19 +184,19 @@ def lookup(ctx: Ctx, key: float, table: list) -> Any:
         rows.append((float(row[0]), row[1]))
     if not rows:
         raise ctx.error("the table is empty", arg="table")
-    lo = min(rows, key=lambda r: r[0])
-    hi = max(rows, key=lambda r: r[0])
-    if key <= lo[0]:
-        return lo[1]
-    if key >= hi[0]:
-        return hi[1]
-    # OpenSCAD walks the rows in order and interpolates between the first pair that
-    # brackets the key
-    for (k0, v0), (k1, v1) in zip(rows, rows[1:]):
-        if min(k0, k1) <= key <= max(k0, k1) and k0 != k1:
-            t = (key - k0) / (k1 - k0)
-            return _lerp(ctx, v0, v1, t)
-    return lo[1]
+    # the nearest keys at or below and at or above `key` (the first row of equal keys),
+    # clamped at the lowest and highest keys (checked against OpenSCAD's results)
+    below = [r for r in rows if r[0] <= key]
+    above = [r for r in rows if r[0] >= key]
+    if not below:
+        return min(rows, key=lambda r: r[0])[1]
+    if not above:
+        return max(rows, key=lambda r: r[0])[1]
+    low = max(below, key=lambda r: r[0])  # max/min keep the first of equal keys
+    high = min(above, key=lambda r: r[0])
+    if high[0] == low[0]:
+        return low[1]
+    return _lerp(ctx, low[1], high[1], (key - low[0]) / (high[0] - low[0]))
 
 
 def _lerp(ctx: Ctx, a: Any, b: Any, t: float) -> Any:
