@@ -22,8 +22,8 @@ from cgdsl.scad.parser import parse_scad
 from cgdsl.scad.prelude import HELPERS
 from cgdsl.scad.syntax import TranslateError
 
-__all__ = ["Part", "DefInfo", "Ctx", "Analysis", "walk_exprs", "stmt_exprs", "sub_stmts",
-           "CG_RESERVED", "GENERATED", "SPECIAL", "VIEWPORT"]
+__all__ = ["Part", "DefInfo", "Ctx", "Analysis", "library_folders", "walk_exprs",
+           "stmt_exprs", "sub_stmts", "CG_RESERVED", "GENERATED", "SPECIAL", "VIEWPORT"]
 
 #: cgdsl words an OpenSCAD name may not use as it is
 CG_RESERVED = {"param", "import", "as", "for", "if", "let", "function", "true", "false",
@@ -70,6 +70,17 @@ class Ctx:
     special: dict[str, D]  # "$fn" -> its current value
     top: bool = False
 
+
+
+def library_folders() -> list[Path]:
+    """OpenSCAD's library search path after the file's own folder: OPENSCADPATH, the user's
+    and the system's library folders (as OpenSCAD 2021 on Linux)."""
+    import os
+
+    folders = [Path(p) for p in os.environ.get("OPENSCADPATH", "").split(os.pathsep) if p]
+    folders.append(Path.home() / ".local" / "share" / "OpenSCAD" / "libraries")
+    folders.append(Path("/usr/share/openscad/libraries"))
+    return folders
 
 
 def walk_exprs(e: s.Expr | None) -> Iterator[s.Expr]:
@@ -156,11 +167,12 @@ class Analysis:
                 continue
             if base is None:
                 raise self.refuse(f"`{st.kind} <{st.path}>` without a file location", st.span)
-            path = (base / st.path)
-            if not path.is_file() or depth > 20:
+            path = next((p for p in (d / st.path for d in [base, *library_folders()])
+                         if p.is_file()), None)
+            if path is None or depth > 20:
+                where = ", ".join(str(d) for d in [base, *library_folders()])
                 raise self.refuse(f"`{st.kind} <{st.path}>`", st.span,
-                                  f"the library is not found beside the file ({base}); "
-                                  "OpenSCAD's library folders are not searched")
+                                  f"the library is not found (looked in {where})")
             text = path.read_text(encoding="utf-8-sig", errors="replace")
             lib = self.expand_uses(parse_scad(text, str(path)), path.parent, depth + 1)
             if st.kind == "include":
