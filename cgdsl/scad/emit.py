@@ -518,7 +518,7 @@ class Emitter(Analysis, Expressions):
             return self.apply("offset", oargs, child, 2)
         if name in ("for", "intersection_for"):
             return self.for_stmt(st, ctx)
-        if name == "let":
+        if name in ("let", "assign"):  # assign(): OpenSCAD's deprecated let statement
             bindings = [(self.var(a.name or "_"), e(a.value)) for a in st.args]
             inner_b, parts = self.group(st.children, ctx)
             doc = self.combine(bindings + inner_b, parts)
@@ -528,7 +528,11 @@ class Emitter(Analysis, Expressions):
             parts = self.parts_of(st.children, ctx)
             doc = self.combine([(self.temp(name), call)] if call is not None else [], parts)
             return Part(doc, self.dim_of(parts)) if doc is not None else None
-        if name == "children":
+        if name in ("children", "child"):
+            # child(i): OpenSCAD's deprecated spelling of children(i) (child() is child 0)
+            if name == "child" and not st.args:
+                st = s.Instance(st.span, "children", (s.Arg(None, s.Num(st.span, 0.0),
+                                                             st.span),), st.children)
             return self.children_call(st, ctx)
         return self.primitive(st, ctx)
 

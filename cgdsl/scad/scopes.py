@@ -216,14 +216,14 @@ class Analysis:
                 if owner is not None:
                     owner.bound.add(st.name)
         if isinstance(st, s.Instance):
-            if st.name in ("for", "let", "intersection_for") and owner is not None:
+            if st.name in ("for", "let", "assign", "intersection_for") and owner is not None:
                 owner.bound |= {a.name for a in st.args if a.name}
             for a in st.args:
                 if a.name and a.name.startswith("$"):
                     self.note_special(a.name)
             if owner is not None:
                 owner.calls.add(("module", st.name))
-                if st.name == "children":
+                if st.name in ("children", "child"):
                     owner.children = True
         for e in stmt_exprs(st):
             self.scan_expr(e, owner)

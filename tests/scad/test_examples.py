@@ -24,9 +24,9 @@ REFERENCE = json.loads(Path(__file__).with_name("openscad_reference.json").read_
 NAMES = sorted(REFERENCE["examples"])
 
 #: refused, and the construct the refusal must name
-REFUSED = {
-    "Old/example023": "use <MCAD/fonts.scad>",  # the MCAD library is not installed
-}
+REFUSED: dict[str, str] = {}
+#: examples that need a library package (the reference was made with it installed)
+NEEDS = {"Old/example023": Path("/usr/share/openscad/libraries/MCAD")}
 #: neither matched nor refused, and why (strict: a fix makes the test fail until listed)
 KNOWN: dict[str, str] = {
 }
@@ -57,6 +57,11 @@ def _params() -> list[Any]:
 @pytest.mark.parametrize("name", _params())
 def test_example(name: str, results: dict[str, dict[str, Any]]) -> None:
     r = results[name]
+    if name in NEEDS and not NEEDS[name].is_dir():
+        # without the library the translator refuses it by name (OpenSCAD draws nothing)
+        assert r["status"] == "refused" and "use <MCAD/fonts.scad>" in r["message"], r
+        pytest.skip(f"{NEEDS[name]} is not installed (apt-get install openscad-mcad): "
+                    "compared with OpenSCAD only with it")
     if name in REFUSED:
         assert r["status"] == "refused", r
         # FILE:LINE:COL: and the construct's name
@@ -71,8 +76,9 @@ def test_count(results: dict[str, dict[str, Any]]) -> None:
     for r in results.values():
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     print("OpenSCAD examples:", counts)
-    assert counts.get("matched", 0) == len(NAMES) - len(REFUSED) - len(KNOWN) >= 40
-    assert counts.get("refused", 0) == len(REFUSED)
+    missing = sum(1 for path in NEEDS.values() if not path.is_dir())
+    assert counts.get("matched", 0) == len(NAMES) - len(REFUSED) - len(KNOWN) - missing >= 40
+    assert counts.get("refused", 0) == len(REFUSED) + missing
 
 
 LIVE = ["Old/example001", "Basics/CSG-modules", "Old/example024", "Advanced/offset"]
