@@ -11,7 +11,6 @@ A progress display (rich) appears only when stderr is a terminal.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -23,7 +22,10 @@ from pathlib import Path
 from typing import Any
 
 import cgdsl
+from cgdsl import cli_build
+from cgdsl.cli_build import UsageError as _Usage
 from cgdsl.errors import CgdslError
+from cgdsl.scad import command as scad_command
 from cgdsl.terminal import escape_controls, for_stream
 
 EXIT_OK = 0
@@ -31,10 +33,6 @@ EXIT_MODEL = 1
 EXIT_USAGE = 2
 
 __all__ = ["main", "EXIT_OK", "EXIT_MODEL", "EXIT_USAGE"]
-
-
-class _Usage(Exception):
-    """A command-line mistake (exit code 2)."""
 
 
 def _parse_defines(items: Sequence[str]) -> dict[str, str]:
@@ -120,14 +118,16 @@ def _build_parser() -> argparse.ArgumentParser:
 
     build = sub.add_parser("build", help="evaluate scripts and write what they export")
     build.add_argument("files", nargs="+", metavar="FILE")
-    build.add_argument("-o", "--out", default=".", metavar="DIR",
-                       help="output folder (default: current folder)")
+    build.add_argument("-o", "--out", default=".", metavar="DIR|FILE|-",
+                       help="output folder (default: current folder), one file (a path "
+                       "with an extension), or - for stdout")
     build.add_argument("-D", dest="defines", action="append", default=[], metavar="NAME=VALUE",
                        help="override a `param` (type-checked against its default)")
     build.add_argument("--report", metavar="REPORT.json", help="write a JSON build report")
     build.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     build.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    cli_build.add_build_arguments(build)
 
     check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
     check.add_argument("files", nargs="+", metavar="FILE")
@@ -135,6 +135,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("-q", "--quiet", action="store_true")
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    cli_build.add_check_arguments(check)
 
     from cgdsl.render import command as render_command  # cgdsl render
     from cgdsl.viewer import command as view_command  # cgdsl view
@@ -165,6 +166,7 @@ def _build_parser() -> argparse.ArgumentParser:
     from cgdsl.batch import command as sweep_command  # cgdsl sweep (issue 16)
 
     sweep_command.add_parser(sub)
+    scad_command.add_parser(sub)
     return parser
 
 
@@ -179,21 +181,6 @@ def _err(text: str) -> None:
 def _out(text: str) -> None:
     """A line on stdout (script text in it is escaped on a terminal)."""
     print(for_stream(text, sys.stdout), flush=True)
-
-
-def _print_warnings(result: Any) -> None:
-    from cgdsl.eval.diagnostics import render_warning
-
-    for w in result.warnings:
-        text = render_warning(w.message, w.span, result.sources)
-        if w.count > 1:
-            text += f"\n      (repeated {w.count} times)"
-        _err(text)
-
-
-def _print_echo(echo: Any) -> None:
-    where = f"{echo.span.file}:{echo.span.line}: " if echo.span else ""
-    _out(f"{where}echo: {echo.text}")
 
 
 @contextmanager
@@ -242,170 +229,14 @@ def _limits(args: argparse.Namespace) -> Any:
     return Limits(max_steps=args.max_steps)
 
 
-def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
-              advance: Callable[[str], None], limits: Any = None) -> tuple[list[Any], int]:
-    """Evaluate every file; returns the results and the exit code."""
-    from cgdsl.eval.diagnostics import render_error, render_warning
-    from cgdsl.eval.evaluator import Interpreter, ParamError
-    from cgdsl.eval.registry import did_you_mean
-
-    results: list[Any] = []
-    code = EXIT_OK
-    used: set[str] = set()
-    declared: set[str] = set()
-    for file in files:
-        # -D names are checked across all scripts below: one script need not declare all
-        interp = Interpreter(defines, limits, strict_params=False)
-        if not quiet:
-            interp.on_echo = _print_echo
-        try:
-            result = interp.run_file(file)
-        except CgdslError as exc:
-            for w in interp.warnings:
-                _err(render_warning(w.message, w.span, interp.sources))
-            _err(render_error(exc, interp.sources))
-            code = max(code, EXIT_USAGE if isinstance(exc, ParamError) else EXIT_MODEL)
-            advance(file)
-            continue
-        finally:
-            used |= interp.used_overrides
-            declared |= set(interp.param_values)
-        _print_warnings(result)
-        results.append(result)
-        advance(file)
-    unknown = sorted(set(defines) - used)
-    if unknown and code == EXIT_OK:
-        for name in unknown:
-            hint = did_you_mean(name, sorted(declared))
-            who = "the script has" if len(files) == 1 else "the scripts have"
-            _err(f"error: -D {name}: {who} no parameter `{name}`")
-            if hint:
-                _err(f"  = hint: {hint}")
-        code = EXIT_USAGE
-    return results, code
-
-
 def _cmd_check(args: argparse.Namespace) -> int:
-    defines = _parse_defines(args.defines)
-    limits = _limits(args)
-    with _progress(len(args.files), "checking") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
-    if not args.quiet and code == EXIT_OK:
-        for r in results:
-            passed = sum(1 for a in r.assertions if a.passed)
-            _out(f"ok: {r.file} ({passed} assertion{'s' if passed != 1 else ''} passed, "
-                  f"{len(r.exports)} export{'s' if len(r.exports) != 1 else ''})")
-    return code
+    return cli_build.cmd_check(args, limits=_limits(args), progress=_progress,
+                               parse_defines=_parse_defines)
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
-    from cgdsl.eval.build import write_all
-    from cgdsl.eval.diagnostics import render_error
-
-    defines = _parse_defines(args.defines)
-    limits = _limits(args)
-    with _progress(len(args.files), "evaluating") as advance:
-        results, code = _evaluate(args.files, defines, args.quiet, advance, limits)
-    if code != EXIT_OK:
-        _err("nothing written: fix the errors above")
-        return code
-    if args.report:
-        # checked before any export is written: a report that cannot be written after
-        # the exports were would break all-or-nothing
-        _check_report_path(Path(args.report), Path(args.out))
-    n_exports = sum(len(r.exports) for r in results)
-    try:
-        with _progress(n_exports, "writing") as advance:
-            reports = write_all(results, Path(args.out), on_file=advance)
-    except CgdslError as exc:
-        sources: dict[str, str] = {}
-        for r in results:
-            sources.update(r.sources)
-        _err(render_error(exc, sources))
-        _err("nothing written")
-        return EXIT_MODEL
-    for r in results:
-        # exporter warnings were appended after evaluation
-        for w in r.warnings:
-            if w.span is not None and w.message.startswith("export:"):
-                from cgdsl.eval.diagnostics import render_warning
-
-                _err(render_warning(w.message, w.span, r.sources))
-    if not args.quiet:
-        for rep in reports:
-            _out(f"wrote {rep['path']}")
-        if not reports:
-            print("nothing to write: the scripts export nothing")
-    if args.report:
-        try:
-            _write_report(Path(args.report), results)
-        except OSError as exc:
-            _err(f"error: cannot write the report {args.report}: {exc.strerror or exc}")
-            return EXIT_MODEL
-    return EXIT_OK
-
-
-def _check_report_path(path: Path, out: Path) -> None:
-    """A usage error unless ``path`` can be written (its folder is created if missing)."""
-    if path.is_dir() or path.resolve() == out.resolve():
-        raise _Usage(f"--report {path}: is a folder, not a file name")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise _Usage(f"--report {path}: cannot create its folder ({exc.strerror or exc})"
-                     ) from None
-    probe = path.with_name(path.name + ".tmp")  # the name _write_report writes first
-    try:
-        probe.open("w").close()
-        probe.unlink()
-    except OSError as exc:
-        raise _Usage(f"--report {path}: cannot write there ({exc.strerror or exc})") from None
-
-
-def _plain(value: Any) -> Any:
-    """A JSON-friendly form of a script value or report entry."""
-    from cgdsl.eval.values import show, to_value
-
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    converted = to_value(value)
-    if converted is not value:
-        return _plain(converted)
-    return show(value)
-
-
-def _span_json(span: Any) -> Any:
-    if span is None:
-        return None
-    return {"file": span.file, "line": span.line, "column": span.column}
-
-
-def _write_report(path: Path, results: Sequence[Any]) -> None:
-    report = {
-        "cgdsl": cgdsl.__version__,
-        "scripts": [
-            {
-                "file": r.file,
-                "params": _plain(r.params),
-                "exports": [_plain(w) for w in r.written],
-                "echoes": [{"text": e.text, "at": _span_json(e.span)} for e in r.echoes],
-                "assertions": [{"passed": a.passed, "message": a.message,
-                                "at": _span_json(a.span)} for a in r.assertions],
-                "warnings": [{"message": w.message, "count": w.count,
-                              "at": _span_json(w.span)} for w in r.warnings],
-                "stats": _plain(r.stats),
-            }
-            for r in results
-        ],
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(report, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    return cli_build.cmd_build(args, limits=_limits(args), progress=_progress,
+                               parse_defines=_parse_defines)
 
 
 def _cmd_subdivide(args: argparse.Namespace) -> int:
@@ -509,7 +340,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
-    commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
+    commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide,
+                "from-scad": scad_command.cmd_from_scad}
     commands["sweep"] = _cmd_sweep
     # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
     # (the default action killed the process and left it in the output folder)

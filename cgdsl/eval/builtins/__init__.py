@@ -39,6 +39,8 @@ _DOMAINS = (
     "intersect",
     "nets",
     "nonuniform",
+    "openscad",
+    "text",
 )
 
 #: The domains imported so far ("core" first), in import order.

@@ -54,11 +54,26 @@ def _geometry_arg(ctx: Ctx, obj: Any, name: str = "obj") -> Any:
 
 
 @builtin("polygon")
-def polygon(ctx: Ctx, points: Any, closed: bool = True) -> Polygon:
-    """A 2D or 3D control polygon from a list of points; ``closed=false`` for an open one."""
+def polygon(
+    ctx: Ctx, points: Any, paths: list | None = None, convexity: float = 1, closed: bool = True
+) -> Any:
+    """A 2D or 3D control polygon from a list of points; ``closed=false`` for an open one.
+    ``paths`` (OpenSCAD): lists of point indices, one per contour; several make one
+    profile read even-odd (holes)."""
     pts = ctx.points(points, "points")
     if len(pts) < 2:
         raise ctx.error(f"a polygon needs at least 2 points, got {len(pts)}", arg="points")
+    if paths is not None:
+        from cgdsl.geometry.planar import polygon_paths
+
+        if pts.shape[1] != 2 or not closed:
+            raise ctx.error("`paths` makes closed 2D contours: the points must be 2D",
+                            arg="paths")
+        for k, path in enumerate(paths):
+            if not isinstance(path, tuple) or not all(
+                    is_number(i) and float(i).is_integer() for i in path):
+                raise ctx.error(f"path {k} must be a list of point indices", arg="paths")
+        return polygon_paths(pts, paths)
     return Polygon(points=frozen_array(pts), closed=bool(closed))
 
 
@@ -84,10 +99,19 @@ def solid_from_faces(points: np.ndarray, faces: list[list[int]], node: Node) -> 
 
 
 @builtin("polyhedron")
-def polyhedron(ctx: Ctx, points: Any, faces: list) -> Solid:
+def polyhedron(
+    ctx: Ctx, points: Any, faces: list | None = None, convexity: float = 1,
+    triangles: list | None = None,
+) -> Solid:
     """A solid from vertices and faces (lists of 0-based indices, any degree,
     counter-clockwise seen from outside). Open polyhedra are allowed but booleans refuse
-    them."""
+    them. `triangles` is OpenSCAD's old name of `faces`."""
+    if faces is None:
+        if triangles is None:
+            raise ctx.error("missing `faces`", arg="faces")
+        faces = triangles
+    elif triangles is not None:
+        raise ctx.error("give either faces or triangles, not both", arg="triangles")
     pts = ctx.points(points, "points", dims=3)
     face_list: list[list[int]] = []
     for k, f in enumerate(faces):
@@ -174,19 +198,20 @@ def sphere(
 def cylinder(
     ctx: Ctx,
     h: float = 1.0,
-    r: float | None = None,
     r1: float | None = None,
     r2: float | None = None,
+    center: bool = False,
+    r: float | None = None,
     d: float | None = None,
     d1: float | None = None,
     d2: float | None = None,
-    center: bool = False,
     fn: float = 0,
     fa: float = FA,
     fs: float = FS,
 ) -> Solid:
     """A cylinder along +z of height ``h``; ``r``/``d`` or ``r1``/``r2`` (``d1``/``d2``)
-    for a frustum; ``center`` centres it on z = 0."""
+    for a frustum; ``center`` centres it on z = 0. Positional order as OpenSCAD's
+    ``(h, r1, r2, center)``: ``cylinder(10, 5)`` is a cone from radius 5 to 1."""
     base = _radius(ctx, r, d, "", 1.0)
     bottom = _radius(ctx, r1, d1, "1", base)
     top = _radius(ctx, r2, d2, "2", base)
@@ -270,6 +295,10 @@ def rotate(ctx: Ctx, *args: Any, a: float | list | None = None, v: list | None =
         if not is_number(a):
             raise ctx.error("rotation about an axis takes one angle", arg="a")
         axis = _vector(ctx, axis, "v", (3,))
+        if not axis.any():
+            raise ctx.error("the rotation axis `v` is the zero vector", arg="v",
+                            hint="OpenSCAD leaves the object unrotated for v = [0, 0, 0]: "
+                            "drop the rotation, or give an axis")
     elif isinstance(a, tuple):
         a = tuple(_vector(ctx, a, "a", (3,)).tolist())
     return transforms.rotate(a, _geometry_arg(ctx, obj), axis=axis)
@@ -324,10 +353,12 @@ def linear_extrude(
     twist: float = 0.0,
     scale: float | list = 1.0,
     slices: int = 0,
+    convexity: float = 1,
 ) -> Solid:
     """Extrude a closed 2D profile along +z by ``height`` (``twist`` in degrees, ``scale``
     of the top, ``slices`` intermediate layers). ``linear_extrude(height=5) profile`` and
-    ``linear_extrude(5) profile`` both work."""
+    ``linear_extrude(5) profile`` both work (`convexity`, OpenSCAD's preview hint, is
+    accepted and unused)."""
     if is_number(profile) and height is not None and not is_number(height):
         profile, height = height, profile
     if height is None:
@@ -343,7 +374,8 @@ def linear_extrude(
 
 @builtin("rotate_extrude")
 def rotate_extrude(
-    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS
+    ctx: Ctx, profile: Any, angle: float = 360.0, fn: float = 0, fa: float = FA, fs: float = FS,
+    convexity: float = 1,
 ) -> Solid:
     """Revolve a closed 2D profile (in x >= 0; x is the radius, y the height) about z."""
     s = extrude.rotate_extrude(_profile(ctx, profile), angle=angle, fn=fn, fa=fa, fs=fs)
@@ -354,7 +386,7 @@ def rotate_extrude(
 def offset(
     ctx: Ctx,
     profile: Any,
-    r: float | None = None,
+    r: Any = None,
     delta: float | None = None,
     chamfer: bool = False,
     fn: float = 0,
@@ -363,7 +395,12 @@ def offset(
 ) -> Any:
     """Grow (> 0) or shrink (< 0) a closed 2D profile: ``r`` with round corners,
     ``delta`` with sharp ones (``chamfer=true`` cuts them). One polygon in, one out when
-    the result is one contour; otherwise a list (outlines and holes)."""
+    the result is one contour; otherwise a list (outlines and holes). ``offset(2) p`` is
+    ``offset(p, r = 2)`` (OpenSCAD's first positional argument is r)."""
+    if is_number(profile) and r is not None and not is_number(r):
+        profile, r = r, profile  # `offset(2) part`: the chain filled r with the profile
+    if r is not None and not is_number(r):
+        raise ctx.error(f"`r` must be a number, got {type(r).__name__}", arg="r")
     out = extrude.offset(
         _profile(ctx, profile), r=r, delta=delta, chamfer=chamfer, fn=fn, fa=fa, fs=fs
     )
@@ -428,6 +465,11 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
     import dataclasses
 
     args = (a, *rest)
+    if (not rest and isinstance(a, tuple) and a
+            and all(_is_profile(x) and x != () for x in a)):
+        # one list of 2D profiles (a comprehension: `union([for (i = ...) circle(...)])`):
+        # its items are the operands, as for solids
+        args = a
     if all(_is_profile(x) for x in args) and any(x != () for x in args):
         # 2D: each argument is one profile (a list of polygons is read even-odd, holes
         # included, as linear_extrude reads it)
@@ -444,7 +486,8 @@ def _boolean(ctx: Ctx, op: str, a: Any, rest: tuple[Any, ...]) -> Any:
 @builtin("union")
 def union(ctx: Ctx, a: Any, *more: Any) -> Solid:
     """Union of solids (``a + b``); lists of solids are flattened. Of closed 2D profiles,
-    a 2D profile (each argument one profile, a list of polygons read even-odd)."""
+    a 2D profile (each argument one profile, a list of polygons read even-odd; a single
+    list argument is the list of operands: ``union([for (i = [0 : 2]) ...])``)."""
     return _boolean(ctx, "union", a, more)
 
 
@@ -461,10 +504,25 @@ def intersection(ctx: Ctx, a: Any, *more: Any) -> Solid:
     return _boolean(ctx, "intersection", a, more)
 
 
+def _is_2d_points(x: tuple) -> bool:
+    return bool(x) and all(isinstance(p, tuple) and len(p) == 2 and all(is_number(c) for c in p)
+                           for p in x)
+
+
 @builtin("hull")
 def hull(ctx: Ctx, a: Any, *more: Any) -> Solid:
     """Convex hull of solids and/or lists of 3D points (``hull(sphere(1), translate([5, 0,
-    0]) sphere(1))`` is a capsule); faceted in STEP."""
+    0]) sphere(1))`` is a capsule); faceted in STEP. Of 2D profiles and/or lists of 2D
+    points: their 2D convex hull (a polygon)."""
+    from cgdsl.geometry import planar
+
+    operands = [x for x in (a, *more) if x != ()]
+    if operands and all(
+        planar.is_profile(x) or (isinstance(x, tuple) and _is_2d_points(x)) for x in operands
+    ):
+        # 2D: convex hull of profiles and/or lists of 2D points
+        return planar.hull2d([x if planar.is_profile(x) else ctx.points(x, "points", dims=2)
+                              for x in operands])
     items: list[Any] = []
     for k, x in enumerate((a, *more)):
         if isinstance(x, (Solid, Surface, ControlMesh)):
