@@ -300,7 +300,7 @@ class Interpreter:
             ast.Lambda: self._lambda,
             ast.Let: self._let,
             ast.Block: lambda n, e: scad_lang.block_statements(self, n, e, Env),
-            ast.Each: self._each_outside,
+            ast.Each: scad_lang.each_outside,
         }
 
     # ------------------------------------------------------------------------------
@@ -668,26 +668,12 @@ class Interpreter:
         out: list[Any] = []
         for item in node.items:
             if type(item) is ast.Each:
-                out.extend(self._each_items(item, env))
+                out.extend(scad_lang.each_items(self.eval(item.value, env), item.value.span))
             else:
                 out.append(self.eval(item, env))
         if len(out) > self.limits.max_list:
             self._check_size(len(out), node.span, "this list")
         return tuple(out)
-
-    def _each_items(self, node: ast.Each, env: Env) -> tuple[Any, ...]:
-        """The items ``each value`` splices into a list (a list, range or string)."""
-        value = self.eval(node.value, env)
-        if isinstance(value, str):
-            return tuple(value)
-        if not isinstance(value, tuple):
-            raise EvalError(f"`each` needs a list, got {type_name(value)} {show(value, 40)}",
-                            node.value.span, "write the value itself without `each`")
-        return value
-
-    def _each_outside(self, node: ast.Each, env: Env) -> Any:
-        raise EvalError("`each` splices a list into a list: it is only allowed in `[...]`",
-                        node.span, "write [each a, b] or [for (x = xs) each f(x)]")
 
     def _range(self, node: ast.Range, env: Env) -> tuple[float, ...]:
         start = self._number_of(self.eval(node.start, env), node.start.span, "range start")
@@ -734,7 +720,7 @@ class Interpreter:
                 env = Env({binding.name: self.eval(binding.value, env)}, env)
             self._comp(clause.body, env, out, span)
         elif type(clause) is ast.Each:
-            out.extend(self._each_items(clause, env))
+            out.extend(scad_lang.each_items(self.eval(clause.value, env), clause.value.span))
             if len(out) > self.limits.max_list:
                 self._check_size(len(out), span, "this list comprehension")
         else:
@@ -818,7 +804,7 @@ class Interpreter:
         if isinstance(fn, BuiltinFunction):
             if self._specials_active or any(n[0][0] == "$" for n in named):
                 named, specials = scad_lang.split_specials(named)
-                params = _resolution_params(fn)
+                params = scad_lang.resolution_params(fn)
                 if params:
                     # parameters filled by position are given too (`circle(3, 12)`)
                     by_position = {p.name for p in fn.positional[:len(args)]}
@@ -1214,17 +1200,6 @@ def _chain_parameter(fn: Any, n_positional: int, named: set[str]) -> str | None:
         if name not in named:
             return name
     return None
-
-
-def _resolution_params(fn: BuiltinFunction) -> list[str]:
-    """The ``fn``/``fa``/``fs`` resolution parameters of a builtin (cached on it): only
-    when it takes all three (``map(fn, values)``'s ``fn`` is a function, not ``$fn``)."""
-    names = getattr(fn, "cg_resolution", None)
-    if names is None:
-        have = fn.param_names()
-        names = ["fn", "fa", "fs"] if all(n in have for n in ("fn", "fa", "fs")) else []
-        fn.cg_resolution = names  # type: ignore[attr-defined]
-    return names
 
 
 def _article(what: str) -> str:

@@ -45,6 +45,9 @@ __all__ = [
     "resolution_args",
     "children_of",
     "union_values",
+    "each_items",
+    "each_outside",
+    "resolution_params",
 ]
 
 #: Special variables defined everywhere, with OpenSCAD's defaults.
@@ -231,3 +234,30 @@ def _is_part(value: Any) -> bool:
     if isinstance(value, (Solid, Surface, ControlMesh, Polygon)):
         return True
     return isinstance(value, tuple) and bool(value) and all(_is_part(v) for v in value)
+
+
+def each_items(value: Any, span: Span | None) -> tuple[Any, ...]:
+    """The items ``each value`` splices into a list (a list, range or string)."""
+    if isinstance(value, str):
+        return tuple(value)
+    if not isinstance(value, tuple):
+        raise EvalError(f"`each` needs a list, got {type_name(value)} {show(value, 40)}", span,
+                        "write the value itself without `each`")
+    return value
+
+
+def each_outside(node: ast.Each, env: Any) -> Any:
+    """``each`` evaluated anywhere but in a list: an error."""
+    raise EvalError("`each` splices a list into a list: it is only allowed in `[...]`",
+                    node.span, "write [each a, b] or [for (x = xs) each f(x)]")
+
+
+def resolution_params(fn: Any) -> list[str]:
+    """The ``fn``/``fa``/``fs`` resolution parameters of a builtin (cached on it): only
+    when it takes all three (``map(fn, values)``'s ``fn`` is a function, not ``$fn``)."""
+    names = getattr(fn, "cg_resolution", None)
+    if names is None:
+        have = fn.param_names()
+        names = ["fn", "fa", "fs"] if all(n in have for n in ("fn", "fa", "fs")) else []
+        fn.cg_resolution = names
+    return names
