@@ -46,8 +46,8 @@ __all__ = [
 REPORT_NAME = "cgdsl-report.json"
 
 #: Distributions whose versions can change the bytes a build writes.
-_LIBRARIES = ("lark", "numpy", "scipy", "trimesh", "manifold3d", "lib3mf", "ezdxf",
-              "build123d", "cadquery-ocp")
+_LIBRARIES = ("lark", "numpy", "scipy", "trimesh", "manifold3d", "ezdxf", "fonttools",
+              "svgelements", "pillow", "cadquery-ocp", "cadquery-ocp-novtk")
 
 
 def library_versions() -> dict[str, str | None]:

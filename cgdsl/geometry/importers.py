@@ -1,7 +1,7 @@
 """OpenSCAD's ``import()``: meshes (STL, OFF, OBJ, 3MF) as solids and drawings (DXF, SVG)
 as 2D profiles.
 
-Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF through lib3mf) and must be closed.
+Meshes are read by :mod:`cgdsl.geometry.mesh_io` (3MF here, with zipfile) and must be closed.
 DXF drawings (ezdxf) take LINE, LWPOLYLINE, POLYLINE, CIRCLE, ARC, ELLIPSE and SPLINE
 entities (block references expanded); open pieces are joined end to end into contours
 (a contour left open is closed by a line, with a warning, as OpenSCAD closes it);
@@ -11,7 +11,7 @@ flattened. SVG files
 OpenSCAD 2021 places them (see :func:`_svg_contours`). The contours of a drawing are
 one profile read even-odd.
 
-Adapter layer: may import ezdxf, svgelements, lib3mf; never lark or cgdsl.eval.
+Adapter layer: may import ezdxf, svgelements; never lark or cgdsl.eval.
 """
 
 from __future__ import annotations
@@ -70,28 +70,61 @@ def import_file(
         f"drawings: {', '.join(DRAWING_FORMATS)})")
 
 
+#: A 3MF model part larger than this is refused before it is parsed (about 10 M triangles).
+_MAX_3MF_MODEL_BYTES = 1_000_000_000
+
+
 def _read_3mf(path: Path) -> Solid:
-    """The mesh objects of a 3MF file (lib3mf), joined into one solid (build-item
-    transforms are not applied)."""
-    import lib3mf
+    """The mesh objects of a 3MF file, joined into one solid (build-item transforms are not
+    applied). Read with zipfile and ElementTree (the 3MF core spec: a zip whose model part
+    lists ``<object><mesh><vertices>/<triangles>``), so no 3MF library is needed at run
+    time; the tests write their inputs with lib3mf, an independent writer."""
+    import xml.etree.ElementTree as ET
+    import zipfile
 
     from cgdsl.geometry.meshes import make_solid
 
-    model = lib3mf.get_wrapper().CreateModel()
     try:
-        model.QueryReader("3mf").ReadFromFile(str(path))
-    except Exception as exc:  # lib3mf raises its own exception type for broken files
+        with zipfile.ZipFile(path) as zf:
+            names = [n for n in zf.namelist() if n.lower().endswith(".model")]
+            if not names:
+                raise ImportFailed(f"{path.name}: not a 3MF file (no 3D model part)")
+            parts = []
+            for name in sorted(names):
+                if zf.getinfo(name).file_size > _MAX_3MF_MODEL_BYTES:
+                    raise ImportFailed(f"{path.name}: the model part {name} is over "
+                                       f"{_MAX_3MF_MODEL_BYTES:,} bytes")
+                parts.append(zf.read(name))
+    except (zipfile.BadZipFile, OSError, KeyError) as exc:
         raise ImportFailed(f"{path.name}: not a readable 3MF file ({exc})") from None
     verts, tris, offset = [], [], 0
-    objects = model.GetMeshObjects()
-    while objects.MoveNext():
-        mesh = objects.GetCurrentMeshObject()
-        v = np.array([p.Coordinates[0:3] for p in mesh.GetVertices()], dtype=np.float64)
-        t = np.array([tri.Indices[0:3] for tri in mesh.GetTriangleIndices()], dtype=np.int64)
-        if len(t):
-            verts.append(v.reshape(-1, 3))
-            tris.append(t.reshape(-1, 3) + offset)
-            offset += len(v)
+    for data in parts:
+        try:
+            root = ET.fromstring(data)
+        except ET.ParseError as exc:
+            raise ImportFailed(f"{path.name}: not a readable 3MF file ({exc})") from None
+        for mesh in root.iter():
+            if not mesh.tag.endswith("}mesh") and mesh.tag != "mesh":
+                continue
+            try:
+                v = np.array([[float(e.get("x")), float(e.get("y")), float(e.get("z"))]
+                              for e in mesh.iter() if e.tag.endswith("vertex")],
+                             dtype=np.float64).reshape(-1, 3)
+                t = np.array([[int(e.get("v1")), int(e.get("v2")), int(e.get("v3"))]
+                              for e in mesh.iter() if e.tag.endswith("triangle")],
+                             dtype=np.int64).reshape(-1, 3)
+            except (TypeError, ValueError, OverflowError):
+                raise ImportFailed(f"{path.name}: a vertex or triangle of the 3MF mesh is "
+                                   "not numeric") from None
+            if len(t) and (t.min() < 0 or t.max() >= len(v)):
+                raise ImportFailed(f"{path.name}: a triangle index is outside the mesh's "
+                                   f"{len(v)} vertices")
+            if not np.isfinite(v).all():
+                raise ImportFailed(f"{path.name}: a vertex of the 3MF mesh is not finite")
+            if len(t):
+                verts.append(v)
+                tris.append(t + offset)
+                offset += len(v)
     if not tris:
         raise ImportFailed(f"{path.name}: the 3MF file holds no triangles")
     solid = make_solid(np.concatenate(verts), np.concatenate(tris),
