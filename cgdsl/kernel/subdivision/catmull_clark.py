@@ -39,6 +39,11 @@ from cgdsl.kernel.subdivision.quad_split import face_corner_pairs, quad_split, v
 from cgdsl.kernel.subdivision.refine import QUAD_SIZE, RefineResult, Tags, coo_to_csr, register_rule
 from cgdsl.kernel.subdivision.topology import Topology
 
+try:  # optional compiled loops (setup.py); the numpy code below gives the same bytes
+    from cgdsl.kernel.subdivision import cc_kernels
+except ImportError:  # pragma: no cover - not built: numpy path
+    cc_kernels = None
+
 __all__ = ["BOUNDARY_OPTIONS", "SHARPNESS_INFINITE", "catmull_clark_step", "effective_sharpness"]
 
 #: Sdc's threshold: sharpness at or above it is infinite.
@@ -185,6 +190,11 @@ def _general_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matri
     )
 
 
+def _i64(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous int64 array (no copy when it already is one)."""
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
 def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     """S for an all-quad mesh, written directly in CSR form (no sort, no COO pass).
 
@@ -195,7 +205,7 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     on a boundary, the neighbour along the incoming boundary edge. Rows may hold explicit
     zeros before :meth:`eliminate_zeros` (boundary edges, crease vertices).
     """
-    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    V, E, F = t.n_vertices, t.n_edges, t.n_faces
     fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
     w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
     off, ring = vertex_rings(t)
@@ -210,12 +220,53 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     indices = np.empty(nnz, dtype=idx_dtype)
     data = np.empty(nnz)
     indptr = np.empty(F + E + V + 1, dtype=idx_dtype)
+    alpha = np.where(se >= 1.0, 1.0, se)
+    inner = t.edge_corners[:, 1] >= 0
+    kf = np.maximum(k, 1).astype(np.float64)
+    v_first = w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75) / kf)
+    w_s_v = w_smooth / (kf * kf)
+    if cc_kernels is not None and idx_dtype == np.int32:
+        # The same layout and weights written by compiled loops (byte-identical).
+        u8 = np.uint8
+        cc_kernels.quad_matrix_fill(
+            _i64(fv), _i64(nxt), _i64(prv), _i64(t.edge_corners), _i64(off), _i64(ring),
+            _i64(t.corner_edge), is_b.astype(u8), v_ptr,
+            0.5 * alpha + 0.375 * (1.0 - alpha), (1.0 - alpha) / 16.0,
+            v_first, w_s_v, np.ascontiguousarray(w_crease, dtype=np.float64),
+            np.ascontiguousarray(use_p, dtype=u8), p_sharp.astype(u8), c_sharp.astype(u8),
+            int(bool(w_crease.any())), indices, data, indptr,
+        )
+    else:
+        _quad_matrix_numpy(
+            t, (off, ring, v_ptr), alpha, (v_first, w_s_v, w_crease, use_p, p_sharp, c_sharp),
+            (indices, data, indptr),
+        )
+    S = sp.csr_matrix((data, indices, indptr), shape=(F + E + V, V))
+    if (~inner).any() or (alpha >= 1.0).any() or (w_smooth < 1.0).any():
+        S.eliminate_zeros()
+    return S
+
+
+def _quad_matrix_numpy(
+    t: Topology,
+    rings: tuple[np.ndarray, np.ndarray, np.ndarray],
+    alpha: np.ndarray,
+    weights: tuple[np.ndarray, ...],
+    out: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> None:
+    """:func:`_quad_matrix`'s CSR arrays written by numpy (the reference for cc_kernels)."""
+    V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
+    fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
+    off, ring, v_ptr = rings
+    v_first, w_s_v, w_crease, use_p, p_sharp, c_sharp = weights
+    indices, data, indptr = out
+    k = np.diff(off)
+    is_b = t.vertex_is_boundary
     # Face points.
     indices[: 4 * F] = fv
     data[: 4 * F] = 0.25
     indptr[:F] = np.arange(0, 4 * F, 4)
     # Edge points.
-    alpha = np.where(se >= 1.0, 1.0, se)
     a = t.edge_corners[:, 0]
     b = t.edge_corners[:, 1]
     inner = b >= 0
@@ -238,16 +289,15 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     v_idx = indices[base:]
     v_val = data[base:]
     indptr[F + E :] = base + v_ptr
-    kf = np.maximum(k, 1).astype(np.float64)
     v_idx[v_ptr[:-1]] = np.arange(V)
-    v_val[v_ptr[:-1]] = w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75) / kf)
+    v_val[v_ptr[:-1]] = v_first
     vr = np.repeat(np.arange(V, dtype=np.int64), k)  # vertex of each ring entry
     # entry of ring corner h: row start + 1 + 2 * (h - off[v])
     pos = 2 * np.arange(H, dtype=np.int64) + (v_ptr[:-1] + 1 - 2 * off[:-1])[vr]
     nr = nxt[ring]
     v_idx[pos] = fv[nr]
     v_idx[pos + 1] = fv[nxt[nr]]
-    w_s = (w_smooth / (kf * kf))[vr]
+    w_s = w_s_v[vr]
     if w_crease.any():
         e_of = t.corner_edge[ring]
         crease_set = np.where(use_p[vr], p_sharp[e_of], c_sharp[e_of])
@@ -262,10 +312,6 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
         cs = np.where(use_p[bv], p_sharp[e_last], c_sharp[e_last])
         v_idx[v_ptr[bv + 1] - 1] = fv[last]
         v_val[v_ptr[bv + 1] - 1] = np.where(cs, 0.125, 0.0) * w_crease[bv]
-    S = sp.csr_matrix((data, indices, indptr), shape=(F + E + V, V))
-    if (~inner).any() or (alpha >= 1.0).any() or (w_smooth < 1.0).any():
-        S.eliminate_zeros()
-    return S
 
 
 def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) -> RefineResult:
