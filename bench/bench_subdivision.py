@@ -32,7 +32,12 @@ from pathlib import Path
 import numpy as np
 from timing import fresh_peak_memory_mb
 
-from cgdsl.kernel.subdivision.refine import clear_cache, refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.refine import (
+    apply_matrix,
+    clear_cache,
+    refine_levels,
+    subdivide_points,
+)
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 HERE = Path(__file__).resolve().parent
@@ -114,8 +119,8 @@ def cgdsl_case(X, faces, level: int, repeat: int) -> dict:
         table = s.matrix @ table
     table = table.tocsr()
     compose_s = time.perf_counter() - t0
-    stencil_s = best(lambda: table @ X, 5)
-    assert np.abs(table @ X - P).max() < 1e-12
+    stencil_s = best(lambda: apply_matrix(table, X), 5)
+    assert np.abs(apply_matrix(table, X) - P).max() < 1e-12
     return dict(
         n=n_out, cold=cold_s, cold_cpu=cold_cpu, seq=seq_s, compose=compose_s, stencil=stencil_s
     )

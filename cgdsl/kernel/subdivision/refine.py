@@ -33,6 +33,11 @@ from cgdsl.errors import BudgetError, ParameterError, TopologyError
 from cgdsl.kernel.subdivision.sparse_util import SizedLRU
 from cgdsl.kernel.subdivision.topology import Topology
 
+try:  # optional compiled (n, 3) product (setup.py); scipy's gives the same bytes
+    from cgdsl.kernel.subdivision import cc_kernels
+except ImportError:  # pragma: no cover - not built
+    cc_kernels = None
+
 __all__ = [
     "Tags",
     "RefineResult",
@@ -40,6 +45,7 @@ __all__ = [
     "refine",
     "refine_levels",
     "subdivide_points",
+    "apply_matrix",
     "stencil_table",
     "predict_size",
     "MAX_OUTPUT_VERTICES",
@@ -346,8 +352,37 @@ def subdivide_points(steps: tuple[RefineResult, ...], points: np.ndarray) -> np.
         )
     with _no_hugepage_madvise():
         for s in steps:
-            x = s.matrix @ x
+            x = apply_matrix(s.matrix, x)
     return x
+
+
+def apply_matrix(matrix: sp.spmatrix, points: np.ndarray) -> np.ndarray:
+    """``matrix @ points``: a refinement matrix or a stencil table applied to (V, d) data.
+
+    CSR float64 with 3-column float64 points (positions) goes through the compiled loop
+    when it is built: the same sums in the same order as scipy's ``csr_matvecs`` (each
+    row from 0.0, terms in storage order), so the bytes are equal, about three times
+    faster (bench/bench_subdivision.py); anything else is scipy's product.
+    """
+    x = np.asarray(points)
+    m = matrix
+    if (
+        cc_kernels is not None
+        and isinstance(m, sp.csr_matrix | sp.csr_array)
+        and x.dtype == np.float64
+        and x.ndim == 2
+        and x.shape[1] == 3
+        and x.shape[0] == m.shape[1]
+        and m.data.dtype == np.float64
+        and m.indices.dtype == m.indptr.dtype
+        and m.indices.dtype in (np.int32, np.int64)
+    ):
+        out = np.empty((m.shape[0], 3))
+        cc_kernels.csr_matmul3(
+            m.indptr, m.indices, m.data, np.ascontiguousarray(x), out, m.indices.dtype.itemsize
+        )
+        return out
+    return m @ x
 
 
 def coo_to_csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, shape: tuple[int, int]):
