@@ -206,7 +206,7 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     zeros before :meth:`eliminate_zeros` (boundary edges, crease vertices).
     """
     V, E, F = t.n_vertices, t.n_edges, t.n_faces
-    fv, nxt, prv = t.face_vertices, t.corner_next, t.corner_prev
+    fv = t.face_vertices
     w_corner, w_crease, w_smooth, use_p, p_sharp, c_sharp = _vertex_weights(t, se, sv)
     off, ring = vertex_rings(t)
     k = np.diff(off)
@@ -228,8 +228,9 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     if cc_kernels is not None and idx_dtype == np.int32:
         # The same layout and weights written by compiled loops (byte-identical).
         u8 = np.uint8
+        fv64 = _i64(fv)  # next/prev corners follow from the quads (not passed)
         cc_kernels.quad_matrix_fill(
-            _i64(fv), _i64(nxt), _i64(prv), _i64(t.edge_corners), _i64(off), _i64(ring),
+            fv64, fv64, fv64, _i64(t.edge_corners), _i64(off), _i64(ring),
             _i64(t.corner_edge), is_b.astype(u8), v_ptr,
             0.5 * alpha + 0.375 * (1.0 - alpha), (1.0 - alpha) / 16.0,
             v_first, w_s_v, np.ascontiguousarray(w_crease, dtype=np.float64),
@@ -327,7 +328,7 @@ def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) 
     t = topology
     V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
     se, sv = effective_sharpness(t, tags, boundary)
-    if H == 4 * F:
+    if H == 4 * F and bool((t.face_sizes == 4).all()):  # (a triangle + a pentagon: H = 4F)
         S = _quad_matrix(t, se, sv)
     else:
         S = _general_matrix(t, se, sv)

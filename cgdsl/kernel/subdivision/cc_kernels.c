@@ -36,12 +36,17 @@ static int get_buf(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t min_
 
 #define NBUF_QM 20
 
+/* Next / previous corner of corner h in an all-quad mesh (face f owns corners 4f..4f+3). */
+static inline i64 qnext(i64 h) { return (h & ~(i64)3) | ((h + 1) & 3); }
+static inline i64 qprev(i64 h) { return (h & ~(i64)3) | ((h + 3) & 3); }
+
 /*
  * quad_matrix_fill(fv, nxt, prv, edge_corners, ring_off, ring, corner_edge, is_b, v_ptr,
  *                  e0, e2, v_first, w_s, w_crease, use_p, p_sharp, c_sharp, has_crease,
  *                  indices, data, indptr)
  * Integer inputs int64, flags uint8, weights float64; outputs int32 indices/indptr and
- * float64 data (sizes checked against F = len(fv) / 4, E, V).
+ * float64 data (sizes checked against F = len(fv) / 4, E, V). Every face must be a quad:
+ * next/prev corners follow from that (nxt and prv are accepted and not read: pass fv).
  */
 static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
     PyObject *o[NBUF_QM + 1];
@@ -75,7 +80,7 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
         if (get_buf(o[got], &b[got], got >= 17, need[got], "argument") < 0) goto fail;
     }
     {
-        const i64 *fv = b[0].buf, *nxt = b[1].buf, *prv = b[2].buf, *ec = b[3].buf;
+        const i64 *fv = b[0].buf, *ec = b[3].buf;
         const i64 *off = b[4].buf, *ring = b[5].buf, *ce = b[6].buf;
         const uint8_t *is_b = b[7].buf;
         const i64 *v_ptr = b[8].buf;
@@ -101,15 +106,15 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
         for (Py_ssize_t e = 0; e < E; e++) {
             i64 a = ec[2 * e], bb = ec[2 * e + 1];
             i64 bs = bb >= 0 ? bb : a;
-            i64 na = nxt[a], nb = nxt[bs];
+            i64 na = qnext(a), nb = qnext(bs);
             i64 p = base + 6 * (i64)e;
             ip[F + e] = (i32)p;
             idx[p] = (i32)fv[a];
             idx[p + 1] = (i32)fv[na];
-            idx[p + 2] = (i32)fv[nxt[na]];
-            idx[p + 3] = (i32)fv[prv[a]];
-            idx[p + 4] = (i32)fv[nxt[nb]];
-            idx[p + 5] = (i32)fv[prv[bs]];
+            idx[p + 2] = (i32)fv[qnext(na)];
+            idx[p + 3] = (i32)fv[qprev(a)];
+            idx[p + 4] = (i32)fv[qnext(nb)];
+            idx[p + 5] = (i32)fv[qprev(bs)];
             double x0 = e0[e], x2 = e2[e];
             dat[p] = x0;
             dat[p + 1] = x0;
@@ -129,10 +134,10 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
             i64 o0 = off[v], k = off[v + 1] - o0;
             for (i64 i = 0; i < k; i++) {
                 i64 h = ring[o0 + i];
-                i64 nr = nxt[h];
+                i64 nr = qnext(h);
                 i64 q = r + 1 + 2 * i;
                 idx[q] = (i32)fv[nr];
-                idx[q + 1] = (i32)fv[nxt[nr]];
+                idx[q + 1] = (i32)fv[qnext(nr)];
                 if (has_crease) {
                     i64 es = ce[h];
                     int cs = up ? p_sharp[es] : c_sharp[es];
@@ -143,7 +148,7 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
                 dat[q + 1] = 0.25 * w;
             }
             if (is_b[v]) {
-                i64 last = prv[ring[off[v + 1] - 1]];
+                i64 last = qprev(ring[off[v + 1] - 1]);
                 i64 el = ce[last];
                 int cs = up ? p_sharp[el] : c_sharp[el];
                 i64 q = vb + v_ptr[v + 1] - 1;
@@ -241,11 +246,93 @@ fail:
     return NULL;
 }
 
+/*
+ * quad_split_edges_closed(fv, corner_edge, edges, edge_corners, fine_corner_edge,
+ *                         fine_edge_corners): corner_edge (H, 4) and edge_corners
+ * (H + 2E, 2) of the quad split of a closed all-quad mesh, as quad_split.py's
+ * _quad_group_c computes them (int64 in and out).
+ */
+static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
+    PyObject *o[6];
+    if (!PyArg_ParseTuple(args, "OOOOOO", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5]))
+        return NULL;
+    Py_buffer b[6];
+    int got = 0;
+    for (; got < 6; got++) {
+        if (get_buf(o[got], &b[got], got >= 4, 0, "argument") < 0) goto fail;
+    }
+    {
+        Py_ssize_t H = b[0].len / 8, E = b[2].len / 16;
+        if (H % 4 || b[1].len != 8 * H || b[3].len != 16 * E || b[4].len != 32 * H ||
+            b[5].len != 16 * (H + 2 * E)) {
+            PyErr_SetString(PyExc_ValueError, "cc_kernels: inconsistent quad split buffers");
+            goto fail;
+        }
+        const i64 *fv = b[0].buf, *ce = b[1].buf, *edges = b[2].buf, *ec = b[3].buf;
+        i64 *fce = b[4].buf, *fec = b[5].buf;
+        int bad = 0;
+        Py_BEGIN_ALLOW_THREADS
+        for (Py_ssize_t e = 0; e < E && !bad; e++)
+            if (ec[2 * e] < 0 || ec[2 * e] >= H || ec[2 * e + 1] < 0 || ec[2 * e + 1] >= H)
+                bad = 1;
+        for (Py_ssize_t h = 0; h < H && !bad; h++)
+            if (ce[h] < 0 || ce[h] >= E) bad = 1;
+        for (Py_ssize_t f = 0; f < H / 4 && !bad; f++) {
+            i64 h0 = 4 * (i64)f;
+            /* order of the face's four corners by their (distinct) edge ids */
+            i64 ord[4] = {0, 1, 2, 3};
+            for (int i = 1; i < 4; i++)
+                for (int j = i; j > 0 && ce[h0 + ord[j - 1]] > ce[h0 + ord[j]]; j--) {
+                    i64 tmp = ord[j];
+                    ord[j] = ord[j - 1];
+                    ord[j - 1] = tmp;
+                }
+            i64 rank[4];
+            for (int j = 0; j < 4; j++) {
+                rank[ord[j]] = h0 + j;
+                i64 hs = h0 + ord[j];
+                fec[2 * (h0 + j)] = 4 * qnext(hs) + 2;
+                fec[2 * (h0 + j) + 1] = 4 * hs + 1;
+            }
+            for (int j = 0; j < 4; j++) {
+                i64 h = h0 + j, hp = qprev(h);
+                i64 e = ce[h], ep = ce[hp];
+                i64 is_hi = fv[h] == edges[2 * e + 1];
+                i64 is_hi_prev = fv[h] == edges[2 * ep + 1];
+                fce[4 * h] = H + 2 * e + is_hi;
+                fce[4 * h + 1] = rank[j];
+                fce[4 * h + 2] = rank[(j + 3) & 3];
+                fce[4 * h + 3] = H + 2 * ep + is_hi_prev;
+            }
+        }
+        for (Py_ssize_t e = 0; e < E && !bad; e++) {
+            i64 a = ec[2 * e], bb = ec[2 * e + 1];
+            i64 r = 2 * (H + 2 * (i64)e);
+            fec[r] = 4 * qnext(bb) + 3;
+            fec[r + 1] = 4 * a;
+            fec[r + 2] = 4 * qnext(a) + 3;
+            fec[r + 3] = 4 * bb;
+        }
+        Py_END_ALLOW_THREADS
+        if (bad) {
+            PyErr_SetString(PyExc_ValueError, "cc_kernels: not a closed mesh or index out of range");
+            goto fail;
+        }
+    }
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    Py_RETURN_NONE;
+fail:
+    for (int i = 0; i < got; i++) PyBuffer_Release(&b[i]);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"quad_matrix_fill", quad_matrix_fill, METH_VARARGS,
      "Write the CSR arrays of the all-quad Catmull-Clark matrix (see catmull_clark.py)."},
     {"csr_matmul3", csr_matmul3, METH_VARARGS,
      "out = S @ x for CSR S and x of shape (n, 3), float64, scipy's summation order."},
+    {"quad_split_edges_closed", quad_split_edges_closed, METH_VARARGS,
+     "Corner edges and edge corners of the quad split of a closed all-quad mesh."},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef moddef = {

@@ -22,12 +22,19 @@ from cgdsl.errors import BudgetError
 from cgdsl.kernel.arrays import read_only
 from cgdsl.kernel.subdivision.topology import Topology
 
+try:  # optional compiled loops (setup.py); the numpy code gives the same integers
+    from cgdsl.kernel.subdivision import cc_kernels
+except ImportError:  # pragma: no cover - not built
+    cc_kernels = None
+
 __all__ = [
     "defer_rings",
     "QuadSplitMaps",
     "quad_split",
     "vertex_rings",
     "face_corner_pairs",
+    "all_quads",
+    "quad_next",
 ]
 
 
@@ -239,37 +246,66 @@ def _quad_group_b(t: Topology) -> dict[str, np.ndarray]:
     return {"corner_twin": read_only(fine_twin.ravel())}
 
 
+def _interior_order(t: Topology) -> np.ndarray:
+    """Order of the fine edges (face point, edge point) of the split: by (face, edge)."""
+    F = t.n_faces
+    ce = t.corner_edge
+    if all_quads(t):
+        # all quads: sort the four edges of each face along a short axis (much faster
+        # than a global lexsort); faces are already in order.
+        return (np.argsort(ce.reshape(F, 4), axis=1) + 4 * np.arange(F)[:, None]).ravel()
+    return np.lexsort((ce, t.corner_face))
+
+
+def all_quads(t: Topology) -> bool:
+    """Whether every face of ``t`` is a quad (face f then owns corners 4f..4f+3)."""
+    if isinstance(t, _QuadSplitTopology):
+        return True
+    return t.n_corners == 4 * t.n_faces and bool((t.face_sizes == 4).all())
+
+
+def quad_next(h: np.ndarray) -> np.ndarray:
+    """corner_next of corners ``h`` of an all-quad mesh (see :func:`all_quads`)."""
+    return (h & -4) | ((h + 1) & 3)
+
+
 def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
-    """Edges of the split (sorted by key), corner edges and edge corners."""
-    E, F, H = t.n_edges, t.n_faces, t.n_corners
-    fv, cf, ce = t.face_vertices, t.corner_face, t.corner_edge
+    """Corner edges and edge corners of the split (fine edge ids as in :func:`quad_split`)."""
+    E, H = t.n_edges, t.n_corners
+    fine_ce = np.empty((H, 4), dtype=np.int64)
+    fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
+    if cc_kernels is not None and t.is_closed and all_quads(t):
+        # the same integers written by a compiled loop (test_cc_kernels.py)
+        cc_kernels.quad_split_edges_closed(
+            _c64(t.face_vertices), _c64(t.corner_edge), _c64(t.edges), _c64(t.edge_corners),
+            fine_ce, fine_ec,
+        )
+    else:
+        _quad_group_c_numpy(t, fine_ce, fine_ec)
+    return {"corner_edge": read_only(fine_ce.ravel()), "edge_corners": read_only(fine_ec)}
+
+
+def _c64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def _quad_group_c_numpy(t: Topology, fine_ce: np.ndarray, fine_ec: np.ndarray) -> None:
+    """:func:`_quad_group_c` in numpy (the reference, and any mesh the loop does not take)."""
+    H = t.n_corners
+    fv, ce = t.face_vertices, t.corner_edge
     nxt, prv, edges = t.corner_next, t.corner_prev, t.edges
     h = np.arange(H, dtype=np.int64)
     e_prev = ce[prv]
-    # Interior fine edges (face point, edge point), sorted by (face, edge).
-    if H == 4 * F:
-        # all quads: sort the four edges of each face along a short axis (much faster
-        # than a global lexsort); faces are already in order.
-        order = (np.argsort(ce.reshape(F, 4), axis=1) + 4 * np.arange(F)[:, None]).ravel()
-    else:
-        order = np.lexsort((ce, cf))
+    order = _interior_order(t)
     rank = np.empty(H, dtype=np.int64)
     rank[order] = h
     is_hi = (fv == edges[ce, 1]).astype(np.int64)  # v_h is the larger end of edge(h)
     is_hi_prev = (fv == edges[e_prev, 1]).astype(np.int64)
-    fine_ce = np.empty((H, 4), dtype=np.int64)
     fine_ce[:, 0] = H + 2 * ce + is_hi
     fine_ce[:, 1] = rank
     fine_ce[:, 2] = rank[prv]
     fine_ce[:, 3] = H + 2 * e_prev + is_hi_prev
 
-    fine_edges = np.empty((H + 2 * E, 2), dtype=np.int64)
-    fine_edges[:H, 0] = cf[order]
-    np.add(ce[order], F, out=fine_edges[:H, 1])
-    fine_edges[H:, 0] = np.repeat(F + np.arange(E, dtype=np.int64), 2)
-    np.add(edges.ravel(), F + E, out=fine_edges[H:, 1])
-
-    fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
     # face -> edge point half-edge of corner h is 4*next(h)+2; the other is 4h+1.
     fine_ec[:H, 0] = (4 * nxt + 2)[order]
     fine_ec[:H, 1] = 4 * order + 1
@@ -298,11 +334,18 @@ def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
         fine_ec[H::2, 1] = np.where(x0 >= 0, y0, -1)
         fine_ec[H + 1 :: 2, 0] = np.where(x1 >= 0, x1, y1)
         fine_ec[H + 1 :: 2, 1] = np.where(x1 >= 0, y1, -1)
-    return {
-        "corner_edge": read_only(fine_ce.ravel()),
-        "edges": read_only(fine_edges),
-        "edge_corners": read_only(fine_ec),
-    }
+
+
+def _quad_group_edges(t: Topology) -> dict[str, np.ndarray]:
+    """Edges of the split, sorted by key (interior edges first, then the halves)."""
+    E, F, H = t.n_edges, t.n_faces, t.n_corners
+    order = _interior_order(t)
+    fine_edges = np.empty((H + 2 * E, 2), dtype=np.int64)
+    fine_edges[:H, 0] = order >> 2 if all_quads(t) else t.corner_face[order]
+    np.add(t.corner_edge[order], F, out=fine_edges[:H, 1])
+    fine_edges[H:, 0] = np.repeat(F + np.arange(E, dtype=np.int64), 2)
+    np.add(t.edges.ravel(), F + E, out=fine_edges[H:, 1])
+    return {"edges": read_only(fine_edges)}
 
 
 _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
@@ -313,7 +356,7 @@ _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
     "corner_prev": _quad_group_corners,
     "corner_twin": _quad_group_b,
     "corner_edge": _quad_group_c,
-    "edges": _quad_group_c,
+    "edges": _quad_group_edges,
     "edge_corners": _quad_group_c,
 }
 
@@ -416,16 +459,19 @@ def _fine_rings(
     """
     c_off, c_ring = coarse
     F, E, H = t.n_faces, t.n_edges, t.n_corners
-    nxt = t.corner_next
     a = t.edge_corners[:, 0]
     b = t.edge_corners[:, 1]
     inner = b >= 0
     bs = np.where(inner, b, 0)
+    if all_quads(t):  # next corners without building the corner arrays
+        next_a, next_bs = quad_next(a), quad_next(bs)
+    else:
+        next_a, next_bs = t.corner_next[a], t.corner_next[bs]
     er = np.empty((E, 4), dtype=np.int64)
-    er[:, 0] = np.where(inner, 4 * a + 1, 4 * nxt[a] + 3)
-    er[:, 1] = np.where(inner, 4 * nxt[bs] + 3, 4 * a + 1)
+    er[:, 0] = np.where(inner, 4 * a + 1, 4 * next_a + 3)
+    er[:, 1] = np.where(inner, 4 * next_bs + 3, 4 * a + 1)
     er[:, 2] = 4 * bs + 1
-    er[:, 3] = 4 * nxt[a] + 3
+    er[:, 3] = 4 * next_a + 3
     ecount = np.where(inner, 4, 2)
     er_flat = er.ravel() if inner.all() else er[np.arange(4)[None, :] < ecount[:, None]]
     counts = np.concatenate([t.face_sizes, ecount, np.diff(c_off)])

@@ -93,6 +93,8 @@ class Topology:
     def vertex_is_boundary(self) -> np.ndarray:
         """(V,) bool; True where a boundary edge meets the vertex."""
         b = np.zeros(self.n_vertices, dtype=bool)
+        if self.is_closed:  # (a lazily built fine level then need not build its edges)
+            return read_only(b)
         b[self.edges[self.edge_is_boundary].ravel()] = True
         return read_only(b)
 

@@ -147,3 +147,17 @@ def test_limit_matches_opensubdiv(osd_binary, name, what, boundary):
     check = (frames.rule[o2] == 0) | fine.vertex_is_boundary[o2]
     assert check.sum() > 0.5 * len(check)
     assert np.abs(n1[check] - frames.normals[o2][check]).max() < 1e-9
+
+
+def test_triangle_and_pentagon_with_four_corners_per_face_on_average(osd_binary):
+    """H = 4F without quads (a triangle + a pentagon): once taken for an all-quad mesh."""
+    faces = [[0, 1, 2], [0, 2, 3, 4, 5]]
+    X = np.random.default_rng(11).normal(size=(6, 3))
+    t = topology_from_faces(faces=faces)
+    for boundary in ("edge-only", "edge-and-corner"):
+        P1, F1, _ = run_osd(osd_binary, X, faces, [], [], boundary, 3)
+        steps = refine_levels(t, "catmull-clark", 3, boundary=boundary)
+        P2 = subdivide_points(steps, X)
+        F2 = steps[-1].topology.faces()
+        assert len(P1) == len(P2) and len(F1) == len(F2)
+        assert np.abs(canonical_faces(P1, F1) - canonical_faces(P2, F2)).max() < 1e-12

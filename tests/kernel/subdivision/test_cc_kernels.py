@@ -91,3 +91,23 @@ def test_matmul3_refuses_bad_index():
                       shape=(2, 10))
     with pytest.raises(ValueError, match="out of range"):
         cc.csr_matmul3(S.indptr, S.indices, S.data, np.zeros((5, 3)), np.empty((2, 3)), 4)
+
+
+@pytest.mark.parametrize("faces", [CUBE, torus_cage(5, 3)[1]], ids=["cube", "torus"])
+def test_compiled_quad_split_equals_numpy_and_validated(faces, monkeypatch):
+    from subd_meshes import TOPOLOGY_FIELDS, assert_same_topology, revalidated
+
+    from cgdsl.kernel.subdivision import quad_split as qs
+
+    t = topology_from_faces(faces=faces)
+    fast = [qs.quad_split(t)[0]]
+    for _ in range(2):
+        fast.append(qs.quad_split(fast[-1])[0])
+    monkeypatch.setattr(qs, "cc_kernels", None)
+    ref = [qs.quad_split(t)[0]]
+    for _ in range(2):
+        ref.append(qs.quad_split(ref[-1])[0])
+    for a, b in zip(fast, ref, strict=True):
+        for name in TOPOLOGY_FIELDS:
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+        assert_same_topology(a, revalidated(a))  # and both equal the validating build
