@@ -35,8 +35,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from cgdsl.errors import ParameterError
+from cgdsl.kernel.arrays import hugepage_madvise
 from cgdsl.kernel.subdivision.quad_split import face_corner_pairs, quad_split, vertex_rings
-from cgdsl.kernel.subdivision.refine import QUAD_SIZE, RefineResult, Tags, coo_to_csr, register_rule
+from cgdsl.kernel.subdivision.refine import (
+    QUAD_SIZE,
+    RefineResult,
+    Tags,
+    coo_to_csr,
+    register_rule,
+)
 from cgdsl.kernel.subdivision.topology import Topology
 
 try:  # optional compiled loops (setup.py); the numpy code below gives the same bytes
@@ -217,9 +224,10 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
     # column indices where they fit: half the memory traffic of the matrix products).
     nnz = 4 * F + 6 * E + int(v_ptr[-1])
     idx_dtype = np.int32 if nnz < 2**31 - 1 and V < 2**31 - 1 else np.int64
-    indices = np.empty(nnz, dtype=idx_dtype)
-    data = np.empty(nnz)
-    indptr = np.empty(F + E + V + 1, dtype=idx_dtype)
+    with hugepage_madvise(True):  # large, written once in order (see hugepage_madvise)
+        indices = np.empty(nnz, dtype=idx_dtype)
+        data = np.empty(nnz)
+        indptr = np.empty(F + E + V + 1, dtype=idx_dtype)
     alpha = np.where(se >= 1.0, 1.0, se)
     inner = t.edge_corners[:, 1] >= 0
     kf = np.maximum(k, 1).astype(np.float64)

@@ -19,7 +19,7 @@ from functools import cached_property, partial
 import numpy as np
 
 from cgdsl.errors import BudgetError
-from cgdsl.kernel.arrays import read_only
+from cgdsl.kernel.arrays import hugepage_madvise, read_only
 from cgdsl.kernel.subdivision.topology import Topology
 
 try:  # optional compiled loops (setup.py); the numpy code gives the same integers
@@ -203,8 +203,13 @@ def _quad_group_a(t: Topology) -> dict[str, np.ndarray]:
     fine_fv = np.empty((H, 4), dtype=np.int64)
     np.add(t.face_vertices, F + E, out=fine_fv[:, 0])
     np.add(t.corner_edge, F, out=fine_fv[:, 1])
-    fine_fv[:, 2] = t.corner_face
-    np.add(t.corner_edge[t.corner_prev], F, out=fine_fv[:, 3])
+    if all_quads(t):  # corner faces and previous corners from the layout
+        h = np.arange(H, dtype=np.int64)
+        np.right_shift(h, 2, out=fine_fv[:, 2])
+        np.add(t.corner_edge[(h & -4) | ((h + 3) & 3)], F, out=fine_fv[:, 3])
+    else:
+        fine_fv[:, 2] = t.corner_face
+        np.add(t.corner_edge[t.corner_prev], F, out=fine_fv[:, 3])
     return {
         "face_offsets": read_only(np.arange(0, 4 * H + 1, 4, dtype=np.int64)),
         "face_vertices": read_only(fine_fv.ravel()),
@@ -272,8 +277,9 @@ def quad_next(h: np.ndarray) -> np.ndarray:
 def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
     """Corner edges and edge corners of the split (fine edge ids as in :func:`quad_split`)."""
     E, H = t.n_edges, t.n_corners
-    fine_ce = np.empty((H, 4), dtype=np.int64)
-    fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
+    with hugepage_madvise(True):  # written once in order
+        fine_ce = np.empty((H, 4), dtype=np.int64)
+        fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
     if cc_kernels is not None and t.is_closed and all_quads(t):
         # the same integers written by a compiled loop (test_cc_kernels.py)
         cc_kernels.quad_split_edges_closed(

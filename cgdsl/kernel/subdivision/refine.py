@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from cgdsl.errors import BudgetError, ParameterError, TopologyError
+from cgdsl.kernel.arrays import hugepage_madvise
 from cgdsl.kernel.subdivision.sparse_util import SizedLRU
 from cgdsl.kernel.subdivision.topology import Topology
 
@@ -209,27 +210,9 @@ def clear_cache() -> None:
 
 @contextmanager
 def _no_hugepage_madvise() -> Iterator[None]:
-    """Refine without numpy's transparent-huge-page madvise, restoring it afterwards.
-
-    Refinement allocates many large arrays and touches each once. With the common kernel
-    setting ``defrag=madvise`` every first touch of a hugepage-advised array may stall in
-    direct memory compaction: measured on this machine, one level-7 quad_split took 1.9 s
-    of CPU with the advice and 0.6 s without. Not thread-safe (a process-wide flag), like
-    the numpy switch itself.
-    """
-    try:
-        from numpy._core import multiarray as _ma
-    except ImportError:  # pragma: no cover - numpy 1.x
-        from numpy.core import multiarray as _ma  # type: ignore[no-redef]
-    setter = getattr(_ma, "_set_madvise_hugepage", None)
-    if setter is None:  # pragma: no cover
+    """Refine without numpy's transparent-huge-page advice (see :func:`hugepage_madvise`)."""
+    with hugepage_madvise(False):
         yield
-        return
-    previous = setter(False)
-    try:
-        yield
-    finally:
-        setter(previous)
 
 
 def _options_key(options: dict[str, Any]) -> tuple:
@@ -377,7 +360,8 @@ def apply_matrix(matrix: sp.spmatrix, points: np.ndarray) -> np.ndarray:
         and m.indices.dtype == m.indptr.dtype
         and m.indices.dtype in (np.int32, np.int64)
     ):
-        out = np.empty((m.shape[0], 3))
+        with hugepage_madvise(True):  # written once in order
+            out = np.empty((m.shape[0], 3))
         cc_kernels.csr_matmul3(
             m.indptr, m.indices, m.data, np.ascontiguousarray(x), out, m.indices.dtype.itemsize
         )
