@@ -126,6 +126,59 @@ def cgdsl_case(X, faces, level: int, repeat: int) -> dict:
     )
 
 
+FRESH_CODE = """
+import resource, sys, time
+t_imp = time.perf_counter()
+sys.path.insert(0, %r)
+import bench_subdivision as b
+from cgdsl.kernel.subdivision.refine import refine_levels, subdivide_points
+from cgdsl.kernel.subdivision.topology import topology_from_faces
+t_imp = time.perf_counter() - t_imp
+X, faces = getattr(b, %r)()
+c0, w0 = time.process_time(), time.perf_counter()
+t = topology_from_faces(faces=faces)
+P = subdivide_points(refine_levels(t, "catmull-clark", %d), X)
+print(len(P), time.perf_counter() - w0, time.process_time() - c0, t_imp)
+"""
+
+
+def fresh_cold(mesh: str, level: int, repeat: int) -> dict:
+    """Cold Catmull-Clark in fresh processes (best of ``repeat``): cage topology, every
+    level's topology and S, positions; after the imports (printed apart, as OpenSubdiv's
+    timed region starts after its process is up)."""
+    rows = []
+    for _ in range(repeat):
+        out = subprocess.run(
+            [sys.executable, "-c", FRESH_CODE % (str(HERE), mesh, level)],
+            capture_output=True, text=True, check=True,
+        ).stdout.split()
+        rows.append([float(x) for x in out])
+    a = np.array(rows)
+    return dict(n=int(a[0, 0]), wall=a[:, 1].min(), cpu=a[:, 2].min(), imports=a[:, 3].min())
+
+
+def osd_cpu(exe: Path, args: list[str], repeat: int) -> float:
+    """Best CPU time (user + sys) of the OpenSubdiv child doing topology + positions only,
+    less that of a level-0 run (process start, mesh setup): a CPU figure for a loaded
+    machine, where wall times mostly measure the other processes."""
+    import os
+    import resource
+
+    env = dict(os.environ, OSD_COLD_ONLY="1")
+
+    def run(a: list[str]) -> float:
+        best_c = float("inf")
+        for _ in range(repeat):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([str(exe), *a], capture_output=True, check=True, env=env)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            best_c = min(best_c, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+        return best_c
+
+    zero = [*args[:-1], "0"]
+    return max(run(args) - run(zero), 1e-6)
+
+
 def osd_binary() -> Path | None:
     if shutil.which("g++") is None or not Path("/usr/include/opensubdiv").exists():
         return None
@@ -189,6 +242,26 @@ def pymeshlab_case(level: int) -> tuple[int, float] | None:
     return int(n), float(dt)
 
 
+def fresh_rows(exe: Path | None, cases: list) -> None:
+    """Cold in fresh processes, wall and CPU, against OpenSubdiv's wall and CPU."""
+    print("cold in a fresh process (best of 5; cgdsl: after its imports, whose time is shown)")
+    print(f"{'mesh':<12}{'lvl':>4} | {'cgdsl wall':>10}{'cpu':>8}{'imports':>9}"
+          f" | {'OSD wall':>9}{'cpu':>8} | {'wall ratio':>10}{'cpu ratio':>10}")
+    fn = {"torus 16x8": "torus", "cube": "cube", "prism 5": "prism"}
+    for name, _mesh, L, osd_args in cases:
+        r = fresh_cold(fn[name], L, 5)
+        line = f"{name:<12}{L:>4} | {r['wall']:>9.3f}s{r['cpu']:>7.3f}s{r['imports']:>8.3f}s"
+        if exe is not None:
+            import os
+
+            o = osd_case(exe, osd_args, 5, dict(os.environ, OSD_COLD_ONLY="1"))
+            assert o["n"] == r["n"]
+            oc = osd_cpu(exe, osd_args, 5)
+            line += (f" | {o['cold']:>8.3f}s{oc:>7.3f}s | {r['wall'] / o['cold']:>10.2f}"
+                     f"{r['cpu'] / oc:>10.2f}")
+        print(line, flush=True)
+
+
 def main() -> None:
     exe = osd_binary()
     cases = [("torus 16x8", torus(), L, ["torus", "16", "8", str(L)]) for L in (5, 6, 7)]
@@ -230,6 +303,7 @@ def main() -> None:
             else:
                 line += f" | (pymeshlab unavailable or gave {pm and pm[0]} vertices)"
         print(line, flush=True)
+    fresh_rows(exe, cases)
     print(
         "ratios: OSD columns = cgdsl time / OSD time (lower is better; cold = topology +"
         " positions; stencil = cgdsl's composed table vs OSD's double stencil table, both"
