@@ -36,7 +36,12 @@ import scipy.sparse as sp
 
 from cgdsl.errors import ParameterError
 from cgdsl.kernel.arrays import hugepage_madvise
-from cgdsl.kernel.subdivision.quad_split import face_corner_pairs, quad_split, vertex_rings
+from cgdsl.kernel.subdivision.quad_split import (
+    all_quads,
+    face_corner_pairs,
+    quad_split,
+    vertex_rings,
+)
 from cgdsl.kernel.subdivision.refine import (
     QUAD_SIZE,
     RefineResult,
@@ -230,24 +235,30 @@ def _quad_matrix(t: Topology, se: np.ndarray, sv: np.ndarray) -> sp.csr_matrix:
         indptr = np.empty(F + E + V + 1, dtype=idx_dtype)
     alpha = np.where(se >= 1.0, 1.0, se)
     inner = t.edge_corners[:, 1] >= 0
-    kf = np.maximum(k, 1).astype(np.float64)
-    v_first = w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75) / kf)
-    w_s_v = w_smooth / (kf * kf)
     if cc_kernels is not None and idx_dtype == np.int32:
-        # The same layout and weights written by compiled loops (byte-identical).
-        u8 = np.uint8
+        # The same layout and weights written by compiled loops (byte-identical); they
+        # form the per-edge and per-vertex weights themselves (no temporaries).
+        u8, f64 = np.uint8, np.float64
+        has_crease = bool(w_crease.any())
         fv64 = _i64(fv)  # next/prev corners follow from the quads (not passed)
         cc_kernels.quad_matrix_fill(
             fv64, fv64, fv64, _i64(t.edge_corners), _i64(off), _i64(ring),
-            _i64(t.corner_edge), is_b.astype(u8), v_ptr,
-            0.5 * alpha + 0.375 * (1.0 - alpha), (1.0 - alpha) / 16.0,
-            v_first, w_s_v, np.ascontiguousarray(w_crease, dtype=np.float64),
-            np.ascontiguousarray(use_p, dtype=u8), p_sharp.astype(u8), c_sharp.astype(u8),
-            int(bool(w_crease.any())), indices, data, indptr,
+            _i64(t.corner_edge) if has_crease else fv64, is_b.astype(u8), v_ptr,
+            np.ascontiguousarray(alpha, dtype=f64),
+            np.ascontiguousarray(w_corner, dtype=f64),
+            np.ascontiguousarray(w_smooth, dtype=f64),
+            np.ascontiguousarray(w_crease, dtype=f64),
+            np.ascontiguousarray(use_p, dtype=u8),
+            p_sharp.astype(u8) if has_crease else is_b.view(u8),
+            c_sharp.astype(u8) if has_crease else is_b.view(u8),
+            int(has_crease), indices, data, indptr,
         )
     else:
+        kf = np.maximum(k, 1).astype(np.float64)
+        v_first = w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75) / kf)
         _quad_matrix_numpy(
-            t, (off, ring, v_ptr), alpha, (v_first, w_s_v, w_crease, use_p, p_sharp, c_sharp),
+            t, (off, ring, v_ptr), alpha,
+            (v_first, w_smooth / (kf * kf), w_crease, use_p, p_sharp, c_sharp),
             (indices, data, indptr),
         )
     S = sp.csr_matrix((data, indices, indptr), shape=(F + E + V, V))
@@ -336,7 +347,7 @@ def catmull_clark_step(topology: Topology, tags: Tags, options: dict[str, Any]) 
     t = topology
     V, E, F, H = t.n_vertices, t.n_edges, t.n_faces, t.n_corners
     se, sv = effective_sharpness(t, tags, boundary)
-    if H == 4 * F and bool((t.face_sizes == 4).all()):  # (a triangle + a pentagon: H = 4F)
+    if all_quads(t):  # (not H == 4F alone: a triangle + a pentagon)
         S = _quad_matrix(t, se, sv)
     else:
         S = _general_matrix(t, se, sv)

@@ -34,7 +34,7 @@ static int get_buf(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t min_
     return 0;
 }
 
-#define NBUF_QM 20
+#define NBUF_QM 19
 
 /* Next / previous corner of corner h in an all-quad mesh (face f owns corners 4f..4f+3). */
 static inline i64 qnext(i64 h) { return (h & ~(i64)3) | ((h + 1) & 3); }
@@ -42,18 +42,21 @@ static inline i64 qprev(i64 h) { return (h & ~(i64)3) | ((h + 3) & 3); }
 
 /*
  * quad_matrix_fill(fv, nxt, prv, edge_corners, ring_off, ring, corner_edge, is_b, v_ptr,
- *                  e0, e2, v_first, w_s, w_crease, use_p, p_sharp, c_sharp, has_crease,
- *                  indices, data, indptr)
+ *                  alpha, w_corner, w_smooth, w_crease, use_p, p_sharp, c_sharp,
+ *                  has_crease, indices, data, indptr)
+ * alpha (E) is the edge's crease-mask weight; the w_* (V) are the vertex mask weights of
+ * catmull_clark._vertex_weights. corner_edge, p_sharp, c_sharp are read only when
+ * has_crease (else pass any buffer).
  * Integer inputs int64, flags uint8, weights float64; outputs int32 indices/indptr and
  * float64 data (sizes checked against F = len(fv) / 4, E, V). Every face must be a quad:
  * next/prev corners follow from that (nxt and prv are accepted and not read: pass fv).
  */
 static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
-    PyObject *o[NBUF_QM + 1];
+    PyObject *o[NBUF_QM];
     int has_crease;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOOiOOO", &o[0], &o[1], &o[2], &o[3], &o[4],
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOOOOOOOOiOOO", &o[0], &o[1], &o[2], &o[3], &o[4],
                           &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13],
-                          &o[14], &o[15], &o[16], &has_crease, &o[17], &o[18], &o[19]))
+                          &o[14], &o[15], &has_crease, &o[16], &o[17], &o[18]))
         return NULL;
     Py_buffer b[NBUF_QM];
     int got = 0;
@@ -74,26 +77,27 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
         return NULL;
     }
     const Py_ssize_t need[NBUF_QM] = {
-        8 * H, 8 * H, 8 * H, 16 * E, 8 * (V + 1), 8 * H, 8 * H, V, 8 * (V + 1),
-        8 * E, 8 * E, 8 * V, 8 * V, 8 * V, V, E, E, 0, 0, 4 * (F + E + V + 1)};
+        8 * H, 0, 0, 16 * E, 8 * (V + 1), 8 * H, has_crease ? 8 * H : 0, V, 8 * (V + 1),
+        8 * E, 8 * V, 8 * V, 8 * V, V, has_crease ? E : 0, has_crease ? E : 0, 0, 0,
+        4 * (F + E + V + 1)};
     for (; got < NBUF_QM; got++) {
-        if (get_buf(o[got], &b[got], got >= 17, need[got], "argument") < 0) goto fail;
+        if (get_buf(o[got], &b[got], got >= 16, need[got], "argument") < 0) goto fail;
     }
     {
         const i64 *fv = b[0].buf, *ec = b[3].buf;
         const i64 *off = b[4].buf, *ring = b[5].buf, *ce = b[6].buf;
         const uint8_t *is_b = b[7].buf;
         const i64 *v_ptr = b[8].buf;
-        const double *e0 = b[9].buf, *e2 = b[10].buf, *vfirst = b[11].buf, *ws = b[12].buf,
-                     *wc = b[13].buf;
-        const uint8_t *use_p = b[14].buf, *p_sharp = b[15].buf, *c_sharp = b[16].buf;
+        const double *alpha = b[9].buf, *wco = b[10].buf, *wsm = b[11].buf,
+                     *wc = b[12].buf;
+        const uint8_t *use_p = b[13].buf, *p_sharp = b[14].buf, *c_sharp = b[15].buf;
         i64 nnz = 4 * (i64)F + 6 * (i64)E + v_ptr[V];
-        if (b[17].len < 4 * nnz || b[18].len < 8 * nnz) {
+        if (b[16].len < 4 * nnz || b[17].len < 8 * nnz) {
             PyErr_SetString(PyExc_ValueError, "cc_kernels: output buffers too small");
             goto fail;
         }
-        i32 *idx = b[17].buf, *ip = b[19].buf;
-        double *dat = b[18].buf;
+        i32 *idx = b[16].buf, *ip = b[18].buf;
+        double *dat = b[17].buf;
         Py_BEGIN_ALLOW_THREADS
         for (Py_ssize_t f = 0; f < F; f++) {
             ip[f] = (i32)(4 * f);
@@ -115,7 +119,9 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
             idx[p + 3] = (i32)fv[qprev(a)];
             idx[p + 4] = (i32)fv[qnext(nb)];
             idx[p + 5] = (i32)fv[qprev(bs)];
-            double x0 = e0[e], x2 = e2[e];
+            /* numpy: 0.5 * alpha + 0.375 * (1.0 - alpha) and (1.0 - alpha) / 16.0 */
+            double al = alpha[e];
+            double x0 = 0.5 * al + 0.375 * (1.0 - al), x2 = (1.0 - al) / 16.0;
             dat[p] = x0;
             dat[p + 1] = x0;
             dat[p + 2] = x2;
@@ -128,10 +134,14 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
             i64 r = vb + v_ptr[v];
             ip[F + E + v] = (i32)r;
             idx[r] = (i32)v;
-            dat[r] = vfirst[v];
-            double w = ws[v], c = wc[v];
-            int up = use_p[v];
             i64 o0 = off[v], k = off[v + 1] - o0;
+            /* numpy: kf = max(k, 1); w_corner + 0.75 * w_crease + w_smooth * ((kf - 1.75)
+             * / kf) and w_smooth / (kf * kf) */
+            double kf = (double)(k > 1 ? k : 1);
+            double c = wc[v];
+            dat[r] = wco[v] + 0.75 * c + wsm[v] * ((kf - 1.75) / kf);
+            double w = wsm[v] / (kf * kf);
+            int up = use_p[v];
             for (i64 i = 0; i < k; i++) {
                 i64 h = ring[o0 + i];
                 i64 nr = qnext(h);
@@ -149,8 +159,11 @@ static PyObject *quad_matrix_fill(PyObject *self, PyObject *args) {
             }
             if (is_b[v]) {
                 i64 last = qprev(ring[off[v + 1] - 1]);
-                i64 el = ce[last];
-                int cs = up ? p_sharp[el] : c_sharp[el];
+                int cs = 0;
+                if (has_crease) {
+                    i64 el = ce[last];
+                    cs = up ? p_sharp[el] : c_sharp[el];
+                }
                 i64 q = vb + v_ptr[v + 1] - 1;
                 idx[q] = (i32)fv[last];
                 dat[q] = (cs ? 0.125 : 0.0) * c;
@@ -250,7 +263,7 @@ fail:
  * quad_split_edges_closed(fv, corner_edge, edges, edge_corners, fine_corner_edge,
  *                         fine_edge_corners): corner_edge (H, 4) and edge_corners
  * (H + 2E, 2) of the quad split of a closed all-quad mesh, as quad_split.py's
- * _quad_group_c computes them (int64 in and out).
+ * _quad_group_c computes them (int64 in and out); an empty output is not written.
  */
 static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
     PyObject *o[6];
@@ -263,8 +276,9 @@ static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
     }
     {
         Py_ssize_t H = b[0].len / 8, E = b[2].len / 16;
-        if (H % 4 || b[1].len != 8 * H || b[3].len != 16 * E || b[4].len != 32 * H ||
-            b[5].len != 16 * (H + 2 * E)) {
+        int want_ce = b[4].len > 0, want_ec = b[5].len > 0;  /* empty output: skipped */
+        if (H % 4 || b[1].len != 8 * H || b[3].len != 16 * E ||
+            (want_ce && b[4].len != 32 * H) || (want_ec && b[5].len != 16 * (H + 2 * E))) {
             PyErr_SetString(PyExc_ValueError, "cc_kernels: inconsistent quad split buffers");
             goto fail;
         }
@@ -291,10 +305,12 @@ static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
             for (int j = 0; j < 4; j++) {
                 rank[ord[j]] = h0 + j;
                 i64 hs = h0 + ord[j];
-                fec[2 * (h0 + j)] = 4 * qnext(hs) + 2;
-                fec[2 * (h0 + j) + 1] = 4 * hs + 1;
+                if (want_ec) {
+                    fec[2 * (h0 + j)] = 4 * qnext(hs) + 2;
+                    fec[2 * (h0 + j) + 1] = 4 * hs + 1;
+                }
             }
-            for (int j = 0; j < 4; j++) {
+            for (int j = 0; j < 4 && want_ce; j++) {
                 i64 h = h0 + j, hp = qprev(h);
                 i64 e = ce[h], ep = ce[hp];
                 i64 is_hi = fv[h] == edges[2 * e + 1];
@@ -305,7 +321,7 @@ static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
                 fce[4 * h + 3] = H + 2 * ep + is_hi_prev;
             }
         }
-        for (Py_ssize_t e = 0; e < E && !bad; e++) {
+        for (Py_ssize_t e = 0; e < E && !bad && want_ec; e++) {
             i64 a = ec[2 * e], bb = ec[2 * e + 1];
             i64 r = 2 * (H + 2 * (i64)e);
             fec[r] = 4 * qnext(bb) + 3;

@@ -274,20 +274,30 @@ def quad_next(h: np.ndarray) -> np.ndarray:
     return (h & -4) | ((h + 1) & 3)
 
 
-def _quad_group_c(t: Topology) -> dict[str, np.ndarray]:
-    """Corner edges and edge corners of the split (fine edge ids as in :func:`quad_split`)."""
+def _quad_group_c(t: Topology, which: str) -> dict[str, np.ndarray]:
+    """Corner edges or edge corners of the split (fine edge ids as in :func:`quad_split`).
+
+    Built apart on a closed all-quad mesh (refinement needs only the edge corners of its
+    last coarse level), by a compiled loop when it is built (same integers, see
+    test_cc_kernels.py); else both at once by numpy.
+    """
     E, H = t.n_edges, t.n_corners
-    with hugepage_madvise(True):  # written once in order
-        fine_ce = np.empty((H, 4), dtype=np.int64)
-        fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
     if cc_kernels is not None and t.is_closed and all_quads(t):
-        # the same integers written by a compiled loop (test_cc_kernels.py)
+        empty = np.empty(0, dtype=np.int64)
+        with hugepage_madvise(True):  # written once in order
+            if which == "corner_edge":
+                out, fine_ce, fine_ec = "corner_edge", np.empty((H, 4), np.int64), empty
+            else:
+                out, fine_ce, fine_ec = "edge_corners", empty, np.empty((H + 2 * E, 2), np.int64)
         cc_kernels.quad_split_edges_closed(
             _c64(t.face_vertices), _c64(t.corner_edge), _c64(t.edges), _c64(t.edge_corners),
             fine_ce, fine_ec,
         )
-    else:
-        _quad_group_c_numpy(t, fine_ce, fine_ec)
+        arr = fine_ce.ravel() if out == "corner_edge" else fine_ec
+        return {out: read_only(arr)}
+    fine_ce = np.empty((H, 4), dtype=np.int64)
+    fine_ec = np.empty((H + 2 * E, 2), dtype=np.int64)
+    _quad_group_c_numpy(t, fine_ce, fine_ec)
     return {"corner_edge": read_only(fine_ce.ravel()), "edge_corners": read_only(fine_ec)}
 
 
@@ -361,9 +371,9 @@ _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
     "corner_next": _quad_group_corners,
     "corner_prev": _quad_group_corners,
     "corner_twin": _quad_group_b,
-    "corner_edge": _quad_group_c,
+    "corner_edge": partial(_quad_group_c, which="corner_edge"),
     "edges": _quad_group_edges,
-    "edge_corners": _quad_group_c,
+    "edge_corners": partial(_quad_group_c, which="edge_corners"),
 }
 
 
