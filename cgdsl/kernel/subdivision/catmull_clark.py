@@ -52,7 +52,7 @@ from cgdsl.kernel.subdivision.refine import (
 from cgdsl.kernel.subdivision.topology import Topology
 
 try:  # optional compiled loops (setup.py); the numpy code below gives the same bytes
-    from cgdsl.kernel.subdivision import cc_kernels
+    import cgdsl.kernel.subdivision.cc_kernels as cc_kernels
 except ImportError:  # pragma: no cover - not built: numpy path
     cc_kernels = None
 

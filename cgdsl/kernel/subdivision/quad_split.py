@@ -23,7 +23,7 @@ from cgdsl.kernel.arrays import hugepage_madvise, read_only
 from cgdsl.kernel.subdivision.topology import Topology
 
 try:  # optional compiled loops (setup.py); the numpy code gives the same integers
-    from cgdsl.kernel.subdivision import cc_kernels
+    import cgdsl.kernel.subdivision.cc_kernels as cc_kernels
 except ImportError:  # pragma: no cover - not built
     cc_kernels = None
 

@@ -35,7 +35,7 @@ from cgdsl.kernel.subdivision.sparse_util import SizedLRU
 from cgdsl.kernel.subdivision.topology import Topology
 
 try:  # optional compiled (n, 3) product (setup.py); scipy's gives the same bytes
-    from cgdsl.kernel.subdivision import cc_kernels
+    import cgdsl.kernel.subdivision.cc_kernels as cc_kernels
 except ImportError:  # pragma: no cover - not built
     cc_kernels = None
 
