@@ -263,7 +263,8 @@ fail:
  * quad_split_edges_closed(fv, corner_edge, edges, edge_corners, fine_corner_edge,
  *                         fine_edge_corners): corner_edge (H, 4) and edge_corners
  * (H + 2E, 2) of the quad split of a closed all-quad mesh, as quad_split.py's
- * _quad_group_c computes them (int64 in and out); an empty output is not written.
+ * _quad_group_c computes them (int64 in and out); an empty output is not written, and
+ * edges are read only for the corner edges (pass an empty array otherwise).
  */
 static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
     PyObject *o[6];
@@ -275,9 +276,9 @@ static PyObject *quad_split_edges_closed(PyObject *self, PyObject *args) {
         if (get_buf(o[got], &b[got], got >= 4, 0, "argument") < 0) goto fail;
     }
     {
-        Py_ssize_t H = b[0].len / 8, E = b[2].len / 16;
+        Py_ssize_t H = b[0].len / 8, E = b[3].len / 16;
         int want_ce = b[4].len > 0, want_ec = b[5].len > 0;  /* empty output: skipped */
-        if (H % 4 || b[1].len != 8 * H || b[3].len != 16 * E ||
+        if (H % 4 || b[1].len != 8 * H || b[3].len != 16 * E || (want_ce && b[2].len != 16 * E) ||
             (want_ce && b[4].len != 32 * H) || (want_ec && b[5].len != 16 * (H + 2 * E))) {
             PyErr_SetString(PyExc_ValueError, "cc_kernels: inconsistent quad split buffers");
             goto fail;

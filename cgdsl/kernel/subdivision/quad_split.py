@@ -210,10 +210,12 @@ def _quad_group_a(t: Topology) -> dict[str, np.ndarray]:
     else:
         fine_fv[:, 2] = t.corner_face
         np.add(t.corner_edge[t.corner_prev], F, out=fine_fv[:, 3])
-    return {
-        "face_offsets": read_only(np.arange(0, 4 * H + 1, 4, dtype=np.int64)),
-        "face_vertices": read_only(fine_fv.ravel()),
-    }
+    return {"face_vertices": read_only(fine_fv.ravel())}
+
+
+def _quad_group_offsets(t: Topology) -> dict[str, np.ndarray]:
+    """Face offsets of the split (every fine face a quad; refinement never reads them)."""
+    return {"face_offsets": read_only(np.arange(0, 4 * t.n_corners + 1, 4, dtype=np.int64))}
 
 
 def _quad_group_corners(t: Topology) -> dict[str, np.ndarray]:
@@ -289,8 +291,9 @@ def _quad_group_c(t: Topology, which: str) -> dict[str, np.ndarray]:
                 out, fine_ce, fine_ec = "corner_edge", np.empty((H, 4), np.int64), empty
             else:
                 out, fine_ce, fine_ec = "edge_corners", empty, np.empty((H + 2 * E, 2), np.int64)
+        edges = _c64(t.edges) if out == "corner_edge" else empty  # (not read otherwise)
         cc_kernels.quad_split_edges_closed(
-            _c64(t.face_vertices), _c64(t.corner_edge), _c64(t.edges), _c64(t.edge_corners),
+            _c64(t.face_vertices), _c64(t.corner_edge), edges, _c64(t.edge_corners),
             fine_ce, fine_ec,
         )
         arr = fine_ce.ravel() if out == "corner_edge" else fine_ec
@@ -365,7 +368,7 @@ def _quad_group_edges(t: Topology) -> dict[str, np.ndarray]:
 
 
 _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
-    "face_offsets": _quad_group_a,
+    "face_offsets": _quad_group_offsets,
     "face_vertices": _quad_group_a,
     "corner_face": _quad_group_corners,
     "corner_next": _quad_group_corners,
@@ -490,7 +493,8 @@ def _fine_rings(
     er[:, 3] = 4 * next_a + 3
     ecount = np.where(inner, 4, 2)
     er_flat = er.ravel() if inner.all() else er[np.arange(4)[None, :] < ecount[:, None]]
-    counts = np.concatenate([t.face_sizes, ecount, np.diff(c_off)])
+    sizes = np.full(F, 4, dtype=np.int64) if all_quads(t) else t.face_sizes
+    counts = np.concatenate([sizes, ecount, np.diff(c_off)])
     offsets = np.zeros(len(counts) + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     ring = np.concatenate([4 * np.arange(H, dtype=np.int64) + 2, er_flat, 4 * c_ring])
