@@ -32,12 +32,14 @@ from pathlib import Path
 import numpy as np
 from timing import fresh_peak_memory_mb
 
-from cgdsl.kernel.subdivision.refine import (
-    apply_matrix,
-    clear_cache,
-    refine_levels,
-    subdivide_points,
-)
+from cgdsl.kernel.subdivision.refine import clear_cache, refine_levels, subdivide_points
+
+try:  # the library's product (compiled when built); older trees: scipy's (before/after runs)
+    from cgdsl.kernel.subdivision.refine import apply_matrix
+except ImportError:  # pragma: no cover
+
+    def apply_matrix(m, x):
+        return m @ x
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 
 HERE = Path(__file__).resolve().parent
@@ -271,8 +273,11 @@ def main() -> None:
     cases = [("torus 16x8", torus(), L, ["torus", "16", "8", str(L)]) for L in (5, 6, 7)]
     cases.append(("cube", cube(), 8, ["cube", "8"]))
     cases.append(("prism 5", prism(5), 7, ["prism", "5", "7"]))
+    import cgdsl
+
     print(f"OpenSubdiv {osd_version()} (Debian libosd-dev), g++ -O3, single thread; "
           "the machine may be shared")
+    print(f"cgdsl measured: {Path(cgdsl.__file__).parent} (PYTHONPATH selects the tree)")
     print(
         f"{'mesh':<12}{'lvl':>4}{'out verts':>11} | {'cgdsl cold':>11}{'M/s':>7}{'cpu M/s':>8}"
         f" | {'warm seq':>9}{'M/s':>7} | {'stencil':>8}{'M/s':>7}{'(compose)':>10}"
