@@ -24,7 +24,9 @@ Boundary interpolation ``edge-only`` makes boundary edges infinitely sharp;
 
 The subdivision matrix is assembled over all faces at once: from COO triplets for meshes
 with non-quad faces (level 0 of a mixed cage), and written directly in CSR form (fixed row
-layouts, no sort) for all-quad meshes, i.e. every level after the first.
+layouts, no sort) for all-quad meshes, i.e. every level after the first. The all-quad CSR
+arrays are written by the compiled loops of :mod:`.cc_kernels` when they are built (one
+pass, no temporaries; same bytes as :func:`_quad_matrix_numpy`, the reference).
 """
 
 from __future__ import annotations

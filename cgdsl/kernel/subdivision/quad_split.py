@@ -7,7 +7,9 @@ derived from the coarse rings. :func:`topology_unchecked` builds a topology from
 are valid by construction. Shared with :mod:`.dual_split`: :func:`lazy_field`,
 :func:`vertex_rings`, :func:`face_corner_pairs`.
 
-Pure numpy; imports only :mod:`cgdsl.errors` and :mod:`.topology`.
+Numpy, plus the optional compiled loops of :mod:`.cc_kernels` for the split of a closed
+all-quad mesh (same integers); imports only :mod:`cgdsl.errors`, :mod:`cgdsl.kernel.arrays`,
+:mod:`.topology` and :mod:`.cc_kernels`.
 """
 
 from __future__ import annotations

@@ -14,7 +14,9 @@ anything is allocated (:func:`check_budget`). The topology splits the rules use 
 Refinement runs without numpy's huge-page advice (see :func:`_no_hugepage_madvise`), measured
 to cut the cold cost of deep levels (bench/bench_subdivision.py, bench/bench_doo_sabin.py).
 
-Pure numpy/scipy; imports nothing but :mod:`cgdsl.errors` and the topology modules.
+Numpy/scipy (the (n, 3) product through the optional :mod:`.cc_kernels`, same bytes); imports
+nothing but :mod:`cgdsl.errors`, :mod:`cgdsl.kernel.arrays`, the topology modules and
+:mod:`.cc_kernels`.
 """
 
 from __future__ import annotations
