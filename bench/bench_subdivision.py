@@ -18,6 +18,8 @@ level 7 (two extraordinary pentagons). For each:
   OpenSubdiv's (topology + positions, its own fresh process).
 
 Prints a table; never fails on a time. Run: .venv/bin/python bench/bench_subdivision.py
+(before/after: ``cd /tmp && PYTHONPATH=TREE python TREE/bench/bench_subdivision.py``; the
+fresh children run ``python -c``, whose working directory comes first on sys.path).
 """
 
 from __future__ import annotations
@@ -156,7 +158,7 @@ def fresh_cold(mesh: str, level: int, repeat: int) -> dict:
     for _ in range(repeat):
         out = subprocess.run(
             [sys.executable, "-c", FRESH_CODE % (str(HERE), mesh, level)],
-            capture_output=True, text=True, check=True,
+            capture_output=True, text=True, check=True, cwd=HERE,  # (cwd: no cgdsl there)
         ).stdout.split()
         rows.append([float(x) for x in out])
     a = np.array(rows)
