@@ -119,8 +119,9 @@ def main() -> None:
     first = time.perf_counter() - t0
     print(f"numba {numba.__version__}: import {NUMBA_IMPORT:.3f} s, first call (compile or "
           f"cache load) {first:.3f} s; the machine may be shared")
+    compiled = cc.cc_kernels  # the C loops of cc_kernels.c (None when not built)
     print(f"{'torus level':>12s} {'rows':>10s} {'numpy s':>9s} {'numba s':>9s} {'ratio':>7s} "
-          f"{'identical':>10s}")
+          f"{'identical':>10s} {'C s':>9s} {'numpy/C':>8s}")
     steps = refine_levels(top, "catmull-clark", 6)
     tops = [top] + [s.topology for s in steps]
     for level, t in enumerate(tops):
@@ -128,15 +129,27 @@ def main() -> None:
             continue
         se, sv = cc.effective_sharpness(t, Tags())
         vertex_rings(t)  # both writers use the cached rings
-        a = cc._quad_matrix(t, se, sv)
+        cc.cc_kernels = None  # the numpy writer
+        try:
+            a = cc._quad_matrix(t, se, sv)
+            t_np = best(lambda t=t, se=se, sv=sv: cc._quad_matrix(t, se, sv))
+        finally:
+            cc.cc_kernels = compiled
         b = numba_matrix(t)
         same = (np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
                 and np.array_equal(a.data, b.data))
-        t_np = best(lambda t=t, se=se, sv=sv: cc._quad_matrix(t, se, sv))
         t_nb = best(lambda t=t: numba_matrix(t))
-        print(f"{level:>12d} {a.shape[0]:>10,} {t_np:9.4f} {t_nb:9.4f} {t_np / t_nb:7.1f} "
-              f"{str(same):>10s}")
-    print("ratio = numpy / numba (higher: numba faster); rows = fine vertices of that step")
+        line = (f"{level:>12d} {a.shape[0]:>10,} {t_np:9.4f} {t_nb:9.4f} {t_np / t_nb:7.1f} "
+                f"{str(same):>10s}")
+        if compiled is not None:
+            c = cc._quad_matrix(t, se, sv)
+            assert c.indices.tobytes() == a.indices.tobytes()
+            assert c.data.tobytes() == a.data.tobytes()
+            t_c = best(lambda t=t, se=se, sv=sv: cc._quad_matrix(t, se, sv))
+            line += f" {t_c:9.4f} {t_np / t_c:8.1f}"
+        print(line)
+    print("ratio = numpy / numba (higher: numba faster); numpy/C likewise for the compiled "
+          "loops cgdsl uses when built (cc_kernels); rows = fine vertices of that step")
 
 
 if __name__ == "__main__":
