@@ -14,7 +14,9 @@ anything is allocated (:func:`check_budget`). The topology splits the rules use 
 Refinement runs without numpy's huge-page advice (see :func:`_no_hugepage_madvise`), measured
 to cut the cold cost of deep levels (bench/bench_subdivision.py, bench/bench_doo_sabin.py).
 
-Pure numpy/scipy; imports nothing but :mod:`cgdsl.errors` and the topology modules.
+Numpy/scipy (the (n, 3) product through the optional :mod:`.cc_kernels`, same bytes); imports
+nothing but :mod:`cgdsl.errors`, :mod:`cgdsl.kernel.arrays`, the topology modules and
+:mod:`.cc_kernels`.
 """
 
 from __future__ import annotations
@@ -30,8 +32,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from cgdsl.errors import BudgetError, ParameterError, TopologyError
+from cgdsl.kernel.arrays import hugepage_madvise
 from cgdsl.kernel.subdivision.sparse_util import SizedLRU
 from cgdsl.kernel.subdivision.topology import Topology
+
+try:  # optional compiled (n, 3) product (setup.py); scipy's gives the same bytes
+    import cgdsl.kernel.subdivision.cc_kernels as cc_kernels
+except ImportError:  # pragma: no cover - not built
+    cc_kernels = None
 
 __all__ = [
     "Tags",
@@ -40,6 +48,7 @@ __all__ = [
     "refine",
     "refine_levels",
     "subdivide_points",
+    "apply_matrix",
     "stencil_table",
     "predict_size",
     "MAX_OUTPUT_VERTICES",
@@ -203,27 +212,9 @@ def clear_cache() -> None:
 
 @contextmanager
 def _no_hugepage_madvise() -> Iterator[None]:
-    """Refine without numpy's transparent-huge-page madvise, restoring it afterwards.
-
-    Refinement allocates many large arrays and touches each once. With the common kernel
-    setting ``defrag=madvise`` every first touch of a hugepage-advised array may stall in
-    direct memory compaction: measured on this machine, one level-7 quad_split took 1.9 s
-    of CPU with the advice and 0.6 s without. Not thread-safe (a process-wide flag), like
-    the numpy switch itself.
-    """
-    try:
-        from numpy._core import multiarray as _ma
-    except ImportError:  # pragma: no cover - numpy 1.x
-        from numpy.core import multiarray as _ma  # type: ignore[no-redef]
-    setter = getattr(_ma, "_set_madvise_hugepage", None)
-    if setter is None:  # pragma: no cover
+    """Refine without numpy's transparent-huge-page advice (see :func:`hugepage_madvise`)."""
+    with hugepage_madvise(False):
         yield
-        return
-    previous = setter(False)
-    try:
-        yield
-    finally:
-        setter(previous)
 
 
 def _options_key(options: dict[str, Any]) -> tuple:
@@ -346,8 +337,38 @@ def subdivide_points(steps: tuple[RefineResult, ...], points: np.ndarray) -> np.
         )
     with _no_hugepage_madvise():
         for s in steps:
-            x = s.matrix @ x
+            x = apply_matrix(s.matrix, x)
     return x
+
+
+def apply_matrix(matrix: sp.spmatrix, points: np.ndarray) -> np.ndarray:
+    """``matrix @ points``: a refinement matrix or a stencil table applied to (V, d) data.
+
+    CSR float64 with 3-column float64 points (positions) goes through the compiled loop
+    when it is built: the same sums in the same order as scipy's ``csr_matvecs`` (each
+    row from 0.0, terms in storage order), so the bytes are equal, about three times
+    faster (bench/bench_subdivision.py); anything else is scipy's product.
+    """
+    x = np.asarray(points)
+    m = matrix
+    if (
+        cc_kernels is not None
+        and isinstance(m, sp.csr_matrix | sp.csr_array)
+        and x.dtype == np.float64
+        and x.ndim == 2
+        and x.shape[1] == 3
+        and x.shape[0] == m.shape[1]
+        and m.data.dtype == np.float64
+        and m.indices.dtype == m.indptr.dtype
+        and m.indices.dtype in (np.int32, np.int64)
+    ):
+        with hugepage_madvise(True):  # written once in order
+            out = np.empty((m.shape[0], 3))
+        cc_kernels.csr_matmul3(
+            m.indptr, m.indices, m.data, np.ascontiguousarray(x), out, m.indices.dtype.itemsize
+        )
+        return out
+    return m @ x
 
 
 def coo_to_csr(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, shape: tuple[int, int]):
