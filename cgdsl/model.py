@@ -111,6 +111,8 @@ class Surface:
         normals: (V, 3) unit limit normals at ``mesh.vertices`` (limit surfaces of schemes
             with exact vertex normals: Catmull-Clark), else None. Zero rows where the
             limit has no tangent plane (a flat corner).
+        color: (r, g, b, a) in 0..1 (sRGB, as OpenSCAD's ``color()``), or None: written
+            as the part's colour by STEP (XDE), 3MF, OBJ/MTL and GLB.
     """
 
     cage: ControlMesh
@@ -120,6 +122,7 @@ class Surface:
     mesh: ControlMesh
     limit: bool = False
     normals: np.ndarray | None = None
+    color: tuple[float, float, float, float] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,6 +155,8 @@ class Solid:
         closed: True when watertight (every edge shared by exactly two triangles).
         node: how it was made (see :class:`Node`); the exact STEP back end replays it.
         name: part name written into files.
+        color: (r, g, b, a) in 0..1 (sRGB, as OpenSCAD's ``color()``), or None: written
+            as the part's colour by STEP (XDE), 3MF, OBJ/MTL and GLB.
     """
 
     vertices: np.ndarray
@@ -159,3 +164,4 @@ class Solid:
     closed: bool
     node: Node | None = None
     name: str = "part"
+    color: tuple[float, float, float, float] | None = None

@@ -12,7 +12,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 from cgdsl.errors import ExportError, Span
@@ -98,6 +98,13 @@ def write_all(
                 reports.append(report)
                 result.written.append(report)
                 staged.append((tmp, root / name))
+                # Files a writer puts beside its file (an OBJ's MTL) move with it.
+                for extra in report.get("extra_files", ()):
+                    rel = str(PurePosixPath(name).parent / extra)
+                    if rel in claimed:
+                        raise ExportError(f"`{name}` writes `{rel}`, which is exported too",
+                                          exp.span)
+                    staged.append((tmp.parent / extra, root / rel))
                 if on_file is not None:
                     on_file(name)
             for message, span in sink.records:

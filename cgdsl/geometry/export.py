@@ -122,16 +122,40 @@ def _xml_attr(text: str) -> str:
     )
 
 
-def threemf_model_xml(parts: list[tuple[np.ndarray, np.ndarray, str]]) -> bytes:
-    """The 3D/3dmodel.model document for one or more (vertices, triangles, name) parts."""
+def threemf_model_xml(
+    parts: list[tuple[np.ndarray, np.ndarray, str]],
+    colors: list[tuple[float, float, float, float] | None] | None = None,
+) -> bytes:
+    """The 3D/3dmodel.model document for one or more (vertices, triangles, name) parts.
+
+    ``colors`` (one RGBA or None per part) become one ``basematerials`` group (resource
+    id 1, one ``base`` per distinct colour, in order of first use) that each coloured
+    object references with ``pid``/``pindex``: the core specification's materials.
+    """
+    from cgdsl.geometry.colors import color_hex, color_key
+
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         '<model unit="millimeter" xml:lang="en-US" '
         'xmlns="http://schemas.microsoft.com/3dmanufacturing/core/2015/02">\n'
         "<resources>\n"
     ]
-    for k, (v, t, name) in enumerate(parts, start=1):
-        out.append(f'<object id="{k}" type="model" name="{_xml_attr(name)}">\n<mesh>\n<vertices>\n')
+    colors = list(colors) if colors is not None else [None] * len(parts)
+    distinct = list(dict.fromkeys(c for c in colors if c is not None))
+    first_id = 1
+    if distinct:
+        out.append('<basematerials id="1">\n')
+        out.extend(
+            f'<base name="{color_key(c)}" displaycolor="{color_hex(c)}"/>\n' for c in distinct
+        )
+        out.append("</basematerials>\n")
+        first_id = 2
+    for k, ((v, t, name), color) in enumerate(zip(parts, colors), start=first_id):
+        material = "" if color is None else f' pid="1" pindex="{distinct.index(color)}"'
+        out.append(
+            f'<object id="{k}" type="model" name="{_xml_attr(name)}"{material}>\n'
+            "<mesh>\n<vertices>\n"
+        )
         # One %-format over the whole array: C speed, and %.9g round-trips float32,
         # the precision every 3MF consumer uses.
         out.append(
@@ -145,13 +169,15 @@ def threemf_model_xml(parts: list[tuple[np.ndarray, np.ndarray, str]]) -> bytes:
         )
         out.append("</triangles>\n</mesh>\n</object>\n")
     out.append("</resources>\n<build>\n")
-    out.extend(f'<item objectid="{k}"/>\n' for k in range(1, len(parts) + 1))
+    out.extend(f'<item objectid="{k}"/>\n' for k in range(first_id, len(parts) + first_id))
     out.append("</build>\n</model>\n")
     return "".join(out).encode("utf-8")
 
 
 def threemf_bytes(
-    parts: list[tuple[np.ndarray, np.ndarray, str]], compresslevel: int = 1
+    parts: list[tuple[np.ndarray, np.ndarray, str]],
+    compresslevel: int = 1,
+    colors: list[tuple[float, float, float, float] | None] | None = None,
 ) -> bytes:
     """A complete 3MF package (zip) with fixed member dates: deterministic bytes.
 
@@ -163,7 +189,7 @@ def threemf_bytes(
         for member, data in (
             ("[Content_Types].xml", _CONTENT_TYPES.encode()),
             ("_rels/.rels", _RELS.encode()),
-            ("3D/3dmodel.model", threemf_model_xml(parts)),
+            ("3D/3dmodel.model", threemf_model_xml(parts, colors)),
         ):
             info = zipfile.ZipInfo(member, date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
@@ -191,7 +217,9 @@ def _write_3mf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
         seen[name] = seen.get(name, 0) + 1
         named.append((v, t, name if seen[name] == 1 else f"{name} {seen[name]}"))
     parts = named
-    atomic_write_bytes(path, threemf_bytes(parts))
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    colors = [getattr(x, "color", None) for x in items]
+    atomic_write_bytes(path, threemf_bytes(parts, colors=colors))
     reports = [_mesh_report(v, t, "3mf") for v, t, _ in parts]
     report = dict(reports[0])
     if len(parts) > 1:
@@ -213,10 +241,31 @@ def _write_3mf(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[
 def _write_meshfile(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(value, (Solid, Surface, ControlMesh)):
         raise ExportError(f"cannot write {type(value).__name__} as {path.suffix}")
+    color = getattr(value, "color", None)
+    if color is None or path.suffix.lower() != ".obj":
+        try:
+            return write_mesh(value, path)
+        except CgdslError as exc:
+            raise ExportError(exc.message) from None
+    # A coloured OBJ: its material in an MTL file beside it (same stem), which the
+    # report lists under extra_files so the build moves it with the OBJ.
+    from cgdsl.geometry.colors import color_key
+
+    mtl = path.with_suffix(".mtl")
+    key = color_key(color)
+    r, g, b, a = color
+    atomic_write_bytes(
+        mtl,
+        (f"# written by cgdsl\nnewmtl {key}\nKa 0 0 0\nKd {r!r} {g!r} {b!r}\n"
+         f"Ks 0 0 0\nd {a!r}\nillum 1\n").encode("ascii"),
+    )
     try:
-        return write_mesh(value, path)
+        report = write_mesh(value, path, material=(mtl.name, key))
     except CgdslError as exc:
+        mtl.unlink(missing_ok=True)
         raise ExportError(exc.message) from None
+    report["extra_files"] = [mtl.name]
+    return report
 
 
 def _write_glb(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
@@ -268,23 +317,33 @@ def _step_exact() -> Any:
     return step_exact if hasattr(step_exact, "export_step") else None
 
 
-def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
-    """Exact STEP (cgdsl.geometry.step_exact) for surfaces, solids built from surfaces,
-    curves with an exact B-spline, and any solid when ``exact=true``; faceted otherwise
-    (or always with ``faceted=true``)."""
-    from cgdsl.geometry import step_faceted
-
-    faceted_only = bool(options.pop("faceted", False))
-    force_exact = bool(options.pop("exact", False))
-    if faceted_only and force_exact:
-        raise ExportError("STEP export: give only one of faceted=true and exact=true")
-    wants_exact = force_exact or (
+def _wants_exact(value: Any) -> bool:
+    return (
         isinstance(value, Surface)
         or (isinstance(value, Solid) and _tree_has_surface(value.node))
         # A CAD user expects analytic faces where the whole tree has them (like CadQuery).
         or (isinstance(value, Solid) and len(value.triangles) > 0 and _tree_is_exact(value.node))
         or (isinstance(value, Polygon) and value.exact is not None)
     )
+
+
+def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict[str, Any]:
+    """Exact STEP (cgdsl.geometry.step_exact) for surfaces, solids built from surfaces,
+    curves with an exact B-spline, and any solid when ``exact=true``; faceted otherwise
+    (or always with ``faceted=true``). A list of solids/surfaces is an assembly."""
+    from cgdsl.geometry import step_faceted
+
+    faceted_only = bool(options.pop("faceted", False))
+    force_exact = bool(options.pop("exact", False))
+    if faceted_only and force_exact:
+        raise ExportError("STEP export: give only one of faceted=true and exact=true")
+    if isinstance(value, (list, tuple)) and value and all(
+        isinstance(x, (Solid, Surface)) for x in value
+    ):
+        return _write_step_assembly(list(value), path, options, faceted_only, force_exact)
+    if "names" in options:
+        raise ExportError("STEP export: `names` is for a list of parts (an assembly)")
+    wants_exact = force_exact or _wants_exact(value)
     exact = _step_exact()
     if wants_exact and not faceted_only:
         if exact is None:
@@ -293,33 +352,104 @@ def _write_step(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
         else:
             return dict(exact.export_step(value, path, dict(options)))
     if isinstance(value, Solid):
-        if len(value.triangles) == 0:
-            raise ExportError(f"solid '{value.name}' is empty (nothing to write as STEP)")
-        if not value.closed:
-            raise ExportError(
-                f"STEP needs a closed solid; '{value.name}' is an open mesh (export STL/OBJ)"
-            )
         if "name" in options:
             import dataclasses
 
             value = dataclasses.replace(value, name=str(options["name"]))
+        _check_faceted_solid(value)
         return step_faceted.solid_to_step(value, path)
     if isinstance(value, (Surface, ControlMesh)):
-        v, t, name = as_triangles(value)
-        if not is_closed_oriented(t, len(v)):
-            why = "forced faceted" if faceted_only else "the exact back end is not available"
-            raise ExportError(
-                f"a faceted STEP needs a closed surface ({why}); this one is open"
-            )
-        from cgdsl.geometry.meshes import make_solid
-
-        return step_faceted.solid_to_step(make_solid(v, t, Node("mesh", {}), name=name), path)
-    if isinstance(value, (list, tuple)) and value and all(isinstance(x, Solid) for x in value):
-        return step_faceted.solids_to_step(list(value), path, str(options.get("name", "parts")))
+        shape, name = _faceted_surface(value, faceted_only)
+        report = step_faceted.write_step_shape(
+            shape, path, str(options.get("name", name)), getattr(value, "color", None)
+        )
+        report.update({"kind": "faceted", "volume": step_faceted.shape_volume(shape)})
+        return report
     lines = polylines_of(value, "STEP")
     shape = step_faceted.polylines_to_occ(lines)
     report = step_faceted.write_step_shape(shape, path, str(options.get("name", "curves")))
     report.update({"kind": "wires", "polylines": len(lines)})
+    return report
+
+
+def _check_faceted_solid(value: Solid) -> None:
+    if len(value.triangles) == 0:
+        raise ExportError(f"solid '{value.name}' is empty (nothing to write as STEP)")
+    if not value.closed:
+        raise ExportError(
+            f"STEP needs a closed solid; '{value.name}' is an open mesh (export STL/OBJ)"
+        )
+
+
+def _faceted_surface(value: Surface | ControlMesh, faceted_only: bool) -> tuple[Any, str]:
+    from cgdsl.geometry import step_faceted
+
+    v, t, name = as_triangles(value)
+    if not is_closed_oriented(t, len(v)):
+        why = "forced faceted" if faceted_only else "the exact back end is not available"
+        raise ExportError(f"a faceted STEP needs a closed surface ({why}); this one is open")
+    return step_faceted.mesh_to_occ_solid(v, t), name
+
+
+def _assembly_names(items: list[Any], options: dict[str, Any]) -> list[str]:
+    names = options.get("names")
+    if names is None:
+        own = [x.name if isinstance(x, Solid) else "surface" for x in items]
+    else:
+        if not isinstance(names, (list, tuple)) or not all(
+            isinstance(n, str) and n.strip() for n in names
+        ):
+            raise ExportError("STEP export: `names` must be a list of non-empty strings")
+        if len(names) != len(items):
+            raise ExportError(
+                f"STEP export: `names` has {len(names)} names for {len(items)} parts"
+            )
+        own = [str(n) for n in names]
+    from cgdsl.geometry.step_xde import unique_names
+
+    return unique_names(own)
+
+
+def _write_step_assembly(
+    items: list[Any], path: pathlib.Path, options: dict[str, Any],
+    faceted_only: bool, force_exact: bool,
+) -> dict[str, Any]:
+    """One product per part (exact where it can be, else faceted) under a root product
+    named ``name`` (default: the file stem); names from ``names`` or each part's own."""
+    from cgdsl.geometry import step_faceted
+    from cgdsl.geometry.step_xde import StepPart, write_step_document
+
+    exact = _step_exact()
+    names = _assembly_names(items, options)
+    part_options = {k: v for k, v in options.items() if k not in ("name", "names")}
+    parts: list[StepPart] = []
+    reports: list[dict[str, Any]] = []
+    for k, (item, name) in enumerate(zip(items, names)):
+        if not faceted_only and exact is not None and (force_exact or _wants_exact(item)):
+            try:
+                shape, stats = exact.build_exact(item, dict(part_options))
+            except ExportError as err:
+                raise ExportError(f"part {k} ('{name}'): {err.message}", hint=err.hint) from None
+            info = exact.exact_report(shape, stats)
+        elif isinstance(item, Solid):
+            _check_faceted_solid(item)
+            shape = step_faceted.mesh_to_occ_solid(item.vertices, item.triangles)
+            if not step_faceted.shape_is_valid(shape):
+                raise ExportError(f"OCCT reports the faceted solid {k} ('{name}') as invalid")
+            info = {"kind": "faceted", "volume": step_faceted.shape_volume(shape)}
+        else:
+            shape, _ = _faceted_surface(item, faceted_only)
+            info = {"kind": "faceted", "volume": step_faceted.shape_volume(shape)}
+        parts.append(StepPart(shape, name, item.color))
+        reports.append({"name": name, **info})
+    exact_any = any(r["kind"] == "exact" for r in reports)
+    report = write_step_document(
+        parts, path, assembly=str(options.get("name", path.stem)), pcurves=exact_any
+    )
+    volumes = [r.get("volume") for r in reports]
+    report.update({"kind": "assembly", "parts": reports})
+    if all(v is not None for v in volumes):
+        report["volume"] = float(sum(volumes))
     return report
 
 
@@ -510,8 +640,9 @@ def _write_json(value: Any, path: pathlib.Path, options: dict[str, Any]) -> dict
     return {"format": "json", "bytes": len(data) + 1}
 
 
-# faceted/exact choose the back end; rel_tol and faceted_fallback go to step_exact.
-_STEP_OPTIONS = {"faceted", "exact", "rel_tol", "faceted_fallback"}
+# faceted/exact choose the back end; rel_tol and faceted_fallback go to step_exact;
+# names names the parts of an assembly (a list export).
+_STEP_OPTIONS = {"faceted", "exact", "rel_tol", "faceted_fallback", "names"}
 
 Writer = Callable[[Any, pathlib.Path, dict[str, Any]], dict[str, Any]]
 

@@ -551,9 +551,11 @@ def _format_faces(
     return "".join(out)
 
 
-def _obj_text(value: Any) -> str:
+def _obj_text(value: Any, material: tuple[str, str] | None = None) -> str:
     v, offsets, fv, cm = _faces_of(value)
     parts = ["# written by cgdsl\n"]
+    if material is not None:  # (MTL file name, material name)
+        parts.append(f"mtllib {material[0]}\nusemtl {material[1]}\n")
     if cm is not None and cm.weights is not None:
         flat = np.column_stack([v, cm.weights]).ravel().tolist()
         parts.append(("v %r %r %r %r\n" * len(v)) % tuple(flat))
@@ -614,11 +616,16 @@ def stl_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "part") -
     return header + struct.pack("<I", len(p)) + rec.tobytes()
 
 
-def write_mesh(value: ControlMesh | Surface | Solid, path: pathlib.Path | str) -> dict[str, Any]:
+def write_mesh(
+    value: ControlMesh | Surface | Solid,
+    path: pathlib.Path | str,
+    material: tuple[str, str] | None = None,
+) -> dict[str, Any]:
     """Write a control mesh, a surface's refined mesh or a solid as OBJ, OFF or STL.
 
     OBJ keeps n-gon faces, weights (``v x y z w``) and crease/corner tags; STL is binary
     (faces fan-triangulated). Returns a small report (vertices, faces written).
+    ``material`` (OBJ only): (MTL file name, material name) for ``mtllib``/``usemtl``.
 
     Raises:
         ExportError: unknown extension, a value that is not a mesh, or a failed write.
@@ -626,7 +633,7 @@ def write_mesh(value: ControlMesh | Surface | Solid, path: pathlib.Path | str) -
     path = pathlib.Path(path)
     ext = path.suffix.lower()
     if ext == ".obj":
-        data = _obj_text(value).encode("ascii")
+        data = _obj_text(value, material).encode("ascii")
     elif ext == ".off":
         data = _off_text(value).encode("ascii")
     elif ext == ".stl":

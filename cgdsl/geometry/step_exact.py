@@ -41,6 +41,8 @@ __all__ = [
     "solid_to_brep",
     "curve_to_occ",
     "export_step",
+    "build_exact",
+    "exact_report",
     "exact_volume",
     "tessellated_volume",
     "DEFAULT_REL_TOL",
@@ -805,47 +807,68 @@ def _count_faces(shape: Any) -> int:
     return n
 
 
+def build_exact(value: Any, options: dict[str, Any] | None = None) -> tuple[Any, ExactShape]:
+    """The exact OCCT shape of ``value`` (checked valid) and its statistics.
+
+    Raises:
+        ExportError: no exact form (and no ``faceted_fallback``), or OCCT reports the
+            shape as invalid.
+    """
+    from cgdsl.geometry.step_faceted import shape_is_valid
+
+    options = dict(options or {})
+    out = ExactShape(shape=None)
+    # Kernel errors (GeometryError, ParameterError...) pass through: write_export turns
+    # them into an ExportError at the export call.
+    shape = _to_exact(value, options, out)
+    if not shape_is_valid(shape):
+        raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")
+    out.shape = shape
+    return shape, out
+
+
+def exact_report(shape: Any, out: ExactShape) -> dict[str, Any]:
+    """The build-report entries of an exact shape (faces, deviation, volume...)."""
+    report: dict[str, Any] = {
+        "kind": "exact",
+        "faces": _count_faces(shape),
+        "faces_exact": out.faces_exact,
+        "faces_fitted": out.faces_fitted,
+        "max_deviation": out.max_deviation,
+        "max_normal_gap_deg": out.max_normal_gap_deg if out.normal_gap_measured else None,
+        "deviation_estimated": out.deviation_estimated,
+        "tol": out.tol,
+        "valid": True,
+        "closed": out.closed,
+        "notes": list(out.notes),
+    }
+    if out.closed:
+        report["volume"] = exact_volume(shape)
+    return report
+
+
 def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None = None) -> dict:
     """Write ``value`` as an exact STEP file; returns report data for the build report.
 
     Options: ``tol`` (absolute) or ``rel_tol`` (fraction of the cage size, default
     1e-3) for the faces fitted near extraordinary vertices; ``faceted_fallback``
     (default false) allows triangles where OCCT cannot do a construction step;
-    ``name`` the product name (default: the Solid's name, else the file stem).
+    ``name`` the product name (default: the Solid's name, else the file stem). The
+    value's ``color`` (Solid, Surface) becomes the product's XDE colour.
 
     Report keys: format, kind ("exact"), faces, faces_exact, faces_fitted,
     max_deviation, deviation_estimated (true: max_deviation is an estimate, non-uniform
     fitted faces), max_normal_gap_deg (None when not measured), tol, valid, closed,
     volume (solids), bytes, notes.
     """
-    from cgdsl.geometry.step_faceted import shape_is_valid, write_step_shape
+    from cgdsl.geometry.step_faceted import write_step_shape
 
     options = dict(options or {})
     path = pathlib.Path(path)
     name = options.get("name") or (value.name if isinstance(value, Solid) else path.stem)
-    out = ExactShape(shape=None)
-    # Kernel errors (GeometryError, ParameterError...) pass through: write_export turns
-    # them into an ExportError at the export call.
-    shape = _to_exact(value, options, out)
-    valid = shape_is_valid(shape)
-    if not valid:
-        raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")
-    report = write_step_shape(shape, path, str(name))
-    report.update(
-        {
-            "kind": "exact",
-            "faces": _count_faces(shape),
-            "faces_exact": out.faces_exact,
-            "faces_fitted": out.faces_fitted,
-            "max_deviation": out.max_deviation,
-            "max_normal_gap_deg": out.max_normal_gap_deg if out.normal_gap_measured else None,
-            "deviation_estimated": out.deviation_estimated,
-            "tol": out.tol,
-            "valid": valid,
-            "closed": out.closed,
-            "notes": list(out.notes),
-        }
+    shape, out = build_exact(value, options)
+    report = write_step_shape(
+        shape, path, str(name), color=getattr(value, "color", None), pcurves=True
     )
-    if out.closed:
-        report["volume"] = exact_volume(shape)
+    report.update(exact_report(shape, out))
     return report

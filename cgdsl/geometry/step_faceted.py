@@ -16,13 +16,11 @@ and the part's own product name, so the same input gives the same bytes.
 from __future__ import annotations
 
 import pathlib
-import re
 from typing import Any
 
 import numpy as np
 
 from cgdsl.errors import ExportError
-from cgdsl.geometry.files import atomic_temp_path, atomic_write_bytes
 from cgdsl.model import Solid
 
 __all__ = [
@@ -41,34 +39,12 @@ __all__ = [
 MAX_FACETED_TRIANGLES = 250_000
 # UnifySameDomain is quadratic-ish in practice; only worth it on small meshes.
 _UNIFY_LIMIT = 20_000
-FIXED_TIME_STAMP = "2000-01-01T00:00:00"
-
-_initialised = False
-
 
 def _init_occt() -> None:
-    """Silence OCCT's console output and set the writer statics once per process.
+    """Silence OCCT and set the STEP writer statics once per process (step_xde.init_occt)."""
+    from cgdsl.geometry.step_xde import init_occt
 
-    The statics exist only after the STEP controller is initialised; setting them before
-    that silently does nothing.
-    """
-    global _initialised
-    if _initialised:
-        return
-    from OCP.Interface import Interface_Static
-    from OCP.Message import Message, Message_Gravity
-    from OCP.STEPControl import STEPControl_Controller
-
-    printers = Message.DefaultMessenger_s().Printers()
-    for printer in printers:
-        printer.SetTraceLevel(Message_Gravity.Message_Fail)
-    STEPControl_Controller.Init_s()
-    Interface_Static.SetCVal_s("write.step.schema", "AP214IS")
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
-    Interface_Static.SetIVal_s("write.surfacecurve.mode", 0)
-    # No assembly structure for compounds: its sub-products carry per-process counters.
-    Interface_Static.SetIVal_s("write.step.assembly", 0)
-    _initialised = True
+    init_occt()
 
 
 def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool = True) -> Any:
@@ -183,39 +159,18 @@ def polylines_to_occ(polylines: list[tuple[np.ndarray, bool]]) -> Any:
     return compound
 
 
-def write_step_shape(shape: Any, path: pathlib.Path, name: str = "part") -> dict[str, Any]:
-    """Write an OCCT shape as deterministic AP214 STEP (mm) to ``path`` atomically."""
-    from OCP.APIHeaderSection import APIHeaderSection_MakeHeader
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
-    from OCP.TCollection import TCollection_HAsciiString
+def write_step_shape(
+    shape: Any,
+    path: pathlib.Path,
+    name: str = "part",
+    color: tuple[float, float, float, float] | None = None,
+    pcurves: bool = False,
+) -> dict[str, Any]:
+    """Write an OCCT shape as one named (optionally coloured) product: deterministic
+    AP214 STEP (mm), atomically, through :func:`cgdsl.geometry.step_xde.write_step_document`."""
+    from cgdsl.geometry.step_xde import StepPart, write_step_document
 
-    _init_occt()
-    writer = STEPControl_Writer()
-    if writer.Transfer(shape, STEPControl_AsIs) != IFSelect_RetDone:
-        raise ExportError("OCCT could not translate the shape to STEP")
-    header = APIHeaderSection_MakeHeader(writer.Model())
-    fixed = TCollection_HAsciiString("cgdsl")
-    header.SetName(TCollection_HAsciiString(name))
-    header.SetTimeStamp(TCollection_HAsciiString(FIXED_TIME_STAMP))
-    header.SetAuthorValue(1, fixed)
-    header.SetOrganizationValue(1, fixed)
-    header.SetOriginatingSystem(fixed)
-    header.SetPreprocessorVersion(fixed)
-    header.SetAuthorisation(fixed)
-    path = pathlib.Path(path)
-    with atomic_temp_path(path) as tmp:
-        if writer.Write(str(tmp)) != IFSelect_RetDone:
-            raise ExportError(f"OCCT failed to write {path}")
-        text = tmp.read_bytes()
-    # OCCT numbers products per process ('part 1', 'part 2', ...): use the plain name so
-    # that the bytes do not depend on how many files were written before.
-    safe = name.replace("'", "''").encode("utf-8", "replace")
-    text = re.sub(
-        rb"PRODUCT\('[^']*',\s*'[^']*'", b"PRODUCT('" + safe + b"','" + safe + b"'", text, count=1
-    )
-    atomic_write_bytes(path, text)
-    return {"format": "step", "bytes": len(text)}
+    return write_step_document([StepPart(shape, name, color)], path, pcurves=pcurves)
 
 
 def read_step(path: pathlib.Path) -> Any:
@@ -259,7 +214,7 @@ def solid_to_step(solid: Solid, path: pathlib.Path) -> dict[str, Any]:
     while explorer.More():
         faces += 1
         explorer.Next()
-    report = write_step_shape(shape, path, solid.name)
+    report = write_step_shape(shape, path, solid.name, solid.color)
     report.update(
         {
             "kind": "faceted",

@@ -22,6 +22,7 @@ _DOMAINS = (
     "intersect",
     "nets",
     "nonuniform",
+    "color",
 )
 
 

@@ -538,13 +538,15 @@ def check_export_name(name: str) -> str:
 
 
 @builtin("export")
-def export(ctx: Ctx, value: Any, name: str, **options: Any) -> None:
-    """Record ``value`` to be written as ``name`` (format by extension) at build time."""
+def export(ctx: Ctx, value: Any, file: str, /, **options: Any) -> None:
+    """Record ``value`` to be written as ``file`` (format by extension) at build time;
+    ``name = "..."`` among the options names the part in the file."""
+    # value and file are positional-only, so that `name` stays free for the part name.
     if value is None:
         raise ctx.error("nothing to export: the value is undef", arg="value")
     try:
-        name = check_export_name(name)
+        file = check_export_name(file)
     except ExportError as exc:
-        exc.span = ctx.arg_spans.get("name", ctx.span)
+        exc.span = ctx.arg_spans.get("file", ctx.span)
         raise
-    ctx.interp.record_export(value, name, options, ctx.span)  # type: ignore[attr-defined]
+    ctx.interp.record_export(value, file, options, ctx.span)  # type: ignore[attr-defined]

@@ -1,0 +1,130 @@
+"""Colours of parts: OpenSCAD's ``color()`` forms parsed into RGBA, and their file forms.
+
+A colour is a tuple (r, g, b, a) of floats in 0..1, sRGB as OpenSCAD and CSS use them.
+Accepted forms (those of OpenSCAD's ``color(c, alpha)``): a CSS/SVG colour name (any
+case, ``"transparent"`` too), ``"#rgb"``, ``"#rgba"``, ``"#rrggbb"``, ``"#rrggbbaa"``,
+``[r, g, b]`` and ``[r, g, b, a]`` in 0..1; ``alpha`` (default 1) applies to names, hex
+colours without an alpha digit and 3-vectors.
+
+Pure Python: must not import cgdsl.eval, cgdsl.grammar, OCP or trimesh.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Sequence
+
+from cgdsl.errors import ParameterError
+
+__all__ = ["RGBA", "CSS_COLORS", "parse_color", "color_hex", "color_key"]
+
+RGBA = tuple[float, float, float, float]
+
+# The CSS Color Module Level 4 named colours (the SVG 1.1 keywords plus rebeccapurple),
+# which OpenSCAD's color() accepts by name. 148 names, hex sRGB.
+_TABLE = """
+aliceblue f0f8ff antiquewhite faebd7 aqua 00ffff aquamarine 7fffd4 azure f0ffff
+beige f5f5dc bisque ffe4c4 black 000000 blanchedalmond ffebcd blue 0000ff
+blueviolet 8a2be2 brown a52a2a burlywood deb887 cadetblue 5f9ea0 chartreuse 7fff00
+chocolate d2691e coral ff7f50 cornflowerblue 6495ed cornsilk fff8dc crimson dc143c
+cyan 00ffff darkblue 00008b darkcyan 008b8b darkgoldenrod b8860b darkgray a9a9a9
+darkgreen 006400 darkgrey a9a9a9 darkkhaki bdb76b darkmagenta 8b008b
+darkolivegreen 556b2f darkorange ff8c00 darkorchid 9932cc darkred 8b0000
+darksalmon e9967a darkseagreen 8fbc8f darkslateblue 483d8b darkslategray 2f4f4f
+darkslategrey 2f4f4f darkturquoise 00ced1 darkviolet 9400d3 deeppink ff1493
+deepskyblue 00bfff dimgray 696969 dimgrey 696969 dodgerblue 1e90ff firebrick b22222
+floralwhite fffaf0 forestgreen 228b22 fuchsia ff00ff gainsboro dcdcdc
+ghostwhite f8f8ff gold ffd700 goldenrod daa520 gray 808080 green 008000
+greenyellow adff2f grey 808080 honeydew f0fff0 hotpink ff69b4 indianred cd5c5c
+indigo 4b0082 ivory fffff0 khaki f0e68c lavender e6e6fa lavenderblush fff0f5
+lawngreen 7cfc00 lemonchiffon fffacd lightblue add8e6 lightcoral f08080
+lightcyan e0ffff lightgoldenrodyellow fafad2 lightgray d3d3d3 lightgreen 90ee90
+lightgrey d3d3d3 lightpink ffb6c1 lightsalmon ffa07a lightseagreen 20b2aa
+lightskyblue 87cefa lightslategray 778899 lightslategrey 778899 lightsteelblue b0c4de
+lightyellow ffffe0 lime 00ff00 limegreen 32cd32 linen faf0e6 magenta ff00ff
+maroon 800000 mediumaquamarine 66cdaa mediumblue 0000cd mediumorchid ba55d3
+mediumpurple 9370db mediumseagreen 3cb371 mediumslateblue 7b68ee
+mediumspringgreen 00fa9a mediumturquoise 48d1cc mediumvioletred c71585
+midnightblue 191970 mintcream f5fffa mistyrose ffe4e1 moccasin ffe4b5
+navajowhite ffdead navy 000080 oldlace fdf5e6 olive 808000 olivedrab 6b8e23
+orange ffa500 orangered ff4500 orchid da70d6 palegoldenrod eee8aa palegreen 98fb98
+paleturquoise afeeee palevioletred db7093 papayawhip ffefd5 peachpuff ffdab9
+peru cd853f pink ffc0cb plum dda0dd powderblue b0e0e6 purple 800080
+rebeccapurple 663399 red ff0000 rosybrown bc8f8f royalblue 4169e1 saddlebrown 8b4513
+salmon fa8072 sandybrown f4a460 seagreen 2e8b57 seashell fff5ee sienna a0522d
+silver c0c0c0 skyblue 87ceeb slateblue 6a5acd slategray 708090 slategrey 708090
+snow fffafa springgreen 00ff7f steelblue 4682b4 tan d2b48c teal 008080 thistle d8bfd8
+tomato ff6347 turquoise 40e0d0 violet ee82ee wheat f5deb3 white ffffff
+whitesmoke f5f5f5 yellow ffff00 yellowgreen 9acd32
+"""
+
+_words = _TABLE.split()
+#: name -> "rrggbb" for the 148 CSS named colours.
+CSS_COLORS: dict[str, str] = dict(zip(_words[0::2], _words[1::2]))
+
+
+def _hex_rgba(text: str, alpha: float) -> RGBA:
+    digits = text[1:]
+    if len(digits) in (3, 4):
+        digits = "".join(c * 2 for c in digits)
+    if len(digits) not in (6, 8) or any(c not in "0123456789abcdefABCDEF" for c in digits):
+        raise ParameterError(
+            f"colour {text!r} is not a hex colour (#rgb, #rgba, #rrggbb or #rrggbbaa)"
+        )
+    vals = [int(digits[i : i + 2], 16) / 255.0 for i in range(0, len(digits), 2)]
+    a = vals[3] if len(vals) == 4 else alpha
+    return (vals[0], vals[1], vals[2], a)
+
+
+def _check_alpha(alpha: float) -> float:
+    a = float(alpha)
+    if not (math.isfinite(a) and 0.0 <= a <= 1.0):
+        raise ParameterError(f"colour alpha must be in 0..1, got {alpha!r}")
+    return a
+
+
+def parse_color(spec: str | Sequence[float], alpha: float = 1.0) -> RGBA:
+    """(r, g, b, a) in 0..1 of an OpenSCAD colour: a name, a hex string or a 3/4-vector.
+
+    Raises:
+        ParameterError: unknown name (with a "did you mean"), malformed hex, a vector of
+            the wrong length or with components outside 0..1, alpha outside 0..1.
+    """
+    a = _check_alpha(alpha)
+    if isinstance(spec, str):
+        text = spec.strip()
+        if text.startswith("#"):
+            return _hex_rgba(text, a)
+        key = text.lower()
+        if key == "transparent":
+            return (0.0, 0.0, 0.0, 0.0)
+        if key not in CSS_COLORS:
+            close = difflib.get_close_matches(key, list(CSS_COLORS), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ParameterError(
+                f"unknown colour name {spec!r}{hint}; use a CSS/SVG colour name, "
+                "\"#rrggbb\" or [r, g, b] in 0..1",
+            )
+        return _hex_rgba("#" + CSS_COLORS[key], a)
+    comps = [float(c) for c in spec]
+    if len(comps) not in (3, 4):
+        raise ParameterError(
+            f"a colour vector has 3 or 4 components ([r, g, b] or [r, g, b, a]), got {len(comps)}"
+        )
+    if not all(math.isfinite(c) and 0.0 <= c <= 1.0 for c in comps):
+        hint = " (0..255 values: divide by 255)" if max(comps) > 1.0 else ""
+        raise ParameterError(f"colour components must be in 0..1, got {comps}{hint}")
+    if len(comps) == 3:
+        comps.append(a)
+    return (comps[0], comps[1], comps[2], comps[3])
+
+
+def color_hex(color: RGBA) -> str:
+    """``#RRGGBBAA`` (3MF's displaycolor form) of an RGBA colour."""
+    return "#" + "".join(f"{round(c * 255):02X}" for c in color)
+
+
+def color_key(color: RGBA) -> str:
+    """A short stable name for a colour (material names in MTL and 3MF files)."""
+    return "color_" + color_hex(color)[1:].lower()
