@@ -148,7 +148,16 @@ def boolean(op: str, operands: Sequence[Solid | Surface | ControlMesh]) -> Solid
     ms = [to_manifold(s) for s in solids]
     result = ms[0] if len(ms) == 1 else manifold3d.Manifold.batch_boolean(ms, _OPS[op])
     node = Node(op, {}, children=tuple(solids))
-    return from_manifold(result, node, name=solids[0].name)
+    out = from_manifold(result, node, name=solids[0].name)
+    # Colour: a difference or intersection is part of its first operand and keeps its
+    # colour; a union keeps one only when every operand has that colour.
+    colors = [getattr(o, "color", None) for o in operands]
+    color = colors[0] if op != "union" or len(set(colors)) == 1 else None
+    if color is None:
+        return out
+    import dataclasses
+
+    return dataclasses.replace(out, color=color)
 
 
 def union(a: Any, b: Any, *more: Any) -> Solid:

@@ -149,9 +149,10 @@ def transform(value: Any, m: np.ndarray) -> Any:
         if np.linalg.det(m[:3, :3]) < 0:
             tris = tris[:, ::-1]
         node = Node("transform", {"matrix": frozen_array(m)}, children=(value,))
-        return make_solid(
+        moved = make_solid(
             _apply(m, value.vertices), tris, node, closed=value.closed, name=value.name
         )
+        return moved if value.color is None else dataclasses.replace(moved, color=value.color)
     if isinstance(value, Polygon):
         p = value.points
         if p.shape[1] == 2:

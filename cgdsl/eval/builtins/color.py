@@ -17,7 +17,7 @@ from typing import Any
 
 from cgdsl.errors import ParameterError
 from cgdsl.eval.registry import Ctx, builtin, member
-from cgdsl.eval.values import is_number
+from cgdsl.eval.values import is_number, type_name
 from cgdsl.geometry.colors import RGBA, parse_color
 from cgdsl.model import Solid, Surface
 
@@ -43,7 +43,7 @@ def color(ctx: Ctx, *args: Any, c: Any = None, alpha: float | None = None) -> An
     (OpenSCAD's forms); colours each part of a list. STEP, 3MF, OBJ/MTL and GLB write it."""
     rest = list(args)
     if not rest or not _colourable(rest[-1]):
-        got = type(rest[-1]).__name__ if rest else "nothing"
+        got = type_name(rest[-1]) if rest else "nothing"
         raise ctx.error(
             f"the last argument must be a solid or surface (or a list of them), got {got}",
             hint=f"usage: {_USAGE}",
@@ -58,13 +58,13 @@ def color(ctx: Ctx, *args: Any, c: Any = None, alpha: float | None = None) -> An
     if rest:
         raise ctx.error(f"too many arguments ({len(args)})", hint=f"usage: {_USAGE}")
     if alpha is not None and not is_number(alpha):
-        raise ctx.error(f"`alpha` must be a number in 0..1, got {type(alpha).__name__}")
+        raise ctx.error(f"`alpha` must be a number in 0..1, got {type_name(alpha)}")
     if isinstance(c, tuple):
         if not all(is_number(x) for x in c):
             raise ctx.error("a colour vector holds numbers: [r, g, b] or [r, g, b, a]")
     elif not isinstance(c, str):
         raise ctx.error(
-            f"`c` must be a colour name, a hex string or [r, g, b], got {type(c).__name__}",
+            f"`c` must be a colour name, a hex string or [r, g, b], got {type_name(c)}",
             hint=f"usage: {_USAGE}",
         )
     try:
