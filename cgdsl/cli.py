@@ -140,7 +140,9 @@ def _build_parser() -> argparse.ArgumentParser:
                       help="show this help (with the available schemes) and exit")
     subd.add_argument("input", metavar="IN", help="cage file (.obj, .off, .stl)")
     subd.add_argument("--scheme", required=True, metavar="NAME")
-    subd.add_argument("--levels", required=True, type=int, metavar="N")
+    subd.add_argument("--levels", type=int, metavar="N",
+                      help="refinement levels; required for mesh output (.obj, .off, .stl); "
+                      "ignored for .step output, which writes the exact limit surface")
     subd.add_argument("--boundary", choices=["edge-only", "edge-and-corner"],
                       default="edge-only")
     subd.add_argument("--limit", action="store_true", help="push vertices to the limit surface")
@@ -398,17 +400,22 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         known = ", ".join(sorted(schemes)) or "none"
         raise _Usage(f"unknown scheme `{args.scheme}` (available: {known})"
                      + (f"; {hint}" if hint else ""))
-    if args.levels < 0:
+    out = Path(args.out)
+    to_step = out.suffix.lower() in (".step", ".stp")
+    if args.levels is None and not to_step:
+        raise _Usage("--levels N is required for mesh output (.obj, .off, .stl); "
+                     "only .step output goes without it")
+    if args.levels is not None and args.levels < 0:
         raise _Usage("--levels must be >= 0")
+    # STEP holds the exact limit surface of the cage: refinement levels play no part.
+    levels = 0 if to_step else args.levels
     from cgdsl.geometry.mesh_io import read_mesh, write_mesh
 
-    out = Path(args.out)
     options: dict[str, Any] = {"boundary": args.boundary}
     if args.limit:
         options["limit"] = True
     if args.mu is not None:
         options["mu"] = args.mu
-    to_step = out.suffix.lower() in (".step", ".stp")
     if args.tol is not None and not to_step:
         options["tol"] = args.tol
     if args.knots is not None:
@@ -438,7 +445,7 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         warnings.simplefilter("always", CgdslWarning)
         try:
             cage = read_mesh(Path(args.input))
-            surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
+            surface = surfaces.subdivide(cage, args.scheme, levels, **options)
             if to_step:
                 from cgdsl.geometry.export import write_export
 

@@ -110,3 +110,28 @@ def test_subdivide_step_unreachable_tol_is_an_error_naming_the_distance(
 def _max_distance(surfaces: list, pts: np.ndarray) -> float:
     """Largest distance of the points to the nearest face surface (OCCT projection)."""
     return float(distances(surfaces, pts).max())
+
+
+def test_levels_optional_for_step_required_for_meshes(tmp_path: Path, capsys) -> None:
+    from tests.geometry.step_readback import read_faces
+
+    cage = tmp_path / "cube.obj"
+    cage.write_text(CUBE_OBJ)
+    out = tmp_path / "c.step"
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "-o", str(out)]) == 0
+    shape, solids, surfaces, kinds = read_faces(out)
+    assert solids == 1 and all(kinds)  # B-spline faces: the exact limit, no refinement
+    # --levels changes nothing for STEP (documented in --help as ignored)
+    (tmp_path / "l3").mkdir()
+    again = tmp_path / "l3" / "c.step"
+    assert cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "3",
+                     "-o", str(again)]) == 0
+    assert again.read_bytes() == out.read_bytes()
+    capsys.readouterr()
+    rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "-o",
+                   str(tmp_path / "c.obj")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--levels" in err and "required" in err
+    assert not (tmp_path / "c.obj").exists()
+    assert cli.main(["subdivide", "--help"]) == 0
+    assert "ignored for .step" in " ".join(capsys.readouterr().out.split())
