@@ -36,6 +36,8 @@ from cgdsl.model import ControlMesh, Polygon, Solid, Surface
 __all__ = [
     "ExactShape",
     "patch_to_occ",
+    "c0_breaks",
+    "c0_free_pieces",
     "sew_patches",
     "surface_to_brep",
     "solid_to_brep",
@@ -112,6 +114,26 @@ def _knots_mults(T: np.ndarray):
     return knots, mults
 
 
+def _collapsed_rows_snapped(poles: np.ndarray) -> np.ndarray:
+    """Boundary pole rows that collapse to a point (the poles of a rational sphere) made
+    exactly one point.
+
+    The cage's cos(90 deg) = 6e-17 leaves such a row spread over 1e-15: a degenerate
+    edge whose poles differ by rounding, which BOPAlgo_ArgumentAnalyzer then reports as
+    a self-intersecting face (measured on the NURBS sphere's octants).
+    """
+    P = np.array(poles, dtype=float)
+    size = float(np.ptp(P.reshape(-1, 3), axis=0).max()) or 1.0
+    for index in (np.s_[0, :], np.s_[-1, :], np.s_[:, 0], np.s_[:, -1]):
+        row = P[index]
+        if float(np.ptp(row, axis=0).max()) <= 1e-12 * size:
+            # the mean, with the rounding residues (|x| < 1e-12 size) set to 0
+            c = row.mean(axis=0)
+            c[np.abs(c) <= 1e-12 * size] = 0.0
+            P[index] = c
+    return P
+
+
 def patch_to_occ(patch: BSplinePatch) -> Any:
     """A ``Geom_BSplineSurface`` with the patch's poles, knots, weights and degrees."""
     from OCP.Geom import Geom_BSplineSurface
@@ -122,7 +144,7 @@ def patch_to_occ(patch: BSplinePatch) -> Any:
     nu, nv, _ = patch.poles.shape
     poles = TColgp_Array2OfPnt(1, nu, 1, nv)
     # OCP has no array interface for TColgp arrays: one call per pole.
-    for i, row in enumerate(patch.poles.tolist(), start=1):
+    for i, row in enumerate(_collapsed_rows_snapped(patch.poles).tolist(), start=1):
         for j, (x, y, z) in enumerate(row, start=1):
             poles.SetValue(i, j, gp_Pnt(x, y, z))
     ku, mu = _knots_mults(patch.knots_u)
@@ -135,6 +157,65 @@ def patch_to_occ(patch: BSplinePatch) -> Any:
         for j, x in enumerate(row, start=1):
             w.SetValue(i, j, x)
     return Geom_BSplineSurface(poles, w, ku, kv, mu, mv, p, q)
+
+
+def c0_breaks(surface: Any) -> tuple[list[float], list[float]]:
+    """Interior knots of a Geom_BSplineSurface where it is only C0 (multiplicity >= degree),
+    in u and in v: the parameter lines along which the face must be split."""
+    bu = [surface.UKnot(i) for i in range(2, surface.NbUKnots())
+          if surface.UMultiplicity(i) >= surface.UDegree()]
+    bv = [surface.VKnot(i) for i in range(2, surface.NbVKnots())
+          if surface.VMultiplicity(i) >= surface.VDegree()]
+    return bu, bv
+
+
+def c0_free_pieces(surface: Any) -> list[Any]:
+    """The surface cut at its C0 knot lines into pieces that are C1 (at least) inside.
+
+    A face whose B-spline has an interior knot of multiplicity >= degree carries a C0
+    seam inside: BOPAlgo_ArgumentAnalyzer (FreeCAD's "Check geometry") reports it as
+    GeomAbs_C0, offsets and fillets refuse it and FreeCAD's volume integration drifts.
+    Where the seam is a real crease it must be an edge anyway; where it is only the
+    parametrisation (the triple knots of an exact rational sphere) the pieces join G1.
+    """
+
+    bu, bv = c0_breaks(surface)
+    if not bu and not bv:
+        return [_unit_knots(surface)]
+    u0, u1, v0, v1 = surface.Bounds()
+    us = [u0, *bu, u1]
+    vs = [v0, *bv, v1]
+    out = []
+    for a, b in zip(us, us[1:]):
+        for c, d in zip(vs, vs[1:]):
+            piece = surface.Copy()  # OCP returns the derived type
+            piece.Segment(a, b, c, d)
+            out.append(_unit_knots(piece))
+    return out
+
+
+def _unit_knots(surface: Any) -> Any:
+    """The surface with its knots mapped affinely onto [0, 1] x [0, 1] (same geometry).
+
+    BOPAlgo_ArgumentAnalyzer's self-interference test reported an octant of the exact
+    rational sphere (knots [2, 3] x [3, 4]) as self-intersecting; the same surface on
+    [0, 1] x [0, 1], reversed, or moved by 1e-3 passes: its answer depends on the
+    parameter values, and unit knot ranges are what CAD systems write themselves.
+    """
+    from OCP.TColStd import TColStd_Array1OfReal
+
+    for n, knot, setter in (
+        (surface.NbUKnots(), surface.UKnot, surface.SetUKnots),
+        (surface.NbVKnots(), surface.VKnot, surface.SetVKnots),
+    ):
+        k0, k1 = knot(1), knot(n)
+        if (k0, k1) == (0.0, 1.0):
+            continue
+        arr = TColStd_Array1OfReal(1, n)
+        for i in range(1, n + 1):
+            arr.SetValue(i, (knot(i) - k0) / (k1 - k0))
+        setter(arr)
+    return surface
 
 
 def _face(surface: Any, tol: float) -> Any:
@@ -167,7 +248,8 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
     _init_occt()
     sewing = BRepBuilderAPI_Sewing(sew_tol)
     for p in patches:
-        sewing.Add(_face(patch_to_occ(p), sew_tol * 1e-2))
+        for piece in c0_free_pieces(patch_to_occ(p)):
+            sewing.Add(_face(piece, sew_tol * 1e-2))
     sewing.Perform()
     sewed = sewing.SewedShape()
     free = sewing.NbFreeEdges()
