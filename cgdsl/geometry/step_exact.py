@@ -42,6 +42,7 @@ __all__ = [
     "surface_to_brep",
     "solid_to_brep",
     "curve_to_occ",
+    "curve_edges",
     "export_step",
     "build_exact",
     "exact_report",
@@ -508,8 +509,9 @@ def _profile_face(profile: Any) -> Any:
     for poly in polys:
         pts = np.asarray(poly.points, dtype=float)[:, :2]
         if poly.exact is not None:
-            edge = curve_to_occ(poly.exact)
-            w = BRepBuilderAPI_MakeWire(edge)
+            w = BRepBuilderAPI_MakeWire()
+            for edge in curve_edges(poly.exact):
+                w.Add(edge)
             if not w.IsDone():
                 raise ExportError("exact STEP: the profile's B-spline is not a closed wire")
             wire = w.Wire()
@@ -711,11 +713,24 @@ def tree_has_exact_parts(solid: Solid) -> bool:
 
 
 def curve_to_occ(curve: Any) -> Any:
-    """An OCCT edge of a kernel B-spline curve (attributes ``degree``, ``knots``,
+    """An OCCT edge of a kernel B-spline curve (see :func:`_occ_curve`), or a wire of
+    its C1 pieces when it has corners (:func:`curve_edges`)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeWire
+
+    edges = curve_edges(curve)
+    if len(edges) == 1:
+        return edges[0]
+    w = BRepBuilderAPI_MakeWire()
+    for e in edges:
+        w.Add(e)
+    return w.Wire()
+
+
+def _occ_curve(curve: Any) -> Any:
+    """A Geom_BSplineCurve of a kernel B-spline curve (attributes ``degree``, ``knots``,
     ``points``, optional ``weights``), clamped first: OCCT evaluates a non-periodic
     B-spline over its whole knot range, so an unclamped (e.g. Chaikin, uniform) curve
     must be converted to its clamped form on [knots[p], knots[n]]."""
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
     from OCP.Geom import Geom_BSplineCurve
     from OCP.gp import gp_Pnt
     from OCP.TColgp import TColgp_Array1OfPnt
@@ -746,7 +761,38 @@ def curve_to_occ(curve: Any) -> Any:
         for i, x in enumerate(w.tolist(), start=1):
             wa.SetValue(i, x)
         c = Geom_BSplineCurve(arr, wa, k, m, degree)
-    return BRepBuilderAPI_MakeEdge(c).Edge()
+    return c
+
+
+def curve_edges(curve: Any) -> list[Any]:
+    """OCCT edges of a kernel B-spline curve, one per C1 piece: the curve is cut at its
+    interior knots of multiplicity >= degree (a corner from zero knot intervals), where
+    BOPAlgo_ArgumentAnalyzer reports a C0 edge and offsets refuse it; a prism of the
+    pieces then has one smooth side face per piece and a real edge at the corner."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeVertex
+
+    c = _occ_curve(curve)
+    p = c.Degree()
+    breaks = [c.Knot(i) for i in range(2, c.NbKnots()) if c.Multiplicity(i) >= p]
+    if not breaks:
+        return [BRepBuilderAPI_MakeEdge(c).Edge()]
+    ts = [c.FirstParameter(), *breaks, c.LastParameter()]
+    # Shared vertices, so the pieces form one connected (and, if the curve is, closed) wire.
+    closed = c.StartPoint().Distance(c.EndPoint()) <= 1e-9 * max(1.0, _extent(c))
+    vertices = [BRepBuilderAPI_MakeVertex(c.Value(t)).Vertex() for t in ts]
+    if closed:
+        vertices[-1] = vertices[0]
+    edges = []
+    for k, (a, b) in enumerate(zip(ts, ts[1:])):
+        piece = c.Copy()
+        piece.Segment(a, b)
+        edges.append(BRepBuilderAPI_MakeEdge(piece, vertices[k], vertices[k + 1]).Edge())
+    return edges
+
+
+def _extent(c: Any) -> float:
+    pts = np.array([c.Pole(i).Coord() for i in range(1, c.NbPoles() + 1)])
+    return float(np.ptp(pts, axis=0).max())
 
 
 def _attr(obj: Any, names: tuple[str, ...]) -> Any:
@@ -789,6 +835,7 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
 
             return polylines_to_occ([(value.points, value.closed)])
         return curve_to_occ(value.exact)
+
     if isinstance(value, (list, tuple)):
         from OCP.BRep import BRep_Builder
         from OCP.TopoDS import TopoDS_Compound

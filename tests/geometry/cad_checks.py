@@ -98,7 +98,7 @@ def occt_checks(path: pathlib.Path) -> dict[str, Any]:
     from OCP.BOPAlgo import BOPAlgo_ArgumentAnalyzer
     from OCP.BRep import BRep_Tool
     from OCP.BRepCheck import BRepCheck_Analyzer
-    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_VERTEX
     from OCP.TopoDS import TopoDS
 
     shape = _read(path)
@@ -115,16 +115,7 @@ def occt_checks(path: pathlib.Path) -> dict[str, Any]:
     except Exception as exc:  # OCCT failures
         ana_ok, msg = False, f"{type(exc).__name__}: {exc}"
     out["bop_analyzer"] = (ana_ok, msg)
-    missing = 0
-    edges_checked = 0
-    for f in _explore(shape, TopAbs_FACE):
-        face = TopoDS.Face_s(f)
-        for e in _explore(face, TopAbs_EDGE):
-            edge = TopoDS.Edge_s(e)
-            edges_checked += 1
-            if BRep_Tool.CurveOnSurface_s(edge, face, 0.0, 0.0) is None:
-                missing += 1
-    out["pcurves"] = (missing == 0, f"{missing} of {edges_checked} face edges without p-curve")
+    out["pcurves"] = pcurves_in_file(path)
     out["max_vertex_tol"] = max(
         (BRep_Tool.Tolerance_s(TopoDS.Vertex_s(v)) for v in _explore(shape, TopAbs_VERTEX)),
         default=0.0,
@@ -134,6 +125,19 @@ def occt_checks(path: pathlib.Path) -> dict[str, Any]:
         default=0.0,
     )
     return out
+
+
+def pcurves_in_file(path: pathlib.Path) -> tuple[bool, str]:
+    """Whether every EDGE_CURVE of the file carries its p-curves (its geometry is a
+    SURFACE_CURVE or SEAM_CURVE with a PCURVE per face), read from the STEP text: a
+    reader computes missing p-curves itself, so the read-back shape cannot tell."""
+    import re
+
+    text = path.read_text(errors="replace")
+    kinds = dict(re.findall(r"#(\d+) = ([A-Z_0-9]+)\(", text))
+    edges = re.findall(r"EDGE_CURVE\('[^']*',#\d+,#\d+,#(\d+),", text)
+    bare = [e for e in edges if kinds.get(e) not in ("SURFACE_CURVE", "SEAM_CURVE")]
+    return not bare, f"{len(bare)} of {len(edges)} edges without p-curves"
 
 
 _BOP_MODES = ("ArgumentTypeMode", "SelfInterMode", "SmallEdgeMode", "RebuildFaceMode",
