@@ -225,7 +225,8 @@ def test_rational_torus_step_faces_lie_on_the_torus(tmp_path):
     c = nurbs_torus_cage(R, r)
     s = nu_surface(c)
     rep = export_step(s, tmp_path / "torus.step", {})
-    assert rep["faces"] == 4 and rep["faces_fitted"] == 0
+    # 4 exact rational patches, each cut at its triple (C0) knots into 2 x 2 faces
+    assert rep["faces"] == 16 and rep["faces_exact"] == 4 and rep["faces_fitted"] == 0
     shape, solids, surfaces, kinds = read_faces(tmp_path / "torus.step")
     assert solids == 1 and all(kinds)
     x, y, z = sampled_points(surfaces, 50).T
