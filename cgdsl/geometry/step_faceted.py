@@ -25,6 +25,7 @@ from cgdsl.model import Solid
 
 __all__ = [
     "MAX_FACETED_TRIANGLES",
+    "init_occt",
     "mesh_to_occ_solid",
     "polylines_to_occ",
     "write_step_shape",
@@ -40,11 +41,11 @@ MAX_FACETED_TRIANGLES = 250_000
 # UnifySameDomain is quadratic-ish in practice; only worth it on small meshes.
 _UNIFY_LIMIT = 20_000
 
-def _init_occt() -> None:
+def init_occt() -> None:
     """Silence OCCT and set the STEP writer statics once per process (step_xde.init_occt)."""
-    from cgdsl.geometry.step_xde import init_occt
+    from cgdsl.geometry import step_xde
 
-    init_occt()
+    step_xde.init_occt()
 
 
 def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool = True) -> Any:
@@ -61,7 +62,7 @@ def mesh_to_occ_solid(vertices: np.ndarray, triangles: np.ndarray, unify: bool =
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS_Shell, TopoDS_Solid
 
-    _init_occt()
+    init_occt()
     n_tri = len(triangles)
     if n_tri > MAX_FACETED_TRIANGLES:
         raise ExportError(
@@ -140,7 +141,7 @@ def polylines_to_occ(polylines: list[tuple[np.ndarray, bool]]) -> Any:
     from OCP.gp import gp_Pnt
     from OCP.TopoDS import TopoDS_Compound
 
-    _init_occt()
+    init_occt()
     builder = BRep_Builder()
     compound = TopoDS_Compound()
     builder.MakeCompound(compound)
@@ -178,7 +179,7 @@ def read_step(path: pathlib.Path) -> Any:
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPControl import STEPControl_Reader
 
-    _init_occt()
+    init_occt()
     reader = STEPControl_Reader()
     if reader.ReadFile(str(path)) != IFSelect_RetDone:
         raise ExportError(f"OCCT cannot read {path}")

@@ -138,13 +138,17 @@ def test_assembly_labels_names_colours_shapes(built):
             assert rgba == pytest.approx(want, abs=1e-6)
     vols = [_valid_volume(p[3]) for p in parts]
     assert vols[0] == pytest.approx(8.0, rel=1e-9)
-    # the cylinder is exact (analytic faces: 3), not 24 planes
-    faces = 0
+    # the cylinder is exact (two discs and its side as two cylindrical halves: closed
+    # faces are split for FreeCAD), not 24 planes
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.TopoDS import TopoDS
+
+    kinds = []
     ex = TopExp_Explorer(parts[1][3], TopAbs_FACE)
     while ex.More():
-        faces += 1
+        kinds.append(BRepAdaptor_Surface(TopoDS.Face_s(ex.Current())).GetType().name)
         ex.Next()
-    assert faces == 3
+    assert sorted(kinds) == ["GeomAbs_Cylinder"] * 2 + ["GeomAbs_Plane"] * 2
     assert vols[1] == pytest.approx(2 * math.pi, rel=1e-9)
     assert vols[3] == pytest.approx(1 / 6, rel=1e-9)
     # the subdivision part is exact B-spline faces, inside its cage
