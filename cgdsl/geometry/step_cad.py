@@ -9,6 +9,8 @@ miscompute shapes that BRepCheck_Analyzer accepts:
 * closed periodic faces that meet themselves along a seam (cylinders, revolutions):
   FreeCAD 0.20 integrates their volume wrongly (0.35 % on the cam demo's bore), so
   :func:`finish_for_cad` splits them in two (ShapeUpgrade_ShapeDivideClosed);
+* faces left split by booleans where coplanar operands met: merged on solids of planes
+  and cylinders (ShapeUpgrade_UnifySameDomain, FreeCAD's "Refine"), or offsets fail;
 * edge tolerances smaller than the real distance between an edge's 3D curve and its
   faces (sewn fitted faces, boolean intersection curves): InvalidCurveOnSurface.
   :func:`finish_for_cad` sets each tolerance to the measured distance
@@ -102,6 +104,22 @@ def max_tolerances(shape: Any) -> tuple[float, float]:
     return out[0], out[1]
 
 
+def _only_planes_and_cylinders(shape: Any) -> bool:
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        kind = BRepAdaptor_Surface(TopoDS.Face_s(ex.Current())).GetType()
+        if kind not in (GeomAbs_Plane, GeomAbs_Cylinder):
+            return False
+        ex.Next()
+    return True
+
+
 def finish_for_cad(shape: Any, tol_max: float) -> Any:
     """The shape with closed periodic faces split in two and tolerances that cover the
     real curve-on-surface distances (at most ``tol_max``); the input is not changed.
@@ -110,11 +128,24 @@ def finish_for_cad(shape: Any, tol_max: float) -> Any:
     """
     from OCP.BOPTools import BOPTools_AlgoTools
     from OCP.BRepBuilderAPI import BRepBuilderAPI_Copy
-    from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed
+    from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed, ShapeUpgrade_UnifySameDomain
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
     from cgdsl.geometry.step_faceted import shape_is_valid
 
+    # Booleans leave coplanar / co-cylindrical faces split where the operands met (the
+    # bracket: 21 faces, 15 after merging); OCCT's offset of the split solid fails where
+    # the merged one works (FreeCAD's "Refine" does the same merge).
+    # Only on planes and cylinders: on B-spline faces it merged neighbours of the mouse
+    # shell, and on the cones of a revolved polyline it left tolerances of 2.9 mm.
+    if _only_planes_and_cylinders(shape):
+        unifier = ShapeUpgrade_UnifySameDomain(shape, True, True, False)
+        unifier.Build()
+        merged = unifier.Shape()
+        if shape_is_valid(merged) and max(max_tolerances(merged)) <= max(
+            max_tolerances(shape)
+        ):
+            shape = merged
     divider = ShapeUpgrade_ShapeDivideClosed(shape)
     divider.SetNbSplitPoints(1)
     if divider.Perform() and shape_is_valid(divider.Result()):

@@ -8,11 +8,13 @@ message:
 
 * ``check``: ``Shape.check(True)``, the "Check geometry" command with its BOP check;
 * ``cut``: a boolean cut with a box over one octant of the bounding box: valid, and
-  vol(cut) + vol(common) = vol(shape) within 1e-6 relative;
+  vol(cut) + vol(common) = vol(shape) within 1e-4 relative (FreeCAD integrates with a
+  fixed order: 1e-5 differences on B-spline faces are its own);
 * ``offset_out`` / ``offset_in``: ``makeOffsetShape(+-0.5 mm)``: valid, and the volume
   moves the right way by about area x 0.5 (within 50 %: corners and joins add to it);
-* ``fillet``: ``makeFillet`` of one sharp (non-tangent) edge, radius 0.2 mm: valid and
-  smaller than the part (skipped when the part has no sharp edge);
+* ``fillet``: ``makeFillet`` of one sharp (non-tangent) edge, radius 0.2 mm: valid, one
+  volume changed, by at most 10 r^2 x edge length (passes, saying so, when the
+  part has no sharp edge);
 * ``volume``: FreeCAD's Volume against the writer's within 1e-4 relative.
 
 One process checks every file (FreeCAD starts slowly). Prints nothing of its own; the
@@ -71,7 +73,7 @@ def check_file(path, volume):
         if not (c.isValid() and k.isValid()):
             return False, "result invalid"
         err = abs(c.Volume + k.Volume - shape.Volume) / shape.Volume
-        return err < 1e-6, (
+        return err < 1e-4, (
             f"cut {c.Volume:.9g} + common {k.Volume:.9g} vs {shape.Volume:.9g} (rel {err:.2g})"
         )
 
@@ -90,9 +92,16 @@ def check_file(path, volume):
         edge = _sharp_edge(shape)
         if edge is None:
             return True, "no sharp edge (skipped)"
-        f = shape.makeFillet(0.2, [edge])
-        ok = f.isValid() and 0 < f.Volume < shape.Volume
-        return ok, f"volume {f.Volume:.6g} < {shape.Volume:.6g}"
+        r = 0.2
+        f = shape.makeFillet(r, [edge])
+        # a fillet removes (convex edge) or adds (concave edge) a thin strip along the
+        # edge: r^2 x length for a right angle, more on acute ones; a broken result is
+        # off by orders of magnitude
+        change = abs(f.Volume - shape.Volume)
+        bound = max(10 * r * r * edge.Length, 1e-4 * shape.Volume)
+        ok = f.isValid() and 0 < change <= bound
+        return ok, f"valid {f.isValid()}, faces {len(shape.Faces)} -> {len(f.Faces)}, " \
+                   f"volume change {change:.3g} <= {bound:.3g}"
 
     def vol():
         if volume is None:

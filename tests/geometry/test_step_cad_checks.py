@@ -1,0 +1,150 @@
+"""The demo's STEP files as CAD checks them (issue 12): every models/*.cg STEP export,
+read back by OCCT (BRepCheck_Analyzer, BOPAlgo_ArgumentAnalyzer with every test on,
+p-curves in the file) and by FreeCAD 0.20 in ONE freecadcmd process (Shape.check(True),
+a boolean cut with a box, offsets of +-0.5 mm, a fillet, its volume against ours).
+
+Every check passes except the ones listed in KNOWN, each with what was measured. The
+volumes the FreeCAD check compares with are checked themselves against independent
+values where the demo has one (the exact sphere and torus, the cam's outline integrated
+by sampling its exact B-spline).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tests.geometry import cad_checks
+
+pytest.importorskip("OCP")
+
+# (file, check) -> why it fails (measured 2026-12-24; see the issue-12 report).
+KNOWN = {
+    ("bracket.step", "offset_out"):
+        "OCCT cannot offset the bracket outward; FreeCAD fails the same way on the "
+        "bracket built from its own primitives",
+    ("cam_corner_outline.step", "bop_analyzer"):
+        "a curve-only file: STEP's GEOMETRIC_CURVE_SET has no topology, so the reader "
+        "gives each of the two C1 pieces its own end vertices (coincident pairs)",
+    ("cam_corner_outline.step", "check"): "same as bop_analyzer",
+    ("cam_corner_outline.step", "cut"): "a curve has no volume to cut",
+    ("cam_corner_outline.step", "offset_out"): "a curve, not a solid",
+    ("cam_corner_outline.step", "offset_in"): "a curve, not a solid",
+    ("crease_by_knots.step", "bop_analyzer"):
+        "1 boolean intersection edge (NU face x bore cylinder) 1.19e-7 from its face: "
+        "STEP carries no per-edge tolerance and the reader sets 1e-7",
+    ("crease_by_knots.step", "check"): "same as bop_analyzer",
+    ("crease_by_knots.step", "offset_out"): "BRepOffset fails on the fitted NU faces",
+    ("crease_by_knots.step", "offset_in"): "BRepOffset result wrong (dV 7x area x d)",
+    ("knob.step", "offset_out"): "BRepOffset fails on the 12 notches + D-shaft booleans",
+    ("knob.step", "offset_in"): "same",
+    ("knob_doo_sabin.step", "bop_analyzer"):
+        "20 boolean intersection edges (B-spline face x cylinder) up to 3.6e-3 from a "
+        "face: in memory their tolerances cover it (analyzer passes), the STEP reader "
+        "resets them",
+    ("knob_doo_sabin.step", "check"): "same as bop_analyzer",
+    ("knob_doo_sabin.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
+    ("mouse.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
+    ("mouse.step", "offset_in"): "same",
+    ("mouse.step", "volume"):
+        "FreeCAD's fixed-order integration is 61 mm^3 off on one trimmed packed B-spline "
+        "face (3.4e-4); OCCT's adaptive integration and our quadrature agree on ours",
+    ("soap_bar.step", "offset_in"): "BRepOffset fails (fitted faces)",
+    ("soap_bar.step", "fillet"): "BRep_API: command not done (fillet across fitted faces)",
+    ("vase_cut.step", "offset_out"):
+        "a revolved polyline: 769 conical bands meeting at sharp angles",
+    ("vase_cut.step", "offset_in"): "same",
+}
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cad_checks")
+    reports = cad_checks.build_demo_steps(out)
+    return out, reports
+
+
+@pytest.fixture(scope="module")
+def occt(demo):
+    out, reports = demo
+    return {name: cad_checks.occt_checks(out / name) for name in reports}
+
+
+@pytest.fixture(scope="module")
+def freecad(demo):
+    if not cad_checks.freecad_available():
+        pytest.skip("freecadcmd is not installed (apt-get install freecad)")
+    out, reports = demo
+    files = {out / n: r.get("volume") for n, r in reports.items()}
+    return cad_checks.freecad_checks(files, out)
+
+
+def _failures(results, checks):
+    bad = []
+    for name, res in sorted(results.items()):
+        for check in checks:
+            ok, msg = res.get(check, (False, "not run"))
+            if not ok and (name, check) not in KNOWN:
+                bad.append(f"{name} {check}: {msg[:300]}")
+    return bad
+
+
+def test_occt_analyzers(occt):
+    assert not _failures(occt, cad_checks.OCCT_CHECKS)
+
+
+def test_freecad_checks(freecad, demo):
+    _, reports = demo
+    assert set(freecad) == set(reports)
+    assert not _failures(freecad, cad_checks.FREECAD_CHECKS)
+
+
+def _diagonal(shape):
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return math.dist((x0, y0, z0), (x1, y1, z1))
+
+
+def test_tolerances_tight_and_reported(demo, occt):
+    out, reports = demo
+    for name, rep in reports.items():
+        if rep.get("kind") != "exact" or not rep.get("closed"):
+            continue
+        # the writer's own largest tolerances, capped at the export tolerance (1e-5 of
+        # the size for parts without fitted faces)
+        size = _diagonal(cad_checks._read(out / name))
+        assert rep["max_edge_tolerance"] <= max(rep["tol"], 1e-5 * size) * (1 + 1e-9), name
+        assert rep["max_vertex_tolerance"] <= max(rep["tol"], 1e-5 * size) * (1 + 1e-9), name
+        # what a reader sees: 1e-7 except where the fitted/boolean edges need more
+        assert occt[name]["max_edge_tol"] <= 1e-4, name
+
+
+def test_reference_volumes_are_right(demo):
+    """The volumes FreeCAD is compared with, against independent values."""
+    out, reports = demo
+    R, ring_R, ring_r = 20.0, 30.0, 6.0  # models/rational_sphere.cg
+    assert reports["rational_sphere.step"]["volume"] == pytest.approx(
+        4 / 3 * math.pi * R**3, rel=1e-9)
+    assert reports["rational_torus.step"]["volume"] == pytest.approx(
+        2 * math.pi**2 * ring_R * ring_r**2, rel=1e-9)
+    # cam: the outline's area by 200,001 samples of its exact B-spline (OCCT evaluation of
+    # the curves read back from cam_corner_outline.step) x thickness 8 minus the d = 8 bore
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopoDS import TopoDS
+
+    shape = cad_checks._read(out / "cam_corner_outline.step")
+    area = 0.0
+    for e in cad_checks._explore(shape, TopAbs_EDGE):
+        c = BRep_Tool.Curve_s(TopoDS.Edge_s(e), 0.0, 0.0)
+        t = np.linspace(c.FirstParameter(), c.LastParameter(), 200_001)
+        p = np.array([c.Value(x).Coord()[:2] for x in t.tolist()])
+        area += 0.5 * float(np.sum(p[:-1, 0] * p[1:, 1] - p[1:, 0] * p[:-1, 1]))
+    cam = abs(area) * 8 - math.pi * 4**2 * 8
+    assert reports["cam_corner.step"]["volume"] == pytest.approx(cam, rel=1e-6)
