@@ -135,3 +135,21 @@ def test_levels_optional_for_step_required_for_meshes(tmp_path: Path, capsys) ->
     assert not (tmp_path / "c.obj").exists()
     assert cli.main(["subdivide", "--help"]) == 0
     assert "ignored for .step" in " ".join(capsys.readouterr().out.split())
+
+
+def test_unreached_tol_hint_names_only_what_the_cage_has(tmp_path: Path, capsys) -> None:
+    """A closed pentagonal prism without tags: the hint names its valence-5 vertices (the
+    pentagons' centres after the first step), never tagged sharp corners."""
+    from tests.geometry.step_readback import PRISM_F, PRISM_V
+
+    cage = tmp_path / "pent.obj"
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in (PRISM_V / 10).tolist()]
+    lines += ["f " + " ".join(str(i + 1) for i in f) for f in PRISM_F]
+    cage.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "p.step"
+    rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--tol", "1e-4",
+                   "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and not out.exists()
+    assert "2 extraordinary vertices of valence 5" in err
+    assert "sharp corners" not in err

@@ -366,8 +366,7 @@ def catmull_clark_limit_patches(
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
             f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "
-            "export this surface faceted (the limit is singular at sharp corners tagged on "
-            "smooth edges, |p - v| ~ r^0.6, which bicubic patches follow only slowly)"
+            "export this surface faceted" + _unreached_why(base_t, irr, cv, cvs)
         )
     return LimitPatches(
         exact=layout.patches,
@@ -380,6 +379,34 @@ def catmull_clark_limit_patches(
         max_normal_gap_deg=float(gap),
         check_points=n_checks,
     )
+
+
+def _unreached_why(topology, irr: np.ndarray, corner_vertices, corner_sharpness) -> str:
+    """Why bicubic spans of equal length converge slowly here, naming only what the
+    cage has: interior extraordinary vertices of valence > 4 (curvature unbounded at
+    them), tagged sharp corners (|p - v| ~ r^0.6 along smooth edges)."""
+    t = topology
+    corners = np.unique(t.face_vertices[np.isin(t.corner_face, irr)])
+    val = t.vertex_valence[corners]
+    interior = ~t.vertex_is_boundary[corners]
+    reasons = []
+    high = sorted({int(v) for v in val[interior & (val > 4)]})
+    if high:
+        n = int(np.count_nonzero(interior & (val > 4)))
+        reasons.append(
+            f"the limit's curvature is unbounded at the {n} extraordinary vertices of "
+            f"valence {', '.join(map(str, high))}, which bicubic spans of equal length "
+            "follow only slowly"
+        )
+    if corner_vertices is not None and len(corner_vertices):
+        sharp = np.asarray(corner_sharpness, dtype=float)
+        tagged = np.isin(np.asarray(corner_vertices)[np.isinf(sharp)], corners)
+        if tagged.any():
+            reasons.append(
+                f"the limit is singular at the {int(tagged.sum())} sharp corners tagged "
+                "on smooth edges, |p - v| ~ r^0.6"
+            )
+    return f" ({'; '.join(reasons)})" if reasons else ""
 
 
 def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_deg):
