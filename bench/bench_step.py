@@ -1,10 +1,12 @@
 """Benchmark: exact STEP export of subdivision surfaces (cgdsl.geometry.step_exact).
 
-Cases: the mouse model (models/mouse.cg, when present), a 486-face box cage (a cube
-with every side split 9 x 9: 8 extraordinary vertices) and a regular 25 x 20 torus cage
-(500 faces), all at tol = 1e-3 of the cage's bounding-box diagonal. For each: total
-export time, faces written, deviation reached, and, as the floor, OCCT's own STEP
-writing of the same finished shape measured in the same run (ratio = ours / floor).
+Cases: the mouse, rational sphere and cam models (models/*.cg, when present), a
+486-face box cage (a cube with every side split 9 x 9: 8 extraordinary vertices) and a
+regular 25 x 20 torus cage (500 faces), all at tol = 1e-3 of the cage's bounding-box
+diagonal. For each: total export time (building the exact shape, CAD finishing, XDE
+writing with p-curves, the report's volume), faces written, deviation reached, and, as
+the floor, OCCT's plain STEPControl_Writer alone writing the same finished shape in the
+same run (ratio = ours / floor).
 
 Run: .venv/bin/python bench/bench_step.py
 """
@@ -18,7 +20,6 @@ import time
 import numpy as np
 
 from cgdsl.geometry.step_exact import export_step, solid_to_brep, surface_to_brep
-from cgdsl.geometry.step_faceted import write_step_shape
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
 
@@ -74,19 +75,28 @@ def surface_of(V, faces) -> Surface:
     return Surface(cage=cage, scheme="catmull-clark", levels=0, options={}, mesh=cage)
 
 
-def mouse_value():
-    """The value models/mouse.cg exports as mouse.step (a Solid whose tree holds the
-    Catmull-Clark shell), or None when the model is not in this checkout."""
-    path = pathlib.Path(__file__).resolve().parents[1] / "models" / "mouse.cg"
+def model_value(model: str, export_name: str | None = None):
+    """The value models/<model>.cg exports as a STEP file (the first, or
+    ``export_name``), or None when the model is not in this checkout."""
+    path = pathlib.Path(__file__).resolve().parents[1] / "models" / f"{model}.cg"
     if not path.exists():
         return None
     from cgdsl import run
 
     result = run(path)
     for export in result.exports:
-        if export.name.endswith(".step"):
+        if export.name.endswith(".step") and export_name in (None, export.name):
             return export.value
     return None
+
+
+def occt_write(shape, path: pathlib.Path) -> None:
+    """OCCT's plain STEP writer, nothing else: the floor."""
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    writer = STEPControl_Writer()
+    writer.Transfer(shape, STEPControl_AsIs)
+    writer.Write(str(path))
 
 
 def _cage_faces(solid) -> int:
@@ -107,7 +117,7 @@ def bench(name: str, value, tmp: pathlib.Path) -> None:
         shape = solid_to_brep(value, {"rel_tol": 1e-3}).shape
         cage_faces = _cage_faces(value)
     t0 = time.perf_counter()
-    write_step_shape(shape, tmp / f"{name}_floor.step", name)
+    occt_write(shape, tmp / f"{name}_floor.step")
     floor = time.perf_counter() - t0
     print(
         f"{name:10s} {cage_faces:6d} {rep['faces']:6d} "
@@ -125,11 +135,16 @@ def main() -> None:
         tmp = pathlib.Path(d)
         # Warm-up: importing OCP takes seconds; keep it out of the first case's time.
         export_step(surface_of(*torus_cage(8, 6)), tmp / "warm.step", {})
-        mouse = mouse_value()
-        if mouse is not None:
-            bench("mouse", mouse, tmp)
-        else:
-            print("mouse      (models/mouse.cg not available in this checkout: skipped)")
+        for name, model, export in (
+            ("mouse", "mouse", None),
+            ("sphere", "rational_sphere", "rational_sphere.step"),
+            ("cam", "cam_corner", "cam_corner.step"),
+        ):
+            value = model_value(model, export)
+            if value is not None:
+                bench(name, value, tmp)
+            else:
+                print(f"{name:10s} (models/{model}.cg not available in this checkout)")
         bench("box9x9", surface_of(*box_cage()), tmp)
         bench("torus500", surface_of(*torus_cage()), tmp)
 

@@ -67,8 +67,10 @@ def test_polygon_profiles_are_exact(built, name, volume, types):
     st = _surface_types(shape)
     if types is not None:
         assert st == types
-    else:  # a revolved rectangle: two cylinders and planar annuli (and end caps)
-        assert st.count("GeomAbs_Cylinder") == 2 and "GeomAbs_BSplineSurface" not in st
+    else:  # a revolved rectangle: two cylinders and planar annuli (and end caps); a full
+        # turn's cylinders are closed faces, split in two halves for FreeCAD (step_cad)
+        halves = 2 if name == "ring.step" else 1
+        assert st.count("GeomAbs_Cylinder") == 2 * halves and "GeomAbs_BSplineSurface" not in st
 
 
 def test_chaikin_outline_extrudes_to_its_exact_quadratic_bspline(built):
