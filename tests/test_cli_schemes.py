@@ -216,7 +216,18 @@ def test_tol_output_is_within_tol_of_a_finer_run(cube: Path, tmp_path: Path, sch
     assert cKDTree(Y).query(X)[0].max() <= 0.03
 
 
-@pytest.mark.parametrize("scheme", ["nu-catmull-clark", "nu-doo-sabin"])
+def test_tol_for_nu_catmull_clark_needs_limit(
+    cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+):
+    out = tmp_path / "o.obj"
+    assert subdivide(str(cube), "--scheme", "nu-catmull-clark", "--levels", "1", "--tol",
+                     "0.01", "-o", str(out)) == 1
+    err = capsys.readouterr().err
+    assert "no exact limit points" in err and "give `levels` instead" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("scheme", ["nu-doo-sabin"])
 def test_tol_for_the_nonuniform_schemes_is_a_usage_error_that_says_why(
     cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
 ):

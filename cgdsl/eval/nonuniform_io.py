@@ -160,8 +160,13 @@ def nu_surface(
     knots: Any = None,
     limit: bool = False,
     weld: bool = True,
+    tol: float | None = None,
 ) -> Surface:
     """Subdivide ``cage`` with a non-uniform scheme (rationally if it has weights).
+
+    With ``limit`` (NU Catmull-Clark, every face in an exact tensor-product region) the
+    mesh is the exact limit patches sampled at 2^levels points per knot span: its
+    vertices lie ON the limit surface (``tol``, accepted only then, is met at any level).
 
     Args:
         boundary: NU CC "edge-only" (default) / "edge-and-corner"; NU DS "chaikin"
@@ -172,10 +177,18 @@ def nu_surface(
             :func:`cgdsl.kernel.subdivision.nonuniform_shapes.weld_zero_edges`); False keeps the
             refined control mesh with its fine intervals (to subdivide it further).
     """
-    if limit:
+    if limit and scheme != nu.NU_CC:
         raise ParameterError(
-            f"{scheme}: exact limit positions are not available for the non-uniform schemes; "
+            f"{scheme}: exact limit positions are not available for non-uniform Doo-Sabin; "
             "raise `levels` instead"
+        )
+    if tol is not None and not limit:
+        if scheme != nu.NU_CC:
+            raise ParameterError(f"{scheme}: {NU_REFUSED['tol']}")
+        raise ParameterError(
+            f"{scheme}: `tol` needs limit = true (the exact limit patches' points); the "
+            "refined net has no exact limit points to bound its distance by; give "
+            "`levels` instead"
         )
     x = np.asarray(cage.vertices, dtype=np.float64)
     t = cage.topology
@@ -205,6 +218,8 @@ def nu_surface(
             )
         corners_arg = corners if len(corners) else None
     d = _intervals_for(cage, scheme, knots)
+    if limit:
+        return _nu_limit_surface(cage, d, levels, boundary, corners_arg, tol)
     pts, topo, fine_d, fine_w = nu.nu_subdivide(
         x, t, scheme, d, levels, weights=cage.weights, boundary=boundary, corners=corners_arg
     )
@@ -232,6 +247,54 @@ def nu_surface(
     )
 
 
+def _nu_limit_surface(
+    cage: ControlMesh, d: np.ndarray | None, levels: int, boundary: str,
+    corners: np.ndarray | None, tol: float | None,
+) -> Surface:
+    """NU Catmull-Clark with ``limit``: the exact patches' grids as the mesh."""
+    from cgdsl.kernel.patches.exact import catmull_clark_patches
+    from cgdsl.kernel.patches.limit_mesh import patches_limit_mesh
+    from cgdsl.kernel.subdivision.topology import topology_from_faces
+
+    t = cage.topology
+    if tol is not None and not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"{nu.NU_CC}: tol must be a number > 0, got {tol!r}")
+    layout = catmull_clark_patches(
+        t, np.asarray(cage.vertices, dtype=np.float64),
+        corner_vertices=corners,
+        corner_sharpness=None if corners is None else np.full(len(corners), np.inf),
+        weights=None if cage.weights is None else np.asarray(cage.weights, dtype=float),
+        boundary=boundary,
+        edge_intervals=np.ones(t.n_edges) if d is None else np.asarray(d, dtype=float),
+    )
+    if len(layout.irregular_faces):
+        raise ParameterError(
+            f"{nu.NU_CC}: limit=true needs every face in an exact tensor-product region; "
+            f"{len(layout.irregular_faces)} of the cage's {t.n_faces} faces (first: face "
+            f"{int(layout.irregular_faces[0])}) are outside one, where no closed-form NU "
+            "limit points exist; raise `levels` instead"
+        )
+    pts, faces = patches_limit_mesh(layout.patches, 2 ** int(levels))
+    # Outward like the refined mesh: the patches' (u, v) order may face inward.
+    vol = 0.0
+    for f in faces:
+        a = pts[f[0]]
+        for b, c in zip(f[1:-1], f[2:]):
+            vol += float(np.dot(a, np.cross(pts[b], pts[c])))
+    if vol < 0:
+        faces = [f[::-1] for f in faces]
+    topo = topology_from_faces(faces=faces)
+    mesh = ControlMesh(vertices=frozen_array(pts), topology=topo)
+    return Surface(
+        cage=cage,
+        scheme=nu.NU_CC,
+        levels=int(levels),
+        options={"boundary": boundary, "limit": True},
+        mesh=mesh,
+        limit=True,
+    )
+
+
 #: Options the non-uniform schemes know but cannot honour, and why (the error message).
 NU_REFUSED = {
     "limit": "exact limit positions are not available for the non-uniform schemes (no "
@@ -244,9 +307,9 @@ NU_REFUSED = {
 
 def run_nu_catmull_clark(cage: ControlMesh, levels: int, boundary: str = "edge-only",
                          knots: Any = None, limit: bool = False,
-                         weld: bool = True) -> Surface:
+                         weld: bool = True, tol: float | None = None) -> Surface:
     return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
-                      weld=weld)
+                      weld=weld, tol=tol)
 
 
 def run_nu_doo_sabin(cage: ControlMesh, levels: int, boundary: str = "chaikin",

@@ -572,9 +572,9 @@ register_scheme(
     nonuniform_io.run_nu_catmull_clark,
     "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
     "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
-    "creases; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "weld"),
-    refused=nonuniform_io.NU_REFUSED,
+    "creases; OBJ weights make it rational (18.7); limit (the exact patches sampled: "
+    "vertices on the limit, every face in a tensor-product region), tol (with limit)",
+    options=("boundary", "knots", "weld", "limit", "tol"),
 )
 register_scheme(
     NU_DS,

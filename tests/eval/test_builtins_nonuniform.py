@@ -332,8 +332,9 @@ def test_rational_torus_exports_as_exact_step(tmp_path):
 
 @pytest.mark.parametrize("levels", [0, 1])
 def test_rational_sphere_exports_as_two_exact_step_faces(tmp_path, levels):
-    """README: `nurbs_sphere` goes to STEP as 2 exact rational faces. Independent fact:
-    sampled points of every face (interior and bounds) are at distance R from the centre."""
+    """README: `nurbs_sphere` goes to STEP as 2 exact rational patches, each cut at its C0
+    triple knots into 4 faces (step_cad). Independent fact: sampled points of every face
+    (interior and bounds) are at distance R from the centre."""
     pytest.importorskip("OCP")
     from OCP.BRep import BRep_Tool
     from OCP.STEPControl import STEPControl_Reader
@@ -365,7 +366,7 @@ def test_rational_sphere_exports_as_two_exact_step_faces(tmp_path, levels):
         ex.Next()
     d = np.linalg.norm(np.array(pts), axis=1)
     worst = float(np.abs(d - R).max())
-    assert faces == 2 and worst < 1e-9
+    assert faces == 8 and worst < 1e-9
     # the faces reach both poles
     z = np.array(pts)[:, 2]
     assert z.max() == pytest.approx(R, abs=1e-9) and z.min() == pytest.approx(-R, abs=1e-9)

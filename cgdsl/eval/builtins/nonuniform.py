@@ -267,10 +267,13 @@ def nu_catmull_clark(
     knots: Any = None,
     weld: bool = True,
     tol: float | None = None,
+    limit: bool = False,
 ) -> Surface:
-    """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7)."""
+    """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7);
+    ``limit = true`` samples the exact limit patches (vertices on the limit surface)."""
     return registry_surfaces.subdivide(
-        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld, tol=tol
+        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld, tol=tol,
+        limit=limit,
     )
 
 
