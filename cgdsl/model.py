@@ -123,6 +123,8 @@ class Surface(GeometryDisplay):
         normals: (V, 3) unit limit normals at ``mesh.vertices`` (limit surfaces of schemes
             with exact vertex normals: Catmull-Clark), else None. Zero rows where the
             limit has no tangent plane (a flat corner).
+        color: (r, g, b, a) in 0..1 (sRGB, as OpenSCAD's ``color()``), or None: written
+            as the part's colour by STEP (XDE), 3MF, OBJ/MTL and GLB.
     """
 
     cage: ControlMesh
@@ -132,6 +134,7 @@ class Surface(GeometryDisplay):
     mesh: ControlMesh
     limit: bool = False
     normals: np.ndarray | None = None
+    color: tuple[float, float, float, float] | None = None
 
     def _summary(self) -> str:
         return (f"Surface({self.scheme}, levels={self.levels}, "
@@ -173,6 +176,8 @@ class Solid(SolidQueries):
         closed: True when watertight (every edge shared by exactly two triangles).
         node: how it was made (see :class:`Node`); the exact STEP back end replays it.
         name: part name written into files.
+        color: (r, g, b, a) in 0..1 (sRGB, as OpenSCAD's ``color()``), or None: written
+            as the part's colour by STEP (XDE), 3MF, OBJ/MTL and GLB.
     """
 
     vertices: np.ndarray
@@ -180,3 +185,4 @@ class Solid(SolidQueries):
     closed: bool
     node: Node | None = None
     name: str = "part"
+    color: tuple[float, float, float, float] | None = None

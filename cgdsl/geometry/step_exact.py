@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 
 from cgdsl.errors import ExportError, KernelError
+from cgdsl.geometry.step_cad import c0_free_pieces, finish_for_cad, max_tolerances
+from cgdsl.geometry.step_volume import exact_volume, quadrature_volume, tessellated_volume
 from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
 from cgdsl.kernel.patches.exact import BSplinePatch
 from cgdsl.kernel.patches.fitting import LimitPatches, catmull_clark_limit_patches
@@ -37,9 +39,14 @@ __all__ = [
     "surface_to_brep",
     "solid_to_brep",
     "curve_to_occ",
+    "curve_edges",
     "export_step",
+    "build_exact",
+    "exact_report",
     "exact_volume",
     "tessellated_volume",
+    "quadrature_volume",
+    "finish_for_cad",
     "DEFAULT_REL_TOL",
 ]
 
@@ -107,6 +114,26 @@ def _knots_mults(T: np.ndarray):
     return knots, mults
 
 
+def _collapsed_rows_snapped(poles: np.ndarray) -> np.ndarray:
+    """Boundary pole rows that collapse to a point (the poles of a rational sphere) made
+    exactly one point.
+
+    The cage's cos(90 deg) = 6e-17 leaves such a row spread over 1e-15: a degenerate
+    edge whose poles differ by rounding, which BOPAlgo_ArgumentAnalyzer then reports as
+    a self-intersecting face (measured on the NURBS sphere's octants).
+    """
+    P = np.array(poles, dtype=float)
+    size = float(np.ptp(P.reshape(-1, 3), axis=0).max()) or 1.0
+    for index in (np.s_[0, :], np.s_[-1, :], np.s_[:, 0], np.s_[:, -1]):
+        row = P[index]
+        if float(np.ptp(row, axis=0).max()) <= 1e-12 * size:
+            # the mean, with the rounding residues (|x| < 1e-12 size) set to 0
+            c = row.mean(axis=0)
+            c[np.abs(c) <= 1e-12 * size] = 0.0
+            P[index] = c
+    return P
+
+
 def patch_to_occ(patch: BSplinePatch) -> Any:
     """A ``Geom_BSplineSurface`` with the patch's poles, knots, weights and degrees."""
     from OCP.Geom import Geom_BSplineSurface
@@ -117,7 +144,7 @@ def patch_to_occ(patch: BSplinePatch) -> Any:
     nu, nv, _ = patch.poles.shape
     poles = TColgp_Array2OfPnt(1, nu, 1, nv)
     # OCP has no array interface for TColgp arrays: one call per pole.
-    for i, row in enumerate(patch.poles.tolist(), start=1):
+    for i, row in enumerate(_collapsed_rows_snapped(patch.poles).tolist(), start=1):
         for j, (x, y, z) in enumerate(row, start=1):
             poles.SetValue(i, j, gp_Pnt(x, y, z))
     ku, mu = _knots_mults(patch.knots_u)
@@ -162,7 +189,8 @@ def sew_patches(patches: list[BSplinePatch], sew_tol: float, want_solid: bool) -
     init_occt()
     sewing = BRepBuilderAPI_Sewing(sew_tol)
     for p in patches:
-        sewing.Add(_face(patch_to_occ(p), sew_tol * 1e-2))
+        for piece in c0_free_pieces(patch_to_occ(p)):
+            sewing.Add(_face(piece, sew_tol * 1e-2))
     sewing.Perform()
     sewed = sewing.SewedShape()
     free = sewing.NbFreeEdges()
@@ -421,8 +449,9 @@ def _profile_face(profile: Any) -> Any:
     for poly in polys:
         pts = np.asarray(poly.points, dtype=float)[:, :2]
         if poly.exact is not None:
-            edge = curve_to_occ(poly.exact)
-            w = BRepBuilderAPI_MakeWire(edge)
+            w = BRepBuilderAPI_MakeWire()
+            for edge in curve_edges(poly.exact):
+                w.Add(edge)
             if not w.IsDone():
                 raise ExportError("exact STEP: the profile's B-spline is not a closed wire")
             wire = w.Wire()
@@ -624,11 +653,24 @@ def tree_has_exact_parts(solid: Solid) -> bool:
 
 
 def curve_to_occ(curve: Any) -> Any:
-    """An OCCT edge of a kernel B-spline curve (attributes ``degree``, ``knots``,
+    """An OCCT edge of a kernel B-spline curve (see :func:`_occ_curve`), or a wire of
+    its C1 pieces when it has corners (:func:`curve_edges`)."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeWire
+
+    edges = curve_edges(curve)
+    if len(edges) == 1:
+        return edges[0]
+    w = BRepBuilderAPI_MakeWire()
+    for e in edges:
+        w.Add(e)
+    return w.Wire()
+
+
+def _occ_curve(curve: Any) -> Any:
+    """A Geom_BSplineCurve of a kernel B-spline curve (attributes ``degree``, ``knots``,
     ``points``, optional ``weights``), clamped first: OCCT evaluates a non-periodic
     B-spline over its whole knot range, so an unclamped (e.g. Chaikin, uniform) curve
     must be converted to its clamped form on [knots[p], knots[n]]."""
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge
     from OCP.Geom import Geom_BSplineCurve
     from OCP.gp import gp_Pnt
     from OCP.TColgp import TColgp_Array1OfPnt
@@ -659,7 +701,38 @@ def curve_to_occ(curve: Any) -> Any:
         for i, x in enumerate(w.tolist(), start=1):
             wa.SetValue(i, x)
         c = Geom_BSplineCurve(arr, wa, k, m, degree)
-    return BRepBuilderAPI_MakeEdge(c).Edge()
+    return c
+
+
+def curve_edges(curve: Any) -> list[Any]:
+    """OCCT edges of a kernel B-spline curve, one per C1 piece: the curve is cut at its
+    interior knots of multiplicity >= degree (a corner from zero knot intervals), where
+    BOPAlgo_ArgumentAnalyzer reports a C0 edge and offsets refuse it; a prism of the
+    pieces then has one smooth side face per piece and a real edge at the corner."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeVertex
+
+    c = _occ_curve(curve)
+    p = c.Degree()
+    breaks = [c.Knot(i) for i in range(2, c.NbKnots()) if c.Multiplicity(i) >= p]
+    if not breaks:
+        return [BRepBuilderAPI_MakeEdge(c).Edge()]
+    ts = [c.FirstParameter(), *breaks, c.LastParameter()]
+    # Shared vertices, so the pieces form one connected (and, if the curve is, closed) wire.
+    closed = c.StartPoint().Distance(c.EndPoint()) <= 1e-9 * max(1.0, _extent(c))
+    vertices = [BRepBuilderAPI_MakeVertex(c.Value(t)).Vertex() for t in ts]
+    if closed:
+        vertices[-1] = vertices[0]
+    edges = []
+    for k, (a, b) in enumerate(zip(ts, ts[1:])):
+        piece = c.Copy()
+        piece.Segment(a, b)
+        edges.append(BRepBuilderAPI_MakeEdge(piece, vertices[k], vertices[k + 1]).Edge())
+    return edges
+
+
+def _extent(c: Any) -> float:
+    pts = np.array([c.Pole(i).Coord() for i in range(1, c.NbPoles() + 1)])
+    return float(np.ptp(pts, axis=0).max())
 
 
 def _attr(obj: Any, names: tuple[str, ...]) -> Any:
@@ -702,6 +775,7 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
 
             return polylines_to_occ([(value.points, value.closed)])
         return curve_to_occ(value.exact)
+
     if isinstance(value, (list, tuple)):
         from OCP.BRep import BRep_Builder
         from OCP.TopoDS import TopoDS_Compound
@@ -713,81 +787,6 @@ def _to_exact(value: Any, options: dict[str, Any], out: ExactShape) -> Any:
             builder.Add(comp, _to_exact(v, options, out))
         return comp
     raise ExportError(f"exact STEP cannot write a {type(value).__name__}")
-
-
-def exact_volume(shape: Any, eps: float = 1e-7) -> float:
-    """Enclosed volume, by OCCT's adaptive integration cross-checked on a tessellation.
-
-    The default (fixed-order) ``BRepGProp`` integration is off by ~0.1 % on rational
-    faces with triple knots (an exact NURBS torus); the adaptive one with eps = 1e-7
-    agrees with the exact torus volume to 1e-9 relative. But on a prism whose side is a
-    clamped closed B-spline (an extruded Chaikin outline) the adaptive integration was
-    measured 12 % off (186.9 for 166.67), so its answer is kept only where it agrees with
-    the divergence-theorem volume of a fine tessellation within that tessellation's own
-    error bound (deflection x area); otherwise the tessellated volume is returned.
-    The check runs on a coarser tessellation first (relative deflection 3e-4; at 1e-4 it
-    took 1.5 of the 1.8 s of a 500-face torus export, at 3e-4 0.3 s in all) and
-    tessellates finely only when the two disagree, since then its volume is the answer.
-    """
-    from OCP.BRepGProp import BRepGProp
-    from OCP.GProp import GProp_GProps
-
-    props = GProp_GProps()
-    BRepGProp.VolumeProperties_s(shape, props, eps)
-    adaptive = float(props.Mass())
-    tess, bound = tessellated_volume(shape, rel_deflection=3e-4)
-    if abs(adaptive - tess) <= 2.0 * bound:
-        return adaptive
-    tess, bound = tessellated_volume(shape)
-    return adaptive if abs(adaptive - tess) <= 2.0 * bound else tess
-
-
-def tessellated_volume(shape: Any, rel_deflection: float = 1e-4) -> tuple[float, float]:
-    """(volume, error bound) from a BRepMesh tessellation by the divergence theorem.
-
-    Every tessellation point lies within the deflection d of the surface, so the volume
-    differs from the true one by at most about d x area.
-    """
-    from OCP.Bnd import Bnd_Box
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepBndLib import BRepBndLib
-    from OCP.BRepMesh import BRepMesh_IncrementalMesh
-    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
-    from OCP.TopExp import TopExp_Explorer
-    from OCP.TopLoc import TopLoc_Location
-    from OCP.TopoDS import TopoDS
-
-    box = Bnd_Box()
-    BRepBndLib.Add_s(shape, box)
-    x0, y0, z0, x1, y1, z1 = box.Get()
-    d = rel_deflection * float(np.hypot.reduce([x1 - x0, y1 - y0, z1 - z0]))
-    # BRepMesh refuses deflections at OCCT's confusion tolerance (1e-7) with a
-    # Standard_NumericError: parts below ~1e-3 in size got one; the bound uses d as is
-    d = max(d, 1e-6)
-    # The bound needs only the linear deflection d; an angular deflection of 0.1 rad on
-    # top of it took 149 s on the thin fitted strips of a NU fin (0.5 rad: 5 s).
-    BRepMesh_IncrementalMesh(shape, d, False, 0.5, True)
-    volume = 0.0
-    area = 0.0
-    explorer = TopExp_Explorer(shape, TopAbs_FACE)
-    while explorer.More():
-        face = TopoDS.Face_s(explorer.Current())
-        loc = TopLoc_Location()
-        tri = BRep_Tool.Triangulation_s(face, loc)
-        if tri is None:
-            raise ExportError("exact STEP: OCCT could not tessellate a face")
-        trsf = loc.Transformation()
-        pts = np.array(
-            [tri.Node(i).Transformed(trsf).Coord() for i in range(1, tri.NbNodes() + 1)]
-        )
-        t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
-        if face.Orientation() == TopAbs_REVERSED:
-            t = t[:, ::-1]
-        a, b, c = pts[t[:, 0]], pts[t[:, 1]], pts[t[:, 2]]
-        volume += float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) / 6.0
-        area += float(np.linalg.norm(np.cross(b - a, c - a), axis=1).sum()) / 2.0
-        explorer.Next()
-    return volume, d * area
 
 
 def _count_faces(shape: Any) -> int:
@@ -802,47 +801,87 @@ def _count_faces(shape: Any) -> int:
     return n
 
 
+def build_exact(value: Any, options: dict[str, Any] | None = None) -> tuple[Any, ExactShape]:
+    """The exact OCCT shape of ``value`` (checked valid) and its statistics.
+
+    Raises:
+        ExportError: no exact form (and no ``faceted_fallback``), or OCCT reports the
+            shape as invalid.
+    """
+    from cgdsl.geometry.step_faceted import shape_is_valid
+
+    options = dict(options or {})
+    out = ExactShape(shape=None)
+    # Kernel errors (GeometryError, ParameterError...) pass through: write_export turns
+    # them into an ExportError at the export call.
+    shape = _to_exact(value, options, out)
+    if not shape_is_valid(shape):
+        raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")
+    if out.closed:
+        # What CAD checks next (step_cad): closed faces split, honest edge tolerances,
+        # capped at the export tolerance (fitted faces may be that far from each other).
+        finished = finish_for_cad(shape, max(out.tol, 1e-5 * _shape_size(shape)))
+        if shape_is_valid(finished):
+            shape = finished
+    out.shape = shape
+    return shape, out
+
+
+def _shape_size(shape: Any) -> float:
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return float(np.hypot.reduce([x1 - x0, y1 - y0, z1 - z0]))
+
+
+def exact_report(shape: Any, out: ExactShape) -> dict[str, Any]:
+    """The build-report entries of an exact shape (faces, deviation, volume...)."""
+    vertex_tol, edge_tol = max_tolerances(shape)
+    report: dict[str, Any] = {
+        "kind": "exact",
+        "faces": _count_faces(shape),
+        "faces_exact": out.faces_exact,
+        "faces_fitted": out.faces_fitted,
+        "max_deviation": out.max_deviation,
+        "max_normal_gap_deg": out.max_normal_gap_deg if out.normal_gap_measured else None,
+        "deviation_estimated": out.deviation_estimated,
+        "tol": out.tol,
+        "valid": True,
+        "closed": out.closed,
+        "max_vertex_tolerance": vertex_tol,
+        "max_edge_tolerance": edge_tol,
+        "notes": list(out.notes),
+    }
+    if out.closed:
+        report["volume"] = exact_volume(shape)
+    return report
+
+
 def export_step(value: Any, path: pathlib.Path, options: dict[str, Any] | None = None) -> dict:
     """Write ``value`` as an exact STEP file; returns report data for the build report.
 
     Options: ``tol`` (absolute) or ``rel_tol`` (fraction of the cage size, default
     1e-3) for the faces fitted near extraordinary vertices; ``faceted_fallback``
     (default false) allows triangles where OCCT cannot do a construction step;
-    ``name`` the product name (default: the Solid's name, else the file stem).
+    ``name`` the product name (default: the Solid's name, else the file stem). The
+    value's ``color`` (Solid, Surface) becomes the product's XDE colour.
 
     Report keys: format, kind ("exact"), faces, faces_exact, faces_fitted,
     max_deviation, deviation_estimated (true: max_deviation is an estimate, non-uniform
     fitted faces), max_normal_gap_deg (None when not measured), tol, valid, closed,
     volume (solids), bytes, notes.
     """
-    from cgdsl.geometry.step_faceted import shape_is_valid, write_step_shape
+    from cgdsl.geometry.step_faceted import write_step_shape
 
     options = dict(options or {})
     path = pathlib.Path(path)
     name = options.get("name") or (value.name if isinstance(value, Solid) else path.stem)
-    out = ExactShape(shape=None)
-    # Kernel errors (GeometryError, ParameterError...) pass through: write_export turns
-    # them into an ExportError at the export call.
-    shape = _to_exact(value, options, out)
-    valid = shape_is_valid(shape)
-    if not valid:
-        raise ExportError("OCCT reports the exact shape as invalid (BRepCheck)")
-    report = write_step_shape(shape, path, str(name))
-    report.update(
-        {
-            "kind": "exact",
-            "faces": _count_faces(shape),
-            "faces_exact": out.faces_exact,
-            "faces_fitted": out.faces_fitted,
-            "max_deviation": out.max_deviation,
-            "max_normal_gap_deg": out.max_normal_gap_deg if out.normal_gap_measured else None,
-            "deviation_estimated": out.deviation_estimated,
-            "tol": out.tol,
-            "valid": valid,
-            "closed": out.closed,
-            "notes": list(out.notes),
-        }
+    shape, out = build_exact(value, options)
+    report = write_step_shape(
+        shape, path, str(name), color=getattr(value, "color", None), pcurves=True
     )
-    if out.closed:
-        report["volume"] = exact_volume(shape)
+    report.update(exact_report(shape, out))
     return report

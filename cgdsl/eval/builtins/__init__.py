@@ -41,6 +41,7 @@ _DOMAINS = (
     "nonuniform",
     "openscad",
     "text",
+    "color",
 )
 
 #: The domains imported so far ("core" first), in import order.

@@ -21,6 +21,7 @@ NAMES: dict[str, str] = {
     'children': 'openscad',
     'chr': 'openscad',
     'circle': 'openscad',
+    'color': 'color',
     'cone': 'geometry',
     'corner': 'surfaces',
     'crease': 'surfaces',
