@@ -261,7 +261,8 @@ def linear_extrude(
 ) -> object:
     """Extrude a closed 2D profile along +z (z in [0, height], or centred).
 
-    ``twist`` (degrees) turns the top relative to the bottom, ``scale`` scales the top,
+    ``twist`` (degrees) turns the top clockwise seen from above (+z), as OpenSCAD does,
+    ``scale`` scales the top,
     ``slices`` inserts intermediate copies (default: one per 5 degrees of twist).
     """
     h = float(height)
@@ -281,8 +282,9 @@ def linear_extrude(
     pts, polys = _profile_set(profile, "linear_extrude")
     cs = even_odd_section(pts)
     try:
+        # manifold3d turns counter-clockwise for a positive angle, OpenSCAD clockwise
         m = manifold3d.Manifold.extrude(
-            cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1]))
+            cs, h, int(slices), -float(twist), (float(sc[0]), float(sc[1]))
         )
     except MANIFOLD_ERRORS as exc:
         raise GeometryError(f"linear_extrude failed in manifold3d: {error_name(exc)}") from None

@@ -199,3 +199,26 @@ def test_crowded_large_profiles_fall_back_to_the_area_test(monkeypatch):
     crossed[[0, n // 2]] = crossed[[n // 2, 0]]  # two far spikes swapped: edges cross
     with pytest.raises(GeometryError, match="crosses itself"):
         check_profile(poly(crossed), "x")
+
+
+def test_twist_turns_clockwise_as_openscad_does(tmp_path):
+    """An off-centre square twisted by 90 degrees ends where OpenSCAD's own export puts it
+    (clockwise seen from +z: the top's centre at (0, -1.5)); analytic without OpenSCAD."""
+    import shutil
+    import subprocess
+
+    sq = Polygon(points=frozen_array([[1.0, -0.5], [2.0, -0.5], [2.0, 0.5], [1.0, 0.5]]),
+                 closed=True)
+    s = linear_extrude(sq, 1.0, twist=90, slices=10)
+    top = s.vertices[np.isclose(s.vertices[:, 2], 1.0)]
+    assert np.allclose(top.mean(axis=0), [0.0, -1.5, 1.0], atol=1e-9)
+    if shutil.which("openscad") is None:
+        return  # the analytic fact above is the test; OpenSCAD's agreement is checked where present
+    scad = tmp_path / "tw.scad"
+    scad.write_text("linear_extrude(height=1, twist=90, slices=10) "
+                    "translate([1.5,0]) square(1, center=true);\n")
+    subprocess.run(["openscad", "-o", str(tmp_path / "tw.stl"), str(scad)], check=True,
+                   capture_output=True, timeout=120)
+    ref = trimesh.load(tmp_path / "tw.stl").vertices
+    ref_top = ref[np.isclose(ref[:, 2], 1.0)]
+    assert np.allclose(np.sort(top[:, :2], axis=0), np.sort(ref_top[:, :2], axis=0), atol=1e-5)
