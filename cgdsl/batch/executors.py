@@ -40,10 +40,17 @@ __all__ = [
     "make_executor",
     "default_jobs",
     "EXECUTORS",
+    "TRIM_CONFIG",
 ]
 
 #: The ``--executor`` names.
 EXECUTORS = ("local", "dask", "dask-local")
+
+#: Dask's nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536``, which makes glibc
+#: give memory back (and fault it in again) so eagerly that a cgdsl job costs ~1.65x the
+#: CPU (models/section_query.cg: 4.4 s instead of 2.7 s per variant, measured with the
+#: variable set and unset in one process). Setting this config key to None unsets it.
+TRIM_CONFIG = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
 
 
 class ExecutorUnavailable(Exception):
@@ -216,9 +223,12 @@ class DaskExecutor:
 
                 # one thread per worker: the evaluator sets process-wide state (the
                 # recursion limit), so two jobs must not share a process at once
-                self._cluster = distributed.LocalCluster(
-                    n_workers=workers or default_jobs(), threads_per_worker=1,
-                    processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+                import dask
+
+                with dask.config.set({TRIM_CONFIG: None}):
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=workers or default_jobs(), threads_per_worker=1,
+                        processes=True, dashboard_address=None, silence_logs=logging.ERROR)
                 self._client = distributed.Client(self._cluster)
                 self.description = f"a Dask LocalCluster of {workers or default_jobs()} workers"
             else:
@@ -230,6 +240,11 @@ class DaskExecutor:
             raise ExecutorUnavailable(f"cannot reach the Dask scheduler "
                                       f"{scheduler or '(local)'}: {exc}") from None
         self._distributed = distributed
+
+    @property
+    def client(self) -> Any:
+        """The ``distributed.Client`` (e.g. to inspect the workers)."""
+        return self._client
 
     def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
         task = _by_value_task()

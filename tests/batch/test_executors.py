@@ -28,6 +28,14 @@ distributed = pytest.importorskip("distributed", reason="the cgdsl[cluster] extr
 
 GRID = {"width": [20, 30], "thick": [2, 3]}
 
+#: The worker configuration docs/sweeps.md gives (unset Dask's MALLOC_TRIM_THRESHOLD_).
+DASK_YAML = """\
+distributed:
+  nanny:
+    pre-spawn-environ:
+      MALLOC_TRIM_THRESHOLD_: null
+"""
+
 
 def _names_params() -> list[tuple[str, dict[str, str]]]:
     return [(f"width-{w}_thick-{t}", {"width": str(w), "thick": str(t)})
@@ -57,6 +65,13 @@ def test_dask_local_cluster_builds_the_same_bytes(model, tmp_path: Path) -> None
                        cache=False)
     _check(out, rows, plain)
     assert all(r["worker"].split(":")[1] != str(os.getpid()) for r in rows)
+    # the workers run without Dask's malloc trim setting (TRIM_CONFIG)
+    executor = DaskExecutor(None, 1)
+    try:
+        assert list(executor.client.run(
+            lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values()) == [None]
+    finally:
+        executor.close()
 
 
 @pytest.fixture
@@ -80,12 +95,17 @@ def dask_cluster(tmp_path: Path) -> Iterator[str]:
         time.sleep(0.2)
         address = json.loads(info.read_text())["address"]
         dask = Path(sys.executable).with_name("dask")
+        # as docs/sweeps.md says: without Dask's malloc trim setting
+        (tmp_path / "cgdsl-dask.yaml").write_text(DASK_YAML)
+        worker_env = {**env, "DASK_CONFIG": str(tmp_path / "cgdsl-dask.yaml")}
         procs.append(subprocess.Popen([str(dask), "worker", address, "--nworkers", "2",
-                                       "--nthreads", "1", "--no-dashboard"], env=env,
+                                       "--nthreads", "1", "--no-dashboard"], env=worker_env,
                                       cwd="/", stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL))
         with distributed.Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
+            trim = client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+            assert list(trim.values()) == [None, None]
         yield address
     finally:
         for proc in reversed(procs):
