@@ -47,6 +47,7 @@ from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_me
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
 from cgdsl.grammar import ast
 from cgdsl.grammar.parser import parse, parse_expression
+from cgdsl.inputs import read_regular_bytes
 
 __all__ = [
     "Interpreter",
@@ -294,13 +295,10 @@ class Interpreter:
         path = Path(path)
         label = str(path)
         try:
-            text = path.read_text(encoding="utf-8-sig")
-        except FileNotFoundError:
-            raise ImportFailed(f"no such file: {path}") from None
+            # regular files only (a FIFO blocked for ever), size-bounded
+            text = read_regular_bytes(path, what="script").decode("utf-8-sig")
         except UnicodeDecodeError as exc:
             raise self._not_utf8(path, label, exc) from None
-        except OSError as exc:
-            raise ImportFailed(f"cannot read {path}: {exc}") from None
         if self.root is None:
             self.root = path.resolve().parent
         return self.run_source(text, label, path)
@@ -400,13 +398,20 @@ class Interpreter:
             raise ImportFailed(
                 f"absolute paths are not allowed: {path}", span,
                 "use a path relative to the script's folder")
-        resolved = (base / p).resolve()
-        root = self.root or base
-        if not resolved.is_relative_to(root):
+        try:
+            resolved = (base / p).resolve()
+            root = self.root or base
+            inside = resolved.is_relative_to(root)
+            exists = inside and (not must_exist or resolved.is_file())
+        except (OSError, RuntimeError) as exc:  # ENAMETOOLONG; a symlink loop (3.11)
+            why = getattr(exc, "strerror", None) or str(exc)
+            raise ImportFailed(f"cannot use the file name {show(path, 80)}: {why}", span
+                               ) from None
+        if not inside:
             raise ImportFailed(
                 f"{path} is outside the script's folder tree ({root})", span,
                 "scripts may only read files in their own folder or below")
-        if must_exist and not resolved.is_file():
+        if not exists:
             raise ImportFailed(f"no such file: {path} (looked in {base})", span)
         return resolved
 
@@ -555,8 +560,10 @@ class Interpreter:
         if cached is not None:
             return Namespace(stmt.alias, path, cached.names, stmt.span)
         try:
-            text = path.read_text(encoding="utf-8-sig")
-        except (OSError, UnicodeDecodeError) as exc:
+            text = read_regular_bytes(path, what="script").decode("utf-8-sig")
+        except ImportFailed as exc:
+            raise ImportFailed(f"cannot import {stmt.path}: {exc.message}", stmt.span) from None
+        except UnicodeDecodeError as exc:
             raise ImportFailed(f"cannot read {stmt.path}: {exc}", stmt.span) from None
         try:
             label = os.path.relpath(path)
@@ -1132,6 +1139,8 @@ def _arith(op: str, a: float, b: float, span: Span | None, right_span: Span | No
     elif op == "%":
         if b == 0:
             raise EvalError("remainder by zero (`%`)", span)
+        if math.isinf(a) or math.isnan(b):
+            raise EvalError(f"{show(a)} % {show(b)} is not a number", span)
         r = math.fmod(a, b)
     elif op == "^":
         if a < 0 and not b.is_integer():

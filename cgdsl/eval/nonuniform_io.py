@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import GeometryError, ImportFailed, ParameterError
+from cgdsl.errors import CgdslError, GeometryError, ImportFailed, ParameterError
 from cgdsl.eval.surfaces import register_scheme
+from cgdsl.inputs import read_regular_bytes
 from cgdsl.kernel import nonuniform as nu
 from cgdsl.kernel.nonuniform_shapes import weld_zero_edges
 from cgdsl.kernel.topology import Topology
@@ -59,9 +60,11 @@ def read_knots_json(path: str | Path, topology: Topology, scheme: str) -> np.nda
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ImportFailed(f"--knots: cannot read {p}: {exc.strerror or exc}") from None
+        text = read_regular_bytes(p, what="knots file").decode("utf-8")
+    except CgdslError as exc:  # missing, a FIFO or /dev/zero, too large
+        raise ImportFailed(f"--knots: cannot read {exc.message}") from None
+    except UnicodeDecodeError as exc:
+        raise ImportFailed(f"--knots: {p} is not UTF-8 text ({exc.reason})") from None
     try:
         data = json.loads(text)
     except ValueError as exc:

@@ -39,7 +39,8 @@ _MAX_GRID_PAIRS = 20_000_000
 def signed_area(points: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise polygons."""
     x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    with np.errstate(over="ignore", invalid="ignore"):  # callers check the result is finite
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 class _Crowded(Exception):
@@ -211,6 +212,10 @@ def check_profile(poly: object, what: str) -> np.ndarray:
             f"{what}: profile vertices {int(same[0])} and {int((same[0] + 1) % len(p))} coincide"
         )
     area = signed_area(p)
+    if not math.isfinite(area):
+        raise GeometryError(
+            f"{what}: the profile's coordinates are too large (up to "
+            f"{float(np.abs(p).max()):g}): its area overflows")
     try:
         crossing = _first_crossing(p)
         if crossing is not None:

@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import BudgetError, CgdslWarning, ExportError, ImportFailed, TopologyError
+from cgdsl.errors import CgdslWarning, ExportError, ImportFailed, TopologyError
 from cgdsl.geometry.files import atomic_writer
 from cgdsl.geometry.meshes import as_triangles, polygon_faces_to_triangles
+from cgdsl.inputs import read_regular_bytes
 from cgdsl.kernel.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Solid, Surface, frozen_array
 
@@ -63,21 +64,8 @@ MAX_FILE_BYTES = 1 << 30
 
 
 def _read_bytes(path: pathlib.Path) -> bytes:
-    try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise ImportFailed(f"{path}: no such file") from None
-    except OSError as exc:
-        raise ImportFailed(f"{path}: cannot read ({exc.strerror or exc})") from None
-    if size > MAX_FILE_BYTES:
-        raise BudgetError(
-            f"{path}: {size / 2**30:.1f} GiB is more than the {MAX_FILE_BYTES >> 30} GiB a mesh "
-            "file may have"
-        )
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise ImportFailed(f"{path}: cannot read ({exc.strerror or exc})") from None
+    # regular files only (a FIFO blocks, /dev/zero never ends), at most MAX_FILE_BYTES
+    return read_regular_bytes(path, MAX_FILE_BYTES, "mesh file")
 
 
 def _read_text(path: pathlib.Path) -> str:
@@ -287,7 +275,7 @@ def _read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
     weights = None
     if values.shape[1] == 4:
         weights = values[:, 3].copy()
-        if (weights == 0).any():
+        if not (weights > 0).all():
             return None
     if any("#" in row for row in f_text):
         return None
@@ -297,7 +285,7 @@ def _read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
         joined = re.sub(r"/\S*", "", joined)
     try:
         idx = np.array(joined.split(), dtype=np.int64)
-    except ValueError:
+    except (ValueError, OverflowError):  # beyond int64: the careful reader names the line
         return None
     if len(idx) != int(sizes.sum()) or (sizes < 3).any() or (idx <= 0).any():
         return None
@@ -339,9 +327,9 @@ def _read_obj_lines(path: pathlib.Path, text: str) -> ControlMesh:
                 coords.extend(vals[:3])
                 weights.append(1.0)
             elif n == 4:
-                if vals[3] == 0 or not math.isfinite(vals[3]):
+                if not (vals[3] > 0 and math.isfinite(vals[3])):
                     raise _fail(
-                        path, ln, f"vertex weight must be finite and non-zero, got {toks[4]}"
+                        path, ln, f"vertex weight must be finite and positive, got {toks[4]}"
                     )
                 coords.extend(vals[:3])
                 weights.append(vals[3])
@@ -360,6 +348,9 @@ def _read_obj_lines(path: pathlib.Path, text: str) -> ControlMesh:
                 raise _fail(path, ln, f"bad face indices '{line}'") from None
             if 0 in idx:
                 raise _fail(path, ln, "OBJ face indices start at 1 (found 0)")
+            huge = [i for i in idx if abs(i) >= 2**62]
+            if huge:
+                raise _fail(path, ln, f"face index {huge[0]} is out of range")
             faces.sizes.append(len(idx))
             faces.indices.extend(i - 1 if i > 0 else nv + i for i in idx)
             faces.lines.append(ln)

@@ -162,9 +162,12 @@ def cylinder(
     if split_sides:
         chord = 2.0 * rmax * math.sin(math.pi / n)
         slant = math.hypot(r1 - r2, h)
-        stacks = max(1, math.ceil(slant / (SIDE_ASPECT * chord) - 1e-9))
-        if stacks > MAX_SEGMENTS:
-            stacks = MAX_SEGMENTS
+        ratio = slant / (SIDE_ASPECT * chord) if chord > 0 else math.inf
+        if not math.isfinite(ratio):
+            # r = 5e-324: the chord underflows to 0 (or h / r overflows)
+            raise GeometryError(f"radius {rmax!r} is too small for height {h!r}: "
+                                "the side cannot be tessellated")
+        stacks = min(MAX_SEGMENTS, max(1, math.ceil(ratio - 1e-9)))
     t = np.arange(stacks + 1) / stacks  # 0 at the top, 1 at the bottom
     side_r = r2 + (r1 - r2) * t
     side_z = h * (1.0 - t)

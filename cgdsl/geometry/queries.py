@@ -44,6 +44,10 @@ def min_distance(a: Solid, b: Solid) -> float:
     ma, mb = to_manifold(_closed(a, "first solid")), to_manifold(_closed(b, "second solid"))
     if float((ma ^ mb).volume()) > 0:
         return 0.0
+    for s, which in ((a, "first"), (b, "second")):
+        if len(s.vertices) == 0:
+            raise GeometryError(f"the {which} solid is empty: it has no surface to measure "
+                                "a distance from")
     lo = np.minimum(a.vertices.min(0), b.vertices.min(0))
     hi = np.maximum(a.vertices.max(0), b.vertices.max(0))
     search = float(np.linalg.norm(hi - lo)) * 2 + 1.0  # larger than any gap between them

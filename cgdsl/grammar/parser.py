@@ -121,6 +121,8 @@ def _expected_text(expected: set[str]) -> str:
         parts.append("an operator")
     if len(parts) > 8:
         parts = parts[:8] + ["..."]
+    if not parts:  # nothing can follow (`-D w=1;`: the value ends before the `;`)
+        return "the end of the value"
     if len(parts) == 1:
         return parts[0]
     return ", ".join(parts[:-1]) + " or " + parts[-1]

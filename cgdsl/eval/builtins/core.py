@@ -222,7 +222,13 @@ def sum_(ctx: Ctx, values: list) -> Any:
     if not values:
         return 0.0
     if all(is_number(v) for v in values):
-        return float(math.fsum(float(v) for v in values))
+        try:
+            total = math.fsum(float(v) for v in values)
+        except OverflowError:  # intermediate overflow of finite items
+            raise ctx.error("number overflow: the sum is too large") from None
+        except ValueError:  # INF + -INF
+            raise ctx.error("the sum is not a number (it adds INF and -INF)") from None
+        return float(total)
     # items checked first: numpy turns undef into NaN and bools into numbers
     if not all(isinstance(v, tuple) and all(is_number(x) for x in v) for v in values):
         raise ctx.error("needs a list of numbers or of vectors of the same length")

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from cgdsl.eval.guards import finite_extent
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, show
 from cgdsl.kernel import curves as kc
@@ -61,9 +62,11 @@ DEFAULT_LEVELS = 4
 
 def _polygon(ctx: Ctx, poly: Any, closed: bool) -> tuple[np.ndarray, bool]:
     if isinstance(poly, Polygon):
-        return np.asarray(poly.points), bool(poly.closed)
-    pts = ctx.points(poly, "poly")
-    return pts, bool(closed)
+        pts, is_closed = np.asarray(poly.points), bool(poly.closed)
+    else:
+        pts, is_closed = ctx.points(poly, "poly"), bool(closed)
+    finite_extent(pts, ctx.arg_spans.get("poly", ctx.span), f"{ctx.name}(): `poly`")
+    return pts, is_closed
 
 
 def _parameter(ctx: Ctx, value: Any, name: str) -> Any:

@@ -140,8 +140,9 @@ def bspline_surface(
 ) -> BSplineSurface:
     """A B-spline surface from a net (rows along v); degree is a number or [du, dv]."""
     pts = _array(ctx, points, "points")
-    if pts.ndim != 3:
-        raise ctx.error("`points` must be a list of rows of 3D points", arg="points")
+    if pts.ndim != 3 or pts.shape[2] != 3:
+        got = f" (points of {pts.shape[2]} coordinates)" if pts.ndim == 3 else ""
+        raise ctx.error(f"`points` must be a list of rows of 3D points{got}", arg="points")
     deg = np.atleast_1d(_array(ctx, degree, "degree"))
     if (
         deg.ndim != 1

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from cgdsl.eval import surfaces as registry_surfaces
+from cgdsl.eval.guards import finite_extent
 from cgdsl.eval.registry import Ctx, Function, builtin, member
 from cgdsl.eval.values import is_number, show
 from cgdsl.kernel.affine_frame import face_limit_points
@@ -65,6 +66,12 @@ def _grid(ctx: Ctx, value: Any, name: str) -> np.ndarray:
     """A list of rows of points as an (N, M, d) array, errors at the argument."""
     if isinstance(value, RectNet):
         return np.asarray(value.points)
+    grid = _grid_points(ctx, value, name)
+    finite_extent(grid, ctx.arg_spans.get(name, ctx.span), f"{ctx.name}(): `{name}`")
+    return grid
+
+
+def _grid_points(ctx: Ctx, value: Any, name: str) -> np.ndarray:
     if not isinstance(value, tuple) or len(value) < 2:
         raise ctx.error(f"`{name}` must be a list of at least 2 rows of points", arg=name)
     rows = [ctx.points(r, name, dims=(2, 3)) for r in value]
@@ -332,7 +339,13 @@ def affine_frame_limits(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = 
     with a boundary edge are left out."""
     mu_v = _corner_ratio(ctx, mu, "mu")
     lam_v = _corner_ratio(ctx, lam, "lam")
-    pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
+    try:
+        pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
+    except np.linalg.LinAlgError:
+        # mu or lam so close to 0 that a face matrix is singular in floating point
+        raise ctx.error(f"the face matrices are singular for mu = {show(mu, 40)}, lam = "
+                        f"{show(lam, 40)}: the face limits are not defined",
+                        hint="use ratios well inside (0, 1/2)") from None
     return pts[np.isfinite(pts).all(axis=1)]
 
 

@@ -162,7 +162,7 @@ def box_cage(
     if len(size) != 3 or not all(is_number(v) and v > 0 and math.isfinite(v) for v in size):
         raise ctx.error(f"`size` must be three positive numbers, got {show(size, 60)}", arg="size")
     if len(divisions) != 3 or not all(
-        is_number(v) and float(v) == int(v) and v >= 1 for v in divisions
+        is_number(v) and math.isfinite(v) and float(v) == int(v) and v >= 1 for v in divisions
     ):
         raise ctx.error(
             f"`divisions` must be three whole numbers >= 1, got {show(divisions, 60)}",

@@ -1,0 +1,90 @@
+"""Input guards shared by the builtins: checks at the evaluator/kernel boundary.
+
+The kernel computes squared lengths, areas and bounds from coordinates; coordinates near
+the float range (1e308) or a mix of huge and tiny values overflow there, and the result
+is NaN or INF deep inside an algorithm (an internal error, or ``inf`` returned silently).
+These helpers refuse such inputs at the call with a message naming the argument, before
+the kernel runs. They also measure the *expanded* size of a script value: the number of
+list items a full walk visits, counting a sublist each time it appears (``a1 = [a0, a0,
+...]`` shares ``a0``; ten levels of tenfold sharing hold 10^10 items in a few hundred
+bytes), so that an operation that walks a value can be refused before the walk.
+
+Must not import lark, the kernel or the geometry adapters.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from cgdsl.errors import BudgetError, EvalError, Span
+
+__all__ = ["expanded_size", "check_expanded", "finite_extent", "MAX_ELEMENTS"]
+
+#: Default for :attr:`cgdsl.eval.evaluator.Limits.max_elements`: the most list items one
+#: operation may visit in one value (about 2 s of work in Python, a few GB in memory).
+MAX_ELEMENTS = 20_000_000
+
+
+def expanded_size(value: Any, limit: int) -> int:
+    """List items a full walk of ``value`` visits (a shared sublist counted each time it
+    appears), or some number > ``limit`` as soon as that is certain.
+
+    Costs one pass over the *distinct* lists (shared ones are measured once), at C speed
+    for flat lists of numbers.
+    """
+    if type(value) is not tuple:
+        return 0
+    memo: dict[int, int] = {}
+    return _size(value, limit, memo)
+
+
+def _size(value: tuple, limit: int, memo: dict[int, int]) -> int:
+    key = id(value)
+    known = memo.get(key)
+    if known is not None:
+        return known
+    n = len(value)
+    if n > limit:
+        return n
+    if tuple in set(map(type, value)):
+        for item in value:
+            if type(item) is tuple:
+                n += _size(item, limit - n, memo)
+                if n > limit:
+                    return n
+    memo[key] = n
+    return n
+
+
+def check_expanded(value: Any, limit: int, span: Span | None, what: str) -> int:
+    """The expanded size of ``value``; a BudgetError at ``span`` when it exceeds ``limit``."""
+    n = expanded_size(value, limit)
+    if n > limit:
+        raise BudgetError(
+            f"{what} holds more than {limit:,} list items when its shared sublists are "
+            f"counted each time they appear (limit {limit:,})", span,
+            "a list that repeats a big list many times is big: walk a smaller structure")
+    return n
+
+
+def finite_extent(points: np.ndarray, span: Span | None, what: str) -> None:
+    """Refuse points whose differences overflow (the kernel measures edges and areas).
+
+    ``points`` is an (..., d) float array already checked finite.
+    """
+    if points.size == 0:
+        return
+    flat = points.reshape(-1, points.shape[-1])
+    with np.errstate(over="ignore", invalid="ignore"):
+        extent = flat.max(axis=0) - flat.min(axis=0)
+        # squared lengths and products of two extents must stay finite
+        big = float(extent.max()) if np.isfinite(extent).all() else math.inf
+        ok = math.isfinite(big * big)
+    if not ok:
+        raise EvalError(
+            f"{what}: coordinates too large (up to {float(np.abs(flat).max()):g}): lengths "
+            "and areas of this geometry overflow", span,
+            "scale the model down; coordinates up to about 1e150 can be measured")
