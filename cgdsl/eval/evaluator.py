@@ -403,6 +403,7 @@ class Interpreter:
             root = self.root or base
             inside = resolved.is_relative_to(root)
             exists = inside and (not must_exist or resolved.is_file())
+            other = inside and not exists and resolved.exists()  # a FIFO, device, folder
         except (OSError, RuntimeError) as exc:  # ENAMETOOLONG; a symlink loop (3.11)
             why = getattr(exc, "strerror", None) or str(exc)
             raise ImportFailed(f"cannot use the file name {show(path, 80)}: {why}", span
@@ -411,6 +412,8 @@ class Interpreter:
             raise ImportFailed(
                 f"{path} is outside the script's folder tree ({root})", span,
                 "scripts may only read files in their own folder or below")
+        if other:
+            raise ImportFailed(f"{path} is not a regular file (a folder, pipe or device)", span)
         if not exists:
             raise ImportFailed(f"no such file: {path} (looked in {base})", span)
         return resolved

@@ -15,6 +15,7 @@ Must not import lark, the kernel or the geometry adapters.
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -88,3 +89,46 @@ def finite_extent(points: np.ndarray, span: Span | None, what: str) -> None:
             f"{what}: coordinates too large (up to {float(np.abs(flat).max()):g}): lengths "
             "and areas of this geometry overflow", span,
             "scale the model down; coordinates up to about 1e150 can be measured")
+
+
+# numpy's floating-point warnings ("overflow encountered in multiply"...)
+_NUMPY_FP = re.compile(r"(overflow|invalid value|divide by zero|underflow) encountered in")
+
+
+def numpy_fp_warning(message: str) -> str | None:
+    """A located-warning text for a numpy floating-point RuntimeWarning, else None."""
+    m = _NUMPY_FP.search(message)
+    if m is None:
+        return None
+    what = {"overflow": "a number overflowed", "invalid value": "an invalid value (NaN) arose",
+            "divide by zero": "a division by zero occurred",
+            "underflow": "a number underflowed"}[m.group(1)]
+    return f"{what} inside the computation (coordinates or values too large or degenerate?)"
+
+
+def has_nonfinite(value: Any, limit: int = MAX_ELEMENTS) -> bool:
+    """Whether a number or list (walked once per distinct sublist, at most ``limit``
+    items) holds INF or NaN; geometry and other values are not inspected."""
+    if type(value) is float:
+        return not math.isfinite(value)
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "f" and not bool(np.isfinite(value).all())
+    if type(value) is not tuple:
+        return False
+    seen: set[int] = set()
+    stack = [value]
+    budget = limit
+    while stack:
+        t = stack.pop()
+        if id(t) in seen:
+            continue
+        seen.add(id(t))
+        budget -= len(t)
+        if budget < 0:
+            return False  # too big to tell cheaply: leave it to the caller's budgets
+        kinds = set(map(type, t))
+        if float in kinds and not all(math.isfinite(x) for x in t if type(x) is float):
+            return True
+        if tuple in kinds:
+            stack.extend(x for x in t if type(x) is tuple)
+    return False

@@ -80,6 +80,7 @@ from typing import Any, Literal, Protocol, Union
 import numpy as np
 
 from cgdsl.errors import BudgetError, CgdslError, CgdslWarning, EvalError, Span
+from cgdsl.eval import guards
 from cgdsl.eval.values import Function, is_number, show, to_value, type_name
 
 __all__ = [
@@ -629,13 +630,22 @@ class BuiltinFunction(Function):
                     # it, warn_explicit appended to `caught` while looping over it (a hang
                     # on any numpy RuntimeWarning)
                     for w in caught:
+                        fp = (guards.numpy_fp_warning(str(w.message))
+                              if issubclass(w.category, RuntimeWarning) else None)
                         if issubclass(w.category, CgdslWarning):
                             interp.warn(_prefixed(self.name, str(w.message)), span)
+                        elif fp is not None:  # numpy's: at the call, never raw on stderr
+                            interp.warn(_prefixed(self.name, fp), span)
                         else:
                             others.append(w)
         finally:
             for w in others:
                 warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        if guards.has_nonfinite(result) and not any(
+                guards.has_nonfinite(v) for v in itertools.chain(pos, kw.values())):
+            # finite arguments, INF/NaN result: an overflow (the docs promise an error)
+            raise EvalError(f"{self.name}(): number overflow: the result is not finite "
+                            "(the values are too large)", span)
         if isinstance(result, np.ndarray) and result.ndim and result.size:
             # arrays become tuples of Python floats (~30x the memory): refuse huge ones
             limits = getattr(interp, "limits", None)
