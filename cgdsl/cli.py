@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any
 
 import cgdsl
+from cgdsl.cli_budgets import budget_flags as _budget_flags
+from cgdsl.cli_budgets import budget_values as _budget_values
 from cgdsl.errors import CgdslError
 
 EXIT_OK = 0
@@ -125,6 +127,7 @@ def _build_parser() -> argparse.ArgumentParser:
     build.add_argument("-q", "--quiet", action="store_true", help="print errors only")
     build.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    _budget_flags(build, output=True)
 
     check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
     check.add_argument("files", nargs="+", metavar="FILE")
@@ -132,6 +135,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("-q", "--quiet", action="store_true")
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
+    _budget_flags(check, output=False)
 
     subd = sub.add_parser("subdivide", help="apply a subdivision scheme to a cage file",
                           add_help=False,
@@ -211,11 +215,11 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
 def _limits(args: argparse.Namespace) -> Any:
     from cgdsl.eval.evaluator import Limits
 
-    if args.max_steps is None:
-        return Limits()
-    if args.max_steps < 1:
+    if args.max_steps is not None and args.max_steps < 1:
         raise _Usage("--max-steps must be at least 1")
-    return Limits(max_steps=args.max_steps)
+    changes = {"max_steps": args.max_steps} if args.max_steps is not None else {}
+    changes.update(_budget_values(args))
+    return Limits(**changes)
 
 
 def _evaluate(files: Sequence[str], defines: dict[str, str], quiet: bool,
@@ -292,7 +296,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
     n_exports = sum(len(r.exports) for r in results)
     try:
         with _progress(n_exports, "writing") as advance:
-            reports = write_all(results, Path(args.out), on_file=advance)
+            reports = write_all(results, Path(args.out), on_file=advance,
+                                max_bytes=limits.max_output_bytes)
     except CgdslError as exc:
         sources: dict[str, str] = {}
         for r in results:

@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from cgdsl.errors import ExportError, Span
+from cgdsl.errors import BudgetError, ExportError, Span
 from cgdsl.eval.builtins.core import check_export_name
-from cgdsl.eval.evaluator import EvalResult, WarningRecord, guarded_call
+from cgdsl.eval.evaluator import EvalResult, Limits, WarningRecord, guarded_call
 
 __all__ = ["write_exports", "write_all"]
 
@@ -44,8 +44,12 @@ def write_all(
     results: Sequence[EvalResult],
     out_dir: Path,
     on_file: Callable[[str], None] | None = None,
+    max_bytes: int | None = None,
 ) -> list[dict[str, Any]]:
     """Write the exports of several evaluated scripts into ``out_dir``, all or nothing.
+
+    ``max_bytes`` bounds the bytes written in all (checked after each file; default
+    ``Limits().max_output_bytes``): over it, the build fails and writes nothing.
 
     Returns one report dict per written file (also appended to each result's
     ``written``). Raises ExportError (at the export call's span) on any failure,
@@ -78,6 +82,8 @@ def write_all(
         raise ExportError(f"cannot write into {out_dir}: {exc.strerror or exc}") from None
     reports: list[dict[str, Any]] = []
     staged: list[tuple[Path, Path]] = []
+    budget = Limits().max_output_bytes if max_bytes is None else max_bytes
+    written = 0
     try:
         for result in results:
             sink = _WarningSink()
@@ -90,6 +96,11 @@ def write_all(
                     lambda exp=exp, tmp=tmp: write_export(exp.value, tmp, dict(exp.options)),
                     convert=False,
                 )
+                written += _size_of(tmp)
+                if written > budget:
+                    raise BudgetError(
+                        f"export: the build would write more than {budget:,} bytes", exp.span,
+                        "raise the budget with --max-output-bytes")
                 report = {"name": name, "path": str(out_dir / name), "script": result.file}
                 if isinstance(info, dict):
                     report.update({k: v for k, v in info.items() if k not in report})
@@ -115,6 +126,16 @@ def write_all(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return reports
+
+
+def _size_of(path: Path) -> int:
+    """Bytes of a written file (or of all files below a written folder)."""
+    try:
+        if path.is_dir():
+            return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+        return path.stat().st_size
+    except OSError:
+        return 0
 
 
 def write_exports(result: EvalResult, out_dir: Path) -> list[dict[str, Any]]:

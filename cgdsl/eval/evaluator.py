@@ -42,7 +42,7 @@ from cgdsl.errors import (
     Span,
     SyntaxError_,
 )
-from cgdsl.eval import registry
+from cgdsl.eval import guards, registry
 from cgdsl.eval.registry import BUILTINS, CONSTANTS, BuiltinFunction, did_you_mean
 from cgdsl.eval.values import Function, Namespace, Record, is_number, show, to_value, type_name
 from cgdsl.grammar import ast
@@ -80,12 +80,19 @@ class Limits:
         max_depth: nested script function calls (recursion depth).
         max_list: elements in one list, range or comprehension.
         max_string: characters in one string.
+        max_elements: list items one operation may walk in one value, shared sublists
+            counted each time they appear (see :mod:`cgdsl.eval.guards`).
+        max_exports: ``export(...)`` requests per script.
+        max_output_bytes: bytes a build may write in all (checked while writing).
     """
 
     max_steps: int = 5_000_000
     max_depth: int = 1000
     max_list: int = 2_000_000
     max_string: int = 10_000_000
+    max_elements: int = guards.MAX_ELEMENTS
+    max_exports: int = 1000
+    max_output_bytes: int = 256 * 1024**2
 
 
 @dataclass(frozen=True)
@@ -377,6 +384,15 @@ class Interpreter:
     # ------------------------------------------------------------------------------
     # The registry's Interpreter protocol
 
+    def charge(self, steps: int, span: Span | None) -> None:
+        """Count work done outside :meth:`eval` (a builtin walking a big list)."""
+        self.steps += steps
+        if self.steps > self.limits.max_steps:
+            raise BudgetError(
+                f"evaluation step budget exhausted ({self.limits.max_steps:,} steps)", span,
+                "the script runs too long: check loops and recursion (or raise the budget "
+                "with --max-steps)")
+
     def warn(self, message: str, span: Span | None) -> None:
         key = (message, span)
         self._warnings[key] = self._warnings.get(key, 0) + 1
@@ -421,6 +437,10 @@ class Interpreter:
     def record_export(self, value: Any, name: str, options: dict[str, Any], span: Span) -> None:
         if span is not None and span.file != self.main_label:
             return  # exports of imported files are ignored (they are libraries here)
+        if len(self.exports) >= self.limits.max_exports:
+            raise BudgetError(
+                f"more than {self.limits.max_exports:,} exports", span,
+                "export fewer files, or raise the budget with --max-exports")
         for previous in self.exports:
             if previous.name == name:
                 where = f"line {previous.span.line}" if previous.span else "earlier"
@@ -637,6 +657,8 @@ class Interpreter:
                 f"{what} would have {n:,} elements (limit {self.limits.max_list:,})", span)
 
     def _list(self, node: ast.ListLit, env: Env) -> tuple[Any, ...]:
+        if len(node.items) > self.limits.max_list:
+            self._check_size(len(node.items), node.span, "this list literal")
         return tuple(self.eval(item, env) for item in node.items)
 
     def _range(self, node: ast.Range, env: Env) -> tuple[float, ...]:
@@ -961,6 +983,8 @@ class Interpreter:
         if op == "*" and is_number(left) and isinstance(right, tuple):
             return _scale(right, float(left), "*", span, right_span)
         if op == "*" and isinstance(left, tuple) and isinstance(right, tuple):
+            for side in (left, right):  # numpy materializes shared sublists in full
+                guards.check_expanded(side, self.limits.max_elements, span, "an operand of `*`")
             return _matmul(left, right, span)
         names = {"+": "add", "-": "subtract", "*": "multiply", "/": "divide",
                  "%": "take the remainder of", "^": "raise"}
@@ -1100,25 +1124,49 @@ def _is_solid(value: Any) -> bool:
     return isinstance(value, Solid | Surface | ControlMesh)
 
 
-def _is_numeric_list(value: Any) -> bool:
-    return isinstance(value, tuple) and all(
-        is_number(v) or _is_numeric_list(v) for v in value)
+def _is_numeric_list(value: Any, seen: set[int] | None = None) -> bool:
+    if not isinstance(value, tuple):
+        return False
+    seen = set() if seen is None else seen
+    if id(value) in seen:  # a shared sublist is checked once
+        return True
+    if not all(is_number(v) or _is_numeric_list(v, seen) for v in value):
+        return False
+    seen.add(id(value))
+    return True
 
 
-def _negate(value: Any) -> Any:
+def _negate(value: Any, memo: dict[int, Any] | None = None) -> Any:
     if isinstance(value, tuple):
-        return tuple(_negate(v) for v in value)
+        # a shared sublist is negated once and stays shared (memo by identity)
+        memo = {} if memo is None else memo
+        done = memo.get(id(value))
+        if done is None:
+            done = memo[id(value)] = tuple(_negate(v, memo) for v in value)
+        return done
     return -float(value)
 
 
-def _equal(a: Any, b: Any) -> bool:
+def _equal(a: Any, b: Any, memo: set[tuple[int, int]] | None = None) -> bool:
     if is_number(a) and is_number(b):
         return float(a) == float(b)
     if isinstance(a, (bool, np.bool_)) or isinstance(b, (bool, np.bool_)):
         return isinstance(a, (bool, np.bool_)) and isinstance(b, (bool, np.bool_)) and (
             bool(a) == bool(b))
     if isinstance(a, tuple) and isinstance(b, tuple):
-        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b))
+        # identical lists are equal (values hold no NaN); pairs of shared sublists are
+        # compared once (a list repeating a big list ten times over is not walked in full)
+        if a is b:
+            return True
+        if len(a) != len(b):
+            return False
+        memo = set() if memo is None else memo
+        if (id(a), id(b)) in memo:
+            return True
+        if all(_equal(x, y, memo) for x, y in zip(a, b)):
+            memo.add((id(a), id(b)))
+            return True
+        return False
     if a is None or b is None:
         return a is b
     if isinstance(a, str) and isinstance(b, str):
@@ -1165,7 +1213,12 @@ def _arith(op: str, a: float, b: float, span: Span | None, right_span: Span | No
     return r
 
 
-def _elementwise(op: str, a: tuple[Any, ...], b: tuple[Any, ...], span: Span | None) -> tuple:
+def _elementwise(op: str, a: tuple[Any, ...], b: tuple[Any, ...], span: Span | None,
+                 memo: dict[tuple[int, int], tuple] | None = None) -> tuple:
+    memo = {} if memo is None else memo
+    done = memo.get((id(a), id(b)))
+    if done is not None:  # shared sublists: computed once, the result shared likewise
+        return done
     if len(a) != len(b):
         verb = "add" if op == "+" else "subtract"
         raise EvalError(f"cannot {verb} lists of different lengths ({len(a)} and {len(b)})", span)
@@ -1174,27 +1227,33 @@ def _elementwise(op: str, a: tuple[Any, ...], b: tuple[Any, ...], span: Span | N
         if is_number(x) and is_number(y):
             out.append(_arith(op, float(x), float(y), span, None))
         elif isinstance(x, tuple) and isinstance(y, tuple):
-            out.append(_elementwise(op, x, y, span))
+            out.append(_elementwise(op, x, y, span, memo))
         else:
             raise EvalError(f"cannot {'add' if op == '+' else 'subtract'} lists element by "
                             f"element: {type_name(x)} and {type_name(y)}", span)
-    return tuple(out)
+    result = memo[(id(a), id(b))] = tuple(out)
+    return result
 
 
-def _scale(a: tuple[Any, ...], k: float, op: str, span: Span | None, right_span: Span | None
-           ) -> tuple:
+def _scale(a: tuple[Any, ...], k: float, op: str, span: Span | None, right_span: Span | None,
+           memo: dict[int, tuple] | None = None) -> tuple:
     if op == "/" and k == 0:
         raise EvalError("division by zero", span)
+    memo = {} if memo is None else memo
+    done = memo.get(id(a))
+    if done is not None:  # shared sublists: scaled once, the result shared likewise
+        return done
     out = []
     for x in a:
         if is_number(x):
             out.append(_arith(op, float(x), k, span, None))
         elif isinstance(x, tuple):
-            out.append(_scale(x, k, op, span, right_span))
+            out.append(_scale(x, k, op, span, right_span, memo))
         else:
             raise EvalError(f"cannot {'multiply' if op == '*' else 'divide'} a list holding "
                             f"{_article(type_name(x))} by a number", span)
-    return tuple(out)
+    result = memo[id(a)] = tuple(out)
+    return result
 
 
 def _as_matrix(v: tuple[Any, ...]) -> np.ndarray | None:

@@ -65,9 +65,10 @@ def check_expanded(value: Any, limit: int, span: Span | None, what: str) -> int:
     n = expanded_size(value, limit)
     if n > limit:
         raise BudgetError(
-            f"{what} holds more than {limit:,} list items when its shared sublists are "
-            f"counted each time they appear (limit {limit:,})", span,
-            "a list that repeats a big list many times is big: walk a smaller structure")
+            f"{what} holds more than {limit:,} list items (its shared sublists counted "
+            "each time they appear)", span,
+            "a list that repeats a big list many times is big: walk a smaller structure "
+            "(or raise the budget with --max-elements)")
     return n
 
 
@@ -132,3 +133,37 @@ def has_nonfinite(value: Any, limit: int = MAX_ELEMENTS) -> bool:
         if tuple in kinds:
             stack.extend(x for x in t if type(x) is tuple)
     return False
+
+
+#: Lists up to this many items are passed to builtins without being measured or charged.
+_SMALL = 1024
+#: List items a builtin may walk per evaluation step charged (C-speed conversion of a
+#: list costs ~1/16 of a step of the evaluator, ~1 us).
+ITEMS_PER_STEP = 16
+
+
+def check_arguments(interp: Any, name: str, args: Any, named: Any) -> None:
+    """Measure the list arguments of a builtin call: refuse any whose expanded size is
+    over ``interp.limits.max_elements``, charge the rest to the step budget.
+
+    ``args`` are (value, span) pairs, ``named`` (name, value, span) triples.
+    """
+    limits = getattr(interp, "limits", None)
+    most = getattr(limits, "max_elements", None)
+    if most is None:
+        return
+    items = [(v, s, None) for v, s in args] + [(v, s, k) for k, v, s in named]
+    total = 0
+    for value, span, key in items:
+        if type(value) is not tuple or (len(value) <= _SMALL and not _nested(value)):
+            continue
+        label = f"`{key}`" if key else "an argument"
+        total += check_expanded(value, most, span, f"{name}(): {label}")
+    if total > _SMALL:
+        charge = getattr(interp, "charge", None)
+        if charge is not None:
+            charge(total // ITEMS_PER_STEP, getattr(interp, "_last_call_span", None))
+
+
+def _nested(value: tuple) -> bool:
+    return tuple in set(map(type, value))

@@ -599,6 +599,7 @@ class BuiltinFunction(Function):
     ) -> Any:
         """Bind, check, call the Python function and normalize its result."""
         ctx = Ctx(interp, span, self.name)
+        guards.check_arguments(interp, self.name, args, named)  # shared lists' real size
         pos, kw = self.bind(ctx, args, named)
         lead = (ctx,) if self.takes_ctx else ()
         others: list[warnings.WarningMessage] = []  # re-emitted after recording

@@ -206,10 +206,29 @@ def to_value(obj: Any) -> Any:
             return _nested(obj.astype(np.float64, copy=False).tolist())
         return tuple(to_value(v) for v in obj)
     if isinstance(obj, (tuple, list)):
-        return tuple(to_value(v) for v in obj)
+        return _sequence(obj, {})
     if isinstance(obj, dict):
         return Record(obj)
     return obj
+
+
+_PLAIN = frozenset({float, str, bool, type(None)})
+
+
+def _sequence(obj: tuple | list, memo: dict[int, tuple]) -> tuple:
+    """A list or tuple as a script list; a shared sublist is converted once and stays
+    shared (a list repeating a big list ten times over is not walked in full)."""
+    done = memo.get(id(obj))
+    if done is not None:
+        return done
+    kinds = set(map(type, obj))
+    if type(obj) is tuple and kinds <= _PLAIN:
+        out = obj  # already a script list of plain values
+    else:
+        out = tuple(_sequence(v, memo) if type(v) in (tuple, list) else to_value(v)
+                    for v in obj)
+    memo[id(obj)] = out
+    return out
 
 
 def _nested(data: Any) -> Any:

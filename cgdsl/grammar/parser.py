@@ -27,7 +27,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
-from cgdsl.grammar import ast
+from cgdsl.grammar import ast, size
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text"]
 
@@ -467,8 +467,6 @@ class _ToAst(Transformer):
         return ast.CompIf(c[0], c[1], self._span(meta))
 
 
-_NESTING_LIMIT_MESSAGE = "the script is nested too deeply to parse"
-
 
 # Parsing and tree transformation recurse through C code (generators), so they run under
 # a modest Python recursion limit even when the evaluator has raised it for deep scripts:
@@ -478,7 +476,7 @@ _PARSE_RECURSION_LIMIT = 4000
 
 def _parse(text: str, file: str, start: str) -> Any:
     old_limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(min(old_limit, _PARSE_RECURSION_LIMIT))
+    sys.setrecursionlimit(_PARSE_RECURSION_LIMIT)
     try:
         return _parse_limited(text, file, start)
     finally:
@@ -488,22 +486,23 @@ def _parse(text: str, file: str, start: str) -> Any:
 def _parse_limited(text: str, file: str, start: str) -> Any:
     if "\r" in text:
         text = re.sub(r"\r\n?", "\n", text)
+    shape = size.scan(text, file)  # refuses huge scripts before the (slow) parser runs
     try:
         tree = _parser().parse(text, start=start)
     except UnexpectedInput as exc:
         raise _translate(exc, text, file) from None
     except RecursionError:
-        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+        raise size.recursion_error(text, file, shape) from None
     try:
         return _ToAst(file).transform(tree)
     except VisitError as exc:
         if isinstance(exc.orig_exc, SyntaxError_):
             raise exc.orig_exc from None
         if isinstance(exc.orig_exc, RecursionError):
-            raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+            raise size.recursion_error(text, file, shape) from None
         raise
     except RecursionError:
-        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+        raise size.recursion_error(text, file, shape) from None
 
 
 def parse(text: str, file: str = "<input>") -> ast.Program:

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import AssertionFailed, ExportError
+from cgdsl.errors import AssertionFailed, BudgetError, ExportError
 from cgdsl.eval.registry import Ctx, Function, builtin
 from cgdsl.eval.values import Record, is_number, show, type_name
 
@@ -317,10 +317,17 @@ def slice_(ctx: Ctx, values: list, start: int, end: int | None = None) -> tuple[
 @builtin("flatten")
 def flatten(ctx: Ctx, values: list) -> tuple[Any, ...]:
     """Join a list of lists into one list (one level)."""
-    out: list[Any] = []
+    total = 0
     for i, item in enumerate(values):
         if not isinstance(item, tuple):
             raise ctx.error(f"item {i} is {type_name(item)}, not a list")
+        total += len(item)
+    most = getattr(getattr(ctx.interp, "limits", None), "max_list", None)
+    if most is not None and total > most:
+        raise BudgetError(f"flatten(): the result would have {total:,} items "
+                          f"(limit {most:,})", ctx.span)
+    out: list[Any] = []
+    for item in values:
         out.extend(item)
     return tuple(out)
 
