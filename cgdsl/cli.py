@@ -295,7 +295,7 @@ def _cmd_build(args: argparse.Namespace) -> int:
         _check_report_path(Path(args.report), Path(args.out))
     n_exports = sum(len(r.exports) for r in results)
     try:
-        with _progress(n_exports, "writing") as advance:
+        with _progress(n_exports, "writing") as advance, _sigterm_cleans_up():
             reports = write_all(results, Path(args.out), on_file=advance,
                                 max_bytes=limits.max_output_bytes)
     except CgdslError as exc:
@@ -319,7 +319,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
             print("nothing to write: the scripts export nothing")
     if args.report:
         try:
-            _write_report(Path(args.report), results)
+            with _sigterm_cleans_up():
+                _write_report(Path(args.report), results)
         except OSError as exc:
             _err(f"error: cannot write the report {args.report}: {exc.strerror or exc}")
             return EXIT_MODEL
@@ -444,16 +445,17 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         try:
             cage = read_mesh(Path(args.input))
             surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
-            if to_step:
-                from cgdsl.geometry.export import write_export
+            with _sigterm_cleans_up():
+                if to_step:
+                    from cgdsl.geometry.export import write_export
 
-                # For STEP, --tol is the export tolerance (deviation from the exact limit).
-                step_options: dict[str, Any] = {} if args.tol is None else {"tol": args.tol}
-                if args.faceted_fallback:
-                    step_options["faceted_fallback"] = True
-                write_export(surface, out, step_options)
-            else:
-                write_mesh(surface, out)
+                    # For STEP, --tol is the export tolerance (deviation from the limit).
+                    step_options: dict[str, Any] = {} if args.tol is None else {"tol": args.tol}
+                    if args.faceted_fallback:
+                        step_options["faceted_fallback"] = True
+                    write_export(surface, out, step_options)
+                else:
+                    write_mesh(surface, out)
         finally:
             for w in caught:
                 if issubclass(w.category, CgdslWarning):
@@ -475,16 +477,31 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide}
-    # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
-    # (the default action killed the process and left it in the output folder)
+    # SIGTERM ends the process at once while nothing is being written (the default
+    # action; a Python handler waited for manifold3d calls that hold the GIL: 133-200 s);
+    # while files are written it is an exception, so that the staging folder and
+    # temporary files are removed first (_sigterm_cleans_up)
     previous = None
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        previous = signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         return _run_command(commands[args.command], args)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def _sigterm_cleans_up() -> Iterator[None]:
+    """While writing: SIGTERM raises (cleanup runs) instead of ending the process."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 class _Terminated(KeyboardInterrupt):

@@ -229,3 +229,131 @@ def test_check_refuses_a_fifo_script(tmp_path: Path) -> None:
     code, _, err = _run_cli("check", str(fifo))
     assert code == 1, err
     assert err.startswith(f"error: {fifo}: not a regular file"), err
+
+
+# ---------------------------------------------------------------------------------------
+# Section 4: work hidden in one operation, huge scripts, budgets checked before the work
+
+SHARED = "a0 = [1, 1, 1, 1, 1, 1, 1, 1, 1, 1];\n" + "".join(
+    f"a{i} = [{', '.join([f'a{i - 1}'] * 10)}];\n" for i in range(1, 10))  # 10^10 items
+
+RUNAWAY: dict[str, tuple[str, str]] = {
+    "shared_sum": ("b = a9 + a9;", "expanded"),  # fine: shared, computed once
+    "shared_equal": ("b = a9 == a9;", "expanded"),
+    "shared_negate": ("b = -a9;", "expanded"),
+    "shared_scale": ("b = 2 * a9;", "expanded"),
+    "shared_flatten": ("b = flatten(a9);", "list items"),
+    "shared_polygon": ("b = polygon(a9);", "list items"),
+    "shared_export": ('export(a9, "x.json");', "list items"),
+    "shared_dot": ("b = a9 * a9;", "list items"),
+    "shared_str": ("b = str(a9);", "list items"),
+    "flatten_big": ("a = [0 : 1999998]; b = [for (i = [0 : 999]) a]; c = flatten(b);",
+                    "list items"),
+    "flatten_over_list_limit": ("a = [0 : 999999]; c = flatten([a, a, a]);", "limit"),
+    "doo_sabin_tol": ("v = doo_sabin(nurbs_torus(2, 0.5), levels = 7, tol = 1e-45);",
+                      "level 8 would have"),
+    "affine_frame_levels": (
+        "t = cage([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],"
+        " [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]);"
+        " v = affine_frame(t, levels = 1e15, tol = 0.5);", "absurd"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(RUNAWAY))
+def test_work_over_shared_or_huge_lists_is_bounded(tmp_path: Path, name: str) -> None:
+    body, word = RUNAWAY[name]
+    script = tmp_path / f"{name}.cg"
+    # the statement under test on line 12; an assertion after it fails on purpose where
+    # the operation itself is fine (sharing kept), so every case ends in a located error
+    script.write_text(FIRST + SHARED + body + "\nassert(false, \"expanded\");\n")
+    out = tmp_path / "out"
+    code, _, err = _run_cli("build", str(script), "-o", str(out))
+    first = assert_located(err, script, 1, code)
+    assert word in first, first
+    if word == "expanded":
+        assert f"{script}:13:" in first, first  # the operation itself succeeded
+    else:
+        assert f"{script}:12:" in first, first
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_shared_results_are_right() -> None:
+    from cgdsl.eval.evaluator import evaluate_source
+
+    result = evaluate_source(SHARED + "b = a9 + a9;\nc = -a9;\nd = 2 * a9;\ne = a9 == a9;\n"
+                             "f = [a2, a2] == [a2, [for (x = a2) x]];\ng = reverse(a1);\n")
+    names = result.names
+    assert names["b"][9][9][9][9][9][9][9][9][9][9] == 2
+    assert names["c"][0][1][2][3][4][5][6][7][8][9] == -1
+    assert names["d"][3][3][3][3][3][3][3][3][3][3] == 2
+    assert names["e"] is True and names["f"] is True
+    assert names["g"] == names["a1"]
+
+
+def test_a_long_list_literal_and_a_huge_script_are_refused_early(tmp_path: Path) -> None:
+    # a 5 MB script: refused by the token count before the parser runs
+    huge = tmp_path / "huge.cg"
+    huge.write_text("x = 1" + " + 1" * 1_250_000 + ";\n")
+    literal = tmp_path / "literal.cg"
+    literal.write_text("x = [" + ", ".join(["1"] * 400_000) + "];\n")
+    for script in (huge, literal):
+        code, _, err = _run_cli("check", str(script))
+        first = assert_located(err, script, 1, code)
+        assert "the script is too long: more than 250,000 tokens" in first, first
+
+
+def test_a_long_chain_says_long_not_deep(tmp_path: Path) -> None:
+    script = tmp_path / "chain.cg"
+    script.write_text("y = 2;\nx = 1" + " + 1" * 20_000 + ";\n")
+    code, _, err = _run_cli("check", str(script))
+    first = assert_located(err, script, 1, code)
+    assert f"{script}:2:1: error: this statement is too long to parse: 20,000 operators" \
+        in first, first
+    deep = tmp_path / "deep.cg"
+    deep.write_text("x = " + "[" * 5000 + "1" + "]" * 5000 + ";\n")
+    code, _, err = _run_cli("check", str(deep))
+    first = assert_located(err, deep, 1, code)
+    assert "nested too deeply to parse (5,000 levels of brackets)" in first, first
+    fine = tmp_path / "fine.cg"  # a chain of 1,500 parses and evaluates
+    fine.write_text("x = 1" + " + 1" * 1500 + ";\nassert(x == 1501);\n")
+    code, _, err = _run_cli("check", str(fine))
+    assert code == 0, err
+
+
+def test_export_count_and_bytes_budgets(tmp_path: Path) -> None:
+    many = tmp_path / "many.cg"
+    many.write_text("".join(f'export(cube(1), "c{i}.stl");\n' for i in range(1001)))
+    code, _, err = _run_cli("check", str(many))
+    first = assert_located(err, many, 1, code)
+    assert first.startswith(f"{many}:1001:1: error: more than 1,000 exports"), first
+    code, _, err = _run_cli("check", str(many), "--max-exports", "2000")
+    assert code == 0, err
+    two = tmp_path / "two.cg"
+    two.write_text('export(cube(1), "a.stl");\nexport(sphere(1), "b.stl");\n')
+    out = tmp_path / "out"
+    code, _, err = _run_cli("build", str(two), "-o", str(out), "--max-output-bytes", "1K")
+    first = assert_located(err, two, 1, code)
+    assert "would write more than 1,024 bytes" in first, first
+    assert not out.exists() or not any(out.iterdir())
+    code, _, err = _run_cli("build", str(two), "-o", str(out), "--max-output-bytes", "1x")
+    assert code == 2 and "expected a size like 500M" in err, err
+
+
+def test_sigterm_during_a_long_boolean_stops_the_process(tmp_path: Path) -> None:
+    # manifold3d holds the GIL: a Python SIGTERM handler waited for the call to return
+    import time
+
+    script = tmp_path / "long.cg"
+    script.write_text(FIRST + "x = union([for (i = [0 : 1500]) translate([i * 0.5, 0, 0]) "
+                      "sphere(1, fn = 64)]);\n")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cgdsl", "build", str(script), "-o",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=_env(), preexec_fn=_limit_memory)
+    time.sleep(6)  # inside the spheres or the union by now
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=20)  # a hang guard, not a speed assertion
+    assert proc.returncode in (-signal.SIGTERM, 143), (proc.returncode, err)
+    assert "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())

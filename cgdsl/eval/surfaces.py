@@ -35,7 +35,8 @@ import numpy as np
 from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
 from cgdsl.kernel.catmull_clark import BOUNDARY_OPTIONS
 from cgdsl.kernel.limit import limit_frames
-from cgdsl.kernel.refine import Tags, refine_levels, subdivide_points
+from cgdsl.kernel.refine import MAX_OUTPUT_VERTICES as MAX_VERTICES
+from cgdsl.kernel.refine import Tags, check_budget, predict_size, refine_levels, subdivide_points
 from cgdsl.model import ControlMesh, Surface, frozen_array
 
 __all__ = [
@@ -407,6 +408,37 @@ def _dual_to_tolerance(
     return topo, pts, done, err
 
 
+def _tol_precheck(scheme: str, topo: Any, pts: np.ndarray, levels: int, tol: float,
+                  rational: bool, limits: Callable[[Any, np.ndarray], Any], midpoints: bool,
+                  budget_scheme: str) -> None:
+    """Refuse, before any refinement, a ``levels`` + ``tol`` request whose work cannot
+    fit the vertex budget: ``levels`` levels first, and one more whenever the bound on
+    the cage itself is above tol (the refinement loop then takes at least one step)."""
+    from cgdsl.kernel.limit_bounds import vertex_limit_bound
+
+    check_budget(topo, budget_scheme, levels)  # the right numbers for the levels asked
+    ids, lim = limits(topo, pts)
+    if len(ids) == 0:
+        return
+    with np.errstate(all="ignore"):
+        err = float(vertex_limit_bound(topo, _project(pts, rational), ids,
+                                       _project(lim, rational),
+                                       _project(_boundary_limit_points(topo, pts, midpoints),
+                                                rational)).max())
+    if not (math.isfinite(err) and err > tol and levels < MAX_TOL_LEVELS):
+        return
+    # the bound falls about 2-fold per level; 4-fold is optimistic: the fewest levels
+    need = max(levels + 1, math.ceil(math.log(tol / err) / math.log(0.25)))
+    sizes = predict_size(topo, budget_scheme, min(need, max(levels, MAX_TOL_LEVELS)))
+    fits = sum(1 for n in sizes if n <= MAX_VERTICES)
+    if fits < min(len(sizes), levels + 1):
+        raise BudgetError(
+            f"{scheme}: tol = {tol:g} is not reached within the vertex budget: the bound on "
+            f"the cage is {err:.3g}, so at least {min(need, levels + 1)} levels are needed, "
+            f"and level {fits + 1} would have {sizes[fits]:,} vertices (budget "
+            f"{MAX_VERTICES:,})", hint="use a larger tol, or fewer levels")
+
+
 def _boundary_limit_points(topo: Any, pts: np.ndarray, midpoints: bool) -> np.ndarray:
     """Points of the limit surface on the boundary of an open mesh (dual schemes).
 
@@ -439,6 +471,11 @@ def _ds_run(cage: ControlMesh, levels: int, tol: float | None = None) -> Surface
     rational = cage.weights is not None
     xh = _homogeneous(cage, x)
     topo, pts = cage.topology, xh
+    if tol is not None:
+        from cgdsl.kernel.doo_sabin import doo_sabin_limit_points as _ds_limits
+
+        _tol_precheck("doo-sabin", topo, xh, levels, tol, rational, _ds_limits, True,
+                      "doo-sabin")
     if levels:
         steps = refine_levels(topo, "doo-sabin", levels, Tags())
         pts = subdivide_points(steps, xh)
@@ -548,10 +585,12 @@ def _af_to_tolerance(cage: ControlMesh, pts: np.ndarray, levels: int, mu: Any, l
         return ids, lim[ids]
 
     topo = cage.topology
-    for lv in range(levels):
-        topo, pts = step(topo, pts, lv)
     # one ratio on both sides of every boundary edge: its boundary cuts are symmetric
     symmetric = scalar and (lam is None or lam == mu)
+    _tol_precheck("affine-frame", topo, pts, levels, tol, rational, limits, symmetric,
+                  "affine-frame")
+    for lv in range(levels):
+        topo, pts = step(topo, pts, lv)
     return _dual_to_tolerance("affine-frame", topo, pts, levels, tol, rational, step, limits,
                               midpoints=symmetric)
 
