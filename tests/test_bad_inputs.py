@@ -357,3 +357,66 @@ def test_sigterm_during_a_long_boolean_stops_the_process(tmp_path: Path) -> None
     assert proc.returncode in (-signal.SIGTERM, 143), (proc.returncode, err)
     assert "Traceback" not in err
     assert not out.exists() or not any(out.iterdir())
+
+
+# ---------------------------------------------------------------------------------------
+# Section 3: memory running short inside manifold3d: a located error, never a signal
+
+MEMORY_CASES = {
+    "spheres": "x = union([for (i = [0 : 2000]) translate([i * 0.5, 0, 0]) "
+               "sphere(1, fn = 64)]);\n",
+    "knob_deep_shaft": "models/knob.cg",
+    "cam_long_cylinder": "models/cam_corner.cg",
+}
+
+
+def _memory_case(tmp_path: Path, name: str) -> tuple[Path, list[str]]:
+    text = MEMORY_CASES[name]
+    if not text.startswith("models/"):
+        script = tmp_path / f"{name}.cg"
+        script.write_text(text)
+        return script, []
+    model = ROOT / text
+    source = model.read_text()
+    if name == "cam_long_cylinder":
+        source = source.replace("cylinder(h = thickness + 2,",
+                                "cylinder(h = thickness + 2147483648,")
+        assert "2147483648" in source
+    script = tmp_path / model.name
+    script.write_text(source)
+    return script, (["-D", "depth=1e9"] if name == "knob_deep_shaft" else [])
+
+
+@pytest.mark.parametrize("name", sorted(MEMORY_CASES))
+def test_booleans_under_an_address_space_limit_exit_1(tmp_path: Path, name: str) -> None:
+    script, extra = _memory_case(tmp_path, name)
+    limit = 3 * 1024**3
+
+    def limit_3gb() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "build", str(script), *extra,
+                           "-o", str(out)], capture_output=True, text=True,
+                          env=_env(), timeout=300, preexec_fn=limit_3gb, cwd=tmp_path)
+    first = assert_located(proc.stderr, script, 1, proc.returncode)
+    assert "triangles" in first, first
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_the_memory_estimate_refuses_what_the_limit_cannot_hold(tmp_path: Path) -> None:
+    # under 1.2 GB of address space a 1.5 M-triangle union (within the triangle budget)
+    # does not fit: refused by the estimate, not by a crash
+    script = tmp_path / "fine.cg"
+    script.write_text("x = union([for (i = [0 : 380]) translate([i * 0.5, 0, 0]) "
+                      "sphere(1, fn = 64)]);\n")
+    limit = 1200 * 1024**2
+
+    def limit_small() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "check", str(script)],
+                          capture_output=True, text=True, env=_env(), timeout=300,
+                          preexec_fn=limit_small)
+    first = assert_located(proc.stderr, script, 1, proc.returncode)
+    assert "GiB of memory are left" in first or "out of memory" in first, first

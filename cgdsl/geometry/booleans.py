@@ -20,6 +20,7 @@ import manifold3d
 import numpy as np
 
 from cgdsl.errors import GeometryError
+from cgdsl.geometry.boolean_cost import check_cost
 from cgdsl.geometry.meshes import make_solid, to_solid
 from cgdsl.model import ControlMesh, Node, Solid, Surface
 
@@ -32,6 +33,7 @@ __all__ = [
     "boolean",
     "hull",
     "with_node",
+    "check_cost",
 ]
 
 _MANIFOLDS: weakref.WeakKeyDictionary[Solid, manifold3d.Manifold] = weakref.WeakKeyDictionary()
@@ -145,6 +147,7 @@ def boolean(op: str, operands: Sequence[Solid | Surface | ControlMesh]) -> Solid
         raise GeometryError(f"{op} needs at least two solids, got {len(operands)}")
     names = [_ordinal(i + 1) for i in range(len(operands))]
     solids = [_check_operand(s, op, w) for s, w in zip(operands, names)]
+    check_cost(op, [len(s.triangles) for s in solids])
     ms = [to_manifold(s) for s in solids]
     result = ms[0] if len(ms) == 1 else manifold3d.Manifold.batch_boolean(ms, _OPS[op])
     node = Node(op, {}, children=tuple(solids))
@@ -183,6 +186,7 @@ def hull(operands: Sequence[Any]) -> Solid:
     if not points and not solids:
         raise GeometryError("hull: nothing to enclose")
     pts = np.concatenate(points + [s.vertices for s in solids])
+    check_cost("hull", [2 * len(pts)])  # a hull of N points has < 2N triangles
     m = manifold3d.Manifold.hull_points(np.ascontiguousarray(pts, dtype=np.float64))
     size = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
     # compared as lengths: size**3 overflowed (OverflowError) for coordinates near 1e300

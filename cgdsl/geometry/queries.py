@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from cgdsl.errors import GeometryError
+from cgdsl.geometry.boolean_cost import check_cost
 from cgdsl.geometry.booleans import to_manifold
 from cgdsl.model import Solid
 
@@ -28,6 +29,7 @@ def _closed(s: Solid, which: str) -> Solid:
 
 def intersection_volume(a: Solid, b: Solid) -> float:
     """Volume of a intersected with b (0 when they only touch or are apart)."""
+    check_cost("interferes", [len(getattr(s, "triangles", ())) for s in (a, b)])
     ma, mb = to_manifold(_closed(a, "first solid")), to_manifold(_closed(b, "second solid"))
     return float((ma ^ mb).volume())
 
@@ -41,6 +43,7 @@ def interferes(a: Solid, b: Solid, min_volume: float = 0.0) -> bool:
 
 def min_distance(a: Solid, b: Solid) -> float:
     """Smallest distance between the surfaces of two solids (0 if they meet or overlap)."""
+    check_cost("min_distance", [len(getattr(s, "triangles", ())) for s in (a, b)])
     ma, mb = to_manifold(_closed(a, "first solid")), to_manifold(_closed(b, "second solid"))
     if float((ma ^ mb).volume()) > 0:
         return 0.0
