@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean setup
+.PHONY: demo test lint bench clean setup fuzz
 
 $(STAMP): requirements.lock pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -25,8 +25,14 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check cgdsl tests bench
 
+# A fuzzing campaign (not part of `make test`; one worker process): counts and minimized
+# reproducers in fuzz-out/. Smaller runs: make fuzz FUZZ_ARGS="--scripts 2000 ...".
+FUZZ_ARGS ?= --seed 1 --scripts 40000 --mutations 3000 --meshes 2000
+fuzz: $(STAMP)
+	$(BIN)/python -m fuzz.campaign $(FUZZ_ARGS) --out fuzz-out
+
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf out .pytest_cache
+	rm -rf out .pytest_cache fuzz-out

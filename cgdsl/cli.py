@@ -444,7 +444,13 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
         warnings.simplefilter("always", CgdslWarning)
         try:
             cage = read_mesh(Path(args.input))
-            surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
+            try:
+                surface = surfaces.subdivide(cage, args.scheme, args.levels, **options)
+            except CgdslError as exc:
+                if args.input not in exc.message:  # name the file the error is about
+                    exc.message = f"{args.input}: {exc.message}"
+                    exc.args = (exc.message,)
+                raise
             with _sigterm_cleans_up():
                 if to_step:
                     from cgdsl.geometry.export import write_export

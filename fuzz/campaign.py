@@ -1,0 +1,273 @@
+"""Run a fuzzing campaign: workers one after the other, outcomes counted, reproducers kept.
+
+``python -m fuzz.campaign --seed 1 --scripts 40000 --mutations 3000 --meshes 2000
+--out fuzz-out`` runs the cases of each kind in chunks, in one worker process at a time
+(``python -m fuzz.worker``, address space limited to ``--memory-gb``). A worker that
+dies (a signal, or an allocation failure the limit turned fatal) is blamed for the case
+it had begun, and a new worker goes on from the next case; a worker silent for three
+case time limits is killed (``hang``). Everything not clean (any outcome but ``ok`` and
+``error``) is written to ``OUT/failures.jsonl`` and, minimized (lines, then tokens, while
+the outcome stays the same), to ``OUT/repro/``. ``OUT/summary.json`` holds the counts per
+kind and outcome and the command that reproduces the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import re
+import resource
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+from fuzz.cases import KINDS, Case
+
+ROOT = Path(__file__).resolve().parent.parent
+CLEAN = ("ok", "error")
+
+__all__ = ["run_range", "minimize", "main"]
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("CGDSL_DEBUG", None)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _limit(gb: float) -> Any:
+    limit = int(gb * 1024**3)
+
+    def apply() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    return apply
+
+
+class _Worker:
+    """One worker subprocess and a thread feeding its stdout lines into a queue."""
+
+    def __init__(self, args: list[str], memory_gb: float, stdin: bool = False):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "fuzz.worker", *args], cwd=ROOT, env=_env(),
+            stdin=subprocess.PIPE if stdin else subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, text=True, preexec_fn=_limit(memory_gb))
+        self.lines: queue.Queue[str | None] = queue.Queue()
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line)
+        self.lines.put(None)
+
+    def next(self, timeout: float) -> str | None:
+        """The next line; None at the end; raises queue.Empty after ``timeout``."""
+        return self.lines.get(timeout=timeout)
+
+    def kill(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        return self.proc.wait()
+
+
+def _death(code: int) -> str:
+    # SIGKILL/SIGSEGV/SIGABRT under the address-space limit are crashes of native code
+    return "signal" if code < 0 else "memory" if code == 137 else "signal"
+
+
+def run_range(kind: str, seed: int, start: int, count: int, folder: Path, case_seconds: float,
+              memory_gb: float, on_record: Any) -> None:
+    """Run cases ``start .. start+count-1`` of ``kind``; ``on_record(record, case)``."""
+    index = start
+    end = start + count
+    while index < end:
+        worker = _Worker([kind, str(seed), str(index), str(end - index), str(folder),
+                          str(case_seconds)], memory_gb)
+        begun: dict[str, Any] | None = None
+        try:
+            while True:
+                try:
+                    line = worker.next(timeout=case_seconds * 3 + 60)
+                except queue.Empty:
+                    worker.kill()
+                    if begun is not None:
+                        on_record({"kind": kind, "index": begun["begin"], "outcome": "hang",
+                                   "detail": "the worker stopped answering"}, begun["case"])
+                        index = begun["begin"] + 1
+                    break
+                if line is None:
+                    code = worker.kill()
+                    if begun is not None:  # died inside a case
+                        on_record({"kind": kind, "index": begun["begin"], "outcome":
+                                   _death(code), "detail": f"worker exit status {code}"},
+                                  begun["case"])
+                        index = begun["begin"] + 1
+                    elif code != 0 and index < end:
+                        raise RuntimeError(f"worker failed before any case (status {code})")
+                    else:
+                        index = end
+                    break
+                data = json.loads(line)
+                if "begin" in data:
+                    begun = data
+                    continue
+                on_record(data, begun["case"] if begun else None)
+                index = data["index"] + 1
+                begun = None
+        finally:
+            worker.kill()
+
+
+# ---------------------------------------------------------------------------------------
+# Minimization
+
+_TOKEN = re.compile(r'"(?:[^"\\\n]|\\.)*"|[A-Za-z_]\w*|\d+\.?\d*(?:[eE][-+]?\d+)?|\s+|.',
+                    re.DOTALL)
+
+
+class _Replay:
+    """A replay worker: evaluates case texts on demand (restarted when it dies)."""
+
+    def __init__(self, folder: Path, case_seconds: float, memory_gb: float):
+        self.args = (folder, case_seconds, memory_gb)
+        self.worker: _Worker | None = None
+
+    def outcome(self, case: Case) -> str:
+        folder, seconds, gb = self.args
+        if self.worker is None or self.worker.proc.poll() is not None:
+            self.worker = _Worker(["replay", str(folder), str(seconds)], gb, stdin=True)
+        assert self.worker.proc.stdin is not None
+        try:
+            self.worker.proc.stdin.write(json.dumps(case.__dict__) + "\n")
+            self.worker.proc.stdin.flush()
+            while True:
+                line = self.worker.next(timeout=seconds * 3 + 60)
+                if line is None:
+                    code = self.worker.kill()
+                    self.worker = None
+                    return _death(code)
+                data = json.loads(line)
+                if "begin" not in data:
+                    return str(data["outcome"])
+        except (queue.Empty, BrokenPipeError):
+            self.worker.kill()
+            self.worker = None
+            return "hang"
+
+    def close(self) -> None:
+        if self.worker is not None:
+            self.worker.kill()
+
+
+def _shrink(parts: list[str], join: str, keeps: Any, budget: list[int]) -> list[str]:
+    """Delta debugging: drop chunks of ``parts`` while ``keeps(text)`` holds."""
+    n = 2
+    while len(parts) >= 2 and budget[0] > 0:
+        size = max(1, len(parts) // n)
+        removed = False
+        for i in range(0, len(parts), size):
+            trial = parts[:i] + parts[i + size:]
+            budget[0] -= 1
+            if trial and keeps(join.join(trial)):
+                parts, removed = trial, True
+                n = max(n - 1, 2)
+                break
+            if budget[0] <= 0:
+                break
+        if not removed:
+            if size == 1:
+                break
+            n = min(len(parts), n * 2)
+    return parts
+
+
+def minimize(case: Case, outcome: str, replay: _Replay, attempts: int = 150) -> Case:
+    """The smallest text found (lines, then tokens) with the same outcome."""
+    budget = [attempts]
+
+    def keeps(text: str) -> bool:
+        return replay.outcome(Case(case.kind, case.index, case.name, text, case.model)) \
+            == outcome
+
+    lines = _shrink(case.text.split("\n"), "\n", keeps, budget)
+    tokens = _shrink(_TOKEN.findall("\n".join(lines)), "", keeps, budget)
+    return Case(case.kind, case.index, case.name, "".join(tokens), case.model)
+
+
+# ---------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fuzz.campaign", description=__doc__)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--scripts", type=int, default=40_000)
+    parser.add_argument("--mutations", type=int, default=3_000)
+    parser.add_argument("--meshes", type=int, default=2_000)
+    parser.add_argument("--out", type=Path, default=Path("fuzz-out"))
+    parser.add_argument("--case-seconds", type=float, default=20.0)
+    parser.add_argument("--memory-gb", type=float, default=3.0)
+    parser.add_argument("--chunk", type=int, default=2000,
+                        help="cases per worker process (a fresh process limits drift)")
+    parser.add_argument("--no-minimize", action="store_true")
+    args = parser.parse_args(argv)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "repro").mkdir(exist_ok=True)
+    counts: dict[str, Counter[str]] = {k: Counter() for k in KINDS}
+    failures: list[tuple[dict[str, Any], Case]] = []
+    started = time.time()
+    summary_path = out / "summary.json"
+    command = "python -m fuzz.campaign " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
+        if k not in ("no_minimize",))
+
+    def write_summary(done: bool) -> None:
+        summary = {"command": command, "seed": args.seed, "finished": done,
+                   "seconds": round(time.time() - started, 1),
+                   "counts": {k: dict(sorted(c.items())) for k, c in counts.items()},
+                   "totals": {k: sum(c.values()) for k, c in counts.items()},
+                   "not_clean": sum(n for c in counts.values() for o, n in c.items()
+                                    if o not in CLEAN)}
+        summary_path.write_text(json.dumps(summary, indent=2) + "\n")
+
+    with open(out / "failures.jsonl", "w") as failed:
+        def on_record(record: dict[str, Any], case: dict[str, Any] | None) -> None:
+            counts[record["kind"]][record["outcome"]] += 1
+            if record["outcome"] not in CLEAN and case is not None:
+                failures.append((record, Case(**case)))
+                failed.write(json.dumps({**record, "case": case}) + "\n")
+                failed.flush()
+            if sum(counts[record["kind"]].values()) % 500 == 0:
+                write_summary(False)
+
+        for kind, total in (("mesh", args.meshes), ("script", args.scripts),
+                            ("mutation", args.mutations)):
+            for start in range(0, total, args.chunk):
+                run_range(kind, args.seed, start, min(args.chunk, total - start),
+                          out / "work", args.case_seconds, args.memory_gb, on_record)
+                write_summary(False)
+    if failures and not args.no_minimize:
+        replay = _Replay(out / "work", args.case_seconds, args.memory_gb)
+        try:
+            for record, case in failures[:50]:
+                small = minimize(case, record["outcome"], replay)
+                suffix = Path(case.name).suffix or ".cg"
+                name = f"{record['outcome']}-{case.kind}-{case.index}{suffix}"
+                (out / "repro" / name).write_bytes(small.text.encode("latin-1", "replace"))
+        finally:
+            replay.close()
+    write_summary(True)
+    print(summary_path.read_text())
+    return 0 if not failures else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

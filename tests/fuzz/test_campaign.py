@@ -1,0 +1,41 @@
+"""A fixed-seed slice of the fuzzing campaign (fuzz/): every case a clean outcome.
+
+The slice (about 400 cases of the three kinds, one worker process, under the campaign's
+address-space limit) must have no outcome other than ``ok`` and ``error`` (a located
+user error): no internal error, unlocated error, non-finite result, raw warning, hang,
+memory exhaustion or signal. The generated scripts call every registered builtin.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from fuzz import campaign
+from fuzz.cases import mesh_case, mutation_case, script_case
+
+SLICE = ["--seed", "20261224", "--scripts", "300", "--mutations", "60", "--meshes", "60",
+         "--chunk", "500", "--case-seconds", "30"]
+
+
+def test_fixed_seed_slice_is_clean(tmp_path: Path) -> None:
+    code = campaign.main([*SLICE, "--out", str(tmp_path / "fuzz")])
+    summary = json.loads((tmp_path / "fuzz" / "summary.json").read_text())
+    assert summary["totals"] == {"script": 300, "mutation": 60, "mesh": 60}, summary
+    failures = (tmp_path / "fuzz" / "failures.jsonl").read_text().splitlines()
+    assert summary["not_clean"] == 0 and code == 0, "\n".join(failures[:10])
+    for kind in ("script", "mutation", "mesh"):
+        # both outcomes occur: the cases are neither all refused nor all accepted
+        assert set(summary["counts"][kind]) == {"ok", "error"}, summary
+
+
+def test_cases_are_deterministic_and_cover_every_builtin() -> None:
+    import cgdsl.eval.builtins  # noqa: F401
+    from cgdsl.eval.registry import BUILTINS
+
+    assert script_case(3, 17).text == script_case(3, 17).text
+    assert mutation_case(3, 5) == mutation_case(3, 5)
+    assert mesh_case(3, 9) == mesh_case(3, 9)
+    first_calls = {script_case(1, i).text.split("(", 1)[0].removeprefix("v0 = ")
+                   for i in range(len(BUILTINS))}
+    assert first_calls == set(BUILTINS)
