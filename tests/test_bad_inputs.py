@@ -61,6 +61,13 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "mesh_huge_index": ('m = import_mesh("big_index.obj");', "out of range"),
     "mesh_negative_weight": ('m = import_mesh("negative_weight.obj");', "weight"),
     "mesh_dev_zero": ('m = import_mesh("zero.obj");', "outside"),  # the link leaves the tree
+    # found by the fuzzing campaign (fuzz/)
+    "member_ragged_argument": (
+        "b = bspline_surface([for (i = [0 : 3]) [for (j = [0 : 3]) [i, j, 0]]]);"
+        " m = b.normal([x -> x, 1], 2);", "must be a number or a list of numbers"),
+    "matmul_inf_times_zero": ("m = [[0, 0, 0], [INF, 0, 0], [0, 1, 0]] * "
+                              "[[0, 0, 0], [INF, 0, 0], [0, 1, 0]];", "not a number"),
+    "mesh_off_huge_index": ('m = import_mesh("big_index.off");', "out of range"),
     "mesh_fifo": ('m = import_mesh("fifo.obj");', "regular file"),
     "import_fifo": ('import "fifo.cg" as lib;', "regular file"),
 }
@@ -72,6 +79,9 @@ MESHES = {
     "big_negative_index.obj": CUBE_V + CUBE_F.replace("f 1 4 3 2",
                                                       "f 1 4 3 -99999999999999999999"),
     "negative_weight.obj": CUBE_V.replace("v 1 1 1", "v 0 0 0 -1") + CUBE_F,
+    "big_index.off": "OFF\n8 6 0\n" + CUBE_V.replace("v ", "") + "".join(
+        "4 " + " ".join(str(int(i) - 1) for i in f.split()[1:]) + "\n"
+        for f in CUBE_F.splitlines()).replace("4 0 3 2 1", "4 0 3 2 -99999999999999999999"),
 }
 
 

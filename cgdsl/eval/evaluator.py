@@ -1273,7 +1273,13 @@ def _matmul(a: tuple[Any, ...], b: tuple[Any, ...], span: Span | None) -> Any:
     if A.shape[-1] != B.shape[0]:
         raise EvalError(f"cannot multiply: shapes {_shape(A)} and {_shape(B)} do not match "
                         "(vector * vector is the dot product; matrix * vector the product)", span)
-    return to_value(A @ B)
+    with np.errstate(all="ignore"):  # INF * 0 in a product: checked just below
+        product = A @ B
+    if np.isnan(product).any():
+        raise EvalError("the product is not a number (it multiplies INF by 0)", span)
+    if not np.isfinite(product).all() and np.isfinite(A).all() and np.isfinite(B).all():
+        raise EvalError("number overflow: the product is too large", span)
+    return to_value(product)
 
 
 def _shape(a: np.ndarray) -> str:

@@ -167,3 +167,39 @@ def check_arguments(interp: Any, name: str, args: Any, named: Any) -> None:
 
 def _nested(value: tuple) -> bool:
     return tuple in set(map(type, value))
+
+
+def numeric_method(method: Any) -> Any:
+    """``method`` (a kernel object's ``__cg_members__`` method, annotated ``Any``) with its
+    arguments checked first: numbers, strings, undef, or rectangular lists of numbers.
+    Anything else (a ragged list, a function, geometry) is an error naming the argument,
+    not a numpy ValueError deep inside the kernel."""
+    import functools
+
+    from cgdsl.eval.values import is_number, show, type_name
+
+    @functools.wraps(method)
+    def checked(*args: Any, **named: Any) -> Any:
+        for i, value in enumerate([*args, *named.values()]):
+            if value is None or isinstance(value, (str, bool)) or is_number(value):
+                continue
+            ok = False
+            if type(value) is tuple:
+                try:
+                    arr = np.asarray(value, dtype=np.float64)
+                    ok = arr.dtype.kind == "f" and not _nested_bools(value)
+                except (ValueError, TypeError):
+                    ok = False
+            if not ok:
+                which = list(named)[i - len(args)] if i >= len(args) else f"argument {i + 1}"
+                raise EvalError(f"{which} must be a number or a list of numbers, got "
+                                f"{type_name(value)} {show(value, 40)}")
+        return method(*args, **named)
+
+    return checked
+
+
+def _nested_bools(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    return type(value) is tuple and any(_nested_bools(v) for v in value[:1000])

@@ -775,6 +775,8 @@ def lookup_member(interp: Interpreter, value: Any, name: str, span: Span) -> Any
             params = list(inspect.signature(attr).parameters)
             takes_ctx = bool(params) and params[0] == "ctx"
             label = f"{type(value).__name__}.{name}"
+            if not takes_ctx:  # kernel methods take `Any`: check their arguments first
+                attr = guards.numeric_method(attr)
             return BuiltinFunction(label, attr, takes_ctx=takes_ctx)
         return to_value(attr)
     names = member_names(value)

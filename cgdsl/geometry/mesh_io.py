@@ -413,6 +413,9 @@ def read_off(path: pathlib.Path) -> ControlMesh:
             raise _fail(path, ln, "bad face line") from None
         if k < 3 or len(idx) != k:
             raise _fail(path, ln, f"a face needs at least 3 vertex indices (got {len(idx)} of {k})")
+        huge = [i for i in idx if abs(i) >= 2**62]
+        if huge:
+            raise _fail(path, ln, f"face index {huge[0]} is out of range")
         faces.sizes.append(k)
         faces.indices.extend(idx)
         faces.lines.append(ln)
