@@ -6,6 +6,13 @@ wrong ``-D`` type, unknown scheme). User errors print ``FILE:LINE:COL: error: ..
 with the source line and a caret, never a Python traceback; an unexpected exception
 prints ``internal error: ...`` (with a traceback only when ``CGDSL_DEBUG=1``).
 A progress display (rich) appears only when stderr is a terminal.
+
+Signals: SIGINT stops with "interrupted" (130). SIGTERM ends the process at once while
+scripts are evaluated (nothing is written then; a Python handler could not run during a
+long manifold3d call, which holds the GIL); while files are written it is handled, the
+staging folder removed, "terminated" printed and 143 returned. Budgets: ``--max-steps``,
+``--max-elements``, ``--max-exports`` and (build) ``--max-output-bytes``
+(:mod:`cgdsl.cli_budgets`).
 """
 
 from __future__ import annotations
@@ -439,9 +446,11 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     import warnings
 
     from cgdsl.errors import CgdslWarning
+    from cgdsl.eval.guards import numpy_fp_warning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CgdslWarning)
+        warnings.simplefilter("always", RuntimeWarning)
         try:
             cage = read_mesh(Path(args.input))
             try:
@@ -464,8 +473,12 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
                     write_mesh(surface, out)
         finally:
             for w in caught:
+                fp = numpy_fp_warning(str(w.message)) if issubclass(
+                    w.category, RuntimeWarning) else None
                 if issubclass(w.category, CgdslWarning):
                     _err(f"{args.input}: warning: {w.message}")
+                elif fp is not None:  # numpy's: named by the file, never raw
+                    _err(f"{args.input}: warning: {fp}")
                 else:
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     print(f"wrote {out}")

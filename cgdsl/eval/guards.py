@@ -115,7 +115,9 @@ def has_nonfinite(value: Any, limit: int = MAX_ELEMENTS) -> bool:
     if isinstance(value, np.ndarray):
         return value.dtype.kind == "f" and not bool(np.isfinite(value).all())
     if type(value) is not tuple:
-        return False
+        # a geometry value's error bound (undef when unknown; INF only from overflow)
+        bound = getattr(value, "error_bound", None) if not isinstance(value, str) else None
+        return isinstance(bound, float) and not math.isfinite(bound)
     seen: set[int] = set()
     stack = [value]
     budget = limit
