@@ -23,7 +23,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
-	$(BIN)/ruff check cgdsl tests bench
+	$(BIN)/ruff check cgdsl tests bench fuzz
 
 # A fuzzing campaign (not part of `make test`; one worker process): counts and minimized
 # reproducers in fuzz-out/. Smaller runs: make fuzz FUZZ_ARGS="--scripts 2000 ...".
