@@ -114,6 +114,8 @@ def has_nonfinite(value: Any, limit: int = MAX_ELEMENTS) -> bool:
         return not math.isfinite(value)
     if isinstance(value, np.ndarray):
         return value.dtype.kind == "f" and not bool(np.isfinite(value).all())
+    if type(value) is tuple and not value:
+        return False
     if type(value) is not tuple:
         # a geometry value's error bound (undef when unknown; INF only from overflow)
         bound = getattr(value, "error_bound", None) if not isinstance(value, str) else None
@@ -150,21 +152,30 @@ def check_arguments(interp: Any, name: str, args: Any, named: Any) -> None:
 
     ``args`` are (value, span) pairs, ``named`` (name, value, span) triples.
     """
-    limits = getattr(interp, "limits", None)
-    most = getattr(limits, "max_elements", None)
-    if most is None:
-        return
-    items = [(v, s, None) for v, s in args] + [(v, s, k) for k, v, s in named]
     total = 0
-    for value, span, key in items:
-        if type(value) is not tuple or (len(value) <= _SMALL and not _nested(value)):
-            continue
+    most = 0
+    for value, span, key in _tuples(args, named):
+        if len(value) <= _SMALL and not _nested(value):
+            continue  # the common case: a short flat list, nothing to measure
+        if not most:
+            most = getattr(getattr(interp, "limits", None), "max_elements", None) or 0
+            if not most:
+                return
         label = f"`{key}`" if key else "an argument"
         total += check_expanded(value, most, span, f"{name}(): {label}")
     if total > _SMALL:
         charge = getattr(interp, "charge", None)
         if charge is not None:
             charge(total // ITEMS_PER_STEP, getattr(interp, "_last_call_span", None))
+
+
+def _tuples(args: Any, named: Any) -> Any:
+    for value, span in args:
+        if type(value) is tuple and value:
+            yield value, span, None
+    for key, value, span in named:
+        if type(value) is tuple and value:
+            yield value, span, key
 
 
 def _nested(value: tuple) -> bool:

@@ -205,6 +205,8 @@ def to_value(obj: Any) -> Any:
             # tolist() makes Python floats in C; only the tuple wrapping is left
             return _nested(obj.astype(np.float64, copy=False).tolist())
         return tuple(to_value(v) for v in obj)
+    if type(obj) is tuple and (not obj or set(map(type, obj)) <= _PLAIN):
+        return obj  # already a flat script list (the common case: no walk, no memo)
     if isinstance(obj, (tuple, list)):
         return _sequence(obj, {})
     if isinstance(obj, dict):
