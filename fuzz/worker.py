@@ -3,7 +3,8 @@
 ``python -m fuzz.worker KIND SEED START COUNT FOLDER [CASE_SECONDS]`` writes, for each
 case, ``{"begin": i}`` and then its record to stdout (flushed), so that the parent knows
 which case was running when the process died (a signal, or the address-space limit the
-parent set). A case longer than CASE_SECONDS is stopped by an alarm (``hang``).
+parent set). A case using more than CASE_SECONDS of CPU time is stopped by an alarm
+(``hang``; CPU, not wall time: the machine is shared).
 
 Outcomes: ``ok`` (evaluated; no NaN, no infinite geometry, no INF number the script did
 not write), ``error`` (a user error located at ``FILE:LINE:COL`` for scripts, naming the
@@ -98,14 +99,16 @@ class Runner:
         record: dict[str, Any] = {"kind": case.kind, "index": case.index}
         started = time.perf_counter()
         raw: list[str] = []
-        signal.setitimer(signal.ITIMER_REAL, seconds)
+        # CPU time, not wall time: the machine is shared (a loaded machine is no hang);
+        # the campaign's parent still kills a worker silent for three times as long
+        signal.setitimer(signal.ITIMER_PROF, seconds)
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 try:
                     outcome, detail = self._evaluate(case)
                 finally:
-                    signal.setitimer(signal.ITIMER_REAL, 0)
+                    signal.setitimer(signal.ITIMER_PROF, 0)
                 raw = [f"{w.category.__name__}: {w.message}" for w in caught
                        if issubclass(w.category, RuntimeWarning)]
         except Hang:
@@ -119,7 +122,7 @@ class Runner:
         except Exception as exc:  # noqa: BLE001  (what the harness looks for)
             outcome, detail = "internal", f"{type(exc).__name__}: {exc}"
         finally:
-            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.setitimer(signal.ITIMER_PROF, 0)
         if outcome in ("ok", "error") and raw:
             outcome, detail = "rawwarning", raw[0]
         record.update(outcome=outcome, detail=(detail or "")[:2000],
@@ -195,7 +198,7 @@ def _begin(case: Case) -> None:
 def main(argv: list[str]) -> int:
     import cgdsl.eval.builtins  # noqa: F401
 
-    signal.signal(signal.SIGALRM, _on_alarm)
+    signal.signal(signal.SIGPROF, _on_alarm)
     if argv[0] == "replay":  # cases as JSON lines on stdin (the minimizer's)
         folder = Path(argv[1])
         seconds = float(argv[2]) if len(argv) > 2 else CASE_SECONDS

@@ -377,7 +377,13 @@ MEMORY_CASES = {
                "sphere(1, fn = 64)]);\n",
     "knob_deep_shaft": "models/knob.cg",
     "cam_long_cylinder": "models/cam_corner.cg",
+    # found by the fuzzing campaign: a wide control point makes a 49,152-point profile
+    # whose revolution (18.9 M triangles) segfaulted manifold3d under 3 GB
+    "vase_wide_control_point": "models/vase_cut.cg",
 }
+EDITS = {"cam_long_cylinder": ("cylinder(h = thickness + 2,",
+                               "cylinder(h = thickness + 2147483648,"),
+         "vase_wide_control_point": ("[47, 58]", "[4747, 58]")}
 
 
 def _memory_case(tmp_path: Path, name: str) -> tuple[Path, list[str]]:
@@ -388,10 +394,10 @@ def _memory_case(tmp_path: Path, name: str) -> tuple[Path, list[str]]:
         return script, []
     model = ROOT / text
     source = model.read_text()
-    if name == "cam_long_cylinder":
-        source = source.replace("cylinder(h = thickness + 2,",
-                                "cylinder(h = thickness + 2147483648,")
-        assert "2147483648" in source
+    if name in EDITS:
+        old, new = EDITS[name]
+        assert old in source
+        source = source.replace(old, new)
     script = tmp_path / model.name
     script.write_text(source)
     return script, (["-D", "depth=1e9"] if name == "knob_deep_shaft" else [])

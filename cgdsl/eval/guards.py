@@ -184,7 +184,8 @@ def _nested(value: tuple) -> bool:
 
 def numeric_method(method: Any) -> Any:
     """``method`` (a kernel object's ``__cg_members__`` method, annotated ``Any``) with its
-    arguments checked first: numbers, strings, undef, or rectangular lists of numbers.
+    arguments checked first: numbers, strings, undef, or flat lists of numbers (curve and
+    surface parameters).
     Anything else (a ragged list, a function, geometry) is an error naming the argument,
     not a numpy ValueError deep inside the kernel."""
     import functools
@@ -200,7 +201,8 @@ def numeric_method(method: Any) -> Any:
             if type(value) is tuple:
                 try:
                     arr = np.asarray(value, dtype=np.float64)
-                    ok = arr.dtype.kind == "f" and not _nested_bools(value)
+                    # parameters: one number per point (a 2D list broadcast deep inside)
+                    ok = arr.ndim == 1 and not _nested_bools(value)
                 except (ValueError, TypeError):
                     ok = False
             if not ok:

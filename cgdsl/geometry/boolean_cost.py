@@ -25,7 +25,8 @@ from cgdsl.errors import BudgetError
 
 __all__ = ["check_cost", "memory_headroom", "MAX_BOOLEAN_TRIANGLES", "BYTES_PER_TRIANGLE"]
 
-#: Most triangles (all operands together) one boolean may take.
+#: Most triangles (all operands, or the estimated result of an extrusion) one manifold3d
+#: operation may take.
 MAX_BOOLEAN_TRIANGLES = 2_000_000
 #: Memory assumed per input triangle: 0.65 KB measured (600-sphere union), with margin
 #: for intersection-heavy inputs whose results outgrow their operands.
@@ -65,9 +66,9 @@ def check_cost(op: str, triangle_counts: Sequence[int]) -> None:
     total = int(sum(triangle_counts))
     if total > MAX_BOOLEAN_TRIANGLES:
         raise BudgetError(
-            f"the operands of the {op} have {total:,} triangles in all, more than the "
-            f"{MAX_BOOLEAN_TRIANGLES:,} a boolean may take; lower the resolution (fn, fa, "
-            "fs, levels) or combine fewer parts at once")
+            f"the {op} would handle {total:,} triangles in all, more than the "
+            f"{MAX_BOOLEAN_TRIANGLES:,} one manifold3d operation may take; lower the "
+            "resolution (fn, fa, fs, levels, tol) or combine fewer parts at once")
     need = BASE_BYTES + total * BYTES_PER_TRIANGLE
     room = memory_headroom()
     if room is not None and need > room:

@@ -15,6 +15,7 @@ import manifold3d
 import numpy as np
 
 from cgdsl.errors import GeometryError
+from cgdsl.geometry.boolean_cost import check_cost
 from cgdsl.geometry.booleans import from_manifold
 from cgdsl.geometry.meshes import check_triangle_budget
 from cgdsl.geometry.primitives import DEFAULT_FA, DEFAULT_FS, fragments
@@ -282,6 +283,8 @@ def linear_extrude(
         slices = max(1, math.ceil(abs(twist) / 5.0))
     # The budget first: validating a huge profile is itself O(N^2).
     check_triangle_budget(2 * _point_count(profile) * (int(slices) + 2), "this linear_extrude")
+    # manifold3d builds it: its memory, like a boolean's, is checked before the call
+    check_cost("linear_extrude", [2 * _point_count(profile) * (int(slices) + 2)])
     pts, polys = _profile_set(profile, "linear_extrude")
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
@@ -314,6 +317,7 @@ def rotate_extrude(
         raise GeometryError(f"rotate_extrude: angle must be in (0, 360] degrees, got {angle}")
     n_guess = fragments(_max_x(profile), fn, fa, fs)
     check_triangle_budget(2 * _point_count(profile) * n_guess, "this rotate_extrude")
+    check_cost("rotate_extrude", [2 * _point_count(profile) * n_guess])  # manifold3d's memory
     pts, polys = _profile_set(profile, "rotate_extrude")
     for k, p in enumerate(pts):
         neg = np.flatnonzero(p[:, 0] < 0)

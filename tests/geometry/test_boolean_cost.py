@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_triangle_budget() -> None:
     boolean_cost.check_cost("union", [1000, 2000])
-    with pytest.raises(BudgetError, match="2,000,001 triangles in all"):
+    with pytest.raises(BudgetError, match="would handle 2,000,001 triangles in all"):
         boolean_cost.check_cost("union", [2_000_000, 1])
 
 
