@@ -189,11 +189,15 @@ def _shrink(parts: list[str], join: str, keeps: Any, budget: list[int]) -> list[
     return parts
 
 
-def minimize(case: Case, outcome: str, replay: _Replay, attempts: int = 150) -> Case:
+def minimize(case: Case, outcome: str, replay: _Replay, attempts: int = 150,
+             deadline: float | None = None) -> Case:
     """The smallest text found (lines, then tokens) with the same outcome."""
     budget = [attempts]
 
     def keeps(text: str) -> bool:
+        if deadline is not None and time.time() > deadline:
+            budget[0] = 0
+            return False
         return replay.outcome(Case(case.kind, case.index, case.name, text, case.model)) \
             == outcome
 
@@ -217,6 +221,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--chunk", type=int, default=2000,
                         help="cases per worker process (a fresh process limits drift)")
     parser.add_argument("--no-minimize", action="store_true")
+    parser.add_argument("--minimize-seconds", type=float, default=900,
+                        help="time for minimizing all reproducers together")
     args = parser.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     summary_path = out / "summary.json"
     command = "python -m fuzz.campaign " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
-        if k not in ("no_minimize",))
+        if k not in ("no_minimize", "minimize_seconds"))
 
     def write_summary(done: bool) -> None:
         summary = {"command": command, "seed": args.seed, "finished": done,
@@ -256,9 +262,15 @@ def main(argv: list[str] | None = None) -> int:
                 write_summary(False)
     if failures and not args.no_minimize:
         replay = _Replay(out / "work", args.case_seconds, args.memory_gb)
+        deadline = time.time() + args.minimize_seconds
         try:
             for record, case in failures[:50]:
-                small = minimize(case, record["outcome"], replay)
+                if time.time() > deadline:
+                    break
+                # a slow outcome (hang, crash) costs up to a case limit per attempt
+                slow = record["outcome"] in ("hang", "signal", "memory")
+                small = minimize(case, record["outcome"], replay, attempts=12 if slow else 150,
+                                 deadline=deadline)
                 suffix = Path(case.name).suffix or ".cg"
                 name = f"{record['outcome']}-{case.kind}-{case.index}{suffix}"
                 (out / "repro" / name).write_bytes(small.text.encode("latin-1", "replace"))
