@@ -354,13 +354,14 @@ def test_sigterm_during_a_long_boolean_stops_the_process(tmp_path: Path) -> None
     import time
 
     script = tmp_path / "long.cg"
-    script.write_text(FIRST + "x = union([for (i = [0 : 1500]) translate([i * 0.5, 0, 0]) "
+    # 500 spheres: 1.98 M triangles, within the boolean budget; ~10 s in manifold3d
+    script.write_text(FIRST + "x = union([for (i = [0 : 499]) translate([i * 0.5, 0, 0]) "
                       "sphere(1, fn = 64)]);\n")
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "cgdsl", "build", str(script), "-o",
                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=_env(), preexec_fn=_limit_memory)
-    time.sleep(6)  # inside the spheres or the union by now
+    time.sleep(4)  # inside the spheres or the union by now
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=20)  # a hang guard, not a speed assertion

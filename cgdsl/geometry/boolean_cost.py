@@ -3,7 +3,7 @@
 manifold3d does not survive running out of memory: under an address-space limit
 (RLIMIT_AS) an allocation failure inside it ended the process with SIGSEGV (a union of
 2,000 spheres, a 1e9 mm shaft split into 6.4 million side triangles). Its memory grows
-with the triangles it is given (about 0.65 KB per input triangle was measured for a batch
+with the triangles it is given (0.35-0.65 KB per input triangle were measured for batch
 union, see :data:`BYTES_PER_TRIANGLE`), so an operation is refused with a BudgetError
 before the call when
 
@@ -28,9 +28,9 @@ __all__ = ["check_cost", "memory_headroom", "MAX_BOOLEAN_TRIANGLES", "BYTES_PER_
 #: Most triangles (all operands, or the estimated result of an extrusion) one manifold3d
 #: operation may take.
 MAX_BOOLEAN_TRIANGLES = 2_000_000
-#: Memory assumed per input triangle: 0.65 KB measured (600-sphere union), with margin
-#: for intersection-heavy inputs whose results outgrow their operands.
-BYTES_PER_TRIANGLE = 2048
+#: Memory assumed per input triangle: 0.35-0.65 KB measured (unions of 200-600 spheres,
+#: apart and heavily overlapping), taken about twice.
+BYTES_PER_TRIANGLE = 1024
 #: Fixed allowance for the call (thread stacks, allocator arenas).
 BASE_BYTES = 256 << 20
 
