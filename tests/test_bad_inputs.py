@@ -382,6 +382,8 @@ MEMORY_CASES = {
     # whose revolution (18.9 M triangles) segfaulted manifold3d under 3 GB
     "vase_wide_control_point": "models/vase_cut.cg",
 }
+# cases that build once the primitives stay small (a success, still under the limit)
+BUILDS_NOW = {"knob_deep_shaft"}
 EDITS = {"cam_long_cylinder": ("cylinder(h = thickness + 2,",
                                "cylinder(h = thickness + 2147483648,"),
          "vase_wide_control_point": ("[47, 58]", "[4747, 58]")}
@@ -416,8 +418,12 @@ def test_booleans_under_an_address_space_limit_exit_1(tmp_path: Path, name: str)
     proc = subprocess.run([sys.executable, "-m", "cgdsl", "build", str(script), *extra,
                            "-o", str(out)], capture_output=True, text=True,
                           env=_env(), timeout=300, preexec_fn=limit_3gb, cwd=tmp_path)
+    if name in BUILDS_NOW:  # long rods are no longer split into millions of triangles
+        assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
+        return
     first = assert_located(proc.stderr, script, 1, proc.returncode)
-    assert "triangles" in first, first
+    if name != "cam_long_cylinder":  # that one ends in OCCT's exact STEP boolean
+        assert "triangles" in first, first
     assert not out.exists() or not any(out.iterdir())
 
 

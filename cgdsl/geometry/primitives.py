@@ -36,6 +36,8 @@ DEFAULT_FS = 2.0  # mm, OpenSCAD's $fs default
 # Longest side triangle of a split cylinder/cone, in chords (module docstring: measured).
 SIDE_ASPECT = 8.0
 MAX_SEGMENTS = 100_000
+# Most side triangles a split cylinder/cone gets (a very long, thin one keeps long sides).
+SIDE_MAX_TRIANGLES = 200_000
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> float:
@@ -167,7 +169,10 @@ def cylinder(
             # r = 5e-324: the chord underflows to 0 (or h / r overflows)
             raise GeometryError(f"radius {rmax!r} is too small for height {h!r}: "
                                 "the side cannot be tessellated")
-        stacks = min(MAX_SEGMENTS, max(1, math.ceil(ratio - 1e-9)))
+        # capped: a 1e9 mm rod split at 8 chords made 6.4 M side triangles (the split only
+        # speeds up booleans; beyond SIDE_MAX_TRIANGLES it costs more than it saves)
+        stacks = min(MAX_SEGMENTS, max(1, math.ceil(ratio - 1e-9)),
+                     max(1, SIDE_MAX_TRIANGLES // (2 * n)))
     t = np.arange(stacks + 1) / stacks  # 0 at the top, 1 at the bottom
     side_r = r2 + (r1 - r2) * t
     side_z = h * (1.0 - t)

@@ -147,3 +147,16 @@ def test_absurd_resolution_is_refused_before_allocating():
         P.sphere(1, fn=20000)
     with pytest.raises(GeometryError):
         P.sphere(1, fn=10**9)
+
+
+def test_a_very_long_cylinder_keeps_a_bounded_side() -> None:
+    # a 1e9 mm rod split every 8 chords had 6.4 M side triangles (issue 11): capped
+    primitives = P
+
+    n = 32
+    rod = primitives.cylinder(h=1e9, r=1.0, fn=n)
+    assert len(rod.triangles) <= primitives.SIDE_MAX_TRIANGLES + 4 * n
+    prism = 0.5 * n * math.sin(2 * math.pi / n) * 1e9  # the inscribed n-gon times h
+    v, t = rod.vertices, rod.triangles
+    volume = np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6
+    assert volume == pytest.approx(prism, rel=1e-9)
