@@ -68,6 +68,11 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "matmul_inf_times_zero": ("m = [[0, 0, 0], [INF, 0, 0], [0, 1, 0]] * "
                               "[[0, 0, 0], [INF, 0, 0], [0, 1, 0]];", "not a number"),
     "mesh_off_huge_index": ('m = import_mesh("big_index.off");', "out of range"),
+    "extrude_dense_outline": (  # fuzz: a 2^31 knot interval made 114,685 points
+        "c = [[18, 0], [16, 13], [2, 24], [-15, 22], [-27, 8], [-28, -12], [-13, -29],"
+        " [8, -34], [24, -22]];"
+        " o = bspline_subdivide(c, degree = 3, knots = [1, 1, 1.2, 1.2, 2147483648, 0.8, 0,"
+        " 0, 1], tol = 0.02); p = linear_extrude(o, height = 8);", "points, more than"),
     "mesh_fifo": ('m = import_mesh("fifo.obj");', "regular file"),
     "import_fifo": ('import "fifo.cg" as lib;', "regular file"),
 }

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import manifold3d
 import numpy as np
 
-from cgdsl.errors import GeometryError
+from cgdsl.errors import BudgetError, GeometryError
 from cgdsl.geometry.boolean_cost import check_cost
 from cgdsl.geometry.booleans import from_manifold
 from cgdsl.geometry.meshes import check_triangle_budget
@@ -34,6 +34,8 @@ __all__ = [
 # than _MAX_GRID_PAIRS candidate pairs, profiles of up to _PAIRWISE_LIMIT edges are tested
 # pair by pair in chunks, larger ones by comparing areas.
 _PAIRWISE_LIMIT = 20_000
+# Most profile points linear_extrude gives manifold3d (see linear_extrude).
+MAX_EXTRUDE_POINTS = 40_000
 _MAX_GRID_PAIRS = 20_000_000
 
 
@@ -285,6 +287,12 @@ def linear_extrude(
     check_triangle_budget(2 * _point_count(profile) * (int(slices) + 2), "this linear_extrude")
     # manifold3d builds it: its memory, like a boolean's, is checked before the call
     check_cost("linear_extrude", [2 * _point_count(profile) * (int(slices) + 2)])
+    if _point_count(profile) > MAX_EXTRUDE_POINTS:
+        # manifold3d triangulates the caps in time that grows ~n^2.7 on dense outlines
+        # (20,000 points 1.2 s, 40,000 7.6 s, 114,685 over 2 min, holding the GIL)
+        raise BudgetError(
+            f"linear_extrude: the profile has {_point_count(profile):,} points, more than "
+            f"the {MAX_EXTRUDE_POINTS:,} an extrusion takes; use a larger tol or fewer levels")
     pts, polys = _profile_set(profile, "linear_extrude")
     cs = manifold3d.CrossSection(pts, manifold3d.FillRule.EvenOdd)
     m = manifold3d.Manifold.extrude(cs, h, int(slices), float(twist), (float(sc[0]), float(sc[1])))
