@@ -209,6 +209,22 @@ def minimize(case: Case, outcome: str, replay: _Replay, attempts: int = 150,
 # ---------------------------------------------------------------------------------------
 
 
+def _replay_failures(args: argparse.Namespace) -> int:
+    """Re-run recorded failing cases; print old -> new outcome per case and the counts."""
+    replay = _Replay(args.out / "work", args.case_seconds, args.memory_gb)
+    now: Counter[str] = Counter()
+    try:
+        for line in args.replay.read_text().splitlines():
+            record = json.loads(line)
+            outcome = replay.outcome(Case(**record["case"]))
+            now[outcome] += 1
+            print(f"{record['kind']} {record['index']}: {record['outcome']} -> {outcome}")
+    finally:
+        replay.close()
+    print(json.dumps(dict(sorted(now.items()))))
+    return 0 if set(now) <= set(CLEAN) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fuzz.campaign", description=__doc__)
     parser.add_argument("--seed", type=int, default=1)
@@ -223,7 +239,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-minimize", action="store_true")
     parser.add_argument("--minimize-seconds", type=float, default=900,
                         help="time for minimizing all reproducers together")
+    parser.add_argument("--replay", type=Path, metavar="FAILURES.jsonl",
+                        help="only re-run the cases of an earlier campaign's failures.jsonl "
+                        "(have they been fixed?) and print their outcomes now")
     args = parser.parse_args(argv)
+    if args.replay is not None:
+        return _replay_failures(args)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     (out / "repro").mkdir(exist_ok=True)
