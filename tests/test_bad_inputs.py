@@ -68,6 +68,10 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "matmul_inf_times_zero": ("m = [[0, 0, 0], [INF, 0, 0], [0, 1, 0]] * "
                               "[[0, 0, 0], [INF, 0, 0], [0, 1, 0]];", "not a number"),
     "mesh_off_huge_index": ('m = import_mesh("big_index.off");', "out of range"),
+    "curve_negative_derivative": ("c = bspline([[0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0]]);"
+                                  " d = c.derivative(0.5, -1);", "order must be >= 0"),
+    "curve_bool_parameter": ("c = bspline([[0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0]]);"
+                             " d = c.derivative(false, 1);", "must be a number"),
     "extrude_dense_outline": (  # fuzz: a 2^31 knot interval made 114,685 points
         "c = [[18, 0], [16, 13], [2, 24], [-15, 22], [-27, 8], [-28, -12], [-13, -29],"
         " [8, -34], [24, -22]];"

@@ -195,7 +195,7 @@ def numeric_method(method: Any) -> Any:
     @functools.wraps(method)
     def checked(*args: Any, **named: Any) -> Any:
         for i, value in enumerate([*args, *named.values()]):
-            if value is None or isinstance(value, (str, bool)) or is_number(value):
+            if value is None or isinstance(value, str) or is_number(value):
                 continue
             ok = False
             if type(value) is tuple:

@@ -62,7 +62,7 @@ def test_numeric_method_checks_arguments_before_the_call() -> None:
 
     checked = guards.numeric_method(method)
     assert checked(0.5, v=(1.0, 2.0)) == 1.0
-    for bad in (((1.0,), (1.0, 2.0)), (True, 1.0), ("a",), object()):
+    for bad in (((1.0,), (1.0, 2.0)), (True, 1.0), ("a",), object(), True):
         with pytest.raises(EvalError, match="must be a number or a list of numbers"):
             checked(bad)
     assert calls == [(0.5, (1.0, 2.0))]

@@ -352,6 +352,8 @@ class BSplineCurve:
 
     def derivatives(self, t: Any, order: int = 1) -> np.ndarray:
         """Point and derivatives up to ``order``: (order+1, m, d) (m = number of params)."""
+        if order < 0:
+            raise ParameterError(f"the derivative order must be >= 0, got {order}")
         ts = np.atleast_1d(_params(t, self.knots, self.degree, len(self.points), "curve"))
         hom = self.homogeneous
         span, vals = local_basis(self.knots, self.degree, ts, order)
