@@ -390,12 +390,15 @@ MEMORY_CASES = {
     # found by the fuzzing campaign: a wide control point makes a 49,152-point profile
     # whose revolution (18.9 M triangles) segfaulted manifold3d under 3 GB
     "vase_wide_control_point": "models/vase_cut.cg",
+    # fuzz: a control point 1e9 mm away, subdivided to tol: MemoryError under 3 GB
+    "cam_far_control_point": "models/cam_corner.cg",
 }
 # cases that build once the primitives stay small (a success, still under the limit)
 BUILDS_NOW = {"knob_deep_shaft"}
 EDITS = {"cam_long_cylinder": ("cylinder(h = thickness + 2,",
                                "cylinder(h = thickness + 2147483648,"),
-         "vase_wide_control_point": ("[47, 58]", "[4747, 58]")}
+         "vase_wide_control_point": ("[47, 58]", "[4747, 58]"),
+         "cam_far_control_point": ("[-13, -29]", "[-13, -1e9]")}
 
 
 def _memory_case(tmp_path: Path, name: str) -> tuple[Path, list[str]]:
@@ -431,7 +434,9 @@ def test_booleans_under_an_address_space_limit_exit_1(tmp_path: Path, name: str)
         assert proc.returncode == 0, (proc.returncode, proc.stderr[-2000:])
         return
     first = assert_located(proc.stderr, script, 1, proc.returncode)
-    if name != "cam_long_cylinder":  # that one ends in OCCT's exact STEP boolean
+    if name == "cam_far_control_point":
+        assert "budget of 10,000,000 points" in first, first
+    elif name != "cam_long_cylinder":  # that one ends in OCCT's exact STEP boolean
         assert "triangles" in first, first
     assert not out.exists() or not any(out.iterdir())
 

@@ -319,12 +319,17 @@ def _step(c: KnotCurve) -> KnotCurve:
 _FASTEST_DECAY = 0.125
 
 
+# A knot curve keeps points, intervals and (for bounds) the homogeneous B-spline form:
+# 50 M points (the corner-cutting budget) took over 3 GB; 10 M stay near 1 GB.
+MAX_KNOT_CURVE_POINTS = min(MAX_CURVE_POINTS, 10_000_000)
+
+
 def _budget(c: KnotCurve, levels: int) -> None:
     n = c.points.shape[0]
-    if levels > 62 or n * 2**levels > MAX_CURVE_POINTS:
+    if levels > 62 or n * 2**levels > MAX_KNOT_CURVE_POINTS:
         raise BudgetError(
             f"{levels} subdivision levels of a {n}-point polygon exceed the budget of "
-            f"{MAX_CURVE_POINTS:,} points; use fewer levels or a tol"
+            f"{MAX_KNOT_CURVE_POINTS:,} points; use fewer levels or a tol"
         )
 
 
