@@ -194,6 +194,12 @@ def test_vase_with_a_huge_negative_floor_is_a_located_error(tmp_path: Path) -> N
     code, _, err = _run_cli("check", str(model), "-D", "floor_t=-1e308")
     first = assert_located(err, model, 1, code)
     assert "too large" in first, first
+    # fuzz: a 1e20 mm floor overflowed the simplicity test's grid indices; it is a
+    # valid (absurd) profile now, checked and revolved
+    code, _, err = _run_cli("check", str(model), "-D", "floor_t=99999999999999999999")
+    assert code in (0, 1) and "internal error" not in err and "Traceback" not in err, err
+    if code == 1:
+        assert_located(err, model, 1, code)
 
 
 def test_define_with_a_trailing_semicolon_is_a_usage_error(tmp_path: Path) -> None:

@@ -128,6 +128,9 @@ def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
     span = float((hi.max(axis=0) - lo.min(axis=0)).max())
     if not cell > 0:
         cell = span / max(n, 1) or 1.0
+    # at most a million cells per axis: cell indices of a profile spanning 1e20 with mm
+    # edges overflowed int64 (negative repeats: an internal error)
+    cell = max(cell, span / 1e6)
     for _ in range(60):
         c0 = np.floor((lo - lo.min(axis=0)) / cell).astype(np.int64)
         c1 = np.floor((hi - lo.min(axis=0)) / cell).astype(np.int64)
