@@ -6,6 +6,13 @@ wrong ``-D`` type, unknown scheme). User errors print ``FILE:LINE:COL: error: ..
 with the source line and a caret, never a Python traceback; an unexpected exception
 prints ``internal error: ...`` (with a traceback only when ``CGDSL_DEBUG=1``).
 A progress display (rich) appears only when stderr is a terminal.
+
+Signals: SIGINT stops with "interrupted" (130). SIGTERM ends the process at once while
+scripts are evaluated (nothing is written then; a Python handler could not run during a
+long manifold3d call, which holds the GIL); while files are written it is handled, the
+staging folder removed, "terminated" printed and 143 returned. Budgets: ``--max-steps``,
+``--max-elements``, ``--max-exports`` and (build) ``--max-output-bytes``
+(:mod:`cgdsl.cli_budgets`).
 """
 
 from __future__ import annotations
@@ -23,7 +30,10 @@ from typing import Any
 
 import cgdsl
 from cgdsl import cli_build
+from cgdsl.cli_budgets import budget_flags as _budget_flags
+from cgdsl.cli_budgets import budget_values as _budget_values
 from cgdsl.cli_build import UsageError as _Usage
+from cgdsl.cli_signals import Terminated, sigterm_cleans_up
 from cgdsl.errors import CgdslError
 from cgdsl.scad import command as scad_command
 from cgdsl.terminal import escape_controls, for_stream
@@ -128,6 +138,7 @@ def _build_parser() -> argparse.ArgumentParser:
     build.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
     cli_build.add_build_arguments(build)
+    _budget_flags(build, output=True)
 
     check = sub.add_parser("check", help="parse, evaluate and run assertions; write nothing")
     check.add_argument("files", nargs="+", metavar="FILE")
@@ -136,6 +147,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument("--max-steps", type=int, metavar="N",
                        help="evaluation step budget (default 5,000,000)")
     cli_build.add_check_arguments(check)
+    _budget_flags(check, output=False)
 
     from cgdsl.render import command as render_command  # cgdsl render
     from cgdsl.viewer import command as view_command  # cgdsl view
@@ -224,11 +236,11 @@ def _progress(total: int, label: str) -> Iterator[Callable[[str], None]]:
 def _limits(args: argparse.Namespace) -> Any:
     from cgdsl.eval.evaluator import Limits
 
-    if args.max_steps is None:
-        return Limits()
-    if args.max_steps < 1:
+    if args.max_steps is not None and args.max_steps < 1:
         raise _Usage("--max-steps must be at least 1")
-    return Limits(max_steps=args.max_steps)
+    changes = {"max_steps": args.max_steps} if args.max_steps is not None else {}
+    changes.update(_budget_values(args))
+    return Limits(**changes)
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
@@ -305,26 +317,39 @@ def _cmd_subdivide(args: argparse.Namespace) -> int:
     import warnings
 
     from cgdsl.errors import CgdslWarning
+    from cgdsl.eval.guards import numpy_fp_warning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CgdslWarning)
+        warnings.simplefilter("always", RuntimeWarning)
         try:
             cage = read_mesh(Path(args.input))
-            surface = surfaces.subdivide(cage, args.scheme, levels, **options)
-            if to_step:
-                from cgdsl.geometry.export import write_export
+            try:
+                surface = surfaces.subdivide(cage, args.scheme, levels, **options)
+            except CgdslError as exc:
+                if args.input not in exc.message:  # name the file the error is about
+                    exc.message = f"{args.input}: {exc.message}"
+                    exc.args = (exc.message,)
+                raise
+            with sigterm_cleans_up():
+                if to_step:
+                    from cgdsl.geometry.export import write_export
 
-                # For STEP, --tol is the export tolerance (deviation from the exact limit).
-                step_options: dict[str, Any] = {} if args.tol is None else {"tol": args.tol}
-                if args.faceted_fallback:
-                    step_options["faceted_fallback"] = True
-                write_export(surface, out, step_options)
-            else:
-                write_mesh(surface, out)
+                    # For STEP, --tol is the export tolerance (deviation from the limit).
+                    step_options: dict[str, Any] = {} if args.tol is None else {"tol": args.tol}
+                    if args.faceted_fallback:
+                        step_options["faceted_fallback"] = True
+                    write_export(surface, out, step_options)
+                else:
+                    write_mesh(surface, out)
         finally:
             for w in caught:
+                fp = numpy_fp_warning(str(w.message)) if issubclass(
+                    w.category, RuntimeWarning) else None
                 if issubclass(w.category, CgdslWarning):
                     _err(f"{args.input}: warning: {w.message}")
+                elif fp is not None:  # numpy's: named by the file, never raw
+                    _err(f"{args.input}: warning: {fp}")
                 else:
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     _out(f"wrote {out}")
@@ -350,25 +375,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands = {"build": _cmd_build, "check": _cmd_check, "subdivide": _cmd_subdivide,
                 "from-scad": scad_command.cmd_from_scad}
     commands["sweep"] = _cmd_sweep
-    # SIGTERM as an exception, so a build's staging folder is removed like on Ctrl-C
-    # (the default action killed the process and left it in the output folder)
+    # SIGTERM ends the process at once while nothing is being written (the default
+    # action; a Python handler waited for manifold3d calls that hold the GIL: 133-200 s);
+    # while files are written it is an exception, so that the staging folder and
+    # temporary files are removed first (sigterm_cleans_up)
     previous = None
     if threading.current_thread() is threading.main_thread():
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        previous = signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:
         # render/view register their own runner (set_defaults) with their parser
         return _run_command(getattr(args, "command_run", None) or commands[args.command], args)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-
-
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread (a BaseException: no handler swallows it)."""
-
-
-def _on_sigterm(signum: int, frame: Any) -> None:
-    raise _Terminated()
 
 
 def _run_command(command: Callable[[argparse.Namespace], int], args: argparse.Namespace) -> int:
@@ -383,7 +402,7 @@ def _run_command(command: Callable[[argparse.Namespace], int], args: argparse.Na
         _err(render_error(exc, {}))
         return EXIT_MODEL
     except KeyboardInterrupt as exc:
-        if isinstance(exc, _Terminated):
+        if isinstance(exc, Terminated):
             _err("terminated")
             return 143
         _err("interrupted")

@@ -39,6 +39,7 @@ from typing import Any, TextIO
 import numpy as np
 
 import cgdsl
+from cgdsl.cli_signals import sigterm_cleans_up
 from cgdsl.errors import CgdslError, Span
 from cgdsl.terminal import for_stream
 
@@ -506,8 +507,8 @@ def _write_one(run: ScriptRun, exp: Any, target: OutputTarget) -> dict[str, Any]
 
 
 def _write_folder(good: Sequence[ScriptRun], out: Path, keep_going: bool,
-                  advance: Callable[[str], None], written: dict[int, dict[str, Any]]
-                  ) -> list[tuple[ScriptRun, CgdslError]]:
+                  advance: Callable[[str], None], written: dict[int, dict[str, Any]],
+                  max_bytes: int | None = None) -> list[tuple[ScriptRun, CgdslError]]:
     """Write into a folder: all or nothing, or per script with ``keep_going``."""
     from cgdsl.eval.build import write_all
 
@@ -537,7 +538,7 @@ def _write_folder(good: Sequence[ScriptRun], out: Path, keep_going: bool,
             advance(name)
 
         try:
-            write_all(results, out, on_file=on_file)
+            write_all(results, out, on_file=on_file, max_bytes=max_bytes)
         except CgdslError as exc:
             failures.append((group[0], exc))
             continue
@@ -584,8 +585,9 @@ def cmd_build(args: argparse.Namespace, *, limits: Any, progress: Progress,
     if target.kind == "folder":
         assert target.path is not None
         n_exports = sum(len(r.result.exports) for r in good)
-        with progress(n_exports, "writing") as advance:
-            failures = _write_folder(good, target.path, args.keep_going, advance, written)
+        with progress(n_exports, "writing") as advance, sigterm_cleans_up():
+            failures = _write_folder(good, target.path, args.keep_going, advance, written,
+                                     getattr(limits, "max_output_bytes", None))
     else:
         try:
             run, exp = _single_export(good, target, args.out)
@@ -594,7 +596,8 @@ def cmd_build(args: argparse.Namespace, *, limits: Any, progress: Progress,
                 write_report(report_path, "build", runs, EXIT_USAGE, written)
             raise exc from None
         try:
-            written[id(exp)] = _write_one(run, exp, target)
+            with sigterm_cleans_up():
+                written[id(exp)] = _write_one(run, exp, target)
         except CgdslError as exc:
             failures.append((run, exc))
     for run, exc in failures:

@@ -14,7 +14,8 @@ from collections.abc import Sequence
 import manifold3d
 import numpy as np
 
-from cgdsl.errors import GeometryError
+from cgdsl.errors import BudgetError, GeometryError
+from cgdsl.geometry.boolean_cost import check_cost
 from cgdsl.geometry.booleans import from_manifold
 from cgdsl.geometry.manifold_compat import MANIFOLD_ERRORS, error_name, even_odd_section, revolve
 from cgdsl.geometry.meshes import check_triangle_budget
@@ -34,13 +35,16 @@ __all__ = [
 # than _MAX_GRID_PAIRS candidate pairs, profiles of up to _PAIRWISE_LIMIT edges are tested
 # pair by pair in chunks, larger ones by comparing areas.
 _PAIRWISE_LIMIT = 20_000
+# Most profile points linear_extrude gives manifold3d (see linear_extrude).
+MAX_EXTRUDE_POINTS = 40_000
 _MAX_GRID_PAIRS = 20_000_000
 
 
 def signed_area(points: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise polygons."""
     x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    with np.errstate(over="ignore", invalid="ignore"):  # callers check the result is finite
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
 class _Crowded(Exception):
@@ -125,6 +129,9 @@ def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
     span = float((hi.max(axis=0) - lo.min(axis=0)).max())
     if not cell > 0:
         cell = span / max(n, 1) or 1.0
+    # at most a million cells per axis: cell indices of a profile spanning 1e20 with mm
+    # edges overflowed int64 (negative repeats: an internal error)
+    cell = max(cell, span / 1e6)
     for _ in range(60):
         c0 = np.floor((lo - lo.min(axis=0)) / cell).astype(np.int64)
         c1 = np.floor((hi - lo.min(axis=0)) / cell).astype(np.int64)
@@ -212,6 +219,10 @@ def check_profile(poly: object, what: str) -> np.ndarray:
             f"{what}: profile vertices {int(same[0])} and {int((same[0] + 1) % len(p))} coincide"
         )
     area = signed_area(p)
+    if not math.isfinite(area):
+        raise GeometryError(
+            f"{what}: the profile's coordinates are too large (up to "
+            f"{float(np.abs(p).max()):g}): its area overflows")
     try:
         crossing = _first_crossing(p)
         if crossing is not None:
@@ -279,6 +290,14 @@ def linear_extrude(
         slices = max(1, math.ceil(abs(twist) / 5.0))
     # The budget first: validating a huge profile is itself O(N^2).
     check_triangle_budget(2 * _point_count(profile) * (int(slices) + 2), "this linear_extrude")
+    # manifold3d builds it: its memory, like a boolean's, is checked before the call
+    check_cost("linear_extrude", [2 * _point_count(profile) * (int(slices) + 2)])
+    if _point_count(profile) > MAX_EXTRUDE_POINTS:
+        # manifold3d triangulates the caps in time that grows ~n^2.7 on dense outlines
+        # (20,000 points 1.2 s, 40,000 7.6 s, 114,685 over 2 min, holding the GIL)
+        raise BudgetError(
+            f"linear_extrude: the profile has {_point_count(profile):,} points, more than "
+            f"the {MAX_EXTRUDE_POINTS:,} an extrusion takes; use a larger tol or fewer levels")
     pts, polys = _profile_set(profile, "linear_extrude")
     cs = even_odd_section(pts)
     try:
@@ -324,6 +343,7 @@ def rotate_extrude(
             f"rotate_extrude: angle must be in [-360, 0) or (0, 360] degrees, got {angle}")
     n_guess = fragments(_max_x(profile), fn, fa, fs)
     check_triangle_budget(2 * _point_count(profile) * n_guess, "this rotate_extrude")
+    check_cost("rotate_extrude", [2 * _point_count(profile) * n_guess])  # manifold3d's memory
     pts, polys = _profile_set(profile, "rotate_extrude")
     for k, p in enumerate(pts):
         neg = np.flatnonzero(p[:, 0] < 0)

@@ -28,7 +28,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
-from cgdsl.grammar import ast, scad_hints
+from cgdsl.grammar import ast, scad_hints, size
 from cgdsl.grammar.parser_tables import LARK_OPTIONS, load_parser
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text", "LARK_OPTIONS"]
@@ -122,6 +122,8 @@ def _expected_text(expected: set[str]) -> str:
         parts.append("an operator")
     if len(parts) > 8:
         parts = parts[:8] + ["..."]
+    if not parts:  # nothing can follow (`-D w=1;`: the value ends before the `;`)
+        return "the end of the value"
     if len(parts) == 1:
         return parts[0]
     return ", ".join(parts[:-1]) + " or " + parts[-1]
@@ -504,8 +506,6 @@ class _ToAst(Transformer):
         return ast.Block(tuple(c), self._span(meta))
 
 
-_NESTING_LIMIT_MESSAGE = "the script is nested too deeply to parse"
-
 
 # Parsing and tree transformation recurse through C code (generators), so they run under
 # a modest Python recursion limit even when the evaluator has raised it for deep scripts:
@@ -515,7 +515,7 @@ _PARSE_RECURSION_LIMIT = 4000
 
 def _parse(text: str, file: str, start: str) -> Any:
     old_limit = sys.getrecursionlimit()
-    sys.setrecursionlimit(min(old_limit, _PARSE_RECURSION_LIMIT))
+    sys.setrecursionlimit(_PARSE_RECURSION_LIMIT)
     # Parsing allocates ~40 tree objects per line and frees none of them: with the cyclic
     # GC on, its full collections rescan the growing tree and a 10,000-line script took
     # 16x the 1,000-line time. The trees hold no cycles, so the GC pauses while parsing.
@@ -532,22 +532,23 @@ def _parse(text: str, file: str, start: str) -> Any:
 def _parse_limited(text: str, file: str, start: str) -> Any:
     if "\r" in text:
         text = re.sub(r"\r\n?", "\n", text)
+    shape = size.scan(text, file)  # refuses huge scripts before the (slow) parser runs
     try:
         tree = _parser().parse(text, start=start)
     except UnexpectedInput as exc:
         raise _translate(exc, text, file) from None
     except RecursionError:
-        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+        raise size.recursion_error(text, file, shape) from None
     try:
         return _ToAst(file).transform(tree)
     except VisitError as exc:
         if isinstance(exc.orig_exc, SyntaxError_):
             raise exc.orig_exc from None
         if isinstance(exc.orig_exc, RecursionError):
-            raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+            raise size.recursion_error(text, file, shape) from None
         raise
     except RecursionError:
-        raise SyntaxError_(_NESTING_LIMIT_MESSAGE, Span(file, 1, 1, 1, 2)) from None
+        raise size.recursion_error(text, file, shape) from None
 
 
 def parse(text: str, file: str = "<input>") -> ast.Program:

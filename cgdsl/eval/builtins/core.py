@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import AssertionFailed, ExportError
+from cgdsl.errors import AssertionFailed, BudgetError, ExportError
 from cgdsl.eval.registry import Ctx, Function, builtin
 from cgdsl.eval.values import Record, is_number, show, type_name
 
@@ -222,7 +222,13 @@ def sum_(ctx: Ctx, values: list) -> Any:
     if not values:
         return 0.0
     if all(is_number(v) for v in values):
-        return float(math.fsum(float(v) for v in values))
+        try:
+            total = math.fsum(float(v) for v in values)
+        except OverflowError:  # intermediate overflow of finite items
+            raise ctx.error("number overflow: the sum is too large") from None
+        except ValueError:  # INF + -INF
+            raise ctx.error("the sum is not a number (it adds INF and -INF)") from None
+        return float(total)
     # items checked first: numpy turns undef into NaN and bools into numbers
     if not all(isinstance(v, tuple) and all(is_number(x) for x in v) for v in values):
         raise ctx.error("needs a list of numbers or of vectors of the same length")
@@ -311,10 +317,17 @@ def slice_(ctx: Ctx, values: list, start: int, end: int | None = None) -> tuple[
 @builtin("flatten")
 def flatten(ctx: Ctx, values: list) -> tuple[Any, ...]:
     """Join a list of lists into one list (one level)."""
-    out: list[Any] = []
+    total = 0
     for i, item in enumerate(values):
         if not isinstance(item, tuple):
             raise ctx.error(f"item {i} is {type_name(item)}, not a list")
+        total += len(item)
+    most = getattr(getattr(ctx.interp, "limits", None), "max_list", None)
+    if most is not None and total > most:
+        raise BudgetError(f"flatten(): the result would have {total:,} items "
+                          f"(limit {most:,})", ctx.span)
+    out: list[Any] = []
+    for item in values:
         out.extend(item)
     return tuple(out)
 
