@@ -105,7 +105,7 @@ BASE_ARGS: dict[str, dict[str, str] | list[str]] = {
     "len": {"value": "[1]"}, "type": {"value": "1"},
     "map": {"fn": "F1", "values": "[1, 2]"}, "filter": {"fn": "x -> x > 1", "values": "[1, 2]"},
     "reduce": {"fn": "(a, b) -> a + b", "values": "[1, 2]", "initial": "0"},
-    "export": {"value": "SOLID", "name": '"part.stl"'},
+    "export": ["SOLID", '"part.stl"'],  # value and file are positional-only
     # curves
     "chaikin": {"poly": "SQ", "levels": "2"}, "cut": {"poly": "SQ", "levels": "2"},
     "bspline_subdivide": {"poly": "SQ", "levels": "2"},

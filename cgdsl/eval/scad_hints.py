@@ -15,9 +15,6 @@ __all__ = ["OPENSCAD_NAMES", "unknown_name_hint"]
 OPENSCAD_NAMES: dict[str, str] = {
     "intersection_for": (
         "OpenSCAD's intersection_for is `intersection([for (i = list) part(i)])` here"),
-    "color": (
-        "this version has no `color`: colours are not stored on parts yet; export "
-        "differently coloured parts as separate files"),
     "assign": "`assign` is obsolete in OpenSCAD too: use `let (a = 1, b = 2) expression`",
     "child": "OpenSCAD's old `child(i)` is `children(i)` (inside a module body)",
     "import_stl": "use `import(\"file.stl\")`",

@@ -814,10 +814,11 @@ def _literal(x: s.Expr) -> bool:
 
 def _registry_names() -> set[str]:
     try:
-        import cgdsl.eval.builtins  # noqa: F401  (registers the builtins)
+        import cgdsl.eval.builtins
         from cgdsl.eval.registry import BUILTINS
     except ImportError:  # pragma: no cover
         return set()
+    cgdsl.eval.builtins.load_all()  # the domains load on demand: the translator needs them all
     return set(BUILTINS)
 
 

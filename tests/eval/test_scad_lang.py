@@ -174,7 +174,8 @@ def test_openscad_doc_example_runs() -> None:
 
     text = (Path(__file__).resolve().parents[2] / "docs" / "openscad.md").read_text(
         encoding="utf-8")
-    blocks = text.split("```")[1::2]
+    # script blocks only: shell blocks are tagged ```sh
+    blocks = [b for b in text.split("```")[1::2] if not b.startswith("sh")]
     assert blocks, "docs/openscad.md has no example"
     for block in blocks:
         result = evaluate_source(block)

@@ -55,11 +55,11 @@ g.cg:1:5: error: unknown name `intersection_for`
     1 | x = intersection_for(i = [0 : 2]) cube(1);
       |     ^^^^^^^^^^^^^^^^
       = hint: OpenSCAD's intersection_for is `intersection([for (i = list) part(i)])` here"""),  # noqa: E501
-    ("color_is_not_floor", 'x = color("red") cube(1);\n', """\
-g.cg:1:5: error: unknown name `color`
-    1 | x = color("red") cube(1);
-      |     ^^^^^
-      = hint: this version has no `color`: colours are not stored on parts yet; export differently coloured parts as separate files"""),  # noqa: E501
+    ("colour_is_color", 'x = colour("red") cube(1);\n', """\
+g.cg:1:5: error: unknown name `colour`
+    1 | x = colour("red") cube(1);
+      |     ^^^^^^
+      = hint: did you mean `color`?"""),  # noqa: E501
     ("close_typo", "x = cylnder(h = 2);\n", """\
 g.cg:1:5: error: unknown name `cylnder`
     1 | x = cylnder(h = 2);
