@@ -25,12 +25,13 @@ from __future__ import annotations
 import json
 import math
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from cgdsl.errors import GeometryError, ImportFailed, ParameterError
+from cgdsl.errors import CgdslWarning, GeometryError, ImportFailed, ParameterError
 from cgdsl.kernel.subdivision import nonuniform as nu
 from cgdsl.kernel.subdivision.nonuniform_shapes import weld_zero_edges
 from cgdsl.kernel.subdivision.topology import Topology
@@ -160,6 +161,7 @@ def nu_surface(
     knots: Any = None,
     limit: bool = False,
     weld: bool = True,
+    tol: float | None = None,
 ) -> Surface:
     """Subdivide ``cage`` with a non-uniform scheme (rationally if it has weights).
 
@@ -171,12 +173,17 @@ def nu_surface(
         weld: merge the vertices joined by zero-length edges in the output (see
             :func:`cgdsl.kernel.subdivision.nonuniform_shapes.weld_zero_edges`); False keeps the
             refined control mesh with its fine intervals (to subdivide it further).
+        limit: NU Catmull-Clark only: vertices moved onto the limit surface, with its
+            normals (:mod:`cgdsl.eval.limit_meshes`: exact on tensor-product regions).
+        tol: NU Catmull-Clark only: with ``limit``, the fitted patches' tolerance
+            (where the cage is no tensor product); without it, levels grow until every
+            vertex is within ``tol`` of the limit (:func:`~cgdsl.eval.limit_meshes.tol_levels`).
     """
-    if limit:
-        raise ParameterError(
-            f"{scheme}: exact limit positions are not available for the non-uniform schemes; "
-            "raise `levels` instead"
-        )
+    if (limit or tol is not None) and scheme == nu.NU_DS:
+        raise ParameterError(f"{scheme}: {NU_DS_REFUSED['limit' if limit else 'tol']}")
+    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, int | float)
+                            or not (tol > 0 and math.isfinite(tol))):
+        raise ParameterError(f"{scheme}: tol must be a number > 0, got {tol!r}")
     x = np.asarray(cage.vertices, dtype=np.float64)
     t = cage.topology
     if x.ndim != 2 or x.shape != (t.n_vertices, 3):
@@ -205,48 +212,93 @@ def nu_surface(
             )
         corners_arg = corners if len(corners) else None
     d = _intervals_for(cage, scheme, knots)
-    pts, topo, fine_d, fine_w = nu.nu_subdivide(
-        x, t, scheme, d, levels, weights=cage.weights, boundary=boundary, corners=corners_arg
-    )
+
+    def refine(lv: int) -> tuple[np.ndarray, Topology, np.ndarray | None, np.ndarray | None]:
+        pts, topo, fine_d, fine_w = nu.nu_subdivide(
+            x, t, scheme, d, lv, weights=cage.weights, boundary=boundary, corners=corners_arg
+        )
+        if weld:
+            # Coincident points from zero intervals and the collapsed poles of
+            # nurbs_sphere make faces without area; merged, a sphere makes a solid. The
+            # welded mesh is no longer the refined control mesh: no intervals.
+            pts, topo, fine_w, welded = weld_zero_edges(pts, topo, fine_w)
+            if welded:
+                return pts, topo, None, fine_w
+        return pts, topo, fine_d, fine_w
+
+    options: dict[str, Any] = {"boundary": boundary, "weld": bool(weld)}
+    normals = None
+    if limit or tol is not None:
+        from cgdsl.eval import limit_meshes
+
+        uniform = (not len(corners) and (d is None or (len(d) and (d == d[0]).all()
+                                                      and d[0] > 0)))
+        if uniform and limit and int(levels) >= 1:
+            lim = limit_meshes.LimitSurface((), 0.0, False, True)
+        else:
+            lim = limit_meshes.nu_cc_limit_surface(cage, d, boundary,
+                                                   None if tol is None else float(tol))
+        if tol is not None and not limit:
+            (pts, topo, fine_d, fine_w), levels, err, _ = limit_meshes.tol_levels(
+                int(levels), float(tol), refine, lim)
+            if err > tol:
+                warnings.warn(f"{scheme}: tolerance {tol} not reached after {levels} levels "
+                              f"(distance to the limit {err:.3g})", CgdslWarning, stacklevel=3)
+            options.update(tol=float(tol), deviation=err)
+        elif uniform and int(levels) >= 1:
+            # constant intervals: uniform Catmull-Clark, whose limit masks are exact
+            pts, topo, fine_d, fine_w = refine(int(levels))
+            pts, nrm = limit_meshes.uniform_limit(topo, pts, fine_w, boundary)
+            fine_d, fine_w, normals = None, None, frozen_array(nrm)
+            options.update(limit_deviation=0.0)
+        else:
+            pts, topo, fine_d, fine_w = refine(int(levels))
+            proj = limit_meshes.project_mesh(topo, pts, lim)
+            # on the surface: no longer control points (no weights, no intervals)
+            pts, fine_d, fine_w = proj.positions, None, None
+            normals = frozen_array(proj.normals)
+            options.update(limit_deviation=lim.deviation)
+            if tol is not None:
+                options["tol"] = float(tol)
+        if lim.estimated:
+            options["deviation_estimated"] = True
+    else:
+        pts, topo, fine_d, fine_w = refine(int(levels))
     key = "edge" if scheme == nu.NU_CC else "slot"
-    intervals: dict[str, np.ndarray] | None = {key: frozen_array(fine_d)}
-    if weld:
-        # Coincident points from zero intervals and the collapsed poles of nurbs_sphere
-        # make faces without area; merged, a sphere makes a solid. The welded mesh is no
-        # longer the refined control mesh, so it carries no intervals.
-        pts, topo, fine_w, welded = weld_zero_edges(pts, topo, fine_w)
-        if welded:
-            intervals = None
     mesh = ControlMesh(
         vertices=frozen_array(pts),
         topology=topo,
         weights=None if fine_w is None else frozen_array(fine_w),
-        knot_intervals=intervals,
+        knot_intervals=None if fine_d is None else {key: frozen_array(fine_d)},
     )
     return Surface(
         cage=cage,
         scheme=scheme,
         levels=int(levels),
-        options={"boundary": boundary, "weld": bool(weld)},
+        options=options,
         mesh=mesh,
+        limit=bool(limit),
+        normals=normals,
     )
 
 
-#: Options the non-uniform schemes know but cannot honour, and why (the error message).
-NU_REFUSED = {
-    "limit": "exact limit positions are not available for the non-uniform schemes (no "
-    "limit masks for knot intervals are implemented); raise `levels` instead",
-    "tol": "`tol` is not available for the non-uniform schemes: no exact limit points are "
-    "implemented for them, so the distance to the limit surface cannot be bounded; give "
-    "`levels` instead (or use catmull-clark / doo-sabin, whose `tol` is such a bound)",
+#: Options NU Doo-Sabin knows but cannot honour, and why (the error message).
+NU_DS_REFUSED = {
+    "limit": "exact limit positions are not available for non-uniform Doo-Sabin (no "
+    "limit masks for knot intervals, and no exact patches of its limit are implemented); "
+    "raise `levels` instead, or use nu-catmull-clark, whose `limit` is exact on tensor "
+    "regions",
+    "tol": "`tol` is not available for non-uniform Doo-Sabin: the distance to its limit "
+    "surface cannot be bounded (no exact limit points or patches are implemented); give "
+    "`levels` instead (or use nu-catmull-clark / doo-sabin, whose `tol` is such a bound)",
 }
 
 
 def run_nu_catmull_clark(cage: ControlMesh, levels: int, boundary: str = "edge-only",
                          knots: Any = None, limit: bool = False,
-                         weld: bool = True) -> Surface:
+                         weld: bool = True, tol: float | None = None) -> Surface:
     return nu_surface(cage, nu.NU_CC, levels, boundary=boundary, knots=knots, limit=limit,
-                      weld=weld)
+                      weld=weld, tol=tol)
 
 
 def run_nu_doo_sabin(cage: ControlMesh, levels: int, boundary: str = "chaikin",

@@ -572,9 +572,10 @@ register_scheme(
     nonuniform_io.run_nu_catmull_clark,
     "knots (KNOTS.json: \"i,j\" -> interval of edge (i, j)), boundary=edge-only|"
     "edge-and-corner, weld (merge coincident points, default true); zero intervals make "
-    "creases; OBJ weights make it rational (18.7)",
-    options=("boundary", "knots", "weld"),
-    refused=nonuniform_io.NU_REFUSED,
+    "creases; OBJ weights make it rational (18.7); limit (vertices onto the limit patches, "
+    "exact on tensor regions), tol (with limit: the fitted patches' tol; else levels until "
+    "every vertex is within tol of the limit)",
+    options=("boundary", "knots", "weld", "limit", "tol"),
 )
 register_scheme(
     NU_DS,
@@ -582,5 +583,5 @@ register_scheme(
     "knots (KNOTS.json: \"i,j\" -> interval at vertex i along edge (i, j)), "
     "boundary=chaikin|none, weld (default true); OBJ weights make it rational (18.7)",
     options=("boundary", "knots", "weld"),
-    refused=nonuniform_io.NU_REFUSED,
+    refused=nonuniform_io.NU_DS_REFUSED,
 )

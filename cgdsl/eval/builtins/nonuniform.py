@@ -16,7 +16,10 @@ Script functions::
         function (i, p) -> weight; weights must be > 0
     nurbs_torus(R, r, scheme="nu-catmull-clark"), nurbs_sphere(R, scheme=...)
                                         -> exact rational cages (weights and intervals)
-    nu_catmull_clark(cage, levels=3, boundary="edge-only", knots=undef, weld=true)
+    nu_catmull_clark(cage, levels=3, boundary="edge-only", knots=undef, weld=true,
+                     tol=undef, limit=false)
+        limit: vertices on the limit surface with its normals (exact on tensor regions);
+        tol: without limit, levels until every vertex is within tol of the limit
     nu_doo_sabin(cage, levels=3, boundary="chaikin", knots=undef, weld=true)
         weld merges the coincident points that zero intervals make (faces without area)
 
@@ -267,10 +270,13 @@ def nu_catmull_clark(
     knots: Any = None,
     weld: bool = True,
     tol: float | None = None,
+    limit: bool = False,
 ) -> Surface:
-    """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7)."""
+    """Non-uniform (rational) Catmull-Clark with the cage's knot intervals (18.7);
+    ``limit`` puts the vertices on the limit surface (cgdsl.eval.limit_meshes)."""
     return registry_surfaces.subdivide(
-        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld, tol=tol
+        cage, nu.NU_CC, levels, boundary=boundary, knots=knots, weld=weld, tol=tol,
+        limit=limit,
     )
 
 

@@ -1,0 +1,232 @@
+"""Points of a limit surface: closest points on B-spline patches, with their normals.
+
+A refined control mesh lies near its limit surface, not on it. Where the limit surface is
+known as B-spline patches (the exact patches of :mod:`.exact`: uniform and non-uniform,
+polynomial or rational; fitted ones of :mod:`.fitting` / :mod:`.nonuniform` elsewhere),
+:func:`project_to_patches` moves each point to its closest point on the patches and
+returns the surface normal there. The foot point is a point *of the surface* (to
+rounding), so ``distance`` is an upper bound of the true distance of the input point to
+the surface (a proven bound, not an estimate); it is the exact distance when the
+Gauss-Newton iteration found the global closest point, which the candidate starts make
+likely but do not prove.
+
+Method: every patch is sampled on a grid of ``samples`` points per knot span and
+direction; each point starts from its ``candidates`` nearest samples (a k-d tree), and
+Gauss-Newton on ``|S(u, v) - p|^2`` (the parameter clipped to the patch domain) runs a
+fixed number of steps from each start; the nearest result wins (ties: the lowest patch,
+so the result does not depend on anything but the input). Points that are near a
+surface (the refined vertices: distances of the order of the cell size squared)
+converge in a few steps.
+
+Normals: ``S_u x S_v`` normalised; where that vanishes (a collapsed pole row, the apex
+of a NURBS sphere) the normal is taken a tiny step (1e-9 of the domain) towards the
+patch's centre, which is the limit normal at the pole. Orientation is the caller's
+(``reference``: e.g. the mesh's vertex normals; each normal is flipped to agree).
+
+Pure numpy/scipy: no lark, trimesh, manifold3d or OCP, no I/O.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.kernel.patches.exact import BSplinePatch
+from cgdsl.kernel.patches.knots import bspline_basis
+
+__all__ = ["Projection", "patch_frames", "project_to_patches", "mesh_vertex_normals"]
+
+
+@dataclass(frozen=True, eq=False)
+class Projection:
+    """Closest points on patches.
+
+    Attributes:
+        positions: (k, 3) foot points (on the surface).
+        normals: (k, 3) unit normals there (oriented like ``reference`` when given).
+        distance: (k,) |input - foot point|: an upper bound of the distance to the surface.
+        patch: (k,) index of the patch holding each foot point.
+        u, v: (k,) its parameters.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    distance: np.ndarray
+    patch: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+
+
+def patch_frames(
+    patch: BSplinePatch, u: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Point and first derivatives (S, S_u, S_v), each (k, 3), at (u[i], v[i])."""
+    (u0, u1), (v0, v1) = patch.domain
+    p, q = patch.degree
+    uu = np.clip(np.asarray(u, dtype=float), u0, u1)
+    vv = np.clip(np.asarray(v, dtype=float), v0, v1)
+    bu = bspline_basis(patch.knots_u, p, uu)
+    du = bspline_basis(patch.knots_u, p, uu, 1)
+    bv = bspline_basis(patch.knots_v, q, vv)
+    dv = bspline_basis(patch.knots_v, q, vv, 1)
+    h = patch.homogeneous_poles()
+    x = np.einsum("ki,ijd,kj->kd", bu, h, bv)
+    xu = np.einsum("ki,ijd,kj->kd", du, h, bv)
+    xv = np.einsum("ki,ijd,kj->kd", bu, h, dv)
+    w = x[:, 3:4]
+    s = x[:, :3] / w
+    # quotient rule: d(X/w) = (dX - (X/w) dw) / w
+    su = (xu[:, :3] - s * xu[:, 3:4]) / w
+    sv = (xv[:, :3] - s * xv[:, 3:4]) / w
+    return s, su, sv
+
+
+def _spans(knots: np.ndarray, degree: int, samples: int) -> np.ndarray:
+    """Parameters: ``samples`` per non-empty knot span, ends included."""
+    k = np.unique(knots[degree : len(knots) - degree])
+    out = [np.linspace(a, b, samples + 1)[:-1] for a, b in zip(k[:-1], k[1:], strict=True)]
+    out.append(k[-1:])
+    return np.concatenate(out)
+
+
+def _gauss_newton(patch: BSplinePatch, pts: np.ndarray, u: np.ndarray, v: np.ndarray,
+                  steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    (u0, u1), (v0, v1) = patch.domain
+    for _ in range(steps):
+        s, su, sv = patch_frames(patch, u, v)
+        r = pts - s
+        a = np.einsum("kd,kd->k", su, su)
+        b = np.einsum("kd,kd->k", su, sv)
+        c = np.einsum("kd,kd->k", sv, sv)
+        gu = np.einsum("kd,kd->k", r, su)
+        gv = np.einsum("kd,kd->k", r, sv)
+        # Levenberg term: keeps the 2x2 system solvable at collapsed pole rows
+        m = 1e-12 * (a + c) + 1e-300
+        det = (a + m) * (c + m) - b * b
+        step_u = ((c + m) * gu - b * gv) / det
+        step_v = ((a + m) * gv - b * gu) / det
+        nu = np.clip(u + step_u, u0, u1)
+        nv = np.clip(v + step_v, v0, v1)
+        moved = max(float(np.abs(nu - u).max(initial=0.0)) / max(u1 - u0, 1e-300),
+                    float(np.abs(nv - v).max(initial=0.0)) / max(v1 - v0, 1e-300))
+        u, v = nu, nv
+        if moved < 1e-15:
+            break
+    s = patch_frames(patch, u, v)[0]
+    return s, u, v
+
+
+def _normals(patch: BSplinePatch, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    _, su, sv = patch_frames(patch, u, v)
+    n = np.cross(su, sv)
+    ln = np.linalg.norm(n, axis=1)
+    # relative to the larger tangent: a collapsed row has a tangent of rounding size
+    scale = np.maximum(np.linalg.norm(su, axis=1), np.linalg.norm(sv, axis=1)) ** 2
+    bad = ~(ln > 1e-9 * scale) | ~(scale > 0)
+    if bad.any():
+        # collapsed rows (poles): the limit normal, a tiny step into the domain
+        (u0, u1), (v0, v1) = patch.domain
+        um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+        eps = 1e-9
+        ub = u[bad] + eps * (um - u[bad]) * 2
+        vb = v[bad] + eps * (vm - v[bad]) * 2
+        _, su2, sv2 = patch_frames(patch, ub, vb)
+        n[bad] = np.cross(su2, sv2)
+        ln = np.linalg.norm(n, axis=1)
+    return np.divide(n, ln[:, None], out=np.zeros_like(n), where=ln[:, None] > 0)
+
+
+def project_to_patches(
+    points: np.ndarray,
+    patches: Sequence[BSplinePatch],
+    reference: np.ndarray | None = None,
+    samples: int = 8,
+    candidates: int = 3,
+    steps: int = 40,
+) -> Projection:
+    """Closest points of ``points`` (k, 3) on ``patches`` and the normals there.
+
+    Args:
+        reference: (k, 3) normals the results are oriented by (flipped where the dot
+            product is negative), or None to keep the patches' ``S_u x S_v``.
+        samples: start samples per knot span and direction.
+        candidates: nearest starts tried per point.
+        steps: Gauss-Newton steps at most per start.
+
+    Raises:
+        ParameterError: no patches, or points not (k, 3) finite.
+    """
+    x = np.asarray(points, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3 or not np.isfinite(x).all():
+        raise ParameterError(f"points must be finite (k, 3), got shape {x.shape}")
+    if not patches:
+        raise ParameterError("no patches to project onto")
+    sp, su, sv, sxyz = [], [], [], []
+    for i, patch in enumerate(patches):
+        gu = _spans(patch.knots_u, patch.degree[0], samples)
+        gv = _spans(patch.knots_v, patch.degree[1], samples)
+        uu, vv = np.meshgrid(gu, gv, indexing="ij")
+        uu, vv = uu.ravel(), vv.ravel()
+        sxyz.append(patch.evaluate(uu, vv))
+        sp.append(np.full(len(uu), i, dtype=np.int64))
+        su.append(uu)
+        sv.append(vv)
+    s_patch = np.concatenate(sp)
+    s_u, s_v = np.concatenate(su), np.concatenate(sv)
+    s_xyz = np.concatenate(sxyz)
+    if not np.isfinite(s_xyz).all():
+        raise GeometryError("a patch evaluates to a non-finite point")
+    k = min(candidates, len(s_xyz))
+    _, idx = cKDTree(s_xyz).query(x, k=k)
+    idx = np.asarray(idx).reshape(len(x), k)
+    best_d = np.full(len(x), np.inf)
+    best_p = np.zeros((len(x), 3))
+    best_i = np.zeros(len(x), dtype=np.int64)
+    best_u = np.zeros(len(x))
+    best_v = np.zeros(len(x))
+    for c in range(k):
+        start = idx[:, c]
+        pid = s_patch[start]
+        for i in np.unique(pid):
+            rows = np.flatnonzero(pid == i)
+            s, u, v = _gauss_newton(patches[int(i)], x[rows], s_u[start[rows]],
+                                    s_v[start[rows]], steps)
+            d = np.linalg.norm(x[rows] - s, axis=1)
+            # strictly nearer wins; equal: the lower patch index
+            win = (d < best_d[rows]) | ((d == best_d[rows]) & (i < best_i[rows]))
+            r = rows[win]
+            best_d[r], best_p[r], best_i[r] = d[win], s[win], i
+            best_u[r], best_v[r] = u[win], v[win]
+    normals = np.zeros_like(best_p)
+    for i in np.unique(best_i):
+        rows = np.flatnonzero(best_i == i)
+        normals[rows] = _normals(patches[int(i)], best_u[rows], best_v[rows])
+    if reference is not None:
+        ref = np.asarray(reference, dtype=float)
+        if ref.shape != x.shape:
+            raise ParameterError(f"reference normals must be {x.shape}, got {ref.shape}")
+        flip = np.einsum("kd,kd->k", normals, ref) < 0
+        normals[flip] *= -1.0
+    return Projection(best_p, normals, best_d, best_i, best_u, best_v)
+
+
+def mesh_vertex_normals(topology, points: np.ndarray) -> np.ndarray:
+    """(V, 3) area-weighted vertex normals of a polygon mesh (counter-clockwise faces
+    point outward); zero rows at vertices without area around them."""
+    t = topology
+    x = np.asarray(points, dtype=float)
+    fv = t.face_vertices
+    off = t.face_offsets
+    sizes = np.diff(off)
+    pos = np.arange(len(fv)) - np.repeat(off[:-1], sizes)
+    nxt = np.repeat(off[:-1], sizes) + (pos + 1) % np.repeat(sizes, sizes)
+    prv = np.repeat(off[:-1], sizes) + (pos - 1) % np.repeat(sizes, sizes)
+    corner_n = np.cross(x[fv[nxt]] - x[fv], x[fv[prv]] - x[fv])
+    n = np.zeros_like(x)
+    np.add.at(n, fv, corner_n)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
