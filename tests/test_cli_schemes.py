@@ -216,7 +216,7 @@ def test_tol_output_is_within_tol_of_a_finer_run(cube: Path, tmp_path: Path, sch
     assert cKDTree(Y).query(X)[0].max() <= 0.03
 
 
-@pytest.mark.parametrize("scheme", ["nu-catmull-clark", "nu-doo-sabin"])
+@pytest.mark.parametrize("scheme", ["nu-doo-sabin"])  # nu-catmull-clark takes --tol now
 def test_tol_for_the_nonuniform_schemes_is_a_usage_error_that_says_why(
     cube: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], scheme: str
 ):

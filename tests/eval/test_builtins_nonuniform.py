@@ -268,7 +268,9 @@ def test_cli_subdivide_with_knots_and_weights(tmp_path):
 def test_handler_options(cube):
     cage = ControlMesh(vertices=np.random.default_rng(0).normal(size=(8, 3)), topology=cube)
     with pytest.raises(ParameterError, match="limit"):
-        surfaces.subdivide(cage, nu.NU_CC, 1, limit=True)
+        surfaces.subdivide(cage, nu.NU_DS, 1, limit=True)
+    # NU Catmull-Clark takes limit (unit intervals: the uniform exact masks)
+    assert surfaces.subdivide(cage, nu.NU_CC, 1, limit=True).limit
     s = surfaces.subdivide(cage, nu.NU_DS, 1, boundary="edge-only", knots={"0,1": 0.5})
     assert s.mesh.topology.n_vertices == cube.n_corners
 

@@ -377,9 +377,8 @@ def test_affine_frame_tol_with_per_corner_ratios_is_the_kernels_refinement():
 def test_dual_tol_errors_and_budget():
     with pytest.raises(CgdslError, match="tol must be"):
         run("s = doo_sabin(box_cage(size=[1, 1, 1]), tol = -1);")
-    with pytest.raises(CgdslError, match="not available for the non-uniform schemes"):
-        run("s = nu_catmull_clark(knots(box_cage(size=[1, 1, 1]), interval = 1), tol = 0.1);")
-    with pytest.raises(CgdslError, match="not available for the non-uniform schemes"):
+    # nu_catmull_clark takes tol (tests/eval/test_limit_meshes.py); nu_doo_sabin refuses
+    with pytest.raises(CgdslError, match="not available for non-uniform Doo-Sabin"):
         run("s = nu_doo_sabin(box_cage(size=[1, 1, 1]), tol = 0.1);")
     # an annulus of quads: every face touches the boundary, no vertex has a single face
     # and unequal ratios cut the boundary edges asymmetrically: no limit point is known
