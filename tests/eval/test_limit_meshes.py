@@ -126,7 +126,7 @@ def test_cli_subdivide_nu_limit_writes_vertex_normals(tmp_path):
     faces = [(4 * j + i + 1, 4 * j + i + 2, 4 * j + i + 6, 4 * j + i + 5)
              for j in range(3) for i in range(3)]
     cage.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in pts)
-                    + "".join("f %d %d %d %d\n" % f for f in faces))
+                    + "".join("f {} {} {} {}\n".format(*f) for f in faces))
     out = tmp_path / "o.obj"
     rc = main(["subdivide", str(cage), "--scheme", nu.NU_CC, "--levels", "2", "--limit",
                "-o", str(out)])

@@ -14,9 +14,11 @@ Method: every patch is sampled on a grid of ``samples`` points per knot span and
 direction; each point starts from its ``candidates`` nearest samples (a k-d tree), and
 Gauss-Newton on ``|S(u, v) - p|^2`` (the parameter clipped to the patch domain) runs a
 fixed number of steps from each start; the nearest result wins (ties: the lowest patch,
-so the result does not depend on anything but the input). Points that are near a
-surface (the refined vertices: distances of the order of the cell size squared)
-converge in a few steps.
+so the result does not depend on anything but the input). A result clipped to a patch
+border whose residual is not along the normal (the closest point is on a neighbour no
+start came from) is tried again on every patch from that patch's nearest sample.
+Points that are near a surface (the refined vertices: distances of the order of the cell
+size squared) converge in a few steps.
 
 Normals: ``S_u x S_v`` normalised; where that vanishes (a collapsed pole row, the apex
 of a NURBS sphere) the normal is taken a tiny step (1e-9 of the domain) towards the
@@ -140,6 +142,23 @@ def _normals(patch: BSplinePatch, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.divide(n, ln[:, None], out=np.zeros_like(n), where=ln[:, None] > 0)
 
 
+def _tangential(patches: Sequence[BSplinePatch], x: np.ndarray, foot: np.ndarray,
+                pid: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(k,) bool: the residual x - foot has a tangential part (not a closest point)."""
+    out = np.zeros(len(x), dtype=bool)
+    for i in np.unique(pid):
+        rows = np.flatnonzero(pid == i)
+        _, su, sv = patch_frames(patches[int(i)], u[rows], v[rows])
+        r = x[rows] - foot[rows]
+        lr = np.linalg.norm(r, axis=1)
+        tu = np.abs(np.einsum("kd,kd->k", r, su)) / np.maximum(np.linalg.norm(su, axis=1),
+                                                                1e-300)
+        tv = np.abs(np.einsum("kd,kd->k", r, sv)) / np.maximum(np.linalg.norm(sv, axis=1),
+                                                                1e-300)
+        out[rows] = np.maximum(tu, tv) > 1e-6 * lr + 1e-300
+    return out
+
+
 def project_to_patches(
     points: np.ndarray,
     patches: Sequence[BSplinePatch],
@@ -198,6 +217,21 @@ def project_to_patches(
             d = np.linalg.norm(x[rows] - s, axis=1)
             # strictly nearer wins; equal: the lower patch index
             win = (d < best_d[rows]) | ((d == best_d[rows]) & (i < best_i[rows]))
+            r = rows[win]
+            best_d[r], best_p[r], best_i[r] = d[win], s[win], i
+            best_u[r], best_v[r] = u[win], v[win]
+    # A foot point clipped to a patch border with the residual not along the normal is
+    # no closest point: the true one is on a neighbour that no start sample was from.
+    # Those points try every patch, from its own nearest sample.
+    stuck = _tangential(patches, x, best_p, best_i, best_u, best_v)
+    if stuck.any():
+        rows = np.flatnonzero(stuck)
+        for i in range(len(patches)):
+            own = np.flatnonzero(s_patch == i)
+            start = own[cKDTree(s_xyz[own]).query(x[rows])[1]]
+            s, u, v = _gauss_newton(patches[i], x[rows], s_u[start], s_v[start], steps)
+            d = np.linalg.norm(x[rows] - s, axis=1)
+            win = d < best_d[rows]
             r = rows[win]
             best_d[r], best_p[r], best_i[r] = d[win], s[win], i
             best_u[r], best_v[r] = u[win], v[win]

@@ -74,3 +74,25 @@ def test_projection_is_deterministic():
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.patch, b.patch)
     # the same patch twice: each foot point on it, whichever copy won
     np.testing.assert_allclose(a.positions, patch.evaluate(a.u, a.v), atol=1e-12)
+
+
+def test_torus_distances_are_the_analytic_distances_to_the_torus():
+    """The distance to a torus is |hypot(rho - R, z) - r|: each refined vertex's foot
+    point must be its closest point (none stuck on a patch border of the wrong patch)."""
+    from cgdsl.kernel.subdivision.nonuniform_shapes import nurbs_torus_cage
+
+    Rm, r = 30.0, 6.0
+    c = nurbs_torus_cage(Rm, r)
+    layout = catmull_clark_patches(c.topology, c.points, weights=c.weights,
+                                   edge_intervals=c.intervals)
+    pts, topo, _, fw = nu.nu_subdivide(c.points, c.topology, nu.NU_CC, c.intervals, 4,
+                                      weights=c.weights)
+    pts, topo, _, _ = weld_zero_edges(pts, topo, fw)
+    pr = project_to_patches(pts, layout.patches, reference=mesh_vertex_normals(topo, pts))
+    rho = np.hypot(pts[:, 0], pts[:, 1])
+    exact = np.abs(np.hypot(rho - Rm, pts[:, 2]) - r)
+    np.testing.assert_allclose(pr.distance, exact, atol=1e-9 * Rm)
+    q = pr.positions
+    rq = np.hypot(q[:, 0], q[:, 1])
+    assert np.abs(np.hypot(rq - Rm, q[:, 2]) - r).max() <= 1e-12 * Rm
+    assert len(np.unique(np.round(q, 9), axis=0)) == len(q)  # no two vertices merged
