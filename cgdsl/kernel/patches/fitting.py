@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cgdsl.errors import GeometryError, ParameterError, TopologyError
+from cgdsl.kernel.patches.corner_maps import corner_exponents, face_map
 from cgdsl.kernel.patches.exact import (
     BSplinePatch,
     catmull_clark_face_nets,
@@ -350,6 +351,7 @@ def catmull_clark_limit_patches(
     fitted, dev, gap, segments, L, n_checks = fit_to_tolerance(
         lambda lv: sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, lv),
         base_t, irr, L, max_level, tol, max_segments, max_angle_deg,
+        corner_alpha=_cc_corner_alpha(base_t, ce, cs, cv),
     )
     if not positive_weights(fitted):
         # The limit's w is positive (a convex combination of the cage's weights), but
@@ -366,8 +368,7 @@ def catmull_clark_limit_patches(
         raise GeometryError(
             f"could not approximate the {k} irregular faces to tol {tol:.3g}: "
             f"{segments} knot spans on {L} sample levels reach {dev:.3g}; raise tol, or "
-            "export this surface faceted (the limit is singular at sharp corners tagged on "
-            "smooth edges, |p - v| ~ r^0.6, which bicubic patches follow only slowly)"
+            f"export this surface faceted ({fit_hint(base_t, ce, cs, cv, cvs)})"
         )
     return LimitPatches(
         exact=layout.patches,
@@ -382,7 +383,57 @@ def catmull_clark_limit_patches(
     )
 
 
-def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_deg):
+def fit_hint(base_t, crease_edges, crease_sharpness, corner_vertices, corner_sharpness) -> str:
+    """Why a Catmull-Clark fit converges slowly, naming only what the mesh has: sharp
+    corners tagged on smooth edges, semi-sharp creases, extraordinary vertices."""
+    parts = []
+    sharp_v = np.zeros(base_t.n_vertices, dtype=bool)
+    if crease_edges is not None and len(crease_edges):
+        ce = np.asarray(crease_edges, dtype=np.int64).reshape(-1, 2)
+        cs = np.asarray(crease_sharpness, dtype=float)
+        sharp_v[ce[np.isinf(cs)].ravel()] = True
+        n_semi = int((np.isfinite(cs) & (cs > 0)).sum())
+        if n_semi:
+            parts.append(f"{n_semi} semi-sharp crease edges, whose limit changes "
+                         "character within a few levels")
+    if corner_vertices is not None and len(corner_vertices):
+        cv = np.asarray(corner_vertices, dtype=np.int64)
+        inf = np.isinf(np.asarray(corner_sharpness, dtype=float))
+        lone = cv[inf & ~sharp_v[cv]]
+        if len(lone):
+            parts.append(f"{len(lone)} sharp corners tagged on smooth edges (the limit is "
+                         "singular there, |p - v| ~ r^0.6)")
+    ev = ~base_t.vertex_is_boundary & (base_t.vertex_valence != 4)
+    if ev.any():
+        vals, counts = np.unique(base_t.vertex_valence[ev], return_counts=True)
+        which = ", ".join(f"valence {int(a)}: {int(c)}" for a, c in zip(vals, counts,
+                                                                       strict=True))
+        parts.append(f"{int(ev.sum())} extraordinary vertices ({which}), where the limit "
+                     "as a function of the face parameter has singular speed "
+                     "(|p - v| ~ s^log2(1/lambda)); the deviation there falls about 2.5-fold "
+                     "per doubling of the knot spans and sample levels")
+    if not parts:
+        return "irregular faces near the mesh boundary"
+    return "slow convergence near: " + "; ".join(parts)
+
+
+def _cc_corner_alpha(base_t, crease_edges, crease_sharpness, corner_vertices) -> np.ndarray:
+    """Corner-map exponents (:mod:`.corner_maps`) of Catmull-Clark at the base vertices:
+    interior vertices with no tagged edge or corner get log2(1 / lambda_n)."""
+    from cgdsl.kernel.subdivision.limit import subdominant_eigenvalue
+
+    smooth = ~base_t.vertex_is_boundary.copy()
+    if crease_edges is not None and len(crease_edges):
+        ce = np.asarray(crease_edges, dtype=np.int64).reshape(-1, 2)
+        tagged = np.asarray(crease_sharpness, dtype=float) > 0
+        smooth[ce[tagged].ravel()] = False
+    if corner_vertices is not None and len(corner_vertices):
+        smooth[np.asarray(corner_vertices, dtype=np.int64)] = False
+    return corner_exponents(base_t.vertex_valence, smooth, subdominant_eigenvalue)
+
+
+def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_deg,
+                     corner_alpha=None):
     """Fit the domains ``irr`` of ``fit_t`` (quads: their sides are its edges) until the
     deviation is at most ``tol``; ``sample(levels)`` gives the exact limit data
     (:class:`LimitSamples`) over the domains after that many refinement levels.
@@ -416,6 +467,8 @@ def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_an
         samples, tangents = fit_s.samples(fit_off, with_grid=True)
         checks, _ = chk_s.samples(chk_off, with_grid=True)
         normals = chk_s.boundary_normals()
+        samples, checks, tangents, normals = relabel_domains(
+            fit_t, irr, corner_alpha, samples, checks, tangents, normals)
         segments = 2
         while True:
             fitted, dev = fit_domains(fit_t, irr, samples, checks, segments, tangents)
@@ -675,6 +728,48 @@ def _normal_gap(fitted, checks) -> float:
         c = np.clip(np.abs(np.einsum("kd,kd->k", n, nrm[m])), -1, 1)
         worst = max(worst, float(np.degrees(np.arccos(c)).max()))
     return worst
+
+
+def relabel_domains(base_t, irr, corner_alpha, samples, checks, tangents, normals):
+    """Samples, checks, tangents and boundary normals in the corner-map parameters of
+    :mod:`.corner_maps` (``corner_alpha`` per base vertex; None: unchanged)."""
+    if corner_alpha is None:
+        return samples, checks, tangents, normals
+    fv, off = base_t.face_vertices, base_t.face_offsets
+    a4 = corner_alpha[fv[off[irr][:, None] + np.arange(4)[None]]]
+
+    def pts(lst):
+        out = []
+        for d, (U, V, Y) in enumerate(lst):
+            Up, Vp, _ = face_map(a4[d], U, V)
+            out.append((Up, Vp, Y))
+        return out
+
+    tans = None
+    if tangents is not None:
+        tans = []
+        for d, (U, V, du, dv) in enumerate(tangents):
+            Up, Vp, J = face_map(a4[d], U, V)
+            det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+            ok = np.isfinite(J).all(axis=(1, 2)) & (np.abs(det) > 1e-12)
+            inv = np.zeros_like(J)
+            inv[ok, 0, 0] = J[ok, 1, 1] / det[ok]
+            inv[ok, 1, 1] = J[ok, 0, 0] / det[ok]
+            inv[ok, 0, 1] = -J[ok, 0, 1] / det[ok]
+            inv[ok, 1, 0] = -J[ok, 1, 0] / det[ok]
+            # [Y_u' Y_v'] = [Y_u Y_v] J^-1
+            du2 = du * inv[:, 0, 0, None] + dv * inv[:, 1, 0, None]
+            dv2 = du * inv[:, 0, 1, None] + dv * inv[:, 1, 1, None]
+            tans.append((Up[ok], Vp[ok], du2[ok], dv2[ok]))
+    nrm = normals
+    if normals is not None:
+        dom, U, V, nn = normals
+        U2, V2 = U.copy(), V.copy()
+        for d in np.unique(dom):
+            m = dom == d
+            U2[m], V2[m], _ = face_map(a4[int(d)], U[m], V[m])
+        nrm = (dom, U2, V2, nn)
+    return pts(samples), pts(checks), tans, nrm
 
 
 def fit_domains(base_t, irr, samples, checks, segments, tangents=None, edge_alias=None):
