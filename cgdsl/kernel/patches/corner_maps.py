@@ -78,11 +78,17 @@ def face_map(alpha4: np.ndarray, U: np.ndarray, V: np.ndarray):
     Up = (1.0 - v) * gb + v * gt
     Vp = (1.0 - u) * hl + u * hr
     J = np.empty((len(u), 2, 2))
-    J[:, 0, 0] = (1.0 - v) * gbd + v * gtd
+    J[:, 0, 0] = _wmul(1.0 - v, gbd) + _wmul(v, gtd)
     J[:, 0, 1] = gt - gb
     J[:, 1, 0] = hr - hl
-    J[:, 1, 1] = (1.0 - u) * hld + u * hrd
+    J[:, 1, 1] = _wmul(1.0 - u, hld) + _wmul(u, hrd)
     return Up, Vp, J
+
+
+def _wmul(w: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """w * d with 0 * inf = 0 (an infinite side speed weighted by zero)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(w == 0.0, 0.0, w * d)
 
 
 def is_identity(alpha4: np.ndarray) -> bool:

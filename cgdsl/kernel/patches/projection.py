@@ -76,15 +76,32 @@ def patch_frames(
     bv = bspline_basis(patch.knots_v, q, vv)
     dv = bspline_basis(patch.knots_v, q, vv, 1)
     h = patch.homogeneous_poles()
-    x = np.einsum("ki,ijd,kj->kd", bu, h, bv)
-    xu = np.einsum("ki,ijd,kj->kd", du, h, bv)
-    xv = np.einsum("ki,ijd,kj->kd", bu, h, dv)
+    x = _contract(bu, h, bv)
+    xu = _contract(du, h, bv)
+    xv = _contract(bu, h, dv)
     w = x[:, 3:4]
     s = x[:, :3] / w
     # quotient rule: d(X/w) = (dX - (X/w) dw) / w
     su = (xu[:, :3] - s * xu[:, 3:4]) / w
     sv = (xv[:, :3] - s * xv[:, 3:4]) / w
     return s, su, sv
+
+
+def _contract(bu: np.ndarray, h: np.ndarray, bv: np.ndarray) -> np.ndarray:
+    """sum_ij bu[k, i] h[i, j, :] bv[k, j] with a matrix product first (fast)."""
+    n_u, n_v, dim = h.shape
+    t = (bu @ h.reshape(n_u, n_v * dim)).reshape(len(bu), n_v, dim)
+    return np.einsum("kjd,kj->kd", t, bv)
+
+
+def _grid(patch: BSplinePatch, gu: np.ndarray, gv: np.ndarray) -> np.ndarray:
+    """Points on the tensor grid gu x gv, (len(gu) * len(gv), 3), u major."""
+    p, q = patch.degree
+    bu = bspline_basis(patch.knots_u, p, gu)
+    bv = bspline_basis(patch.knots_v, q, gv)
+    h = patch.homogeneous_poles()
+    x = np.einsum("ai,ijd,bj->abd", bu, h, bv, optimize=True).reshape(-1, 4)
+    return x[:, :3] / x[:, 3:4]
 
 
 def _spans(knots: np.ndarray, degree: int, samples: int) -> np.ndarray:
@@ -98,26 +115,28 @@ def _spans(knots: np.ndarray, degree: int, samples: int) -> np.ndarray:
 def _gauss_newton(patch: BSplinePatch, pts: np.ndarray, u: np.ndarray, v: np.ndarray,
                   steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     (u0, u1), (v0, v1) = patch.domain
+    u, v = u.copy(), v.copy()
+    active = np.arange(len(pts))
+    su_span, sv_span = max(u1 - u0, 1e-300), max(v1 - v0, 1e-300)
     for _ in range(steps):
-        s, su, sv = patch_frames(patch, u, v)
-        r = pts - s
-        a = np.einsum("kd,kd->k", su, su)
-        b = np.einsum("kd,kd->k", su, sv)
-        c = np.einsum("kd,kd->k", sv, sv)
-        gu = np.einsum("kd,kd->k", r, su)
-        gv = np.einsum("kd,kd->k", r, sv)
+        if not len(active):
+            break
+        s, tu, tv = patch_frames(patch, u[active], v[active])
+        r = pts[active] - s
+        a = np.einsum("kd,kd->k", tu, tu)
+        b = np.einsum("kd,kd->k", tu, tv)
+        c = np.einsum("kd,kd->k", tv, tv)
+        gu = np.einsum("kd,kd->k", r, tu)
+        gv = np.einsum("kd,kd->k", r, tv)
         # Levenberg term: keeps the 2x2 system solvable at collapsed pole rows
         m = 1e-12 * (a + c) + 1e-300
         det = (a + m) * (c + m) - b * b
-        step_u = ((c + m) * gu - b * gv) / det
-        step_v = ((a + m) * gv - b * gu) / det
-        nu = np.clip(u + step_u, u0, u1)
-        nv = np.clip(v + step_v, v0, v1)
-        moved = max(float(np.abs(nu - u).max(initial=0.0)) / max(u1 - u0, 1e-300),
-                    float(np.abs(nv - v).max(initial=0.0)) / max(v1 - v0, 1e-300))
-        u, v = nu, nv
-        if moved < 1e-15:
-            break
+        nu = np.clip(u[active] + ((c + m) * gu - b * gv) / det, u0, u1)
+        nv = np.clip(v[active] + ((a + m) * gv - b * gu) / det, v0, v1)
+        moved = np.maximum(np.abs(nu - u[active]) / su_span, np.abs(nv - v[active]) / sv_span)
+        u[active], v[active] = nu, nv
+        # each point stops when its own step is below rounding
+        active = active[moved >= 1e-15]
     s = patch_frames(patch, u, v)[0]
     return s, u, v
 
@@ -143,7 +162,7 @@ def _normals(patch: BSplinePatch, u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _tangential(patches: Sequence[BSplinePatch], x: np.ndarray, foot: np.ndarray,
-                pid: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+                pid: np.ndarray, u: np.ndarray, v: np.ndarray, floor: float) -> np.ndarray:
     """(k,) bool: the residual x - foot has a tangential part (not a closest point)."""
     out = np.zeros(len(x), dtype=bool)
     for i in np.unique(pid):
@@ -155,7 +174,7 @@ def _tangential(patches: Sequence[BSplinePatch], x: np.ndarray, foot: np.ndarray
                                                                 1e-300)
         tv = np.abs(np.einsum("kd,kd->k", r, sv)) / np.maximum(np.linalg.norm(sv, axis=1),
                                                                 1e-300)
-        out[rows] = np.maximum(tu, tv) > 1e-6 * lr + 1e-300
+        out[rows] = np.maximum(tu, tv) > 1e-6 * lr + floor
     return out
 
 
@@ -185,12 +204,20 @@ def project_to_patches(
     if not patches:
         raise ParameterError("no patches to project onto")
     sp, su, sv, sxyz = [], [], [], []
+    cell_diagonals: list[float] = []
     for i, patch in enumerate(patches):
         gu = _spans(patch.knots_u, patch.degree[0], samples)
         gv = _spans(patch.knots_v, patch.degree[1], samples)
         uu, vv = np.meshgrid(gu, gv, indexing="ij")
         uu, vv = uu.ravel(), vv.ravel()
-        sxyz.append(patch.evaluate(uu, vv))
+        g = _grid(patch, gu, gv)
+        sxyz.append(g)
+        q = g.reshape(len(gu), len(gv), 3)
+        diag = 0.0
+        if len(gu) > 1 and len(gv) > 1:
+            diag = max(float(np.linalg.norm(q[1:, 1:] - q[:-1, :-1], axis=2).max()),
+                       float(np.linalg.norm(q[1:, :-1] - q[:-1, 1:], axis=2).max()))
+        cell_diagonals.append(diag)
         sp.append(np.full(len(uu), i, dtype=np.int64))
         su.append(uu)
         sv.append(vv)
@@ -223,12 +250,22 @@ def project_to_patches(
     # A foot point clipped to a patch border with the residual not along the normal is
     # no closest point: the true one is on a neighbour that no start sample was from.
     # Those points try every patch, from its own nearest sample.
-    stuck = _tangential(patches, x, best_p, best_i, best_u, best_v)
+    size = float(np.hypot.reduce(s_xyz.max(axis=0) - s_xyz.min(axis=0)))
+    stuck = _tangential(patches, x, best_p, best_i, best_u, best_v, 1e-12 * size)
     if stuck.any():
-        rows = np.flatnonzero(stuck)
+        all_rows = np.flatnonzero(stuck)
         for i in range(len(patches)):
             own = np.flatnonzero(s_patch == i)
-            start = own[cKDTree(s_xyz[own]).query(x[rows])[1]]
+            tree = cKDTree(s_xyz[own])
+            # a patch whose nearest sample is farther than the best distance plus the
+            # largest cell diagonal of its sample grid holds no nearer point
+            spacing = cell_diagonals[i]
+            near, j = tree.query(x[all_rows])
+            keep = near <= best_d[all_rows] + spacing
+            rows = all_rows[keep]
+            if not len(rows):
+                continue
+            start = own[np.asarray(j)[keep]]
             s, u, v = _gauss_newton(patches[i], x[rows], s_u[start], s_v[start], steps)
             d = np.linalg.norm(x[rows] - s, axis=1)
             win = d < best_d[rows]
