@@ -864,32 +864,58 @@ def fit_domains(base_t, irr, samples, checks, segments, tangents=None, edge_alia
             rhs = np.concatenate([Y, lam * du, lam * dv]) - M[:, fixed] @ pf[fixed]
             pf[~fixed] = lu.solve(np.asarray(Mf.T @ rhs))
         weights = None if dim == 3 else pf[:, 3].reshape(n, n)
+        patch = BSplinePatch(
+            degree=(3, 3),
+            knots_u=T,
+            knots_v=T,
+            poles=_projected(pf.reshape(n, n, dim)),
+            weights=None if weights is None else weights.copy(),
+            exact=False,
+        )
         if weights is not None and not (weights > 0).all():
             # Not a valid rational patch (its w may vanish): the caller refines further
             # and refuses if that does not help (positive_weights).
             dev = np.inf
         else:
-            res = _projected(A @ pf) - _projected(Y)
-            dev = max(dev, float(np.linalg.norm(res, axis=1).max()))
+            res = np.linalg.norm(_projected(A @ pf) - _projected(Y), axis=1)
+            dev = max(dev, float(_surface_gap(patch, U, V, _projected(Y), res).max()))
         cu, cv, cy = checks[d]
         if len(cu) and np.isfinite(dev):
             ck = ("check", cu.tobytes(), cv.tobytes())
             if ck not in cache:
                 cache[ck] = _tensor_design(T, cu, cv)
-            fit_c = _projected(cache[ck] @ pf)
-            dev = max(dev, float(np.linalg.norm(fit_c - _projected(cy), axis=1).max()))
-        pf = pf.reshape(n, n, dim)
-        patches.append(
-            BSplinePatch(
-                degree=(3, 3),
-                knots_u=T,
-                knots_v=T,
-                poles=_projected(pf),
-                weights=None if weights is None else weights.copy(),
-                exact=False,
-            )
-        )
+            res = np.linalg.norm(_projected(cache[ck] @ pf) - _projected(cy), axis=1)
+            dev = max(dev, float(_surface_gap(patch, cu, cv, _projected(cy), res).max()))
+        patches.append(patch)
     return patches, dev
+
+
+def _surface_gap(patch: BSplinePatch, U: np.ndarray, V: np.ndarray, Y: np.ndarray,
+                 at_param: np.ndarray) -> np.ndarray:
+    """Distance of the limit points Y to the fitted patch, bounded from above.
+
+    ``at_param`` = |F(U, V) - Y| counts the tangential drift too (the fit's parameter
+    need not be the limit's: near an extraordinary vertex it runs at another speed);
+    two Gauss-Newton foot-point steps from (U, V) find a nearer point F(u', v') of the
+    patch. Both are distances to points of the patch, so their minimum is an upper
+    bound of the distance to the surface (what a CAD deviation means)."""
+    from cgdsl.kernel.patches.projection import patch_frames
+
+    u, v = U.astype(float), V.astype(float)
+    for _ in range(2):
+        S, su, sv = patch_frames(patch, u, v)
+        r = Y - S
+        a = np.einsum("kd,kd->k", su, su)
+        b = np.einsum("kd,kd->k", su, sv)
+        c = np.einsum("kd,kd->k", sv, sv)
+        gu = np.einsum("kd,kd->k", r, su)
+        gv = np.einsum("kd,kd->k", r, sv)
+        m = 1e-12 * (a + c) + 1e-300
+        det = (a + m) * (c + m) - b * b
+        u = np.clip(u + ((c + m) * gu - b * gv) / det, 0.0, 1.0)
+        v = np.clip(v + ((a + m) * gv - b * gu) / det, 0.0, 1.0)
+    foot = np.linalg.norm(Y - patch_frames(patch, u, v)[0], axis=1)
+    return np.minimum(at_param, np.where(np.isfinite(foot), foot, np.inf))
 
 
 def _tensor_design(
