@@ -7,10 +7,8 @@ names only what the cage has."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
-from cgdsl.errors import GeometryError
-from cgdsl.kernel.patches.fitting import catmull_clark_limit_patches
+from cgdsl.kernel.patches.fitting import catmull_clark_limit_patches, fit_hint
 from cgdsl.kernel.patches.projection import project_to_patches
 from cgdsl.kernel.subdivision.limit import limit_frames
 from cgdsl.kernel.subdivision.refine import Tags, refine_levels, subdivide_points
@@ -26,27 +24,47 @@ def pentagonal_prism():
     return topology_from_faces(faces=F), V
 
 
+def _limit_points(t, V, levels: int) -> np.ndarray:
+    """Exact limit points (the limit masks) at the vertices of a refinement."""
+    steps = refine_levels(t, "catmull-clark", levels, Tags())
+    X = subdivide_points(steps, V)
+    return limit_frames(steps[-1].topology, X).positions
+
+
 def test_pentagonal_prism_reaches_1e_4_against_exact_limit_points():
     t, V = pentagonal_prism()
     tol = 1e-4
     lp = catmull_clark_limit_patches(t, V, tol=tol)
     assert lp.max_deviation <= tol and len(lp.fitted) == 30
-    # exact limit points at the vertices of 4 levels (limit masks), projected onto
-    # the patches: each within tol of them (measured: 1.3e-7; the fitter's own measure,
-    # point against point at equal parameters, includes the tangential drift)
-    steps = refine_levels(t, "catmull-clark", 4, Tags())
-    X = subdivide_points(steps, V)
-    lim = limit_frames(steps[-1].topology, X).positions
+    assert lp.max_normal_gap_deg <= 0.5  # G1 across the fitted boundaries, measured
+    # exact limit points at the vertices of 4 levels, projected onto the patches
+    lim = _limit_points(t, V, 4)
     pr = project_to_patches(lim, list(lp.exact) + list(lp.fitted), samples=2)
     assert pr.distance.max() <= tol
     print(f"pentagonal prism: fitter {lp.max_deviation:.3g}, "
           f"independent {pr.distance.max():.3g} at tol {tol}")
 
 
+def test_pentagonal_prism_reaches_1e_5_of_its_diagonal_by_occt():
+    """OCCT's own point projection onto the fitted B-spline surfaces."""
+    from tests.kernel.patches.test_exact import occ_distance, occ_surface
+
+    t, V = pentagonal_prism()
+    tol = 1e-5 * float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    lp = catmull_clark_limit_patches(t, V, tol=tol)
+    assert lp.max_deviation <= tol
+    lim = _limit_points(t, V, 4)
+    pick = np.random.default_rng(0).choice(len(lim), 150, replace=False)
+    d = occ_distance([occ_surface(p) for p in lp.fitted], lim[pick])
+    assert d.max() <= tol
+
+
 def test_failure_hint_names_only_what_the_cage_has():
     t, V = pentagonal_prism()
-    with pytest.raises(GeometryError) as err:
-        catmull_clark_limit_patches(t, V, tol=1e-7, sample_levels=3, max_segments=4)
-    msg = str(err.value)
-    assert "12 extraordinary vertices (valence 3: 10, valence 5: 2)" in msg
-    assert "corners tagged" not in msg and "semi-sharp" not in msg
+    (step,) = refine_levels(t, "catmull-clark", 1, Tags())  # the fitter's base mesh
+    hint = fit_hint(step.topology, None, None, None, None)
+    assert "12 extraordinary vertices (valence 3: 10, valence 5: 2)" in hint
+    assert "corners tagged" not in hint and "semi-sharp" not in hint
+    # a corner tagged on smooth edges is named when the cage has one
+    tagged = fit_hint(step.topology, None, None, np.array([0]), np.array([np.inf]))
+    assert "1 sharp corners tagged on smooth edges" in tagged
