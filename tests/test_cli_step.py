@@ -100,11 +100,14 @@ def test_subdivide_step_unreachable_tol_is_an_error_naming_the_distance(
     cage = tmp_path / "cube.obj"
     cage.write_text(CUBE_OBJ)
     out = tmp_path / "c.step"
+    # (2e-5 was out of reach while the deviation counted the parameter drift; the
+    # distance to the faces reaches 9e-7 on this cube)
     rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--levels", "0",
-                   "--tol", "2e-5", "-o", str(out)])
+                   "--tol", "1e-7", "-o", str(out)])
     err = capsys.readouterr().err
     assert rc != 0 and not out.exists()
-    assert "could not approximate" in err and "tol 2e-05" in err and "reach" in err
+    assert "could not approximate" in err and "tol 1e-07" in err and "reach" in err
+    assert "valence 3: 8" in err and "corners tagged" not in err  # what the cube has
 
 
 def _max_distance(surfaces: list, pts: np.ndarray) -> float:

@@ -410,8 +410,8 @@ def fit_hint(base_t, crease_edges, crease_sharpness, corner_vertices, corner_sha
                                                                        strict=True))
         parts.append(f"{int(ev.sum())} extraordinary vertices ({which}), where the limit "
                      "as a function of the face parameter has singular speed "
-                     "(|p - v| ~ s^log2(1/lambda)); the deviation there falls about 2.5-fold "
-                     "per doubling of the knot spans and sample levels")
+                     "(|p - v| ~ s^log2(1/lambda)), which bicubic patches follow only "
+                     "slowly")
     if not parts:
         return "irregular faces near the mesh boundary"
     return "slow convergence near: " + "; ".join(parts)
