@@ -141,8 +141,10 @@ def test_levels_optional_for_step_required_for_meshes(tmp_path: Path, capsys) ->
 
 
 def test_unreached_tol_hint_names_only_what_the_cage_has(tmp_path: Path, capsys) -> None:
-    """A closed pentagonal prism without tags: the hint names its valence-5 vertices (the
-    pentagons' centres after the first step), never tagged sharp corners."""
+    """A closed pentagonal prism without tags, at a tol out of the fitter's reach (1e-4 and
+    1e-5 of the diagonal are reached: tests/kernel/patches/test_fitting.py): the hint names
+    its extraordinary vertices (the valence-5 pentagon centres after the first step, the
+    valence-3 corners), never tagged sharp corners or creases it does not have."""
     from tests.geometry.step_readback import PRISM_F, PRISM_V
 
     cage = tmp_path / "pent.obj"
@@ -150,9 +152,9 @@ def test_unreached_tol_hint_names_only_what_the_cage_has(tmp_path: Path, capsys)
     lines += ["f " + " ".join(str(i + 1) for i in f) for f in PRISM_F]
     cage.write_text("\n".join(lines) + "\n")
     out = tmp_path / "p.step"
-    rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--tol", "1e-4",
+    rc = cli.main(["subdivide", str(cage), "--scheme", "catmull-clark", "--tol", "1e-8",
                    "-o", str(out)])
     err = capsys.readouterr().err
     assert rc == 1 and not out.exists()
-    assert "2 extraordinary vertices of valence 5" in err
-    assert "sharp corners" not in err
+    assert "12 extraordinary vertices (valence 3: 10, valence 5: 2)" in err
+    assert "sharp corners" not in err and "crease" not in err
