@@ -107,6 +107,10 @@ def _import_all(names: Sequence[str]) -> None:
             pass
 
 
+#: Environment variables that size the numeric libraries' thread pools.
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 class LocalPool:
     """``workers`` processes on this machine (started once, reused by every job).
 
@@ -123,6 +127,13 @@ class LocalPool:
         self._pool: ProcessPoolExecutor | None = None
 
     def _context(self) -> Any:
+        # One BLAS/OpenMP thread per worker, as Dask's nanny sets: with the default (one
+        # thread per core in every worker) two workers on 2 cores spun on each other's
+        # threads; measured with bench/bench_sweep.py on an idle machine: -j 2 0.98x -j 1
+        # with the default, 1.64x with one thread. The workers (forkserver or spawn) take
+        # the environment when they start; a value the user set is kept.
+        for var in _THREAD_VARS:
+            os.environ.setdefault(var, "1")
         if "forkserver" in multiprocessing.get_all_start_methods():
             ctx = multiprocessing.get_context("forkserver")
             ctx.set_forkserver_preload(self.preload)  # ignored if the server already runs
