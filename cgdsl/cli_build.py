@@ -41,6 +41,7 @@ import numpy as np
 import cgdsl
 from cgdsl.cli_signals import sigterm_cleans_up
 from cgdsl.errors import CgdslError, Span
+from cgdsl.eval.values import json_value
 from cgdsl.terminal import for_stream
 
 __all__ = [
@@ -292,26 +293,6 @@ def _single_export(runs: Sequence[ScriptRun], target: OutputTarget, out: str) ->
 # Reports
 
 
-def _plain(value: Any) -> Any:
-    """A JSON-friendly form of a script value; whole numbers stay integers."""
-    from cgdsl.eval.values import show, to_value
-
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    if isinstance(value, float):
-        if value.is_integer() and abs(value) < 2**53:
-            return int(value)
-        return value
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    converted = to_value(value)
-    if converted is not value:
-        return _plain(converted)
-    return show(value)
-
-
 def _json_safe(value: Any) -> Any:
     """Report entries as JSON (numpy scalars and arrays to plain numbers)."""
     if isinstance(value, dict):
@@ -371,7 +352,7 @@ def _script_entry(run: ScriptRun, written: dict[int, dict[str, Any]]) -> dict[st
         "ok": run.error is None,
         "error": _error_json(run.error) if run.error is not None else None,
         "inputs": run.inputs,
-        "params": _plain(run.result.params if run.result is not None
+        "params": json_value(run.result.params if run.result is not None
                          else run.partial.param_values),
         "exports": [],
         "not_written": [],
@@ -380,7 +361,7 @@ def _script_entry(run: ScriptRun, written: dict[int, dict[str, Any]]) -> dict[st
                        for a in src.assertions],
         "warnings": [{"message": w.message, "count": w.count, "at": _span_json(w.span)}
                      for w in src.warnings],
-        "stats": _plain(run.result.stats) if run.result is not None else None,
+        "stats": json_value(run.result.stats) if run.result is not None else None,
     }
     for exp in exports:
         info = written.get(id(exp))

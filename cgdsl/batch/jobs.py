@@ -28,6 +28,7 @@ from typing import Any
 
 from cgdsl.errors import CgdslError, ImportFailed, Span, SyntaxError_
 from cgdsl.eval.evaluator import Interpreter, Limits
+from cgdsl.eval.values import json_value
 from cgdsl.grammar import ast
 from cgdsl.version import __version__
 
@@ -370,7 +371,7 @@ def _run(job: Job) -> JobResult:
         exports: list[dict[str, Any]] = []
         for rep in written:
             files[rep["name"]] = (out / rep["name"]).read_bytes()
-            entry = {k: _plain(v) for k, v in rep.items() if k != "path"}
+            entry = {k: json_value(v) for k, v in rep.items() if k != "path"}
             entry["script"] = label
             exports.append(entry)
         volume, bbox = _measure(result.exports, written)
@@ -382,7 +383,7 @@ def _run(job: Job) -> JobResult:
             "cache_key": job.key,
             "script": {
                 "file": label,
-                "params": _plain(result.params),
+                "params": json_value(result.params),
                 "exports": exports,
                 "echoes": [{"text": e.text, "at": _span_json(relabel.span(e.span))}
                            for e in result.echoes],
@@ -392,7 +393,7 @@ def _run(job: Job) -> JobResult:
                 "warnings": [{"message": relabel.text(w.message), "count": w.count,
                               "at": _span_json(relabel.span(w.span))}
                              for w in result.warnings],
-                "stats": _plain(result.stats),
+                "stats": json_value(result.stats),
             },
             "volume": volume,
             "bbox": bbox,
@@ -413,22 +414,6 @@ class _ShippedInterpreter(Interpreter):
                             "script and its imports; a file name computed at run time "
                             "is not shipped: write it out as a literal")
             raise
-
-
-def _plain(value: Any) -> Any:
-    """A JSON-friendly form of a script value or report entry."""
-    from cgdsl.eval.values import show, to_value
-
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    converted = to_value(value)
-    if converted is not value:
-        return _plain(converted)
-    return show(value)
 
 
 def _measure(exports: list[Any], written: list[dict[str, Any]]

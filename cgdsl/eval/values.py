@@ -22,6 +22,7 @@ import numpy as np
 from cgdsl.errors import Span
 
 __all__ = [
+    "json_value",
     "Function",
     "Record",
     "Namespace",
@@ -264,3 +265,22 @@ def _nested(data: Any) -> Any:
     if not isinstance(data[0][0] if data[0] else None, list):
         return tuple(map(tuple, data))  # the (N, d) case, the common one, in C
     return tuple(_nested(v) for v in data)
+
+
+def json_value(value: Any) -> Any:
+    """A JSON-friendly form of a script value or report entry (reports of `build`, `check`
+    and `sweep`): whole numbers stay integers, other values as :func:`show` writes them."""
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        if value.is_integer() and abs(value) < 2**53:
+            return int(value)
+        return value
+    if isinstance(value, dict):
+        return {str(k): json_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_value(v) for v in value]
+    converted = to_value(value)
+    if converted is not value:
+        return json_value(converted)
+    return show(value)

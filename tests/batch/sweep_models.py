@@ -12,28 +12,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from cgdsl import cli
+from tests.test_cli import CUBE_OBJ
 
 LIB = """\
 // a plate; h <= 0 is refused by cube() here, in the library
 function plate(w, d, h) = cube([w, d, h]);
 """
 
-CAGE = """\
-v 0 0 0
-v 1 0 0
-v 1 1 0
-v 0 1 0
-v 0 0 1
-v 1 0 1
-v 1 1 1
-v 0 1 1
-f 1 4 3 2
-f 5 6 7 8
-f 1 2 6 5
-f 2 3 7 6
-f 3 4 8 7
-f 4 1 5 8
-"""
+CAGE = CUBE_OBJ  # the unit cube cage of the CLI tests
 
 SCRIPT = """\
 import "lib/parts.cg" as parts;
