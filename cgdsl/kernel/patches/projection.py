@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.kernel.bspline.splines import local_basis
 from cgdsl.kernel.patches.exact import BSplinePatch
 from cgdsl.kernel.patches.knots import bspline_basis
 
@@ -71,27 +72,26 @@ def patch_frames(
     p, q = patch.degree
     uu = np.clip(np.asarray(u, dtype=float), u0, u1)
     vv = np.clip(np.asarray(v, dtype=float), v0, v1)
-    bu = bspline_basis(patch.knots_u, p, uu)
-    du = bspline_basis(patch.knots_u, p, uu, 1)
-    bv = bspline_basis(patch.knots_v, q, vv)
-    dv = bspline_basis(patch.knots_v, q, vv, 1)
-    h = patch.homogeneous_poles()
-    x = _contract(bu, h, bv)
-    xu = _contract(du, h, bv)
-    xv = _contract(bu, h, dv)
+    # Only the (p+1) x (q+1) poles of each point's knot span take part: fitted patches
+    # have hundreds of poles a side, and dense basis rows made this quadratic in them.
+    span_u, (bu, du) = local_basis(patch.knots_u, p, uu, 1)
+    span_v, (bv, dv) = local_basis(patch.knots_v, q, vv, 1)
+    iu = span_u[:, None] - p + np.arange(p + 1)
+    iv = span_v[:, None] - q + np.arange(q + 1)
+    k = len(uu)
+    h = patch.homogeneous_poles()[iu[:, :, None], iv[:, None, :]].reshape(k, -1, 4)
+
+    def combine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        # sum_ab a[k, a] b[k, b] h[k, a, b, :] as one batched (1 x 16) @ (16 x 4) product
+        return (np.reshape(a[:, :, None] * b[:, None, :], (k, 1, -1)) @ h)[:, 0, :]
+
+    x, xu, xv = combine(bu, bv), combine(du, bv), combine(bu, dv)
     w = x[:, 3:4]
     s = x[:, :3] / w
     # quotient rule: d(X/w) = (dX - (X/w) dw) / w
     su = (xu[:, :3] - s * xu[:, 3:4]) / w
     sv = (xv[:, :3] - s * xv[:, 3:4]) / w
     return s, su, sv
-
-
-def _contract(bu: np.ndarray, h: np.ndarray, bv: np.ndarray) -> np.ndarray:
-    """sum_ij bu[k, i] h[i, j, :] bv[k, j] with a matrix product first (fast)."""
-    n_u, n_v, dim = h.shape
-    t = (bu @ h.reshape(n_u, n_v * dim)).reshape(len(bu), n_v, dim)
-    return np.einsum("kjd,kj->kd", t, bv)
 
 
 def _grid(patch: BSplinePatch, gu: np.ndarray, gv: np.ndarray) -> np.ndarray:
