@@ -7,7 +7,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench clean setup fuzz
 
-$(STAMP): requirements.lock pyproject.toml setup.py cgdsl/kernel/subdivision/cc_kernels.c
+$(STAMP): requirements.lock pyproject.toml setup.py cgdsl/kernel/subdivision/cc_kernels.c \
+		cgdsl/kernel/intersection/cc_curves.c
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.lock
