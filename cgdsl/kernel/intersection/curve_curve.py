@@ -285,6 +285,10 @@ def _cluster_curve_hits(
             k for k in keep
             if not any(o[0][0] - 1e-12 <= s[k] <= o[0][1] + 1e-12 for o in overlaps)
         ]
+    if len(keep) > 1 and _closed(pc1, tol):
+        # a closed curve 1 meets curve 2 at its seam twice, at s = a and at s = b
+        if np.sqrt(np.sum((pts[keep[-1]] - pts[keep[0]]) ** 2)) <= tol:
+            keep.pop()
     idx = np.array(keep, dtype=np.int64)
     tan = tangential[np.searchsorted(mid, idx)] if idx.size else np.zeros(0, bool)
     return CurveIntersection(
@@ -293,6 +297,12 @@ def _cluster_curve_hits(
         _ro(tan, bool),
         tuple(overlaps),
     )
+
+
+def _closed(pc: Pieces, tol: float) -> bool:
+    first, last = pc.ctrl[0, 0], pc.ctrl[-1, -1]
+    gap = first[:-1] / first[-1] - last[:-1] / last[-1]
+    return bool(np.sqrt(np.sum(gap * gap)) <= tol)
 
 
 def _pad(x: np.ndarray, dim: int) -> np.ndarray:

@@ -114,3 +114,104 @@ def test_tolerance_as_large_as_the_curves_is_refused() -> None:
     b = bezier_curve([[0, 1], [1, 0]])
     with pytest.raises(ParameterError):
         intersect_curves(a, b, tol=100.0)
+
+
+def wiggly_pair(n: int, seed: int) -> tuple[BSplineCurve, BSplineCurve]:
+    # Two graphs over the same x(t) (same knots, same x poles, x(t) increasing): they
+    # cross exactly where (y1 - y2)(t) = 0, with s = t.
+    rng = np.random.default_rng(seed)
+    knots = np.r_[[0.0] * 4, np.linspace(0, 1, n - 2)[1:-1], [1.0] * 4]
+    x = np.linspace(0, 1, n)
+    return tuple(  # type: ignore[return-value]
+        BSplineCurve(3, knots, np.c_[x, off + 0.3 * rng.uniform(-1, 1, n)]) for off in (0, 0.02)
+    )
+
+
+def scipy_roots(f, a: float, b: float, samples: int = 200_001) -> np.ndarray:
+    from scipy.optimize import brentq
+
+    ts = np.linspace(a, b, samples)
+    sv = f(ts)
+    ks = np.flatnonzero(np.sign(sv[:-1]) * np.sign(sv[1:]) < 0)
+    return np.array([brentq(f, ts[k], ts[k + 1], xtol=1e-15) for k in ks])
+
+
+@pytest.mark.parametrize("n, seed", [(16, 1), (16, 7), (64, 15), (64, 4), (128, 5)])
+def test_many_crossings_match_scipy_roots(n: int, seed: int) -> None:
+    from scipy.interpolate import BSpline
+
+    c1, c2 = wiggly_pair(n, seed)
+    dy = BSpline(c1.knots, c1.points[:, 1] - c2.points[:, 1], 3)
+    roots = scipy_roots(dy, 0.0, 1.0)
+    res = intersect_curves(c1, c2, tol=1e-6)
+    assert res.count == len(roots) > 2
+    assert np.allclose(res.params[:, 0], roots, atol=1e-9)
+    assert np.allclose(res.params[:, 1], roots, atol=1e-9)
+    d = np.linalg.norm(res.points - BSpline(c1.knots, c1.points, 3)(res.params[:, 0]), axis=1)
+    assert d.max() <= 1e-6
+    assert not res.tangential.any() and res.overlaps == ()
+
+
+@pytest.mark.parametrize("n, seed", [(16, 15), (64, 15)])
+def test_every_occt_intersection_is_found(n: int, seed: int) -> None:
+    pytest.importorskip("OCP")
+    from OCP.Geom2d import Geom2d_BSplineCurve
+    from OCP.Geom2dAPI import Geom2dAPI_InterCurveCurve
+    from OCP.gp import gp_Pnt2d
+    from OCP.TColgp import TColgp_Array1OfPnt2d
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+
+    def occ(c: BSplineCurve):
+        poles = TColgp_Array1OfPnt2d(1, len(c.points))
+        for i, p in enumerate(c.points):
+            poles.SetValue(i + 1, gp_Pnt2d(float(p[0]), float(p[1])))
+        vals, mult = np.unique(c.knots, return_counts=True)
+        kv, km = TColStd_Array1OfReal(1, len(vals)), TColStd_Array1OfInteger(1, len(vals))
+        for i, (v, m) in enumerate(zip(vals, mult)):
+            kv.SetValue(i + 1, float(v))
+            km.SetValue(i + 1, int(m))
+        return Geom2d_BSplineCurve(poles, kv, km, c.degree)
+
+    c1, c2 = wiggly_pair(n, seed)
+    inter = Geom2dAPI_InterCurveCurve(occ(c1), occ(c2), 1e-6)
+    theirs = np.array([[inter.Point(i).X(), inter.Point(i).Y()]
+                       for i in range(1, inter.NbPoints() + 1)])
+    res = intersect_curves(c1, c2, tol=1e-6)
+    assert len(theirs) > 2
+    for q in theirs:
+        assert np.linalg.norm(res.points - q, axis=1).min() <= 1e-6
+
+
+def circle(cx: float, cy: float, r: float) -> BSplineCurve:
+    # the full circle as a rational quadratic with 9 poles
+    w = np.sqrt(0.5)
+    unit = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [1, 0]])
+    return BSplineCurve(2, [0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 4], [cx, cy] + r * unit,
+                        [1, w, 1, w, 1, w, 1, w, 1])
+
+
+@pytest.mark.parametrize("c", [0.0, 0.3, -0.9, 1.5])
+def test_circle_and_line_meet_at_the_analytic_points(c: float) -> None:
+    # c = 0 meets the circle at its seam (s = 0 = 4): one point there, not two
+    line = bezier_curve([[-3, c], [3, c]])
+    for res in (intersect_curves(circle(0.0, 0.0, 1.5), line, tol=1e-9),
+                intersect_curves(line, circle(0.0, 0.0, 1.5), tol=1e-9)):
+        if abs(c) < 1.5:
+            x = np.sqrt(1.5**2 - c * c)
+            assert res.count == 2 and not res.tangential.any()
+            assert np.allclose(np.sort(res.points[:, 0]), [-x, x], atol=1e-9)
+            assert np.allclose(res.points[:, 1], c, atol=1e-9)
+        else:  # the tangent y = r touches at (0, r)
+            assert res.count == 1 and res.tangential[0]
+            assert np.allclose(res.points[0], [0, 1.5], atol=1e-4)
+
+
+def test_two_circles_meet_at_the_analytic_points() -> None:
+    res = intersect_curves(circle(0, 0, 1), circle(1, 0, 1), tol=1e-10)
+    assert res.count == 2
+    pts = res.points[np.argsort(res.points[:, 1])]
+    assert np.allclose(pts, [[0.5, -np.sqrt(0.75)], [0.5, np.sqrt(0.75)]], atol=1e-10)
+    # tangent circles (external contact at (2, 0))
+    res = intersect_curves(circle(0, 0, 1), circle(3, 0, 2), tol=1e-9)
+    assert res.count == 1 and res.tangential[0]
+    assert np.allclose(res.points[0], [1, 0], atol=1e-4)
