@@ -14,13 +14,18 @@ measured against OCCT (through OCP) in the same run on the same curves and surfa
 Times: best of --repeat (conversion to OCCT objects not timed); ratio = cgdsl / OCCT
 (lower is better). Single thread both sides. A benchmark, never a test.
 
-Run: .venv/bin/python bench/bench_queries.py [--repeat 3] [--quick]  (--quick: no 64 x 64 net)
+Run: .venv/bin/python bench/bench_queries.py [--repeat 3] [--quick] [--curves] [--cpu]
+    [--inner N] [--numpy]
+(--quick: no 64 x 64 net; --curves: the curve/curve rows only; --cpu: CPU time instead of
+wall time, each figure the best of --repeat runs of --inner calls, per call; --numpy: the
+curve rows without the compiled cc_curves loops)
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -60,16 +65,24 @@ def occ_curve2d(c: BSplineCurve):
 
 
 def row(name: str, t_occ: float, n_occ: int, t_ours: float, n_ours: int, what: str) -> None:
-    print(f"{name:34s} {t_occ:9.4f} {n_occ:6d} | {t_ours:9.4f} {n_ours:6d} "
+    print(f"{name:34s} {t_occ:9.6f} {n_occ:6d} | {t_ours:9.6f} {n_ours:6d} "
           f"{t_ours / max(t_occ, 1e-9):8.1f}   {what}", flush=True)
 
 
-def curve_case(c1: BSplineCurve, c2: BSplineCurve, tol: float, rep: int) -> tuple:
+def curve_case(
+    c1: BSplineCurve, c2: BSplineCurve, tol: float, rep: int, cpu: bool = False, inner: int = 1
+) -> tuple:
     from OCP.Geom2dAPI import Geom2dAPI_InterCurveCurve
 
     o1, o2 = occ_curve2d(c1), occ_curve2d(c2)
-    t_occ, inter = best_time_and_result(lambda: Geom2dAPI_InterCurveCurve(o1, o2, tol), rep)
-    t_ours, res = best_time_and_result(lambda: intersect_curves(c1, c2, tol), rep)
+    clock = time.process_time if cpu else time.perf_counter
+
+    def timed(fn):  # best of rep, each the mean of `inner` calls (above the clock's tick)
+        t, out = best_time_and_result(lambda: [fn() for _ in range(inner)][-1], rep, clock)
+        return t / inner, out
+
+    t_occ, inter = timed(lambda: Geom2dAPI_InterCurveCurve(o1, o2, tol))
+    t_ours, res = timed(lambda: intersect_curves(c1, c2, tol))
     return t_occ, inter.NbPoints(), t_ours, len(res.points)
 
 
@@ -105,16 +118,29 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--tol", type=float, default=1e-6)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--curves", action="store_true", help="the curve/curve rows only")
+    ap.add_argument("--cpu", action="store_true", help="curve rows: CPU time, not wall time")
+    ap.add_argument("--inner", type=int, default=1, help="curve rows: calls per timing")
+    ap.add_argument("--numpy", action="store_true",
+                    help="curve rows: the numpy kernels even when cc_curves is built")
     args = ap.parse_args()
+    if args.numpy:
+        import cgdsl.kernel.intersection.curve_kernels as ck
+
+        ck.cc_curves = None
     tol, rep = args.tol, args.repeat
-    print(f"tol = {tol:g}; seconds, best of {rep}; ratio = cgdsl / OCCT; the machine may be "
-          "shared")
+    clock = "CPU" if args.cpu else "wall"
+    print(f"tol = {tol:g}; seconds, best of {rep} ({clock} time for the curve rows, "
+          f"{args.inner} calls each); ratio = cgdsl / OCCT; the machine may be shared")
     print(f"{'case':34s} {'OCCT s':>9s} {'found':>6s} | {'cgdsl s':>9s} {'found':>6s} "
           f"{'ratio':>8s}")
     rng = np.random.default_rng(15)
     for n in (16, 64):
         c1, c2 = wiggly(rng, n, 0.0), wiggly(rng, n, 0.02)
-        row(f"curve/curve 2D, {n} poles", *curve_case(c1, c2, tol, rep), "intersection points")
+        row(f"curve/curve 2D, {n} poles", *curve_case(c1, c2, tol, rep, args.cpu, args.inner),
+            "intersection points")
+    if args.curves:
+        return
     for n in (16, 64):
         s = height_field(np.random.default_rng(n), n, 0.1)
         z = float(np.median(np.asarray(s.points)[..., 2]))

@@ -17,14 +17,16 @@ from typing import TypeVar
 T = TypeVar("T")
 
 
-def best_time_and_result(fn: Callable[[], T], repeat: int = 3) -> tuple[float, T]:
-    """The shortest wall time in seconds of ``repeat`` calls of ``fn`` (at least one)
-    and the result of the last call."""
+def best_time_and_result(
+    fn: Callable[[], T], repeat: int = 3, clock: Callable[[], float] = time.perf_counter
+) -> tuple[float, T]:
+    """The shortest time in seconds (wall, or ``clock``: time.process_time for CPU) of
+    ``repeat`` calls of ``fn`` (at least one) and the result of the last call."""
     best = float("inf")
     for _ in range(max(1, repeat)):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, clock() - t0)
     return best, out
 
 
