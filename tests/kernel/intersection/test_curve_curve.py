@@ -215,3 +215,62 @@ def test_two_circles_meet_at_the_analytic_points() -> None:
     res = intersect_curves(circle(0, 0, 1), circle(3, 0, 2), tol=1e-9)
     assert res.count == 1 and res.tangential[0]
     assert np.allclose(res.points[0], [1, 0], atol=1e-4)
+
+
+def test_random_pairs_cover_occt_and_lie_on_both_curves() -> None:
+    # Random 2D curves (degree 2-3, up to 11 poles, some rational) crossing each other
+    # and themselves: every OCCT intersection is among ours, and each of ours lies on
+    # both curves (evaluated by scipy) at distinct parameters. (OCCT misses some.)
+    pytest.importorskip("OCP")
+    from OCP.Geom2d import Geom2d_BSplineCurve
+    from OCP.Geom2dAPI import Geom2dAPI_InterCurveCurve
+    from OCP.gp import gp_Pnt2d
+    from OCP.TColgp import TColgp_Array1OfPnt2d
+    from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
+    from scipy.interpolate import BSpline
+
+    def occ(c: BSplineCurve):
+        poles = TColgp_Array1OfPnt2d(1, len(c.points))
+        for i, p in enumerate(c.points):
+            poles.SetValue(i + 1, gp_Pnt2d(float(p[0]), float(p[1])))
+        vals, mult = np.unique(c.knots, return_counts=True)
+        kv, km = TColStd_Array1OfReal(1, len(vals)), TColStd_Array1OfInteger(1, len(vals))
+        for i, (v, m) in enumerate(zip(vals, mult)):
+            kv.SetValue(i + 1, float(v))
+            km.SetValue(i + 1, int(m))
+        if c.weights is None:
+            return Geom2d_BSplineCurve(poles, kv, km, c.degree)
+        w = TColStd_Array1OfReal(1, len(c.points))
+        for i, x in enumerate(c.weights):
+            w.SetValue(i + 1, float(x))
+        return Geom2d_BSplineCurve(poles, w, kv, km, c.degree)
+
+    def on_curve(c: BSplineCurve, s: np.ndarray) -> np.ndarray:
+        w = np.ones(len(c.points)) if c.weights is None else c.weights
+        h = BSpline(c.knots, np.c_[c.points * w[:, None], w], c.degree)(s)
+        return h[:, :2] / h[:, 2:]
+
+    rng = np.random.default_rng(11)
+    found = 0
+    for _ in range(40):
+        cs = []
+        for _ in range(2):
+            p = int(rng.integers(2, 4))
+            n = int(rng.integers(p + 1, 12))
+            knots = np.r_[[0.0] * (p + 1), np.sort(rng.uniform(0.05, 0.95, n - p - 1)),
+                          [1.0] * (p + 1)]
+            w = rng.uniform(0.5, 2, n) if rng.random() < 0.3 else None
+            cs.append(BSplineCurve(p, knots, rng.normal(size=(n, 2)), w))
+        res = intersect_curves(cs[0], cs[1], tol=1e-7)
+        inter = Geom2dAPI_InterCurveCurve(occ(cs[0]), occ(cs[1]), 1e-7)
+        for i in range(1, inter.NbPoints() + 1):
+            q = [inter.Point(i).X(), inter.Point(i).Y()]
+            assert np.linalg.norm(res.points - q, axis=1).min() <= 1e-6
+        if res.count:
+            p1, p2 = on_curve(cs[0], res.params[:, 0]), on_curve(cs[1], res.params[:, 1])
+            assert np.linalg.norm(p1 - p2, axis=1).max() <= 1e-7
+            assert np.linalg.norm(p1 - res.points, axis=1).max() <= 1e-7
+            sep = np.abs(res.params[:, None] - res.params[None]).sum(-1) + np.eye(res.count)
+            assert sep.min() > 1e-6
+        found += res.count
+    assert found > 100
