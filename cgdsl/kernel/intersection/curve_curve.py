@@ -259,7 +259,7 @@ def _cluster_curve_hits(
     else:
         sin = np.sqrt(np.sum(np.cross(u1, u2) ** 2, axis=1))
     tangential = sin < 1e-3
-    keep: list[int] = []
+    keep: list[int] = []  # clusters reported as points
     overlaps: list[tuple[tuple[float, float], tuple[float, float]]] = []
     covered_to = -np.inf
     for c in range(len(starts)):
@@ -279,18 +279,23 @@ def _cluster_curve_hits(
             overlaps.append(((lo[0], hi[0]), (min(lo[1], hi[1]), max(lo[1], hi[1]))))
             covered_to = hi[0]
             continue
-        keep.append(int(mid[c]))
+        keep.append(c)
     if overlaps:  # drop points that fall inside an overlap interval
         keep = [
-            k for k in keep
-            if not any(o[0][0] - 1e-12 <= s[k] <= o[0][1] + 1e-12 for o in overlaps)
+            c for c in keep
+            if not any(o[0][0] - 1e-12 <= s[mid[c]] <= o[0][1] + 1e-12 for o in overlaps)
         ]
-    if len(keep) > 1 and _closed(pc1, tol):
-        # a closed curve 1 meets curve 2 at its seam twice, at s = a and at s = b
-        if np.sqrt(np.sum((pts[keep[-1]] - pts[keep[0]]) ** 2)) <= tol:
-            keep.pop()
-    idx = np.array(keep, dtype=np.int64)
-    tan = tangential[np.searchsorted(mid, idx)] if idx.size else np.zeros(0, bool)
+    seam = 1e-6 * (hi_dom - lo_dom)
+    if (
+        len(keep) > 1
+        and cs0[keep[0]] - lo_dom <= seam
+        and hi_dom - cs1[keep[-1]] <= seam
+        and _closed(pc1, tol)
+        and np.sqrt(np.sum((pts[mid[keep[-1]]] - pts[mid[keep[0]]]) ** 2)) <= tol
+    ):
+        keep.pop()  # a closed curve 1 meets curve 2 at its seam: at s = a and again at s = b
+    idx = mid[np.array(keep, dtype=np.int64)]
+    tan = tangential[np.array(keep, dtype=np.int64)]
     return CurveIntersection(
         _ro(pts[idx][:, :d].reshape(-1, d)),
         _ro(np.stack([s[idx], t[idx]], 1).reshape(-1, 2)),
