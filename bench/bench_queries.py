@@ -66,7 +66,7 @@ def occ_curve2d(c: BSplineCurve):
 
 def row(name: str, t_occ: float, n_occ: int, t_ours: float, n_ours: int, what: str) -> None:
     print(f"{name:34s} {t_occ:9.6f} {n_occ:6d} | {t_ours:9.6f} {n_ours:6d} "
-          f"{t_ours / max(t_occ, 1e-9):8.1f}   {what}", flush=True)
+          f"{t_ours / max(t_occ, 1e-9):8.2f}   {what}", flush=True)
 
 
 def curve_case(

@@ -136,7 +136,7 @@ def scipy_roots(f, a: float, b: float, samples: int = 200_001) -> np.ndarray:
     return np.array([brentq(f, ts[k], ts[k + 1], xtol=1e-15) for k in ks])
 
 
-@pytest.mark.parametrize("n, seed", [(16, 1), (16, 7), (64, 15), (64, 4), (128, 5)])
+@pytest.mark.parametrize("n, seed", [(16, 1), (16, 7), (64, 15), (64, 4), (128, 5), (256, 8)])
 def test_many_crossings_match_scipy_roots(n: int, seed: int) -> None:
     from scipy.interpolate import BSpline
 
