@@ -28,7 +28,7 @@ from lark.exceptions import (
 from lark.lexer import PatternStr
 
 from cgdsl.errors import Span, SyntaxError_
-from cgdsl.grammar import ast, scad_hints, size
+from cgdsl.grammar import ast, fast_parser, scad_hints, size
 from cgdsl.grammar.parser_tables import LARK_OPTIONS, load_parser
 
 __all__ = ["parse", "parse_expression", "parse_statement", "grammar_text", "LARK_OPTIONS"]
@@ -532,6 +532,20 @@ def _parse(text: str, file: str, start: str) -> Any:
 def _parse_limited(text: str, file: str, start: str) -> Any:
     if "\r" in text:
         text = re.sub(r"\r\n?", "\n", text)
+    # The hand-written parser first; lark (the reference) for whatever it does not take,
+    # errors included. The size guard cannot refuse a text shorter than its token limit
+    # (every token it counts takes a character), so only longer ones are scanned first.
+    if len(text) > size.MAX_TOKENS:
+        size.scan(text, file)
+    try:
+        return fast_parser.parse_fast(text, file, start)
+    except fast_parser.Fallback:
+        pass
+    return _parse_lark(text, file, start)
+
+
+def _parse_lark(text: str, file: str, start: str) -> Any:
+    """The reference path: lark's LALR parser and the transformer to the AST."""
     shape = size.scan(text, file)  # refuses huge scripts before the (slow) parser runs
     try:
         tree = _parser().parse(text, start=start)

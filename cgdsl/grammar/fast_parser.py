@@ -1,0 +1,699 @@
+"""A hand-written parser of .cg: a regex tokenizer and recursive descent (one function per
+precedence level of cg.lark) that builds the AST of :mod:`cgdsl.grammar.ast` directly.
+
+It is the fast path of :mod:`cgdsl.grammar.parser`; the LALR parser of ``cg.lark`` (lark)
+stays the reference. This parser accepts exactly the programs it is sure of: whenever it
+meets anything else (a syntax error, a reserved word used as a name, an unknown string
+escape, a duplicate parameter, a number too large, nesting deeper than it recurses, a tree
+deeper than lark's transformer could build ...) it raises :class:`Fallback` and the caller
+parses the text again with lark, so every error message and position is lark's.
+
+Spans are lark's (``propagate_positions``): a node spans the first to the last token of its
+production, brackets of a parenthesised operand included in the enclosing node's span but
+not in the operand's own. Building nodes bypasses the frozen dataclasses' ``__init__``
+(the instances are the same: same fields, equality and hash).
+
+Imports only :mod:`cgdsl.errors` and :mod:`cgdsl.grammar.ast`; must not import lark, eval,
+the kernel or the geometry adapters.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+from cgdsl.errors import Span
+from cgdsl.grammar import ast
+
+__all__ = ["Fallback", "parse_fast", "RESERVED", "MAX_TREE_DEPTH"]
+
+# Reserved words (the same set as cgdsl.grammar.parser.RESERVED): the tokenizer gives them
+# their own kind, so they never pass where a name is expected.
+RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "true",
+                      "false", "undef", "module", "each", "else"})
+
+#: Deepest AST this parser returns; deeper trees go to lark, whose transformer recurses
+#: ~2 frames per tree level (measured: a 2,000-operator chain is refused) and whose tree
+#: has at most twice the AST's levels.
+MAX_TREE_DEPTH = 400
+
+# Skipped text (lark's WS, COMMENT, BLOCK_COMMENT; atomic: a comment never gives back its
+# tail to make a token), then one token: the terminals of
+# cg.lark, lambda heads first (they have priority 3 there).
+_TOKEN = re.compile(
+    r"(?>[ \t\f\r\n]+|//[^\n]*|/\*.*?\*/)*+"
+    r"(?:(\((?:\s*[A-Za-z_][A-Za-z_0-9]*\s*(?:,\s*[A-Za-z_][A-Za-z_0-9]*\s*)*)?\)(?=\s*->))"
+    r"|([A-Za-z_][A-Za-z_0-9]*(?=\s*->))"
+    r"|(\$?[A-Za-z_][A-Za-z_0-9]*)"
+    r"|((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
+    r"|(\"(?:\\.|[^\"\\\n])*\")"
+    r"|(==|!=|<=|>=|&&|\|\||->|[-+*/%&<>=;(),?:!^\[\].{}])"
+    r"|(\Z))",
+    re.DOTALL,
+)
+
+# token kinds: punctuation and reserved words are their own text; the others:
+_LP, _LN, _NAME, _NUM, _STR, _END = "LP", "LN", "N", "#", '"', "$"
+_GROUP_KIND = (None, _LP, _LN, _NAME, _NUM, _STR, None, _END)
+
+_COMP = frozenset({"==", "!=", "<=", ">=", "<", ">"})
+_ADD = frozenset({"+", "-"})
+_MUL = frozenset({"*", "/", "%", "&"})
+_NAMED_START = frozenset({_NAME, "import"})
+# what may follow `.`: lark's contextual lexer reads any word there as a NAME
+_MEMBER_NAME = frozenset({_NAME}) | RESERVED
+
+_ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
+
+_new = object.__new__
+_set = object.__setattr__
+
+
+class Fallback(Exception):
+    """The fast parser does not take this input: parse it with lark."""
+
+
+def _tokenize(text: str) -> tuple[list[str], list[str], list[tuple[int, int, int, int]]]:
+    """Kinds, texts and (line, column, end_line, end_column) of the tokens, two end
+    markers appended."""
+    kinds: list[str] = []
+    values: list[str] = []
+    where: list[tuple[int, int, int, int]] = []
+    kadd, vadd, wadd = kinds.append, values.append, where.append
+    line, line_start, pos = 1, 0, 0
+    count = text.count
+    rfind = text.rfind
+    group_kind = _GROUP_KIND
+    for m in _TOKEN.finditer(text):
+        if m.start() != pos:
+            raise Fallback  # a character no token starts with
+        g = m.lastindex
+        s = m.start(g)
+        pos = m.end()
+        if g == 7:
+            break
+        nl = count("\n", m.start(), s)
+        if nl:
+            line += nl
+            line_start = rfind("\n", 0, s) + 1
+        tok = m.group(g)
+        kind = group_kind[g]
+        if kind is None:
+            kind = tok
+        elif kind is _NAME and tok in RESERVED:
+            kind = tok
+        kadd(kind)
+        vadd(tok)
+        col = s - line_start + 1
+        if kind is _LP and "\n" in tok:
+            end_line = line + tok.count("\n")
+            wadd((line, col, end_line, pos - (rfind("\n", 0, pos) + 1) + 1))
+            line, line_start = end_line, rfind("\n", 0, pos) + 1
+        else:
+            wadd((line, col, line, col + pos - s))
+    if pos != len(text):
+        raise Fallback
+    kinds += (_END, _END)
+    values += ("", "")
+    return kinds, values, where
+
+
+def _string(tok: str) -> str:
+    body = tok[1:-1]
+    if "\\" not in body:
+        return body
+    out: list[str] = []
+    i = 0
+    while i < len(body):
+        ch = body[i]
+        if ch == "\\":
+            nxt = body[i + 1]
+            if nxt not in _ESCAPES:
+                raise Fallback  # lark's path names the unknown escape
+            out.append(_ESCAPES[nxt])
+            i += 2
+        else:
+            out.append(ch)
+            i += 1
+    return "".join(out)
+
+
+def _matched(node: Any) -> bool:
+    """Whether a comprehension clause is cg.lark's ``comp_matched`` (may precede `else`)."""
+    while True:
+        if isinstance(node, ast.CompFor):
+            node = node.body
+        elif isinstance(node, ast.CompIf):
+            if node.otherwise is None or not _matched(node.body):
+                return False
+            node = node.otherwise
+        elif isinstance(node, ast.CompLet):
+            return False
+        else:
+            return True
+
+
+def _depth(root: Any) -> int:
+    """Levels of the AST below ``root`` (iterative: trees may be deep)."""
+    best = 0
+    stack = [(root, 1)]
+    pop, push = stack.pop, stack.append
+    while stack:
+        node, d = pop()
+        if d > best:
+            best = d
+        for v in node.__dict__.values():
+            if isinstance(v, ast.Node):
+                push((v, d + 1))
+            elif type(v) is tuple:
+                for x in v:
+                    if isinstance(x, ast.Node):
+                        push((x, d + 1))
+    return best
+
+
+def parse_fast(text: str, file: str, start: str = "start") -> Any:
+    """The AST of ``text`` (``start``: ``"start"``, ``"expr"`` or ``"statement"``).
+
+    Raises:
+        Fallback: for anything but a program it is sure of (errors included).
+    """
+    K, V, P = _tokenize(text)
+    i = 0
+
+    def span(s: int, e: int) -> Span:
+        a = P[s]
+        b = P[e]
+        sp = _new(Span)
+        _set(sp, "__dict__", {"file": file, "line": a[0], "column": a[1],
+                              "end_line": b[2], "end_column": b[3]})
+        return sp
+
+    def mk(cls: type, d: dict[str, Any]) -> Any:
+        n = _new(cls)
+        _set(n, "__dict__", d)
+        return n
+
+    def expect(kind: str) -> None:
+        nonlocal i
+        if K[i] != kind:
+            raise Fallback
+        i += 1
+
+    # -- expressions ------------------------------------------------------------------
+    def expr() -> Any:
+        nonlocal i
+        k = K[i]
+        if k == _LN or k == _LP:
+            return lambda_()
+        if k == "let":
+            return let_()
+        st = i
+        c = or_()
+        if K[i] != "?":
+            return c
+        i += 1
+        then = expr()
+        expect(":")
+        other = expr()
+        return mk(ast.Conditional, {"cond": c, "then": then, "otherwise": other,
+                                    "span": span(st, i - 1)})
+
+    def lambda_() -> Any:
+        nonlocal i
+        st = i
+        tok = V[i]
+        if K[i] == _LN:
+            params: tuple[str, ...] = (tok,)
+        else:
+            inner = tok[1:-1].strip()
+            params = tuple(p.strip() for p in inner.split(",")) if inner else ()
+        for p in params:
+            if p in RESERVED:
+                raise Fallback
+        if len(set(params)) != len(params):
+            raise Fallback
+        i += 1
+        expect("->")
+        body = expr()
+        return mk(ast.Lambda, {"params": params, "body": body, "span": span(st, i - 1)})
+
+    def let_() -> Any:
+        nonlocal i
+        st = i
+        i += 1
+        expect("(")
+        b = bindings()
+        expect(")")
+        body = expr()
+        return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
+
+    def bindings() -> tuple[Any, ...]:
+        nonlocal i
+        out = []
+        while True:
+            if K[i] != _NAME or K[i + 1] != "=":
+                raise Fallback
+            st = i
+            name = V[i]
+            i += 2
+            v = expr()
+            out.append(mk(ast.Binding, {"name": name, "value": v, "span": span(st, i - 1)}))
+            if K[i] != ",":
+                return tuple(out)
+            i += 1
+            if K[i] == ")":
+                return tuple(out)
+
+    def or_() -> Any:
+        nonlocal i
+        st = i
+        left = and_()
+        while K[i] == "||":
+            i += 1
+            right = and_()
+            left = mk(ast.Logical, {"op": "||", "left": left, "right": right,
+                                    "span": span(st, i - 1)})
+        return left
+
+    def and_() -> Any:
+        nonlocal i
+        st = i
+        left = comparison()
+        while K[i] == "&&":
+            i += 1
+            right = comparison()
+            left = mk(ast.Logical, {"op": "&&", "left": left, "right": right,
+                                    "span": span(st, i - 1)})
+        return left
+
+    def comparison() -> Any:
+        nonlocal i
+        st = i
+        if K[i] == "!":
+            i += 1
+            operand = comparison()
+            return mk(ast.Unary, {"op": "!", "operand": operand, "span": span(st, i - 1)})
+        left = sum_()
+        k = K[i]
+        if k in _COMP:
+            i += 1
+            right = sum_()
+            return mk(ast.Compare, {"op": k, "left": left, "right": right,
+                                    "span": span(st, i - 1)})
+        return left
+
+    def sum_() -> Any:
+        nonlocal i
+        st = i
+        left = product()
+        while K[i] in _ADD:
+            op = K[i]
+            i += 1
+            right = product()
+            left = mk(ast.Binary, {"op": op, "left": left, "right": right,
+                                   "span": span(st, i - 1)})
+        return left
+
+    def product() -> Any:
+        nonlocal i
+        st = i
+        left = unary()
+        while K[i] in _MUL:
+            op = K[i]
+            i += 1
+            right = unary()
+            left = mk(ast.Binary, {"op": op, "left": left, "right": right,
+                                   "span": span(st, i - 1)})
+        return left
+
+    def unary() -> Any:
+        nonlocal i
+        k = K[i]
+        if k in _ADD:
+            st = i
+            i += 1
+            operand = unary()
+            return mk(ast.Unary, {"op": k, "operand": operand, "span": span(st, i - 1)})
+        return power()
+
+    def power() -> Any:
+        nonlocal i
+        st = i
+        node, is_call = postfix()
+        if is_call and K[i] in _NAMED_START:
+            node = chain(node, st)
+        if K[i] == "^":
+            i += 1
+            right = unary()
+            return mk(ast.Binary, {"op": "^", "left": node, "right": right,
+                                   "span": span(st, i - 1)})
+        return node
+
+    def chain(head: Any, st: int) -> Any:
+        """``head target``: the call ``head`` applied to the name-led ``target``."""
+        tst = i
+        target, is_call = postfix()
+        if is_call and K[i] in _NAMED_START:
+            target = chain(target, tst)
+        arg = mk(ast.Arg, {"name": None, "value": target, "span": target.span})
+        return mk(ast.Call, {"func": head.func, "args": head.args + (arg,), "chained": True,
+                             "span": span(st, i - 1)})
+
+    def postfix() -> tuple[Any, bool]:
+        """A primary and its `(...)`, `[...]`, `.name`; and whether it is cg.lark's ``call``
+        (name-led, ending in a call: it may head a chain)."""
+        nonlocal i
+        st = i
+        k = K[i]
+        named = False
+        if k == _NAME:
+            node = mk(ast.Name, {"id": V[i], "span": span(i, i)})
+            i += 1
+            named = True
+        elif k == _NUM:
+            value = float(V[i])
+            if not math.isfinite(value):
+                raise Fallback
+            node = mk(ast.Number, {"value": value, "span": span(i, i)})
+            i += 1
+        elif k == _STR:
+            node = mk(ast.String, {"value": _string(V[i]), "span": span(i, i)})
+            i += 1
+        elif k == "(":
+            i += 1
+            node = expr()
+            expect(")")
+        elif k == "[":
+            node = bracket()
+        elif k == "true" or k == "false":
+            node = mk(ast.Bool, {"value": k == "true", "span": span(i, i)})
+            i += 1
+        elif k == "undef":
+            node = mk(ast.Undef, {"span": span(i, i)})
+            i += 1
+        elif k == "import":
+            if K[i + 1] != "(":
+                raise Fallback
+            i += 2
+            a = args() if K[i] != ")" else ()
+            expect(")")
+            line, col = P[st][0], P[st][1]
+            func_span = _new(Span)
+            _set(func_span, "__dict__", {"file": file, "line": line, "column": col,
+                                         "end_line": line, "end_column": col + 6})
+            node = mk(ast.Call, {"func": mk(ast.Name, {"id": "import", "span": func_span}),
+                                 "args": a, "chained": False, "span": span(st, i - 1)})
+            named = True
+        else:
+            raise Fallback
+        is_call = False
+        while True:
+            k = K[i]
+            if k == "(":
+                i += 1
+                a = args() if K[i] != ")" else ()
+                expect(")")
+                node = mk(ast.Call, {"func": node, "args": a, "chained": False,
+                                     "span": span(st, i - 1)})
+                is_call = named
+            elif k == "[":
+                i += 1
+                ix = expr()
+                expect("]")
+                node = mk(ast.Index, {"target": node, "index": ix, "span": span(st, i - 1)})
+                is_call = False
+            elif k == ".":
+                if K[i + 1] not in _MEMBER_NAME:
+                    raise Fallback
+                node = mk(ast.Member, {"target": node, "name": V[i + 1],
+                                       "span": span(st, i + 1)})
+                i += 2
+                is_call = False
+            else:
+                return node, is_call
+
+    def args() -> tuple[Any, ...]:
+        nonlocal i
+        out = []
+        seen_named = False
+        while True:
+            if K[i] == _NAME and K[i + 1] == "=":
+                st = i
+                name = V[i]
+                i += 2
+                v = expr()
+                out.append(mk(ast.Arg, {"name": name, "value": v, "span": span(st, i - 1)}))
+                seen_named = True
+            else:
+                if seen_named:
+                    raise Fallback  # positional after named: lark's path says so
+                v = expr()
+                out.append(mk(ast.Arg, {"name": None, "value": v, "span": v.span}))
+            if K[i] != ",":
+                return tuple(out)
+            i += 1
+            if K[i] == ")":
+                return tuple(out)
+
+    def bracket() -> Any:
+        """``[...]``: a list, a range or a comprehension."""
+        nonlocal i
+        st = i
+        i += 1
+        k = K[i]
+        if k == "]":
+            i += 1
+            return mk(ast.ListLit, {"items": (), "span": span(st, i - 1)})
+        if k == "for":
+            clause = comp_for()
+            expect("]")
+            return mk(ast.Comprehension, {"clause": clause, "span": span(st, i - 1)})
+        if k == "each":
+            first = each()
+        else:
+            first = expr()
+            if K[i] == ":":
+                i += 1
+                second = expr()
+                if K[i] == ":":
+                    i += 1
+                    third = expr()
+                    expect("]")
+                    return mk(ast.Range, {"start": first, "step": second, "stop": third,
+                                          "span": span(st, i - 1)})
+                expect("]")
+                return mk(ast.Range, {"start": first, "step": None, "stop": second,
+                                      "span": span(st, i - 1)})
+        items = [first]
+        while K[i] == ",":
+            i += 1
+            if K[i] == "]":
+                break
+            items.append(each() if K[i] == "each" else expr())
+        expect("]")
+        return mk(ast.ListLit, {"items": tuple(items), "span": span(st, i - 1)})
+
+    def each() -> Any:
+        nonlocal i
+        st = i
+        i += 1
+        v = expr()
+        return mk(ast.Each, {"value": v, "span": span(st, i - 1)})
+
+    # -- comprehension clauses ----------------------------------------------------------
+    def comp_for() -> Any:
+        nonlocal i
+        st = i
+        i += 1
+        expect("(")
+        b = bindings()
+        expect(")")
+        body = comp_tail()
+        return mk(ast.CompFor, {"bindings": b, "body": body, "span": span(st, i - 1)})
+
+    def comp_tail() -> Any:
+        k = K[i]
+        if k == "for":
+            return comp_for()
+        if k == "if":
+            return comp_if()
+        if k == "let":
+            return comp_let()
+        if k == "each":
+            return each()
+        return expr()
+
+    def comp_if() -> Any:
+        nonlocal i
+        st = i
+        i += 1
+        expect("(")
+        cond = expr()
+        expect(")")
+        body = comp_tail()
+        other = None
+        if K[i] == "else":
+            # `else` belongs to the nearest `if`: inner ones took theirs already
+            if not _matched(body):
+                raise Fallback
+            i += 1
+            other = comp_tail()
+        return mk(ast.CompIf, {"cond": cond, "body": body, "otherwise": other,
+                               "span": span(st, i - 1)})
+
+    def comp_let() -> Any:
+        """``let (...)`` in a clause position: before a clause, cg.lark's ``comp_let``;
+        before an expression, a ``let_expr``."""
+        nonlocal i
+        st = i
+        i += 1
+        expect("(")
+        b = bindings()
+        expect(")")
+        k = K[i]
+        if k == "for":
+            body = comp_for()
+        elif k == "if":
+            body = comp_if()
+        elif k == "each":
+            body = each()
+        elif k == "let":
+            body = comp_let()
+            if not isinstance(body, ast.CompLet):
+                return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
+        else:
+            body = expr()
+            return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
+        return mk(ast.CompLet, {"bindings": b, "body": body, "span": span(st, i - 1)})
+
+    # -- statements ---------------------------------------------------------------------
+    def fparams() -> tuple[Any, ...]:
+        nonlocal i
+        if K[i] == ")":
+            return ()
+        out = []
+        while True:
+            if K[i] != _NAME:
+                raise Fallback
+            st = i
+            name = V[i]
+            i += 1
+            default = None
+            if K[i] == "=":
+                i += 1
+                default = expr()
+            out.append(mk(ast.FParam, {"name": name, "default": default,
+                                       "span": span(st, i - 1)}))
+            if K[i] != ",":
+                break
+            i += 1
+            if K[i] == ")":
+                break
+        names = [p.name for p in out]
+        if len(set(names)) != len(names):
+            raise Fallback  # lark's path names the parameter
+        return tuple(out)
+
+    def statement(in_module: bool = False) -> Any:
+        nonlocal i
+        st = i
+        k = K[i]
+        if k == _NAME and K[i + 1] == "=":
+            name = V[i]
+            i += 2
+            v = expr()
+            expect(";")
+            return mk(ast.Assign, {"name": name, "value": v, "span": span(st, i - 1)})
+        if k == "function":
+            if K[i + 1] != _NAME:
+                raise Fallback
+            name = V[i + 1]
+            i += 2
+            expect("(")
+            params = fparams()
+            expect(")")
+            expect("=")
+            body = expr()
+            expect(";")
+            return mk(ast.FunctionDef, {"name": name, "params": params, "body": body,
+                                        "span": span(st, i - 1)})
+        if not in_module:
+            if k == "param":
+                if K[i + 1] != _NAME:
+                    raise Fallback
+                name = V[i + 1]
+                i += 2
+                expect("=")
+                v = expr()
+                expect(";")
+                return mk(ast.ParamDecl, {"name": name, "default": v,
+                                          "span": span(st, i - 1)})
+            if k == "import" and K[i + 1] == _STR:
+                path = _string(V[i + 1])
+                i += 2
+                expect("as")
+                if K[i] != _NAME:
+                    raise Fallback
+                alias = V[i]
+                i += 1
+                expect(";")
+                return mk(ast.Import, {"path": path, "alias": alias, "span": span(st, i - 1)})
+            if k == "module":
+                return module_def()
+        e = expr()
+        expect(";")
+        return mk(ast.ExprStmt, {"expr": e, "span": span(st, i - 1)})
+
+    def module_def() -> Any:
+        nonlocal i
+        st = i
+        if K[i + 1] != _NAME:
+            raise Fallback
+        name = V[i + 1]
+        i += 2
+        expect("(")
+        params = fparams()
+        expect(")")
+        if any(p.name == "children" for p in params):
+            raise Fallback
+        bst = i
+        if K[i] == "{":
+            i += 1
+            body = []
+            while K[i] != "}":
+                body.append(statement(True))
+            i += 1
+            stmts = tuple(body)
+        else:
+            stmts = (statement(True),)
+        block = mk(ast.Block, {"statements": stmts, "span": span(bst, i - 1)})
+        return mk(ast.ModuleDef, {"name": name, "params": params, "body": block,
+                                  "span": span(st, i - 1)})
+
+    def checked(node: Any, first: int) -> Any:
+        # a tree is at most twice as deep as it has tokens; count exactly only long ones
+        if 2 * (i - first) > MAX_TREE_DEPTH and _depth(node) > MAX_TREE_DEPTH:
+            raise Fallback
+        return node
+
+    try:
+        if start == "start":
+            stmts = []
+            while K[i] != _END:
+                first = i
+                stmts.append(checked(statement(), first))
+            return mk(ast.Program, {"statements": tuple(stmts),
+                                    "span": span(0, i - 1) if stmts else None})
+        if start == "expr":
+            node = checked(expr(), 0)
+        elif start == "statement":
+            node = checked(statement(), 0)
+        else:
+            raise Fallback
+        if K[i] != _END:
+            raise Fallback
+        return node
+    except (RecursionError, IndexError):
+        raise Fallback from None
