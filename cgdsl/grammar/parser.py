@@ -1,7 +1,9 @@
 """Parse .cg source text into the AST of :mod:`cgdsl.grammar.ast`.
 
-One LALR parser (lark, ``propagate_positions=True``) built once from ``cg.lark``,
-with start rules for whole programs (``start``), single expressions (``expr``) and
+The hand-written parser of :mod:`cgdsl.grammar.fast_parser` runs first; whatever it does
+not take (syntax errors included) is parsed again by the reference path below, so every
+error message is lark's. One LALR parser (lark, ``propagate_positions=True``) built once
+from ``cg.lark``, with start rules for whole programs (``start``), single expressions (``expr``) and
 single statements (``statement``) so tests and ``-D`` values can parse fragments.
 Lark's exceptions are translated into :class:`cgdsl.errors.SyntaxError_` with
 readable token names and the span of the offending token.
@@ -31,7 +33,8 @@ from cgdsl.errors import Span, SyntaxError_
 from cgdsl.grammar import ast, fast_parser, scad_hints, size
 from cgdsl.grammar.parser_tables import LARK_OPTIONS, load_parser
 
-__all__ = ["parse", "parse_expression", "parse_statement", "grammar_text", "LARK_OPTIONS"]
+__all__ = ["parse", "parse_expression", "parse_statement", "parse_with_lark", "grammar_text",
+           "LARK_OPTIONS"]
 
 _GRAMMAR_PATH = Path(__file__).with_name("cg.lark")
 
@@ -205,8 +208,7 @@ def _translate(exc: UnexpectedInput, text: str, file: str) -> SyntaxError_:
 
 # Reserved words: the contextual lexer would otherwise accept them as names where the
 # keyword cannot appear, making `for` a name in one place and a keyword in another.
-RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "true",
-                      "false", "undef", "module", "each", "else"})
+RESERVED = fast_parser.RESERVED
 
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
@@ -513,7 +515,7 @@ class _ToAst(Transformer):
 _PARSE_RECURSION_LIMIT = 4000
 
 
-def _parse(text: str, file: str, start: str) -> Any:
+def _parse(text: str, file: str, start: str, fast: bool = True) -> Any:
     old_limit = sys.getrecursionlimit()
     sys.setrecursionlimit(_PARSE_RECURSION_LIMIT)
     # Parsing allocates ~40 tree objects per line and frees none of them: with the cyclic
@@ -522,16 +524,18 @@ def _parse(text: str, file: str, start: str) -> Any:
     gc_was_on = gc.isenabled()
     gc.disable()
     try:
-        return _parse_limited(text, file, start)
+        return _parse_limited(text, file, start, fast)
     finally:
         if gc_was_on:
             gc.enable()
         sys.setrecursionlimit(old_limit)
 
 
-def _parse_limited(text: str, file: str, start: str) -> Any:
+def _parse_limited(text: str, file: str, start: str, fast: bool) -> Any:
     if "\r" in text:
         text = re.sub(r"\r\n?", "\n", text)
+    if not fast:
+        return _parse_lark(text, file, start)
     # The hand-written parser first; lark (the reference) for whatever it does not take,
     # errors included. The size guard cannot refuse a text shorter than its token limit
     # (every token it counts takes a character), so only longer ones are scanned first.
@@ -545,7 +549,6 @@ def _parse_limited(text: str, file: str, start: str) -> Any:
 
 
 def _parse_lark(text: str, file: str, start: str) -> Any:
-    """The reference path: lark's LALR parser and the transformer to the AST."""
     shape = size.scan(text, file)  # refuses huge scripts before the (slow) parser runs
     try:
         tree = _parser().parse(text, start=start)
@@ -563,6 +566,15 @@ def _parse_lark(text: str, file: str, start: str) -> Any:
         raise
     except RecursionError:
         raise size.recursion_error(text, file, shape) from None
+
+
+def parse_with_lark(text: str, file: str = "<input>", start: str = "start") -> Any:
+    """What :func:`parse` (``start="start"``), :func:`parse_expression` (``"expr"``) or
+    :func:`parse_statement` (``"statement"``) return, by the reference path only: lark's
+    LALR parser of cg.lark and the transformer to the AST. :func:`parse` takes this path
+    for whatever the hand-written parser (:mod:`cgdsl.grammar.fast_parser`) does not take;
+    tests compare the two."""
+    return _parse(text, file, start, fast=False)
 
 
 def parse(text: str, file: str = "<input>") -> ast.Program:
