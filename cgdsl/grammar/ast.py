@@ -2,7 +2,8 @@
 
 Every node's last field is ``span`` (a :class:`cgdsl.errors.Span`), excluded from
 equality and repr so that tests compare structure only. Nodes hold no behaviour; the
-evaluator (cgdsl.eval) interprets them.
+evaluator (cgdsl.eval) interprets them. Nodes have slots (no ``__dict__``): a script's
+tree is a third of the memory, and the cyclic GC tracks one object per node, not two.
 """
 
 from __future__ import annotations
@@ -25,57 +26,57 @@ def _span() -> Span | None:
     return field(default=None, compare=False, repr=False)  # type: ignore[return-value]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Node:
     """Base of every AST node."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Expr(Node):
     """Base of expressions."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Stmt(Node):
     """Base of statements."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Number(Expr):
     value: float
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class String(Expr):
     value: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Bool(Expr):
     value: bool
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Undef(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Name(Expr):
     id: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ListLit(Expr):
     items: tuple[Expr, ...]
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Range(Expr):
     """``[start : stop]`` or ``[start : step : stop]``, both ends inclusive."""
 
@@ -85,7 +86,7 @@ class Range(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Binding(Node):
     """``name = value`` inside ``let(...)`` or ``for(...)``."""
 
@@ -94,7 +95,7 @@ class Binding(Node):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CompFor(Node):
     """``for (a = xs, b = ys) body``: nested loops, ``a`` outermost."""
 
@@ -103,7 +104,7 @@ class CompFor(Node):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CompIf(Node):
     """``if (cond) body`` or ``if (cond) body else otherwise`` in a comprehension."""
 
@@ -113,7 +114,7 @@ class CompIf(Node):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class CompLet(Node):
     """``let (a = 1) clause`` inside a comprehension, before a for/if/each clause."""
 
@@ -122,7 +123,7 @@ class CompLet(Node):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Each(Expr):
     """``each list`` inside a list literal or comprehension: its items, spliced in."""
 
@@ -130,13 +131,13 @@ class Each(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Comprehension(Expr):
     clause: CompFor
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Arg(Node):
     """A call argument; ``name`` is None for positional ones."""
 
@@ -145,7 +146,7 @@ class Arg(Node):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Call(Expr):
     """``func(args)``; ``chained`` when the last argument came from ``f(a) g(b)``."""
 
@@ -155,21 +156,21 @@ class Call(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Index(Expr):
     target: Expr
     index: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Member(Expr):
     target: Expr
     name: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Unary(Expr):
     """``-x``, ``+x`` or ``!x``."""
 
@@ -178,7 +179,7 @@ class Unary(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Binary(Expr):
     """Arithmetic and solid operators: ``+ - * / % ^ &``."""
 
@@ -188,7 +189,7 @@ class Binary(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Logical(Expr):
     """Short-circuit ``&&`` and ``||``."""
 
@@ -198,7 +199,7 @@ class Logical(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Compare(Expr):
     op: str
     left: Expr
@@ -206,7 +207,7 @@ class Compare(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Conditional(Expr):
     cond: Expr
     then: Expr
@@ -214,42 +215,42 @@ class Conditional(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Lambda(Expr):
     params: tuple[str, ...]
     body: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Let(Expr):
     bindings: tuple[Binding, ...]
     body: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Assign(Stmt):
     name: str
     value: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ParamDecl(Stmt):
     name: str
     default: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FParam(Node):
     name: str
     default: Expr | None
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class FunctionDef(Stmt):
     name: str
     params: tuple[FParam, ...]
@@ -257,20 +258,20 @@ class FunctionDef(Stmt):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Import(Stmt):
     path: str
     alias: str
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ExprStmt(Stmt):
     expr: Expr
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Block(Expr):
     """A module body: statements whose expression values are unioned (OpenSCAD's
     implicit union); its names are local to the block."""
@@ -279,7 +280,7 @@ class Block(Expr):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ModuleDef(Stmt):
     """``module name(params) { statements }``: a function of ``params`` and of the
     children given at the call (``name(a) child`` or ``name(a, children = [...])``)."""
@@ -290,7 +291,7 @@ class ModuleDef(Stmt):
     span: Span | None = _span()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Program(Node):
     statements: tuple[Stmt, ...]
     span: Span | None = _span()

@@ -19,14 +19,16 @@ the kernel or the geometry adapters.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
+from collections.abc import Callable
 from typing import Any
 
 from cgdsl.errors import Span
 from cgdsl.grammar import ast
 
-__all__ = ["Fallback", "parse_fast", "RESERVED", "MAX_TREE_DEPTH"]
+__all__ = ["Fallback", "parse_fast", "scan_bound", "RESERVED", "MAX_TREE_DEPTH"]
 
 # Reserved words (the same set as cgdsl.grammar.parser.RESERVED): the tokenizer gives them
 # their own kind, so they never pass where a name is expected.
@@ -42,15 +44,14 @@ MAX_TREE_DEPTH = 400
 # tail to make a token), then one token: the terminals of
 # cg.lark, lambda heads first (they have priority 3 there).
 _TOKEN = re.compile(
-    r"(?>[ \t\f\r\n]+|//[^\n]*|/\*.*?\*/)*+"
+    r"(?>[ \t\f\r\n]+|//[^\n]*|/\*(?s:.*?)\*/)*+"
     r"(?:(\((?:\s*[A-Za-z_][A-Za-z_0-9]*\s*(?:,\s*[A-Za-z_][A-Za-z_0-9]*\s*)*)?\)(?=\s*->))"
     r"|([A-Za-z_][A-Za-z_0-9]*(?=\s*->))"
     r"|(\$?[A-Za-z_][A-Za-z_0-9]*)"
     r"|((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
     r"|(\"(?:\\.|[^\"\\\n])*\")"
     r"|(==|!=|<=|>=|&&|\|\||->|[-+*/%&<>=;(),?:!^\[\].{}])"
-    r"|(\Z))",
-    re.DOTALL,
+    r"|(\Z))"
 )
 
 # token kinds: punctuation and reserved words are their own text; the others:
@@ -68,6 +69,66 @@ _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
 _new = object.__new__
 _set = object.__setattr__
+
+
+def _maker(cls: type) -> Any:
+    """A constructor of the frozen node class ``cls`` taking its fields in order: it
+    sets the slots directly (the dataclass ``__init__`` goes through ``object.__setattr__``
+    per field, 1.7x the time)."""
+    sets = [getattr(cls, f.name).__set__ for f in dataclasses.fields(cls)]
+    if len(sets) == 1:
+        (s0,) = sets
+
+        def make1(a: Any) -> Any:
+            n = _new(cls)
+            s0(n, a)
+            return n
+        return make1
+    if len(sets) == 2:
+        s0, s1 = sets
+
+        def make2(a: Any, b: Any) -> Any:
+            n = _new(cls)
+            s0(n, a)
+            s1(n, b)
+            return n
+        return make2
+    if len(sets) == 3:
+        s0, s1, s2 = sets
+
+        def make3(a: Any, b: Any, c: Any) -> Any:
+            n = _new(cls)
+            s0(n, a)
+            s1(n, b)
+            s2(n, c)
+            return n
+        return make3
+    s0, s1, s2, s3 = sets
+
+    def make4(a: Any, b: Any, c: Any, d: Any) -> Any:
+        n = _new(cls)
+        s0(n, a)
+        s1(n, b)
+        s2(n, c)
+        s3(n, d)
+        return n
+    return make4
+
+
+_Arg, _Assign, _Binary, _Binding, _Block = (
+    _maker(c) for c in (ast.Arg, ast.Assign, ast.Binary, ast.Binding, ast.Block))
+_Bool, _Call, _Compare, _CompFor, _CompIf = (
+    _maker(c) for c in (ast.Bool, ast.Call, ast.Compare, ast.CompFor, ast.CompIf))
+_CompLet, _Comprehension, _Conditional, _Each, _ExprStmt = (
+    _maker(c) for c in (ast.CompLet, ast.Comprehension, ast.Conditional, ast.Each,
+                        ast.ExprStmt))
+_FParam, _FunctionDef, _Import, _Index, _Lambda = (
+    _maker(c) for c in (ast.FParam, ast.FunctionDef, ast.Import, ast.Index, ast.Lambda))
+_Let, _ListLit, _Logical, _Member, _ModuleDef = (
+    _maker(c) for c in (ast.Let, ast.ListLit, ast.Logical, ast.Member, ast.ModuleDef))
+_Name, _Number, _ParamDecl, _Program, _Range = (
+    _maker(c) for c in (ast.Name, ast.Number, ast.ParamDecl, ast.Program, ast.Range))
+_String, _Unary, _Undef = (_maker(c) for c in (ast.String, ast.Unary, ast.Undef))
 
 
 class Fallback(Exception):
@@ -163,7 +224,8 @@ def _depth(root: Any) -> int:
         node, d = pop()
         if d > best:
             best = d
-        for v in node.__dict__.values():
+        for name in type(node).__slots__:  # the node classes are leaves: all fields
+            v = getattr(node, name)
             if isinstance(v, ast.Node):
                 push((v, d + 1))
             elif type(v) is tuple:
@@ -173,13 +235,30 @@ def _depth(root: Any) -> int:
     return best
 
 
-def parse_fast(text: str, file: str, start: str = "start") -> Any:
+def scan_bound(text: str, kinds: list[str], values: list[str]) -> int:
+    """At least the number of tokens :func:`cgdsl.grammar.size.scan` counts in ``text``
+    (``kinds``/``values`` from its tokens here). The scan splits the same words, numbers,
+    strings and operators, but also counts comments, `$` and a name as two, and a lambda
+    head ``(a, b)`` as one per name, comma and bracket."""
+    bound = len(kinds) - 2 + text.count("//") + text.count("/*") + text.count("$")
+    for k, v in zip(kinds, values):
+        if k is _LP:
+            bound += len(v)
+    return bound
+
+
+def parse_fast(text: str, file: str, start: str = "start",
+               guard: Callable[[int], None] | None = None) -> Any:
     """The AST of ``text`` (``start``: ``"start"``, ``"expr"`` or ``"statement"``).
+    ``guard``, when given, is called with :func:`scan_bound` of the text once it is
+    tokenized (before parsing).
 
     Raises:
         Fallback: for anything but a program it is sure of (errors included).
     """
     K, V, P = _tokenize(text)
+    if guard is not None:
+        guard(scan_bound(text, K, V))
     i = 0
 
     def span(s: int, e: int) -> Span:
@@ -189,11 +268,6 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         _set(sp, "__dict__", {"file": file, "line": a[0], "column": a[1],
                               "end_line": b[2], "end_column": b[3]})
         return sp
-
-    def mk(cls: type, d: dict[str, Any]) -> Any:
-        n = _new(cls)
-        _set(n, "__dict__", d)
-        return n
 
     def expect(kind: str) -> None:
         nonlocal i
@@ -217,8 +291,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         then = expr()
         expect(":")
         other = expr()
-        return mk(ast.Conditional, {"cond": c, "then": then, "otherwise": other,
-                                    "span": span(st, i - 1)})
+        return _Conditional(c, then, other, span(st, i - 1))
 
     def lambda_() -> Any:
         nonlocal i
@@ -237,7 +310,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         i += 1
         expect("->")
         body = expr()
-        return mk(ast.Lambda, {"params": params, "body": body, "span": span(st, i - 1)})
+        return _Lambda(params, body, span(st, i - 1))
 
     def let_() -> Any:
         nonlocal i
@@ -247,7 +320,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         b = bindings()
         expect(")")
         body = expr()
-        return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
+        return _Let(b, body, span(st, i - 1))
 
     def bindings() -> tuple[Any, ...]:
         nonlocal i
@@ -259,7 +332,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             name = V[i]
             i += 2
             v = expr()
-            out.append(mk(ast.Binding, {"name": name, "value": v, "span": span(st, i - 1)}))
+            out.append(_Binding(name, v, span(st, i - 1)))
             if K[i] != ",":
                 return tuple(out)
             i += 1
@@ -273,8 +346,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         while K[i] == "||":
             i += 1
             right = and_()
-            left = mk(ast.Logical, {"op": "||", "left": left, "right": right,
-                                    "span": span(st, i - 1)})
+            left = _Logical("||", left, right, span(st, i - 1))
         return left
 
     def and_() -> Any:
@@ -284,8 +356,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         while K[i] == "&&":
             i += 1
             right = comparison()
-            left = mk(ast.Logical, {"op": "&&", "left": left, "right": right,
-                                    "span": span(st, i - 1)})
+            left = _Logical("&&", left, right, span(st, i - 1))
         return left
 
     def comparison() -> Any:
@@ -294,14 +365,13 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         if K[i] == "!":
             i += 1
             operand = comparison()
-            return mk(ast.Unary, {"op": "!", "operand": operand, "span": span(st, i - 1)})
+            return _Unary("!", operand, span(st, i - 1))
         left = sum_()
         k = K[i]
         if k in _COMP:
             i += 1
             right = sum_()
-            return mk(ast.Compare, {"op": k, "left": left, "right": right,
-                                    "span": span(st, i - 1)})
+            return _Compare(k, left, right, span(st, i - 1))
         return left
 
     def sum_() -> Any:
@@ -312,8 +382,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             op = K[i]
             i += 1
             right = product()
-            left = mk(ast.Binary, {"op": op, "left": left, "right": right,
-                                   "span": span(st, i - 1)})
+            left = _Binary(op, left, right, span(st, i - 1))
         return left
 
     def product() -> Any:
@@ -324,8 +393,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             op = K[i]
             i += 1
             right = unary()
-            left = mk(ast.Binary, {"op": op, "left": left, "right": right,
-                                   "span": span(st, i - 1)})
+            left = _Binary(op, left, right, span(st, i - 1))
         return left
 
     def unary() -> Any:
@@ -335,7 +403,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             st = i
             i += 1
             operand = unary()
-            return mk(ast.Unary, {"op": k, "operand": operand, "span": span(st, i - 1)})
+            return _Unary(k, operand, span(st, i - 1))
         return power()
 
     def power() -> Any:
@@ -347,8 +415,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         if K[i] == "^":
             i += 1
             right = unary()
-            return mk(ast.Binary, {"op": "^", "left": node, "right": right,
-                                   "span": span(st, i - 1)})
+            return _Binary("^", node, right, span(st, i - 1))
         return node
 
     def chain(head: Any, st: int) -> Any:
@@ -357,9 +424,8 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         target, is_call = postfix()
         if is_call and K[i] in _NAMED_START:
             target = chain(target, tst)
-        arg = mk(ast.Arg, {"name": None, "value": target, "span": target.span})
-        return mk(ast.Call, {"func": head.func, "args": head.args + (arg,), "chained": True,
-                             "span": span(st, i - 1)})
+        arg = _Arg(None, target, target.span)
+        return _Call(head.func, head.args + (arg,), True, span(st, i - 1))
 
     def postfix() -> tuple[Any, bool]:
         """A primary and its `(...)`, `[...]`, `.name`; and whether it is cg.lark's ``call``
@@ -369,17 +435,17 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         k = K[i]
         named = False
         if k == _NAME:
-            node = mk(ast.Name, {"id": V[i], "span": span(i, i)})
+            node = _Name(V[i], span(i, i))
             i += 1
             named = True
         elif k == _NUM:
             value = float(V[i])
             if not math.isfinite(value):
                 raise Fallback
-            node = mk(ast.Number, {"value": value, "span": span(i, i)})
+            node = _Number(value, span(i, i))
             i += 1
         elif k == _STR:
-            node = mk(ast.String, {"value": _string(V[i]), "span": span(i, i)})
+            node = _String(_string(V[i]), span(i, i))
             i += 1
         elif k == "(":
             i += 1
@@ -388,10 +454,10 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         elif k == "[":
             node = bracket()
         elif k == "true" or k == "false":
-            node = mk(ast.Bool, {"value": k == "true", "span": span(i, i)})
+            node = _Bool(k == "true", span(i, i))
             i += 1
         elif k == "undef":
-            node = mk(ast.Undef, {"span": span(i, i)})
+            node = _Undef(span(i, i))
             i += 1
         elif k == "import":
             if K[i + 1] != "(":
@@ -403,8 +469,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             func_span = _new(Span)
             _set(func_span, "__dict__", {"file": file, "line": line, "column": col,
                                          "end_line": line, "end_column": col + 6})
-            node = mk(ast.Call, {"func": mk(ast.Name, {"id": "import", "span": func_span}),
-                                 "args": a, "chained": False, "span": span(st, i - 1)})
+            node = _Call(_Name("import", func_span), a, False, span(st, i - 1))
             named = True
         else:
             raise Fallback
@@ -415,20 +480,18 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 i += 1
                 a = args() if K[i] != ")" else ()
                 expect(")")
-                node = mk(ast.Call, {"func": node, "args": a, "chained": False,
-                                     "span": span(st, i - 1)})
+                node = _Call(node, a, False, span(st, i - 1))
                 is_call = named
             elif k == "[":
                 i += 1
                 ix = expr()
                 expect("]")
-                node = mk(ast.Index, {"target": node, "index": ix, "span": span(st, i - 1)})
+                node = _Index(node, ix, span(st, i - 1))
                 is_call = False
             elif k == ".":
                 if K[i + 1] not in _MEMBER_NAME:
                     raise Fallback
-                node = mk(ast.Member, {"target": node, "name": V[i + 1],
-                                       "span": span(st, i + 1)})
+                node = _Member(node, V[i + 1], span(st, i + 1))
                 i += 2
                 is_call = False
             else:
@@ -444,13 +507,13 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 name = V[i]
                 i += 2
                 v = expr()
-                out.append(mk(ast.Arg, {"name": name, "value": v, "span": span(st, i - 1)}))
+                out.append(_Arg(name, v, span(st, i - 1)))
                 seen_named = True
             else:
                 if seen_named:
                     raise Fallback  # positional after named: lark's path says so
                 v = expr()
-                out.append(mk(ast.Arg, {"name": None, "value": v, "span": v.span}))
+                out.append(_Arg(None, v, v.span))
             if K[i] != ",":
                 return tuple(out)
             i += 1
@@ -465,11 +528,11 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         k = K[i]
         if k == "]":
             i += 1
-            return mk(ast.ListLit, {"items": (), "span": span(st, i - 1)})
+            return _ListLit((), span(st, i - 1))
         if k == "for":
             clause = comp_for()
             expect("]")
-            return mk(ast.Comprehension, {"clause": clause, "span": span(st, i - 1)})
+            return _Comprehension(clause, span(st, i - 1))
         if k == "each":
             first = each()
         else:
@@ -481,11 +544,9 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                     i += 1
                     third = expr()
                     expect("]")
-                    return mk(ast.Range, {"start": first, "step": second, "stop": third,
-                                          "span": span(st, i - 1)})
+                    return _Range(first, second, third, span(st, i - 1))
                 expect("]")
-                return mk(ast.Range, {"start": first, "step": None, "stop": second,
-                                      "span": span(st, i - 1)})
+                return _Range(first, None, second, span(st, i - 1))
         items = [first]
         while K[i] == ",":
             i += 1
@@ -493,14 +554,14 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 break
             items.append(each() if K[i] == "each" else expr())
         expect("]")
-        return mk(ast.ListLit, {"items": tuple(items), "span": span(st, i - 1)})
+        return _ListLit(tuple(items), span(st, i - 1))
 
     def each() -> Any:
         nonlocal i
         st = i
         i += 1
         v = expr()
-        return mk(ast.Each, {"value": v, "span": span(st, i - 1)})
+        return _Each(v, span(st, i - 1))
 
     # -- comprehension clauses ----------------------------------------------------------
     def comp_for() -> Any:
@@ -511,7 +572,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         b = bindings()
         expect(")")
         body = comp_tail()
-        return mk(ast.CompFor, {"bindings": b, "body": body, "span": span(st, i - 1)})
+        return _CompFor(b, body, span(st, i - 1))
 
     def comp_tail() -> Any:
         k = K[i]
@@ -540,8 +601,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 raise Fallback
             i += 1
             other = comp_tail()
-        return mk(ast.CompIf, {"cond": cond, "body": body, "otherwise": other,
-                               "span": span(st, i - 1)})
+        return _CompIf(cond, body, other, span(st, i - 1))
 
     def comp_let() -> Any:
         """``let (...)`` in a clause position: before a clause, cg.lark's ``comp_let``;
@@ -562,11 +622,11 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         elif k == "let":
             body = comp_let()
             if not isinstance(body, ast.CompLet):
-                return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
+                return _Let(b, body, span(st, i - 1))
         else:
             body = expr()
-            return mk(ast.Let, {"bindings": b, "body": body, "span": span(st, i - 1)})
-        return mk(ast.CompLet, {"bindings": b, "body": body, "span": span(st, i - 1)})
+            return _Let(b, body, span(st, i - 1))
+        return _CompLet(b, body, span(st, i - 1))
 
     # -- statements ---------------------------------------------------------------------
     def fparams() -> tuple[Any, ...]:
@@ -584,8 +644,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             if K[i] == "=":
                 i += 1
                 default = expr()
-            out.append(mk(ast.FParam, {"name": name, "default": default,
-                                       "span": span(st, i - 1)}))
+            out.append(_FParam(name, default, span(st, i - 1)))
             if K[i] != ",":
                 break
             i += 1
@@ -605,7 +664,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             i += 2
             v = expr()
             expect(";")
-            return mk(ast.Assign, {"name": name, "value": v, "span": span(st, i - 1)})
+            return _Assign(name, v, span(st, i - 1))
         if k == "function":
             if K[i + 1] != _NAME:
                 raise Fallback
@@ -617,8 +676,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             expect("=")
             body = expr()
             expect(";")
-            return mk(ast.FunctionDef, {"name": name, "params": params, "body": body,
-                                        "span": span(st, i - 1)})
+            return _FunctionDef(name, params, body, span(st, i - 1))
         if not in_module:
             if k == "param":
                 if K[i + 1] != _NAME:
@@ -628,8 +686,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 expect("=")
                 v = expr()
                 expect(";")
-                return mk(ast.ParamDecl, {"name": name, "default": v,
-                                          "span": span(st, i - 1)})
+                return _ParamDecl(name, v, span(st, i - 1))
             if k == "import" and K[i + 1] == _STR:
                 path = _string(V[i + 1])
                 i += 2
@@ -639,12 +696,12 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
                 alias = V[i]
                 i += 1
                 expect(";")
-                return mk(ast.Import, {"path": path, "alias": alias, "span": span(st, i - 1)})
+                return _Import(path, alias, span(st, i - 1))
             if k == "module":
                 return module_def()
         e = expr()
         expect(";")
-        return mk(ast.ExprStmt, {"expr": e, "span": span(st, i - 1)})
+        return _ExprStmt(e, span(st, i - 1))
 
     def module_def() -> Any:
         nonlocal i
@@ -668,9 +725,8 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             stmts = tuple(body)
         else:
             stmts = (statement(True),)
-        block = mk(ast.Block, {"statements": stmts, "span": span(bst, i - 1)})
-        return mk(ast.ModuleDef, {"name": name, "params": params, "body": block,
-                                  "span": span(st, i - 1)})
+        block = _Block(stmts, span(bst, i - 1))
+        return _ModuleDef(name, params, block, span(st, i - 1))
 
     def checked(node: Any, first: int) -> Any:
         # a tree is at most twice as deep as it has tokens; count exactly only long ones
@@ -684,8 +740,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
             while K[i] != _END:
                 first = i
                 stmts.append(checked(statement(), first))
-            return mk(ast.Program, {"statements": tuple(stmts),
-                                    "span": span(0, i - 1) if stmts else None})
+            return _Program(tuple(stmts), span(0, i - 1) if stmts else None)
         if start == "expr":
             node = checked(expr(), 0)
         elif start == "statement":
@@ -697,3 +752,7 @@ def parse_fast(text: str, file: str, start: str = "start") -> Any:
         return node
     except (RecursionError, IndexError):
         raise Fallback from None
+    finally:
+        # the nested functions reach each other through their cells (a reference cycle):
+        # drop the token lists now rather than leave them to the cyclic GC
+        K = V = P = None  # type: ignore[assignment]  # noqa: F841

@@ -527,6 +527,13 @@ def _parse(text: str, file: str, start: str, fast: bool = True) -> Any:
         return _parse_limited(text, file, start, fast)
     finally:
         if gc_was_on:
+            if not gc.get_freeze_count():
+                # The first allocation after the pause would start a young collection that
+                # scans the whole new tree (0.2 s for 10,000 lines, cache misses: 40x the
+                # 1,000-line time). Freezing and unfreezing moves the young objects to the
+                # oldest generation and resets the allocation count, without a scan.
+                gc.freeze()
+                gc.unfreeze()
             gc.enable()
         sys.setrecursionlimit(old_limit)
 
@@ -537,12 +544,14 @@ def _parse_limited(text: str, file: str, start: str, fast: bool) -> Any:
     if not fast:
         return _parse_lark(text, file, start)
     # The hand-written parser first; lark (the reference) for whatever it does not take,
-    # errors included. The size guard cannot refuse a text shorter than its token limit
-    # (every token it counts takes a character), so only longer ones are scanned first.
-    if len(text) > size.MAX_TOKENS:
-        size.scan(text, file)
+    # errors included. The size guard runs only when it might refuse the text: when the
+    # fast parser's bound of its token count is over the limit.
+    def guard(bound: int) -> None:
+        if bound > size.MAX_TOKENS:
+            size.scan(text, file)
+
     try:
-        return fast_parser.parse_fast(text, file, start)
+        return fast_parser.parse_fast(text, file, start, guard)
     except fast_parser.Fallback:
         pass
     return _parse_lark(text, file, start)

@@ -4,6 +4,7 @@ refuses, so that errors (lark's path) keep their messages and positions."""
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import re
 from pathlib import Path
@@ -34,10 +35,9 @@ def diff(a: Any, b: Any, path: str = "") -> str | None:
                 return found
         return None
     if isinstance(a, ast.Node):
-        if a.__dict__.keys() != b.__dict__.keys():
-            return f"{path}: fields"
-        for key, value in a.__dict__.items():
-            found = diff(value, b.__dict__[key], f"{path}.{type(a).__name__}.{key}")
+        for f in dataclasses.fields(a):
+            found = diff(getattr(a, f.name), getattr(b, f.name),
+                         f"{path}.{type(a).__name__}.{f.name}")
             if found:
                 return found
         return None
