@@ -4,7 +4,13 @@ The script mixes what real models do: params, arithmetic on vectors, function
 definitions with recursion, lambdas, list comprehensions, let, builtin calls (math in
 degrees, len/sum/norm/concat) and assertions. The peer measured in the same run is
 CPython compiling and executing the same program written in Python (the floor for a
-tree-walking interpreter written in Python); ratio = cgdsl / CPython.
+tree-walking interpreter written in Python); ratio = cgdsl / CPython. The parser's own
+peer is the reference path (lark's LALR parser and the tree transformer,
+``parse_with_lark``) on the same text: "lark/fast" is how many times faster the
+hand-written parser is.
+
+CPU columns (this process's CPU time, best of N) are the figures to compare on a shared
+machine; wall columns are shown for reference.
 
 Run: .venv/bin/python bench/bench_parse.py [LINES...]   (default: 1000 10000)
 """
@@ -18,7 +24,7 @@ import time
 from timing import best_time
 
 from cgdsl.eval.evaluator import Interpreter
-from cgdsl.grammar.parser import parse
+from cgdsl.grammar.parser import parse, parse_with_lark
 
 
 def generate(lines: int) -> tuple[str, str]:
@@ -69,9 +75,10 @@ def best_cpu(fn, repeat: int) -> float:
 
 
 def measure(lines: int) -> tuple[float, float, float, float, dict]:
-    """(parse, parse+evaluate, CPython compile, CPython compile+exec) seconds, stats."""
+    """(parse, parse+evaluate, CPython compile, CPython compile+exec) seconds, stats
+    (with the CPU times: ``cpu`` parse+evaluate, ``parse_cpu``, ``lark_cpu``)."""
     cg_src, py_src = generate(lines)
-    parse(cg_src, "bench.cg")  # first use loads the LALR tables
+    parse_with_lark(cg_src, "bench.cg")  # first use loads the LALR tables
     repeats = REPEATS if lines <= 2000 else 2
     t_parse = best_time(lambda: parse(cg_src, "bench.cg"), repeats)
     t_total = best_time(lambda: Interpreter().run_source(cg_src, "bench.cg"), repeats)
@@ -81,6 +88,8 @@ def measure(lines: int) -> tuple[float, float, float, float, dict]:
     )
     stats = Interpreter().run_source(cg_src, "bench.cg").stats
     stats["cpu"] = best_cpu(lambda: Interpreter().run_source(cg_src, "bench.cg"), repeats)
+    stats["parse_cpu"] = best_cpu(lambda: parse(cg_src, "bench.cg"), repeats)
+    stats["lark_cpu"] = best_cpu(lambda: parse_with_lark(cg_src, "bench.cg"), 2)
     return t_parse, t_total, t_py_compile, t_py_total, stats
 
 
@@ -88,19 +97,23 @@ def main() -> None:
     sizes = [int(a) for a in sys.argv[1:]] or [1000, 10000]
     print(f"best of {REPEATS} (2 above 2,000 lines); the machine may be shared")
     print(f"{'lines':>7s} {'parse s':>9s} {'parse+eval s':>13s} {'(cpu s)':>9s} "
-          f"{'CPython s':>10s} {'ratio':>7s} {'lines/s':>9s}")
+          f"{'CPython s':>10s} {'ratio':>7s} {'lines/s':>9s} {'parse cpu':>10s} "
+          f"{'lark cpu':>9s} {'lark/fast':>9s}")
     totals: dict[int, float] = {}
     cpus: dict[int, float] = {}
     for lines in sizes:
         t_parse, t_total, _, t_py_total, stats = measure(lines)
         totals[lines], cpus[lines] = t_total, stats["cpu"]
         print(f"{lines:7d} {t_parse:9.4f} {t_total:13.4f} {stats['cpu']:9.4f} "
-              f"{t_py_total:10.4f} {t_total / t_py_total:7.1f} {lines / t_total:9,.0f}")
+              f"{t_py_total:10.4f} {t_total / t_py_total:7.1f} {lines / t_total:9,.0f} "
+              f"{stats['parse_cpu']:10.4f} {stats['lark_cpu']:9.4f} "
+              f"{stats['lark_cpu'] / stats['parse_cpu']:9.1f}")
     for lines in sizes[1:]:
         print(f"linearity: {lines:,} lines take {totals[lines] / totals[sizes[0]]:.1f}x the "
               f"{sizes[0]:,}-line time, {cpus[lines] / cpus[sizes[0]]:.1f}x its CPU time "
               f"({lines / sizes[0]:.0f}x the lines)")
-    print("ratio = cgdsl parse+evaluate / CPython compile+exec of the same program")
+    print("ratio = cgdsl parse+evaluate / CPython compile+exec of the same program; "
+          "lark/fast = reference parser CPU / parse CPU")
 
 
 if __name__ == "__main__":
