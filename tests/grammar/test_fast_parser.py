@@ -51,8 +51,8 @@ def outcome(text: str, start: str = "start") -> tuple[str, Any]:
         reference = parse_with_lark(text, "t.cg", start)
     except SyntaxError_ as exc:
         reference = exc
-    try:
-        fast = fast_parser.parse_fast(text, "t.cg", start)
+    try:  # (parse_with_lark, as parse, turns \r\n and \r into \n first)
+        fast = fast_parser.parse_fast(re.sub(r"\r\n?", "\n", text), "t.cg", start)
     except fast_parser.Fallback:
         fast = None
     if isinstance(reference, SyntaxError_):
@@ -151,6 +151,7 @@ PROGRAMS = [
     "a = f(\n  1,\n  b = 2,\n);",
     "echo(x -> (a) -> [a, x]);",
     "q = a.b.c(1)(2) d.e[3];",
+    "x = 1;\r\ny = [1,\r 2];\r\n",
 ]
 EXPRESSIONS = ["a.b(1)[2] ^ -3 ? [for (i = x) i] : f", "(1)", "((x + 1))", "x -> x",
                "let (a = 1) a", "import(\"a\")", "t(1) c(2)"]
@@ -209,7 +210,7 @@ BROKEN = [
     "x = 1;;", "x = a.5;", "x = 1.x;", "x = $ 1;", "x = @;", "x = 1 # 2;", "x = \"abc;",
     "x = /* open", "x -> 1 = 2;", "x = 1 + a->b;", "x = 5->3;", "param = 1;", "x = f(1)\ny = 2;",
     "x = {1};", "x = [1 2];", "x = a ? b;", "x = let a = 1;", "x = [for i = a i];", "\x00",
-    "x = 1;\n\u00e9 = 2;", "x = a..b;", "x = a.$;", "x = 1 ^ ^ 2;", "x = ();",
+    "x = 1;\n\u00e9 = 2;", 'x = "a\rb";', 'x = "a\\\nb";', "x = a..b;", "x = a.$;", "x = 1 ^ ^ 2;", "x = ();",
 ]
 
 
