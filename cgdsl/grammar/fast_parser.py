@@ -250,7 +250,8 @@ def scan_bound(text: str, kinds: list[str], values: list[str]) -> int:
 def parse_fast(text: str, file: str, start: str = "start",
                guard: Callable[[int], None] | None = None) -> Any:
     """The AST of ``text`` (``start``: ``"start"``, ``"expr"`` or ``"statement"``), whose
-    line ends must be ``\n`` (:func:`cgdsl.grammar.parser.parse` converts them). ``guard``, when given, is called with :func:`scan_bound` of the text once it is
+    line ends must be ``\n`` (:func:`cgdsl.grammar.parser.parse` converts them).
+    ``guard``, when given, is called with :func:`scan_bound` of the text once it is
     tokenized (before parsing).
 
     Raises:
