@@ -8,7 +8,8 @@ process). The tables are used only when they were generated from the same gramma
 options and lark version; otherwise the parser is built from the grammar as before, so a
 grammar edit without regenerating costs time, never a wrong parse.
 
-Imports lark only; must not import cgdsl.eval or the kernel.
+Imports lark only (inside the functions: importing this module costs no lark); must not
+import cgdsl.eval or the kernel.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import hashlib
 import importlib
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import lark
-from lark import Lark
+if TYPE_CHECKING:
+    from lark import Lark
 
-__all__ = ["LARK_OPTIONS", "load_parser", "grammar_key", "render_tables"]
+__all__ = ["LARK_OPTIONS", "load_parser", "grammar_key", "render_tables", "grammar_text"]
 
 _TABLES_MODULE = "cgdsl.grammar.lalr_tables"
 _GRAMMAR_PATH = Path(__file__).with_name("cg.lark")
@@ -37,14 +38,23 @@ LARK_OPTIONS: dict[str, Any] = {
 }
 
 
+def grammar_text() -> str:
+    """The grammar source (cg.lark)."""
+    return _GRAMMAR_PATH.read_text(encoding="utf-8")
+
+
 def grammar_key(grammar: str, options: dict[str, Any]) -> str:
     """What the tables depend on: grammar text, parser options and the lark version."""
+    import lark
+
     text = grammar + repr(sorted(options.items())) + lark.__version__
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def load_parser(grammar: str, options: dict[str, Any]) -> Lark:
     """The parser for ``grammar`` with ``options``: from the tables when they match."""
+    from lark import Lark
+
     try:
         tables = importlib.import_module(_TABLES_MODULE)
     except ImportError:
@@ -56,6 +66,8 @@ def load_parser(grammar: str, options: dict[str, Any]) -> Lark:
 
 def render_tables(grammar: str, options: dict[str, Any]) -> str:
     """The text of lalr_tables.py for ``grammar`` built with ``options``."""
+    import lark
+    from lark import Lark
     from lark.grammar import Rule
     from lark.lexer import TerminalDef
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import dataclasses
 import random
 import re
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -389,3 +391,15 @@ def test_the_fast_path_is_taken(monkeypatch: pytest.MonkeyPatch) -> None:
         parse(path.read_text(encoding="utf-8"), path.name)
     with pytest.raises(AssertionError):
         parse("x = ;", "t.cg")
+
+
+def test_valid_scripts_import_no_lark() -> None:
+    """lark (~25 ms of start-up) is imported only for what the fast parser refuses."""
+    code = ("import sys; from pathlib import Path; from cgdsl.grammar.parser import parse\n"
+            "for p in sorted(Path('models').glob('*.cg')): parse(p.read_text(), p.name)\n"
+            "before = 'lark' in sys.modules\n"
+            "try:\n    parse('x = ;')\nexcept Exception as e:\n    print(type(e).__name__)\n"
+            "print(before, 'lark' in sys.modules)")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120)
+    assert run.stdout.split() == ["SyntaxError_", "False", "True"], run.stderr
