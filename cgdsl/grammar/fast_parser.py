@@ -68,7 +68,6 @@ _MEMBER_NAME = frozenset({_NAME}) | RESERVED
 _ESCAPES = {"n": "\n", "t": "\t", "r": "\r", "\\": "\\", '"': '"', "0": "\0"}
 
 _new = object.__new__
-_set = object.__setattr__
 
 
 def _maker(cls: type) -> Any:
@@ -266,8 +265,12 @@ def parse_fast(text: str, file: str, start: str = "start",
         a = P[s]
         b = P[e]
         sp = _new(Span)
-        _set(sp, "__dict__", {"file": file, "line": a[0], "column": a[1],
-                              "end_line": b[2], "end_column": b[3]})
+        d = sp.__dict__  # (filled in place: a key-sharing dict, the fastest way in)
+        d["file"] = file
+        d["line"] = a[0]
+        d["column"] = a[1]
+        d["end_line"] = b[2]
+        d["end_column"] = b[3]
         return sp
 
     def expect(kind: str) -> None:
@@ -467,9 +470,7 @@ def parse_fast(text: str, file: str, start: str = "start",
             a = args() if K[i] != ")" else ()
             expect(")")
             line, col = P[st][0], P[st][1]
-            func_span = _new(Span)
-            _set(func_span, "__dict__", {"file": file, "line": line, "column": col,
-                                         "end_line": line, "end_column": col + 6})
+            func_span = Span(file, line, col, line, col + 6)
             node = _Call(_Name("import", func_span), a, False, span(st, i - 1))
             named = True
         else:
