@@ -30,8 +30,9 @@ from cgdsl.grammar import ast
 
 __all__ = ["Fallback", "parse_fast", "scan_bound", "RESERVED", "MAX_TREE_DEPTH"]
 
-# Reserved words (the same set as cgdsl.grammar.parser.RESERVED): the tokenizer gives them
-# their own kind, so they never pass where a name is expected.
+# Reserved words (lark's path, cgdsl.grammar.lark_path, refuses them as names too): the
+# tokenizer gives them their own kind, so they never pass where a name is expected (after
+# `.` they do: lark's contextual lexer reads any word there as a name).
 RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "true",
                       "false", "undef", "module", "each", "else"})
 
@@ -41,8 +42,9 @@ RESERVED = frozenset({"for", "if", "let", "function", "param", "import", "as", "
 MAX_TREE_DEPTH = 400
 
 # Skipped text (lark's WS, COMMENT, BLOCK_COMMENT; atomic: a comment never gives back its
-# tail to make a token), then one token: the terminals of
-# cg.lark, lambda heads first (they have priority 3 there).
+# tail to make a token), then one token: the terminals of cg.lark, lambda heads first
+# (they have priority 3 there). Where lark's contextual lexer would split a text otherwise,
+# the program is invalid either way (e.g. `a->b` after an operator), and both refuse it.
 _TOKEN = re.compile(
     r"(?>[ \t\f\r\n]+|//[^\n]*|/\*(?s:.*?)\*/)*+"
     r"(?:(\((?:\s*[A-Za-z_][A-Za-z_0-9]*\s*(?:,\s*[A-Za-z_][A-Za-z_0-9]*\s*)*)?\)(?=\s*->))"
