@@ -279,6 +279,7 @@ def _cc_run(
         pts = subdivide_points(steps, xh)
         topo, cur_tags, done = steps[-1].topology, steps[-1].tags, len(steps)
         previous = math.inf
+        ratios: list[float] = []  # distance ratios of successive levels (no semi-sharp tags)
         while True:
             lim = limit_frames(topo, pts, cur_tags, boundary).positions
             err = float(np.abs(_project(lim, rational) - _project(pts, rational)).max())
@@ -290,6 +291,9 @@ def _cc_run(
                 rate = min(err / previous, 0.125)
                 if done + math.log(tol / err) / math.log(rate) > cap:
                     break
+            if 0 < previous < math.inf and not _semi_sharp(cur_tags):
+                ratios.append(err / previous)
+            _cc_tol_budget(topo, done, cap, err, tol, ratios)
             previous = err
             try:
                 step = refine_levels(topo, "catmull-clark", 1, cur_tags, boundary=boundary)[0]
@@ -328,6 +332,47 @@ def _cc_run(
         cage=cage, scheme="catmull-clark", levels=levels, options=options, mesh=mesh,
         limit=limit, normals=normals,
     )
+
+
+def _semi_sharp(tags: Any) -> bool:
+    """True while a crease or corner has a finite sharpness left (it decays by one per
+    level: the convergence rate then still changes)."""
+    for sharp in (tags.edge_sharpness, tags.vertex_sharpness):
+        if sharp is not None and (np.isfinite(sharp) & (sharp > 0)).any():
+            return True
+    return False
+
+
+def _cc_tol_budget(topo: Any, done: int, cap: int, err: float, tol: float,
+                   ratios: list[float]) -> None:
+    """Refuse, before the next Catmull-Clark step, a ``tol`` the vertex budget cannot
+    reach. The levels still needed are counted at the fastest fall per level measured
+    over at least two levels (``ratios``: successive distances' ratios), else at an
+    optimistic 8-fold fall, up to the cap of levels; the refusal names the first level
+    over the budget. The measured fall is that of the slowest region (near an
+    extraordinary vertex of valence n it tends to the subdominant eigenvalue: 0.65 for
+    n = 40) and later levels do not fall faster, so a refused tol would have run into
+    the budget after all that work."""
+    measured = len(ratios) >= 2
+    rate = min(ratios) if measured else 0.125
+    if not 0 < rate < 1:
+        return
+    need = done + max(1, math.ceil(math.log(tol / err) / math.log(rate) - 1e-9))
+    if need > cap and not measured:
+        return  # the cap rule stops after the next level (with a warning): no budget issue
+    sizes = predict_size(topo, "catmull-clark", min(need, cap) - done)
+    over = next((k for k, n in enumerate(sizes) if n > MAX_VERTICES), None)
+    if over is None:
+        return
+    how = (f"falls about {1 / rate:.3g}-fold per level (measured), so about {need} levels "
+           "are needed" if measured else
+           f"even at an 8-fold fall per level {need} levels are needed")
+    raise BudgetError(
+        f"catmull-clark: tol = {tol:g} is not reached within the vertex budget: after "
+        f"{done} levels ({topo.n_vertices:,} vertices) the largest distance to the limit "
+        f"is {err:.3g} and {how}; level {done + over + 1} would have {sizes[over]:,} "
+        f"vertices (budget {MAX_VERTICES:,})",
+        hint="use a larger tol, or give levels")
 
 
 def _limit_normals(frames: Any, rational: bool) -> np.ndarray:

@@ -437,7 +437,9 @@ def intersect(
     if isinstance(a, Plane) or isinstance(b, Plane):
         surf, pl = (b, a) if isinstance(a, Plane) else (a, b)
         return section(ctx, surf, pl, tol, sag=sag)
-    sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+    # a surface against itself is fitted once (the patches then coincide pair by pair)
+    sa = _as_surfaces(ctx, a, tol)
+    sb = sa if b is a else _as_surfaces(ctx, b, tol)
     if sa is None or sb is None:
         bad = a if sa is None else b
         raise ctx.error(
@@ -484,7 +486,8 @@ def tangent_points(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6) -> tuple:
             raise ctx.error(f"tangent_points() needs surfaces, got {type(surf).__name__}")
         _, touch = _section_curves(surfs[0], pl, tol)
     else:
-        sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+        sa = _as_surfaces(ctx, a, tol)
+        sb = sa if b is a else _as_surfaces(ctx, b, tol)
         if sa is None or sb is None:
             raise ctx.error("tangent_points() needs two surfaces or a surface and a plane")
         _, touch = _surface_curves(ctx, sa[0], sb[0], tol, "subdivision")

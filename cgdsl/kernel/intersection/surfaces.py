@@ -66,6 +66,10 @@ def intersect_surfaces(
         if s.dim != 3:
             raise GeometryError(f"surface {k} is {s.dim}D; intersection needs 3D surfaces")
     check_tolerance(tol)
+    if method not in METHODS:
+        raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")
+    if same_surface(s1, s2):
+        return _whole_overlap(s1, method)
     if method == "subdivision":
         res = intersect_surfaces_subdivision(s1, s2, tol, flatness)
     elif method == "affine-frame":
@@ -75,6 +79,35 @@ def intersect_surfaces(
     else:
         raise ParameterError(f"unknown intersection method {method!r}; choose one of {METHODS}")
     return _with_tangent_points_on_curves(s1, s2, res, tol)
+
+
+def same_surface(s1: BSplineSurface, s2: BSplineSurface) -> bool:
+    """True when both are the same surface with the same parametrization (equal degrees,
+    knots, poles and weights): every point coincides, so the whole domain is an overlap.
+
+    Checked before any subdivision: a surface against itself meets everywhere, and the
+    subdivision would cut it to the leaf depth over its whole area (millions of leaf
+    pairs, gigabytes) before reporting cells of that overlap one by one.
+    """
+    if s1 is s2:
+        return True
+    if (s1.degree_u, s1.degree_v) != (s2.degree_u, s2.degree_v):
+        return False
+    if s1.points.shape != s2.points.shape or (s1.weights is None) != (s2.weights is None):
+        return False
+    same = (np.array_equal(s1.knots_u, s2.knots_u) and np.array_equal(s1.knots_v, s2.knots_v)
+            and np.array_equal(s1.points, s2.points))
+    return bool(same and (s1.weights is None or np.array_equal(s1.weights, s2.weights)))
+
+
+def _whole_overlap(s: BSplineSurface, method: str) -> SurfaceIntersection:
+    """The answer for a surface against itself: no curves, no tangent points, one overlap
+    cell covering the whole domain on both."""
+    (u0, u1), (v0, v1) = s.domain
+    box = (u0, u1, v0, v1)
+    empty3, empty2 = read_only_as(np.zeros((0, 3))), read_only_as(np.zeros((0, 2)))
+    return SurfaceIntersection((), empty3, empty2, empty2, ((box, box),), method,
+                               {"coincident": 1})
 
 
 # Normals parallel within this angle (radians) at a point of both surfaces: a tangent point.

@@ -312,18 +312,21 @@ def affine_frame(
     return t, X, mats
 
 
-def _face_matrices(t: Topology, faces: np.ndarray, lam: np.ndarray, mu: np.ndarray,
-                   n: int) -> np.ndarray:
-    """(k, n, n) NFF matrices of the given faces of degree n (rows: new corner points)."""
+def _face_generators(t: Topology, faces: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+                     n: int) -> np.ndarray:
+    """(k, n, n) B_f - I for the NFF matrices B_f of the given faces of degree n (rows:
+    new corner points), built from the ratios themselves: forming B_f and subtracting I
+    loses ratios below the float spacing of 1 (mu = 1e-45 gave a zero diagonal and a
+    singular system)."""
     base = t.face_offsets[faces][:, None] + np.arange(n)[None, :]  # (k, n) corner ids
     k = len(faces)
-    B = np.zeros((k, n, n))
+    D = np.zeros((k, n, n))
     idx = np.arange(n)
     lm, mm = lam[base], mu[base]
-    B[:, idx, idx] = 1.0 - lm - mm
-    B[:, idx, (idx - 1) % n] += lm
-    B[:, idx, (idx + 1) % n] += mm
-    return B
+    D[:, idx, idx] = -(lm + mm)
+    D[:, idx, (idx - 1) % n] += lm
+    D[:, idx, (idx + 1) % n] += mm
+    return D
 
 
 def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
@@ -358,13 +361,25 @@ def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
         if not len(faces):
             continue
         n = int(n)
-        B = _face_matrices(t, faces, lam_a, mu_a, n)
-        # Left fixed vector: solve (B^T - I) w = 0 with sum(w) = 1 (replace one equation).
-        A = np.transpose(B, (0, 2, 1)) - np.eye(n)[None]
+        D = _face_generators(t, faces, lam_a, mu_a, n)
+        # Left fixed vector: solve (B^T - I) w = 0 with sum(w) = 1 (replace one equation);
+        # each face's system scaled to unit size (the ratios may be tiny: any positive
+        # ratios give one fixed vector, the chain around the face being irreducible).
+        A = np.transpose(D, (0, 2, 1)) / np.abs(D).max(axis=(1, 2))[:, None, None]
         A[:, -1, :] = 1.0
         rhs = np.zeros((len(faces), n))
         rhs[:, -1] = 1.0
-        w = np.linalg.solve(A, rhs[..., None])[..., 0]
+        try:
+            with np.errstate(all="ignore"):
+                w = np.linalg.solve(A, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            w = np.full((len(faces), n), np.nan)
+        if not (np.isfinite(w).all() and (w >= -1e-9).all()):
+            raise GeometryError(
+                f"face limit points: the face matrices of degree {n} are singular in "
+                "floating point for these ratios (they differ by too many orders of "
+                "magnitude around a face); use ratios closer to each other"
+            )
         base = t.face_offsets[faces][:, None] + np.arange(n)[None, :]
         out[faces] = np.einsum("kn,knd->kd", w, X[t.face_vertices[base]])
     return out
