@@ -35,7 +35,6 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "tiny_radius": ("v = cylinder(r = 5e-324);", "too small"),
     "empty_min_distance": (
         "v = min_distance(cube(1) & translate([5, 0, 0]) cube(1), cube(1));", "empty"),
-    "singular_face_matrix": ("v = affine_frame_limits(box_cage(), 1e-308);", "singular"),
     "huge_net_refine": ("n = net([for (i = [0 : 3]) [for (j = [0 : 3]) [i * 1e300, j, 0]]]);"
                         " v = refine_net(n, tol = 0.01);", "too large"),
     "huge_net_cut": ("n = net([for (i = [0 : 3]) [for (j = [0 : 3]) [i * 1e300, j, 0]]]);"
@@ -463,3 +462,95 @@ def test_the_memory_estimate_refuses_what_the_limit_cannot_hold(tmp_path: Path) 
                           preexec_fn=limit_small)
     first = assert_located(proc.stderr, script, 1, proc.returncode)
     assert "GiB of memory are left" in first or "out of memory" in first, first
+
+
+# ---------------------------------------------------------------------------------------
+# Answers (not errors) that used to run away or fail: each script asserts its result, runs
+# in a subprocess under a 3 GB address-space limit and must exit 0 with no traceback.
+
+SURFACES = ("ROWS = [for (i = [0 : 3]) [for (j = [0 : 3]) [i, j, (i - 1.5) * (j - 1.5) / 4]]];"
+            " B = bspline_surface(ROWS); S = catmull_clark(box_cage(), levels = 1);\n")
+ANSWERS: dict[str, tuple[str, str]] = {
+    # a surface against itself: one overlap, no curves, no isolated tangent points (the
+    # subdivision cut it to the leaf depth everywhere: out of memory under 3 GB at
+    # tol = 1e-4 after 20 s of CPU; the default tol ran past the fuzz's CPU limit)
+    "tangent_points_self": (
+        SURFACES + "t = tangent_points(B, B); assert(t == []);\n"
+        "u = tangent_points(S, S, tol = 1e-4); assert(u == []);\n"
+        "i = intersect(S, S, tol = 1e-4); assert(i == []);\n", "coincide everywhere"),
+    # fuzz (seed 5): mu = 1e-45 made the face matrices singular (LinAlgError); Theorem
+    # 18.5.1 holds for every mu in (0, 1/2): the face limits are the face centroids
+    "affine_frame_tiny_mu": (
+        "v0 = affine_frame(cage = box_cage(), mu = 1e-45, levels = 1, tol = 1e-45);\n"
+        "L = affine_frame_limits(box_cage(), 1e-308);\n"
+        "assert(L == [[-0.5, 0, 0], [0.5, 0, 0], [0, -0.5, 0], [0, 0.5, 0], [0, 0, -0.5],"
+        " [0, 0, 0.5]]);\n", ""),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ANSWERS))
+def test_former_runaways_answer_under_a_memory_limit(tmp_path: Path, name: str) -> None:
+    body, word = ANSWERS[name]
+    script = tmp_path / f"{name}.cg"
+    script.write_text(body)
+    limit = 3 * 1024**3
+
+    def limit_3gb() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "check", str(script)],
+                          capture_output=True, text=True, env=_env(), cwd=tmp_path,
+                          timeout=CASE_SECONDS * 3, preexec_fn=limit_3gb)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    for bad in ("Traceback", "internal error", "RuntimeWarning", "error:"):
+        assert bad not in proc.stderr, proc.stderr
+    assert word in proc.stderr, proc.stderr
+
+
+FAN = ("f = cage(concat([[0, 0, 0]], [for (k = [0 : 39]) [cos(9 * k), sin(9 * k), 0]]),"
+       " [for (k = [0 : 39]) [0, 1 + k, 1 + (k + 1) % 40]]);\n")
+
+
+def _cc_vertex_counts(v: int, e: int, f: int, corners: int, levels: int) -> list[int]:
+    """Vertices after each Catmull-Clark step, by counting: a vertex per old vertex, edge
+    and face; an edge per half of an old edge and per face corner (face point to edge
+    point); a quad per face corner."""
+    out = []
+    for _ in range(levels):
+        v, e, f, corners = v + e + f, 2 * e + corners, corners, 4 * corners
+        out.append(v)
+    return out
+
+
+def test_catmull_clark_tol_is_refused_before_the_work(tmp_path: Path) -> None:
+    # A valence-40 fan: the distance to the limit falls only ~1.5-fold per level (the
+    # subdominant eigenvalue), so tol = 1e-3 needs level 9, over the 5,000,000-vertex
+    # budget. It was refused only after refining to level 8 (1.97 M vertices, 2.3 GB,
+    # ~10 s); now after 3 cheap levels. Under a 1.5 GB address-space limit the old
+    # refinement ran out of memory; the refusal needs none of it.
+    script = tmp_path / "fan.cg"
+    script.write_text(FIRST + FAN + "v = catmull_clark(f, levels = 1, tol = 1e-3);\n")
+    limit = 1536 * 1024**2
+
+    def limit_small() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "cgdsl", "build", str(script), "-o",
+                           str(out)], capture_output=True, text=True, env=_env(),
+                          cwd=tmp_path, timeout=CASE_SECONDS * 3, preexec_fn=limit_small)
+    first = assert_located(proc.stderr, script, 1, proc.returncode)
+    counts = _cc_vertex_counts(41, 80, 40, 120, 9)  # 41 vertices, 80 edges, 40 triangles
+    assert f"{script}:3:5: error:" in first, first
+    assert f"after 3 levels ({counts[2]:,} vertices)" in first, first
+    assert f"level 9 would have {counts[8]:,} vertices (budget 5,000,000)" in first, first
+    assert counts[7] <= 5_000_000 < counts[8]  # level 8 fits: the old run got that far
+    assert not out.exists() or not any(out.iterdir())
+    # reachable tolerances are not refused by the prediction
+    ok = tmp_path / "ok.cg"
+    from cgdsl.eval.evaluator import evaluate_source
+
+    names = evaluate_source(FAN + "v = catmull_clark(f, levels = 1, tol = 0.01);\n"
+                            "b = catmull_clark(box_cage(), tol = 1e-4);\n").names
+    assert names["v"].options["deviation"] <= 0.01
+    assert names["b"].options["deviation"] <= 1e-4

@@ -48,7 +48,12 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 from cgdsl.kernel.intersection.marching import join_polylines
 from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane
-from cgdsl.kernel.intersection.surfaces import METHODS, densify, intersect_surfaces
+from cgdsl.kernel.intersection.surfaces import (
+    METHODS,
+    densify,
+    intersect_surfaces,
+    same_surface,
+)
 from cgdsl.model import Polygon, Solid, Surface, frozen_array
 
 Method = Literal["subdivision", "affine-frame", "difference"]
@@ -354,6 +359,12 @@ def _boxes_meet(a: BSplineSurface, b: BSplineSurface, pad: float) -> bool:
 def _surface_curves(
     ctx, s1s, s2s, tol, method, sag: float | None = None
 ) -> tuple[list[IntersectionCurve], list]:
+    if len(s1s) == len(s2s) and all(same_surface(a, b) for a, b in zip(s1s, s2s)):
+        # A surface against itself (or an equal copy): it coincides everywhere. The curves
+        # along its patch seams and the contacts there are part of that overlap.
+        ctx.warn("the surfaces are the same surface: they coincide everywhere, an overlap "
+                 "returned neither as curves nor as tangent points")
+        return [], []
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
     overlap_cells: list[np.ndarray] = []  # 3D samples (centre + corners) of coincident cells

@@ -329,6 +329,32 @@ def _face_generators(t: Topology, faces: np.ndarray, lam: np.ndarray, mu: np.nda
     return D
 
 
+def _fixed_vectors(D: np.ndarray) -> np.ndarray:
+    """(k, n) left fixed vectors w (w B = w, sum 1) of face matrices given as D = B - I.
+
+    The GTH elimination (Grassmann, Taksar and Heyman) of the chain around each face:
+    it reads only the off-diagonal ratios and never subtracts, so every weight keeps its
+    relative accuracy however small or unequal the ratios are (a plain solve of
+    (B^T - I) w = 0 lost 5e-4 of the answer with ratios from 1e-30 to 0.4). Each face
+    is scaled to unit size first, so ratios near the float minimum stay normal numbers.
+    """
+    k, n, _ = D.shape
+    A = D.copy()
+    idx = np.arange(n)
+    A[:, idx, idx] = 0.0
+    with np.errstate(all="ignore"):
+        A /= A.max(axis=(1, 2))[:, None, None]
+        for m in range(n - 1, 0, -1):
+            total = A[:, m, :m].sum(axis=1)
+            A[:, :m, m] /= total[:, None]
+            A[:, :m, :m] += A[:, :m, m, None] * A[:, m, None, :m]
+        w = np.zeros((k, n))
+        w[:, 0] = 1.0
+        for m in range(1, n):
+            w[:, m] = np.einsum("ki,ki->k", w[:, :m], A[:, :m, m])
+        return w / w.sum(axis=1, keepdims=True)
+
+
 def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
                       lam: Any = None) -> np.ndarray:
     """Exact limit point of every face (Theorem 18.5.1 and its per-corner extension).
@@ -361,24 +387,13 @@ def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
         if not len(faces):
             continue
         n = int(n)
-        D = _face_generators(t, faces, lam_a, mu_a, n)
-        # Left fixed vector: solve (B^T - I) w = 0 with sum(w) = 1 (replace one equation);
-        # each face's system scaled to unit size (the ratios may be tiny: any positive
-        # ratios give one fixed vector, the chain around the face being irreducible).
-        A = np.transpose(D, (0, 2, 1)) / np.abs(D).max(axis=(1, 2))[:, None, None]
-        A[:, -1, :] = 1.0
-        rhs = np.zeros((len(faces), n))
-        rhs[:, -1] = 1.0
-        try:
-            with np.errstate(all="ignore"):
-                w = np.linalg.solve(A, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            w = np.full((len(faces), n), np.nan)
-        if not (np.isfinite(w).all() and (w >= -1e-9).all()):
+        w = _fixed_vectors(_face_generators(t, faces, lam_a, mu_a, n))
+        if not (np.isfinite(w).all() and (w >= 0).all()):
             raise GeometryError(
-                f"face limit points: the face matrices of degree {n} are singular in "
-                "floating point for these ratios (they differ by too many orders of "
-                "magnitude around a face); use ratios closer to each other"
+                f"face limit points: the fixed vectors of the face matrices of degree {n} "
+                "are not representable in floating point for these ratios (they differ "
+                "by too many orders of magnitude around a face); use ratios closer to "
+                "each other"
             )
         base = t.face_offsets[faces][:, None] + np.arange(n)[None, :]
         out[faces] = np.einsum("kn,knd->kd", w, X[t.face_vertices[base]])

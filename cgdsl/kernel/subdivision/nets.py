@@ -48,6 +48,7 @@ Pure numpy/scipy: must not import lark, trimesh, manifold3d or OCP, nor do I/O.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -842,7 +843,7 @@ def _cut_to_tolerance(net: RectNet, method: str, lam: Any, mu: Any, sigma: Any, 
         raise ParameterError(f"`tol` must be a positive number, got {tol}")
     prm = tuple(float(v) for v in (lam, mu, sigma, tau))
     out = cut_net(net, method, *prm, levels=levels, check=check)
-    bound = net_error_bound(out, *prm)
+    bound = _finite_bound(out, prm)
     B = max(prm[0] + prm[1], prm[2] + prm[3], 1 - prm[0] - prm[1], 1 - prm[2] - prm[3])
     while bound > tol:
         # Predict the levels still needed from the bound's observed rate (never slower
@@ -853,7 +854,7 @@ def _cut_to_tolerance(net: RectNet, method: str, lam: Any, mu: Any, sigma: Any, 
         if nxt is None:
             need = None
         else:
-            nb = net_error_bound(nxt, *prm)
+            nb = _finite_bound(nxt, prm)
             rate = min(max(nb / bound, B), 0.999) if bound > 0 else B
             need = 0 if nb <= tol else int(np.ceil(np.log(tol / nb) / np.log(rate)))
         if nxt is None or nxt.rows * nxt.columns * 4**need > MAX_NET_POINTS:
@@ -864,6 +865,20 @@ def _cut_to_tolerance(net: RectNet, method: str, lam: Any, mu: Any, sigma: Any, 
             )
         out, bound = nxt, nb
     return out
+
+
+def _finite_bound(net: RectNet, prm: tuple[float, ...]) -> float:
+    """:func:`net_error_bound`, refused when it is not a finite number (coordinates so
+    large that the squared point differences overflow: no level count follows from it)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = float(net_error_bound(net, *prm))
+    if not math.isfinite(bound):
+        size = float(np.abs(net.points).max())
+        raise GeometryError(
+            f"affine-frame cutting to a tolerance: the net is too large for its error bound "
+            f"(coordinates up to {size:.3g}: the distances between its points overflow); "
+            "scale the net down, or give levels instead of tol")
+    return bound
 
 
 def _scalar_level(spec: Any, name: str, level: int) -> float:

@@ -369,3 +369,53 @@ def test_face_normals_of_planar_ngons_and_their_successors():
         # Newell normal of the shrunken face (independent of the a x b formula).
         nw = np.cross(q, np.roll(q, -1, axis=0)).sum(0)
         assert nw @ n[f] / np.linalg.norm(nw) > 1 - 1e-6
+
+
+@pytest.mark.parametrize("mu", [1e-45, 1e-308, 5e-324])
+def test_face_limits_with_tiny_ratios_are_the_centroids(mu):
+    # Theorem 18.5.1 holds for every mu in (0, 1/2): one ratio, the limit is the centroid.
+    # B - I formed as B minus the identity lost such ratios (1 - 2 mu == 1 in floats): a
+    # zero matrix and a LinAlgError.
+    t, X = prism(5)
+    cent = np.array([face_points(t, X, f).mean(0) for f in range(t.n_faces)])
+    np.testing.assert_allclose(face_limit_points(t, X, mu), cent, atol=1e-14)
+
+
+def _exact_fixed_vector(lam, mu):
+    """The left fixed vector of a face matrix in exact rational arithmetic (Gaussian
+    elimination on Fractions of the float ratios): no rounding to lose tiny ratios."""
+    from fractions import Fraction
+
+    n = len(lam)
+    lm, mm = [Fraction(float(x)) for x in lam], [Fraction(float(x)) for x in mu]
+    # rows: (B^T - I) w = 0 for the first n - 1 equations, then sum(w) = 1
+    A = [[Fraction(0)] * n + [Fraction(0)] for _ in range(n)]
+    for i in range(n):  # B[i, i] - 1 = -(lam_i + mu_i), B[i, i-1] = lam_i, B[i, i+1] = mu_i
+        A[i][i] -= lm[i] + mm[i]
+        A[(i - 1) % n][i] += lm[i]
+        A[(i + 1) % n][i] += mm[i]
+    A[n - 1] = [Fraction(1)] * n + [Fraction(1)]
+    for c in range(n):
+        r = next(r for r in range(c, n) if A[r][c] != 0)
+        A[c], A[r] = A[r], A[c]
+        for r in range(n):
+            if r != c and A[r][c] != 0:
+                f = A[r][c] / A[c][c]
+                A[r] = [a - f * b for a, b in zip(A[r], A[c], strict=True)]
+    return np.array([float(A[i][n] / A[i][i]) for i in range(n)])
+
+
+@pytest.mark.parametrize("smallest", [-30, -300])
+def test_face_limits_with_ratios_of_very_different_sizes_are_fixed_points(smallest):
+    # per-corner ratios spread over 30 (300) orders of magnitude: the limit is w . P with
+    # w the fixed vector of the face's matrix, here solved exactly with rationals (a
+    # float solve of (B^T - I) w = 0 was 5e-4 off at 30 orders)
+    t, X = torus()
+    H = t.n_corners
+    mu = 10 ** RNG.uniform(smallest, np.log10(0.4), H)
+    lam = 10 ** RNG.uniform(smallest, np.log10(0.4), H)
+    lim = face_limit_points(t, X, mu, lam)
+    for f in range(t.n_faces):
+        h = t.face_offsets[f] + np.arange(t.face_sizes[f])
+        w = _exact_fixed_vector(lam[h], mu[h])
+        np.testing.assert_allclose(lim[f], w @ face_points(t, X, f), atol=1e-12)

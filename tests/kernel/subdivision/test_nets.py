@@ -651,3 +651,16 @@ def test_parallel_line_at_extreme_scales(scale):
         big = cut_net(make_net(P * scale), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=2)
     ref = cut_net(make_net(P), "parallel-line", 0.2, 0.25, 0.2, 0.25, levels=2)
     np.testing.assert_allclose(big.points / scale, ref.points, rtol=1e-12, atol=1e-12)
+
+
+def test_cut_to_tolerance_refuses_a_net_whose_error_bound_overflows():
+    # coordinates near 1e300: the squared point differences overflow, so the bound is not
+    # a number and no level count follows; the kernel says so (it gave NaN before)
+    P = np.array([[[i * 1e300, j, 0.0] for j in range(4)] for i in range(4)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no raw numpy RuntimeWarning either
+        with pytest.raises(GeometryError, match="too large for its error bound"):
+            cut_net(make_net(P), tol=0.01)
+    # the same net with levels is fine (affine combinations stay finite)
+    out = cut_net(make_net(P), levels=1)
+    assert np.isfinite(out.points).all()
