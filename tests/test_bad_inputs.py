@@ -547,7 +547,6 @@ def test_catmull_clark_tol_is_refused_before_the_work(tmp_path: Path) -> None:
     assert counts[7] <= 5_000_000 < counts[8]  # level 8 fits: the old run got that far
     assert not out.exists() or not any(out.iterdir())
     # reachable tolerances are not refused by the prediction
-    ok = tmp_path / "ok.cg"
     from cgdsl.eval.evaluator import evaluate_source
 
     names = evaluate_source(FAN + "v = catmull_clark(f, levels = 1, tol = 0.01);\n"

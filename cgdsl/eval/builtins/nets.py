@@ -341,13 +341,7 @@ def affine_frame_limits(ctx: Ctx, cage: ControlMesh, mu: Any = 0.25, lam: Any = 
     with a boundary edge are left out."""
     mu_v = _corner_ratio(ctx, mu, "mu")
     lam_v = _corner_ratio(ctx, lam, "lam")
-    try:
-        pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
-    except np.linalg.LinAlgError:
-        # mu or lam so close to 0 that a face matrix is singular in floating point
-        raise ctx.error(f"the face matrices are singular for mu = {show(mu, 40)}, lam = "
-                        f"{show(lam, 40)}: the face limits are not defined",
-                        hint="use ratios well inside (0, 1/2)") from None
+    pts = face_limit_points(cage.topology, np.asarray(cage.vertices), mu_v, lam_v)
     return pts[np.isfinite(pts).all(axis=1)]
 
 
