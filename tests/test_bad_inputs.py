@@ -477,7 +477,8 @@ ANSWERS: dict[str, tuple[str, str]] = {
     "tangent_points_self": (
         SURFACES + "t = tangent_points(B, B); assert(t == []);\n"
         "u = tangent_points(S, S, tol = 1e-4); assert(u == []);\n"
-        "i = intersect(S, S, tol = 1e-4); assert(i == []);\n", "coincide everywhere"),
+        "i = intersect(S, S, tol = 1e-4); assert(i == []);\n"
+        "assert(interferes(S, S, tol = 1e-4) && interferes(B, B));\n", "coincide everywhere"),
     # fuzz (seed 5): mu = 1e-45 made the face matrices singular (LinAlgError); Theorem
     # 18.5.1 holds for every mu in (0, 1/2): the face limits are the face centroids
     "affine_frame_tiny_mu": (

@@ -511,6 +511,8 @@ def interferes(ctx: Ctx, a: Any, b: Any, min_volume: float = 0.0, tol: float = 1
     surfaces intersect."""
     if isinstance(a, Solid) and isinstance(b, Solid):
         return queries.interferes(a, b, min_volume)
+    if a is b and (isinstance(a, (Surface, BSplineSurface)) or _as_curve(a) is not None):
+        return True  # a curve or surface meets itself everywhere (an overlap, no curves)
     res = intersect(ctx, a, b, tol)
     if isinstance(res, dict):
         return res["count"] > 0 or len(res["overlaps"]) > 0
