@@ -5,10 +5,12 @@
 (``python -m fuzz.worker``, address space limited to ``--memory-gb``). A worker that
 dies (a signal, or an allocation failure the limit turned fatal) is blamed for the case
 it had begun, and a new worker goes on from the next case; a worker silent for three
-case time limits is killed (``hang``). Everything not clean (any outcome but ``ok`` and
-``error``) is written to ``OUT/failures.jsonl`` and, minimized (lines, then tokens, while
-the outcome stays the same), to ``OUT/repro/``. ``OUT/summary.json`` holds the counts per
-kind and outcome and the command that reproduces the run.
+case time limits is killed (``hang``). A memory exhaustion or hang is run again alone in a
+fresh worker: if it does not repeat, the case counts with that outcome and is listed in
+``OUT/reruns.jsonl`` (``clean_alone`` in the summary). Everything not clean (any outcome
+but ``ok`` and ``error``) is written to ``OUT/failures.jsonl`` and, minimized (lines,
+then tokens, while the outcome stays the same), to ``OUT/repro/``. ``OUT/summary.json``
+holds the counts per kind and outcome and the command that reproduces the run.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from fuzz.cases import KINDS, Case
 ROOT = Path(__file__).resolve().parent.parent
 CLEAN = ("ok", "error")
 
-__all__ = ["run_range", "minimize", "main"]
+__all__ = ["run_range", "minimize", "judge", "main"]
 
 
 def _env() -> dict[str, str]:
@@ -225,6 +227,38 @@ def _replay_failures(args: argparse.Namespace) -> int:
     return 0 if set(now) <= set(CLEAN) else 1
 
 
+#: Outcomes that depend on the worker's history as well as on the case: a worker runs a
+#: whole chunk of cases, and its address space (heap fragmentation, caches) and the
+#: machine's load grow with it. Such a case is run again alone, in a fresh worker.
+RESOURCE = ("memory", "hang")
+
+
+def _standalone(case: Case, folder: Path, case_seconds: float, memory_gb: float) -> str:
+    """The outcome of ``case`` alone, in a fresh worker process."""
+    replay = _Replay(folder, case_seconds, memory_gb)
+    try:
+        return replay.outcome(case)
+    finally:
+        replay.close()
+
+
+def judge(record: dict[str, Any], case: dict[str, Any] | None,
+          rerun: Any) -> tuple[dict[str, Any], str | None]:
+    """The record to count, and the standalone outcome when a resource outcome did not
+    repeat alone (``rerun(Case) -> outcome``). A memory exhaustion or hang that repeats in
+    a fresh worker stays; one that does not is counted with the fresh outcome and listed
+    apart (``reruns.jsonl``): it says something about long-lived processes, not about
+    the case."""
+    if record["outcome"] not in RESOURCE or case is None:
+        return record, None
+    fresh = rerun(Case(**case))
+    if fresh not in CLEAN:
+        return record, None
+    detail = f"{record['outcome']} after the worker's earlier cases, {fresh} alone: " \
+        f"{record.get('detail', '')}"
+    return {**record, "outcome": fresh, "detail": detail[:2000]}, fresh
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fuzz.campaign", description=__doc__)
     parser.add_argument("--seed", type=int, default=1)
@@ -256,17 +290,30 @@ def main(argv: list[str] | None = None) -> int:
         f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items()
         if k not in ("no_minimize", "minimize_seconds"))
 
+    standalone: Counter[str] = Counter()  # resource outcomes that did not repeat alone
+
     def write_summary(done: bool) -> None:
         summary = {"command": command, "seed": args.seed, "finished": done,
                    "seconds": round(time.time() - started, 1),
                    "counts": {k: dict(sorted(c.items())) for k, c in counts.items()},
                    "totals": {k: sum(c.values()) for k, c in counts.items()},
                    "not_clean": sum(n for c in counts.values() for o, n in c.items()
-                                    if o not in CLEAN)}
+                                    if o not in CLEAN),
+                   "clean_alone": dict(sorted(standalone.items()))}
         summary_path.write_text(json.dumps(summary, indent=2) + "\n")
 
-    with open(out / "failures.jsonl", "w") as failed:
+    def rerun(case: Case) -> str:
+        return _standalone(case, out / "rerun", args.case_seconds, args.memory_gb)
+
+    with open(out / "failures.jsonl", "w") as failed, \
+            open(out / "reruns.jsonl", "w") as reruns:
         def on_record(record: dict[str, Any], case: dict[str, Any] | None) -> None:
+            first = record["outcome"]
+            record, fresh = judge(record, case, rerun)
+            if fresh is not None:
+                standalone[first] += 1
+                reruns.write(json.dumps({**record, "first": first, "case": case}) + "\n")
+                reruns.flush()
             counts[record["kind"]][record["outcome"]] += 1
             if record["outcome"] not in CLEAN and case is not None:
                 failures.append((record, Case(**case)))

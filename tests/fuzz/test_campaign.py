@@ -39,3 +39,37 @@ def test_cases_are_deterministic_and_cover_every_builtin() -> None:
     first_calls = {script_case(1, i).text.split("(", 1)[0].removeprefix("v0 = ")
                    for i in range(len(BUILTINS))}
     assert first_calls == set(BUILTINS)
+
+
+def test_a_resource_outcome_is_judged_alone_in_a_fresh_worker(tmp_path: Path) -> None:
+    # A worker runs a chunk of cases; its address space grows with their history (a
+    # comment-only mutation of models/section_query.cg, 1.1 GB alone, ran out of the
+    # campaign's 3 GB after a thousand other models). Such outcomes are re-run alone.
+    from fuzz.cases import Case
+
+    case = {"kind": "script", "index": 7, "name": "case.cg", "text": "v = 1 + 1;\n",
+            "model": None}
+    seen: list[Case] = []
+
+    def fresh(outcome: str):
+        def rerun(c: Case) -> str:
+            seen.append(c)
+            return outcome
+        return rerun
+
+    memory = {"kind": "script", "index": 7, "outcome": "memory", "detail": "MemoryError"}
+    record, alone = campaign.judge(memory, case, fresh("error"))
+    assert (record["outcome"], alone) == ("error", "error") and seen[-1].text == case["text"]
+    assert record["detail"].startswith("memory after the worker's earlier cases, error alone")
+    record, alone = campaign.judge(memory, case, fresh("memory"))  # repeats: it stays
+    assert (record, alone) == (memory, None)
+    internal = {**memory, "outcome": "internal"}
+    n = len(seen)
+    assert campaign.judge(internal, case, fresh("ok")) == (internal, None)
+    assert len(seen) == n  # only resource outcomes are re-run
+
+    # the real thing: a clean case alone is clean; a slow one stays a hang
+    folder = tmp_path / "rerun"
+    assert campaign._standalone(Case(**case), folder, 30.0, 3.0) == "ok"
+    slow = Case("script", 8, "case.cg", "s = sum([for (i = [0 : 1999999]) i * i]);\n")
+    assert campaign._standalone(slow, folder, 0.2, 3.0) == "hang"
