@@ -5,12 +5,13 @@
 (``python -m fuzz.worker``, address space limited to ``--memory-gb``). A worker that
 dies (a signal, or an allocation failure the limit turned fatal) is blamed for the case
 it had begun, and a new worker goes on from the next case; a worker silent for three
-case time limits is killed (``hang``). A memory exhaustion or hang is run again alone in a
-fresh worker: if it does not repeat, the case counts with that outcome and is listed in
-``OUT/reruns.jsonl`` (``clean_alone`` in the summary). Everything not clean (any outcome
-but ``ok`` and ``error``) is written to ``OUT/failures.jsonl`` and, minimized (lines,
-then tokens, while the outcome stays the same), to ``OUT/repro/``. ``OUT/summary.json``
-holds the counts per kind and outcome and the command that reproduces the run.
+case time limits is killed (``hang``). A memory exhaustion, hang or signal is run again
+alone in a fresh worker: if it does not repeat, the case counts with its standalone
+outcome and is listed in ``OUT/reruns.jsonl`` (``clean_alone`` in the summary).
+Everything not clean (any outcome but ``ok`` and ``error``) is written to
+``OUT/failures.jsonl`` and, minimized (lines, then tokens, while the outcome stays the
+same), to ``OUT/repro/``. ``OUT/summary.json`` holds the counts per kind and outcome and
+the command that reproduces the run.
 """
 
 from __future__ import annotations
@@ -229,8 +230,9 @@ def _replay_failures(args: argparse.Namespace) -> int:
 
 #: Outcomes that depend on the worker's history as well as on the case: a worker runs a
 #: whole chunk of cases, and its address space (heap fragmentation, caches) and the
-#: machine's load grow with it. Such a case is run again alone, in a fresh worker.
-RESOURCE = ("memory", "hang")
+#: machine's load grow with it (native code that runs out of memory may also crash).
+#: Such a case is run again alone, in a fresh worker.
+RESOURCE = ("memory", "hang", "signal")
 
 
 def _standalone(case: Case, folder: Path, case_seconds: float, memory_gb: float) -> str:
@@ -245,8 +247,8 @@ def _standalone(case: Case, folder: Path, case_seconds: float, memory_gb: float)
 def judge(record: dict[str, Any], case: dict[str, Any] | None,
           rerun: Any) -> tuple[dict[str, Any], str | None]:
     """The record to count, and the standalone outcome when a resource outcome did not
-    repeat alone (``rerun(Case) -> outcome``). A memory exhaustion or hang that repeats in
-    a fresh worker stays; one that does not is counted with the fresh outcome and listed
+    repeat alone (``rerun(Case) -> outcome``). A memory exhaustion, hang or signal that
+    repeats in a fresh worker stays; one that does not is counted with the fresh outcome and listed
     apart (``reruns.jsonl``): it says something about long-lived processes, not about
     the case."""
     if record["outcome"] not in RESOURCE or case is None:
