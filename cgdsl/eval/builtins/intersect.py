@@ -48,7 +48,12 @@ from cgdsl.kernel.intersection.curve_curve import (
 )
 from cgdsl.kernel.intersection.marching import join_polylines
 from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane
-from cgdsl.kernel.intersection.surfaces import METHODS, densify, intersect_surfaces
+from cgdsl.kernel.intersection.surfaces import (
+    METHODS,
+    densify,
+    intersect_surfaces,
+    same_surface,
+)
 from cgdsl.model import Polygon, Solid, Surface, frozen_array
 
 Method = Literal["subdivision", "affine-frame", "difference"]
@@ -354,6 +359,12 @@ def _boxes_meet(a: BSplineSurface, b: BSplineSurface, pad: float) -> bool:
 def _surface_curves(
     ctx, s1s, s2s, tol, method, sag: float | None = None
 ) -> tuple[list[IntersectionCurve], list]:
+    if len(s1s) == len(s2s) and all(same_surface(a, b) for a, b in zip(s1s, s2s)):
+        # A surface against itself (or an equal copy): it coincides everywhere. The curves
+        # along its patch seams and the contacts there are part of that overlap.
+        ctx.warn("the surfaces are the same surface: they coincide everywhere, an overlap "
+                 "returned neither as curves nor as tangent points")
+        return [], []
     curves: list[IntersectionCurve] = []
     touch: list[np.ndarray] = []
     overlap_cells: list[np.ndarray] = []  # 3D samples (centre + corners) of coincident cells
@@ -437,7 +448,9 @@ def intersect(
     if isinstance(a, Plane) or isinstance(b, Plane):
         surf, pl = (b, a) if isinstance(a, Plane) else (a, b)
         return section(ctx, surf, pl, tol, sag=sag)
-    sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+    # a surface against itself is fitted once (the patches then coincide pair by pair)
+    sa = _as_surfaces(ctx, a, tol)
+    sb = sa if b is a else _as_surfaces(ctx, b, tol)
     if sa is None or sb is None:
         bad = a if sa is None else b
         raise ctx.error(
@@ -484,7 +497,8 @@ def tangent_points(ctx: Ctx, a: Any, b: Any, tol: float = 1e-6) -> tuple:
             raise ctx.error(f"tangent_points() needs surfaces, got {type(surf).__name__}")
         _, touch = _section_curves(surfs[0], pl, tol)
     else:
-        sa, sb = _as_surfaces(ctx, a, tol), _as_surfaces(ctx, b, tol)
+        sa = _as_surfaces(ctx, a, tol)
+        sb = sa if b is a else _as_surfaces(ctx, b, tol)
         if sa is None or sb is None:
             raise ctx.error("tangent_points() needs two surfaces or a surface and a plane")
         _, touch = _surface_curves(ctx, sa[0], sb[0], tol, "subdivision")
@@ -497,6 +511,8 @@ def interferes(ctx: Ctx, a: Any, b: Any, min_volume: float = 0.0, tol: float = 1
     surfaces intersect."""
     if isinstance(a, Solid) and isinstance(b, Solid):
         return queries.interferes(a, b, min_volume)
+    if a is b and (isinstance(a, (Surface, BSplineSurface)) or _as_curve(a) is not None):
+        return True  # a curve or surface meets itself everywhere (an overlap, no curves)
     res = intersect(ctx, a, b, tol)
     if isinstance(res, dict):
         return res["count"] > 0 or len(res["overlaps"]) > 0

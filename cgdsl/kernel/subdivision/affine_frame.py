@@ -312,18 +312,47 @@ def affine_frame(
     return t, X, mats
 
 
-def _face_matrices(t: Topology, faces: np.ndarray, lam: np.ndarray, mu: np.ndarray,
-                   n: int) -> np.ndarray:
-    """(k, n, n) NFF matrices of the given faces of degree n (rows: new corner points)."""
+def _face_generators(t: Topology, faces: np.ndarray, lam: np.ndarray, mu: np.ndarray,
+                     n: int) -> np.ndarray:
+    """(k, n, n) B_f - I for the NFF matrices B_f of the given faces of degree n (rows:
+    new corner points), built from the ratios themselves: forming B_f and subtracting I
+    loses ratios below the float spacing of 1 (mu = 1e-45 gave a zero diagonal and a
+    singular system)."""
     base = t.face_offsets[faces][:, None] + np.arange(n)[None, :]  # (k, n) corner ids
     k = len(faces)
-    B = np.zeros((k, n, n))
+    D = np.zeros((k, n, n))
     idx = np.arange(n)
     lm, mm = lam[base], mu[base]
-    B[:, idx, idx] = 1.0 - lm - mm
-    B[:, idx, (idx - 1) % n] += lm
-    B[:, idx, (idx + 1) % n] += mm
-    return B
+    D[:, idx, idx] = -(lm + mm)
+    D[:, idx, (idx - 1) % n] += lm
+    D[:, idx, (idx + 1) % n] += mm
+    return D
+
+
+def _fixed_vectors(D: np.ndarray) -> np.ndarray:
+    """(k, n) left fixed vectors w (w B = w, sum 1) of face matrices given as D = B - I.
+
+    The GTH elimination (Grassmann, Taksar and Heyman) of the chain around each face:
+    it reads only the off-diagonal ratios and never subtracts, so every weight keeps its
+    relative accuracy however small or unequal the ratios are (a plain solve of
+    (B^T - I) w = 0 lost 5e-4 of the answer with ratios from 1e-30 to 0.4). Each face
+    is scaled to unit size first, so ratios near the float minimum stay normal numbers.
+    """
+    k, n, _ = D.shape
+    A = D.copy()
+    idx = np.arange(n)
+    A[:, idx, idx] = 0.0
+    with np.errstate(all="ignore"):
+        A /= A.max(axis=(1, 2))[:, None, None]
+        for m in range(n - 1, 0, -1):
+            total = A[:, m, :m].sum(axis=1)
+            A[:, :m, m] /= total[:, None]
+            A[:, :m, :m] += A[:, :m, m, None] * A[:, m, None, :m]
+        w = np.zeros((k, n))
+        w[:, 0] = 1.0
+        for m in range(1, n):
+            w[:, m] = np.einsum("ki,ki->k", w[:, :m], A[:, :m, m])
+        return w / w.sum(axis=1, keepdims=True)
 
 
 def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
@@ -358,13 +387,14 @@ def face_limit_points(topology: Topology, points: np.ndarray, mu: Any = 0.25,
         if not len(faces):
             continue
         n = int(n)
-        B = _face_matrices(t, faces, lam_a, mu_a, n)
-        # Left fixed vector: solve (B^T - I) w = 0 with sum(w) = 1 (replace one equation).
-        A = np.transpose(B, (0, 2, 1)) - np.eye(n)[None]
-        A[:, -1, :] = 1.0
-        rhs = np.zeros((len(faces), n))
-        rhs[:, -1] = 1.0
-        w = np.linalg.solve(A, rhs[..., None])[..., 0]
+        w = _fixed_vectors(_face_generators(t, faces, lam_a, mu_a, n))
+        if not (np.isfinite(w).all() and (w >= 0).all()):
+            raise GeometryError(
+                f"face limit points: the fixed vectors of the face matrices of degree {n} "
+                "are not representable in floating point for these ratios (they differ "
+                "by too many orders of magnitude around a face); use ratios closer to "
+                "each other"
+            )
         base = t.face_offsets[faces][:, None] + np.arange(n)[None, :]
         out[faces] = np.einsum("kn,knd->kd", w, X[t.face_vertices[base]])
     return out
