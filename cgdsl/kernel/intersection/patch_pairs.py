@@ -183,8 +183,9 @@ def overlapping_pairs(
         total += int(keep.sum())
         if total > limit:
             raise BudgetError(
-                f"surface intersection needs more than {limit} patch pairs: the surfaces "
-                "nearly coincide over a large region; use a larger tol or flatness")
+                f"surface intersection needs more than {limit} overlapping patch pairs (the "
+                "surfaces are within tol of each other over a large region, or the nets are "
+                "very large); use a larger tol or flatness")
         found.append(np.stack([rows[keep], cols[keep]], axis=1))
         i0 = i1
     pairs = np.concatenate(found).astype(np.int64, copy=False)
@@ -229,9 +230,10 @@ def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str,
             total += int(keep.sum())
             if total > MAX_PAIRS:
                 raise BudgetError(
-                    f"surface intersection needs more than {MAX_PAIRS} patch pairs at level "
-                    f"{max(level1, level2) + 1}: the surfaces nearly coincide over a large "
-                    "region; use a larger tol or flatness"
+                    f"surface intersection needs more than {MAX_PAIRS} overlapping patch "
+                    f"pairs at level {max(level1, level2) + 1} (the surfaces are within tol "
+                    "of each other over a large region, or the nets are very large); use "
+                    "a larger tol or flatness"
                 )
             found.append(np.stack([c1[keep], c2[keep]], axis=1))
         pairs = np.concatenate(found)

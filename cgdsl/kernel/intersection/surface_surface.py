@@ -461,9 +461,15 @@ def intersect_surfaces_subdivision(
     stats: dict[str, int] = {}
     st1, st2 = surface_stack(s1, eps), surface_stack(s2, eps)
     stats["depth1"], stats["depth2"] = st1.depth, st2.depth
-    leaves1, leaves2, pairs = subdivide_pairs(st1, st2, eps + tol, stats)
+    # Boxes of control points contain their patches (convex hull), and so the leaf
+    # triangles through corner points: no flatness pad is needed, only tol (near
+    # contacts) and the jitter of the corners. A pad of the flatness (larger than a leaf)
+    # paired every leaf with its neighbours' neighbours and overflowed the budget on
+    # large nets.
+    jitter = 1e-9 * diag
+    leaves1, leaves2, pairs = subdivide_pairs(st1, st2, tol + 4 * jitter, stats)
     seg, crossing = (
-        _leaf_segments(leaves1, leaves2, pairs, 1e-9 * diag)
+        _leaf_segments(leaves1, leaves2, pairs, jitter)
         if len(pairs)
         else ({"keep": False}, None)
     )
