@@ -93,12 +93,6 @@ def _affine_coords(x, origin, e, f, n):
 # bounds by the twist term of (11.4.4); neighbouring parallelograms do not meet along
 # shared edges, which makes linking by their segment ends unreliable.)
 # Corners: 0 = (i, j), 1 = (i+1, j), 2 = (i+1, j+1), 3 = (i, j+1).
-_TRIANGLES = np.array([[0, 1, 2], [0, 2, 3]])
-
-
-# Triangle edges as corner pairs, each from the lower to the higher grid point (so both
-# cells beside an edge use identical arithmetic); the diagonal 0-2 is flagged.
-_TRI_EDGES = np.array([[[0, 1], [1, 2], [0, 2]], [[0, 2], [3, 2], [0, 3]]])
 
 
 def _grid_corners(stack: PatchStack, idx: np.ndarray, jitter: float = 0.0, seed: int = 0):
@@ -110,81 +104,98 @@ def _grid_corners(stack: PatchStack, idx: np.ndarray, jitter: float = 0.0, seed:
     other), which the sign rules of the predicates cannot resolve consistently; the
     points are refined onto the true intersection afterwards, so it costs no accuracy.
     """
-    cart = stack.cartesian()[idx]
-    pts = np.stack([cart[:, 0, 0], cart[:, -1, 0], cart[:, -1, -1], cart[:, 0, -1]], 1)
-    ci, cj = stack.cell[idx, 0], stack.cell[idx, 1]
+    # Work per distinct leaf, then per distinct grid point (one sort of scalar codes).
+    leaves, back = np.unique(idx, return_inverse=True)
+    back = back.ravel()
+    ctrl = stack.ctrl[leaves]
+    hom = np.stack([ctrl[:, 0, 0], ctrl[:, -1, 0], ctrl[:, -1, -1], ctrl[:, 0, -1]], 1)
+    pts = hom[..., :3] / hom[..., 3:]
+    ci, cj = stack.cell[leaves, 0], stack.cell[leaves, 1]
     keys = np.stack(
         [np.stack([ci + di, cj + dj], 1) for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1))], 1
     )
-    _, first, inv = np.unique(keys.reshape(-1, 2), axis=0, return_index=True, return_inverse=True)
-    pts = pts.reshape(-1, 3)[first][inv.ravel()].reshape(-1, 4, 3)
+    code = keys[..., 0] * (stack.grid[1] + 1) + keys[..., 1]
+    _, first, inv = np.unique(code.ravel(), return_index=True, return_inverse=True)
+    grid_pts = pts.reshape(-1, 3)[first]
     if jitter > 0:
-        h = (keys[..., 0] * 0.7548776662 + keys[..., 1] * 0.5698402910 + seed * 0.31)[..., None]
+        gk = keys.reshape(-1, 2)[first]
+        h = (gk[:, 0] * 0.7548776662 + gk[:, 1] * 0.5698402910 + seed * 0.31)[:, None]
         direction = np.sin(h * np.array([12.9898, 78.233, 37.719]) * 43.7585453)
-        pts = pts + jitter * direction
-    box = stack.box[idx]
+        grid_pts = grid_pts + jitter * direction
+    pts = grid_pts[inv.ravel()].reshape(-1, 4, 3)
+    box = stack.box[leaves]
     uv = np.stack([box[:, [0, 2]], box[:, [1, 2]], box[:, [1, 3]], box[:, [0, 3]]], 1)
-    return pts, uv, keys
+    return pts[back], uv[back], keys[back]
 
 
-def _orient(a, b, c, d):
-    """det[b - a, c - a, d - a] (six times the signed volume), broadcast."""
-    return np.einsum("...d,...d->...", np.cross(b - a, c - a), d - a)
+# Corner indices of a leaf's five mesh edges, each from the lower to the higher grid key:
+# the sides (0, 1), (1, 2), the diagonal (0, 2), the sides (3, 2), (0, 3). Triangle 0 has
+# edges 0, 1, 2 and triangle 1 edges 2, 3, 4 (as _TRI_EDGES).
+_EDGES = np.array([[0, 1], [1, 2], [0, 2], [3, 2], [0, 3]])
+_EDGES_OF_TRIANGLE = np.array([[0, 1, 2], [2, 3, 4]])
+# Triangle corners in key order (p, q, r): (i, j) < (i+1, j) < (i+1, j+1) and
+# (i, j) < (i, j+1) < (i+1, j+1) (keys compare by i, then j); and, as indices into
+# _EDGES, the sides (p, q), (q, r), (p, r), each already in key order.
+_SORTED_TRIANGLES = np.array([[0, 1, 2], [0, 3, 2]])
+_SIDES_OF_TRIANGLE = np.array([[0, 1, 2], [4, 3, 2]])
 
 
-def _canonical(x, y, kx, ky):
-    """Order two grid points by their integer keys (so shared edges use one direction)."""
-    swap = (kx[..., 0] > ky[..., 0]) | ((kx[..., 0] == ky[..., 0]) & (kx[..., 1] > ky[..., 1]))
-    s = swap[..., None]
-    return np.where(s, y, x), np.where(s, x, y), swap
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    return np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], -1)
 
 
-def _edge_triangle_events(pe, ke, uve, pt, kt, uvt):
-    """Crossings of edges (K, 3, 2, .) of one mesh with triangles (K, 3, .) of the other.
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
 
-    pe/ke/uve: edge end points, integer keys, parameters, already in canonical order.
-    pt/kt/uvt: triangle corners. Returns valid (K, 3), point (K, 3, 3), edge-side (u, v)
-    (K, 3, 2) and triangle-side (u, v) (K, 3, 2).
+
+def _mesh_events(pa, uva, pb, uvb):
+    """Crossings of the five edges of leaf A's mesh with the two triangles of leaf B.
+
+    pa/uva, pb/uvb: (K, 4, 3) corner points and (K, 4, 2) parameters of the leaf pairs.
+    Returns valid (K, 5, 2) (edge, triangle), point (K, 5, 2, 3), edge-side (u, v) and
+    triangle-side (u, v) (K, 5, 2, 2). Every predicate is computed once per corner or
+    edge from the same operands in the same order whichever cell asks, so neighbouring
+    cells agree on it (the meshes are continuous).
     """
-    a, b = pe[:, :, 0], pe[:, :, 1]
-    # Triangle corners in canonical (key) order: the plane test's zero rule then does not
-    # depend on which cell asks.
-    order = np.lexsort((kt[..., 1], kt[..., 0]), axis=-1)
-    tp = np.take_along_axis(pt, order[..., None], axis=1)
-    tk = np.take_along_axis(kt, order[..., None], axis=1)
-    tuv = np.take_along_axis(uvt, order[..., None], axis=1)
-    p, q, r = (tp[:, None, k] for k in range(3))
-    sa, sb = _orient(p, q, r, a), _orient(p, q, r, b)
+    tri = pb[:, _SORTED_TRIANGLES]  # (K, 2, 3, 3): corners p, q, r of each triangle
+    p = tri[:, :, 0]
+    nrm = _cross(tri[:, :, 1] - p, tri[:, :, 2] - p)  # (K, 2, 3)
+    # orient(p, q, r, corner) for every corner of A against each triangle: (K, 4, 2)
+    s = _dot(nrm[:, None], pa[:, :, None] - p[:, None])
+    sa, sb = s[:, _EDGES[:, 0]], s[:, _EDGES[:, 1]]  # (K, 5, 2)
     crosses = (sa >= 0) != (sb >= 0)  # zero counts as positive: a symbolic perturbation
-
-    def side(x, y, kx, ky):
-        # orient(a, b, x, y) with (x, y) in canonical order, sign restored afterwards.
-        lo, hi, swap = _canonical(x, y, kx, ky)
-        val = _orient(a, b, lo, hi)
-        pos = val >= 0
-        return np.where(swap, -val, val), np.where(swap, ~pos, pos)
-
-    kp, kq, kr = (tk[:, None, k] for k in range(3))
-    w_r, pos_r = side(p, q, kp, kq)
-    w_p, pos_p = side(q, r, kq, kr)
-    w_q, pos_q = side(r, p, kr, kp)
-    inside = (pos_r == pos_p) & (pos_p == pos_q)
-    valid = crosses & inside
+    a, b = pa[:, _EDGES[:, 0]], pa[:, _EDGES[:, 1]]  # (K, 5, 3)
+    x, y = pb[:, _EDGES[:, 0]], pb[:, _EDGES[:, 1]]
+    # orient(a, b, x, y) for edge (a, b) of A and edge (x, y) of B: (K, 5, 5)
+    d = b - a
+    side = _dot(_cross(d[:, :, None], x[:, None] - a[:, :, None]), y[:, None] - a[:, :, None])
+    w = side[:, :, _SIDES_OF_TRIANGLE]  # (K, 5, 2, 3): sides (p, q), (q, r), (p, r)
+    w_r, w_p, w_q = w[..., 0], w[..., 1], -w[..., 2]
+    pos_r, pos_p, pos_q = w[..., 0] >= 0, w[..., 1] >= 0, ~(w[..., 2] >= 0)
+    valid = crosses & (pos_r == pos_p) & (pos_p == pos_q)
     with np.errstate(divide="ignore", invalid="ignore"):
         lam = np.where(valid, sa / (sa - sb), 0.0)
         tot = w_p + w_q + w_r
-        bary = np.stack([w_p, w_q, w_r], -1) / np.where(tot == 0, 1.0, tot)[..., None]
-    x = a + lam[..., None] * (b - a)
-    uv_edge = uve[:, :, 0] + lam[..., None] * (uve[:, :, 1] - uve[:, :, 0])
-    uv_tri = np.einsum("kec,kcd->ked", bary, tuv)
-    return valid, x, uv_edge, uv_tri
+        tot = np.where(tot == 0, 1.0, tot)
+    pt = a[:, :, None] + lam[..., None] * d[:, :, None]
+    ua, ub = uva[:, _EDGES[:, 0]], uva[:, _EDGES[:, 1]]
+    uv_edge = ua[:, :, None] + lam[..., None] * (ub - ua)[:, :, None]
+    tuv = uvb[:, _SORTED_TRIANGLES]  # (K, 2, 3, 2)
+    uv_tri = (
+        (w_p / tot)[..., None] * tuv[:, None, :, 0]
+        + (w_q / tot)[..., None] * tuv[:, None, :, 1]
+        + (w_r / tot)[..., None] * tuv[:, None, :, 2]
+    )
+    return valid, pt, uv_edge, uv_tri
 
 
-def _edge_reps(keys_a, keys_b, diagonal):
-    """Integer representation (x, y, z) of points on edges: (sum of end keys, 0 or 1)."""
-    rep = keys_a + keys_b
-    z = np.broadcast_to(diagonal, rep.shape[:-1]).astype(np.int64)
-    return np.concatenate([rep, z[..., None]], -1)
+def _pick(xa: np.ndarray, xb: np.ndarray, sel: tuple) -> np.ndarray:
+    """The two segment ends of a triangle pair from the events of both directions."""
+    rows, ea, eb, t1, t2, at, order = sel
+    both = np.concatenate([xa[rows][:, ea, t2], xb[rows][:, eb, t1]], 1)
+    return both[at, order]
 
 
 def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: float = 0.0):
@@ -196,35 +207,29 @@ def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: fl
     each surface (odd/even for cell/edge), z tells the grid edges (0), the cell diagonal
     (1) and the two triangle interiors (2, 3) apart.
     """
+    if s1.size != 1 or s2.size != 1:
+        raise AssertionError("leaf segments need patches of the final depth")
     i, j = pairs[:, 0], pairs[:, 1]
+    n = len(pairs)
     c1, uvc1, k1 = _grid_corners(s1, i, jitter, 1)
     c2, uvc2, k2 = _grid_corners(s2, j, jitter, 2)
+    v1, x1, e1, t1_uv = _mesh_events(c1, uvc1, c2, uvc2)  # edges of 1, triangles of 2
+    v2, x2, e2, t2_uv = _mesh_events(c2, uvc2, c1, uvc1)  # edges of 2, triangles of 1
+    diag = (np.arange(5) == 2).astype(np.int64)
+
+    def edge_reps(k: np.ndarray) -> np.ndarray:  # (K, 5, 3)
+        rep = k[:, _EDGES[:, 0]] + k[:, _EDGES[:, 1]]
+        return np.concatenate([rep, np.broadcast_to(diag[None, :, None], (n, 5, 1))], -1)
+
+    rep1, rep2 = edge_reps(k1), edge_reps(k2)
+    odd1, odd2 = 2 * s1.cell[i] + 1, 2 * s2.cell[j] + 1
     out_pts, out_p1, out_p2, out_keys, out_rows = [], [], [], [], []
     odd = 0
     for t1 in range(2):
         for t2 in range(2):
             # edges of triangle t1 of leaf 1 against triangle t2 of leaf 2, and back
-            e1, e2 = _TRI_EDGES[t1], _TRI_EDGES[t2]
-            tri1, tri2 = _TRIANGLES[t1], _TRIANGLES[t2]
-            va, xa, ua_e, ua_t = _edge_triangle_events(
-                c1[:, e1], k1[:, e1], uvc1[:, e1], c2[:, tri2], k2[:, tri2], uvc2[:, tri2]
-            )
-            vb, xb, ub_e, ub_t = _edge_triangle_events(
-                c2[:, e2], k2[:, e2], uvc2[:, e2], c1[:, tri1], k1[:, tri1], uvc1[:, tri1]
-            )
-            diag1 = np.array([e[0] == 0 and e[1] == 2 for e in e1])
-            diag2 = np.array([e[0] == 0 and e[1] == 2 for e in e2])
-            rep_e1 = _edge_reps(k1[:, e1[:, 0]], k1[:, e1[:, 1]], diag1)  # (K, 3, 3)
-            rep_e2 = _edge_reps(k2[:, e2[:, 0]], k2[:, e2[:, 1]], diag2)
-            cell1 = np.concatenate([2 * s1.cell[i] + 1, np.full((len(i), 1), 2 + t1)], 1)
-            cell2 = np.concatenate([2 * s2.cell[j] + 1, np.full((len(j), 1), 2 + t2)], 1)
-            keys_a = np.concatenate([rep_e1, np.broadcast_to(cell2[:, None], rep_e1.shape)], -1)
-            keys_b = np.concatenate([np.broadcast_to(cell1[:, None], rep_e2.shape), rep_e2], -1)
-            valid = np.concatenate([va, vb], 1)  # (K, 6)
-            pts = np.concatenate([xa, xb], 1)
-            p1 = np.concatenate([ua_e, ub_t], 1)
-            p2 = np.concatenate([ua_t, ub_e], 1)
-            keys = np.concatenate([keys_a, keys_b], 1)
+            ea, eb = _EDGES_OF_TRIANGLE[t1], _EDGES_OF_TRIANGLE[t2]
+            valid = np.concatenate([v1[:, ea, t2], v2[:, eb, t1]], 1)  # (K, 6)
             count = valid.sum(1)
             odd += int((count % 2 == 1).sum())
             rows = np.flatnonzero(count >= 2)
@@ -233,10 +238,19 @@ def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: fl
             # Two triangles meet in one segment: its ends are the first two events.
             order = np.argsort(~valid[rows], axis=1, kind="stable")[:, :2]
             rr = rows[:, None]
-            out_pts.append(pts[rr, order])
-            out_p1.append(p1[rr, order])
-            out_p2.append(p2[rr, order])
-            out_keys.append(keys[rr, order])
+            at = np.arange(len(rows))[:, None]
+            sel = (rows, ea, eb, t1, t2, at, order)
+            out_pts.append(_pick(x1, x2, sel))
+            out_p1.append(_pick(e1, t2_uv, sel))
+            out_p2.append(_pick(t1_uv, e2, sel))
+            cell1 = np.concatenate([odd1[rows], np.full((len(rows), 1), 2 + t1)], 1)
+            cell2 = np.concatenate([odd2[rows], np.full((len(rows), 1), 2 + t2)], 1)
+            keys_a = np.concatenate(
+                [rep1[rr, ea], np.broadcast_to(cell2[:, None], (len(rows), 3, 3))], -1)
+            keys_b = np.concatenate(
+                [np.broadcast_to(cell1[:, None], (len(rows), 3, 3)), rep2[rr, eb]], -1)
+            keys = np.concatenate([keys_a, keys_b], 1)
+            out_keys.append(keys[at, order])
             out_rows.append(rows)
     if not out_rows:
         return {"keep": False, "odd": odd}, None
@@ -313,22 +327,33 @@ def _min_distance(s1, s2, uv1, uv2, iters: int = 60):
     f, jac = fj(x)
     err = np.linalg.norm(f, axis=1)
     lam = np.full(len(x), 1e-6)
+    # Starts drop out once settled: at a zero (the rounding floor), stalled (a step gains
+    # almost nothing: a local minimum of the distance), or with the damping saturated.
+    # Most starts sit next to a crossing and reach zero in a few steps; iterating all of
+    # them 60 times was a fifth of a 16 x 16 intersection.
+    floor = 1e-13 * (1.0 + bounding_diagonal(s1, s2))
+    active = np.flatnonzero(err > floor)
     for _ in range(iters):
-        jtj = np.einsum("kiq,kir->kqr", jac, jac)
-        g = np.einsum("kiq,ki->kq", jac, f)
-        damp = lam[:, None, None] * (
+        if active.size == 0:
+            break
+        xa, fa, ja, la, ea = x[active], f[active], jac[active], lam[active], err[active]
+        jtj = np.einsum("kiq,kir->kqr", ja, ja)
+        g = np.einsum("kiq,ki->kq", ja, fa)
+        damp = la[:, None, None] * (
             np.einsum("kqq->kq", jtj)[:, :, None] * np.eye(4) + 1e-12 * np.eye(4)
         )
         step = np.linalg.solve(jtj + damp, -g[..., None])[..., 0]
-        xn = np.clip(x + step, lo, hi)
+        xn = np.clip(xa + step, lo, hi)
         fn, jn = fj(xn)
         en = np.linalg.norm(fn, axis=1)
-        better = en < err
-        x = np.where(better[:, None], xn, x)
-        f = np.where(better[:, None], fn, f)
-        jac = np.where(better[:, None, None], jn, jac)
-        err = np.where(better, en, err)
-        lam = np.clip(np.where(better, lam * 0.3, lam * 10), 1e-15, 1e8)
+        better = en < ea
+        x[active] = np.where(better[:, None], xn, xa)
+        f[active] = np.where(better[:, None], fn, fa)
+        jac[active] = np.where(better[:, None, None], jn, ja)
+        err[active] = np.where(better, en, ea)
+        lam[active] = la = np.clip(np.where(better, la * 0.3, la * 10), 1e-15, 1e8)
+        settled = (err[active] <= floor) | (better & (ea - en <= 1e-9 * ea)) | (la >= 1e8)
+        active = active[~settled]
     n1 = s1.normal(x[:, 0], x[:, 1]).reshape(-1, 3)
     n2 = s2.normal(x[:, 2], x[:, 3]).reshape(-1, 3)
     sin = np.linalg.norm(np.cross(n1, n2), axis=1)

@@ -169,11 +169,27 @@ def _with_tangent_points_on_curves(s1, s2, res: SurfaceIntersection, tol: float)
         n1 = s1.normal(c.params1[:, 0], c.params1[:, 1]).reshape(-1, 3)
         n2 = s2.normal(c.params2[:, 0], c.params2[:, 1]).reshape(-1, 3)
         sin = np.linalg.norm(np.cross(n1, n2), axis=1)
+        pts = np.asarray(c.points)
         if c.closed:
             prev, nxt = np.roll(sin, 1), np.roll(sin, -1)
+            h_prev = np.linalg.norm(pts - np.roll(pts, 1, axis=0), axis=1)
         else:
             prev, nxt = np.r_[np.inf, sin[:-1]], np.r_[sin[1:], np.inf]
-        cand = np.flatnonzero((sin <= prev) & (sin <= nxt) & (sin < 0.2))
+            h_prev = np.r_[np.inf, np.linalg.norm(np.diff(pts, axis=0), axis=1)]
+        h_next = np.roll(h_prev, -1) if c.closed else np.r_[h_prev[1:], np.inf]
+        # Near a tangent point |n1 x n2| grows like c |s - s0| along the curve, so a zero
+        # between the nodes next to a sampled minimum is possible only if that minimum is
+        # within the slope times the node spacing. A smooth minimum well above that
+        # (sin ~ m + q (s - s0)^2 with m >> q h^2) is an ordinary crossing: no candidate.
+        # (The end of an open curve has one neighbour; zero spacings make a node its own
+        # neighbour, with an infinite reach.)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s_prev = np.nan_to_num(np.abs(prev - sin) / h_prev, nan=0.0, posinf=np.inf)
+            s_next = np.nan_to_num(np.abs(nxt - sin) / h_next, nan=0.0, posinf=np.inf)
+            h = np.maximum(np.where(np.isfinite(h_prev), h_prev, 0.0),
+                           np.where(np.isfinite(h_next), h_next, 0.0))
+            reach = np.nan_to_num(4.0 * np.maximum(s_prev, s_next) * h, nan=np.inf)
+        cand = np.flatnonzero((sin <= prev) & (sin <= nxt) & (sin < 0.2) & (sin <= reach))
         c1.append(c.params1[cand])
         c2.append(c.params2[cand])
     uv1, uv2 = np.concatenate(c1), np.concatenate(c2)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from isect_shapes import height_field, occ_distance_to_surface  # noqa: E402
+from isect_shapes import height_field, occ_distance_to_surface, occ_surface  # noqa: E402
 
 from cgdsl.errors import BudgetError  # noqa: E402
 from cgdsl.kernel.bspline.splines import BSplineSurface  # noqa: E402
@@ -97,6 +97,40 @@ def test_large_nets_intersect_with_the_right_curve_count(n: int) -> None:
     pts = np.concatenate([c.points[:: max(1, len(c.points) // 15)] for c in res.curves])
     assert occ_distance_to_surface(a, pts).max() < 10 * tol
     assert occ_distance_to_surface(b, pts).max() < 10 * tol
+
+
+@pytest.mark.parametrize("n, grid", [(64, 1201), (128, 2401)])
+def test_large_wavy_nets_are_not_refused(n: int, grid: int) -> None:
+    # Amplitude 0.08 (bench/bench_queries.py's nets): leaves of ~1e-3 that were padded by
+    # the flatness (~3e-3) paired every leaf with its neighbours' neighbours, > 2 M pairs
+    # at level 4, a BudgetError. The grid resolves the 128 x 128 curves at 2401^2 (1201^2
+    # merges two of them: 225 regions - 1 vs 224 at 2401^2 and 3601^2).
+    rng = np.random.default_rng(2026)
+    a = height_field(rng, n, 0.08)
+    b = height_field(rng, n, 0.08, tilt=(0.4, -0.25), offset=-0.05)
+    tol = 1e-6
+    res = intersect_surfaces(a, b, tol)
+    expected = _zero_set_components(a, b, grid)
+    assert expected >= 50
+    assert len(res.curves) == expected
+    # On surfaces this wavy OCCT's projection (GeomAPI_ProjectPointOnSurf) misses the
+    # nearest foot for a few points (0.06 reported for points 1e-17 off by both
+    # evaluators), so the distance bound is taken from OCCT's own evaluation at our
+    # parameters: |S(u, v) - p| >= the distance of p to S.
+    for c in res.curves:
+        k = slice(None, None, max(1, len(c.points) // 8))
+        assert _occ_value_distance(a, c.params1[k], c.points[k]).max() < 10 * tol
+        assert _occ_value_distance(b, c.params2[k], c.points[k]).max() < 10 * tol
+
+
+def _occ_value_distance(s: BSplineSurface, uv: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """|S(u, v) - p| with S evaluated by OCCT (an upper bound of the distance to S)."""
+    surf = occ_surface(s)
+    out = []
+    for (u, v), p in zip(uv, pts):
+        q = surf.Value(float(u), float(v))
+        out.append(np.linalg.norm(np.array([q.X(), q.Y(), q.Z()]) - p))
+    return np.array(out)
 
 
 def test_apart_mask_thins_from_the_last_kept_point() -> None:
