@@ -32,6 +32,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 
 __all__ = [
     "apart_mask",
+    "unique_rows",
     "overlapping_pairs",
     "refine_pairs",
     "PatchStack",
@@ -326,6 +327,34 @@ def refine_pairs(
         p1[active] = s1.evaluate(xa[:, 0], xa[:, 1]).reshape(-1, 3)
         p2[active] = s2.evaluate(xa[:, 2], xa[:, 3]).reshape(-1, 3)
     return x[:, :2], x[:, 2:], 0.5 * (p1 + p2), np.linalg.norm(p1 - p2, axis=1)
+
+
+def unique_rows(
+    rows: np.ndarray, return_index: bool = False
+) -> tuple[np.ndarray, ...]:
+    """np.unique(rows, axis=0, return_inverse=True) (and return_index) for integer rows,
+    in numeric lexicographic order.
+
+    Non-negative rows whose column ranges multiply to less than 2^62 are coded as one
+    integer each (mixed radix), which sorts 10-20x faster than the row-wise unique;
+    others take np.unique(axis=0) (then the order is numpy's).
+    """
+    rows = np.asarray(rows)
+    if rows.ndim != 2 or rows.shape[0] == 0 or rows.min() < 0:
+        out = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        inv = out[2].ravel()
+        return (out[0], out[1], inv) if return_index else (out[0], inv)
+    radix = [int(m) + 1 for m in rows.max(0)]
+    if int(np.prod([float(r) for r in radix])) >= 2**62:
+        out = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        inv = out[2].ravel()
+        return (out[0], out[1], inv) if return_index else (out[0], inv)
+    code = rows[:, 0].astype(np.int64)
+    for c in range(1, rows.shape[1]):
+        code = code * radix[c] + rows[:, c]
+    _, first, inv = np.unique(code, return_index=True, return_inverse=True)
+    uniq = rows[first]
+    return (uniq, first, inv.ravel()) if return_index else (uniq, inv.ravel())
 
 
 def apart_mask(pts: np.ndarray, gap: float) -> np.ndarray:

@@ -35,6 +35,7 @@ from cgdsl.kernel.intersection.patch_pairs import (
     newton_solve,
     read_only_as,
     surface_stack,
+    unique_rows,
 )
 from cgdsl.kernel.intersection.surface_surface import (
     build_curves,
@@ -135,9 +136,7 @@ def intersect_surface_plane(
         1,
     )
     # One signed distance per grid point (first occurrence wins): neighbours agree exactly.
-    uniq, first, inv = np.unique(
-        vkeys.reshape(-1, 2), axis=0, return_index=True, return_inverse=True
-    )
+    uniq, first, inv = unique_rows(vkeys.reshape(-1, 2), return_index=True)
     zc = ((corners.reshape(-1, 3) - o) @ n)[first][inv.ravel()].reshape(-1, 4)
     box = st.box
     uvc = np.stack([box[:, [0, 2]], box[:, [1, 2]], box[:, [1, 3]], box[:, [0, 3]]], 1)
@@ -183,8 +182,7 @@ def intersect_surface_plane(
         sa, sb = np.concatenate(segs_a), np.concatenate(segs_b)
         keys = np.stack([ekey[sa[:, 0], sa[:, 1]], ekey[sb[:, 0], sb[:, 1]]], 1)
         chains, closed, uniq_nodes, _ = link_chains(keys)
-        _, node = np.unique(keys.reshape(-1, 2), axis=0, return_inverse=True)
-        node = node.ravel()
+        _, node = unique_rows(keys.reshape(-1, 2))
         start_uv = np.zeros((len(uniq_nodes), 2))
         start_uv[node] = np.stack([euv[sa[:, 0], sa[:, 1]], euv[sb[:, 0], sb[:, 1]]], 1).reshape(
             -1, 2
@@ -234,16 +232,37 @@ def intersect_surface_plane(
 
 
 def refine_onto_plane(surface, uv, free, o, n, iters: int = 12):
+    """Newton steps on n . (S(u, v) - o) = 0 (the free parameters only).
+
+    Points drop out once their height is at the rounding floor (most need 3-4 of the 12
+    steps); their points are those of that evaluation (uv no longer moves).
+    """
     (a, b), (c, d) = surface.domain
     lo, hi = np.array([a, c]), np.array([b, d])
     uv = uv.astype(float)
+    p = np.zeros((len(uv), 3))
+    floor = 1e-13 * (1.0 + bounding_diagonal(surface) + float(np.abs(o).max()))
+    active = np.arange(len(uv))
     for _ in range(iters):
-        g = surface.derivatives(uv[:, 0], uv[:, 1], 1)
+        if active.size == 0:
+            break
+        ua = uv[active]
+        g = surface.derivatives(ua[:, 0], ua[:, 1], 1)
         h = (g[(0, 0)] - o) @ n
+        done = np.abs(h) <= floor
+        if done.any():
+            p[active[done]] = g[(0, 0)][done]
+            go = ~done
+            active, ua, h = active[go], ua[go], h[go]
+            g = {k: x[go] for k, x in g.items()}
+            if active.size == 0:
+                break
         jac = np.stack([g[(1, 0)] @ n, g[(0, 1)] @ n], 1)[:, None, :]
-        step = newton_solve(jac, h[:, None], free)
-        uv = np.clip(uv + step, lo, hi)
-    p = surface.evaluate(uv[:, 0], uv[:, 1]).reshape(-1, 3)
+        step = newton_solve(jac, h[:, None], free[active])
+        uv[active] = np.clip(ua + step, lo, hi)
+    if active.size:
+        ua = uv[active]
+        p[active] = surface.evaluate(ua[:, 0], ua[:, 1]).reshape(-1, 3)
     return uv, p, np.abs((p - o) @ n)
 
 
@@ -252,8 +271,15 @@ def _plane_critical(surface, uv, o, n, iters: int = 30):
     (a, b), (c, d) = surface.domain
     lo, hi = np.array([a, c]), np.array([b, d])
     uv = uv.astype(float)
+    # Starts drop out once they stop moving (a step below 1e-14 of the domain: converged,
+    # clipped against the border, or a singular Hessian).
+    still = 1e-14 * float(np.max(hi - lo))
+    active = np.arange(len(uv))
     for _ in range(iters):
-        g = surface.derivatives(uv[:, 0], uv[:, 1], 2)
+        if active.size == 0:
+            break
+        ua = uv[active]
+        g = surface.derivatives(ua[:, 0], ua[:, 1], 2)
         grad = np.stack([g[(1, 0)] @ n, g[(0, 1)] @ n], 1)
         hess = np.stack(
             [
@@ -264,9 +290,11 @@ def _plane_critical(surface, uv, o, n, iters: int = 30):
         )
         det = np.linalg.det(hess)
         safe = np.abs(det) > 1e-300
-        step = np.zeros_like(uv)
+        step = np.zeros_like(ua)
         step[safe] = -np.linalg.solve(hess[safe], grad[safe][..., None])[..., 0]
-        uv = np.clip(uv + step, lo, hi)
+        new = np.clip(ua + step, lo, hi)
+        uv[active] = new
+        active = active[np.abs(new - ua).max(1) > still]
     g = surface.derivatives(uv[:, 0], uv[:, 1], 1)
     grad = np.linalg.norm(np.stack([g[(1, 0)] @ n, g[(0, 1)] @ n], 1), axis=1)
     return uv, g[(0, 0)], (g[(0, 0)] - o) @ n, grad

@@ -59,6 +59,7 @@ from cgdsl.kernel.intersection.patch_pairs import (
     refine_pairs,
     subdivide_pairs,
     surface_stack,
+    unique_rows,
 )
 
 __all__ = [
@@ -150,13 +151,20 @@ def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
 
 
-def _mesh_events(pa, uva, pb, uvb):
+def _plucker(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Plücker coordinates (direction b - a, moment a x b) of the five edges: (K, 5, 3)."""
+    a, b = p[:, _EDGES[:, 0]], p[:, _EDGES[:, 1]]
+    return b - a, _cross(a, b)
+
+
+def _mesh_events(pa, uva, pb, uvb, lines_a, lines_b):
     """Crossings of the five edges of leaf A's mesh with the two triangles of leaf B.
 
-    pa/uva, pb/uvb: (K, 4, 3) corner points and (K, 4, 2) parameters of the leaf pairs.
-    Returns valid (K, 5, 2) (edge, triangle), point (K, 5, 2, 3), edge-side (u, v) and
-    triangle-side (u, v) (K, 5, 2, 2). Every predicate is computed once per corner or
-    edge from the same operands in the same order whichever cell asks, so neighbouring
+    pa/uva, pb/uvb: (K, 4, 3) corner points and (K, 4, 2) parameters of the leaf pairs;
+    lines_a, lines_b: their edges' Plücker coordinates. Returns valid (K, 5, 2) (edge,
+    triangle), point (K, 5, 2, 3), edge-side (u, v) and triangle-side (u, v) (K, 5, 2, 2).
+    Every predicate is computed from one corner and one triangle, or one edge and one
+    edge, with the same operands in the same order whichever cell asks, so neighbouring
     cells agree on it (the meshes are continuous).
     """
     tri = pb[:, _SORTED_TRIANGLES]  # (K, 2, 3, 3): corners p, q, r of each triangle
@@ -166,36 +174,40 @@ def _mesh_events(pa, uva, pb, uvb):
     s = _dot(nrm[:, None], pa[:, :, None] - p[:, None])
     sa, sb = s[:, _EDGES[:, 0]], s[:, _EDGES[:, 1]]  # (K, 5, 2)
     crosses = (sa >= 0) != (sb >= 0)  # zero counts as positive: a symbolic perturbation
-    a, b = pa[:, _EDGES[:, 0]], pa[:, _EDGES[:, 1]]  # (K, 5, 3)
-    x, y = pb[:, _EDGES[:, 0]], pb[:, _EDGES[:, 1]]
-    # orient(a, b, x, y) for edge (a, b) of A and edge (x, y) of B: (K, 5, 5)
-    d = b - a
-    side = _dot(_cross(d[:, :, None], x[:, None] - a[:, :, None]), y[:, None] - a[:, :, None])
+    # orient(a, b, x, y) = det[b - a, x - a, y - a] for edge (a, b) of A and edge (x, y)
+    # of B, as the permuted inner product of their Plücker coordinates: (K, 5, 5)
+    (d, m), (dd, mm) = lines_a, lines_b
+    side = _dot(d[:, :, None], mm[:, None]) + _dot(dd[:, None], m[:, :, None])
     w = side[:, :, _SIDES_OF_TRIANGLE]  # (K, 5, 2, 3): sides (p, q), (q, r), (p, r)
-    w_r, w_p, w_q = w[..., 0], w[..., 1], -w[..., 2]
-    pos_r, pos_p, pos_q = w[..., 0] >= 0, w[..., 1] >= 0, ~(w[..., 2] >= 0)
-    valid = crosses & (pos_r == pos_p) & (pos_p == pos_q)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.where(valid, sa / (sa - sb), 0.0)
-        tot = w_p + w_q + w_r
-        tot = np.where(tot == 0, 1.0, tot)
-    pt = a[:, :, None] + lam[..., None] * d[:, :, None]
-    ua, ub = uva[:, _EDGES[:, 0]], uva[:, _EDGES[:, 1]]
-    uv_edge = ua[:, :, None] + lam[..., None] * (ub - ua)[:, :, None]
-    tuv = uvb[:, _SORTED_TRIANGLES]  # (K, 2, 3, 2)
-    uv_tri = (
-        (w_p / tot)[..., None] * tuv[:, None, :, 0]
-        + (w_q / tot)[..., None] * tuv[:, None, :, 1]
-        + (w_r / tot)[..., None] * tuv[:, None, :, 2]
+    pos = w >= 0
+    valid = crosses & (pos[..., 0] == pos[..., 1]) & (pos[..., 1] != pos[..., 2])
+    # Points and parameters only where an event is (a few per cent of the entries).
+    k, e, t = np.nonzero(valid)
+    wv = w[k, e, t]
+    w_r, w_p, w_q = wv[:, 0], wv[:, 1], -wv[:, 2]
+    sav, sbv = sa[k, e, t], sb[k, e, t]
+    lam = (sav / (sav - sbv))[:, None]
+    tot = w_p + w_q + w_r
+    tot = np.where(tot == 0, 1.0, tot)
+    pt = np.zeros(valid.shape + (3,))
+    pt[k, e, t] = pa[k, _EDGES[e, 0]] + lam * d[k, e]
+    ua, ub = uva[k, _EDGES[e, 0]], uva[k, _EDGES[e, 1]]
+    uv_edge = np.zeros(valid.shape + (2,))
+    uv_edge[k, e, t] = ua + lam * (ub - ua)
+    tuv = uvb[k[:, None], _SORTED_TRIANGLES[t]]  # (n, 3, 2)
+    uv_tri = np.zeros(valid.shape + (2,))
+    uv_tri[k, e, t] = (
+        (w_p / tot)[:, None] * tuv[:, 0] + (w_q / tot)[:, None] * tuv[:, 1]
+        + (w_r / tot)[:, None] * tuv[:, 2]
     )
     return valid, pt, uv_edge, uv_tri
 
 
-def _pick(xa: np.ndarray, xb: np.ndarray, sel: tuple) -> np.ndarray:
-    """The two segment ends of a triangle pair from the events of both directions."""
-    rows, ea, eb, t1, t2, at, order = sel
-    both = np.concatenate([xa[rows][:, ea, t2], xb[rows][:, eb, t1]], 1)
-    return both[at, order]
+# The four triangle pairs (t1, t2) of a leaf pair, in output order, and the six events of
+# each: edges of triangle t1 of leaf 1 against triangle t2 of leaf 2, then edges of t2
+# against t1 (as indices into _EDGES).
+_T1, _T2 = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+_EA, _EB = _EDGES_OF_TRIANGLE[_T1], _EDGES_OF_TRIANGLE[_T2]
 
 
 def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: float = 0.0):
@@ -210,76 +222,79 @@ def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: fl
     if s1.size != 1 or s2.size != 1:
         raise AssertionError("leaf segments need patches of the final depth")
     i, j = pairs[:, 0], pairs[:, 1]
-    n = len(pairs)
     c1, uvc1, k1 = _grid_corners(s1, i, jitter, 1)
     c2, uvc2, k2 = _grid_corners(s2, j, jitter, 2)
-    v1, x1, e1, t1_uv = _mesh_events(c1, uvc1, c2, uvc2)  # edges of 1, triangles of 2
-    v2, x2, e2, t2_uv = _mesh_events(c2, uvc2, c1, uvc1)  # edges of 2, triangles of 1
-    diag = (np.arange(5) == 2).astype(np.int64)
-
-    def edge_reps(k: np.ndarray) -> np.ndarray:  # (K, 5, 3)
-        rep = k[:, _EDGES[:, 0]] + k[:, _EDGES[:, 1]]
-        return np.concatenate([rep, np.broadcast_to(diag[None, :, None], (n, 5, 1))], -1)
-
-    rep1, rep2 = edge_reps(k1), edge_reps(k2)
-    odd1, odd2 = 2 * s1.cell[i] + 1, 2 * s2.cell[j] + 1
-    out_pts, out_p1, out_p2, out_keys, out_rows = [], [], [], [], []
-    odd = 0
-    for t1 in range(2):
-        for t2 in range(2):
-            # edges of triangle t1 of leaf 1 against triangle t2 of leaf 2, and back
-            ea, eb = _EDGES_OF_TRIANGLE[t1], _EDGES_OF_TRIANGLE[t2]
-            valid = np.concatenate([v1[:, ea, t2], v2[:, eb, t1]], 1)  # (K, 6)
-            count = valid.sum(1)
-            odd += int((count % 2 == 1).sum())
-            rows = np.flatnonzero(count >= 2)
-            if rows.size == 0:
-                continue
-            # Two triangles meet in one segment: its ends are the first two events.
-            order = np.argsort(~valid[rows], axis=1, kind="stable")[:, :2]
-            rr = rows[:, None]
-            at = np.arange(len(rows))[:, None]
-            sel = (rows, ea, eb, t1, t2, at, order)
-            out_pts.append(_pick(x1, x2, sel))
-            out_p1.append(_pick(e1, t2_uv, sel))
-            out_p2.append(_pick(t1_uv, e2, sel))
-            cell1 = np.concatenate([odd1[rows], np.full((len(rows), 1), 2 + t1)], 1)
-            cell2 = np.concatenate([odd2[rows], np.full((len(rows), 1), 2 + t2)], 1)
-            keys_a = np.concatenate(
-                [rep1[rr, ea], np.broadcast_to(cell2[:, None], (len(rows), 3, 3))], -1)
-            keys_b = np.concatenate(
-                [np.broadcast_to(cell1[:, None], (len(rows), 3, 3)), rep2[rr, eb]], -1)
-            keys = np.concatenate([keys_a, keys_b], 1)
-            out_keys.append(keys[at, order])
-            out_rows.append(rows)
-    if not out_rows:
+    # One common origin for both meshes (the centre of their box) keeps the Plücker
+    # moments small; it is the same for every cell, so shared edges stay identical.
+    centre = 0.5 * (np.minimum(c1.min((0, 1)), c2.min((0, 1)))
+                    + np.maximum(c1.max((0, 1)), c2.max((0, 1))))
+    c1, c2 = c1 - centre, c2 - centre
+    lines1, lines2 = _plucker(c1), _plucker(c2)
+    v1, x1, e1, t1_uv = _mesh_events(c1, uvc1, c2, uvc2, lines1, lines2)
+    v2, x2, e2, t2_uv = _mesh_events(c2, uvc2, c1, uvc1, lines2, lines1)
+    # all four triangle pairs at once: (K, 4, 6) events
+    valid = np.concatenate([v1[:, _EA, _T2[:, None]], v2[:, _EB, _T1[:, None]]], 2)
+    count = valid.sum(2)
+    odd = int((count % 2 == 1).sum())
+    # Two triangles meet in one segment: its ends are the first two events. Output order:
+    # by triangle pair, then by leaf pair.
+    combo, rows = np.nonzero((count >= 2).T)
+    if rows.size == 0:
         return {"keep": False, "odd": odd}, None
+    order = np.argsort(~valid[rows, combo], axis=1, kind="stable")[:, :2]  # (R, 2)
+    from_a = order < 3
+    ev = np.where(from_a, order, order - 3)
+    r2, c2_ = rows[:, None], combo[:, None]
+    edge_a, edge_b = _EA[c2_, np.minimum(ev, 2)], _EB[c2_, np.minimum(ev, 2)]
+    t1s, t2s = _T1[c2_], _T2[c2_]
+
+    def pick(xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+        return np.where(from_a[..., None], xa[r2, edge_a, t2s], xb[r2, edge_b, t1s])
+
+    pts = pick(x1, x2) + centre
+    p1 = pick(e1, t2_uv)
+    p2 = pick(t1_uv, e2)
+    diag = (np.arange(5) == 2).astype(np.int64)
+    rep1 = np.concatenate([k1[r2, _EDGES[edge_a, 0]] + k1[r2, _EDGES[edge_a, 1]],
+                           diag[edge_a][..., None]], -1)
+    rep2 = np.concatenate([k2[r2, _EDGES[edge_b, 0]] + k2[r2, _EDGES[edge_b, 1]],
+                           diag[edge_b][..., None]], -1)
+    cell1 = np.concatenate([np.broadcast_to(2 * s1.cell[i][r2] + 1, (len(rows), 2, 2)),
+                            (2 + t1s)[..., None] + np.zeros((1, 2, 1), np.int64)], -1)
+    cell2 = np.concatenate([np.broadcast_to(2 * s2.cell[j][r2] + 1, (len(rows), 2, 2)),
+                            (2 + t2s)[..., None] + np.zeros((1, 2, 1), np.int64)], -1)
+    fa = from_a[..., None]
+    keys = np.concatenate([np.where(fa, rep1, cell1), np.where(fa, cell2, rep2)], -1)
     return {
         "keep": True,
-        "pts": np.concatenate(out_pts),
-        "p1": np.concatenate(out_p1),
-        "p2": np.concatenate(out_p2),
-        "keys": np.concatenate(out_keys),
-        "pair_rows": np.concatenate(out_rows),
+        "pts": pts,
+        "p1": p1,
+        "p2": p2,
+        "keys": keys,
+        "pair_rows": rows,
         "odd": odd,
     }, None
 
 
 def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndarray, np.ndarray]:
     """Link segments (K, 2) of node ids into chains: (node sequences, closed flags)."""
-    uniq, node = np.unique(keys.reshape(-1, keys.shape[-1]), axis=0, return_inverse=True)
+    uniq, node = unique_rows(keys.reshape(-1, keys.shape[-1]))
     node = node.reshape(-1, 2)
     n_nodes = len(uniq)
     # Degenerate segments (both ends the same node) carry no topology.
     node = node[node[:, 0] != node[:, 1]]
     # Duplicate segments between the same two nodes are one segment.
-    node = np.unique(np.sort(node, axis=1), axis=0)
+    node = np.sort(node, axis=1)
+    node = node[np.unique(node[:, 0] * max(n_nodes, 1) + node[:, 1], return_index=True)[1]]
     deg = np.bincount(node.ravel(), minlength=n_nodes)
+    # Plain Python lists in the walk (numpy scalar indexing per step was most of it).
+    node_l = node.tolist()
+    deg_l = deg.tolist()
     adj: list[list[tuple[int, int]]] = [[] for _ in range(n_nodes)]
-    for sid, (a, b) in enumerate(node.tolist()):
+    for sid, (a, b) in enumerate(node_l):
         adj[a].append((sid, b))
         adj[b].append((sid, a))
-    used = np.zeros(len(node), bool)
+    used = bytearray(len(node_l))
     chains: list[np.ndarray] = []
     closed: list[bool] = []
 
@@ -287,15 +302,17 @@ def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndar
         seq = [start]
         cur = start
         while True:
-            nxt = next(((s, o) for s, o in adj[cur] if not used[s]), None)
-            if nxt is None:
+            for s, other in adj[cur]:
+                if not used[s]:
+                    used[s] = 1
+                    cur = other
+                    break
+            else:
                 return seq, False
-            used[nxt[0]] = True
-            cur = nxt[1]
             if cur == start:
                 return seq, True
             seq.append(cur)
-            if deg[cur] != 2:
+            if deg_l[cur] != 2:
                 return seq, False
 
     for start in np.flatnonzero((deg != 2) & (deg > 0)).tolist():
@@ -303,9 +320,9 @@ def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndar
             seq, _ = walk(start)
             chains.append(np.array(seq))
             closed.append(False)
-    for sid in range(len(node)):
+    for sid in range(len(node_l)):
         if not used[sid]:
-            seq, is_closed = walk(int(node[sid, 0]))
+            seq, is_closed = walk(node_l[sid][0])
             chains.append(np.array(seq))
             closed.append(is_closed)
     return chains, closed, uniq, deg
@@ -506,8 +523,7 @@ def intersect_surfaces_subdivision(
         chains, closed, uniq, _ = link_chains(keys)
         n_nodes = len(uniq)
         # Start values per node: average over the segment ends that map to it.
-        _, node = np.unique(keys.reshape(-1, keys.shape[-1]), axis=0, return_inverse=True)
-        node = node.ravel()
+        _, node = unique_rows(keys.reshape(-1, keys.shape[-1]))
         cnt = np.bincount(node, minlength=n_nodes)[:, None]
 
         def avg(x: np.ndarray) -> np.ndarray:
@@ -603,7 +619,7 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     # Neighbouring candidates lead to the same contact: keep one per 4 x 4 block of cells.
     all_cand = cand
     block = np.concatenate([l1.cell[pairs[cand, 0]] // 4, l2.cell[pairs[cand, 1]] // 4], 1)
-    _, first, block_id = np.unique(block, axis=0, return_index=True, return_inverse=True)
+    _, first, block_id = unique_rows(block, return_index=True)
     block_id = block_id.ravel()
     order = np.sort(first)
     cand = cand[order]
