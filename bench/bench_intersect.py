@@ -7,7 +7,12 @@ cgdsl.kernel.patches.exact). For every pair the same surfaces go to cgdsl's subd
 GeomAPI_IntSS in the same run; the table gives the times, the ratios to OCCT, the curves
 found, and the largest distance of our points to both surfaces (measured by OCCT).
 
-Run: .venv/bin/python bench/bench_intersect.py [--pairs 3] [--tol 1e-6]
+Times are the best of --repeat runs in CPU seconds of this process (time.process_time:
+single-threaded on both sides, and less disturbed than wall time when the machine is
+shared); the wall-clock best is printed beside it.
+
+Run: .venv/bin/python bench/bench_intersect.py [--pairs 3] [--tol 1e-6] [--repeat 5]
+     [--methods subdivision,affine-frame,difference]
 """
 
 from __future__ import annotations
@@ -32,14 +37,24 @@ from cgdsl.kernel.bspline.splines import BSplineSurface  # noqa: E402
 from cgdsl.kernel.intersection.surfaces import intersect_surfaces
 
 
-def occ_run(pairs, tol: float) -> tuple[float, int, list[np.ndarray]]:
-    """OCCT GeomAPI_IntSS over all patch pairs: time, lines, sampled points of the lines."""
+def best_cpu(fn, repeat: int):
+    """(best CPU seconds, best wall seconds, last result) of ``repeat`` calls of fn."""
+    cpu = wall = float("inf")
+    out = None
+    for _ in range(max(1, repeat)):
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = fn()
+        cpu = min(cpu, time.process_time() - c0)
+        wall = min(wall, time.perf_counter() - w0)
+    return cpu, wall, out
+
+
+def occ_run(pairs, tol: float, repeat: int = 1):
+    """OCCT GeomAPI_IntSS over all patch pairs: CPU and wall time, lines, sampled points."""
     from OCP.GeomAPI import GeomAPI_IntSS
 
     conv = [(occ_surface(a), occ_surface(b)) for a, b in pairs]  # conversion not timed
-    t = time.perf_counter()
-    inters = [GeomAPI_IntSS(sa, sb, tol) for sa, sb in conv]
-    dt = time.perf_counter() - t
+    dt, wall, inters = best_cpu(lambda: [GeomAPI_IntSS(sa, sb, tol) for sa, sb in conv], repeat)
     lines = []
     for inter in inters:
         for k in range(1, inter.NbLines() + 1):
@@ -47,7 +62,7 @@ def occ_run(pairs, tol: float) -> tuple[float, int, list[np.ndarray]]:
             ts = np.linspace(c.FirstParameter(), c.LastParameter(), 400)
             pts = [c.Value(float(x)) for x in ts]
             lines.append(np.array([[p.X(), p.Y(), p.Z()] for p in pts]))
-    return dt, len(lines), lines
+    return dt, wall, len(lines), lines
 
 
 def _dist_to_polylines(x: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
@@ -62,10 +77,9 @@ def _dist_to_polylines(x: np.ndarray, lines: list[np.ndarray]) -> np.ndarray:
     return best
 
 
-def ours(pairs, tol, method, occ_lines):
-    t = time.perf_counter()
-    results = [intersect_surfaces(a, b, tol, method=method) for a, b in pairs]
-    dt = time.perf_counter() - t
+def ours(pairs, tol, method, occ_lines, repeat: int = 1):
+    dt, wall, results = best_cpu(
+        lambda: [intersect_surfaces(a, b, tol, method=method) for a, b in pairs], repeat)
     curves = [(c, a, b) for r, (a, b) in zip(results, pairs) for c in r.curves]
     err = 0.0
     for c, a, b in curves:
@@ -88,7 +102,7 @@ def ours(pairs, tol, method, occ_lines):
         1 for L in occ_lines if not ours_lines or _dist_to_polylines(L, ours_lines).max() > 1e-3
     )
     delegated = sum(r.stats.get("delegated_to_subdivision", 0) for r in results)
-    return dt, len(curves), err, extra, missed, delegated
+    return dt, wall, len(curves), err, extra, missed, delegated
 
 
 def cc_pair() -> list[tuple[BSplineSurface, BSplineSurface]]:
@@ -117,6 +131,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--pairs", type=int, default=3)
     ap.add_argument("--tol", type=float, default=1e-6)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--methods", default="subdivision,affine-frame,difference")
     args = ap.parse_args()
     rng = np.random.default_rng(2026)
     cases = []
@@ -126,20 +142,24 @@ def main() -> None:
         cases.append((f"bicubic 16x16 #{k}", [(a, b)]))
     cc = cc_pair()
     cases.append((f"CC sheets ({len(cc)} patch pairs)", cc))
-    print(f"tol = {args.tol:g}; times in seconds; ratio = ours / OCCT (lower is better)")
+    print(f"tol = {args.tol:g}; CPU seconds, best of {args.repeat} (wall best in brackets); "
+          "ratio = ours / OCCT by CPU (lower is better)")
     head = (
-        f"{'pair':26} {'OCCT':>7} {'lines':>5} | {'method':12} {'time':>7} {'ratio':>6} "
-        f"{'curves':>6} {'max dist':>8} {'not in OCCT':>11} {'OCCT not ours':>13}"
+        f"{'pair':26} {'OCCT':>7} {'(wall)':>8} {'lines':>5} | {'method':12} {'time':>7} "
+        f"{'(wall)':>8} {'ratio':>6} {'curves':>6} {'max dist':>8} {'not in OCCT':>11} "
+        f"{'OCCT not ours':>13}"
     )
     print(head)
     print("-" * len(head))
     for name, pairs in cases:
-        t_occ, n_occ, occ_lines = occ_run(pairs, args.tol)
-        for method in ("subdivision", "affine-frame", "difference"):
-            dt, nc, err, extra, missed, deleg = ours(pairs, args.tol, method, occ_lines)
+        t_occ, w_occ, n_occ, occ_lines = occ_run(pairs, args.tol, args.repeat)
+        for method in args.methods.split(","):
+            dt, wall, nc, err, extra, missed, deleg = ours(
+                pairs, args.tol, method, occ_lines, args.repeat)
             print(
-                f"{name:26} {t_occ:7.3f} {n_occ:5d} | {method:12} {dt:7.3f} "
-                f"{dt / max(t_occ, 1e-9):6.1f} {nc:6d} {err:8.1e} {extra:11d} {missed:13d}"
+                f"{name:26} {t_occ:7.3f} ({w_occ:6.3f}) {n_occ:5d} | {method:12} {dt:7.3f} "
+                f"({wall:6.3f}) {dt / max(t_occ, 1e-9):6.2f} {nc:6d} {err:8.1e} {extra:11d} "
+                f"{missed:13d}"
                 + (f"  ({deleg} pair(s) handed to subdivision)" if deleg else "")
             )
     print("max dist: largest OCCT-measured distance of our points to either surface;")

@@ -8,31 +8,45 @@ measured against OCCT (through OCP) in the same run on the same curves and surfa
   Geom2dAPI_InterCurveCurve; intersections found by each;
 * surface/plane: sections of a 16 x 16 and a 64 x 64 bicubic height field by a
   horizontal plane, intersect_surface_plane against GeomAPI_IntSS(surface, Geom_Plane);
-* surface/surface nets 48 x 48 and 64 x 64 (height fields, the second tilted), the
-  default subdivision method against GeomAPI_IntSS.
+* surface/surface nets 48 x 48 up to 128 x 128 (height fields, the second tilted), the
+  default subdivision method against GeomAPI_IntSS (OCCT raises on some of them: its
+  columns then show nan and -1).
 
-Times: best of --repeat (conversion to OCCT objects not timed); ratio = cgdsl / OCCT
+Times: CPU seconds of this process (time.process_time), best of --repeat (the nets:
+best of --net-repeat); conversion to OCCT objects not timed; ratio = cgdsl / OCCT
 (lower is better). Single thread both sides. A benchmark, never a test.
 
-Run: .venv/bin/python bench/bench_queries.py [--repeat 3] [--quick]  (--quick: no 64 x 64 net)
+Run: .venv/bin/python bench/bench_queries.py [--repeat 3] [--net-repeat 1] [--quick]
+     (--quick: only the 48 x 48 net)
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "kernel"))
 from isect_shapes import height_field, occ_surface  # noqa: E402
-from timing import best_time_and_result  # noqa: E402
 
 from cgdsl.kernel.bspline.splines import BSplineCurve  # noqa: E402
 from cgdsl.kernel.intersection.curve_curve import intersect_curves  # noqa: E402
 from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane  # noqa: E402
 from cgdsl.kernel.intersection.surfaces import intersect_surfaces  # noqa: E402
+
+
+def best_time_and_result(fn, repeat: int = 3):
+    """The shortest CPU time (seconds, this process) of ``repeat`` calls of ``fn`` and
+    the result of the last call."""
+    best, out = float("inf"), None
+    for _ in range(max(1, repeat)):
+        t0 = time.process_time()
+        out = fn()
+        best = min(best, time.process_time() - t0)
+    return best, out
 
 
 def wiggly(rng: np.random.Generator, n: int, offset: float) -> BSplineCurve:
@@ -86,17 +100,17 @@ def plane_case(s, z: float, tol: float, rep: int) -> tuple:
     return t_occ, inter.NbLines(), t_ours, len(res.curves)
 
 
-def net_case(a, b, tol: float) -> tuple:
+def net_case(a, b, tol: float, rep: int = 1) -> tuple:
     from OCP.GeomAPI import GeomAPI_IntSS
 
     oa, ob = occ_surface(a), occ_surface(b)
     try:
-        t_occ, inter = best_time_and_result(lambda: GeomAPI_IntSS(oa, ob, tol), 1)
+        t_occ, inter = best_time_and_result(lambda: GeomAPI_IntSS(oa, ob, tol), rep)
         n_occ = inter.NbLines()
     except Exception as exc:  # OCCT fails on some large nets (knot spacing of its lines)
         print(f"  (OCCT failed: {type(exc).__name__}: {exc}; its columns show nan, -1)")
         t_occ, n_occ = float("nan"), -1
-    t_ours, res = best_time_and_result(lambda: intersect_surfaces(a, b, tol), 1)
+    t_ours, res = best_time_and_result(lambda: intersect_surfaces(a, b, tol), rep)
     return t_occ, n_occ, t_ours, len(res.curves)
 
 
@@ -104,11 +118,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--tol", type=float, default=1e-6)
+    ap.add_argument("--net-repeat", type=int, default=1)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     tol, rep = args.tol, args.repeat
-    print(f"tol = {tol:g}; seconds, best of {rep}; ratio = cgdsl / OCCT; the machine may be "
-          "shared")
+    print(f"tol = {tol:g}; CPU seconds, best of {rep} (nets: {args.net_repeat}); ratio = "
+          "cgdsl / OCCT; the machine may be shared")
     print(f"{'case':34s} {'OCCT s':>9s} {'found':>6s} | {'cgdsl s':>9s} {'found':>6s} "
           f"{'ratio':>8s}")
     rng = np.random.default_rng(15)
@@ -120,12 +135,12 @@ def main() -> None:
         z = float(np.median(np.asarray(s.points)[..., 2]))
         row(f"surface/plane, {n}x{n} height field", *plane_case(s, z, tol, rep),
             "section curves")
-    for n in (48,) if args.quick else (48, 64):
+    for n in (48,) if args.quick else (48, 64, 96, 128):
         rng_n = np.random.default_rng(2026)
         a = height_field(rng_n, n, 0.08)
         b = height_field(rng_n, n, 0.08, tilt=(0.4, -0.25), offset=-0.05)
         try:
-            row(f"surface/surface net {n}x{n}", *net_case(a, b, tol), "curves (one run each)")
+            row(f"surface/surface net {n}x{n}", *net_case(a, b, tol, args.net_repeat), "curves")
         except Exception as exc:  # the budget refusal this row exists to show
             print(f"{f'surface/surface net {n}x{n}':34s} {type(exc).__name__}: {exc}")
 
