@@ -607,8 +607,9 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     # Two leaves can only touch (or coincide) where their normals are nearly parallel:
     # transversal near misses are dropped before any Newton work.
     def leaf_normals(stack: PatchStack, idx: np.ndarray) -> np.ndarray:
-        c = stack.cartesian()[idx]
-        nrm = np.cross(c[:, -1, -1] - c[:, 0, 0], c[:, 0, -1] - c[:, -1, 0])
+        h = stack.ctrl[idx][:, [0, -1, -1, 0], [0, 0, -1, -1]]  # corners only
+        c = h[..., :3] / h[..., 3:]
+        nrm = np.cross(c[:, 2] - c[:, 0], c[:, 3] - c[:, 1])
         return nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
 
     n1 = leaf_normals(l1, pairs[cand, 0])
