@@ -175,7 +175,8 @@ def overlapping_pairs(
         b1, b2: (n, 2, D) min/max corners (as :func:`control_boxes` returns them).
 
     Raises:
-        BudgetError: more than ``limit`` pairs overlap (the surfaces nearly coincide).
+        BudgetError: more than ``limit`` pairs overlap (the surfaces are within the pad of
+            each other over a large region, or the nets are very large).
     """
     n1, n2 = len(b1), len(b2)
     if n1 == 0 or n2 == 0:
