@@ -373,12 +373,19 @@ def apart_mask(pts: np.ndarray, gap: float) -> np.ndarray:
     step = np.linalg.norm(np.diff(pts, axis=0), axis=1) > gap
     if step.all():
         return keep  # the usual case: nothing to drop
-    last = pts[0]
-    for i in range(1, len(pts)):
-        if np.linalg.norm(pts[i] - last) > gap:
-            last = pts[i]
-        else:
-            keep[i] = False
+    # Between drops the last kept point is the previous point, so only the runs that
+    # start at a short step need the distance to the last kept point.
+    resume = 1
+    for i in (np.flatnonzero(~step) + 1).tolist():
+        if i < resume:
+            continue
+        last = pts[i - 1]  # points resume .. i-1 were kept (their steps are long)
+        keep[i] = False
+        j = i + 1
+        while j < len(pts) and np.linalg.norm(pts[j] - last) <= gap:
+            keep[j] = False
+            j += 1
+        resume = j + 1
     return keep
 
 
