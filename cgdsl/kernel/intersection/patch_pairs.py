@@ -23,7 +23,6 @@ from cgdsl.kernel.bspline.flatness import (
 )
 from cgdsl.kernel.bspline.splines import (
     BSplineSurface,
-    control_boxes,
     split_patches,
 )
 from cgdsl.kernel.intersection.curve_curve import (
@@ -33,6 +32,7 @@ from cgdsl.kernel.intersection.curve_curve import (
 
 __all__ = [
     "apart_mask",
+    "unique_rows",
     "overlapping_pairs",
     "refine_pairs",
     "PatchStack",
@@ -130,7 +130,30 @@ def leaf_flatness(tol: float, diag: float, flatness: float | None) -> float:
 
 
 def boxes_overlap(b1: np.ndarray, b2: np.ndarray, pad: float) -> np.ndarray:
-    return np.all((b1[:, 0] <= b2[:, 1] + pad) & (b2[:, 0] <= b1[:, 1] + pad), axis=1)
+    """Row-wise: do boxes b1[k] and b2[k] ((K, 2, D) min/max corners) meet within pad?"""
+    ok = np.ones(len(b1), dtype=bool)
+    for d in range(b1.shape[2]):  # per axis: a reduction over 3 columns is slower
+        ok &= b1[:, 0, d] <= b2[:, 1, d] + pad
+        ok &= b2[:, 0, d] <= b1[:, 1, d] + pad
+    return ok
+
+
+def net_boxes(ctrl_h: np.ndarray) -> np.ndarray:
+    """The boxes of :func:`control_boxes` ((N, 2, D-1) of homogeneous nets), found per
+    coordinate by a running minimum and maximum over the control points (3-4x faster
+    than a reduction over the middle axis of an (N, 16, 3) array)."""
+    n, dim = ctrl_h.shape[0], ctrl_h.shape[-1] - 1
+    flat = ctrl_h.reshape(n, -1, dim + 1)
+    w = flat[:, :, dim]
+    out = np.empty((n, 2, dim))
+    for d in range(dim):
+        x = flat[:, :, d] / w
+        lo, hi = x[:, 0].copy(), x[:, 0].copy()
+        for k in range(1, x.shape[1]):
+            np.minimum(lo, x[:, k], out=lo)
+            np.maximum(hi, x[:, k], out=hi)
+        out[:, 0, d], out[:, 1, d] = lo, hi
+    return out
 
 
 #: Candidate pairs tested at once by :func:`overlapping_pairs` (bounds its memory).
@@ -152,7 +175,8 @@ def overlapping_pairs(
         b1, b2: (n, 2, D) min/max corners (as :func:`control_boxes` returns them).
 
     Raises:
-        BudgetError: more than ``limit`` pairs overlap (the surfaces nearly coincide).
+        BudgetError: more than ``limit`` pairs overlap (the surfaces are within the pad of
+            each other over a large region, or the nets are very large).
     """
     n1, n2 = len(b1), len(b2)
     if n1 == 0 or n2 == 0:
@@ -183,8 +207,9 @@ def overlapping_pairs(
         total += int(keep.sum())
         if total > limit:
             raise BudgetError(
-                f"surface intersection needs more than {limit} patch pairs: the surfaces "
-                "nearly coincide over a large region; use a larger tol or flatness")
+                f"surface intersection needs more than {limit} overlapping patch pairs (the "
+                "surfaces are within tol of each other over a large region, or the nets are "
+                "very large); use a larger tol or flatness")
         found.append(np.stack([rows[keep], cols[keep]], axis=1))
         i0 = i1
     pairs = np.concatenate(found).astype(np.int64, copy=False)
@@ -207,7 +232,7 @@ def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str,
     each level's pairs are culled a bounded chunk at a time, so a large net costs memory
     in proportion to the patches near the intersection, not to all pairs.
     """
-    pairs = overlapping_pairs(control_boxes(s1.ctrl), control_boxes(s2.ctrl), pad)
+    pairs = overlapping_pairs(net_boxes(s1.ctrl), net_boxes(s2.ctrl), pad)
     level1 = level2 = 0
     while True:
         stats["pairs_tested"] = stats.get("pairs_tested", 0) + len(pairs)
@@ -216,7 +241,7 @@ def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str,
             break
         s1, kids1 = _children(s1, pairs[:, 0], split1)
         s2, kids2 = _children(s2, pairs[:, 1], split2)
-        b1, b2 = control_boxes(s1.ctrl), control_boxes(s2.ctrl)
+        b1, b2 = net_boxes(s1.ctrl), net_boxes(s2.ctrl)
         k1, k2 = kids1.shape[1], kids2.shape[1]
         step = max(1, SWEEP_CHUNK // (k1 * k2))
         found: list[np.ndarray] = []
@@ -229,9 +254,10 @@ def subdivide_pairs(s1: PatchStack, s2: PatchStack, pad: float, stats: dict[str,
             total += int(keep.sum())
             if total > MAX_PAIRS:
                 raise BudgetError(
-                    f"surface intersection needs more than {MAX_PAIRS} patch pairs at level "
-                    f"{max(level1, level2) + 1}: the surfaces nearly coincide over a large "
-                    "region; use a larger tol or flatness"
+                    f"surface intersection needs more than {MAX_PAIRS} overlapping patch "
+                    f"pairs at level {max(level1, level2) + 1} (the surfaces are within tol "
+                    "of each other over a large region, or the nets are very large); use "
+                    "a larger tol or flatness"
                 )
             found.append(np.stack([c1[keep], c2[keep]], axis=1))
         pairs = np.concatenate(found)
@@ -274,15 +300,64 @@ def refine_pairs(
     (a2, b2), (c2, d2) = s2.domain
     lo = np.array([a1, c1, a2, c2])
     hi = np.array([b1, d1, b2, d2])
+    p1 = np.zeros((len(x), 3))
+    p2 = np.zeros((len(x), 3))
+    # Points drop out once |S1 - S2| is at the rounding floor (Newton converges
+    # quadratically: most points need 3-5 of the 12 steps); their points are those of
+    # the evaluation that found them converged (x no longer moves).
+    floor = 1e-13 * (1.0 + bounding_diagonal(s1, s2))
+    active = np.arange(len(x))
     for _ in range(iters):
-        g1 = s1.derivatives(x[:, 0], x[:, 1], 1)
-        g2 = s2.derivatives(x[:, 2], x[:, 3], 1)
+        if active.size == 0:
+            break
+        xa = x[active]
+        g1 = s1.derivatives(xa[:, 0], xa[:, 1], 1)
+        g2 = s2.derivatives(xa[:, 2], xa[:, 3], 1)
         f = g1[(0, 0)] - g2[(0, 0)]
+        done = np.einsum("kd,kd->k", f, f) <= floor * floor
+        if done.any():
+            p1[active[done]], p2[active[done]] = g1[(0, 0)][done], g2[(0, 0)][done]
+            go = ~done
+            active, xa, f = active[go], xa[go], f[go]
+            g1 = {k: g[go] for k, g in g1.items()}
+            g2 = {k: g[go] for k, g in g2.items()}
+            if active.size == 0:
+                break
         jac = np.stack([g1[(1, 0)], g1[(0, 1)], -g2[(1, 0)], -g2[(0, 1)]], axis=2)
-        x = np.clip(x + newton_solve(jac, f, free), lo, hi)
-    p1 = s1.evaluate(x[:, 0], x[:, 1]).reshape(-1, 3)
-    p2 = s2.evaluate(x[:, 2], x[:, 3]).reshape(-1, 3)
+        x[active] = np.clip(xa + newton_solve(jac, f, free[active]), lo, hi)
+    if active.size:
+        xa = x[active]
+        p1[active] = s1.evaluate(xa[:, 0], xa[:, 1]).reshape(-1, 3)
+        p2[active] = s2.evaluate(xa[:, 2], xa[:, 3]).reshape(-1, 3)
     return x[:, :2], x[:, 2:], 0.5 * (p1 + p2), np.linalg.norm(p1 - p2, axis=1)
+
+
+def unique_rows(
+    rows: np.ndarray, return_index: bool = False
+) -> tuple[np.ndarray, ...]:
+    """np.unique(rows, axis=0, return_inverse=True) (and return_index) for integer rows,
+    in numeric lexicographic order.
+
+    Non-negative rows whose column ranges multiply to less than 2^62 are coded as one
+    integer each (mixed radix), which sorts 10-20x faster than the row-wise unique;
+    others take np.unique(axis=0) (then the order is numpy's).
+    """
+    rows = np.asarray(rows)
+    if rows.ndim != 2 or rows.shape[0] == 0 or rows.min() < 0:
+        out = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        inv = out[2].ravel()
+        return (out[0], out[1], inv) if return_index else (out[0], inv)
+    radix = [int(m) + 1 for m in rows.max(0)]
+    if int(np.prod([float(r) for r in radix])) >= 2**62:
+        out = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        inv = out[2].ravel()
+        return (out[0], out[1], inv) if return_index else (out[0], inv)
+    code = rows[:, 0].astype(np.int64)
+    for c in range(1, rows.shape[1]):
+        code = code * radix[c] + rows[:, c]
+    _, first, inv = np.unique(code, return_index=True, return_inverse=True)
+    uniq = rows[first]
+    return (uniq, first, inv.ravel()) if return_index else (uniq, inv.ravel())
 
 
 def apart_mask(pts: np.ndarray, gap: float) -> np.ndarray:
@@ -298,12 +373,19 @@ def apart_mask(pts: np.ndarray, gap: float) -> np.ndarray:
     step = np.linalg.norm(np.diff(pts, axis=0), axis=1) > gap
     if step.all():
         return keep  # the usual case: nothing to drop
-    last = pts[0]
-    for i in range(1, len(pts)):
-        if np.linalg.norm(pts[i] - last) > gap:
-            last = pts[i]
-        else:
-            keep[i] = False
+    # Between drops the last kept point is the previous point, so only the runs that
+    # start at a short step need the distance to the last kept point.
+    resume = 1
+    for i in (np.flatnonzero(~step) + 1).tolist():
+        if i < resume:
+            continue
+        last = pts[i - 1]  # points resume .. i-1 were kept (their steps are long)
+        keep[i] = False
+        j = i + 1
+        while j < len(pts) and np.linalg.norm(pts[j] - last) <= gap:
+            keep[j] = False
+            j += 1
+        resume = j + 1
     return keep
 
 

@@ -59,6 +59,7 @@ from cgdsl.kernel.intersection.patch_pairs import (
     refine_pairs,
     subdivide_pairs,
     surface_stack,
+    unique_rows,
 )
 
 __all__ = [
@@ -93,12 +94,6 @@ def _affine_coords(x, origin, e, f, n):
 # bounds by the twist term of (11.4.4); neighbouring parallelograms do not meet along
 # shared edges, which makes linking by their segment ends unreliable.)
 # Corners: 0 = (i, j), 1 = (i+1, j), 2 = (i+1, j+1), 3 = (i, j+1).
-_TRIANGLES = np.array([[0, 1, 2], [0, 2, 3]])
-
-
-# Triangle edges as corner pairs, each from the lower to the higher grid point (so both
-# cells beside an edge use identical arithmetic); the diagonal 0-2 is flagged.
-_TRI_EDGES = np.array([[[0, 1], [1, 2], [0, 2]], [[0, 2], [3, 2], [0, 3]]])
 
 
 def _grid_corners(stack: PatchStack, idx: np.ndarray, jitter: float = 0.0, seed: int = 0):
@@ -110,81 +105,109 @@ def _grid_corners(stack: PatchStack, idx: np.ndarray, jitter: float = 0.0, seed:
     other), which the sign rules of the predicates cannot resolve consistently; the
     points are refined onto the true intersection afterwards, so it costs no accuracy.
     """
-    cart = stack.cartesian()[idx]
-    pts = np.stack([cart[:, 0, 0], cart[:, -1, 0], cart[:, -1, -1], cart[:, 0, -1]], 1)
-    ci, cj = stack.cell[idx, 0], stack.cell[idx, 1]
+    # Work per distinct leaf, then per distinct grid point (one sort of scalar codes).
+    leaves, back = np.unique(idx, return_inverse=True)
+    back = back.ravel()
+    ctrl = stack.ctrl[leaves]
+    hom = np.stack([ctrl[:, 0, 0], ctrl[:, -1, 0], ctrl[:, -1, -1], ctrl[:, 0, -1]], 1)
+    pts = hom[..., :3] / hom[..., 3:]
+    ci, cj = stack.cell[leaves, 0], stack.cell[leaves, 1]
     keys = np.stack(
         [np.stack([ci + di, cj + dj], 1) for di, dj in ((0, 0), (1, 0), (1, 1), (0, 1))], 1
     )
-    _, first, inv = np.unique(keys.reshape(-1, 2), axis=0, return_index=True, return_inverse=True)
-    pts = pts.reshape(-1, 3)[first][inv.ravel()].reshape(-1, 4, 3)
+    code = keys[..., 0] * (stack.grid[1] + 1) + keys[..., 1]
+    _, first, inv = np.unique(code.ravel(), return_index=True, return_inverse=True)
+    grid_pts = pts.reshape(-1, 3)[first]
     if jitter > 0:
-        h = (keys[..., 0] * 0.7548776662 + keys[..., 1] * 0.5698402910 + seed * 0.31)[..., None]
+        gk = keys.reshape(-1, 2)[first]
+        h = (gk[:, 0] * 0.7548776662 + gk[:, 1] * 0.5698402910 + seed * 0.31)[:, None]
         direction = np.sin(h * np.array([12.9898, 78.233, 37.719]) * 43.7585453)
-        pts = pts + jitter * direction
-    box = stack.box[idx]
+        grid_pts = grid_pts + jitter * direction
+    pts = grid_pts[inv.ravel()].reshape(-1, 4, 3)
+    box = stack.box[leaves]
     uv = np.stack([box[:, [0, 2]], box[:, [1, 2]], box[:, [1, 3]], box[:, [0, 3]]], 1)
-    return pts, uv, keys
+    return pts[back], uv[back], keys[back]
 
 
-def _orient(a, b, c, d):
-    """det[b - a, c - a, d - a] (six times the signed volume), broadcast."""
-    return np.einsum("...d,...d->...", np.cross(b - a, c - a), d - a)
+# Corner indices of a leaf's five mesh edges, each from the lower to the higher grid key:
+# the sides (0, 1), (1, 2), the diagonal (0, 2), the sides (3, 2), (0, 3). Triangle 0 has
+# edges 0, 1, 2 and triangle 1 edges 2, 3, 4 (as _TRI_EDGES).
+_EDGES = np.array([[0, 1], [1, 2], [0, 2], [3, 2], [0, 3]])
+_EDGES_OF_TRIANGLE = np.array([[0, 1, 2], [2, 3, 4]])
+# Triangle corners in key order (p, q, r): (i, j) < (i+1, j) < (i+1, j+1) and
+# (i, j) < (i, j+1) < (i+1, j+1) (keys compare by i, then j); and, as indices into
+# _EDGES, the sides (p, q), (q, r), (p, r), each already in key order.
+_SORTED_TRIANGLES = np.array([[0, 1, 2], [0, 3, 2]])
+_SIDES_OF_TRIANGLE = np.array([[0, 1, 2], [4, 3, 2]])
 
 
-def _canonical(x, y, kx, ky):
-    """Order two grid points by their integer keys (so shared edges use one direction)."""
-    swap = (kx[..., 0] > ky[..., 0]) | ((kx[..., 0] == ky[..., 0]) & (kx[..., 1] > ky[..., 1]))
-    s = swap[..., None]
-    return np.where(s, y, x), np.where(s, x, y), swap
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    return np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], -1)
 
 
-def _edge_triangle_events(pe, ke, uve, pt, kt, uvt):
-    """Crossings of edges (K, 3, 2, .) of one mesh with triangles (K, 3, .) of the other.
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
 
-    pe/ke/uve: edge end points, integer keys, parameters, already in canonical order.
-    pt/kt/uvt: triangle corners. Returns valid (K, 3), point (K, 3, 3), edge-side (u, v)
-    (K, 3, 2) and triangle-side (u, v) (K, 3, 2).
+
+def _plucker(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Plücker coordinates (direction b - a, moment a x b) of the five edges: (K, 5, 3)."""
+    a, b = p[:, _EDGES[:, 0]], p[:, _EDGES[:, 1]]
+    return b - a, _cross(a, b)
+
+
+def _mesh_events(pa, uva, pb, uvb, lines_a, lines_b):
+    """Crossings of the five edges of leaf A's mesh with the two triangles of leaf B.
+
+    pa/uva, pb/uvb: (K, 4, 3) corner points and (K, 4, 2) parameters of the leaf pairs;
+    lines_a, lines_b: their edges' Plücker coordinates. Returns valid (K, 5, 2) (edge,
+    triangle), point (K, 5, 2, 3), edge-side (u, v) and triangle-side (u, v) (K, 5, 2, 2).
+    Every predicate is computed from one corner and one triangle, or one edge and one
+    edge, with the same operands in the same order whichever cell asks, so neighbouring
+    cells agree on it (the meshes are continuous).
     """
-    a, b = pe[:, :, 0], pe[:, :, 1]
-    # Triangle corners in canonical (key) order: the plane test's zero rule then does not
-    # depend on which cell asks.
-    order = np.lexsort((kt[..., 1], kt[..., 0]), axis=-1)
-    tp = np.take_along_axis(pt, order[..., None], axis=1)
-    tk = np.take_along_axis(kt, order[..., None], axis=1)
-    tuv = np.take_along_axis(uvt, order[..., None], axis=1)
-    p, q, r = (tp[:, None, k] for k in range(3))
-    sa, sb = _orient(p, q, r, a), _orient(p, q, r, b)
+    tri = pb[:, _SORTED_TRIANGLES]  # (K, 2, 3, 3): corners p, q, r of each triangle
+    p = tri[:, :, 0]
+    nrm = _cross(tri[:, :, 1] - p, tri[:, :, 2] - p)  # (K, 2, 3)
+    # orient(p, q, r, corner) for every corner of A against each triangle: (K, 4, 2)
+    s = _dot(nrm[:, None], pa[:, :, None] - p[:, None])
+    sa, sb = s[:, _EDGES[:, 0]], s[:, _EDGES[:, 1]]  # (K, 5, 2)
     crosses = (sa >= 0) != (sb >= 0)  # zero counts as positive: a symbolic perturbation
+    # orient(a, b, x, y) = det[b - a, x - a, y - a] for edge (a, b) of A and edge (x, y)
+    # of B, as the permuted inner product of their Plücker coordinates: (K, 5, 5)
+    (d, m), (dd, mm) = lines_a, lines_b
+    side = _dot(d[:, :, None], mm[:, None]) + _dot(dd[:, None], m[:, :, None])
+    w = side[:, :, _SIDES_OF_TRIANGLE]  # (K, 5, 2, 3): sides (p, q), (q, r), (p, r)
+    pos = w >= 0
+    valid = crosses & (pos[..., 0] == pos[..., 1]) & (pos[..., 1] != pos[..., 2])
+    # Points and parameters only where an event is (a few per cent of the entries).
+    k, e, t = np.nonzero(valid)
+    wv = w[k, e, t]
+    w_r, w_p, w_q = wv[:, 0], wv[:, 1], -wv[:, 2]
+    sav, sbv = sa[k, e, t], sb[k, e, t]
+    lam = (sav / (sav - sbv))[:, None]
+    tot = w_p + w_q + w_r
+    tot = np.where(tot == 0, 1.0, tot)
+    pt = np.zeros(valid.shape + (3,))
+    pt[k, e, t] = pa[k, _EDGES[e, 0]] + lam * d[k, e]
+    ua, ub = uva[k, _EDGES[e, 0]], uva[k, _EDGES[e, 1]]
+    uv_edge = np.zeros(valid.shape + (2,))
+    uv_edge[k, e, t] = ua + lam * (ub - ua)
+    tuv = uvb[k[:, None], _SORTED_TRIANGLES[t]]  # (n, 3, 2)
+    uv_tri = np.zeros(valid.shape + (2,))
+    uv_tri[k, e, t] = (
+        (w_p / tot)[:, None] * tuv[:, 0] + (w_q / tot)[:, None] * tuv[:, 1]
+        + (w_r / tot)[:, None] * tuv[:, 2]
+    )
+    return valid, pt, uv_edge, uv_tri
 
-    def side(x, y, kx, ky):
-        # orient(a, b, x, y) with (x, y) in canonical order, sign restored afterwards.
-        lo, hi, swap = _canonical(x, y, kx, ky)
-        val = _orient(a, b, lo, hi)
-        pos = val >= 0
-        return np.where(swap, -val, val), np.where(swap, ~pos, pos)
 
-    kp, kq, kr = (tk[:, None, k] for k in range(3))
-    w_r, pos_r = side(p, q, kp, kq)
-    w_p, pos_p = side(q, r, kq, kr)
-    w_q, pos_q = side(r, p, kr, kp)
-    inside = (pos_r == pos_p) & (pos_p == pos_q)
-    valid = crosses & inside
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.where(valid, sa / (sa - sb), 0.0)
-        tot = w_p + w_q + w_r
-        bary = np.stack([w_p, w_q, w_r], -1) / np.where(tot == 0, 1.0, tot)[..., None]
-    x = a + lam[..., None] * (b - a)
-    uv_edge = uve[:, :, 0] + lam[..., None] * (uve[:, :, 1] - uve[:, :, 0])
-    uv_tri = np.einsum("kec,kcd->ked", bary, tuv)
-    return valid, x, uv_edge, uv_tri
-
-
-def _edge_reps(keys_a, keys_b, diagonal):
-    """Integer representation (x, y, z) of points on edges: (sum of end keys, 0 or 1)."""
-    rep = keys_a + keys_b
-    z = np.broadcast_to(diagonal, rep.shape[:-1]).astype(np.int64)
-    return np.concatenate([rep, z[..., None]], -1)
+# The four triangle pairs (t1, t2) of a leaf pair, in output order, and the six events of
+# each: edges of triangle t1 of leaf 1 against triangle t2 of leaf 2, then edges of t2
+# against t1 (as indices into _EDGES).
+_T1, _T2 = np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+_EA, _EB = _EDGES_OF_TRIANGLE[_T1], _EDGES_OF_TRIANGLE[_T2]
 
 
 def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: float = 0.0):
@@ -196,76 +219,82 @@ def _leaf_segments(s1: PatchStack, s2: PatchStack, pairs: np.ndarray, jitter: fl
     each surface (odd/even for cell/edge), z tells the grid edges (0), the cell diagonal
     (1) and the two triangle interiors (2, 3) apart.
     """
+    if s1.size != 1 or s2.size != 1:
+        raise AssertionError("leaf segments need patches of the final depth")
     i, j = pairs[:, 0], pairs[:, 1]
     c1, uvc1, k1 = _grid_corners(s1, i, jitter, 1)
     c2, uvc2, k2 = _grid_corners(s2, j, jitter, 2)
-    out_pts, out_p1, out_p2, out_keys, out_rows = [], [], [], [], []
-    odd = 0
-    for t1 in range(2):
-        for t2 in range(2):
-            # edges of triangle t1 of leaf 1 against triangle t2 of leaf 2, and back
-            e1, e2 = _TRI_EDGES[t1], _TRI_EDGES[t2]
-            tri1, tri2 = _TRIANGLES[t1], _TRIANGLES[t2]
-            va, xa, ua_e, ua_t = _edge_triangle_events(
-                c1[:, e1], k1[:, e1], uvc1[:, e1], c2[:, tri2], k2[:, tri2], uvc2[:, tri2]
-            )
-            vb, xb, ub_e, ub_t = _edge_triangle_events(
-                c2[:, e2], k2[:, e2], uvc2[:, e2], c1[:, tri1], k1[:, tri1], uvc1[:, tri1]
-            )
-            diag1 = np.array([e[0] == 0 and e[1] == 2 for e in e1])
-            diag2 = np.array([e[0] == 0 and e[1] == 2 for e in e2])
-            rep_e1 = _edge_reps(k1[:, e1[:, 0]], k1[:, e1[:, 1]], diag1)  # (K, 3, 3)
-            rep_e2 = _edge_reps(k2[:, e2[:, 0]], k2[:, e2[:, 1]], diag2)
-            cell1 = np.concatenate([2 * s1.cell[i] + 1, np.full((len(i), 1), 2 + t1)], 1)
-            cell2 = np.concatenate([2 * s2.cell[j] + 1, np.full((len(j), 1), 2 + t2)], 1)
-            keys_a = np.concatenate([rep_e1, np.broadcast_to(cell2[:, None], rep_e1.shape)], -1)
-            keys_b = np.concatenate([np.broadcast_to(cell1[:, None], rep_e2.shape), rep_e2], -1)
-            valid = np.concatenate([va, vb], 1)  # (K, 6)
-            pts = np.concatenate([xa, xb], 1)
-            p1 = np.concatenate([ua_e, ub_t], 1)
-            p2 = np.concatenate([ua_t, ub_e], 1)
-            keys = np.concatenate([keys_a, keys_b], 1)
-            count = valid.sum(1)
-            odd += int((count % 2 == 1).sum())
-            rows = np.flatnonzero(count >= 2)
-            if rows.size == 0:
-                continue
-            # Two triangles meet in one segment: its ends are the first two events.
-            order = np.argsort(~valid[rows], axis=1, kind="stable")[:, :2]
-            rr = rows[:, None]
-            out_pts.append(pts[rr, order])
-            out_p1.append(p1[rr, order])
-            out_p2.append(p2[rr, order])
-            out_keys.append(keys[rr, order])
-            out_rows.append(rows)
-    if not out_rows:
+    # One common origin for both meshes (the centre of their box) keeps the Plücker
+    # moments small; it is the same for every cell, so shared edges stay identical.
+    centre = 0.5 * (np.minimum(c1.min((0, 1)), c2.min((0, 1)))
+                    + np.maximum(c1.max((0, 1)), c2.max((0, 1))))
+    c1, c2 = c1 - centre, c2 - centre
+    lines1, lines2 = _plucker(c1), _plucker(c2)
+    v1, x1, e1, t1_uv = _mesh_events(c1, uvc1, c2, uvc2, lines1, lines2)
+    v2, x2, e2, t2_uv = _mesh_events(c2, uvc2, c1, uvc1, lines2, lines1)
+    # all four triangle pairs at once: (K, 4, 6) events
+    valid = np.concatenate([v1[:, _EA, _T2[:, None]], v2[:, _EB, _T1[:, None]]], 2)
+    count = valid.sum(2)
+    odd = int((count % 2 == 1).sum())
+    # Two triangles meet in one segment: its ends are the first two events. Output order:
+    # by triangle pair, then by leaf pair.
+    combo, rows = np.nonzero((count >= 2).T)
+    if rows.size == 0:
         return {"keep": False, "odd": odd}, None
+    order = np.argsort(~valid[rows, combo], axis=1, kind="stable")[:, :2]  # (R, 2)
+    from_a = order < 3
+    ev = np.where(from_a, order, order - 3)
+    r2, c2_ = rows[:, None], combo[:, None]
+    edge_a, edge_b = _EA[c2_, np.minimum(ev, 2)], _EB[c2_, np.minimum(ev, 2)]
+    t1s, t2s = _T1[c2_], _T2[c2_]
+
+    def pick(xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+        return np.where(from_a[..., None], xa[r2, edge_a, t2s], xb[r2, edge_b, t1s])
+
+    pts = pick(x1, x2) + centre
+    p1 = pick(e1, t2_uv)
+    p2 = pick(t1_uv, e2)
+    diag = (np.arange(5) == 2).astype(np.int64)
+    rep1 = np.concatenate([k1[r2, _EDGES[edge_a, 0]] + k1[r2, _EDGES[edge_a, 1]],
+                           diag[edge_a][..., None]], -1)
+    rep2 = np.concatenate([k2[r2, _EDGES[edge_b, 0]] + k2[r2, _EDGES[edge_b, 1]],
+                           diag[edge_b][..., None]], -1)
+    cell1 = np.concatenate([np.broadcast_to(2 * s1.cell[i][r2] + 1, (len(rows), 2, 2)),
+                            (2 + t1s)[..., None] + np.zeros((1, 2, 1), np.int64)], -1)
+    cell2 = np.concatenate([np.broadcast_to(2 * s2.cell[j][r2] + 1, (len(rows), 2, 2)),
+                            (2 + t2s)[..., None] + np.zeros((1, 2, 1), np.int64)], -1)
+    fa = from_a[..., None]
+    keys = np.concatenate([np.where(fa, rep1, cell1), np.where(fa, cell2, rep2)], -1)
     return {
         "keep": True,
-        "pts": np.concatenate(out_pts),
-        "p1": np.concatenate(out_p1),
-        "p2": np.concatenate(out_p2),
-        "keys": np.concatenate(out_keys),
-        "pair_rows": np.concatenate(out_rows),
+        "pts": pts,
+        "p1": p1,
+        "p2": p2,
+        "keys": keys,
+        "pair_rows": rows,
         "odd": odd,
     }, None
 
 
 def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndarray, np.ndarray]:
     """Link segments (K, 2) of node ids into chains: (node sequences, closed flags)."""
-    uniq, node = np.unique(keys.reshape(-1, keys.shape[-1]), axis=0, return_inverse=True)
+    uniq, node = unique_rows(keys.reshape(-1, keys.shape[-1]))
     node = node.reshape(-1, 2)
     n_nodes = len(uniq)
     # Degenerate segments (both ends the same node) carry no topology.
     node = node[node[:, 0] != node[:, 1]]
     # Duplicate segments between the same two nodes are one segment.
-    node = np.unique(np.sort(node, axis=1), axis=0)
+    node = np.sort(node, axis=1)
+    node = node[np.unique(node[:, 0] * max(n_nodes, 1) + node[:, 1], return_index=True)[1]]
     deg = np.bincount(node.ravel(), minlength=n_nodes)
+    # Plain Python lists in the walk (numpy scalar indexing per step was most of it).
+    node_l = node.tolist()
+    deg_l = deg.tolist()
     adj: list[list[tuple[int, int]]] = [[] for _ in range(n_nodes)]
-    for sid, (a, b) in enumerate(node.tolist()):
+    for sid, (a, b) in enumerate(node_l):
         adj[a].append((sid, b))
         adj[b].append((sid, a))
-    used = np.zeros(len(node), bool)
+    used = bytearray(len(node_l))
     chains: list[np.ndarray] = []
     closed: list[bool] = []
 
@@ -273,15 +302,17 @@ def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndar
         seq = [start]
         cur = start
         while True:
-            nxt = next(((s, o) for s, o in adj[cur] if not used[s]), None)
-            if nxt is None:
+            for s, other in adj[cur]:
+                if not used[s]:
+                    used[s] = 1
+                    cur = other
+                    break
+            else:
                 return seq, False
-            used[nxt[0]] = True
-            cur = nxt[1]
             if cur == start:
                 return seq, True
             seq.append(cur)
-            if deg[cur] != 2:
+            if deg_l[cur] != 2:
                 return seq, False
 
     for start in np.flatnonzero((deg != 2) & (deg > 0)).tolist():
@@ -289,9 +320,9 @@ def link_chains(keys: np.ndarray) -> tuple[list[np.ndarray], list[bool], np.ndar
             seq, _ = walk(start)
             chains.append(np.array(seq))
             closed.append(False)
-    for sid in range(len(node)):
+    for sid in range(len(node_l)):
         if not used[sid]:
-            seq, is_closed = walk(int(node[sid, 0]))
+            seq, is_closed = walk(node_l[sid][0])
             chains.append(np.array(seq))
             closed.append(is_closed)
     return chains, closed, uniq, deg
@@ -313,22 +344,33 @@ def _min_distance(s1, s2, uv1, uv2, iters: int = 60):
     f, jac = fj(x)
     err = np.linalg.norm(f, axis=1)
     lam = np.full(len(x), 1e-6)
+    # Starts drop out once settled: at a zero (the rounding floor), stalled (a step gains
+    # almost nothing: a local minimum of the distance), or with the damping saturated.
+    # Most starts sit next to a crossing and reach zero in a few steps; iterating all of
+    # them 60 times was a fifth of a 16 x 16 intersection.
+    floor = 1e-13 * (1.0 + bounding_diagonal(s1, s2))
+    active = np.flatnonzero(err > floor)
     for _ in range(iters):
-        jtj = np.einsum("kiq,kir->kqr", jac, jac)
-        g = np.einsum("kiq,ki->kq", jac, f)
-        damp = lam[:, None, None] * (
+        if active.size == 0:
+            break
+        xa, fa, ja, la, ea = x[active], f[active], jac[active], lam[active], err[active]
+        jtj = np.einsum("kiq,kir->kqr", ja, ja)
+        g = np.einsum("kiq,ki->kq", ja, fa)
+        damp = la[:, None, None] * (
             np.einsum("kqq->kq", jtj)[:, :, None] * np.eye(4) + 1e-12 * np.eye(4)
         )
         step = np.linalg.solve(jtj + damp, -g[..., None])[..., 0]
-        xn = np.clip(x + step, lo, hi)
+        xn = np.clip(xa + step, lo, hi)
         fn, jn = fj(xn)
         en = np.linalg.norm(fn, axis=1)
-        better = en < err
-        x = np.where(better[:, None], xn, x)
-        f = np.where(better[:, None], fn, f)
-        jac = np.where(better[:, None, None], jn, jac)
-        err = np.where(better, en, err)
-        lam = np.clip(np.where(better, lam * 0.3, lam * 10), 1e-15, 1e8)
+        better = en < ea
+        x[active] = np.where(better[:, None], xn, xa)
+        f[active] = np.where(better[:, None], fn, fa)
+        jac[active] = np.where(better[:, None, None], jn, ja)
+        err[active] = np.where(better, en, ea)
+        lam[active] = la = np.clip(np.where(better, la * 0.3, la * 10), 1e-15, 1e8)
+        settled = (err[active] <= floor) | (better & (ea - en <= 1e-9 * ea)) | (la >= 1e8)
+        active = active[~settled]
     n1 = s1.normal(x[:, 0], x[:, 1]).reshape(-1, 3)
     n2 = s2.normal(x[:, 2], x[:, 3]).reshape(-1, 3)
     sin = np.linalg.norm(np.cross(n1, n2), axis=1)
@@ -461,9 +503,15 @@ def intersect_surfaces_subdivision(
     stats: dict[str, int] = {}
     st1, st2 = surface_stack(s1, eps), surface_stack(s2, eps)
     stats["depth1"], stats["depth2"] = st1.depth, st2.depth
-    leaves1, leaves2, pairs = subdivide_pairs(st1, st2, eps + tol, stats)
+    # Boxes of control points contain their patches (convex hull), and so the leaf
+    # triangles through corner points: no flatness pad is needed, only tol (near
+    # contacts) and the jitter of the corners. A pad of the flatness (larger than a leaf)
+    # paired every leaf with its neighbours' neighbours and overflowed the budget on
+    # large nets.
+    jitter = 1e-9 * diag
+    leaves1, leaves2, pairs = subdivide_pairs(st1, st2, tol + 4 * jitter, stats)
     seg, crossing = (
-        _leaf_segments(leaves1, leaves2, pairs, 1e-9 * diag)
+        _leaf_segments(leaves1, leaves2, pairs, jitter)
         if len(pairs)
         else ({"keep": False}, None)
     )
@@ -475,8 +523,7 @@ def intersect_surfaces_subdivision(
         chains, closed, uniq, _ = link_chains(keys)
         n_nodes = len(uniq)
         # Start values per node: average over the segment ends that map to it.
-        _, node = np.unique(keys.reshape(-1, keys.shape[-1]), axis=0, return_inverse=True)
-        node = node.ravel()
+        _, node = unique_rows(keys.reshape(-1, keys.shape[-1]))
         cnt = np.bincount(node, minlength=n_nodes)[:, None]
 
         def avg(x: np.ndarray) -> np.ndarray:
@@ -560,8 +607,9 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     # Two leaves can only touch (or coincide) where their normals are nearly parallel:
     # transversal near misses are dropped before any Newton work.
     def leaf_normals(stack: PatchStack, idx: np.ndarray) -> np.ndarray:
-        c = stack.cartesian()[idx]
-        nrm = np.cross(c[:, -1, -1] - c[:, 0, 0], c[:, 0, -1] - c[:, -1, 0])
+        h = stack.ctrl[idx][:, [0, -1, -1, 0], [0, 0, -1, -1]]  # corners only
+        c = h[..., :3] / h[..., 3:]
+        nrm = np.cross(c[:, 2] - c[:, 0], c[:, 3] - c[:, 1])
         return nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
 
     n1 = leaf_normals(l1, pairs[cand, 0])
@@ -572,7 +620,7 @@ def _touching(s1, s2, l1: PatchStack, l2: PatchStack, pairs, seg, tol, eps):
     # Neighbouring candidates lead to the same contact: keep one per 4 x 4 block of cells.
     all_cand = cand
     block = np.concatenate([l1.cell[pairs[cand, 0]] // 4, l2.cell[pairs[cand, 1]] // 4], 1)
-    _, first, block_id = np.unique(block, axis=0, return_index=True, return_inverse=True)
+    _, first, block_id = unique_rows(block, return_index=True)
     block_id = block_id.ravel()
     order = np.sort(first)
     cand = cand[order]
