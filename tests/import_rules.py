@@ -167,3 +167,25 @@ def forbidden_imports(root: Path, layer: str, forbidden: tuple[str, ...]) -> lis
                 if any(t == f or t.startswith(f + ".") for f in forbidden):
                     out.append(f"{name}:{node.lineno} imports {t}")
     return sorted(out)
+
+
+def private_imports_by(
+    root: Path, folders: tuple[str, ...] = ("tests", "bench", "fuzz"), package: str = "cgdsl"
+) -> list[str]:
+    """``file:line imports _name from module`` for every private name of ``package`` that
+    a file under ``folders`` (the tests, benchmarks, fuzzers) imports: they use what the
+    package makes public, as its own modules do."""
+    out = []
+    for folder in folders:
+        for path in sorted((root / folder).rglob("*.py")):
+            tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+            for node in ast.walk(tree):
+                if not (isinstance(node, ast.ImportFrom) and node.module and not node.level):
+                    continue
+                if node.module.split(".")[0] != package:
+                    continue
+                for alias in node.names:
+                    if alias.name.startswith("_") and not alias.name.startswith("__"):
+                        rel = path.relative_to(root).as_posix()
+                        out.append(f"{rel}:{node.lineno} imports {alias.name} from {node.module}")
+    return sorted(out)

@@ -358,12 +358,12 @@ def _call_text(name: str, args: dict[str, str] | list[str]) -> str:
 
 def _accepts(fn: Any, param: str, value: Any) -> bool:
     """Whether the registry's annotation check lets ``value`` through to ``param``."""
-    from cgdsl.eval.registry import _Mismatch, convert
+    from cgdsl.eval.registry import ArgumentMismatch, convert
 
     spec = next(p for p in fn.positional + fn.keyword_only if p.name == param)
     try:
         convert(spec.annotation, value)
-    except _Mismatch:
+    except ArgumentMismatch:
         return False
     return True
 

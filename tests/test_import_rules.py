@@ -6,7 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from tests.import_rules import forbidden_imports, import_cycles, private_imports
+from tests.import_rules import (
+    forbidden_imports,
+    import_cycles,
+    private_imports,
+    private_imports_by,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,6 +62,20 @@ def test_private_import_is_found(tree: Path) -> None:
     found = private_imports(tree)
     assert len(found) == 1 and "_leaf_segments" in found[0]
     assert found[0].startswith("cgdsl.kernel.intersection.marching:")
+
+
+def test_private_import_by_a_test_is_found(tmp_path: Path) -> None:
+    (tmp_path / "tests" / "eval").mkdir(parents=True)
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "tests" / "eval" / "test_x.py").write_text(
+        "from cgdsl.eval.registry import convert, _Hidden\n"
+        "from tests.helpers import _local\n"  # the tests' own helpers are not the package
+        "def test_y():\n    from cgdsl.geometry import extrude, _inner  # noqa\n")
+    (tmp_path / "bench" / "b.py").write_text("from cgdsl.kernel import __version__\n")
+    assert private_imports_by(tmp_path, ("tests", "bench", "fuzz")) == [
+        "tests/eval/test_x.py:1 imports _Hidden from cgdsl.eval.registry",
+        "tests/eval/test_x.py:4 imports _inner from cgdsl.geometry",
+    ]
 
 
 def test_kernel_reaching_into_eval_is_found(tree: Path) -> None:

@@ -4,7 +4,12 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.import_rules import forbidden_imports, import_cycles, private_imports
+from tests.import_rules import (
+    forbidden_imports,
+    import_cycles,
+    private_imports,
+    private_imports_by,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,6 +53,11 @@ def test_no_import_cycles() -> None:
 def test_no_private_names_across_modules() -> None:
     """What modules share is public and documented where it is defined."""
     assert private_imports(ROOT) == []
+
+
+def test_tests_benchmarks_and_fuzzers_take_no_private_names() -> None:
+    """Tests, benchmarks and fuzzers use what cgdsl makes public (no ``import _x``)."""
+    assert private_imports_by(ROOT) == []
 
 
 def test_kernel_imports_no_other_layer() -> None:

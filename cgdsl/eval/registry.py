@@ -291,7 +291,7 @@ def _prefixed(name: str, message: str) -> str:
 # Type checking and conversion of arguments
 
 
-class _Mismatch(Exception):
+class ArgumentMismatch(Exception):
     """An argument does not match its annotation (turned into an EvalError by the caller)."""
 
     def __init__(self, expected: str, detail: str | None = None):
@@ -333,63 +333,63 @@ def _describe_type(tp: Any) -> str:
 
 
 def convert(tp: Any, value: Any) -> Any:
-    """Check ``value`` against annotation ``tp`` and convert it; raises _Mismatch."""
+    """Check ``value`` against annotation ``tp`` and convert it; raises ArgumentMismatch."""
     if tp is Any or tp is inspect.Parameter.empty or tp is object:
         return value
     if tp is type(None) or tp is None:
         if value is None:
             return None
-        raise _Mismatch("undef")
+        raise ArgumentMismatch("undef")
     if tp is float:
         if is_number(value):
             return float(value)
-        raise _Mismatch("number")
+        raise ArgumentMismatch("number")
     if tp is int:
         if is_number(value):
             f = float(value)
             if np.isfinite(f) and f.is_integer():
                 return int(f)
-            raise _Mismatch("integer", f"{show(value)} is not a whole number")
-        raise _Mismatch("integer")
+            raise ArgumentMismatch("integer", f"{show(value)} is not a whole number")
+        raise ArgumentMismatch("integer")
     if tp is bool:
         if isinstance(value, (bool, np.bool_)):
             return bool(value)
-        raise _Mismatch("bool")
+        raise ArgumentMismatch("bool")
     if tp is str:
         if isinstance(value, str):
             return value
-        raise _Mismatch("string")
+        raise ArgumentMismatch("string")
     if tp in (list, tuple):
         if isinstance(value, tuple):
             return value
-        raise _Mismatch("list")
+        raise ArgumentMismatch("list")
     if tp is Function:
         if isinstance(value, Function):
             return value
-        raise _Mismatch("function")
+        raise ArgumentMismatch("function")
     origin = typing.get_origin(tp)
     if origin in (Union, types.UnionType):
         options = typing.get_args(tp)
         # undef first so `float | None` passes None through unchanged
         if value is None and type(None) in options:
             return None
-        last: _Mismatch | None = None
+        last: ArgumentMismatch | None = None
         for option in options:
             try:
                 return convert(option, value)
-            except _Mismatch as exc:
+            except ArgumentMismatch as exc:
                 last = exc
         detail = last.detail if last is not None and len(options) <= 2 else None
-        raise _Mismatch(_describe_type(tp), detail)
+        raise ArgumentMismatch(_describe_type(tp), detail)
     if origin is Literal:
         choices = typing.get_args(tp)
         if value in choices and type(value) is not bool:
             return value
         hint = did_you_mean(value, [str(c) for c in choices]) if isinstance(value, str) else None
-        raise _Mismatch(_describe_type(tp), hint)
+        raise ArgumentMismatch(_describe_type(tp), hint)
     if origin in (list, tuple, Sequence):
         if not isinstance(value, tuple):
-            raise _Mismatch(_describe_type(tp))
+            raise ArgumentMismatch(_describe_type(tp))
         args = [a for a in typing.get_args(tp) if a is not Ellipsis]
         if not args:
             return value
@@ -397,8 +397,8 @@ def convert(tp: Any, value: Any) -> Any:
         for i, item in enumerate(value):
             try:
                 out.append(convert(args[0], item))
-            except _Mismatch as exc:
-                raise _Mismatch(
+            except ArgumentMismatch as exc:
+                raise ArgumentMismatch(
                     _describe_type(tp),
                     f"item {i} is {type_name(item)} {show(item, 40)}"
                     + (f": {exc.detail}" if exc.detail else ""),
@@ -407,7 +407,7 @@ def convert(tp: Any, value: Any) -> Any:
     if isinstance(tp, type):
         if isinstance(value, tp):
             return value
-        raise _Mismatch(tp.__name__)
+        raise ArgumentMismatch(tp.__name__)
     # Unknown annotation kinds (TypeVar, Callable...) are accepted as is.
     return value
 
@@ -620,7 +620,7 @@ class BuiltinFunction(Function):
     def _check(self, p: _Param, value: Any, span: Span, ctx: Ctx, label: str | None = None) -> Any:
         try:
             return convert(p.annotation, value)
-        except _Mismatch as exc:
+        except ArgumentMismatch as exc:
             label = label or p.name
             message = (f"{self.name}(): argument `{label}` must be {exc.expected}, "
                        f"got {_given(value)}")

@@ -90,8 +90,8 @@ def _non_adjacent(ii: np.ndarray, jj: np.ndarray, n: int) -> np.ndarray:
     return (jj > ii + 1) & ~((ii == 0) & (jj == n - 1))
 
 
-def _first_crossing_bruteforce(p: np.ndarray) -> tuple[int, int] | None:
-    """All pairs, in row chunks: the reference for :func:`_first_crossing`."""
+def first_crossing_bruteforce(p: np.ndarray) -> tuple[int, int] | None:
+    """All pairs, in row chunks: the reference for :func:`first_crossing`."""
     n = len(p)
     a, b = p, np.roll(p, -1, axis=0)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
@@ -113,7 +113,7 @@ def _first_crossing_bruteforce(p: np.ndarray) -> tuple[int, int] | None:
     return None
 
 
-def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
+def first_crossing(p: np.ndarray) -> tuple[int, int] | None:
     """The first pair (lexicographically) of non-adjacent edges (i, j), i < j, of the
     closed polygon ``p`` that cross or touch, or None.
 
@@ -159,7 +159,7 @@ def _first_crossing(p: np.ndarray) -> tuple[int, int] | None:
         # Edges crowd into a few cells (a star of long spikes...): all pairs, in chunks,
         # while that is affordable.
         if n <= _PAIRWISE_LIMIT:
-            return _first_crossing_bruteforce(p)
+            return first_crossing_bruteforce(p)
         raise _Crowded
     first = np.repeat(pos, partners)
     second = (
@@ -224,7 +224,7 @@ def check_profile(poly: object, what: str) -> np.ndarray:
             f"{what}: the profile's coordinates are too large (up to "
             f"{float(np.abs(p).max()):g}): its area overflows")
     try:
-        crossing = _first_crossing(p)
+        crossing = first_crossing(p)
         if crossing is not None:
             i, j = crossing
             raise GeometryError(

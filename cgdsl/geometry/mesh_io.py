@@ -250,11 +250,11 @@ def read_obj(path: pathlib.Path) -> ControlMesh:
     """
     path = pathlib.Path(path)
     text = _read_text(path).replace("\\\r\n", " ").replace("\\\n", " ")
-    fast = _read_obj_fast(path, text)
-    return fast if fast is not None else _read_obj_lines(path, text)
+    fast = read_obj_fast(path, text)
+    return fast if fast is not None else read_obj_lines(path, text)
 
 
-def _read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
+def read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
     """The vectorized OBJ reader, or None when the file needs the line-by-line one."""
     import io
 
@@ -302,7 +302,7 @@ def _read_obj_fast(path: pathlib.Path, text: str) -> ControlMesh | None:
     return _build(path, np.ascontiguousarray(values[:, :3]), faces, weights, creases, corners)
 
 
-def _read_obj_lines(path: pathlib.Path, text: str) -> ControlMesh:
+def read_obj_lines(path: pathlib.Path, text: str) -> ControlMesh:
     """The line-by-line OBJ reader: every statement form, errors with the line."""
     coords: list[float] = []
     weights: list[float] = []

@@ -146,7 +146,7 @@ def test_offset_areas():
 
 
 def test_grid_crossing_search_agrees_with_all_pairs():
-    from cgdsl.geometry.extrude import _first_crossing, _first_crossing_bruteforce
+    from cgdsl.geometry.extrude import first_crossing, first_crossing_bruteforce
 
     rng = np.random.default_rng(7)
     found = 0
@@ -163,8 +163,8 @@ def test_grid_crossing_search_agrees_with_all_pairs():
         p = p[np.any(p != np.roll(p, -1, axis=0), axis=1)]
         if len(p) < 4:
             continue
-        expected = _first_crossing_bruteforce(p)
-        assert _first_crossing(p) == expected
+        expected = first_crossing_bruteforce(p)
+        assert first_crossing(p) == expected
         found += expected is not None
     assert 50 < found < 190  # both outcomes exercised
 
@@ -193,7 +193,7 @@ def test_crowded_large_profiles_fall_back_to_the_area_test(monkeypatch):
     r = np.where(np.arange(n) % 2 == 0, 1.0, 0.05)
     star = np.column_stack([r * np.cos(t), r * np.sin(t)])
     with pytest.raises(extrude._Crowded):
-        extrude._first_crossing(star)
+        extrude.first_crossing(star)
     assert len(check_profile(poly(star), "x")) == n
     crossed = star.copy()
     crossed[[0, n // 2]] = crossed[[n // 2, 0]]  # two far spikes swapped: edges cross

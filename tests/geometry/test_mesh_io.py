@@ -165,7 +165,7 @@ def test_write_errors_are_export_errors(tmp_path):
 
 
 def test_vectorized_and_line_readers_agree(tmp_path):
-    from cgdsl.geometry.mesh_io import _read_obj_fast, _read_obj_lines
+    from cgdsl.geometry.mesh_io import read_obj_fast, read_obj_lines
 
     text = (
         "# header\nv 0 0 0 1\nv 1 0 0 2\nv 1 1 0 1\nv 0 1 0 1\nv 2 0 0 0.5\nv 2 1 0 1\n"
@@ -173,8 +173,8 @@ def test_vectorized_and_line_readers_agree(tmp_path):
         "t corner 1/1/0 4 10\n"
     )
     path = write(tmp_path, "m.obj", text)
-    fast = _read_obj_fast(path, text)
-    slow = _read_obj_lines(path, text)
+    fast = read_obj_fast(path, text)
+    slow = read_obj_lines(path, text)
     assert fast is not None
     np.testing.assert_array_equal(fast.vertices, slow.vertices)
     np.testing.assert_array_equal(fast.weights, slow.weights)
@@ -183,7 +183,7 @@ def test_vectorized_and_line_readers_agree(tmp_path):
     np.testing.assert_array_equal(fast.corner_sharpness, [math.inf])
     # Files the vectorized reader leaves to the line reader.
     for odd in ("  v 0 0 0\n", "v 0 0 0\nf -1 -2 -3\n", "v 0 0 0 # c\nf 1 2 3 # c\n", "x 1\n"):
-        assert _read_obj_fast(path, odd) is None
+        assert read_obj_fast(path, odd) is None
 
 
 def test_huge_files_are_refused_before_reading(tmp_path, monkeypatch):

@@ -18,11 +18,10 @@ import numpy as np
 from cgdsl.kernel.arrays import read_only
 from cgdsl.kernel.subdivision.quad_split import (
     defer_rings,
-    lazy_field,
     topology_unchecked,
     vertex_rings,
 )
-from cgdsl.kernel.subdivision.topology import Topology
+from cgdsl.kernel.subdivision.topology import LazyTopology, Topology
 
 __all__ = [
     "DualSplitMaps",
@@ -471,7 +470,7 @@ _DUAL_GROUPS: dict[str, Callable[[_DualPlan], dict[str, np.ndarray]]] = {
 }
 
 
-class _DualSplitTopology(Topology):
+class _DualSplitTopology(LazyTopology):
     """The :func:`dual_split` of a coarse topology, its arrays computed on first use.
 
     A :class:`Topology` in every respect (same fields, same values as
@@ -484,46 +483,18 @@ class _DualSplitTopology(Topology):
 
     _groups = _DUAL_GROUPS
 
-    def __init__(self, plan: _DualPlan):  # noqa: D107 - frozen base: write the dict
+    def __init__(self, plan: _DualPlan):  # noqa: D107
         t = plan.t
-        d = self.__dict__
-        d["n_vertices"] = t.n_corners
-        d["_source"] = plan
         Ei = plan.n_interior
         fv = t.face_vertices
         n_closing = int(np.count_nonzero(plan.nf[fv[t.corner_twin < 0]] >= 3))
-        d["_counts"] = (
+        counts = (
             t.n_corners + 2 * Ei + n_closing,
             t.n_faces + Ei + len(plan.vsel),
             t.n_corners + 4 * Ei + plan.n_vface_corners,
         )
-        d["_closed"] = t.is_closed  # (no vertex with two faces inside: dual_split checks)
-
-    @property
-    def n_edges(self) -> int:
-        return self.__dict__["_counts"][0]
-
-    @property
-    def n_faces(self) -> int:
-        return self.__dict__["_counts"][1]
-
-    @property
-    def n_corners(self) -> int:
-        return self.__dict__["_counts"][2]
-
-    @property
-    def is_closed(self) -> bool:
-        return self.__dict__["_closed"]
-
-    face_offsets = lazy_field("face_offsets")  # type: ignore[assignment]
-    face_vertices = lazy_field("face_vertices")  # type: ignore[assignment]
-    corner_face = lazy_field("corner_face")  # type: ignore[assignment]
-    corner_next = lazy_field("corner_next")  # type: ignore[assignment]
-    corner_prev = lazy_field("corner_prev")  # type: ignore[assignment]
-    corner_twin = lazy_field("corner_twin")  # type: ignore[assignment]
-    corner_edge = lazy_field("corner_edge")  # type: ignore[assignment]
-    edges = lazy_field("edges")  # type: ignore[assignment]
-    edge_corners = lazy_field("edge_corners")  # type: ignore[assignment]
+        # (no vertex with two faces inside: dual_split checks, so closedness carries over)
+        super().__init__(plan, t.n_corners, counts, t.is_closed)
 
 
 class _LazyDualSplitMaps(DualSplitMaps):

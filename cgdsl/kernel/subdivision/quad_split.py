@@ -2,9 +2,9 @@
 
 :func:`quad_split` writes the fine topology directly from the coarse arrays (twins and the
 sorted edge list known combinatorially: no sort of the fine edges, no re-validation); its
-arrays are built group by group on first use (:func:`lazy_field`), and its vertex rings are
-derived from the coarse rings. :func:`topology_unchecked` builds a topology from faces that
-are valid by construction. Shared with :mod:`.dual_split`: :func:`lazy_field`,
+arrays are built group by group on first use (:class:`.topology.LazyTopology`), and its
+vertex rings are derived from the coarse rings. :func:`topology_unchecked` builds a
+topology from faces that are valid by construction. Shared with :mod:`.dual_split`:
 :func:`vertex_rings`, :func:`face_corner_pairs`.
 
 Numpy, plus the optional compiled loops of :mod:`.cc_kernels` for the split of a closed
@@ -22,7 +22,7 @@ import numpy as np
 
 from cgdsl.errors import BudgetError
 from cgdsl.kernel.arrays import hugepage_madvise, read_only
-from cgdsl.kernel.subdivision.topology import Topology
+from cgdsl.kernel.subdivision.topology import LazyTopology, Topology
 
 try:  # optional compiled loops (setup.py); the numpy code gives the same integers
     import cgdsl.kernel.subdivision.cc_kernels as cc_kernels
@@ -382,22 +382,7 @@ _QUAD_GROUPS: dict[str, Callable[[Topology], dict[str, np.ndarray]]] = {
 }
 
 
-def lazy_field(name: str) -> property:
-    """A Topology field built on first read by its group in ``type(self)._groups``."""
-
-    def get(self: Topology) -> np.ndarray:
-        store = self.__dict__
-        if name not in store:
-            groups = type(self)._groups  # type: ignore[attr-defined]
-            store.update(groups[name](store["_source"]))
-            if all(n in store for n in groups):
-                del store["_source"]  # every array built: let the coarse level go
-        return store[name]
-
-    return property(get, doc=f"See :class:`Topology` ({name}); computed on first use.")
-
-
-class _QuadSplitTopology(Topology):
+class _QuadSplitTopology(LazyTopology):
     """The :func:`quad_split` of a coarse topology, its arrays computed on first use.
 
     A :class:`Topology` in every respect (same fields, same values); the fields are
@@ -409,38 +394,13 @@ class _QuadSplitTopology(Topology):
 
     _groups = _QUAD_GROUPS
 
-    def __init__(self, coarse: Topology):  # noqa: D107 - frozen base: write the dict
-        d = self.__dict__
-        d["n_vertices"] = coarse.n_faces + coarse.n_edges + coarse.n_vertices
-        d["_source"] = coarse
-        d["_counts"] = (2 * coarse.n_edges + coarse.n_corners, coarse.n_corners)
-        d["_closed"] = coarse.is_closed
-
-    @property
-    def n_edges(self) -> int:
-        return self.__dict__["_counts"][0]
-
-    @property
-    def n_faces(self) -> int:
-        return self.__dict__["_counts"][1]
-
-    @property
-    def n_corners(self) -> int:
-        return 4 * self.__dict__["_counts"][1]
-
-    @property
-    def is_closed(self) -> bool:
-        return self.__dict__["_closed"]
-
-    face_offsets = lazy_field("face_offsets")  # type: ignore[assignment]
-    face_vertices = lazy_field("face_vertices")  # type: ignore[assignment]
-    corner_face = lazy_field("corner_face")  # type: ignore[assignment]
-    corner_next = lazy_field("corner_next")  # type: ignore[assignment]
-    corner_prev = lazy_field("corner_prev")  # type: ignore[assignment]
-    corner_twin = lazy_field("corner_twin")  # type: ignore[assignment]
-    corner_edge = lazy_field("corner_edge")  # type: ignore[assignment]
-    edges = lazy_field("edges")  # type: ignore[assignment]
-    edge_corners = lazy_field("edge_corners")  # type: ignore[assignment]
+    def __init__(self, coarse: Topology):  # noqa: D107
+        super().__init__(
+            coarse,
+            coarse.n_faces + coarse.n_edges + coarse.n_vertices,
+            (2 * coarse.n_edges + coarse.n_corners, coarse.n_corners, 4 * coarse.n_corners),
+            coarse.is_closed,
+        )
 
 
 def quad_split(topology: Topology) -> tuple[Topology, QuadSplitMaps]:

@@ -9,8 +9,10 @@ once, vectorized, and stored as read-only arrays.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -20,6 +22,7 @@ from cgdsl.errors import GeometryError, TopologyError
 from cgdsl.kernel.arrays import read_only
 
 __all__ = [
+    "LazyTopology",
     "Topology",
     "check_face_areas",
     "face_fan_areas",
@@ -122,6 +125,68 @@ class Topology:
         pos = np.minimum(pos, len(ekey) - 1)
         ok = (ekey[pos] == key) & (pairs.min(axis=1) >= 0) & (pairs.max(axis=1) < self.n_vertices)
         return np.where(ok, pos, -1)
+
+
+def lazy_field(name: str) -> property:
+    """A Topology field built on first read by its group in ``type(self)._groups``."""
+
+    def get(self: Topology) -> np.ndarray:
+        store = self.__dict__
+        if name not in store:
+            groups = type(self)._groups  # type: ignore[attr-defined]
+            store.update(groups[name](store["_source"]))
+            if all(n in store for n in groups):
+                del store["_source"]  # every array built: let the coarse level go
+        return store[name]
+
+    return property(get, doc=f"See :class:`Topology` ({name}); computed on first use.")
+
+
+class LazyTopology(Topology):
+    """A :class:`Topology` whose arrays are built group by group on first read.
+
+    The base of the split topologies (:mod:`.quad_split`, :mod:`.dual_split`): a
+    subclass sets ``_groups`` (field name -> function of ``source`` returning a dict of
+    fields, the one asked for among them) and passes the counts, known without building
+    anything, to ``__init__``. ``source`` is dropped once every field is built.
+    """
+
+    _groups: dict[str, Callable[[Any], dict[str, np.ndarray]]]
+
+    def __init__(  # noqa: D107 - frozen base: write the dict
+        self, source: Any, n_vertices: int, counts: tuple[int, int, int], closed: bool
+    ):
+        d = self.__dict__
+        d["n_vertices"] = n_vertices
+        d["_source"] = source
+        d["_counts"] = counts  # (n_edges, n_faces, n_corners)
+        d["_closed"] = closed
+
+    @property
+    def n_edges(self) -> int:
+        return self.__dict__["_counts"][0]
+
+    @property
+    def n_faces(self) -> int:
+        return self.__dict__["_counts"][1]
+
+    @property
+    def n_corners(self) -> int:
+        return self.__dict__["_counts"][2]
+
+    @property
+    def is_closed(self) -> bool:
+        return self.__dict__["_closed"]
+
+    face_offsets = lazy_field("face_offsets")  # type: ignore[assignment]
+    face_vertices = lazy_field("face_vertices")  # type: ignore[assignment]
+    corner_face = lazy_field("corner_face")  # type: ignore[assignment]
+    corner_next = lazy_field("corner_next")  # type: ignore[assignment]
+    corner_prev = lazy_field("corner_prev")  # type: ignore[assignment]
+    corner_twin = lazy_field("corner_twin")  # type: ignore[assignment]
+    corner_edge = lazy_field("corner_edge")  # type: ignore[assignment]
+    edges = lazy_field("edges")  # type: ignore[assignment]
+    edge_corners = lazy_field("edge_corners")  # type: ignore[assignment]
 
 
 def topology_from_faces(
