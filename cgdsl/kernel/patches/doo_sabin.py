@@ -333,7 +333,7 @@ def doo_sabin_limit_patches(
     max_span: int | None = None,
     sample_levels: int | None = None,
     max_segments: int = 32,
-    max_angle_deg: float = 1.0,
+    max_angle_deg: float = 0.5,
     best_effort: bool = False,
 ) -> LimitPatches:
     """B-spline patches for the whole Doo-Sabin limit surface of a closed cage.

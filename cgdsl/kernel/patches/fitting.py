@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cgdsl.errors import GeometryError, ParameterError, TopologyError
+from cgdsl.kernel.patches.boundary_gaps import domain_sides, normal_gap
 from cgdsl.kernel.patches.corner_maps import corner_exponents, face_map
 from cgdsl.kernel.patches.exact import (
     BSplinePatch,
@@ -108,8 +109,10 @@ class LimitPatches:
         max_deviation: largest distance between a fitted patch and the true limit over
             the check points (exact limit positions at dyadic parameters and exact
             evaluations of the regular sub-patches); 0 when nothing is fitted.
-        max_normal_gap_deg: largest angle between a fitted patch's normal and the true
-            limit normal along its boundary (bounds the G1 gap to its neighbour).
+        max_normal_gap_deg: the G1 gap: largest angle between the normals of the two
+            faces meeting on a fitted patch's side (both patches evaluated at the same
+            points where both are fitted; the exact limit normal where the neighbour is
+            exact), see :mod:`.boundary_gaps`.
         check_points: how many points the deviation was measured at.
     """
 
@@ -262,7 +265,7 @@ def catmull_clark_limit_patches(
     max_span: int | None = None,
     sample_levels: int | None = None,
     max_segments: int = 32,
-    max_angle_deg: float = 1.0,
+    max_angle_deg: float = 0.5,
     best_effort: bool = False,
 ) -> LimitPatches:
     """B-spline patches for the whole Catmull-Clark limit surface of a cage.
@@ -281,13 +284,14 @@ def catmull_clark_limit_patches(
       interior poles by least squares to the points and tangents, boundary fixed;
     * checks: the deviation is measured one level deeper (L + 1), at dyadic limit
       points and at other offsets in the regular sub-patches, so the cells at the
-      extraordinary corners are measured inside too; the normal angle to the true limit
-      is measured along every fitted face's boundary.
+      extraordinary corners are measured inside too; the G1 gap (normal angle between
+      the two faces on a side, :mod:`.boundary_gaps`) is measured along every fitted
+      face's boundary.
 
     Knot spans double (at most half the sample cells a side) until the deviation is at
-    most ``tol`` (default 1e-3 of the cage's bounding-box diagonal) and the boundary
-    normal angle at most ``max_angle_deg`` (best effort: only the distance is a hard
-    requirement); if the spans run out, L grows (up to 6). When the cage has non-quad
+    most ``tol`` (default 1e-3 of the cage's bounding-box diagonal) and the G1 gap at
+    most ``max_angle_deg`` (best effort: only the distance is a hard requirement); if
+    the spans run out, L grows (up to 6) for either. When the cage has non-quad
     faces, one Catmull-Clark step first makes the base mesh. A rational cage
     (``weights``) is sampled and fitted in homogeneous 4D (rational Catmull-Clark is
     Catmull-Clark on (w P, w), projected): the fitted patches are rational bicubics
@@ -469,12 +473,13 @@ def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_an
         normals = chk_s.boundary_normals()
         samples, checks, tangents, normals = relabel_domains(
             fit_t, irr, corner_alpha, samples, checks, tangents, normals)
+        sides = domain_sides(fit_t, irr)
         segments = 2
         while True:
             fitted, dev = fit_domains(fit_t, irr, samples, checks, segments, tangents)
             # A rational fit with a non-positive pole weight is no patch: refine on.
             positive = positive_weights(fitted)
-            gap = _normal_gap(fitted, normals) if positive else np.inf
+            gap = normal_gap(fitted, sides, normals) if positive else np.inf
             good = dev <= tol and gap <= max_angle_deg
             # A non-finite deviation of a valid fit (coordinates near the float range)
             # does not improve.
@@ -484,8 +489,9 @@ def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_an
             if good or 2 * segments > min(max_segments, fit_s.N // 2) or hopeless:
                 break
             segments *= 2
-        # More sample levels only for the distance: the angle target is best effort.
-        if dev <= tol or L >= max_level or hopeless:
+        # More sample levels (more spans allowed) for the distance or the G1 gap; the
+        # gap stays best effort when the levels run out.
+        if (dev <= tol and gap <= max_angle_deg) or L >= max_level or hopeless:
             break
         L += 1
     return fitted, dev, gap, segments, L, int(sum(len(c[0]) for c in checks))
@@ -702,34 +708,6 @@ def _projected(h: np.ndarray) -> np.ndarray:
     return h if h.shape[-1] == 3 else h[..., :3] / h[..., 3:4]
 
 
-def _normal_gap(fitted, checks) -> float:
-    if checks is None:
-        return 0.0
-    dom, U, V, nrm = checks
-    order = np.argsort(dom, kind="stable")
-    dom, U, V, nrm = dom[order], U[order], V[order], nrm[order]
-    bounds = np.searchsorted(dom, np.arange(len(fitted) + 1))
-    worst = 0.0
-    for d in range(len(fitted)):
-        m = slice(bounds[d], bounds[d + 1])
-        if bounds[d] == bounds[d + 1]:
-            continue
-        p = fitted[d]
-        bu = bspline_basis(p.knots_u, 3, U[m])
-        bv = bspline_basis(p.knots_v, 3, V[m])
-        net = p.poles if p.weights is None else p.homogeneous_poles()
-        du = np.einsum("ki,ijd,kj->kd", bspline_basis(p.knots_u, 3, U[m], 1), net, bv)
-        dv = np.einsum("ki,ijd,kj->kd", bu, net, bspline_basis(p.knots_v, 3, V[m], 1))
-        if p.weights is None:
-            n = np.cross(du, dv)
-        else:
-            n = _projected_normals(np.einsum("ki,ijd,kj->kd", bu, net, bv), du, dv)
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        c = np.clip(np.abs(np.einsum("kd,kd->k", n, nrm[m])), -1, 1)
-        worst = max(worst, float(np.degrees(np.arccos(c)).max()))
-    return worst
-
-
 def relabel_domains(base_t, irr, corner_alpha, samples, checks, tangents, normals):
     """Samples, checks, tangents and boundary normals in the corner-map parameters of
     :mod:`.corner_maps` (``corner_alpha`` per base vertex; None: unchanged)."""
@@ -790,20 +768,9 @@ def fit_domains(base_t, irr, samples, checks, segments, tangents=None, edge_alia
     T = graded_knots(segments, 1.0)
     n = len(T) - 4
     k = len(irr)
-    fv = base_t.face_vertices
-    off = base_t.face_offsets
-    # Sides v=0, u=1, v=1, u=0 of a face: (corner at s=0, corner at s=1), s the side's
-    # own parameter (u on the v sides, v on the u sides).
-    corners = [(0, 1), (1, 2), (3, 2), (0, 3)]
-    sides = []
-    for c0, c1 in corners:
-        a = fv[off[irr] + c0]
-        b = fv[off[irr] + c1]
-        e = base_t.edge_index(np.stack([a, b], 1))
-        rv = a != base_t.edges[e, 0]
-        if edge_alias is not None:  # edges that share one curve (NU zero-width strips)
-            e, rv = edge_alias[0][e], rv ^ edge_alias[1][e]
-        sides.append((e, rv))
+    # Sides v=0, u=1, v=1, u=0 of a face, s the side's own parameter (u on the v sides,
+    # v on the u sides); edge_alias: edges that share one curve (NU zero-width strips).
+    sides = domain_sides(base_t, irr, edge_alias)
     curves: dict[int, np.ndarray] = {}
     for d in range(k):
         U, V, Y = samples[d]
@@ -878,16 +845,36 @@ def fit_domains(base_t, irr, samples, checks, segments, tangents=None, edge_alia
             dev = np.inf
         else:
             res = np.linalg.norm(_projected(A @ pf) - _projected(Y), axis=1)
-            dev = max(dev, float(_surface_gap(patch, U, V, _projected(Y), res).max()))
+            dev = _max_surface_gap(patch, U, V, _projected(Y), res, dev)
         cu, cv, cy = checks[d]
         if len(cu) and np.isfinite(dev):
             ck = ("check", cu.tobytes(), cv.tobytes())
             if ck not in cache:
                 cache[ck] = _tensor_design(T, cu, cv)
             res = np.linalg.norm(_projected(cache[ck] @ pf) - _projected(cy), axis=1)
-            dev = max(dev, float(_surface_gap(patch, cu, cv, _projected(cy), res).max()))
+            dev = _max_surface_gap(patch, cu, cv, _projected(cy), res, dev)
         patches.append(patch)
     return patches, dev
+
+
+def _max_surface_gap(patch: BSplinePatch, U: np.ndarray, V: np.ndarray, Y: np.ndarray,
+                     at_param: np.ndarray, floor: float) -> float:
+    """max(floor, max of :func:`_surface_gap`) without the foot-point steps of points that
+    cannot raise it: the gap of a point is at most its ``at_param``, so points are taken
+    by decreasing ``at_param`` in chunks until the next one is at most the maximum so far
+    (the same value as the full computation)."""
+    idx = np.flatnonzero(at_param > floor)
+    if len(idx) == 0:
+        return float(floor)
+    order = idx[np.argsort(-at_param[idx], kind="stable")]
+    best = float(floor)
+    for start in range(0, len(order), 256):
+        chunk = order[start:start + 256]
+        if at_param[chunk[0]] <= best:
+            break
+        gap = _surface_gap(patch, U[chunk], V[chunk], Y[chunk], at_param[chunk])
+        best = max(best, float(gap.max()))
+    return best
 
 
 def _surface_gap(patch: BSplinePatch, U: np.ndarray, V: np.ndarray, Y: np.ndarray,
