@@ -320,9 +320,7 @@ def _ds_patches(surface: Surface, tol: float | None) -> LimitPatches:
     """Doo-Sabin: exact biquadratic patches at regular vertices, fitted bicubic ones
     around the extraordinary points (closed cages; see doo_sabin_limit_patches)."""
     cage = surface.cage
-    if cage.weights is not None:
-        raise ExportError("exact STEP of rational Doo-Sabin surfaces is not supported yet")
-    return doo_sabin_limit_patches(cage.topology, cage.vertices, tol=tol)
+    return doo_sabin_limit_patches(cage.topology, cage.vertices, tol=tol, weights=cage.weights)
 
 
 def surface_to_brep(

@@ -276,23 +276,26 @@ def _as_surfaces(ctx: Ctx, value: Any, tol: float) -> tuple[list[BSplineSurface]
             layout.max_deviation
         )
     if scheme == "doo-sabin":
-        if cage.topology.is_closed and cage.weights is None:
+        if cage.topology.is_closed:
             layout = _fit_at(
                 ctx,
                 lambda t: doo_sabin_patches.doo_sabin_limit_patches(
-                    cage.topology, cage.vertices, tol=t, best_effort=True
+                    cage.topology, cage.vertices, tol=t, best_effort=True,
+                    weights=cage.weights,
                 ),
                 tol,
                 "Doo-Sabin patches next to extraordinary points",
             )
             surfs = [_patch_surface(p) for p in (*layout.exact, *layout.fitted)]
             return surfs, float(layout.max_deviation)
-        layout = doo_sabin_patches.doo_sabin_patches(cage.topology, cage.vertices)
+        layout = doo_sabin_patches.doo_sabin_patches(
+            cage.topology, cage.vertices, weights=cage.weights
+        )
         if len(layout.irregular_faces):
             ctx.warn(
                 f"intersect: {len(layout.irregular_faces)} irregular Doo-Sabin regions "
                 "(around extraordinary points) have no exact patch and are LEFT OUT: curves "
-                "there are missing (only closed, non-rational Doo-Sabin cages are fitted)"
+                "there are missing (only closed Doo-Sabin cages are fitted)"
             )
         return [_patch_surface(p) for p in layout.patches], 0.0
     raise ctx.error(

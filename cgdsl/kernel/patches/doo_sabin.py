@@ -23,6 +23,7 @@ from cgdsl.kernel.patches.fitting import (
     check_fit_inputs,
     fit_to_tolerance,
     padded_submesh,
+    positive_weights,
     refuse_high_degree,
 )
 
@@ -177,19 +178,25 @@ def pack_regular_vertices(
     return blocks
 
 
-def doo_sabin_patches(topology, points: np.ndarray, max_span: int | None = None) -> PatchLayout:
+def doo_sabin_patches(
+    topology, points: np.ndarray, max_span: int | None = None,
+    weights: np.ndarray | None = None,
+) -> PatchLayout:
     """Exact biquadratic patches of a Doo-Sabin limit surface, packed.
 
     Around a regular vertex (interior, valence 4, four quads) the limit is the
     biquadratic B-spline of its 3x3 net; vertices forming a grid share one patch with
     the (W+2) x (H+2) net (C1 joins). ``faces`` of a patch holds its vertex grid,
     ``face_patch`` is per *vertex*, ``irregular_faces`` lists the irregular *vertices*.
+    With ``weights`` (rational Doo-Sabin: the scheme on (w P, w), projected) the
+    patches are the rational biquadratics of the homogeneous nets.
     """
     P = np.asarray(points, dtype=float)
     if not np.isfinite(P).all():
         raise GeometryError("cage has non-finite vertices")
     reg = doo_sabin_regular_vertices(topology)
-    Ph = np.concatenate([P, np.ones((len(P), 1))], axis=1)
+    w = np.ones(len(P)) if weights is None else np.asarray(weights, dtype=float)
+    Ph = np.concatenate([P * w[:, None], w[:, None]], axis=1)
     patches = []
     vp = np.full(topology.n_vertices, -1, dtype=np.int64)
     for vgrid, cgrid in pack_regular_vertices(topology, reg, max_span):
@@ -335,6 +342,7 @@ def doo_sabin_limit_patches(
     max_segments: int = 32,
     max_angle_deg: float = 0.5,
     best_effort: bool = False,
+    weights: np.ndarray | None = None,
 ) -> LimitPatches:
     """B-spline patches for the whole Doo-Sabin limit surface of a closed cage.
 
@@ -350,7 +358,10 @@ def doo_sabin_limit_patches(
     points) and exact points and tangents of the regular fine vertices' biquadratic
     patches; boundary curves are fitted once per base edge and shared; knot spans
     double until the deviation, measured one level deeper, is at most ``tol``
-    (default 1e-3 of the bounding-box diagonal).
+    (default 1e-3 of the bounding-box diagonal). A rational cage (``weights``) is
+    sampled and fitted in homogeneous 4D, as Catmull-Clark's is: exact patches are
+    rational biquadratics, fitted ones rational bicubics (positive weights, else a
+    GeometryError); deviation and G1 gap are measured in 3D.
 
     Returns:
         :class:`LimitPatches`; ``fitted_faces`` are base *vertices*, ``base_levels``
@@ -366,9 +377,14 @@ def doo_sabin_limit_patches(
     P, tol = check_fit_inputs(topology, points, tol, max_segments)
     if sample_levels is not None and not 1 <= int(sample_levels) <= 8:
         raise ParameterError(f"sample_levels must be in 1..8, got {sample_levels}")
+    w = None
+    if weights is not None:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != (len(P),) or not np.isfinite(w).all() or (w <= 0).any():
+            raise ParameterError("weights must be one positive finite number per vertex")
     regular = doo_sabin_regular_vertices(topology)
     if regular.all():
-        layout = doo_sabin_patches(topology, P, max_span)
+        layout = doo_sabin_patches(topology, P, max_span, weights=w)
         return LimitPatches(layout.patches, (), np.zeros(0, np.int64), 0, 0, 0, 0.0, 0.0, 0)
     if not topology.is_closed:
         v = int(np.flatnonzero(~regular)[0])
@@ -378,11 +394,16 @@ def doo_sabin_limit_patches(
             "so far (export with faceted=true)"
         )
     refuse_high_degree(topology)
-    base_t, Pb, base_levels = topology, P, 0
+    # Rational cages: Doo-Sabin on (w P, w); every rule, centroid and net is linear, so
+    # the 4D data are the homogeneous limit and their fit a rational patch.
+    Ph = P if w is None else np.concatenate([P * w[:, None], w[:, None]], axis=1)
+    base_t, base_levels = topology, 0
     if not (topology.vertex_valence == 4).all():
         (step0,) = refine_levels(topology, "doo-sabin", 1)
-        base_t, Pb, base_levels = step0.topology, step0.matrix @ P, 1
-    layout = doo_sabin_patches(base_t, Pb, max_span)
+        base_t, Ph, base_levels = step0.topology, step0.matrix @ Ph, 1
+    Pb = Ph if w is None else Ph[:, :3] / Ph[:, 3:4]
+    wb = None if w is None else Ph[:, 3]
+    layout = doo_sabin_patches(base_t, Pb, max_span, weights=wb)
     irr = layout.irregular_faces  # base vertices without an exact patch
     dual_t = doo_sabin_dual_domains(base_t)
     frame = first_corners(base_t)[irr]
@@ -391,7 +412,7 @@ def doo_sabin_limit_patches(
     # The limit over a domain depends on the vertex's four faces; two more rings keep
     # the submesh's own boundary rule away from them (as for Catmull-Clark).
     sel = np.concatenate([cf[frame], cf[ring].ravel()])
-    sub_t, sub_P, _, sub_sel = padded_submesh(base_t, Pb, Tags(), sel)
+    sub_t, sub_P, _, sub_sel = padded_submesh(base_t, Ph, Tags(), sel)
     k = len(irr)
     sub_frame = sub_t.face_offsets[sub_sel[:k]] + (frame - base_t.face_offsets[cf[frame]])
     if sample_levels is None:
@@ -403,6 +424,14 @@ def doo_sabin_limit_patches(
         lambda lv: sample_doo_sabin(sub_t, sub_P, sub_frame, lv),
         dual_t, irr, L, max_level, tol, max_segments, max_angle_deg,
     )
+    if not positive_weights(fitted):
+        lo = min(float(p.weights.min()) for p in fitted)
+        raise GeometryError(
+            f"the rational fit of the {k} irregular Doo-Sabin patches has a non-positive "
+            f"pole weight ({lo:.3g}) at {segments} knot spans on {L} sample levels: the "
+            f"cage's weights range from {float(w.min()):.3g} to {float(w.max()):.3g}; use "
+            "weights closer to each other, or export this surface faceted"
+        )
     if dev > tol and not best_effort:
         raise GeometryError(
             f"could not approximate the {k} irregular Doo-Sabin patches to tol {tol:.3g}: "
