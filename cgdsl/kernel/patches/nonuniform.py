@@ -62,6 +62,7 @@ from cgdsl.kernel.patches.fitting import (
     check_fit_inputs,
     fit_domains,
     padded_submesh,
+    positive_weights,
     refuse_high_degree,
     track_grids,
 )
@@ -134,7 +135,7 @@ class _Trajectories:
         # extrapolated point from the previous triple is the error estimate; new points
         # take the largest estimate of the old vertices round them.
         e_ext, e_r = self._aitken(self.X[L - 1][Gp], x0[:, ::2, ::2], x1[:, ::2, ::2])
-        est_old = np.linalg.norm(ext[:, ::2, ::2] - e_ext, axis=-1)
+        est_old = np.linalg.norm(_cartesian(ext[:, ::2, ::2]) - _cartesian(e_ext), axis=-1)
         est_old = np.where((r[:, ::2, ::2] > R_MAX) | (e_r > R_MAX), np.inf, est_old)
         est = _spread_max(est_old)
         est = np.where(r > R_MAX, np.inf, est)
@@ -267,21 +268,22 @@ def _grid_samples(Y: np.ndarray):
     N = Y.shape[1] - 1
     g = np.arange(N + 1) / N
     gu, gv = np.meshgrid(g, g, indexing="ij")
-    return [(gu.ravel(), gv.ravel(), Y[d].reshape(-1, 3)) for d in range(len(Y))]
+    return [(gu.ravel(), gv.ravel(), Y[d].reshape(-1, Y.shape[-1])) for d in range(len(Y))]
+
+
+def _cartesian(Y: np.ndarray) -> np.ndarray:
+    """Points (..., 3) of Cartesian (..., 3) or homogeneous (..., 4) ones."""
+    return Y if Y.shape[-1] == 3 else Y[..., :3] / Y[..., 3:4]
 
 
 def _surface_distance(p, u: np.ndarray, v: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Distance from points y to a polynomial bicubic patch, by Gauss-Newton foot points
-    started at (u, v) and kept in the domain (clipped feet overestimate: safe)."""
-    from cgdsl.kernel.patches.knots import bspline_basis
+    """Distance from points y to a bicubic patch (polynomial or rational), by
+    Gauss-Newton foot points started at (u, v) and kept in the domain (clipped feet
+    overestimate: safe)."""
+    from cgdsl.kernel.patches.projection import patch_frames
 
-    T, Q = p.knots_u, p.poles
     for _ in range(4):
-        bu, bv = bspline_basis(T, 3, u), bspline_basis(p.knots_v, 3, v)
-        du, dv = bspline_basis(T, 3, u, 1), bspline_basis(p.knots_v, 3, v, 1)
-        s = np.einsum("ki,ijd,kj->kd", bu, Q, bv)
-        su = np.einsum("ki,ijd,kj->kd", du, Q, bv)
-        sv = np.einsum("ki,ijd,kj->kd", bu, Q, dv)
+        s, su, sv = patch_frames(p, u, v)
         r = y - s
         a11, a12, a22 = (su * su).sum(1), (su * sv).sum(1), (sv * sv).sum(1)
         b1, b2 = (su * r).sum(1), (sv * r).sum(1)
@@ -290,7 +292,7 @@ def _surface_distance(p, u: np.ndarray, v: np.ndarray, y: np.ndarray) -> np.ndar
         det = np.where(good, det, 1.0)
         u = np.clip(u + np.where(good, (a22 * b1 - a12 * b2) / det, 0.0), 0.0, 1.0)
         v = np.clip(v + np.where(good, (a11 * b2 - a12 * b1) / det, 0.0), 0.0, 1.0)
-    return np.linalg.norm(p.evaluate(u, v) - y, axis=1)
+    return np.linalg.norm(patch_frames(p, u, v)[0] - y, axis=1)
 
 
 def _estimated_deviation(fitted, data) -> tuple[float, float]:
@@ -304,7 +306,7 @@ def _estimated_deviation(fitted, data) -> tuple[float, float]:
         g = np.arange(N + 1) / N
         gu, gv = (x.ravel() for x in np.meshgrid(g, g, indexing="ij"))
         for d, p in enumerate(fitted):
-            e = _surface_distance(p, gu, gv, Y[d].reshape(-1, 3))
+            e = _surface_distance(p, gu, gv, _cartesian(Y[d]).reshape(-1, 3))
             raw = max(raw, float(e.max()))
             worst = max(worst, float((e + est[d].ravel()).max()))
     return worst, raw
@@ -330,10 +332,14 @@ def nu_catmull_clark_limit_patches(
     ``tol`` (default 1e-3 of the cage's bounding-box diagonal): knot spans double (at
     most half the sample cells a side), then the sample level grows (default start 3,
     fewer on big submeshes; at most 6). A cage with non-quad faces is refined once by
-    the NU scheme first (``base_levels`` 1).
+    the NU scheme first (``base_levels`` 1). A rational cage (``weights``) is refined,
+    extrapolated and fitted in homogeneous 4D (the NU rules are linear in (w P, w)):
+    rational fitted patches (positive weights, else a GeometryError), distances and
+    estimates in 3D.
 
     Raises:
-        ParameterError: bad arguments, rational cages with irregular faces;
+        ParameterError: bad arguments, rational cages whose zero intervals fold
+            irregular faces onto a crease;
         GeometryError: the estimated tolerance was not reached (the message says what
             was) and ``best_effort`` is false.
     """
@@ -373,11 +379,6 @@ def nu_catmull_clark_limit_patches(
         return NULimitPatches(
             layout.patches, (), empty, base_levels, 0, 0, 0.0, 0.0, 0, deviation_estimated=False
         )
-    if w is not None:
-        raise ParameterError(
-            "rational non-uniform cages with faces outside tensor-product regions are not "
-            "fitted yet: only their exact (tensor) parts export exactly"
-        )
     # Zero-width strips (a pair of opposite sides with interval 0: the face folds onto a
     # crease curve). Irregular ones are candidates (confirmed by their samples below);
     # tensor ones got no exact patch (degenerate blocks) and are tracked too where they
@@ -393,9 +394,12 @@ def nu_catmull_clark_limit_patches(
     k_irr = len(irr)
     # The vertex ids ride along as a fourth coordinate: they map the submesh's edges to
     # the base edges (for their intervals).
+    # Rational cages are refined, extrapolated and fitted in homogeneous 4D (the NU
+    # rules are linear in (w P, w)); distances and estimates are taken in 3D.
     ids = np.arange(len(Pb), dtype=float)[:, None]
-    sub_t, sub_X, _, sub_track = padded_submesh(base_t, np.hstack([Pb, ids]), Tags(), track)
-    sub_ids = sub_X[:, 3].astype(np.int64)
+    dim = Ph.shape[1]
+    sub_t, sub_X, _, sub_track = padded_submesh(base_t, np.hstack([Ph, ids]), Tags(), track)
+    sub_ids = sub_X[:, dim].astype(np.int64)
     sub_e = base_t.edge_index(sub_ids[sub_t.edges])
     sub_d = base_d[sub_e]
     if sample_levels is None:
@@ -408,7 +412,7 @@ def nu_catmull_clark_limit_patches(
             raise ParameterError(f"sample_levels must be in 2..7, got {sample_levels}")
     # The check level L + 1 is followed to L + 3: keep that within two million faces.
     max_level = max(L, min(6, int(np.log(2e6 / sub_t.n_faces) / np.log(4)) - 3))
-    traj = _Trajectories(sub_t, sub_X[:, :3], sub_d, boundary, size)
+    traj = _Trajectories(sub_t, sub_X[:, :dim], sub_d, boundary, size)
     cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     strips: list[tuple[int, int]] = []
     fit_idx = np.arange(k_irr)
@@ -427,8 +431,14 @@ def nu_catmull_clark_limit_patches(
                 strips = [
                     (i, int(a))
                     for i, a in enumerate(axes[track])
-                    if a >= 0 and (i >= k_irr or _strip_width(ext[i], a) <= 0.5 * tol)
+                    if a >= 0 and (i >= k_irr or _strip_width(_cartesian(ext[i]), a) <= 0.5 * tol)
                 ]
+                if strips and dim == 4:
+                    raise ParameterError(
+                        "rational non-uniform cages whose zero knot intervals fold faces "
+                        "outside tensor-product regions onto a crease are not fitted yet: "
+                        "only their exact (tensor) parts export exactly"
+                    )
                 folded = {i for i, _ in strips}
                 fit_idx = np.array([i for i in range(k_irr) if i not in folded], np.int64)
                 decided = True
@@ -451,13 +461,25 @@ def nu_catmull_clark_limit_patches(
         segments = 2
         while True:
             fitted, _ = fit_domains(base_t, fit_irr, samples, no_checks, segments, None, alias)
-            dev, raw = _estimated_deviation(fitted, [fit_s, chk_s])
+            if positive_weights(fitted):
+                dev, raw = _estimated_deviation(fitted, [fit_s, chk_s])
+            else:  # a rational fit with a non-positive pole weight: no patch, refine on
+                dev, raw = np.inf, 0.0
             if dev <= tol or 2 * segments > min(max_segments, N // 2) or not np.isfinite(raw):
                 break
             segments *= 2
         if dev <= tol or L >= max_level or not np.isfinite(raw):
             break
         L += 1
+    if not positive_weights(fitted):
+        lo = min(float(p.weights.min()) for p in fitted)
+        raise GeometryError(
+            f"the rational fit of the {k} irregular faces of the non-uniform surface has a "
+            f"non-positive pole weight ({lo:.3g}) at {segments} knot spans on {L} sample "
+            f"levels: the cage's weights range from {float(w.min()):.3g} to "
+            f"{float(w.max()):.3g}; use weights closer to each other, or export this "
+            "surface faceted"
+        )
     est_max = float(max(fit_s[1].max(initial=0.0), chk_s[1].max(initial=0.0)))
     if not dev <= tol and not best_effort:
         why = (
@@ -473,7 +495,7 @@ def nu_catmull_clark_limit_patches(
         )
     # Faces whose samples span no area (one direction folded onto a curve by zero
     # intervals) are left out as well: their neighbours meet along that curve.
-    Y = chk_s[0]
+    Y = _cartesian(chk_s[0])
     spread_u = np.linalg.norm(Y - Y[:, :1], axis=-1).max(axis=(1, 2), initial=0.0)
     spread_v = np.linalg.norm(Y - Y[:, :, :1], axis=-1).max(axis=(1, 2), initial=0.0)
     flat = np.minimum(spread_u, spread_v) <= 1e-9 * size

@@ -1,0 +1,77 @@
+"""Rational non-uniform Catmull-Clark cages outside tensor regions
+(cgdsl.kernel.patches.nonuniform with weights): fitted, no longer refused.
+
+Independent facts: rational NU Catmull-Clark is the NU scheme on the homogeneous cage
+(w P, w), projected. The subdivision engine's NU refinement (nu_refine, not the fitter's
+trajectories) refines the whole homogeneous cage 7 and 8 levels; the same vertices on
+both levels (their vertex points) must lie at settled distances from the faces (or the
+deep points would be no check of the limit), and within tol. OCCT (GeomAPI_ProjectPointOnSurf
+on rational Geom_BSplineSurface) gives the distances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_boundary_gaps import _occ_surface
+
+from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
+from cgdsl.kernel.subdivision.nonuniform import nu_refine
+from cgdsl.kernel.subdivision.topology import topology_from_faces
+
+pytest.importorskip("OCP")
+
+CUBE_V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+
+
+def _occ_distances(patches, points):
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    faces = [_occ_surface(p) for p in patches]
+    out = []
+    for p in points:
+        best = np.inf
+        for s in faces:
+            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
+            if proj.NbPoints():
+                best = min(best, proj.LowerDistance())
+        out.append(best)
+    return np.array(out)
+
+
+def _deep(t, d, w, levels):
+    steps = nu_refine(t, "nu-catmull-clark", d, levels)
+    X = np.c_[CUBE_V * w[:, None], w]
+    for st in steps:
+        X = st.matrix @ X
+    return X[:, :3] / X[:, 3:], steps[-1].topology
+
+
+@pytest.mark.parametrize("seed", [1, 7])
+def test_rational_nu_cube_is_fitted_near_the_deep_homogeneous_refinement(seed):
+    t = topology_from_faces(faces=CUBE_F)
+    d = np.random.default_rng(seed).uniform(0.5, 2.0, t.n_edges)
+    w = np.random.default_rng(seed + 2).uniform(0.5, 2.0, 8)
+    tol = 1e-3 * float(np.linalg.norm(CUBE_V.max(axis=0) - CUBE_V.min(axis=0)))
+    lp = nu_catmull_clark_limit_patches(t, CUBE_V, edge_intervals=d, weights=w, tol=tol)
+    assert len(lp.fitted) == 6 and lp.deviation_estimated
+    assert 0 < lp.max_deviation <= tol
+    assert all(p.weights is not None and (p.weights > 0).all() for p in lp.fitted)
+    X7, ft = _deep(t, d, w, 7)
+    X8, _ = _deep(t, d, w, 8)
+    rng = np.random.default_rng(0)
+    # level 7 keeps the cage's vertices last (quad_split order): the 8 extraordinary
+    # points are in the sample; on level 8 the same vertices follow their vertex points
+    pick = np.concatenate([np.arange(8) + len(X7) - 8, rng.choice(len(X7), 120, replace=False)])
+    d7 = _occ_distances(lp.fitted, X7[pick])
+    d8 = _occ_distances(lp.fitted, X8[ft.n_faces + ft.n_edges + pick])
+    print(f"rational NU cube seed {seed}: estimated {lp.max_deviation:.3g}, deep "
+          f"refinement {d8.max():.3g} (level 7 -> 8 change {np.abs(d8 - d7).max():.2g}), "
+          f"tol {tol:.3g}")
+    assert np.abs(d8 - d7).max() < 0.25 * tol
+    assert d8.max() <= tol
+    # the weights matter: the polynomial cage's refinement is far from these faces
+    Xp, _ = _deep(t, d, np.ones(8), 5)
+    assert _occ_distances(lp.fitted, Xp[rng.choice(len(Xp), 40, replace=False)]).max() > 10 * tol
