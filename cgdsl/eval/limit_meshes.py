@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cgdsl.errors import ParameterError
 from cgdsl.kernel.patches.exact import BSplinePatch, catmull_clark_patches
 from cgdsl.kernel.patches.projection import Projection, mesh_vertex_normals, project_to_patches
 from cgdsl.kernel.subdivision.limit import limit_frames
@@ -73,18 +72,12 @@ def nu_cc_limit_surface(cage: ControlMesh, intervals: np.ndarray | None, boundar
     )
     if not len(layout.irregular_faces):
         return LimitSurface(tuple(layout.patches), 0.0, False, True)
-    if len(cage.corner_vertices):
-        f = int(layout.irregular_faces[0])
-        raise ParameterError(
-            f"nu-catmull-clark: limit/tol need the limit surface as patches, and this cage "
-            f"has corner tags and {len(layout.irregular_faces)} faces (first: face {f}) "
-            "outside tensor-product regions, which are not fitted with the corner rule; "
-            "give `levels` without `limit`/`tol`"
-        )
     from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
 
+    corners = cage.corner_vertices if len(cage.corner_vertices) else None
     lp = nu_catmull_clark_limit_patches(t, cage.vertices, edge_intervals=d,
-                                        weights=cage.weights, boundary=boundary, tol=tol)
+                                        weights=cage.weights, boundary=boundary, tol=tol,
+                                        corners=corners)
     patches = tuple(lp.exact) + tuple(lp.fitted)
     estimated = bool(getattr(lp, "deviation_estimated", False)) and bool(lp.fitted)
     return LimitSurface(patches, float(lp.max_deviation), estimated, not lp.fitted)

@@ -274,7 +274,7 @@ def _nu_patches(surface: Surface, tol: float | None) -> LimitPatches:
     cage = surface.cage
     intervals = (cage.knot_intervals or {}).get("edge")
     boundary = (surface.options or {}).get("boundary", "edge-only")
-    if len(cage.crease_edges) or len(cage.corner_vertices):
+    if len(cage.crease_edges):
         return _nu_tensor_only(surface, intervals, str(boundary))
     return nu_catmull_clark_limit_patches(
         cage.topology,
@@ -283,12 +283,13 @@ def _nu_patches(surface: Surface, tol: float | None) -> LimitPatches:
         weights=cage.weights,
         boundary=str(boundary),
         tol=tol,
+        corners=cage.corner_vertices if len(cage.corner_vertices) else None,
     )
 
 
 def _nu_tensor_only(surface: Surface, intervals, boundary: str) -> LimitPatches:
-    """Tagged NU cages (boundary corners): exact tensor regions only, else refused (the
-    fitter does not follow the corner rule)."""
+    """NU cages with crease tags (not part of the NU scheme): exact tensor regions only,
+    else refused."""
     from cgdsl.kernel.patches.exact import catmull_clark_patches
 
     cage = surface.cage

@@ -103,23 +103,26 @@ class _Step(NamedTuple):
 class _Trajectories:
     """A lazily extended NU refinement chain of the padded submesh with its positions."""
 
-    def __init__(self, topology, points, intervals, boundary, size):
+    def __init__(self, topology, points, intervals, boundary, size, corners=None):
         self.steps: list[_Step] = []
         self.X = [np.asarray(points, dtype=float)]
         self.topos = [topology]
         self.d = intervals
         self.boundary = boundary
+        self.corners = corners  # (V,) bool fixed boundary vertices of the current level
         # Steps below this carry no rate (rounding): treated as converged.
         self.tiny = 1e-10 * size
 
     def level(self, n: int) -> None:
         while len(self.steps) < n:
             t = self.topos[-1]
-            st = nu_catmull_clark_step(t, self.d, boundary=self.boundary, strict=False)
+            st = nu_catmull_clark_step(t, self.d, boundary=self.boundary,
+                                       corners=self.corners, strict=False)
             self.steps.append(_Step(st.topology, QuadSplitMaps(t)))
             self.X.append(st.matrix @ self.X[-1])
             self.topos.append(st.topology)
             self.d = st.intervals
+            self.corners = st.corners
 
     def sample(self, faces: np.ndarray, L: int):
         """(points (k, N+1, N+1, 3), estimated distance to the limit (k, N+1, N+1),
@@ -323,6 +326,7 @@ def nu_catmull_clark_limit_patches(
     sample_levels: int | None = None,
     max_segments: int = 32,
     best_effort: bool = False,
+    corners: np.ndarray | None = None,
 ) -> NULimitPatches:
     """B-spline patches for the whole NU Catmull-Clark limit surface of a cage.
 
@@ -335,7 +339,9 @@ def nu_catmull_clark_limit_patches(
     the NU scheme first (``base_levels`` 1). A rational cage (``weights``) is refined,
     extrapolated and fitted in homogeneous 4D (the NU rules are linear in (w P, w)):
     rational fitted patches (positive weights, else a GeometryError), distances and
-    estimates in 3D.
+    estimates in 3D. ``corners``: boundary vertices tagged as corners (kept fixed, the
+    boundary curves end there; the NU scheme's ``corners``): the trajectories follow
+    the corner rule, and the tensor regions' exact patches too.
 
     Raises:
         ParameterError: bad arguments, rational cages whose zero intervals fold
@@ -345,7 +351,9 @@ def nu_catmull_clark_limit_patches(
     """
     P, tol = check_fit_inputs(topology, points, tol, max_segments)
     d = check_edge_intervals(topology, edge_intervals)
-    if len(d) and (d == d[0]).all() and d[0] > 0:
+    cidx = np.zeros(0, np.int64) if corners is None else np.unique(
+        np.asarray(corners, dtype=np.int64).reshape(-1))
+    if len(d) and (d == d[0]).all() and d[0] > 0 and not len(cidx):
         # Constant intervals: the NU scheme *is* uniform Catmull-Clark (tested matrix for
         # matrix), whose fitter has exact limit points and a measured deviation.
         lp = catmull_clark_limit_patches(
@@ -363,15 +371,23 @@ def nu_catmull_clark_limit_patches(
     Ph = P if w is None else np.concatenate([P * w[:, None], w[:, None]], axis=1)
     # The strict first step validates the user's zero patterns (and warns about zero
     # intervals at extraordinary vertices) on the whole cage.
-    step0 = nu_catmull_clark_step(topology, d, boundary=boundary, strict=True)
+    step0 = nu_catmull_clark_step(topology, d, boundary=boundary,
+                                  corners=cidx if len(cidx) else None, strict=True)
     base_t, base_d, base_levels = topology, d, 0
+    base_c = np.zeros(topology.n_vertices, dtype=bool)
+    base_c[cidx] = True
+    base_c &= topology.vertex_is_boundary  # as the scheme: interior tags are not corners
     if not (topology.face_sizes == 4).all():
         base_t, base_d, base_levels = step0.topology, step0.intervals, 1
         Ph = step0.matrix @ Ph
+        base_c = np.asarray(step0.corners, dtype=bool) & base_t.vertex_is_boundary
+    ccv = np.flatnonzero(base_c) if base_c.any() else None
+    ccs = None if ccv is None else np.full(len(ccv), np.inf)
     Pb = Ph[:, :3] / Ph[:, 3:4] if Ph.shape[1] == 4 else Ph
     bw = None if Ph.shape[1] == 3 else Ph[:, 3]
     layout = catmull_clark_patches(
-        base_t, Pb, weights=bw, max_span=max_span, boundary=boundary, edge_intervals=base_d
+        base_t, Pb, corner_vertices=ccv, corner_sharpness=ccs, weights=bw,
+        max_span=max_span, boundary=boundary, edge_intervals=base_d
     )
     irr = layout.irregular_faces
     empty = np.zeros(0, np.int64)
@@ -412,7 +428,8 @@ def nu_catmull_clark_limit_patches(
             raise ParameterError(f"sample_levels must be in 2..7, got {sample_levels}")
     # The check level L + 1 is followed to L + 3: keep that within two million faces.
     max_level = max(L, min(6, int(np.log(2e6 / sub_t.n_faces) / np.log(4)) - 3))
-    traj = _Trajectories(sub_t, sub_X[:, :dim], sub_d, boundary, size)
+    traj = _Trajectories(sub_t, sub_X[:, :dim], sub_d, boundary, size,
+                         corners=base_c[sub_ids] if base_c.any() else None)
     cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     strips: list[tuple[int, int]] = []
     fit_idx = np.arange(k_irr)
