@@ -73,7 +73,7 @@ def _angles_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ang[np.isfinite(ang)]
 
 
-def normal_gap(fitted, sides, truth) -> float:
+def normal_gap(fitted, sides, truth, creases=None) -> float:
     """Largest normal angle in degrees between neighbouring faces along the sides of the
     fitted patches ``fitted`` (domain [0, 1]^2, ``sides`` from :func:`domain_sides`).
 
@@ -81,10 +81,12 @@ def normal_gap(fitted, sides, truth) -> float:
     shared curve. Other sides (the neighbour is exact, or there is none): the fitted
     normal against ``truth`` = (domain, U, V, exact unit normal) on that side, None
     when there are no such samples. Degenerate normals (a collapsed patch corner) are
-    skipped."""
+    skipped, and so are the edges in ``creases`` (ids as in ``sides``: infinitely sharp
+    creases, where the surface has a real corner)."""
     k = len(fitted)
     if k == 0:
         return 0.0
+    skip = set() if creases is None else {int(e) for e in np.asarray(creases).ravel()}
     owners: dict[int, list[tuple[int, int, bool]]] = {}
     for side, (e, rv) in enumerate(sides):
         for d in range(k):
@@ -92,8 +94,8 @@ def normal_gap(fitted, sides, truth) -> float:
     t = _edge_samples()
     worst = 0.0
     paired = np.zeros((k, 4), dtype=bool)
-    for users in owners.values():
-        if len(users) != 2:
+    for edge, users in owners.items():
+        if len(users) != 2 or edge in skip:
             continue
         normals = []
         for d, side, rv in users:

@@ -356,6 +356,8 @@ def catmull_clark_limit_patches(
         lambda lv: sample_irregular(sub_t, sub_P, sub_tags, boundary, sub_irr, lv),
         base_t, irr, L, max_level, tol, max_segments, max_angle_deg,
         corner_alpha=_cc_corner_alpha(base_t, ce, cs, cv),
+        creases=None if ce is None else base_t.edge_index(
+            np.asarray(ce, dtype=np.int64).reshape(-1, 2)[np.isinf(cs)]),
     )
     if not positive_weights(fitted):
         # The limit's w is positive (a convex combination of the cage's weights), but
@@ -437,7 +439,7 @@ def _cc_corner_alpha(base_t, crease_edges, crease_sharpness, corner_vertices) ->
 
 
 def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_angle_deg,
-                     corner_alpha=None):
+                     corner_alpha=None, creases=None):
     """Fit the domains ``irr`` of ``fit_t`` (quads: their sides are its edges) until the
     deviation is at most ``tol``; ``sample(levels)`` gives the exact limit data
     (:class:`LimitSamples`) over the domains after that many refinement levels.
@@ -446,7 +448,8 @@ def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_an
     most half the sample cells a side, at most ``max_segments``); then the sample level
     grows, up to ``max_level``. Returns (patches, deviation, normal gap in degrees,
     spans, sample level, number of check points); the caller decides whether the
-    deviation is good enough.
+    deviation is good enough. ``creases``: edge ids of ``fit_t`` left out of the G1 gap
+    (infinitely sharp creases).
     """
     # The check level of one round is the fit level of the next: sample it once.
     cache: dict[int, LimitSamples] = {}
@@ -479,7 +482,7 @@ def fit_to_tolerance(sample, fit_t, irr, L, max_level, tol, max_segments, max_an
             fitted, dev = fit_domains(fit_t, irr, samples, checks, segments, tangents)
             # A rational fit with a non-positive pole weight is no patch: refine on.
             positive = positive_weights(fitted)
-            gap = normal_gap(fitted, sides, normals) if positive else np.inf
+            gap = normal_gap(fitted, sides, normals, creases) if positive else np.inf
             good = dev <= tol and gap <= max_angle_deg
             # A non-finite deviation of a valid fit (coordinates near the float range)
             # does not improve.

@@ -177,3 +177,26 @@ def test_pentagonal_prism_fit_is_g1_within_half_a_degree_by_occt():
           f"{lp.max_normal_gap_deg:.4f} deg, {lp.segments} spans")
     assert g.max() <= 0.5
     assert lp.max_normal_gap_deg <= 0.5 and g.max() <= lp.max_normal_gap_deg + 1e-6
+
+
+def test_sharp_creases_are_not_counted_as_g1_gaps():
+    """A cube cage whose top face's four edges are infinitely sharp: the limit has a real
+    90-degree edge there (measured by OCCT on the fitted faces across it), which is not a
+    G1 defect of the fit; the gap reported (and refined for) is that of the smooth edges."""
+    from cgdsl.kernel.patches.fitting import catmull_clark_limit_patches
+
+    V = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float) * 10
+    F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    top = F[1]
+    ce = np.array([[top[i], top[(i + 1) % 4]] for i in range(4)])
+    lp = catmull_clark_limit_patches(topology_from_faces(faces=F), V, crease_edges=ce,
+                                     crease_sharpness=np.full(4, np.inf), max_angle_deg=5.0)
+    assert len(lp.fitted) == 6 and lp.max_normal_gap_deg <= 5.0
+    g = occ_g1_gaps(lp.fitted, lp.exact, np.array([0.5]))  # the midpoint of each side
+    assert len(g) == 24
+    # the crease: the top patch's four sides and its four neighbours' top sides meet at
+    # a right angle
+    crease = g > 45
+    assert crease.sum() == 8 and np.abs(g[crease] - 90).max() < 0.5
+    # the smooth sides: within the reported gap
+    assert g[~crease].max() <= lp.max_normal_gap_deg + 1e-6
