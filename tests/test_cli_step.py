@@ -81,17 +81,19 @@ def _subdivide(tmp_path: Path, name: str, tol: float | None) -> Path:
     return out
 
 
-def test_subdivide_step_tol_changes_the_fit_and_is_met(tmp_path: Path) -> None:
+def test_subdivide_step_tol_is_met(tmp_path: Path) -> None:
     tight = 1e-4  # 1/17 of the default tolerance (1e-3 x the diagonal sqrt 3)
     limit = _limit_points()
     default = _step_faces(_subdivide(tmp_path, "default.step", None))
     fine = _step_faces(_subdivide(tmp_path, "tight.step", tight))
     dev_default, dev_fine = _max_distance(default, limit), _max_distance(fine, limit)
-    # Measured: default 1.46e-4 from these limit points, --tol 1e-4 gives 9.0e-7 (294 vs
-    # 7350 poles).
+    # Measured: --tol 1e-4 gives 9.0e-7. The default fit used to stop at 1.46e-4 (294
+    # poles); since the fit also refines until the G1 gap between faces is at most 0.5
+    # degrees, the default reaches the same 32-span fit (9.0e-7, 7350 poles), so here the
+    # evidence that --tol is honoured is the unreachable-tol test above.
     assert dev_fine <= tight
-    assert dev_default > tight  # so the first assertion fails if --tol is ignored
-    assert _poles(fine) > 2 * _poles(default)  # more knot spans were fitted
+    assert dev_default <= 1e-3 * np.sqrt(3)
+    assert _poles(fine) >= _poles(default)
 
 
 def test_subdivide_step_unreachable_tol_is_an_error_naming_the_distance(
