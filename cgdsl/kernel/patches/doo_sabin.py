@@ -358,8 +358,10 @@ def doo_sabin_limit_patches(
     points) and exact points and tangents of the regular fine vertices' biquadratic
     patches; boundary curves are fitted once per base edge and shared; knot spans
     double until the deviation, measured one level deeper, is at most ``tol``
-    (default 1e-3 of the bounding-box diagonal). A rational cage (``weights``) is
-    sampled and fitted in homogeneous 4D, as Catmull-Clark's is: exact patches are
+    (default 1e-3 of the bounding-box diagonal) and the G1 gap between neighbouring
+    faces at most ``max_angle_deg`` (best effort; :mod:`.boundary_gaps`). A rational
+    cage (``weights``) is sampled and fitted in homogeneous 4D, as Catmull-Clark's is:
+    exact patches are
     rational biquadratics, fitted ones rational bicubics (positive weights, else a
     GeometryError); deviation and G1 gap are measured in 3D.
 
