@@ -361,9 +361,8 @@ def doo_sabin_limit_patches(
     (default 1e-3 of the bounding-box diagonal) and the G1 gap between neighbouring
     faces at most ``max_angle_deg`` (best effort; :mod:`.boundary_gaps`). A rational
     cage (``weights``) is sampled and fitted in homogeneous 4D, as Catmull-Clark's is:
-    exact patches are
-    rational biquadratics, fitted ones rational bicubics (positive weights, else a
-    GeometryError); deviation and G1 gap are measured in 3D.
+    exact patches are rational biquadratics, fitted ones rational bicubics (positive
+    weights, else a GeometryError); deviation and G1 gap are measured in 3D.
 
     Returns:
         :class:`LimitPatches`; ``fitted_faces`` are base *vertices*, ``base_levels``
