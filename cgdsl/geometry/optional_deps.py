@@ -14,9 +14,8 @@ lazily); the kernel never imports this.
 from __future__ import annotations
 
 import importlib
-from functools import cache
 
-from cgdsl.errors import ExportError
+from cgdsl.errors import BudgetError, ExportError
 
 __all__ = ["EXTRAS", "MissingExtra", "missing_extra", "require_extra", "require_for_export"]
 
@@ -37,15 +36,24 @@ class MissingExtra(ExportError, ImportError):
     """
 
 
-@cache
+_IMPORT_PROBLEMS: dict[str, str | None] = {}
+
+
 def _import_problem(module: str) -> str | None:
+    if module in _IMPORT_PROBLEMS:
+        return _IMPORT_PROBLEMS[module]
     try:
         importlib.import_module(module)
+        problem = None
     except ImportError as exc:
-        return f"{type(exc).__name__}: {exc}"
+        problem = f"{type(exc).__name__}: {exc}"
     except OSError as exc:  # a shared library of the wheel that cannot be loaded
-        return f"{type(exc).__name__}: {exc}"
-    return None
+        problem = f"{type(exc).__name__}: {exc}"
+    except MemoryError as exc:
+        problem = f"MemoryError: {exc}"
+    if problem is None or not _is_out_of_memory(problem):
+        _IMPORT_PROBLEMS[module] = problem  # a lack of memory may pass: ask again next time
+    return problem
 
 
 def missing_extra(extra: str) -> str | None:
@@ -64,9 +72,25 @@ def require_extra(extra: str) -> None:
     if problem is None:
         return
     _, feature = EXTRAS[extra]
+    if _is_out_of_memory(problem):
+        # Installed, but the process had no room to map its libraries (RLIMIT_AS, a
+        # full machine): telling the user to install it would send them the wrong way.
+        raise BudgetError(
+            f"{feature}: out of memory while loading its libraries",
+            hint=f"importing {EXTRAS[extra][0]} failed with {problem}; free memory or raise "
+            "the process's memory limit",
+        )
     raise MissingExtra(
         f'{feature} needs cgdsl[{extra}]: pip install "cgdsl[{extra}]"',
         hint=f"importing it failed with {problem}",
+    )
+
+
+def _is_out_of_memory(problem: str) -> bool:
+    text = problem.lower()
+    return any(
+        sign in text
+        for sign in ("memoryerror", "failed to map segment", "cannot allocate memory")
     )
 
 

@@ -124,3 +124,38 @@ def test_cadquery_hand_off_without_cadquery_names_the_extra(tmp_path: Path):
     assert proc.stdout.strip() == (
         'the CadQuery hand-off needs cgdsl[cadquery]: pip install "cgdsl[cadquery]"'
     )
+
+
+# Loads everything a cube build needs, then leaves the process 64 MB of address space above
+# what it maps now: OCCT's shared libraries (hundreds of MB) cannot be mapped.
+_STARVED_RUNNER = """\
+import resource, sys
+from cgdsl.cli import main
+
+main(["check", "-q", sys.argv[1]])  # warm: the core's modules are loaded and mapped
+with open("/proc/self/status") as status:
+    size = next(int(line.split()[1]) for line in status if line.startswith("VmSize"))
+limit = (size + 64 * 1024) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
+def test_an_extra_that_cannot_be_loaded_for_lack_of_memory_is_not_called_missing(tmp_path: Path):
+    pytest.importorskip("OCP.STEPControl")  # installed: only memory keeps it from loading
+    warm = tmp_path / "warm.cg"
+    warm.write_text('part = cube(4);\nexport(part, "warm.stl");\n')
+    script = tmp_path / "part.cg"
+    script.write_text('part = cube(4);\nexport(part, "part.step");\n')
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-c", _STARVED_RUNNER, str(warm), "build", "-q", "-o", str(out),
+         str(script)],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "part.cg:2:1: error: export(): STEP export: out of memory" in proc.stderr
+    assert "pip install" not in proc.stderr
+    assert not out.exists() or not any(out.iterdir())
