@@ -8,17 +8,28 @@ writing with p-curves, the report's volume), faces written, deviation reached, a
 the floor, OCCT's plain STEPControl_Writer alone writing the same finished shape in the
 same run (ratio = ours / floor).
 
-Run: .venv/bin/python bench/bench_step.py
+Times are CPU seconds (``time.process_time``: the machine is shared), best of
+``--repeat`` runs (default 3), both sides. The phases of our export are printed too:
+``patches`` (the kernel's exact and fitted B-spline patches), ``occt`` (faces, sewing,
+booleans, CAD finishing), ``write`` (XDE writer and the byte-identity pass) and
+``volume`` (the report's cross-checked volume); ``ratio-k`` is the ratio without the
+kernel's ``patches`` phase (the export adapter's own cost against the floor).
+
+Run: .venv/bin/python bench/bench_step.py [--repeat N] [CASE ...]
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import pathlib
 import tempfile
 import time
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from cgdsl.geometry import step_exact, step_faceted
 from cgdsl.geometry.step_exact import export_step, solid_to_brep, surface_to_brep
 from cgdsl.kernel.subdivision.topology import topology_from_faces
 from cgdsl.model import ControlMesh, Surface
@@ -106,47 +117,119 @@ def _cage_faces(solid) -> int:
     return sum(_cage_faces(c) for c in (node.children if node is not None else ()))
 
 
-def bench(name: str, value, tmp: pathlib.Path) -> None:
-    t0 = time.perf_counter()
-    rep = export_step(value, tmp / f"{name}.step", {"rel_tol": 1e-3})
-    ours = time.perf_counter() - t0
+_PHASES = ("patches", "occt", "write", "volume")
+
+
+@contextlib.contextmanager
+def _phase_timers(acc: dict[str, float]) -> Iterator[None]:
+    """Wrap the export's stages so that their CPU times add up in ``acc``."""
+
+    def timed(module, attr: str, key: str, minus: tuple[str, ...] = ()) -> Callable:
+        fn = getattr(module, attr)
+
+        def wrapper(*a, **k):
+            before = {m: acc[m] for m in minus}
+            t0 = time.process_time()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent = time.process_time() - t0
+                acc[key] += spent - sum(acc[m] - before[m] for m in minus)
+
+        return fn, wrapper
+
+    plan = [
+        (step_exact, "surface_patches", "patches", ()),
+        (step_exact, "build_exact", "occt", ("patches",)),
+        (step_faceted, "write_step_shape", "write", ()),
+        (step_exact, "exact_report", "volume", ()),
+    ]
+    saved = []
+    for module, attr, key, minus in plan:
+        fn, wrapper = timed(module, attr, key, minus)
+        saved.append((module, attr, fn))
+        setattr(module, attr, wrapper)
+    try:
+        yield
+    finally:
+        for module, attr, fn in saved:
+            setattr(module, attr, fn)
+
+
+def _best_cpu(fn: Callable[[], object], repeat: int) -> float:
+    best = float("inf")
+    for _ in range(max(1, repeat)):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def bench(name: str, value, tmp: pathlib.Path, repeat: int = 3) -> None:
+    ours = float("inf")
+    phases: dict[str, float] = {}
+    rep: dict = {}
+    for _ in range(max(1, repeat)):
+        acc = dict.fromkeys(_PHASES, 0.0)
+        with _phase_timers(acc):
+            t0 = time.process_time()
+            rep = export_step(value, tmp / f"{name}.step", {"rel_tol": 1e-3})
+            spent = time.process_time() - t0
+        if spent < ours:
+            ours, phases = spent, acc
     if isinstance(value, Surface):
         shape = surface_to_brep(value, rel_tol=1e-3).shape
         cage_faces = value.cage.topology.n_faces
     else:
         shape = solid_to_brep(value, {"rel_tol": 1e-3}).shape
         cage_faces = _cage_faces(value)
-    t0 = time.perf_counter()
-    occt_write(shape, tmp / f"{name}_floor.step")
-    floor = time.perf_counter() - t0
+    floor = _best_cpu(lambda: occt_write(shape, tmp / f"{name}_floor.step"), repeat)
     print(
-        f"{name:10s} {cage_faces:6d} {rep['faces']:6d} "
-        f"{rep['faces_fitted']:6d} {rep['max_deviation']:10.3g} {rep['tol']:9.3g} "
-        f"{rep['max_normal_gap_deg']:8.3f} {ours:8.3f} {floor:8.3f} {ours / floor:7.1f}"
+        f"{name:9s} {cage_faces:6d} {rep['faces']:5d} "
+        f"{rep['faces_fitted']:6d} {rep['max_deviation']:9.3g} {rep['tol']:8.3g} "
+        + " ".join(f"{phases[k]:7.3f}" for k in _PHASES)
+        + f" {ours:7.3f} {floor:7.3f} {ours / floor:7.1f} "
+        f"{(ours - phases['patches']) / floor:7.1f}"
     )
 
 
+CASES = ("mouse", "sphere", "cam", "box9x9", "torus500")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3, help="best of N (default 3)")
+    ap.add_argument("cases", nargs="*", choices=[[], *CASES], default=[], metavar="CASE",
+                    help=f"cases to run (default all: {' '.join(CASES)})")
+    args = ap.parse_args()
+    cases = args.cases or list(CASES)
+    print(f"CPU seconds, best of {args.repeat}; floor = OCCT's STEPControl_Writer alone")
     print(
-        f"{'case':10s} {'cage F':>6s} {'faces':>6s} {'fitted':>6s} {'deviation':>10s} "
-        f"{'tol':>9s} {'G1 deg':>8s} {'ours s':>8s} {'OCCT s':>8s} {'ratio':>7s}"
+        f"{'case':9s} {'cageF':>6s} {'faces':>5s} {'fitted':>6s} {'deviation':>9s} "
+        f"{'tol':>8s} " + " ".join(f"{k:>7s}" for k in _PHASES)
+        + f" {'ours':>7s} {'OCCT':>7s} {'ratio':>7s} {'ratio-k':>7s}"
     )
     with tempfile.TemporaryDirectory() as d:
         tmp = pathlib.Path(d)
         # Warm-up: importing OCP takes seconds; keep it out of the first case's time.
         export_step(surface_of(*torus_cage(8, 6)), tmp / "warm.step", {})
-        for name, model, export in (
-            ("mouse", "mouse", None),
-            ("sphere", "rational_sphere", "rational_sphere.step"),
-            ("cam", "cam_corner", "cam_corner.step"),
-        ):
-            value = model_value(model, export)
-            if value is not None:
-                bench(name, value, tmp)
+        models = {
+            "mouse": ("mouse", None),
+            "sphere": ("rational_sphere", "rational_sphere.step"),
+            "cam": ("cam_corner", "cam_corner.step"),
+        }
+        for name in cases:
+            if name in models:
+                model, export = models[name]
+                value = model_value(model, export)
+                if value is None:
+                    print(f"{name:9s} (models/{model}.cg not available in this checkout)")
+                    continue
+            elif name == "box9x9":
+                value = surface_of(*box_cage())
             else:
-                print(f"{name:10s} (models/{model}.cg not available in this checkout)")
-        bench("box9x9", surface_of(*box_cage()), tmp)
-        bench("torus500", surface_of(*torus_cage()), tmp)
+                value = surface_of(*torus_cage())
+            bench(name, value, tmp, args.repeat)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ Must not import cgdsl.grammar or cgdsl.eval.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -58,19 +59,23 @@ _GAUSS_W = np.array([0.225, _W1, _W1, _W1, _W2, _W2, _W2])
 
 def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
     """Enclosed volume by the divergence theorem, V = 1/3 sum over faces of the integral
-    of P . (P_u x P_v) du dv, with a degree-5 Gauss rule on each triangle of the faces'
-    parameter-plane triangulations and the EXACT surfaces evaluated at its points.
+    of P . (P_u x P_v) du dv, the EXACT surfaces evaluated at every quadrature point.
 
-    The triangulation's polygon in the parameter plane differs from a trimmed face's
-    domain by slivers along its p-curves; :func:`_boundary_slivers` integrates those
-    too. Used where OCCT's own integration is unreliable (see :func:`exact_volume`).
+    A face whose domain is a whole parameter rectangle (the B-spline faces of a
+    subdivision surface, split or not) is integrated by tensor Gauss-Legendre rules on
+    the knot spans: exact for polynomial B-splines (the integrand has degree 3p - 1 in
+    each direction), checked against a higher-order rule on rational ones. Other faces
+    (trimmed by booleans or profiles) use a degree-5 rule on each triangle of their
+    parameter-plane triangulation (BRepMesh, deflection ``rel_deflection`` of the size),
+    with the slivers between the triangulation's polygon and the p-curves added
+    (:func:`_boundary_slivers`). B-spline and plane faces are evaluated with numpy from
+    the surface's own poles, knots and weights (spot-checked against OCCT's D1 on each
+    face), others point by point through OCCT.
     """
     from OCP.Bnd import Bnd_Box
     from OCP.BRep import BRep_Tool
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
     from OCP.BRepBndLib import BRepBndLib
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
-    from OCP.gp import gp_Pnt, gp_Vec
     from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
@@ -80,38 +85,46 @@ def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
     BRepBndLib.Add_s(shape, box)
     x0, y0, z0, x1, y1, z1 = box.Get()
     size = float(np.hypot.reduce([x1 - x0, y1 - y0, z1 - z0]))
-    BRepMesh_IncrementalMesh(shape, max(rel_deflection * size, 1e-6), False, 0.5, True)
     # Integrate about the box centre: the integrand P . n is then O(size), not O(offset).
     c = np.array([(x0 + x1) / 2, (y0 + y1) / 2, (z0 + z1) / 2])
-    total = 0.0
-    P, Du, Dv = gp_Pnt(), gp_Vec(), gp_Vec()
+    faces = []
     explorer = TopExp_Explorer(shape, TopAbs_FACE)
     while explorer.More():
-        face = TopoDS.Face_s(explorer.Current())
+        faces.append(TopoDS.Face_s(explorer.Current()))
         explorer.Next()
-        tri = BRep_Tool.Triangulation_s(face, TopLoc_Location())
-        if tri is None or not tri.HasUVNodes():
-            raise ExportError("exact STEP: OCCT could not tessellate a face for its volume")
-        uv = np.array([tri.UVNode(i).Coord() for i in range(1, tri.NbNodes() + 1)])
-        t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
-        a, b, d = uv[t[:, 0]], uv[t[:, 1]], uv[t[:, 2]]
-        area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1])
-                            - (b[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0]))
-        pts = np.einsum("qk,tkj->tqj", _GAUSS_BARY, np.stack([a, b, d], axis=1))
-        surf = BRepAdaptor_Surface(face)  # includes the face's location
-        vals = np.empty(pts.shape[:2])
-        flat = pts.reshape(-1, 2).tolist()
-        out = vals.reshape(-1)
-        for k, (u, v) in enumerate(flat):
-            surf.D1(u, v, P, Du, Dv)
-            n = Du.Crossed(Dv)
-            out[k] = ((P.X() - c[0]) * n.X() + (P.Y() - c[1]) * n.Y()
-                      + (P.Z() - c[2]) * n.Z())
-        face_integral = float(np.sum(area * (vals @ _GAUSS_W)))
-        face_integral += _boundary_slivers(face, tri, uv, surf, c)
+    integrands = [face_integrand(face, c) for face in faces]
+    rects = [_natural_rectangle(face) for face in faces]
+    if any(r is None for r in rects):
+        BRepMesh_IncrementalMesh(shape, max(rel_deflection * size, 1e-6), False, 0.5, True)
+    total = 0.0
+    for face, f, rect in zip(faces, integrands, rects):
+        face_integral = None
+        if rect is not None:
+            face_integral = _rectangle_integral(f, rect)
+        if face_integral is None:
+            tri = BRep_Tool.Triangulation_s(face, TopLoc_Location())
+            if tri is None or not tri.HasUVNodes():
+                BRepMesh_IncrementalMesh(face, max(rel_deflection * size, 1e-6), False, 0.5, True)
+                tri = BRep_Tool.Triangulation_s(face, TopLoc_Location())
+            if tri is None or not tri.HasUVNodes():
+                raise ExportError("exact STEP: OCCT could not tessellate a face for its volume")
+            face_integral = _triangulation_integral(face, tri, f)
         face_integral /= 3.0
         total += -face_integral if face.Orientation() == TopAbs_REVERSED else face_integral
     return total
+
+
+def _triangulation_integral(face: Any, tri: Any, f: Integrand) -> float:
+    """The integral of ``f`` over a face's parameter-plane triangulation plus the slivers
+    between its boundary chords and the p-curves."""
+    uv = np.array([tri.UVNode(i).Coord() for i in range(1, tri.NbNodes() + 1)])
+    t = np.array([tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]) - 1
+    a, b, d = uv[t[:, 0]], uv[t[:, 1]], uv[t[:, 2]]
+    area = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1])
+                        - (b[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0]))
+    pts = np.einsum("qk,tkj->tqj", _GAUSS_BARY, np.stack([a, b, d], axis=1))
+    vals = f(pts[..., 0].reshape(-1), pts[..., 1].reshape(-1)).reshape(pts.shape[:2])
+    return float(np.sum(area * (vals @ _GAUSS_W))) + _boundary_slivers(face, tri, uv, f)
 
 
 # Gauss-Legendre nodes and weights on [0, 1] (3 points: exact for degree 5).
@@ -119,7 +132,7 @@ _GL_X = np.array([0.5 - 0.5 * np.sqrt(0.6), 0.5, 0.5 + 0.5 * np.sqrt(0.6)])
 _GL_W = np.array([5 / 18, 8 / 18, 5 / 18])
 
 
-def _boundary_slivers(face: Any, tri: Any, uv: np.ndarray, surf: Any, c: np.ndarray) -> float:
+def _boundary_slivers(face: Any, tri: Any, uv: np.ndarray, f: Integrand) -> float:
     """The integral of P . (P_u x P_v) over the slivers between each boundary segment of
     the parameter-plane triangulation (a chord between two boundary nodes) and the
     p-curve it stands for, signed: positive where the face's domain reaches past the
@@ -131,15 +144,14 @@ def _boundary_slivers(face: Any, tri: Any, uv: np.ndarray, surf: Any, c: np.ndar
     1e-3, still 4e-6 at 3e-5); with it the rule is high-order on trimmed faces too.
     """
     from OCP.BRep import BRep_Tool
-    from OCP.gp import gp_Pnt, gp_Vec
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopLoc import TopLoc_Location
     from OCP.TopoDS import TopoDS
 
     fwd = TopoDS.Face_s(face.Oriented(TopAbs_FORWARD))
-    P, Du, Dv = gp_Pnt(), gp_Vec(), gp_Vec()
     total = 0.0
+    scale = float(np.ptp(uv, axis=0).max()) or 1.0
     explorer = TopExp_Explorer(fwd, TopAbs_EDGE)
     while explorer.More():
         edge = TopoDS.Edge_s(explorer.Current())
@@ -153,33 +165,273 @@ def _boundary_slivers(face: Any, tri: Any, uv: np.ndarray, surf: Any, c: np.ndar
         nodes = np.array([poly.Node(i) for i in range(1, poly.NbNodes() + 1)]) - 1
         ts = np.array([poly.Parameter(i) for i in range(1, poly.NbNodes() + 1)])
         chord = uv[nodes]
-        ends = np.array([pc.Value(t).Coord() for t in ts])
-        scale = float(np.ptp(uv, axis=0).max()) or 1.0
+        ends = np.array([pc.Value(t).Coord() for t in ts.tolist()])
         if np.abs(chord - ends).max() > 1e-6 * scale:
             continue  # the other side of a seam: its nodes belong to the other p-curve
         sign = -1.0 if edge.Orientation() == TopAbs_REVERSED else 1.0
-        for k in range(len(ts) - 1):
-            a, b = chord[k], chord[k + 1]
-            t0, t1 = ts[k], ts[k + 1]
-            for s_, ws in zip(_GL_X.tolist(), _GL_W.tolist()):
-                t = t0 + s_ * (t1 - t0)
-                q = pc.Value(t).Coord()
-                dq = pc.DN(t, 1).Coord()
-                m = a + s_ * (b - a)
-                delta = np.array(q) - m  # chord -> curve at this s
-                ds_c = b - a
-                ds_q = np.array(dq) * (t1 - t0)
-                for tau, wt in zip(_GL_X.tolist(), _GL_W.tolist()):
-                    u, v = m + tau * delta
-                    qs = (1 - tau) * ds_c + tau * ds_q  # dQ/ds
-                    jac = qs[0] * delta[1] - qs[1] * delta[0]  # det(dQ/ds, dQ/dtau)
-                    surf.D1(u, v, P, Du, Dv)
-                    n = Du.Crossed(Dv)
-                    f = ((P.X() - c[0]) * n.X() + (P.Y() - c[1]) * n.Y()
-                         + (P.Z() - c[2]) * n.Z())
-                    # left of the travel direction is inside: bulging left removes area
-                    total -= sign * ws * wt * f * jac
+        # segments k, Gauss points s along the chord, Gauss points tau chord -> curve
+        t0, t1 = ts[:-1], ts[1:]
+        tq = t0[:, None] + _GL_X[None, :] * (t1 - t0)[:, None]  # (k, s)
+        flat = tq.reshape(-1).tolist()
+        q = np.array([pc.Value(t).Coord() for t in flat]).reshape(*tq.shape, 2)
+        dq = np.array([pc.DN(t, 1).Coord() for t in flat]).reshape(*tq.shape, 2)
+        a, b = chord[:-1], chord[1:]
+        m = a[:, None, :] + _GL_X[None, :, None] * (b - a)[:, None, :]  # (k, s, 2)
+        delta = q - m  # chord -> curve at this s
+        ds_c = (b - a)[:, None, :]
+        ds_q = dq * (t1 - t0)[:, None, None]
+        tau = _GL_X[None, None, :, None]
+        pts = m[:, :, None, :] + tau * delta[:, :, None, :]  # (k, s, tau, 2)
+        qs = (1 - tau) * ds_c[:, :, None, :] + tau * ds_q[:, :, None, :]  # dQ/ds
+        jac = qs[..., 0] * delta[:, :, None, 1] - qs[..., 1] * delta[:, :, None, 0]
+        vals = f(pts[..., 0].reshape(-1), pts[..., 1].reshape(-1)).reshape(jac.shape)
+        w = _GL_W[:, None] * _GL_W[None, :]
+        # left of the travel direction is inside: bulging left removes area
+        total -= sign * float(np.einsum("kst,st->", vals * jac, w))
     return total
+
+
+class Integrand:
+    """f(u, v) = (P - c) . (P_u x P_v) of one face's surface, vectorized over points.
+
+    ``knots_u`` / ``knots_v`` are the parameter values where f may lose smoothness (the
+    surface's distinct knots; none for analytic surfaces) and ``order`` the Gauss points
+    per span and direction that integrate f exactly, or 0 where no finite rule does.
+    """
+
+    def __init__(self, fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 knots_u: np.ndarray, knots_v: np.ndarray, order: tuple[int, int]) -> None:
+        self.fn = fn
+        self.knots_u = knots_u
+        self.knots_v = knots_v
+        self.order = order
+
+    def __call__(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.fn(np.asarray(u, float), np.asarray(v, float))
+
+
+def face_integrand(face: Any, c: np.ndarray) -> Integrand:
+    """The divergence-theorem integrand of a face about the point ``c``: numpy on the
+    poles, knots and weights of B-spline surfaces and on planes (the face's location
+    applied), OCCT's ``D1`` point by point on other surfaces. The numpy forms are
+    checked against ``D1`` at three points of the face; where they disagree (a surface
+    form not foreseen here) the face is evaluated through OCCT."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepTools import BRepTools
+    from OCP.Geom import Geom_BSplineSurface, Geom_Plane
+    from OCP.gp import gp_Pnt, gp_Vec
+
+    surf = BRep_Tool.Surface_s(face)  # a located copy where the face has a location
+    adaptor = BRepAdaptor_Surface(face)
+    P, Du, Dv = gp_Pnt(), gp_Vec(), gp_Vec()
+
+    def occt(u: np.ndarray, v: np.ndarray, mags: list[float] | None = None) -> np.ndarray:
+        out = np.empty(len(u))
+        for k, (uu, vv) in enumerate(zip(u.tolist(), v.tolist())):
+            adaptor.D1(uu, vv, P, Du, Dv)
+            n = Du.Crossed(Dv)
+            dx, dy, dz = P.X() - c[0], P.Y() - c[1], P.Z() - c[2]
+            out[k] = dx * n.X() + dy * n.Y() + dz * n.Z()
+            if mags is not None:  # the size of the terms, for a rounding-aware check
+                mags.append(float(np.sqrt(dx * dx + dy * dy + dz * dz)) * n.Magnitude())
+        return out
+
+    fallback = Integrand(occt, np.zeros(0), np.zeros(0), (0, 0))
+    fast: Integrand | None = None
+    if isinstance(surf, Geom_BSplineSurface) and not (surf.IsUPeriodic() or surf.IsVPeriodic()):
+        fast = _bspline_integrand(surf, c)
+    elif isinstance(surf, Geom_Plane):
+        pos = surf.Position()
+        o = np.array(pos.Location().Coord()) - c
+        ex, ey = np.array(pos.XDirection().Coord()), np.array(pos.YDirection().Coord())
+        n = np.cross(ex, ey)
+        d0, du, dv = float(o @ n), float(ex @ n), float(ey @ n)
+
+        def plane(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return d0 + du * u + dv * v
+
+        fast = Integrand(plane, np.zeros(0), np.zeros(0), (1, 1))
+    if fast is None:
+        return fallback
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    us = np.array([u0, 0.3 * u0 + 0.7 * u1, 0.5 * (u0 + u1)])
+    vs = np.array([0.6 * v0 + 0.4 * v1, 0.5 * (v0 + v1), 0.1 * v0 + 0.9 * v1])
+    mags: list[float] = []
+    ref, got = occt(us, vs, mags), fast(us, vs)
+    scale = max(mags) or 1.0
+    return fast if float(np.abs(ref - got).max()) <= 1e-9 * scale else fallback
+
+
+def _bspline_integrand(surf: Any, c: np.ndarray) -> Integrand:
+    """numpy evaluation of a non-periodic ``Geom_BSplineSurface``'s integrand."""
+    nu, nv = surf.NbUPoles(), surf.NbVPoles()
+    p, q = surf.UDegree(), surf.VDegree()
+    pole = surf.Pole
+    H = np.empty((nu, nv, 4))
+    H[:, :, :3] = np.array(
+        [[pole(i, j).Coord() for j in range(1, nv + 1)] for i in range(1, nu + 1)]
+    ) - c
+    rational = bool(surf.IsURational() or surf.IsVRational())
+    if rational:
+        weight = surf.Weight
+        H[:, :, 3] = [[weight(i, j) for j in range(1, nv + 1)] for i in range(1, nu + 1)]
+        H[:, :, :3] *= H[:, :, 3:]
+    else:
+        H[:, :, 3] = 1.0
+    ku = np.array([surf.UKnot(i) for i in range(1, surf.NbUKnots() + 1)])
+    kv = np.array([surf.VKnot(i) for i in range(1, surf.NbVKnots() + 1)])
+    tu = np.repeat(ku, [surf.UMultiplicity(i) for i in range(1, surf.NbUKnots() + 1)])
+    tv = np.repeat(kv, [surf.VMultiplicity(i) for i in range(1, surf.NbVKnots() + 1)])
+
+    def fn(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        su, Nu, dNu = _basis(tu, p, u)
+        sv, Nv, dNv = _basis(tv, q, v)
+        iu = su[:, None] - p + np.arange(p + 1)  # (m, p+1)
+        iv = sv[:, None] - q + np.arange(q + 1)
+        W = H[iu[:, :, None], iv[:, None, :]]  # (m, p+1, q+1, 4)
+        A = np.einsum("mi,mj,mijx->mx", Nu, Nv, W)
+        Au = np.einsum("mi,mj,mijx->mx", dNu, Nv, W)
+        Av = np.einsum("mi,mj,mijx->mx", Nu, dNv, W)
+        w = A[:, 3:]
+        X = A[:, :3] / w
+        Xu = (Au[:, :3] - X * Au[:, 3:]) / w
+        Xv = (Av[:, :3] - X * Av[:, 3:]) / w
+        return np.einsum("mx,mx->m", X, np.cross(Xu, Xv))
+
+    # (P - c) . (P_u x P_v): degree 3p - 1 in u on a polynomial span
+    order = (0, 0) if rational else ((3 * p) // 2 + 1, (3 * q) // 2 + 1)
+    return Integrand(fn, ku, kv, order)
+
+
+def _basis(t: np.ndarray, p: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(span, N, dN) at the points x for the flat knot vector t and degree p: span[m]
+    with t[span] <= x < t[span + 1] (the last span closed), N[m, k] and dN[m, k] the value
+    and derivative of basis function span - p + k (the NURBS Book's A2.2, vectorized)."""
+    n = len(t) - p - 1
+    span = np.clip(np.searchsorted(t, x, side="right") - 1, p, n - 1)
+    m = len(x)
+    left = np.empty((m, p + 1))
+    right = np.empty((m, p + 1))
+    N = np.zeros((m, p + 1))
+    N[:, 0] = 1.0
+    prev = N[:, :1].copy()
+    for j in range(1, p + 1):
+        if j == p:
+            prev = N[:, :p].copy()  # degree p - 1, functions span - p + 1 .. span
+        left[:, j] = x - t[span + 1 - j]
+        right[:, j] = t[span + j] - x
+        saved = np.zeros(m)
+        for r in range(j):
+            den = right[:, r + 1] + left[:, j - r]
+            temp = np.divide(N[:, r], den, out=np.zeros(m), where=den != 0)
+            N[:, r] = saved + right[:, r + 1] * temp
+            saved = left[:, j - r] * temp
+        N[:, j] = saved
+    dN = np.zeros((m, p + 1))
+    if p > 0:
+        for k in range(p + 1):
+            i = span - p + k
+            if k >= 1:
+                den = t[i + p] - t[i]
+                dN[:, k] += np.divide(prev[:, k - 1], den, out=np.zeros(m), where=den != 0)
+            if k < p:
+                den = t[i + p + 1] - t[i + 1]
+                dN[:, k] -= np.divide(prev[:, k], den, out=np.zeros(m), where=den != 0)
+        dN *= p
+    return span, N, dN
+
+
+def _natural_rectangle(face: Any) -> tuple[float, float, float, float] | None:
+    """(u0, u1, v0, v1) when the face's domain is that whole parameter rectangle: one
+    wire of straight axis-parallel p-curves on the rectangle's sides enclosing its full
+    area (a natural face, or one split along iso-lines); else None (trimmed)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepTools import BRepTools
+    from OCP.Geom2d import Geom2d_BSplineCurve, Geom2d_Line, Geom2d_TrimmedCurve
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED, TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    fwd = TopoDS.Face_s(face.Oriented(TopAbs_FORWARD))
+    wires = TopExp_Explorer(fwd, TopAbs_WIRE)
+    wires.Next()
+    if wires.More():
+        return None
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(fwd)
+    du, dv = u1 - u0, v1 - v0
+    if not (du > 0 and dv > 0):
+        return None
+    eps = 1e-9
+    area = 0.0
+    explorer = TopExp_Explorer(fwd, TopAbs_EDGE)
+    while explorer.More():
+        edge = TopoDS.Edge_s(explorer.Current())
+        explorer.Next()
+        pc = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
+        first, last = BRep_Tool.Range_s(edge, fwd)
+        (a0, b0), (a1, b1) = pc.Value(first).Coord(), pc.Value(last).Coord()
+        while isinstance(pc, Geom2d_TrimmedCurve):
+            pc = pc.BasisCurve()
+        if isinstance(pc, Geom2d_Line):
+            a, b = np.array([a0, a1]), np.array([b0, b1])
+        elif isinstance(pc, Geom2d_BSplineCurve):  # sewing merges segments into these
+            a, b = np.array([pc.Pole(i).Coord() for i in range(1, pc.NbPoles() + 1)]).T
+        else:
+            return None
+        # the whole curve on one side line (a B-spline inside its poles' hull)
+        on_u = np.ptp(a) <= eps * du and min(abs(a0 - u0), abs(a0 - u1)) <= eps * du
+        on_v = np.ptp(b) <= eps * dv and min(abs(b0 - v0), abs(b0 - v1)) <= eps * dv
+        if not (on_u or on_v):
+            return None
+        if edge.Orientation() == TopAbs_REVERSED:
+            a0, b0, a1, b1 = a1, b1, a0, b0
+        # (u dv - v du) / 2 along a straight line depends on the end points only
+        area += 0.5 * (a0 * b1 - a1 * b0)
+    if abs(area - du * dv) > 1e-9 * du * dv:
+        return None
+    return u0, u1, v0, v1
+
+
+def _gauss_nodes(breaks: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights of n points on each interval of ``breaks``."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    a, b = breaks[:-1, None], breaks[1:, None]
+    return ((a + b) / 2 + (b - a) / 2 * x).reshape(-1), ((b - a) / 2 * w).reshape(-1)
+
+
+def _rectangle_integral(f: Integrand, rect: tuple[float, float, float, float]) -> float | None:
+    """The integral of f over the rectangle by tensor Gauss rules on the knot spans:
+    exact where ``f.order`` is set (polynomial B-splines, planes); otherwise rules of
+    increasing order on ever finer spans until two agree to 1e-13, or None."""
+    u0, u1, v0, v1 = rect
+
+    def breaks(knots: np.ndarray, a: float, b: float) -> np.ndarray:
+        inner = knots[(knots > a) & (knots < b)]
+        return np.concatenate([[a], inner, [b]])
+
+    bu, bv = breaks(f.knots_u, u0, u1), breaks(f.knots_v, v0, v1)
+
+    def rule(bu: np.ndarray, bv: np.ndarray, nu: int, nv: int) -> tuple[float, float]:
+        xu, wu = _gauss_nodes(bu, nu)
+        xv, wv = _gauss_nodes(bv, nv)
+        U, V = np.meshgrid(xu, xv, indexing="ij")
+        vals = f(U.reshape(-1), V.reshape(-1)).reshape(U.shape)
+        return float(wu @ vals @ wv), float(wu @ np.abs(vals) @ wv)
+
+    if f.order[0] > 0:
+        return rule(bu, bv, *f.order)[0]
+    if not len(f.knots_u):
+        return None  # a D1-evaluated analytic surface: the triangulation rule
+    last, _ = rule(bu, bv, 6, 6)
+    for _ in range(4):
+        bu = np.sort(np.concatenate([bu, (bu[:-1] + bu[1:]) / 2]))
+        bv = np.sort(np.concatenate([bv, (bv[:-1] + bv[1:]) / 2]))
+        now, mag = rule(bu, bv, 6, 6)
+        if abs(now - last) <= 1e-12 * mag:
+            return now
+        last = now
+    return None
 
 
 def tessellated_volume(shape: Any, rel_deflection: float = 1e-4) -> tuple[float, float]:
