@@ -10,6 +10,7 @@ Must not import cgdsl.grammar or cgdsl.eval.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -200,14 +201,23 @@ class Integrand:
     """
 
     def __init__(self, fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                 knots_u: np.ndarray, knots_v: np.ndarray, order: tuple[int, int]) -> None:
+                 knots_u: np.ndarray, knots_v: np.ndarray, order: tuple[int, int],
+                 grid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
         self.fn = fn
         self.knots_u = knots_u
         self.knots_v = knots_v
         self.order = order
+        self._grid = grid
 
     def __call__(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         return self.fn(np.asarray(u, float), np.asarray(v, float))
+
+    def grid(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """f on the tensor grid u x v, shape (len(u), len(v))."""
+        if self._grid is not None:
+            return self._grid(u, v)
+        U, V = np.meshgrid(u, v, indexing="ij")
+        return self(U.reshape(-1), V.reshape(-1)).reshape(U.shape)
 
 
 def face_integrand(face: Any, c: np.ndarray) -> Integrand:
@@ -299,9 +309,35 @@ def _bspline_integrand(surf: Any, c: np.ndarray) -> Integrand:
         Xv = (Av[:, :3] - X * Av[:, 3:]) / w
         return np.einsum("mx,mx->m", X, np.cross(Xu, Xv))
 
+    def grid(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        Bu, dBu = _dense_basis(tu, p, u, nu)
+        Bv, dBv = _dense_basis(tv, q, v, nv)
+        T, dT = Bu @ H.reshape(nu, -1), dBu @ H.reshape(nu, -1)  # (a, nv * 4)
+        T, dT = T.reshape(len(u), nv, 4), dT.reshape(len(u), nv, 4)
+        A = np.einsum("ajx,bj->abx", T, Bv)
+        Au = np.einsum("ajx,bj->abx", dT, Bv)
+        Av = np.einsum("ajx,bj->abx", T, dBv)
+        w = A[..., 3:]
+        X = A[..., :3] / w
+        Xu = (Au[..., :3] - X * Au[..., 3:]) / w
+        Xv = (Av[..., :3] - X * Av[..., 3:]) / w
+        return np.einsum("abx,abx->ab", X, np.cross(Xu, Xv))
+
     # (P - c) . (P_u x P_v): degree 3p - 1 in u on a polynomial span
     order = (0, 0) if rational else ((3 * p) // 2 + 1, (3 * q) // 2 + 1)
-    return Integrand(fn, ku, kv, order)
+    return Integrand(fn, ku, kv, order, grid)
+
+
+def _dense_basis(t: np.ndarray, p: int, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Dense (len(x), n) matrices of the basis functions and their derivatives at x."""
+    span, N, dN = _basis(t, p, x)
+    rows = np.repeat(np.arange(len(x)), p + 1)
+    cols = (span[:, None] - p + np.arange(p + 1)).reshape(-1)
+    B = np.zeros((len(x), n))
+    dB = np.zeros((len(x), n))
+    B[rows, cols] = N.reshape(-1)
+    dB[rows, cols] = dN.reshape(-1)
+    return B, dB
 
 
 def _basis(t: np.ndarray, p: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -393,9 +429,14 @@ def _natural_rectangle(face: Any) -> tuple[float, float, float, float] | None:
     return u0, u1, v0, v1
 
 
+@functools.lru_cache(maxsize=32)
+def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(n)
+
+
 def _gauss_nodes(breaks: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights of n points on each interval of ``breaks``."""
-    x, w = np.polynomial.legendre.leggauss(n)
+    x, w = _leggauss(n)
     a, b = breaks[:-1, None], breaks[1:, None]
     return ((a + b) / 2 + (b - a) / 2 * x).reshape(-1), ((b - a) / 2 * w).reshape(-1)
 
@@ -415,22 +456,21 @@ def _rectangle_integral(f: Integrand, rect: tuple[float, float, float, float]) -
     def rule(bu: np.ndarray, bv: np.ndarray, nu: int, nv: int) -> tuple[float, float]:
         xu, wu = _gauss_nodes(bu, nu)
         xv, wv = _gauss_nodes(bv, nv)
-        U, V = np.meshgrid(xu, xv, indexing="ij")
-        vals = f(U.reshape(-1), V.reshape(-1)).reshape(U.shape)
+        vals = f.grid(xu, xv)
         return float(wu @ vals @ wv), float(wu @ np.abs(vals) @ wv)
 
     if f.order[0] > 0:
         return rule(bu, bv, *f.order)[0]
     if not len(f.knots_u):
         return None  # a D1-evaluated analytic surface: the triangulation rule
-    last, _ = rule(bu, bv, 6, 6)
+    # rational: two orders on the same spans must agree, else the spans are halved
     for _ in range(4):
+        low, _mag = rule(bu, bv, 8, 8)
+        high, mag = rule(bu, bv, 12, 12)
+        if abs(high - low) <= 1e-12 * mag:
+            return high
         bu = np.sort(np.concatenate([bu, (bu[:-1] + bu[1:]) / 2]))
         bv = np.sort(np.concatenate([bv, (bv[:-1] + bv[1:]) / 2]))
-        now, mag = rule(bu, bv, 6, 6)
-        if abs(now - last) <= 1e-12 * mag:
-            return now
-        last = now
     return None
 
 
