@@ -11,12 +11,12 @@ Must not import cgdsl.grammar or cgdsl.eval.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from cgdsl.errors import ExportError
+from cgdsl.geometry.step_integrands import Integrand, face_integrand
 
 __all__ = ["exact_volume", "quadrature_volume", "tessellated_volume"]
 
@@ -40,10 +40,11 @@ def exact_volume(shape: Any, eps: float = 1e-7) -> float:
     props = GProp_GProps()
     BRepGProp.VolumeProperties_s(shape, props, eps)
     adaptive = float(props.Mass())
-    coarse = quadrature_volume(shape, 1e-3)
+    coarse, meshed = _quadrature(shape, 1e-3)
     if abs(adaptive - coarse) <= 1e-6 * abs(coarse):
         return adaptive
-    return quadrature_volume(shape, 3e-4)
+    # without a triangulation every face's rule was exact or converged: nothing to refine
+    return _quadrature(shape, 3e-4)[0] if meshed else coarse
 
 
 # Dunavant's 7-point rule on a triangle (exact for polynomials of degree 5): barycentric
@@ -59,7 +60,14 @@ _GAUSS_W = np.array([0.225, _W1, _W1, _W1, _W2, _W2, _W2])
 
 
 def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
-    """Enclosed volume by the divergence theorem, V = 1/3 sum over faces of the integral
+    """Enclosed volume by the divergence theorem (see :func:`_quadrature`)."""
+    return _quadrature(shape, rel_deflection)[0]
+
+
+def _quadrature(shape: Any, rel_deflection: float) -> tuple[float, bool]:
+    """(volume, whether a triangulation was used).
+
+    Enclosed volume by the divergence theorem, V = 1/3 sum over faces of the integral
     of P . (P_u x P_v) du dv, the EXACT surfaces evaluated at every quadrature point.
 
     A face whose domain is a whole parameter rectangle (the B-spline faces of a
@@ -69,7 +77,8 @@ def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
     (trimmed by booleans or profiles) use a degree-5 rule on each triangle of their
     parameter-plane triangulation (BRepMesh, deflection ``rel_deflection`` of the size),
     with the slivers between the triangulation's polygon and the p-curves added
-    (:func:`_boundary_slivers`). B-spline and plane faces are evaluated with numpy from
+    (:func:`_boundary_slivers`); trimmed planes by Green's theorem on their p-curves
+    (:func:`_plane_integral`). B-spline and plane faces are evaluated with numpy from
     the surface's own poles, knots and weights (spot-checked against OCCT's D1 on each
     face), others point by point through OCCT.
     """
@@ -95,13 +104,17 @@ def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
         explorer.Next()
     integrands = [face_integrand(face, c) for face in faces]
     rects = [_natural_rectangle(face) for face in faces]
-    if any(r is None for r in rects):
+    exact = [
+        _rectangle_integral(f, rect) if rect is not None
+        else _plane_integral(face, f.linear) if f.linear is not None
+        else None
+        for face, f, rect in zip(faces, integrands, rects)
+    ]
+    meshed = any(e is None for e in exact)
+    if meshed:
         BRepMesh_IncrementalMesh(shape, max(rel_deflection * size, 1e-6), False, 0.5, True)
     total = 0.0
-    for face, f, rect in zip(faces, integrands, rects):
-        face_integral = None
-        if rect is not None:
-            face_integral = _rectangle_integral(f, rect)
+    for face, f, face_integral in zip(faces, integrands, exact):
         if face_integral is None:
             tri = BRep_Tool.Triangulation_s(face, TopLoc_Location())
             if tri is None or not tri.HasUVNodes():
@@ -112,7 +125,7 @@ def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
             face_integral = _triangulation_integral(face, tri, f)
         face_integral /= 3.0
         total += -face_integral if face.Orientation() == TopAbs_REVERSED else face_integral
-    return total
+    return total, meshed
 
 
 def _triangulation_integral(face: Any, tri: Any, f: Integrand) -> float:
@@ -192,192 +205,6 @@ def _boundary_slivers(face: Any, tri: Any, uv: np.ndarray, f: Integrand) -> floa
     return total
 
 
-class Integrand:
-    """f(u, v) = (P - c) . (P_u x P_v) of one face's surface, vectorized over points.
-
-    ``knots_u`` / ``knots_v`` are the parameter values where f may lose smoothness (the
-    surface's distinct knots; none for analytic surfaces) and ``order`` the Gauss points
-    per span and direction that integrate f exactly, or 0 where no finite rule does.
-    """
-
-    def __init__(self, fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
-                 knots_u: np.ndarray, knots_v: np.ndarray, order: tuple[int, int],
-                 grid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
-        self.fn = fn
-        self.knots_u = knots_u
-        self.knots_v = knots_v
-        self.order = order
-        self._grid = grid
-
-    def __call__(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self.fn(np.asarray(u, float), np.asarray(v, float))
-
-    def grid(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """f on the tensor grid u x v, shape (len(u), len(v))."""
-        if self._grid is not None:
-            return self._grid(u, v)
-        U, V = np.meshgrid(u, v, indexing="ij")
-        return self(U.reshape(-1), V.reshape(-1)).reshape(U.shape)
-
-
-def face_integrand(face: Any, c: np.ndarray) -> Integrand:
-    """The divergence-theorem integrand of a face about the point ``c``: numpy on the
-    poles, knots and weights of B-spline surfaces and on planes (the face's location
-    applied), OCCT's ``D1`` point by point on other surfaces. The numpy forms are
-    checked against ``D1`` at three points of the face; where they disagree (a surface
-    form not foreseen here) the face is evaluated through OCCT."""
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
-    from OCP.BRepTools import BRepTools
-    from OCP.Geom import Geom_BSplineSurface, Geom_Plane
-    from OCP.gp import gp_Pnt, gp_Vec
-
-    surf = BRep_Tool.Surface_s(face)  # a located copy where the face has a location
-    adaptor = BRepAdaptor_Surface(face)
-    P, Du, Dv = gp_Pnt(), gp_Vec(), gp_Vec()
-
-    def occt(u: np.ndarray, v: np.ndarray, mags: list[float] | None = None) -> np.ndarray:
-        out = np.empty(len(u))
-        for k, (uu, vv) in enumerate(zip(u.tolist(), v.tolist())):
-            adaptor.D1(uu, vv, P, Du, Dv)
-            n = Du.Crossed(Dv)
-            dx, dy, dz = P.X() - c[0], P.Y() - c[1], P.Z() - c[2]
-            out[k] = dx * n.X() + dy * n.Y() + dz * n.Z()
-            if mags is not None:  # the size of the terms, for a rounding-aware check
-                mags.append(float(np.sqrt(dx * dx + dy * dy + dz * dz)) * n.Magnitude())
-        return out
-
-    fallback = Integrand(occt, np.zeros(0), np.zeros(0), (0, 0))
-    fast: Integrand | None = None
-    if isinstance(surf, Geom_BSplineSurface) and not (surf.IsUPeriodic() or surf.IsVPeriodic()):
-        fast = _bspline_integrand(surf, c)
-    elif isinstance(surf, Geom_Plane):
-        pos = surf.Position()
-        o = np.array(pos.Location().Coord()) - c
-        ex, ey = np.array(pos.XDirection().Coord()), np.array(pos.YDirection().Coord())
-        n = np.cross(ex, ey)
-        d0, du, dv = float(o @ n), float(ex @ n), float(ey @ n)
-
-        def plane(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-            return d0 + du * u + dv * v
-
-        fast = Integrand(plane, np.zeros(0), np.zeros(0), (1, 1))
-    if fast is None:
-        return fallback
-    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
-    us = np.array([u0, 0.3 * u0 + 0.7 * u1, 0.5 * (u0 + u1)])
-    vs = np.array([0.6 * v0 + 0.4 * v1, 0.5 * (v0 + v1), 0.1 * v0 + 0.9 * v1])
-    mags: list[float] = []
-    ref, got = occt(us, vs, mags), fast(us, vs)
-    scale = max(mags) or 1.0
-    return fast if float(np.abs(ref - got).max()) <= 1e-9 * scale else fallback
-
-
-def _bspline_integrand(surf: Any, c: np.ndarray) -> Integrand:
-    """numpy evaluation of a non-periodic ``Geom_BSplineSurface``'s integrand."""
-    nu, nv = surf.NbUPoles(), surf.NbVPoles()
-    p, q = surf.UDegree(), surf.VDegree()
-    pole = surf.Pole
-    H = np.empty((nu, nv, 4))
-    H[:, :, :3] = np.array(
-        [[pole(i, j).Coord() for j in range(1, nv + 1)] for i in range(1, nu + 1)]
-    ) - c
-    rational = bool(surf.IsURational() or surf.IsVRational())
-    if rational:
-        weight = surf.Weight
-        H[:, :, 3] = [[weight(i, j) for j in range(1, nv + 1)] for i in range(1, nu + 1)]
-        H[:, :, :3] *= H[:, :, 3:]
-    else:
-        H[:, :, 3] = 1.0
-    ku = np.array([surf.UKnot(i) for i in range(1, surf.NbUKnots() + 1)])
-    kv = np.array([surf.VKnot(i) for i in range(1, surf.NbVKnots() + 1)])
-    tu = np.repeat(ku, [surf.UMultiplicity(i) for i in range(1, surf.NbUKnots() + 1)])
-    tv = np.repeat(kv, [surf.VMultiplicity(i) for i in range(1, surf.NbVKnots() + 1)])
-
-    def fn(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        su, Nu, dNu = _basis(tu, p, u)
-        sv, Nv, dNv = _basis(tv, q, v)
-        iu = su[:, None] - p + np.arange(p + 1)  # (m, p+1)
-        iv = sv[:, None] - q + np.arange(q + 1)
-        W = H[iu[:, :, None], iv[:, None, :]]  # (m, p+1, q+1, 4)
-        A = np.einsum("mi,mj,mijx->mx", Nu, Nv, W)
-        Au = np.einsum("mi,mj,mijx->mx", dNu, Nv, W)
-        Av = np.einsum("mi,mj,mijx->mx", Nu, dNv, W)
-        w = A[:, 3:]
-        X = A[:, :3] / w
-        Xu = (Au[:, :3] - X * Au[:, 3:]) / w
-        Xv = (Av[:, :3] - X * Av[:, 3:]) / w
-        return np.einsum("mx,mx->m", X, np.cross(Xu, Xv))
-
-    def grid(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-        Bu, dBu = _dense_basis(tu, p, u, nu)
-        Bv, dBv = _dense_basis(tv, q, v, nv)
-        T, dT = Bu @ H.reshape(nu, -1), dBu @ H.reshape(nu, -1)  # (a, nv * 4)
-        T, dT = T.reshape(len(u), nv, 4), dT.reshape(len(u), nv, 4)
-        A = np.einsum("ajx,bj->abx", T, Bv)
-        Au = np.einsum("ajx,bj->abx", dT, Bv)
-        Av = np.einsum("ajx,bj->abx", T, dBv)
-        w = A[..., 3:]
-        X = A[..., :3] / w
-        Xu = (Au[..., :3] - X * Au[..., 3:]) / w
-        Xv = (Av[..., :3] - X * Av[..., 3:]) / w
-        return np.einsum("abx,abx->ab", X, np.cross(Xu, Xv))
-
-    # (P - c) . (P_u x P_v): degree 3p - 1 in u on a polynomial span
-    order = (0, 0) if rational else ((3 * p) // 2 + 1, (3 * q) // 2 + 1)
-    return Integrand(fn, ku, kv, order, grid)
-
-
-def _dense_basis(t: np.ndarray, p: int, x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Dense (len(x), n) matrices of the basis functions and their derivatives at x."""
-    span, N, dN = _basis(t, p, x)
-    rows = np.repeat(np.arange(len(x)), p + 1)
-    cols = (span[:, None] - p + np.arange(p + 1)).reshape(-1)
-    B = np.zeros((len(x), n))
-    dB = np.zeros((len(x), n))
-    B[rows, cols] = N.reshape(-1)
-    dB[rows, cols] = dN.reshape(-1)
-    return B, dB
-
-
-def _basis(t: np.ndarray, p: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(span, N, dN) at the points x for the flat knot vector t and degree p: span[m]
-    with t[span] <= x < t[span + 1] (the last span closed), N[m, k] and dN[m, k] the value
-    and derivative of basis function span - p + k (the NURBS Book's A2.2, vectorized)."""
-    n = len(t) - p - 1
-    span = np.clip(np.searchsorted(t, x, side="right") - 1, p, n - 1)
-    m = len(x)
-    left = np.empty((m, p + 1))
-    right = np.empty((m, p + 1))
-    N = np.zeros((m, p + 1))
-    N[:, 0] = 1.0
-    prev = N[:, :1].copy()
-    for j in range(1, p + 1):
-        if j == p:
-            prev = N[:, :p].copy()  # degree p - 1, functions span - p + 1 .. span
-        left[:, j] = x - t[span + 1 - j]
-        right[:, j] = t[span + j] - x
-        saved = np.zeros(m)
-        for r in range(j):
-            den = right[:, r + 1] + left[:, j - r]
-            temp = np.divide(N[:, r], den, out=np.zeros(m), where=den != 0)
-            N[:, r] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        N[:, j] = saved
-    dN = np.zeros((m, p + 1))
-    if p > 0:
-        for k in range(p + 1):
-            i = span - p + k
-            if k >= 1:
-                den = t[i + p] - t[i]
-                dN[:, k] += np.divide(prev[:, k - 1], den, out=np.zeros(m), where=den != 0)
-            if k < p:
-                den = t[i + p + 1] - t[i + 1]
-                dN[:, k] -= np.divide(prev[:, k], den, out=np.zeros(m), where=den != 0)
-        dN *= p
-    return span, N, dN
-
-
 def _natural_rectangle(face: Any) -> tuple[float, float, float, float] | None:
     """(u0, u1, v0, v1) when the face's domain is that whole parameter rectangle: one
     wire of straight axis-parallel p-curves on the rectangle's sides enclosing its full
@@ -432,6 +259,66 @@ def _natural_rectangle(face: Any) -> tuple[float, float, float, float] | None:
 @functools.lru_cache(maxsize=32)
 def _leggauss(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.polynomial.legendre.leggauss(n)
+
+
+def _plane_integral(face: Any, linear: tuple[float, float, float]) -> float | None:
+    """The integral of f = d0 + du u + dv v over a (trimmed) planar face's domain by
+    Green's theorem: d0 * area + du * int u + dv * int v, with area = oint u dv,
+    int u = oint u^2 / 2 dv and int v = -oint v^2 / 2 du along its p-curves (Gauss rules
+    on the p-curves' knot spans, exact on lines and polynomial B-splines, two orders
+    that must agree elsewhere); None where they do not."""
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom2d import Geom2d_BSplineCurve, Geom2d_Line, Geom2d_TrimmedCurve
+    from OCP.gp import gp_Pnt2d, gp_Vec2d
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FORWARD, TopAbs_REVERSED
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    d0, du, dv = linear
+    fwd = TopoDS.Face_s(face.Oriented(TopAbs_FORWARD))
+    P2, V2 = gp_Pnt2d(), gp_Vec2d()
+    moments = np.zeros(3)  # area, int u, int v
+    explorer = TopExp_Explorer(fwd, TopAbs_EDGE)
+    while explorer.More():
+        edge = TopoDS.Edge_s(explorer.Current())
+        explorer.Next()
+        pc = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
+        if pc is None:
+            return None
+        first, last = BRep_Tool.Range_s(edge, fwd)
+        basis = pc
+        while isinstance(basis, Geom2d_TrimmedCurve):
+            basis = basis.BasisCurve()
+        if isinstance(basis, Geom2d_Line):
+            breaks, orders = np.array([first, last]), (2,)
+        elif isinstance(basis, Geom2d_BSplineCurve):
+            k = np.array([basis.Knot(i) for i in range(1, basis.NbKnots() + 1)])
+            breaks = np.concatenate([[first], k[(k > first) & (k < last)], [last]])
+            d = basis.Degree()
+            orders = (8, 12) if basis.IsRational() else ((3 * d) // 2 + 1,)
+        else:  # circles, ellipses...: smooth, by converging rules
+            breaks, orders = np.linspace(first, last, 9), (8, 12)
+
+        def rule(breaks: np.ndarray, n: int, pc: Any = pc) -> tuple[np.ndarray, float]:
+            t, w = _gauss_nodes(breaks, n)
+            uv = np.empty((len(t), 4))
+            for i, x in enumerate(t.tolist()):
+                pc.D1(x, P2, V2)
+                uv[i] = P2.X(), P2.Y(), V2.X(), V2.Y()
+            u, v, u_t, v_t = uv.T
+            terms = np.stack([u * v_t, 0.5 * u * u * v_t, -0.5 * v * v * u_t])
+            return terms @ w, float(np.abs(terms).sum(axis=0) @ w)
+
+        for _ in range(4):
+            got = [rule(breaks, n) for n in orders]
+            if len(got) == 1 or np.abs(got[0][0] - got[1][0]).max() <= 1e-13 * got[1][1]:
+                break
+            breaks = np.sort(np.concatenate([breaks, (breaks[:-1] + breaks[1:]) / 2]))
+        else:
+            return None
+        part = got[-1][0]
+        moments += -part if edge.Orientation() == TopAbs_REVERSED else part
+    return float(d0 * moments[0] + du * moments[1] + dv * moments[2])
 
 
 def _gauss_nodes(breaks: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
