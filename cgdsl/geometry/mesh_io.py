@@ -598,16 +598,24 @@ def stl_bytes(vertices: np.ndarray, triangles: np.ndarray, name: str = "part") -
     that recomputes them (ADMesh does) finds them consistent even on thin triangles, where
     rounding the corners to float32 turns the normal by more than 1e-3.
     """
-    p = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
-    p = as_float32(p, "STL").astype(np.float64)
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    # Rounded per vertex, then gathered: the same float32 corners as rounding each
+    # triangle's copy, for a third of the conversions (1 M-triangle booleans).
+    with np.errstate(over="ignore"):
+        p32 = v.astype(np.float32)[t]
+    if not np.isfinite(p32).all():
+        as_float32(v[t], "STL")  # raises, naming the largest coordinate
+    p = p32.astype(np.float64)
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     length = np.linalg.norm(n, axis=1, keepdims=True)
     n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-    rec = np.zeros(len(p), dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
+    rec = np.empty(len(p), dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
     rec["n"] = n
-    rec["v"] = p
+    rec["v"] = p32
+    rec["a"] = 0
     header = f"cgdsl binary STL: {name}".encode("ascii", "replace")[:80].ljust(80, b" ")
-    return header + struct.pack("<I", len(p)) + rec.tobytes()
+    return b"".join((header, struct.pack("<I", len(p)), memoryview(rec).cast("B")))
 
 
 def write_mesh(
