@@ -10,7 +10,8 @@ Prints three tables (a benchmark, never a test; no figure here fails anything):
 3. 3MF writers on the ~1 M-triangle result: cgdsl's own zip writer, lib3mf, trimesh
    (trimesh needs networkx and lxml; reported as unavailable when they are missing).
 
-Run: .venv/bin/python bench/bench_boolean.py [--quick]   (--quick: a 250 k sphere)
+Run: .venv/bin/python bench/bench_boolean.py [--quick] [--repeat N]
+(--quick: a 250 k sphere; --repeat: best of N, default 3)
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from cgdsl.geometry import transforms as T
 from cgdsl.geometry.export import threemf_bytes
 
 QUICK = "--quick" in sys.argv
+REPEAT = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 3
 SPHERE_FN = 500 if QUICK else 1000  # 1000 segments x 500 bands = 998,000 triangles
 N_CYL = 50
 
@@ -84,25 +86,35 @@ def _direct(ball, rods) -> tuple[Clock, int]:
     return clock, n
 
 
-def bench_chain() -> object:
+def bench_chain(repeat: int = REPEAT) -> object:
+    """The chain's first run in this process (it pays cgdsl's lazy imports: evaluator,
+    builtins, parser tables) and the best of ``repeat`` runs after it, against the best
+    of ``repeat`` direct runs (manifold3d is imported before either)."""
     with tempfile.TemporaryDirectory() as tmp:
         script = pathlib.Path(tmp) / "bench.cg"
         script.write_text(SCRIPT)
-        out = pathlib.Path(tmp) / "out"
-        with Clock() as chain:
-            result = cgdsl.run(script, out_dir=out)
+        runs = []
+        for k in range(1 + max(1, repeat)):
+            with Clock() as chain:
+                result = cgdsl.run(script, out_dir=pathlib.Path(tmp) / f"out{k}")
+            runs.append(chain)
+    first, warm = runs[0], min(runs[1:], key=lambda c: c.cpu)
     part = result.names["part"]
     ball = result.names["ball"]
     rods = list(result.names["rods"])
-    direct, n_tri = _direct(ball, rods)
+    directs = [_direct(ball, rods) for _ in range(max(1, repeat))]
+    direct, n_tri = min(directs, key=lambda d: d[0].cpu)
     print(f"## Full chain vs manifold3d (sphere {len(ball.triangles):,} triangles - {N_CYL} rods)")
+    print(f"CPU best of {max(1, repeat)} (the machine is shared: wall times are inflated)\n")
     print("| run | wall s | CPU s | triangles out |")
     print("| --- | ---: | ---: | ---: |")
-    print(f"| cgdsl.run (script -> STL file) | {chain.wall:.2f} | {chain.cpu:.2f} | "
+    print(f"| cgdsl.run, first in process (script -> STL file) | {first.wall:.2f} | "
+          f"{first.cpu:.2f} | {len(part.triangles):,} |")
+    print(f"| cgdsl.run, warm (script -> STL file) | {warm.wall:.2f} | {warm.cpu:.2f} | "
           f"{len(part.triangles):,} |")
     print(f"| manifold3d direct, same meshes | {direct.wall:.2f} | {direct.cpu:.2f} | {n_tri:,} |")
-    print(f"ratio chain / direct: wall {chain.wall / direct.wall:.2f}, "
-          f"CPU {chain.cpu / direct.cpu:.2f}\n")
+    print(f"ratio chain / direct, CPU: first {first.cpu / direct.cpu:.2f}, "
+          f"warm {warm.cpu / direct.cpu:.2f}\n")
     return part
 
 

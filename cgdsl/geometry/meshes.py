@@ -63,8 +63,27 @@ def is_closed_oriented(triangles: np.ndarray, n_vertices: int) -> bool:
     """True when every edge has exactly two triangles running it in opposite directions."""
     if len(triangles) == 0:
         return False
-    counts, dup = edge_use_counts(triangles, n_vertices)
-    return bool((counts == 2).all() and int(dup) == 0)
+    # Equivalent to "every undirected edge used twice, no directed edge twice" (see
+    # edge_use_counts), with two integer sorts and no unique/counts pass: no edge is a
+    # loop (a, a), no directed edge repeats, and the reversed edges are the same set.
+    t = np.asarray(triangles, dtype=np.int64)
+    a = t.ravel()
+    b = np.empty_like(t)
+    b[:, :2] = t[:, 1:]
+    b[:, 2] = t[:, 0]
+    b = b.ravel()
+    if bool((a == b).any()):
+        return False
+    n = np.int64(n_vertices)
+    directed = a * n
+    directed += b
+    directed.sort()
+    if bool((directed[1:] == directed[:-1]).any()):
+        return False
+    reverse = b * n
+    reverse += a
+    reverse.sort()
+    return bool(np.array_equal(directed, reverse))
 
 
 def signed_volume(vertices: np.ndarray, triangles: np.ndarray) -> float:

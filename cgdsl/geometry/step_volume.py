@@ -22,29 +22,45 @@ __all__ = ["exact_volume", "quadrature_volume", "tessellated_volume"]
 
 
 def exact_volume(shape: Any, eps: float = 1e-7) -> float:
-    """Enclosed volume: OCCT's adaptive integration where an independent quadrature of
-    the exact faces confirms it to 1e-6, else that quadrature.
+    """Enclosed volume, always confirmed by a second, independent integration.
+
+    Where every face has an exact or converged rule of its own (:func:`_quadrature`
+    without a triangulation: whole-rectangle B-spline, plane, cylinder and extrusion
+    faces, trimmed planes), that value is reported when OCCT's adaptive integration at
+    a loose 1e-4 (a few ms) agrees to 1e-5, or else our triangulation rule (independent
+    of the exact rules) agrees to 1e-6. Otherwise, as before: OCCT's adaptive
+    integration at ``eps`` where our quadrature confirms it to 1e-6, else that
+    quadrature on a finer triangulation.
 
     OCCT's adaptive ``BRepGProp`` integration is accurate to 1e-9 on exact rational
     tori and spheres, where the fixed-order default is ~0.1 % off; but on prisms with
     B-spline sides it was measured 12 % off (an extruded Chaikin outline: 186.9 for
     166.67) and, on the cam demo, 15680.5 / 15655.3 for eps 1e-7 / 1e-9 against the
-    15678.66 of its exact outline. :func:`quadrature_volume` integrates the exact
+    15678.66 of its exact outline. The triangulation rule integrates the exact
     surfaces over their parameter-plane triangulations with the boundary slivers
     added: on the cam 1.6e-9 off at a deflection of 1e-3 of its size, on the exact
-    rational sphere 3e-12.
+    rational sphere 3e-12; the exact rules are exact to rounding (the sphere: 3e-16).
     """
     from OCP.BRepGProp import BRepGProp
     from OCP.GProp import GProp_GProps
 
-    props = GProp_GProps()
-    BRepGProp.VolumeProperties_s(shape, props, eps)
-    adaptive = float(props.Mass())
+    def adaptive(tol: float) -> float:
+        props = GProp_GProps()
+        BRepGProp.VolumeProperties_s(shape, props, tol)
+        return float(props.Mass())
+
     coarse, meshed = _quadrature(shape, 1e-3)
-    if abs(adaptive - coarse) <= 1e-6 * abs(coarse):
-        return adaptive
-    # without a triangulation every face's rule was exact or converged: nothing to refine
-    return _quadrature(shape, 3e-4)[0] if meshed else coarse
+    if not meshed:
+        if abs(adaptive(1e-4) - coarse) <= 1e-5 * abs(coarse):
+            return coarse
+        tri, _ = _quadrature(shape, 1e-3, exact_rules=False)
+        if abs(tri - coarse) <= 1e-6 * abs(coarse):
+            return coarse
+        coarse, meshed = tri, True  # the two rules disagree: the triangulation's way
+    occt = adaptive(eps)
+    if abs(occt - coarse) <= 1e-6 * abs(coarse):
+        return occt
+    return _quadrature(shape, 3e-4, exact_rules=False)[0]
 
 
 # Dunavant's 7-point rule on a triangle (exact for polynomials of degree 5): barycentric
@@ -64,8 +80,11 @@ def quadrature_volume(shape: Any, rel_deflection: float = 1e-3) -> float:
     return _quadrature(shape, rel_deflection)[0]
 
 
-def _quadrature(shape: Any, rel_deflection: float) -> tuple[float, bool]:
-    """(volume, whether a triangulation was used).
+def _quadrature(
+    shape: Any, rel_deflection: float, exact_rules: bool = True
+) -> tuple[float, bool]:
+    """(volume, whether a triangulation was used); ``exact_rules`` False: every face
+    on its triangulation.
 
     Enclosed volume by the divergence theorem, V = 1/3 sum over faces of the integral
     of P . (P_u x P_v) du dv, the EXACT surfaces evaluated at every quadrature point.
@@ -105,7 +124,8 @@ def _quadrature(shape: Any, rel_deflection: float) -> tuple[float, bool]:
     integrands = [face_integrand(face, c) for face in faces]
     rects = [_natural_rectangle(face) for face in faces]
     exact = [
-        _rectangle_integral(f, rect) if rect is not None
+        None if not exact_rules
+        else _rectangle_integral(f, rect) if rect is not None
         else _plane_integral(face, f.linear) if f.linear is not None
         else None
         for face, f, rect in zip(faces, integrands, rects)

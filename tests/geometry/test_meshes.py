@@ -50,3 +50,42 @@ def test_faces_without_collinear_corners_keep_the_plain_fan() -> None:
     topo = topology_from_faces(faces=[list(range(7))])
     plain = polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices)
     assert (polygon_faces_to_triangles(topo.face_offsets, topo.face_vertices, p) == plain).all()
+
+
+def _closed_by_edge_counts(t: np.ndarray, n: int) -> bool:
+    """The definition, counted edge by edge in plain Python (independent of numpy's sorts)."""
+    from collections import Counter
+
+    directed = Counter()
+    for a, b, c in t.tolist():
+        for e in ((a, b), (b, c), (c, a)):
+            directed[e] += 1
+    undirected = Counter()
+    for (a, b), k in directed.items():
+        undirected[frozenset((a, b))] += k
+    return bool(len(t)) and all(k == 1 for k in directed.values()) and all(
+        k == 2 and len(e) == 2 for e, k in undirected.items()
+    )
+
+
+def test_is_closed_oriented_matches_the_edge_count_definition() -> None:
+    from cgdsl.geometry.meshes import is_closed_oriented
+    from cgdsl.geometry.primitives import cylinder, sphere
+
+    rng = np.random.default_rng(3)
+    for s in (sphere(1.0, fn=12), cylinder(h=2, r=1, fn=7)):
+        t0 = np.asarray(s.triangles)
+        n = len(s.vertices)
+        variants = [
+            t0,
+            t0[1:],  # a hole
+            np.concatenate([t0, t0[:1]]),  # a repeated triangle
+            np.concatenate([t0[:1, ::-1], t0[1:]]),  # one triangle flipped
+            t0[:, ::-1],  # all flipped: still closed and consistently oriented
+            np.concatenate([t0, [[0, 1, 0]]]),  # a degenerate triangle (loop edge)
+            np.concatenate([t0, t0[:2, ::-1], t0[:2]]),  # a doubled sheet
+            t0[rng.permutation(len(t0))],
+            np.zeros((0, 3), np.int64),
+        ]
+        for t in variants:
+            assert is_closed_oriented(t, n) == _closed_by_edge_counts(t, n), t.shape
