@@ -238,38 +238,10 @@ def _dense_basis(
 def basis_functions(
     t: np.ndarray, p: int, x: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(span, N, dN) at the points x for the flat knot vector t and degree p: span[m]
-    with t[span] <= x < t[span + 1] (the last span closed), N[m, k] and dN[m, k] the value
-    and derivative of basis function span - p + k (the NURBS Book's A2.2, vectorized)."""
-    n = len(t) - p - 1
-    span = np.clip(np.searchsorted(t, x, side="right") - 1, p, n - 1)
-    m = len(x)
-    left = np.empty((m, p + 1))
-    right = np.empty((m, p + 1))
-    N = np.zeros((m, p + 1))
-    N[:, 0] = 1.0
-    prev = N[:, :1].copy()
-    for j in range(1, p + 1):
-        if j == p:
-            prev = N[:, :p].copy()  # degree p - 1, functions span - p + 1 .. span
-        left[:, j] = x - t[span + 1 - j]
-        right[:, j] = t[span + j] - x
-        saved = np.zeros(m)
-        for r in range(j):
-            den = right[:, r + 1] + left[:, j - r]
-            temp = np.divide(N[:, r], den, out=np.zeros(m), where=den != 0)
-            N[:, r] = saved + right[:, r + 1] * temp
-            saved = left[:, j - r] * temp
-        N[:, j] = saved
-    dN = np.zeros((m, p + 1))
-    if p > 0:
-        for k in range(p + 1):
-            i = span - p + k
-            if k >= 1:
-                den = t[i + p] - t[i]
-                dN[:, k] += np.divide(prev[:, k - 1], den, out=np.zeros(m), where=den != 0)
-            if k < p:
-                den = t[i + p + 1] - t[i + 1]
-                dN[:, k] -= np.divide(prev[:, k], den, out=np.zeros(m), where=den != 0)
-        dN *= p
+    """(span, N, dN) at the points x for the flat knot vector t and degree p: N[m, k]
+    and dN[m, k] the value and derivative of basis function span[m] - p + k (the
+    kernel's vectorized local basis)."""
+    from cgdsl.kernel.bspline.splines import local_basis
+
+    span, (N, dN) = local_basis(t, p, x, 1)
     return span, N, dN
