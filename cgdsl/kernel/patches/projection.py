@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cgdsl.errors import GeometryError, ParameterError
+from cgdsl.kernel.bspline.splines import local_basis
 from cgdsl.kernel.patches.exact import BSplinePatch
 from cgdsl.kernel.patches.knots import bspline_basis
 
@@ -71,27 +72,24 @@ def patch_frames(
     p, q = patch.degree
     uu = np.clip(np.asarray(u, dtype=float), u0, u1)
     vv = np.clip(np.asarray(v, dtype=float), v0, v1)
-    bu = bspline_basis(patch.knots_u, p, uu)
-    du = bspline_basis(patch.knots_u, p, uu, 1)
-    bv = bspline_basis(patch.knots_v, q, vv)
-    dv = bspline_basis(patch.knots_v, q, vv, 1)
+    # Local support: the (p+1) x (q+1) poles under each point, not dense basis rows
+    # (the fitter's gap checks call this on ~1e5 points of 30 x 30-pole patches).
+    su_, (bu, du) = local_basis(patch.knots_u, p, uu, 1)
+    sv_, (bv, dv) = local_basis(patch.knots_v, q, vv, 1)
     h = patch.homogeneous_poles()
-    x = _contract(bu, h, bv)
-    xu = _contract(du, h, bv)
-    xv = _contract(bu, h, dv)
+    iu = su_[:, None] - p + np.arange(p + 1)
+    iv = sv_[:, None] - q + np.arange(q + 1)
+    win = h[iu[:, :, None], iv[:, None, :]]  # (k, p+1, q+1, 4)
+    rows_u = np.einsum("ki,kijd->kjd", bu, win)
+    x = np.einsum("kjd,kj->kd", rows_u, bv)
+    xu = np.einsum("kjd,kj->kd", np.einsum("ki,kijd->kjd", du, win), bv)
+    xv = np.einsum("kjd,kj->kd", rows_u, dv)
     w = x[:, 3:4]
     s = x[:, :3] / w
     # quotient rule: d(X/w) = (dX - (X/w) dw) / w
     su = (xu[:, :3] - s * xu[:, 3:4]) / w
     sv = (xv[:, :3] - s * xv[:, 3:4]) / w
     return s, su, sv
-
-
-def _contract(bu: np.ndarray, h: np.ndarray, bv: np.ndarray) -> np.ndarray:
-    """sum_ij bu[k, i] h[i, j, :] bv[k, j] with a matrix product first (fast)."""
-    n_u, n_v, dim = h.shape
-    t = (bu @ h.reshape(n_u, n_v * dim)).reshape(len(bu), n_v, dim)
-    return np.einsum("kjd,kj->kd", t, bv)
 
 
 def _grid(patch: BSplinePatch, gu: np.ndarray, gv: np.ndarray) -> np.ndarray:
