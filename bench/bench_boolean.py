@@ -10,8 +10,8 @@ Prints three tables (a benchmark, never a test; no figure here fails anything):
 3. 3MF writers on the ~1 M-triangle result: cgdsl's own zip writer, lib3mf, trimesh
    (trimesh needs networkx and lxml; reported as unavailable when they are missing).
 
-Run: .venv/bin/python bench/bench_boolean.py [--quick] [--repeat N]
-(--quick: a 250 k sphere; --repeat: best of N, default 3)
+Run: .venv/bin/python bench/bench_boolean.py [--quick] [--repeat N] [--chain-only]
+(--quick: a 250 k sphere; --repeat: best of N, default 3; --chain-only: table 1 only)
 """
 
 from __future__ import annotations
@@ -183,5 +183,6 @@ def bench_3mf(part) -> None:
 
 if __name__ == "__main__":
     part = bench_chain()
-    bench_tessellation()
-    bench_3mf(part)
+    if "--chain-only" not in sys.argv:
+        bench_tessellation()
+        bench_3mf(part)
