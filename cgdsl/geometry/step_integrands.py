@@ -1,7 +1,7 @@
 """The divergence-theorem integrand (P - c) . (P_u x P_v) of an OCCT face, vectorized.
 
 :func:`face_integrand` reads a face's surface once (poles, knots, weights of B-spline
-surfaces; the frames of planes, cylinders and extrusions of B-spline curves) and
+surfaces; the frames of planes, cylinders, cones and extrusions of B-spline curves) and
 evaluates the integrand with numpy at arrays of parameter points; other surfaces go
 through OCCT's ``D1`` point by point. Each numpy form is checked against ``D1`` on the
 face before it is used. :mod:`cgdsl.geometry.step_volume` integrates it.
@@ -61,6 +61,7 @@ def face_integrand(face: Any, c: np.ndarray) -> Integrand:
     from OCP.Geom import (
         Geom_BSplineCurve,
         Geom_BSplineSurface,
+        Geom_ConicalSurface,
         Geom_CylindricalSurface,
         Geom_Plane,
         Geom_RectangularTrimmedSurface,
@@ -104,7 +105,9 @@ def face_integrand(face: Any, c: np.ndarray) -> Integrand:
         while isinstance(basis, Geom_RectangularTrimmedSurface):
             basis = basis.BasisSurface()  # same parametrization
         if isinstance(basis, Geom_CylindricalSurface):
-            fast = _cylinder_integrand(basis, c)
+            fast = _cone_integrand(basis, c, basis.Radius(), 0.0)
+        elif isinstance(basis, Geom_ConicalSurface):
+            fast = _cone_integrand(basis, c, basis.RefRadius(), basis.SemiAngle())
         elif isinstance(basis, Geom_SurfaceOfLinearExtrusion):
             curve = basis.BasisCurve()
             if isinstance(curve, Geom_BSplineCurve) and not curve.IsPeriodic():
@@ -120,21 +123,24 @@ def face_integrand(face: Any, c: np.ndarray) -> Integrand:
     return fast if float(np.abs(ref - got).max()) <= 1e-9 * scale else fallback
 
 
-def _cylinder_integrand(surf: Any, c: np.ndarray) -> Integrand:
-    """P = O + r (cos u X + sin u Y) + v Z: trigonometric in u (no exact finite rule:
-    breaks every pi / 4 for the converging rules), linear in v."""
+def _cone_integrand(surf: Any, c: np.ndarray, radius: float, angle: float) -> Integrand:
+    """OCCT's cone P = O + (r + v sin a)(cos u X + sin u Y) + v cos a Z (a cylinder is
+    a = 0): trigonometric in u (no exact finite rule: breaks every pi / 4 for the
+    converging rules), quadratic in v."""
     pos = surf.Position()
     o = np.array(pos.Location().Coord()) - c
     X, Y = np.array(pos.XDirection().Coord()), np.array(pos.YDirection().Coord())
-    Z = np.cross(X, Y)  # the Ax3's main direction for a direct frame, reversed else
-    Z = Z if float(Z @ np.array(pos.Direction().Coord())) > 0 else -Z
-    r = surf.Radius()
+    Z = np.array(pos.Direction().Coord())
+    sa, ca = np.sin(angle), np.cos(angle)
 
     def fn(u: np.ndarray, v: np.ndarray) -> np.ndarray:
         cu, su = np.cos(u)[:, None], np.sin(u)[:, None]
-        P = o + r * (cu * X + su * Y) + v[:, None] * Z
-        Pu = r * (-su * X + cu * Y)
-        return np.einsum("mx,mx->m", P, np.cross(Pu, Z))
+        radial = cu * X + su * Y
+        rho = (radius + v * sa)[:, None]
+        P = o + rho * radial + (v * ca)[:, None] * Z
+        Pu = rho * (-su * X + cu * Y)
+        Pv = sa * radial + ca * Z
+        return np.einsum("mx,mx->m", P, np.cross(Pu, Pv))
 
     quarter = np.pi / 4
     return Integrand(fn, quarter * np.arange(-16, 33), np.zeros(0), (0, 0))

@@ -44,9 +44,14 @@ def _shapes():
         BRepBuilderAPI_MakeFace,
         BRepBuilderAPI_MakeWire,
     )
-    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakePrism
+    from OCP.BRepPrimAPI import (
+        BRepPrimAPI_MakeBox,
+        BRepPrimAPI_MakeCone,
+        BRepPrimAPI_MakeCylinder,
+        BRepPrimAPI_MakePrism,
+    )
     from OCP.Geom import Geom_BSplineCurve
-    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt, gp_Vec
     from OCP.TColgp import TColgp_Array1OfPnt
     from OCP.TColStd import TColStd_Array1OfInteger, TColStd_Array1OfReal
 
@@ -77,12 +82,16 @@ def _shapes():
     return {
         "box": BRepPrimAPI_MakeBox(3.0, 4.0, 5.0).Shape(),
         "cylinder": BRepPrimAPI_MakeCylinder(2.0, 5.0).Shape(),
+        # a cone on a tilted axis, narrowing upwards
+        "cone": BRepPrimAPI_MakeCone(
+            gp_Ax2(gp_Pnt(1, 2, 3), gp_Dir(0.3, -0.2, 0.9)), 3.0, 1.0, 4.0
+        ).Shape(),
         "prism": prism,
         "rational sphere": sphere,
     }
 
 
-@pytest.mark.parametrize("name", ["box", "cylinder", "prism", "rational sphere"])
+@pytest.mark.parametrize("name", ["box", "cylinder", "cone", "prism", "rational sphere"])
 def test_numpy_integrand_matches_occt(name):
     from OCP.BRepTools import BRepTools
 

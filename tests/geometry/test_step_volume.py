@@ -131,3 +131,18 @@ def test_translated_solid_keeps_its_volume():
     moved = BRepBuilderAPI_Transform(sphere, trsf, False).Shape()
     true = 4 / 3 * np.pi * R**3
     assert abs(quadrature_volume(moved) - true) < 1e-11 * true
+
+
+def test_truncated_cone_by_its_exact_rules():
+    """A frustum: conical side (tensor rules converging on its trigonometric u) and
+    two discs (trimmed planes); pi h (R^2 + R r + r^2) / 3."""
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+
+    R, r, h = 5.0, 2.0, 7.0
+    shape = BRepPrimAPI_MakeCone(gp_Ax2(gp_Pnt(3, -1, 2), gp_Dir(1, 1, 1)), R, r, h).Shape()
+    true = np.pi * h * (R * R + R * r + r * r) / 3
+    coarse, fine = quadrature_volume(shape, 1e-2), quadrature_volume(shape, 1e-4)
+    assert abs(coarse - true) < 1e-12 * true
+    assert coarse == fine  # no triangulation involved
+    assert abs(exact_volume(shape) - true) < 1e-12 * true
