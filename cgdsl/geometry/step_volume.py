@@ -1,9 +1,11 @@
 """Volumes of exact OCCT solids, for the build report and the tests.
 
-:func:`exact_volume` is what the STEP report gives: OCCT's adaptive integration where an
-independent quadrature of the exact faces (:func:`quadrature_volume`) confirms it,
-else that quadrature. :func:`tessellated_volume` is the plain divergence-theorem volume
-of a BRepMesh tessellation with its error bound.
+:func:`exact_volume` is what the STEP report gives: the divergence-theorem integral of
+the exact faces (:func:`quadrature_volume`: exact tensor Gauss rules on whole-rectangle
+faces, Green's theorem on trimmed planes, a triangle rule with boundary slivers on the
+other trimmed faces), always confirmed by a second, independent integration (OCCT's
+adaptive ``BRepGProp``, or our triangle rule). :func:`tessellated_volume` is the plain
+divergence-theorem volume of a BRepMesh tessellation with its error bound.
 
 Must not import cgdsl.grammar or cgdsl.eval.
 """
