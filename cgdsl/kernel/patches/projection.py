@@ -72,20 +72,18 @@ def patch_frames(
     p, q = patch.degree
     uu = np.clip(np.asarray(u, dtype=float), u0, u1)
     vv = np.clip(np.asarray(v, dtype=float), v0, v1)
-    # Only the (p+1) x (q+1) poles of each point's knot span take part: fitted patches
-    # have hundreds of poles a side, and dense basis rows made this quadratic in them.
-    span_u, (bu, du) = local_basis(patch.knots_u, p, uu, 1)
-    span_v, (bv, dv) = local_basis(patch.knots_v, q, vv, 1)
-    iu = span_u[:, None] - p + np.arange(p + 1)
-    iv = span_v[:, None] - q + np.arange(q + 1)
-    k = len(uu)
-    h = patch.homogeneous_poles()[iu[:, :, None], iv[:, None, :]].reshape(k, -1, 4)
-
-    def combine(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        # sum_ab a[k, a] b[k, b] h[k, a, b, :] as one batched (1 x 16) @ (16 x 4) product
-        return (np.reshape(a[:, :, None] * b[:, None, :], (k, 1, -1)) @ h)[:, 0, :]
-
-    x, xu, xv = combine(bu, bv), combine(du, bv), combine(bu, dv)
+    # Local support: the (p+1) x (q+1) poles under each point, not dense basis rows
+    # (the fitter's gap checks call this on ~1e5 points of 30 x 30-pole patches).
+    su_, (bu, du) = local_basis(patch.knots_u, p, uu, 1)
+    sv_, (bv, dv) = local_basis(patch.knots_v, q, vv, 1)
+    h = patch.homogeneous_poles()
+    iu = su_[:, None] - p + np.arange(p + 1)
+    iv = sv_[:, None] - q + np.arange(q + 1)
+    win = h[iu[:, :, None], iv[:, None, :]]  # (k, p+1, q+1, 4)
+    rows_u = np.einsum("ki,kijd->kjd", bu, win)
+    x = np.einsum("kjd,kj->kd", rows_u, bv)
+    xu = np.einsum("kjd,kj->kd", np.einsum("ki,kijd->kjd", du, win), bv)
+    xv = np.einsum("kjd,kj->kd", rows_u, dv)
     w = x[:, 3:4]
     s = x[:, :3] / w
     # quotient rule: d(X/w) = (dX - (X/w) dw) / w
