@@ -120,6 +120,16 @@ def _only_planes_and_cylinders(shape: Any) -> bool:
     return True
 
 
+def _size(shape: Any) -> float:
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return max(x1 - x0, y1 - y0, z1 - z0, 1e-300)
+
+
 def finish_for_cad(shape: Any, tol_max: float) -> Any:
     """The shape with closed periodic faces split in two and tolerances that cover the
     real curve-on-surface distances (at most ``tol_max``); the input is not changed.
@@ -131,6 +141,7 @@ def finish_for_cad(shape: Any, tol_max: float) -> Any:
     from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed, ShapeUpgrade_UnifySameDomain
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
+    from cgdsl.geometry.step_edges import refit_off_surface_edges
     from cgdsl.geometry.step_faceted import shape_is_valid
 
     # Booleans leave coplanar / co-cylindrical faces split where the operands met (the
@@ -152,6 +163,9 @@ def finish_for_cad(shape: Any, tol_max: float) -> Any:
         shape = divider.Result()
     else:
         shape = BRepBuilderAPI_Copy(shape).Shape()  # tolerances are changed in place below
+    # Boolean intersection edges as far as 3.6e-3 from a face: re-computed onto both
+    # faces (step_edges), as a reader resets every edge tolerance to 1e-7.
+    refit_off_surface_edges(shape, _size(shape))
     none = TopTools_IndexedMapOfShape()
     BOPTools_AlgoTools.CorrectCurveOnSurface_s(shape, none, tol_max, False)
     BOPTools_AlgoTools.CorrectPointOnCurve_s(shape, none, tol_max, False)
