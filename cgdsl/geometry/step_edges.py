@@ -188,9 +188,7 @@ class _EdgeFit:
     tangent, so they agree at equal parameters to O(h^4) between the points."""
 
     def __init__(self, edge: Any, faces: list[Any], scale: float) -> None:
-        from OCP.BRep import BRep_Tool
         from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
-        from OCP.TopExp import TopExp
 
         self.c3 = BRepAdaptor_Curve(edge)
         self.c2 = [BRepAdaptor_Curve2d(edge, f) for f in faces]
@@ -198,10 +196,6 @@ class _EdgeFit:
         self.faces = faces
         self.scale = scale
         self.a, self.b = self.c3.FirstParameter(), self.c3.LastParameter()
-        self.ends = (
-            np.array(BRep_Tool.Pnt_s(TopExp.FirstVertex_s(edge, True)).Coord()),
-            np.array(BRep_Tool.Pnt_s(TopExp.LastVertex_s(edge, True)).Coord()),
-        )
         self.cache: dict[float, tuple[np.ndarray, ...] | None] = {}
 
     def sample(self, t: float) -> tuple[np.ndarray, ...] | None:
@@ -216,14 +210,10 @@ class _EdgeFit:
         self.c3.D1(t, p, d)
         x, old_d = np.array(p.Coord()), np.array(d.Coord())
         out: tuple[np.ndarray, ...] | None = None
-        if t in (self.a, self.b):
-            x = self.ends[0] if t == self.a else self.ends[1]
-            uv = [s[i].foot(x, guess[i])[0] for i in range(2)]
-        else:
-            hit = _intersection_point(x, s[0], guess[0], s[1], guess[1], self.scale)
-            uv = [] if hit is None else list(hit[1:])
-            if hit is not None:
-                x = hit[0]
+        hit = _intersection_point(x, s[0], guess[0], s[1], guess[1], self.scale)
+        uv = [] if hit is None else list(hit[1:])
+        if hit is not None:
+            x = hit[0]
         if uv:
             frames = [s[i].d1(*uv[i]) for i in range(2)]
             normals = [np.cross(fr[1], fr[2]) for fr in frames]
