@@ -49,7 +49,7 @@ def c0_free_pieces(surface: Any) -> list[Any]:
 
     bu, bv = c0_breaks(surface)
     if not bu and not bv:
-        return [_unit_knots(surface)]
+        return [_spans_along_v(_unit_knots(surface))]
     u0, u1, v0, v1 = surface.Bounds()
     us = [u0, *bu, u1]
     vs = [v0, *bv, v1]
@@ -58,8 +58,22 @@ def c0_free_pieces(surface: Any) -> list[Any]:
         for c, d in zip(vs, vs[1:]):
             piece = surface.Copy()  # OCP returns the derived type
             piece.Segment(a, b, c, d)
-            out.append(_unit_knots(piece))
+            out.append(_spans_along_v(_unit_knots(piece)))
     return out
+
+
+def _spans_along_v(surface: Any) -> Any:
+    """The surface with u and v exchanged when it has more knot spans in u than in v.
+
+    OCCT's fixed-order volume integration (BRepGProp::VolumeProperties without an
+    accuracy, what FreeCAD's Shape.Volume calls) takes too few points across the u
+    spans of a trimmed face: on the mouse's packed side face (7 x 1 spans) it was
+    61 mm^3 off (3.4e-4 of the part) while its mirror image (1 x 7 spans) was exact.
+    The geometry is the same; the face's normal flips, which sewing orients anyway.
+    """
+    if surface.NbUKnots() > surface.NbVKnots():
+        surface.ExchangeUV()
+    return surface
 
 
 def _unit_knots(surface: Any) -> Any:

@@ -211,6 +211,10 @@ class _EdgeFit:
         x, old_d = np.array(p.Coord()), np.array(d.Coord())
         out: tuple[np.ndarray, ...] | None = None
         hit = _intersection_point(x, s[0], guess[0], s[1], guess[1], self.scale)
+        if hit is None and t in (self.a, self.b):
+            # an end on a face's boundary, its intersection just outside the surface's
+            # range: the old end (the vertex's tolerance covers it)
+            hit = (x, s[0].foot(x, guess[0])[0], s[1].foot(x, guess[1])[0])
         uv = [] if hit is None else list(hit[1:])
         if hit is not None:
             x = hit[0]

@@ -32,25 +32,13 @@ KNOWN = {
     ("cam_corner_outline.step", "cut"): "a curve has no volume to cut",
     ("cam_corner_outline.step", "offset_out"): "a curve, not a solid",
     ("cam_corner_outline.step", "offset_in"): "a curve, not a solid",
-    ("crease_by_knots.step", "bop_analyzer"):
-        "1 boolean intersection edge (NU face x bore cylinder) 1.19e-7 from its face: "
-        "STEP carries no per-edge tolerance and the reader sets 1e-7",
-    ("crease_by_knots.step", "check"): "same as bop_analyzer",
     ("crease_by_knots.step", "offset_out"): "BRepOffset fails on the fitted NU faces",
     ("crease_by_knots.step", "offset_in"): "BRepOffset result wrong (dV 7x area x d)",
     ("knob.step", "offset_out"): "BRepOffset fails on the 12 notches + D-shaft booleans",
     ("knob.step", "offset_in"): "same",
-    ("knob_doo_sabin.step", "bop_analyzer"):
-        "20 boolean intersection edges (B-spline face x cylinder) up to 3.6e-3 from a "
-        "face: in memory their tolerances cover it (analyzer passes), the STEP reader "
-        "resets them",
-    ("knob_doo_sabin.step", "check"): "same as bop_analyzer",
     ("knob_doo_sabin.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
     ("mouse.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
     ("mouse.step", "offset_in"): "same",
-    ("mouse.step", "volume"):
-        "FreeCAD's fixed-order integration is 61 mm^3 off on one trimmed packed B-spline "
-        "face (3.4e-4); OCCT's adaptive integration and our quadrature agree on ours",
     ("soap_bar.step", "offset_in"): "BRepOffset fails (fitted faces)",
     ("soap_bar.step", "fillet"): "BRep_API: command not done (fillet across fitted faces)",
     ("vase_cut.step", "offset_out"):
