@@ -25,6 +25,7 @@ from typing import Any
 
 from cgdsl.errors import ExportError
 from cgdsl.geometry.files import atomic_temp_path, atomic_write_bytes
+from cgdsl.geometry.step_wireframe import edge_based_wireframe
 
 __all__ = [
     "StepPart", "write_step_document", "unique_names", "init_occt", "FIXED_TIME_STAMP",
@@ -239,6 +240,7 @@ def write_step_document(
         if writer.Write(str(tmp)) != IFSelect_RetDone:
             raise ExportError(f"OCCT failed to write {path}")
         text = tmp.read_bytes()
-    text = _canonical(text)
+    # curve-only parts: shared vertices instead of a bare curve set (step_wireframe)
+    text = edge_based_wireframe(_canonical(text))
     atomic_write_bytes(path, text)
     return {"format": "step", "bytes": len(text)}

@@ -128,14 +128,17 @@ def occt_checks(path: pathlib.Path) -> dict[str, Any]:
 
 
 def pcurves_in_file(path: pathlib.Path) -> tuple[bool, str]:
-    """Whether every EDGE_CURVE of the file carries its p-curves (its geometry is a
-    SURFACE_CURVE or SEAM_CURVE with a PCURVE per face), read from the STEP text: a
-    reader computes missing p-curves itself, so the read-back shape cannot tell."""
+    """Whether every EDGE_CURVE of a face (used by an ORIENTED_EDGE of an edge loop)
+    carries its p-curves (its geometry is a SURFACE_CURVE or SEAM_CURVE with a PCURVE
+    per face), read from the STEP text: a reader computes missing p-curves itself, so
+    the read-back shape cannot tell. Wireframe edges have no face to carry one on."""
     import re
 
     text = path.read_text(errors="replace")
     kinds = dict(re.findall(r"#(\d+) = ([A-Z_0-9]+)\(", text))
-    edges = re.findall(r"EDGE_CURVE\('[^']*',#\d+,#\d+,#(\d+),", text)
+    on_faces = set(re.findall(r"ORIENTED_EDGE\('[^']*',\*,\*,#(\d+),", text))
+    edges = [g for e, g in re.findall(r"#(\d+) = EDGE_CURVE\('[^']*',#\d+,#\d+,#(\d+),", text)
+             if e in on_faces]
     bare = [e for e in edges if kinds.get(e) not in ("SURFACE_CURVE", "SEAM_CURVE")]
     return not bare, f"{len(bare)} of {len(edges)} edges without p-curves"
 

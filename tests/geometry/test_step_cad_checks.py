@@ -25,10 +25,6 @@ KNOWN = {
     ("bracket.step", "offset_out"):
         "OCCT cannot offset the bracket outward; FreeCAD fails the same way on the "
         "bracket built from its own primitives",
-    ("cam_corner_outline.step", "bop_analyzer"):
-        "a curve-only file: STEP's GEOMETRIC_CURVE_SET has no topology, so the reader "
-        "gives each of the two C1 pieces its own end vertices (coincident pairs)",
-    ("cam_corner_outline.step", "check"): "same as bop_analyzer",
     ("cam_corner_outline.step", "cut"): "a curve has no volume to cut",
     ("cam_corner_outline.step", "offset_out"): "a curve, not a solid",
     ("cam_corner_outline.step", "offset_in"): "a curve, not a solid",
