@@ -20,25 +20,44 @@ from tests.geometry import cad_checks
 
 pytest.importorskip("OCP")
 
-# (file, check) -> why it fails (measured 2026-12-24; see the issue-12 report).
+# (file, check) -> why it fails (measured 2026-12-24; see the issue-12 reports). FreeCAD
+# 0.20 runs OCCT 7.6.3; OCP here is OCCT 7.9.3. "G1 gap at the extraordinary vertex":
+# the angle between the two faces' normals along an edge ending at a cage vertex of
+# valence != 4, at 41 points (the fitted faces' own report samples miss that end).
+# OCCT's offset calls an edge tangent below 4 asin(tol / (|d| / 2)) = 0.092 deg
+# (tol 1e-4, d 0.5): an edge tangent at one end and not at the other is refused
+# (BRepOffset_MixedConnectivity).
+_G1 = ("BRepOffset_MixedConnectivity (OCCT 7.9.3): fitted faces meet at {gap} deg at "
+       "the extraordinary vertices, 0.05-0.2 deg along their edges, 0 at the other end")
 KNOWN = {
     ("bracket.step", "offset_out"):
-        "OCCT cannot offset the bracket outward; FreeCAD fails the same way on the "
+        "OCCT 7.9.3 and 7.6.3 give a null shape; FreeCAD fails the same way on the "
         "bracket built from its own primitives",
     ("cam_corner_outline.step", "cut"): "a curve has no volume to cut",
     ("cam_corner_outline.step", "offset_out"): "a curve, not a solid",
     ("cam_corner_outline.step", "offset_in"): "a curve, not a solid",
-    ("crease_by_knots.step", "offset_out"): "BRepOffset fails on the fitted NU faces",
-    ("crease_by_knots.step", "offset_in"): "BRepOffset result wrong (dV 7x area x d)",
-    ("knob.step", "offset_out"): "BRepOffset fails on the 12 notches + D-shaft booleans",
-    ("knob.step", "offset_in"): "same",
-    ("knob_doo_sabin.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
-    ("mouse.step", "offset_out"): "BRepOffset fails (fitted faces, G1 gaps)",
-    ("mouse.step", "offset_in"): "same",
-    ("soap_bar.step", "offset_in"): "BRepOffset fails (fitted faces)",
-    ("soap_bar.step", "fillet"): "BRep_API: command not done (fillet across fitted faces)",
+    ("crease_by_knots.step", "offset_out"): _G1.format(gap="up to 14.3"),
+    ("crease_by_knots.step", "offset_in"):
+        "FreeCAD's result is wrong (dV 7x area x d); OCCT 7.9.3: " + _G1.format(gap="14.3"),
+    ("knob.step", "offset_out"):
+        "OCCT 7.6.3 (FreeCAD) gives an invalid shape; OCCT 7.9.3 offsets it (valid, "
+        "dV 1435.7 vs area x d 1411.3): no tangent edges, all faces exact",
+    ("knob.step", "offset_in"): "OCCT 7.6.3 and 7.9.3 give an invalid shape",
+    ("knob_doo_sabin.step", "offset_out"):
+        "null shape in OCCT 7.9.3 and 7.6.3; fitted faces meet at up to 1.08 deg at the "
+        "extraordinary vertices (inward works)",
+    ("mouse.step", "offset_out"):
+        _G1.format(gap="6.4") + "; with tol = 0.001 (default 0.135) the gap is 2.8 deg and "
+        "FreeCAD offsets it outward (dV 10991.8 vs area x d 10850.7)",
+    ("mouse.step", "offset_in"): _G1.format(gap="6.4") + "; null shape also at tol 0.001",
+    ("soap_bar.step", "offset_in"): _G1.format(gap="5.9"),
+    ("soap_bar.step", "fillet"):
+        "BRep_API: command not done on the bottom-rim crease edges (B-spline x B-spline, "
+        "~100 deg), OCCT 7.9.3 too; fillets of the ring groove edges (x torus) work: the "
+        "fillet runs along the rim's tangent chain into the side faces' G1 gaps (5.9 deg)",
     ("vase_cut.step", "offset_out"):
-        "a revolved polyline: 769 conical bands meeting at sharp angles",
+        "a revolved polyline (the corner-cut profile is not a B-spline): 768 conical bands "
+        "meeting at 2.3 deg, each needing a joint; null shape in OCCT 7.9.3 too",
     ("vase_cut.step", "offset_in"): "same",
 }
 
