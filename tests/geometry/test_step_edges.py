@@ -119,3 +119,34 @@ def test_intersection_point_of_plane_and_cylinder():
     x = hit[0]
     assert abs(x[2] - 1.0) < 1e-12
     assert abs(np.hypot(x[0], x[1]) - 2.0) < 1e-12
+
+
+DETERMINISM = """
+body = solid(catmull_clark(box_cage(size = [20, 20, 12], divisions = [2, 2, 2]), levels = 2));
+export(body - rotate([8, 5, 0]) cylinder(h = 40, r = 3, center = true), "cut.step");
+c = bspline_subdivide([[0, 0], [10, 0], [12, 8], [4, 12], [-3, 6]], degree = 3,
+                      knots = [1, 0, 0, 1, 1], tol = 0.05);
+export(c, "outline.step");
+"""
+
+
+def test_same_bytes_across_processes_and_hash_seeds(tmp_path):
+    """The re-computed edges (step_edges) and the wireframe rewrite (step_wireframe)
+    give the same file in separate processes with different hash seeds."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "d.cg").write_text(DETERMINISM)
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"out{seed}"
+        subprocess.run(
+            [sys.executable, "-m", "cgdsl", "build", str(tmp_path / "d.cg"), "-o", str(out), "-q"],
+            check=True, timeout=900, env=dict(os.environ, PYTHONHASHSEED=seed),
+        )
+        outs.append(out)
+    for name in ("cut.step", "outline.step"):
+        assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
+    assert "EDGE_BASED_WIREFRAME_MODEL" in (outs[0] / "outline.step").read_text()
+    assert cad_checks.occt_checks(outs[0] / "cut.step")["bop_analyzer"] == (True, "")
