@@ -83,19 +83,40 @@ class _Surf:
         return np.array(p.Coord()), np.array(du.Coord()), np.array(dv.Coord())
 
     def foot(self, x: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(uv, point, unit normal) of the closest point near ``uv`` (Gauss-Newton)."""
+        """(uv, point, unit normal) of the closest point near ``uv`` (Gauss-Newton; plain
+        floats: numpy's per-call overhead on 2- and 3-vectors was most of the time)."""
+        from OCP.gp import gp_Pnt, gp_Vec
+
         (ua, ub), (va, vb) = self.box
+        x0, x1, x2 = (float(c) for c in x)
+        u, v = float(uv[0]), float(uv[1])
+        P, DU, DV = gp_Pnt(), gp_Vec(), gp_Vec()
         for _ in range(8):
-            p, du, dv = self.d1(*uv)
-            r = x - p
-            g = np.array([[du @ du, du @ dv], [du @ dv, dv @ dv]])
-            step = np.linalg.solve(g, np.array([du @ r, dv @ r]))
-            uv = np.array([min(max(uv[0] + step[0], ua), ub), min(max(uv[1] + step[1], va), vb)])
-            if abs(step[0]) * math.sqrt(g[0, 0]) + abs(step[1]) * math.sqrt(g[1, 1]) < 1e-15:
+            self.s.D1(u, v, P, DU, DV)
+            px, py, pz = P.Coord()
+            ax, ay, az = DU.Coord()
+            bx, by, bz = DV.Coord()
+            rx, ry, rz = x0 - px, x1 - py, x2 - pz
+            guu = ax * ax + ay * ay + az * az
+            guv = ax * bx + ay * by + az * bz
+            gvv = bx * bx + by * by + bz * bz
+            ru = ax * rx + ay * ry + az * rz
+            rv = bx * rx + by * ry + bz * rz
+            det = guu * gvv - guv * guv
+            if det <= 0.0:
                 break
-        p, du, dv = self.d1(*uv)
-        n = np.cross(du, dv)
-        return uv, p, n / np.linalg.norm(n)
+            su = (ru * gvv - rv * guv) / det
+            sv = (rv * guu - ru * guv) / det
+            u = min(max(u + su, ua), ub)
+            v = min(max(v + sv, va), vb)
+            if abs(su) * math.sqrt(guu) + abs(sv) * math.sqrt(gvv) < 1e-15:
+                break
+        self.s.D1(u, v, P, DU, DV)
+        ax, ay, az = DU.Coord()
+        bx, by, bz = DV.Coord()
+        n = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
+        length = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        return np.array((u, v)), np.array(P.Coord()), np.array(n) / length
 
 
 def _intersection_point(
