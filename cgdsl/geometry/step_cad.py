@@ -69,10 +69,12 @@ def _spans_along_v(surface: Any) -> Any:
     accuracy, what FreeCAD's Shape.Volume calls) takes too few points across the u
     spans of a trimmed face: on the mouse's packed side face (7 x 1 spans) it was
     61 mm^3 off (3.4e-4 of the part) while its mirror image (1 x 7 spans) was exact.
-    The geometry is the same; the face's normal flips, which sewing orients anyway.
+    The geometry is the same; u is reversed too, so the normal keeps its direction
+    (exchanging u and v alone flips it: an open shell's side would depend on it).
     """
     if surface.NbUKnots() > surface.NbVKnots():
         surface.ExchangeUV()
+        surface.UReverse()
     return surface
 
 
