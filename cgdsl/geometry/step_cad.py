@@ -49,7 +49,7 @@ def c0_free_pieces(surface: Any) -> list[Any]:
 
     bu, bv = c0_breaks(surface)
     if not bu and not bv:
-        return [_unit_knots(surface)]
+        return [_spans_along_v(_unit_knots(surface))]
     u0, u1, v0, v1 = surface.Bounds()
     us = [u0, *bu, u1]
     vs = [v0, *bv, v1]
@@ -58,8 +58,24 @@ def c0_free_pieces(surface: Any) -> list[Any]:
         for c, d in zip(vs, vs[1:]):
             piece = surface.Copy()  # OCP returns the derived type
             piece.Segment(a, b, c, d)
-            out.append(_unit_knots(piece))
+            out.append(_spans_along_v(_unit_knots(piece)))
     return out
+
+
+def _spans_along_v(surface: Any) -> Any:
+    """The surface with u and v exchanged when it has more knot spans in u than in v.
+
+    OCCT's fixed-order volume integration (BRepGProp::VolumeProperties without an
+    accuracy, what FreeCAD's Shape.Volume calls) takes too few points across the u
+    spans of a trimmed face: on the mouse's packed side face (7 x 1 spans) it was
+    61 mm^3 off (3.4e-4 of the part) while its mirror image (1 x 7 spans) was exact.
+    The geometry is the same; u is reversed too, so the normal keeps its direction
+    (exchanging u and v alone flips it: an open shell's side would depend on it).
+    """
+    if surface.NbUKnots() > surface.NbVKnots():
+        surface.ExchangeUV()
+        surface.UReverse()
+    return surface
 
 
 def _unit_knots(surface: Any) -> Any:
@@ -120,6 +136,16 @@ def _only_planes_and_cylinders(shape: Any) -> bool:
     return True
 
 
+def _size(shape: Any) -> float:
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    x0, y0, z0, x1, y1, z1 = box.Get()
+    return max(x1 - x0, y1 - y0, z1 - z0, 1e-300)
+
+
 def finish_for_cad(shape: Any, tol_max: float) -> Any:
     """The shape with closed periodic faces split in two and tolerances that cover the
     real curve-on-surface distances (at most ``tol_max``); the input is not changed.
@@ -131,6 +157,7 @@ def finish_for_cad(shape: Any, tol_max: float) -> Any:
     from OCP.ShapeUpgrade import ShapeUpgrade_ShapeDivideClosed, ShapeUpgrade_UnifySameDomain
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
+    from cgdsl.geometry.step_edges import refit_off_surface_edges
     from cgdsl.geometry.step_faceted import shape_is_valid
 
     # Booleans leave coplanar / co-cylindrical faces split where the operands met (the
@@ -152,6 +179,9 @@ def finish_for_cad(shape: Any, tol_max: float) -> Any:
         shape = divider.Result()
     else:
         shape = BRepBuilderAPI_Copy(shape).Shape()  # tolerances are changed in place below
+    # Boolean intersection edges as far as 3.6e-3 from a face: re-computed onto both
+    # faces (step_edges), as a reader resets every edge tolerance to 1e-7.
+    refit_off_surface_edges(shape, _size(shape))
     none = TopTools_IndexedMapOfShape()
     BOPTools_AlgoTools.CorrectCurveOnSurface_s(shape, none, tol_max, False)
     BOPTools_AlgoTools.CorrectPointOnCurve_s(shape, none, tol_max, False)
