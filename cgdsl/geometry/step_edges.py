@@ -21,10 +21,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["curve_on_surface_distance", "refit_off_surface_edges"]
+__all__ = [
+    "FaceSurface",
+    "curve_on_surface_distance",
+    "edge_faces",
+    "intersection_point",
+    "refit_off_surface_edges",
+]
 
 
-def _edge_faces(shape: Any) -> list[tuple[Any, list[Any]]]:
+def edge_faces(shape: Any) -> list[tuple[Any, list[Any]]]:
     """[(edge, [faces])] in the shape's (deterministic) map order."""
     from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
     from OCP.TopExp import TopExp
@@ -62,7 +68,7 @@ def curve_on_surface_distance(edge: Any, face: Any, n: int = 64) -> float:
     return worst
 
 
-class _Surf:
+class FaceSurface:
     """A face's surface (location applied) with foot points near a guess."""
 
     def __init__(self, face: Any) -> None:
@@ -119,8 +125,8 @@ class _Surf:
         return np.array((u, v)), np.array(P.Coord()), np.array(n) / length
 
 
-def _intersection_point(
-    x: np.ndarray, s1: _Surf, uv1: np.ndarray, s2: _Surf, uv2: np.ndarray, scale: float
+def intersection_point(
+    x: np.ndarray, s1: FaceSurface, uv1: np.ndarray, s2: FaceSurface, uv2: np.ndarray, scale: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """A point on both surfaces near ``x`` (Newton: move along both normals onto both
     tangent planes), with its parameters on each; None where they meet tangentially."""
@@ -213,7 +219,7 @@ class _EdgeFit:
 
         self.c3 = BRepAdaptor_Curve(edge)
         self.c2 = [BRepAdaptor_Curve2d(edge, f) for f in faces]
-        self.s = [_Surf(f) for f in faces]
+        self.s = [FaceSurface(f) for f in faces]
         self.faces = faces
         self.scale = scale
         self.a, self.b = self.c3.FirstParameter(), self.c3.LastParameter()
@@ -231,7 +237,7 @@ class _EdgeFit:
         self.c3.D1(t, p, d)
         x, old_d = np.array(p.Coord()), np.array(d.Coord())
         out: tuple[np.ndarray, ...] | None = None
-        hit = _intersection_point(x, s[0], guess[0], s[1], guess[1], self.scale)
+        hit = intersection_point(x, s[0], guess[0], s[1], guess[1], self.scale)
         if hit is None and t in (self.a, self.b):
             # an end on a face's boundary, its intersection just outside the surface's
             # range: the old end (the vertex's tolerance covers it)
@@ -375,7 +381,7 @@ def refit_off_surface_edges(shape: Any, scale: float, target: float = TARGET) ->
 
     builder = BRep_Builder()
     done = 0
-    for edge, faces in _edge_faces(shape):
+    for edge, faces in edge_faces(shape):
         if len(faces) != 2 or any(BRep_Tool.IsClosed_s(edge, f) for f in faces):
             continue
         if BRep_Tool.Degenerated_s(edge) or not BRep_Tool.SameParameter_s(edge):

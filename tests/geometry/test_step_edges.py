@@ -40,10 +40,10 @@ def _intersection_edges(shape):
     from OCP.BRepAdaptor import BRepAdaptor_Surface
     from OCP.GeomAbs import GeomAbs_BSplineSurface, GeomAbs_Cylinder
 
-    from cgdsl.geometry.step_edges import _edge_faces
+    from cgdsl.geometry.step_edges import edge_faces
 
     out = []
-    for edge, faces in _edge_faces(shape):
+    for edge, faces in edge_faces(shape):
         kinds = {BRepAdaptor_Surface(f).GetType() for f in faces}
         if kinds == {GeomAbs_BSplineSurface, GeomAbs_Cylinder}:
             out.append((edge, faces))
@@ -106,14 +106,14 @@ def test_intersection_point_of_plane_and_cylinder():
     from OCP.Geom import Geom_CylindricalSurface, Geom_Plane
     from OCP.gp import gp_Ax3, gp_Dir, gp_Pnt
 
-    from cgdsl.geometry.step_edges import _intersection_point, _Surf
+    from cgdsl.geometry.step_edges import FaceSurface, intersection_point
 
     plane = BRepBuilderAPI_MakeFace(Geom_Plane(gp_Pnt(0, 0, 1), gp_Dir(0, 0, 1)), 1e-7).Face()
     cyl = BRepBuilderAPI_MakeFace(
         Geom_CylindricalSurface(gp_Ax3(gp_Pnt(0, 0, 0), gp_Dir(0, 0, 1)), 2.0), 1e-7
     ).Face()
     x0 = np.array([2.3, 0.4, 1.2])
-    hit = _intersection_point(x0, _Surf(plane), np.array([2.3, 0.4]), _Surf(cyl),
+    hit = intersection_point(x0, FaceSurface(plane), np.array([2.3, 0.4]), FaceSurface(cyl),
                               np.array([0.2, 1.2]), 2.0)
     assert hit is not None
     x = hit[0]
