@@ -24,6 +24,7 @@ import re
 import resource
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -58,10 +59,11 @@ class _Worker:
     """One worker subprocess and a thread feeding its stdout lines into a queue."""
 
     def __init__(self, args: list[str], memory_gb: float, stdin: bool = False):
+        self._stderr = tempfile.TemporaryFile()  # kept for the report of a failed start
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "fuzz.worker", *args], cwd=ROOT, env=_env(),
             stdin=subprocess.PIPE if stdin else subprocess.DEVNULL, stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL, text=True, preexec_fn=_limit(memory_gb))
+            stderr=self._stderr, text=True, preexec_fn=_limit(memory_gb))
         self.lines: queue.Queue[str | None] = queue.Queue()
         threading.Thread(target=self._pump, daemon=True).start()
 
@@ -74,6 +76,10 @@ class _Worker:
     def next(self, timeout: float) -> str | None:
         """The next line; None at the end; raises queue.Empty after ``timeout``."""
         return self.lines.get(timeout=timeout)
+
+    def stderr_tail(self, limit: int = 2000) -> str:
+        self._stderr.seek(0)
+        return self._stderr.read().decode("utf-8", "replace")[-limit:]
 
     def kill(self) -> int:
         if self.proc.poll() is None:
@@ -91,6 +97,7 @@ def run_range(kind: str, seed: int, start: int, count: int, folder: Path, case_s
     """Run cases ``start .. start+count-1`` of ``kind``; ``on_record(record, case)``."""
     index = start
     end = start + count
+    start_failures = 0
     while index < end:
         worker = _Worker([kind, str(seed), str(index), str(end - index), str(folder),
                           str(case_seconds)], memory_gb)
@@ -114,7 +121,16 @@ def run_range(kind: str, seed: int, start: int, count: int, folder: Path, case_s
                                   begun["case"])
                         index = begun["begin"] + 1
                     elif code != 0 and index < end:
-                        raise RuntimeError(f"worker failed before any case (status {code})")
+                        # A worker that ends with an error outside any case (it could not
+                        # start, or stopped between two cases: seen once, status 1, its
+                        # stderr not kept then) is retried from the next case; only three
+                        # such failures in a row stop the campaign.
+                        start_failures += 1
+                        if start_failures >= 3:
+                            raise RuntimeError(
+                                f"worker failed before any case (status {code}) three times "
+                                f"at case {index}; its stderr: {worker.stderr_tail()}")
+                        time.sleep(1)
                     else:
                         index = end
                     break
@@ -125,6 +141,7 @@ def run_range(kind: str, seed: int, start: int, count: int, folder: Path, case_s
                 on_record(data, begun["case"] if begun else None)
                 index = data["index"] + 1
                 begun = None
+                start_failures = 0
         finally:
             worker.kill()
 

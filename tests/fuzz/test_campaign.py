@@ -73,3 +73,20 @@ def test_a_resource_outcome_is_judged_alone_in_a_fresh_worker(tmp_path: Path) ->
     assert campaign._standalone(Case(**case), folder, 30.0, 3.0) == "ok"
     slow = Case("script", 8, "case.cg", "s = sum([for (i = [0 : 1999999]) i * i]);\n")
     assert campaign._standalone(slow, folder, 0.2, 3.0) == "hang"
+
+
+def test_a_worker_that_cannot_start_is_retried_then_reported_with_its_stderr(
+    tmp_path: Path,
+) -> None:
+    # 40 MB of address space: the worker's interpreter cannot even import numpy.
+    records: list[dict] = []
+    try:
+        campaign.run_range("script", 1, 0, 3, tmp_path, 20.0, 0.04,
+                           lambda record, case: records.append(record))
+    except RuntimeError as exc:
+        message = str(exc)
+    else:
+        raise AssertionError("a worker that cannot start must stop the campaign")
+    assert "three times at case 0" in message
+    assert "Error" in message  # the worker's own stderr (MemoryError / ImportError) is kept
+    assert records == []
