@@ -35,21 +35,19 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "kernel"))
 from isect_shapes import height_field, occ_surface  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import timing  # noqa: E402
+
 from cgdsl.kernel.bspline.splines import BSplineCurve  # noqa: E402
 from cgdsl.kernel.intersection.curve_curve import intersect_curves  # noqa: E402
 from cgdsl.kernel.intersection.surface_plane import intersect_surface_plane  # noqa: E402
 from cgdsl.kernel.intersection.surfaces import intersect_surfaces  # noqa: E402
 
 
-def best_time_and_result(fn, repeat: int = 3):
-    """The shortest CPU time (seconds, this process) of ``repeat`` calls of ``fn`` and
-    the result of the last call."""
-    best, out = float("inf"), None
-    for _ in range(max(1, repeat)):
-        t0 = time.process_time()
-        out = fn()
-        best = min(best, time.process_time() - t0)
-    return best, out
+def best_time_and_result(fn, repeat: int = 3, clock=time.process_time):
+    """The shortest time (``clock``: CPU seconds of this process unless told) of
+    ``repeat`` calls of ``fn`` and the result of the last call."""
+    return timing.best_time_and_result(fn, repeat, clock)
 
 
 def wiggly(rng: np.random.Generator, n: int, offset: float) -> BSplineCurve:
