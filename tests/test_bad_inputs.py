@@ -67,6 +67,12 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "matmul_inf_times_zero": ("m = [[0, 0, 0], [INF, 0, 0], [0, 1, 0]] * "
                               "[[0, 0, 0], [INF, 0, 0], [0, 1, 0]];", "not a number"),
     "mesh_off_huge_index": ('m = import_mesh("big_index.off");', "out of range"),
+    "huge_nurbs_sphere_limit_mesh": (  # fuzz seed 6, mutation 1971 (IndexError in projection)
+        "c = nurbs_sphere(1e308); s = nu_catmull_clark(c, limit = true);", "too large"),
+    "huge_cage_subdivided": (
+        "c = cage([[0, 0, 0], [1e200, 0, 0], [0, 1e200, 0], [0, 0, 1e200]],"
+        " [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]); s = catmull_clark(c, levels = 1);",
+        "too large"),
     "curve_negative_derivative": ("c = bspline([[0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0]]);"
                                   " d = c.derivative(0.5, -1);", "order must be >= 0"),
     "curve_bool_parameter": ("c = bspline([[0, 0, 0], [1, 1, 0], [2, 0, 0], [3, 1, 0]]);"

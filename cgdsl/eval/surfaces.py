@@ -34,6 +34,7 @@ import numpy as np
 
 from cgdsl.errors import BudgetError, CgdslWarning, GeometryError, ParameterError
 from cgdsl.eval import nonuniform_io
+from cgdsl.eval.guards import finite_extent
 from cgdsl.kernel.subdivision.catmull_clark import BOUNDARY_OPTIONS
 from cgdsl.kernel.subdivision.knot_intervals import NU_CC, NU_DS
 from cgdsl.kernel.subdivision.limit import limit_frames
@@ -117,6 +118,12 @@ def subdivide(cage: ControlMesh, scheme: str, levels: int, **options: Any) -> Su
     levels = int(levels)
     if levels < 0:
         raise ParameterError(f"levels must be >= 0, got {levels}")
+    # Every scheme measures lengths and areas of the cage (and limit meshes build k-d
+    # trees of it): coordinates whose squares overflow are refused here for all of them.
+    # (NaN and infinite vertices get the schemes' own "not finite" error.)
+    vertices = np.asarray(cage.vertices, dtype=float)
+    if np.isfinite(vertices).all():
+        finite_extent(vertices, None, "the cage")
     handler = SCHEMES[scheme]
     opts = {k: v for k, v in options.items() if v is not None}
     if opts.get("limit") is False and handler.refusal("limit") is not None:
