@@ -19,6 +19,7 @@ from cgdsl.errors import ParameterError
 from cgdsl.kernel.patches.doo_sabin import doo_sabin_limit_patches
 from cgdsl.kernel.subdivision.refine import refine_levels
 from cgdsl.kernel.subdivision.topology import topology_from_faces
+from tests.geometry.step_readback import distances
 
 pytest.importorskip("OCP")
 
@@ -39,19 +40,7 @@ def _rational_limit_points(t, P, w, levels):
 
 
 def _occ_distances(patches, points):
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
-
-    faces = [_occ_surface(p) for p in patches]
-    out = []
-    for p in points:
-        best = np.inf
-        for s in faces:
-            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
-            if proj.NbPoints():
-                best = min(best, proj.LowerDistance())
-        out.append(best)
-    return np.array(out)
+    return distances([_occ_surface(p) for p in patches], points)
 
 
 def _box_2x2():

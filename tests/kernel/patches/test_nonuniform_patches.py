@@ -18,6 +18,7 @@ from test_boundary_gaps import _occ_surface
 from cgdsl.kernel.patches.nonuniform import nu_catmull_clark_limit_patches
 from cgdsl.kernel.subdivision.nonuniform import nu_refine
 from cgdsl.kernel.subdivision.topology import topology_from_faces
+from tests.geometry.step_readback import distances
 
 pytest.importorskip("OCP")
 
@@ -26,19 +27,7 @@ CUBE_F = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], 
 
 
 def _occ_distances(patches, points):
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
-
-    faces = [_occ_surface(p) for p in patches]
-    out = []
-    for p in points:
-        best = np.inf
-        for s in faces:
-            proj = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), s)
-            if proj.NbPoints():
-                best = min(best, proj.LowerDistance())
-        out.append(best)
-    return np.array(out)
+    return distances([_occ_surface(p) for p in patches], points)
 
 
 def _deep(t, d, w, levels):
