@@ -67,6 +67,9 @@ SCRIPTS: dict[str, tuple[str, str]] = {
     "matmul_inf_times_zero": ("m = [[0, 0, 0], [INF, 0, 0], [0, 1, 0]] * "
                               "[[0, 0, 0], [INF, 0, 0], [0, 1, 0]];", "not a number"),
     "mesh_off_huge_index": ('m = import_mesh("big_index.off");', "out of range"),
+    "bspline_subdivide_denormal_tol": (  # fuzz seed 7, mutation 1848 (math domain error)
+        "o = bspline_subdivide([[0, 0], [10, 8], [20, -8], [30, 8], [40, 0]], degree = 3,"
+        " tol = 5e-324);", "out of reach"),
     "huge_nurbs_sphere_limit_mesh": (  # fuzz seed 6, mutation 1971 (IndexError in projection)
         "c = nurbs_sphere(1e308); s = nu_catmull_clark(c, limit = true);", "too large"),
     "huge_cage_subdivided": (

@@ -367,8 +367,9 @@ def subdivide_to_tolerance(curve: KnotCurve, tol: float) -> tuple[KnotCurve, flo
         if 0 < bound < previous and math.isfinite(previous):
             # refuse a tol out of reach now rather than after filling the point budget:
             # predict with a decay faster than the 1/4 per level of smooth B-splines
-            rate = min(bound / previous, _FASTEST_DECAY)
-            more = math.ceil(math.log(tol / bound) / math.log(rate))
+            # in logarithms: tol / bound underflows to 0 for a tol like 5e-324
+            log_rate = min(math.log(bound) - math.log(previous), math.log(_FASTEST_DECAY))
+            more = math.ceil((math.log(tol) - math.log(bound)) / log_rate)
             try:
                 _budget(curve, done + more)
             except BudgetError:
