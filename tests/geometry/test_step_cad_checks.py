@@ -47,14 +47,16 @@ KNOWN = {
         "null shape in OCCT 7.9.3 and 7.6.3; fitted faces meet at up to 1.08 deg at the "
         "extraordinary vertices (inward works)",
     ("mouse.step", "offset_out"):
-        _G1.format(gap="6.4") + "; with tol = 0.001 (default 0.135) the gap is 2.8 deg and "
-        "FreeCAD offsets it outward (dV 10991.8 vs area x d 10850.7)",
+        "failed on the coarser fits (" + _G1.format(gap="6.4") + "); PASSED in one run on "
+        "the finer 0.5-degree fits merged since (2026-12-24): listed until it is seen to "
+        "hold on repeated runs (OCCT's offset can differ from run to run)",
     ("mouse.step", "offset_in"): _G1.format(gap="6.4") + "; null shape also at tol 0.001",
     ("soap_bar.step", "offset_in"): _G1.format(gap="5.9"),
     ("soap_bar.step", "fillet"):
-        "BRep_API: command not done on the bottom-rim crease edges (B-spline x B-spline, "
-        "~100 deg), OCCT 7.9.3 too; fillets of the ring groove edges (x torus) work: the "
-        "fillet runs along the rim's tangent chain into the side faces' G1 gaps (5.9 deg)",
+        "failed on the coarser fits (BRep_API: command not done on the bottom-rim crease "
+        "edges, the fillet running into the side faces' 5.9-degree G1 gaps); PASSED in one "
+        "run on the finer fits merged since (2026-12-24): listed until it holds on repeated "
+        "runs",
     ("vase_cut.step", "offset_out"):
         "a revolved polyline (the corner-cut profile is not a B-spline): 768 conical bands "
         "meeting at 2.3 deg, each needing a joint; null shape in OCCT 7.9.3 too",
